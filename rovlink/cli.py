@@ -18,6 +18,7 @@ SUBCOMMANDS = [
     "rovlink.commands",  # params, mavgen, autopilot
     "sitl.commands",  # sitl, demo
     "gcs.commands",  # gcs
+    "rovlink.offline.commands",  # replay, reestimate, sysid, report
 ]
 
 

@@ -8,11 +8,19 @@ The closed-loop tests (``tests/rovtest/autotest.py``), the controller evaluation
 
 from __future__ import annotations
 
+from pathlib import Path
+
+from rovlink import fastcodec
 from rovlink.autopilot import Autopilot
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.params import ParamRegistry
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink
+from rovlink.tlog import TlogWriter
+
+#: Simulated time 0 in a lockstep tlog, s since the Unix epoch (2026-01-01 00:00 UTC), so that
+#: logs of simulated runs have plausible, reproducible timestamps.
+SIM_EPOCH_S = 1767225600.0
 
 
 class Lockstep:
@@ -24,21 +32,27 @@ class Lockstep:
         The autopilot's parameters.
     gcs_log : bool
         Keep every message the GCS receives in :attr:`received`.
+    tlog : path, optional
+        Write a tlog as the onboard autopilot would (both links), stamped in simulated time
+        from :data:`SIM_EPOCH_S`, plus the simulator's ground truth (ROV_STATE, source TRUTH)
+        once per frame, so that offline tools can compare against it.
     sim_config : keyword arguments for :class:`sitl.sim.SimConfig`.
     """
 
     GCS_SYSID = 255
 
     def __init__(self, params: ParamRegistry | None = None, gcs_log: bool = True,
-                 **sim_config) -> None:
+                 tlog: str | Path | None = None, **sim_config) -> None:
         from sitl.sim import SimConfig, Simulation  # the wiring is the only place they meet
 
         board_a, board_b = MemoryTransport.pair("board")
         gcs_a, gcs_b = MemoryTransport.pair("gcs")
         sim_config.setdefault("sonar", False)
         self.sim = Simulation(Endpoint(board_a, 1, COMP_BOARD), SimConfig(**sim_config))
-        self.ap = Autopilot(Endpoint(board_b, 1, COMP_AUTOPILOT),
-                            Endpoint(gcs_a, 1, COMP_AUTOPILOT), params=params)
+        self.tlog = TlogWriter(tlog, clock=lambda: SIM_EPOCH_S + self.sim.t_s) if tlog else None
+        self.ap = Autopilot(Endpoint(board_b, 1, COMP_AUTOPILOT, tlog=self.tlog),
+                            Endpoint(gcs_a, 1, COMP_AUTOPILOT, tlog=self.tlog), params=params)
+        self._truth_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_BOARD)
         self.gcs = Endpoint(gcs_b, self.GCS_SYSID, COMP_GCS)
         self.heartbeats = True  #: the GCS sends a HEARTBEAT every simulated second
         self.autopilot_alive = True  #: False: the autopilot process is "killed"
@@ -60,6 +74,10 @@ class Lockstep:
                                                         mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                         mavlink.MAV_STATE_ACTIVE))
         self.sim.step()
+        if self.tlog is not None:
+            mav = self._truth_mav
+            self.tlog.write(fastcodec.pack(mav, self.sim.truth_message(mav)))
+            mav.seq = (mav.seq + 1) % 256
         if self.autopilot_alive:
             self.ap.process_gcs()
             self.ap.process_board()
@@ -73,6 +91,11 @@ class Lockstep:
         """Let ``seconds`` of simulated time pass."""
         for _ in range(round(seconds * self.sim.config.loop_hz)):
             self.step()
+
+    def close(self) -> None:
+        """Flush and close the tlog, if there is one."""
+        if self.tlog is not None:
+            self.tlog.close()
 
     def send_command(self, command: int, *params: float) -> None:
         """Send a COMMAND_LONG from the GCS (the answer arrives with the next steps)."""
