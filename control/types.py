@@ -6,7 +6,7 @@ All SI: m, s, rad.  The controllers know nothing of MAVLink; the autopilot fills
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 
 from rovlink.params import ParamRegistry
 
@@ -27,7 +27,9 @@ class Estimate:
 
     def finite(self) -> bool:
         """Whether every field is a finite number (a NaN must never reach a motor)."""
-        return all(math.isfinite(getattr(self, f.name)) for f in fields(self))
+        # A sum is finite only if every term is (inf - inf is NaN): one test, every frame.
+        return math.isfinite(self.roll + self.pitch + self.yaw + self.p + self.q + self.r
+                             + self.depth + self.depth_rate + self.v_bus)
 
 
 @dataclass

@@ -83,6 +83,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
@@ -245,9 +246,10 @@ class Health:
         return h
 
 
-@dataclass(frozen=True)
-class Estimate:
+class Estimate(NamedTuple):
     """The filter's output at one instant, in the same terms as the simulator's truth (ROV_STATE).
+
+    An immutable named tuple (a frozen dataclass costs several µs more per frame to build).
 
     Attributes
     ----------
@@ -345,8 +347,7 @@ class AttitudeDepthEKF:
         self._H2 = np.zeros((2, NX))
         self._h1 = np.zeros(NX)
         self._dx_used = False
-        self._M2 = np.zeros((2, NX + 1))
-        self._m1 = np.zeros(NX + 1)
+        self._S2 = np.zeros((2, 2))  # S⁻¹ of a two-row update
         self._v = (0.0, 0.0, 1.0)
         self._reset_state()
 
@@ -594,17 +595,18 @@ class AttitudeDepthEKF:
         roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qx * qz))))
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        P = self._P
-        v = self._down_in_body()
-        Pt = P[0:3, 0:3]
-        yaw_var = float(v @ Pt @ v)
+        # The yaw variance vᵀ P_θθ v about NED down, on floats (cheaper than numpy at 3×3).
+        (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._P[0:3, 0:3].tolist()
+        v0, v1, v2 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        yaw_var = (v0 * v0 * p00 + v1 * v1 * p11 + v2 * v2 * p22
+                   + 2.0 * (v0 * v1 * p01 + v0 * v2 * p02 + v1 * v2 * p12))
+        w, sqrt = self._w, math.sqrt
         return Estimate(
-            t_s=self._t, quat_nb=(qw, qx, qy, qz), roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
-            p_rad_s=self._w[0], q_rad_s=self._w[1], r_rad_s=self._w[2],
-            depth_m=self._d if self._depth_known else math.nan, depth_rate_m_s=self._vd,
-            surge_m_s=self._u, gyro_bias_rad_s=tuple(self._bg), acc_bias_m_s2=tuple(self._ba),
-            roll_sd_rad=math.sqrt(max(P[0, 0], 0.0)), pitch_sd_rad=math.sqrt(max(P[1, 1], 0.0)),
-            yaw_sd_rad=math.sqrt(max(yaw_var, 0.0)), depth_sd_m=math.sqrt(max(P[D, D], 0.0)))
+            self._t, (qw, qx, qy, qz), roll, pitch, yaw, w[0], w[1], w[2],
+            self._d if self._depth_known else math.nan, self._vd, self._u, tuple(self._bg),
+            tuple(self._ba), sqrt(p00 if p00 > 0.0 else 0.0), sqrt(p11 if p11 > 0.0 else 0.0),
+            sqrt(yaw_var if yaw_var > 0.0 else 0.0),
+            sqrt(max(self._P_diag[D], 0.0)))
 
     @property
     def quat_nb(self) -> tuple[float, float, float, float]:
@@ -809,44 +811,43 @@ class AttitudeDepthEKF:
 
     def _pair_update(self, H: np.ndarray, y0: float, y1: float, r0: float, r1: float,
                      gate: float) -> float:
-        """Two-row update (noise variances r0, r1); returns its NIS, or -NIS if gated."""
-        P = self._P
+        """Two-row update (noise variances r0, r1); returns its NIS, or -NIS if gated.
+
+        One product H·[P | dx] gives both H P (= (P Hᵀ)ᵀ, P being symmetric) and H dx, and
+        the same array then serves as [H P | −y] in A −= K [H P | −y], which updates P and dx
+        together: five numpy calls in all (each costs more than its arithmetic at this size).
+        """
+        HA = H @ self._A
+        (s00, s01), (_, s11) = (HA[:, :NX] @ H.T).tolist()
         if self._dx_used:
-            e0, e1 = (H @ self._dx).tolist()
+            e0, e1 = HA[:, NX].tolist()
             y0 -= e0
             y1 -= e1
-        PHt = P @ H.T
-        (s00, s01), (_, s11) = (H @ PHt).tolist()
         s00 += r0
         s11 += r1
         det = s00 * s11 - s01 * s01
         nis = (s11 * y0 * y0 - 2.0 * s01 * y0 * y1 + s00 * y1 * y1) / det
         if nis > gate:
             return -nis
-        i00, i01, i11 = s11 / det, -s01 / det, s00 / det
-        M = self._M2  # [PHtᵀ | -y]: P -= K PHtᵀ and dx += K y in one product
-        M[:, :NX] = PHt.T
-        M[0, NX] = -y0
-        M[1, NX] = -y1
-        self._A -= (PHt @ np.array(((i00, i01), (i01, i11)))) @ M
+        HA[0, NX] = -y0
+        HA[1, NX] = -y1
+        Si = self._S2
+        Si[0, 0], Si[0, 1], Si[1, 0], Si[1, 1] = s11 / det, -s01 / det, -s01 / det, s00 / det
+        self._A -= HA[:, :NX].T @ (Si @ HA)
         self._dx_used = True
         return nis
 
     def _scalar_update(self, h: np.ndarray, y: float, r: float, gate: float) -> float:
         """One-row update (noise variance r); returns its NIS, or -NIS if gated."""
-        P = self._P
+        hA = h @ self._A  # [h P | h dx], as in _pair_update
+        S = float(hA[:NX] @ h) + r
         if self._dx_used:
-            y -= float(h @ self._dx)
-        PHt = P @ h
-        S = float(h @ PHt) + r
+            y -= float(hA[NX])
         nis = y * y / S
         if nis > gate:
             return -nis
-        m = self._m1  # [PHt | -y]
-        m[:NX] = PHt
-        m[NX] = -y
-        PHt /= S
-        self._A -= PHt[:, None] * m
+        hA[NX] = -y
+        self._A -= np.multiply.outer(hA[:NX] / S, hA)
         self._dx_used = True
         return nis
 

@@ -164,6 +164,8 @@ class Autopilot:
         self._seq = 0
         self._last_dt = 0.01
         self._status_due = True
+        self._hb_second = -1
+        self._stream_encoders = self._bind_stream_encoders()
 
     # ---- links -------------------------------------------------------------------------
 
@@ -399,9 +401,11 @@ class Autopilot:
             self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,
                       "" if ok else f"message {int(p1)} is not a stream of this vehicle")
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            if int(p1) in self.schedule.interval_us or int(p1) in self._encoders():
+            if int(p1) in self._stream_encoders and self.frame is not None:
                 self._send_stream(int(p1))
                 self._ack(cmd, ACCEPTED, "")
+            elif int(p1) in self._stream_encoders:
+                self._ack(cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "no board frames yet")
             else:
                 self._ack(cmd, UNSUPPORTED, f"message {int(p1)} cannot be requested")
         else:
@@ -463,7 +467,7 @@ class Autopilot:
             msg.vertical_fov, list(msg.quaternion), msg.signal_quality))
 
     def _telemetry(self) -> None:
-        if self.t_us // 1_000_000 != getattr(self, "_hb_second", -1):
+        if self.t_us // 1_000_000 != self._hb_second:
             self._hb_second = self.t_us // 1_000_000
             self._send_heartbeat()
         due = self.schedule.due(self.t_us)
@@ -471,73 +475,105 @@ class Autopilot:
             self._status_due = False
             if mavlink.MAVLINK_MSG_ID_ROV_STATUS not in due:
                 due.append(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
-        if due:
-            encoders = self._encoders()
+        if due and self.frame is not None:
+            encoders, send = self._stream_encoders, self.gcs.send
             for msg_id in due:
-                self.gcs.send(encoders[msg_id]())
+                send(encoders[msg_id]())
 
     def _send_stream(self, msg_id: int) -> None:
-        encode = self._encoders().get(msg_id)
-        if encode is not None:
+        encode = self._stream_encoders.get(msg_id)
+        if encode is not None and self.frame is not None:
             self.gcs.send(encode())
 
-    def _encoders(self) -> dict:
-        """msg id → a function that encodes that stream's message now."""
-        m, est, f = self.gcs.mav, self.est, self.frame
-        ms = self.t_us // 1000 & 0xFFFFFFFF
-        q = f.q if f is not None else (1.0, 0.0, 0.0, 0.0)
-        nan = math.nan
+    # The stream encoders: each builds its message from the state of the last frame. They are
+    # bound once (a table built per frame cost more than the messages it sent).
 
-        def servo():
-            pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in (
-                self.out.codes if self.armed else [127] * 5)]
-            return m.servo_output_raw_encode(self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
+    @property
+    def _ms(self) -> int:
+        return self.t_us // 1000 & 0xFFFFFFFF
 
-        def battery():
-            mv = [int(min(65534, v * 1000)) for v in f.battery_v] + [65535] * 4
-            return m.battery_status_encode(0, mavlink.MAV_BATTERY_FUNCTION_ALL,
-                                           mavlink.MAV_BATTERY_TYPE_LION, 32767, mv, -1, -1, -1,
-                                           -1)
+    def _enc_attitude(self):
+        est = self.est
+        return self.gcs.mav.attitude_encode(self._ms, est.roll, est.pitch, est.yaw, est.p,
+                                            est.q, est.r)
 
-        def sys_status():
-            return m.sys_status_encode(0, 0, 0, 0, int(min(65534, f.battery_min_v * 1000)), -1,
-                                       -1, 0, self.counters.board_bad & 0xFFFF, 0, 0, 0, 0)
+    def _enc_attitude_quaternion(self):
+        est = self.est
+        return self.gcs.mav.attitude_quaternion_encode(self._ms, *self.frame.q, est.p, est.q,
+                                                       est.r)
 
-        def rov_status():
-            h = self.estimator.health
-            return m.rov_status_encode(self.t_us, self.refi.mode, int(self.armed),
-                                       self.failsafes.active, int(f.leak),
-                                       int(self.out.saturated), h.mag_rejected, h.acc_rejected,
-                                       self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v)
+    def _enc_rov_state(self):
+        est, nan = self.est, math.nan
+        return self.gcs.mav.rov_state_encode(
+            self.t_us, mavlink.ROV_STATE_ESTIMATE, list(self.frame.q), [est.p, est.q, est.r],
+            [nan, nan, est.depth], [nan, nan, est.depth_rate], [nan, nan, nan])
 
+    def _enc_vfr_hud(self):
+        est = self.est
+        return self.gcs.mav.vfr_hud_encode(0.0, 0.0, int(round(math.degrees(est.yaw))) % 360, 0,
+                                           -est.depth, -est.depth_rate)
+
+    def _enc_local_position(self):
+        est, nan = self.est, math.nan
+        return self.gcs.mav.local_position_ned_encode(self._ms, nan, nan, est.depth, nan, nan,
+                                                      est.depth_rate)
+
+    def _enc_sys_status(self):
+        return self.gcs.mav.sys_status_encode(
+            0, 0, 0, 0, int(min(65534, self.frame.battery_min_v * 1000)), -1, -1, 0,
+            self.counters.board_bad & 0xFFFF, 0, 0, 0, 0)
+
+    def _enc_battery(self):
+        mv = [int(min(65534, v * 1000)) for v in self.frame.battery_v] + [65535] * 4
+        return self.gcs.mav.battery_status_encode(
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 32767, mv, -1, -1,
+            -1, -1)
+
+    def _enc_rov_status(self):
+        f, h = self.frame, self.estimator.health
+        return self.gcs.mav.rov_status_encode(
+            self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
+            int(self.out.saturated), h.mag_rejected, h.acc_rejected,
+            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v)
+
+    def _enc_scaled_pressure(self):
+        return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,
+                                                   0.0, 2500)
+
+    def _enc_scaled_pressure2(self):
+        return self.gcs.mav.scaled_pressure2_encode(self._ms, self.frame.pressure_pa[1] / 100.0,
+                                                    0.0, 2500)
+
+    def _enc_raw_imu(self):
         imu = self._imu
+        return self.gcs.mav.raw_imu_encode(
+            imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro, imu.zgyro,
+            imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
+
+    def _enc_servo(self):
+        codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
+        pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in codes]
+        return self.gcs.mav.servo_output_raw_encode(self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
+
+    def _bind_stream_encoders(self) -> dict:
+        """msg id → the bound method that encodes that stream's message now."""
+        refi, sysid = self.refi, self.sysid
         return {
-            mavlink.MAVLINK_MSG_ID_ATTITUDE: lambda: m.attitude_encode(
-                ms, est.roll, est.pitch, est.yaw, est.p, est.q, est.r),
-            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: lambda: m.attitude_quaternion_encode(
-                ms, *q, est.p, est.q, est.r),
-            mavlink.MAVLINK_MSG_ID_ROV_STATE: lambda: m.rov_state_encode(
-                self.t_us, mavlink.ROV_STATE_ESTIMATE, list(q), [est.p, est.q, est.r],
-                [nan, nan, est.depth], [nan, nan, est.depth_rate], [nan, nan, nan]),
-            mavlink.MAVLINK_MSG_ID_VFR_HUD: lambda: m.vfr_hud_encode(
-                0.0, 0.0, int(round(math.degrees(est.yaw))) % 360, 0, -est.depth,
-                -est.depth_rate),
-            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: lambda: m.local_position_ned_encode(
-                ms, nan, nan, est.depth, nan, nan, est.depth_rate),
-            mavlink.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
-            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: battery,
-            mavlink.MAVLINK_MSG_ID_ROV_STATUS: rov_status,
-            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: lambda: m.scaled_pressure_encode(
-                ms, f.pressure_pa[0] / 100.0, 0.0, 2500),
-            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: lambda: m.scaled_pressure2_encode(
-                ms, f.pressure_pa[1] / 100.0, 0.0, 2500),
-            mavlink.MAVLINK_MSG_ID_RAW_IMU: lambda: m.raw_imu_encode(
-                imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro, imu.zgyro,
-                imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature),
-            mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: servo,
-            mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: self.refi.dec_ref_message(m, self.sysid),
-            mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: self.refi.lq_ref_message(m, self.sysid),
-        } if f is not None else {}
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._enc_attitude,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._enc_attitude_quaternion,
+            mavlink.MAVLINK_MSG_ID_ROV_STATE: self._enc_rov_state,
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: self._enc_vfr_hud,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._enc_local_position,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._enc_sys_status,
+            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: self._enc_battery,
+            mavlink.MAVLINK_MSG_ID_ROV_STATUS: self._enc_rov_status,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: self._enc_scaled_pressure,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: self._enc_scaled_pressure2,
+            mavlink.MAVLINK_MSG_ID_RAW_IMU: self._enc_raw_imu,
+            mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: self._enc_servo,
+            mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: refi.dec_ref_message(self.gcs.mav, sysid),
+            mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: refi.lq_ref_message(self.gcs.mav, sysid),
+        }
 
 
 def load_signing_key(path: str) -> bytes:

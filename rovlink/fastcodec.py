@@ -422,6 +422,23 @@ def decode_frame_kind(frame: bytes | bytearray, mav: mavlink.MAVLink | None = No
     return _decode(frame if type(frame) is bytearray else bytearray(frame), mav or _DEFAULT_MAV)
 
 
+def frame_id_if_valid(frame: bytes | bytearray) -> int:
+    """The message id of a complete MAVLink 2 frame whose CRC checks, without decoding it.
+
+    For readers that want only some messages (a tlog tool skipping telemetry): checking a CRC
+    costs a fraction of building a message.  Returns -1 for a frame that is not MAVLink 2,
+    not unsigned, of an unknown id, or whose CRC fails; decode those the normal way.
+    """
+    if frame[0] != _V2 or frame[2]:
+        return -1
+    msgid = frame[7] | frame[8] << 8 | frame[9] << 16
+    codec = _BY_ID.get(msgid) or _codec_for_id(msgid)
+    if codec is None or mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != (
+            frame[-2] | frame[-1] << 8):
+        return -1
+    return msgid
+
+
 class FastParser:
     """Bytes in, valid messages out; everything else counted in :attr:`bad`.
 

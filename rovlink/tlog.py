@@ -113,6 +113,10 @@ class TlogReader:
     ----------
     path : path
         The tlog.
+    only : set of int, optional
+        Message ids to decode.  Other valid records are CRC-checked and skipped (counted in
+        :attr:`skipped`), which makes a tool that needs a few message types several times
+        faster.  Default: decode everything.
 
     Notes
     -----
@@ -123,20 +127,33 @@ class TlogReader:
     """
 
     path: str | Path
+    only: set[int] | frozenset[int] | None = None
     damage: list[Damage] = field(default_factory=list)
     unknown: int = 0
     count: int = 0
+    skipped: int = 0
 
     def __iter__(self) -> Iterator[tuple[float, object]]:
         data = Path(self.path).read_bytes()
         mav = mavlink.MAVLink(None)  # no signing key: signed frames are read unchecked
         i, n = 0, len(data)
         bad_start: int | None = None
+        only = self.only
+        frame_id = fastcodec.frame_id_if_valid
         while i + 8 < n:
             length = _frame_length(data, i + 8)
             msg = None
             if length and i + 8 + length <= n:
                 frame = data[i + 8 : i + 8 + length]
+                if only is not None:
+                    msgid = frame_id(frame)
+                    if msgid >= 0 and msgid not in only:
+                        if bad_start is not None:
+                            self._damaged(bad_start, i, "corrupt record")
+                            bad_start = None
+                        i += 8 + length
+                        self.skipped += 1
+                        continue
                 msg = self._decode(mav, frame)
             if msg is None:
                 if bad_start is None:

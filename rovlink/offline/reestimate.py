@@ -1,0 +1,257 @@
+"""Re-run the estimator over a tlog's raw board frames and compare with what was logged.
+
+This is how the EKF gets tuned from a pool test: record with ``rov autopilot --tlog``, then try
+parameters offline (``--params FILE`` or ``--param NAME=VALUE``) until the estimate looks right.
+The tool steps a fresh :class:`estimator.ekf.AttitudeDepthEKF` exactly as the autopilot does — on
+each RAW_IMU from the board, with the last ROV_BOARD_ANALOG before it — and writes
+
+- ``LOG.reestimate.npz``: ``t`` (board time, s) and the new ``roll``, ``pitch``, ``yaw`` (rad),
+  ``depth`` (m), ``q`` (w, x, y, z), ``depth_sd`` (m); the logged estimate as ``logged_t``,
+  ``logged_roll`` … ``logged_depth``; and, when the log comes from the SITL, the truth as
+  ``truth_t``, ``truth_roll`` … ``truth_depth``;
+- ``LOG.reestimate.png``: the four signals, new against logged (and truth);
+
+and prints the RMS differences (against truth when there is one) and the filter's health.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from estimator.ekf import AttitudeDepthEKF, Health
+from rovlink import UserError
+from rovlink.params import ParamError, ParamRegistry
+from rovlink.protocol import COMP_BOARD, mavlink
+from rovlink.tlog import Damage, TlogReader
+
+#: What the re-estimation reads; everything else in the log is CRC-checked and skipped.
+WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,
+                        mavlink.MAVLINK_MSG_ID_ROV_STATE})
+SIGNALS = ("roll", "pitch", "yaw", "depth")
+
+
+@dataclass
+class Reestimate:
+    """What :func:`reestimate` found; arrays as described in the module docstring."""
+
+    series: dict[str, np.ndarray]
+    health: Health
+    frames: int
+    log_duration_s: float
+    wall_s: float
+    damage: list[Damage] = field(default_factory=list)
+
+    @property
+    def rtf(self) -> float:
+        """Log seconds processed per wall second."""
+        return self.log_duration_s / self.wall_s if self.wall_s > 0 else math.inf
+
+    def rms(self, signal: str, of: str = "new", against: str = "truth") -> float:
+        """RMS of ``of`` − ``against`` for one signal ("roll", … in rad, "depth" in m).
+
+        ``of`` and ``against`` are "new", "logged" or "truth"; samples are matched by board
+        time, NaN if either series is missing.
+        """
+        a_t, a = self._series(of, signal)
+        b_t, b = self._series(against, signal)
+        if len(a) == 0 or len(b) == 0:
+            return math.nan
+        idx = np.searchsorted(a_t, b_t)
+        ok = idx < len(a_t)
+        idx, b = idx[ok], b[ok]
+        match = np.abs(a_t[idx] - b_t[ok]) < 5e-4  # the same board frame
+        d = a[idx][match] - b[match]
+        if signal != "depth":
+            d = (d + math.pi) % (2 * math.pi) - math.pi
+        d = d[np.isfinite(d)]
+        return float(np.sqrt(np.mean(d * d))) if len(d) else math.nan
+
+    def _series(self, which: str, signal: str) -> tuple[np.ndarray, np.ndarray]:
+        s = self.series
+        prefix = "" if which == "new" else f"{which}_"
+        return s.get(f"{prefix}t", np.empty(0)), s.get(f"{prefix}{signal}", np.empty(0))
+
+
+def _euler(q) -> tuple[float, float, float]:
+    w, x, y, z = q
+    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+            math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z)))),
+            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestimate:
+    """Step a fresh estimator over the board frames of the tlog at ``path``.
+
+    Parameters
+    ----------
+    path : path
+        A tlog with the board link (``rov autopilot --tlog``, or a lockstep run).
+    params : ParamRegistry, optional
+        The estimator's parameters (default: the registry's defaults).
+
+    Returns
+    -------
+    Reestimate
+
+    Raises
+    ------
+    UserError
+        If the log cannot be read or holds no board frames.
+    """
+    reader = TlogReader(path, only=WANTED_IDS)
+    ekf = AttitudeDepthEKF(params)
+    step, estimate = ekf.step_counts, ekf.estimate
+    new: list[tuple] = []
+    logged: list[tuple] = []
+    truth: list[tuple] = []
+    analog = None
+    t0 = time.perf_counter()
+    try:
+        for _, m in reader:
+            kind = m.get_type()
+            if kind == "RAW_IMU":
+                if m.get_srcComponent() != COMP_BOARD:
+                    continue  # the autopilot's 10 Hz pass-through to the GCS
+                t_s = m.time_usec * 1e-6
+                step(t_s, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
+                     (m.xmag, m.ymag, m.zmag), analog)
+                e = estimate()
+                new.append((t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
+                            e.depth_sd_m))
+            elif kind == "ROV_BOARD_ANALOG":
+                if m.get_srcComponent() == COMP_BOARD:
+                    analog = tuple(m.pressure)
+            elif m.source == mavlink.ROV_STATE_TRUTH:
+                truth.append((m.time_usec * 1e-6, *_euler(m.q), m.pos_ned[2]))
+            else:
+                logged.append((m.time_usec * 1e-6, *_euler(m.q), m.pos_ned[2]))
+    except OSError as e:
+        raise UserError(f"cannot read {path}: {e.strerror or e}") from None
+    wall = time.perf_counter() - t0
+    if not new:
+        raise UserError(f"{path} holds no board frames (RAW_IMU from the board, component "
+                        f"{COMP_BOARD}); log the board link with `rov autopilot --tlog`")
+    a = np.array(new)
+    series = {"t": a[:, 0], "roll": a[:, 1], "pitch": a[:, 2], "yaw": a[:, 3],
+              "depth": a[:, 4], "q": a[:, 5:9], "depth_sd": a[:, 9]}
+    for name, rows in (("logged", logged), ("truth", truth)):
+        if rows:
+            b = np.array(rows)
+            series[f"{name}_t"] = b[:, 0]
+            for i, s in enumerate(SIGNALS):
+                series[f"{name}_{s}"] = b[:, 1 + i]
+    return Reestimate(series, ekf.health_snapshot(), len(new), float(a[-1, 0] - a[0, 0]), wall,
+                      list(reader.damage))
+
+
+def plot(result: Reestimate, path: str | Path) -> Path:
+    """Draw new, logged and true roll, pitch, yaw (deg) and depth (m) into a PNG at ``path``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(10, 9), sharex=True)
+    s = result.series
+    t0 = s["t"][0]
+    for ax, sig in zip(axes, SIGNALS, strict=True):
+        scale = 1.0 if sig == "depth" else 180.0 / math.pi
+        for which, style in (("truth", "k-"), ("logged", "C1--"), ("new", "C0-")):
+            t, y = result._series(which, sig)
+            if len(y):
+                ax.plot(t - t0, y * scale, style, lw=0.8, label=which)
+        ax.set_ylabel("depth m" if sig == "depth" else f"{sig} deg")
+        ax.grid(True, alpha=0.3)
+        if sig == "depth":
+            ax.invert_yaxis()
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("board time s")
+    fig.suptitle("rov reestimate: new estimate against the logged one")
+    fig.tight_layout()
+    out = Path(path)
+    fig.savefig(out, dpi=80)
+    plt.close(fig)
+    return out
+
+
+def summary(result: Reestimate) -> list[str]:
+    """The lines ``rov reestimate`` prints."""
+    lines = [f"{result.frames} board frames, {result.log_duration_s:.1f} s of log in "
+             f"{result.wall_s:.2f} s ({result.rtf:.0f}x real time)"]
+    has_truth = "truth_t" in result.series
+    has_logged = "logged_t" in result.series
+    for sig in SIGNALS:
+        unit, k = ("m", 1.0) if sig == "depth" else ("deg", 180.0 / math.pi)
+        parts = []
+        if has_truth:
+            parts.append(f"new-truth {result.rms(sig, 'new', 'truth') * k:.3f}")
+            if has_logged:
+                parts.append(f"logged-truth {result.rms(sig, 'logged', 'truth') * k:.3f}")
+        if has_logged:
+            parts.append(f"new-logged {result.rms(sig, 'new', 'logged') * k:.3f}")
+        lines.append(f"  {sig:5s} RMS {unit}: " + (", ".join(parts) or "nothing to compare with"))
+    h = result.health
+    lines.append(f"  health: acc rejected {h.acc_rejected}, mag rejected {h.mag_rejected}, "
+                 f"pressure rejected {h.pressure.rejected_total}, covariance resets "
+                 f"{h.covariance_resets}, yaw resets {h.yaw_resets}")
+    lines += [f"  damaged log: {d}" for d in result.damage]
+    return lines
+
+
+# ---- command line ----------------------------------------------------------------------------
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The options of ``rov reestimate``."""
+    p.add_argument("log", help="the tlog (from rov autopilot --tlog, or a SITL run)")
+    p.add_argument("--params", metavar="FILE", help="a .param file with estimator parameters")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set one parameter (repeatable), e.g. EKF_MAG_NSE=0.5")
+    p.add_argument("-o", "--out", metavar="NPZ", help="arrays out (default LOG.reestimate.npz)")
+    p.add_argument("--plot", metavar="PNG", help="picture out (default LOG.reestimate.png)")
+    p.add_argument("--no-plot", action="store_true", help="skip the picture")
+
+
+def _params(args: argparse.Namespace) -> ParamRegistry:
+    params = ParamRegistry()
+    if args.params:
+        if not Path(args.params).is_file():
+            raise UserError(f"no parameter file {args.params}")
+        for problem in params.load(args.params):
+            print(f"rov reestimate: {problem}", file=sys.stderr)
+    for item in args.param:
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value) if sep else None
+        except ValueError:
+            number = None
+        if number is None:
+            raise UserError(f"--param {item!r}: write NAME=VALUE with a number")
+        try:
+            params.set(name.strip(), number)
+        except (ParamError, KeyError) as e:
+            raise UserError(f"--param {item!r}: {e}") from None
+    return params
+
+
+def run(args: argparse.Namespace) -> int:
+    """``rov reestimate``: re-estimate, write the arrays and the picture, print the figures."""
+    log = Path(args.log)
+    if not log.is_file():
+        raise UserError(f"no log file {log}")
+    result = reestimate(log, _params(args))
+    for line in summary(result):
+        print(line)
+    out = Path(args.out) if args.out else log.with_suffix(".reestimate.npz")
+    np.savez(out, **result.series)
+    print(f"arrays: {out}")
+    if not args.no_plot:
+        print(f"picture: {plot(result, args.plot or log.with_suffix('.reestimate.png'))}")
+    return 0
