@@ -1,0 +1,596 @@
+"""Write a picture summary of a dive: depth, attitude, motor codes and events over time.
+
+One figure with a panel each for depth, roll, pitch and yaw (the onboard estimate, the
+references the autopilot reported, and the simulator's ground truth when the log has it), the
+five motor codes, and the events: the mode and armed state over time and every STATUSTEXT,
+alarms (WARNING or worse) in red and marked across all panels.  A panel whose messages are not
+in the log says "no data"; the rest of the report is still made.
+
+Examples::
+
+    rov report dive.tlog                  # writes dive.png beside the log
+    rov report dive.tlog -o dive.html     # one self-contained page: the picture and a table
+                                          # (duration, max depth, time per mode, alarms, damage)
+
+Where each signal comes from (see ``rovlink/autopilot.py``):
+
+==========================  ================================================================
+depth, attitude estimate    ROV_STATE with source ESTIMATE (q, pos_ned[2]); without it,
+                            ATTITUDE for the angles and LOCAL_POSITION_NED.z or -VFR_HUD.alt
+                            for the depth
+ground truth                ROV_STATE with source TRUTH (written by the SITL)
+references                  ROV_LQ_REF (d, theta, psi), else ROV_DEC_REF (depth, pitch, yaw)
+motor codes                 ROV_MOTOR_COMMAND code[0..4], else SERVO_OUTPUT_RAW servo1..5
+mode, armed                 the vehicle's HEARTBEAT (custom_mode, SAFETY_ARMED) and ROV_STATUS
+events                      STATUSTEXT
+==========================  ================================================================
+
+Only one vehicle is reported: the first that sent a heartbeat or an estimate, or ``--sysid``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import base64
+import datetime
+import html
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from rovlink import UserError
+from rovlink.kinematics import euler_from_quat
+from rovlink.protocol import MOTOR_NAMES, mavlink
+from rovlink.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ
+from rovlink.tlog import Damage, TlogReader
+
+#: STATUSTEXT severities counted as alarms: WARNING and worse (MAV_SEVERITY, 0 = emergency).
+ALARM_SEVERITY = mavlink.MAV_SEVERITY_WARNING
+MAX_PLOT_POINTS = 20_000  #: longer series are thinned (every k-th sample) before plotting
+MAX_LABELS = 25  #: STATUSTEXTs written out in the events panel; the rest only as ticks
+FORMATS = (".png", ".svg", ".pdf", ".html")
+_GCS_SYSID = 255
+_ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+_MODE_COLORS = {0: "#bbbbbb", 1: "#8fbce6", 2: "#9ad19a", 3: "#f2a65a"}
+
+
+@dataclass
+class Series:
+    """Samples of one signal.
+
+    ``t`` is in s after the log's first record; ``v`` has one row per sample (shape (n,) or
+    (n, k)), in the unit its field of :class:`DiveData` names.
+    """
+
+    t: np.ndarray
+    v: np.ndarray
+    source: str = ""  #: the message it came from
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @classmethod
+    def empty(cls, width: int = 0) -> Series:
+        """No samples (of ``width`` columns, 0 for a 1-D signal)."""
+        return cls(np.zeros(0), np.zeros((0, width)) if width else np.zeros(0))
+
+
+@dataclass
+class StatusLine:
+    """One STATUSTEXT."""
+
+    t_s: float  #: s after the log's first record
+    severity: int  #: MAV_SEVERITY, 0 emergency … 7 debug
+    text: str
+
+    @property
+    def alarm(self) -> bool:
+        """WARNING or worse."""
+        return self.severity <= ALARM_SEVERITY
+
+
+@dataclass
+class DiveData:
+    """Everything the report shows, extracted from one tlog by :func:`extract`."""
+
+    path: Path
+    records: int  #: valid records in the log
+    start_unix_s: float  #: stamp of the first record, s since the epoch
+    duration_s: float  #: first to last record, s
+    sysid: int | None  #: the vehicle reported
+    other_sysids: list[int]  #: further vehicles in the log, not reported
+    depth: Series  #: estimated depth, m (down positive)
+    attitude: Series  #: estimated roll, pitch, yaw, rad, shape (n, 3)
+    depth_truth: Series  #: m
+    attitude_truth: Series  #: rad, shape (n, 3)
+    ref: Series  #: reference depth m, pitch rad, yaw rad, shape (n, 3); NaN where not given
+    motors: Series  #: motor codes 0–255 (127 stop) in MOTOR_NAMES order, shape (n, 5)
+    modes: Series  #: (custom_mode, armed 0/1) samples, shape (n, 2)
+    texts: list[StatusLine] = field(default_factory=list)
+    damage: list[Damage] = field(default_factory=list)
+    unknown: int = 0  #: records of message ids this dialect does not know
+
+    @property
+    def alarms(self) -> list[StatusLine]:
+        """The STATUSTEXTs of severity WARNING or worse."""
+        return [s for s in self.texts if s.alarm]
+
+    def max_depth(self, truth: bool = False) -> float:
+        """Deepest estimated (or true) depth, m; NaN if there is none."""
+        d = (self.depth_truth if truth else self.depth).v
+        d = d[np.isfinite(d)]
+        return float(d.max()) if d.size else math.nan
+
+    def time_in_modes(self) -> dict[str, float]:
+        """Seconds spent in each mode, and ``"armed"`` seconds, from the mode samples.
+
+        Each sample holds until the next one, the last until the end of the log; the time
+        before the first sample is ``"unknown"``.
+        """
+        out: dict[str, float] = {}
+        t, v = self.modes.t, self.modes.v
+        if not len(t):
+            return {"unknown": self.duration_s}
+        ends = np.append(t[1:], max(self.duration_s, t[-1]))
+        spans = ends - t
+        if t[0] > 0:
+            out["unknown"] = float(t[0])
+        for mode in np.unique(v[:, 0]):
+            name = MODE_NAMES.get(int(mode), f"mode {int(mode)}")
+            out[name] = float(spans[v[:, 0] == mode].sum())
+        out["armed"] = float(spans[v[:, 1] > 0].sum())
+        return out
+
+
+class _Rows:
+    """What one system id sent, as rows of floats, before they become arrays."""
+
+    def __init__(self) -> None:
+        self.state, self.truth = [], []  # (t, qw, qx, qy, qz, depth)
+        self.attitude, self.lpos, self.hud = [], [], []
+        self.lq, self.dec = [], []
+        self.command, self.servo = [], []
+        self.modes = []  # (t, mode, armed)
+        self.texts: list[StatusLine] = []
+        self.vehicle = False  # sent a vehicle HEARTBEAT or an estimate
+
+
+def _collect(rows: _Rows, t: float, msg, msg_id: int) -> None:
+    """Keep what the report needs of one message from the vehicle."""
+    M = mavlink
+    if msg_id == M.MAVLINK_MSG_ID_ROV_STATE:
+        row = (t, *msg.q, msg.pos_ned[2])
+        if msg.source == M.ROV_STATE_TRUTH:
+            rows.truth.append(row)
+        else:
+            rows.state.append(row)
+            rows.vehicle = True
+    elif msg_id == M.MAVLINK_MSG_ID_ATTITUDE:
+        rows.attitude.append((t, msg.roll, msg.pitch, msg.yaw))
+    elif msg_id == M.MAVLINK_MSG_ID_LOCAL_POSITION_NED:
+        rows.lpos.append((t, msg.z))
+    elif msg_id == M.MAVLINK_MSG_ID_VFR_HUD:
+        rows.hud.append((t, -msg.alt))
+    elif msg_id == M.MAVLINK_MSG_ID_ROV_LQ_REF:
+        rows.lq.append((t, msg.d, msg.theta, msg.psi))
+    elif msg_id == M.MAVLINK_MSG_ID_ROV_DEC_REF:
+        # In rate mode the angle field is not a reference: leave a gap, not a false line.
+        pitch = math.nan if msg.flags & M.ROV_DEC_REF_PITCH_IS_RATE else msg.pitch
+        yaw = math.nan if msg.flags & M.ROV_DEC_REF_YAW_IS_RATE else msg.yaw
+        rows.dec.append((t, msg.depth, pitch, yaw))
+    elif msg_id == M.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND:
+        rows.command.append((t, *msg.code))
+    elif msg_id == M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
+        rows.servo.append((t, msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw,
+                           msg.servo5_raw))
+    elif msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+        # Components that are not an autopilot (the board) send MAV_AUTOPILOT_INVALID.
+        if msg.autopilot != M.MAV_AUTOPILOT_INVALID and msg.type != M.MAV_TYPE_GCS:
+            rows.modes.append((t, msg.custom_mode, 1 if msg.base_mode & _ARMED else 0))
+            rows.vehicle = True
+    elif msg_id == M.MAVLINK_MSG_ID_ROV_STATUS:
+        rows.modes.append((t, msg.mode, msg.armed))
+    elif msg_id == M.MAVLINK_MSG_ID_STATUSTEXT:
+        rows.texts.append(StatusLine(t, msg.severity, _text(msg.text)))
+
+
+_WANTED = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in (
+    "ROV_STATE", "ATTITUDE", "LOCAL_POSITION_NED", "VFR_HUD", "ROV_LQ_REF", "ROV_DEC_REF",
+    "ROV_MOTOR_COMMAND", "SERVO_OUTPUT_RAW", "HEARTBEAT", "ROV_STATUS", "STATUSTEXT"))
+
+
+def _text(text) -> str:
+    if isinstance(text, bytes | bytearray):
+        text = text.decode("utf-8", "replace")
+    return text.rstrip("\x00")
+
+
+def _array(rows: list, width: int, source: str) -> Series:
+    if not rows:
+        return Series.empty(width)
+    a = np.asarray(rows, dtype=float)
+    return Series(a[:, 0], a[:, 1] if width == 0 else a[:, 1:], source)
+
+
+def _euler_rows(q: np.ndarray) -> np.ndarray:
+    """(n, 4) quaternions → (n, 3) roll, pitch, yaw in rad; NaN for an unusable quaternion."""
+    out = np.full((len(q), 3), math.nan)
+    for i, qi in enumerate(q):
+        try:
+            out[i] = euler_from_quat(qi)
+        except ValueError:  # zero or NaN quaternion (an estimator not aligned yet)
+            pass
+    return out
+
+
+def extract(path: str | Path, sysid: int | None = None) -> DiveData:
+    """Read a tlog into the series the report shows.
+
+    Parameters
+    ----------
+    path : path
+        The tlog.
+    sysid : int, optional
+        The vehicle to report; default the first that sent a vehicle HEARTBEAT or an
+        estimate (or, failing that, any system id but a ground station's).
+
+    Returns
+    -------
+    DiveData
+        Times in s after the log's first record; depth in m, angles in rad.
+
+    Raises
+    ------
+    UserError
+        The file is missing or holds no valid MAVLink record, or ``sysid`` is not in it.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise UserError(f"cannot open {path}: no such file")
+    reader = TlogReader(path)
+    per_sys: dict[int, _Rows] = {}
+    t0 = t_last = None
+    try:
+        for t, msg in reader:
+            if t0 is None:
+                t0 = t
+            t_last = t
+            sys_id = msg.get_srcSystem()
+            rows = per_sys.get(sys_id)
+            if rows is None:
+                rows = per_sys[sys_id] = _Rows()
+            msg_id = msg.get_msgId()
+            if msg_id in _WANTED:
+                _collect(rows, t - t0, msg, msg_id)
+    except OSError as e:
+        raise UserError(f"cannot read {path}: {e.strerror}") from None
+    if t0 is None:
+        raise UserError(f"no valid MAVLink record in {path}; is it a tlog?")
+    vehicles = [s for s, r in per_sys.items() if r.vehicle]
+    if not vehicles:
+        vehicles = [s for s in per_sys if s != _GCS_SYSID]
+    if sysid is None:
+        sysid = vehicles[0] if vehicles else None
+    elif sysid not in per_sys:
+        raise UserError(f"no system {sysid} in {path}; it has {sorted(per_sys)}")
+    rows = per_sys.get(sysid, _Rows()) if sysid is not None else _Rows()
+    return _dive_data(path, reader, rows, t0, t_last - t0, sysid,
+                      [s for s in vehicles if s != sysid])
+
+
+def _dive_data(path: Path, reader: TlogReader, rows: _Rows, t0: float, duration: float,
+               sysid: int | None, others: list[int]) -> DiveData:
+    state = _array(rows.state, 5, "ROV_STATE")
+    truth = _array(rows.truth, 5, "ROV_STATE (truth)")
+    if len(state):
+        depth = Series(state.t, state.v[:, 4], "ROV_STATE")
+        attitude = Series(state.t, _euler_rows(state.v[:, :4]), "ROV_STATE")
+    else:
+        attitude = _array(rows.attitude, 3, "ATTITUDE")
+        depth = (_array(rows.lpos, 0, "LOCAL_POSITION_NED") if rows.lpos
+                 else _array(rows.hud, 0, "VFR_HUD"))
+    if rows.command:
+        motors = _array(rows.command, 5, "ROV_MOTOR_COMMAND")
+    else:
+        motors = _array(rows.servo, 5, "SERVO_OUTPUT_RAW")
+        # The inverse of the autopilot's PWM = 1500 + 400 (code - 127) / 128 µs.
+        motors.v = np.clip(np.round(127 + (motors.v - 1500) * 128 / 400), 0, 255)
+    return DiveData(
+        path=path, records=reader.count, start_unix_s=t0, duration_s=duration, sysid=sysid,
+        other_sysids=others, depth=depth, attitude=attitude,
+        depth_truth=Series(truth.t, truth.v[:, 4], truth.source) if len(truth)
+        else Series.empty(),
+        attitude_truth=Series(truth.t, _euler_rows(truth.v[:, :4]), truth.source)
+        if len(truth) else Series.empty(3),
+        ref=_array(rows.lq, 3, "ROV_LQ_REF") if rows.lq else _array(rows.dec, 3, "ROV_DEC_REF"),
+        motors=motors, modes=_array(rows.modes, 2, "HEARTBEAT/ROV_STATUS"), texts=rows.texts,
+        damage=list(reader.damage), unknown=reader.unknown)
+
+
+# ---- the figure ----------------------------------------------------------------------------
+
+def _thin(t: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    step = max(1, len(t) // MAX_PLOT_POINTS)
+    return t[::step], v[::step]
+
+
+def _deg_unwrapped(a: np.ndarray) -> np.ndarray:
+    """Radians → degrees, with a gap where an angle wraps at ±180° (not a vertical line)."""
+    d = np.degrees(a)
+    if len(d) > 1:
+        jumps = np.abs(np.diff(d)) > 180
+        d = d.copy()
+        d[1:][jumps] = np.nan
+    return d
+
+
+def _ref_in_use(data: DiveData) -> np.ndarray:
+    """Mask over ``data.ref``: True where a stabilised mode uses the references."""
+    mt, mv = data.modes.t, data.modes.v
+    if not len(mt):
+        return np.ones(len(data.ref), bool)
+    i = np.searchsorted(mt, data.ref.t, side="right") - 1
+    mode = np.where(i >= 0, mv[np.maximum(i, 0), 0], -1)
+    return np.isin(mode, (STABILIZE_DEC, STABILIZE_LQ, -1))
+
+
+def _no_data(ax) -> None:
+    ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", va="center",
+            color="#888888", fontsize=12)
+
+
+def render(data: DiveData, fmt: str = "png", dpi: int = 100) -> bytes:
+    """Draw the report figure into an image file.
+
+    Parameters
+    ----------
+    data : DiveData
+        From :func:`extract`.
+    fmt : str
+        Any format matplotlib's Agg canvas writes: ``"png"``, ``"svg"``, ``"pdf"``.
+    dpi : int
+        Pixels per inch (the figure is 11 × 14 in).
+
+    Returns
+    -------
+    bytes
+        The image file.
+    """
+    buf = io.BytesIO()
+    figure(data).savefig(buf, format=fmt, dpi=dpi)
+    return buf.getvalue()
+
+
+def figure(data: DiveData):
+    """The report's matplotlib ``Figure`` (on an Agg canvas): six panels sharing the time axis.
+
+    Panels, top to bottom: depth (m, down), roll, pitch, yaw (deg), motor codes, events.  A
+    panel without any of its messages in the log carries the text "no data".
+    """
+    # Imported here: `rov --help` loads this module, and matplotlib takes a while to import.
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 14), layout="constrained")
+    FigureCanvasAgg(fig)  # Agg without pyplot: no global state, no display needed
+    axes = fig.subplots(6, 1, sharex=True, height_ratios=[3, 2, 2, 2, 3, 2])
+    ax_depth, ax_roll, ax_pitch, ax_yaw, ax_motors, ax_events = axes
+    in_use = _ref_in_use(data)
+    ref_v = np.where(in_use[:, None], data.ref.v, np.nan)  # shape (n, 3), also for n = 0
+
+    def line(ax, s: Series, values, label, **style) -> bool:
+        if not len(s):
+            return False
+        ax.plot(*_thin(s.t, values), label=label, **style)
+        return True
+
+    est_style = {"color": "C0", "lw": 1.2}
+    ref_style = {"color": "C3", "lw": 1.0, "ls": "--"}
+    truth_style = {"color": "k", "lw": 0.8, "alpha": 0.6}
+
+    drawn = [line(ax_depth, data.depth, data.depth.v, f"estimate ({data.depth.source})",
+                  **est_style),
+             line(ax_depth, data.ref, ref_v[:, 0], f"reference ({data.ref.source})",
+                  **ref_style),
+             line(ax_depth, data.depth_truth, data.depth_truth.v, "truth", **truth_style)]
+    ax_depth.set_ylabel("depth, m")
+    ax_depth.invert_yaxis()  # down is down
+    _finish(ax_depth, any(drawn))
+
+    for k, (ax, name) in enumerate(zip((ax_roll, ax_pitch, ax_yaw), ("roll", "pitch", "yaw"),
+                                       strict=True)):
+        a, tr = data.attitude, data.attitude_truth
+        drawn = [line(ax, a, _deg_unwrapped(a.v[:, k]), f"estimate ({a.source})", **est_style),
+                 line(ax, tr, _deg_unwrapped(tr.v[:, k]), "truth", **truth_style)]
+        if k > 0:  # references exist for pitch and yaw only
+            drawn.append(line(ax, data.ref, _deg_unwrapped(ref_v[:, k]), "reference",
+                              **ref_style))
+        ax.set_ylabel(f"{name}, deg")
+        _finish(ax, any(drawn))
+
+    m = data.motors
+    if len(m):
+        for k, name in enumerate(MOTOR_NAMES):
+            ax_motors.plot(*_thin(m.t, m.v[:, k]), lw=0.9, label=name)
+        ax_motors.axhline(127, color="#888888", lw=0.6, ls=":")
+        ax_motors.set_ylim(-5, 260)
+    ax_motors.set_ylabel(f"motor code\n({m.source or 'none'})")
+    _finish(ax_motors, bool(len(m)), ncol=5)
+
+    _events(ax_events, data)
+    for t in (s.t_s for s in data.alarms):
+        for ax in axes[:-1]:
+            ax.axvline(t, color="red", lw=0.7, alpha=0.5)
+    ax_events.set_xlabel("time since the log's first record, s")
+    ax_events.set_xlim(0, max(data.duration_s, 1e-3))
+    start = datetime.datetime.fromtimestamp(data.start_unix_s, datetime.UTC)
+    vehicle = f"system {data.sysid}" if data.sysid is not None else "no vehicle"
+    fig.suptitle(f"{data.path.name} — {vehicle} — {start:%Y-%m-%d %H:%M:%S} UTC — "
+                 f"{data.duration_s:.1f} s")
+    return fig
+
+
+def _finish(ax, has_data: bool, ncol: int = 3) -> None:
+    ax.grid(True, lw=0.4, alpha=0.5)
+    if has_data:
+        ax.legend(loc="upper right", fontsize=8, ncol=ncol)
+    else:
+        _no_data(ax)
+
+
+def _events(ax, data: DiveData) -> None:
+    """Mode and armed as bands, STATUSTEXTs as ticks with their text."""
+    ax.set_ylim(0, 3)
+    ax.set_yticks([0.5, 1.5, 2.5], ["messages", "armed", "mode"])
+    mt, mv = data.modes.t, data.modes.v
+    if len(mt):
+        ends = np.append(mt[1:], max(data.duration_s, mt[-1]))
+        # Merge runs of equal samples so that each band is one rectangle with one label.
+        change = np.flatnonzero(np.diff(mv[:, 0]) != 0) + 1
+        for a, b in zip(np.r_[0, change], np.r_[change, len(mt)], strict=True):
+            mode = int(mv[a, 0])
+            x0, x1 = mt[a], ends[b - 1]
+            ax.broken_barh([(x0, x1 - x0)], (2.1, 0.8), color=_MODE_COLORS.get(mode, "#dddddd"))
+            if x1 - x0 > 0.04 * max(data.duration_s, 1e-9):
+                ax.text((x0 + x1) / 2, 2.5, MODE_NAMES.get(mode, str(mode)), ha="center",
+                        va="center", fontsize=7, clip_on=True)
+        armed = mv[:, 1] > 0
+        spans = [(t, e - t) for t, e, on in zip(mt, ends, armed, strict=True) if on]
+        ax.broken_barh(spans, (1.1, 0.8), color="#d9534f")
+    for i, s in enumerate(data.texts):
+        color = "red" if s.alarm else "#555555"
+        ax.plot([s.t_s, s.t_s], [0.1, 0.9], color=color, lw=1.0)
+        if i < MAX_LABELS:
+            ax.text(s.t_s, 0.15 + 0.25 * (i % 3), " " + s.text[:40], fontsize=6, color=color,
+                    va="bottom", clip_on=True)
+    if not len(mt) and not data.texts:
+        _no_data(ax)
+    ax.grid(True, axis="x", lw=0.4, alpha=0.5)
+
+
+# ---- the HTML page -------------------------------------------------------------------------
+
+def summary_rows(data: DiveData) -> list[tuple[str, str]]:
+    """The table of the HTML page, (what, value) pairs in words with units."""
+    def fmt_m(x: float) -> str:
+        return "no data" if math.isnan(x) else f"{x:.2f} m"
+
+    start = datetime.datetime.fromtimestamp(data.start_unix_s, datetime.UTC)
+    rows = [("log", str(data.path)), ("start", f"{start:%Y-%m-%d %H:%M:%S} UTC"),
+            ("duration", f"{data.duration_s:.1f} s"), ("records", str(data.records)),
+            ("vehicle", "none found" if data.sysid is None else f"system {data.sysid}"),
+            ("max depth (estimate)", fmt_m(data.max_depth()))]
+    if len(data.depth_truth):
+        rows.append(("max depth (truth)", fmt_m(data.max_depth(truth=True))))
+    for name, s in data.time_in_modes().items():
+        rows.append((f"time {name}" if name == "armed" else f"time in {name}", f"{s:.1f} s"))
+    rows.append(("alarms (WARNING or worse)", str(len(data.alarms))))
+    rows.append(("status messages", str(len(data.texts))))
+    rows.append(("damage", "none" if not data.damage
+                 else "; ".join(str(d) for d in data.damage)))
+    if data.other_sysids:
+        rows.append(("other vehicles in the log", ", ".join(map(str, data.other_sysids))))
+    return rows
+
+
+def render_html(data: DiveData, png: bytes) -> str:
+    """A self-contained page: the figure (PNG as base64), the summary table, the messages."""
+    esc = html.escape
+    table = "\n".join(f"<tr><th>{esc(k)}</th><td>{esc(v)}</td></tr>"
+                      for k, v in summary_rows(data))
+    texts = "\n".join(
+        f"<tr class=\"{'alarm' if s.alarm else ''}\"><td>{s.t_s:.2f}</td>"
+        f"<td>{s.severity}</td><td>{esc(s.text)}</td></tr>" for s in data.texts)
+    image = base64.b64encode(png).decode("ascii")
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8">
+<title>Dive report: {esc(data.path.name)}</title>
+<style>
+body {{ font-family: sans-serif; margin: 1.5em; }}
+table {{ border-collapse: collapse; margin-bottom: 1.5em; }}
+th, td {{ border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }}
+tr.alarm td {{ color: #b00; }}
+img {{ max-width: 100%; }}
+</style></head><body>
+<h1>Dive report: {esc(data.path.name)}</h1>
+<table>
+{table}
+</table>
+<img alt="depth, attitude, motor codes and events over time" src="data:image/png;base64,{image}">
+<h2>Status messages</h2>
+<table><tr><th>t, s</th><th>severity</th><th>text</th></tr>
+{texts}
+</table>
+</body></html>
+"""
+
+
+# ---- the command ---------------------------------------------------------------------------
+
+def write_report(log: str | Path, out: str | Path | None = None, sysid: int | None = None
+                 ) -> tuple[Path, DiveData]:
+    """Extract a tlog and write its report.
+
+    Parameters
+    ----------
+    log : path
+        The tlog.
+    out : path, optional
+        ``.png`` (default: the log's name with ``.png``), ``.svg``, ``.pdf`` or ``.html``.
+    sysid : int, optional
+        The vehicle to report (see :func:`extract`).
+
+    Returns
+    -------
+    (Path, DiveData)
+        What was written, and what it shows.
+
+    Raises
+    ------
+    UserError
+        Missing or empty log, unknown output format, or an output that cannot be written.
+    """
+    log = Path(log)
+    out = Path(out) if out is not None else log.with_suffix(".png")
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        raise UserError(f"cannot write {out}: the name must end in one of {', '.join(FORMATS)}")
+    data = extract(log, sysid)
+    image = render(data, "png" if suffix == ".html" else suffix[1:])
+    try:
+        if suffix == ".html":
+            out.write_text(render_html(data, image), encoding="utf-8")
+        else:
+            out.write_bytes(image)
+    except OSError as e:
+        raise UserError(f"cannot write {out}: {e.strerror}") from None
+    return out, data
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The ``rov report`` options."""
+    p.add_argument("log", metavar="LOG.tlog", help="the tlog of the dive")
+    p.add_argument("-o", "--output", metavar="OUT", default=None,
+                   help="OUT.png (default: LOG.png beside the log), OUT.svg, OUT.pdf, or "
+                        "OUT.html (the picture and a summary table in one file)")
+    p.add_argument("--sysid", type=int, default=None,
+                   help="the vehicle to report when the log has several")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``rov report``: see the module docstring."""
+    out, data = write_report(args.log, args.output, args.sysid)
+    modes = ", ".join(f"{k} {v:.1f} s" for k, v in data.time_in_modes().items() if v >= 0.05)
+    print(f"wrote {out}: {data.duration_s:.1f} s, max depth {data.max_depth():.2f} m, "
+          f"{len(data.alarms)} alarm(s); {modes}")
+    if data.other_sysids:
+        print(f"  the log also has system(s) {', '.join(map(str, data.other_sysids))}; "
+              "--sysid to report one")
+    if data.unknown:
+        print(f"  {data.unknown} records of message ids this dialect does not know, skipped")
+    for d in data.damage:
+        print(f"  tlog damage at {d}")
+    return 0

@@ -1,0 +1,265 @@
+"""``rov report``: the series it extracts from a tlog, the PNG and HTML it writes, bad logs."""
+
+import base64
+import math
+import re
+
+import numpy as np
+import pytest
+
+from rovlink import UserError
+from rovlink.cli import main
+from rovlink.kinematics import quat_from_euler
+from rovlink.lockstep import Lockstep
+from rovlink.offline import report
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink
+from rovlink.tlog import TlogReader, TlogWriter
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+T0 = 1767225600.0  # log stamps start here, s since the epoch
+F32 = 1e-6  # MAVLink floats are float32
+
+
+def depth_of(t):
+    return 0.1 * t
+
+
+def euler_of(t):
+    return (0.05, -0.1, 0.3 + 0.02 * t)
+
+
+def codes_of(k):
+    return [(127 + k + i) % 256 for i in range(5)]
+
+
+def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, truth=True):
+    """A tlog of known signals, 10 Hz, as an autopilot, a board, a GCS and a second vehicle.
+
+    Vehicle 1: depth 0.1·t m, attitude :func:`euler_of`, LQ reference depth 0.5 m, motor codes
+    :func:`codes_of`, MANUAL and disarmed until ``manual_until_s`` then STABILIZE_LQ armed,
+    a NOTICE at 3 s and a CRITICAL at 6 s.  The GCS (system 255) sends a different reference
+    and vehicle 2 a different depth: neither may leak into vehicle 1's report.
+    """
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_AUTOPILOT)
+    board = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_BOARD)
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=COMP_GCS)
+    other = mavlink.MAVLink(None, srcSystem=2, srcComponent=COMP_AUTOPILOT)
+    with TlogWriter(path) as w:
+        for k in range(int(duration_s * 10) + 1):
+            t = k / 10
+            stamp = T0 + t
+            armed = t >= manual_until_s
+            if k % 10 == 0 and vehicle:
+                mode = mavlink.ROV_MODE_STABILIZE_LQ if armed else mavlink.ROV_MODE_MANUAL
+                base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+                    mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+                w.write(ap.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
+                                            mavlink.MAV_AUTOPILOT_GENERIC, base, mode,
+                                            mavlink.MAV_STATE_ACTIVE).pack(ap), stamp)
+                w.write(board.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                               mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                               mavlink.MAV_STATE_ACTIVE).pack(board), stamp)
+                w.write(gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID,
+                                             0, 0, mavlink.MAV_STATE_ACTIVE).pack(gcs), stamp)
+                w.write(gcs.rov_lq_ref_encode(1, 1, 0, 0, 9.0, 0, 0, 0, 0).pack(gcs), stamp)
+            if vehicle:
+                q = list(quat_from_euler(*euler_of(t)))
+                w.write(ap.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_ESTIMATE, q,
+                                            [0, 0, 0], [math.nan, math.nan, depth_of(t)],
+                                            [0, 0, 0.1], [0, 0, 0]).pack(ap), stamp)
+                w.write(ap.rov_motor_command_encode(k, codes_of(k), 7, 0).pack(ap), stamp)
+                w.write(other.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_ESTIMATE,
+                                               [1, 0, 0, 0], [0, 0, 0], [0, 0, 5.0], [0, 0, 0],
+                                               [0, 0, 0]).pack(other), stamp)
+            if truth:
+                q = list(quat_from_euler(0.0, 0.0, 0.3 + 0.02 * t))
+                w.write(board.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_TRUTH, q,
+                                               [0, 0, 0], [0, 0, depth_of(t) + 0.01],
+                                               [0, 0, 0], [0, 0, 0]).pack(board), stamp)
+            if k % 5 == 0 and vehicle:
+                w.write(ap.rov_lq_ref_encode(255, 0, math.nan, math.nan, 0.5, 0.0, 0.3, 0,
+                                             0).pack(ap), stamp)
+            if k == 30 and vehicle:
+                w.write(ap.statustext_encode(mavlink.MAV_SEVERITY_NOTICE,
+                                             b"mode STABILIZE_LQ").pack(ap), stamp)
+            if k == 60 and vehicle:
+                w.write(ap.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
+                                             b"LEAK: surfacing").pack(ap), stamp)
+    return path
+
+
+@pytest.fixture(scope="module")
+def known(tmp_path_factory):
+    return write_known_dive(tmp_path_factory.mktemp("report") / "known.tlog")
+
+
+@pytest.fixture(scope="module")
+def dive(tmp_path_factory):
+    """A 3 s lockstep dive (armed in STABILIZE_LQ at 1 s) and what its GCS received."""
+    path = tmp_path_factory.mktemp("report") / "dive.tlog"
+    loop = Lockstep(gcs_log=True, tlog=path)
+    loop.run(1)
+    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.run(2)
+    loop.close()
+    return path, loop.received
+
+
+def test_extracts_the_known_signals_of_vehicle_1(known):
+    d = report.extract(known)
+    t = np.arange(101) / 10
+    assert d.sysid == 1 and d.other_sysids == [2]
+    assert d.duration_s == pytest.approx(10.0, abs=1e-5)
+    np.testing.assert_allclose(d.depth.t, t, atol=1e-5)
+    np.testing.assert_allclose(d.depth.v, depth_of(t), atol=F32)
+    np.testing.assert_allclose(d.attitude.v, [euler_of(x) for x in t], atol=1e-5)
+    np.testing.assert_allclose(d.depth_truth.v, depth_of(t) + 0.01, atol=F32)
+    np.testing.assert_allclose(d.attitude_truth.v[:, 2], 0.3 + 0.02 * t, atol=1e-5)
+    np.testing.assert_allclose(d.ref.v[:, 0], 0.5)  # the vehicle's, not the GCS's 9 m
+    assert d.ref.source == "ROV_LQ_REF" and len(d.ref) == 21
+    np.testing.assert_array_equal(d.motors.v, [codes_of(k) for k in range(101)])
+    assert [(s.t_s, s.text, s.alarm) for s in d.texts] == [
+        (pytest.approx(3.0, abs=1e-5), "mode STABILIZE_LQ", False),
+        (pytest.approx(6.0, abs=1e-5), "LEAK: surfacing", True)]
+    assert d.max_depth() == pytest.approx(1.0, abs=F32)
+    assert d.max_depth(truth=True) == pytest.approx(1.01, abs=F32)
+
+
+def test_time_in_each_mode_comes_from_the_vehicles_heartbeats(known):
+    modes = report.extract(known).time_in_modes()
+    assert modes == {"MANUAL": pytest.approx(3.0, abs=1e-5),
+                     "STABILIZE_LQ": pytest.approx(7.0, abs=1e-5),
+                     "armed": pytest.approx(7.0, abs=1e-5)}  # the board's heartbeat is no mode
+
+
+def test_sysid_picks_the_other_vehicle(known):
+    d = report.extract(known, sysid=2)
+    np.testing.assert_allclose(d.depth.v, 5.0)
+    assert d.other_sysids == [1] and not d.texts
+    with pytest.raises(UserError, match="no system 7"):
+        report.extract(known, sysid=7)
+
+
+def test_depth_is_what_the_autopilot_sent_the_gcs(dive):
+    path, received = dive
+    d = report.extract(path)
+    sent = [m for m in received if m.get_type() == "ROV_STATE"]
+    assert len(sent) > 100
+    np.testing.assert_array_equal(d.depth.v, [m.pos_ned[2] for m in sent])
+    truth = [m for _, m in TlogReader(path)
+             if m.get_type() == "ROV_STATE" and m.source == mavlink.ROV_STATE_TRUTH]
+    np.testing.assert_array_equal(d.depth_truth.v, [m.pos_ned[2] for m in truth])
+    # The estimate and the truth agree to a few cm on a vehicle that holds its depth.
+    assert abs(np.median(d.depth.v[len(d.depth) // 2 :]) - np.median(d.depth_truth.v)) < 0.05
+    modes = d.time_in_modes()
+    assert modes["STABILIZE_LQ"] == pytest.approx(2.0, abs=0.05)
+    assert modes["armed"] == pytest.approx(2.0, abs=0.05)
+    assert [s.text for s in d.texts] == ["mode STABILIZE_LQ"]
+
+
+def test_rov_report_writes_a_png_beside_the_log(dive, capsys):
+    path, _ = dive
+    assert main(["report", str(path)]) == 0
+    png = path.with_suffix(".png")
+    data = png.read_bytes()
+    assert data[:8] == PNG_SIGNATURE and len(data) > 30_000
+    width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    assert (width, height) == (1100, 1400)
+    out = capsys.readouterr().out
+    assert f"wrote {png}" in out and "STABILIZE_LQ" in out
+
+
+def test_html_embeds_the_picture_and_the_summary(known, tmp_path):
+    out, _ = report.write_report(known, tmp_path / "known.html")
+    page = out.read_text()
+    image = re.search(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', page)
+    assert image and base64.b64decode(image.group(1))[:8] == PNG_SIGNATURE
+    cells = dict(re.findall(r"<tr><th>(.*?)</th><td>(.*?)</td></tr>", page))
+    assert cells["duration"] == "10.0 s"
+    assert cells["max depth (estimate)"] == "1.00 m"
+    assert cells["time in MANUAL"] == "3.0 s" and cells["time in STABILIZE_LQ"] == "7.0 s"
+    assert cells["alarms (WARNING or worse)"] == "1"
+    assert cells["damage"] == "none"
+    assert "LEAK: surfacing" in page
+
+
+def panels_without_data(fig) -> list[int]:
+    """Indices of the panels (0 depth … 5 events) that say "no data"."""
+    return [i for i, ax in enumerate(fig.axes) if any(t.get_text() == "no data"
+                                                      for t in ax.texts)]
+
+
+def test_missing_messages_leave_panels_saying_no_data(tmp_path):
+    log = write_known_dive(tmp_path / "truth_only.tlog", vehicle=False)
+    d = report.extract(log)
+    assert len(d.depth) == 0 and len(d.motors) == 0 and len(d.depth_truth) == 101
+    assert panels_without_data(report.figure(d)) == [4, 5]  # motors, events; truth drawn
+    assert d.time_in_modes() == {"unknown": pytest.approx(10.0, abs=1e-5)}
+    assert math.isnan(d.max_depth())
+
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=COMP_GCS)
+    only_gcs = tmp_path / "only_gcs.tlog"
+    with TlogWriter(only_gcs) as w:
+        for k in range(3):
+            w.write(gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0,
+                                         0, mavlink.MAV_STATE_ACTIVE).pack(gcs), T0 + k)
+    d = report.extract(only_gcs)
+    assert d.sysid is None and d.records == 3
+    assert panels_without_data(report.figure(d)) == [0, 1, 2, 3, 4, 5]
+
+
+def test_fallbacks_servo_output_and_vfr_hud(tmp_path):
+    ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_AUTOPILOT)
+    log = tmp_path / "stock.tlog"
+    with TlogWriter(log) as w:
+        for k in range(20):
+            w.write(ap.vfr_hud_encode(0, 0, 0, 0, -0.05 * k, 0).pack(ap), T0 + k / 10)
+            w.write(ap.attitude_encode(k, 0.1, 0.2, 0.3, 0, 0, 0).pack(ap), T0 + k / 10)
+            w.write(ap.servo_output_raw_encode(k, 0, 1100, 1500, 1900, 1500, 1500, 0, 0,
+                                               0).pack(ap), T0 + k / 10)
+    d = report.extract(log)
+    assert d.depth.source == "VFR_HUD" and d.motors.source == "SERVO_OUTPUT_RAW"
+    np.testing.assert_allclose(d.depth.v, 0.05 * np.arange(20), atol=F32)
+    np.testing.assert_allclose(d.attitude.v, [[0.1, 0.2, 0.3]] * 20, atol=F32)
+    np.testing.assert_array_equal(d.motors.v[0], [0, 127, 255, 127, 127])
+
+
+def test_damaged_log_still_makes_a_report_and_says_where(known, tmp_path, capsys):
+    records, offsets, offset = [], [], 0
+    for _, m in TlogReader(known):
+        records.append(bytes(m.get_msgbuf()))
+        offsets.append(offset)
+        offset += 8 + len(records[-1])
+    k = next(i for i in range(len(records) // 2, len(records)) if len(records[i]) > 24)
+    data = bytearray(known.read_bytes())
+    data[offsets[k] + 18 : offsets[k] + 24] = b"\xaa" * 6  # in the payload: bad CRC
+    data = data[:-5]  # and the last record cut short
+    bad = tmp_path / "damaged.tlog"
+    bad.write_bytes(bytes(data))
+    out_html = tmp_path / "damaged.html"
+    assert main(["report", str(bad), "-o", str(out_html)]) == 0
+    out = capsys.readouterr().out
+    assert f"byte {offsets[k]}:" in out and f"byte {offsets[-1]}:" in out, out
+    page = out_html.read_text()
+    assert f"byte {offsets[k]}:" in page
+    d = report.extract(bad)
+    assert len(d.depth) >= 99 and d.texts  # the rest of the dive is all there
+
+
+@pytest.mark.parametrize("make, words", [
+    (None, "no such file"),
+    (b"", "no valid MAVLink record"),
+    (bytes(range(256)) * 40, "no valid MAVLink record"),
+])
+def test_bad_logs_are_one_line_and_exit_2(tmp_path, capsys, make, words):
+    log = tmp_path / "bad.tlog"
+    if make is not None:
+        log.write_bytes(make)
+    assert main(["report", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and words in err and "Traceback" not in err, err
+
+
+def test_unknown_output_format_is_refused(known, tmp_path, capsys):
+    assert main(["report", str(known), "-o", str(tmp_path / "dive.docx")]) == 2
+    assert "must end in one of" in capsys.readouterr().err
