@@ -11,6 +11,8 @@ perturbed by up to ±20 %, suffix ``_perturbed``):
                     ArduSub's autotest uses);
 - ``current``       holding 2 m in a 0.2 m/s current (north, along the hull).
 
+Each run starts still: a level calibration (2 s), 1 s more, then arm and go.
+
 Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
 
 - ``rise_s``        10 % → 90 % of a step (nan for the hold manoeuvres);
@@ -73,7 +75,10 @@ def fly(controller: str, m: Manoeuvre, perturb: float) -> dict[str, np.ndarray]:
     """Run one manoeuvre; return time, the signal (truth), its reference and the peak codes."""
     loop = Lockstep(gcs_log=False, seed=3, perturb=perturb, current_ned=m.current,
                     start_pos_ned=(0.0, 0.0, m.start_depth))
-    loop.run(2.0)  # the estimator settles on the surface or at depth
+    # Still and upright at the start: the level calibration an operator does before a dive
+    # (QGC's "level horizon"), then the estimator settles on the surface or at depth.
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
     loop.arm_now(MODES[controller])
     refs = loop.ap.refi.refs
     refs.yaw = 0.0

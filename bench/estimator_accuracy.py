@@ -66,6 +66,7 @@ from estimator.calibration import fit_hard_iron  # noqa: E402
 from rovlink.endpoint import Endpoint  # noqa: E402
 from rovlink.kinematics import euler_from_quat, quat_mul  # noqa: E402
 from rovlink.links import MemoryTransport  # noqa: E402
+from rovlink.model import SurgeThrust  # noqa: E402
 from rovlink.params import ParamRegistry  # noqa: E402
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD  # noqa: E402
 from rovlink.vehicle import Vehicle  # noqa: E402
@@ -212,7 +213,8 @@ def generate(duration_s: float = DURATION_S, seed: int = SEED, segments=None, fa
     pilot = TruthPilot()
     plan = plan_from(segments)
     n = int(round(duration_s * sim.config.loop_hz))
-    cols = {k: [] for k in ("t", "acc", "gyr", "mag", "prs", "q", "depth", "nu", "amps")}
+    cols = {k: [] for k in ("t", "acc", "gyr", "mag", "prs", "q", "depth", "nu", "amps",
+                            "codes", "bus_v")}
     faults.sort()
     seq = 0
     for k in range(n):
@@ -224,6 +226,8 @@ def generate(duration_s: float = DURATION_S, seed: int = SEED, segments=None, fa
         if yaw_rate_deg_s:
             ref["yaw"] += math.radians(yaw_rate_deg_s * t)
         codes = pilot.codes(sim.truth(), ref, sim.battery.bus_volts)
+        cols["codes"].append(codes)
+        cols["bus_v"].append(sim.battery.bus_volts)
         seq = (seq + 1) & 0xFFFF
         pilot_ep.send(pilot_ep.mav.rov_motor_command_encode(seq, codes, 0b111, 0))
         sim.step()
@@ -265,16 +269,25 @@ def calibrate_hard_iron(params: ParamRegistry, seed: int = SEED) -> tuple[float,
     return tuple(float(v) for v in fit.hard_iron_uT)
 
 
-def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True):
-    """Our EKF on the counts, frame by frame; returns (quaternions, depths, first attitude)."""
+def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
+            use_thrust: bool = True):
+    """Our EKF on the counts, frame by frame; returns (quaternions, depths, first attitude).
+
+    With ``use_thrust`` the EKF also gets the surge force of the motor codes sent, as the
+    autopilot gives it (:class:`rovlink.model.SurgeThrust`, from the commanded codes and the
+    bus voltage — the autopilot measures the packs).
+    """
     ekf = AttitudeDepthEKF(params)
     n = len(data["t"])
     quats = np.empty((n, 4))
     depth = np.empty(n)
     t, acc, gyr = data["t"].tolist(), data["acc"].tolist(), data["gyr"].tolist()
     mag, prs = data["mag"].tolist(), data["prs"].tolist()
+    codes, bus_v = data["codes"].astype(int).tolist(), data["bus_v"].tolist()
+    thrust = SurgeThrust(_VEHICLE)
     for k in range(n):
-        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k] if use_pressure else None)
+        x = thrust.update(codes[k], bus_v[k], 0.01) if use_thrust else None
+        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k] if use_pressure else None, x)
         quats[k] = ekf.quat_nb
         depth[k] = ekf.depth_m
         if k == 0:
@@ -345,6 +358,8 @@ def main(argv=None) -> int:
 
     if args.verbose:
         q_np, _, _, _ = run_ekf(data, params, use_pressure=False)
+        _, depth_nt, _, _ = run_ekf(data, params, use_thrust=False)
+        print(f"ekf_no_thrust_depth_rms_m={rms(depth_nt - data['depth']):.4f}")
         for angle, value in zip(("roll", "pitch", "yaw"),
                                 rms(euler_errors_deg(q_np, data["q"])), strict=True):
             print(f"ekf_no_pressure_{angle}_rms_deg={value:.3f}")

@@ -13,7 +13,8 @@ the DOF are served in priority order, each taking what the higher ones left:
 3. sway Y;
 4. surge X.
 
-Within a level the demand keeps its direction (it is scaled, never clipped motor by motor), so a
+When the whole demand fits (the usual case) it is served as it is, ũ = C_u⁻¹ τ.  Within a
+level the demand keeps its direction (it is scaled, never clipped motor by motor), so a
 saturated depth-and-pitch demand still pushes in the right combination.  A level that does not
 fit at all gets the largest fraction that does.
 """
@@ -52,14 +53,19 @@ class Allocator:
         n = len(inv)
         # Per priority level, the columns of C_u^-1 it uses: u~ = sum_j col_j tau_j.
         self._levels = [[(j, [inv[i][j] for i in range(n)]) for j in dofs] for dofs in PRIORITY]
+        self._rows = inv
         self._n = n
         self.saturated = False  #: whether the last allocation had to scale a level down
 
     def u_tilde(self, tau, v_bus: float) -> list[float]:
         """ũ = u|u| per motor for ``tau``, within ±v_bus², V² (see the module docstring)."""
         limit = v_bus * v_bus
-        total = [0.0] * self._n
         self.saturated = False
+        t0, t1, t2, t3, t4 = tau
+        total = [a * t0 + b * t1 + c * t2 + d * t3 + e * t4 for a, b, c, d, e in self._rows]
+        if all(-limit <= x <= limit for x in total):
+            return total
+        total = [0.0] * self._n
         for level in self._levels:
             part = [0.0] * self._n
             for j, column in level:

@@ -40,7 +40,8 @@ class EkfConfig:
     accy_nse: float  #: m/s²
     acc_turn_k: float  #: m (extra x noise = k r²)
     sway_xp: float  #: m
-    surge_sd: float  #: m/s²
+    surge_sd: float  #: m/s², without the thrust
+    surge_res_sd: float  #: m/s², what the surge equation misses, with the thrust
     surge_tau: float  #: s
     surge_rw: float  #: m/s/√s
     surge_leak: float  #: s (0: none)
@@ -93,6 +94,7 @@ class EkfConfig:
             acc_turn_k=p["EKF_ACC_TURN_K"],
             sway_xp=p["EKF_SWAY_XP"],
             surge_sd=p["EKF_SURGE_SD"],
+            surge_res_sd=p["EKF_SURGE_RES_SD"],
             surge_tau=p["EKF_SURGE_TAU"],
             surge_rw=p["EKF_SURGE_RW"],
             surge_leak=p["EKF_SURGE_LEAK"],

@@ -28,12 +28,17 @@ u and a_x are what the accelerometer must not read as tilt.
 - *Accelerometer x, y* are the gravity reference with the modelled motion taken out:
   f_x = −g R₃₁ + b_ax + a_x + x_p r² (surge acceleration, and the sideslip coupling −r v with
   v ≈ −x_p r) and f_y = −g R₃₂ + b_ay + r u (centripetal). f_z drives the depth channel.
-- *Singer surge model*: ȧ_x = −a_x/τ + w, u̇ = a_x − u/τ_leak. The forward acceleration is
-  not read as pitch because the pitch is also measured, free of acceleration, by the two
-  pressure ports. The weak leak (``EKF_SURGE_LEAK``) keeps u from wandering at low speed, where
-  neither the accelerometer nor the dynamic pressure pins it. For the first 3 s after
-  alignment (levelling at rest, as an INS does) and whenever no pressure port is fused the
-  surge states are held at zero, which leaves the plain gravity-reference AHRS.
+- *Surge model*: when the autopilot gives the thrusters' surge force X (it knows its motor
+  codes), u̇ = (X + X_u u + X_|u|u |u| u)/(m − X_u̇) + a_x, the vehicle's own surge equation,
+  and a_x is the Singer residual ȧ_x = −a_x/τ + w of SPEC (6.3) for what the model misses
+  (currents, a perturbed vehicle): the speed, and with it the dynamic pressure the ports read,
+  follows from the thrust. Without X: u̇ = a_x − u/τ_leak, a_x the whole acceleration, and the
+  weak leak (``EKF_SURGE_LEAK``) keeps u from wandering at low speed, where neither the
+  accelerometer nor the dynamic pressure pins it. The forward acceleration is not read as
+  pitch because the pitch is also measured, free of acceleration, by the two pressure ports.
+  For the first 3 s after alignment (levelling at rest, as an INS does) and whenever no
+  pressure port is fused the surge states are held at zero, which leaves the plain
+  gravity-reference AHRS.
 - *Depth*: ḋ, d̈ = (R (f − b_a))_z + g, the vertical channel of an INS. While the accelerometer
   is gated its last good sample drives it, with the variance grown as for 2 m/s² unknown.
 - *Pressure* at each port i (SPEC (6.4)–(6.6), in 3-D): p_i = p_atm + ρg (d + R₃·r_i)
@@ -207,6 +212,8 @@ class Health:
         The p_atm in use, Pa.
     p_atm_calibrated : bool
         Whether a surface calibration set it.
+    level_calibrated : bool
+        Whether a level calibration set ``EKF_ACC_BY``.
     aligned : bool
         Whether the filter has an attitude yet.
     """
@@ -226,6 +233,7 @@ class Health:
     last_reset_reason: str = ""
     p_atm_pa: float = math.nan
     p_atm_calibrated: bool = False
+    level_calibrated: bool = False
     aligned: bool = False
 
     @property
@@ -306,7 +314,10 @@ class AttitudeDepthEKF:
         accelerometer and magnetometer samples (tilt from gravity, heading from the
         tilt-compensated field).
     g : float, optional
-        Gravity, m/s²; default from ``rovlink/vehicle.toml``.
+        Gravity, m/s²; default from the vehicle.
+    vehicle : rovlink.vehicle.Vehicle, optional
+        For g and the surge equation used when the thrust is given (mass, X_u̇, X_u,
+        X_|u|u); default ``rovlink/vehicle.toml``.
 
     Notes
     -----
@@ -327,11 +338,23 @@ class AttitudeDepthEKF:
     """
 
     def __init__(self, params: ParamRegistry | None = None, q0=None,
-                 g: float | None = None) -> None:
+                 g: float | None = None, vehicle=None) -> None:
         self.params = params if params is not None else ParamRegistry()
+        vehicle = vehicle if vehicle is not None else _vehicle()
         if g is None:
-            g = _vehicle_gravity()
+            g = vehicle.g if vehicle is not None else G_DEFAULT
         self.g = float(g)
+        # The surge model u̇ = (X + X_u u + X_|u|u |u| u)/(m − X_u̇) for when the thrust is known.
+        if vehicle is not None:
+            self._surge_m = float(vehicle.m - vehicle.added_mass[0])
+            self._surge_xu = float(vehicle.linear_damping[0])
+            self._surge_xuu = float(vehicle.quadratic_damping[0])
+        else:
+            self._surge_m, self._surge_xu, self._surge_xuu = 1.0, 0.0, 0.0
+        self._thrust_x = None  # this frame's surge force, N, or None if unknown
+        self._thrust_known = False
+        self._a_m = 0.0  # the model's surge acceleration this frame, m/s²
+        self._da_m = 0.0  # its derivative by u, 1/s
         self.health = Health()
         self._q0 = None if q0 is None else _unit_quat(q0)
         self._load_config()
@@ -349,6 +372,7 @@ class AttitudeDepthEKF:
         self._dx_used = False
         self._S2 = np.zeros((2, 2))  # S⁻¹ of a two-row update
         self._v = (0.0, 0.0, 1.0)
+        self._level = None  # [remaining samples, sum x, sum y, count] of a level calibration
         self._reset_state()
 
     # ---- configuration ---------------------------------------------------------------------
@@ -427,11 +451,67 @@ class AttitudeDepthEKF:
 
     @property
     def calibrating(self) -> bool:
-        """Whether a surface calibration is collecting samples."""
-        return self._calib is not None
+        """Whether a surface or level calibration is collecting samples."""
+        return self._calib is not None or self._level is not None
+
+    def calibrate_level(self, n_samples: int = 200) -> None:
+        """Define "level" from the next ``n_samples`` accelerometer samples (vehicle at rest).
+
+        The "level horizon" calibration of ArduSub and QGroundControl, for the one axis this
+        vehicle needs it on. A torpedo cannot roll on purpose, so nothing in flight tells an
+        accelerometer y bias from a roll angle, and at Linköping's 72° inclination a roll error
+        becomes a heading error tan(72°) ≈ 3 times larger. With the vehicle still and upright,
+        the mean specific force along body y must be zero, so what the accelerometer reads
+        there — its bias, or the board mounted a little crooked — is added to ``EKF_ACC_BY``,
+        and roll restarts from level. Pitch is left alone: the two pressure ports measure it
+        without the accelerometer, so the filter learns the x bias in the water, and a vehicle
+        trimmed a little nose-down would be taught a wrong x bias by "level".
+
+        Samples that are not at rest (| ‖f‖ − g | > ε_a) are skipped.
+
+        Parameters
+        ----------
+        n_samples : int
+            Samples to average (at 100 Hz, 200 samples = 2 s).
+        """
+        if n_samples <= 0:
+            raise ValueError("calibrate_level: n_samples must be positive")
+        self._level = [int(n_samples), 0.0, 0.0, 0]
+
+    def _level_sample(self, acc) -> None:
+        """Add one at-rest sample; at the last, set the biases and level the attitude."""
+        lv = self._level
+        lv[1] += acc[0]
+        lv[2] += acc[1]
+        lv[3] += 1
+        lv[0] -= 1
+        if lv[0] > 0:
+            return
+        self._level = None
+        p = self.params
+        try:
+            p.set("EKF_ACC_BY", p["EKF_ACC_BY"] + lv[2] / lv[3] / p["EKF_ACC_SY"])
+        except ValueError as e:  # ParamError: beyond the range; the old values stay
+            self.health.last_reset_reason = f"level calibration refused: {e}"
+            return
+        self.health.level_calibrated = True
+        self._load_config()
+        # Upright now, by definition: restart roll and the y bias from there (the old estimates
+        # held the bias as a roll angle); pitch, heading and the other biases stay.
+        qw, qx, qy, qz = self._q
+        self._q = list(_quat_from_euler(
+            0.0, math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qx * qz)))),
+            math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))))
+        self._ba[1] = 0.0
+        P, P0 = self._P, self._initial_covariance()
+        for i in (0, 7):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = P0[i, i]
+        return
 
     def step_counts(self, t_s: float, acc_counts, gyro_counts, mag_counts,
-                    pressure_counts=None) -> bool:
+                    pressure_counts=None, surge_force_N: float | None = None) -> bool:
         """One board frame in raw counts.
 
         Parameters
@@ -442,6 +522,8 @@ class AttitudeDepthEKF:
             ``RAW_IMU`` xacc..zacc, xgyro..zgyro, xmag..zmag.
         pressure_counts : sequence of 2 int, optional
             ``ROV_BOARD_ANALOG.pressure`` (ADC counts of the aft and bow ports).
+        surge_force_N : float, optional
+            The thrusters' surge force, N (see :meth:`step`).
 
         Returns
         -------
@@ -458,10 +540,10 @@ class AttitudeDepthEKF:
                 if p != p:  # a channel at an ADC rail: an open wire or a saturated sensor
                     self.health.pressure.invalid += 1
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts), cv.mag(mag_counts),
-                         press)
+                         press, surge_force_N)
 
     def step(self, t_s: float, acc_m_s2=None, gyro_rad_s=None, mag_uT=None,
-             pressure_pa=None) -> bool:
+             pressure_pa=None, surge_force_N: float | None = None) -> bool:
         """One frame of SI samples: predict to ``t_s``, then fuse what is valid.
 
         Parameters
@@ -477,6 +559,11 @@ class AttitudeDepthEKF:
         pressure_pa : float or sequence of float, optional
             Absolute pressure, Pa: per port (aft, bow), or one value for the first port
             enabled in ``EKF_PRESS_USE``. NaN marks a missing port.
+        surge_force_N : float, optional
+            The surge force the thrusters give now, N (the autopilot knows it from its motor
+            codes: :class:`rovlink.model.SurgeThrust`). With it the surge speed follows the
+            vehicle's own surge equation instead of a random walk with a leak, which pins the
+            dynamic pressure ½ρu² the ports read.
 
         Returns
         -------
@@ -499,6 +586,11 @@ class AttitudeDepthEKF:
         if mag is None and mag_uT is not None:
             h.mag.invalid += 1
         press = self._valid_pressure(pressure_pa)
+        self._thrust_x = (surge_force_N if surge_force_N is not None
+                          and math.isfinite(surge_force_N) else None)
+        if (self._thrust_x is not None) != self._thrust_known:
+            self._thrust_known = not self._thrust_known
+            self._q_dt = -1.0  # the Singer noise differs: rebuild Q
         h.frames += 1
         if self._aligned and not math.isfinite(self._q[0] + self._u + self._vd + self._ax
                                                 + self._bg[0] + self._ba[0]):
@@ -530,6 +622,8 @@ class AttitudeDepthEKF:
                 h.acc.reject("norm")
                 acc = None
                 acc_gated = True
+            elif self._level is not None:
+                self._level_sample(acc)
         if mag is not None:
             mx, my, mz = mag
             if abs(math.sqrt(mx * mx + my * my + mz * mz) - self.cfg.mag_b) > self.cfg.eps_m:
@@ -676,7 +770,8 @@ class AttitudeDepthEKF:
         Q[6, 6] = Q[7, 7] = Q[8, 8] = aq
         phi = math.exp(-dt / c.surge_tau)
         if self._surge_aided:
-            Q[AX, AX] = c.surge_sd ** 2 * (1.0 - phi * phi)
+            sd = c.surge_res_sd if self._thrust_known else c.surge_sd
+            Q[AX, AX] = sd ** 2 * (1.0 - phi * phi)
             Q[U, U] = c.surge_rw ** 2 * dt
         # else: without pressure the surge states are held at zero (see _set_surge_aided).
         # Depth and depth rate driven by a piecewise-constant white vertical acceleration.
@@ -771,9 +866,22 @@ class AttitudeDepthEKF:
         if self._depth_known:
             self._d += self._vd * dt + 0.5 * a_down * dt * dt
         self._vd += a_down * dt
-        self._u = self._u * self._phi_u + self._ax * dt
-        self._ax *= self._phi_ax
         F = self._F
+        X = self._thrust_x
+        if X is not None and self._surge_aided:
+            # The vehicle's surge equation drives u; a_x is what the model misses (Singer).
+            u = self._u
+            au = u if u > 0.0 else -u
+            m = self._surge_m
+            self._a_m = (X + self._surge_xu * u + self._surge_xuu * au * u) / m
+            self._da_m = (self._surge_xu + 2.0 * self._surge_xuu * au) / m
+            self._u = u + (self._a_m + self._ax) * dt
+            F[U, U] = 1.0 + self._da_m * dt
+        else:
+            self._a_m = self._da_m = 0.0
+            self._u = self._u * self._phi_u + self._ax * dt
+            F[U, U] = self._phi_u
+        self._ax *= self._phi_ax
         wdt = (wx * dt, wy * dt, wz * dt)
         # dδθ/dt = −ω×δθ − δb_g
         F[0, 1], F[0, 2] = wdt[2], -wdt[1]
@@ -906,7 +1014,7 @@ class AttitudeDepthEKF:
         u = self._u
         xp = c.sway_xp
         ba = self._ba
-        yx = fx - (-g * v0 + ba[0] + self._ax + xp * r * r)
+        yx = fx - (-g * v0 + ba[0] + self._ax + self._a_m + xp * r * r)
         yy = fy - (-g * v1 + ba[1] + r * u)
         H = self._H2
         H[:] = 0.0
@@ -914,6 +1022,7 @@ class AttitudeDepthEKF:
         H[0, 5] = -2.0 * xp * r
         H[0, 6] = 1.0
         H[0, AX] = 1.0
+        H[0, U] = self._da_m  # the modelled drag acceleration depends on u
         H[1, 0], H[1, 2] = -g * v2, g * v0
         H[1, 5] = -u
         H[1, 7] = 1.0
@@ -1243,10 +1352,11 @@ def _rotation(q) -> tuple[tuple[float, float, float], ...]:
             (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)))
 
 
-def _vehicle_gravity() -> float:
+def _vehicle():
+    """The packaged vehicle description, or None if it cannot be read."""
     try:
         from rovlink.vehicle import Vehicle
 
-        return float(Vehicle.load().g)
+        return Vehicle.load()
     except Exception:  # a missing or broken vehicle file must not stop the estimator
-        return G_DEFAULT
+        return None

@@ -40,8 +40,9 @@ from estimator.ekf import AttitudeDepthEKF
 from rovlink.endpoint import Endpoint
 from rovlink.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
 from rovlink.heartbeat import LinkMonitor
+from rovlink.model import SurgeThrust
 from rovlink.params import ParamRegistry, ParamServer
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.reference import (
     MANUAL,
     MODE_NAMES,
@@ -89,10 +90,12 @@ class BoardEstimator:
         """The EKF's health counters (:class:`estimator.ekf.Health`)."""
         return self.ekf.health
 
-    def step(self, t_s, acc, gyro, mag, pressure, battery, leak) -> BoardFrame:
-        """Step the EKF on one frame of counts; convert the analog channels."""
+    def step(self, t_s, acc, gyro, mag, pressure, battery, leak,
+             surge_force_N: float | None = None) -> BoardFrame:
+        """Step the EKF on one frame of counts (and the thrusters' surge force, N, if known);
+        convert the analog channels."""
         p, ekf = self.params, self.ekf
-        ekf.step_counts(t_s, acc, gyro, mag, pressure)
+        ekf.step_counts(t_s, acc, gyro, mag, pressure, surge_force_N)
         e = ekf.estimate()
         volts_per_count = p["ADC_VREF"] / 1023.0
         packs = [c * volts_per_count * p["BATT_DIVIDER"] for c in battery]
@@ -165,6 +168,9 @@ class Autopilot:
         self._last_dt = 0.01
         self._status_due = True
         self._hb_second = -1
+        self._calibrating = False
+        self.surge_thrust = SurgeThrust(self.vehicle)  #: the estimator's known surge force
+        self._sent_codes = [MOTOR_STOP_CODE] * 5  #: codes last sent, a stop where relays are off
         self._stream_encoders = self._bind_stream_encoders()
 
     # ---- links -------------------------------------------------------------------------
@@ -223,14 +229,22 @@ class Autopilot:
         pressure = list(analog.pressure) if analog is not None else [0, 0]
         battery = list(analog.battery) if analog is not None else [0] * 6
         leak = analog.leak if analog is not None else 0
+        # The surge force of what we commanded last frame, which drove the motors until now.
+        v_bus = self.frame.estimate.v_bus if self.frame is not None else self.vehicle.v_bus
+        surge_N = self.surge_thrust.update(self._sent_codes, v_bus if v_bus == v_bus else
+                                           self.vehicle.v_bus, dt)
         self.frame = self.estimator.step(
             t_s, (imu.xacc, imu.yacc, imu.zacc), (imu.xgyro, imu.ygyro, imu.zgyro),
-            (imu.xmag, imu.ymag, imu.zmag), pressure, battery, leak)
+            (imu.xmag, imu.ymag, imu.zmag), pressure, battery, leak, surge_N)
         self.est = self.frame.estimate
         self._failsafes()
+        if self._calibrating:
+            self._check_calibration()
         self.out = self._control(dt)
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         relays = self.relays if self.armed else 0
+        self._sent_codes = [c if relays >> r & 1 else MOTOR_STOP_CODE
+                            for c, r in zip(codes, MOTOR_RELAY, strict=True)]
         self._seq = (self._seq + 1) & 0xFFFF
         self.board.send(self.board.mav.rov_motor_command_encode(self._seq, codes, relays,
                                                                 self.lamps))
@@ -331,6 +345,8 @@ class Autopilot:
                 return DENIED, "arming refused: estimator unhealthy"
             if self.frame.leak:
                 return DENIED, "arming refused: leak"
+            if self._calibrating:
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "arming refused: calibrating"
         self.armed = True
         self.dec.reset(self.est)
         self.lq.reset()
@@ -396,6 +412,8 @@ class Autopilot:
             self._ack(cmd, ACCEPTED, "")
         elif cmd == mavlink.MAV_CMD_DO_SET_RELAY:
             self._relay(cmd, p1, p2)
+        elif cmd == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION:
+            self._ack(cmd, *self._calibration(msg))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             ok = self.schedule.set_interval(int(p1), p2)
             self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,
@@ -420,6 +438,34 @@ class Autopilot:
             return DENIED, "mode refused: estimator unhealthy"
         self.set_mode(mode, reason="by GCS")
         return ACCEPTED, ""
+
+    def _calibration(self, msg) -> tuple[int, str]:
+        """MAV_CMD_PREFLIGHT_CALIBRATION: param5 = 2 levels (QGC's "level horizon"), param3 = 1
+        calibrates p_atm (the "pressure" calibration); both only while disarmed and at rest."""
+        level, pressure = msg.param5 == 2, msg.param3 == 1
+        others = (msg.param1, msg.param2, msg.param4, msg.param6, msg.param7)
+        if not (level or pressure) or any(others) or msg.param5 not in (0, 2) or \
+                msg.param3 not in (0, 1):
+            return UNSUPPORTED, "calibration: only level (param5=2) and pressure (param3=1)"
+        if self.armed:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "calibration: disarm first"
+        ekf, frames_per_s = self.estimator.ekf, max(1, round(1.0 / self._last_dt))
+        if level:
+            ekf.calibrate_level(2 * frames_per_s)
+        if pressure:
+            ekf.calibrate_surface(frames_per_s)
+        self._calibrating = True
+        self.statustext("calibrating: keep the vehicle still, upright and at the surface"
+                        if pressure else "calibrating level: keep the vehicle still and upright")
+        return ACCEPTED, ""
+
+    def _check_calibration(self) -> None:
+        if self._calibrating and not self.estimator.ekf.calibrating:
+            self._calibrating = False
+            h, p = self.estimator.health, self.params
+            text = (h.last_reset_reason if "refused" in h.last_reset_reason else
+                    f"calibrated: EKF_ACC_BY={p['EKF_ACC_BY']:.3f} EKF_P_ATM={p['EKF_P_ATM']:.0f}")
+            self.statustext(text[:50])
 
     def _relay(self, cmd: int, instance: float, setting: float) -> None:
         index = int(instance)

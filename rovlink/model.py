@@ -439,6 +439,45 @@ def nu_dot(
     return np.linalg.solve(M(veh), rhs)
 
 
+class SurgeThrust:
+    """The surge force X the thrusters give for driver codes, on floats (it runs every frame).
+
+    X = Σ_i d_ix C_i u_i|u_i| with u_i from :func:`code_to_volts` (dead band included), and a
+    first-order lag with the vehicle's motor time constant, as the thrust follows a command.
+    What the estimator's surge model needs: the speed through the water that the dynamic
+    pressure ½ρu² depends on follows from it and the damping.
+
+    Parameters
+    ----------
+    veh : Vehicle
+    """
+
+    def __init__(self, veh: Vehicle) -> None:
+        self._volts_per_bus = code_to_volts(
+            veh, np.arange(veh.code_min, veh.code_max + 1), v_bus=1.0).tolist()
+        self._lo, self._hi = veh.code_min, veh.code_max
+        self._kx = (veh.thruster_C * veh.thruster_dir[:, 0]).tolist()  # N/V², along x
+        self._tau = veh.time_constant
+        self.force_N = 0.0  #: the lagged surge force, N
+
+    def command_N(self, codes, v_bus: float) -> float:
+        """The surge force the codes ask for once the motors have caught up, N."""
+        table, lo, hi = self._volts_per_bus, self._lo, self._hi
+        x = 0.0
+        for k, c in zip(self._kx, codes, strict=True):
+            if k:
+                u = table[min(max(int(c), lo), hi) - lo] * v_bus
+                x += k * u * abs(u)
+        return x
+
+    def update(self, codes, v_bus: float, dt: float) -> float:
+        """Follow the codes for ``dt`` s (the motor lag); return the surge force now, N."""
+        target = self.command_N(codes, v_bus)
+        a = 1.0 - math.exp(-dt / self._tau) if self._tau > 0 else 1.0
+        self.force_N += (target - self.force_N) * a
+        return self.force_N
+
+
 class Dynamics:
     """Fast evaluation of the model for the simulator, constants precomputed from a Vehicle.
 

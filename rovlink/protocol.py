@@ -32,6 +32,9 @@ DIALECT_XML = Path(__file__).with_name("dialect") / "rov.xml"
 #: Board frame layout (documented in rov.xml): motor order and counts.
 MOTOR_NAMES = ("T", "yf", "yr", "zf", "zr")
 MOTOR_STOP_CODE = 127
+#: Which relay bit powers which motor (T, yf, yr, zf, zr): relay 1 the main thruster, relay 2
+#: the laterals, relay 3 the verticals (the board's wiring; the firmware's pin map agrees).
+MOTOR_RELAY = (0, 1, 1, 2, 2)
 N_PRESSURE = 2
 N_BATTERY = 6
 

@@ -164,7 +164,7 @@ class TlogReader:
                 self._damaged(bad_start, i, "corrupt record")
                 bad_start = None
             i += 8 + length
-            if msg == "unknown":
+            if msg.__class__ is str:  # "unknown" (a message class may override ==)
                 self.unknown += 1
                 continue
             self.count += 1

@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 from rovlink.endpoint import Endpoint
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 
 WATCHDOG_LOOPS = 20
 LOOP_HZ = 100
@@ -29,9 +29,6 @@ STATUS_EVERY = 10
 HEARTBEAT_EVERY = 100
 RELAY_BITS = 0b111
 LAMP_BITS = 0b11
-#: Which relay powers which motor (T, yf, yr, zf, zr): relay 1 the main thruster,
-#: relay 2 the laterals, relay 3 the verticals.
-MOTOR_RELAY = (0, 1, 1, 2, 2)
 
 
 @dataclass

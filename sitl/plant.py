@@ -97,7 +97,11 @@ class Plant:
         self._lag = 1.0 - math.exp(-dt / vehicle.time_constant)
         self._radius = vehicle.diameter / 2
         self._B0 = vehicle.B
-        self._fraction_cache: dict[tuple[int, ...], list[float]] = {}
+        # Voltage per volt of bus for every driver code (dead band, range): a table lookup per
+        # motor is far cheaper than numpy on five values, and the codes change every frame.
+        veh = self.vehicle
+        self._volts_per_bus = code_to_volts(veh, np.arange(veh.code_min, veh.code_max + 1),
+                                            v_bus=1.0).tolist()
         self.f_body = (0.0, 0.0, -vehicle.g)
         self.collisions = 0
         self._safe_at, self._safe_r2 = (0.0, 0.0, 0.0), 0.0  # see _collide
@@ -255,13 +259,8 @@ class Plant:
 
     def volts_from_codes(self, codes, relays_on, bus_volts: float) -> list[float]:
         """Motor voltages from driver codes (dead band, saturation), 0 V where the relay is off."""
-        key = tuple(codes)
-        fractions = self._fraction_cache.get(key)
-        if fractions is None:  # a handful of distinct codes recur: compute each once
-            if len(self._fraction_cache) > 4096:
-                self._fraction_cache.clear()
-            fractions = code_to_volts(self.vehicle, np.asarray(key), v_bus=1.0).tolist()
-            self._fraction_cache[key] = fractions
+        table, lo, hi = self._volts_per_bus, self.vehicle.code_min, self.vehicle.code_max
+        fractions = [table[(c if c < hi else hi) - lo] if c >= lo else table[0] for c in codes]
         return [v * bus_volts if on else 0.0 for v, on in zip(fractions, relays_on, strict=True)]
 
     def _collide(self) -> None:

@@ -25,15 +25,16 @@ from pathlib import Path
 
 import numpy as np
 
-from estimator.ekf import AttitudeDepthEKF, Health
 from rovlink import UserError
+from rovlink.model import SurgeThrust
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import COMP_BOARD, mavlink
+from rovlink.protocol import COMP_BOARD, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import Damage, TlogReader
+from rovlink.vehicle import Vehicle
 
 #: What the re-estimation reads; everything else in the log is CRC-checked and skipped.
 WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,
-                        mavlink.MAVLINK_MSG_ID_ROV_STATE})
+                        mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
 SIGNALS = ("roll", "pitch", "yaw", "depth")
 
 
@@ -42,7 +43,7 @@ class Reestimate:
     """What :func:`reestimate` found; arrays as described in the module docstring."""
 
     series: dict[str, np.ndarray]
-    health: Health
+    health: object  #: estimator.ekf.Health
     frames: int
     log_duration_s: float
     wall_s: float
@@ -105,13 +106,24 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
     UserError
         If the log cannot be read or holds no board frames.
     """
+    from estimator.ekf import AttitudeDepthEKF  # here: `rov --help` need not load filterpy
+
     reader = TlogReader(path, only=WANTED_IDS)
-    ekf = AttitudeDepthEKF(params)
+    params = params if params is not None else ParamRegistry()
+    vehicle = Vehicle.load()
+    ekf = AttitudeDepthEKF(params, vehicle=vehicle)
     step, estimate = ekf.step_counts, ekf.estimate
+    # The surge force the autopilot gave its EKF: from the codes it sent last frame (a stop
+    # where the relay was off) and the bus voltage of the frame before, with the motor lag.
+    thrust = SurgeThrust(vehicle)
+    sent = [MOTOR_STOP_CODE] * len(MOTOR_RELAY)
+    v_bus = vehicle.v_bus
+    volts_per_count = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
+    t_last, dt = None, 0.01
     new: list[tuple] = []
     logged: list[tuple] = []
     truth: list[tuple] = []
-    analog = None
+    analog = battery = None
     t0 = time.perf_counter()
     try:
         for _, m in reader:
@@ -120,14 +132,22 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
                 if m.get_srcComponent() != COMP_BOARD:
                     continue  # the autopilot's 10 Hz pass-through to the GCS
                 t_s = m.time_usec * 1e-6
+                if t_last is not None:  # the autopilot's frame interval rule
+                    dt = t_s - t_last if 0 < t_s - t_last < 0.5 else dt
+                t_last = t_s
                 step(t_s, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
-                     (m.xmag, m.ymag, m.zmag), analog)
+                     (m.xmag, m.ymag, m.zmag), analog, thrust.update(sent, v_bus, dt))
+                if battery:
+                    v_bus = max(battery) * volts_per_count
                 e = estimate()
                 new.append((t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
                             e.depth_sd_m))
             elif kind == "ROV_BOARD_ANALOG":
                 if m.get_srcComponent() == COMP_BOARD:
-                    analog = tuple(m.pressure)
+                    analog, battery = tuple(m.pressure), m.battery
+            elif kind == "ROV_MOTOR_COMMAND":
+                sent = [c if m.relays >> r & 1 else MOTOR_STOP_CODE
+                        for c, r in zip(m.code, MOTOR_RELAY, strict=True)]
             elif m.source == mavlink.ROV_STATE_TRUTH:
                 truth.append((m.time_usec * 1e-6, *_euler(m.q), m.pos_ned[2]))
             else:

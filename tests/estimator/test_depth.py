@@ -100,6 +100,33 @@ def test_surge_speed_from_noise_free_acceleration_and_dynamic_pressure():
     assert abs(math.degrees(e.pitch_rad)) < 0.2  # the acceleration was not read as pitch
 
 
+def test_with_the_thrust_known_a_long_cruise_keeps_its_speed_and_depth():
+    """Given the surge force (the autopilot knows its motor codes), u follows the vehicle's
+    surge equation: 20 s of featureless cruise at 1.5 m/s do not relax it, so the dynamic
+    pressure is not taken for depth (the case the test above must avoid)."""
+    from rovlink.vehicle import Vehicle
+
+    veh = Vehicle.load()
+    ekf = AttitudeDepthEKF(vehicle=veh)
+    t = settle(ekf, 4.0, depth_m=1.0)
+    m_x = veh.m - veh.added_mass[0]
+    xu, xuu = veh.linear_damping[0], veh.quadratic_damping[0]
+    u_cruise = 1.5
+    x_cruise = -(xu * u_cruise + xuu * u_cruise * u_cruise)  # thrust = drag
+    u = 0.0
+    for k in range(2500):
+        x = x_cruise if k >= 0 else 0.0
+        a = (x + xu * u + xuu * abs(u) * u) / m_x
+        u += a * 0.01
+        acc, gyro, mag, press = perfect_sample((0.0, 0.0, 0.0), 1.0, u_m_s=u)
+        ekf.step(t, (acc[0] + a, acc[1], acc[2]), gyro, mag, press, surge_force_N=x)
+        t += 0.01
+    e = ekf.estimate()
+    assert u == pytest.approx(u_cruise, abs=0.05)  # the data did reach the cruise
+    assert e.surge_m_s == pytest.approx(u, abs=0.1)
+    assert e.depth_m == pytest.approx(1.0, abs=0.01)
+
+
 def test_surface_calibration_sets_p_atm():
     """The day's air pressure is 100.5 kPa, not the 101.325 kPa default: calibrating at the
     surface finds it, writes EKF_P_ATM, and the depth is right afterwards."""

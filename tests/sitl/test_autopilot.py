@@ -213,3 +213,22 @@ def test_fuzzed_gcs_frames_never_move_a_motor():
         t.step()
         assert t.sim.board.out.codes == [127] * 5 and not t.ap.armed
     assert t.ap.counters.frames > 90  # and the node kept stepping the whole time
+
+
+def test_level_calibration_by_command_then_arming():
+    """QGC's "level horizon" (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2): accepted while
+    disarmed, it learns the accelerometer's y bias in 2 s; arming waits for it; and it is
+    refused while armed."""
+    t = AutoTest(seed=9)
+    t.sim.sensors.acc_bias[1] = 0.12  # m/s², would read as a 0.7° roll
+    t.run(1.0)
+    cal = mavlink.MAV_CMD_PREFLIGHT_CALIBRATION
+    assert t.command(cal, 0, 0, 0, 0, 2) == mavlink.MAV_RESULT_ACCEPTED
+    assert t.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == \
+        mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    t.wait(lambda: any(s.startswith("calibrated") for _, s in t.statustexts), 3.0,
+           "a 'calibrated' STATUSTEXT")
+    assert t.ap.params["EKF_ACC_BY"] == pytest.approx(0.12, abs=0.02)
+    t.arm()
+    assert t.command(cal, 0, 0, 0, 0, 2) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    assert t.command(cal, 1, 0, 0, 0, 0) == mavlink.MAV_RESULT_UNSUPPORTED  # gyro: not offered
