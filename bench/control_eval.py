@@ -23,6 +23,21 @@ Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
 - ``iae``           integral of the absolute error over the run (m·s or deg·s);
 - ``peak_code``     the motor code farthest from stop, reported as 127 + |code − 127|.
 
+Goals for the LQ controller (issue #5), and the looser ones stated for the ±20 % perturbed plant
+(the controller keeps the nominal model), checked in :data:`GOALS` and printed as
+``lq.<manoeuvre>.goal=pass`` or ``=FAIL`` with the figure that missed:
+
+==================  ==========================  ==================================
+manoeuvre           nominal                     perturbed ±20 %
+==================  ==========================  ==================================
+depth_step          overshoot ≤ 5 %, settle ≤ 8 s   overshoot ≤ 8 %, settle ≤ 10 s
+heading_step        overshoot ≤ 3 %, settle ≤ 8 s,  overshoot ≤ 5 %, settle ≤ 10 s,
+                    hold RMS ≤ 1°                   hold RMS ≤ 1.5°
+buoyancy, current   depth hold RMS ≤ 2 cm           depth hold RMS ≤ 3 cm
+==================  ==========================  ==================================
+
+(The heading "hold RMS" is the ``rms`` of the heading step: the last 10 s, against truth.)
+
 Also ``lq_step_us=`` and ``dec_step_us=``: median cost of one controller step plus allocation.
 A PNG of the responses goes to ``bench/out/control_eval.png``.
 
@@ -69,6 +84,28 @@ MANOEUVRES = [
     Manoeuvre("buoyancy", 45.0, 2.0, "depth", None),
     Manoeuvre("current", 30.0, 2.0, "depth", None, current=(0.2, 0.0, 0.0)),
 ]
+
+
+#: (manoeuvre, perturbed) → {metric: upper bound}: the goals in the module docstring.
+GOALS = {
+    ("depth_step", False): {"overshoot_pct": 5.0, "settle_s": 8.0},
+    ("depth_step", True): {"overshoot_pct": 8.0, "settle_s": 10.0},
+    ("heading_step", False): {"overshoot_pct": 3.0, "settle_s": 8.0, "rms": 1.0},
+    ("heading_step", True): {"overshoot_pct": 5.0, "settle_s": 10.0, "rms": 1.5},
+    ("buoyancy", False): {"rms": 0.02},
+    ("buoyancy", True): {"rms": 0.03},
+    ("current", False): {"rms": 0.02},
+    ("current", True): {"rms": 0.03},
+}
+
+
+def verdict(name: str, perturbed: bool, figures: dict[str, float]) -> str | None:
+    """"pass", or "FAIL" with what missed, for a manoeuvre with goals; None without goals."""
+    goals = GOALS.get((name, perturbed))
+    if goals is None:
+        return None
+    missed = [f"{k}={figures[k]:.3g}>{v:g}" for k, v in goals.items() if not figures[k] <= v]
+    return "pass" if not missed else "FAIL(" + ",".join(missed) + ")"
 
 
 def fly(controller: str, m: Manoeuvre, perturb: float) -> dict[str, np.ndarray]:
@@ -186,8 +223,12 @@ def main() -> None:
                 run = fly(controller, m, 0.2 if perturbed else 0.0)
                 runs[(controller, m.name, perturbed)] = run
                 suffix = "_perturbed" if perturbed else ""
-                for key, value in metrics(m, run).items():
+                figures = metrics(m, run)
+                for key, value in figures.items():
                     print(f"{controller}.{m.name}{suffix}.{key}={value:.4g}", flush=True)
+                goal = verdict(m.name, perturbed, figures) if controller == "lq" else None
+                if goal:
+                    print(f"{controller}.{m.name}{suffix}.goal={goal}", flush=True)
     for key, value in step_cost_us().items():
         print(f"{key}={value:.1f}")
     path = plot(runs)

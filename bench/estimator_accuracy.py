@@ -20,6 +20,10 @@ lateral motors) along :data:`SEGMENTS`: cruising at 0.5-1.3 m/s, turns of 90-180
 (high motor current, to about 2 m/s), braking in reverse, and four ``mag_burst`` faults.
 Open water (the pool's walls are taken away: at these speeds it would be crossed in 20 s).
 
+Our EKF gets what the autopilot gives it onboard: the board's counts and the surge force of the
+motor codes sent (:class:`rovlink.model.SurgeThrust`), which drives its surge model; with
+``--verbose`` also ``ekf_no_thrust_depth_rms_m``, the depth without that input.
+
 Before the run, a 60 s calibration manoeuvre (slow turns at three pitch angles) is flown
 and :func:`estimator.calibration.fit_hard_iron` fits the magnetometer's hard iron; every
 filter gets the field corrected with that fit (the parameters ``EKF_MAG_H*``).

@@ -10,7 +10,9 @@ Prints ``key=value`` lines:
   (``mavutil.mavlink_connection(path)`` and a ``recv_match()`` loop) on the same file;
 - ``tlog_parse_speedup``: the ratio of the two;
 - ``replay_frames_per_s``: :func:`rovlink.offline.replay.replay` at ``speed=0`` into an
-  in-memory link, default filter (what a GCS receives), frames sent per second.
+  in-memory link, default filter (what a GCS receives), frames sent per second;
+- ``reestimate_rtf``: :func:`rovlink.offline.reestimate.reestimate` over it, seconds of log per
+  wall second (issue #9's goal: at least 200), and ``reestimate_frame_us``, per board frame.
 
 Each figure is the median of a few runs.  Run: ``.venv/bin/python bench/replay_speed.py``
 """
@@ -105,11 +107,21 @@ def replay_figures(log: Path) -> dict[str, str]:
     return {"replay_frames_per_s": f"{median_rate(run):.0f}"}
 
 
+def reestimate_figures(log: Path) -> dict[str, str]:
+    """``rov reestimate``'s work (reading the board frames, stepping the EKF), without the plot."""
+    from rovlink.offline.reestimate import reestimate
+
+    runs = [reestimate(log) for _ in range(3)]
+    best = sorted(runs, key=lambda r: r.wall_s)[1]  # the median of three
+    return {"reestimate_rtf": f"{best.rtf:.0f}",
+            "reestimate_frame_us": f"{best.wall_s / best.frames * 1e6:.1f}"}
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="rov-bench-") as tmp:
         log = make_log(Path(tmp) / "dive.tlog")
         # Each group of figures reads the same log; append further groups here.
-        for figures in (parse_figures, replay_figures):
+        for figures in (parse_figures, replay_figures, reestimate_figures):
             for key, value in figures(log).items():
                 print(f"{key}={value}", flush=True)
 

@@ -10,7 +10,9 @@ IN (``numpy.savez``), rows are samples, NaN marks a missing sample of that senso
 - ``mag`` (N, 3) — magnetic field, µT, FRD, hard and soft iron already removed;
 - ``pressure`` (N,) or (N, 2), optional — absolute pressure, Pa, at the sensor: one column is
   the aft/main port (``PRESS0_*``; with ``EKF_PRESS_USE`` = 2, the bow port), two columns are
-  the aft and the bow port.
+  the aft and the bow port;
+- ``surge_force`` (N,), optional — the thrusters' surge force, N, for the surge model (what the
+  autopilot gives the filter: :class:`rovlink.model.SurgeThrust` of its motor codes).
 
 OUT: ``t`` (N,), ``q`` (N, 4) — attitude (w, x, y, z) rotating body vectors into NED (NaN
 until the filter has aligned on its first accelerometer sample) — and, when ``pressure`` was
@@ -82,7 +84,7 @@ def load_input(path: str | Path) -> dict[str, np.ndarray]:
                                 f"(has: {have}); need t, gyr, acc, mag and optionally pressure")
     out = {}
     for name, arr in arrays.items():
-        if name not in ("t", "gyr", "acc", "mag", "pressure"):
+        if name not in ("t", "gyr", "acc", "mag", "pressure", "surge_force"):
             continue
         if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
             raise OfflineInputError(f"{path}: array {name!r} holds {arr.dtype}, not numbers")
@@ -103,6 +105,9 @@ def load_input(path: str | Path) -> dict[str, np.ndarray]:
             raise OfflineInputError(f"{path}: 'pressure' must have shape ({n},), ({n}, 1) or "
                                     f"({n}, 2), got {out['pressure'].shape}")
         out["pressure"] = p
+    if "surge_force" in out and out["surge_force"].shape != (n,):
+        raise OfflineInputError(f"{path}: 'surge_force' must have shape ({n},) like t, "
+                                f"got {out['surge_force'].shape}")
     return out
 
 
@@ -127,11 +132,12 @@ def run(data: dict[str, np.ndarray], params: ParamRegistry | None = None,
     pr = press.tolist() if press is not None else None
     one_port = press is not None and press.shape[1] == 1
     tl = t.tolist()
+    force = data["surge_force"].tolist() if "surge_force" in data else [None] * n
     for k in range(n):
         p = None
         if pr is not None:
             p = pr[k][0] if one_port else tuple(pr[k])
-        ekf.step(tl[k], _row(acc[k]), _row(gyr[k]), _row(mag[k]), p)
+        ekf.step(tl[k], _row(acc[k]), _row(gyr[k]), _row(mag[k]), p, force[k])
         if ekf.health.aligned:
             q[k] = ekf.quat_nb
         if depth is not None:
@@ -173,8 +179,8 @@ def main(argv: list[str] | None = None) -> int:
     """The command line (see the module docstring); returns the exit status."""
     ap = argparse.ArgumentParser(
         prog="python -m estimator.offline",
-        description="Run the ROV estimator on IN.npz (t, gyr, acc, mag[, pressure]) and write "
-                    "OUT.npz (t, q[, depth]).")
+        description="Run the ROV estimator on IN.npz (t, gyr, acc, mag[, pressure, "
+                    "surge_force]) and write OUT.npz (t, q[, depth]).")
     ap.add_argument("input", metavar="IN.npz")
     ap.add_argument("output", metavar="OUT.npz")
     ap.add_argument("--param", action="append", metavar="NAME=VALUE",

@@ -68,6 +68,20 @@ def test_runner_with_one_pressure_column_and_without_pressure(si_file, static_da
     check_output(tmp_path / "o2.npz", static_data, depth=False)
 
 
+def test_runner_takes_the_surge_force(si_file, static_data, tmp_path):
+    """A file with ``surge_force`` reaches the surge model: a 40 N push that the accelerometer
+    does not feel (the samples are of a vehicle at rest) still moves the estimate forward."""
+    from estimator import AttitudeDepthEKF
+    from estimator.offline import load_input, run
+
+    data = load_input(si_file)
+    n = len(data["t"])
+    still, pushed = AttitudeDepthEKF(), AttitudeDepthEKF()
+    run({**data, "surge_force": np.zeros(n)}, ekf=still)
+    run({**data, "surge_force": np.full(n, 40.0)}, ekf=pushed)
+    assert pushed.estimate().surge_m_s > still.estimate().surge_m_s + 0.15
+
+
 def test_runner_as_a_subprocess(si_file, static_data, tmp_path):
     out = tmp_path / "out.npz"
     proc = subprocess.run([sys.executable, "-m", "estimator.offline", str(si_file), str(out),
@@ -97,6 +111,7 @@ def good_arrays():
     ("wrong_shape", "'gyr' must have shape (50, 3)"),
     ("short_array", "'acc' must have shape (50, 3)"),
     ("bad_pressure", "'pressure' must have shape"),
+    ("bad_force", "'surge_force' must have shape"),
     ("text", "holds <U"),
     ("empty", "N > 0"),
     ("bad_param", "--param"),
@@ -117,6 +132,8 @@ def test_bad_input_is_one_line_and_exit_2(case, expect, tmp_path, good_arrays, c
         path = bad(tmp_path, **{**a, "acc": a["acc"][:-1]})
     elif case == "bad_pressure":
         path = bad(tmp_path, **a, pressure=np.zeros((50, 3)))
+    elif case == "bad_force":
+        path = bad(tmp_path, **a, surge_force=np.zeros((50, 2)))
     elif case == "text":
         path = bad(tmp_path, **{**a, "t": np.array(["x"] * 50)})
     elif case == "empty":
