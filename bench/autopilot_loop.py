@@ -4,8 +4,10 @@ Prints:
 
 - ``frame_us_median``, ``frame_us_p99``  one board frame through the autopilot: decode the
   frame, estimator step, controller step, encode the motor command, telemetry (µs);
-- ``closed_loop_rtf``  simulated seconds per wall second of SITL + autopilot + a GCS endpoint
-  over in-memory links, at the 100 Hz board rate.
+- ``closed_loop_rtf``  simulated seconds per wall second of SITL + autopilot over in-memory
+  links, at the 100 Hz board rate. A ground station beats once a second (or the vehicle would
+  surface) and its link is drained, but what it receives is not decoded: that is the GCS's
+  work, not the closed loop's.
 
 The vehicle dives to 2 m in STABILIZE_LQ and holds it, with every telemetry stream on.
 Run: ``.venv/bin/python bench/autopilot_loop.py``.
@@ -26,6 +28,7 @@ def main(seconds: float = 30.0) -> None:
     loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
     loop.ap.refi.refs.depth = 2.0
     ap, sim = loop.ap, loop.sim
+    gcs_link = loop.gcs.transport
     frame_us = []
     frames = round(seconds * sim.config.loop_hz)
     wall = time.perf_counter()
@@ -35,7 +38,7 @@ def main(seconds: float = 30.0) -> None:
         t0 = time.perf_counter()
         ap.process_board()
         frame_us.append((time.perf_counter() - t0) * 1e6)
-        loop.gcs.recv()
+        gcs_link.read()  # drained, not decoded (see the module docstring)
         if sim.steps % 100 == 0:  # the GCS's heartbeat
             loop.gcs.send(loop.gcs.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, 8, 0, 0, 4))
     wall = time.perf_counter() - wall

@@ -5,9 +5,9 @@ Usage::
     .venv/bin/python bench/estimator_cost.py [--frames N] [--repeats R] [--verbose]
 
 Prints ``ekf_step_us=`` — the median wall time of one ``AttitudeDepthEKF.step_counts`` call
-(counts to SI, predict, and the updates of a 100 Hz board frame: the accelerometer every frame,
-the magnetometer and the pressure ports on alternate frames, each from the mean of its two
-samples, plus the bookkeeping and health checks) — and ``ahrs_ekf_step_us=``, the median of
+(counts to SI, predict, and the one update of a 100 Hz board frame: the accelerometer every
+other frame, the magnetometer and the pressure ports every fourth, each from the mean of its
+samples since, plus the bookkeeping and health checks) — and ``ahrs_ekf_step_us=``, the median of
 ``ahrs.filters.EKF.update`` (predict and accelerometer+magnetometer correction) on the same
 samples in SI. Medians over ``--repeats`` passes of ``--frames`` frames of the accuracy
 benchmark's scenario, garbage collection off while timing.

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from rovlink.params import ParamRegistry
 
 
-@dataclass
+@dataclass(slots=True)
 class Estimate:
     """The estimator's output as the controllers use it."""
 

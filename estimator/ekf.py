@@ -76,9 +76,11 @@ kept).
 
 **Cost.** numpy's overhead per call (2–5 µs here for 13×13) dominates, so: the nominal state is
 Python floats and only P is numpy; an update and its correction are one product on [P | δx];
-the corrections of a frame are injected once; and the magnetometer and the pressure ports are
-fused on alternate frames, each from the mean of its two samples (moved to the frame's time),
-which keeps their information and makes every frame cost about the same.
+the corrections of a frame are injected once; and each frame makes one update: the
+accelerometer every other frame (50 Hz), the magnetometer and the pressure ports every fourth
+(25 Hz), each from the mean of its samples since (moved to the frame's time), which keeps their
+information and makes every frame cost about the same. (Fusing the accelerometer at 50 Hz with
+the same noise measured better, not worse: its noise is mostly unmodelled motion.)
 ``filterpy.kalman.ExtendedKalmanFilter`` costs about 80 µs for a predict and one 2-row update
 at this size, so filterpy serves where it fits: ``Q_discrete_white_noise`` builds the depth
 channel's process noise. See ``bench/estimator_cost.py``.
@@ -418,7 +420,8 @@ class AttitudeDepthEKF:
         self._press_gated_since = math.nan
         self._t_aligned = -math.inf
         self._surge_aided = True
-        self._mag_pend: list = []  # (t, sample) waiting for the next magnetometer update
+        self._acc_pend: list = []  # (t, sample) waiting for the next accelerometer update
+        self._mag_pend: list = []  # ... magnetometer update
         self._press_pend: list = []
         self._depth_known = False
         self.health.aligned = False
@@ -637,28 +640,36 @@ class AttitudeDepthEKF:
         # NED down in body axes (R₃ of R_nb), shared by the updates of this frame.
         self._v = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
         if acc is not None:
-            self._fuse_acc(acc)
-        # The magnetometer and the pressure ports are fused on alternate frames, each from
-        # the mean of the samples since its last update (moved to this frame's time), so no
-        # information is dropped and every frame costs about the same.
-        if h.frames & 1:
+            self._acc_pend.append((t_s, acc))
+        # One update per frame, each sensor from the mean of its samples since its last update
+        # (moved to this frame's time), so no information is dropped and every frame costs
+        # about the same: the accelerometer every other frame (50 Hz), the magnetometer and
+        # the pressure ports every fourth (25 Hz), in between.
+        phase = h.frames & 3
+        if phase == 0 or phase == 2:
+            if self._acc_pend:
+                self._fuse_acc(*self._take_vector(self._acc_pend))
+        elif phase == 1:
             if self._mag_pend:
-                self._fuse_mag(*self._take_mag())
+                self._fuse_mag(*self._take_vector(self._mag_pend))
         elif self._press_pend:
             self._fuse_pressure(*self._take_pressure())
         self._inject()
         self._check_covariance()
         return True
 
-    def _take_mag(self):
-        """Mean of the pending magnetometer samples, each turned into the current body frame."""
+    def _take_vector(self, pend: list):
+        """Mean of pending vector samples, each turned into the current body frame; and n.
+
+        Right for the magnetic field, fixed in NED; for the specific force, fixed in NED too
+        but for the vehicle's own accelerations, which change little in 10-30 ms.
+        """
         t = self._t
         wx, wy, wz = self._w
         sx = sy = sz = 0.0
-        pend = self._mag_pend
         for ti, (mx, my, mz) in pend:
             a = t - ti
-            if a > 0.0:  # a fixed field seen from a turning body: dm/dt = -ω × m
+            if a > 0.0:  # a vector fixed in NED seen from a turning body: dm/dt = -ω × m
                 mx, my, mz = (mx - a * (wy * mz - wz * my), my - a * (wz * mx - wx * mz),
                               mz - a * (wx * my - wy * mx))
             sx += mx
@@ -1003,8 +1014,11 @@ class AttitudeDepthEKF:
         return np.array([2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
                          1 - 2 * (qx * qx + qy * qy)])
 
-    def _fuse_acc(self, acc) -> None:
-        """Accelerometer x, y as the gravity reference, with surge and turn motion modelled."""
+    def _fuse_acc(self, acc, n: int = 1) -> None:
+        """Accelerometer x, y as the gravity reference, with surge and turn motion modelled.
+
+        ``acc`` is the mean of ``n`` samples that passed the ε_a gate (see :meth:`step`).
+        """
         c = self.cfg
         st = self.health.acc
         fx, fy, _ = acc
@@ -1030,28 +1044,31 @@ class AttitudeDepthEKF:
         turn = c.acc_turn_k * r * r
         # Levelling at rest after alignment: nothing moves, so x is as good as y.
         rx = (c.accy_nse if self._t - self._t_aligned < _LEVELLING_S else c.accx_nse) ** 2
+        # Not divided by n: what these noises stand for is mostly unmodelled motion, which
+        # averaging two samples does not reduce (dividing measured worse in the benchmark).
+        ry = c.accy_nse ** 2
         rx += turn * turn
         gate = math.inf if self._acc_forcing else c.chi_acc
-        nis = self._pair_update(H, yx, yy, rx, c.accy_nse ** 2, gate)
+        nis = self._pair_update(H, yx, yy, rx, ry, gate)
         if nis < 0.0:
             t0 = self._acc_gated_since
             if t0 != t0:
                 t0 = self._acc_gated_since = self._t
             if self._t - t0 < c.acc_rej_s:
-                st.reject("innovation")
+                st.rejected["innovation"] = st.rejected.get("innovation", 0) + n
                 return
             # Gated for EKF_ACC_REJ_S on end: the filter, not the sensor, has drifted. Fuse
             # again, ungated, until the innovations are back inside the gate.
             self._acc_forcing = True
-            nis = self._pair_update(H, yx, yy, rx, c.accy_nse ** 2, math.inf)
+            nis = self._pair_update(H, yx, yy, rx, ry, math.inf)
         if self._acc_forcing:
-            self.health.acc_forced += 1
+            self.health.acc_forced += n
             if nis <= c.chi_acc:
                 self._acc_forcing = False
         self._acc_gated_since = math.nan
-        st.fused += 1
-        st.nis_sum += nis
-        st.innov_sq_sum += yx * yx + yy * yy
+        st.fused += n
+        st.nis_sum += nis * n
+        st.innov_sq_sum += (yx * yx + yy * yy) * n
         st.last_nis = nis
 
     def _fuse_mag(self, mag, n: int = 1) -> None:

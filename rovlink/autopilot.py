@@ -39,6 +39,7 @@ from control.types import Estimate, Output, Pilot
 from estimator.ekf import AttitudeDepthEKF
 from rovlink.endpoint import Endpoint
 from rovlink.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
+from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
 from rovlink.model import SurgeThrust
 from rovlink.params import ParamRegistry, ParamServer
@@ -55,12 +56,21 @@ from rovlink.telemetry import StreamSchedule
 from rovlink.vehicle import Vehicle
 
 RELAYS_ALL = 0b111
+
+# What goes out every frame or every other, packed without building message objects.
+_PACK_MOTOR_COMMAND = frame_packer(mavlink.MAVLink_rov_motor_command_message)
+_PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
+_PACK_ATTITUDE_QUATERNION = frame_packer(mavlink.MAVLink_attitude_quaternion_message)
+_PACK_ROV_STATE = frame_packer(mavlink.MAVLink_rov_state_message)
+_PACK_VFR_HUD = frame_packer(mavlink.MAVLink_vfr_hud_message)
+_PACK_LOCAL_POSITION = frame_packer(mavlink.MAVLink_local_position_ned_message)
+_PACK_SERVO = frame_packer(mavlink.MAVLink_servo_output_raw_message)
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
 ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
                                          mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_FAILED)
 
 
-@dataclass
+@dataclass(slots=True)
 class BoardFrame:
     """One board frame in SI, with the estimate made from it."""
 
@@ -84,6 +94,7 @@ class BoardEstimator:
     def __init__(self, params: ParamRegistry) -> None:
         self.params = params
         self.ekf = AttitudeDepthEKF(params)
+        self._version = -1
 
     @property
     def health(self):
@@ -95,19 +106,25 @@ class BoardEstimator:
         """Step the EKF on one frame of counts (and the thrusters' surge force, N, if known);
         convert the analog channels."""
         p, ekf = self.params, self.ekf
+        if self._version != p.version:  # the scales, read once per registry change
+            self._version = p.version
+            self._volts_per_count = p["ADC_VREF"] / 1023.0
+            self._pack_v_per_count = self._volts_per_count * p["BATT_DIVIDER"]
+            self._tilt_sd = math.radians(p["EST_MAX_TILT_SD"])
+            self._leak_wet_v = p["LEAK_V_WET"]
         ekf.step_counts(t_s, acc, gyro, mag, pressure, surge_force_N)
         e = ekf.estimate()
-        volts_per_count = p["ADC_VREF"] / 1023.0
-        packs = [c * volts_per_count * p["BATT_DIVIDER"] for c in battery]
+        k = self._pack_v_per_count
+        packs = [c * k for c in battery]
         est = Estimate(e.roll_rad, e.pitch_rad, e.yaw_rad, e.p_rad_s, e.q_rad_s, e.r_rad_s,
                        e.depth_m, e.depth_rate_m_s, max(packs) if packs else math.nan)
-        tilt_sd = math.radians(p["EST_MAX_TILT_SD"])
+        tilt_sd = self._tilt_sd
         healthy = (ekf.health.aligned and est.finite() and e.roll_sd_rad < tilt_sd
                    and e.pitch_sd_rad < tilt_sd)
         pa = ekf.convert.pressure(pressure)
         return BoardFrame(t_s, est, e.quat_nb, (pa[0], pa[1]), packs,
                           min(packs) if packs else math.nan,
-                          leak * volts_per_count > p["LEAK_V_WET"], healthy)
+                          leak * self._volts_per_count > self._leak_wet_v, healthy)
 
 
 @dataclass
@@ -246,8 +263,7 @@ class Autopilot:
         self._sent_codes = [c if relays >> r & 1 else MOTOR_STOP_CODE
                             for c, r in zip(codes, MOTOR_RELAY, strict=True)]
         self._seq = (self._seq + 1) & 0xFFFF
-        self.board.send(self.board.mav.rov_motor_command_encode(self._seq, codes, relays,
-                                                                self.lamps))
+        self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps)
         if self.gcs:
             self._telemetry()
 
@@ -522,17 +538,27 @@ class Autopilot:
             if mavlink.MAVLINK_MSG_ID_ROV_STATUS not in due:
                 due.append(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
         if due and self.frame is not None:
-            encoders, send = self._stream_encoders, self.gcs.send
+            encoders, send, send_values = self._stream_encoders, self.gcs.send, self.gcs.send_values
             for msg_id in due:
-                send(encoders[msg_id]())
+                m = encoders[msg_id]()
+                if m.__class__ is tuple:
+                    send_values(*m)
+                else:
+                    send(m)
 
     def _send_stream(self, msg_id: int) -> None:
         encode = self._stream_encoders.get(msg_id)
         if encode is not None and self.frame is not None:
-            self.gcs.send(encode())
+            m = encode()
+            if m.__class__ is tuple:
+                self.gcs.send_values(*m)
+            else:
+                self.gcs.send(m)
 
     # The stream encoders: each builds its message from the state of the last frame. They are
-    # bound once (a table built per frame cost more than the messages it sent).
+    # bound once (a table built per frame cost more than the messages it sent). The streams of
+    # 25 Hz and more return (packer, *values) for Endpoint.send_values, which skips building
+    # a message object; the others return the message.
 
     @property
     def _ms(self) -> int:
@@ -540,29 +566,26 @@ class Autopilot:
 
     def _enc_attitude(self):
         est = self.est
-        return self.gcs.mav.attitude_encode(self._ms, est.roll, est.pitch, est.yaw, est.p,
-                                            est.q, est.r)
+        return _PACK_ATTITUDE, self._ms, est.roll, est.pitch, est.yaw, est.p, est.q, est.r
 
     def _enc_attitude_quaternion(self):
         est = self.est
-        return self.gcs.mav.attitude_quaternion_encode(self._ms, *self.frame.q, est.p, est.q,
-                                                       est.r)
+        return (_PACK_ATTITUDE_QUATERNION, self._ms, *self.frame.q, est.p, est.q, est.r)
 
     def _enc_rov_state(self):
         est, nan = self.est, math.nan
-        return self.gcs.mav.rov_state_encode(
-            self.t_us, mavlink.ROV_STATE_ESTIMATE, list(self.frame.q), [est.p, est.q, est.r],
-            [nan, nan, est.depth], [nan, nan, est.depth_rate], [nan, nan, nan])
+        return (_PACK_ROV_STATE, self.t_us, mavlink.ROV_STATE_ESTIMATE, self.frame.q,
+                (est.p, est.q, est.r), (nan, nan, est.depth), (nan, nan, est.depth_rate),
+                (nan, nan, nan))
 
     def _enc_vfr_hud(self):
         est = self.est
-        return self.gcs.mav.vfr_hud_encode(0.0, 0.0, int(round(math.degrees(est.yaw))) % 360, 0,
-                                           -est.depth, -est.depth_rate)
+        return (_PACK_VFR_HUD, 0.0, 0.0, int(round(math.degrees(est.yaw))) % 360, 0, -est.depth,
+                -est.depth_rate)
 
     def _enc_local_position(self):
         est, nan = self.est, math.nan
-        return self.gcs.mav.local_position_ned_encode(self._ms, nan, nan, est.depth, nan, nan,
-                                                      est.depth_rate)
+        return _PACK_LOCAL_POSITION, self._ms, nan, nan, est.depth, nan, nan, est.depth_rate
 
     def _enc_sys_status(self):
         return self.gcs.mav.sys_status_encode(
@@ -599,7 +622,7 @@ class Autopilot:
     def _enc_servo(self):
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in codes]
-        return self.gcs.mav.servo_output_raw_encode(self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
+        return (_PACK_SERVO, self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
 
     def _bind_stream_encoders(self) -> dict:
         """msg id → the bound method that encodes that stream's message now."""

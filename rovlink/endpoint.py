@@ -124,8 +124,18 @@ class Endpoint:
 
         The header sequence number then advances, as pymavlink's ``mav.send`` does.
         """
+        return self._sent(fastcodec.pack(self.mav, msg))
+
+    def send_values(self, packer, *values) -> bytes:
+        """Send the message a :func:`rovlink.fastcodec.frame_packer` makes of ``values``.
+
+        The same as ``send(mav.<name>_encode(*values))`` on the wire, without building the
+        message object: for what goes out every frame.
+        """
+        return self._sent(packer(self.mav, *values))
+
+    def _sent(self, frame: bytes) -> bytes:
         mav = self.mav
-        frame = fastcodec.pack(mav, msg)
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
         mav.total_bytes_sent += len(frame)

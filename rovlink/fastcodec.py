@@ -28,6 +28,7 @@ and attribute for attribute against pymavlink.
 
 from __future__ import annotations
 
+import inspect
 import keyword
 import re
 import struct
@@ -420,6 +421,62 @@ def decode_frame_kind(frame: bytes | bytearray, mav: mavlink.MAVLink | None = No
     if len(frame) != want:
         return "length"
     return _decode(frame if type(frame) is bytearray else bytearray(frame), mav or _DEFAULT_MAV)
+
+
+def frame_packer(cls: type[Message]) -> Callable[..., bytes]:
+    """A function ``(mav, *values) -> frame`` for one message type, for the hottest senders.
+
+    ``values`` go in the order of the generated ``*_encode`` call (arrays as sequences).  The
+    frame is byte for byte what :func:`pack` makes of the encoded message, but no message object
+    is built, which halves the cost; a sender that sends a message type every frame (the board's
+    RAW_IMU, the autopilot's motor command) uses this.  Like :func:`pack` it does not advance
+    ``mav.seq``.  Signed output and MAVLink 1 take the ordinary path, through the class.
+
+    Parameters
+    ----------
+    cls : type
+        A generated message class, e.g. ``mavlink.MAVLink_raw_imu_message``.
+
+    Returns
+    -------
+    callable
+    """
+    codec = _codec_for_class(cls)
+    if codec is None or codec.payload is None or not _WIRE_V2:
+        def slow(mav, *values):
+            return pack(mav, cls(*values))
+        return slow
+    names = [_identifier(n) for n in cls.fieldnames]
+    # Extension fields have defaults in the class's constructor: keep them.
+    defaults = {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items()
+                if p.default is not inspect.Parameter.empty}
+    params = [f"{n}={defaults[n]!r}" if n in defaults else n for n in names]
+    wire = []
+    for name, kind, alen, _ in codec.fields:
+        if kind == "char":
+            wire.append(f"_enc({name})")
+        elif kind == "array":
+            wire.extend(f"{name}[{i}]" for i in range(alen))
+        else:
+            wire.append(name)
+    msgid = codec.msgid
+    src = (
+        f"def packer(mav, {', '.join(params)}):\n"
+        f"    if mav.signing.sign_outgoing:\n"
+        f"        return _slow(mav, _cls({', '.join(names)}))\n"
+        f"    payload = _pack({', '.join(wire)})\n"
+        f"    p = payload.rstrip(b'\\x00') or payload[:1]\n"
+        f"    head = _head(253, len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, "
+        f"{msgid & 0xFFFF}, {msgid >> 16})\n"
+        f"    return head + p + _crc_pack(_crc(p + _extra, _crc(head[1:], 0xFFFF)))\n"
+    )
+    env = {"_pack": cls.unpacker.pack, "_enc": _encode_char, "_head": _HEAD_V2.pack,
+           "_crc": mcrf4xx, "_crc_pack": _CRC.pack, "_extra": codec.extra, "_cls": cls,
+           "_slow": pack}
+    return _compile("packer", src, env)
+
+
+_HEAD_V2 = struct.Struct("<BBBBBBBHB")
 
 
 def frame_id_if_valid(frame: bytes | bytearray) -> int:

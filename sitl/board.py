@@ -21,7 +21,12 @@ import time
 from dataclasses import dataclass, field
 
 from rovlink.endpoint import Endpoint
+from rovlink.fastcodec import frame_packer
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
+
+# The two frames of every loop, packed without building message objects.
+_PACK_ANALOG = frame_packer(mavlink.MAVLink_rov_board_analog_message)
+_PACK_RAW_IMU = frame_packer(mavlink.MAVLink_raw_imu_message)
 
 WATCHDOG_LOOPS = 20
 LOOP_HZ = 100
@@ -139,9 +144,10 @@ class BoardEmulator:
                                               mavlink.MAV_STATE_ACTIVE))
         if self._status_due or self.loop_count % STATUS_EVERY == 0:
             self.send_status(time_usec)
-        self.ep.send(mav.rov_board_analog_encode(time_usec, pressure, leak, battery))
-        self.ep.send(mav.raw_imu_encode(time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1],
-                                        gyro[2], mag[0], mag[1], mag[2], 0, temperature))
+        send = self.ep.send_values
+        send(_PACK_ANALOG, time_usec, pressure, leak, battery)
+        send(_PACK_RAW_IMU, time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0],
+             mag[1], mag[2], 0, temperature)
 
     def send_status(self, time_usec: int) -> None:
         """Send ROV_BOARD_STATUS now."""

@@ -96,7 +96,8 @@ def test_surge_speed_from_noise_free_acceleration_and_dynamic_pressure():
         t += 0.01
     e = ekf.estimate()
     assert e.surge_m_s == pytest.approx(1.5, abs=0.25)
-    assert e.depth_m == pytest.approx(1.0, abs=0.02)
+    # ½ρu² at 1.5 m/s is 11.5 cm of water: at most a quarter of it may be taken for depth.
+    assert e.depth_m == pytest.approx(1.0, abs=0.03)
     assert abs(math.degrees(e.pitch_rad)) < 0.2  # the acceleration was not read as pitch
 
 

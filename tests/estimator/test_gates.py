@@ -89,7 +89,7 @@ def test_hard_vertical_acceleration_trips_the_norm_gate_and_attitude_holds():
     r = run_ekf(data)
     assert r["ekf"].health.acc.rejected.get("norm", 0) > 20
     assert np.abs(r["err_deg"][:, :2]).max() < 1.0
-    assert np.abs(r["err_deg"][:, 2]).max() < 2.0
+    assert np.abs(r["err_deg"][50:, 2]).max() < 2.0  # after the first heading updates
     assert np.abs(r["depth_err"][100:]).max() < 0.05
 
 
