@@ -65,12 +65,18 @@ class Transport(ABC):
 
 
 class MemoryTransport(Transport):
-    """One end of an in-memory byte pipe: the same bytes as a socket, without one."""
+    """One end of an in-memory byte pipe: the same bytes as a socket, without one.
+
+    Writes append to the peer's queue without taking a lock (a deque's append and popleft are
+    atomic); the peer's condition is only used to wake a reader that is waiting, so the
+    lockstep loops, which never wait, pay no locking per frame.
+    """
 
     def __init__(self, name: str = "mem") -> None:
         self.name = name
         self._inbox: collections.deque[bytes] = collections.deque()
         self._ready = threading.Condition()
+        self._waiting = False  #: a reader is (about to be) blocked in read()
         self.peer: MemoryTransport | None = None
 
     @classmethod
@@ -84,19 +90,25 @@ class MemoryTransport(Transport):
         peer = self.peer
         if peer is None or not data:
             return
-        with peer._ready:
-            peer._inbox.append(bytes(data))
-            peer._ready.notify()
+        peer._inbox.append(bytes(data))
+        if peer._waiting:  # set before the reader's last look at the queue: no lost wake-up
+            with peer._ready:
+                peer._ready.notify()
 
     def read(self, timeout_s: float = 0.0) -> bytes:
-        with self._ready:
-            if not self._inbox and timeout_s > 0:
-                self._ready.wait(timeout_s)
-            if not self._inbox:
-                return b""
-            data = b"".join(self._inbox)
-            self._inbox.clear()
-            return data
+        inbox = self._inbox
+        if not inbox and timeout_s > 0:
+            with self._ready:
+                self._waiting = True
+                if not inbox:
+                    self._ready.wait(timeout_s)
+                self._waiting = False
+        if not inbox:
+            return b""
+        parts = []
+        while inbox:
+            parts.append(inbox.popleft())
+        return b"".join(parts)
 
     def close(self) -> None:
         if self.peer is not None:

@@ -1,6 +1,7 @@
 """Transports: memory pair, UDP in both roles, serial (pyserial's loop://), address parsing."""
 
 import threading
+import time
 
 import pytest
 
@@ -10,8 +11,6 @@ from rovlink.links import LinkError, MemoryTransport, SerialTransport, UdpTransp
 def read_until(t, n: int, timeout_s: float = 2.0) -> bytes:
     """Read from ``t`` until ``n`` bytes arrived or the timeout passed."""
     data = b""
-    import time
-
     deadline = time.monotonic() + timeout_s
     while len(data) < n and time.monotonic() < deadline:
         data += t.read(timeout_s=0.05)
@@ -29,9 +28,13 @@ def test_memory_pair_both_ways_and_preserves_order():
 
 
 def test_memory_read_waits_for_a_writer_thread():
+    """The writer wakes the waiting reader: the read returns with the data, not at its
+    timeout (a lost wake-up would sit out the full 20 s)."""
     a, b = MemoryTransport.pair()
     threading.Timer(0.05, a.write, args=(b"late",)).start()
-    assert b.read(timeout_s=2.0) == b"late"
+    start = time.monotonic()
+    assert b.read(timeout_s=20.0) == b"late"
+    assert time.monotonic() - start < 10.0
 
 
 def test_memory_closed_peer_drops_silently():
