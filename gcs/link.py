@@ -48,6 +48,7 @@ COMMAND_NAMES = {
     mavlink.MAV_CMD_DO_SET_RELAY: "relay",
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: "message interval",
     mavlink.MAV_CMD_REQUEST_MESSAGE: "request message",
+    mavlink.MAV_CMD_PREFLIGHT_CALIBRATION: "calibrate level",
 }
 RESULT_NAMES = {
     mavlink.MAV_RESULT_ACCEPTED: "accepted",
@@ -257,6 +258,12 @@ class GcsLink:
     def terminate(self, sysid: int) -> None:
         """Stop every motor and disarm at once (MAV_CMD_DO_FLIGHTTERMINATION)."""
         self.command(sysid, mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1.0)
+
+    def calibrate_level(self, sysid: int) -> None:
+        """QGroundControl's "level horizon" (MAV_CMD_PREFLIGHT_CALIBRATION, param5 = 2): with
+        the vehicle still and upright, the autopilot learns the accelerometer's y bias."""
+        self.command(sysid, mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2,
+                     label="calibrate level")
 
     def set_relay(self, sysid: int, instance: int, on: bool) -> None:
         """Switch relay ``instance``: 0–2 the motor relays, 3–4 the lamps."""

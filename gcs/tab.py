@@ -57,6 +57,10 @@ class VehicleCommands:
         """Stop the motors and disarm."""
         self.link.terminate(self.sysid)
 
+    def calibrate_level(self) -> None:
+        """Level calibration (disarmed, still, upright)."""
+        self.link.calibrate_level(self.sysid)
+
     def set_relay(self, instance: int, on: bool) -> None:
         """Relay 0–2 (motors) or 3–4 (lamps)."""
         self.link.set_relay(self.sysid, instance, on)

@@ -37,6 +37,7 @@ class Commands(Protocol):
     def set_mode(self, mode: int) -> None: ...
     def emergency(self) -> None: ...
     def terminate(self) -> None: ...
+    def calibrate_level(self) -> None: ...
     def set_relay(self, instance: int, on: bool) -> None: ...
     def motor_manual(self, thrust: list[float]) -> None: ...
     def dec_ref(self, depth_m: float, pitch_rad: float, yaw_rad: float,
@@ -401,6 +402,10 @@ class ControlPanel(QtWidgets.QWidget):
                                          "vehicle disarms; click twice to confirm")
         self.terminate_button.clicked.connect(self._terminate_clicked)
         self._terminate_armed_until = -math.inf
+        self.level_button = QtWidgets.QPushButton("Calibrate level")
+        self.level_button.setToolTip("Disarmed, still and upright: learn the accelerometer's y "
+                                     "bias (MAV_CMD_PREFLIGHT_CALIBRATION, level horizon), 2 s")
+        self.level_button.clicked.connect(lambda: commands.calibrate_level())
 
         self.dec_form = ReferenceForm("dec", state, commands)
         self.lq_form = ReferenceForm("lq", state, commands)
@@ -423,9 +428,10 @@ class ControlPanel(QtWidgets.QWidget):
         lay.addWidget(self.surface_label)
         lay.addWidget(self.emergency_button)
         lay.addWidget(self.terminate_button)
+        lay.addWidget(self.level_button)
         lay.addWidget(pages, 1)
         for w in [self.arm_button, self.disarm_button, self.emergency_button,
-                  self.terminate_button, *self.mode_buttons.values()]:
+                  self.terminate_button, self.level_button, *self.mode_buttons.values()]:
             w.setEnabled(live)
         if not live:
             self.surface_label.setText("playback: controls are off")

@@ -99,6 +99,14 @@ def test_terminate_needs_a_second_click(window, vehicle, qtbot, wait_for):
     assert commands(vehicle, mavlink.MAV_CMD_DO_FLIGHTTERMINATION)[-1].param1 == 1.0
 
 
+def test_calibrate_level_sends_the_level_horizon_calibration(window, vehicle, qtbot,
+                                                             wait_for):
+    window.tab(1).controls.level_button.click()
+    wait_for(lambda: commands(vehicle, mavlink.MAV_CMD_PREFLIGHT_CALIBRATION))
+    sent = commands(vehicle, mavlink.MAV_CMD_PREFLIGHT_CALIBRATION)[-1]
+    assert (sent.param1, sent.param3, sent.param5) == (0.0, 0.0, 2.0)
+
+
 def test_lamps_and_relays(window, vehicle, qtbot, wait_for):
     relays = window.tab(1).controls.relays
     relays.boxes[3].setChecked(True)  # lamp 1 on
