@@ -34,6 +34,7 @@ class EkfConfig:
     p_atm: float  #: Pa
     patm_n: int  #: frames of the start-up surface calibration (0 = none)
     gyr_nse: float  #: rad/s per sample
+    ang_acc_sd: float  #: rad/s², the rate states' white angular acceleration
     gbias_rw: float  #: rad/s/√s
     abias_rw: float  #: m/s²/√s
     accx_nse: float  #: m/s²
@@ -87,6 +88,7 @@ class EkfConfig:
             p_atm=p["EKF_P_ATM"],
             patm_n=int(round(p["EKF_PATM_N"])),
             gyr_nse=p["EKF_GYR_NSE"],
+            ang_acc_sd=p["EKF_ANG_ACC_SD"],
             gbias_rw=p["EKF_GBIAS_RW"],
             abias_rw=p["EKF_ABIAS_RW"],
             accx_nse=p["EKF_ACCX_NSE"],

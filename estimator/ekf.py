@@ -23,8 +23,13 @@ u and a_x are what the accelerometer must not read as tilt.
   MPU-6000's 0.005°/√s; in the 10-minute benchmark the tilt then followed a full-thrust
   acceleration within half a second (pitch errors to 4.7°). So the gyro drives the attitude
   kinematics q̇ = ½ q ⊗ (ω_m − b_g) and its white noise is the attitude process noise (the
-  strapdown "model replacement", as in ArduPilot's EKF3 and PX4's EKF2). The rate output is
-  ω_m − b̂_g, the gyro's measurement update in closed form. The gyro bias is a random walk.
+  strapdown "model replacement", as in ArduPilot's EKF3 and PX4's EKF2). The rate outputs
+  p, q, r are their own small filter, decoupled from the attitude: per axis a rate state with
+  a random-walk model (white angular acceleration ``EKF_ANG_ACC_SD``) and the bias-corrected
+  gyro ω_m − b̂_g as its measurement update (innovations counted in ``health.gyro``). With the
+  MPU-6000's noise its gain is close to 1, so p, q, r follow the gyro; a noisier gyro or a
+  smaller ``EKF_ANG_ACC_SD`` smooths them for the controllers' rate terms. The gyro bias is a
+  random walk.
 - *Accelerometer x, y* are the gravity reference with the modelled motion taken out:
   f_x = −g R₃₁ + b_ax + a_x + x_p r² (surge acceleration, and the sideslip coupling −r v with
   v ≈ −x_p r) and f_y = −g R₃₂ + b_ay + r u (centripetal). f_z drives the depth channel.
@@ -404,7 +409,10 @@ class AttitudeDepthEKF:
         self._u = 0.0
         self._d = math.nan
         self._vd = 0.0
-        self._w = [0.0, 0.0, 0.0]  # last bias-corrected rate, rad/s
+        self._w = [0.0, 0.0, 0.0]  # last bias-corrected rate, rad/s (drives the attitude)
+        self._rate = [0.0, 0.0, 0.0]  # the rate states p, q, r, rad/s (the output)
+        self._rate_var = [self.cfg.gyr_nse ** 2] * 3  # their variances, (rad/s)²
+        self._gyro_fresh = False
         self._gyro_last = None  # last valid raw gyro sample
         self._f_last = None  # last valid accelerometer sample (for the depth channel)
         self._t = math.nan
@@ -614,6 +622,7 @@ class AttitudeDepthEKF:
 
         dt = t_s - self._t
         self._t = t_s
+        self._gyro_fresh = gyro is not None
         if gyro is not None:
             self._gyro_last = gyro
             h.gyro.fused += 1
@@ -705,7 +714,7 @@ class AttitudeDepthEKF:
         v0, v1, v2 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
         yaw_var = (v0 * v0 * p00 + v1 * v1 * p11 + v2 * v2 * p22
                    + 2.0 * (v0 * v1 * p01 + v0 * v2 * p02 + v1 * v2 * p12))
-        w, sqrt = self._w, math.sqrt
+        w, sqrt = self._rate, math.sqrt
         return Estimate(
             self._t, (qw, qx, qy, qz), roll, pitch, yaw, w[0], w[1], w[2],
             self._d if self._depth_known else math.nan, self._vd, self._u, tuple(self._bg),
@@ -761,6 +770,7 @@ class AttitudeDepthEKF:
         if gyro is not None:
             self._gyro_last = gyro
             self._w = list(gyro)
+            self._rate = list(gyro)
         self._f_last = acc
         self._aligned = True
         self._t_aligned = self._t if self._t == self._t else -math.inf
@@ -803,6 +813,25 @@ class AttitudeDepthEKF:
         F[D, VD] = dt
         self._phi_ax = phi
         self._q_dt = dt
+
+    def _update_rate(self, wx: float, wy: float, wz: float, dt: float) -> None:
+        """The rate states: predict (random walk), then the gyro's measurement update."""
+        st = self.health.gyro
+        q = (self.cfg.ang_acc_sd * dt) ** 2
+        r = self.cfg.gyr_nse ** 2
+        rate, var = self._rate, self._rate_var
+        nis = 0.0
+        for i, z in enumerate((wx, wy, wz)):
+            p = var[i] + q
+            s = p + r
+            y = z - rate[i]
+            k = p / s
+            rate[i] += k * y
+            var[i] = (1.0 - k) * p
+            nis += y * y / s
+            st.innov_sq_sum += y * y
+        st.nis_sum += nis
+        st.last_nis = nis
 
     def _set_surge_aided(self, aided: bool) -> None:
         """Switch the surge model (Singer a_x and u) on or off.
@@ -849,6 +878,8 @@ class AttitudeDepthEKF:
         else:
             wx, wy, wz = gyro[0] - bg[0], gyro[1] - bg[1], gyro[2] - bg[2]
         self._w = [wx, wy, wz]
+        if gyro is not None and self._gyro_fresh:  # a new sample this frame
+            self._update_rate(wx, wy, wz, dt)
         # The third row of R_nb: NED down in body axes (before the step; fine at 100 Hz).
         r20 = 2 * (qx * qz - qw * qy)
         r21 = 2 * (qy * qz + qw * qx)

@@ -32,6 +32,9 @@ class Lockstep:
         The autopilot's parameters.
     gcs_log : bool
         Keep every message the GCS receives in :attr:`received`.
+    truth_vehicle : Vehicle, optional
+        The simulator's truth model (default ``rovlink/vehicle.toml``, perturbed by the
+        ``perturb`` option); the autopilot keeps the nominal one, as on a real vehicle.
     tlog : path, optional
         Write a tlog as the onboard autopilot would (both links), stamped in simulated time
         from :data:`SIM_EPOCH_S`, plus the simulator's ground truth (ROV_STATE, source TRUTH)
@@ -42,13 +45,14 @@ class Lockstep:
     GCS_SYSID = 255
 
     def __init__(self, params: ParamRegistry | None = None, gcs_log: bool = True,
-                 tlog: str | Path | None = None, **sim_config) -> None:
+                 tlog: str | Path | None = None, truth_vehicle=None, **sim_config) -> None:
         from sitl.sim import SimConfig, Simulation  # the wiring is the only place they meet
 
         board_a, board_b = MemoryTransport.pair("board")
         gcs_a, gcs_b = MemoryTransport.pair("gcs")
         sim_config.setdefault("sonar", False)
-        self.sim = Simulation(Endpoint(board_a, 1, COMP_BOARD), SimConfig(**sim_config))
+        self.sim = Simulation(Endpoint(board_a, 1, COMP_BOARD), SimConfig(**sim_config),
+                              vehicle=truth_vehicle)
         self.tlog = TlogWriter(tlog, clock=lambda: SIM_EPOCH_S + self.sim.t_s) if tlog else None
         self.ap = Autopilot(Endpoint(board_b, 1, COMP_AUTOPILOT, tlog=self.tlog),
                             Endpoint(gcs_a, 1, COMP_AUTOPILOT, tlog=self.tlog), params=params)

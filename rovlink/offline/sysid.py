@@ -1113,19 +1113,15 @@ def make_excitation_log(path: str | Path, vehicle: Vehicle | None = None, second
     from rovlink.lockstep import Lockstep
     from rovlink.model import C_u
     from rovlink.reference import MANUAL
-    from sitl.plant import Plant
 
     path = Path(path)
     path.unlink(missing_ok=True)  # TlogWriter appends
     truth_vehicle = vehicle or Vehicle.load()
     pilot_model = Vehicle.load()  # the pilot's allocation uses the nominal model, not the truth
-    ls = Lockstep(gcs_log=False, tlog=path, seed=seed, start_pos_ned=(0.0, 0.0, start_depth_m))
+    ls = Lockstep(gcs_log=False, tlog=path, truth_vehicle=truth_vehicle, seed=seed,
+                  start_pos_ned=(0.0, 0.0, start_depth_m))
     sim = ls.sim
-    # Swap in the truth model, in open water (Lockstep builds the plant from vehicle.toml and
-    # has no vehicle argument; it is still at rest at t = 0, so nothing is lost).
-    sim.vehicle = truth_vehicle
-    sim.plant = Plant(truth_vehicle, None, sim.config.current_ned, sim.config.plant_dt)
-    sim.plant.reset(sim.config.start_pos_ned, sim.config.start_euler)
+    sim.plant.world = None  # open water: the excitation would run into the pool's walls
 
     if motion not in ROWS:
         raise ValueError(f"motion must be 'truth' or 'estimate', got {motion!r}")

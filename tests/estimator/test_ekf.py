@@ -119,3 +119,33 @@ def test_a_parameter_change_takes_effect_at_the_next_frame(static_data):
     run_ekf(rest, ekf=ekf)
     turned = math.degrees(ekf.estimate().yaw_rad - yaw_before)
     assert turned == pytest.approx(5.0, abs=1.0)
+
+
+def _rates_from(params: ParamRegistry, gyro_z, seed: int = 0):
+    """Feed a level, still vehicle whose gyro z reads ``gyro_z`` (rad/s per frame)."""
+    ekf = AttitudeDepthEKF(params)
+    acc, _, mag, press = perfect_sample((0.0, 0.0, 0.0), 1.0)
+    out = []
+    for k, wz in enumerate(gyro_z):
+        ekf.step(k * 0.01, acc, (0.0, 0.0, float(wz)), mag, press)
+        out.append(ekf.estimate().r_rad_s)
+    return np.array(out), ekf
+
+
+def test_the_rate_states_take_the_gyro_as_a_measurement_update():
+    """p, q, r are rate states updated by the gyro: with the MPU-6000's noise the gain is
+    near 1 (a 0.2 rad/s step is followed within a frame); with a smaller angular-acceleration
+    noise the same noisy gyro gives a smoother rate; the innovations are in health.gyro."""
+    step = np.r_[np.zeros(100), np.full(100, 0.2)]
+    r, ekf = _rates_from(ParamRegistry(), step)
+    assert r[101] == pytest.approx(0.2, abs=0.002)
+    assert ekf.health.gyro.fused == 199  # every frame after the one that aligns
+    assert math.isfinite(ekf.health.gyro.mean_nis)
+    noisy = np.random.default_rng(3).normal(0.0, 0.02, 400)
+    raw, _ = _rates_from(ParamRegistry(), noisy)
+    smooth_params = ParamRegistry()
+    smooth_params.set("EKF_GYR_NSE", 0.02)
+    smooth_params.set("EKF_ANG_ACC_SD", 0.1)
+    smooth, _ = _rates_from(smooth_params, noisy)
+    assert np.std(raw[100:]) == pytest.approx(0.02, rel=0.2)
+    assert np.std(smooth[100:]) < 0.5 * np.std(raw[100:])

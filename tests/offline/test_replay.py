@@ -8,25 +8,17 @@ import pytest
 from rovlink import UserError
 from rovlink.cli import main
 from rovlink.links import Transport
-from rovlink.lockstep import Lockstep
 from rovlink.offline.replay import ProgressBar, ReplayStats, replay
-from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
 TIMING_TOL_S = 0.0015  # a frame may go out up to SLEEP_MIN_S (1 ms) early
 
 
 @pytest.fixture(scope="module")
-def dive(tmp_path_factory):
-    """A 3 s lockstep dive (armed in STABILIZE_LQ at 1 s) and what its GCS received live."""
-    path = tmp_path_factory.mktemp("replay") / "dive.tlog"
-    loop = Lockstep(gcs_log=True, tlog=path)
-    loop.run(1)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
-    loop.run(2)
-    loop.close()
-    received = [bytes(m.get_msgbuf()) for m in loop.received]
-    return path, received
+def dive_frames(dive):
+    """The shared dive (tests/offline/conftest.py), with what its GCS received as bytes."""
+    path, received = dive
+    return path, [bytes(m.get_msgbuf()) for m in received]
 
 
 def log_records(path):
@@ -79,8 +71,8 @@ def fake_replay(path, speed=1.0, **kw):
     return stats, out.writes, clock
 
 
-def test_default_sends_what_the_gcs_received_live_in_order_and_on_time(dive):
-    path, received = dive
+def test_default_sends_what_the_gcs_received_live_in_order_and_on_time(dive_frames):
+    path, received = dive_frames
     stats, writes, clock = fake_replay(path)
     assert [frame for _, frame in writes] == received
     assert stats.sent == len(received) and stats.bytes_sent == sum(map(len, received))
@@ -96,22 +88,22 @@ def test_default_sends_what_the_gcs_received_live_in_order_and_on_time(dive):
 
 
 @pytest.mark.parametrize("speed", [4.0, 0.5])
-def test_speed_divides_the_waits(dive, speed):
-    path, received = dive
+def test_speed_divides_the_waits(dive_frames, speed):
+    path, received = dive_frames
     stats, writes, clock = fake_replay(path, speed)
     assert [frame for _, frame in writes] == received
     assert sum(clock.sleeps) == pytest.approx(stats.replayed_s / speed, abs=TIMING_TOL_S)
     assert stats.wall_s == pytest.approx(stats.replayed_s / speed, abs=TIMING_TOL_S)
 
 
-def test_speed_zero_never_sleeps(dive):
-    path, received = dive
+def test_speed_zero_never_sleeps(dive_frames):
+    path, received = dive_frames
     stats, writes, clock = fake_replay(path, 0)
     assert clock.sleeps == [] and [frame for _, frame in writes] == received
 
 
-def test_all_sends_every_record_of_the_file(dive):
-    path, _ = dive
+def test_all_sends_every_record_of_the_file(dive_frames):
+    path, _ = dive_frames
     records, _ = log_records(path)
     _, writes, _ = fake_replay(path, 0, send_all=True)
     frames = [frame for _, frame in writes]
@@ -122,8 +114,8 @@ def test_all_sends_every_record_of_the_file(dive):
     assert {"ROV_MOTOR_COMMAND", "ROV_BOARD_ANALOG"} <= types  # the board link is in there
 
 
-def test_start_and_end_cut_a_window_of_the_log(dive):
-    path, _ = dive
+def test_start_and_end_cut_a_window_of_the_log(dive_frames):
+    path, _ = dive_frames
     records, _ = log_records(path)
     t0 = records[0][0]
     stats, writes, clock = fake_replay(path, 2.0, start_s=1.0, end_s=2.0, send_all=True)
@@ -133,16 +125,16 @@ def test_start_and_end_cut_a_window_of_the_log(dive):
                                               abs=TIMING_TOL_S)
 
 
-def test_passes_play_the_log_again_after_the_end(dive):
-    path, received = dive
+def test_passes_play_the_log_again_after_the_end(dive_frames):
+    path, received = dive_frames
     stats, writes, clock = fake_replay(path, 1.0, passes=2)
     assert [frame for _, frame in writes] == received * 2 and stats.passes == 2
     second = writes[len(received)][0] - writes[0][0]
     assert second == pytest.approx(stats.replayed_s / 2, abs=0.05)  # not before pass 1 ended
 
 
-def test_long_pauses_are_shortened_to_max_gap(tmp_path, dive):
-    path, _ = dive
+def test_long_pauses_are_shortened_to_max_gap(tmp_path, dive_frames):
+    path, _ = dive_frames
     data = path.read_bytes()
     later = tmp_path / "two_sessions.tlog"
     later.write_bytes(data + shifted(path, 3600.0))  # the same dive again an hour later
@@ -179,8 +171,8 @@ def damaged_copy(path, tmp_path):
     return bad, offsets[k], offsets[-1], k
 
 
-def test_replay_goes_on_past_damage_and_says_where_it_was(dive, tmp_path, capsys):
-    path, _ = dive
+def test_replay_goes_on_past_damage_and_says_where_it_was(dive_frames, tmp_path, capsys):
+    path, _ = dive_frames
     bad, corrupt_at, cut_at, k = damaged_copy(path, tmp_path)
     records, _ = log_records(path)
     stats, writes, _ = fake_replay(bad, 0, send_all=True)
@@ -201,8 +193,8 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_rov_replay_over_udp_delivers_every_frame_as_a_datagram(dive, capsys):
-    path, received = dive
+def test_rov_replay_over_udp_delivers_every_frame_as_a_datagram(dive_frames, capsys):
+    path, received = dive_frames
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.settimeout(5.0)
@@ -237,10 +229,10 @@ def test_rov_replay_over_udp_delivers_every_frame_as_a_datagram(dive, capsys):
     (["{log}", "--to", "carrier-pigeon"], "unknown link address"),
     (["{garbage}"], "no valid MAVLink record"),
 ])
-def test_bad_input_is_one_line_and_exit_2(dive, tmp_path, capsys, argv, words):
+def test_bad_input_is_one_line_and_exit_2(dive_frames, tmp_path, capsys, argv, words):
     garbage = tmp_path / "garbage.tlog"
     garbage.write_bytes(bytes(range(256)) * 20)
-    argv = [a.format(log=dive[0], garbage=garbage, tmp=tmp_path) for a in argv]
+    argv = [a.format(log=dive_frames[0], garbage=garbage, tmp=tmp_path) for a in argv]
     rc = main(["replay", *argv, "--to", "udp:127.0.0.1:9"] if "--to" not in argv
               else ["replay", *argv])
     err = capsys.readouterr().err
@@ -255,8 +247,8 @@ def test_the_core_refuses_an_empty_log(tmp_path):
         fake_replay(empty)
 
 
-def test_progress_is_reported_a_few_times_a_second_up_to_done(dive):
-    path, _ = dive
+def test_progress_is_reported_a_few_times_a_second_up_to_done(dive_frames):
+    path, _ = dive_frames
     calls = []
     stats, _, _ = fake_replay(path, 1.0, progress=lambda f, t, s: calls.append((f, t, s.sent)))
     fractions = [f for f, _, _ in calls]

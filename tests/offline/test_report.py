@@ -10,7 +10,6 @@ import pytest
 from rovlink import UserError
 from rovlink.cli import main
 from rovlink.kinematics import quat_from_euler
-from rovlink.lockstep import Lockstep
 from rovlink.offline import report
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink
 from rovlink.tlog import TlogReader, TlogWriter
@@ -91,18 +90,6 @@ def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, tr
 @pytest.fixture(scope="module")
 def known(tmp_path_factory):
     return write_known_dive(tmp_path_factory.mktemp("report") / "known.tlog")
-
-
-@pytest.fixture(scope="module")
-def dive(tmp_path_factory):
-    """A 3 s lockstep dive (armed in STABILIZE_LQ at 1 s) and what its GCS received."""
-    path = tmp_path_factory.mktemp("report") / "dive.tlog"
-    loop = Lockstep(gcs_log=True, tlog=path)
-    loop.run(1)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
-    loop.run(2)
-    loop.close()
-    return path, loop.received
 
 
 def test_extracts_the_known_signals_of_vehicle_1(known):
