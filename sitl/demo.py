@@ -1,8 +1,8 @@
 """The headless demo: a scripted dive of the whole vehicle in lockstep, printed as a table.
 
 The simulated vehicle, the real autopilot (estimator, LQ controller, failsafes) and a
-scripted ground station talk MAVLink over in-memory links: arm, STABILIZE_LQ, dive to 2 m,
-turn 90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows
+scripted ground station talk MAVLink over in-memory links: calibrate level (as an operator
+does before a dive), arm, STABILIZE_LQ, dive to 2 m, turn 90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows
 the ground truth and the estimate at the end of each phase.
 """
 
@@ -14,6 +14,7 @@ from rovlink.protocol import mavlink
 
 #: (phase, seconds, what the ground station does at the start of the phase)
 SCRIPT = (
+    ("level", 2.5, "calibrate level"),
     ("stabilise", 3.0, "arm, STABILIZE_LQ"),
     ("dive to 2 m", 15.0, "depth 2 m"),
     ("turn 90 deg", 12.0, "heading 90"),
@@ -27,12 +28,14 @@ def run_demo(seed: int = 0) -> str:
     from rovlink.lockstep import Lockstep  # the demo is where SITL and autopilot meet
 
     loop = Lockstep(gcs_log=False, seed=seed)
-    loop.run(2.0)  # the estimator aligns and calibrates the surface pressure
+    loop.run(1.0)  # the estimator aligns
     gcs = loop.gcs
     rows = [f"{'phase':<12} {'t s':>6} {'depth m':>8} {'est m':>7} {'pitch deg':>10} "
             f"{'yaw deg':>8} {'mode':<14}"]
     for phase, seconds, action in SCRIPT:
-        if action.startswith("arm"):
+        if action == "calibrate level":
+            loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+        elif action.startswith("arm"):
             loop.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             loop.send_command(mavlink.MAV_CMD_DO_SET_MODE,
                               mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
