@@ -23,7 +23,8 @@ SERVO_OUTPUT_RAW                 motor codes: PWM = 1500 + 400·(code − 127)/1
                                  = T, yf, yr, zf, zr
 BATTERY_STATUS                   the six pack voltages (mV; UINT16_MAX = no pack)
 ROV_STATUS                       mode, armed, failsafes (ROV_FAILSAFE bits), leak, saturated,
-                                 estimator rejections, lowest pack voltage
+                                 estimator rejections, lowest pack voltage, and the relays,
+                                 lamps and watchdog state the board reports
 SCALED_PRESSURE, _2              absolute pressure (hPa)
 DISTANCE_SENSOR                  SONAR beams by orientation (cm; max + 1 = nothing in range)
 STATUSTEXT, COMMAND_ACK          the status log
@@ -202,6 +203,9 @@ class VehicleState:
         self.leak = False
         self.failsafes = 0  #: ROV_FAILSAFE bits
         self.saturated = False
+        #: (relays, lamps, board state) the board reports: state 0 unknown, 1 running,
+        #: 2 its watchdog holds everything off
+        self.board_outputs = (0, 0, 0)
         self.mag_rejected = self.acc_rejected = self.gcs_refused = 0
         self.pressure_hpa = [_NAN, _NAN]
         self.raw_imu = None
@@ -309,6 +313,8 @@ class VehicleState:
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected
         self.gcs_refused = m.gcs_refused
+        # Extension fields: an older autopilot's frame leaves them 0, "not reported".
+        self.board_outputs = (m.relays, m.lamps, m.board_state)
         if math.isfinite(m.battery_v):
             self.battery_min_v = m.battery_v
 

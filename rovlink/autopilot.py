@@ -186,6 +186,9 @@ class Autopilot:
         self._status_due = True
         self._hb_second = -1
         self._calibrating = False
+        #: (relays, lamps, state) as the board reports them; state 0 unknown, 1 running,
+        #: 2 its watchdog holds everything off
+        self.board_outputs = (0, 0, 0)
         self.surge_thrust = SurgeThrust(self.vehicle)  #: the estimator's known surge force
         self._sent_codes = [MOTOR_STOP_CODE] * 5  #: codes last sent, a stop where relays are off
         self._stream_encoders = self._bind_stream_encoders()
@@ -204,10 +207,24 @@ class Autopilot:
                 frames += 1
             elif kind == "ROV_BOARD_ANALOG":
                 self._analog = msg
+            elif kind == "ROV_BOARD_STATUS":
+                self._board_status(msg)
             elif kind == "DISTANCE_SENSOR" and self.gcs:
                 self._forward(msg)
         self.counters.board_bad += self.board.parser.bad_frames - bad_before
         return frames
+
+    def _board_status(self, msg) -> None:
+        """What the board says its outputs are: reported to the GCS, and a watchdog trip is an
+        alarm (the board cut everything: we went quiet for 20 of its loops). A board starts
+        tripped, until our first command: that is no alarm."""
+        state = (msg.relays, msg.lamps, 2 if msg.watchdog_tripped else 1)
+        if state != self.board_outputs:
+            if state[2] == 2 and self.board_outputs[2] == 1:  # not the boot state: a trip
+                self.statustext("board watchdog tripped: motors, relays, lamps off",
+                                mavlink.MAV_SEVERITY_CRITICAL)
+            self.board_outputs = state
+            self._status_due = True
 
     def process_gcs(self, timeout_s: float = 0.0) -> None:
         """Handle what the ground stations sent."""
@@ -603,7 +620,7 @@ class Autopilot:
         return self.gcs.mav.rov_status_encode(
             self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
             int(self.out.saturated), h.mag_rejected, h.acc_rejected,
-            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v)
+            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs)
 
     def _enc_scaled_pressure(self):
         return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,

@@ -2,8 +2,9 @@
 
 The simulated vehicle, the real autopilot (estimator, LQ controller, failsafes) and a
 scripted ground station talk MAVLink over in-memory links: calibrate level (as an operator
-does before a dive), arm, STABILIZE_LQ, dive to 2 m, turn 90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows
-the ground truth and the estimate at the end of each phase.
+does before a dive), arm, STABILIZE_LQ, dive to 2 m, turn 90°, hold, then SURFACE (the
+emergency action) until the vehicle floats.  The table shows the ground truth and the
+estimate at the end of each phase.
 """
 
 from __future__ import annotations

@@ -329,9 +329,11 @@ class RelayPanel(QtWidgets.QWidget):
             box.setChecked(True)  # the autopilot powers every motor relay while armed
             lay.addWidget(box, 1, col)
             self.boxes[instance] = box
-        note = QtWidgets.QLabel("(commanded state; the vehicle does not report it)")
-        note.setStyleSheet("color: #777")
-        lay.addWidget(note, 2, 0, 1, 3)
+        self.reported = QtWidgets.QLabel("board reports: —")
+        self.reported.setToolTip("What the board says its outputs are (ROV_STATUS, from its "
+                                 "ROV_BOARD_STATUS); the boxes are what was asked for")
+        self.reported.setStyleSheet("color: #555")
+        lay.addWidget(self.reported, 2, 0, 1, 3)
         for instance, box in self.boxes.items():
             box.toggled.connect(lambda on, i=instance: self._toggled(i, on))
         self.setEnabled(commands is not None)
@@ -339,6 +341,20 @@ class RelayPanel(QtWidgets.QWidget):
     def _toggled(self, instance: int, on: bool) -> None:
         if self.commands is not None:
             self.commands.set_relay(instance, on)
+
+    def show_reported(self, outputs: tuple[int, int, int]) -> None:
+        """Show the board's (relays, lamps, state) from ROV_STATUS."""
+        relays, lamps, state = outputs
+        if state == 0:
+            text = "board reports: —"
+        elif state == 2:
+            text = "<b style='color:#c00'>board watchdog tripped: everything off</b>"
+        else:
+            on = [f"relay {r + 1}" for r in MOTOR_RELAYS if relays >> r & 1]
+            on += [f"lamp {i - 2}" for i in LAMPS if lamps >> (i - LAMPS[0]) & 1]
+            text = "board reports on: " + (", ".join(on) if on else "nothing")
+        if text != self.reported.text():
+            self.reported.setText(text)
 
     def set_lamps(self, on: bool) -> None:
         """Switch both lamps (the gamepad's lamp buttons); always sent, even when the boxes
@@ -476,6 +492,7 @@ class ControlPanel(QtWidgets.QWidget):
         self.dec_form.refresh()
         self.lq_form.refresh()
         self.sliders.refresh()
+        self.relays.show_reported(s.board_outputs)
 
 
 def emergency_shortcut(parent: QtWidgets.QWidget, callback, all_callback) -> list[QtGui.QShortcut]:

@@ -144,6 +144,10 @@
       <field type="uint32_t" name="acc_rejected">Accelerometer samples the estimator's gate rejected.</field>
       <field type="uint32_t" name="gcs_refused">GCS frames refused (bad CRC, bad signature, unknown id).</field>
       <field type="float" name="battery_v" units="V">Lowest pack voltage.</field>
+      <extensions/>
+      <field type="uint8_t" name="relays" enum="ROV_RELAY" display="bitmask">Relay outputs as the board last reported them (ROV_BOARD_STATUS).</field>
+      <field type="uint8_t" name="lamps" enum="ROV_LAMP" display="bitmask">Lamp outputs as the board last reported them.</field>
+      <field type="uint8_t" name="board_state">0 no board status yet, 1 running, 2 its watchdog holds everything off.</field>
     </message>
     <message id="46008" name="ROV_MOTOR_MANUAL">
       <description>GCS to autopilot: per-motor commands for manual mode (the GCS's sliders). Holds for FS_PILOT_TIMEOUT.</description>

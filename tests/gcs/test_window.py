@@ -107,6 +107,14 @@ def test_calibrate_level_sends_the_level_horizon_calibration(window, vehicle, qt
     assert (sent.param1, sent.param3, sent.param5) == (0.0, 0.0, 2.0)
 
 
+def test_the_board_s_reported_outputs_are_shown(window, vehicle, qtbot, wait_for):
+    label = window.tab(1).controls.relays.reported
+    vehicle.board_outputs = (0b101, 0b01, 1)
+    wait_for(lambda: label.text() == "board reports on: relay 1, relay 3, lamp 1")
+    vehicle.board_outputs = (0, 0, 2)
+    wait_for(lambda: "watchdog tripped" in label.text())
+
+
 def test_lamps_and_relays(window, vehicle, qtbot, wait_for):
     relays = window.tab(1).controls.relays
     relays.boxes[3].setChecked(True)  # lamp 1 on

@@ -120,6 +120,14 @@ def test_killed_autopilot_the_board_watchdog_stops_the_motors():
         t.step()
         quiet += 1
     assert quiet <= 20, f"motors still running {quiet} board loops without a command"
+    # Back to life: the board's report of the trip reaches the GCS as an alarm, and the next
+    # commands bring the board back (ROV_STATUS says which outputs it reports on).
+    t.autopilot_alive = True
+    t.wait(lambda: any("watchdog tripped" in text for _, text in t.statustexts), 1.0,
+           "a 'watchdog tripped' alarm", seen=lambda: t.statustexts[-3:])
+    t.wait(lambda: (s := t.last("ROV_STATUS")) is not None and s.board_state == 1
+           and s.relays == 0b111, 2.0, "ROV_STATUS with the board running, relays on",
+           seen=lambda: t.last("ROV_STATUS"))
 
 
 def test_parameters_round_trip_and_bad_values_are_refused(dived):
