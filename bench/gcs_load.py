@@ -55,17 +55,18 @@ def run_vehicle(gcs_port: int, events_port: int, duration_s: float) -> None:
     ls.ap.gcs.transport = UdpTransport("127.0.0.1", gcs_port, listen=False)
     events = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     last = {"code": None}
-    send = ls.ap.board.send
+    send_values = ls.ap.board.send_values
+    from rovlink.autopilot import _PACK_MOTOR_COMMAND  # how the autopilot sends its command
 
-    def board_send(msg):
-        frame = send(msg)
-        if msg.get_type() == "ROV_MOTOR_COMMAND" and msg.code[0] != last["code"]:
-            last["code"] = msg.code[0]
-            events.sendto(f"{msg.code[0]} {time.monotonic():.6f}".encode(),
+    def board_send_values(packer, *values):
+        frame = send_values(packer, *values)
+        if packer is _PACK_MOTOR_COMMAND and values[1][0] != last["code"]:
+            last["code"] = values[1][0]  # (seq, codes, relays, lamps): the main thruster
+            events.sendto(f"{last['code']} {time.monotonic():.6f}".encode(),
                           ("127.0.0.1", events_port))
         return frame
 
-    ls.ap.board.send = board_send
+    ls.ap.board.send_values = board_send_values
     ls.run(1.0)  # let the estimator settle, then arm where the pilot will drive
     try:
         ls.arm_now(mavlink.ROV_MODE_MANUAL)
