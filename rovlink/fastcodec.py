@@ -460,19 +460,21 @@ def frame_packer(cls: type[Message]) -> Callable[..., bytes]:
         else:
             wire.append(name)
     msgid = codec.msgid
+    # Locals and helpers carry a leading underscore: field names (``len``, ``payload``, ...)
+    # are the parameters and must not shadow them.
     src = (
-        f"def packer(mav, {', '.join(params)}):\n"
-        f"    if mav.signing.sign_outgoing:\n"
-        f"        return _slow(mav, _cls({', '.join(names)}))\n"
-        f"    payload = _pack({', '.join(wire)})\n"
-        f"    p = payload.rstrip(b'\\x00') or payload[:1]\n"
-        f"    head = _head(253, len(p), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, "
+        f"def packer(_mav, {', '.join(params)}):\n"
+        f"    if _mav.signing.sign_outgoing:\n"
+        f"        return _slow(_mav, _cls({', '.join(names)}))\n"
+        f"    _full = _pack({', '.join(wire)})\n"
+        f"    _p = _full.rstrip(b'\\x00') or _full[:1]\n"
+        f"    _h = _head(253, _len(_p), 0, 0, _mav.seq, _mav.srcSystem, _mav.srcComponent, "
         f"{msgid & 0xFFFF}, {msgid >> 16})\n"
-        f"    return head + p + _crc_pack(_crc(p + _extra, _crc(head[1:], 0xFFFF)))\n"
+        f"    return _h + _p + _crc_pack(_crc(_p + _extra, _crc(_h[1:], 0xFFFF)))\n"
     )
     env = {"_pack": cls.unpacker.pack, "_enc": _encode_char, "_head": _HEAD_V2.pack,
            "_crc": mcrf4xx, "_crc_pack": _CRC.pack, "_extra": codec.extra, "_cls": cls,
-           "_slow": pack}
+           "_slow": pack, "_len": len}
     return _compile("packer", src, env)
 
 

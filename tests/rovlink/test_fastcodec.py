@@ -297,3 +297,36 @@ def test_endpoints_use_the_fast_codec():
     assert (msg.pressure, msg.battery, msg.get_srcComponent()) == ([100, 200], [1, 2, 3, 4, 5, 6],
                                                                    158)
     assert bytes(msg.get_msgbuf()) == sent
+
+
+@pytest.mark.parametrize("cls", CLASSES, ids=lambda c: c.msgname)
+def test_frame_packer_makes_the_same_frame_as_packing_the_message(cls):
+    """``frame_packer(cls)(mav, *values)`` is byte for byte ``pack(mav, cls(*values))``, for
+    every message of the dialect: arrays, chars, extensions, zero tails included."""
+    rng = random.Random(cls.id)
+    packer = fastcodec.frame_packer(cls)
+    mav = mavlink.MAVLink(None, srcSystem=7, srcComponent=158)
+    for _ in range(20):
+        msg = random_message(rng, cls)
+        values = [getattr(msg, "_" + n + "_raw", None) if t == "char" else getattr(msg, n)
+                  for n, t in zip(cls.fieldnames, cls.fieldtypes, strict=True)]
+        mav.seq = rng.randrange(256)
+        try:
+            expected = fastcodec.pack(mav, cls(*values))
+        except Exception as e:  # out-of-range values: the packer must refuse them too
+            with pytest.raises(type(e)):
+                packer(mav, *values)
+            continue
+        assert packer(mav, *values) == expected
+
+
+def test_frame_packer_signs_like_the_ordinary_path():
+    a = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    b = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    for mav in (a, b):
+        mav.signing.secret_key = bytes(range(32))
+        mav.signing.sign_outgoing = True
+        mav.signing.timestamp = 1000
+    frame = fastcodec.frame_packer(mavlink.MAVLink_attitude_message)(a, 1, 0.1, 0.2, 0.3, 0, 0, 0)
+    assert frame == fastcodec.pack(b, mavlink.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0, 0, 0))
+    assert frame[2] & mavlink.MAVLINK_IFLAG_SIGNED
