@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from PySide6 import QtCore
@@ -233,15 +232,14 @@ def test_param_file_load_and_save(window, vehicle, qtbot, tmp_path, wait_for):
 
 # ---- alarms ------------------------------------------------------------------------------------
 
-def test_a_leak_raises_the_banner_within_half_a_second_until_acknowledged(window, vehicle,
-                                                                          wait_for):
+def test_a_leak_raises_the_banner_until_acknowledged(window, vehicle, wait_for):
+    """(The 0.5 s from leak to alarm is tested in simulated time, tests/sitl; here the banner
+    must come with the message, and stay.)"""
     wait_for(lambda: window.tab(1).state.t_last_s is not None)
     vehicle.leak = True
     vehicle.failsafes = mavlink.ROV_FS_LEAK
-    t0 = time.monotonic()
     vehicle.status()  # the autopilot sends ROV_STATUS at once on a failsafe change
     wait_for(lambda: any(a.key == "leak" for a in window.banner.showing()))
-    assert time.monotonic() - t0 < 0.5
     assert "LEAK" in window.banner.label.text()
     vehicle.leak, vehicle.failsafes = False, 0
     vehicle.status()
