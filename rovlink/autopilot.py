@@ -28,8 +28,10 @@ Motors move only while armed; disarmed, the motor relays are off and every code 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 from control.decentralized import DecentralizedController
 from control.lq import LQController
@@ -42,7 +44,7 @@ from rovlink.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsaf
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
 from rovlink.model import SurgeThrust
-from rovlink.params import ParamRegistry, ParamServer
+from rovlink.params import ParamRegistry, ParamServer, write_param_file
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.reference import (
     MANUAL,
@@ -150,10 +152,15 @@ class Autopilot:
         Every parameter; default values from ``rovlink/parameters.toml``.
     vehicle : Vehicle, optional
         The model for the LQ controller and the allocation.
+    param_file : path, optional
+        Where parameter changes are kept (PARAM_SET, calibrations), as ArduPilot keeps them in
+        EEPROM: the values that differ from the defaults, written at most once a board second
+        after a change. Load it at the next start (``rov autopilot --params FILE``).
     """
 
     def __init__(self, board: Endpoint, gcs: Endpoint | None = None,
-                 params: ParamRegistry | None = None, vehicle: Vehicle | None = None) -> None:
+                 params: ParamRegistry | None = None, vehicle: Vehicle | None = None,
+                 param_file: str | Path | None = None) -> None:
         self.board, self.gcs = board, gcs
         self.params = params or ParamRegistry()
         self.vehicle = vehicle or Vehicle.load()
@@ -186,6 +193,8 @@ class Autopilot:
         self._status_due = True
         self._hb_second = -1
         self._calibrating = False
+        self.param_file = Path(param_file) if param_file else None
+        self._params_saved = (self.params.version, -1.0)  # (version, board time) last saved
         #: (relays, lamps, state) as the board reports them; state 0 unknown, 1 running,
         #: 2 its watchdog holds everything off
         self.board_outputs = (0, 0, 0)
@@ -274,6 +283,8 @@ class Autopilot:
         self._failsafes()
         if self._calibrating:
             self._check_calibration()
+        if self.param_file is not None and self.params.version != self._params_saved[0]:
+            self._keep_params()
         self.out = self._control(dt)
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         relays = self.relays if self.armed else 0
@@ -324,6 +335,17 @@ class Autopilot:
                 self.statustext("battery critical: surface soon", mavlink.MAV_SEVERITY_CRITICAL)
         if self.failsafes.active & PILOT_LOST:
             self.refi.pilot = Pilot()  # neutral sticks, never a stuck stick
+
+    def _keep_params(self) -> None:
+        """Write the changed parameters to :attr:`param_file` (once a board second at most)."""
+        if self.t_s - self._params_saved[1] < 1.0:
+            return
+        self._params_saved = (self.params.version, self.t_s)
+        try:
+            save_changed_params(self.params, self.param_file)
+        except OSError as e:  # a full disk must not stop the vehicle: say so, keep flying
+            self.statustext(f"params not saved: {e.strerror or e}"[:50],
+                            mavlink.MAV_SEVERITY_WARNING)
 
     def _gcs_age(self) -> float:
         ages = [self.t_s - t for (sys, comp), t in self.gcs_monitor.last_heard_s.items()]
@@ -660,6 +682,18 @@ class Autopilot:
             mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: refi.dec_ref_message(self.gcs.mav, sysid),
             mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: refi.lq_ref_message(self.gcs.mav, sysid),
         }
+
+
+def save_changed_params(params: ParamRegistry, path: str | Path) -> int:
+    """Write the parameters that differ from their defaults to ``path`` (a .param file),
+    atomically (a crash mid-write leaves the old file); return how many were written."""
+    path = Path(path)
+    changed = {n: v for n, v in params.values.items() if v != params.defs[n].default}
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.parent.mkdir(parents=True, exist_ok=True)
+    write_param_file(tmp, changed)
+    os.replace(tmp, path)
+    return len(changed)
 
 
 def load_signing_key(path: str) -> bytes:

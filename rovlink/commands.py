@@ -30,7 +30,9 @@ MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.""")
     a.add_argument("--gcs", action="append", metavar="ADDR",
                    help="GCS address (default udpout:127.0.0.1:14550); repeat for more")
     a.add_argument("--sysid", type=int, default=None, help="MAVLink system id (SYSID_THISMAV)")
-    a.add_argument("--params", metavar="FILE", help="a .param file to load at start")
+    a.add_argument("--params", metavar="FILE",
+                   help="a .param file to load at start; parameter changes and calibrations "
+                        "are kept in it (created if missing)")
     a.add_argument("--tlog", metavar="FILE", help="log both links to this tlog")
     a.add_argument("--signing-key", metavar="FILE",
                    help="sign the GCS link; refuse unsigned commands (64 hex digits or a phrase)")
@@ -79,10 +81,14 @@ def _autopilot(args: argparse.Namespace) -> int:
 
     params = ParamRegistry()
     if args.params:
-        if not Path(args.params).is_file():
-            raise UserError(f"no file {args.params}")
-        for problem in params.load(args.params):
-            print(f"rov autopilot: {problem}")
+        if Path(args.params).is_file():
+            for problem in params.load(args.params):
+                print(f"rov autopilot: {problem}")
+        elif Path(args.params).is_dir() or not Path(args.params).parent.is_dir():
+            raise UserError(f"cannot keep parameters in {args.params}: give a file path in an "
+                            "existing folder")
+        else:
+            print(f"rov autopilot: {args.params} does not exist yet: defaults; changes go there")
     if args.sysid is not None:
         params.set("SYSID_THISMAV", args.sysid)
     sysid = int(params["SYSID_THISMAV"])
@@ -102,7 +108,7 @@ def _autopilot(args: argparse.Namespace) -> int:
     print(f"rov autopilot: system {sysid}, board {args.board}, GCS {', '.join(gcs_addrs)}"
           + (", signed" if args.signing_key else ""))
     try:
-        Autopilot(board, gcs, params).run(args.duration)
+        Autopilot(board, gcs, params, param_file=args.params).run(args.duration)
     finally:
         board.close()
         gcs.close()

@@ -38,3 +38,12 @@ def test_control_is_our_package_not_python_control():
     import control
 
     assert Path(control.__file__).resolve().parent == REPO / "control"
+
+
+def test_autopilot_params_file_in_a_missing_folder_is_one_line(tmp_path, capsys):
+    from rovlink.cli import main
+
+    assert main(["autopilot", "--params", str(tmp_path / "no" / "such" / "x.param"),
+                 "--board", "udpin:127.0.0.1:0", "--duration", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "cannot keep parameters" in err and err.count("\n") == 1

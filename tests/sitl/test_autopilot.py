@@ -240,3 +240,26 @@ def test_level_calibration_by_command_then_arming():
     t.arm()
     assert t.command(cal, 0, 0, 0, 0, 2) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
     assert t.command(cal, 1, 0, 0, 0, 0) == mavlink.MAV_RESULT_UNSUPPORTED  # gyro: not offered
+
+
+def test_parameter_changes_and_calibrations_are_kept_in_the_param_file(tmp_path):
+    """As ArduPilot keeps parameters in EEPROM: a PARAM_SET and a level calibration reach the
+    --params file (only what differs from the defaults), and a new start loads them."""
+    from rovlink.params import ParamRegistry
+
+    path = tmp_path / "vehicle.param"
+    t = AutoTest(seed=4)
+    t.ap.param_file = path
+    t.sim.sensors.acc_bias[1] = 0.1
+    t.run(1.0)
+    t.gcs.send(t.gcs.mav.param_set_encode(1, 1, b"DEC_DEPTH_KP", 1.5,
+                                          mavlink.MAV_PARAM_TYPE_REAL32))
+    assert t.command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    t.wait(lambda: path.exists() and "EKF_ACC_BY" in path.read_text(), 5.0,
+           "the calibration in the param file", seen=lambda: path.exists() and path.read_text())
+    again = ParamRegistry()
+    assert again.load(path) == []
+    assert again["DEC_DEPTH_KP"] == 1.5
+    assert again["EKF_ACC_BY"] == pytest.approx(t.ap.params["EKF_ACC_BY"], rel=1e-6)
+    assert len(path.read_text().splitlines()) == 2  # nothing else differs from the defaults
