@@ -6,8 +6,13 @@
 - :mod:`rovlink.tlog` — tlog writing and reading
 - :mod:`rovlink.heartbeat` — heartbeat sending and link monitoring
 - :mod:`rovlink.params` — the parameter registry, PARAM protocol and ``.param`` files
+- :mod:`rovlink.fastcodec` — pymavlink-exact packing and parsing, generated from its metadata
 - :mod:`rovlink.vehicle`, :mod:`rovlink.kinematics`, :mod:`rovlink.model` — the vehicle
   description and Fossen's 6-DOF model
+- :mod:`rovlink.autopilot` — the onboard node (with :mod:`rovlink.reference`,
+  :mod:`rovlink.failsafe`, :mod:`rovlink.telemetry`); :mod:`rovlink.lockstep` runs it against
+  the SITL in one process
+- :mod:`rovlink.offline` — the log tools: replay, reestimate, sysid, report
 """
 
 
