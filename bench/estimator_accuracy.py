@@ -21,12 +21,15 @@ lateral motors) along :data:`SEGMENTS`: cruising at 0.5-1.3 m/s, turns of 90-180
 Open water (the pool's walls are taken away: at these speeds it would be crossed in 20 s).
 
 Our EKF gets what the autopilot gives it onboard: the board's counts and the surge force of the
-motor codes sent (:class:`rovlink.model.SurgeThrust`), which drives its surge model; with
+motor codes sent (:class:`rovlink.model.Motors`), which drives its surge model; with
 ``--verbose`` also ``ekf_no_thrust_depth_rms_m``, the depth without that input.
 
 Before the run, a 60 s calibration manoeuvre (slow turns at three pitch angles) is flown
-and :func:`estimator.calibration.fit_hard_iron` fits the magnetometer's hard iron; every
-filter gets the field corrected with that fit (the parameters ``EKF_MAG_H*``).
+and :func:`estimator.calibration.fit_hard_iron` fits the magnetometer's hard iron, and a 45 s
+run of every motor at high and low power lets :func:`estimator.calibration.fit_motor_interference`
+fit the motors' interference (ArduPilot's compassmot; the truth's attitude stands in for a
+tied-down vehicle); every filter gets the field corrected with both fits (``EKF_MAG_H*``,
+``EKF_MOTn_*``).
 
 Fairness
 --------
@@ -66,11 +69,12 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from estimator import AttitudeDepthEKF, CountsConverter  # noqa: E402
-from estimator.calibration import fit_hard_iron  # noqa: E402
+from estimator.calibration import fit_hard_iron, fit_motor_interference  # noqa: E402
+from estimator.config import EkfConfig  # noqa: E402
 from rovlink.endpoint import Endpoint  # noqa: E402
 from rovlink.kinematics import euler_from_quat, quat_mul  # noqa: E402
 from rovlink.links import MemoryTransport  # noqa: E402
-from rovlink.model import SurgeThrust  # noqa: E402
+from rovlink.model import Motors  # noqa: E402
 from rovlink.params import ParamRegistry  # noqa: E402
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD  # noqa: E402
 from rovlink.vehicle import Vehicle  # noqa: E402
@@ -97,6 +101,9 @@ SEGMENTS = [
 FAULTS = [(70.0, 6.0, 25.0), (230.0, 4.0, -30.0), (330.0, 8.0, 12.0), (480.0, 5.0, 40.0)]
 #: The calibration manoeuvre: slow turns (deg/s of yaw reference) at three pitch angles.
 CALIBRATION = [(0, 0, 0.0), (20, 0, 20.0), (40, 0, -20.0)]  # (start s, thrust, pitch deg)
+#: The compassmot run: every motor at high and low power, as SEGMENTS rows.
+MOTOR_CALIBRATION = [(0, 45, 0, 1.5, 0), (8, -25, 90, 1.5, 0), (14, 45, 180, 3.0, 0),
+                     (22, 10, -90, 1.0, 15), (30, 45, 0, 2.0, -15), (38, 0, 0, 2.0, 0)]
 
 #: How the ahrs filters were tuned: this scenario on seeds 3 and 11 (not the benchmark's seed 7),
 #: RMS roll / pitch / yaw in degrees; chosen is the lowest mean over the two seeds.
@@ -273,12 +280,46 @@ def calibrate_hard_iron(params: ParamRegistry, seed: int = SEED) -> tuple[float,
     return tuple(float(v) for v in fit.hard_iron_uT)
 
 
+def motor_efforts(data: dict) -> list[list[float]]:
+    """Each motor's effort per frame from the codes sent, as the autopilot computes it."""
+    motors = Motors(_VEHICLE)
+    out = []
+    for codes, v in zip(data["codes"].astype(int).tolist(), data["bus_v"].tolist(), strict=True):
+        motors.update(codes, v, 0.01)
+        out.append(list(motors.effort))
+    return out
+
+
+def calibrate_motor_interference(params: ParamRegistry, seed: int = SEED) -> float:
+    """Run each motor hard, fit the compass interference, write ``EKF_MOTn_*``; return the
+    residual RMS after the fit, µT. The truth's attitude stands in for the tied-down vehicle of
+    ArduPilot's compassmot (a floating vehicle moves when its motors run)."""
+    data = generate(45.0, seed=seed + 2000, segments=MOTOR_CALIBRATION, faults=[],
+                    start_depth_m=1.5, params=params)
+    cv = CountsConverter.from_params(params, _VEHICLE.g)
+    mag = np.array([cv.mag(c) for c in data["mag"].tolist()])
+    field = np.array(EkfConfig.from_params(params, _VEHICLE.g).mag_field_ned)  # the EKF's
+    expected = np.array([np.array(_rotation(q)).T @ field for q in data["q"]])
+    fit = fit_motor_interference(mag, motor_efforts(data), expected)
+    for n, row in enumerate(fit.offsets_uT, 1):
+        for axis, value in zip("XYZ", row, strict=True):
+            params.set(f"EKF_MOT{n}_{axis}", float(value))
+    return fit.residual_rms_after_uT
+
+
+def _rotation(q) -> list[list[float]]:
+    w, x, y, z = q
+    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+
+
 def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
             use_thrust: bool = True):
     """Our EKF on the counts, frame by frame; returns (quaternions, depths, first attitude).
 
     With ``use_thrust`` the EKF also gets the surge force of the motor codes sent, as the
-    autopilot gives it (:class:`rovlink.model.SurgeThrust`, from the commanded codes and the
+    autopilot gives it (:class:`rovlink.model.Motors`, from the commanded codes and the
     bus voltage — the autopilot measures the packs).
     """
     ekf = AttitudeDepthEKF(params)
@@ -288,10 +329,11 @@ def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
     t, acc, gyr = data["t"].tolist(), data["acc"].tolist(), data["gyr"].tolist()
     mag, prs = data["mag"].tolist(), data["prs"].tolist()
     codes, bus_v = data["codes"].astype(int).tolist(), data["bus_v"].tolist()
-    thrust = SurgeThrust(_VEHICLE)
+    thrust = Motors(_VEHICLE)
     for k in range(n):
-        x = thrust.update(codes[k], bus_v[k], 0.01) if use_thrust else None
-        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k] if use_pressure else None, x)
+        x = thrust.update(codes[k], bus_v[k], 0.01)
+        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k] if use_pressure else None,
+                        x if use_thrust else None, thrust.effort)
         quats[k] = ekf.quat_nb
         depth[k] = ekf.depth_m
         if k == 0:
@@ -300,12 +342,15 @@ def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
 
 
 def si_samples(data: dict, params: ParamRegistry) -> dict[str, np.ndarray]:
-    """The SI samples our converter makes (what the ahrs filters and the offline runner get)."""
+    """The SI samples our converter makes (what the ahrs filters and the offline runner get),
+    the compass's motor interference removed as for our EKF."""
     cv = CountsConverter.from_params(params, _VEHICLE.g)
+    effort = motor_efforts(data)
     return {"t": data["t"],
             "gyr": np.array([cv.gyro(c) for c in data["gyr"].tolist()]),
             "acc": np.array([cv.acc(c) for c in data["acc"].tolist()]),
-            "mag": np.array([cv.mag(c) for c in data["mag"].tolist()]),
+            "mag": np.array([cv.mag(c, e) for c, e in zip(data["mag"].tolist(), effort,
+                                                          strict=True)]),
             "pressure": np.array([cv.pressure(c) for c in data["prs"].tolist()])}
 
 
@@ -348,6 +393,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     params = ParamRegistry()
     hard_iron = calibrate_hard_iron(params, args.seed)
+    motor_residual = calibrate_motor_interference(params, args.seed)
     data = generate(args.duration, seed=args.seed)
     t_gen = time.perf_counter() - t0
     quats, depth, q0, ekf = run_ekf(data, params)
@@ -370,6 +416,7 @@ def main(argv=None) -> int:
         dyn = np.clip(data["nu"][:, 0], 0, None) ** 2 / (2 * _VEHICLE.g)
         print(f"uncorrected_dynamic_depth_rms_m={rms(dyn):.4f}")
         print("hard_iron_fit_uT=" + ",".join(f"{v:.2f}" for v in hard_iron))
+        print(f"motor_interference_residual_uT={motor_residual:.2f}")
         h = ekf.health
         print(f"ekf_acc_rejected={h.acc_rejected} ekf_mag_rejected={h.mag_rejected} "
               f"mag_gates={h.mag.rejected} acc_gates={h.acc.rejected} "

@@ -38,6 +38,7 @@ _NAN = math.nan
 _INT16_RAIL = 32767  # |counts| >= this: the MPU-6000 register is saturated
 _MAG_RAIL = 2047  # HMC5883L data range is -2048..2047; -4096 flags an overflow
 _ADC_MAX = 1023
+N_MOTORS = 5  #: motors with a compass-interference entry (EKF_MOT1_* .. EKF_MOT5_*)
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class CountsConverter:
     mag_k: float  # µT per count
     mag_hard: tuple[float, float, float]  # µT
     mag_soft: tuple[tuple[float, float, float], ...]  # 3x3, row major
+    mag_motor: tuple[tuple[float, float, float], ...]  # µT at full effort, per motor
     pa_per_count: float
     pa_offset: float  # Pa at 0 counts
     version: int = -1
@@ -100,6 +102,8 @@ class CountsConverter:
             mag_k=1.0 / p["MAG_LSB_UT"],
             mag_hard=(p["EKF_MAG_HX"], p["EKF_MAG_HY"], p["EKF_MAG_HZ"]),
             mag_soft=soft,
+            mag_motor=tuple((p[f"EKF_MOT{n}_X"], p[f"EKF_MOT{n}_Y"], p[f"EKF_MOT{n}_Z"])
+                            for n in range(1, N_MOTORS + 1)),
             pa_per_count=volts_per_count * pa_per_volt,
             pa_offset=-p["PRESS_V_ZERO"] * pa_per_volt,
             version=p.version,
@@ -118,16 +122,23 @@ class CountsConverter:
         """Body rates, rad/s, from 3 gyro counts; saturated axes give NaN."""
         return _scale3(counts, self.gyr_k, self.gyr_b, self.gyr_s)
 
-    def mag(self, counts) -> tuple[float, float, float]:
+    def mag(self, counts, motor_effort=None) -> tuple[float, float, float]:
         """Magnetic field in the body frame, µT, hard and soft iron removed.
 
         Any axis at the HMC5883L's rails (≥ 2047 in magnitude, or its -4096 overflow code)
-        makes the whole vector NaN: the direction is then unknown.
+        makes the whole vector NaN: the direction is then unknown. With ``motor_effort`` (per
+        motor, :attr:`rovlink.model.Motors.effort`) the motors' interference is removed too:
+        Σ_n e_n ``EKF_MOTn_*``, before the soft iron, like the hard iron.
         """
         cx, cy, cz = counts
         if abs(cx) >= _MAG_RAIL or abs(cy) >= _MAG_RAIL or abs(cz) >= _MAG_RAIL:
             return (_NAN, _NAN, _NAN)
         k, (hx, hy, hz) = self.mag_k, self.mag_hard
+        if motor_effort is not None:
+            for e, (mx, my, mz) in zip(motor_effort, self.mag_motor, strict=False):
+                hx += e * mx
+                hy += e * my
+                hz += e * mz
         x, y, z = cx * k - hx, cy * k - hy, cz * k - hz
         (a, b, c), (d, e, f), (g, h, i) = self.mag_soft
         return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)

@@ -522,7 +522,8 @@ class AttitudeDepthEKF:
         return
 
     def step_counts(self, t_s: float, acc_counts, gyro_counts, mag_counts,
-                    pressure_counts=None, surge_force_N: float | None = None) -> bool:
+                    pressure_counts=None, surge_force_N: float | None = None,
+                    motor_effort=None) -> bool:
         """One board frame in raw counts.
 
         Parameters
@@ -535,6 +536,9 @@ class AttitudeDepthEKF:
             ``ROV_BOARD_ANALOG.pressure`` (ADC counts of the aft and bow ports).
         surge_force_N : float, optional
             The thrusters' surge force, N (see :meth:`step`).
+        motor_effort : sequence of float, optional
+            Each motor's effort (:attr:`rovlink.model.Motors.effort`), for the compass's
+            motor-interference compensation (``EKF_MOTn_*``).
 
         Returns
         -------
@@ -550,8 +554,8 @@ class AttitudeDepthEKF:
             for p in press:
                 if p != p:  # a channel at an ADC rail: an open wire or a saturated sensor
                     self.health.pressure.invalid += 1
-        return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts), cv.mag(mag_counts),
-                         press, surge_force_N)
+        return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
+                         cv.mag(mag_counts, motor_effort), press, surge_force_N)
 
     def step(self, t_s: float, acc_m_s2=None, gyro_rad_s=None, mag_uT=None,
              pressure_pa=None, surge_force_N: float | None = None) -> bool:
@@ -572,7 +576,7 @@ class AttitudeDepthEKF:
             enabled in ``EKF_PRESS_USE``. NaN marks a missing port.
         surge_force_N : float, optional
             The surge force the thrusters give now, N (the autopilot knows it from its motor
-            codes: :class:`rovlink.model.SurgeThrust`). With it the surge speed follows the
+            codes: :class:`rovlink.model.Motors`). With it the surge speed follows the
             vehicle's own surge equation instead of a random walk with a leak, which pins the
             dynamic pressure ½ρu² the ports read.
 

@@ -12,7 +12,7 @@ IN (``numpy.savez``), rows are samples, NaN marks a missing sample of that senso
   the aft/main port (``PRESS0_*``; with ``EKF_PRESS_USE`` = 2, the bow port), two columns are
   the aft and the bow port;
 - ``surge_force`` (N,), optional — the thrusters' surge force, N, for the surge model (what the
-  autopilot gives the filter: :class:`rovlink.model.SurgeThrust` of its motor codes).
+  autopilot gives the filter: :class:`rovlink.model.Motors` of its motor codes).
 
 OUT: ``t`` (N,), ``q`` (N, 4) — attitude (w, x, y, z) rotating body vectors into NED (NaN
 until the filter has aligned on its first accelerometer sample) — and, when ``pressure`` was

@@ -43,7 +43,7 @@ from rovlink.endpoint import Endpoint
 from rovlink.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
-from rovlink.model import SurgeThrust
+from rovlink.model import Motors
 from rovlink.params import ParamRegistry, ParamServer, write_param_file
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.reference import (
@@ -104,9 +104,9 @@ class BoardEstimator:
         return self.ekf.health
 
     def step(self, t_s, acc, gyro, mag, pressure, battery, leak,
-             surge_force_N: float | None = None) -> BoardFrame:
-        """Step the EKF on one frame of counts (and the thrusters' surge force, N, if known);
-        convert the analog channels."""
+             surge_force_N: float | None = None, motor_effort=None) -> BoardFrame:
+        """Step the EKF on one frame of counts (with the thrusters' surge force, N, and each
+        motor's effort, if known); convert the analog channels."""
         p, ekf = self.params, self.ekf
         if self._version != p.version:  # the scales, read once per registry change
             self._version = p.version
@@ -114,7 +114,7 @@ class BoardEstimator:
             self._pack_v_per_count = self._volts_per_count * p["BATT_DIVIDER"]
             self._tilt_sd = math.radians(p["EST_MAX_TILT_SD"])
             self._leak_wet_v = p["LEAK_V_WET"]
-        ekf.step_counts(t_s, acc, gyro, mag, pressure, surge_force_N)
+        ekf.step_counts(t_s, acc, gyro, mag, pressure, surge_force_N, motor_effort)
         e = ekf.estimate()
         k = self._pack_v_per_count
         packs = [c * k for c in battery]
@@ -198,7 +198,7 @@ class Autopilot:
         #: (relays, lamps, state) as the board reports them; state 0 unknown, 1 running,
         #: 2 its watchdog holds everything off
         self.board_outputs = (0, 0, 0)
-        self.surge_thrust = SurgeThrust(self.vehicle)  #: the estimator's known surge force
+        self.motors = Motors(self.vehicle)  #: what the motors do: the estimator's known inputs
         self._sent_codes = [MOTOR_STOP_CODE] * 5  #: codes last sent, a stop where relays are off
         self._stream_encoders = self._bind_stream_encoders()
 
@@ -274,11 +274,12 @@ class Autopilot:
         leak = analog.leak if analog is not None else 0
         # The surge force of what we commanded last frame, which drove the motors until now.
         v_bus = self.frame.estimate.v_bus if self.frame is not None else self.vehicle.v_bus
-        surge_N = self.surge_thrust.update(self._sent_codes, v_bus if v_bus == v_bus else
+        surge_N = self.motors.update(self._sent_codes, v_bus if v_bus == v_bus else
                                            self.vehicle.v_bus, dt)
         self.frame = self.estimator.step(
             t_s, (imu.xacc, imu.yacc, imu.zacc), (imu.xgyro, imu.ygyro, imu.zgyro),
-            (imu.xmag, imu.ymag, imu.zmag), pressure, battery, leak, surge_N)
+            (imu.xmag, imu.ymag, imu.zmag), pressure, battery, leak, surge_N,
+            self.motors.effort)
         self.est = self.frame.estimate
         self._failsafes()
         if self._calibrating:

@@ -439,13 +439,18 @@ def nu_dot(
     return np.linalg.solve(M(veh), rhs)
 
 
-class SurgeThrust:
-    """The surge force X the thrusters give for driver codes, on floats (it runs every frame).
+class Motors:
+    """What the motors do for driver codes, on floats (it runs every frame): the voltages with
+    the first-order motor lag, the surge force they give and each motor's effort.
 
-    X = Σ_i d_ix C_i u_i|u_i| with u_i from :func:`code_to_volts` (dead band included), and a
-    first-order lag with the vehicle's motor time constant, as the thrust follows a command.
-    What the estimator's surge model needs: the speed through the water that the dynamic
-    pressure ½ρu² depends on follows from it and the damping.
+    The voltages follow :func:`code_to_volts` (dead band included) with the vehicle's time
+    constant, as the plant's do. From them:
+
+    - :attr:`surge_force_N`, X = Σ_i d_ix C_i u_i|u_i|: what the estimator's surge model needs
+      (the speed through the water, and with it the dynamic pressure ½ρu² the ports read);
+    - :attr:`effort`, e_i = |u_i|³ / (V_bus V_nom²): proportional to the motor's current
+      (actuator-disk power |F|^1.5 over V_bus, F = C u²), 1 at full command on a nominal bus:
+      what the compass's motor-interference compensation scales (``EKF_MOTn_*``).
 
     Parameters
     ----------
@@ -458,24 +463,27 @@ class SurgeThrust:
         self._lo, self._hi = veh.code_min, veh.code_max
         self._kx = (veh.thruster_C * veh.thruster_dir[:, 0]).tolist()  # N/V², along x
         self._tau = veh.time_constant
-        self.force_N = 0.0  #: the lagged surge force, N
-
-    def command_N(self, codes, v_bus: float) -> float:
-        """The surge force the codes ask for once the motors have caught up, N."""
-        table, lo, hi = self._volts_per_bus, self._lo, self._hi
-        x = 0.0
-        for k, c in zip(self._kx, codes, strict=True):
-            if k:
-                u = table[min(max(int(c), lo), hi) - lo] * v_bus
-                x += k * u * abs(u)
-        return x
+        self._v_nom2 = veh.v_bus * veh.v_bus
+        self.volts = [0.0] * veh.n_thrusters  #: the lagged motor voltages, V
+        self.surge_force_N = 0.0  #: X of the lagged voltages, N
+        self.effort = [0.0] * veh.n_thrusters  #: per motor, ∝ its current (1 = full, nominal)
 
     def update(self, codes, v_bus: float, dt: float) -> float:
         """Follow the codes for ``dt`` s (the motor lag); return the surge force now, N."""
-        target = self.command_N(codes, v_bus)
+        table, lo, hi = self._volts_per_bus, self._lo, self._hi
         a = 1.0 - math.exp(-dt / self._tau) if self._tau > 0 else 1.0
-        self.force_N += (target - self.force_N) * a
-        return self.force_N
+        volts = self.volts
+        x = 0.0
+        k = 1.0 / (v_bus * self._v_nom2) if v_bus > 0 else 0.0
+        effort = self.effort
+        for i, (kx, c) in enumerate(zip(self._kx, codes, strict=True)):
+            target = table[min(max(int(c), lo), hi) - lo] * v_bus
+            u = volts[i] = volts[i] + (target - volts[i]) * a
+            au = u if u >= 0.0 else -u
+            x += kx * u * au
+            effort[i] = au * au * au * k
+        self.surge_force_N = x
+        return x
 
 
 class Dynamics:

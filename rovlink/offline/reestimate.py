@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from rovlink import UserError
-from rovlink.model import SurgeThrust
+from rovlink.model import Motors
 from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import COMP_BOARD, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import Damage, TlogReader
@@ -115,7 +115,7 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
     step, estimate = ekf.step_counts, ekf.estimate
     # The surge force the autopilot gave its EKF: from the codes it sent last frame (a stop
     # where the relay was off) and the bus voltage of the frame before, with the motor lag.
-    thrust = SurgeThrust(vehicle)
+    thrust = Motors(vehicle)
     sent = [MOTOR_STOP_CODE] * len(MOTOR_RELAY)
     v_bus = vehicle.v_bus
     volts_per_count = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
@@ -136,7 +136,8 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
                     dt = t_s - t_last if 0 < t_s - t_last < 0.5 else dt
                 t_last = t_s
                 step(t_s, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
-                     (m.xmag, m.ymag, m.zmag), analog, thrust.update(sent, v_bus, dt))
+                     (m.xmag, m.ymag, m.zmag), analog, thrust.update(sent, v_bus, dt),
+                     thrust.effort)
                 if battery:
                     v_bus = max(battery) * volts_per_count
                 e = estimate()

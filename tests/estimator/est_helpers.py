@@ -49,7 +49,8 @@ class SitlRun:
         self.pilot = Endpoint(b, 1, COMP_AUTOPILOT)
         self.seq = 0
         self.rows: dict[str, list] = {k: [] for k in
-                                      ("t", "acc", "gyr", "mag", "prs", "q", "depth", "nu")}
+                                      ("t", "acc", "gyr", "mag", "prs", "q", "depth", "nu",
+                                       "codes", "bus_v")}
 
     def fly(self, seconds: float, thrust_n: float = 0.0, yaw_deg: float | None = None,
             depth_m: float | None = None, pitch_deg: float = 0.0,
@@ -88,6 +89,8 @@ class SitlRun:
                     analog = m
             tr = self.sim.truth()
             rows = self.rows
+            rows["codes"].append(codes)
+            rows["bus_v"].append(v)
             rows["t"].append(imu.time_usec * 1e-6)
             rows["acc"].append((imu.xacc, imu.yacc, imu.zacc))
             rows["gyr"].append((imu.xgyro, imu.ygyro, imu.zgyro))
