@@ -71,6 +71,14 @@ class CountsConverter:
     pa_offset: float  # Pa at 0 counts
     version: int = -1
 
+    @property
+    def mag_motor_on(self) -> bool:
+        """Whether any motor-interference offset is set (else there is nothing to remove)."""
+        return self._motor_on
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_motor_on", any(any(r) for r in self.mag_motor))
+
     @classmethod
     def from_params(cls, params: ParamRegistry, g: float = G_DEFAULT) -> CountsConverter:
         """Read the ``sensor`` scales and the ``estimator`` calibrations from ``params``.
@@ -134,7 +142,7 @@ class CountsConverter:
         if abs(cx) >= _MAG_RAIL or abs(cy) >= _MAG_RAIL or abs(cz) >= _MAG_RAIL:
             return (_NAN, _NAN, _NAN)
         k, (hx, hy, hz) = self.mag_k, self.mag_hard
-        if motor_effort is not None:
+        if motor_effort is not None and self.mag_motor_on:
             for e, (mx, my, mz) in zip(motor_effort, self.mag_motor, strict=False):
                 hx += e * mx
                 hy += e * my

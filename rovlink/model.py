@@ -463,6 +463,8 @@ class Motors:
         self._lo, self._hi = veh.code_min, veh.code_max
         self._kx = (veh.thruster_C * veh.thruster_dir[:, 0]).tolist()  # N/V², along x
         self._tau = veh.time_constant
+        self._lag_dt, self._lag = -1.0, 1.0
+        self._x_motors = [i for i, k in enumerate(self._kx) if k]  # those that push along x
         self._v_nom2 = veh.v_bus * veh.v_bus
         self.volts = [0.0] * veh.n_thrusters  #: the lagged motor voltages, V
         self.surge_force_N = 0.0  #: X of the lagged voltages, N
@@ -470,18 +472,20 @@ class Motors:
 
     def update(self, codes, v_bus: float, dt: float) -> float:
         """Follow the codes for ``dt`` s (the motor lag); return the surge force now, N."""
-        table, lo, hi = self._volts_per_bus, self._lo, self._hi
-        a = 1.0 - math.exp(-dt / self._tau) if self._tau > 0 else 1.0
-        volts = self.volts
-        x = 0.0
+        if dt != self._lag_dt:  # the frame interval rarely changes: its lag factor once
+            self._lag_dt = dt
+            self._lag = 1.0 - math.exp(-dt / self._tau) if self._tau > 0 else 1.0
+        table, lo, hi, a = self._volts_per_bus, self._lo, self._hi, self._lag
         k = 1.0 / (v_bus * self._v_nom2) if v_bus > 0 else 0.0
-        effort = self.effort
-        for i, (kx, c) in enumerate(zip(self._kx, codes, strict=True)):
-            target = table[min(max(int(c), lo), hi) - lo] * v_bus
-            u = volts[i] = volts[i] + (target - volts[i]) * a
-            au = u if u >= 0.0 else -u
-            x += kx * u * au
-            effort[i] = au * au * au * k
+        volts = self.volts
+        new = [u + ((table[(c if c < hi else hi) - lo] if c >= lo else table[0]) * v_bus - u) * a
+               for u, c in zip(volts, codes, strict=True)]
+        self.volts = new
+        self.effort = [(u * u * (u if u >= 0.0 else -u)) * k for u in new]
+        x = 0.0
+        for i in self._x_motors:
+            u = new[i]
+            x += self._kx[i] * u * (u if u >= 0.0 else -u)
         self.surge_force_N = x
         return x
 
