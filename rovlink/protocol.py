@@ -23,6 +23,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 from types import ModuleType
 
@@ -103,6 +104,22 @@ def generate(out: Path | str, language: str = "Python3") -> Path:
     return out
 
 
+#: Bindings of other dialect versions older than this are removed when a new one is made
+#: (1.8 MB each; a younger one may belong to another checkout in use).
+CACHE_KEEP_S = 30 * 24 * 3600.0
+
+
+def _prune_cache(keep: Path) -> None:
+    """Remove old generated bindings of other dialect versions beside ``keep``."""
+    now = time.time()
+    for old in keep.parent.glob(f"{DIALECT_NAME}_*.py"):
+        try:
+            if old != keep and now - old.stat().st_mtime > CACHE_KEEP_S:
+                old.unlink()
+        except OSError:  # gone already, or not ours to remove: harmless
+            pass
+
+
 def _load() -> ModuleType:
     path = _cache_dir() / f"{DIALECT_NAME}_{_fingerprint()}.py"
     if not path.exists():
@@ -112,6 +129,7 @@ def _load() -> ModuleType:
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.py")
         generate(tmp)
         os.replace(tmp, path)
+        _prune_cache(path)
     spec = importlib.util.spec_from_file_location(f"rovlink._mavlink_{DIALECT_NAME}", path)
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)

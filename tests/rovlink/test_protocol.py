@@ -94,3 +94,22 @@ def test_c_headers_from_the_same_xml_interoperate(tmp_path: Path):
     assert msg.get_type() == "ROV_MOTOR_COMMAND"
     assert (msg.seq, list(msg.code), msg.relays, msg.lamps) == (4242, [10, 127, 200, 0, 255], 3, 1)
     assert out[1] == "123456 7 201"
+
+
+def test_old_bindings_of_other_dialect_versions_are_pruned(tmp_path):
+    import os
+    import time
+
+    from rovlink import protocol
+
+    keep = tmp_path / "rov_new.py"
+    old, young, other = (tmp_path / "rov_old.py", tmp_path / "rov_young.py",
+                         tmp_path / "notes.py")
+    for f in (keep, old, young, other):
+        f.write_text("# bindings\n")
+    stale = time.time() - protocol.CACHE_KEEP_S - 60
+    os.utime(old, (stale, stale))
+    os.utime(other, (stale, stale))
+    protocol._prune_cache(keep)
+    assert not old.exists()
+    assert keep.exists() and young.exists() and other.exists()
