@@ -717,6 +717,8 @@ def enable_signing(endpoint: Endpoint, key: bytes, link_id: int = 0) -> None:
     s = endpoint.mav.signing
     s.secret_key, s.link_id, s.sign_outgoing = key, link_id, True
     s.allow_unsigned_callback = None
-    s.timestamp = int((time.time() - 1420070400) * 100000)  # 10 µs units since 2015
+    # 10 µs units since 2015. Never backwards (a new key, a clock step): receivers refuse a
+    # stream whose timestamp does not increase, even across a change of key.
+    s.timestamp = max(s.timestamp, int((time.time() - 1420070400) * 100000))
 
 

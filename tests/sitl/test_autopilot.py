@@ -191,8 +191,14 @@ def test_signing_refuses_unsigned_and_wrongly_signed_commands():
     t.run(0.1)
     assert not t.ap.armed
     enable_signing(t.gcs, bytes(range(32)))  # the right key
-    t.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-    t.run(0.1)
+    # Retried until acknowledged, as a GCS does: after refused frames the parser, like
+    # pymavlink's, may take a start byte inside them for a long frame and wait for its bytes,
+    # so the first good frame can sit behind it until more arrive.
+    for _ in range(10):
+        t.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        t.run(0.2)
+        if t.ap.armed:
+            break
     assert t.ap.armed
 
 
