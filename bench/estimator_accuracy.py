@@ -72,7 +72,7 @@ from estimator import AttitudeDepthEKF, CountsConverter  # noqa: E402
 from estimator.calibration import fit_hard_iron, fit_motor_interference  # noqa: E402
 from estimator.config import EkfConfig  # noqa: E402
 from rovlink.endpoint import Endpoint  # noqa: E402
-from rovlink.kinematics import euler_from_quat, quat_mul  # noqa: E402
+from rovlink.kinematics import R_nb_quat, euler_from_quat, quat_mul  # noqa: E402
 from rovlink.links import MemoryTransport  # noqa: E402
 from rovlink.model import Motors  # noqa: E402
 from rovlink.params import ParamRegistry  # noqa: E402
@@ -299,19 +299,12 @@ def calibrate_motor_interference(params: ParamRegistry, seed: int = SEED) -> flo
     cv = CountsConverter.from_params(params, _VEHICLE.g)
     mag = np.array([cv.mag(c) for c in data["mag"].tolist()])
     field = np.array(EkfConfig.from_params(params, _VEHICLE.g).mag_field_ned)  # the EKF's
-    expected = np.array([np.array(_rotation(q)).T @ field for q in data["q"]])
+    expected = np.array([R_nb_quat(q).T @ field for q in data["q"]])
     fit = fit_motor_interference(mag, motor_efforts(data), expected)
     for n, row in enumerate(fit.offsets_uT, 1):
         for axis, value in zip("XYZ", row, strict=True):
             params.set(f"EKF_MOT{n}_{axis}", float(value))
     return fit.residual_rms_after_uT
-
-
-def _rotation(q) -> list[list[float]]:
-    w, x, y, z = q
-    return [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
 
 
 def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,

@@ -8,6 +8,7 @@ from est_helpers import VEHICLE, SitlRun, run_ekf
 
 from estimator import CountsConverter
 from estimator.calibration import fit_motor_interference
+from rovlink.kinematics import R_nb_quat
 from rovlink.model import Motors
 from rovlink.params import ParamRegistry
 from sitl.sensors import SensorConfig
@@ -41,11 +42,8 @@ def test_the_fit_explains_the_motors_and_the_ekf_then_keeps_the_compass(thrustin
     params = ParamRegistry()
     cv = CountsConverter.from_params(params)
     mag = np.array([cv.mag(c) for c in thrusting["mag"].tolist()])
-    R = [np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                   [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                   [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-         for w, x, y, z in thrusting["q"]]
-    expected = np.array([r.T @ FIELD_NED for r in R])  # the truth stands in for a tied vehicle
+    # The truth's attitude stands in for a tied-down vehicle.
+    expected = np.array([R_nb_quat(q).T @ FIELD_NED for q in thrusting["q"]])
     e = efforts(thrusting)
     fit = fit_motor_interference(mag, e, expected)
     assert fit.fitted.all()
