@@ -18,7 +18,7 @@ from __future__ import annotations
 import statistics
 import time
 
-from rovlink.lockstep import Lockstep
+from autopilot.lockstep import Lockstep
 from rovlink.protocol import mavlink
 
 

@@ -55,10 +55,10 @@ from pathlib import Path
 
 import numpy as np
 
+from autopilot.lockstep import Lockstep
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.types import Estimate, Pilot, References
-from rovlink.lockstep import Lockstep
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.vehicle import Vehicle

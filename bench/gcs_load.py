@@ -46,8 +46,8 @@ sys.path.insert(0, str(ROOT))
 
 def run_vehicle(gcs_port: int, events_port: int, duration_s: float) -> None:
     """SITL + autopilot in real time, armed in MANUAL, telemetry to the station on UDP."""
+    from autopilot.lockstep import Lockstep
     from rovlink.links import UdpTransport
-    from rovlink.lockstep import Lockstep
     from rovlink.protocol import mavlink
 
     ls = Lockstep(gcs_log=False, sonar=True, start_pos_ned=(0.0, 0.0, 1.0))
@@ -56,7 +56,7 @@ def run_vehicle(gcs_port: int, events_port: int, duration_s: float) -> None:
     events = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     last = {"code": None}
     send_values = ls.ap.board.send_values
-    from rovlink.autopilot import _PACK_MOTOR_COMMAND  # how the autopilot sends its command
+    from autopilot.node import _PACK_MOTOR_COMMAND  # how the autopilot sends its command
 
     def board_send_values(packer, *values):
         frame = send_values(packer, *values)

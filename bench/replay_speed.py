@@ -11,7 +11,7 @@ Prints ``key=value`` lines:
 - ``tlog_parse_speedup``: the ratio of the two;
 - ``replay_frames_per_s``: :func:`rovlink.offline.replay.replay` at ``speed=0`` into an
   in-memory link, default filter (what a GCS receives), frames sent per second;
-- ``reestimate_rtf``: :func:`rovlink.offline.reestimate.reestimate` over it, seconds of log per
+- ``reestimate_rtf``: :func:`autopilot.offline.reestimate.reestimate` over it, seconds of log per
   wall second (issue #9's goal: at least 200), and ``reestimate_frame_us``, per board frame.
 
 Each figure is the median of a few runs.  Run: ``.venv/bin/python bench/replay_speed.py``
@@ -25,8 +25,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from autopilot.lockstep import Lockstep
 from rovlink.links import MemoryTransport
-from rovlink.lockstep import Lockstep
 from rovlink.offline.replay import replay
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
@@ -109,7 +109,7 @@ def replay_figures(log: Path) -> dict[str, str]:
 
 def reestimate_figures(log: Path) -> dict[str, str]:
     """``rov reestimate``'s work (reading the board frames, stepping the EKF), without the plot."""
-    from rovlink.offline.reestimate import reestimate
+    from autopilot.offline.reestimate import reestimate
 
     runs = [reestimate(log) for _ in range(3)]
     best = sorted(runs, key=lambda r: r.wall_s)[1]  # the median of three

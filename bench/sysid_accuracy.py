@@ -6,9 +6,9 @@ Usage::
 
 For each seed the truth is the packaged vehicle with every coefficient that sysid fits (added
 mass, linear and quadratic damping, each thruster's C, C_Mt) scaled by its own random factor
-in [0.8, 1.2] (:func:`rovlink.offline.sysid.perturb_hydrodynamics`; mass, volume, inertia and
+in [0.8, 1.2] (:func:`autopilot.offline.sysid.perturb_hydrodynamics`; mass, volume, inertia and
 geometry stay, since sysid takes them as known). The SITL, with the real autopilot in MANUAL,
-flies that truth through :func:`rovlink.offline.sysid.make_excitation_log` and the fit starts
+flies that truth through :func:`autopilot.offline.sysid.make_excitation_log` and the fit starts
 from the unperturbed vehicle file.
 
 Prints one ``key=value`` per line, relative errors |fit/truth - 1| as fractions, the worst
@@ -46,7 +46,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from rovlink.offline import sysid  # noqa: E402
+from autopilot.offline import sysid  # noqa: E402
 from rovlink.vehicle import Vehicle  # noqa: E402
 
 PERTURBATION = 0.2

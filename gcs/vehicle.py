@@ -10,7 +10,7 @@ cannot tell them apart ("a recorded dive looks exactly as it did live").
 Times are whatever clock the caller passes, in s: the receive time for a live link, the tlog's
 record stamp for playback — both relative to the session's start, so plots stay in float range.
 
-Where the vehicle's values come from (``rovlink/dialect/rov.xml``, ``rovlink/autopilot.py``):
+Where the vehicle's values come from (``rovlink/dialect/rov.xml``, ``autopilot/node.py``):
 
 ===============================  ============================================================
 HEARTBEAT                        mode (custom_mode, ROV_CUSTOM_MODE), armed (SAFETY_ARMED),
@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
-from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MOTOR_NAMES, N_BATTERY, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MODE_NAMES, MOTOR_NAMES, N_BATTERY, mavlink
 
 #: A vehicle not heard from for this long has lost its link, s.  Telemetry streams at up to
 #: 50 Hz and HEARTBEAT at 1 Hz, so 1.5 s of silence is already one heartbeat missed plus margin.
@@ -51,12 +51,6 @@ HISTORY_S = 300.0
 HISTORY_SAMPLES = 32768
 LOG_LINES = 2000  #: status-log lines kept per vehicle
 
-MODE_NAMES = {
-    mavlink.ROV_MODE_MANUAL: "MANUAL",
-    mavlink.ROV_MODE_STABILIZE_DEC: "STABILIZE_DEC",
-    mavlink.ROV_MODE_STABILIZE_LQ: "STABILIZE_LQ",
-    mavlink.ROV_MODE_SURFACE: "SURFACE",
-}
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
 FAILSAFE_NAMES = {
     mavlink.ROV_FS_GCS_LOST: "GCS lost (vehicle stopped hearing this station)",

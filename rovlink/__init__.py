@@ -9,8 +9,8 @@
 - :mod:`rovlink.fastcodec` — pymavlink-exact packing and parsing, generated from its metadata
 - :mod:`rovlink.vehicle`, :mod:`rovlink.kinematics`, :mod:`rovlink.model` — the vehicle
   description and Fossen's 6-DOF model
-- :mod:`rovlink.autopilot` — the onboard node (with :mod:`rovlink.reference`,
-  :mod:`rovlink.failsafe`, :mod:`rovlink.telemetry`); :mod:`rovlink.lockstep` runs it against
+- :mod:`autopilot.node` — the onboard node (with :mod:`autopilot.reference`,
+  :mod:`autopilot.failsafe`, :mod:`autopilot.telemetry`); :mod:`autopilot.lockstep` runs it against
   the SITL in one process
 - :mod:`rovlink.offline` — the log tools: replay, reestimate, sysid, report
 """

@@ -139,3 +139,9 @@ def _load() -> ModuleType:
 
 
 mavlink = _load()
+
+#: Mode names by HEARTBEAT.custom_mode, from the dialect's ROV_CUSTOM_MODE enum
+#: (ROV_MODE_STABILIZE_LQ → "STABILIZE_LQ"): the one table every tool names modes by.
+MODE_NAMES = {value: entry.name.removeprefix("ROV_MODE_")
+              for value, entry in mavlink.enums["ROV_CUSTOM_MODE"].items()
+              if entry.name.startswith("ROV_MODE_")}

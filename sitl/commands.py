@@ -1,4 +1,4 @@
-"""``rov sitl`` (the simulated vehicle) and ``rov demo`` (a scripted dive)."""
+"""``rov sitl``: the simulated vehicle."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ TRUTH_LINK_DEFAULT = "udpout:127.0.0.1:14602"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``sitl`` and ``demo`` to ``rov``."""
+    """Add ``sitl`` to ``rov``."""
     p = sub.add_parser(
         "sitl", help="run the simulated vehicle (board protocol over UDP or serial)",
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -56,20 +56,6 @@ Modes:
                    help="the board: the Python emulation (default) or the real firmware in "
                         "simavr (built on first use; its UART is bridged to --board-link)")
     p.set_defaults(func=_sitl)
-
-    d = sub.add_parser(
-        "demo", help="SITL + autopilot + ground station together (--headless: a scripted dive)",
-        description="Start simulated vehicles, their autopilots and the ground station in real "
-                    "time; drive with the GCS or an Xbox pad.  --headless runs a scripted dive "
-                    "of the whole stack in lockstep instead and prints a table.")
-    d.add_argument("--headless", action="store_true",
-                   help="no ground station window: simulate in lockstep and print the table")
-    d.add_argument("--vehicles", type=int, default=1, help="how many simulated vehicles (1-8)")
-    d.add_argument("--seed", type=int, default=0)
-    d.add_argument("--screenshot", metavar="PATH", help="write a PNG of the GCS and exit")
-    d.add_argument("--after", type=float, default=5.0, metavar="S",
-                   help="seconds before the screenshot")
-    d.set_defaults(func=_demo)
 
 
 def _sitl(args: argparse.Namespace) -> int:
@@ -120,44 +106,3 @@ def _sitl(args: argparse.Namespace) -> int:
         if firmware:
             firmware.close()
     return 0
-
-
-def _demo(args: argparse.Namespace) -> int:
-    import os
-    import subprocess
-    import sys
-
-    from sitl.demo import run_demo
-
-    if not args.headless and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
-                                  or os.environ.get("QT_QPA_PLATFORM") or args.screenshot):
-        print("rov demo: no display; running the headless demo (see --help)")
-        args.headless = True
-    if args.headless:
-        print(run_demo(seed=args.seed))
-        return 0
-    if not 1 <= args.vehicles <= 8:
-        raise UserError("--vehicles must be 1..8")
-    rov = [sys.executable, "-m", "rovlink.cli"]
-    children = []
-    try:
-        for sysid in range(1, args.vehicles + 1):
-            port = 14601 + 10 * (sysid - 1)  # vehicle 1 on the defaults, the others beside
-            children.append(subprocess.Popen(rov + [
-                "autopilot", "--board", f"udpin:127.0.0.1:{port}", "--sysid", str(sysid)]))
-            children.append(subprocess.Popen(rov + [
-                "sitl", "--board-link", f"udpout:127.0.0.1:{port}", "--truth", "none",
-                "--sysid", str(sysid), "--seed", str(args.seed + sysid)]))
-        print(f"rov demo: {args.vehicles} simulated vehicle(s) with autopilots; opening the GCS")
-        from gcs.app import GcsOptions, run_station
-
-        return run_station(GcsOptions(vehicles=list(range(1, args.vehicles + 1))),
-                           screenshot=args.screenshot, after_s=args.after)
-    finally:
-        for child in children:
-            child.terminate()
-        for child in children:
-            try:
-                child.wait(timeout=5)
-            except subprocess.TimeoutExpired:
-                child.kill()

@@ -5,7 +5,7 @@ Each tool is a module with ``add_arguments(parser)`` and ``run(args) -> int``, r
 :class:`rovlink.tlog.TlogReader`, which survives damage and reports it by byte offset; a tool
 prints that report and carries on past the damage, and never ends in a traceback.
 
-The logs they expect are what ``rov autopilot --tlog`` (or :class:`rovlink.lockstep.Lockstep`
+The logs they expect are what ``rov autopilot --tlog`` (or :class:`autopilot.lockstep.Lockstep`
 with ``tlog=``) writes: the board's raw frames (RAW_IMU, ROV_BOARD_ANALOG from component
 ``COMP_BOARD``), the motor commands (ROV_MOTOR_COMMAND), the GCS telemetry (ROV_STATE with
 source ESTIMATE, ATTITUDE, VFR_HUD, ...), and, from the SITL, ground truth (ROV_STATE with

@@ -12,7 +12,7 @@ Examples::
     rov report dive.tlog -o dive.html     # one self-contained page: the picture and a table
                                           # (duration, max depth, time per mode, alarms, damage)
 
-Where each signal comes from (see ``rovlink/autopilot.py``):
+Where each signal comes from (see ``autopilot/node.py``):
 
 ==========================  ================================================================
 depth, attitude estimate    ROV_STATE with source ESTIMATE (q, pos_ned[2]); without it,
@@ -43,8 +43,7 @@ import numpy as np
 
 from rovlink import UserError
 from rovlink.kinematics import euler_from_quat
-from rovlink.protocol import MOTOR_NAMES, mavlink
-from rovlink.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ
+from rovlink.protocol import MODE_NAMES, MOTOR_NAMES, mavlink
 from rovlink.tlog import Damage, TlogReader
 
 #: STATUSTEXT severities counted as alarms: WARNING and worse (MAV_SEVERITY, 0 = emergency).
@@ -334,7 +333,7 @@ def _ref_in_use(data: DiveData) -> np.ndarray:
         return np.ones(len(data.ref), bool)
     i = np.searchsorted(mt, data.ref.t, side="right") - 1
     mode = np.where(i >= 0, mv[np.maximum(i, 0), 0], -1)
-    return np.isin(mode, (STABILIZE_DEC, STABILIZE_LQ, -1))
+    return np.isin(mode, (mavlink.ROV_MODE_STABILIZE_DEC, mavlink.ROV_MODE_STABILIZE_LQ, -1))
 
 
 def _no_data(ax) -> None:

@@ -135,7 +135,7 @@ def test_the_plant_moves_as_the_firmware_drives_it(firmware_build):
 def test_rov_sitl_with_the_firmware_answers_an_autopilot(firmware_build):
     pilot = Endpoint(UdpTransport("127.0.0.1", 0, listen=True), 1, 1)
     port = pilot.transport.local_address[1]
-    proc = subprocess.Popen([sys.executable, "-m", "rovlink.cli", "sitl", "--board", "firmware",
+    proc = subprocess.Popen([sys.executable, "-m", "autopilot.cli", "sitl", "--board", "firmware",
                              "--lockstep", "--duration", "1", "--truth", "none",
                              "--board-link", f"udpout:127.0.0.1:{port}"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -162,7 +162,7 @@ def test_rov_sitl_with_the_firmware_answers_an_autopilot(firmware_build):
 
 
 def test_rov_sitl_explains_what_the_firmware_board_cannot_do(capsys):
-    from rovlink.cli import main
+    from autopilot.cli import main
 
     assert main(["sitl", "--board", "firmware", "--board-link", "/dev/ttyUSB0"]) == 2
     err = capsys.readouterr().err.strip()

@@ -1,10 +1,10 @@
 """Test support for the ground station: a synthetic vehicle, a lockstep vehicle over UDP, a window.
 
 - :class:`FakeVehicle` — a vehicle-side endpoint on UDP that streams the autopilot's telemetry
-  mix (the messages and units of ``rovlink/autopilot.py``) from values the test sets, answers
+  mix (the messages and units of ``autopilot/node.py``) from values the test sets, answers
   commands and PARAM requests, and records everything the station sends — "capture on the
   vehicle-side endpoint".
-- :class:`LockstepVehicle` — the real SITL + autopilot (:class:`rovlink.lockstep.Lockstep`)
+- :class:`LockstepVehicle` — the real SITL + autopilot (:class:`autopilot.lockstep.Lockstep`)
   whose GCS link is put on UDP towards the station, stepped in real time by a Qt timer.
 - the ``window`` fixture — a :class:`gcs.app.MainWindow` listening on a free local UDP port.
 
@@ -185,7 +185,7 @@ class LockstepVehicle:
     def __init__(self, gcs_port: int, **sim_config) -> None:
         from PySide6 import QtCore
 
-        from rovlink.lockstep import Lockstep
+        from autopilot.lockstep import Lockstep
 
         self.ls = Lockstep(gcs_log=False, **sim_config)
         self.ls.heartbeats = False  # the station under test sends the heartbeats

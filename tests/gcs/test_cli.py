@@ -24,7 +24,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def test_rov_lists_the_gcs_subcommand():
-    from rovlink.cli import SUBCOMMANDS
+    from autopilot.cli import SUBCOMMANDS
 
     assert "gcs.commands" in SUBCOMMANDS, \
         "add \"gcs.commands\" to SUBCOMMANDS in rovlink/cli.py so that `rov gcs` exists"
@@ -54,7 +54,7 @@ def test_vehicles_and_size_parsing():
 
 def run_gcs(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
     """``rov gcs ARGS`` in a subprocess."""
-    return subprocess.run([sys.executable, "-m", "rovlink.cli", "gcs", *args], cwd=ROOT,
+    return subprocess.run([sys.executable, "-m", "autopilot.cli", "gcs", *args], cwd=ROOT,
                           capture_output=True, text=True, timeout=60, env=env)
 
 

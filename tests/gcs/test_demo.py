@@ -10,7 +10,7 @@ from PySide6 import QtGui
 def test_demo_with_two_vehicles_opens_the_station(tmp_path):
     png = tmp_path / "demo.png"
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
-    out = subprocess.run([sys.executable, "-m", "rovlink.cli", "demo", "--vehicles", "2",
+    out = subprocess.run([sys.executable, "-m", "autopilot.cli", "demo", "--vehicles", "2",
                           "--screenshot", str(png), "--after", "4"],
                          capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -22,7 +22,7 @@ def test_demo_with_two_vehicles_opens_the_station(tmp_path):
 def test_demo_without_a_display_runs_the_headless_dive():
     env = {k: v for k, v in os.environ.items()
            if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
-    out = subprocess.run([sys.executable, "-m", "rovlink.cli", "demo"], capture_output=True,
+    out = subprocess.run([sys.executable, "-m", "autopilot.cli", "demo"], capture_output=True,
                          text=True, timeout=180, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "no display" in out.stdout and "surface" in out.stdout

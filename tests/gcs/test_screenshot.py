@@ -43,7 +43,7 @@ def distinct_colours(path: Path) -> int:
 
 def gcs_command(*args: str) -> list[str]:
     """``rov gcs ARGS``, through rov's own dispatcher (what the console script runs)."""
-    return [sys.executable, "-m", "rovlink.cli", "gcs", *args]
+    return [sys.executable, "-m", "autopilot.cli", "gcs", *args]
 
 
 def run_screenshot(qtbot, env: dict, out: Path, port: int, after_s: float = 1.5):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from rovlink.lockstep import Lockstep
+from autopilot.lockstep import Lockstep
 from rovlink.protocol import mavlink
 
 

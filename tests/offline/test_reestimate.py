@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from rovlink.cli import main
-from rovlink.lockstep import Lockstep
-from rovlink.offline.reestimate import reestimate
+from autopilot.cli import main
+from autopilot.lockstep import Lockstep
+from autopilot.offline.reestimate import reestimate
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader

@@ -5,8 +5,8 @@ import threading
 
 import pytest
 
+from autopilot.cli import main
 from rovlink import UserError
-from rovlink.cli import main
 from rovlink.links import Transport
 from rovlink.offline.replay import ProgressBar, ReplayStats, replay
 from rovlink.tlog import TlogReader

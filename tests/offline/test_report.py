@@ -7,8 +7,8 @@ import re
 import numpy as np
 import pytest
 
+from autopilot.cli import main
 from rovlink import UserError
-from rovlink.cli import main
 from rovlink.kinematics import quat_from_euler
 from rovlink.offline import report
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink

@@ -1,7 +1,7 @@
 """``rov sysid``: the equation, the thrust from the codes, and recovery of known coefficients.
 
 The recovery tests fly the SITL (with the real autopilot) through
-:func:`rovlink.offline.sysid.make_excitation_log` with a truth vehicle whose fitted coefficients
+:func:`autopilot.offline.sysid.make_excitation_log` with a truth vehicle whose fitted coefficients
 are perturbed by up to +-20 %, and fit starting from the unperturbed vehicle file.
 """
 
@@ -13,10 +13,10 @@ import shutil
 import numpy as np
 import pytest
 
-from rovlink.cli import main
+from autopilot.cli import main
+from autopilot.offline import sysid
 from rovlink.kinematics import R_nb_quat
 from rovlink.model import M_RB, nu_dot, tau_thrusters
-from rovlink.offline import sysid
 from rovlink.vehicle import Vehicle
 
 SEED = 4

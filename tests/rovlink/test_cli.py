@@ -8,7 +8,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def rov(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "rovlink.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "autopilot.cli", *args], capture_output=True,
                           text=True, timeout=120, cwd="/")
 
 
@@ -41,7 +41,7 @@ def test_control_is_our_package_not_python_control():
 
 
 def test_autopilot_params_file_in_a_missing_folder_is_one_line(tmp_path, capsys):
-    from rovlink.cli import main
+    from autopilot.cli import main
 
     assert main(["autopilot", "--params", str(tmp_path / "no" / "such" / "x.param"),
                  "--board", "udpin:127.0.0.1:0", "--duration", "0"]) == 2

@@ -6,11 +6,11 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
+from rovlink.param_server import ParamServer
 from rovlink.params import (
     ParamDef,
     ParamError,
     ParamRegistry,
-    ParamServer,
     load_definitions,
     read_param_file,
 )

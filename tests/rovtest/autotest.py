@@ -18,8 +18,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from autopilot.lockstep import Lockstep
 from rovlink.kinematics import euler_from_quat
-from rovlink.lockstep import Lockstep
 from rovlink.protocol import mavlink
 
 

@@ -80,7 +80,7 @@ def test_lockstep_waits_for_each_answer_over_udp():
 
 
 def rov(*args, timeout=60):
-    return subprocess.run([sys.executable, "-m", "rovlink.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "autopilot.cli", *args], capture_output=True,
                           text=True, timeout=timeout)
 
 

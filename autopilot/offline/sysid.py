@@ -1109,10 +1109,10 @@ def make_excitation_log(path: str | Path, vehicle: Vehicle | None = None, second
     -------
     Path
     """
+    from autopilot.lockstep import Lockstep
+    from autopilot.reference import MANUAL
     from rovlink.kinematics import euler_from_quat
-    from rovlink.lockstep import Lockstep
     from rovlink.model import C_u
-    from rovlink.reference import MANUAL
 
     path = Path(path)
     path.unlink(missing_ok=True)  # TlogWriter appends

@@ -1,8 +1,8 @@
 """The ``rov`` command: one entry point with a subcommand per job.
 
-Each subcommand lives beside the code it runs and is registered here by a
-``register(subparsers)`` function; a subcommand whose module is not built yet
-is simply not in :data:`SUBCOMMANDS`, so ``rov --help`` lists only what works.
+Each package keeps its subcommands beside the code they run, in a module with a
+``register(subparsers)`` function.  This registry lives in the top package, which may
+know every package below it; the floor (``rovlink``) names none above it.
 """
 
 from __future__ import annotations
@@ -15,10 +15,12 @@ from rovlink import UserError
 
 #: (module, what it adds).  Each module has ``register(subparsers)``.
 SUBCOMMANDS = [
-    "rovlink.commands",  # params, mavgen, autopilot
-    "sitl.commands",  # sitl, demo
+    "rovlink.commands",  # params, mavgen
+    "autopilot.commands",  # autopilot, demo
+    "sitl.commands",  # sitl
     "gcs.commands",  # gcs
-    "rovlink.offline.commands",  # replay, reestimate, sysid, report
+    "rovlink.offline.commands",  # replay, report
+    "autopilot.offline.commands",  # reestimate, sysid
 ]
 
 
@@ -30,13 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in SUBCOMMANDS:
-        try:
-            module = importlib.import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name != name:  # a real missing dependency, not a command not built yet
-                raise
-            continue
-        module.register(sub)
+        importlib.import_module(name).register(sub)
     return parser
 
 

@@ -9,7 +9,7 @@ and in real time with the APM board; only "board silent" is measured on the wall
 
 - HEARTBEAT, MAV_TYPE_SUBMARINE, custom_mode = ROV_CUSTOM_MODE, MAV_STATE_CRITICAL while a
   failsafe is active;
-- streams at their SR_*_HZ rates (:mod:`rovlink.telemetry`), changed with SET_MESSAGE_INTERVAL;
+- streams at their SR_*_HZ rates (:mod:`autopilot.telemetry`), changed with SET_MESSAGE_INTERVAL;
   DISTANCE_SENSOR from the SONAR forwarded as it comes; STATUSTEXT for every event;
 - commands (each answered by a COMMAND_ACK whose result says why it was refused, with a
   STATUSTEXT giving the reason in words): MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE
@@ -33,20 +33,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from control.decentralized import DecentralizedController
-from control.lq import LQController
-from control.manual import ManualMixer, motor_codes
-from control.surface import SurfaceController
-from control.types import Estimate, Output, Pilot
-from estimator.ekf import AttitudeDepthEKF
-from rovlink.endpoint import Endpoint
-from rovlink.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
-from rovlink.fastcodec import frame_packer
-from rovlink.heartbeat import LinkMonitor
-from rovlink.model import Motors
-from rovlink.params import ParamRegistry, ParamServer, write_param_file
-from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
-from rovlink.reference import (
+from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
+from autopilot.persistence import save_changed_params
+from autopilot.reference import (
     MANUAL,
     MODE_NAMES,
     STABILIZE_DEC,
@@ -54,7 +43,20 @@ from rovlink.reference import (
     SURFACE,
     ReferenceInterface,
 )
-from rovlink.telemetry import StreamSchedule
+from autopilot.telemetry import StreamSchedule
+from control.decentralized import DecentralizedController
+from control.lq import LQController
+from control.manual import ManualMixer, motor_codes
+from control.surface import SurfaceController
+from control.types import Estimate, Output, Pilot
+from estimator.ekf import AttitudeDepthEKF
+from rovlink.endpoint import Endpoint
+from rovlink.fastcodec import frame_packer
+from rovlink.heartbeat import LinkMonitor
+from rovlink.model import Motors
+from rovlink.param_server import ParamServer
+from rovlink.params import ParamRegistry, write_param_file
+from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 from rovlink.vehicle import Vehicle
 
 RELAYS_ALL = 0b111
@@ -683,42 +685,3 @@ class Autopilot:
             mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: refi.dec_ref_message(self.gcs.mav, sysid),
             mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: refi.lq_ref_message(self.gcs.mav, sysid),
         }
-
-
-def save_changed_params(params: ParamRegistry, path: str | Path) -> int:
-    """Write the parameters that differ from their defaults to ``path`` (a .param file),
-    atomically (a crash mid-write leaves the old file); return how many were written."""
-    path = Path(path)
-    changed = {n: v for n, v in params.values.items() if v != params.defs[n].default}
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.parent.mkdir(parents=True, exist_ok=True)
-    write_param_file(tmp, changed)
-    os.replace(tmp, path)
-    return len(changed)
-
-
-def load_signing_key(path: str) -> bytes:
-    """A 32-byte MAVLink 2 signing key from a file: 64 hex digits, or any passphrase
-    (hashed with SHA-256, as MAVProxy's ``signing setup`` does)."""
-    import hashlib
-
-    text = open(path, "rb").read().strip()
-    try:
-        key = bytes.fromhex(text.decode())
-        if len(key) == 32:
-            return key
-    except ValueError:
-        pass
-    return hashlib.sha256(text).digest()
-
-
-def enable_signing(endpoint: Endpoint, key: bytes, link_id: int = 0) -> None:
-    """Sign what ``endpoint`` sends and refuse what arrives unsigned or wrongly signed."""
-    s = endpoint.mav.signing
-    s.secret_key, s.link_id, s.sign_outgoing = key, link_id, True
-    s.allow_unsigned_callback = None
-    # 10 µs units since 2015. Never backwards (a new key, a clock step): receivers refuse a
-    # stream whose timestamp does not increase, even across a change of key.
-    s.timestamp = max(s.timestamp, int((time.time() - 1420070400) * 100000))
-
-

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 
-from rovlink.protocol import mavlink
+from autopilot.lockstep import Lockstep
+from rovlink.protocol import MODE_NAMES, mavlink
 
 #: (phase, seconds, what the ground station does at the start of the phase)
 SCRIPT = (
@@ -26,8 +27,6 @@ SCRIPT = (
 
 def run_demo(seed: int = 0) -> str:
     """Run the scripted dive and return the table as text."""
-    from rovlink.lockstep import Lockstep  # the demo is where SITL and autopilot meet
-
     loop = Lockstep(gcs_log=False, seed=seed)
     loop.run(1.0)  # the estimator aligns
     gcs = loop.gcs
@@ -53,8 +52,7 @@ def run_demo(seed: int = 0) -> str:
         w, x, y, z = t.q
         pitch = math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))))
         yaw = math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-        mode = {0: "MANUAL", 1: "STABILIZE_DEC", 2: "STABILIZE_LQ", 3: "SURFACE"}[
-            loop.ap.refi.mode]
+        mode = MODE_NAMES[loop.ap.refi.mode]
         rows.append(f"{phase:<12} {loop.t:6.1f} {t.pos_ned[2]:8.2f} {loop.ap.est.depth:7.2f} "
                     f"{pitch:10.1f} {yaw:8.1f} {mode:<14}")
     board = loop.sim.board
@@ -62,3 +60,38 @@ def run_demo(seed: int = 0) -> str:
                 f"{board.cmd_received} commands, {board.cmd_dropped} dropped, watchdog "
                 f"{'tripped' if board.tripped else 'ok'}")
     return "\n".join(rows)
+
+
+def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = None,
+                  after_s: float = 5.0) -> int:
+    """Start ``vehicles`` simulated vehicles and their autopilots as processes, in real time,
+    and open the ground station on them; stop the processes when it closes.
+
+    Returns the ground station's exit code.
+    """
+    import subprocess
+    import sys
+
+    rov = [sys.executable, "-m", "autopilot.cli"]
+    children = []
+    try:
+        for sysid in range(1, vehicles + 1):
+            port = 14601 + 10 * (sysid - 1)  # vehicle 1 on the defaults, the others beside
+            children.append(subprocess.Popen(rov + [
+                "autopilot", "--board", f"udpin:127.0.0.1:{port}", "--sysid", str(sysid)]))
+            children.append(subprocess.Popen(rov + [
+                "sitl", "--board-link", f"udpout:127.0.0.1:{port}", "--truth", "none",
+                "--sysid", str(sysid), "--seed", str(seed + sysid)]))
+        print(f"rov demo: {vehicles} simulated vehicle(s) with autopilots; opening the GCS")
+        from gcs.app import GcsOptions, run_station
+
+        return run_station(GcsOptions(vehicles=list(range(1, vehicles + 1))),
+                           screenshot=screenshot, after_s=after_s)
+    finally:
+        for child in children:
+            child.terminate()
+        for child in children:
+            try:
+                child.wait(timeout=5)
+            except subprocess.TimeoutExpired:
+                child.kill()

@@ -27,14 +27,12 @@ from dataclasses import replace
 
 from control.types import Estimate, Pilot, References, wrap
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import MODE_NAMES, mavlink  # noqa: F401 (MODE_NAMES: for the node)
 
 MANUAL = mavlink.ROV_MODE_MANUAL
 STABILIZE_DEC = mavlink.ROV_MODE_STABILIZE_DEC
 STABILIZE_LQ = mavlink.ROV_MODE_STABILIZE_LQ
 SURFACE = mavlink.ROV_MODE_SURFACE
-MODE_NAMES = {MANUAL: "MANUAL", STABILIZE_DEC: "STABILIZE_DEC", STABILIZE_LQ: "STABILIZE_LQ",
-              SURFACE: "SURFACE"}
 
 Generator = Callable[[float, Estimate, References], References]
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from autopilot.node import Autopilot
 from rovlink import fastcodec
-from rovlink.autopilot import Autopilot
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.params import ParamRegistry
