@@ -86,7 +86,7 @@ def _autopilot(args: argparse.Namespace) -> int:
         except OSError as e:
             raise UserError(f"cannot read the signing key: {e.strerror}") from None
     print(f"rov autopilot: system {sysid}, board {args.board}, GCS {', '.join(gcs_addrs)}"
-          + (", signed" if args.signing_key else ""))
+          + (", signed" if args.signing_key else ""), flush=True)  # seen at once in a pipe
     try:
         Autopilot(board, gcs, params, param_file=args.params).run(args.duration)
     finally:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 from autopilot.lockstep import Lockstep
+from rovlink.kinematics import euler_from_quat
 from rovlink.protocol import MODE_NAMES, mavlink
 
 #: (phase, seconds, what the ground station does at the start of the phase)
@@ -49,11 +50,9 @@ def run_demo(seed: int = 0) -> str:
             loop.send_command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
         loop.run(seconds)
         t = loop.sim.truth()
-        w, x, y, z = t.q
-        pitch = math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x)))))
-        yaw = math.degrees(math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        _, pitch, yaw = (math.degrees(a) for a in euler_from_quat(t.q))
         mode = MODE_NAMES[loop.ap.refi.mode]
-        rows.append(f"{phase:<12} {loop.t:6.1f} {t.pos_ned[2]:8.2f} {loop.ap.est.depth:7.2f} "
+        rows.append(f"{phase:<12} {loop.t:6.1f} {t.pos_ned[2]:8.2f} {loop.ap.est.depth_m:7.2f} "
                     f"{pitch:10.1f} {yaw:8.1f} {mode:<14}")
     board = loop.sim.board
     rows.append(f"autopilot: {loop.ap.counters.frames} frames, armed={loop.ap.armed}; board: "

@@ -25,9 +25,11 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 
-from control.types import Estimate, Pilot, References, wrap
+from control.types import Pilot, References
+from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MODE_NAMES, mavlink  # noqa: F401 (MODE_NAMES: for the node)
+from rovlink.state import Estimate
 
 MANUAL = mavlink.ROV_MODE_MANUAL
 STABILIZE_DEC = mavlink.ROV_MODE_STABILIZE_DEC
@@ -61,7 +63,7 @@ class ReferenceInterface:
     def set_mode(self, mode: int, est: Estimate | None) -> None:
         """Enter ``mode``; a stabilised mode starts from where the vehicle is, so nothing jumps."""
         if mode in (STABILIZE_DEC, STABILIZE_LQ) and est is not None and est.finite():
-            self.refs = References(depth=max(0.0, est.depth), pitch=0.0, yaw=est.yaw)
+            self.refs = References(depth=max(0.0, est.depth_m), pitch=0.0, yaw=est.yaw_rad)
         self.mode = mode
 
     def set_dec_ref(self, msg) -> list[str]:
@@ -106,7 +108,7 @@ class ReferenceInterface:
             if s.heave:
                 r.depth = max(0.0, min(p["REF_DEPTH_MAX"], r.depth + s.heave * speed * dt))
             if s.yaw:
-                r.yaw = wrap(r.yaw + s.yaw * rate * dt)
+                r.yaw = wrap_pi(r.yaw + s.yaw * rate * dt)
             if s.pitch:
                 pmax = math.radians(p["REF_PITCH_MAX"])
                 r.pitch = max(-pmax, min(pmax, r.pitch + s.pitch * rate * dt))

@@ -1,14 +1,27 @@
-"""Telemetry streams to the ground stations, each at its own rate.
+"""Telemetry to the ground stations: HEARTBEAT, STATUSTEXT and the streams, each at its rate.
 
 Rates come from the ``telemetry`` parameters (SR_*_HZ) and can be changed per message with
-MAV_CMD_SET_MESSAGE_INTERVAL, as ArduPilot does.  The schedule runs on board time, so the
-same streams come out in lockstep and in real time.
+MAV_CMD_SET_MESSAGE_INTERVAL, as ArduPilot does.  The schedule (:class:`StreamSchedule`) runs
+on board time, so the same streams come out in lockstep and in real time.  The encoders
+(:class:`Telemetry`, mixed into the node) build each message from the last frame's state.
 """
 
 from __future__ import annotations
 
+import math
+
+from autopilot.reference import MANUAL
+from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+
+# The streams of 25 Hz and more, packed without building message objects.
+_PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
+_PACK_ATTITUDE_QUATERNION = frame_packer(mavlink.MAVLink_attitude_quaternion_message)
+_PACK_ROV_STATE = frame_packer(mavlink.MAVLink_rov_state_message)
+_PACK_VFR_HUD = frame_packer(mavlink.MAVLink_vfr_hud_message)
+_PACK_LOCAL_POSITION = frame_packer(mavlink.MAVLink_local_position_ned_message)
+_PACK_SERVO = frame_packer(mavlink.MAVLink_servo_output_raw_message)
 
 #: message id → the parameter that sets its default rate
 STREAMS = {
@@ -80,3 +93,157 @@ class StreamSchedule:
                 # Keep the phase (no drift) but never schedule into the past after a pause.
                 self._next_us[msg_id] = max((nxt or t_us) + period, t_us + period // 2)
         return out
+
+
+_MV_UNKNOWN = 65535  #: MAVLink's UINT16_MAX: a voltage not known
+
+
+def _millivolts(v: float) -> int:
+    """A voltage as MAVLink's uint16 mV; unknown (NaN, no reading yet) as UINT16_MAX."""
+    return int(min(65534, v * 1000)) if v == v else _MV_UNKNOWN
+
+
+class Telemetry:
+    """The node's messages to the ground stations (mixed into the node, whose state it reads)."""
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        """Send a STATUSTEXT to the ground stations (cut to MAVLink's 50 characters)."""
+        if self.gcs:
+            self.gcs.send(self.gcs.mav.statustext_encode(severity, text[:50].encode()))
+
+    def _send_heartbeat(self) -> None:
+        base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0) | (
+            mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.refi.mode == MANUAL
+            else mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
+        state = (mavlink.MAV_STATE_CRITICAL if self.failsafes.active & ~mavlink.ROV_FS_BATT_LOW
+                 else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        self.gcs.send(self.gcs.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
+                                                    mavlink.MAV_AUTOPILOT_GENERIC, base,
+                                                    self.refi.mode, state))
+
+    def _forward(self, msg) -> None:
+        m = self.gcs.mav
+        self.gcs.send(m.distance_sensor_encode(
+            msg.time_boot_ms, msg.min_distance, msg.max_distance, msg.current_distance,
+            msg.type, msg.id, msg.orientation, msg.covariance, msg.horizontal_fov,
+            msg.vertical_fov, list(msg.quaternion), msg.signal_quality))
+
+    def _telemetry(self) -> None:
+        if self.t_us // 1_000_000 != self._hb_second:
+            self._hb_second = self.t_us // 1_000_000
+            self._send_heartbeat()
+        due = self.schedule.due(self.t_us)
+        if self._status_due:
+            self._status_due = False
+            if mavlink.MAVLINK_MSG_ID_ROV_STATUS not in due:
+                due.append(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
+        if due and self.frame is not None:
+            encoders, send, send_values = self._stream_encoders, self.gcs.send, self.gcs.send_values
+            for msg_id in due:
+                m = encoders[msg_id]()
+                if m.__class__ is tuple:
+                    send_values(*m)
+                else:
+                    send(m)
+
+    def _send_stream(self, msg_id: int) -> None:
+        encode = self._stream_encoders.get(msg_id)
+        if encode is not None and self.frame is not None:
+            m = encode()
+            if m.__class__ is tuple:
+                self.gcs.send_values(*m)
+            else:
+                self.gcs.send(m)
+
+    # The stream encoders: each builds its message from the state of the last frame. They are
+    # bound once (a table built per frame cost more than the messages it sent). The streams of
+    # 25 Hz and more return (packer, *values) for Endpoint.send_values, which skips building
+    # a message object; the others return the message.
+
+    @property
+    def _ms(self) -> int:
+        return self.t_us // 1000 & 0xFFFFFFFF
+
+    def _enc_attitude(self):
+        est = self.est
+        return (_PACK_ATTITUDE, self._ms, est.roll_rad, est.pitch_rad, est.yaw_rad, est.p_rad_s,
+                est.q_rad_s, est.r_rad_s)
+
+    def _enc_attitude_quaternion(self):
+        est = self.est
+        return (_PACK_ATTITUDE_QUATERNION, self._ms, *est.quat_nb, est.p_rad_s, est.q_rad_s,
+                est.r_rad_s)
+
+    def _enc_rov_state(self):
+        est, nan = self.est, math.nan
+        return (_PACK_ROV_STATE, self.t_us, mavlink.ROV_STATE_ESTIMATE, est.quat_nb,
+                (est.p_rad_s, est.q_rad_s, est.r_rad_s), (nan, nan, est.depth_m),
+                (nan, nan, est.depth_rate_m_s), (nan, nan, nan))
+
+    def _enc_vfr_hud(self):
+        est = self.est
+        return (_PACK_VFR_HUD, 0.0, 0.0, int(round(math.degrees(est.yaw_rad))) % 360, 0,
+                -est.depth_m, -est.depth_rate_m_s)
+
+    def _enc_local_position(self):
+        est, nan = self.est, math.nan
+        return _PACK_LOCAL_POSITION, self._ms, nan, nan, est.depth_m, nan, nan, est.depth_rate_m_s
+
+    def _enc_sys_status(self):
+        return self.gcs.mav.sys_status_encode(
+            0, 0, 0, 0, _millivolts(self.frame.battery_min_v), -1, -1, 0,
+            self.counters.board_bad & 0xFFFF, 0, 0, 0, 0)
+
+    def _enc_battery(self):
+        packs = [_millivolts(v) for v in self.frame.battery_v]
+        mv = packs + [_MV_UNKNOWN] * (10 - len(packs))  # no reading yet: every cell unknown
+        return self.gcs.mav.battery_status_encode(
+            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 32767, mv, -1, -1,
+            -1, -1)
+
+    def _enc_rov_status(self):
+        f, h = self.frame, self.stepper.health
+        return self.gcs.mav.rov_status_encode(
+            self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
+            int(self.out.saturated), h.mag_rejected, h.acc_rejected,
+            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs)
+
+    def _enc_scaled_pressure(self):
+        return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,
+                                                   0.0, 2500)
+
+    def _enc_scaled_pressure2(self):
+        return self.gcs.mav.scaled_pressure2_encode(self._ms, self.frame.pressure_pa[1] / 100.0,
+                                                    0.0, 2500)
+
+    def _enc_raw_imu(self):
+        imu = self._imu
+        return self.gcs.mav.raw_imu_encode(
+            imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro, imu.zgyro,
+            imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
+
+    def _enc_servo(self):
+        codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
+        pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in codes]
+        return (_PACK_SERVO, self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
+
+    def _bind_stream_encoders(self) -> dict:
+        """msg id → the bound method that encodes that stream's message now."""
+        refi, sysid = self.refi, self.sysid
+        return {
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._enc_attitude,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._enc_attitude_quaternion,
+            mavlink.MAVLINK_MSG_ID_ROV_STATE: self._enc_rov_state,
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: self._enc_vfr_hud,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._enc_local_position,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._enc_sys_status,
+            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: self._enc_battery,
+            mavlink.MAVLINK_MSG_ID_ROV_STATUS: self._enc_rov_status,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: self._enc_scaled_pressure,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: self._enc_scaled_pressure2,
+            mavlink.MAVLINK_MSG_ID_RAW_IMU: self._enc_raw_imu,
+            mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: self._enc_servo,
+            mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: refi.dec_ref_message(self.gcs.mav, sysid),
+            mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: refi.lq_ref_message(self.gcs.mav, sysid),
+        }

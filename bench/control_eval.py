@@ -58,9 +58,11 @@ import numpy as np
 from autopilot.lockstep import Lockstep
 from control.decentralized import DecentralizedController
 from control.lq import LQController
-from control.types import Estimate, Pilot, References
+from control.types import Pilot, References
+from rovlink.kinematics import euler_from_quat
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 MODES = {"lq": mavlink.ROV_MODE_STABILIZE_LQ, "dec": mavlink.ROV_MODE_STABILIZE_DEC}
@@ -133,13 +135,11 @@ def fly(controller: str, m: Manoeuvre, perturb: float) -> dict[str, np.ndarray]:
                 loop.sim.plant.buoyancy_offset_N = -10.0
         loop.step()
         truth = loop.sim.truth()
-        w, x, yq, z = truth.q
         if m.signal == "depth":
             value = truth.pos_ned[2]
-        elif m.signal == "yaw":
-            value = math.degrees(math.atan2(2 * (w * z + x * yq), 1 - 2 * (yq * yq + z * z)))
         else:
-            value = math.degrees(math.asin(max(-1.0, min(1.0, 2 * (w * yq - z * x)))))
+            _, pitch, yaw = euler_from_quat(truth.q)
+            value = math.degrees(yaw if m.signal == "yaw" else pitch)
         t.append(loop.t)
         y.append(value)
         peak.append(max(abs(c - 127) for c in loop.ap.out.codes))
@@ -175,7 +175,7 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
 def step_cost_us() -> dict[str, float]:
     params, veh = ParamRegistry(), Vehicle.load()
     lq, dec = LQController(params, veh), DecentralizedController(params, veh)
-    est = Estimate(0.01, 0.02, 0.3, 0.01, 0.02, 0.03, 1.5, 0.1)
+    est = Estimate.of(0.01, 0.02, 0.3, 0.01, 0.02, 0.03, 1.5, 0.1)
     refs = References(depth=2.0, yaw=1.0)
 
     def median(fn):

@@ -6,10 +6,11 @@ Usage::
 
 For each seed the truth is the packaged vehicle with every coefficient that sysid fits (added
 mass, linear and quadratic damping, each thruster's C, C_Mt) scaled by its own random factor
-in [0.8, 1.2] (:func:`autopilot.offline.sysid.perturb_hydrodynamics`; mass, volume, inertia and
-geometry stay, since sysid takes them as known). The SITL, with the real autopilot in MANUAL,
-flies that truth through :func:`autopilot.offline.sysid.make_excitation_log` and the fit starts
-from the unperturbed vehicle file.
+in [0.8, 1.2] (:func:`rovlink.offline.sysid.regressors.perturb_hydrodynamics`; mass, volume,
+inertia and geometry stay, since sysid takes them as known). The SITL, with the real autopilot in
+MANUAL, flies that truth through :func:`autopilot.offline.excitation.make_excitation_log`; the
+log is read by :func:`autopilot.offline.sysid_log.read_log` (the motor state from the node's
+frame stepper) and the fit starts from the unperturbed vehicle file.
 
 Prints one ``key=value`` per line, relative errors |fit/truth - 1| as fractions, the worst
 over the seeds:
@@ -46,13 +47,20 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from autopilot.offline import sysid  # noqa: E402
+from autopilot.offline.excitation import make_excitation_log  # noqa: E402
+from autopilot.offline.sysid_log import read_log  # noqa: E402
+from rovlink.offline.sysid.fit import SysidResult, fit  # noqa: E402
+from rovlink.offline.sysid.regressors import (  # noqa: E402
+    parameter_vector,
+    perturb_hydrodynamics,
+    with_parameters,
+)
 from rovlink.vehicle import Vehicle  # noqa: E402
 
 PERTURBATION = 0.2
 
 
-def rel_errors(result: sysid.SysidResult, truth: np.ndarray) -> dict[str, float]:
+def rel_errors(result: SysidResult, truth: np.ndarray) -> dict[str, float]:
     """|fit / truth - 1| of every fitted coefficient."""
     return {name: abs(result.value[i] / truth[i] - 1.0)
             for i, name in enumerate(result.names) if result.fitted[i]}
@@ -72,26 +80,26 @@ def main(argv=None) -> int:
     undetermined: dict[str, set[str]] = {"truth": set(), "estimate": set()}
     with tempfile.TemporaryDirectory() as tmp:
         for seed in seeds:
-            truth = sysid.perturb_hydrodynamics(base, PERTURBATION, seed)
-            theta = sysid.parameter_vector(truth)
+            truth = perturb_hydrodynamics(base, PERTURBATION, seed)
+            theta = parameter_vector(truth)
 
             path = Path(tmp) / f"truth-{seed}.tlog"
-            sysid.make_excitation_log(path, truth, args.seconds, seed=seed, motion="truth")
+            make_excitation_log(path, truth, args.seconds, seed=seed, motion="truth")
             t0 = time.perf_counter()
-            log = sysid.read_log(path)
-            result = sysid.fit(base, [log], "truth")
+            log = read_log(path)
+            result = fit(base, [log], "truth")
             fit_s.append(time.perf_counter() - t0)
-            savgol = sysid.fit(base, [log], "truth", window_s=0.21, method="savgol")
+            savgol = fit(base, [log], "truth", window_s=0.21, method="savgol")
             prior = {n: abs(base_value / theta[i] - 1.0) for i, (n, base_value) in enumerate(
-                zip(result.names, sysid.parameter_vector(base), strict=True)) if result.fitted[i]}
+                zip(result.names, parameter_vector(base), strict=True)) if result.fitted[i]}
 
             # Estimate logs: the thrust coefficients come from a bench test (here: the truth's).
             path = Path(tmp) / f"estimate-{seed}.tlog"
-            sysid.make_excitation_log(path, truth, args.seconds, seed=seed, motion="estimate")
-            known_thrust = sysid.with_parameters(
-                base, np.where(np.arange(theta.size) >= 18, theta, sysid.parameter_vector(base)),
+            make_excitation_log(path, truth, args.seconds, seed=seed, motion="estimate")
+            known_thrust = with_parameters(
+                base, np.where(np.arange(theta.size) >= 18, theta, parameter_vector(base)),
                 "vehicle.toml with bench-tested thrust coefficients")
-            estimate = sysid.fit(known_thrust, [sysid.read_log(path)], "estimate")
+            estimate = fit(known_thrust, [read_log(path)], "estimate")
             undetermined["truth"] |= set(result.undetermined)
             undetermined["estimate"] |= set(estimate.undetermined)
 

@@ -23,8 +23,10 @@ import math
 
 from control.allocation import volts_to_codes
 from control.pid import PID
-from control.types import Estimate, Output, Pilot, References, wrap
+from control.types import Output, Pilot, References
+from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 T, YF, YR, ZF, ZR = range(5)
@@ -63,7 +65,7 @@ class DecentralizedController:
         self.pitch_pid.reset()
         self.yaw_pid.reset()
         self.depth_integral = 0.0
-        self.depth_hold = None if est is None else est.depth
+        self.depth_hold = None if est is None else est.depth_m
         self._ref_depth_seen = None
 
     def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float) -> Output:
@@ -77,13 +79,13 @@ class DecentralizedController:
         max_rate = math.radians(p["REF_RATE_MAX"])
 
         pitch_rate_ref = refs.pitch_rate if refs.pitch_rate is not None else (
-            p["DEC_PITCH_P"] * (refs.pitch - est.pitch))
+            p["DEC_PITCH_P"] * (refs.pitch - est.pitch_rad))
         yaw_rate_ref = refs.yaw_rate if refs.yaw_rate is not None else (
-            p["DEC_YAW_P"] * wrap(refs.yaw - est.yaw))
+            p["DEC_YAW_P"] * wrap_pi(refs.yaw - est.yaw_rad))
         pitch_rate_ref = _clip(pitch_rate_ref + pilot.pitch * max_rate, max_rate)
         yaw_rate_ref = _clip(yaw_rate_ref + pilot.yaw * max_rate, max_rate)
-        u_pitch = self.pitch_pid.update(pitch_rate_ref, est.q, dt)
-        u_yaw = self.yaw_pid.update(yaw_rate_ref, est.r, dt)
+        u_pitch = self.pitch_pid.update(pitch_rate_ref, est.q_rad_s, dt)
+        u_yaw = self.yaw_pid.update(yaw_rate_ref, est.r_rad_s, dt)
 
         # The depth loop, and the switch that turns it off while the operator moves vertically.
         if refs.depth != self._ref_depth_seen:  # a new reference from the surface wins
@@ -91,13 +93,13 @@ class DecentralizedController:
         self.depth_loop_on = abs(pilot.heave) <= p["DEC_HEAVE_DB"]
         u_depth = 0.0
         if not self.depth_loop_on or self.depth_hold is None:
-            self.depth_hold = est.depth  # follow the vehicle; hold where the operator lets go
+            self.depth_hold = est.depth_m  # follow the vehicle; hold where the operator lets go
             self.depth_integral = 0.0
         else:
-            e = self.depth_hold - est.depth
+            e = self.depth_hold - est.depth_m
             u_depth = p["DEC_DEPTH_KP"] * e
             if p["DEC_DEPTH_USE_DZ"] > 0.5:
-                u_depth -= p["DEC_DEPTH_KD"] * (est.depth_rate - refs.d_dot)
+                u_depth -= p["DEC_DEPTH_KD"] * (est.depth_rate_m_s - refs.d_dot)
             ki = p["DEC_DEPTH_KI"]
             if ki > 0 and abs(u_depth + self.depth_integral) < 1.0:  # conditional integration
                 self.depth_integral = _clip(self.depth_integral + ki * e * dt, p["DEC_I_LIMIT"])
@@ -112,7 +114,7 @@ class DecentralizedController:
         f[ZF] = heave - u_pitch
         f[ZR] = alpha * (heave + u_pitch)
         saturated = any(abs(x) > 1.0 for x in f)
-        v_bus = est.v_bus
+        v_bus = est.v_bus_v
         volts = [v_bus * math.copysign(math.sqrt(min(abs(x), 1.0)), x) for x in f]
         return Output(volts_to_codes(self.vehicle, volts, v_bus), saturated=saturated)
 

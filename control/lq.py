@@ -38,9 +38,11 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from control.allocation import Allocator
-from control.types import Estimate, Output, References, wrap
+from control.types import Output, References
 from rovlink import model
+from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 AXES = ("D", "TH", "PSI")  # parameter suffixes: depth, pitch, yaw
@@ -133,12 +135,13 @@ class LQController:
         if self._version != self.params.version:
             self._configure()
         p = self.params
-        sphi, cphi, cth = math.sin(est.roll), math.cos(est.roll), math.cos(est.pitch)
+        sphi, cphi, cth = math.sin(est.roll_rad), math.cos(est.roll_rad), math.cos(est.pitch_rad)
         # Euler-angle rates from the body rates, Θ̇ = T(Θ) ω (the pitch and yaw rows).
-        theta_dot = cphi * est.q - sphi * est.r
-        psi_dot = (sphi * est.q + cphi * est.r) / cth
-        errors = (refs.depth - est.depth, refs.pitch - est.pitch, wrap(refs.yaw - est.yaw))
-        rates = (est.depth_rate, theta_dot, psi_dot)
+        theta_dot = cphi * est.q_rad_s - sphi * est.r_rad_s
+        psi_dot = (sphi * est.q_rad_s + cphi * est.r_rad_s) / cth
+        errors = (refs.depth - est.depth_m, refs.pitch - est.pitch_rad,
+                  wrap_pi(refs.yaw - est.yaw_rad))
+        rates = (est.depth_rate_m_s, theta_dot, psi_dot)
         out = []
         for axis, e, rate in zip(AXES, errors, rates, strict=True):
             g = self.gains[axis]
@@ -156,13 +159,13 @@ class LQController:
         the same equation, on floats, because this runs every 10 ms on a slow onboard PC.
         """
         d_dd, th_dd, psi_dd = accel
-        p_, q_, r_ = est.p, est.q, est.r
-        sphi, cphi = math.sin(est.roll), math.cos(est.roll)
-        sth, cth = math.sin(est.pitch), math.cos(est.pitch)
+        p_, q_, r_ = est.p_rad_s, est.q_rad_s, est.r_rad_s
+        sphi, cphi = math.sin(est.roll_rad), math.cos(est.roll_rad)
+        sth, cth = math.sin(est.pitch_rad), math.cos(est.pitch_rad)
         # Third row of R_nb(Θ): the NED down axis in body coordinates.
         R20, R21, R22 = -sth, cth * sphi, cth * cphi
         u, v = refs.u, refs.v
-        w = (est.depth_rate - R20 * u - R21 * v) / R22  # from ḋ = R[2]·(u, v, w)
+        w = (est.depth_rate_m_s - R20 * u - R21 * v) / R22  # from ḋ = R[2]·(u, v, w)
         # Rotational part: Θ̈ = T ω̇ + Ṫ ω, the pitch and yaw rows; roll is not controlled,
         # so ṗ = 0 is asked and (q̇, ṙ) solve the two rows.
         phi_dot = p_ + (sphi * q_ + cphi * r_) * sth / cth
@@ -188,5 +191,5 @@ class LQController:
         accel = self.accelerations(est, refs, dt)
         tau6 = self.tau_for(est, refs, accel)
         tau = [tau6[i] for i in model.CONTROLLED_DOF]
-        codes = self.allocator.codes(tau, est.v_bus)
+        codes = self.allocator.codes(tau, est.v_bus_v)
         return Output(codes, tau, self.allocator.saturated)

@@ -14,8 +14,9 @@ a model that is off.
 from __future__ import annotations
 
 from control.lq import LQController
-from control.types import Estimate, Output, References
+from control.types import Output, References
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 
@@ -40,14 +41,14 @@ class SurfaceController:
         if not est.finite():
             return Output(stop, fault="estimate not finite: motors stopped")
         p = self.params
-        self.at_surface = est.depth < p["SURF_DEPTH"]
+        self.at_surface = est.depth_m < p["SURF_DEPTH"]
         if self.at_surface:
             return Output(stop)
-        d_ddot = p["SURF_RATE_K"] * (-p["SURF_RATE"] - est.depth_rate)
-        th_ddot = -p["SURF_PITCH_KP"] * est.pitch - p["SURF_PITCH_KD"] * est.q
-        psi_ddot = -p["SURF_PITCH_KD"] * est.r  # damp the turn, hold no heading
-        refs = References(depth=est.depth, pitch=0.0, yaw=est.yaw)
+        d_ddot = p["SURF_RATE_K"] * (-p["SURF_RATE"] - est.depth_rate_m_s)
+        th_ddot = -p["SURF_PITCH_KP"] * est.pitch_rad - p["SURF_PITCH_KD"] * est.q_rad_s
+        psi_ddot = -p["SURF_PITCH_KD"] * est.r_rad_s  # damp the turn, hold no heading
+        refs = References(depth=est.depth_m, pitch=0.0, yaw=est.yaw_rad)
         tau6 = self._lq.tau_for(est, refs, [d_ddot, th_ddot, psi_ddot])
         tau = [0.0, 0.0, tau6[2], tau6[4], tau6[5]]  # no surge, no sway
-        codes = self._lq.allocator.codes(tau, est.v_bus)
+        codes = self._lq.allocator.codes(tau, est.v_bus_v)
         return Output(codes, tau, self._lq.allocator.saturated)

@@ -1,6 +1,8 @@
-"""What the controllers read and write: the estimate, the operator's input, the references.
+"""What the controllers read and write besides the estimate: the operator's input, the
+references, the output.
 
-All SI: m, s, rad.  The controllers know nothing of MAVLink; the autopilot fills these in.
+All SI: m, s, rad.  The estimate is :class:`rovlink.state.Estimate`, as the estimator makes it.
+The controllers know nothing of MAVLink; the autopilot fills these in.
 """
 
 from __future__ import annotations
@@ -8,28 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamRegistry
-
-
-@dataclass(slots=True)
-class Estimate:
-    """The estimator's output as the controllers use it."""
-
-    roll: float = 0.0  #: rad
-    pitch: float = 0.0  #: rad
-    yaw: float = 0.0  #: rad, from north, clockwise seen from above
-    p: float = 0.0  #: body roll rate, rad/s
-    q: float = 0.0  #: body pitch rate, rad/s
-    r: float = 0.0  #: body yaw rate, rad/s
-    depth: float = 0.0  #: m, down
-    depth_rate: float = 0.0  #: m/s, down
-    v_bus: float = 24.0  #: battery bus voltage, V
-
-    def finite(self) -> bool:
-        """Whether every field is a finite number (a NaN must never reach a motor)."""
-        # A sum is finite only if every term is (inf - inf is NaN): one test, every frame.
-        return math.isfinite(self.roll + self.pitch + self.yaw + self.p + self.q + self.r
-                             + self.depth + self.depth_rate + self.v_bus)
 
 
 @dataclass
@@ -92,7 +74,7 @@ class References:
         out = References(
             depth=clamp("depth", self.depth, 0.0, depth_max, 0.0),
             pitch=clamp("pitch", self.pitch, -pitch_max, pitch_max, 0.0),
-            yaw=wrap(yaw) if yaw is not None else clamp("yaw", self.yaw, 0, 0, 0.0),
+            yaw=wrap_pi(yaw) if yaw is not None else clamp("yaw", self.yaw, 0, 0, 0.0),
             pitch_rate=clamp("pitch_rate", self.pitch_rate, -rate_max, rate_max, None),
             yaw_rate=clamp("yaw_rate", self.yaw_rate, -rate_max, rate_max, None),
             u=clamp("u", self.u, -speed_max, speed_max, 0.0),
@@ -110,11 +92,3 @@ class Output:
     tau: list[float] = field(default_factory=lambda: [0.0] * 5)  #: demanded (X, Y, Z, M, N)
     saturated: bool = False  #: the allocation had to scale a demand down
     fault: str = ""  #: why the motors were stopped, if they were
-
-
-def wrap(angle: float) -> float:
-    """An angle in (-π, π], rad."""
-    a = math.fmod(angle + math.pi, 2 * math.pi)
-    if a <= 0:
-        a += 2 * math.pi
-    return a - math.pi

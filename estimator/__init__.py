@@ -1,16 +1,33 @@
 """Sensor fusion: raw board data → attitude, rates, gyro bias and depth (SPEC §6).
 
 Pure numpy, no MAVLink and no sockets, so it runs onboard, offline on logs
-(``python -m estimator.offline IN.npz OUT.npz``) and in the benchmarks.
+(``python -m estimator.offline IN.npz OUT.npz``) and in the benchmarks. Its modules:
 
-- :class:`AttitudeDepthEKF` — the filter (:mod:`estimator.ekf` explains the formulation);
-- :class:`CountsConverter` — board counts to SI, with the registry's calibration;
-- :mod:`estimator.calibration` — fitting the magnetometer's hard iron.
+- :mod:`estimator.ekf` — :class:`AttitudeDepthEKF`, the filter: its formulation, state,
+  prediction and the frame's sequence;
+- :mod:`estimator.updates` — the measurement updates (accelerometer, heading, pressure ports,
+  gyro rates) and their algebra;
+- :mod:`estimator.alignment` — alignment, the level and surface calibrations and the
+  :class:`CalibrationResult` they give the filter's owner;
+- :mod:`estimator.health` — :class:`Health`, :class:`SensorStats` and the numerical checks;
+- :mod:`estimator.layout` — the error state's layout (:data:`NX`, :data:`STATE_NAMES`) and
+  fixed constants;
+- :mod:`estimator.config` — :class:`EkfConfig`, the tuning read from the parameter registry;
+- :mod:`estimator.convert` — :class:`CountsConverter`, every board count to SI (IMU,
+  pressure, battery, leak);
+- :mod:`estimator.calibration` — fitting the magnetometer's hard iron and motor interference;
+- :mod:`estimator.offline` — the filter on a file of samples.
+
+The filter's output is :class:`rovlink.state.Estimate`, re-exported here.
 """
 
+from estimator.alignment import CalibrationResult
 from estimator.config import EkfConfig
 from estimator.convert import CountsConverter
-from estimator.ekf import NX, STATE_NAMES, AttitudeDepthEKF, Estimate, Health, SensorStats
+from estimator.ekf import AttitudeDepthEKF
+from estimator.health import Health, SensorStats
+from estimator.layout import NX, STATE_NAMES
+from rovlink.state import Estimate
 
-__all__ = ["AttitudeDepthEKF", "CountsConverter", "EkfConfig", "Estimate", "Health",
-           "SensorStats", "NX", "STATE_NAMES"]
+__all__ = ["AttitudeDepthEKF", "CalibrationResult", "CountsConverter", "EkfConfig", "Estimate",
+           "Health", "SensorStats", "NX", "STATE_NAMES"]

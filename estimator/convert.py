@@ -8,7 +8,10 @@ The board (and the SITL) sends what its sensors produce (``RAW_IMU`` and ``ROV_B
 - magnetometer counts, ``MAG_LSB_UT`` per µT (HMC5883L: 12-bit, saturates at ±2047 and reports
   -4096 on overflow);
 - two 10-bit ADC pressure channels: volts = counts / 1023 * ``ADC_VREF``, and the sensor gives
-  ``PRESS_V_ZERO`` V at 0 Pa to ``PRESS_V_FULL`` V at ``PRESS_P_FULL`` Pa absolute.
+  ``PRESS_V_ZERO`` V at 0 Pa to ``PRESS_V_FULL`` V at ``PRESS_P_FULL`` Pa absolute;
+- the battery packs' ADC channels behind a divider: pack volts = counts * ``ADC_VREF`` / 1023 *
+  ``BATT_DIVIDER``; the packs feed the motor bus through diodes, so the bus is the highest;
+- the leak sensor's ADC channel: the hull is wet above ``LEAK_V_WET`` V.
 
 The calibrations of the ``estimator`` group are applied on top:
 ``a = (a_raw - EKF_ACC_B) * EKF_ACC_S``, ``w = (w_raw - EKF_GYR_B) * EKF_GYR_S`` per axis, and
@@ -69,6 +72,9 @@ class CountsConverter:
     mag_motor: tuple[tuple[float, float, float], ...]  # µT at full effort, per motor
     pa_per_count: float
     pa_offset: float  # Pa at 0 counts
+    volts_per_count: float  # V per ADC count (ADC_VREF / 1023)
+    pack_v_per_count: float  # battery pack V per ADC count, the divider included
+    leak_v_wet: float  # V: the leak channel reads wet above this
     version: int = -1
 
     @property
@@ -82,6 +88,8 @@ class CountsConverter:
     @classmethod
     def from_params(cls, params: ParamRegistry, g: float = G_DEFAULT) -> CountsConverter:
         """Read the ``sensor`` scales and the ``estimator`` calibrations from ``params``.
+
+        The analog channels' scales too: ``ADC_VREF``, ``BATT_DIVIDER`` and ``LEAK_V_WET``.
 
         Parameters
         ----------
@@ -97,7 +105,7 @@ class CountsConverter:
         sxy, sxz, syz = p["EKF_MAG_SXY"], p["EKF_MAG_SXZ"], p["EKF_MAG_SYZ"]
         soft = ((p["EKF_MAG_SXX"], sxy, sxz), (sxy, p["EKF_MAG_SYY"], syz),
                 (sxz, syz, p["EKF_MAG_SZZ"]))
-        volts_per_count = p["ADC_VREF"] / _ADC_MAX
+        volts_per_count = p["ADC_VREF"] / 1023.0
         pa_per_volt = p["PRESS_P_FULL"] / (p["PRESS_V_FULL"] - p["PRESS_V_ZERO"])
         return cls(
             g=g,
@@ -114,6 +122,9 @@ class CountsConverter:
                             for n in range(1, N_MOTORS + 1)),
             pa_per_count=volts_per_count * pa_per_volt,
             pa_offset=-p["PRESS_V_ZERO"] * pa_per_volt,
+            volts_per_count=volts_per_count,
+            pack_v_per_count=volts_per_count * p["BATT_DIVIDER"],
+            leak_v_wet=p["LEAK_V_WET"],
             version=p.version,
         )
 
@@ -162,6 +173,55 @@ class CountsConverter:
             return (_NAN if not 0 < c0 < _ADC_MAX else o + c0 * k,
                     _NAN if not 0 < c1 < _ADC_MAX else o + c1 * k)
         return tuple(_NAN if not 0 < c < _ADC_MAX else o + c * k for c in counts)
+
+    def battery(self, counts) -> tuple[float, ...]:
+        """Each battery pack's voltage, V, from its ADC counts (``ROV_BOARD_ANALOG.battery``).
+
+        Parameters
+        ----------
+        counts : sequence of int
+            ADC counts, one per pack.
+
+        Returns
+        -------
+        tuple of float
+            count * (``ADC_VREF`` / 1023 * ``BATT_DIVIDER``) per pack, V: plain floats, in
+            that order of operations (the autopilot's, so its numbers stay the same bits).
+        """
+        k = self.pack_v_per_count
+        return tuple([c * k for c in counts])
+
+    def bus_volts(self, counts) -> float:
+        """The motor bus voltage, V: the highest pack (they feed the bus through diodes).
+
+        Parameters
+        ----------
+        counts : sequence of int
+            The packs' ADC counts, as for :meth:`battery`.
+
+        Returns
+        -------
+        float
+            V; NaN for an empty sequence (no battery measured).
+        """
+        k = self.pack_v_per_count
+        packs = [c * k for c in counts]
+        return max(packs) if packs else _NAN
+
+    def leak_wet(self, count) -> bool:
+        """Whether the leak sensor reads wet: count * (``ADC_VREF`` / 1023) > ``LEAK_V_WET`` V.
+
+        Parameters
+        ----------
+        count : int
+            The leak channel's ADC count (``ROV_BOARD_ANALOG.leak``).
+
+        Returns
+        -------
+        bool
+            True when the channel's voltage is above ``LEAK_V_WET``.
+        """
+        return count * self.volts_per_count > self.leak_v_wet
 
 
 def _scale3(counts, k, b, s) -> tuple[float, float, float]:

@@ -77,7 +77,7 @@ simhost: $(BUILD)/simhost
 $(MAVLINK_STAMP): ../rovlink/dialect/rov.xml ../rovlink/protocol.py
 	@rm -rf $(MAVLINK_DIR).tmp
 	$(say) "  MAVGEN  $(MAVLINK_DIR) (from rovlink/dialect/rov.xml)"
-	$(Q)$(PYTHON) -m rovlink.cli mavgen --lang C $(MAVLINK_DIR).tmp >/dev/null
+	$(Q)$(PYTHON) -m autopilot.cli mavgen --lang C $(MAVLINK_DIR).tmp >/dev/null
 	@rm -rf $(MAVLINK_DIR) && mv $(MAVLINK_DIR).tmp $(MAVLINK_DIR)
 
 # ---- Arduino core, SPI and Wire, as one library ---------------------------------------------

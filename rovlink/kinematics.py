@@ -7,6 +7,11 @@ to NED: v^n = q (0, v^b) q*.
 
 Kinematics: eta_dot = J(eta) nu with eta = (n, e, d, phi, theta, psi), nu = (u, v, w, p, q, r) and
 J = diag(R_nb, T); for the quaternion q_dot = 1/2 q (x) (0, omega). Angles in rad, rates in rad/s.
+
+Most functions take and return numpy arrays. :func:`wrap_pi` and :func:`R_nb_rows` are plain
+float arithmetic instead, and :func:`euler_from_quat` computes on floats: the estimator calls
+them in its updates, where numpy's per-call overhead at size 3 costs more than the arithmetic.
+Each is the stack's one definition (the estimator has no private copies).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import math
 import numpy as np
 
 __all__ = [
+    "wrap_pi",
     "skew",
     "Rx",
     "Ry",
@@ -25,6 +31,8 @@ __all__ = [
     "J_euler",
     "J_dot_euler",
     "R_nb_quat",
+    "R_nb_flat",
+    "R_nb_rows",
     "quat_mul",
     "quat_conj",
     "quat_dot",
@@ -32,6 +40,33 @@ __all__ = [
     "euler_from_quat",
     "quat_normalize",
 ]
+
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+#: |‖q‖² − 1| up to which :func:`euler_from_quat` takes q as unit (a few rounding errors).
+_UNIT_NORM2_TOL = 1e-12
+
+
+def wrap_pi(angle: float) -> float:
+    """An angle wrapped to (−π, π].
+
+    Parameters
+    ----------
+    angle : float
+        Any finite angle, rad.
+
+    Returns
+    -------
+    float
+        The same direction in (−π, π], rad; π (not −π) for the half turn. Idempotent,
+        ``wrap_pi(wrap_pi(a)) == wrap_pi(a)`` exactly, though an angle already in range may
+        come back one rounding of ``a + π`` away from itself.
+    """
+    a = math.fmod(angle + _PI, _TWO_PI)
+    if a <= 0.0:
+        a += _TWO_PI
+    return a - _PI
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -169,8 +204,29 @@ def J_dot_euler(eta: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return J_dot
 
 
+def R_nb_flat(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    """Body-to-NED rotation of a unit quaternion, row major, as 9 floats: the one formula.
+
+    The simulator runs it several times a step, so it is plain float arithmetic;
+    :func:`R_nb_rows` and :func:`R_nb_quat` give the same numbers as rows and as an array.
+
+    Parameters
+    ----------
+    qw, qx, qy, qz : float
+        Hamilton quaternion (w, x, y, z), unit norm.
+
+    Returns
+    -------
+    tuple of 9 float
+        R_nb row by row; the last three are NED down in body axes.
+    """
+    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+            2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+            2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+
+
 def R_nb_quat(q: np.ndarray) -> np.ndarray:
-    """Body-to-NED rotation matrix of a unit quaternion.
+    """Body-to-NED rotation matrix of a unit quaternion (:func:`R_nb_flat` as an array).
 
     Parameters
     ----------
@@ -181,14 +237,25 @@ def R_nb_quat(q: np.ndarray) -> np.ndarray:
     -------
     ndarray, shape (3, 3)
     """
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return np.array(R_nb_flat(*q)).reshape(3, 3)
+
+
+def R_nb_rows(q) -> tuple[tuple[float, float, float], ...]:
+    """Body-to-NED rotation of a unit quaternion as three row tuples of floats
+    (:func:`R_nb_flat` by rows; cheaper than numpy for one 3-vector).
+
+    Parameters
+    ----------
+    q : sequence of 4 float
+        Hamilton quaternion (w, x, y, z), unit norm.
+
+    Returns
+    -------
+    tuple of 3 tuple of 3 float
+        The rows of R_nb; the third is NED down in body axes.
+    """
+    r = R_nb_flat(*q)
+    return (r[0:3], r[3:6], r[6:9])
 
 
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -254,24 +321,37 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
     )
 
 
-def euler_from_quat(q: np.ndarray) -> np.ndarray:
-    """Zyx Euler angles of a quaternion (normalized first).
+def euler_from_quat(q) -> np.ndarray:
+    """Zyx Euler angles of a quaternion.
+
+    The one quaternion-to-Euler conversion of the stack; the estimator's :meth:`estimate`
+    writes the same formula out inline (a test holds them equal to the bit).
 
     Parameters
     ----------
-    q : array_like, shape (4,)
-        (w, x, y, z), any non-zero norm.
+    q : sequence of 4 float
+        (w, x, y, z), any non-zero norm. A quaternion within rounding of unit norm
+        (|‖q‖² − 1| ≤ 1e-12, as a filter keeps it) is used as it is, so the angles are exactly
+        the closed-form ones of its components; any other is normalized first.
 
     Returns
     -------
     ndarray, shape (3,)
         (phi, theta, psi) in rad; phi, psi in (-pi, pi], theta in [-pi/2, pi/2]. At
         theta = +-pi/2 only phi -+ psi is defined.
+
+    Raises
+    ------
+    ValueError
+        If q has zero or non-finite norm.
     """
-    w, x, y, z = quat_normalize(q)
+    w, x, y, z = q
+    n2 = w * w + x * x + y * y + z * z
+    if not abs(n2 - 1.0) <= _UNIT_NORM2_TOL:  # also for NaN and inf: quat_normalize refuses
+        w, x, y, z = quat_normalize(q).tolist()
     phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     # Clip: rounding can push |sin(theta)| a hair over 1 near the gimbal-lock attitude.
-    theta = math.asin(min(1.0, max(-1.0, 2 * (w * y - x * z))))
+    theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z))))
     psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return np.array([phi, theta, psi])
 

@@ -53,15 +53,23 @@ class ParamServer:
             else:
                 self.statustext(f"no parameter {name!r}")
         else:
-            name = _param_id(msg.param_id)
-            try:
-                self.registry.set(name, msg.param_value)
-            except ParamError as e:
-                self.refused += 1
-                self.statustext(f"refused: {e}")
-            if name in self.registry:
-                self._send_value(self.registry.names.index(name))
+            self.set(_param_id(msg.param_id), msg.param_value)
         return True
+
+    def set(self, name: str, value: float) -> str:
+        """Set a parameter as a PARAM_SET does: a refusal is counted and said in a STATUSTEXT,
+        and PARAM_VALUE tells every ground station what holds now. Returns why it was refused
+        ("" if it was not)."""
+        problem = ""
+        try:
+            self.registry.set(name, value)
+        except ParamError as e:
+            self.refused += 1
+            problem = str(e)
+            self.statustext(f"refused: {e}")
+        if name in self.registry:
+            self._send_value(self.registry.names.index(name))
+        return problem
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
         """Send a STATUSTEXT (cut to MAVLink's 50 characters)."""

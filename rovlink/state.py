@@ -63,6 +63,20 @@ class Estimate(NamedTuple):
     depth_sd_m: float = 0.0
     v_bus_v: float = 24.0
 
+    @classmethod
+    def of(cls, roll_rad: float = 0.0, pitch_rad: float = 0.0, yaw_rad: float = 0.0,
+           p_rad_s: float = 0.0, q_rad_s: float = 0.0, r_rad_s: float = 0.0,
+           depth_m: float = 0.0, depth_rate_m_s: float = 0.0, v_bus_v: float = 24.0,
+           t_s: float = 0.0) -> Estimate:
+        """An estimate from the values the controllers read, in that order (for tests,
+        benchmarks and the truth); the quaternion follows from the angles, the
+        uncertainties are 0."""
+        from rovlink.kinematics import quat_from_euler
+
+        q = tuple(float(c) for c in quat_from_euler(roll_rad, pitch_rad, yaw_rad))
+        return cls(t_s, q, roll_rad, pitch_rad, yaw_rad, p_rad_s, q_rad_s, r_rad_s, depth_m,
+                   depth_rate_m_s, v_bus_v=v_bus_v)
+
     def finite(self) -> bool:
         """Whether every field the controllers use is a finite number (a NaN must never
         reach a motor)."""

@@ -94,7 +94,7 @@ def _sitl(args: argparse.Namespace) -> int:
         raise UserError(str(e)) from None
     mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
     print(f"rov sitl: {mode}, board link {args.board_link}, truth {args.truth}, "
-          f"{args.rate} Hz, seed {args.seed}")
+          f"{args.rate} Hz, seed {args.seed}", flush=True)  # seen at once through a pipe
     if args.lockstep:
         runner = LockstepRunner(sim, truth, args.answer_timeout)
     else:

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rovlink.kinematics import R_nb_flat
 from rovlink.model import Dynamics, code_to_volts, thruster_matrix
 from rovlink.vehicle import Vehicle
 from sitl.world import World
@@ -53,13 +54,6 @@ class Truth:
     vel_ned: tuple[float, float, float]  # m/s
     f_body: tuple[float, float, float]  # specific force at the CG, body axes, m/s²
     R_nb: tuple[float, ...]  # row major
-
-
-def rotation(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
-    """R_nb of a unit quaternion, row major (9 floats)."""
-    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
-            2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
-            2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
 
 
 class Plant:
@@ -150,7 +144,7 @@ class Plant:
     def truth(self) -> Truth:
         """Ground truth now."""
         x = self.x
-        R = rotation(*x[3:7])
+        R = R_nb_flat(*x[3:7])
         u, v, w = x[7:10]
         vel = (R[0] * u + R[1] * v + R[2] * w, R[3] * u + R[4] * v + R[5] * w,
                R[6] * u + R[7] * v + R[8] * w)
@@ -251,7 +245,7 @@ class Plant:
         x = self.x
         u, v, w, p, q, r = x[7:13]
         T = n * self.dt
-        R = rotation(*x[3:7])
+        R = R_nb_flat(*x[3:7])
         g = self.vehicle.g
         self.f_body = ((u - nu0[0]) / T + q * w - r * v - R[6] * g,
                        (v - nu0[1]) / T + r * u - p * w - R[7] * g,
@@ -265,7 +259,7 @@ class Plant:
 
     def _collide(self) -> None:
         x = self.x
-        R = rotation(*x[3:7])
+        R = R_nb_flat(*x[3:7])
         half = self.vehicle.length / 2 - self._radius
         # Skip the detailed check while the CG is farther from everything than the hull
         # reaches; the clearance is recomputed only after the CG has moved half of the margin.

@@ -2,8 +2,10 @@
 
 This is how the EKF gets tuned from a pool test: record with ``rov autopilot --tlog``, then try
 parameters offline (``--params FILE`` or ``--param NAME=VALUE``) until the estimate looks right.
-The tool steps a fresh :class:`estimator.ekf.AttitudeDepthEKF` exactly as the autopilot does — on
-each RAW_IMU from the board, with the last ROV_BOARD_ANALOG before it — and writes
+The tool steps a fresh :class:`autopilot.frame.FrameStepper`, the object the autopilot steps, on
+each RAW_IMU from the board with the last ROV_BOARD_ANALOG before it and the motor command sent
+after the frame before, so with the autopilot's parameters it reproduces the logged estimate bit
+for bit; it writes
 
 - ``LOG.reestimate.npz``: ``t`` (board time, s) and the new ``roll``, ``pitch``, ``yaw`` (rad),
   ``depth`` (m), ``q`` (w, x, y, z), ``depth_sd`` (m); the logged estimate as ``logged_t``,
@@ -26,9 +28,9 @@ from pathlib import Path
 import numpy as np
 
 from rovlink import UserError
-from rovlink.model import Motors
+from rovlink.kinematics import euler_from_quat
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import COMP_BOARD, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import COMP_BOARD, mavlink
 from rovlink.tlog import Damage, TlogReader
 from rovlink.vehicle import Vehicle
 
@@ -43,7 +45,7 @@ class Reestimate:
     """What :func:`reestimate` found; arrays as described in the module docstring."""
 
     series: dict[str, np.ndarray]
-    health: object  #: estimator.ekf.Health
+    health: object  #: estimator.Health
     frames: int
     log_duration_s: float
     wall_s: float
@@ -80,13 +82,6 @@ class Reestimate:
         return s.get(f"{prefix}t", np.empty(0)), s.get(f"{prefix}{signal}", np.empty(0))
 
 
-def _euler(q) -> tuple[float, float, float]:
-    w, x, y, z = q
-    return (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-            math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z)))),
-            math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
-
-
 def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestimate:
     """Step a fresh estimator over the board frames of the tlog at ``path``.
 
@@ -106,24 +101,16 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
     UserError
         If the log cannot be read or holds no board frames.
     """
-    from estimator.ekf import AttitudeDepthEKF  # here: `rov --help` need not load filterpy
+    from autopilot.frame import FrameStepper  # here: `rov --help` need not load filterpy
 
     reader = TlogReader(path, only=WANTED_IDS)
     params = params if params is not None else ParamRegistry()
-    vehicle = Vehicle.load()
-    ekf = AttitudeDepthEKF(params, vehicle=vehicle)
-    step, estimate = ekf.step_counts, ekf.estimate
-    # The surge force the autopilot gave its EKF: from the codes it sent last frame (a stop
-    # where the relay was off) and the bus voltage of the frame before, with the motor lag.
-    thrust = Motors(vehicle)
-    sent = [MOTOR_STOP_CODE] * len(MOTOR_RELAY)
-    v_bus = vehicle.v_bus
-    volts_per_count = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
-    t_last, dt = None, 0.01
+    stepper = FrameStepper(params, Vehicle.load())
+    step = stepper.step
     new: list[tuple] = []
     logged: list[tuple] = []
     truth: list[tuple] = []
-    analog = battery = None
+    analog = None
     t0 = time.perf_counter()
     try:
         for _, m in reader:
@@ -131,28 +118,19 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
             if kind == "RAW_IMU":
                 if m.get_srcComponent() != COMP_BOARD:
                     continue  # the autopilot's 10 Hz pass-through to the GCS
-                t_s = m.time_usec * 1e-6
-                if t_last is not None:  # the autopilot's frame interval rule
-                    dt = t_s - t_last if 0 < t_s - t_last < 0.5 else dt
-                t_last = t_s
-                step(t_s, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
-                     (m.xmag, m.ymag, m.zmag), analog, thrust.update(sent, v_bus, dt),
-                     thrust.effort)
-                if battery:
-                    v_bus = max(battery) * volts_per_count
-                e = estimate()
-                new.append((t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
+                e = step(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
+                         (m.xmag, m.ymag, m.zmag), analog).estimate
+                new.append((e.t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
                             e.depth_sd_m))
             elif kind == "ROV_BOARD_ANALOG":
                 if m.get_srcComponent() == COMP_BOARD:
-                    analog, battery = tuple(m.pressure), m.battery
+                    analog = m
             elif kind == "ROV_MOTOR_COMMAND":
-                sent = [c if m.relays >> r & 1 else MOTOR_STOP_CODE
-                        for c, r in zip(m.code, MOTOR_RELAY, strict=True)]
+                stepper.sent(m.code, m.relays)
             elif m.source == mavlink.ROV_STATE_TRUTH:
-                truth.append((m.time_usec * 1e-6, *_euler(m.q), m.pos_ned[2]))
+                truth.append((m.time_usec * 1e-6, *euler_from_quat(m.q), m.pos_ned[2]))
             else:
-                logged.append((m.time_usec * 1e-6, *_euler(m.q), m.pos_ned[2]))
+                logged.append((m.time_usec * 1e-6, *euler_from_quat(m.q), m.pos_ned[2]))
     except OSError as e:
         raise UserError(f"cannot read {path}: {e.strerror or e}") from None
     wall = time.perf_counter() - t0
@@ -168,8 +146,8 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
             series[f"{name}_t"] = b[:, 0]
             for i, s in enumerate(SIGNALS):
                 series[f"{name}_{s}"] = b[:, 1 + i]
-    return Reestimate(series, ekf.health_snapshot(), len(new), float(a[-1, 0] - a[0, 0]), wall,
-                      list(reader.damage))
+    return Reestimate(series, stepper.ekf.health_snapshot(), len(new),
+                      float(a[-1, 0] - a[0, 0]), wall, list(reader.damage))
 
 
 def plot(result: Reestimate, path: str | Path) -> Path:

@@ -1,4 +1,9 @@
-"""Offline tools on tlogs: replay to a GCS, re-run the estimator, identify the model, report a dive.
+"""The floor's tools on tlogs: replay to a GCS, report a dive, and the model fit of sysid.
+
+- :mod:`rovlink.offline.replay` — ``rov replay``; :mod:`rovlink.offline.report` — ``rov report``;
+- :mod:`rovlink.offline.sysid` — the regressors, the least-squares fit and the vehicle-file
+  output of ``rov sysid`` (whose log reading steps the frame stepper, so it is in
+  :mod:`autopilot.offline`, with ``rov reestimate``).
 
 Each tool is a module with ``add_arguments(parser)`` and ``run(args) -> int``, registered as a
 ``rov`` subcommand by :mod:`rovlink.offline.commands`.  They read logs with

@@ -9,16 +9,17 @@ import pytest
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.surface import SurfaceController
-from control.types import Estimate, Pilot, References
+from control.types import Pilot, References
 from rovlink.kinematics import euler_from_quat
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 
 
 def truth_estimate(sim) -> Estimate:
     t = sim.truth()
     phi, theta, psi = euler_from_quat(np.array(t.q))
-    return Estimate(phi, theta, psi, *t.nu[3:], t.pos_ned[2], t.vel_ned[2],
-                    sim.battery.bus_volts)
+    return Estimate.of(phi, theta, psi, *t.nu[3:], t.pos_ned[2], t.vel_ned[2],
+                       sim.battery.bus_volts)
 
 
 def fly(harness, kind, refs, seconds, depth0=0.3):
@@ -39,7 +40,7 @@ def fly(harness, kind, refs, seconds, depth0=0.3):
         h.command(out.codes)
         h.sim.step()
         h.pilot.recv()
-        log.append((h.sim.t_s, est.depth, math.degrees(est.pitch), math.degrees(est.yaw)))
+        log.append((h.sim.t_s, est.depth_m, math.degrees(est.pitch_rad), math.degrees(est.yaw_rad)))
     return np.array(log)
 
 

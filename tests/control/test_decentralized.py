@@ -6,8 +6,9 @@ import pytest
 
 from control.decentralized import DecentralizedController
 from control.pid import PID
-from control.types import Estimate, Pilot, References
+from control.types import Pilot, References
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
@@ -22,7 +23,7 @@ def controller(**params):
 
 def test_depth_error_pushes_both_verticals_down_scaled_by_alpha_r():
     c, reg = controller(DEC_DEPTH_USE_DZ=0)
-    out = c.step(Estimate(depth=1.0), References(depth=1.2), Pilot(), 0.01)
+    out = c.step(Estimate(depth_m=1.0), References(depth=1.2), Pilot(), 0.01)
     f_zf = ((out.codes[3] - 127) / 128) ** 2
     f_zr = ((out.codes[4] - 127) / 128) ** 2
     assert out.codes[3] > 127 and out.codes[4] > 127
@@ -32,24 +33,24 @@ def test_depth_error_pushes_both_verticals_down_scaled_by_alpha_r():
 
 def test_pitch_and_yaw_rate_loops_have_the_right_signs():
     c, _ = controller()
-    up = c.step(Estimate(depth=1.0), References(depth=1.0, pitch_rate=0.3), Pilot(), 0.01)
+    up = c.step(Estimate(depth_m=1.0), References(depth=1.0, pitch_rate=0.3), Pilot(), 0.01)
     assert up.codes[3] < 127 < up.codes[4]  # nose up: bow up, stern down
     c.reset()
-    right = c.step(Estimate(depth=1.0), References(depth=1.0, yaw_rate=0.3), Pilot(), 0.01)
+    right = c.step(Estimate(depth_m=1.0), References(depth=1.0, yaw_rate=0.3), Pilot(), 0.01)
     assert right.codes[1] > 127 > right.codes[2]  # nose to starboard
 
 
 def test_the_depth_switch_turns_the_loop_off_and_holds_where_released():
     c, _ = controller()
     refs = References(depth=2.0)
-    c.step(Estimate(depth=2.0), refs, Pilot(), 0.01)
-    out = c.step(Estimate(depth=1.0), refs, Pilot(heave=-0.5), 0.01)  # operator rises
+    c.step(Estimate(depth_m=2.0), refs, Pilot(), 0.01)
+    out = c.step(Estimate(depth_m=1.0), refs, Pilot(heave=-0.5), 0.01)  # operator rises
     assert not c.depth_loop_on
     assert out.codes[3] < 127  # only the operator's up command acts
-    c.step(Estimate(depth=0.8), refs, Pilot(heave=-0.5), 0.01)  # still rising, at 0.8 m
-    c.step(Estimate(depth=0.75), refs, Pilot(heave=0.0), 0.01)  # released
+    c.step(Estimate(depth_m=0.8), refs, Pilot(heave=-0.5), 0.01)  # still rising, at 0.8 m
+    c.step(Estimate(depth_m=0.75), refs, Pilot(heave=0.0), 0.01)  # released
     assert c.depth_loop_on and c.depth_hold == pytest.approx(0.8)
-    c.step(Estimate(depth=0.8), References(depth=3.0), Pilot(), 0.01)  # a new reference wins
+    c.step(Estimate(depth_m=0.8), References(depth=3.0), Pilot(), 0.01)  # a new reference wins
     assert c.depth_hold == 3.0
 
 
@@ -69,14 +70,14 @@ def test_pid_anti_windup_and_derivative_on_measurement():
 
 def test_operator_translation_is_added():
     c, _ = controller()
-    out = c.step(Estimate(depth=1.0), References(depth=1.0), Pilot(surge=0.5, sway=0.3), 0.01)
+    out = c.step(Estimate(depth_m=1.0), References(depth=1.0), Pilot(surge=0.5, sway=0.3), 0.01)
     assert out.codes[0] > 127 and out.codes[1] > 127 and out.codes[2] > 127
 
 
 def test_bad_estimates_and_sticks():
     c, _ = controller()
-    assert c.step(Estimate(pitch=math.inf), References(), Pilot(), 0.01).codes == [127] * 5
-    out = c.step(Estimate(depth=1.0), References(depth=1.0), Pilot(surge=math.nan, sway=7.0),
+    assert c.step(Estimate(pitch_rad=math.inf), References(), Pilot(), 0.01).codes == [127] * 5
+    out = c.step(Estimate(depth_m=1.0), References(depth=1.0), Pilot(surge=math.nan, sway=7.0),
                  0.01)
     assert out.codes[0] == 127 and out.codes[1] == 255  # NaN → 0, 7 → full
 

@@ -7,10 +7,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from control.lq import LQController, closed_form_gains, riccati_gains
-from control.types import Estimate, References
+from control.types import References
 from rovlink import model
 from rovlink.kinematics import R_nb_euler, T_euler
 from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
@@ -57,23 +58,24 @@ def exact_tau(est, refs, accel):
 
 
 def test_fast_tau_equals_the_readable_model():
-    est = Estimate(0.1, -0.2, 0.5, 0.05, -0.03, 0.02, 2.0, 0.1)
+    est = Estimate.of(0.1, -0.2, 0.5, 0.05, -0.03, 0.02, 2.0, 0.1)
     refs = References(u=0.4, v=0.1)
     accel = (0.3, -0.5, 0.2)
     _, tau = exact_tau(est, refs, accel)
     # Reconstruct the same ν and a^b and use the matrices of rovlink.model.
-    R = R_nb_euler(est.roll, est.pitch, est.yaw)
-    w = (est.depth_rate - R[2, 0] * refs.u - R[2, 1] * refs.v) / R[2, 2]
-    nu = np.array([refs.u, refs.v, w, est.p, est.q, est.r])
+    R = R_nb_euler(est.roll_rad, est.pitch_rad, est.yaw_rad)
+    w = (est.depth_rate_m_s - R[2, 0] * refs.u - R[2, 1] * refs.v) / R[2, 2]
+    nu = np.array([refs.u, refs.v, w, est.p_rad_s, est.q_rad_s, est.r_rad_s])
     tau_m = tau - model.M(VEH) @ np.zeros(6)
     # With that τ the readable model must produce the wanted d̈, θ̈, ψ̈.
     nu_dot = model.nu_dot(VEH, R, nu, tau_m)
-    Rdot = R @ np.array([[0, -est.r, est.q], [est.r, 0, -est.p], [-est.q, est.p, 0]])
+    p, q, r = est.p_rad_s, est.q_rad_s, est.r_rad_s
+    Rdot = R @ np.array([[0, -r, q], [r, 0, -p], [-q, p, 0]])
     d_dd = R[2] @ nu_dot[:3] + Rdot[2] @ nu[:3]
     h = 1e-6
-    T = T_euler(est.roll, est.pitch)
+    T = T_euler(est.roll_rad, est.pitch_rad)
     euler_dot = T @ nu[3:]
-    T2 = T_euler(est.roll + h * euler_dot[0], est.pitch + h * euler_dot[1])
+    T2 = T_euler(est.roll_rad + h * euler_dot[0], est.pitch_rad + h * euler_dot[1])
     euler_dd = T @ nu_dot[3:] + (T2 - T) / h @ nu[3:]
     assert d_dd == pytest.approx(accel[0], abs=1e-6)
     assert euler_dd[1:] == pytest.approx(accel[1:], abs=1e-4)
@@ -93,7 +95,7 @@ def test_exact_linearization_makes_the_designed_double_integrator():
         nu = x[6:]
         euler_dot = T_euler(x[3], x[4]) @ nu[3:]
         vel = R @ nu[:3]
-        est = Estimate(x[3], x[4], x[5], nu[3], nu[4], nu[5], x[2], vel[2])
+        est = Estimate.of(x[3], x[4], x[5], nu[3], nu[4], nu[5], x[2], vel[2])
         accel = lq.accelerations(est, refs, 0.0)
         tau = np.array(lq.tau_for(est, refs, accel))
         return np.concatenate([vel, euler_dot, model.nu_dot(VEH, R, nu, tau)])
@@ -110,7 +112,7 @@ def test_exact_linearization_makes_the_designed_double_integrator():
 def test_conditional_integration_stops_outside_the_bound():
     params = ParamRegistry()
     lq = LQController(params, VEH)
-    est = Estimate(depth=0.0)
+    est = Estimate(depth_m=0.0)
     for _ in range(1000):
         lq.accelerations(est, References(depth=5.0), 0.01)  # 5 m error > LQ_IBND_D
     assert lq.integral["D"] == 0.0
@@ -121,5 +123,5 @@ def test_conditional_integration_stops_outside_the_bound():
 
 def test_a_nan_estimate_stops_the_motors():
     lq = LQController(ParamRegistry(), VEH)
-    out = lq.step(Estimate(depth=math.nan), References(depth=1.0), 0.01)
+    out = lq.step(Estimate(depth_m=math.nan), References(depth=1.0), 0.01)
     assert out.codes == [127] * 5 and "not finite" in out.fault

@@ -60,3 +60,39 @@ def test_counts_at_the_rails_are_nan_not_numbers(params):
     assert all(math.isnan(v) for v in cv.mag((2047, 0, 0)))  # saturated axis
     assert math.isnan(cv.pressure((0, 500))[0])  # open wire
     assert math.isnan(cv.pressure((500, 1023))[1])  # saturated
+
+
+def test_battery_counts_become_pack_volts_and_the_bus_is_the_highest(params):
+    params.set("ADC_VREF", 4.096)
+    params.set("BATT_DIVIDER", 7.5)
+    cv = CountsConverter.from_params(params)
+    counts = [800, 812, 790, 0, 1023, 805]
+    packs = cv.battery(counts)
+    # The autopilot's arithmetic, in its order: the numbers must be the same to the bit.
+    volts_per_count = params["ADC_VREF"] / 1023.0
+    pack_v_per_count = volts_per_count * params["BATT_DIVIDER"]
+    assert packs == tuple(c * pack_v_per_count for c in counts)
+    assert all(type(v) is float for v in packs)
+    assert packs[0] == pytest.approx(800 * 4.096 / 1023 * 7.5)
+    assert cv.bus_volts(counts) == max(c * pack_v_per_count for c in counts) == packs[4]
+    assert cv.battery([]) == ()
+    assert math.isnan(cv.bus_volts([]))
+
+
+def test_the_leak_channel_is_wet_above_its_voltage(params):
+    params.set("LEAK_V_WET", 2.0)
+    cv = CountsConverter.from_params(params)  # 5 V reference: 2 V is 409.2 counts
+    assert not cv.leak_wet(0) and not cv.leak_wet(409)
+    assert cv.leak_wet(410) and cv.leak_wet(1023)
+    assert cv.leak_wet(410) is True and cv.leak_wet(409) is False
+    for count in range(0, 1024, 7):
+        assert cv.leak_wet(count) == (count * (params["ADC_VREF"] / 1023.0)
+                                      > params["LEAK_V_WET"])
+
+
+def test_the_analog_scales_follow_the_registry(params):
+    cv = CountsConverter.from_params(params)
+    params.set("BATT_DIVIDER", 3.0)
+    cv2 = CountsConverter.from_params(params)
+    assert cv2.battery([500])[0] == pytest.approx(cv.battery([500])[0] / 2.0)
+    assert cv2.version == params.version != cv.version

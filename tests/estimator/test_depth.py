@@ -128,16 +128,21 @@ def test_with_the_thrust_known_a_long_cruise_keeps_its_speed_and_depth():
     assert e.depth_m == pytest.approx(1.0, abs=0.01)
 
 
-def test_surface_calibration_sets_p_atm():
+def test_surface_calibration_finds_p_atm_and_uses_it():
     """The day's air pressure is 100.5 kPa, not the 101.325 kPa default: calibrating at the
-    surface finds it, writes EKF_P_ATM, and the depth is right afterwards."""
+    surface finds it, uses it at once and offers it for EKF_P_ATM (the registry is the
+    owner's to set), and the depth is right afterwards."""
     params = ParamRegistry()
     ekf = AttitudeDepthEKF(params)
     ekf.calibrate_surface(100)
     assert ekf.calibrating
     t = settle(ekf, 1.2, depth_m=0.0, params=params, p_atm=100500.0)
     assert not ekf.calibrating and ekf.health.p_atm_calibrated
-    assert params["EKF_P_ATM"] == pytest.approx(100500.0, abs=1.0)
+    result = ekf.take_calibration()
+    assert result.kind == "surface" and result.accepted
+    assert result.values["EKF_P_ATM"] == pytest.approx(100500.0, abs=1.0)
+    assert ekf.health.p_atm_pa == result.values["EKF_P_ATM"] == ekf.cfg.p_atm
+    assert params["EKF_P_ATM"] == 101325.0  # not written by the estimator
     settle(ekf, 3.0, depth_m=1.5, params=params, p_atm=100500.0, t0=t)
     assert ekf.depth_m == pytest.approx(1.5, abs=0.005)
 
@@ -148,7 +153,7 @@ def test_surface_calibration_of_a_floating_vehicle():
     ekf = AttitudeDepthEKF(params)
     ekf.calibrate_surface(100, cg_depth_m=0.08)
     settle(ekf, 1.2, depth_m=0.08, params=params, p_atm=100500.0)
-    assert params["EKF_P_ATM"] == pytest.approx(100500.0, abs=1.0)
+    assert ekf.take_calibration().values["EKF_P_ATM"] == pytest.approx(100500.0, abs=1.0)
     with pytest.raises(ValueError):
         ekf.calibrate_surface(0)
 
@@ -158,8 +163,10 @@ def test_surface_calibration_at_start_from_the_parameter():
     params.set("EKF_PATM_N", 50)
     ekf = AttitudeDepthEKF(params)
     settle(ekf, 1.0, depth_m=0.0, params=params, p_atm=102000.0)
-    assert params["EKF_P_ATM"] == pytest.approx(102000.0, abs=300.0)
-    assert ekf.health.p_atm_calibrated
+    result = ekf.take_calibration()  # the same path as a commanded calibration
+    assert result.kind == "surface"
+    assert result.values["EKF_P_ATM"] == pytest.approx(102000.0, abs=300.0)
+    assert ekf.health.p_atm_calibrated and ekf.take_calibration() is None
 
 
 def test_a_port_out_of_the_water_is_not_used():

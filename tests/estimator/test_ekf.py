@@ -149,3 +149,31 @@ def test_the_rate_states_take_the_gyro_as_a_measurement_update():
     smooth, _ = _rates_from(smooth_params, noisy)
     assert np.std(raw[100:]) == pytest.approx(0.02, rel=0.2)
     assert np.std(smooth[100:]) < 0.5 * np.std(raw[100:])
+
+
+def test_the_estimate_is_the_stack_s_one_state_type_with_the_bus_voltage(static_data):
+    from rovlink.state import Estimate
+
+    r = run_ekf({k: v[:300] for k, v in static_data.items() if np.ndim(v) and len(v) > 300})
+    ekf = r["ekf"]
+    e = ekf.estimate()
+    assert type(e) is Estimate and math.isnan(e.v_bus_v) and e.finite() is False
+    e = ekf.estimate(v_bus_v=24.5)
+    assert e.v_bus_v == 24.5 and e.finite()
+    assert e[:-1] == ekf.estimate()[:-1]  # the bus voltage is only passed through
+
+
+def test_the_inline_euler_angles_are_the_kinematics_ones_to_the_bit(cruise_data):
+    """estimate() writes rovlink.kinematics.euler_from_quat out for speed: the same numbers,
+    through a turn across ±180° and at every attitude of the run."""
+    from rovlink.kinematics import euler_from_quat
+
+    ekf = AttitudeDepthEKF()
+    t, acc, gyr, mag, prs = (cruise_data[k].tolist() for k in ("t", "acc", "gyr", "mag", "prs"))
+    yaws = []
+    for k in range(len(t)):
+        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k])
+        e = ekf.estimate()
+        assert (e.roll_rad, e.pitch_rad, e.yaw_rad) == tuple(euler_from_quat(e.quat_nb)), k
+        yaws.append(e.yaw_rad)
+    assert max(yaws) > 3.0 and min(yaws) < -3.0  # it did cross ±180°

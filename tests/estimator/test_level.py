@@ -41,8 +41,12 @@ def test_level_calibration_learns_the_bias_and_levels_roll(biased_rest):
     assert ekf.calibrating
     out = run_ekf(biased_rest, params=params, ekf=ekf)
     assert not ekf.calibrating and ekf.health.level_calibrated
-    assert params["EKF_ACC_BY"] == pytest.approx(BIAS_Y, abs=0.02)
-    assert params["EKF_ACC_BX"] == 0.0  # pitch is the pressure ports' business
+    result = ekf.take_calibration()
+    assert result.kind == "level" and result.accepted and list(result.values) == ["EKF_ACC_BY"]
+    assert result.values["EKF_ACC_BY"] == pytest.approx(BIAS_Y, abs=0.02)
+    # In use at once; the x bias is left alone (pitch is the pressure ports' business).
+    assert ekf.convert.acc_b == (0.0, result.values["EKF_ACC_BY"], 0.0)
+    assert params["EKF_ACC_BY"] == 0.0 and params.version == 0  # the owner's to set
     assert abs(_late_roll_error_deg(out, biased_rest)) < 0.15
 
 

@@ -35,6 +35,24 @@ def test_the_config_reads_every_estimator_parameter():
     CountsConverter.from_params(Spy(), 9.81)
     declared = {n for n in reg if n.startswith("EKF_")}
     assert declared <= used, f"never read: {sorted(declared - used)}"
+    # Every board count becomes SI in the converter, the battery and leak channels included.
+    assert {"ADC_VREF", "BATT_DIVIDER", "LEAK_V_WET", "IMU_ACC_LSB_G", "MAG_LSB_UT"} <= used
+
+
+def test_the_filter_never_writes_into_the_registry(static_data):
+    """Not even the calibrations: their values go to the owner (test_calibration_owner.py)."""
+    from est_helpers import run_ekf
+
+    from estimator import AttitudeDepthEKF
+
+    reg = ParamRegistry()
+    reg.set("EKF_PATM_N", 20)
+    ekf = AttitudeDepthEKF(reg)
+    ekf.calibrate_level(50)
+    before = dict(reg.values), reg.version
+    run_ekf(static_data, ekf=ekf)
+    assert ekf.health.level_calibrated and ekf.take_calibration() is not None
+    assert (dict(reg.values), reg.version) == before
 
 
 def test_the_gates_are_refused_outside_their_range():

@@ -27,7 +27,7 @@ def test_rov_lists_the_gcs_subcommand():
     from autopilot.cli import SUBCOMMANDS
 
     assert "gcs.commands" in SUBCOMMANDS, \
-        "add \"gcs.commands\" to SUBCOMMANDS in rovlink/cli.py so that `rov gcs` exists"
+        "add \"gcs.commands\" to SUBCOMMANDS in autopilot/cli.py so that `rov gcs` exists"
 
 
 def test_options_and_defaults():

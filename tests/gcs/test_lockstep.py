@@ -21,14 +21,14 @@ def test_shows_the_depth_of_a_real_vehicle(window, lockstep_vehicle, wait_for):
             return False
         window.tab_widget.setCurrentWidget(tab)
         text = tab.numbers.text("depth m").strip()
-        return text not in ("—", "") and math.isfinite(v.ls.ap.est.depth)
+        return text not in ("—", "") and math.isfinite(v.ls.ap.est.depth_m)
 
     wait_for(shown, 3000)  # a bound for the test, not a speed goal (bench/gcs_load.py)
     print(f"depth shown {(time.monotonic() - t0) * 1000:.0f} ms after the vehicle started")
     tab = window.tab(1)
     # What is shown is the autopilot's estimate, to the 1 cm the label shows.
-    wait_for(lambda: abs(float(tab.numbers.text("depth m")) - v.ls.ap.est.depth) < 0.03)
-    assert tab.gauge.depth == pytest.approx(v.ls.ap.est.depth, abs=0.05)
+    wait_for(lambda: abs(float(tab.numbers.text("depth m")) - v.ls.ap.est.depth_m) < 0.03)
+    assert tab.gauge.depth == pytest.approx(v.ls.ap.est.depth_m, abs=0.05)
     assert abs(tab.state.depth - 1.2) < 0.3, "the estimate is about where the vehicle is"
 
 

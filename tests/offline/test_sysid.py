@@ -1,8 +1,8 @@
 """``rov sysid``: the equation, the thrust from the codes, and recovery of known coefficients.
 
 The recovery tests fly the SITL (with the real autopilot) through
-:func:`autopilot.offline.sysid.make_excitation_log` with a truth vehicle whose fitted coefficients
-are perturbed by up to +-20 %, and fit starting from the unperturbed vehicle file.
+:func:`autopilot.offline.excitation.make_excitation_log` with a truth vehicle whose fitted
+coefficients are perturbed by up to +-20 %, and fit starting from the unperturbed vehicle file.
 """
 
 from __future__ import annotations
@@ -14,9 +14,26 @@ import numpy as np
 import pytest
 
 from autopilot.cli import main
-from autopilot.offline import sysid
+from autopilot.offline.excitation import make_excitation_log
+from autopilot.offline.sysid_log import read_log
+from rovlink import UserError
+from rovlink.endpoint import Endpoint
 from rovlink.kinematics import R_nb_quat
-from rovlink.model import M_RB, nu_dot, tau_thrusters
+from rovlink.links import MemoryTransport
+from rovlink.model import M_RB, Motors, nu_dot, tau_thrusters
+from rovlink.offline.sysid.fit import SysidResult, fit
+from rovlink.offline.sysid.regressors import (
+    _filter_pair,
+    parameter_names,
+    parameter_vector,
+    perturb_hydrodynamics,
+    regressors,
+    with_parameters,
+)
+from rovlink.offline.sysid.vehicle_file import write_vehicle_file
+from rovlink.params import ParamRegistry
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, MOTOR_STOP_CODE, mavlink
+from rovlink.tlog import TlogWriter
 from rovlink.vehicle import Vehicle
 
 SEED = 4
@@ -30,30 +47,30 @@ def base() -> Vehicle:
 
 @pytest.fixture(scope="module")
 def truth(base) -> Vehicle:
-    return sysid.perturb_hydrodynamics(base, 0.2, SEED)
+    return perturb_hydrodynamics(base, 0.2, SEED)
 
 
 @pytest.fixture(scope="module")
 def truth_log(tmp_path_factory, truth):
     """45 s with every DOF excited, ground truth logged."""
     path = tmp_path_factory.mktemp("sysid") / "truth.tlog"
-    return sysid.make_excitation_log(path, truth, 45.0, seed=SEED, motion="truth")
+    return make_excitation_log(path, truth, 45.0, seed=SEED, motion="truth")
 
 
 @pytest.fixture(scope="module")
 def estimate_log(tmp_path_factory, truth):
     """60 s flown for an estimate fit: main thruster stopped, heave, pitch, yaw in turn."""
     path = tmp_path_factory.mktemp("sysid") / "estimate.tlog"
-    return sysid.make_excitation_log(path, truth, 60.0, seed=SEED, motion="estimate")
+    return make_excitation_log(path, truth, 60.0, seed=SEED, motion="estimate")
 
 
 @pytest.fixture(scope="module")
 def truth_fit(base, truth_log):
-    return sysid.fit(base, [sysid.read_log(truth_log)], "truth")
+    return fit(base, [read_log(truth_log)], "truth")
 
 
-def relative_errors(result: sysid.SysidResult, vehicle: Vehicle) -> dict[str, float]:
-    theta = sysid.parameter_vector(vehicle)
+def relative_errors(result: SysidResult, vehicle: Vehicle) -> dict[str, float]:
+    theta = parameter_vector(vehicle)
     return {n: abs(result.value[i] / theta[i] - 1) for i, n in enumerate(result.names)
             if result.fitted[i]}
 
@@ -65,7 +82,7 @@ def test_truth_fit_recovers_every_perturbed_coefficient_within_10_percent(base, 
                                                                           truth_fit):
     errors = relative_errors(truth_fit, truth)
     prior_errors = relative_errors(dataclasses.replace(truth_fit, value=truth_fit.prior), truth)
-    expected = {n for n in sysid.parameter_names(base) if n not in ("K_pdot", "K_pp")}
+    expected = {n for n in parameter_names(base) if n not in ("K_pdot", "K_pp")}
     assert set(errors) == expected, "every non-zero coefficient is fitted from true motion"
     assert max(prior_errors.values()) > TOLERANCE, "the fit must have had something to find"
     bad = {n: round(e, 3) for n, e in errors.items() if e > TOLERANCE}
@@ -76,10 +93,10 @@ def test_truth_fit_recovers_every_perturbed_coefficient_within_10_percent(base, 
 def test_estimate_fit_recovers_heave_pitch_and_yaw_within_10_percent(base, truth,
                                                                      estimate_log):
     # The estimate has no surge speed, so the thrust coefficients must be known (bench test).
-    theta = sysid.parameter_vector(truth)
-    prior = sysid.with_parameters(
-        base, np.where(np.arange(theta.size) >= 18, theta, sysid.parameter_vector(base)), "x")
-    result = sysid.fit(prior, [sysid.read_log(estimate_log)], "estimate")
+    theta = parameter_vector(truth)
+    prior = with_parameters(
+        base, np.where(np.arange(theta.size) >= 18, theta, parameter_vector(base)), "x")
+    result = fit(prior, [read_log(estimate_log)], "estimate")
     errors = relative_errors(result, truth)
     assert set(errors) | set(result.undetermined) == {
         "Z_wdot", "Z_w", "Z_ww", "M_qdot", "M_q", "M_qq", "N_rdot", "N_r", "N_rr"}
@@ -87,7 +104,7 @@ def test_estimate_fit_recovers_heave_pitch_and_yaw_within_10_percent(base, truth
     bad = {n: round(e, 3) for n, e in errors.items() if e > TOLERANCE}
     assert not bad, f"coefficients more than 10 % off the truth: {bad}"
     held = ~result.fitted
-    np.testing.assert_array_equal(result.value[held], sysid.parameter_vector(prior)[held])
+    np.testing.assert_array_equal(result.value[held], parameter_vector(prior)[held])
     assert [s.dof for s in result.dof] == ["heave", "pitch", "yaw"]
 
 
@@ -97,10 +114,10 @@ def test_estimate_fit_recovers_heave_pitch_and_yaw_within_10_percent(base, truth
 def test_regressors_reproduce_the_model(base):
     """y = Phi theta holds exactly for nu_dot from rovlink.model (signs, C_A, thrust, g)."""
     rng = np.random.default_rng(0)
-    veh = dataclasses.replace(sysid.perturb_hydrodynamics(base, 0.3, 1),
+    veh = dataclasses.replace(perturb_hydrodynamics(base, 0.3, 1),
                               added_mass=[-1.0, -40.0, -50.0, -0.05, -6.0, -7.0],
                               quadratic_damping=[-5.0, -170.0, -180.0, -0.1, -20.0, -25.0])
-    theta = sysid.parameter_vector(veh)
+    theta = parameter_vector(veh)
     for _ in range(20):
         nu = rng.normal(0, [0.8, 0.3, 0.3, 0.3, 0.3, 0.3])
         q = rng.normal(size=4)
@@ -108,42 +125,83 @@ def test_regressors_reproduce_the_model(base):
         volts = rng.uniform(-24, 24, veh.n_thrusters)
         u_tilde = volts * np.abs(volts)
         acc = nu_dot(veh, R_nb_quat(q), nu, tau_thrusters(veh, volts))
-        y, Phi = sysid.regressors(veh, nu[None], R_nb_quat(q)[2][None], u_tilde[None])
+        y, Phi = regressors(veh, nu[None], R_nb_quat(q)[2][None], u_tilde[None])
         y = y[0] + M_RB(veh) @ acc
         Phi = Phi[0]
         Phi[np.arange(6), np.arange(6)] += acc
         np.testing.assert_allclose(Phi @ theta, y, rtol=1e-9, atol=1e-9)
 
 
-def _log(base, t, codes, relays, bus_v=24.0) -> sysid.LogData:
-    empty = {k: np.empty((0, 3)) for k in ("rates", "pos_ned", "vel_ned", "vel_body")}
-    empty |= {"t": np.empty(0), "q": np.empty((0, 4))}
-    return sysid.LogData("synthetic", np.asarray(t, float), np.asarray(codes, float),
-                         np.asarray(relays, int), np.asarray(t, float),
-                         np.full(len(t), bus_v), empty, dict(empty))
+class _BoardLink:
+    """A hand-made tlog of the autopilot's board link, each record stamped by hand."""
+
+    def __init__(self, path) -> None:
+        self.now = 0.0
+        self.tlog = TlogWriter(path, clock=lambda: self.now)
+        self.board = Endpoint(MemoryTransport(), 1, COMP_BOARD, tlog=self.tlog)
+        self.pilot = Endpoint(MemoryTransport(), 1, COMP_AUTOPILOT, tlog=self.tlog)
+        self.other = Endpoint(MemoryTransport(), 2, COMP_AUTOPILOT, tlog=self.tlog)
+
+    def frame(self, t_s: float, board_s: float, battery, ep: Endpoint | None = None) -> None:
+        """The board's analog message and the RAW_IMU that closes its frame."""
+        self.now, ep, us = t_s, ep or self.board, int(round(board_s * 1e6))
+        ep.send(ep.mav.rov_board_analog_encode(us, [200, 210], 10, list(battery)))
+        ep.send(ep.mav.raw_imu_encode(us, 0, 0, -4096, 0, 0, 0, 300, 30, 950))
+
+    def command(self, t_s: float, codes, relays: int, ep: Endpoint | None = None) -> None:
+        self.now, ep = t_s, ep or self.pilot
+        ep.send(ep.mav.rov_motor_command_encode(0, list(codes), relays, 0))
+
+    def state(self, t_s: float, source: int, depth: float, ep: Endpoint | None = None) -> None:
+        self.now, ep = t_s, ep or self.pilot
+        ep.send(ep.mav.rov_state_encode(int(t_s * 1e6), source, [1, 0, 0, 0], [0.1, 0.2, 0.3],
+                                        [0, 0, depth], [0, 0, 0.05], [0.4, 0, 0.05]))
 
 
-def test_motor_inputs_follow_the_lag_dead_band_and_relays(base):
-    t = np.arange(0, 2, 0.01)
-    codes = np.full((t.size, 5), 127.0)
-    codes[t >= 0.5, 0] = 255  # T: full forward from 0.5 s
-    codes[:, 1] = 127 + base.deadband_codes  # yf: inside the dead band
-    codes[:, 3] = 200  # zf: on, but its relay (3) is off
-    u_tilde = sysid.motor_inputs(base, _log(base, t, codes, np.full(t.size, 0b011)))
-    volts = np.sign(u_tilde) * np.sqrt(np.abs(u_tilde))
-    k = int(round((0.5 + base.time_constant) / 0.01))
-    assert volts[k, 0] == pytest.approx(24.0 * (1 - np.exp(-1)), rel=1e-6)  # one time constant
-    assert volts[-1, 0] == pytest.approx(24.0, rel=1e-4)
-    assert np.all(volts[t < 0.5 + 1e-9, 0] == 0.0)  # nothing before the command acts
-    assert np.all(volts[:, 1] == 0.0) and np.all(volts[:, 3] == 0.0)
+def test_read_log_steps_the_frame_stepper_on_the_vehicles_board_frames(tmp_path, base):
+    """u~ at each board frame is what rovlink.model.Motors gives for the codes sent, a stop
+    where the relay is off, the bus of the frame before and the board's frame interval."""
+    t0 = 1.7e9
+    c1, c2 = [200, 60, 127, 220, 90], [60, 200, 127, 30, 250]
+    link = _BoardLink(tmp_path / "tiny.tlog")
+    link.frame(t0, 5.00, [800] * 6)  # before any command: stepped, not recorded
+    link.state(t0 + 0.001, mavlink.ROV_STATE_TRUTH, 2.0)
+    link.command(t0 + 0.002, c1, relays=0b011)  # relay 2 off: zf and zr get a stop
+    link.frame(t0 + 0.01, 5.02, [790, 805, 800, 799, 801, 798])  # board dt 0.02 s
+    link.command(t0 + 0.012, [255] * 5, 0b111, ep=link.other)  # another vehicle: ignored
+    link.state(t0 + 0.013, mavlink.ROV_STATE_TRUTH, 9.0, ep=link.other)  # ignored
+    link.now = t0 + 0.014  # the autopilot's pass-through to the GCS: not a board frame
+    link.pilot.send(link.pilot.mav.raw_imu_encode(int(7.5e6), 0, 0, 0, 0, 0, 0, 0, 0, 0))
+    link.command(t0 + 0.015, c2, relays=0b111)
+    link.state(t0 + 0.016, mavlink.ROV_STATE_ESTIMATE, 2.1)
+    link.frame(t0 + 0.02, 5.03, [810] * 6)
+    link.tlog.close()
+
+    params = ParamRegistry()
+    log = read_log(tmp_path / "tiny.tlog", params, base)
+    per_count = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
+    ref = Motors(base)
+    ref.update([MOTOR_STOP_CODE] * 5, base.v_bus, 0.01)  # the first frame: nothing sent yet
+    expected = []
+    for codes, bus_counts, dt in (([200, 60, 127, MOTOR_STOP_CODE, MOTOR_STOP_CODE], 800, 0.02),
+                                  (c2, 805, 0.01)):
+        ref.update(codes, bus_counts * per_count, dt)
+        expected.append([v * abs(v) for v in ref.volts])
+    np.testing.assert_allclose(log.t_motor, [t0 + 0.01, t0 + 0.02], rtol=0, atol=2e-6)
+    np.testing.assert_allclose(log.u_tilde, expected, rtol=1e-12, atol=0)
+    assert log.u_tilde[0, 3] == 0.0 and log.u_tilde[0, 4] == 0.0  # relay off: no thrust
+    assert np.all(log.u_tilde[1, [0, 1, 3, 4]] != 0.0)  # relay on: the same motors push
+    assert log.truth["t"].size == 1 and log.truth["pos_ned"][0, 2] == pytest.approx(2.0)
+    assert log.estimate["t"].size == 1 and log.estimate["vel_body"].shape == (1, 3)
 
 
-def test_bus_voltage_is_not_biased_by_the_highest_noisy_pack():
-    per_count = 5.0 / 1023 * 6
-    assert sysid._bus_volts([850, 851, 850, 849, 850, 850], per_count) == pytest.approx(
-        850 * per_count)
-    assert sysid._bus_volts([850, 850, 850, 850, 850, 700], per_count) == pytest.approx(
-        850 * per_count)  # a pack that dropped is left out: the bus is the highest packs
+def test_read_log_refuses_a_log_without_motor_commands(tmp_path):
+    link = _BoardLink(tmp_path / "idle.tlog")
+    for k in range(3):
+        link.frame(1.7e9 + 0.01 * k, 0.01 * k, [800] * 6)
+    link.tlog.close()
+    with pytest.raises(UserError, match="no ROV_MOTOR_COMMAND"):
+        read_log(tmp_path / "idle.tlog")
 
 
 def test_hann_filter_differentiates_what_it_smooths():
@@ -155,7 +213,7 @@ def test_hann_filter_differentiates_what_it_smooths():
     inner = slice(50, -50)
     mismatch = {}
     for method in ("hann", "savgol"):
-        smooth, derivative = sysid._filter_pair(method, 20, dt)
+        smooth, derivative = _filter_pair(method, 20, dt)
         a, b = derivative(x)[inner], smooth(x_dot)[inner]
         mismatch[method] = np.max(np.abs(a - b)) / np.max(np.abs(b))
     assert mismatch["hann"] < 5e-4
@@ -166,16 +224,16 @@ def test_perturb_hydrodynamics_keeps_what_sysid_takes_as_known(base, truth):
     assert truth.m == base.m and truth.volume == base.volume
     np.testing.assert_array_equal(truth.inertia, base.inertia)
     assert truth.added_mass[3] == 0.0 and truth.quadratic_damping[3] == 0.0
-    assert not np.allclose(sysid.parameter_vector(truth), sysid.parameter_vector(base))
+    assert not np.allclose(parameter_vector(truth), parameter_vector(base))
 
 
 # --- the output file ----------------------------------------------------------------------------
 
 
 def test_output_file_loads_and_holds_the_fitted_values(tmp_path, truth_fit):
-    out = sysid.write_vehicle_file(truth_fit, tmp_path / "fitted.toml")
+    out = write_vehicle_file(truth_fit, tmp_path / "fitted.toml")
     loaded = Vehicle.load(out)
-    np.testing.assert_allclose(sysid.parameter_vector(loaded), truth_fit.value, rtol=1e-5)
+    np.testing.assert_allclose(parameter_vector(loaded), truth_fit.value, rtol=1e-5)
     text = out.read_text()
     assert "R^2" in text.split("\n\n")[0], "the header gives the fit statistics"
     fitted_lines = [line for line in text.splitlines() if "rov sysid (truth.tlog" in line]

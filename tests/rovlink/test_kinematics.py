@@ -12,6 +12,7 @@ from rovlink.kinematics import (
     J_euler,
     R_nb_euler,
     R_nb_quat,
+    R_nb_rows,
     Rx,
     Ry,
     Rz,
@@ -23,6 +24,7 @@ from rovlink.kinematics import (
     quat_mul,
     quat_normalize,
     skew,
+    wrap_pi,
 )
 
 RNG_SEED = 20140101
@@ -203,3 +205,64 @@ def test_J_dot_matches_finite_difference_along_the_motion(rng):
         )
         numeric = (J_later - J_earlier) / (2 * h)
         np.testing.assert_allclose(J_dot_euler(eta, nu), numeric, atol=1e-6)
+
+
+# ---- the float helpers the estimator uses ------------------------------------------------
+
+
+def edge_angles() -> list[float]:
+    pi = math.pi
+    return [0.0, -0.0, pi, -pi, 2 * pi, -2 * pi, 3 * pi, -3 * pi, math.nextafter(pi, 0.0),
+            math.nextafter(pi, 4.0), math.nextafter(-pi, 0.0), math.nextafter(-pi, -4.0),
+            1e-300, -1e-300, 5e-324, 1e6, -1e6, 123456.789]
+
+
+def test_wrap_pi_lands_in_the_half_open_interval_and_is_idempotent(rng):
+    angles = edge_angles() + rng.uniform(-50.0, 50.0, 2000).tolist() + rng.uniform(
+        -4.0, 4.0, 2000).tolist()
+    for a in angles:
+        w = wrap_pi(a)
+        assert type(w) is float
+        assert -math.pi < w <= math.pi, a
+        assert wrap_pi(w) == w, a  # exactly
+        # The same direction: a whole number of turns away.
+        turns = (a - w) / (2 * math.pi)
+        assert abs(turns - round(turns)) < 1e-9 * max(1.0, abs(a)), a
+    assert wrap_pi(math.pi) == math.pi and wrap_pi(-math.pi) == math.pi  # the half turn
+
+
+def test_wrap_pi_is_the_arithmetic_the_estimator_always_used():
+    """fmod(a + π, 2π), moved into (0, 2π], less π: the numbers the EKF had, to the bit."""
+    for a in edge_angles() + [0.1 * k for k in range(-100, 100)]:
+        r = math.fmod(a + math.pi, 2.0 * math.pi)
+        if r <= 0.0:
+            r += 2.0 * math.pi
+        assert wrap_pi(a) == r - math.pi
+
+
+def test_R_nb_rows_is_R_nb_quat_as_float_rows_and_orthonormal(rng):
+    for _ in range(N_SAMPLES):
+        q = random_unit_quat(rng)
+        rows = R_nb_rows(tuple(q.tolist()))
+        assert len(rows) == 3 and all(len(r) == 3 and all(type(x) is float for x in r)
+                                      for r in rows)
+        R = np.array(rows)
+        np.testing.assert_array_equal(R, R_nb_quat(q))  # the same arithmetic, to the bit
+        np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-13)
+        assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-13)
+
+
+def test_euler_from_quat_of_a_unit_quaternion_is_the_closed_form_to_the_bit(rng):
+    """A quaternion kept at unit norm (as the EKF keeps it) is not normalized again: the angles
+    are the closed-form ones of its own components, as the EKF writes them inline."""
+    for _ in range(N_SAMPLES):
+        w, x, y, z = random_unit_quat(rng).tolist()
+        expected = (math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+                    math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z)))),
+                    math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        assert tuple(euler_from_quat((w, x, y, z))) == expected
+        assert tuple(euler_from_quat(np.array([w, x, y, z]))) == expected
+    with pytest.raises(ValueError):
+        euler_from_quat([math.nan, 0.0, 0.0, 1.0])
+    with pytest.raises(ValueError):
+        euler_from_quat([0.0, 0.0, 0.0, 0.0])

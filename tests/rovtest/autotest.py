@@ -9,17 +9,27 @@ an explicit tolerance and timeout, and fail saying what was expected and what wa
     t.wait_depth(2.0, tol=0.05, hold_s=10, timeout_s=30)
     t.stop_heartbeats()
     t.wait(lambda: t.truth_depth() < 0.2, timeout_s=60, what="surfaced")
+
+Where ArduPilot's autotest gives each test a clean vehicle with ``context_push()`` and
+``context_pop()``, a test here starts from a new ``AutoTest`` or from a :meth:`AutoTest.fork` of
+one built once (a fixture dives once; every test gets its own copy of the dived vehicle).
 """
 
 from __future__ import annotations
 
+import copy
+import gc
 import math
-from collections.abc import Callable
+import struct
+import threading
+import types
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
 from autopilot.lockstep import Lockstep
 from rovlink.kinematics import euler_from_quat
+from rovlink.links import MemoryTransport
 from rovlink.protocol import mavlink
 
 
@@ -61,17 +71,67 @@ class AutoTest(Lockstep):
         """Forget the messages received so far."""
         self.received.clear()
 
+    def fork(self) -> AutoTest:
+        """An independent copy of the vehicle, its world and the GCS, as they are now.
+
+        The copy continues exactly as this one would, and nothing done to one reaches the
+        other (both checked in ``tests/sitl/test_autopilot.py``).  It is a deep copy, with
+        what ``copy.deepcopy`` alone gets wrong put right:
+
+        - pymavlink's ``struct.Struct`` cannot be copied: they are immutable, so shared;
+        - the lock in each in-memory link cannot be copied: a new one;
+        - a function's closure would be shared with the original (the node's stream encoders
+          are lambdas over the node): the function is copied with its cells;
+        - a numpy view would become an array of its own (the EKF updates its covariance
+          through views of one buffer): the views are made again on one copy of their base.
+
+        Lists of numbers (the simulator's noise rows) are copied flat, which is faster.
+        """
+        if self.tlog is not None:
+            raise ValueError("a vehicle that writes a tlog cannot be forked: one file, two writers")
+        memo: dict[int, object] = {}
+        closures = []
+        for obj in reachable(self):
+            if type(obj) is list and all(type(x) in _ATOMIC for x in obj):
+                memo[id(obj)] = obj.copy()
+            elif isinstance(obj, np.ndarray) and isinstance(obj.base, np.ndarray):
+                memo[id(obj)] = _view_copy(obj, memo)
+            elif isinstance(obj, struct.Struct):
+                memo[id(obj)] = obj
+            elif isinstance(obj, MemoryTransport):
+                memo[id(obj._ready)] = threading.Condition()
+            elif isinstance(obj, types.FunctionType) and obj.__closure__:
+                cells = tuple(types.CellType() for _ in obj.__closure__)
+                fn = types.FunctionType(obj.__code__, obj.__globals__, obj.__name__,
+                                        obj.__defaults__, cells)
+                fn.__kwdefaults__, fn.__qualname__ = obj.__kwdefaults__, obj.__qualname__
+                memo[id(obj)] = fn
+                closures.append((obj.__closure__, cells))
+        twin = copy.deepcopy(self, memo)
+        for old, new in closures:  # the cells, once everything they may refer to is copied
+            for o, n in zip(old, new, strict=True):
+                if _filled(o):
+                    n.cell_contents = copy.deepcopy(o.cell_contents, memo)
+        return twin
+
     # ---- GCS actions -----------------------------------------------------------------------
 
     def command(self, command: int, *params: float) -> int:
-        """Send a COMMAND_LONG and wait for its COMMAND_ACK; return the result."""
-        p = list(params) + [0.0] * (7 - len(params))
-        self.clear()
-        self.gcs.send(self.gcs.mav.command_long_encode(1, 1, command, 0, *p))
-        self.wait(lambda: any(m.get_type() == "COMMAND_ACK" and m.command == command
-                              for m in self.received), 1.0, f"COMMAND_ACK for {command}")
-        ack = next(m for m in self.received if m.get_type() == "COMMAND_ACK")
-        return ack.result
+        """Send a COMMAND_LONG and wait for its COMMAND_ACK; return the result.
+
+        The answer is the first COMMAND_ACK for ``command`` that arrives after sending it;
+        ACKs of other commands are passed over.  (A COMMAND_ACK does not say which request it
+        answers: an earlier request of the same command still in flight would be taken.)
+        """
+        start = len(self.received)
+        self.send_command(command, *params)
+
+        def ack():
+            return next((m for m in self.received[start:]
+                         if m.get_type() == "COMMAND_ACK" and m.command == command), None)
+
+        self.wait(lambda: ack() is not None, 1.0, f"COMMAND_ACK for {command}")
+        return ack().result
 
     def arm(self) -> None:
         """Arm, and fail if it is refused."""
@@ -143,3 +203,55 @@ class AutoTest(Lockstep):
     def last(self, kind: str):
         """The newest message of ``kind`` the GCS received, or None."""
         return next((m for m in reversed(self.received) if m.get_type() == kind), None)
+
+
+_ATOMIC = frozenset({float, int, bool, complex, str, bytes, type(None)})
+_OPAQUE = (type, types.ModuleType, types.CodeType, types.BuiltinFunctionType)
+
+
+def reachable(root) -> Iterator[object]:
+    """Every object ``root`` holds, directly or not, each once: what a deep copy copies.
+
+    Numbers, strings and None are left out (immutable); classes, modules, code and built-ins
+    are not entered; a function only through the cells of its closure (its globals are the
+    module's, not the vehicle's).
+    """
+    seen, stack = set(), [root]
+    while stack:
+        obj = stack.pop()
+        if id(obj) in seen:
+            continue
+        seen.add(id(obj))
+        if isinstance(obj, _OPAQUE):
+            continue
+        yield obj
+        if type(obj) is types.FunctionType:
+            refs = [c.cell_contents for c in obj.__closure__ or () if _filled(c)]
+        else:
+            refs = gc.get_referents(obj)
+        stack.extend(r for r in refs if type(r) not in _ATOMIC)
+
+
+def _view_copy(view: np.ndarray, memo: dict) -> np.ndarray:
+    """The same view of a copy of its base (one copy for all its views, kept in ``memo``)."""
+    base = view.base
+    while isinstance(base.base, np.ndarray):
+        base = base.base
+    if not (base.flags.c_contiguous or base.flags.f_contiguous):
+        raise ValueError(f"cannot fork a view of a non-contiguous {base.shape} array")
+    if id(base) not in memo:
+        memo[id(base)] = base.copy(order="K")
+    twin = memo[id(base)]
+    offset = view.__array_interface__["data"][0] - base.__array_interface__["data"][0]
+    out = np.ndarray(view.shape, view.dtype, buffer=twin.ravel(order="K").view(np.uint8),
+                     offset=offset, strides=view.strides)
+    out.flags.writeable = view.flags.writeable
+    return out
+
+
+def _filled(cell) -> bool:
+    try:
+        cell.cell_contents  # noqa: B018 - an empty cell raises
+    except ValueError:
+        return False
+    return True

@@ -1,31 +1,138 @@
 """The whole vehicle in lockstep, told as short stories (ArduPilot autotest style).
 
 Every wait is in simulated time with a tolerance and a timeout; a failure says what was
-expected and what was seen.
+expected and what was seen.  Every story starts from a vehicle of its own: a new one, or its
+own fork of the vehicle the module dives once (``dived``), so no story sees what another did.
 """
 
 import math
 import random
+import re
+import struct
+import types
 
 import pytest
-from rovtest.autotest import AutoTest
+from rovtest.autotest import AutoTest, reachable
 
 from rovlink.protocol import mavlink
 
 LQ, DEC = mavlink.ROV_MODE_STABILIZE_LQ, mavlink.ROV_MODE_STABILIZE_DEC
 MANUAL, SURFACE = mavlink.ROV_MODE_MANUAL, mavlink.ROV_MODE_SURFACE
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
+UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
 
 @pytest.fixture(scope="module")
-def dived():
-    """A vehicle armed in LQ and holding 2 m, shared by the tests that start there."""
+def dived_once():
+    """A vehicle armed in LQ and at 2 m, dived once per module; never stepped afterwards:
+    tests get a fork of it (``dived``)."""
     t = AutoTest(seed=1)
     t.run(2.0)
     t.arm()
     assert t.set_mode(LQ) == ACCEPTED
     t.dive_to(2.0)
+    t.clear()
+    t.statustexts.clear()
     return t
+
+
+@pytest.fixture
+def dived(dived_once):
+    """A vehicle armed in LQ and at 2 m, this test's own: a fork of ``dived_once`` (which
+    must be as it was after the test)."""
+    def state():
+        return dived_once.t, dived_once.sim.truth(), dived_once.ap.refi.mode, dived_once.ap.est
+
+    before = state()
+    yield dived_once.fork()
+    assert state() == before, "the test changed the vehicle dived once for every test"
+
+
+# ---- the forks the stories start from ---------------------------------------------------------
+
+
+def _gcs_bytes(t: AutoTest) -> list[bytes]:
+    return [bytes(m.get_msgbuf()) for m in t.received]
+
+
+def test_a_fork_continues_exactly_as_the_original():
+    """Stepped the same way (a dive, sticks, a leak), a fork and its original stay equal bit
+    for bit: the same truth every frame, the same motor codes, the same bytes at the GCS.
+
+    The original is a vehicle of this test, never a fork itself: a fork of a fork would
+    repeat whatever a fork gets wrong."""
+    a = AutoTest(seed=3)
+    a.run(1.0)
+    a.arm()
+    assert a.set_mode(LQ) == ACCEPTED
+    a.lq_ref(2.5, yaw_deg=30)
+    a.run(1.0)
+    b = a.fork()
+    assert b is not a and b.sim is not a.sim and b.ap is not a.ap and b.gcs is not a.gcs
+    for frame in range(300):
+        for t in (a, b):
+            if frame % 5 == 0:
+                t.manual(y=300, z=400, r=-200)  # sticks in LQ move the references
+            if frame == 200:
+                t.sim.faults.inject("leak")
+            t.step()
+        assert b.sim.truth() == a.sim.truth(), f"the fork diverged at frame {frame}"
+        assert b.ap.out.codes == a.ap.out.codes and b.sim.board.out == a.sim.board.out
+    assert a.truth_depth() > 0.5 and a.ap.refi.mode == SURFACE  # the story did happen
+    assert _gcs_bytes(b) == _gcs_bytes(a) and b.statustexts == a.statustexts
+    assert b.ap.params.values == a.ap.params.values
+
+
+def test_a_fork_shares_nothing_with_the_original(dived):
+    """No mutable object is held by both a fork and its original; what one is told (a
+    reference, a parameter, a leak) changes only that one, and each reports its own."""
+    twin = dived.fork()
+    held = {id(o) for o in reachable(dived)}
+    shared = [o for o in reachable(twin) if id(o) in held and not _immutable(o)]
+    assert not shared, f"shared with the original: {[type(o).__name__ for o in shared][:10]}"
+    twin.lq_ref(3.0, yaw_deg=45)
+    twin.gcs.send(twin.gcs.mav.param_set_encode(1, 1, b"DEC_DEPTH_KP", 1.25,
+                                                mavlink.MAV_PARAM_TYPE_REAL32))
+    twin.sim.faults.inject("leak")
+    twin.run(0.5)
+    dived.run(0.5)
+    assert twin.ap.refi.mode == SURFACE and dived.ap.refi.mode == LQ
+    assert twin.ap.params["DEC_DEPTH_KP"] == 1.25 != dived.ap.params["DEC_DEPTH_KP"]
+    assert twin.last("ROV_LQ_REF").psi == pytest.approx(math.radians(45))
+    assert dived.last("ROV_LQ_REF").d == pytest.approx(dived.ap.refi.refs.depth)
+    assert dived.last("ROV_LQ_REF").d != pytest.approx(3.0)
+
+
+def _immutable(obj) -> bool:
+    """What a fork may share: values that cannot change (a function, if it has no closure)."""
+    if isinstance(obj, types.FunctionType):
+        return obj.__closure__ is None
+    return isinstance(obj, tuple | frozenset | range | struct.Struct | re.Pattern)
+
+
+def test_command_returns_the_ack_of_its_own_command():
+    """AutoTest.command answers with the COMMAND_ACK of the command it sent, even when the ACK
+    of an earlier request still in flight arrives first, in the same frame: a command the
+    node does not support, or a refused SET_MODE (acknowledged as MAV_CMD_DO_SET_MODE)."""
+    t = AutoTest(seed=10)
+    t.run(0.2)
+    relay = mavlink.MAV_CMD_DO_SET_RELAY
+
+    def acks(start):
+        return [(m.command, m.result) for m in t.received[start:]
+                if m.get_type() == "COMMAND_ACK"]
+
+    start = len(t.received)
+    t.send_command(31337)
+    assert t.command(relay, 3, 1) == ACCEPTED
+    assert acks(start) == [(31337, UNSUPPORTED), (relay, ACCEPTED)]
+    start = len(t.received)
+    t.gcs.send(t.gcs.mav.set_mode_encode(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 9))
+    assert t.command(relay, 3, 0) == ACCEPTED
+    assert acks(start) == [(mavlink.MAV_CMD_DO_SET_MODE, DENIED), (relay, ACCEPTED)]
+
+
+# ---- the stories ------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("mode", [LQ, DEC])
@@ -102,7 +209,6 @@ def test_leak_alarm_within_half_a_second_then_surfacing(dived):
     assert t.t - start <= 0.5
     t.wait(lambda: t.ap.refi.mode == SURFACE, 0.5, "SURFACE after the leak")
     t.wait(lambda: t.truth_depth() < 0.3, 60, "at the surface", seen=lambda: t.truth_depth())
-    t.sim.faults.clear("leak")
 
 
 def test_killed_autopilot_the_board_watchdog_stops_the_motors():
@@ -173,8 +279,6 @@ def test_references_out_of_range_are_clamped_and_reported(dived):
     assert t.ap.refi.refs.depth == t.ap.params["REF_DEPTH_MAX"]
     assert abs(t.ap.refi.refs.pitch - math.radians(45)) < 1e-6
     assert any("clamped" in text for _, text in t.statustexts)
-    t.lq_ref(2.0)
-    t.run(0.05)
 
 
 def test_signing_refuses_unsigned_and_wrongly_signed_commands():

@@ -1,0 +1,174 @@
+"""One board frame in, what the controllers need out: the frame stepper.
+
+The board's frame is ROV_BOARD_ANALOG (pressure, leak, battery counts), then RAW_IMU (IMU and
+compass counts, with the board's time), which closes it.  :class:`FrameStepper` turns one such
+frame, and the motor codes that were last sent, into the controllers' feedback:
+
+1. the frame interval ``dt`` from the board's clock (the rule below);
+2. the motor model (:class:`rovlink.model.Motors`): the codes last sent, a stop where the relay
+   was off, at the bus voltage of the frame before, through the motor lag over ``dt`` — the
+   surge force and each motor's effort, the estimator's known inputs;
+3. the estimator (:class:`estimator.AttitudeDepthEKF`) on the counts, which it converts to SI
+   in :mod:`estimator.convert` (battery and leak included);
+4. out: a :class:`Feedback` with the one state type (:class:`rovlink.state.Estimate`), the
+   analog channels in SI and whether the estimate is healthy enough to stabilise on.
+
+The onboard node, ``rov reestimate`` and ``rov sysid``'s log reading all step this one object,
+so each rule of a frame is written once and an offline re-estimation with the node's
+parameters reproduces the node's estimate bit for bit.
+
+The rules
+---------
+- **dt**: the difference of the board's timestamps; the first frame counts as 0.01 s, and an
+  interval that is not within (0, 0.5) s (a clock jump, a restarted board) repeats the last
+  good one.
+- **Before the first analog frame** there is no pressure, leak or battery reading: the EKF
+  gets no pressure (None), the packs read nothing (bus voltage NaN, so the estimate is not
+  finite and nothing stabilises on it), and the motor model runs at the vehicle's nominal bus
+  voltage.
+- **The motors** follow what was sent at the bus voltage measured in the frame before (what
+  drove them until now); a bus voltage that is not finite counts as the nominal one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from estimator import AttitudeDepthEKF
+from rovlink.model import Motors
+from rovlink.params import ParamRegistry
+from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
+from rovlink.state import Estimate
+from rovlink.vehicle import Vehicle
+
+__all__ = ["FIRST_DT_S", "Feedback", "FrameStepper", "sent_codes"]
+
+FIRST_DT_S = 0.01  #: the first frame's interval, s (the board's 100 Hz)
+MAX_DT_S = 0.5  #: an interval this long or longer is not believed, s
+
+
+@dataclass(slots=True)
+class Feedback:
+    """One board frame in SI, with the estimate made from it."""
+
+    t_s: float  #: board time, s
+    dt_s: float  #: the frame interval the rules gave, s
+    estimate: Estimate  #: what the controllers get
+    pressure_pa: tuple[float, ...]  #: absolute, aft and bow ports, Pa (NaN: no reading)
+    battery_v: tuple[float, ...]  #: the six packs, V (empty before the first analog frame)
+    battery_min_v: float  #: the lowest pack, V (NaN before the first analog frame)
+    leak: bool  #: the leak sensor reads wet
+    healthy: bool  #: the estimator is aligned, finite and confident enough to stabilise on
+
+
+def sent_codes(codes, relays: int) -> list[int]:
+    """What reaches the motors of a motor command: each code, or a stop where its relay is off."""
+    return [c if relays >> r & 1 else MOTOR_STOP_CODE
+            for c, r in zip(codes, MOTOR_RELAY, strict=True)]
+
+
+class FrameStepper:
+    """Board frames → controller feedback (see the module docstring).
+
+    Healthy means: aligned, every output finite, depth known, and roll and pitch
+    uncertainties below EST_MAX_TILT_SD (the controllers would steer blind otherwise).
+
+    Parameters
+    ----------
+    params : ParamRegistry
+        Sensor scales, estimator tuning and EST_MAX_TILT_SD; re-read when its version changes.
+    vehicle : Vehicle
+        The motors' code map, lag and thrust; the estimator's surge equation.
+    """
+
+    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
+        self.params = params
+        self.vehicle = vehicle
+        self.ekf = AttitudeDepthEKF(params, vehicle=vehicle)
+        self.motors = Motors(vehicle)  #: what the motors do: the estimator's known inputs
+        self.frames = 0
+        self.t_s = 0.0  #: board time of the last frame, s
+        self.dt_s = FIRST_DT_S  #: the last frame interval, s
+        self._sent = [MOTOR_STOP_CODE] * len(MOTOR_RELAY)  #: what drives the motors now
+        self._v_bus = vehicle.v_bus  #: the bus voltage that drives them, V
+        self._version = -1
+        self._tilt_sd = math.nan
+
+    @property
+    def health(self):
+        """The EKF's health counters (:class:`estimator.Health`)."""
+        return self.ekf.health
+
+    def sent(self, codes, relays: int) -> None:
+        """The motor command just sent to the board: it drives the motors until the next frame."""
+        self._sent = sent_codes(codes, relays)
+
+    def stop(self) -> None:
+        """Every motor stopped (nothing sent, or a disarmed vehicle)."""
+        self._sent = [MOTOR_STOP_CODE] * len(MOTOR_RELAY)
+
+    def step(self, t_s: float, acc, gyro, mag, analog=None) -> Feedback:
+        """Step one board frame.
+
+        Parameters
+        ----------
+        t_s : float
+            Board time of the frame (RAW_IMU.time_usec / 1e6), s.
+        acc, gyro, mag : sequence of 3 int
+            RAW_IMU counts (xacc..zacc, xgyro..zgyro, xmag..zmag).
+        analog : ROV_BOARD_ANALOG, optional
+            The frame's analog message (``pressure``, ``battery``, ``leak`` counts); None
+            before the first.
+
+        Returns
+        -------
+        Feedback
+        """
+        p, ekf, motors = self.params, self.ekf, self.motors
+        if self._version != p.version:  # read once per registry change
+            self._version = p.version
+            self._tilt_sd = math.radians(p["EST_MAX_TILT_SD"])
+        surge_N = motors.update(self._sent, self._v_bus, self._interval(t_s))
+        if analog is not None:
+            pressure_counts, battery_counts, leak_count = analog.pressure, analog.battery, \
+                analog.leak
+        else:
+            pressure_counts, battery_counts, leak_count = None, (), 0
+        ekf.step_counts(t_s, acc, gyro, mag, pressure_counts, surge_N, motors.effort)
+        cv = ekf.convert  # after the step: the scales of this registry version
+        packs = cv.battery(battery_counts)
+        v_bus = cv.bus_volts(battery_counts)
+        est = ekf.estimate(v_bus)
+        self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus
+        tilt_sd = self._tilt_sd
+        healthy = (ekf.health.aligned and est.finite() and est.roll_sd_rad < tilt_sd
+                   and est.pitch_sd_rad < tilt_sd)
+        pressure = (cv.pressure(pressure_counts) if pressure_counts is not None
+                    else (math.nan, math.nan))
+        return Feedback(t_s, self.dt_s, est, pressure, packs, min(packs) if packs else math.nan,
+                        cv.leak_wet(leak_count) if analog is not None else False, healthy)
+
+    def step_motors(self, t_s: float, analog=None) -> list[float]:
+        """Step only the motor model over one board frame (what sysid needs: the thrust, not
+        the estimate), by the same rules as :meth:`step`.
+
+        Returns the motor voltages at ``t_s`` (:attr:`rovlink.model.Motors.volts`), V.
+        """
+        self.motors.update(self._sent, self._v_bus, self._interval(t_s))
+        v_bus = self.ekf.convert.bus_volts(analog.battery if analog is not None else ())
+        self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus
+        return self.motors.volts
+
+    def _interval(self, t_s: float) -> float:
+        """The frame interval rule (module docstring); counts the frame."""
+        dt = t_s - self.t_s if self.frames else FIRST_DT_S
+        dt = dt if 0 < dt < MAX_DT_S else self.dt_s
+        self.dt_s, self.t_s = dt, t_s
+        self.frames += 1
+        return dt
+
+    def take_calibration(self):
+        """A calibration the estimator finished since the last call, or None
+        (:class:`estimator.CalibrationResult`: the values for its owner to set and keep)."""
+        return self.ekf.take_calibration()

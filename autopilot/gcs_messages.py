@@ -1,0 +1,144 @@
+"""What the ground stations send the node: commands, modes, sticks, references, calibrations.
+
+A mixin of :class:`autopilot.node.Autopilot`; every command is answered by a COMMAND_ACK whose
+result says why it was refused, with a STATUSTEXT that gives the reason in words.  The
+parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ, SURFACE
+from control.types import Pilot
+from rovlink.protocol import mavlink
+
+ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
+ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
+                                         mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_FAILED)
+
+
+class GcsMessages:
+    """Handling of ground-station messages (mixed into the node, whose state it uses)."""
+
+    def _gcs_message(self, msg) -> None:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                self.gcs_monitor.heard((msg.get_srcSystem(), msg.get_srcComponent()), self.t_s)
+            return
+        if self.param_server and self.param_server.handle(msg):
+            return
+        target = getattr(msg, "target_system", getattr(msg, "target", 0))
+        if target not in (0, self.sysid):
+            return  # for another vehicle
+        if kind == "COMMAND_LONG":
+            self._command_long(msg)
+        elif kind == "SET_MODE":
+            self._ack(mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
+        elif kind == "MANUAL_CONTROL":
+            heave = -(msg.z - 500) / 500.0  # ArduSub: z 0..1000, 500 neutral, > 500 up
+            pitch = msg.s / 1000.0 if msg.enabled_extensions & 0x01 else 0.0
+            self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
+                                      msg.r / 1000.0), self.t_s)
+        elif kind == "ROV_MOTOR_MANUAL":
+            self.refi.set_manual_motors(list(msg.thrust), self.t_s)
+        elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):
+            notes = (self.refi.set_dec_ref(msg) if kind == "ROV_DEC_REF"
+                     else self.refi.set_lq_ref(msg))
+            for note in notes:
+                self.counters.references_clamped += 1
+                self.statustext(f"ref {note}", mavlink.MAV_SEVERITY_WARNING)
+
+    def _command_long(self, msg) -> None:
+        cmd, p1, p2 = msg.command, msg.param1, msg.param2
+        if not all(math.isfinite(v) for v in (p1, p2, msg.param3, msg.param4)):
+            self._ack(cmd, DENIED, "refused: a parameter is not finite")
+            return
+        if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            if p1 not in (0.0, 1.0):
+                self._ack(cmd, DENIED, "arm: param1 must be 1 (arm) or 0 (disarm)")
+                return
+            self._ack(cmd, *self.arm(p1 == 1.0, force=p2 == ARM_FORCE_MAGIC))
+        elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
+            if not int(p1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+                self._ack(cmd, DENIED, "set mode: use a custom mode (MANUAL, STABILIZE_DEC, ...)")
+                return
+            self._ack(cmd, *self._mode_request(p2))
+        elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            self.set_mode(SURFACE, reason="emergency command")
+            self._ack(cmd, ACCEPTED, "")
+        elif cmd == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
+            if p1 >= 0.5:
+                self.armed = False
+                self.statustext("TERMINATED: motors stopped, disarmed",
+                                mavlink.MAV_SEVERITY_EMERGENCY)
+            self._ack(cmd, ACCEPTED, "")
+        elif cmd == mavlink.MAV_CMD_DO_SET_RELAY:
+            self._relay(cmd, p1, p2)
+        elif cmd == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION:
+            self._ack(cmd, *self._calibration(msg))
+        elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            ok = self.schedule.set_interval(int(p1), p2)
+            self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,
+                      "" if ok else f"message {int(p1)} is not a stream of this vehicle")
+        elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            if int(p1) in self._stream_encoders and self.frame is not None:
+                self._send_stream(int(p1))
+                self._ack(cmd, ACCEPTED, "")
+            elif int(p1) in self._stream_encoders:
+                self._ack(cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "no board frames yet")
+            else:
+                self._ack(cmd, UNSUPPORTED, f"message {int(p1)} cannot be requested")
+        else:
+            self._ack(cmd, UNSUPPORTED, f"command {cmd} is not supported")
+
+    def _mode_request(self, custom_mode: float) -> tuple[int, str]:
+        mode = int(custom_mode) if math.isfinite(custom_mode) else -1
+        if mode not in MODE_NAMES or mode != custom_mode:
+            return DENIED, f"no mode {custom_mode:g}; modes are 0..3"
+        if mode in (STABILIZE_DEC, STABILIZE_LQ) and self.frame is not None and \
+                not self.frame.healthy:
+            return DENIED, "mode refused: estimator unhealthy"
+        self.set_mode(mode, reason="by GCS")
+        return ACCEPTED, ""
+
+    def _calibration(self, msg) -> tuple[int, str]:
+        """MAV_CMD_PREFLIGHT_CALIBRATION: param5 = 2 levels (QGC's "level horizon"), param3 = 1
+        calibrates p_atm (the "pressure" calibration); both only while disarmed and at rest."""
+        level, pressure = msg.param5 == 2, msg.param3 == 1
+        others = (msg.param1, msg.param2, msg.param4, msg.param6, msg.param7)
+        if not (level or pressure) or any(others) or msg.param5 not in (0, 2) or \
+                msg.param3 not in (0, 1):
+            return UNSUPPORTED, "calibration: only level (param5=2) and pressure (param3=1)"
+        if self.armed:
+            return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "calibration: disarm first"
+        ekf, frames_per_s = self.stepper.ekf, max(1, round(1.0 / self.stepper.dt_s))
+        if level:
+            ekf.calibrate_level(2 * frames_per_s)
+        if pressure:
+            ekf.calibrate_surface(frames_per_s)
+        self._calibrating = True
+        self.statustext("calibrating: keep the vehicle still, upright and at the surface"
+                        if pressure else "calibrating level: keep the vehicle still and upright")
+        return ACCEPTED, ""
+
+    def _relay(self, cmd: int, instance: float, setting: float) -> None:
+        index = int(instance)
+        if index != instance or not 0 <= index <= 4 or setting not in (0.0, 1.0):
+            self._ack(cmd, DENIED, "relay: instance 0-2 motors, 3-4 lamps; setting 0 or 1")
+            return
+        if index < 3:
+            self.relays = self.relays | (1 << index) if setting else self.relays & ~(1 << index)
+        else:
+            bit = 1 << (index - 3)
+            self.lamps = self.lamps | bit if setting else self.lamps & ~bit
+        self._ack(cmd, ACCEPTED, "")
+
+    def _ack(self, command: int, result: int, reason: str) -> None:
+        if result != ACCEPTED:
+            self.counters.commands_refused += 1
+            if reason:
+                self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
+        if self.gcs:
+            self.gcs.send(self.gcs.mav.command_ack_encode(command, result))

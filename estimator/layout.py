@@ -1,0 +1,35 @@
+"""The error state's layout and the filter's fixed constants, shared by its modules.
+
+The tunable numbers are parameters (:mod:`estimator.config`); these are the ones that follow
+from the sensors' data sheets or from how the filter is built, each with its reason.
+"""
+
+from __future__ import annotations
+
+import math
+
+__all__ = ["NX", "STATE_NAMES"]
+
+NX = 13
+#: Indices into the error state: δθ (3), gyro bias (3), accelerometer bias (3), surge
+#: acceleration, surge speed, depth, depth rate.
+TH, BG, BA, AX, U, D, VD = 0, 3, 6, 9, 10, 11, 12
+#: Names of the error-state components, in covariance order.
+STATE_NAMES = ("dtheta_x", "dtheta_y", "dtheta_z", "gyro_bias_x", "gyro_bias_y", "gyro_bias_z",
+               "acc_bias_x", "acc_bias_y", "acc_bias_z", "surge_acc", "surge_speed", "depth",
+               "depth_rate")
+
+PI = math.pi
+GYRO_MAX = 35.0  # rad/s, 2000 deg/s: the MPU-6000's widest range
+ACC_MAX_G = 16.0  # g, the MPU-6000's widest range
+MAG_MAX = 1000.0  # µT
+PRESS_MAX = 2.0e6  # Pa
+DT_GAP = 0.25  # s: longer between frames is a gap; the attitude is not integrated over it
+ACC_UNKNOWN = 2.0  # m/s²: vertical acceleration allowed for while the accelerometer is gated
+PRESS_REJ_S = 1.0  # s of every pressure sample gated before the depth restarts from them
+SUBMERGED_M = 0.05  # a port reading less than this much water is treated as out of the water
+PD_CHECK_EVERY = 100  # frames between full positive-definiteness checks (Cholesky)
+SURGE_UNAIDED_S = 2.0  # s without a pressure update before the surge model is held
+LEVELLING_S = 3.0  # s after alignment with the surge model held: the vehicle starts at rest
+SURGE_HELD_SD = 1e-3  # m/s² and m/s: the surge states' spread while held
+SYM_EVERY = 10  # frames between symmetrizations and full finiteness checks of P

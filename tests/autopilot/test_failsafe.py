@@ -1,0 +1,177 @@
+"""The failsafe table of :mod:`autopilot.failsafe`, row by row: the trigger and its threshold
+(``failsafe`` parameters), the event reported once on and once off, the action, the enables."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import pytest
+
+from autopilot.failsafe import (
+    BATT_CRIT,
+    BATT_LOW,
+    BOARD_SILENT,
+    EST_UNHEALTHY,
+    GCS_LOST,
+    LEAK,
+    NAMES,
+    PILOT_LOST,
+    Event,
+    Failsafes,
+    Inputs,
+)
+from rovlink.params import ParamRegistry
+
+#: All well: every input on its safe side (and armed in MANUAL, so "pilot lost" can trigger).
+NOMINAL = Inputs(gcs_age_s=0.0, pilot_age_s=0.0, manual_armed=True, leak=False, battery_v=24.0,
+                 estimator_healthy=True, board_age_s=0.0)
+
+#: The rows of the table: flag, the input that triggers it, its bad value, the enable parameter.
+ROWS = [
+    (GCS_LOST, "gcs_age_s", 60.0, "FS_GCS_ENABLE"),
+    (PILOT_LOST, "pilot_age_s", 60.0, "FS_PILOT_ENABLE"),
+    (LEAK, "leak", True, "FS_LEAK_ENABLE"),
+    (BATT_LOW, "battery_v", 21.5, "FS_BATT_ENABLE"),
+    (BATT_CRIT, "battery_v", 15.0, "FS_BATT_ENABLE"),
+    (EST_UNHEALTHY, "estimator_healthy", False, "FS_EKF_ENABLE"),
+    (BOARD_SILENT, "board_age_s", 60.0, None),
+]
+ROW_IDS = [NAMES[row[0]] for row in ROWS]
+
+
+def _sweep(fs: Failsafes, field: str, values) -> list[tuple[float, Event]]:
+    """Update once per value of ``field`` (the rest nominal); every event, with its value."""
+    return [(v, e) for v in values for e in fs.update(replace(NOMINAL, **{field: v}))]
+
+
+@pytest.mark.parametrize("flag, field, bad, enable", ROWS, ids=ROW_IDS)
+def test_each_failsafe_is_raised_and_cleared_once(flag, field, bad, enable):
+    """A bad input raises its flag with one ``on`` Event; held bad it repeats nothing; good
+    again, one ``off`` Event clears it. Nothing else is raised (but a critical battery is
+    also low)."""
+    fs = Failsafes(ParamRegistry())
+    assert fs.update(NOMINAL) == [] and fs.active == 0
+    events = [e for _ in range(50) for e in fs.update(replace(NOMINAL, **{field: bad}))]
+    assert events.count(Event(flag, True)) == 1
+    expected = flag | BATT_LOW if flag == BATT_CRIT else flag
+    assert fs.active == expected and len(events) == bin(expected).count("1")
+    events = [e for _ in range(50) for e in fs.update(NOMINAL)]
+    assert events.count(Event(flag, False)) == 1 and not fs.active & flag
+    assert fs.active == 0
+
+
+@pytest.mark.parametrize("flag, field, param, value", [
+    (GCS_LOST, "gcs_age_s", "FS_GCS_TIMEOUT", 3.5),
+    (PILOT_LOST, "pilot_age_s", "FS_PILOT_TIMEOUT", 0.7),
+    (BOARD_SILENT, "board_age_s", "FS_BOARD_TIMEOUT", 0.35),
+], ids=["GCS lost", "pilot input lost", "board silent"])
+def test_the_timeouts_trigger_at_their_parameter(flag, field, param, value):
+    """An age sweeping up in 10 ms steps raises the flag at the first age past the timeout
+    parameter (set away from its default, so the default cannot pass for it), not before."""
+    params = ParamRegistry()
+    params.set(param, value)
+    ages = [k * 0.01 for k in range(1000)]
+    on = [age for age, e in _sweep(Failsafes(params), field, ages) if e == Event(flag, True)]
+    assert len(on) == 1
+    assert value < on[0] <= value + 0.01 + 1e-9
+
+
+@pytest.mark.parametrize("flag, param, value", [
+    (BATT_LOW, "FS_BATT_LOW_V", 22.4), (BATT_CRIT, "FS_BATT_CRIT_V", 20.3),
+], ids=["battery low", "battery critical"])
+def test_the_battery_failsafes_trigger_below_their_voltage(flag, param, value):
+    """A pack voltage falling in 10 mV steps raises "battery low" just below FS_BATT_LOW_V and
+    "battery critical" just below FS_BATT_CRIT_V; rising again, each clears above it."""
+    params = ParamRegistry()
+    params.set(param, value)
+    down = [25.0 - k * 0.01 for k in range(800)]
+    fs = Failsafes(params)
+    on = [v for v, e in _sweep(fs, "battery_v", down) if e == Event(flag, True)]
+    assert len(on) == 1 and value - 0.01 - 1e-9 <= on[0] < value
+    off = [v for v, e in _sweep(fs, "battery_v", down[::-1]) if e == Event(flag, False)]
+    assert len(off) == 1 and value <= off[0] <= value + 0.01 + 1e-9
+
+
+def test_a_critical_battery_is_also_low():
+    """Below the critical voltage both flags are up, announced in one update."""
+    fs = Failsafes(ParamRegistry())
+    events = fs.update(replace(NOMINAL, battery_v=20.0))
+    assert set(events) == {Event(BATT_LOW, True), Event(BATT_CRIT, True)}
+    assert fs.active == BATT_LOW | BATT_CRIT
+
+
+def test_pilot_input_lost_only_armed_in_manual():
+    """Old sticks matter only armed in MANUAL (the stabilised modes hold on their own)."""
+    fs = Failsafes(ParamRegistry())
+    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, manual_armed=False)) == []
+    assert fs.update(replace(NOMINAL, pilot_age_s=60.0)) == [Event(PILOT_LOST, True)]
+    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, manual_armed=False)) == \
+        [Event(PILOT_LOST, False)]
+
+
+def test_a_parameter_change_takes_effect_at_the_next_update():
+    """A longer GCS timeout set while the GCS counts as lost clears the failsafe."""
+    params = ParamRegistry()
+    fs = Failsafes(params)
+    assert fs.update(replace(NOMINAL, gcs_age_s=3.0)) == [Event(GCS_LOST, True)]
+    params.set("FS_GCS_TIMEOUT", 5.0)
+    assert fs.update(replace(NOMINAL, gcs_age_s=3.1)) == [Event(GCS_LOST, False)]
+
+
+@pytest.mark.parametrize("flag, field, bad, enable", [r for r in ROWS if r[3]],
+                         ids=[i for i, r in zip(ROW_IDS, ROWS, strict=True) if r[3]])
+def test_an_enable_parameter_at_0_disables_its_failsafe(flag, field, bad, enable):
+    """FS_*_ENABLE = 0: the bad input raises nothing; set to 0 while active, it clears."""
+    params = ParamRegistry()
+    params.set(enable, 0)
+    fs = Failsafes(params)
+    bad_inputs = replace(NOMINAL, **{field: bad})
+    assert fs.update(bad_inputs) == [] and fs.active == 0
+    params.set(enable, 1)
+    assert Event(flag, True) in fs.update(bad_inputs)
+    params.set(enable, 0)
+    assert Event(flag, False) in fs.update(bad_inputs) and fs.active == 0
+
+
+def test_the_other_failsafes_go_on_while_one_is_disabled():
+    """Disabling one failsafe leaves the others: FS_LEAK_ENABLE = 0 still loses the GCS."""
+    params = ParamRegistry()
+    params.set("FS_LEAK_ENABLE", 0)
+    fs = Failsafes(params)
+    assert fs.update(replace(NOMINAL, leak=True, gcs_age_s=60.0)) == [Event(GCS_LOST, True)]
+
+
+@pytest.mark.parametrize("flag, field, bad, action, surfaces", [
+    (GCS_LOST, "gcs_age_s", 60.0, None, True),
+    (LEAK, "leak", True, ("FS_LEAK_ACTION", 1), True),
+    (LEAK, "leak", True, ("FS_LEAK_ACTION", 0), False),
+    (BATT_CRIT, "battery_v", 15.0, ("FS_BATT_ACTION", 1), True),
+    (BATT_CRIT, "battery_v", 15.0, ("FS_BATT_ACTION", 0), False),
+    (BATT_LOW, "battery_v", 21.5, None, False),
+    (PILOT_LOST, "pilot_age_s", 60.0, None, False),
+    (EST_UNHEALTHY, "estimator_healthy", False, None, False),
+    (BOARD_SILENT, "board_age_s", 60.0, None, False),
+], ids=["GCS lost", "leak, action 1", "leak, action 0", "battery critical, action 1",
+        "battery critical, action 0", "battery low", "pilot input lost", "estimator unhealthy",
+        "board silent"])
+def test_wants_surface_follows_the_action_parameters(flag, field, bad, action, surfaces):
+    """Surfacing is the action of "GCS lost", and of a leak and a critical battery when their
+    FS_*_ACTION is 1; never of the others, and never of a failsafe that ends."""
+    params = ParamRegistry()
+    if action:
+        params.set(*action)
+    fs = Failsafes(params)
+    on = [e for e in fs.update(replace(NOMINAL, **{field: bad})) if e.flag == flag]
+    off = [e for e in fs.update(NOMINAL) if e.flag == flag]
+    assert on == [Event(flag, True)] and off == [Event(flag, False)]
+    assert fs.wants_surface(on[0]) is surfaces
+    assert fs.wants_surface(off[0]) is False
+
+
+def test_the_events_say_what_happened():
+    """An event's STATUSTEXT names the failsafe: "FAILSAFE <name>" on, "<name> cleared" off."""
+    fs = Failsafes(ParamRegistry())
+    (on,) = fs.update(replace(NOMINAL, leak=True))
+    (off,) = fs.update(NOMINAL)
+    assert on.text == "FAILSAFE LEAK" and off.text == "LEAK cleared"
+    assert len(on.text) <= 50 and all(len(Event(f, True).text) <= 50 for f in NAMES)

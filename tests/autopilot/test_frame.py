@@ -1,0 +1,140 @@
+"""The frame stepper: one set of rules for the node, ``rov reestimate`` and sysid."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from autopilot.frame import FIRST_DT_S, FrameStepper, sent_codes
+from autopilot.lockstep import Lockstep
+from autopilot.offline.reestimate import reestimate
+from rovlink.model import Motors
+from rovlink.params import ParamRegistry
+from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.tlog import TlogReader
+from rovlink.vehicle import Vehicle
+from sitl import board as sitl_board
+
+VEHICLE = Vehicle.load()
+LEVEL_IMU = ((0, 0, -4096), (0, 0, 0), (300, 30, 950))  # MPU-6000 ±8 g counts, HMC5883L counts
+
+
+def _analog(pressure=(200, 210), leak=10, battery=(800,) * 6):
+    return SimpleNamespace(pressure=pressure, leak=leak, battery=battery)
+
+
+# ---- the rules, one by one -------------------------------------------------------------------
+
+
+def test_the_frame_interval_rule():
+    fs = FrameStepper(ParamRegistry(), VEHICLE)
+    assert fs.step(5.0, *LEVEL_IMU).dt_s == FIRST_DT_S  # the first frame
+    assert fs.step(5.02, *LEVEL_IMU).dt_s == pytest.approx(0.02)
+    assert fs.step(6.0, *LEVEL_IMU).dt_s == pytest.approx(0.02)  # a 0.98 s jump: not believed
+    assert fs.step(5.5, *LEVEL_IMU).dt_s == pytest.approx(0.02)  # backwards: not believed
+    assert fs.step(5.51, *LEVEL_IMU).dt_s == pytest.approx(0.01)
+
+
+def test_before_the_first_analog_frame_nothing_is_read_and_the_motors_run_at_nominal_volts():
+    fs = FrameStepper(ParamRegistry(), VEHICLE)
+    fs.sent([200, 127, 127, 127, 127], relays=0b111)
+    f = fs.step(1.0, *LEVEL_IMU)
+    assert f.battery_v == () and math.isnan(f.battery_min_v) and not f.leak
+    assert all(math.isnan(p) for p in f.pressure_pa)
+    assert math.isnan(f.estimate.v_bus_v) and not f.healthy
+    ref = Motors(VEHICLE)
+    ref.update([200, 127, 127, 127, 127], VEHICLE.v_bus, FIRST_DT_S)
+    assert fs.motors.volts == ref.volts
+
+
+def test_analog_counts_become_si_and_drive_the_next_frames_motors():
+    params = ParamRegistry()
+    fs = FrameStepper(params, VEHICLE)
+    f = fs.step(1.0, *LEVEL_IMU, analog=_analog(battery=(800, 790, 805, 800, 799, 801),
+                                                leak=900))
+    pack_v = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
+    assert f.battery_v == tuple(c * pack_v for c in (800, 790, 805, 800, 799, 801))
+    assert f.battery_min_v == 790 * pack_v and f.estimate.v_bus_v == 805 * pack_v
+    assert f.leak  # 900 counts is 4.4 V, above LEAK_V_WET
+    fs.sent([60, 127, 127, 127, 127], relays=0b111)
+    fs.step(1.01, *LEVEL_IMU, analog=_analog())
+    ref = Motors(VEHICLE)
+    ref.update([MOTOR_STOP_CODE] * 5, VEHICLE.v_bus, FIRST_DT_S)
+    ref.update([60, 127, 127, 127, 127], 805 * pack_v, 1.01 - 1.0)  # the bus of the frame before
+    assert fs.motors.volts == ref.volts
+
+
+def test_a_motor_whose_relay_is_off_gets_a_stop():
+    assert sent_codes([200, 10, 20, 30, 40], relays=0b101) == [200, 127, 127, 30, 40]
+    fs = FrameStepper(ParamRegistry(), VEHICLE)
+    fs.sent([200, 10, 20, 30, 40], relays=0b000)
+    fs.step_motors(1.0)
+    assert fs.motors.volts == [0.0] * 5
+
+
+# ---- the node and rov reestimate: the same numbers, bit for bit --------------------------------
+
+
+def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0):
+    """A lockstep dive logged to ``path``; returns the node's estimate of every frame."""
+    loop = Lockstep(gcs_log=False, tlog=path)
+    if hide_analog_s:  # the board sends no ROV_BOARD_ANALOG for a while (a late ADC)
+        ep = loop.sim.board.ep
+        send_values = ep.send_values
+
+        def without_analog(packer, *values):
+            if packer is sitl_board._PACK_ANALOG and loop.t < hide_analog_s:
+                return
+            send_values(packer, *values)
+
+        ep.send_values = without_analog
+    node: list = []
+
+    def run(seconds):
+        for _ in range(round(seconds * loop.sim.config.loop_hz)):
+            frames = loop.ap.counters.frames
+            loop.step()
+            if loop.ap.counters.frames != frames:
+                node.append(loop.ap.frame.estimate)
+
+    run(1.0)
+    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.gcs.send(loop.gcs.mav.rov_lq_ref_encode(1, 1, math.nan, math.nan, 1.0, 0.0, 0.5, 0.3, 0))
+    run(1.0)
+    if gap_s:
+        loop.sim.faults.inject("link_tx_drop", gap_s)
+    run(1.5)
+    loop.close()
+    return node
+
+
+@pytest.mark.parametrize("case", ["plain", "late_analog", "gap"])
+def test_reestimate_reproduces_the_node_bit_for_bit(tmp_path, case):
+    path = tmp_path / f"{case}.tlog"
+    node = _fly(path, hide_analog_s=0.3 if case == "late_analog" else 0.0,
+                gap_s=0.7 if case == "gap" else 0.0)
+    if case == "late_analog":
+        assert math.isnan(node[0].depth_m) and math.isfinite(node[-1].depth_m)
+    if case == "gap":
+        t = np.array([e.t_s for e in node])
+        assert np.diff(t).max() > 0.5  # the log does have the gap
+    result = reestimate(path)
+    s = result.series
+    assert result.frames == len(node)
+    columns = {"t": "t_s", "roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad",
+               "depth": "depth_m", "depth_sd": "depth_sd_m"}
+    for key, field in columns.items():
+        np.testing.assert_array_equal(s[key], np.array([getattr(e, field) for e in node]),
+                                      err_msg=key)
+    np.testing.assert_array_equal(s["q"], np.array([e.quat_nb for e in node]))
+    # And what the node logged (ROV_STATE, float32 on the wire) is the same estimate.
+    states = TlogReader(path, only={mavlink.MAVLINK_MSG_ID_ROV_STATE})
+    logged = [(m.time_usec, m.q) for _, m in states if m.source == mavlink.ROV_STATE_ESTIMATE]
+    by_t = {round(t * 1e6): i for i, t in enumerate(s["t"])}
+    assert len(logged) > 50
+    for t_us, q in logged:
+        i = by_t[t_us]
+        np.testing.assert_array_equal(np.float32(q), np.float32(s["q"][i]))
