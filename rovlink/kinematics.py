@@ -347,8 +347,11 @@ def euler_from_quat(q) -> np.ndarray:
     """
     w, x, y, z = q
     n2 = w * w + x * x + y * y + z * z
-    if not abs(n2 - 1.0) <= _UNIT_NORM2_TOL:  # also for NaN and inf: quat_normalize refuses
-        w, x, y, z = quat_normalize(q).tolist()
+    if not abs(n2 - 1.0) <= _UNIT_NORM2_TOL:  # also for NaN and inf
+        n = math.sqrt(n2)
+        if not math.isfinite(n) or n == 0.0:
+            raise ValueError(f"cannot normalize quaternion {q!r}")
+        w, x, y, z = w / n, x / n, y / n, z / n  # floats: a MAVLink float32 q, every frame
     phi = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     # Clip: rounding can push |sin(theta)| a hair over 1 near the gimbal-lock attitude.
     theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z))))
