@@ -9,7 +9,12 @@
 # The MAVLink C headers are generated here from rovlink/dialect/rov.xml; they are never
 # edited by hand and never committed.
 
-PYTHON ?= ../.venv/bin/python
+# The MAVLink generator needs a Python with pymavlink and lxml: PYTHON=... if given, else the
+# project's .venv (tools/run.sh makes it), else python3 if it has them.
+ifeq ($(origin PYTHON),undefined)
+PYTHON := $(firstword $(foreach p,$(wildcard $(abspath ../.venv/bin/python)) python3,\
+            $(shell $(p) -c "import pymavlink, lxml" >/dev/null 2>&1 && echo $(p))))
+endif
 ARDUINO_DIR ?= /usr/share/arduino/hardware/arduino/avr
 SIMAVR_INC ?= /usr/include/simavr
 PORT ?= /dev/ttyACM0
@@ -77,7 +82,8 @@ simhost: $(BUILD)/simhost
 $(MAVLINK_STAMP): ../rovlink/dialect/rov.xml ../rovlink/protocol.py
 	@rm -rf $(MAVLINK_DIR).tmp
 	$(say) "  MAVGEN  $(MAVLINK_DIR) (from rovlink/dialect/rov.xml)"
-	$(Q)$(PYTHON) -m autopilot.cli mavgen --lang C $(MAVLINK_DIR).tmp >/dev/null
+	@test -n "$(PYTHON)" || { echo "make -C firmware: no Python with pymavlink and lxml to generate the MAVLink headers: run 'bash tools/run.sh test' first (it makes .venv), or pass PYTHON=/path/to/python" >&2; exit 1; }
+	$(Q)PYTHONPATH=$(abspath ..) $(PYTHON) -m rovlink.protocol C $(MAVLINK_DIR).tmp
 	@rm -rf $(MAVLINK_DIR) && mv $(MAVLINK_DIR).tmp $(MAVLINK_DIR)
 
 # ---- Arduino core, SPI and Wire, as one library ---------------------------------------------

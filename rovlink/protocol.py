@@ -145,3 +145,9 @@ mavlink = _load()
 MODE_NAMES = {value: entry.name.removeprefix("ROV_MODE_")
               for value, entry in mavlink.enums["ROV_CUSTOM_MODE"].items()
               if entry.name.startswith("ROV_MODE_")}
+
+
+if __name__ == "__main__":  # `python -m rovlink.protocol C DIR`: what the firmware's Makefile runs
+    if len(sys.argv) != 3 or sys.argv[1] not in ("C", "Python3"):
+        sys.exit("usage: python -m rovlink.protocol C|Python3 OUT (or: rov mavgen --help)")
+    generate(sys.argv[2], sys.argv[1])
