@@ -82,6 +82,15 @@ class GcsMessages:
             ok = self.schedule.set_interval(int(p1), p2)
             self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,
                       "" if ok else f"message {int(p1)} is not a stream of this vehicle")
+        elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
+                cmd == mavlink.MAV_CMD_REQUEST_MESSAGE
+                and int(p1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION):
+            if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES and p1 != 1.0:
+                self._ack(cmd, DENIED, "capabilities: param1 must be 1")
+                return
+            self._ack(cmd, ACCEPTED, "")  # ACK first, then the message, as ArduPilot does
+            if self.gcs:
+                self.gcs.send(self._autopilot_version())
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             if int(p1) in self._stream_encoders and self.frame is not None:
                 self._send_stream(int(p1))

@@ -16,7 +16,8 @@ and in real time with the APM board; only "board silent" is measured on the wall
   STATUSTEXT giving the reason in words): MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE
   (and SET_MODE), MAV_CMD_DO_SET_RELAY (instances 0–2 the motor relays, 3–4 the lamps),
   MAV_CMD_NAV_RETURN_TO_LAUNCH (emergency: SURFACE), MAV_CMD_DO_FLIGHTTERMINATION (stop the
-  motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE;
+  motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (any stream, and
+  AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
   r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
   the PARAM protocol for every parameter;

@@ -13,7 +13,7 @@ import math
 from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_STOP_CODE, dialect_fingerprint, mavlink
 
 # The streams of 25 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -95,6 +95,17 @@ class StreamSchedule:
         return out
 
 
+def software_version() -> tuple[int, int, int]:
+    """This package's version (major, minor, patch), (0, 0, 0) when not installed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        parts = version("rov-stack").split(".")
+        return tuple((int(p) if p.isdigit() else 0) for p in (parts + ["0", "0"])[:3])
+    except PackageNotFoundError:
+        return (0, 0, 0)
+
+
 _MV_UNKNOWN = 65535  #: MAVLink's UINT16_MAX: a voltage not known
 
 
@@ -121,6 +132,24 @@ class Telemetry:
         self.gcs.send(self.gcs.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
                                                     mavlink.MAV_AUTOPILOT_GENERIC, base,
                                                     self.refi.mode, state))
+
+    def _autopilot_version(self):
+        """AUTOPILOT_VERSION: what this vehicle can do, and which software and dialect it runs.
+
+        The capabilities are the protocol features it serves (float parameters, MAVLink 2,
+        flight termination); the software version is the package's, as
+        major.minor.patch in the high bytes with FIRMWARE_VERSION_TYPE_DEV; the custom version
+        holds the first 8 bytes of the dialect's fingerprint, so a ground station can tell
+        two builds of the dialect apart; uid is the system id.
+        """
+        caps = (mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | mavlink.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION
+                | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+        major, minor, patch = software_version()
+        sw = major << 24 | minor << 16 | patch << 8 | mavlink.FIRMWARE_VERSION_TYPE_DEV
+        custom = list(bytes.fromhex(dialect_fingerprint()[:16]))
+        return self.gcs.mav.autopilot_version_encode(caps, sw, 0, 0, 0, custom, [0] * 8, [0] * 8,
+                                                     0, 0, self.sysid)
 
     def _forward(self, msg) -> None:
         m = self.gcs.mav

@@ -59,7 +59,9 @@ def _cache_dir() -> Path:
     return Path(root)
 
 
-def _fingerprint() -> str:
+def dialect_fingerprint() -> str:
+    """A hash (hex) of the dialect XML, common.xml and pymavlink's version: what the generated
+    bindings are keyed on, and what AUTOPILOT_VERSION reports as the custom version."""
     import pymavlink
 
     h = hashlib.sha256(DIALECT_XML.read_bytes())
@@ -121,7 +123,7 @@ def _prune_cache(keep: Path) -> None:
 
 
 def _load() -> ModuleType:
-    path = _cache_dir() / f"{DIALECT_NAME}_{_fingerprint()}.py"
+    path = _cache_dir() / f"{DIALECT_NAME}_{dialect_fingerprint()}.py"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         # Generate beside the final name, then rename: two processes starting at

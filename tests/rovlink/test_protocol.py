@@ -45,9 +45,9 @@ def test_cache_is_keyed_on_the_xml(tmp_path, monkeypatch):
     xml = tmp_path / "rov.xml"
     xml.write_text(protocol.DIALECT_XML.read_text())
     monkeypatch.setattr(protocol, "DIALECT_XML", xml)
-    before = protocol._fingerprint()
+    before = protocol.dialect_fingerprint()
     xml.write_text(xml.read_text().replace("ROV_LAMP_2", "ROV_LAMP_TWO"))
-    assert protocol._fingerprint() != before
+    assert protocol.dialect_fingerprint() != before
     module = protocol._load()
     assert hasattr(module, "ROV_LAMP_TWO")
 

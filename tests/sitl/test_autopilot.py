@@ -271,6 +271,27 @@ def test_commands_are_acknowledged_with_reasons(dived):
     assert 9 <= n <= 11, f"{n} ATTITUDE in 2 s at 5 Hz"
 
 
+def test_autopilot_version_answers_both_requests_as_ardupilot_does(dived):
+    """REQUEST_MESSAGE(AUTOPILOT_VERSION) and MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES (what
+    MAVProxy and QGroundControl send) are both answered; an id we don't send is refused."""
+    from rovlink.protocol import dialect_fingerprint
+
+    t = dived
+    for command, p1 in ((mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+                        (mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)):
+        t.clear()
+        assert t.command(command, p1) == ACCEPTED
+        t.wait(lambda: t.last("AUTOPILOT_VERSION") is not None, 1.0, "AUTOPILOT_VERSION")
+        v = t.last("AUTOPILOT_VERSION")
+        assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+        assert v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+        assert not v.capabilities & mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT  # no missions
+        assert bytes(v.flight_custom_version) == bytes.fromhex(dialect_fingerprint()[:16])
+        assert v.uid == 1
+    assert t.command(mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 0) == DENIED
+    assert t.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 12345) == mavlink.MAV_RESULT_UNSUPPORTED
+
+
 def test_references_out_of_range_are_clamped_and_reported(dived):
     t = dived
     t.statustexts.clear()
