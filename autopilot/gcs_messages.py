@@ -37,8 +37,13 @@ class GcsMessages:
         elif kind == "SET_MODE":
             self._ack(mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
         elif kind == "MANUAL_CONTROL":
+            pitch_on = msg.enabled_extensions & 0x01
+            bad = _manual_control_problem(msg.x, msg.y, msg.z, msg.r, msg.s if pitch_on else 0)
+            if bad:  # dropped whole: the sticks stay as they were, and go neutral if it lasts
+                self._refuse_input(f"MANUAL_CONTROL refused: {bad}")
+                return
             heave = -(msg.z - 500) / 500.0  # ArduSub: z 0..1000, 500 neutral, > 500 up
-            pitch = msg.s / 1000.0 if msg.enabled_extensions & 0x01 else 0.0
+            pitch = msg.s / 1000.0 if pitch_on else 0.0
             self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
                                       msg.r / 1000.0), self.t_s)
         elif kind == "ROV_MOTOR_MANUAL":
@@ -144,6 +149,14 @@ class GcsMessages:
             self.lamps = self.lamps | bit if setting else self.lamps & ~bit
         self._ack(cmd, ACCEPTED, "")
 
+    def _refuse_input(self, reason: str) -> None:
+        """Count a refused stream input and say why, once a board second at most (a pad that
+        sends garbage at 25 Hz must not flood the ground station)."""
+        self.counters.commands_refused += 1
+        if self.t_s - self._input_refused_s >= 1.0:
+            self._input_refused_s = self.t_s
+            self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
+
     def _ack(self, command: int, result: int, reason: str) -> None:
         if result != ACCEPTED:
             self.counters.commands_refused += 1
@@ -151,3 +164,13 @@ class GcsMessages:
                 self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
         if self.gcs:
             self.gcs.send(self.gcs.mav.command_ack_encode(command, result))
+
+
+def _manual_control_problem(x: int, y: int, z: int, r: int, s: int) -> str:
+    """Why a MANUAL_CONTROL's axes are out of ArduSub's ranges (x, y, r, s within ±1000, z
+    within 0..1000), or ""."""
+    for name, value, lo in (("x", x, -1000), ("y", y, -1000), ("z", z, 0), ("r", r, -1000),
+                            ("s", s, -1000)):
+        if not lo <= value <= 1000:
+            return f"{name}={value} not in [{lo}, 1000]"
+    return ""

@@ -200,6 +200,27 @@ def test_pilot_input_lost_gives_neutral_sticks():
     assert t.ap.failsafes.active & mavlink.ROV_FS_PILOT_LOST
 
 
+def test_manual_control_out_of_range_is_refused_counted_and_moves_no_motor():
+    """Axes beyond ArduSub's ranges: the message is dropped whole and counted, one STATUSTEXT a
+    second says why, and the motors stay stopped (then the pilot-lost failsafe holds)."""
+    t = AutoTest(seed=5)
+    t.run(2.0)
+    t.arm()
+    t.statustexts.clear()
+    refused = t.ap.counters.commands_refused
+    for _ in range(100):  # 1 s of a broken pad: full ahead, heave out of its 0..1000 range
+        t.manual(x=1000, z=1500)
+        t.step()
+        assert t.ap.out.codes == [127] * 5
+    assert t.ap.counters.commands_refused - refused == 100
+    texts = [s for _, s in t.statustexts if s.startswith("MANUAL_CONTROL refused")]
+    assert texts and len(texts) <= 2 and "z=1500" in texts[0], t.statustexts
+    t.manual(x=800)  # a good one is taken at once
+    t.step()
+    t.step()
+    assert t.ap.out.codes[0] > 127
+
+
 def test_leak_alarm_within_half_a_second_then_surfacing(dived):
     t = dived
     t.statustexts.clear()
