@@ -13,6 +13,7 @@ from autopilot.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ, SURFACE
 from control.types import Pilot
 from rovlink.protocol import mavlink
 
+UNSUPPORTED_QUIET_S = 10.0  #: board s before the same refusal is said again
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
 ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
                                          mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_FAILED)
@@ -160,7 +161,12 @@ class GcsMessages:
     def _ack(self, command: int, result: int, reason: str) -> None:
         if result != ACCEPTED:
             self.counters.commands_refused += 1
-            if reason:
+            # Every refusal is ACKed and counted; its reason is said once per UNSUPPORTED_QUIET_S
+            # per command and reason: stock ground stations poll what we do not support
+            # (MAVProxy asks for the home position every few seconds).
+            said = self._refusals_said.get((command, reason), -math.inf)
+            if reason and self.t_s - said >= UNSUPPORTED_QUIET_S:
+                self._refusals_said[(command, reason)] = self.t_s
                 self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
         if self.gcs:
             self.gcs.send(self.gcs.mav.command_ack_encode(command, result))

@@ -136,6 +136,7 @@ class Autopilot(GcsMessages, Telemetry):
         self._hb_second = -1
         self._calibrating = False
         self._input_refused_s = -math.inf  #: board time of the last "refused" STATUSTEXT
+        self._refusals_said: dict[tuple[int, str], float] = {}  #: (command, reason) → board s
         self._kept: ParamFile | None = None
         self.param_file = param_file
         #: (relays, lamps, state) as the board reports them; state 0 unknown, 1 running,
