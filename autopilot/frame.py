@@ -36,6 +36,7 @@ import math
 from dataclasses import dataclass
 
 from estimator import AttitudeDepthEKF
+from estimator.convert import bus_of_packs
 from rovlink.model import Motors
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
@@ -138,14 +139,13 @@ class FrameStepper:
         ekf.step_counts(t_s, acc, gyro, mag, pressure_counts, surge_N, motors.effort)
         cv = ekf.convert  # after the step: the scales of this registry version
         packs = cv.battery(battery_counts)
-        v_bus = cv.bus_volts(battery_counts)
+        v_bus = bus_of_packs(packs)  # from the packs just converted, not the counts again
         est = ekf.estimate(v_bus)
         self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus
         tilt_sd = self._tilt_sd
         healthy = (ekf.health.aligned and est.finite() and est.roll_sd_rad < tilt_sd
                    and est.pitch_sd_rad < tilt_sd)
-        pressure = (cv.pressure(pressure_counts) if pressure_counts is not None
-                    else (math.nan, math.nan))
+        pressure = ekf.pressure_pa or (math.nan, math.nan)  # converted once, by the EKF
         return Feedback(t_s, self.dt_s, est, pressure, packs, min(packs) if packs else math.nan,
                         cv.leak_wet(leak_count) if analog is not None else False, healthy)
 

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 from rovlink.params import ParamRegistry
 
-__all__ = ["CountsConverter", "G_DEFAULT"]
+__all__ = ["CountsConverter", "G_DEFAULT", "bus_of_packs"]
 
 #: Gravity used when no vehicle file is at hand, m/s² (rovlink/vehicle.toml says the same).
 G_DEFAULT = 9.81
@@ -204,9 +204,7 @@ class CountsConverter:
         float
             V; NaN for an empty sequence (no battery measured).
         """
-        k = self.pack_v_per_count
-        packs = [c * k for c in counts]
-        return max(packs) if packs else _NAN
+        return bus_of_packs(self.battery(counts))
 
     def leak_wet(self, count) -> bool:
         """Whether the leak sensor reads wet: count * (``ADC_VREF`` / 1023) > ``LEAK_V_WET`` V.
@@ -222,6 +220,12 @@ class CountsConverter:
             True when the channel's voltage is above ``LEAK_V_WET``.
         """
         return count * self.volts_per_count > self.leak_v_wet
+
+
+def bus_of_packs(packs) -> float:
+    """The motor bus voltage of pack voltages, V: the highest (the packs feed the bus through
+    diodes); NaN when there are none."""
+    return max(packs) if packs else _NAN
 
 
 def _scale3(counts, k, b, s) -> tuple[float, float, float]:

@@ -188,6 +188,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._surge_xu = float(vehicle.linear_damping[0])
         self._surge_xuu = float(vehicle.quadratic_damping[0])
         self._thrust_x = None  # this frame's surge force, N, or None if unknown
+        self.pressure_pa = None  #: the last step_counts' port pressures, Pa (None: no reading)
         self._thrust_known = False
         self._a_m = 0.0  # the model's surge acceleration this frame, m/s²
         self._da_m = 0.0  # its derivative by u, 1/s
@@ -305,6 +306,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             for p in press:
                 if p != p:  # a channel at an ADC rail: an open wire or a saturated sensor
                     self.health.pressure.invalid += 1
+        self.pressure_pa = press  # the frame stepper reports them: converted once
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
                          cv.mag(mag_counts, motor_effort), press, surge_force_N)
 
