@@ -2,8 +2,8 @@
 
 The simulated vehicle, the real autopilot (estimator, LQ controller, failsafes) and a
 scripted ground station talk MAVLink over in-memory links: calibrate level (as an operator
-does before a dive), arm, STABILIZE_LQ, dive to 2 m, turn 90°, hold, then SURFACE (the
-emergency action) until the vehicle floats.  The table shows the ground truth and the
+does before a dive), choose the LQ controller (CTL_TYPE 1), arm, ALT_HOLD, dive to 2 m, turn
+90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows the ground truth and the
 estimate at the end of each phase.
 """
 
@@ -13,12 +13,12 @@ import math
 
 from autopilot.lockstep import Lockstep
 from rovlink.kinematics import euler_from_quat
-from rovlink.protocol import MODE_NAMES, mavlink
+from rovlink.protocol import mavlink, mode_name
 
 #: (phase, seconds, what the ground station does at the start of the phase)
 SCRIPT = (
     ("level", 2.5, "calibrate level"),
-    ("stabilise", 3.0, "arm, STABILIZE_LQ"),
+    ("stabilise", 3.0, "CTL_TYPE 1 (LQ), arm, ALT_HOLD"),
     ("dive to 2 m", 15.0, "depth 2 m"),
     ("turn 90 deg", 12.0, "heading 90"),
     ("hold", 5.0, ""),
@@ -36,11 +36,13 @@ def run_demo(seed: int = 0) -> str:
     for phase, seconds, action in SCRIPT:
         if action == "calibrate level":
             loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
-        elif action.startswith("arm"):
+        elif action.startswith("CTL_TYPE"):
+            gcs.send(gcs.mav.param_set_encode(1, 1, b"CTL_TYPE", 1.0,
+                                              mavlink.MAV_PARAM_TYPE_REAL32))
             loop.send_command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             loop.send_command(mavlink.MAV_CMD_DO_SET_MODE,
                               mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                              mavlink.ROV_MODE_STABILIZE_LQ)
+                              mavlink.ROV_MODE_ALT_HOLD)
         elif action.startswith("depth"):
             gcs.send(gcs.mav.rov_lq_ref_encode(1, 1, math.nan, math.nan, 2.0, 0.0, 0.0, 0, 0))
         elif action.startswith("heading"):
@@ -51,7 +53,7 @@ def run_demo(seed: int = 0) -> str:
         loop.run(seconds)
         t = loop.sim.truth()
         _, pitch, yaw = (math.degrees(a) for a in euler_from_quat(t.q))
-        mode = MODE_NAMES[loop.ap.refi.mode]
+        mode = mode_name(loop.ap.refi.mode, loop.ap.refi.controller)
         rows.append(f"{phase:<12} {loop.t:6.1f} {t.pos_ned[2]:8.2f} {loop.ap.est.depth_m:7.2f} "
                     f"{pitch:10.1f} {yaw:8.1f} {mode:<14}")
     board = loop.sim.board

@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import math
 
-from autopilot.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ, SURFACE
+from autopilot.reference import HOLDING, SURFACE
 from control.types import Pilot
-from rovlink.protocol import mavlink
+from rovlink.protocol import MODE_NAMES, mavlink
 
 UNSUPPORTED_QUIET_S = 10.0  #: board s before the same refusal is said again
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
@@ -68,7 +68,7 @@ class GcsMessages:
             self._ack(cmd, *self.arm(p1 == 1.0, force=p2 == ARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(p1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self._ack(cmd, DENIED, "set mode: use a custom mode (MANUAL, STABILIZE_DEC, ...)")
+                self._ack(cmd, DENIED, "set mode: use a custom mode (MANUAL, ALT_HOLD, ...)")
                 return
             self._ack(cmd, *self._mode_request(p2))
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
@@ -111,9 +111,8 @@ class GcsMessages:
     def _mode_request(self, custom_mode: float) -> tuple[int, str]:
         mode = int(custom_mode) if math.isfinite(custom_mode) else -1
         if mode not in MODE_NAMES or mode != custom_mode:
-            return DENIED, f"no mode {custom_mode:g}; modes are 0..3"
-        if mode in (STABILIZE_DEC, STABILIZE_LQ) and self.frame is not None and \
-                not self.frame.healthy:
+            return DENIED, f"no mode {custom_mode:g}: " + _MODE_LIST
+        if mode in HOLDING and self.frame is not None and not self.frame.healthy:
             return DENIED, "mode refused: estimator unhealthy"
         self.set_mode(mode, reason="by GCS")
         return ACCEPTED, ""
@@ -170,6 +169,9 @@ class GcsMessages:
                 self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
         if self.gcs:
             self.gcs.send(self.gcs.mav.command_ack_encode(command, result))
+
+
+_MODE_LIST = "use " + " ".join(name for _, name in sorted(MODE_NAMES.items()))  # < 50 chars
 
 
 def _manual_control_problem(x: int, y: int, z: int, r: int, s: int) -> str:

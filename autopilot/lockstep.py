@@ -106,8 +106,11 @@ class Lockstep:
         p = list(params) + [0.0] * (7 - len(params))
         self.gcs.send(self.gcs.mav.command_long_encode(1, 1, command, 0, *p))
 
-    def arm_now(self, mode: int | None = None) -> None:
-        """Arm (and set ``mode``) directly, without the command round trip: for benchmarks."""
+    def arm_now(self, mode: int | None = None, ctl_type: int | None = None) -> None:
+        """Arm (and set ``mode``, and CTL_TYPE: 0 PID, 1 LQ) directly, without the command
+        round trip: for benchmarks."""
+        if ctl_type is not None:
+            self.ap.params.set("CTL_TYPE", ctl_type)
         if mode is not None:
             self.ap.set_mode(mode)
         result, reason = self.ap.arm(True)

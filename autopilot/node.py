@@ -8,8 +8,9 @@ and in real time with the APM board; only "board silent" is measured on the wall
 
 **Towards the ground stations** (UDP; any number of GCSs; ``rov autopilot --help``):
 
-- HEARTBEAT, MAV_TYPE_SUBMARINE, custom_mode = ROV_CUSTOM_MODE, MAV_STATE_CRITICAL while a
-  failsafe is active;
+- HEARTBEAT, MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_GENERIC, custom_mode = ROV_CUSTOM_MODE
+  (ArduSub's numbers: MANUAL 19, STABILIZE 0, ALT_HOLD 2, SURFACE 9; the controller flying is
+  in ROV_STATUS), MAV_STATE_CRITICAL while a failsafe is active;
 - streams at their SR_*_HZ rates (:mod:`autopilot.telemetry`), changed with SET_MESSAGE_INTERVAL;
   DISTANCE_SENSOR from the SONAR forwarded as it comes; STATUSTEXT for every event;
 - commands (each answered by a COMMAND_ACK whose result says why it was refused, with a
@@ -43,14 +44,7 @@ from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Fails
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.persistence import ParamFile
-from autopilot.reference import (
-    MANUAL,
-    MODE_NAMES,
-    STABILIZE_DEC,
-    STABILIZE_LQ,
-    SURFACE,
-    ReferenceInterface,
-)
+from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE, ReferenceInterface
 from autopilot.telemetry import StreamSchedule, Telemetry
 from control.decentralized import DecentralizedController
 from control.lq import LQController
@@ -62,7 +56,7 @@ from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
 from rovlink.param_server import ParamServer
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_STOP_CODE, mavlink, mode_name
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
@@ -131,6 +125,7 @@ class Autopilot(GcsMessages, Telemetry):
         self.frame: Feedback | None = None  #: the last frame's SI values and estimate
         self.est = Estimate()
         self.out = Output([MOTOR_STOP_CODE] * 5)
+        self.flying = self.refi.controller  #: the ROV_CONTROLLER of the last frame
         self._seq = 0
         self._status_due = True
         self._hb_second = -1
@@ -249,10 +244,12 @@ class Autopilot(GcsMessages, Telemetry):
             if refi.manual_motors is not None and motors_fresh:
                 return motor_codes(self.vehicle, refi.manual_motors, est.v_bus_v)
             return self.mixer.step(refi.pilot, est.v_bus_v if est.finite() else math.nan)
+        if refi.controller != self.flying:  # CTL_TYPE changed in ALT_HOLD: take over smoothly
+            self._start_controller(reason="CTL_TYPE changed")
         refs = refi.current(self.t_s, est, dt)
-        if mode == STABILIZE_LQ:
+        if self.flying == mavlink.ROV_CONTROLLER_LQ:
             return self.lq.step(est, refs, dt)
-        return self.dec.step(est, refs, refi.pilot, dt)
+        return self.dec.step(est, refs, refi.pilot, dt, hold_depth=mode == ALT_HOLD)
 
     def _failsafes(self) -> None:
         f = self.frame
@@ -260,7 +257,7 @@ class Autopilot(GcsMessages, Telemetry):
         events = self.failsafes.update(Inputs(
             gcs_age_s=gcs_age,
             pilot_age_s=self.t_s - self.refi.pilot_t_s,
-            manual_armed=self.armed and self.refi.mode == MANUAL,
+            manual_armed=self.armed and self.refi.mode in (MANUAL, STABILIZE),
             leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
             board_age_s=0.0))
         for event in events:
@@ -270,8 +267,7 @@ class Autopilot(GcsMessages, Telemetry):
             self.statustext(event.text, severity)
             if self.armed and self.failsafes.wants_surface(event) and self.refi.mode != SURFACE:
                 self.set_mode(SURFACE, reason=event.text)
-            if event.on and event.flag == EST_UNHEALTHY and self.refi.mode in (
-                    STABILIZE_DEC, STABILIZE_LQ):
+            if event.on and event.flag == EST_UNHEALTHY and self.refi.mode in HOLDING:
                 self.refi.pilot = Pilot()
                 self.set_mode(MANUAL, reason="estimator unhealthy: stabilised modes left")
             if event.on and event.flag == BATT_CRIT and not self.failsafes.wants_surface(event):
@@ -338,15 +334,22 @@ class Autopilot(GcsMessages, Telemetry):
     # ---- modes and arming --------------------------------------------------------------
 
     def set_mode(self, mode: int, reason: str = "") -> None:
-        """Change mode (a stabilised mode starts from the current depth and heading)."""
+        """Change mode (a holding mode starts from the current depth and heading)."""
         if mode == self.refi.mode:
             return
         self.refi.set_mode(mode, self.est)
+        self._start_controller(reason)
+
+    def _start_controller(self, reason: str) -> None:
+        """Start the controller of the current mode from where the vehicle is, and say which
+        one flies ("mode ALT_HOLD LQ: by GCS")."""
+        self.refi.set_mode(self.refi.mode, self.est)
         self.dec.reset(self.est)
         self.lq.reset()
+        self.flying = self.refi.controller
         self._status_due = True
-        self.statustext(f"mode {MODE_NAMES[mode]}" + (f": {reason}" if reason else ""),
-                        mavlink.MAV_SEVERITY_NOTICE)
+        self.statustext(f"mode {mode_name(self.refi.mode, self.flying)}"
+                        + (f": {reason}" if reason else ""), mavlink.MAV_SEVERITY_NOTICE)
 
     def arm(self, on: bool, force: bool = False) -> tuple[int, str]:
         """Arm or disarm; return (MAV_RESULT, reason)."""
@@ -366,7 +369,8 @@ class Autopilot(GcsMessages, Telemetry):
         self.armed = True
         self.dec.reset(self.est)
         self.lq.reset()
-        if self.refi.mode in (STABILIZE_DEC, STABILIZE_LQ):
+        self.flying = self.refi.controller
+        if self.refi.mode in HOLDING:
             self.refi.set_mode(self.refi.mode, self.est)  # hold where it is when armed
         self._status_due = True
         return ACCEPTED, "armed"

@@ -13,7 +13,7 @@ import math
 from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, dialect_fingerprint, mavlink
+from rovlink.protocol import DIALECT_VERSION, MOTOR_STOP_CODE, dialect_fingerprint, mavlink
 
 # The streams of 25 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -109,6 +109,15 @@ def software_version() -> tuple[int, int, int]:
 _MV_UNKNOWN = 65535  #: MAVLink's UINT16_MAX: a voltage not known
 
 
+#: SYS_STATUS sensor bits of this vehicle: the IMU, magnetometer, pressure, the estimator
+#: (AHRS), the battery monitor and the motor outputs
+_SENSORS_PRESENT = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+                    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                    | mavlink.MAV_SYS_STATUS_AHRS | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+                    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+
+
 def _millivolts(v: float) -> int:
     """A voltage as MAVLink's uint16 mV; unknown (NaN, no reading yet) as UINT16_MAX."""
     return int(min(65534, v * 1000)) if v == v else _MV_UNKNOWN
@@ -129,9 +138,13 @@ class Telemetry:
             else mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
         state = (mavlink.MAV_STATE_CRITICAL if self.failsafes.active & ~mavlink.ROV_FS_BATT_LOW
                  else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        # GENERIC, not ARDUPILOTMEGA: pymavlink and MAVProxy name a submarine's modes by
+        # ArduSub's table either way, and claiming ArduPilot would make QGroundControl load its
+        # ArduSub plugin, which expects ArduSub's whole parameter set (docs/architecture.md).
+        # mavlink_version carries the dialect's version, so logs say which mode table they use.
         self.gcs.send(self.gcs.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
                                                     mavlink.MAV_AUTOPILOT_GENERIC, base,
-                                                    self.refi.mode, state))
+                                                    self.refi.mode, state, DIALECT_VERSION))
 
     def _autopilot_version(self):
         """AUTOPILOT_VERSION: what this vehicle can do, and which software and dialect it runs.
@@ -220,8 +233,16 @@ class Telemetry:
         return _PACK_LOCAL_POSITION, self._ms, nan, nan, est.depth_m, nan, nan, est.depth_rate_m_s
 
     def _enc_sys_status(self):
+        M = mavlink
+        health = _SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE  # no fence: never breached, as
+        # ArduPilot reports it (MAVProxy says "fence breach" when the bit is missing)
+        if not self.frame.healthy:
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if self.failsafes.active & (M.ROV_FS_BATT_LOW | M.ROV_FS_BATT_CRIT):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         return self.gcs.mav.sys_status_encode(
-            0, 0, 0, 0, _millivolts(self.frame.battery_min_v), -1, -1, 0,
+            _SENSORS_PRESENT, _SENSORS_PRESENT, health, 0, _millivolts(self.frame.battery_min_v),
+            -1, -1, 0,
             self.counters.board_bad & 0xFFFF, 0, 0, 0, 0)
 
     def _enc_battery(self):
@@ -236,7 +257,8 @@ class Telemetry:
         return self.gcs.mav.rov_status_encode(
             self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
             int(self.out.saturated), h.mag_rejected, h.acc_rejected,
-            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs)
+            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs,
+            self.refi.controller)
 
     def _enc_scaled_pressure(self):
         return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,

@@ -9,7 +9,7 @@ Prints:
   surface) and its link is drained, but what it receives is not decoded: that is the GCS's
   work, not the closed loop's.
 
-The vehicle dives to 2 m in STABILIZE_LQ and holds it, with every telemetry stream on.
+The vehicle dives to 2 m in ALT_HOLD with LQ and holds it, with every telemetry stream on.
 Run: ``.venv/bin/python bench/autopilot_loop.py``.
 """
 
@@ -25,7 +25,7 @@ from rovlink.protocol import mavlink
 def main(seconds: float = 30.0) -> None:
     loop = Lockstep(gcs_log=False, seed=2)
     loop.run(2.0)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl_type=1)
     loop.ap.refi.refs.depth = 2.0
     ap, sim = loop.ap, loop.sim
     gcs_link = loop.gcs.transport

@@ -65,7 +65,7 @@ from rovlink.protocol import mavlink
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
-MODES = {"lq": mavlink.ROV_MODE_STABILIZE_LQ, "dec": mavlink.ROV_MODE_STABILIZE_DEC}
+CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
 OUT = Path(__file__).with_name("out")
 
 
@@ -118,7 +118,7 @@ def fly(controller: str, m: Manoeuvre, perturb: float) -> dict[str, np.ndarray]:
     # (QGC's "level horizon"), then the estimator settles on the surface or at depth.
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
-    loop.arm_now(MODES[controller])
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, CTL_TYPES[controller])
     refs = loop.ap.refi.refs
     refs.yaw = 0.0
     refs.depth = 2.0 if m.signal != "depth" or m.step is None else m.step[1]

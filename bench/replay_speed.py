@@ -3,7 +3,7 @@
 Prints ``key=value`` lines:
 
 - ``log_records``, ``log_bytes``, ``log_sim_s``: the log (61 s of lockstep SITL, armed in
-  STABILIZE_LQ after 1 s: the board link, the GCS telemetry and the ground truth);
+  ALT_HOLD with LQ after 1 s: the board link, the GCS telemetry and the ground truth);
 - ``tlog_parse_msgs_per_s``: :class:`rovlink.tlog.TlogReader` over it, messages per second
   (issue #9's goal: at least 100 000);
 - ``pymavlink_parse_msgs_per_s``: pymavlink's own tlog reader
@@ -37,10 +37,10 @@ PYMAVLINK_REPEATS = 3  # five times slower: fewer runs keep the bench short
 
 
 def make_log(path: Path) -> Path:
-    """A dive's tlog as Lockstep writes it: 1 s disarmed, then SIM_S s in STABILIZE_LQ."""
+    """A dive's tlog as Lockstep writes it: 1 s disarmed, then SIM_S s in ALT_HOLD with LQ."""
     loop = Lockstep(gcs_log=False, tlog=path)
     loop.run(1)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl_type=1)
     loop.run(SIM_S)
     loop.close()
     return path

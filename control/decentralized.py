@@ -68,8 +68,13 @@ class DecentralizedController:
         self.depth_hold = None if est is None else est.depth_m
         self._ref_depth_seen = None
 
-    def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float) -> Output:
-        """One control step of ``dt`` s: motor codes for the estimate, references and sticks."""
+    def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float,
+             hold_depth: bool = True) -> Output:
+        """One control step of ``dt`` s: motor codes for the estimate, references and sticks.
+
+        ``hold_depth`` False keeps the depth loop off, so the operator's heave alone moves the
+        vehicle vertically (ArduSub's STABILIZE: attitude held, depth not).
+        """
         if self._version != self.params.version:
             self._configure()
         if not est.finite():
@@ -90,7 +95,7 @@ class DecentralizedController:
         # The depth loop, and the switch that turns it off while the operator moves vertically.
         if refs.depth != self._ref_depth_seen:  # a new reference from the surface wins
             self.depth_hold, self._ref_depth_seen = refs.depth, refs.depth
-        self.depth_loop_on = abs(pilot.heave) <= p["DEC_HEAVE_DB"]
+        self.depth_loop_on = hold_depth and abs(pilot.heave) <= p["DEC_HEAVE_DB"]
         u_depth = 0.0
         if not self.depth_loop_on or self.depth_hold is None:
             self.depth_hold = est.depth_m  # follow the vehicle; hold where the operator lets go

@@ -272,11 +272,15 @@ class CalibrationMixin:
         """Reload after a registry change; the overrides of results taken make way for it.
 
         When that change only put the taken values into the registry (the owner applied
-        them), nothing changes for the filter: its configuration is the same, and the process
-        noise is not rebuilt either, so the numbers go on exactly as before.
+        them), or changed a parameter the filter does not read (a controller gain), nothing
+        changes for the filter: its configuration is the same, and the process noise is not
+        rebuilt either, so the numbers go on exactly as before.
         """
         if not self._overrides:
+            cfg, convert, q_dt = self.cfg, self.convert, self._q_dt
             self._load_config()
+            if _same(cfg, self.cfg) and _same(convert, self.convert):
+                self._q_dt = q_dt
             return
         waiting = {name for r in self._results for name in r.values}
         dropped = {n: v for n, v in self._overrides.items() if n not in waiting}

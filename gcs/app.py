@@ -48,8 +48,8 @@ FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
 DEFAULT_SIZE = (1280, 800)
 MODE_ACTIONS = {"mode_manual": mavlink.ROV_MODE_MANUAL,
-                "mode_stabilize_dec": mavlink.ROV_MODE_STABILIZE_DEC,
-                "mode_stabilize_lq": mavlink.ROV_MODE_STABILIZE_LQ}
+                "mode_alt_hold": mavlink.ROV_MODE_ALT_HOLD,
+                "mode_stabilize": mavlink.ROV_MODE_STABILIZE}
 
 
 @dataclass

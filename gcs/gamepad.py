@@ -6,8 +6,8 @@ SDL's GameController layer gives every supported pad the same names (an Xbox lay
 dpright``), so one map fits Xbox, PlayStation and most third-party pads.
 
 The default map follows ArduSub's defaults with QGroundControl's "mode 3" sticks, changed only
-where this vehicle differs (it has no depth-hold or position-hold mode but two stabilised
-modes, on/off lamps instead of dimmable lights, no camera mount, and pitch is driven):
+where this vehicle differs (no position-hold mode, on/off lamps instead of dimmable lights, no
+camera mount, and pitch is driven):
 
 =================  =====================  =====================================================
 control            action                 note (ArduSub default)
@@ -20,8 +20,8 @@ RT − LT            pitch (nose up / down) — (ArduSub: camera tilt on the sho
 start              arm                    arm
 back               disarm                 disarm
 b                  MANUAL                 manual
-x                  STABILIZE_DEC          depth hold
-y                  STABILIZE_LQ           stabilize
+x                  ALT_HOLD               depth hold
+y                  STABILIZE              stabilize
 guide (logo)       EMERGENCY: surface     shift
 d-pad up / down    gain up / down         gain up / down
 d-pad right / left lamps on / off         lights brighter / dimmer
@@ -64,7 +64,7 @@ BUTTONS = ("a", "b", "x", "y", "back", "guide", "start", "leftstick", "rightstic
            "leftshoulder", "rightshoulder", "dpup", "dpdown", "dpleft", "dpright", "misc1",
            "paddle1", "paddle2", "paddle3", "paddle4", "touchpad")
 PILOT_AXES = ("surge", "sway", "heave", "yaw", "pitch")
-ACTIONS = ("arm", "disarm", "mode_manual", "mode_stabilize_dec", "mode_stabilize_lq",
+ACTIONS = ("arm", "disarm", "mode_manual", "mode_alt_hold", "mode_stabilize",
            "emergency", "lamps_on", "lamps_off", "lamps_toggle", "gain_up", "gain_down")
 AXIS_FULL_SCALE = 32767  #: SDL's axis range is −32768…32767 (triggers 0…32767)
 
@@ -89,14 +89,14 @@ triggers = 0.05
 
 # Buttons: a b x y back guide start leftstick rightstick leftshoulder rightshoulder
 #          dpup dpdown dpleft dpright misc1 paddle1..paddle4 touchpad
-# Actions: arm disarm mode_manual mode_stabilize_dec mode_stabilize_lq emergency
+# Actions: arm disarm mode_manual mode_alt_hold mode_stabilize emergency
 #          lamps_on lamps_off lamps_toggle gain_up gain_down
 [buttons]
 start = "arm"
 back = "disarm"
 b = "mode_manual"
-x = "mode_stabilize_dec"
-y = "mode_stabilize_lq"
+x = "mode_alt_hold"
+y = "mode_stabilize"
 guide = "emergency"
 dpup = "gain_up"
 dpdown = "gain_down"

@@ -27,7 +27,7 @@ from gcs.vehicle import Fleet, VehicleState
 from rovlink.endpoint import Endpoint
 from rovlink.links import LinkError, MultiTransport, Transport, open_transport
 from rovlink.params import ParamError
-from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, mavlink, mode_name
 from rovlink.tlog import TlogWriter
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
@@ -244,12 +244,11 @@ class GcsLink:
                      label="arm" if on else "disarm")
 
     def set_mode(self, sysid: int, mode: int) -> None:
-        """Ask for a ROV_CUSTOM_MODE (0 MANUAL, 1 STABILIZE_DEC, 2 STABILIZE_LQ, 3 SURFACE)."""
-        from gcs.vehicle import MODE_NAMES
-
+        """Ask for a ROV_CUSTOM_MODE (ArduSub's numbers: 19 MANUAL, 0 STABILIZE, 2 ALT_HOLD,
+        9 SURFACE)."""
         self.command(sysid, mavlink.MAV_CMD_DO_SET_MODE,
                      mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode,
-                     label=f"mode {MODE_NAMES.get(mode, mode)}")
+                     label=f"mode {mode_name(mode)}")
 
     def emergency(self, sysid: int) -> None:
         """EMERGENCY: the vehicle stops translating, levels and rises (mode SURFACE)."""

@@ -40,7 +40,17 @@ from dataclasses import dataclass
 
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
-from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MODE_NAMES, MOTOR_NAMES, N_BATTERY, mavlink
+from rovlink.protocol import (
+    COMP_AUTOPILOT,
+    COMP_GCS,
+    DIALECT_VERSION,
+    MOTOR_NAMES,
+    N_BATTERY,
+    current_mode,
+    dialect_version_of,
+    mavlink,
+    mode_name,
+)
 
 #: A vehicle not heard from for this long has lost its link, s.  Telemetry streams at up to
 #: 50 Hz and HEARTBEAT at 1 Hz, so 1.5 s of silence is already one heartbeat missed plus margin.
@@ -184,7 +194,11 @@ class VehicleState:
         self.custom_mode: int | None = None
         self.system_status: int | None = None
         self.armed: bool | None = None
-        self.mode: int | None = None
+        self.mode: int | None = None  #: ROV_CUSTOM_MODE in today's numbering, even from old logs
+        #: ROV_CONTROLLER flying (ROV_STATUS; in logs before dialect 4, what the mode said)
+        self.controller: int | None = None
+        #: the vehicle HEARTBEAT's mavlink_version: which mode table its numbers are from
+        self.dialect_version = DIALECT_VERSION
         self.roll = self.pitch = self.yaw = _NAN  #: rad
         self.p = self.q = self.r = _NAN  #: rad/s
         self.depth = self.depth_rate = _NAN  #: m, m/s (down)
@@ -245,10 +259,21 @@ class VehicleState:
         if m.get_srcComponent() != COMP_AUTOPILOT and m.type != mavlink.MAV_TYPE_SUBMARINE:
             return  # a camera or other component: alive, but not the one with the mode
         self.mav_type, self.base_mode, self.system_status = m.type, m.base_mode, m.system_status
-        self.custom_mode = m.custom_mode
+        self.custom_mode, self.dialect_version = m.custom_mode, dialect_version_of(m)
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            self.mode = m.custom_mode
+            self._set_mode(m.custom_mode, None)
+
+    def _set_mode(self, custom_mode: int, controller: int | None) -> None:
+        """Take a mode as sent, in the numbering of the vehicle's dialect version."""
+        mode, implied = current_mode(custom_mode, self.dialect_version)
+        if mode != self.mode:
+            self.controller = None
+        self.mode = mode
+        if implied is not None:
+            self.controller = implied
+        elif controller is not None and self.dialect_version > 3:
+            self.controller = controller
 
     def _attitude(self, m, t_s: float) -> None:
         self.roll, self.pitch, self.yaw = m.roll, m.pitch, m.yaw
@@ -278,12 +303,12 @@ class VehicleState:
 
     def _dec_ref(self, m, t_s: float) -> None:
         self.dec_ref = m
-        if self.mode != mavlink.ROV_MODE_STABILIZE_LQ:
+        if self.controller != mavlink.ROV_CONTROLLER_LQ:
             self.ref_hist.append(t_s, (m.depth, math.degrees(m.pitch), math.degrees(m.yaw)))
 
     def _lq_ref(self, m, t_s: float) -> None:
         self.lq_ref = m
-        if self.mode == mavlink.ROV_MODE_STABILIZE_LQ:
+        if self.controller == mavlink.ROV_CONTROLLER_LQ:
             self.ref_hist.append(t_s, (m.d, math.degrees(m.theta), math.degrees(m.psi)))
 
     def _servo(self, m, t_s: float) -> None:
@@ -303,7 +328,8 @@ class VehicleState:
             self.battery_min_v = m.voltage_battery / 1000.0
 
     def _rov_status(self, m, t_s: float) -> None:
-        self.mode, self.armed = m.mode, bool(m.armed)
+        self._set_mode(m.mode, m.controller)
+        self.armed = bool(m.armed)
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected
         self.gcs_refused = m.gcs_refused
@@ -354,8 +380,8 @@ class VehicleState:
 
     @property
     def mode_name(self) -> str:
-        """The mode as a word ("?" until known)."""
-        return "?" if self.mode is None else MODE_NAMES.get(self.mode, f"mode {self.mode}")
+        """The mode as a word, with the controller flying it ("ALT_HOLD LQ"; "?" until known)."""
+        return "?" if self.mode is None else mode_name(self.mode, self.controller)
 
     def refs_in_use(self) -> dict[str, float]:
         """The references of the controller in use: depth (m), pitch, yaw (rad), u, v (m/s).
@@ -363,7 +389,9 @@ class VehicleState:
         Empty until a reference message arrived.  Rates replace angles in the decentralized
         mode when its flags say so (keys ``pitch_rate``, ``yaw_rate`` in rad/s).
         """
-        if self.mode == mavlink.ROV_MODE_STABILIZE_LQ and self.lq_ref is not None:
+        lq = self.controller == mavlink.ROV_CONTROLLER_LQ or (self.controller is None
+                                                              and self.dec_ref is None)
+        if lq and self.lq_ref is not None:
             m = self.lq_ref
             return {"depth": m.d, "pitch": m.theta, "yaw": m.psi, "u": m.u, "v": m.v}
         m = self.dec_ref

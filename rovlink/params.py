@@ -42,6 +42,7 @@ class ParamDef:
     unit: str  #: SI unit, or "" for dimensionless, "bool" for 0/1
     description: str  #: one line
     group: str = ""  #: the TOML table it was declared in
+    integer: bool = False  #: only whole numbers (choices, counts; every "bool")
 
     def check(self, value: float) -> float:
         """Return ``value`` as a float if it is allowed, else raise ParamError."""
@@ -55,13 +56,16 @@ class ParamDef:
             unit = f" {self.unit}" if self.unit else ""
             limits = f"[{self.min:g}, {self.max:g}]{unit}"
             raise ParamError(f"{self.name}={value:g} out of range {limits}")
+        if self.integer and value != int(value):
+            raise ParamError(f"{self.name}={value:g} must be a whole number")
         return value
 
 
 def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
     """Read parameter definitions from a TOML file of ``[group.NAME]`` tables.
 
-    Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``.
+    Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``, and may say
+    ``integer = true`` (implied by ``unit = "bool"``).
 
     Raises
     ------
@@ -77,7 +81,8 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
             if missing:
                 raise ParamError(f"{path}: {name} lacks {', '.join(sorted(missing))}")
             p = ParamDef(name, float(d["default"]), float(d["min"]), float(d["max"]),
-                         d["unit"], d["description"], group)
+                         d["unit"], d["description"], group,
+                         bool(d.get("integer", d["unit"] == "bool")))
             if len(name) > NAME_MAX:
                 raise ParamError(f"{path}: {name} is longer than {NAME_MAX} characters")
             p.check(p.default)

@@ -26,6 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
+from xml.etree import ElementTree
 
 DIALECT_NAME = "rov"
 DIALECT_XML = Path(__file__).with_name("dialect") / "rov.xml"
@@ -142,11 +143,69 @@ def _load() -> ModuleType:
 
 mavlink = _load()
 
+#: The dialect's version (rov.xml's <version>).  The autopilot's HEARTBEAT carries it in
+#: mavlink_version (where common.xml's own is 3), so a tool reading a log knows which mode table
+#: the log's custom_mode values belong to; logs from before version 4 say 3.
+DIALECT_VERSION = int(ElementTree.parse(DIALECT_XML).getroot().findtext("version"))
+
 #: Mode names by HEARTBEAT.custom_mode, from the dialect's ROV_CUSTOM_MODE enum
-#: (ROV_MODE_STABILIZE_LQ → "STABILIZE_LQ"): the one table every tool names modes by.
+#: (ROV_MODE_ALT_HOLD → "ALT_HOLD"): ArduSub's numbers and names for the modes we share.
 MODE_NAMES = {value: entry.name.removeprefix("ROV_MODE_")
               for value, entry in mavlink.enums["ROV_CUSTOM_MODE"].items()
               if entry.name.startswith("ROV_MODE_")}
+
+#: Controller names by ROV_STATUS.controller.
+CONTROLLER_NAMES = {value: entry.name.removeprefix("ROV_CONTROLLER_")
+                    for value, entry in mavlink.enums["ROV_CONTROLLER"].items()
+                    if entry.name.startswith("ROV_CONTROLLER_") and "ENUM_END" not in entry.name}
+
+#: Dialect versions 1-3 numbered the modes MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2,
+#: SURFACE 3: each old number as today's (mode, controller).
+MODES_BEFORE_V4 = {0: (mavlink.ROV_MODE_MANUAL, mavlink.ROV_CONTROLLER_MANUAL),
+                   1: (mavlink.ROV_MODE_ALT_HOLD, mavlink.ROV_CONTROLLER_PID),
+                   2: (mavlink.ROV_MODE_ALT_HOLD, mavlink.ROV_CONTROLLER_LQ),
+                   3: (mavlink.ROV_MODE_SURFACE, mavlink.ROV_CONTROLLER_SURFACE)}
+
+
+def dialect_version_of(heartbeat) -> int:
+    """Which dialect version a vehicle's HEARTBEAT speaks: our autopilot (MAV_AUTOPILOT_GENERIC)
+    says it in mavlink_version; any other autopilot (ArduSub says 3 there too) is taken as
+    today's, so its modes are never read by our old table."""
+    if heartbeat.autopilot == mavlink.MAV_AUTOPILOT_GENERIC:
+        return int(heartbeat.mavlink_version)
+    return DIALECT_VERSION
+
+
+def current_mode(custom_mode: int, dialect_version: int) -> tuple[int, int | None]:
+    """A custom_mode as today's mode number, and the controller it implies if it says one.
+
+    Parameters
+    ----------
+    custom_mode : int
+        HEARTBEAT.custom_mode or ROV_STATUS.mode as sent.
+    dialect_version : int
+        What :func:`dialect_version_of` says of the vehicle's HEARTBEAT (3 and older: the old
+        table).
+
+    Returns
+    -------
+    (int, int or None)
+        Today's ROV_CUSTOM_MODE (an unknown number is returned as it is) and, for old logs, the
+        ROV_CONTROLLER the old mode named; None when the mode does not say.
+    """
+    if dialect_version <= 3 and custom_mode in MODES_BEFORE_V4:
+        return MODES_BEFORE_V4[custom_mode]
+    return int(custom_mode), None
+
+
+def mode_name(mode: int, controller: int | None = None) -> str:
+    """Today's name of mode ``mode`` (``"ALT_HOLD"``), or ``"mode N"`` for an unknown one; with
+    the ``controller`` (ROV_CONTROLLER) in the modes a controller holds: ``"ALT_HOLD LQ"``."""
+    name = MODE_NAMES.get(int(mode), f"mode {int(mode)}")
+    holding = mode in (mavlink.ROV_MODE_STABILIZE, mavlink.ROV_MODE_ALT_HOLD)
+    if holding and controller in CONTROLLER_NAMES:
+        return f"{name} {CONTROLLER_NAMES[controller]}"
+    return name
 
 
 if __name__ == "__main__":  # `python -m rovlink.protocol C DIR`: what the firmware's Makefile runs

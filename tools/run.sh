@@ -34,6 +34,9 @@ python="${PYTHON:-python3}"
 case "$job" in
   demo) exec .venv/bin/rov demo "$@" ;;  # the GCS with a display, the headless dive without
   test)
+    # MAVProxy is a test client.  Its wheel asks for vtk, opencv and wxPython, which its console
+    # never imports; --no-deps keeps those off (what it does import is already installed).
+    .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
     export QT_QPA_PLATFORM=offscreen SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy
     # pytest exits 5 when it collected nothing; that is a failure here, like any non-zero code.
     exec .venv/bin/python -m pytest -q "$@" ;;

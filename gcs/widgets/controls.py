@@ -25,8 +25,10 @@ from rovlink.protocol import MOTOR_NAMES, mavlink
 
 SLIDER_RATE_HZ = 10.0
 TERMINATE_CONFIRM_S = 3.0  #: the second click must come within this, s
-MODES = ((mavlink.ROV_MODE_MANUAL, "MANUAL"), (mavlink.ROV_MODE_STABILIZE_DEC, "STAB DEC"),
-         (mavlink.ROV_MODE_STABILIZE_LQ, "STAB LQ"))
+MODES = ((mavlink.ROV_MODE_MANUAL, "MANUAL"), (mavlink.ROV_MODE_STABILIZE, "STABILIZE"),
+         (mavlink.ROV_MODE_ALT_HOLD, "ALT_HOLD"))
+#: CTL_TYPE values and their buttons: which controller flies ALT_HOLD
+CONTROLLERS = ((0, "PID", mavlink.ROV_CONTROLLER_PID), (1, "LQ", mavlink.ROV_CONTROLLER_LQ))
 EMERGENCY_KEY = "F12"
 
 
@@ -38,6 +40,7 @@ class Commands(Protocol):
     def emergency(self) -> None: ...
     def terminate(self) -> None: ...
     def calibrate_level(self) -> None: ...
+    def param_set(self, name: str, value: float) -> float: ...
     def set_relay(self, instance: int, on: bool) -> None: ...
     def motor_manual(self, thrust: list[float]) -> None: ...
     def dec_ref(self, depth_m: float, pitch_rad: float, yaw_rad: float,
@@ -397,6 +400,20 @@ class ControlPanel(QtWidgets.QWidget):
             b.clicked.connect(lambda _=False, m=mode: commands.set_mode(m))
             modes.addWidget(b)
             self.mode_buttons[mode] = b
+        # The controller of ALT_HOLD is a parameter (CTL_TYPE); what flies now is reported.
+        controllers = QtWidgets.QHBoxLayout()
+        controllers.addWidget(QtWidgets.QLabel("ALT_HOLD by"))
+        self.controller_buttons: dict[int, QtWidgets.QPushButton] = {}
+        for value, label, _ in CONTROLLERS:
+            b = QtWidgets.QPushButton(label)
+            b.setToolTip(f"PARAM_SET CTL_TYPE {value}: ALT_HOLD is flown by the {label} "
+                         "controller (STABILIZE is always PID)")
+            b.clicked.connect(lambda _=False, v=value: commands.param_set("CTL_TYPE", v))
+            controllers.addWidget(b)
+            self.controller_buttons[value] = b
+        self.flying_label = QtWidgets.QLabel("")
+        self.flying_label.setToolTip("The controller flying now, as ROV_STATUS reports it")
+        controllers.addWidget(self.flying_label, 1)
         self.surface_label = QtWidgets.QLabel("")
         self.surface_label.setWordWrap(True)  # a long note must not widen the column
         self.emergency_button = QtWidgets.QPushButton(f"EMERGENCY  ({EMERGENCY_KEY})")
@@ -441,13 +458,15 @@ class ControlPanel(QtWidgets.QWidget):
         arm_row.addWidget(self.disarm_button)
         lay.addLayout(arm_row)
         lay.addLayout(modes)
+        lay.addLayout(controllers)
         lay.addWidget(self.surface_label)
         lay.addWidget(self.emergency_button)
         lay.addWidget(self.terminate_button)
         lay.addWidget(self.level_button)
         lay.addWidget(pages, 1)
         for w in [self.arm_button, self.disarm_button, self.emergency_button,
-                  self.terminate_button, self.level_button, *self.mode_buttons.values()]:
+                  self.terminate_button, self.level_button, *self.mode_buttons.values(),
+                  *self.controller_buttons.values()]:
             w.setEnabled(live)
         if not live:
             self.surface_label.setText("playback: controls are off")
@@ -476,7 +495,8 @@ class ControlPanel(QtWidgets.QWidget):
     def refresh(self) -> None:
         """Show the reported arming and mode (10 Hz)."""
         s = self.state
-        shown = (s.armed, s.mode)
+        ctl_type = s.params.values.get("CTL_TYPE")
+        shown = (s.armed, s.mode, s.controller, ctl_type)
         if shown != self._shown:
             self._shown = shown
             on = "QPushButton { background: %s; color: white; font-weight: bold; }"
@@ -484,6 +504,10 @@ class ControlPanel(QtWidgets.QWidget):
             self.disarm_button.setStyleSheet(on % "#2e7d32" if s.armed is False else "")
             for mode, b in self.mode_buttons.items():
                 b.setStyleSheet(on % "#1565c0" if s.mode == mode else "")
+            for value, b in self.controller_buttons.items():
+                b.setStyleSheet(on % "#6a1b9a" if ctl_type == value else "")
+            flying = {c: label for _, label, c in CONTROLLERS}.get(s.controller)
+            self.flying_label.setText(f"flying: <b>{flying}</b>" if flying else "")
             if s.mode == mavlink.ROV_MODE_SURFACE:
                 self.surface_label.setText("<b style='color:#c00'>SURFACE: emergency ascent "
                                            "— pick a mode to take over</b>")

@@ -60,7 +60,7 @@ class NumbersPanel(QtWidgets.QWidget):
                 value.setFont(mono)
                 # A fixed size keeps a changing text from re-laying out (and repainting) the
                 # whole window ten times a second.
-                widest = "STABILIZE_DEC" if name == "mode" else "-0000.00"
+                widest = "STABILIZE PID" if name == "mode" else "-0000.00"
                 value.setFixedSize(QtGui.QFontMetrics(mono).horizontalAdvance(widest) + 4,
                                    QtGui.QFontMetrics(mono).height() + 2)
                 grid.addWidget(label, row, 2 * col)

@@ -19,15 +19,22 @@
 -->
 <mavlink>
   <include>common.xml</include>
-  <version>3</version>
+  <version>4</version>
   <dialect>46</dialect>
   <enums>
     <enum name="ROV_CUSTOM_MODE">
-      <description>HEARTBEAT.custom_mode of the ROV autopilot.</description>
-      <entry value="0" name="ROV_MODE_MANUAL"><description>Every motor driven from the operator's commands.</description></entry>
-      <entry value="1" name="ROV_MODE_STABILIZE_DEC"><description>Decentralized PID on pitch and yaw rate, P on depth.</description></entry>
-      <entry value="2" name="ROV_MODE_STABILIZE_LQ"><description>LQ control on exact linearization of the Fossen model.</description></entry>
-      <entry value="3" name="ROV_MODE_SURFACE"><description>Emergency: stop translating, level, rise to the surface.</description></entry>
+      <description>HEARTBEAT.custom_mode of the ROV autopilot: ArduSub's numbers for the modes we share, so stock tools (pymavlink, MAVProxy, QGroundControl) name them right. Dialect version 3 and older numbered them MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2, SURFACE 3 (rovlink.protocol.mode_name reads both).</description>
+      <entry value="0" name="ROV_MODE_STABILIZE"><description>Attitude (pitch, heading) held by the decentralized controller; the pilot drives heave and translation. Needs CTL_TYPE=0.</description></entry>
+      <entry value="2" name="ROV_MODE_ALT_HOLD"><description>Depth and attitude held by the controller CTL_TYPE chooses (0 decentralized PID, 1 LQ); the sticks move the references.</description></entry>
+      <entry value="9" name="ROV_MODE_SURFACE"><description>Emergency: stop translating, level, rise to the surface.</description></entry>
+      <entry value="19" name="ROV_MODE_MANUAL"><description>Every motor driven from the operator's commands.</description></entry>
+    </enum>
+    <enum name="ROV_CONTROLLER">
+      <description>Which controller flies the vehicle now (ROV_STATUS.controller).</description>
+      <entry value="0" name="ROV_CONTROLLER_MANUAL"><description>None: the operator's commands are mixed straight onto the motors (or disarmed).</description></entry>
+      <entry value="1" name="ROV_CONTROLLER_PID"><description>The decentralized PID controller.</description></entry>
+      <entry value="2" name="ROV_CONTROLLER_LQ"><description>The LQ controller on exact linearization of the Fossen model.</description></entry>
+      <entry value="3" name="ROV_CONTROLLER_SURFACE"><description>The surfacing controller.</description></entry>
     </enum>
     <enum name="ROV_RELAY" bitmask="true">
       <description>Relays that power the motor drivers.</description>
@@ -148,6 +155,7 @@
       <field type="uint8_t" name="relays" enum="ROV_RELAY" display="bitmask">Relay outputs as the board last reported them (ROV_BOARD_STATUS).</field>
       <field type="uint8_t" name="lamps" enum="ROV_LAMP" display="bitmask">Lamp outputs as the board last reported them.</field>
       <field type="uint8_t" name="board_state">0 no board status yet, 1 running, 2 its watchdog holds everything off.</field>
+      <field type="uint8_t" name="controller" enum="ROV_CONTROLLER">The controller flying now (dialect version 4; absent, read as 0, in older logs).</field>
     </message>
     <message id="46008" name="ROV_MOTOR_MANUAL">
       <description>GCS to autopilot: per-motor commands for manual mode (the GCS's sliders). Holds for FS_PILOT_TIMEOUT.</description>

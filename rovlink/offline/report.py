@@ -43,7 +43,14 @@ import numpy as np
 
 from rovlink import UserError
 from rovlink.kinematics import euler_from_quat
-from rovlink.protocol import MODE_NAMES, MOTOR_NAMES, mavlink
+from rovlink.protocol import (
+    DIALECT_VERSION,
+    MOTOR_NAMES,
+    current_mode,
+    dialect_version_of,
+    mavlink,
+    mode_name,
+)
 from rovlink.tlog import Damage, TlogReader
 
 #: STATUSTEXT severities counted as alarms: WARNING and worse (MAV_SEVERITY, 0 = emergency).
@@ -53,7 +60,8 @@ MAX_LABELS = 25  #: STATUSTEXTs written out in the events panel; the rest only a
 FORMATS = (".png", ".svg", ".pdf", ".html")
 _GCS_SYSID = 255
 _ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-_MODE_COLORS = {0: "#bbbbbb", 1: "#8fbce6", 2: "#9ad19a", 3: "#f2a65a"}
+_MODE_COLORS = {mavlink.ROV_MODE_MANUAL: "#bbbbbb", mavlink.ROV_MODE_STABILIZE: "#8fbce6",
+                mavlink.ROV_MODE_ALT_HOLD: "#9ad19a", mavlink.ROV_MODE_SURFACE: "#f2a65a"}
 
 
 @dataclass
@@ -107,7 +115,9 @@ class DiveData:
     attitude_truth: Series  #: rad, shape (n, 3)
     ref: Series  #: reference depth m, pitch rad, yaw rad, shape (n, 3); NaN where not given
     motors: Series  #: motor codes 0–255 (127 stop) in MOTOR_NAMES order, shape (n, 5)
-    modes: Series  #: (custom_mode, armed 0/1) samples, shape (n, 2)
+    #: (mode, armed 0/1, controller) samples, shape (n, 3): today's ROV_CUSTOM_MODE numbers
+    #: whatever dialect version recorded the log; controller is ROV_CONTROLLER or -1 unknown
+    modes: Series
     texts: list[StatusLine] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
     unknown: int = 0  #: records of message ids this dialect does not know
@@ -137,9 +147,9 @@ class DiveData:
         spans = ends - t
         if t[0] > 0:
             out["unknown"] = float(t[0])
-        for mode in np.unique(v[:, 0]):
-            name = MODE_NAMES.get(int(mode), f"mode {int(mode)}")
-            out[name] = float(spans[v[:, 0] == mode].sum())
+        names = np.array([mode_name(m, c) for m, c in v[:, [0, 2]].astype(int)])
+        for name in dict.fromkeys(names):
+            out[str(name)] = float(spans[names == name].sum())
         out["armed"] = float(spans[v[:, 1] > 0].sum())
         return out
 
@@ -152,7 +162,8 @@ class _Rows:
         self.attitude, self.lpos, self.hud = [], [], []
         self.lq, self.dec = [], []
         self.command, self.servo = [], []
-        self.modes = []  # (t, mode, armed)
+        self.modes = []  # (t, custom_mode as sent, armed, controller or -1)
+        self.dialect_version = DIALECT_VERSION  # the vehicle HEARTBEAT's mavlink_version
         self.texts: list[StatusLine] = []
         self.vehicle = False  # sent a vehicle HEARTBEAT or an estimate
 
@@ -188,10 +199,13 @@ def _collect(rows: _Rows, t: float, msg, msg_id: int) -> None:
     elif msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
         # Components that are not an autopilot (the board) send MAV_AUTOPILOT_INVALID.
         if msg.autopilot != M.MAV_AUTOPILOT_INVALID and msg.type != M.MAV_TYPE_GCS:
-            rows.modes.append((t, msg.custom_mode, 1 if msg.base_mode & _ARMED else 0))
+            if not rows.vehicle or msg.type == M.MAV_TYPE_SUBMARINE:
+                rows.dialect_version = dialect_version_of(msg)
+            rows.modes.append((t, msg.custom_mode, 1 if msg.base_mode & _ARMED else 0, -1))
             rows.vehicle = True
     elif msg_id == M.MAVLINK_MSG_ID_ROV_STATUS:
-        rows.modes.append((t, msg.mode, msg.armed))
+        # Logs before dialect version 4 have no controller field: pymavlink reads it as 0.
+        rows.modes.append((t, msg.mode, msg.armed, msg.controller))
     elif msg_id == M.MAVLINK_MSG_ID_STATUSTEXT:
         rows.texts.append(StatusLine(t, msg.severity, _text(msg.text)))
 
@@ -305,8 +319,25 @@ def _dive_data(path: Path, reader: TlogReader, rows: _Rows, t0: float, duration:
         attitude_truth=Series(truth.t, _euler_rows(truth.v[:, :4]), truth.source)
         if len(truth) else Series.empty(3),
         ref=_array(rows.lq, 3, "ROV_LQ_REF") if rows.lq else _array(rows.dec, 3, "ROV_DEC_REF"),
-        motors=motors, modes=_array(rows.modes, 2, "HEARTBEAT/ROV_STATUS"), texts=rows.texts,
+        motors=motors, modes=_modes(rows), texts=rows.texts,
         damage=list(reader.damage), unknown=reader.unknown)
+
+
+def _modes(rows: _Rows) -> Series:
+    """The mode samples in today's numbering, the controller carried over from the last
+    ROV_STATUS of the same mode (a HEARTBEAT does not say it)."""
+    out, controller, last_mode = [], -1, None
+    for t, custom_mode, armed, said in rows.modes:
+        mode, implied = current_mode(int(custom_mode), rows.dialect_version)
+        if rows.dialect_version > 3 and said >= 0:
+            controller = int(said)
+        elif implied is not None:
+            controller = implied
+        elif mode != last_mode:
+            controller = -1
+        last_mode = mode
+        out.append((t, mode, armed, controller))
+    return _array(out, 3, "HEARTBEAT/ROV_STATUS")
 
 
 # ---- the figure ----------------------------------------------------------------------------
@@ -333,7 +364,7 @@ def _ref_in_use(data: DiveData) -> np.ndarray:
         return np.ones(len(data.ref), bool)
     i = np.searchsorted(mt, data.ref.t, side="right") - 1
     mode = np.where(i >= 0, mv[np.maximum(i, 0), 0], -1)
-    return np.isin(mode, (mavlink.ROV_MODE_STABILIZE_DEC, mavlink.ROV_MODE_STABILIZE_LQ, -1))
+    return np.isin(mode, (mavlink.ROV_MODE_STABILIZE, mavlink.ROV_MODE_ALT_HOLD, -1))
 
 
 def _no_data(ax) -> None:
@@ -454,7 +485,7 @@ def _events(ax, data: DiveData) -> None:
             x0, x1 = mt[a], ends[b - 1]
             ax.broken_barh([(x0, x1 - x0)], (2.1, 0.8), color=_MODE_COLORS.get(mode, "#dddddd"))
             if x1 - x0 > 0.04 * max(data.duration_s, 1e-9):
-                ax.text((x0 + x1) / 2, 2.5, MODE_NAMES.get(mode, str(mode)), ha="center",
+                ax.text((x0 + x1) / 2, 2.5, mode_name(mode, int(mv[a, 2])), ha="center",
                         va="center", fontsize=7, clip_on=True)
         armed = mv[:, 1] > 0
         spans = [(t, e - t) for t, e, on in zip(mt, ends, armed, strict=True) if on]

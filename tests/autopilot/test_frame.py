@@ -101,7 +101,7 @@ def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0):
                 node.append(loop.ap.frame.estimate)
 
     run(1.0)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl_type=1)
     loop.gcs.send(loop.gcs.mav.rov_lq_ref_encode(1, 1, math.nan, math.nan, 1.0, 0.0, 0.5, 0.3, 0))
     run(1.0)
     if gap_s:

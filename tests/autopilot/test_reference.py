@@ -9,13 +9,7 @@ from dataclasses import replace
 
 import pytest
 
-from autopilot.reference import (
-    MANUAL,
-    STABILIZE_DEC,
-    STABILIZE_LQ,
-    SURFACE,
-    ReferenceInterface,
-)
+from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE, ReferenceInterface
 from control.types import Pilot, References
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
@@ -23,6 +17,7 @@ from rovlink.state import Estimate
 
 DT = 0.01
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+LQ, PID = "LQ", "PID"  #: ALT_HOLD flown by each controller (CTL_TYPE 1, 0), for _in
 HERE = Estimate.of(0.05, 0.2, 1.0, depth_m=3.25)  # rolled, pitched, heading 1 rad, at 3.25 m
 
 
@@ -45,8 +40,13 @@ def _dec(depth=2.0, pitch=0.0, yaw=0.0, pitch_rate=0.0, yaw_rate=0.0, n_dot=0.0,
                                   d_dot, depth)
 
 
-def _in(mode: int, params: ParamRegistry | None = None, est: Estimate = HERE):
-    refi = ReferenceInterface(params or ParamRegistry())
+def _in(mode: int | str, params: ParamRegistry | None = None, est: Estimate = HERE):
+    """An interface in ``mode`` (LQ or PID: ALT_HOLD with that CTL_TYPE)."""
+    params = params or ParamRegistry()
+    if mode in (LQ, PID):
+        params.set("CTL_TYPE", 1 if mode == LQ else 0)
+        mode = ALT_HOLD
+    refi = ReferenceInterface(params)
     refi.set_mode(mode, est)
     return refi
 
@@ -54,7 +54,7 @@ def _in(mode: int, params: ParamRegistry | None = None, est: Estimate = HERE):
 # ---- modes -----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("mode", [STABILIZE_LQ, STABILIZE_DEC])
+@pytest.mark.parametrize("mode", HOLDING)
 def test_a_stabilised_mode_starts_from_the_current_depth_and_heading(mode):
     """Entering a stabilised mode holds the estimated depth and heading, level in pitch,
     with no speed or rate references left from before."""
@@ -68,7 +68,7 @@ def test_a_stabilised_mode_starts_from_the_current_depth_and_heading(mode):
 
 def test_a_stabilised_mode_entered_above_the_surface_holds_the_surface():
     """A depth estimate above the surface (negative) gives a depth reference of 0."""
-    refi = _in(STABILIZE_LQ, est=Estimate.of(yaw_rad=0.5, depth_m=-0.08))
+    refi = _in(LQ, est=Estimate.of(yaw_rad=0.5, depth_m=-0.08))
     assert refi.refs.depth == 0.0 and refi.refs.yaw == 0.5
 
 
@@ -76,10 +76,27 @@ def test_without_a_finite_estimate_the_references_are_kept():
     """A NaN in the estimate must not reach the references: the mode changes, they stay."""
     refi = ReferenceInterface(ParamRegistry())
     refi.refs = References(depth=1.5, yaw=0.25)
-    refi.set_mode(STABILIZE_LQ, Estimate.of(yaw_rad=1.0, depth_m=math.nan))
-    assert refi.mode == STABILIZE_LQ and refi.refs == References(depth=1.5, yaw=0.25)
-    refi.set_mode(STABILIZE_DEC, None)
-    assert refi.mode == STABILIZE_DEC and refi.refs == References(depth=1.5, yaw=0.25)
+    refi.set_mode(ALT_HOLD, Estimate.of(yaw_rad=1.0, depth_m=math.nan))
+    assert refi.mode == ALT_HOLD and refi.refs == References(depth=1.5, yaw=0.25)
+    refi.set_mode(STABILIZE, None)
+    assert refi.mode == STABILIZE and refi.refs == References(depth=1.5, yaw=0.25)
+
+
+@pytest.mark.parametrize(("mode", "ctl_type", "flying"), [
+    (MANUAL, 1, mavlink.ROV_CONTROLLER_MANUAL), (SURFACE, 1, mavlink.ROV_CONTROLLER_SURFACE),
+    (ALT_HOLD, 0, mavlink.ROV_CONTROLLER_PID), (ALT_HOLD, 1, mavlink.ROV_CONTROLLER_LQ),
+    (STABILIZE, 0, mavlink.ROV_CONTROLLER_PID), (STABILIZE, 1, mavlink.ROV_CONTROLLER_PID)])
+def test_the_controller_flying_each_mode(mode, ctl_type, flying):
+    """CTL_TYPE chooses ALT_HOLD's controller; STABILIZE is PID's alone (LQ holds depth)."""
+    refi = _in(mode, _params(CTL_TYPE=ctl_type))
+    assert refi.controller == flying
+
+
+def test_in_stabilize_the_sticks_pass_through_as_with_pid():
+    """STABILIZE with CTL_TYPE=1 still leaves the references to the PID controller's sticks."""
+    refi = _in(STABILIZE, _params(CTL_TYPE=1))
+    refi.set_pilot(Pilot(heave=1.0, yaw=1.0), t_s=0.0)
+    assert _frames(refi, 10) == References(depth=3.25, pitch=0.0, yaw=1.0)
 
 
 @pytest.mark.parametrize("mode", [MANUAL, SURFACE])
@@ -95,7 +112,7 @@ def test_manual_and_surface_leave_the_references_alone(mode):
 
 def test_references_in_range_are_taken_as_they_are():
     """ROV_LQ_REF and ROV_DEC_REF within the limits: every field taken, nothing reported."""
-    refi = _in(STABILIZE_LQ)
+    refi = _in(LQ)
     assert refi.set_lq_ref(_lq(d=4.5, theta=0.25, psi=-1.5, u=0.75, v=-0.5)) == []
     assert refi.refs == References(depth=4.5, pitch=0.25, yaw=-1.5, u=0.75, v=-0.5)
     flags = mavlink.ROV_DEC_REF_PITCH_IS_RATE | mavlink.ROV_DEC_REF_YAW_IS_RATE
@@ -108,7 +125,7 @@ def test_references_in_range_are_taken_as_they_are():
 
 def test_the_rate_references_count_only_with_their_flag():
     """Without ROV_DEC_REF_*_IS_RATE the rate fields are not references (None)."""
-    refi = _in(STABILIZE_DEC)
+    refi = _in(PID)
     refi.set_dec_ref(_dec(pitch_rate=0.3, yaw_rate=0.3, flags=mavlink.ROV_DEC_REF_YAW_IS_RATE))
     assert refi.refs.pitch_rate is None and refi.refs.yaw_rate == pytest.approx(0.3)
 
@@ -116,7 +133,7 @@ def test_the_rate_references_count_only_with_their_flag():
 def test_lq_references_out_of_range_are_clamped_to_the_ref_parameters_and_reported():
     """Depth within [0, REF_DEPTH_MAX], pitch within ±REF_PITCH_MAX, speeds within
     ±REF_SPEED_MAX; one note per clamped value, naming it."""
-    refi = _in(STABILIZE_LQ, _params(REF_DEPTH_MAX=20.0, REF_PITCH_MAX=30.0, REF_SPEED_MAX=0.8))
+    refi = _in(LQ, _params(REF_DEPTH_MAX=20.0, REF_PITCH_MAX=30.0, REF_SPEED_MAX=0.8))
     notes = refi.set_lq_ref(_lq(d=250.0, theta=math.radians(80), psi=0.5, u=2.0, v=-2.0))
     r = refi.refs
     assert (r.depth, r.pitch, r.yaw, r.u, r.v) == (20.0, math.radians(30), 0.5, 0.8, -0.8)
@@ -128,7 +145,7 @@ def test_lq_references_out_of_range_are_clamped_to_the_ref_parameters_and_report
 
 def test_dec_references_out_of_range_are_clamped_to_the_ref_parameters_and_reported():
     """As for LQ, and the rate references within ±REF_RATE_MAX, d_dot within ±REF_SPEED_MAX."""
-    refi = _in(STABILIZE_DEC, _params(REF_DEPTH_MAX=20.0, REF_RATE_MAX=10.0, REF_SPEED_MAX=0.8))
+    refi = _in(PID, _params(REF_DEPTH_MAX=20.0, REF_RATE_MAX=10.0, REF_SPEED_MAX=0.8))
     flags = mavlink.ROV_DEC_REF_PITCH_IS_RATE | mavlink.ROV_DEC_REF_YAW_IS_RATE
     notes = refi.set_dec_ref(_dec(depth=21.0, pitch_rate=1.0, yaw_rate=-1.0, n_dot=1.0,
                                   e_dot=-1.0, d_dot=1.0, flags=flags))
@@ -141,7 +158,7 @@ def test_dec_references_out_of_range_are_clamped_to_the_ref_parameters_and_repor
 
 
 def test_a_yaw_reference_is_wrapped_not_clamped():
-    refi = _in(STABILIZE_LQ)
+    refi = _in(LQ)
     assert refi.set_lq_ref(_lq(psi=4.0)) == []
     assert refi.refs.yaw == pytest.approx(4.0 - 2 * math.pi)
 
@@ -150,14 +167,14 @@ def test_a_yaw_reference_is_wrapped_not_clamped():
 def test_non_finite_references_are_refused_and_reported(bad):
     """A NaN or infinite value becomes the neutral value (0; None for a rate) and a note;
     nothing non-finite is kept."""
-    refi = _in(STABILIZE_DEC)
+    refi = _in(PID)
     flags = mavlink.ROV_DEC_REF_PITCH_IS_RATE
     notes = refi.set_dec_ref(_dec(depth=bad, pitch=bad, yaw=bad, pitch_rate=bad, n_dot=bad,
                                   flags=flags))
     r = refi.refs
     assert (r.depth, r.pitch, r.yaw, r.pitch_rate, r.u) == (0.0, 0.0, 0.0, None, 0.0)
     assert len(notes) == 5 and all("not finite" in n for n in notes)
-    notes = _in(STABILIZE_LQ).set_lq_ref(_lq(d=bad, theta=bad, psi=bad, u=bad, v=bad))
+    notes = _in(LQ).set_lq_ref(_lq(d=bad, theta=bad, psi=bad, u=bad, v=bad))
     assert len(notes) == 5 and all("not finite" in n for n in notes)
 
 
@@ -174,7 +191,7 @@ def test_in_lq_the_sticks_move_the_references_at_the_ref_rates():
     """Full heave for 0.5 s deepens the reference by REF_SPEED_MAX · 0.5 s; half yaw and
     pitch turn it by ½ · REF_RATE_MAX · 0.5 s; surge and sway ask REF_SPEED_MAX · stick."""
     params = _params(REF_SPEED_MAX=0.8, REF_RATE_MAX=20.0)
-    refi = _in(STABILIZE_LQ, params)
+    refi = _in(LQ, params)
     refi.set_pilot(Pilot(surge=0.5, sway=-0.25, heave=1.0, pitch=0.5, yaw=-0.5), t_s=0.0)
     start = refi.refs.depth, refi.refs.pitch, refi.refs.yaw
     refs = replace(_frames(refi, 50))  # (a copy: the interface moves its own in place)
@@ -191,7 +208,7 @@ def test_in_lq_the_sticks_stop_at_the_limits():
     """The stick-moved depth stays within [0, REF_DEPTH_MAX], the pitch within ±REF_PITCH_MAX
     and the yaw wraps through ±π."""
     params = _params(REF_DEPTH_MAX=4.0, REF_PITCH_MAX=10.0, REF_RATE_MAX=90.0)
-    refi = _in(STABILIZE_LQ, params, est=Estimate.of(yaw_rad=3.0, depth_m=3.9))
+    refi = _in(LQ, params, est=Estimate.of(yaw_rad=3.0, depth_m=3.9))
     refi.set_pilot(Pilot(heave=1.0, pitch=1.0, yaw=1.0), t_s=0.0)
     refs = _frames(refi, 100)
     assert refs.depth == 4.0 and refs.pitch == pytest.approx(math.radians(10.0))
@@ -202,8 +219,8 @@ def test_in_lq_the_sticks_stop_at_the_limits():
 
 
 def test_in_dec_the_sticks_pass_through():
-    """In STABILIZE_DEC the controller adds the sticks itself: the references do not move."""
-    refi = _in(STABILIZE_DEC)
+    """In PID the controller adds the sticks itself: the references do not move."""
+    refi = _in(PID)
     before = replace(refi.refs)
     refi.set_pilot(Pilot(surge=1.0, sway=1.0, heave=1.0, pitch=1.0, yaw=1.0), t_s=0.0)
     assert _frames(refi, 50) == before
@@ -230,7 +247,7 @@ class _Recorder:
         return replace(refs, **self.change)
 
 
-@pytest.mark.parametrize("mode", [STABILIZE_LQ, STABILIZE_DEC])
+@pytest.mark.parametrize("mode", [LQ, PID])
 def test_a_generator_is_asked_every_frame_of_a_stabilised_mode(mode):
     """Once a frame, with the frame's time and estimate; what it returns is the reference."""
     refi = _in(mode)
@@ -256,7 +273,7 @@ def test_no_generator_outside_the_stabilised_modes(mode):
 
 def test_in_lq_the_generator_is_asked_after_the_sticks():
     """It is given the references the sticks already moved this frame."""
-    refi = _in(STABILIZE_LQ, _params(REF_SPEED_MAX=1.0))
+    refi = _in(LQ, _params(REF_SPEED_MAX=1.0))
     gen = _Recorder()
     refi.set_generator(gen)
     refi.set_pilot(Pilot(heave=1.0), t_s=0.0)
@@ -266,7 +283,7 @@ def test_in_lq_the_generator_is_asked_after_the_sticks():
 
 def test_what_a_generator_returns_is_clamped():
     """A generator's references meet the same limits as the operator's; a NaN is refused."""
-    refi = _in(STABILIZE_LQ, _params(REF_DEPTH_MAX=20.0, REF_PITCH_MAX=30.0))
+    refi = _in(LQ, _params(REF_DEPTH_MAX=20.0, REF_PITCH_MAX=30.0))
     refi.set_generator(_Recorder(depth=500.0, pitch=1.2, yaw=math.nan, u=9.0))
     refs = _frames(refi, 3)
     assert (refs.depth, refs.pitch, refs.yaw) == (20.0, math.radians(30.0), 0.0)
@@ -289,7 +306,7 @@ def test_the_dec_ref_report_round_trips():
     references (values exact in float32), rate flags included."""
     refs = References(depth=2.5, pitch=-0.25, yaw=1.5, pitch_rate=0.125, yaw_rate=None,
                       u=0.5, v=-0.25, d_dot=0.375)
-    refi = _in(STABILIZE_DEC)
+    refi = _in(PID)
     refi.refs = refs
     msg = _over_the_wire(refi.dec_ref_message(MAV, 1))
     assert isinstance(msg, mavlink.MAVLink_rov_dec_ref_message)
@@ -297,18 +314,18 @@ def test_the_dec_ref_report_round_trips():
     assert (msg.depth, msg.pitch, msg.yaw, msg.pitch_rate, msg.yaw_rate) == (2.5, -0.25, 1.5,
                                                                               0.125, 0.0)
     assert (msg.n_dot, msg.e_dot, msg.d_dot) == (0.5, -0.25, 0.375)
-    back = _in(STABILIZE_DEC)
+    back = _in(PID)
     assert back.set_dec_ref(msg) == [] and back.refs == refs
 
 
 def test_the_lq_ref_report_round_trips():
     """ROV_LQ_REF from the references (n, e not estimated: NaN), taken back, gives the same."""
     refs = References(depth=4.0, pitch=0.5, yaw=-2.75, u=1.25, v=0.5)
-    refi = _in(STABILIZE_LQ)
+    refi = _in(LQ)
     refi.refs = refs
     msg = _over_the_wire(refi.lq_ref_message(MAV, 1))
     assert isinstance(msg, mavlink.MAVLink_rov_lq_ref_message)
     assert math.isnan(msg.n) and math.isnan(msg.e)
     assert (msg.d, msg.theta, msg.psi, msg.u, msg.v) == (4.0, 0.5, -2.75, 1.25, 0.5)
-    back = _in(STABILIZE_LQ)
+    back = _in(LQ)
     assert back.set_lq_ref(msg) == [] and back.refs == refs

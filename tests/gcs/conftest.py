@@ -21,7 +21,7 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
-from rovlink.protocol import COMP_AUTOPILOT, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, DIALECT_VERSION, mavlink
 from rovlink.tlog import TlogWriter
 
 
@@ -121,7 +121,7 @@ class FakeVehicle:
         state = mavlink.MAV_STATE_CRITICAL if self.failsafes else mavlink.MAV_STATE_STANDBY
         self.ep.send(self.ep.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
                                                   mavlink.MAV_AUTOPILOT_GENERIC, base, self.mode,
-                                                  state))
+                                                  state, DIALECT_VERSION))
 
     def status(self) -> None:
         self.ep.send(self.ep.mav.rov_status_encode(

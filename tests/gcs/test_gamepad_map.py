@@ -20,7 +20,7 @@ from gcs.gamepad import (
 def test_default_map_is_ardusub_like():
     b = DEFAULT_MAP.buttons
     assert (b["start"], b["back"]) == ("arm", "disarm")
-    assert (b["b"], b["x"], b["y"]) == ("mode_manual", "mode_stabilize_dec", "mode_stabilize_lq")
+    assert (b["b"], b["x"], b["y"]) == ("mode_manual", "mode_alt_hold", "mode_stabilize")
     assert (b["dpup"], b["dpdown"]) == ("gain_up", "gain_down")
     assert b["guide"] == "emergency" and b["dpright"] == "lamps_on"
     assert str(DEFAULT_MAP.axes["heave"]) == "-lefty"

@@ -84,7 +84,7 @@ def test_buttons_arm_change_mode_gain_lamps_and_emergency(padwin, pad, make_vehi
     assert cmds(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)[-1].param1 == 1.0
     click("y")
     wait_for(lambda: cmds(mavlink.MAV_CMD_DO_SET_MODE))
-    assert cmds(mavlink.MAV_CMD_DO_SET_MODE)[-1].param2 == mavlink.ROV_MODE_STABILIZE_LQ
+    assert cmds(mavlink.MAV_CMD_DO_SET_MODE)[-1].param2 == mavlink.ROV_MODE_STABILIZE
     click("dpright")
     wait_for(lambda: len(cmds(mavlink.MAV_CMD_DO_SET_RELAY)) == 2)
     assert {(m.param1, m.param2) for m in cmds(mavlink.MAV_CMD_DO_SET_RELAY)} == {(3, 1), (4, 1)}

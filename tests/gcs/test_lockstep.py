@@ -41,8 +41,16 @@ def test_controls_reach_the_autopilot(window, lockstep_vehicle, wait_for):
     c.arm_button.click()
     wait_for(lambda: ap.armed)
     wait_for(lambda: window.tab(1).state.armed)
-    c.mode_buttons[mavlink.ROV_MODE_STABILIZE_LQ].click()
-    wait_for(lambda: ap.refi.mode == mavlink.ROV_MODE_STABILIZE_LQ)
+    c.controller_buttons[1].click()  # LQ flies ALT_HOLD: CTL_TYPE=1, shown as it is reported
+    wait_for(lambda: ap.params["CTL_TYPE"] == 1)
+    c.mode_buttons[mavlink.ROV_MODE_ALT_HOLD].click()
+    wait_for(lambda: ap.refi.mode == mavlink.ROV_MODE_ALT_HOLD)
+    wait_for(lambda: window.tab(1).state.mode_name == "ALT_HOLD LQ")
+    wait_for(lambda: "LQ" in c.flying_label.text())
+    c.controller_buttons[0].click()  # in flight: PID takes over where the vehicle is
+    wait_for(lambda: window.tab(1).state.mode_name == "ALT_HOLD PID")
+    c.controller_buttons[1].click()
+    wait_for(lambda: window.tab(1).state.mode_name == "ALT_HOLD LQ")
     c.lq_form.depth.setValue(1.5)
     c.lq_form.send()
     wait_for(lambda: ap.refi.refs.depth == pytest.approx(1.5))

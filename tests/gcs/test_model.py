@@ -12,7 +12,7 @@ from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
 from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState, code_from_pwm
 from rovlink.params import ParamError
-from rovlink.protocol import mavlink
+from rovlink.protocol import DIALECT_VERSION, mavlink
 
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -55,8 +55,8 @@ def test_telemetry_fills_the_state_in_si_units():
     s.apply(msg(MAV.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC,
                                      mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
                                      | mavlink.MAV_MODE_FLAG_SAFETY_ARMED,
-                                     mavlink.ROV_MODE_STABILIZE_LQ, mavlink.MAV_STATE_ACTIVE)),
-            0.0)
+                                     mavlink.ROV_MODE_ALT_HOLD, mavlink.MAV_STATE_ACTIVE,
+                                     DIALECT_VERSION)), 0.0)
     s.apply(msg(MAV.attitude_encode(10, 0.1, -0.2, 1.5, 0.01, 0.02, 0.03)), 0.1)
     s.apply(msg(MAV.rov_state_encode(10, mavlink.ROV_STATE_ESTIMATE, [1, 0, 0, 0], [0, 0, 0],
                                      [math.nan, math.nan, 2.5], [math.nan, math.nan, -0.1],
@@ -67,7 +67,7 @@ def test_telemetry_fills_the_state_in_si_units():
                                                            21500, 65535, 65535, 65535, 65535],
                                           -1, -1, -1, -1)), 0.1)
     s.apply(msg(MAV.rov_lq_ref_encode(1, 0, math.nan, math.nan, 3.0, 0.05, 1.0, 0.2, 0.0)), 0.1)
-    assert s.armed and s.mode == mavlink.ROV_MODE_STABILIZE_LQ and s.mode_name == "STABILIZE_LQ"
+    assert s.armed and s.mode == mavlink.ROV_MODE_ALT_HOLD and s.mode_name == "ALT_HOLD"
     assert s.roll == pytest.approx(0.1) and s.yaw == pytest.approx(1.5)
     assert s.depth == pytest.approx(2.5) and s.depth_rate == pytest.approx(-0.1)
     assert s.motor_codes == [127, 200, 0, 255, 100]

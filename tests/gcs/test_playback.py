@@ -172,3 +172,20 @@ def test_an_unreadable_tlog_is_a_message_in_the_window(tmp_path, qtbot, wait_for
     w.close_tlog()
     assert not w.notices()
     w.shutdown()
+
+
+def test_a_tlog_from_before_the_renumbering_plays_with_todays_mode_names():
+    """tests/data/dialect3_modes.tlog (dialect version 3: MANUAL 0, STABILIZE_DEC 1,
+    STABILIZE_LQ 2, SURFACE 3) seeks through its modes with today's names and controllers."""
+    from pathlib import Path
+
+    p = TlogPlayer(Path(__file__).parents[1] / "data" / "dialect3_modes.tlog")
+    while not p.load_some(500):
+        pass
+    seen = []
+    for k in range(1, 61):  # every 0.1 s of the 6 s log
+        p.seek(k * p.duration_s / 60)
+        name = p.fleet.vehicles[1].mode_name
+        if not seen or seen[-1] != name:
+            seen.append(name)
+    assert seen == ["MANUAL", "ALT_HOLD PID", "ALT_HOLD LQ", "SURFACE", "MANUAL"]

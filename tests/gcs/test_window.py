@@ -68,7 +68,7 @@ def test_arm_disarm_and_modes(window, vehicle, qtbot, wait_for):
     c.disarm_button.click()
     wait_for(lambda: commands(vehicle, mavlink.MAV_CMD_COMPONENT_ARM_DISARM)[-1].param1
              == 0.0)
-    for mode in (mavlink.ROV_MODE_STABILIZE_LQ, mavlink.ROV_MODE_STABILIZE_DEC,
+    for mode in (mavlink.ROV_MODE_ALT_HOLD, mavlink.ROV_MODE_STABILIZE,
                  mavlink.ROV_MODE_MANUAL):
         c.mode_buttons[mode].click()
         wait_for(lambda m=mode: any(x.param2 == m for x in commands(
@@ -169,7 +169,7 @@ def test_motor_sliders_drive_only_in_manual_while_armed(window, vehicle, qtbot, 
     wait_for(lambda: vehicle.of_type("MANUAL_CONTROL"))
     mc = vehicle.last("MANUAL_CONTROL")
     assert (mc.x, mc.y, mc.z, mc.r) == (0, 0, 500, 0)
-    vehicle.mode = mavlink.ROV_MODE_STABILIZE_LQ  # the vehicle leaves MANUAL: let go, zero
+    vehicle.mode = mavlink.ROV_MODE_ALT_HOLD  # the vehicle leaves MANUAL: let go, zero
     vehicle.status()
     wait_for(lambda: not sliders.driving)
     assert sliders.thrust() == [0.0] * 5

@@ -21,7 +21,7 @@ def dive_log(tmp_path_factory):
     path = tmp_path_factory.mktemp("reest") / "dive.tlog"
     loop = Lockstep(gcs_log=False, tlog=path, seed=5)
     loop.run(1.0)
-    loop.arm_now(mavlink.ROV_MODE_STABILIZE_LQ)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl_type=1)
     loop.ap.refi.refs.depth = 1.0
     loop.run(5.0)
     loop.ap.refi.refs.yaw = math.radians(45)

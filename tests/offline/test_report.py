@@ -3,6 +3,7 @@
 import base64
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -11,7 +12,7 @@ from autopilot.cli import main
 from rovlink import UserError
 from rovlink.kinematics import quat_from_euler
 from rovlink.offline import report
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, DIALECT_VERSION, mavlink
 from rovlink.tlog import TlogReader, TlogWriter
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -35,7 +36,7 @@ def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, tr
     """A tlog of known signals, 10 Hz, as an autopilot, a board, a GCS and a second vehicle.
 
     Vehicle 1: depth 0.1·t m, attitude :func:`euler_of`, LQ reference depth 0.5 m, motor codes
-    :func:`codes_of`, MANUAL and disarmed until ``manual_until_s`` then STABILIZE_LQ armed,
+    :func:`codes_of`, MANUAL and disarmed until ``manual_until_s`` then ALT_HOLD armed,
     a NOTICE at 3 s and a CRITICAL at 6 s.  The GCS (system 255) sends a different reference
     and vehicle 2 a different depth: neither may leak into vehicle 1's report.
     """
@@ -49,12 +50,13 @@ def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, tr
             stamp = T0 + t
             armed = t >= manual_until_s
             if k % 10 == 0 and vehicle:
-                mode = mavlink.ROV_MODE_STABILIZE_LQ if armed else mavlink.ROV_MODE_MANUAL
+                mode = mavlink.ROV_MODE_ALT_HOLD if armed else mavlink.ROV_MODE_MANUAL
                 base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
                     mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
                 w.write(ap.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
                                             mavlink.MAV_AUTOPILOT_GENERIC, base, mode,
-                                            mavlink.MAV_STATE_ACTIVE).pack(ap), stamp)
+                                            mavlink.MAV_STATE_ACTIVE,
+                                            DIALECT_VERSION).pack(ap), stamp)
                 w.write(board.heartbeat_encode(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
                                                mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                mavlink.MAV_STATE_ACTIVE).pack(board), stamp)
@@ -80,7 +82,7 @@ def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, tr
                                              0).pack(ap), stamp)
             if k == 30 and vehicle:
                 w.write(ap.statustext_encode(mavlink.MAV_SEVERITY_NOTICE,
-                                             b"mode STABILIZE_LQ").pack(ap), stamp)
+                                             b"mode ALT_HOLD LQ").pack(ap), stamp)
             if k == 60 and vehicle:
                 w.write(ap.statustext_encode(mavlink.MAV_SEVERITY_CRITICAL,
                                              b"LEAK: surfacing").pack(ap), stamp)
@@ -106,7 +108,7 @@ def test_extracts_the_known_signals_of_vehicle_1(known):
     assert d.ref.source == "ROV_LQ_REF" and len(d.ref) == 21
     np.testing.assert_array_equal(d.motors.v, [codes_of(k) for k in range(101)])
     assert [(s.t_s, s.text, s.alarm) for s in d.texts] == [
-        (pytest.approx(3.0, abs=1e-5), "mode STABILIZE_LQ", False),
+        (pytest.approx(3.0, abs=1e-5), "mode ALT_HOLD LQ", False),
         (pytest.approx(6.0, abs=1e-5), "LEAK: surfacing", True)]
     assert d.max_depth() == pytest.approx(1.0, abs=F32)
     assert d.max_depth(truth=True) == pytest.approx(1.01, abs=F32)
@@ -115,8 +117,19 @@ def test_extracts_the_known_signals_of_vehicle_1(known):
 def test_time_in_each_mode_comes_from_the_vehicles_heartbeats(known):
     modes = report.extract(known).time_in_modes()
     assert modes == {"MANUAL": pytest.approx(3.0, abs=1e-5),
-                     "STABILIZE_LQ": pytest.approx(7.0, abs=1e-5),
+                     "ALT_HOLD": pytest.approx(7.0, abs=1e-5),  # no ROV_STATUS: controller?
                      "armed": pytest.approx(7.0, abs=1e-5)}  # the board's heartbeat is no mode
+
+
+def test_a_log_from_before_the_renumbering_names_its_modes_right():
+    """tests/data/dialect3_modes.tlog was recorded by the autopilot of dialect version 3
+    (MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2, SURFACE 3): 1 s disarmed and 1 s armed in
+    MANUAL around 1.5 s of each stabilised mode and 1 s of SURFACE.  Read by the HEARTBEAT's
+    version, they are today's modes with the controller the old mode named."""
+    d = report.extract(Path(__file__).parents[1] / "data" / "dialect3_modes.tlog")
+    modes = d.time_in_modes()
+    assert list(modes) == ["MANUAL", "ALT_HOLD PID", "ALT_HOLD LQ", "SURFACE", "armed"]
+    assert [round(v, 1) for v in modes.values()] == [2.0, 1.5, 1.5, 1.0, 5.0]
 
 
 def test_sysid_picks_the_other_vehicle(known):
@@ -139,9 +152,9 @@ def test_depth_is_what_the_autopilot_sent_the_gcs(dive):
     # The estimate and the truth agree to a few cm on a vehicle that holds its depth.
     assert abs(np.median(d.depth.v[len(d.depth) // 2 :]) - np.median(d.depth_truth.v)) < 0.05
     modes = d.time_in_modes()
-    assert modes["STABILIZE_LQ"] == pytest.approx(2.0, abs=0.05)
+    assert modes["ALT_HOLD LQ"] == pytest.approx(2.0, abs=0.05)
     assert modes["armed"] == pytest.approx(2.0, abs=0.05)
-    assert [s.text for s in d.texts] == ["mode STABILIZE_LQ"]
+    assert [s.text for s in d.texts] == ["mode ALT_HOLD LQ"]
 
 
 def test_rov_report_writes_a_png_beside_the_log(dive, capsys):
@@ -153,7 +166,7 @@ def test_rov_report_writes_a_png_beside_the_log(dive, capsys):
     width, height = int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
     assert (width, height) == (1100, 1400)
     out = capsys.readouterr().out
-    assert f"wrote {png}" in out and "STABILIZE_LQ" in out
+    assert f"wrote {png}" in out and "ALT_HOLD LQ" in out
 
 
 def test_html_embeds_the_picture_and_the_summary(known, tmp_path):
@@ -164,7 +177,7 @@ def test_html_embeds_the_picture_and_the_summary(known, tmp_path):
     cells = dict(re.findall(r"<tr><th>(.*?)</th><td>(.*?)</td></tr>", page))
     assert cells["duration"] == "10.0 s"
     assert cells["max depth (estimate)"] == "1.00 m"
-    assert cells["time in MANUAL"] == "3.0 s" and cells["time in STABILIZE_LQ"] == "7.0 s"
+    assert cells["time in MANUAL"] == "3.0 s" and cells["time in ALT_HOLD"] == "7.0 s"
     assert cells["alarms (WARNING or worse)"] == "1"
     assert cells["damage"] == "none"
     assert "LEAK: surfacing" in page

@@ -19,7 +19,30 @@ def test_bindings_know_the_dialect_and_common():
     assert mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND in dialect_ids()
     assert mavlink.MAVLINK_MSG_ID_HEARTBEAT == 0  # common.xml came in through <include>
     assert mavlink.MAV_TYPE_SUBMARINE == 12
-    assert mavlink.ROV_MODE_SURFACE == 3
+    assert mavlink.ROV_MODE_SURFACE == 9
+
+
+def test_our_modes_have_ardusubs_numbers_as_pymavlink_names_them():
+    """pymavlink (so MAVProxy, mavlogdump, MAVExplorer) names a submarine's custom_mode by
+    ArduSub's table: each of our modes must be there under its own name."""
+    from pymavlink import mavutil
+
+    assert protocol.MODE_NAMES == {0: "STABILIZE", 2: "ALT_HOLD", 9: "SURFACE", 19: "MANUAL"}
+    for number, name in protocol.MODE_NAMES.items():
+        assert mavutil.mode_mapping_sub[number] == name
+    assert protocol.DIALECT_VERSION == 4
+
+
+def test_logs_of_dialect_version_3_are_read_by_the_old_table():
+    old = {m: protocol.current_mode(m, 3) for m in range(4)}
+    assert old == {0: (19, 0), 1: (2, 1), 2: (2, 2), 3: (9, 3)}
+    assert protocol.current_mode(19, 4) == (19, None) and protocol.current_mode(1, 4) == (1, None)
+    assert protocol.mode_name(2, mavlink.ROV_CONTROLLER_LQ) == "ALT_HOLD LQ"
+    assert protocol.mode_name(19, mavlink.ROV_CONTROLLER_LQ) == "MANUAL"
+    assert protocol.mode_name(7) == "mode 7"
+    ardusub = mavlink.MAVLink_heartbeat_message(12, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0, 3)
+    ours_v3 = mavlink.MAVLink_heartbeat_message(12, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0, 3)
+    assert protocol.dialect_version_of(ardusub) == 4 and protocol.dialect_version_of(ours_v3) == 3
 
 
 def test_dialect_ids_clash_with_no_shipped_dialect():

@@ -4,7 +4,7 @@ an explicit tolerance and timeout, and fail saying what was expected and what wa
 
     t = AutoTest()
     t.arm()
-    t.set_mode(STABILIZE_LQ)
+    t.hold_with(LQ)                              # CTL_TYPE=1, then ALT_HOLD
     t.dive_to(2.0)                               # sets the reference, waits until within 10 cm
     t.wait_depth(2.0, tol=0.05, hold_s=10, timeout_s=30)
     t.stop_heartbeats()
@@ -143,6 +143,26 @@ class AutoTest(Lockstep):
         return self.command(mavlink.MAV_CMD_DO_SET_MODE,
                             mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
 
+    def set_param(self, name: str, value: float) -> float:
+        """PARAM_SET as a ground station sends it; wait for the PARAM_VALUE and return the value
+        the vehicle reports (the old one when it refused)."""
+        start = len(self.received)
+        self.gcs.send(self.gcs.mav.param_set_encode(1, 1, name.encode(), value,
+                                                    mavlink.MAV_PARAM_TYPE_REAL32))
+
+        def answer():
+            return next((m for m in self.received[start:] if m.get_type() == "PARAM_VALUE"
+                         and m.param_id == name), None)
+
+        self.wait(lambda: answer() is not None, 1.0, f"PARAM_VALUE {name}")
+        return answer().param_value
+
+    def hold_with(self, ctl_type: int) -> int:
+        """Fly ALT_HOLD with controller ``ctl_type`` (CTL_TYPE: 0 PID, 1 LQ), as an operator
+        does: the parameter, then the mode; return the mode's ACK result."""
+        assert self.set_param("CTL_TYPE", ctl_type) == ctl_type
+        return self.set_mode(mavlink.ROV_MODE_ALT_HOLD)
+
     def lq_ref(self, depth: float, pitch_deg: float = 0.0, yaw_deg: float | None = None) -> None:
         """Send a ROV_LQ_REF (yaw defaults to the current reference)."""
         yaw = self.ap.refi.refs.yaw if yaw_deg is None else math.radians(yaw_deg)
@@ -164,8 +184,8 @@ class AutoTest(Lockstep):
         self.heartbeats = False
 
     def dive_to(self, depth: float, timeout_s: float = 40.0) -> float:
-        """Set the depth reference of the current stabilised mode and wait until within 10 cm."""
-        if self.ap.refi.mode == mavlink.ROV_MODE_STABILIZE_LQ:
+        """Set the depth reference of the controller flying and wait until within 10 cm."""
+        if self.ap.refi.controller == mavlink.ROV_CONTROLLER_LQ:
             self.lq_ref(depth)
         else:
             self.dec_ref(depth)

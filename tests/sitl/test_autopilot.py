@@ -16,8 +16,9 @@ from rovtest.autotest import AutoTest, reachable
 
 from rovlink.protocol import mavlink
 
-LQ, DEC = mavlink.ROV_MODE_STABILIZE_LQ, mavlink.ROV_MODE_STABILIZE_DEC
+LQ, DEC = 1, 0  # CTL_TYPE: the controller flying ALT_HOLD
 MANUAL, SURFACE = mavlink.ROV_MODE_MANUAL, mavlink.ROV_MODE_SURFACE
+ALT_HOLD = mavlink.ROV_MODE_ALT_HOLD
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 
@@ -29,7 +30,7 @@ def dived_once():
     t = AutoTest(seed=1)
     t.run(2.0)
     t.arm()
-    assert t.set_mode(LQ) == ACCEPTED
+    assert t.hold_with(LQ) == ACCEPTED
     t.dive_to(2.0)
     t.clear()
     t.statustexts.clear()
@@ -64,7 +65,7 @@ def test_a_fork_continues_exactly_as_the_original():
     a = AutoTest(seed=3)
     a.run(1.0)
     a.arm()
-    assert a.set_mode(LQ) == ACCEPTED
+    assert a.hold_with(LQ) == ACCEPTED
     a.lq_ref(2.5, yaw_deg=30)
     a.run(1.0)
     b = a.fork()
@@ -96,7 +97,7 @@ def test_a_fork_shares_nothing_with_the_original(dived):
     twin.sim.faults.inject("leak")
     twin.run(0.5)
     dived.run(0.5)
-    assert twin.ap.refi.mode == SURFACE and dived.ap.refi.mode == LQ
+    assert twin.ap.refi.mode == SURFACE and dived.ap.refi.mode == ALT_HOLD
     assert twin.ap.params["DEC_DEPTH_KP"] == 1.25 != dived.ap.params["DEC_DEPTH_KP"]
     assert twin.last("ROV_LQ_REF").psi == pytest.approx(math.radians(45))
     assert dived.last("ROV_LQ_REF").d == pytest.approx(dived.ap.refi.refs.depth)
@@ -127,7 +128,7 @@ def test_command_returns_the_ack_of_its_own_command():
     assert t.command(relay, 3, 1) == ACCEPTED
     assert acks(start) == [(31337, UNSUPPORTED), (relay, ACCEPTED)]
     start = len(t.received)
-    t.gcs.send(t.gcs.mav.set_mode_encode(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 9))
+    t.gcs.send(t.gcs.mav.set_mode_encode(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 7))
     assert t.command(relay, 3, 0) == ACCEPTED
     assert acks(start) == [(mavlink.MAV_CMD_DO_SET_MODE, DENIED), (relay, ACCEPTED)]
 
@@ -140,7 +141,7 @@ def test_arm_and_dive_then_hold_depth(mode):
     t = AutoTest(seed=2)
     t.run(2.0)
     t.arm()
-    assert t.set_mode(mode) == ACCEPTED
+    assert t.hold_with(mode) == ACCEPTED
     t.dive_to(2.0, timeout_s=30)
     t.wait_depth(2.0, tol=0.05, hold_s=10, timeout_s=30)
 
@@ -158,7 +159,7 @@ def test_mode_changes_do_not_jump_in_depth(dived):
     t = dived
     t.wait_depth(2.0, tol=0.05, hold_s=2, timeout_s=20)
     for mode in (DEC, LQ, DEC, LQ):
-        assert t.set_mode(mode) == ACCEPTED
+        assert t.hold_with(mode) == ACCEPTED
         depths = []
         for _ in range(500):
             t.step()
@@ -166,11 +167,38 @@ def test_mode_changes_do_not_jump_in_depth(dived):
         assert max(abs(d - 2.0) for d in depths) <= 0.2, f"depth jumped in mode {mode}"
 
 
+def test_stabilize_holds_the_attitude_while_the_pilot_drives_the_depth(dived):
+    """ArduSub's STABILIZE: pitch and heading held by the PID controller, even with CTL_TYPE=1
+    (LQ has no attitude-only form); heave is the pilot's alone, so the stick takes the vehicle
+    down and no depth loop brings it back."""
+    t = dived
+    yaw0 = t.truth_euler_deg()[2]
+    assert t.set_mode(mavlink.ROV_MODE_STABILIZE) == ACCEPTED and t.ap.params["CTL_TYPE"] == LQ
+    t.wait(lambda: (s := t.last("ROV_STATUS")) is not None and s.mode == 0
+           and s.controller == mavlink.ROV_CONTROLLER_PID, 1.0, "ROV_STATUS: STABILIZE, PID")
+    assert any(text == "mode STABILIZE PID: by GCS" for _, text in t.statustexts)
+    worst_pitch = worst_yaw = 0.0
+    for _ in range(400):  # 4 s of full down (z 0: ArduSub's full down) at 25 Hz
+        if t.ap.counters.frames % 4 == 0:
+            t.manual(z=0)
+        t.step()
+        _, pitch, yaw = t.truth_euler_deg()
+        worst_pitch = max(worst_pitch, abs(pitch))
+        worst_yaw = max(worst_yaw, abs(yaw - yaw0))
+    deep = t.truth_depth()
+    assert deep > 2.5, f"the pilot's heave moved the vehicle only to {deep:.2f} m"
+    assert worst_pitch < 3.0 and worst_yaw < 3.0, (worst_pitch, worst_yaw)
+    for _ in range(100):  # sticks neutral: nothing holds the depth it reached, nor pulls back
+        t.manual()
+        t.step()
+    assert t.ap.dec.depth_loop_on is False and t.truth_depth() > deep - 0.05
+
+
 def test_gcs_heartbeats_stop_and_the_vehicle_surfaces_level():
     t = AutoTest(seed=4)
     t.run(2.0)
     t.arm()
-    t.set_mode(LQ)
+    t.hold_with(LQ)
     t.dive_to(2.5)
     t.stop_heartbeats()
     t.wait(lambda: t.ap.refi.mode == SURFACE, 4.0, "SURFACE within the 2 s GCS timeout")
@@ -185,7 +213,7 @@ def test_gcs_heartbeats_stop_and_the_vehicle_surfaces_level():
     t.heartbeats = True  # the GCS comes back: the vehicle stays in SURFACE until told
     t.run(3.0)
     assert t.ap.refi.mode == SURFACE
-    assert t.set_mode(LQ) == ACCEPTED
+    assert t.hold_with(LQ) == ACCEPTED
 
 
 def test_pilot_input_lost_gives_neutral_sticks():
@@ -236,7 +264,7 @@ def test_killed_autopilot_the_board_watchdog_stops_the_motors():
     t = AutoTest(seed=6)
     t.run(2.0)
     t.arm()
-    t.set_mode(LQ)
+    t.hold_with(LQ)
     t.lq_ref(3.0)
     t.run(1.0)
     assert t.sim.board.out.codes != [127] * 5
@@ -278,7 +306,7 @@ def test_parameters_round_trip_and_bad_values_are_refused(dived):
 
 def test_commands_are_acknowledged_with_reasons(dived):
     t = dived
-    assert t.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 9) == DENIED
+    assert t.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 7) == DENIED  # ArduSub's CIRCLE: not ours
     assert t.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 3) == DENIED
     assert t.command(31337) == mavlink.MAV_RESULT_UNSUPPORTED
     assert t.command(mavlink.MAV_CMD_DO_SET_RELAY, 3, 1) == ACCEPTED  # lamp 1 on
