@@ -3,8 +3,8 @@
 The simulated vehicle, the real autopilot (estimator, LQ controller, failsafes) and a
 scripted ground station talk MAVLink over in-memory links: calibrate level (as an operator
 does before a dive), choose the LQ controller (CTL_TYPE 1), arm, ALT_HOLD, dive to 2 m, turn
-90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows the ground truth and the
-estimate at the end of each phase.
+90°, hold, then SURFACE (the emergency action) until the vehicle floats.  The table shows the
+ground truth and the estimate at the end of each phase.
 """
 
 from __future__ import annotations
