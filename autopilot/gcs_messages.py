@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+from autopilot.ftp import nak_for
 from autopilot.reference import HOLDING, SURFACE
 from control.types import Pilot
 from rovlink.protocol import MODE_NAMES, mavlink
@@ -47,6 +48,11 @@ class GcsMessages:
             pitch = msg.s / 1000.0 if pitch_on else 0.0
             self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
                                       msg.r / 1000.0), self.t_s)
+        elif kind == "FILE_TRANSFER_PROTOCOL":  # no files here: refuse at once (autopilot/ftp.py)
+            reply = nak_for(msg.payload)
+            if reply is not None and self.gcs:
+                self.gcs.send(self.gcs.mav.file_transfer_protocol_encode(
+                    0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
         elif kind == "ROV_MOTOR_MANUAL":
             self.refi.set_manual_motors(list(msg.thrust), self.t_s)
         elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):

@@ -19,6 +19,8 @@ and in real time with the APM board; only "board silent" is measured on the wall
   MAV_CMD_NAV_RETURN_TO_LAUNCH (emergency: SURFACE), MAV_CMD_DO_FLIGHTTERMINATION (stop the
   motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (any stream, and
   AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES;
+- MAVLink FTP: refused at once (:mod:`autopilot.ftp`), so MAVProxy falls back to the PARAM
+  protocol without a timeout;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
   r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
   the PARAM protocol for every parameter;

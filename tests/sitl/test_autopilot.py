@@ -461,3 +461,20 @@ def test_parameter_changes_and_calibrations_are_kept_in_the_param_file(tmp_path)
     assert again["DEC_DEPTH_KP"] == 1.5
     assert again["EKF_ACC_BY"] == pytest.approx(t.ap.params["EKF_ACC_BY"], rel=1e-6)
     assert len(path.read_text().splitlines()) == 2  # nothing else differs from the defaults
+
+
+def test_mavlink_ftp_is_refused_at_once_so_clients_fall_back_to_the_param_protocol(dived):
+    """MAVProxy opens @PARAM/param.pck over MAVLink FTP before PARAM_REQUEST_LIST: the answer
+    is a NAK (FileNotFound) with the next sequence number, not a timeout."""
+    import struct
+
+    t = dived
+    request = struct.pack("<HBBBBBBI", 41, 7, 4, 15, 0, 0, 0, 0) + b"@PARAM/param.pck"
+    start = len(t.received)
+    t.gcs.send(t.gcs.mav.file_transfer_protocol_encode(0, 1, 1, request.ljust(251, b"\0")))
+    t.wait(lambda: any(m.get_type() == "FILE_TRANSFER_PROTOCOL" for m in t.received[start:]),
+           0.1, "an FTP answer")
+    reply = next(m for m in t.received[start:] if m.get_type() == "FILE_TRANSFER_PROTOCOL")
+    seq, session, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(reply.payload))
+    assert (reply.target_system, seq, session, opcode, size, req_opcode) == (255, 42, 7, 129, 1, 4)
+    assert reply.payload[12] == 10  # ERR_FileNotFound
