@@ -119,12 +119,14 @@ class Endpoint:
         """Our MAVLink system id."""
         return self.mav.srcSystem
 
-    def send(self, msg) -> bytes:
+    def send(self, msg, logged: bool = True) -> bytes:
         """Pack ``msg`` (from a ``self.mav.*_encode`` call), send and log it; return the frame.
 
         The header sequence number then advances, as pymavlink's ``mav.send`` does.
+        ``logged=False`` keeps it out of the tlog (the onboard logs' LOG_DATA, which would
+        otherwise copy every downloaded log into the one being written).
         """
-        return self._sent(fastcodec.pack(self.mav, msg))
+        return self._sent(fastcodec.pack(self.mav, msg), logged)
 
     def send_values(self, packer, *values) -> bytes:
         """Send the message a :func:`rovlink.fastcodec.frame_packer` makes of ``values``.
@@ -134,13 +136,13 @@ class Endpoint:
         """
         return self._sent(packer(self.mav, *values))
 
-    def _sent(self, frame: bytes) -> bytes:
+    def _sent(self, frame: bytes, logged: bool = True) -> bytes:
         mav = self.mav
         mav.seq = (mav.seq + 1) % 256
         mav.total_packets_sent += 1
         mav.total_bytes_sent += len(frame)
         self.transport.write(frame)
-        if self.tlog is not None:
+        if self.tlog is not None and logged:
             self.tlog.write(frame)
         self.sent += 1
         return frame
