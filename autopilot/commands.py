@@ -20,7 +20,13 @@ e.g. /dev/ttyACM0:500000, or the SITL: udpin:127.0.0.1:14601 (the default) is wh
 `rov sitl` streams by default.
 GCS links (--gcs, repeat for several): telemetry goes to each address and commands are
 heard on the same socket; the default udpout:127.0.0.1:14550 is where QGroundControl,
-MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.""")
+MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.
+Logs: --log-dir DIR writes each run to the next numbered tlog in DIR (00000001.tlog,
+00000002.tlog, ...: the highest number present + 1, as ArduPilot numbers its logs) and
+serves every log there to the ground stations (MAVProxy: `log list`, `log download N FILE`,
+`log erase`, which removes all but the log being written and only while disarmed).
+--tlog FILE writes one tlog and serves none.  Without either nothing is logged: an
+onboard computer names its log folder (e.g. --log-dir logs) in the command that starts it.""")
     a.add_argument("--board", default="udpin:127.0.0.1:14601", metavar="ADDR")
     a.add_argument("--gcs", action="append", metavar="ADDR",
                    help="GCS address (default udpout:127.0.0.1:14550); repeat for more")
@@ -28,7 +34,11 @@ MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.""")
     a.add_argument("--params", metavar="FILE",
                    help="a .param file to load at start; parameter changes and calibrations "
                         "are kept in it (created if missing)")
-    a.add_argument("--tlog", metavar="FILE", help="log both links to this tlog")
+    logs = a.add_mutually_exclusive_group()
+    logs.add_argument("--log-dir", metavar="DIR",
+                      help="log both links to the next numbered tlog in DIR and serve the "
+                           "logs of DIR over MAVLink (default: no logs kept)")
+    logs.add_argument("--tlog", metavar="FILE", help="log both links to this one tlog")
     a.add_argument("--signing-key", metavar="FILE",
                    help="sign the GCS link; refuse unsigned commands (64 hex digits or a phrase)")
     a.add_argument("--duration", type=float, default=None, help="wall seconds to run")
@@ -52,6 +62,7 @@ MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.""")
 
 def _autopilot(args: argparse.Namespace) -> int:
     from autopilot.node import Autopilot
+    from autopilot.onboard_logs import LogFolder, LogFolderFull
     from autopilot.signing import enable_signing, load_signing_key
     from rovlink.endpoint import Endpoint
     from rovlink.links import LinkError, MultiTransport, open_transport
@@ -72,7 +83,15 @@ def _autopilot(args: argparse.Namespace) -> int:
     if args.sysid is not None:
         params.set("SYSID_THISMAV", args.sysid)
     sysid = int(params["SYSID_THISMAV"])
-    tlog = TlogWriter(args.tlog) if args.tlog else None
+    folder = LogFolder(args.log_dir) if args.log_dir else None
+    try:
+        tlog = folder.start() if folder else TlogWriter(args.tlog) if args.tlog else None
+    except LogFolderFull as e:
+        raise UserError(str(e)) from None
+    except OSError as e:
+        raise UserError(f"cannot write the log {e.filename}: {e.strerror}") from None
+    if folder:
+        print(f"rov autopilot: log {folder.current} is {tlog.path}", flush=True)
     try:
         board = Endpoint(open_transport(args.board), sysid, COMP_AUTOPILOT, tlog=tlog)
         gcs_addrs = args.gcs or ["udpout:127.0.0.1:14550"]
@@ -88,7 +107,8 @@ def _autopilot(args: argparse.Namespace) -> int:
     print(f"rov autopilot: system {sysid}, board {args.board}, GCS {', '.join(gcs_addrs)}"
           + (", signed" if args.signing_key else ""), flush=True)  # seen at once in a pipe
     try:
-        Autopilot(board, gcs, params, param_file=args.params).run(args.duration)
+        Autopilot(board, gcs, params, param_file=args.params,
+                  log_folder=folder).run(args.duration)
     finally:
         board.close()
         gcs.close()

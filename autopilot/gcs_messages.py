@@ -2,13 +2,15 @@
 
 A mixin of :class:`autopilot.node.Autopilot`; every command is answered by a COMMAND_ACK whose
 result says why it was refused, with a STATUSTEXT that gives the reason in words.  The
-parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`.
+parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`, the log requests (LOG_*)
+to :class:`autopilot.onboard_logs.OnboardLogs`.
 """
 
 from __future__ import annotations
 
 import math
 
+from autopilot.onboard_logs import LOG_REQUESTS
 from autopilot.reference import MODE_NAMES, STABILIZE_DEC, STABILIZE_LQ, SURFACE
 from control.types import Pilot
 from rovlink.protocol import mavlink
@@ -47,6 +49,8 @@ class GcsMessages:
             pitch = msg.s / 1000.0 if pitch_on else 0.0
             self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
                                       msg.r / 1000.0), self.t_s)
+        elif kind in LOG_REQUESTS and self.onboard_logs is not None:
+            self.onboard_logs.handle(msg, self.armed)
         elif kind == "ROV_MOTOR_MANUAL":
             self.refi.set_manual_motors(list(msg.thrust), self.t_s)
         elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):

@@ -21,6 +21,9 @@ and in real time with the APM board; only "board silent" is measured on the wall
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
   r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
   the PARAM protocol for every parameter;
+- the onboard logs (:mod:`autopilot.onboard_logs`, ``rov autopilot --log-dir DIR``):
+  LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_REQUEST_END and LOG_ERASE (disarmed only), answered
+  with LOG_ENTRY and LOG_DATA, a bounded number per :meth:`Autopilot.process_gcs` call;
 - optional MAVLink 2 signing with a key file: unsigned or wrongly signed frames are then
   refused and counted.
 
@@ -42,6 +45,7 @@ from pathlib import Path
 from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
+from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
 from autopilot.reference import (
     MANUAL,
@@ -99,11 +103,15 @@ class Autopilot(GcsMessages, Telemetry):
         Where parameter changes are kept (PARAM_SET, calibrations), as ArduPilot keeps them in
         EEPROM: the values that differ from the defaults, written at most once a board second
         after a change. Load it at the next start (``rov autopilot --params FILE``).
+    log_folder : LogFolder, optional
+        The numbered tlogs served to the ground stations (:mod:`autopilot.onboard_logs`);
+        without one, a log list is empty.
     """
 
     def __init__(self, board: Endpoint, gcs: Endpoint | None = None,
                  params: ParamRegistry | None = None, vehicle: Vehicle | None = None,
-                 param_file: str | Path | None = None) -> None:
+                 param_file: str | Path | None = None,
+                 log_folder: LogFolder | None = None) -> None:
         self.board, self.gcs = board, gcs
         self.params = params or ParamRegistry()
         self.vehicle = vehicle or Vehicle.load()
@@ -118,6 +126,8 @@ class Autopilot(GcsMessages, Telemetry):
         self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
         self.param_server = ParamServer(self.params, gcs) if gcs else None
+        self.onboard_logs = (OnboardLogs(log_folder, gcs, self._refuse_input, self.statustext)
+                             if gcs else None)
         self.armed = False
         self.relays = RELAYS_ALL  #: motor relays to power while armed
         self.lamps = 0
@@ -197,6 +207,8 @@ class Autopilot(GcsMessages, Telemetry):
                 self.counters.commands_refused += 1
                 self.statustext(f"refused {msg.get_type()}: {type(e).__name__}",
                                 mavlink.MAV_SEVERITY_WARNING)
+        if self.onboard_logs is not None:
+            self.onboard_logs.service()  # a bounded number of LOG_DATA a call
 
     def run(self, duration_s: float | None = None) -> None:
         """Serve both links in real time until interrupted (or for ``duration_s`` wall s)."""
