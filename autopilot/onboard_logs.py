@@ -25,13 +25,17 @@ MAVProxy's ``log`` command and QGroundControl's log download speak):
 - LOG_REQUEST_END ends the transfer and the listing.
 - LOG_ERASE removes every log but the one being written, and only while disarmed.
 
-**Never in the way of the control loop.** Nothing is sent from :meth:`OnboardLogs.handle`
-but the answers to a refusal; :meth:`OnboardLogs.service`, called once per
-``Autopilot.process_gcs``, sends at most :data:`LOG_ENTRY_PER_CALL` LOG_ENTRY and
-:data:`LOG_DATA_PER_CALL` LOG_DATA (ArduPilot likewise sends a bounded number per loop), reading
-them with one short file read; the file is opened for that read and closed again, so nothing
-is held open between calls (an erase, a fork of a lockstep vehicle).  LOG_DATA do not go into
-the tlog being written: a download must not copy one log into the next.
+Listing and downloading also work while armed (ArduPilot refuses every log request then):
+the budget below keeps the loop's cost small, and a tether has the bandwidth.  The answers
+go to every station on the link, as all telemetry does.
+
+**Never in the way of the control loop.** :meth:`OnboardLogs.handle` only queues (or says
+why it refuses).  LOG_ENTRY and LOG_DATA go out from :meth:`OnboardLogs.service`, which
+``Autopilot.process_gcs`` calls once: at most :data:`LOG_ENTRY_PER_CALL` LOG_ENTRY and
+:data:`LOG_DATA_PER_CALL` LOG_DATA a call (ArduPilot likewise sends a bounded number per
+loop), read with one short file read; the file is opened for that read and closed again, so
+nothing is held open between calls (an erase, a fork of a lockstep vehicle).  LOG_DATA do
+not go into the tlog being written: a download must not copy one log into the next.
 
 **Bad input** (a missing log id, a list range whose start is after its end, more ranges than
 the queue holds, an erase while armed) is refused with a reason in words through the node's
