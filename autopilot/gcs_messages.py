@@ -2,7 +2,8 @@
 
 A mixin of :class:`autopilot.node.Autopilot`; every command is answered by a COMMAND_ACK whose
 result says why it was refused, with a STATUSTEXT that gives the reason in words.  The
-parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`.
+parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`, the log requests (LOG_*)
+to :class:`autopilot.onboard_logs.OnboardLogs`.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 import math
 
 from autopilot.ftp import nak_for
+from autopilot.onboard_logs import LOG_REQUESTS
 from autopilot.reference import HOLDING, SURFACE
 from control.types import Pilot
 from rovlink.protocol import MODE_NAMES, mavlink
@@ -53,6 +55,8 @@ class GcsMessages:
             if reply is not None and self.gcs:
                 self.gcs.send(self.gcs.mav.file_transfer_protocol_encode(
                     0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
+        elif kind in LOG_REQUESTS and self.onboard_logs is not None:
+            self.onboard_logs.handle(msg, self.armed)
         elif kind == "ROV_MOTOR_MANUAL":
             self.refi.set_manual_motors(list(msg.thrust), self.t_s)
         elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):
