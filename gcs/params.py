@@ -204,4 +204,5 @@ class ParamTable:
         d = self.defs.get(name)
         if d is None:
             return "", "", "(not in this GCS's parameters.toml)"
-        return d.unit, f"{d.min:g} … {d.max:g}", d.description
+        allowed = " or ".join(f"{v:g}" for v in d.values)
+        return d.unit, allowed or f"{d.min:g} … {d.max:g}", d.description

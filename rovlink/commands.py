@@ -42,7 +42,8 @@ def _params(args: argparse.Namespace) -> int:
         return 1 if problems else 0
     for name in reg:
         d = reg.defs[name]
-        rng = f"[{d.min:g}, {d.max:g}]"
+        rng = ("{" + ", ".join(f"{v:g}" for v in d.values) + "}" if d.values
+               else f"[{d.min:g}, {d.max:g}]")
         print(f"{name:<16} {reg[name]:<10g} {rng:<16} {d.unit:<8} {d.description}")
     return 0
 

@@ -42,6 +42,9 @@ class ParamDef:
     unit: str  #: SI unit, or "" for dimensionless, "bool" for 0/1
     description: str  #: one line
     group: str = ""  #: the TOML table it was declared in
+    #: the only values allowed within [min, max] (TOML ``values``), or () for any; e.g. a
+    #: direction that is -1 or 1 and must never be 0 or 0.5
+    values: tuple[float, ...] = ()
 
     def check(self, value: float) -> float:
         """Return ``value`` as a float if it is allowed, else raise ParamError."""
@@ -55,13 +58,17 @@ class ParamDef:
             unit = f" {self.unit}" if self.unit else ""
             limits = f"[{self.min:g}, {self.max:g}]{unit}"
             raise ParamError(f"{self.name}={value:g} out of range {limits}")
+        if self.values and value not in self.values:
+            allowed = " or ".join(f"{v:g}" for v in self.values)
+            raise ParamError(f"{self.name}={value:g} refused: it is {allowed}")
         return value
 
 
 def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
     """Read parameter definitions from a TOML file of ``[group.NAME]`` tables.
 
-    Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``.
+    Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``, and may list
+    the only ``values`` allowed.
 
     Raises
     ------
@@ -77,7 +84,8 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
             if missing:
                 raise ParamError(f"{path}: {name} lacks {', '.join(sorted(missing))}")
             p = ParamDef(name, float(d["default"]), float(d["min"]), float(d["max"]),
-                         d["unit"], d["description"], group)
+                         d["unit"], d["description"], group,
+                         tuple(float(v) for v in d.get("values", ())))
             if len(name) > NAME_MAX:
                 raise ParamError(f"{path}: {name} is longer than {NAME_MAX} characters")
             p.check(p.default)
