@@ -27,7 +27,10 @@ The rules
   finite and nothing stabilises on it), and the motor model runs at the vehicle's nominal bus
   voltage.
 - **The motors** follow what was sent at the bus voltage measured in the frame before (what
-  drove them until now); a bus voltage that is not finite counts as the nominal one.
+  drove them until now); a bus voltage that is not finite counts as the nominal one.  The codes
+  are those on the wire (ROV_MOTOR_COMMAND, as a log has them); a motor with
+  ``MOTn_DIRECTION`` = -1 is wired backwards, so its voltage is negated back into the vehicle
+  file's sense (:class:`control.allocation.MotorDirections`).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from control.allocation import MotorDirections
 from estimator import AttitudeDepthEKF
 from estimator.convert import bus_of_packs
 from rovlink.model import Motors
@@ -78,7 +82,8 @@ class FrameStepper:
     Parameters
     ----------
     params : ParamRegistry
-        Sensor scales, estimator tuning and EST_MAX_TILT_SD; re-read when its version changes.
+        Sensor scales, estimator tuning, EST_MAX_TILT_SD and MOTn_DIRECTION; re-read when its
+        version changes.
     vehicle : Vehicle
         The motors' code map, lag and thrust; the estimator's surge equation.
     """
@@ -88,6 +93,7 @@ class FrameStepper:
         self.vehicle = vehicle
         self.ekf = AttitudeDepthEKF(params, vehicle=vehicle)
         self.motors = Motors(vehicle)  #: what the motors do: the estimator's known inputs
+        self.directions = MotorDirections(params, vehicle)  #: which motors are wired backwards
         self.frames = 0
         self.t_s = 0.0  #: board time of the last frame, s
         self.dt_s = FIRST_DT_S  #: the last frame interval, s
@@ -102,7 +108,8 @@ class FrameStepper:
         return self.ekf.health
 
     def sent(self, codes, relays: int) -> None:
-        """The motor command just sent to the board: it drives the motors until the next frame."""
+        """The motor command just sent to the board (its codes as on the wire, reversed motors
+        mirrored): it drives the motors until the next frame."""
         self._sent = sent_codes(codes, relays)
 
     def stop(self) -> None:
@@ -130,6 +137,7 @@ class FrameStepper:
         if self._version != p.version:  # read once per registry change
             self._version = p.version
             self._tilt_sd = math.radians(p["EST_MAX_TILT_SD"])
+            motors.signs = self.directions.signs
         surge_N = motors.update(self._sent, self._v_bus, self._interval(t_s))
         if analog is not None:
             pressure_counts, battery_counts, leak_count = analog.pressure, analog.battery, \
@@ -155,6 +163,7 @@ class FrameStepper:
 
         Returns the motor voltages at ``t_s`` (:attr:`rovlink.model.Motors.volts`), V.
         """
+        self.motors.signs = self.directions.signs
         self.motors.update(self._sent, self._v_bus, self._interval(t_s))
         v_bus = self.ekf.convert.bus_volts(analog.battery if analog is not None else ())
         self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus

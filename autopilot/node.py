@@ -131,6 +131,7 @@ class Autopilot(GcsMessages, Telemetry):
         self.frame: Feedback | None = None  #: the last frame's SI values and estimate
         self.est = Estimate()
         self.out = Output([MOTOR_STOP_CODE] * 5)
+        self.codes_sent = [MOTOR_STOP_CODE] * 5  #: the last ROV_MOTOR_COMMAND's codes
         self._seq = 0
         self._status_due = True
         self._hb_second = -1
@@ -232,6 +233,7 @@ class Autopilot(GcsMessages, Telemetry):
         self.out = self._control(dt)
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         relays = self.relays if self.armed else 0
+        codes = self.codes_sent = stepper.directions.wire(codes)  # MOTn_DIRECTION, all modes
         stepper.sent(codes, relays)
         self._seq = (self._seq + 1) & 0xFFFF
         self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps)

@@ -13,7 +13,7 @@ import math
 from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, dialect_fingerprint, mavlink
+from rovlink.protocol import dialect_fingerprint, mavlink
 
 # The streams of 25 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -253,7 +253,7 @@ class Telemetry:
             imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
 
     def _enc_servo(self):
-        codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
+        codes = self.codes_sent  # what the board was sent (reversed motors mirrored)
         pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in codes]
         return (_PACK_SERVO, self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
 

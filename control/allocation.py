@@ -17,6 +17,12 @@ When the whole demand fits (the usual case) it is served as it is, ũ = C_u⁻¹
 level the demand keeps its direction (it is scaled, never clipped motor by motor), so a
 saturated depth-and-pitch demand still pushes in the right combination.  A level that does not
 fit at all gets the largest fraction that does.
+
+**Reversed motors** (``MOTn_DIRECTION`` = -1, ArduSub's parameter): every controller and the
+motor test give codes in the vehicle file's sense (a code above the stop pushes along the
+thruster's ``direction``); :class:`MotorDirections` mirrors the codes of a reversed motor about
+the stop, in volts (:func:`reversed_code`), as the last step before they are sent.  That is the
+one place, so every mode and the motor test honour it alike.
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ import math
 import numpy as np
 
 from rovlink import model
+from rovlink.params import ParamRegistry
 from rovlink.vehicle import Vehicle
 
 #: Index of each DOF in the 5-vector τ = (X, Y, Z, M, N).
@@ -111,6 +118,60 @@ def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
         c = math.floor(c + 0.5) if abs(c) < 1e9 else (hi if c > 0 else lo)
         out.append(hi if c > hi else (lo if c < lo else int(c)))
     return out
+
+
+def reversed_code(vehicle: Vehicle, code: int) -> int:
+    """The code that drives a motor at the opposite voltage of ``code`` (its mirror about the
+    stop code, in volts: the code range is 127 codes below the stop and 128 above).
+
+    ``reversed_code(v, 255) == 0``, ``reversed_code(v, 160) == 94``; the stop stays the stop,
+    and a code within the dead band stays within it.
+    """
+    stop, hi, lo = vehicle.code_stop, vehicle.code_max, vehicle.code_min
+    if code >= stop:
+        mirrored = stop - (code - stop) * (stop - lo) / (hi - stop)
+    else:
+        mirrored = stop + (stop - code) * (hi - stop) / (stop - lo)
+    c = math.floor(mirrored + 0.5)
+    return hi if c > hi else (lo if c < lo else c)
+
+
+class MotorDirections:
+    """Which motors are reversed (``MOT1_DIRECTION`` … ``MOT5_DIRECTION``, -1 or 1), and the
+    codes to send for codes in the vehicle file's sense (module docstring).
+
+    Parameters
+    ----------
+    params : ParamRegistry
+        The ``motors`` group; re-read when its version changes.
+    vehicle : Vehicle
+        The code range.
+    """
+
+    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
+        self.params, self.vehicle = params, vehicle
+        self._version = -1
+        self._signs: tuple[float, ...] = (1.0,) * vehicle.n_thrusters
+        self._any_reversed = False
+
+    @property
+    def signs(self) -> tuple[float, ...]:
+        """Per motor, 1.0 as wired or -1.0 reversed."""
+        p = self.params
+        if p.version != self._version:
+            self._version = p.version
+            self._signs = tuple(-1.0 if p[f"MOT{i + 1}_DIRECTION"] < 0 else 1.0
+                                for i in range(self.vehicle.n_thrusters))
+            self._any_reversed = -1.0 in self._signs
+        return self._signs
+
+    def wire(self, codes) -> list[int]:
+        """The codes to send: those of reversed motors mirrored, the others as they are."""
+        signs = self.signs
+        if not self._any_reversed:
+            return list(codes)
+        v = self.vehicle
+        return [reversed_code(v, c) if s < 0 else c for c, s in zip(codes, signs, strict=True)]
 
 
 def _largest_fit(base, part, limit: float) -> float:

@@ -452,12 +452,17 @@ class Motors:
       (actuator-disk power |F|^1.5 over V_bus, F = C u²), 1 at full command on a nominal bus:
       what the compass's motor-interference compensation scales (``EKF_MOTn_*``).
 
+    A motor wired backwards (``MOTn_DIRECTION`` = -1) pushes against its ``direction`` for a
+    positive driver voltage: its entry of :attr:`signs` is then -1 and its voltage here is the
+    driver's negated, so that :attr:`volts` and the forces keep the vehicle file's sense.
+
     Parameters
     ----------
     veh : Vehicle
     """
 
     def __init__(self, veh: Vehicle) -> None:
+        self.signs = (1.0,) * veh.n_thrusters  #: per motor, 1 as wired, -1 reversed
         self._volts_per_bus = code_to_volts(
             veh, np.arange(veh.code_min, veh.code_max + 1), v_bus=1.0).tolist()
         self._lo, self._hi = veh.code_min, veh.code_max
@@ -478,8 +483,8 @@ class Motors:
         table, lo, hi, a = self._volts_per_bus, self._lo, self._hi, self._lag
         k = 1.0 / (v_bus * self._v_nom2) if v_bus > 0 else 0.0
         volts = self.volts
-        new = [u + ((table[(c if c < hi else hi) - lo] if c >= lo else table[0]) * v_bus - u) * a
-               for u, c in zip(volts, codes, strict=True)]
+        new = [u + ((table[(c if c < hi else hi) - lo] if c >= lo else table[0]) * v_bus * s - u)
+               * a for u, c, s in zip(volts, codes, self.signs, strict=True)]
         self.volts = new
         self.effort = [(u * u * (u if u >= 0.0 else -u)) * k for u in new]
         x = 0.0

@@ -75,6 +75,25 @@ def test_a_motor_whose_relay_is_off_gets_a_stop():
     assert fs.motors.volts == [0.0] * 5
 
 
+def test_a_reversed_motor_is_modelled_in_the_vehicle_files_sense():
+    """With MOT1_DIRECTION = -1 the wire carries the mirrored code; the motor model negates
+    that driver voltage back, so the surge force is the one the unmirrored code gives (to
+    within a code's rounding) and the effort, which goes with the current, is unchanged."""
+    params = ParamRegistry()
+    plain, reversed_ = FrameStepper(params, VEHICLE), FrameStepper(ParamRegistry(), VEHICLE)
+    reversed_.params.set("MOT1_DIRECTION", -1)
+    logical = [200, 127, 127, 127, 127]
+    plain.sent(logical, relays=0b111)
+    reversed_.sent(reversed_.directions.wire(logical), relays=0b111)
+    assert reversed_.directions.wire(logical)[0] == 55
+    for t in (1.0, 1.01, 1.02):
+        plain.step_motors(t)
+        reversed_.step_motors(t)
+    assert reversed_.motors.volts[0] == pytest.approx(plain.motors.volts[0], rel=0.01)
+    assert plain.motors.volts[0] > 2.0  # the motor did speed up (the 0.1 s lag)
+    assert reversed_.motors.effort[0] == pytest.approx(plain.motors.effort[0], rel=0.03)
+
+
 # ---- the node and rov reestimate: the same numbers, bit for bit --------------------------------
 
 

@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from control.allocation import Allocator, volts_to_codes
+from control.allocation import Allocator, MotorDirections, reversed_code, volts_to_codes
 from rovlink import model
+from rovlink.params import ParamRegistry
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
@@ -49,3 +50,30 @@ def test_an_impossible_top_level_keeps_its_direction():
 def test_non_finite_demand_stops_every_motor():
     assert ALLOC.codes([math.nan, 0, 0, 0, 0], 24.0) == [127] * 5
     assert ALLOC.codes([1.0, 0, 0, 0, 0], math.nan) == [127] * 5
+
+
+def test_a_reversed_code_gives_the_opposite_voltage():
+    """Mirrored about the stop in volts, not in codes (127 codes below the stop, 128 above):
+    the voltage is the opposite one to within one code's step, the ends map onto each other,
+    and the stop and the dead band stay put."""
+    step_v = 24.0 / 127
+    for code in range(256):
+        back = reversed_code(VEH, code)
+        assert abs(model.code_to_volts(VEH, back, deadband=False)
+                   + model.code_to_volts(VEH, code, deadband=False)) <= step_v / 2 + 1e-12
+    assert (reversed_code(VEH, 255), reversed_code(VEH, 0), reversed_code(VEH, 127)) == (0, 255, 127)
+    assert reversed_code(VEH, 160) == 94
+    assert all(abs(reversed_code(VEH, c) - 127) <= VEH.deadband_codes for c in range(124, 131))
+
+
+def test_motor_directions_mirror_only_the_reversed_motors_and_follow_the_parameters():
+    params = ParamRegistry()
+    directions = MotorDirections(params, VEH)
+    codes = [200, 60, 127, 160, 255]
+    assert directions.wire(codes) == codes and directions.signs == (1.0,) * 5
+    params.set("MOT4_DIRECTION", -1)
+    params.set("MOT5_DIRECTION", -1)
+    assert directions.signs == (1.0, 1.0, 1.0, -1.0, -1.0)
+    assert directions.wire(codes) == [200, 60, 127, 94, 0]
+    params.set("MOT4_DIRECTION", 1)
+    assert directions.wire(codes) == [200, 60, 127, 160, 0]

@@ -119,3 +119,19 @@ def test_set_good_and_bad_values(served):
     (text,) = exchange(gcs.mav.param_set_encode(1, 1, b"NO_SUCH", 1.0,
                                                 mavlink.MAV_PARAM_TYPE_REAL32))
     assert "no parameter" in text.text
+
+
+def test_a_parameter_with_listed_values_takes_only_those(tmp_path):
+    """MOTn_DIRECTION is -1 or 1: a 0 (a motor silently disabled) or 0.5 within [min, max]
+    is refused like a value out of range, and the old value stays."""
+    reg = ParamRegistry()
+    assert reg.defs["MOT4_DIRECTION"].values == (-1.0, 1.0)
+    assert reg.set("MOT4_DIRECTION", -1) == -1.0
+    for bad in (0.0, 0.5, -0.999):
+        with pytest.raises(ParamError, match="-1 or 1"):
+            reg.set("MOT4_DIRECTION", bad)
+        assert reg["MOT4_DIRECTION"] == -1.0
+    f = tmp_path / "p.toml"
+    f.write_text('[g.X]\ndefault=0\nmin=-1\nmax=1\nvalues=[-1, 1]\nunit=""\ndescription="x"\n')
+    with pytest.raises(ParamError, match="-1 or 1"):
+        load_definitions(f)  # a default that is not one of its values
