@@ -162,6 +162,15 @@ class CountsConverter:
         (a, b, c), (d, e, f), (g, h, i) = self.mag_soft
         return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
 
+    def mag_raw(self, counts) -> tuple[float, float, float]:
+        """Magnetic field in the body frame, µT, as the sensor gives it: no hard or soft iron
+        removed (what a compass calibration fits). NaN at the rails, as :meth:`mag`."""
+        cx, cy, cz = counts
+        if abs(cx) >= _MAG_RAIL or abs(cy) >= _MAG_RAIL or abs(cz) >= _MAG_RAIL:
+            return (_NAN, _NAN, _NAN)
+        k = self.mag_k
+        return (cx * k, cy * k, cz * k)
+
     def pressure(self, counts) -> tuple[float, ...]:
         """Absolute pressure at each port, Pa, from its ADC counts.
 

@@ -32,6 +32,9 @@ def test_magnetometer_has_hard_and_soft_iron_removed(params):
     soft = np.array([[1.1, 0.05, 0.0], [0.05, 1.0, 0.0], [0.0, 0.0, 1.0]])
     expected = soft @ (counts / params["MAG_LSB_UT"] - np.array([4.0, -3.0, 6.0]))
     assert cv.mag(tuple(counts)) == pytest.approx(tuple(expected))
+    # What a compass calibration collects: the same counts in µT, nothing removed.
+    assert cv.mag_raw(tuple(counts)) == pytest.approx(tuple(counts / params["MAG_LSB_UT"]))
+    assert all(math.isnan(v) for v in cv.mag_raw((100, -4096, 200)))
 
 
 def test_accelerometer_and_gyro_bias_and_scale_are_applied(params):

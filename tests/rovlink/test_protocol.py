@@ -22,11 +22,32 @@ def test_bindings_know_the_dialect_and_common():
     assert mavlink.ROV_MODE_SURFACE == 3
 
 
+#: Messages of ArduPilot's dialect that this one defines as ArduPilot does (so stock ground
+#: stations read them): the only ids it may share with a shipped dialect.
+BORROWED = {"MAG_CAL_PROGRESS": "ardupilotmega"}
+
+
 def test_dialect_ids_clash_with_no_shipped_dialect():
+    """The project's own messages (46000-46099) are unused by every dialect pymavlink ships;
+    a message borrowed from ArduPilot is the same message there, byte for byte on the wire
+    (its CRC extra covers the name, the field types and names)."""
+    import importlib
+
     shipped = set()
     for xml in protocol._common_xml_dir().glob("*.xml"):
         shipped |= {int(i) for i in re.findall(r'<message id="(\d+)"', xml.read_text())}
-    assert dialect_ids() and not dialect_ids() & shipped
+    borrowed = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in BORROWED}
+    own = dialect_ids() - borrowed
+    assert own and all(46000 <= i <= 46099 for i in own) and not own & shipped
+    for name, dialect in BORROWED.items():
+        theirs = importlib.import_module(f"pymavlink.dialects.v20.{dialect}")
+        cls = f"MAVLink_{name.lower()}_message"
+        assert getattr(mavlink, cls).crc_extra == getattr(theirs, cls).crc_extra
+        assert getattr(mavlink, cls).fieldnames == getattr(theirs, cls).fieldnames
+    ardupilot = importlib.import_module("pymavlink.dialects.v20.ardupilotmega")
+    for command in ("MAV_CMD_DO_START_MAG_CAL", "MAV_CMD_DO_ACCEPT_MAG_CAL",
+                    "MAV_CMD_DO_CANCEL_MAG_CAL"):
+        assert getattr(mavlink, command) == getattr(ardupilot, command)
 
 
 def test_motor_command_round_trip():
