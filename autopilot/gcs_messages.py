@@ -2,7 +2,9 @@
 
 A mixin of :class:`autopilot.node.Autopilot`; every command is answered by a COMMAND_ACK whose
 result says why it was refused, with a STATUSTEXT that gives the reason in words.  The
-parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`.
+parameters (PARAM_*) go to :class:`rovlink.param_server.ParamServer`; the set-up commands (motor
+test, compass calibration) to their modules, :mod:`autopilot.motor_test` and
+:mod:`autopilot.mag_cal`, through the node's ``setup_commands``.
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ class GcsMessages:
             self._ack(cmd, ACCEPTED, "")
         elif cmd == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
             if p1 >= 0.5:
+                self.motor_test.stop("terminated")
                 self.armed = False
                 self.statustext("TERMINATED: motors stopped, disarmed",
                                 mavlink.MAV_SEVERITY_EMERGENCY)
@@ -84,6 +87,8 @@ class GcsMessages:
             self._relay(cmd, p1, p2)
         elif cmd == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION:
             self._ack(cmd, *self._calibration(msg))
+        elif cmd in self.setup_commands:  # motor test, compass calibration (their modules)
+            self._ack(cmd, *self.setup_commands[cmd](msg))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             ok = self.schedule.set_interval(int(p1), p2)
             self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,

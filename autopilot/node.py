@@ -17,14 +17,20 @@ and in real time with the APM board; only "board silent" is measured on the wall
   (and SET_MODE), MAV_CMD_DO_SET_RELAY (instances 0–2 the motor relays, 3–4 the lamps),
   MAV_CMD_NAV_RETURN_TO_LAUNCH (emergency: SURFACE), MAV_CMD_DO_FLIGHTTERMINATION (stop the
   motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (any stream, and
-  AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES;
+  AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+  MAV_CMD_PREFLIGHT_CALIBRATION (level, pressure), MAV_CMD_DO_MOTOR_TEST (one motor, disarmed,
+  :mod:`autopilot.motor_test`), MAV_CMD_DO_START_MAG_CAL / _ACCEPT_ / _CANCEL_ (the hard iron,
+  with MAG_CAL_PROGRESS and MAG_CAL_REPORT as ArduPilot sends them, :mod:`autopilot.mag_cal`);
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
   r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
   the PARAM protocol for every parameter;
 - optional MAVLink 2 signing with a key file: unsigned or wrongly signed frames are then
   refused and counted.
 
-Motors move only while armed; disarmed, the motor relays are off and every code is 127.
+Motors move only while armed; disarmed, the motor relays are off and every code is 127 — but
+for a motor test, which spins one motor, disarmed, while the GCS that asked for it is heard.
+Every code sent goes through ``MOTn_DIRECTION`` (a reversed thruster's code is mirrored about
+127), whichever mode or test produced it.
 
 This module holds the node and its frame loop, arming and modes; what arrives from the ground
 stations is handled in :mod:`autopilot.gcs_messages`, what goes to them in
@@ -42,6 +48,8 @@ from pathlib import Path
 from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
+from autopilot.mag_cal import CompassCalibration
+from autopilot.motor_test import MotorTest
 from autopilot.persistence import ParamFile
 from autopilot.reference import (
     MANUAL,
@@ -144,6 +152,15 @@ class Autopilot(GcsMessages, Telemetry):
         #: 2 its watchdog holds everything off
         self.board_outputs = (0, 0, 0)
         self._stream_encoders = self._bind_stream_encoders()
+        self.motor_test = MotorTest(self)  #: MAV_CMD_DO_MOTOR_TEST: disarmed, one motor
+        self.mag_cal = CompassCalibration(self)  #: MAV_CMD_DO_START/ACCEPT/CANCEL_MAG_CAL
+        #: the set-up commands the GCS handlers dispatch: command → handler(msg)
+        self.setup_commands = {**self.motor_test.commands, **self.mag_cal.commands}
+
+    @property
+    def calibrating(self) -> bool:
+        """A calibration collects data (level, pressure or compass): no arming, no motor test."""
+        return self._calibrating or self.mag_cal.collecting
 
     @property
     def param_file(self) -> Path | None:
@@ -228,11 +245,15 @@ class Autopilot(GcsMessages, Telemetry):
         while result is not None:  # rarely more than one (level and pressure together)
             self._apply_calibration(result)
             result = stepper.take_calibration()
+        self.mag_cal.step((imu.xmag, imu.ymag, imu.zmag))
         if self._kept is not None and self.params.version != self._kept.version:
             self._keep_params()
         self.out = self._control(dt)
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         relays = self.relays if self.armed else 0
+        test = self.motor_test.output()  # disarmed, one motor at the GCS's code
+        if test is not None:
+            codes, relays = test
         codes = self.codes_sent = stepper.directions.wire(codes)  # MOTn_DIRECTION, all modes
         stepper.sent(codes, relays)
         self._seq = (self._seq + 1) & 0xFFFF
@@ -356,6 +377,7 @@ class Autopilot(GcsMessages, Telemetry):
             self.armed = False
             self._status_due = True
             return ACCEPTED, "disarmed"
+        self.motor_test.stop("arming")
         if not force:
             if self.frame is None:
                 return DENIED, "arming refused: no board frames yet"
@@ -363,7 +385,7 @@ class Autopilot(GcsMessages, Telemetry):
                 return DENIED, "arming refused: estimator unhealthy"
             if self.frame.leak:
                 return DENIED, "arming refused: leak"
-            if self._calibrating:
+            if self.calibrating:
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "arming refused: calibrating"
         self.armed = True
         self.dec.reset(self.est)

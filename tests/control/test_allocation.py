@@ -61,7 +61,8 @@ def test_a_reversed_code_gives_the_opposite_voltage():
         back = reversed_code(VEH, code)
         assert abs(model.code_to_volts(VEH, back, deadband=False)
                    + model.code_to_volts(VEH, code, deadband=False)) <= step_v / 2 + 1e-12
-    assert (reversed_code(VEH, 255), reversed_code(VEH, 0), reversed_code(VEH, 127)) == (0, 255, 127)
+    ends = (reversed_code(VEH, 255), reversed_code(VEH, 0), reversed_code(VEH, 127))
+    assert ends == (0, 255, 127)
     assert reversed_code(VEH, 160) == 94
     assert all(abs(reversed_code(VEH, c) - 127) <= VEH.deadband_codes for c in range(124, 131))
 
