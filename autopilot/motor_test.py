@@ -64,19 +64,14 @@ _UNSUPPORTED_TYPES = {mavlink.MOTOR_TEST_THROTTLE_PILOT: "PILOT",
 
 def code_of_throttle(throttle_type: int, value: float) -> int:
     """The motor code (0–255, 127 stop) a throttle of ``throttle_type`` asks for (module
-    docstring); the value must already be within its range."""
+    docstring); the value must already be within its range.  The PWM scale is the inverse of
+    :func:`rovlink.protocol.pwm_of_code`, so a station can ask for any code exactly."""
     if throttle_type == mavlink.MOTOR_TEST_THROTTLE_PWM:
         code = MOTOR_STOP_CODE + (value - 1500.0) * 128.0 / 400.0
     else:
         span = 128.0 if value >= 0 else 127.0  # codes above, below the stop
         code = MOTOR_STOP_CODE + value / PERCENT_MAX * span
     return max(0, min(255, math.floor(code + 0.5)))
-
-
-def pwm_of_code(code: int) -> float:
-    """The PWM (µs) that :func:`code_of_throttle` reads as ``code``: what a station sends to
-    ask for an exact code (SERVO_OUTPUT_RAW's scale, not rounded)."""
-    return 1500.0 + 400.0 * (code - MOTOR_STOP_CODE) / 128.0
 
 
 @dataclass

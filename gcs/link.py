@@ -27,7 +27,7 @@ from gcs.vehicle import Fleet, VehicleState
 from rovlink.endpoint import Endpoint
 from rovlink.links import LinkError, MultiTransport, Transport, open_transport
 from rovlink.params import ParamError
-from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MOTOR_NAMES, mavlink, pwm_of_code
 from rovlink.tlog import TlogWriter
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
@@ -49,6 +49,10 @@ COMMAND_NAMES = {
     mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: "message interval",
     mavlink.MAV_CMD_REQUEST_MESSAGE: "request message",
     mavlink.MAV_CMD_PREFLIGHT_CALIBRATION: "calibrate level",
+    mavlink.MAV_CMD_DO_MOTOR_TEST: "motor test",
+    mavlink.MAV_CMD_DO_START_MAG_CAL: "compass calibration start",
+    mavlink.MAV_CMD_DO_ACCEPT_MAG_CAL: "compass calibration accept",
+    mavlink.MAV_CMD_DO_CANCEL_MAG_CAL: "compass calibration cancel",
 }
 RESULT_NAMES = {
     mavlink.MAV_RESULT_ACCEPTED: "accepted",
@@ -270,6 +274,35 @@ class GcsLink:
         what = f"lamp {instance - 2}" if instance in LAMPS else f"motor relay {instance + 1}"
         self.command(sysid, mavlink.MAV_CMD_DO_SET_RELAY, instance, 1.0 if on else 0.0,
                      label=f"{what} {'on' if on else 'off'}")
+
+    def motor_test(self, sysid: int, motor: int, code: int, duration_s: float) -> None:
+        """MAV_CMD_DO_MOTOR_TEST: motor 1..5 (T, yf, yr, zf, zr) at ``code`` for ``duration_s``
+        s, disarmed (the vehicle's rules: ``autopilot/motor_test.py``).  The code goes as its
+        exact PWM (:func:`rovlink.protocol.pwm_of_code`), the one throttle type that can name
+        every code."""
+        self.command(sysid, mavlink.MAV_CMD_DO_MOTOR_TEST, motor,
+                     mavlink.MOTOR_TEST_THROTTLE_PWM, pwm_of_code(code), duration_s, 0,
+                     mavlink.MOTOR_TEST_ORDER_BOARD,
+                     label=f"motor test {MOTOR_NAMES[motor - 1]} at code {code}")
+
+    def motor_test_stop(self, sysid: int, motor: int) -> None:
+        """Stop a motor test now (MAV_CMD_DO_MOTOR_TEST with throttle 0)."""
+        self.command(sysid, mavlink.MAV_CMD_DO_MOTOR_TEST, motor,
+                     mavlink.MOTOR_TEST_THROTTLE_PWM, 0, 0, 0, mavlink.MOTOR_TEST_ORDER_BOARD,
+                     label="motor test stop")
+
+    def start_mag_cal(self, sysid: int, autosave: bool) -> None:
+        """MAV_CMD_DO_START_MAG_CAL for the vehicle's compass; ``autosave``: keep a good fit
+        without an accept."""
+        self.command(sysid, mavlink.MAV_CMD_DO_START_MAG_CAL, 0, 0, 1.0 if autosave else 0.0)
+
+    def accept_mag_cal(self, sysid: int) -> None:
+        """MAV_CMD_DO_ACCEPT_MAG_CAL: keep the fit the vehicle reported."""
+        self.command(sysid, mavlink.MAV_CMD_DO_ACCEPT_MAG_CAL, 0)
+
+    def cancel_mag_cal(self, sysid: int) -> None:
+        """MAV_CMD_DO_CANCEL_MAG_CAL: stop collecting, forget the fit."""
+        self.command(sysid, mavlink.MAV_CMD_DO_CANCEL_MAG_CAL, 0)
 
     def manual_control(self, sysid: int, x: int, y: int, z: int, r: int, s: int,
                        buttons: int = 0) -> None:

@@ -10,6 +10,7 @@ Layout::
     +----------------------------+---------------------------+------------------------+
     | [Numbers & log] numbers grid                 | status log                         |
     | [Parameters]    the parameter editor                                              |
+    | [Setup]         motor test | compass calibration | … (SetupPanel.add_section)      |
     +-----------------------------------------------------------------------------------+
 
 A tab is either *live* (its controls send through :class:`gcs.link.GcsLink` to its system id)
@@ -31,6 +32,7 @@ from gcs.widgets.hud import AttitudeIndicator, DepthGauge
 from gcs.widgets.numbers import NumbersPanel
 from gcs.widgets.params import ParamEditor
 from gcs.widgets.plots import PlotPanel
+from gcs.widgets.setup import SetupPanel
 from gcs.widgets.sonar import SonarView
 from gcs.widgets.statuslog import StatusLog
 
@@ -77,6 +79,26 @@ class VehicleCommands:
         """ROV_LQ_REF (see :meth:`GcsLink.lq_ref`)."""
         self.link.lq_ref(self.sysid, *args)
 
+    def motor_test(self, motor: int, code: int, duration_s: float) -> None:
+        """Motor 1..5 at ``code`` for ``duration_s`` s (disarmed)."""
+        self.link.motor_test(self.sysid, motor, code, duration_s)
+
+    def motor_test_stop(self, motor: int) -> None:
+        """Stop a motor test."""
+        self.link.motor_test_stop(self.sysid, motor)
+
+    def start_mag_cal(self, autosave: bool) -> None:
+        """Start a compass calibration."""
+        self.link.start_mag_cal(self.sysid, autosave)
+
+    def accept_mag_cal(self) -> None:
+        """Keep the compass calibration's fit."""
+        self.link.accept_mag_cal(self.sysid)
+
+    def cancel_mag_cal(self) -> None:
+        """Cancel the compass calibration."""
+        self.link.cancel_mag_cal(self.sysid)
+
     def param_request_list(self) -> None:
         """Ask for every parameter."""
         self.link.param_request_list(self.sysid)
@@ -113,6 +135,7 @@ class VehicleTab(QtWidgets.QWidget):
         self.numbers = NumbersPanel()
         self.log = StatusLog(state)
         self.params = ParamEditor(state, commands)
+        self.setup = SetupPanel(state, commands)
         self.waiting = QtWidgets.QLabel()
         self.waiting.setStyleSheet("color: #a60; font-weight: bold")
 
@@ -154,6 +177,7 @@ class VehicleTab(QtWidgets.QWidget):
         self.bottom = QtWidgets.QTabWidget()
         self.bottom.addTab(overview, "Numbers && status log")
         self.bottom.addTab(self.params, "Parameters")
+        self.bottom.addTab(self.setup, "Setup")
 
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         split.addWidget(top)
@@ -172,9 +196,10 @@ class VehicleTab(QtWidgets.QWidget):
         self.refresh(0.0)
 
     def _bottom_changed(self, index: int) -> None:
-        # The parameter table wants room; the numbers do not.
+        # The parameter table wants room, the setup pages some; the numbers do not.
+        room = {id(self.params): 0.55, id(self.setup): 0.45}
         total = sum(self.split.sizes())
-        bottom = int(total * (0.55 if self.bottom.widget(index) is self.params else 0.28))
+        bottom = int(total * room.get(id(self.bottom.widget(index)), 0.28))
         self.split.setSizes([total - bottom, bottom])
 
     @property
@@ -212,6 +237,7 @@ class VehicleTab(QtWidgets.QWidget):
         self.controls.refresh()
         self.log.refresh()
         self.params.refresh()
+        self.setup.refresh(now_s)
         if s.t_last_s is None:
             text = f"waiting for vehicle {s.sysid}…"
         elif s.silent_s(now_s) > 1.5 and math.isfinite(s.silent_s(now_s)):

@@ -27,8 +27,11 @@ ROV_STATUS                       mode, armed, failsafes (ROV_FAILSAFE bits), lea
                                  lamps and watchdog state the board reports
 SCALED_PRESSURE, _2              absolute pressure (hPa)
 DISTANCE_SENSOR                  SONAR beams by orientation (cm; max + 1 = nothing in range)
-STATUSTEXT, COMMAND_ACK          the status log
+STATUSTEXT, COMMAND_ACK          the status log; COMMAND_ACK also the last result per command
 PARAM_VALUE                      :class:`gcs.params.ParamTable`
+MAG_CAL_PROGRESS, MAG_CAL_REPORT the compass calibration (``autopilot/mag_cal.py``): status,
+                                 completion %, then the result, ArduPilot's offsets (mG, added
+                                 to the raw field: hard iron = -ofs / 10 µT) and fitness (mG)
 ===============================  ============================================================
 """
 
@@ -50,6 +53,10 @@ HISTORY_S = 300.0
 #: Capacity of the histories, samples: HISTORY_S at up to ~100 Hz streams.
 HISTORY_SAMPLES = 32768
 LOG_LINES = 2000  #: status-log lines kept per vehicle
+#: A compass calibration whose MAG_CAL_PROGRESS (2 Hz) has not come for this long is no
+#: longer collecting (cancelled, or the link is gone), s.
+MAG_CAL_STALE_S = 1.5
+MG_PER_UT = 10.0  #: 1 gauss = 100 µT
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
 FAILSAFE_NAMES = {
@@ -206,6 +213,11 @@ class VehicleState:
         self.sonar: dict[int, SonarBeam] = {}
         self.log_serial = 0  #: lines ever logged, so a view can tell which are new
         self.odd_messages = 0  #: messages a handler could not read
+        self.acks: dict[int, tuple[int, float]] = {}  #: command → (MAV_RESULT, s) of its last ACK
+        self.mag_cal_progress = None  #: the last MAG_CAL_PROGRESS
+        self.mag_cal_progress_t_s = -math.inf
+        self.mag_cal_report = None  #: the last MAG_CAL_REPORT
+        self.mag_cal_report_t_s = -math.inf
         self.log.clear()
         self.params.clear()
         self.link.clear()
@@ -334,6 +346,15 @@ class VehicleState:
         self.log.append(LogLine(t_s, int(m.severity), text.split("\x00", 1)[0]))
         self.log_serial += 1
 
+    def _command_ack(self, m, t_s: float) -> None:
+        self.acks[m.command] = (m.result, t_s)
+
+    def _mag_cal_progress(self, m, t_s: float) -> None:
+        self.mag_cal_progress, self.mag_cal_progress_t_s = m, t_s
+
+    def _mag_cal_report(self, m, t_s: float) -> None:
+        self.mag_cal_report, self.mag_cal_report_t_s = m, t_s
+
     def _param_value(self, m, t_s: float) -> None:
         self.params.last_s = t_s
         result = self.params.on_param_value(m)
@@ -347,7 +368,8 @@ class VehicleState:
         "ROV_LQ_REF": _lq_ref, "SERVO_OUTPUT_RAW": _servo, "BATTERY_STATUS": _battery,
         "SYS_STATUS": _sys_status, "ROV_STATUS": _rov_status, "SCALED_PRESSURE": _pressure,
         "SCALED_PRESSURE2": _pressure2, "RAW_IMU": _raw_imu, "DISTANCE_SENSOR": _distance,
-        "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value,
+        "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value, "COMMAND_ACK": _command_ack,
+        "MAG_CAL_PROGRESS": _mag_cal_progress, "MAG_CAL_REPORT": _mag_cal_report,
     }
 
     # ---- derived -----------------------------------------------------------------------
@@ -375,6 +397,20 @@ class VehicleState:
         if m.flags & mavlink.ROV_DEC_REF_YAW_IS_RATE:
             out["yaw_rate"] = m.yaw_rate
         return out
+
+    def mag_cal_collecting(self, now_s: float) -> bool:
+        """Whether the vehicle is collecting for a compass calibration now: its progress is
+        fresh and newer than its last report."""
+        return (now_s - self.mag_cal_progress_t_s <= MAG_CAL_STALE_S
+                and self.mag_cal_progress_t_s > self.mag_cal_report_t_s)
+
+    def mag_cal_hard_iron_uT(self) -> tuple[float, float, float] | None:
+        """The hard iron of the last MAG_CAL_REPORT in EKF_MAG_HX/HY/HZ's sense, µT (ArduPilot
+        reports offsets added to the raw field, in mG), or None."""
+        r = self.mag_cal_report
+        if r is None:
+            return None
+        return (-r.ofs_x / MG_PER_UT, -r.ofs_y / MG_PER_UT, -r.ofs_z / MG_PER_UT)
 
     def heartbeat_age_s(self, now_s: float) -> float:
         """Seconds since the last HEARTBEAT (inf if none yet)."""

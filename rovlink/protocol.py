@@ -39,6 +39,13 @@ MOTOR_RELAY = (0, 1, 1, 2, 2)
 N_PRESSURE = 2
 N_BATTERY = 6
 
+
+def pwm_of_code(code: float) -> float:
+    """The PWM pulse, µs, that stands for motor ``code`` where MAVLink speaks PWM
+    (SERVO_OUTPUT_RAW rounds it; MAV_CMD_DO_MOTOR_TEST takes it exactly):
+    1500 + 400 (code - 127) / 128, so code 0 is 1103 µs, 127 is 1500 and 255 is 1900."""
+    return 1500.0 + 400.0 * (code - MOTOR_STOP_CODE) / 128.0
+
 #: MAVLink component ids used by this stack.
 COMP_AUTOPILOT = 1  # MAV_COMP_ID_AUTOPILOT1
 COMP_BOARD = 158  # MAV_COMP_ID_PERIPHERAL: the APM board (or its SITL stand-in)

@@ -213,6 +213,30 @@ class LockstepVehicle:
                 break
             self.ls.step()
 
+    def run_ahead(self, seconds: float, before_step: Callable[[float], None] | None = None,
+                  poll_every: int = 10) -> None:
+        """Step ``seconds`` of simulated time as fast as the machine can, not in real time
+        (a compass calibration's turns take half a minute), letting Qt run every
+        ``poll_every`` frames so the station reads what arrives; ``before_step(t_s)`` is
+        called before each frame (to turn the vehicle by hand).  Real-time stepping goes on
+        afterwards from where the simulation got to.
+
+        The station's heartbeat is on the wall clock: meanwhile the vehicle hears it about
+        once in every few simulated seconds, enough for nothing the story needs."""
+        from PySide6 import QtWidgets
+
+        self.timer.stop()
+        end, frames = self.ls.t + seconds, 0
+        while self.ls.t < end:
+            if before_step is not None:
+                before_step(self.ls.t)
+            self.ls.step()
+            frames += 1
+            if frames % poll_every == 0:
+                QtWidgets.QApplication.processEvents()
+        self.start = time.monotonic() - self.ls.t
+        self.timer.start(5)
+
     def of_type(self, kind: str) -> list:
         return [m for m in self.received if m.get_type() == kind]
 

@@ -15,10 +15,10 @@ import pytest
 from rovtest.autotest import AutoTest, Timeout
 from rovtest.turns import HandTurns, turn_by_hand
 
-from autopilot.motor_test import MAX_RUN_S, pwm_of_code
+from autopilot.motor_test import MAX_RUN_S
 from control.allocation import reversed_code
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_RELAY, mavlink
+from rovlink.protocol import MOTOR_RELAY, mavlink, pwm_of_code
 from rovlink.vehicle import Vehicle
 from sitl.sensors import SensorConfig
 
