@@ -122,6 +122,7 @@ class MotorTestPanel(QtWidgets.QGroupBox):
         self.code.valueChanged.connect(lambda _: self._enable())
         self.reported = QtWidgets.QLabel("—")
         self.reported.setToolTip("The motor codes the vehicle reports (SERVO_OUTPUT_RAW)")
+        self.reported.setFixedWidth(260)  # it changes at 10 Hz: no re-layout of the window
         self.status = QtWidgets.QLabel("")
         self.status.setWordWrap(True)  # a long refusal must not widen the page
         self.status.setMinimumWidth(260)
@@ -202,6 +203,7 @@ class CompassPanel(QtWidgets.QGroupBox):
         self.progress.setRange(0, 100)
         self.progress.setValue(0)
         self.phase = QtWidgets.QLabel("not running")
+        self.phase.setFixedWidth(260)  # it changes with every progress report
         self.result = QtWidgets.QLabel("—")
         self.result.setWordWrap(True)
         self.result.setMinimumWidth(260)
