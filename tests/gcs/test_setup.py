@@ -64,6 +64,8 @@ def test_a_motor_test_from_the_setup_tab_needs_its_confirmation(window, lockstep
 
 
 def test_stop_on_the_setup_tab_stops_a_motor_test(window, lockstep_vehicle, wait_for):
+    """A 10 s test backwards on T, stopped by the button well before its time (the wait is
+    2 s): the board is back at 127 and the page says the GCS stopped it."""
     v = lockstep_vehicle(window.port)
     m = ready_tab(window, v, wait_for).setup.motor_test
     m.motor.setCurrentIndex(0)
@@ -79,6 +81,7 @@ def test_stop_on_the_setup_tab_stops_a_motor_test(window, lockstep_vehicle, wait
 
 def test_an_armed_vehicle_gets_no_motor_test_from_the_setup_tab(window, lockstep_vehicle,
                                                                  wait_for):
+    """Arming unticks the confirmation and keeps Start disabled, ticked or not."""
     v = lockstep_vehicle(window.port)
     tab = ready_tab(window, v, wait_for)
     m = tab.setup.motor_test
