@@ -43,6 +43,9 @@ class ParamDef:
     description: str  #: one line
     group: str = ""  #: the TOML table it was declared in
     integer: bool = False  #: only whole numbers (choices, counts; every "bool")
+    #: the only values allowed within [min, max] (TOML ``values``), or () for any; e.g. a
+    #: direction that is -1 or 1 and must never be 0 or 0.5
+    values: tuple[float, ...] = ()
 
     def check(self, value: float) -> float:
         """Return ``value`` as a float if it is allowed, else raise ParamError."""
@@ -58,6 +61,9 @@ class ParamDef:
             raise ParamError(f"{self.name}={value:g} out of range {limits}")
         if self.integer and value != int(value):
             raise ParamError(f"{self.name}={value:g} must be a whole number")
+        if self.values and value not in self.values:
+            allowed = " or ".join(f"{v:g}" for v in self.values)
+            raise ParamError(f"{self.name}={value:g} refused: it is {allowed}")
         return value
 
 
@@ -65,7 +71,7 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
     """Read parameter definitions from a TOML file of ``[group.NAME]`` tables.
 
     Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``, and may say
-    ``integer = true`` (implied by ``unit = "bool"``).
+    ``integer = true`` (implied by ``unit = "bool"``) or list the only ``values`` allowed.
 
     Raises
     ------
@@ -82,7 +88,8 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
                 raise ParamError(f"{path}: {name} lacks {', '.join(sorted(missing))}")
             p = ParamDef(name, float(d["default"]), float(d["min"]), float(d["max"]),
                          d["unit"], d["description"], group,
-                         bool(d.get("integer", d["unit"] == "bool")))
+                         integer=bool(d.get("integer", d["unit"] == "bool")),
+                         values=tuple(float(v) for v in d.get("values", ())))
             if len(name) > NAME_MAX:
                 raise ParamError(f"{path}: {name} is longer than {NAME_MAX} characters")
             p.check(p.default)
