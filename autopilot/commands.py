@@ -26,7 +26,8 @@ MAVProxy and `rov gcs` listen by default, as with ArduPilot's SITL.""")
                    help="GCS address (default udpout:127.0.0.1:14550); repeat for more")
     a.add_argument("--sysid", type=int, default=None, help="MAVLink system id (SYSID_THISMAV)")
     a.add_argument("--params", metavar="FILE",
-                   help="a .param file to load at start; parameter changes and calibrations "
+                   help="a .param file to load at start (one of an older format is read by "
+                        "today's names, a note per value); parameter changes and calibrations "
                         "are kept in it (created if missing)")
     a.add_argument("--tlog", metavar="FILE", help="log both links to this tlog")
     a.add_argument("--signing-key", metavar="FILE",
@@ -62,8 +63,9 @@ def _autopilot(args: argparse.Namespace) -> int:
     params = ParamRegistry()
     if args.params:
         if Path(args.params).is_file():
-            for problem in params.load(args.params):
-                print(f"rov autopilot: {problem}")
+            notes: list[str] = []  # an older format's values, as read today
+            for line in params.load(args.params, notes) + notes:
+                print(f"rov autopilot: {line}")
         elif Path(args.params).is_dir() or not Path(args.params).parent.is_dir():
             raise UserError(f"cannot keep parameters in {args.params}: give a file path in an "
                             "existing folder")

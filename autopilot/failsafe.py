@@ -1,32 +1,60 @@
 """Failsafes: what the autopilot does when something goes wrong (SPEC §2.2, §9).
 
-Each failsafe has parameters for enable, timeout or threshold, and action (``failsafe``
-group of ``parameters.toml``); the defaults:
+Each failsafe has a trigger with its threshold and an action chosen by a parameter, with
+ArduSub's names and action numbers where ArduSub has the same failsafe (``failsafe`` group of
+``parameters.toml``); our defaults keep the specification's behaviour:
 
-=================  ==================================  ======================================
-failsafe           trigger (default)                   action (default)
-=================  ==================================  ======================================
-GCS lost           no GCS HEARTBEAT for                SURFACE: level, then rise; stays in
-                   FS_GCS_TIMEOUT (2 s; ArduSub 5 s)   SURFACE until a GCS sets another mode
-pilot input lost   armed in MANUAL, no MANUAL_CONTROL  neutral sticks (motors stop)
-                   for FS_PILOT_TIMEOUT (1 s)
-leak               leak sensor above LEAK_V_WET        STATUSTEXT alarm at once;
-                                                       FS_LEAK_ACTION 1 = surface (default)
-battery low        lowest pack < FS_BATT_LOW_V         warn
-                   (21.8 V)
-battery critical   lowest pack < FS_BATT_CRIT_V        FS_BATT_ACTION 1 = surface (default)
-                   (21.2 V)
-estimator          the estimator reports unhealthy     leave the stabilised modes (to MANUAL,
-                                                       neutral) and tell the operator
-board silent       no board frame for                  report it; the board's own watchdog
-                   FS_BOARD_TIMEOUT (0.2 s, wall)      stops the motors after 20 loops
-=================  ==================================  ======================================
+=================  ======================================  ======================================
+failsafe           trigger (our default)                   action parameter: values (our default)
+=================  ======================================  ======================================
+GCS lost           no HEARTBEAT from the GCS SYSID_MYGCS   FS_GCS_ENABLE: 0 off, 1 warn only,
+                   (255) for FS_GCS_TIMEOUT (2 s)          2 disarm, 3 ALT_HOLD, 4 SURFACE (4);
+                                                           SURFACE lasts until a GCS sets a mode
+pilot input lost   armed in MANUAL or STABILIZE, no        FS_PILOT_INPUT: 0 off, 1 warn and
+                   MANUAL_CONTROL for FS_PILOT_TIMEOUT     neutral sticks, 2 disarm (1)
+                   (1 s)
+leak               leak sensor above LEAK_V_WET            FS_LEAK_ENABLE: 0 off (no alarm),
+                                                           1 warn only, 2 SURFACE (2)
+battery low        lowest pack < BATT_LOW_VOLT (21.8 V;    BATT_FS_LOW_ACT: 0 or 1 warn,
+                   0 = off)                                2 disarm, 3 SURFACE (0)
+battery critical   lowest pack < BATT_CRT_VOLT (21.2 V;    BATT_FS_CRT_ACT: the same values (3)
+                   0 = off)
+estimator          the estimator reports unhealthy (tilt   FS_EKF_ACTION: 0 off, 1 warn only,
+                   uncertainty > EST_MAX_TILT_SD, not      2 disarm, 3 leave ALT_HOLD and
+                   aligned, not finite)                    STABILIZE for MANUAL, neutral sticks
+                                                           (3)
+board silent       no board frame for FS_BOARD_TIMEOUT     warn; the board's own watchdog stops
+                   (0.2 s, wall clock)                     the motors after 20 loops
+=================  ======================================  ======================================
 
-While any failsafe is active the HEARTBEAT says MAV_STATE_CRITICAL.
+Every failsafe that starts or ends is a STATUSTEXT, and while any but "battery low" is active
+the HEARTBEAT says MAV_STATE_CRITICAL.  The actions act once, when the failsafe starts, and
+only while armed (but FS_EKF_ACTION 3, which also keeps a disarmed vehicle out of the holding
+modes).  A failsafe never takes the vehicle out of SURFACE, and ALT_HOLD never out of
+ALT_HOLD: so disarm wins over surfacing, and surfacing over holding, as in ArduSub.
+
+Where we differ from ArduSub, and why:
+
+- **Pilot input** is watched only where the sticks fly the vehicle (MANUAL, and STABILIZE's
+  heave).  ALT_HOLD holds on its own and may be flown by references alone (ROV_DEC_REF,
+  ROV_LQ_REF), with no MANUAL_CONTROL at all; there silence is no failsafe.  Yet old sticks
+  read as neutral in every mode (unless FS_PILOT_INPUT is 0), so a stick that stopped while
+  deflected cannot keep moving the LQ references.  FS_PILOT_INPUT 2 thus never disarms at depth
+  in ALT_HOLD, and the default (1) never disarms at all.
+- **FS_EKF_ACTION 3** is ours: leave the holding modes for MANUAL with neutral sticks (what the
+  vehicle always did).  Its trigger is our estimator's health (``EST_MAX_TILT_SD`` and the rest
+  of :mod:`autopilot.frame`), not ArduSub's EKF variances, so there is no ``FS_EKF_THRESH``:
+  its number (0.8, a normalised variance) would mean nothing here.  It acts at once, where
+  ArduSub waits 2 s.
+- **FS_GCS_ENABLE 3** needs a healthy estimator to hold depth; without one it surfaces (ArduSub
+  disarms when it cannot enter its depth hold).
+- **The battery** is the lowest of the six packs, and acts at once (ArduPilot waits
+  BATT_LOW_TIMER, 10 s).  BATT_FS_*_ACT 0 and 1 both warn: ArduPilot's 0 (none) also says so.
 """
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 
 from rovlink.params import ParamRegistry
@@ -45,13 +73,39 @@ NAMES = {GCS_LOST: "GCS lost", PILOT_LOST: "pilot input lost", LEAK: "LEAK",
          EST_UNHEALTHY: "estimator unhealthy", BOARD_SILENT: "board silent"}
 
 
+class Action(enum.Enum):
+    """What the autopilot does when a failsafe starts (besides saying so)."""
+
+    WARN = "warn only"
+    DISARM = "disarm"
+    HOLD = "ALT_HOLD"  #: hold the depth where it is
+    SURFACE = "SURFACE"  #: level and rise
+    MANUAL = "MANUAL"  #: leave the holding modes for MANUAL, neutral sticks
+
+
+_BATTERY_ACTIONS = {0: Action.WARN, 1: Action.WARN, 2: Action.DISARM, 3: Action.SURFACE}
+
+#: flag → (the parameter that chooses, its value → action); value 0 of an enable turns the
+#: failsafe off in :meth:`Failsafes.update` and never reaches this table.
+ACTIONS: dict[int, tuple[str | None, dict[int, Action]]] = {
+    GCS_LOST: ("FS_GCS_ENABLE", {1: Action.WARN, 2: Action.DISARM, 3: Action.HOLD,
+                                 4: Action.SURFACE}),
+    PILOT_LOST: ("FS_PILOT_INPUT", {1: Action.WARN, 2: Action.DISARM}),
+    LEAK: ("FS_LEAK_ENABLE", {1: Action.WARN, 2: Action.SURFACE}),
+    BATT_LOW: ("BATT_FS_LOW_ACT", _BATTERY_ACTIONS),
+    BATT_CRIT: ("BATT_FS_CRT_ACT", _BATTERY_ACTIONS),
+    EST_UNHEALTHY: ("FS_EKF_ACTION", {1: Action.WARN, 2: Action.DISARM, 3: Action.MANUAL}),
+    BOARD_SILENT: (None, {}),
+}
+
+
 @dataclass
 class Inputs:
     """What the failsafes look at, once per frame."""
 
-    gcs_age_s: float  #: since the last GCS heartbeat (board time)
+    gcs_age_s: float  #: since the last heartbeat of SYSID_MYGCS (board time)
     pilot_age_s: float  #: since the last MANUAL_CONTROL (board time)
-    manual_armed: bool  #: armed in MANUAL mode
+    pilot_drives: bool  #: armed in a mode the sticks fly (MANUAL, STABILIZE)
     leak: bool
     battery_v: float  #: lowest pack voltage, V
     estimator_healthy: bool
@@ -72,7 +126,8 @@ class Event:
 
 
 class Failsafes:
-    """Tracks which failsafes are active; the autopilot applies their actions.
+    """Tracks which failsafes are active and which action each asks for; the autopilot applies
+    them (:mod:`autopilot.failsafe_actions`).
 
     Parameters
     ----------
@@ -90,15 +145,16 @@ class Failsafes:
         now = 0
         if p["FS_GCS_ENABLE"] and x.gcs_age_s > p["FS_GCS_TIMEOUT"]:
             now |= GCS_LOST
-        if p["FS_PILOT_ENABLE"] and x.manual_armed and x.pilot_age_s > p["FS_PILOT_TIMEOUT"]:
+        if p["FS_PILOT_INPUT"] and x.pilot_drives and x.pilot_age_s > p["FS_PILOT_TIMEOUT"]:
             now |= PILOT_LOST
         if p["FS_LEAK_ENABLE"] and x.leak:
             now |= LEAK
-        if p["FS_BATT_ENABLE"] and x.battery_v < p["FS_BATT_LOW_V"]:
+        # 0 V turns a battery failsafe off; a NaN (no reading yet) compares False
+        if p["BATT_LOW_VOLT"] > 0 and x.battery_v < p["BATT_LOW_VOLT"]:
             now |= BATT_LOW
-        if p["FS_BATT_ENABLE"] and x.battery_v < p["FS_BATT_CRIT_V"]:
+        if p["BATT_CRT_VOLT"] > 0 and x.battery_v < p["BATT_CRT_VOLT"]:
             now |= BATT_CRIT
-        if p["FS_EKF_ENABLE"] and not x.estimator_healthy:
+        if p["FS_EKF_ACTION"] and not x.estimator_healthy:
             now |= EST_UNHEALTHY
         if x.board_age_s > p["FS_BOARD_TIMEOUT"]:
             now |= BOARD_SILENT
@@ -106,10 +162,7 @@ class Failsafes:
         self.active = now
         return [Event(flag, bool(now & flag)) for flag in NAMES if changed & flag]
 
-    def wants_surface(self, event: Event) -> bool:
-        """Whether this newly active failsafe's action is to surface."""
-        p = self.params
-        return event.on and (
-            event.flag == GCS_LOST
-            or (event.flag == LEAK and p["FS_LEAK_ACTION"] >= 1)
-            or (event.flag == BATT_CRIT and p["FS_BATT_ACTION"] >= 1))
+    def action(self, flag: int) -> Action:
+        """The action the parameters choose for failsafe ``flag`` now."""
+        name, table = ACTIONS[flag]
+        return table.get(int(self.params[name]), Action.WARN) if name else Action.WARN

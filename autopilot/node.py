@@ -30,7 +30,7 @@ Motors move only while armed; disarmed, the motor relays are off and every code 
 This module holds the node and its frame loop, arming and modes; what arrives from the ground
 stations is handled in :mod:`autopilot.gcs_messages`, what goes to them in
 :mod:`autopilot.telemetry`, the parameter file in :mod:`autopilot.persistence` and the signing
-set-up in :mod:`autopilot.signing`.
+set-up in :mod:`autopilot.signing`; the failsafes act in :mod:`autopilot.failsafe_actions`.
 """
 
 from __future__ import annotations
@@ -40,17 +40,18 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
+from autopilot.failsafe import Failsafes
+from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.persistence import ParamFile
-from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE, ReferenceInterface
+from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, SURFACE, ReferenceInterface
 from autopilot.telemetry import StreamSchedule, Telemetry
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.manual import ManualMixer, motor_codes
 from control.surface import SurfaceController
-from control.types import Output, Pilot
+from control.types import Output
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
@@ -74,9 +75,10 @@ class Counters:
     commands_refused: int = 0
     references_clamped: int = 0
     board_bad: int = 0
+    not_my_gcs: int = 0  #: pilot input from a system other than SYSID_MYGCS, ignored
 
 
-class Autopilot(GcsMessages, Telemetry):
+class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     """The onboard node (see the module docstring).
 
     Parameters
@@ -250,30 +252,6 @@ class Autopilot(GcsMessages, Telemetry):
         if self.flying == mavlink.ROV_CONTROLLER_LQ:
             return self.lq.step(est, refs, dt)
         return self.dec.step(est, refs, refi.pilot, dt, hold_depth=mode == ALT_HOLD)
-
-    def _failsafes(self) -> None:
-        f = self.frame
-        gcs_age = self._gcs_age()
-        events = self.failsafes.update(Inputs(
-            gcs_age_s=gcs_age,
-            pilot_age_s=self.t_s - self.refi.pilot_t_s,
-            manual_armed=self.armed and self.refi.mode in (MANUAL, STABILIZE),
-            leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
-            board_age_s=0.0))
-        for event in events:
-            self._status_due = True
-            severity = mavlink.MAV_SEVERITY_EMERGENCY if event.flag == LEAK else (
-                mavlink.MAV_SEVERITY_CRITICAL if event.on else mavlink.MAV_SEVERITY_INFO)
-            self.statustext(event.text, severity)
-            if self.armed and self.failsafes.wants_surface(event) and self.refi.mode != SURFACE:
-                self.set_mode(SURFACE, reason=event.text)
-            if event.on and event.flag == EST_UNHEALTHY and self.refi.mode in HOLDING:
-                self.refi.pilot = Pilot()
-                self.set_mode(MANUAL, reason="estimator unhealthy: stabilised modes left")
-            if event.on and event.flag == BATT_CRIT and not self.failsafes.wants_surface(event):
-                self.statustext("battery critical: surface soon", mavlink.MAV_SEVERITY_CRITICAL)
-        if self.failsafes.active & PILOT_LOST:
-            self.refi.pilot = Pilot()  # neutral sticks, never a stuck stick
 
     def _keep_params(self) -> None:
         """Write the changed parameters to :attr:`param_file` (once a board second at most)."""

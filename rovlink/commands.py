@@ -35,8 +35,9 @@ def _params(args: argparse.Namespace) -> int:
     if args.check:
         if not Path(args.check).is_file():
             raise UserError(f"no file {args.check}")
-        problems = reg.load(args.check)
-        for line in problems:
+        notes: list[str] = []  # how an older format's values are read today
+        problems = reg.load(args.check, notes)
+        for line in problems + notes:
             print(line)
         print(f"{args.check}: {len(problems)} problem(s)")
         return 1 if problems else 0

@@ -10,9 +10,13 @@ message and the old value stays.
 
 File format (what MAVProxy's ``param save`` writes and QGroundControl loads)::
 
+    # rov-params-format 2     (the first line of what this stack writes)
     # comment
     DEC_PITCH_KP   2.5
     DEC_PITCH_KI,0.1          (Mission Planner's comma form is read too)
+
+A file of an older format (without that line) is read by :mod:`rovlink.param_migration`, so
+that it keeps its meaning, with one note per value it translated.
 """
 
 from __future__ import annotations
@@ -22,6 +26,8 @@ import tomllib
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
+
+from rovlink import param_migration
 
 PARAMETERS_TOML = Path(__file__).with_name("parameters.toml")
 NAME_MAX = 16  # MAVLink's param_id is char[16]
@@ -138,7 +144,8 @@ class ParamRegistry:
             If the name is unknown or the value is refused; the old value stays.
         """
         if name not in self.defs:
-            raise ParamError(f"no parameter {name!r}; `rov params` lists them")
+            raise ParamError(param_migration.replaced(name)
+                             or f"no parameter {name!r}; `rov params` lists them")
         self.values[name] = self.defs[name].check(value)
         self.version += 1
         return self.values[name]
@@ -147,13 +154,16 @@ class ParamRegistry:
         """Values of one TOML group (for example ``"dec"``), by name."""
         return {n: self.values[n] for n, d in self.defs.items() if d.group == group}
 
-    def load(self, path: str | Path) -> list[str]:
+    def load(self, path: str | Path, notes: list[str] | None = None) -> list[str]:
         """Apply a ``.param`` file; return one message per line that was refused.
 
-        Valid lines are applied even when others are refused, as MAVProxy does.
+        Valid lines are applied even when others are refused, as MAVProxy does.  A file of an
+        older format is translated (:mod:`rovlink.param_migration`): its notes go to ``notes``,
+        or, without that list, are returned with the refusals so that none goes unseen.
         """
-        problems = []
-        for lineno, name, value in read_param_file(path, problems):
+        problems: list[str] = []
+        for lineno, name, value in read_param_file(path, problems,
+                                                   problems if notes is None else notes):
             try:
                 self.set(name, value)
             except ParamError as e:
@@ -165,13 +175,20 @@ class ParamRegistry:
         write_param_file(path, self.values)
 
 
-def read_param_file(path: str | Path, problems: list[str]) -> Iterator[tuple[int, str, float]]:
-    """Yield ``(line number, name, value)`` from a .param file; bad lines go to ``problems``.
+def read_param_file(path: str | Path, problems: list[str], notes: list[str] | None = None
+                    ) -> Iterator[tuple[int, str, float]]:
+    """Yield ``(line number, name, value)`` from a .param file, by today's names and meanings;
+    bad lines go to ``problems``.
 
     Reads ``NAME VALUE``, ``NAME,VALUE`` and QGroundControl's tab-separated
-    ``SYSID COMPID NAME VALUE TYPE`` lines; ``#`` starts a comment.
+    ``SYSID COMPID NAME VALUE TYPE`` lines; ``#`` starts a comment.  A file of an older format
+    is translated by :func:`rovlink.param_migration.migrate`, one line per translated value
+    going to ``notes`` (default: ``problems``); a file of a newer format than this version
+    knows is refused whole, since its values may mean something else.
     """
-    for lineno, raw in enumerate(Path(path).read_text(errors="replace").splitlines(), 1):
+    text = Path(path).read_text(errors="replace").splitlines()
+    rows, bad = [], []  # bad: (line number, why), said in line order with what load() finds
+    for lineno, raw in enumerate(text, 1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue
@@ -179,15 +196,31 @@ def read_param_file(path: str | Path, problems: list[str]) -> Iterator[tuple[int
         if len(fields) == 5 and fields[0].isdigit() and fields[1].isdigit():
             fields = fields[2:4]  # QGroundControl's form
         if len(fields) != 2:
-            problems.append(f"{path}:{lineno}: expected NAME VALUE, got {raw.strip()!r}")
+            bad.append((lineno, f"{path}:{lineno}: expected NAME VALUE, got {raw.strip()!r}"))
             continue
         try:
-            yield lineno, fields[0], float(fields[1])
+            rows.append((lineno, fields[0], float(fields[1])))
         except ValueError:
-            problems.append(f"{path}:{lineno}: {fields[1]!r} is not a number")
+            bad.append((lineno, f"{path}:{lineno}: {fields[1]!r} is not a number"))
+    fmt, why = param_migration.file_format(text[0] if text else "", (n for _, n, _ in rows))
+    if fmt > param_migration.FORMAT:
+        problems.append(f"{path}: format {fmt} is newer than this version reads "
+                        f"({param_migration.FORMAT}): nothing read")
+        return
+    rows, translated, refused = param_migration.migrate(rows, fmt, str(path))
+    notes = problems if notes is None else notes
+    notes.extend([f"{path}: {why}"] if why else [])
+    notes.extend(translated)
+    bad = sorted(bad + refused)
+    for row in rows:
+        while bad and bad[0][0] < row[0]:
+            problems.append(bad.pop(0)[1])
+        yield row
+    problems.extend(text for _, text in bad)
 
 
 def write_param_file(path: str | Path, values: dict[str, float]) -> None:
-    """Write ``values`` as ``NAME VALUE`` lines, sorted by name as MAVProxy does."""
+    """Write ``values`` as ``NAME VALUE`` lines, sorted by name as MAVProxy does, after the
+    line that says the format (:data:`rovlink.param_migration.FORMAT_LINE`)."""
     lines = [f"{name:<16} {value:.9g}" for name, value in sorted(values.items())]
-    Path(path).write_text("\n".join(lines) + "\n")
+    Path(path).write_text("\n".join([param_migration.FORMAT_LINE, *lines]) + "\n")

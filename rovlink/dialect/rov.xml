@@ -59,11 +59,11 @@
     </enum>
     <enum name="ROV_FAILSAFE" bitmask="true">
       <description>Failsafes that are active now (ROV_STATUS.failsafes).</description>
-      <entry value="1" name="ROV_FS_GCS_LOST"><description>No GCS heartbeat within FS_GCS_TIMEOUT.</description></entry>
-      <entry value="2" name="ROV_FS_PILOT_LOST"><description>No MANUAL_CONTROL within FS_PILOT_TIMEOUT in manual mode.</description></entry>
+      <entry value="1" name="ROV_FS_GCS_LOST"><description>No heartbeat of the GCS SYSID_MYGCS names within FS_GCS_TIMEOUT.</description></entry>
+      <entry value="2" name="ROV_FS_PILOT_LOST"><description>Armed in MANUAL or STABILIZE, no MANUAL_CONTROL within FS_PILOT_TIMEOUT.</description></entry>
       <entry value="4" name="ROV_FS_LEAK"><description>The leak sensor reads wet.</description></entry>
-      <entry value="8" name="ROV_FS_BATT_LOW"><description>Battery below FS_BATT_LOW_V.</description></entry>
-      <entry value="16" name="ROV_FS_BATT_CRIT"><description>Battery below FS_BATT_CRIT_V.</description></entry>
+      <entry value="8" name="ROV_FS_BATT_LOW"><description>Lowest pack below BATT_LOW_VOLT.</description></entry>
+      <entry value="16" name="ROV_FS_BATT_CRIT"><description>Lowest pack below BATT_CRT_VOLT.</description></entry>
       <entry value="32" name="ROV_FS_EST_UNHEALTHY"><description>The estimator reports itself unhealthy.</description></entry>
       <entry value="64" name="ROV_FS_BOARD_SILENT"><description>No board frames within FS_BOARD_TIMEOUT.</description></entry>
     </enum>

@@ -1,5 +1,6 @@
 """The failsafe table of :mod:`autopilot.failsafe`, row by row: the trigger and its threshold
-(``failsafe`` parameters), the event reported once on and once off, the action, the enables."""
+(``failsafe`` parameters), the event reported once on and once off, the action each parameter
+value asks for, and the values that turn a failsafe off."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from dataclasses import replace
 import pytest
 
 from autopilot.failsafe import (
+    ACTIONS,
     BATT_CRIT,
     BATT_LOW,
     BOARD_SILENT,
@@ -16,6 +18,7 @@ from autopilot.failsafe import (
     LEAK,
     NAMES,
     PILOT_LOST,
+    Action,
     Event,
     Failsafes,
     Inputs,
@@ -23,17 +26,18 @@ from autopilot.failsafe import (
 from rovlink.params import ParamRegistry
 
 #: All well: every input on its safe side (and armed in MANUAL, so "pilot lost" can trigger).
-NOMINAL = Inputs(gcs_age_s=0.0, pilot_age_s=0.0, manual_armed=True, leak=False, battery_v=24.0,
+NOMINAL = Inputs(gcs_age_s=0.0, pilot_age_s=0.0, pilot_drives=True, leak=False, battery_v=24.0,
                  estimator_healthy=True, board_age_s=0.0)
 
-#: The rows of the table: flag, the input that triggers it, its bad value, the enable parameter.
+#: The rows of the table: flag, the input that triggers it, its bad value, the parameter whose
+#: 0 turns it off (the enable, or the threshold of a battery failsafe).
 ROWS = [
     (GCS_LOST, "gcs_age_s", 60.0, "FS_GCS_ENABLE"),
-    (PILOT_LOST, "pilot_age_s", 60.0, "FS_PILOT_ENABLE"),
+    (PILOT_LOST, "pilot_age_s", 60.0, "FS_PILOT_INPUT"),
     (LEAK, "leak", True, "FS_LEAK_ENABLE"),
-    (BATT_LOW, "battery_v", 21.5, "FS_BATT_ENABLE"),
-    (BATT_CRIT, "battery_v", 15.0, "FS_BATT_ENABLE"),
-    (EST_UNHEALTHY, "estimator_healthy", False, "FS_EKF_ENABLE"),
+    (BATT_LOW, "battery_v", 21.5, "BATT_LOW_VOLT"),
+    (BATT_CRIT, "battery_v", 15.0, "BATT_CRT_VOLT"),
+    (EST_UNHEALTHY, "estimator_healthy", False, "FS_EKF_ACTION"),
     (BOARD_SILENT, "board_age_s", 60.0, None),
 ]
 ROW_IDS = [NAMES[row[0]] for row in ROWS]
@@ -77,11 +81,11 @@ def test_the_timeouts_trigger_at_their_parameter(flag, field, param, value):
 
 
 @pytest.mark.parametrize("flag, param, value", [
-    (BATT_LOW, "FS_BATT_LOW_V", 22.4), (BATT_CRIT, "FS_BATT_CRIT_V", 20.3),
+    (BATT_LOW, "BATT_LOW_VOLT", 22.4), (BATT_CRIT, "BATT_CRT_VOLT", 20.3),
 ], ids=["battery low", "battery critical"])
 def test_the_battery_failsafes_trigger_below_their_voltage(flag, param, value):
-    """A pack voltage falling in 10 mV steps raises "battery low" just below FS_BATT_LOW_V and
-    "battery critical" just below FS_BATT_CRIT_V; rising again, each clears above it."""
+    """A pack voltage falling in 10 mV steps raises "battery low" just below BATT_LOW_VOLT and
+    "battery critical" just below BATT_CRT_VOLT; rising again, each clears above it."""
     params = ParamRegistry()
     params.set(param, value)
     down = [25.0 - k * 0.01 for k in range(800)]
@@ -100,12 +104,12 @@ def test_a_critical_battery_is_also_low():
     assert fs.active == BATT_LOW | BATT_CRIT
 
 
-def test_pilot_input_lost_only_armed_in_manual():
-    """Old sticks matter only armed in MANUAL (the stabilised modes hold on their own)."""
+def test_pilot_input_lost_only_where_the_sticks_fly():
+    """Old sticks matter only armed in MANUAL or STABILIZE (ALT_HOLD holds on its own)."""
     fs = Failsafes(ParamRegistry())
-    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, manual_armed=False)) == []
+    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, pilot_drives=False)) == []
     assert fs.update(replace(NOMINAL, pilot_age_s=60.0)) == [Event(PILOT_LOST, True)]
-    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, manual_armed=False)) == \
+    assert fs.update(replace(NOMINAL, pilot_age_s=60.0, pilot_drives=False)) == \
         [Event(PILOT_LOST, False)]
 
 
@@ -120,17 +124,21 @@ def test_a_parameter_change_takes_effect_at_the_next_update():
 
 @pytest.mark.parametrize("flag, field, bad, enable", [r for r in ROWS if r[3]],
                          ids=[i for i, r in zip(ROW_IDS, ROWS, strict=True) if r[3]])
-def test_an_enable_parameter_at_0_disables_its_failsafe(flag, field, bad, enable):
-    """FS_*_ENABLE = 0: the bad input raises nothing; set to 0 while active, it clears."""
+def test_a_parameter_at_0_turns_its_failsafe_off(flag, field, bad, enable):
+    """FS_GCS_ENABLE, FS_PILOT_INPUT, FS_LEAK_ENABLE, FS_EKF_ACTION 0 and BATT_*_VOLT 0 V: the
+    bad input does not raise it (a pack below the critical voltage is still low); set back to
+    the default it does; set to 0 while active, it clears."""
     params = ParamRegistry()
+    default = params[enable]
     params.set(enable, 0)
     fs = Failsafes(params)
     bad_inputs = replace(NOMINAL, **{field: bad})
-    assert fs.update(bad_inputs) == [] and fs.active == 0
-    params.set(enable, 1)
+    assert fs.update(bad_inputs) == ([Event(BATT_LOW, True)] if flag == BATT_CRIT else [])
+    assert not fs.active & flag
+    params.set(enable, default)
     assert Event(flag, True) in fs.update(bad_inputs)
     params.set(enable, 0)
-    assert Event(flag, False) in fs.update(bad_inputs) and fs.active == 0
+    assert Event(flag, False) in fs.update(bad_inputs) and not fs.active & flag
 
 
 def test_the_other_failsafes_go_on_while_one_is_disabled():
@@ -141,31 +149,58 @@ def test_the_other_failsafes_go_on_while_one_is_disabled():
     assert fs.update(replace(NOMINAL, leak=True, gcs_age_s=60.0)) == [Event(GCS_LOST, True)]
 
 
-@pytest.mark.parametrize("flag, field, bad, action, surfaces", [
-    (GCS_LOST, "gcs_age_s", 60.0, None, True),
-    (LEAK, "leak", True, ("FS_LEAK_ACTION", 1), True),
-    (LEAK, "leak", True, ("FS_LEAK_ACTION", 0), False),
-    (BATT_CRIT, "battery_v", 15.0, ("FS_BATT_ACTION", 1), True),
-    (BATT_CRIT, "battery_v", 15.0, ("FS_BATT_ACTION", 0), False),
-    (BATT_LOW, "battery_v", 21.5, None, False),
-    (PILOT_LOST, "pilot_age_s", 60.0, None, False),
-    (EST_UNHEALTHY, "estimator_healthy", False, None, False),
-    (BOARD_SILENT, "board_age_s", 60.0, None, False),
-], ids=["GCS lost", "leak, action 1", "leak, action 0", "battery critical, action 1",
-        "battery critical, action 0", "battery low", "pilot input lost", "estimator unhealthy",
-        "board silent"])
-def test_wants_surface_follows_the_action_parameters(flag, field, bad, action, surfaces):
-    """Surfacing is the action of "GCS lost", and of a leak and a critical battery when their
-    FS_*_ACTION is 1; never of the others, and never of a failsafe that ends."""
+#: Every value of every action parameter and what it must do (ArduSub's numbers, and ours).
+ACTION_VALUES = [
+    (GCS_LOST, "FS_GCS_ENABLE", 1, Action.WARN), (GCS_LOST, "FS_GCS_ENABLE", 2, Action.DISARM),
+    (GCS_LOST, "FS_GCS_ENABLE", 3, Action.HOLD), (GCS_LOST, "FS_GCS_ENABLE", 4, Action.SURFACE),
+    (PILOT_LOST, "FS_PILOT_INPUT", 1, Action.WARN),
+    (PILOT_LOST, "FS_PILOT_INPUT", 2, Action.DISARM),
+    (LEAK, "FS_LEAK_ENABLE", 1, Action.WARN), (LEAK, "FS_LEAK_ENABLE", 2, Action.SURFACE),
+    (BATT_LOW, "BATT_FS_LOW_ACT", 0, Action.WARN), (BATT_LOW, "BATT_FS_LOW_ACT", 1, Action.WARN),
+    (BATT_LOW, "BATT_FS_LOW_ACT", 2, Action.DISARM),
+    (BATT_LOW, "BATT_FS_LOW_ACT", 3, Action.SURFACE),
+    (BATT_CRIT, "BATT_FS_CRT_ACT", 0, Action.WARN), (BATT_CRIT, "BATT_FS_CRT_ACT", 1, Action.WARN),
+    (BATT_CRIT, "BATT_FS_CRT_ACT", 2, Action.DISARM),
+    (BATT_CRIT, "BATT_FS_CRT_ACT", 3, Action.SURFACE),
+    (EST_UNHEALTHY, "FS_EKF_ACTION", 1, Action.WARN),
+    (EST_UNHEALTHY, "FS_EKF_ACTION", 2, Action.DISARM),
+    (EST_UNHEALTHY, "FS_EKF_ACTION", 3, Action.MANUAL),
+]
+
+
+@pytest.mark.parametrize("flag, param, value, action", ACTION_VALUES,
+                         ids=[f"{p}={v}" for _, p, v, _ in ACTION_VALUES])
+def test_each_action_value_asks_for_its_action(flag, param, value, action):
     params = ParamRegistry()
-    if action:
-        params.set(*action)
-    fs = Failsafes(params)
-    on = [e for e in fs.update(replace(NOMINAL, **{field: bad})) if e.flag == flag]
-    off = [e for e in fs.update(NOMINAL) if e.flag == flag]
-    assert on == [Event(flag, True)] and off == [Event(flag, False)]
-    assert fs.wants_surface(on[0]) is surfaces
-    assert fs.wants_surface(off[0]) is False
+    params.set(param, value)
+    assert Failsafes(params).action(flag) is action
+
+
+def test_the_action_values_cover_every_allowed_value():
+    """Every whole value an action parameter allows has its row above (but an enable's 0, which
+    turns the failsafe off), so a value added to parameters.toml needs its action."""
+    defs = ParamRegistry().defs
+    for flag, (param, table) in ACTIONS.items():
+        if param is None:
+            continue
+        d = defs[param]
+        allowed = set(range(int(d.min), int(d.max) + 1))
+        listed = {v for f, p, v, _ in ACTION_VALUES if f == flag}
+        off = {0} if param in ("FS_GCS_ENABLE", "FS_PILOT_INPUT", "FS_LEAK_ENABLE",
+                               "FS_EKF_ACTION") else set()
+        assert d.integer and listed | off == allowed and set(table) == listed, param
+
+
+@pytest.mark.parametrize("flag, param, action", [
+    (GCS_LOST, "FS_GCS_ENABLE", Action.SURFACE), (PILOT_LOST, "FS_PILOT_INPUT", Action.WARN),
+    (LEAK, "FS_LEAK_ENABLE", Action.SURFACE), (BATT_LOW, "BATT_FS_LOW_ACT", Action.WARN),
+    (BATT_CRIT, "BATT_FS_CRT_ACT", Action.SURFACE),
+    (EST_UNHEALTHY, "FS_EKF_ACTION", Action.MANUAL), (BOARD_SILENT, None, Action.WARN),
+], ids=lambda x: x if isinstance(x, str) else None)
+def test_the_defaults_keep_the_specifications_behaviour(flag, param, action):
+    """Lost contact surfaces, lost sticks only warn (never a disarm at depth), a leak and a
+    critical battery surface, a bad estimator leaves the holding modes."""
+    assert Failsafes(ParamRegistry()).action(flag) is action
 
 
 def test_the_events_say_what_happened():

@@ -59,7 +59,8 @@ def test_param_file_round_trip_and_foreign_formats(tmp_path):
     reg.set("FS_GCS_TIMEOUT", 5.25)
     path = tmp_path / "a.param"
     reg.save(path)
-    assert path.read_text().splitlines()[1].split() == ["FS_GCS_TIMEOUT", "5.25"]
+    lines = path.read_text().splitlines()
+    assert lines[0] == "# rov-params-format 2" and lines[2].split() == ["FS_GCS_TIMEOUT", "5.25"]
     fresh = ParamRegistry(DEFS)
     assert fresh.load(path) == [] and fresh["FS_GCS_TIMEOUT"] == 5.25
 

@@ -460,4 +460,6 @@ def test_parameter_changes_and_calibrations_are_kept_in_the_param_file(tmp_path)
     assert again.load(path) == []
     assert again["DEC_DEPTH_KP"] == 1.5
     assert again["EKF_ACC_BY"] == pytest.approx(t.ap.params["EKF_ACC_BY"], rel=1e-6)
-    assert len(path.read_text().splitlines()) == 2  # nothing else differs from the defaults
+    lines = path.read_text().splitlines()
+    assert lines[0] == "# rov-params-format 2"  # what tells a later version how to read it
+    assert len(lines) == 3  # nothing else differs from the defaults

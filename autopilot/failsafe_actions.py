@@ -1,0 +1,87 @@
+"""What the node does about the failsafes, and which ground station it obeys (SYSID_MYGCS).
+
+A mixin of :class:`autopilot.node.Autopilot`, whose state it uses.  The failsafes themselves
+(triggers, thresholds, which action each parameter value asks for) are in
+:mod:`autopilot.failsafe`; here they act on the vehicle.
+
+**SYSID_MYGCS** (default 255, the system id of ``rov gcs``, MAVProxy and QGroundControl), as
+in ArduSub: only that station's HEARTBEATs keep the GCS failsafe off, and only its
+MANUAL_CONTROL (and our ROV_MOTOR_MANUAL, the per-motor sliders) drive the vehicle; the same
+from another system is ignored, counted (``Counters.not_my_gcs``) and said once in ten board
+seconds.  Every station may still command, set parameters and watch.  ArduSub also counts
+that station's MANUAL_CONTROL as a heartbeat; we count only HEARTBEATs (of MAV_TYPE_GCS), so
+"GCS lost" means exactly that its heartbeats stopped.
+"""
+
+from __future__ import annotations
+
+import math
+
+from autopilot.failsafe import BATT_CRIT, LEAK, Action, Event, Inputs
+from autopilot.gcs_messages import UNSUPPORTED_QUIET_S
+from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE
+from control.types import Pilot
+from rovlink.protocol import mavlink
+
+PILOT_DRIVES = (MANUAL, STABILIZE)  #: the modes in which the sticks fly the vehicle
+
+
+class FailsafeActions:
+    """The failsafes' actions and the SYSID_MYGCS check (mixed into the node)."""
+
+    def _failsafes(self) -> None:
+        """Feed this frame to the failsafes and act on what started (module docstring of
+        :mod:`autopilot.failsafe`)."""
+        f, p, refi = self.frame, self.params, self.refi
+        pilot_age_s = self.t_s - refi.pilot_t_s
+        events = self.failsafes.update(Inputs(
+            gcs_age_s=self._gcs_age(), pilot_age_s=pilot_age_s,
+            pilot_drives=self.armed and refi.mode in PILOT_DRIVES,
+            leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
+            board_age_s=0.0))
+        for event in events:
+            self._status_due = True
+            severity = mavlink.MAV_SEVERITY_EMERGENCY if event.flag == LEAK else (
+                mavlink.MAV_SEVERITY_CRITICAL if event.on else mavlink.MAV_SEVERITY_INFO)
+            self.statustext(event.text, severity)
+            if event.on:
+                self._failsafe_act(event)
+        if p["FS_PILOT_INPUT"] and pilot_age_s > p["FS_PILOT_TIMEOUT"]:
+            refi.pilot = Pilot()  # old sticks are neutral in every mode, never a stuck stick
+
+    def _failsafe_act(self, event: Event) -> None:
+        """Do what the parameters ask for the failsafe that just started."""
+        action, mode = self.failsafes.action(event.flag), self.refi.mode
+        if action is Action.MANUAL:  # also disarmed: a holding mode needs a healthy estimate
+            if mode in HOLDING:
+                self.refi.pilot = Pilot()
+                self.set_mode(MANUAL, reason="estimator unhealthy: stabilised modes left")
+            return
+        if not self.armed:
+            return
+        if action is Action.DISARM:
+            self.arm(False)
+            self.statustext(f"disarmed: {event.text}", mavlink.MAV_SEVERITY_CRITICAL)
+        elif action is Action.SURFACE and mode != SURFACE:
+            self.set_mode(SURFACE, reason=event.text)
+        elif action is Action.HOLD and mode not in (SURFACE, ALT_HOLD):
+            if self.frame.healthy:
+                self.set_mode(ALT_HOLD, reason=event.text)
+            else:  # no depth to hold: the emergency action instead
+                self.set_mode(SURFACE, reason=f"{event.text}, estimator bad")
+        elif action is Action.WARN and event.flag == BATT_CRIT:
+            self.statustext("battery critical: surface soon", mavlink.MAV_SEVERITY_CRITICAL)
+
+    def _not_my_gcs(self, msg) -> bool:
+        """Whether ``msg`` (pilot input) comes from a system other than SYSID_MYGCS; such input
+        is ignored, counted and said once in UNSUPPORTED_QUIET_S board seconds per sender."""
+        sender, mine = msg.get_srcSystem(), int(self.params["SYSID_MYGCS"])
+        if sender == mine:
+            return False
+        self.counters.not_my_gcs += 1
+        key = (msg.get_msgId(), f"from {sender}")
+        if self.t_s - self._refusals_said.get(key, -math.inf) >= UNSUPPORTED_QUIET_S:
+            self._refusals_said[key] = self.t_s
+            self.statustext(f"{msg.get_type()} from {sender} ignored: SYSID_MYGCS {mine}",
+                            mavlink.MAV_SEVERITY_WARNING)
+        return True
