@@ -25,7 +25,8 @@ class GcsMessages:
     def _gcs_message(self, msg) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            if msg.type == mavlink.MAV_TYPE_GCS:
+            mine = msg.get_srcSystem() == self.params["SYSID_MYGCS"]  # only its beats count
+            if msg.type == mavlink.MAV_TYPE_GCS and mine:
                 self.gcs_monitor.heard((msg.get_srcSystem(), msg.get_srcComponent()), self.t_s)
             return
         if self.param_server and self.param_server.handle(msg):
@@ -38,6 +39,8 @@ class GcsMessages:
         elif kind == "SET_MODE":
             self._ack(mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
         elif kind == "MANUAL_CONTROL":
+            if self._not_my_gcs(msg):  # only SYSID_MYGCS flies (autopilot.failsafe_actions)
+                return
             pitch_on = msg.enabled_extensions & 0x01
             bad = _manual_control_problem(msg.x, msg.y, msg.z, msg.r, msg.s if pitch_on else 0)
             if bad:  # dropped whole: the sticks stay as they were, and go neutral if it lasts
@@ -48,6 +51,8 @@ class GcsMessages:
             self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
                                       msg.r / 1000.0), self.t_s)
         elif kind == "ROV_MOTOR_MANUAL":
+            if self._not_my_gcs(msg):
+                return
             self.refi.set_manual_motors(list(msg.thrust), self.t_s)
         elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):
             notes = (self.refi.set_dec_ref(msg) if kind == "ROV_DEC_REF"

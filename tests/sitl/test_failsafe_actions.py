@@ -3,7 +3,7 @@
 the vehicle does, judged on the simulator's truth.
 
 The default actions (GCS lost → SURFACE, a leak → SURFACE, old sticks → neutral) have their
-stories in ``test_autopilot.py``; here are the other values.
+stories in ``test_autopilot.py``; here are the other values, and SYSID_MYGCS.
 """
 
 from __future__ import annotations
@@ -11,7 +11,8 @@ from __future__ import annotations
 import pytest
 from rovtest.autotest import AutoTest
 
-from rovlink.protocol import mavlink
+from rovlink.endpoint import Endpoint
+from rovlink.protocol import COMP_GCS, mavlink
 
 LQ = 1  # CTL_TYPE
 MANUAL, STABILIZE = mavlink.ROV_MODE_MANUAL, mavlink.ROV_MODE_STABILIZE
@@ -193,3 +194,49 @@ def test_battery_critical_does_what_batt_fs_crt_act_says(dived, action, mode, ar
     t.wait(lambda: t.ap.failsafes.active & mavlink.ROV_FS_BATT_CRIT, 1.0, "battery critical")
     t.wait(lambda: _said(t, said), 0.5, repr(said), seen=lambda: t.statustexts[-4:])
     assert (t.ap.refi.mode, t.ap.armed) == (mode, armed)
+
+
+# ---- SYSID_MYGCS ----------------------------------------------------------------------------
+
+
+def test_heartbeats_of_another_system_do_not_keep_the_gcs_failsafe_off(dived):
+    """SYSID_MYGCS 200: the test station (system 255) still beats every second, and may still
+    set parameters, but the vehicle counts it as lost and surfaces; heartbeats from 200 would
+    have kept it diving."""
+    t = dived
+    other = dived.fork()
+    for vehicle in (t, other):
+        _set(vehicle, "SYSID_MYGCS", 200)
+    station_200 = Endpoint(other.gcs.transport, 200, COMP_GCS)
+    t.wait(lambda: t.ap.refi.mode == SURFACE, 3.0, "SURFACE: 255's heartbeats do not count")
+    for frame in range(300):
+        if frame % 100 == 0:  # once a second, from the first frame on
+            station_200.send(station_200.mav.heartbeat_encode(
+                mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                mavlink.MAV_STATE_ACTIVE))
+        other.step()
+        assert other.ap.refi.mode == ALT_HOLD, "system 200's heartbeats should count"
+
+
+def test_manual_control_of_another_system_is_ignored_and_counted():
+    """Armed in MANUAL with SYSID_MYGCS 200: full ahead from system 255 moves no motor, is
+    counted and said once; the same sticks from system 200 drive."""
+    t = AutoTest(seed=13)
+    t.run(2.0)
+    t.arm()
+    _set(t, "SYSID_MYGCS", 200)
+    station_200 = Endpoint(t.gcs.transport, 200, COMP_GCS)
+    t.statustexts.clear()
+    for _ in range(100):
+        t.manual(x=800)
+        t.step()
+        assert t.ap.out.codes == [127] * 5 and t.sim.board.out.codes == [127] * 5
+    assert t.ap.counters.not_my_gcs == 100
+    ignored = [s for _, s in t.statustexts if "ignored" in s]
+    assert ignored == ["MANUAL_CONTROL from 255 ignored: SYSID_MYGCS 200"]
+    t.gcs.send(t.gcs.mav.rov_motor_manual_encode(1, 1, [0.5] * 5))
+    for _ in range(20):
+        station_200.send(station_200.mav.manual_control_encode(1, 800, 0, 500, 0, 0, 0, 0, 0))
+        t.step()
+    assert t.ap.counters.not_my_gcs == 101
+    assert t.ap.out.codes[0] > 150 and t.ap.out.codes[3:] == [127, 127]  # sticks, not sliders
