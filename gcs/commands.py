@@ -43,7 +43,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicles", default=None, metavar="N|LIST",
                    help="open tabs for system ids 1..N (or a list such as 1,3) before they are "
                         "heard; vehicles not listed still get a tab when they appear")
-    p.add_argument("--sysid", type=int, default=GCS_SYSID, help="this station's system id")
+    p.add_argument("--sysid", type=int, default=GCS_SYSID,
+                   help="this station's system id (a vehicle obeys the sticks and heartbeats "
+                        "of its SYSID_MYGCS only, 255 by default)")
     p.add_argument("--tlog", default=None, metavar="PATH",
                    help="write a tlog of the live link (both directions)")
     p.add_argument("--playback", default=None, metavar="TLOG", help="open a tlog for playback")

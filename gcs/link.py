@@ -8,8 +8,9 @@ system id.  Every command carries its target system id; a vehicle ignores comman
 
 :meth:`GcsLink.poll` is called from the GUI's timer (every 10 ms).  It never blocks: it reads
 what has arrived, hands each message to :class:`~gcs.vehicle.Fleet`, sends the 1 Hz HEARTBEAT
-(the vehicle surfaces when they stop for FS_GCS_TIMEOUT, 2 s) and resends commands and
-parameter sets that went unanswered.
+(a vehicle whose SYSID_MYGCS is this station's id, 255 by default, acts by FS_GCS_ENABLE when
+they stop for FS_GCS_TIMEOUT: it surfaces after 2 s by default; it also obeys only that
+station's sticks and sliders) and resends commands and parameter sets that went unanswered.
 
 Commands follow MAVLink's command protocol: a COMMAND_LONG is answered by a COMMAND_ACK; one
 without an answer after :data:`COMMAND_RETRY_S` is sent again with ``confirmation`` + 1, up to

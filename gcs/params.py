@@ -165,17 +165,20 @@ class ParamTable:
 
     # ---- files ---------------------------------------------------------------------------
 
-    def read_file(self, path: str | Path) -> tuple[dict[str, float], list[str]]:
+    def read_file(self, path: str | Path, notes: list[str] | None = None
+                  ) -> tuple[dict[str, float], list[str]]:
         """Values of a ``.param`` file that pass :meth:`check`, and one line per refusal.
 
         Nothing is sent here; the caller sends what came back.  A name the vehicle has not
         reported is refused too once the full list is in, so a file for another vehicle
-        type cannot set parameters this one does not have.
+        type cannot set parameters this one does not have.  A file of an older format is read
+        by today's names and meanings, one line per translated value going to ``notes``
+        (default: with the refusals).
         """
         problems: list[str] = []
         ok: dict[str, float] = {}
         try:
-            rows = list(read_param_file(path, problems))
+            rows = list(read_param_file(path, problems, notes))
         except OSError as e:
             return {}, [f"cannot read {path}: {e.strerror}"]
         for lineno, name, value in rows:

@@ -413,10 +413,11 @@ class VehicleState:
         return math.inf if self.t_last_s is None else now_s - self.t_last_s
 
     def battery_low_v(self) -> float:
-        """The low-battery threshold: the vehicle's FS_BATT_LOW_V if reported, else the default."""
-        v = self.params.values.get("FS_BATT_LOW_V")
+        """The low-battery threshold, V: the vehicle's BATT_LOW_VOLT if reported, else the
+        default (0: the vehicle watches no voltage, and neither does the banner)."""
+        v = self.params.values.get("BATT_LOW_VOLT")
         if v is None:
-            d = self.params.defs.get("FS_BATT_LOW_V")
+            d = self.params.defs.get("BATT_LOW_VOLT")
             v = d.default if d is not None else 21.8
         return v
 

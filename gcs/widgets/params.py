@@ -192,7 +192,8 @@ class ParamEditor(QtWidgets.QWidget):
         """Check and send every value of a .param file; return (sent, problems)."""
         if self.commands is None:
             return 0, ["playback: nothing can be sent"]
-        values, problems = self.state.params.read_file(path)
+        notes: list[str] = []  # an older format's values, as read today
+        values, problems = self.state.params.read_file(path, notes)
         sent = 0
         for name, value in values.items():
             try:
@@ -205,6 +206,8 @@ class ParamEditor(QtWidgets.QWidget):
             text += f"; {len(problems)} refused:\n" + "\n".join(problems[:8])
             if len(problems) > 8:
                 text += f"\n… and {len(problems) - 8} more"
+        if notes:
+            text += f"\n{len(notes)} read from an older format:\n" + "\n".join(notes[:4])
         self.message.setText(text)
         self.message.setStyleSheet("color: #c00" if problems else "")
         self._version = -1

@@ -55,7 +55,7 @@ class FakeVehicle:
         self.packs_v = [24.1, 24.0, 23.9, 24.2, 24.0, 23.8]
         self.sonar_m = [3.0, 4.5, math.inf, 6.0, 12.0, 2.0, 1.2, 8.0, 1.5]
         self.ref = (2.0, 0.0, 1.2)  # depth m, pitch rad, yaw rad
-        self.params = {"REF_DEPTH_MAX": 10.0, "DEC_PR_KP": 2.0, "FS_BATT_LOW_V": 21.8,
+        self.params = {"REF_DEPTH_MAX": 10.0, "DEC_PR_KP": 2.0, "BATT_LOW_VOLT": 21.8,
                        "SR_ATTITUDE_HZ": 50.0}
         self.acks = True  #: answer COMMAND_LONG with COMMAND_ACK
         self.heartbeats = True

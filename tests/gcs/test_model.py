@@ -190,3 +190,15 @@ def test_param_set_retries_then_gives_up():
     table.sent("DEC_PR_KP", 2.0, 2.2)
     resend, lost = table.due(3.5)
     assert lost == ["DEC_PR_KP"] and not table.pending
+
+
+def test_an_old_param_file_is_sent_by_todays_names_with_notes(tmp_path):
+    """A file saved before the failsafe parameters took ArduSub's names: the station sends
+    what the vehicle understands today, and says how it read each old value."""
+    table = ParamTable()
+    path = tmp_path / "old.param"
+    path.write_text("FS_GCS_ENABLE 1\nFS_BATT_CRIT_V 20.8\n")
+    notes: list[str] = []
+    values, problems = table.read_file(path, notes)
+    assert problems == [] and values == {"FS_GCS_ENABLE": 4.0, "BATT_CRT_VOLT": 20.8}
+    assert len(notes) == 2 and "read as BATT_CRT_VOLT 20.8 V" in notes[1]

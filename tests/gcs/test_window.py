@@ -190,10 +190,10 @@ def test_parameters_are_listed_with_range_and_unit(window, vehicle, qtbot, wait_
 def test_parameter_read_selected_and_refresh_all(window, vehicle, wait_for):
     editor = window.tab(1).params
     wait_for(lambda: editor.value_text("DEC_PR_KP") == "2")
-    editor.table.selectRow(editor._rows["FS_BATT_LOW_V"])
+    editor.table.selectRow(editor._rows["BATT_LOW_VOLT"])
     editor.read_button.click()
     wait_for(lambda: vehicle.of_type("PARAM_REQUEST_READ"))
-    assert vehicle.last("PARAM_REQUEST_READ").param_id.split("\x00")[0] == "FS_BATT_LOW_V"
+    assert vehicle.last("PARAM_REQUEST_READ").param_id.split("\x00")[0] == "BATT_LOW_VOLT"
     n = len(vehicle.of_type("PARAM_REQUEST_LIST"))
     editor.refresh_button.click()
     wait_for(lambda: len(vehicle.of_type("PARAM_REQUEST_LIST")) > n)
@@ -228,6 +228,20 @@ def test_param_file_load_and_save(window, vehicle, qtbot, tmp_path, wait_for):
     assert editor.save_file(str(out)) is None
     assert "DEC_PR_KP        1.5" in out.read_text()
     assert editor.save_file(str(tmp_path / "no" / "such" / "dir" / "x.param")) is not None
+
+
+def test_an_old_param_file_is_sent_by_todays_names_and_the_editor_says_so(window, vehicle,
+                                                                         wait_for, tmp_path):
+    editor = window.tab(1).params
+    wait_for(lambda: editor.value_text("BATT_LOW_VOLT") == "21.8")
+    path = tmp_path / "old.param"
+    path.write_text("FS_BATT_LOW_V 22.5\n")
+    sent, problems = editor.load_file(str(path))
+    assert (sent, problems) == (1, [])
+    wait_for(lambda: vehicle.of_type("PARAM_SET"))
+    assert vehicle.last("PARAM_SET").param_id.split("\x00")[0] == "BATT_LOW_VOLT"
+    assert "1 read from an older format" in editor.message.text()
+    assert "FS_BATT_LOW_V 22.5 V read as BATT_LOW_VOLT 22.5 V" in editor.message.text()
 
 
 # ---- alarms ------------------------------------------------------------------------------------
