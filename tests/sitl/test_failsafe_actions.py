@@ -8,9 +8,12 @@ stories in ``test_autopilot.py``; here are the other values, and SYSID_MYGCS.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
 from rovtest.autotest import AutoTest
 
+from autopilot.failsafe import GCS_LOST, Event
 from rovlink.endpoint import Endpoint
 from rovlink.protocol import COMP_GCS, mavlink
 
@@ -103,6 +106,17 @@ def test_gcs_lost_with_fs_gcs_enable_3_never_leaves_surface(dived):
     t.wait(lambda: _said(t, "FAILSAFE GCS lost"), 3.0, "the GCS-lost warning")
     t.run(1.0)
     assert t.ap.refi.mode == SURFACE and t.truth_depth() < DEPTH_M - 0.1
+
+
+def test_gcs_lost_with_fs_gcs_enable_3_surfaces_when_no_depth_can_be_held(dived):
+    """ALT_HOLD needs a healthy estimate; the frame the GCS is lost says it is not (forced
+    here, the one way to get exactly that frame): the vehicle surfaces instead."""
+    t = dived
+    assert t.set_mode(STABILIZE) == ACCEPTED
+    _set(t, "FS_GCS_ENABLE", 3)
+    t.ap.frame = replace(t.ap.frame, healthy=False)
+    t.ap._failsafe_act(Event(GCS_LOST, True))
+    assert t.ap.refi.mode == SURFACE and t.ap.armed
 
 
 # ---- FS_PILOT_INPUT -------------------------------------------------------------------------
