@@ -10,7 +10,7 @@ Layout::
     +----------------------------+---------------------------+------------------------+
     | [Numbers & log] numbers grid                 | status log                         |
     | [Parameters]    the parameter editor                                              |
-    | [Setup]         motor test | compass calibration | … (SetupPanel.add_section)      |
+    | [Setup]         motor test | compass calibration | onboard logs (add_section)       |
     +-----------------------------------------------------------------------------------+
 
 A tab is either *live* (its controls send through :class:`gcs.link.GcsLink` to its system id)
@@ -26,9 +26,11 @@ import math
 from PySide6 import QtCore, QtWidgets
 
 from gcs.link import GcsLink
+from gcs.log_download import EndpointLogCommands
 from gcs.vehicle import VehicleState
 from gcs.widgets.controls import ControlPanel
 from gcs.widgets.hud import AttitudeIndicator, DepthGauge
+from gcs.widgets.logs import LogPanel
 from gcs.widgets.numbers import NumbersPanel
 from gcs.widgets.params import ParamEditor
 from gcs.widgets.plots import PlotPanel
@@ -42,6 +44,7 @@ class VehicleCommands:
 
     def __init__(self, link: GcsLink, sysid: int) -> None:
         self.link, self.sysid = link, sysid
+        self.logs = EndpointLogCommands(link.endpoint, sysid)  #: the onboard-log requests
 
     def arm(self, on: bool) -> None:
         """Arm or disarm."""
@@ -136,6 +139,11 @@ class VehicleTab(QtWidgets.QWidget):
         self.log = StatusLog(state)
         self.params = ParamEditor(state, commands)
         self.setup = SetupPanel(state, commands)
+        #: the vehicle's onboard logs (live tabs only: a playback has no vehicle to ask)
+        self.logs = (LogPanel(commands.logs, state.sysid, commands.link.now)
+                     if commands is not None else None)
+        if self.logs is not None:
+            self.setup.add_section(self.logs)
         self.waiting = QtWidgets.QLabel()
         self.waiting.setStyleSheet("color: #a60; font-weight: bold")
 
@@ -249,6 +257,10 @@ class VehicleTab(QtWidgets.QWidget):
             self.waiting.setVisible(bool(text))
 
     def tick(self, now_s: float) -> None:
-        """The fast part (every network poll): the motor sliders."""
+        """The fast part (every network poll): the motor sliders, the log download."""
         if self.live:
             self.controls.tick(now_s)
+        if self.logs is not None:
+            while self.state.log_messages:
+                self.logs.apply(self.state.log_messages.popleft())
+            self.logs.tick()

@@ -230,6 +230,8 @@ class VehicleState:
         self.acks: dict[int, tuple[int, float]] = {}  #: command → (MAV_RESULT, s) of its last ACK
         self.mag_cal_progress = None  #: the last MAG_CAL_PROGRESS
         self.mag_cal_progress_t_s = -math.inf
+        #: LOG_ENTRY and LOG_DATA not yet taken by the tab's log panel (it drains them)
+        self.log_messages: collections.deque = collections.deque(maxlen=4096)
         self.mag_cal_report = None  #: the last MAG_CAL_REPORT
         self.mag_cal_report_t_s = -math.inf
         self.log.clear()
@@ -388,6 +390,9 @@ class VehicleState:
             self.note(t_s, f"{result.name}: vehicle kept {result.got:g} (asked {result.asked:g})",
                       mavlink.MAV_SEVERITY_WARNING)
 
+    def _log_message(self, m, t_s: float) -> None:
+        self.log_messages.append(m)
+
     _HANDLERS = {
         "HEARTBEAT": _heartbeat, "ATTITUDE": _attitude, "ROV_STATE": _rov_state,
         "VFR_HUD": _vfr_hud, "LOCAL_POSITION_NED": _local_position, "ROV_DEC_REF": _dec_ref,
@@ -396,6 +401,7 @@ class VehicleState:
         "SCALED_PRESSURE2": _pressure2, "RAW_IMU": _raw_imu, "DISTANCE_SENSOR": _distance,
         "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value, "COMMAND_ACK": _command_ack,
         "MAG_CAL_PROGRESS": _mag_cal_progress, "MAG_CAL_REPORT": _mag_cal_report,
+        "LOG_ENTRY": _log_message, "LOG_DATA": _log_message,
     }
 
     # ---- derived -----------------------------------------------------------------------

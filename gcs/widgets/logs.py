@@ -90,8 +90,9 @@ class LogPanel(QtWidgets.QWidget):
         """Ask again for what went missing (every network poll)."""
         self.model.tick(self.clock())
 
-    def refresh(self) -> None:
-        """Show the list, the progress and the last message (only what changed)."""
+    def refresh(self, now_s: float | None = None) -> None:
+        """Show the list, the progress and the last message (only what changed); ``now_s`` is
+        unused (the Setup page passes its clock to every section)."""
         m = self.model
         entries = sorted(m.entries.values(), key=lambda e: e.log_id)
         if tuple(entries) != self._shown:

@@ -190,3 +190,26 @@ def test_no_logs_and_an_empty_log(tmp_path):
     d.download(1, tmp_path / "empty.tlog", 0.0)
     d.apply(mav.log_data_encode(1, 0, 0, bytes(90)), 0.1)
     assert d.state == "done" and (tmp_path / "empty.tlog").read_bytes() == b""
+
+
+def test_the_setup_tab_of_a_live_vehicle_downloads_its_logs(window, lockstep_vehicle, tmp_path,
+                                                            wait_for):
+    """The panel as a pilot finds it: the Setup tab of the vehicle's tab, fed by the station's
+    own link (VehicleState queues the LOG_* messages, the tab hands them to the panel)."""
+    from autopilot.onboard_logs import OnboardLogs
+
+    folder = LogFolder(tmp_path / "onboard")
+    folder.path.mkdir()
+    old = random.Random(4).randbytes(9_000)
+    folder.path_of(1).write_bytes(old)
+    v = lockstep_vehicle(window.port)
+    ap = v.ls.ap
+    ap.onboard_logs = OnboardLogs(folder, ap.gcs, ap._refuse_input, ap.statustext)
+    wait_for(lambda: window.tab(1) is not None)
+    panel = window.tab(1).logs
+    assert panel in window.tab(1).setup.sections
+    panel.request_list()
+    wait_for(lambda: rows(panel) == ["1"])
+    out = panel.download_to(tmp_path, 1)
+    wait_for(lambda: panel.model.state == "done", 10_000)
+    assert out.read_bytes() == old
