@@ -1,9 +1,10 @@
 """One vehicle's parameters as the ground station knows them, and the checks before a PARAM_SET.
 
 The vehicle is the authority: a value is shown only once a PARAM_VALUE has reported it.  The
-ranges and units come from ``rovlink/parameters.toml`` (:func:`rovlink.params.load_definitions`),
-the same registry the vehicle checks against, so the editor refuses an out-of-range value before
-it is sent; the vehicle would refuse it too, with a STATUSTEXT and the old value.
+ranges and units come from ``rovlink/parameters.toml`` and the generated button parameters
+(:func:`rovlink.params.default_definitions`), the same registry the vehicle checks against, so
+the editor refuses an out-of-range value before it is sent; the vehicle would refuse it too,
+with a STATUSTEXT and the old value.
 
 A PARAM_SET is answered by a PARAM_VALUE.  Like QGroundControl, the table resends a set that got
 no answer after :data:`SET_RETRY_S` and gives up after :data:`SET_TRIES` sends; an answer with a
@@ -20,7 +21,7 @@ from pathlib import Path
 from rovlink.params import (
     ParamDef,
     ParamError,
-    load_definitions,
+    default_definitions,
     read_param_file,
     write_param_file,
 )
@@ -32,8 +33,8 @@ REAL32_REL_TOL = 1e-6  #: a REAL32 round trip changes a value by at most this, r
 
 @lru_cache(maxsize=1)
 def definitions() -> dict[str, ParamDef]:
-    """Every parameter definition of ``rovlink/parameters.toml``, by name (read once)."""
-    return {d.name: d for d in load_definitions()}
+    """Every parameter definition of the stack, by name (read once)."""
+    return {d.name: d for d in default_definitions()}
 
 
 @dataclass

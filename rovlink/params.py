@@ -19,8 +19,8 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Iterable, Iterator
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 PARAMETERS_TOML = Path(__file__).with_name("parameters.toml")
@@ -43,6 +43,12 @@ class ParamDef:
     description: str  #: one line
     group: str = ""  #: the TOML table it was declared in
     integer: bool = False  #: only whole numbers (choices, counts; every "bool")
+    #: The only values allowed, each with what it means (ArduPilot's ``@Values``); None: any
+    #: value within [min, max].
+    values: Mapping[float, str] | None = field(default=None, compare=False, repr=False)
+    #: Why a value outside :attr:`values` is refused, for values that mean something elsewhere
+    #: (an ArduSub button function this vehicle lacks); others get a general reason.
+    refusals: Mapping[float, str] | None = field(default=None, compare=False, repr=False)
 
     def check(self, value: float) -> float:
         """Return ``value`` as a float if it is allowed, else raise ParamError."""
@@ -58,6 +64,12 @@ class ParamDef:
             raise ParamError(f"{self.name}={value:g} out of range {limits}")
         if self.integer and value != int(value):
             raise ParamError(f"{self.name}={value:g} must be a whole number")
+        if self.values is not None and value not in self.values:
+            reason = (self.refusals or {}).get(value)
+            if reason:
+                raise ParamError(f"{self.name}={value:g}: {reason}")
+            allowed = ", ".join(f"{v:g} {label}" for v, label in sorted(self.values.items()))
+            raise ParamError(f"{self.name}={value:g} is not one of {allowed}")
         return value
 
 
@@ -65,7 +77,8 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
     """Read parameter definitions from a TOML file of ``[group.NAME]`` tables.
 
     Each table has ``default``, ``min``, ``max``, ``unit`` and ``description``, and may say
-    ``integer = true`` (implied by ``unit = "bool"``).
+    ``integer = true`` (implied by ``unit = "bool"``) and list the only values allowed with
+    their meanings, ``values = { 0 = "PID", 1 = "LQ" }``.
 
     Raises
     ------
@@ -80,14 +93,30 @@ def load_definitions(path: str | Path = PARAMETERS_TOML) -> list[ParamDef]:
             missing = {"default", "min", "max", "unit", "description"} - d.keys()
             if missing:
                 raise ParamError(f"{path}: {name} lacks {', '.join(sorted(missing))}")
+            try:
+                values = ({float(v): str(label) for v, label in d["values"].items()}
+                          if "values" in d else None)
+            except (AttributeError, ValueError):
+                raise ParamError(f"{path}: {name}: write values as "
+                                 '{ 0 = "off", 1 = "on" }') from None
             p = ParamDef(name, float(d["default"]), float(d["min"]), float(d["max"]),
                          d["unit"], d["description"], group,
-                         bool(d.get("integer", d["unit"] == "bool")))
+                         bool(d.get("integer", d["unit"] == "bool")), values)
             if len(name) > NAME_MAX:
                 raise ParamError(f"{path}: {name} is longer than {NAME_MAX} characters")
             p.check(p.default)
             defs.append(p)
     return defs
+
+
+def default_definitions() -> list[ParamDef]:
+    """Every parameter of the stack: ``rovlink/parameters.toml``, then the joystick buttons'
+    ``BTNn_FUNCTION`` and ``BTNn_SFUNCTION``, which are generated
+    (:func:`rovlink.jsbutton.button_definitions`: 64 tables alike but for their defaults would
+    bury the file)."""
+    from rovlink.jsbutton import button_definitions  # it builds on ParamDef, defined here
+
+    return load_definitions() + button_definitions()
 
 
 class ParamRegistry:
@@ -96,11 +125,11 @@ class ParamRegistry:
     Parameters
     ----------
     definitions : iterable of ParamDef, optional
-        Default: everything in ``rovlink/parameters.toml``.
+        Default: every parameter of the stack (:func:`default_definitions`).
     """
 
     def __init__(self, definitions: Iterable[ParamDef] | None = None) -> None:
-        defs = load_definitions() if definitions is None else list(definitions)
+        defs = default_definitions() if definitions is None else list(definitions)
         self.defs: dict[str, ParamDef] = {}
         for d in defs:
             if d.name in self.defs:

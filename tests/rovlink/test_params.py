@@ -119,3 +119,36 @@ def test_set_good_and_bad_values(served):
     (text,) = exchange(gcs.mav.param_set_encode(1, 1, b"NO_SUCH", 1.0,
                                                 mavlink.MAV_PARAM_TYPE_REAL32))
     assert "no parameter" in text.text
+
+
+def test_a_set_of_allowed_values_refuses_the_others_with_their_reason():
+    d = ParamDef("MODE_X", 0.0, 0.0, 9.0, "", "a choice", integer=True,
+                 values={0.0: "off", 1.0: "slow", 3.0: "fast"},
+                 refusals={2.0: "medium was removed"})
+    assert d.check(3) == 3.0
+    with pytest.raises(ParamError, match=r"^MODE_X=2: medium was removed$"):
+        d.check(2)
+    with pytest.raises(ParamError, match=r"^MODE_X=4 is not one of 0 off, 1 slow, 3 fast$"):
+        d.check(4)
+    with pytest.raises(ParamError, match="out of range"):  # the range is checked first
+        d.check(10)
+    reg = ParamRegistry([d])
+    with pytest.raises(ParamError):
+        reg.set("MODE_X", 4)
+    assert reg["MODE_X"] == 0.0
+
+
+def test_allowed_values_can_be_declared_in_toml(tmp_path):
+    f = tmp_path / "p.toml"
+    table = '[g.CTL]\ndefault=1\nmin=0\nmax=5\nunit=""\ndescription="x"\ninteger=true\n'
+    f.write_text(table + 'values = { 0 = "PID", 1 = "LQ" }\n')
+    (d,) = load_definitions(f)
+    assert d.values == {0.0: "PID", 1.0: "LQ"}
+    with pytest.raises(ParamError, match="CTL=4 is not one of 0 PID, 1 LQ"):
+        d.check(4)
+    f.write_text(table.replace("default=1", "default=3") + 'values = { 0 = "PID", 1 = "LQ" }\n')
+    with pytest.raises(ParamError, match="CTL=3 is not one of"):  # a default it refuses
+        load_definitions(f)
+    f.write_text(table + 'values = ["PID", "LQ"]\n')
+    with pytest.raises(ParamError, match="write values as"):
+        load_definitions(f)
