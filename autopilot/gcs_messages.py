@@ -28,8 +28,11 @@ class GcsMessages:
             if msg.type == mavlink.MAV_TYPE_GCS:
                 self.gcs_monitor.heard((msg.get_srcSystem(), msg.get_srcComponent()), self.t_s)
             return
-        if self.param_server and self.param_server.handle(msg):
-            return
+        if self.param_server:
+            refused = self.param_server.refused
+            if self.param_server.handle(msg):  # a refused PARAM_SET counts as any refusal
+                self.counters.commands_refused += self.param_server.refused - refused
+                return
         target = getattr(msg, "target_system", getattr(msg, "target", 0))
         if target not in (0, self.sysid):
             return  # for another vehicle
@@ -45,8 +48,9 @@ class GcsMessages:
                 return
             heave = -(msg.z - 500) / 500.0  # ArduSub: z 0..1000, 500 neutral, > 500 up
             pitch = msg.s / 1000.0 if pitch_on else 0.0
-            self.refi.set_pilot(Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch,
-                                      msg.r / 1000.0), self.t_s)
+            sticks = Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch, msg.r / 1000.0)
+            buttons = msg.buttons | msg.buttons2 << 16  # ArduSub's 32 buttons
+            self.refi.set_pilot(self.buttons.manual_control(sticks, buttons, self.t_s), self.t_s)
         elif kind == "ROV_MOTOR_MANUAL":
             self.refi.set_manual_motors(list(msg.thrust), self.t_s)
         elif kind in ("ROV_DEC_REF", "ROV_LQ_REF"):
@@ -108,13 +112,13 @@ class GcsMessages:
         else:
             self._ack(cmd, UNSUPPORTED, f"command {cmd} is not supported")
 
-    def _mode_request(self, custom_mode: float) -> tuple[int, str]:
+    def _mode_request(self, custom_mode: float, by: str = "GCS") -> tuple[int, str]:
         mode = int(custom_mode) if math.isfinite(custom_mode) else -1
         if mode not in MODE_NAMES or mode != custom_mode:
             return DENIED, f"no mode {custom_mode:g}: " + _MODE_LIST
         if mode in HOLDING and self.frame is not None and not self.frame.healthy:
             return DENIED, "mode refused: estimator unhealthy"
-        self.set_mode(mode, reason="by GCS")
+        self.set_mode(mode, reason=f"by {by}")
         return ACCEPTED, ""
 
     def _calibration(self, msg) -> tuple[int, str]:

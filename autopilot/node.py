@@ -13,6 +13,7 @@ and in real time with the APM board; only "board silent" is measured on the wall
   in ROV_STATUS), MAV_STATE_CRITICAL while a failsafe is active;
 - streams at their SR_*_HZ rates (:mod:`autopilot.telemetry`), changed with SET_MESSAGE_INTERVAL;
   DISTANCE_SENSOR from the SONAR forwarded as it comes; STATUSTEXT for every event;
+  NAMED_VALUE_FLOAT PilotGain, Lights1, Lights2 and InputHold, as ArduSub names them;
 - commands (each answered by a COMMAND_ACK whose result says why it was refused, with a
   STATUSTEXT giving the reason in words): MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE
   (and SET_MODE), MAV_CMD_DO_SET_RELAY (instances 0–2 the motor relays, 3–4 the lamps),
@@ -20,8 +21,9 @@ and in real time with the APM board; only "board silent" is measured on the wall
   motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (any stream, and
   AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
-  r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
-  the PARAM protocol for every parameter;
+  r yaw, s pitch; the buttons act on the vehicle through BTNn_FUNCTION, and the pilot's gain
+  scales the sticks, as in ArduSub: :mod:`autopilot.buttons`), ROV_MOTOR_MANUAL (per-motor),
+  ROV_DEC_REF and ROV_LQ_REF (references), and the PARAM protocol for every parameter;
 - optional MAVLink 2 signing with a key file: unsigned or wrongly signed frames are then
   refused and counted.
 
@@ -40,6 +42,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from autopilot.buttons import Buttons
 from autopilot.failsafe import BATT_CRIT, EST_UNHEALTHY, LEAK, PILOT_LOST, Failsafes, Inputs
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
@@ -109,6 +112,7 @@ class Autopilot(GcsMessages, Telemetry):
         self.surface = SurfaceController(self.params, self.vehicle)
         self.mixer = ManualMixer(self.params, self.vehicle)
         self.failsafes = Failsafes(self.params)
+        self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
         self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
         self.param_server = ParamServer(self.params, gcs) if gcs else None
@@ -353,6 +357,7 @@ class Autopilot(GcsMessages, Telemetry):
 
     def arm(self, on: bool, force: bool = False) -> tuple[int, str]:
         """Arm or disarm; return (MAV_RESULT, reason)."""
+        self.buttons.clear_hold()  # an input hold never outlives the armed session it was set in
         if not on:
             self.armed = False
             self._status_due = True

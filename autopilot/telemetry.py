@@ -175,6 +175,8 @@ class Telemetry:
         if self.t_us // 1_000_000 != self._hb_second:
             self._hb_second = self.t_us // 1_000_000
             self._send_heartbeat()
+        for name, value in self.buttons.reports(self.t_s):  # PilotGain, Lights1, ... (ArduSub's)
+            self.gcs.send(self.gcs.mav.named_value_float_encode(self._ms, name.encode(), value))
         due = self.schedule.due(self.t_us)
         if self._status_due:
             self._status_due = False

@@ -3,9 +3,10 @@
 - **Per motor** (:func:`motor_codes`): each motor gets its own command in [-1, 1], as a
   fraction of full thrust (the GCS's per-motor sliders);
 - **Combined** (:class:`ManualMixer`): the sticks ask for surge, sway, heave, pitch and yaw,
-  each as a fraction of the largest force or moment the thrusters can give on that DOF alone
-  (times MAN_GAIN), and the allocation turns that into motor codes, with its saturation
-  priority (heave and pitch first).
+  each as a fraction of the largest force or moment the thrusters can give on that DOF alone,
+  and the allocation turns that into motor codes, with its saturation priority (heave and
+  pitch first).  The pilot's gain (``JS_GAIN_*``, ArduSub's) has scaled the sticks already,
+  on the vehicle, in every mode (:mod:`autopilot.buttons`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ class ManualMixer:
     Parameters
     ----------
     params : ParamRegistry
-        MAN_GAIN.
+        Read by no step since the pilot's gain moved onboard; kept so every controller is
+        built the same way.
     vehicle : Vehicle
     """
 
@@ -48,6 +50,5 @@ class ManualMixer:
     def step(self, pilot: Pilot, v_bus: float) -> Output:
         """Codes for the sticks ``pilot`` (each in [-1, 1]) at bus voltage ``v_bus`` V."""
         s = pilot.clamped()
-        demand = np.array([s.surge, s.sway, s.heave, s.pitch, s.yaw]) * self.tau_max
-        tau = demand * self.params["MAN_GAIN"]
+        tau = np.array([s.surge, s.sway, s.heave, s.pitch, s.yaw]) * self.tau_max
         return Output(self.allocator.codes(tau, v_bus), tau.tolist(), self.allocator.saturated)

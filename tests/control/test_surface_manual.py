@@ -32,4 +32,6 @@ def test_manual_per_motor_and_combined():
     assert out.codes[0] > 127 and out.codes[3] < 127 and out.codes[4] < 127
     assert out.codes[1] > 127 > out.codes[2]
     tau = np.array(out.tau)
-    assert tau[0] == pytest.approx(mixer.tau_max[0] * 0.5)  # MAN_GAIN 0.5 of full surge
+    assert tau[0] == pytest.approx(mixer.tau_max[0])  # full stick: full surge (gain applied before)
+    half = np.array(mixer.step(Pilot(surge=0.5), 24.0).tau)
+    assert half[0] == pytest.approx(mixer.tau_max[0] * 0.5) and not half[1:].any()

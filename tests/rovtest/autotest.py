@@ -175,9 +175,19 @@ class AutoTest(Lockstep):
         self.gcs.send(self.gcs.mav.rov_dec_ref_encode(1, 1, 0, math.radians(pitch_deg), yaw, 0.0,
                                                       0.0, 0.0, 0.0, 0.0, depth))
 
-    def manual(self, x=0, y=0, z=500, r=0, s=0) -> None:
-        """Send one MANUAL_CONTROL (ArduSub's scaling: z 500 = neutral)."""
-        self.gcs.send(self.gcs.mav.manual_control_encode(1, x, y, z, r, 0, 0, 0x01, s))
+    def manual(self, x=0, y=0, z=500, r=0, s=0, buttons=0) -> None:
+        """Send one MANUAL_CONTROL (ArduSub's scaling: z 500 = neutral; bit i of ``buttons``
+        holds button i, 0-31)."""
+        self.gcs.send(self.gcs.mav.manual_control_encode(1, x, y, z, r, buttons & 0xFFFF,
+                                                         buttons >> 16, 0x01, s))
+
+    def press(self, button: int, held: int = 0, **sticks) -> None:
+        """Click joystick ``button`` (0-31) as a ground station does, one frame apart: a
+        MANUAL_CONTROL holding only ``held``, one holding the button too, one letting it go
+        (a button acts on its press, and only when the message before came in time)."""
+        for buttons in (held, held | 1 << button, held):
+            self.manual(buttons=buttons, **sticks)
+            self.step()
 
     def stop_heartbeats(self) -> None:
         """The GCS goes quiet."""
