@@ -47,9 +47,6 @@ from rovlink.protocol import mavlink
 FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
 DEFAULT_SIZE = (1280, 800)
-MODE_ACTIONS = {"mode_manual": mavlink.ROV_MODE_MANUAL,
-                "mode_alt_hold": mavlink.ROV_MODE_ALT_HOLD,
-                "mode_stabilize": mavlink.ROV_MODE_STABILIZE}
 
 
 @dataclass
@@ -374,7 +371,8 @@ class MainWindow(QtWidgets.QMainWindow):
             self.notice("gamepad", self.pad.error or "no gamepad support")
 
     def _drive(self, now: float) -> None:
-        """Poll the pad, act on its buttons, send MANUAL_CONTROL to the tab on screen."""
+        """Poll the pad, act on the station's buttons, send MANUAL_CONTROL (sticks and the
+        other buttons, for the vehicle to act on) to the tab on screen."""
         pad, target = self.pad, self.pad_target
         reading = pad.poll() if pad is not None else None
         if reading is not None:
@@ -393,35 +391,21 @@ class MainWindow(QtWidgets.QMainWindow):
         if target is None:
             return
         if reading is not None and reading.command is not None:
-            fields, buttons = reading.command.manual_control(pad.gain), reading.buttons
+            fields, buttons = reading.command.manual_control(), reading.buttons
         elif self.pad_lost or (tab is not None and tab.controls.sliders.driving):
             # Unplugged: neutral, never the last position.  Sliders: the vehicle's pilot-input
             # failsafe counts only MANUAL_CONTROL, so keep it fed with neutral sticks.
             fields, buttons = NEUTRAL_FIELDS, 0
         else:
             return
-        if self.sender.due(now, fields):
-            self.link.manual_control(target, *fields, buttons=buttons)
+        sent = self.sender.due(now, fields, buttons)
+        if sent is not None:
+            self.link.manual_control(target, *sent[:5], buttons=sent[5])
 
     def _pad_action(self, sysid: int, action: str) -> None:
-        link = self.link
-        if action == "arm":
-            link.arm(sysid, True)
-        elif action == "disarm":
-            link.arm(sysid, False)
-        elif action in MODE_ACTIONS:
-            link.set_mode(sysid, MODE_ACTIONS[action])
-        elif action == "emergency":
-            link.emergency(sysid)
-        elif action in ("lamps_on", "lamps_off", "lamps_toggle"):
-            tab = self.tabs.get(("live", sysid))
-            if tab is None:
-                return
-            relays = tab.controls.relays
-            if action == "lamps_toggle":
-                relays.toggle_lamps()
-            else:
-                relays.set_lamps(action == "lamps_on")
+        """A button the map gives the station (every other one is the vehicle's)."""
+        if action == "emergency":
+            self.link.emergency(sysid)
 
     def _pad_status(self) -> None:
         pad = self.pad
@@ -433,7 +417,10 @@ class MainWindow(QtWidgets.QMainWindow):
             target = f"→ vehicle {self.pad_target}" if self.pad_target is not None else \
                 "(no live vehicle on screen)"
             rest = "" if pad.at_rest_seen else " · centre the sticks to start"
-            text = f"gamepad: {pad.name} · gain {pad.gain * 100:.0f} % {target}{rest}"
+            state = self.link.fleet.vehicles.get(self.pad_target)
+            gain = state.named_values.get("PilotGain") if state is not None else None
+            gain_text = f" · gain {gain * 100:.0f} %" if gain is not None else ""
+            text = f"gamepad: {pad.name}{gain_text} {target}{rest}"
         elif self.pad_lost:
             text = "<b style='color:#c00'>gamepad UNPLUGGED: sending neutral</b>"
         else:

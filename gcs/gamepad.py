@@ -3,49 +3,71 @@
 SDL's GameController layer gives every supported pad the same names (an Xbox layout: sticks
 ``leftx``/``lefty``/``rightx``/``righty``, triggers ``lefttrigger``/``righttrigger``, buttons
 ``a b x y back guide start leftstick rightstick leftshoulder rightshoulder dpup dpdown dpleft
-dpright``), so one map fits Xbox, PlayStation and most third-party pads.
+dpright`` and, on some pads, ``misc1 paddle1-4 touchpad``), so one map fits Xbox, PlayStation
+and most third-party pads.
 
-The default map follows ArduSub's defaults with QGroundControl's "mode 3" sticks, changed only
-where this vehicle differs (no position-hold mode, on/off lamps instead of dimmable lights, no
-camera mount, and pitch is driven):
+**Sticks.**  QGroundControl's "mode 3" with pitch on the triggers, scaled by nothing here: the
+pilot's gain lives on the vehicle (ArduSub's ``JS_GAIN_*``; its buttons step it), so no station
+applies it twice.
 
-=================  =====================  =====================================================
-control            action                 note (ArduSub default)
-=================  =====================  =====================================================
-left stick up/dn   heave (up / down)      throttle
-left stick l/r     yaw                    yaw
-right stick up/dn  surge (fwd / back)     forward
-right stick l/r    sway                   lateral
-RT − LT            pitch (nose up / down) — (ArduSub: camera tilt on the shoulders)
-start              arm                    arm
-back               disarm                 disarm
-b                  MANUAL                 manual
-x                  ALT_HOLD               depth hold
-y                  STABILIZE              stabilize
-guide (logo)       EMERGENCY: surface     shift
-d-pad up / down    gain up / down         gain up / down
-d-pad right / left lamps on / off         lights brighter / dimmer
-a, sticks' clicks  (free)                 none, mount centre, input hold
-shoulders          (free)                 mount tilt
-=================  =====================  =====================================================
+**Buttons go to the vehicle.**  As QGroundControl does, the station sends SDL button *i* as bit
+*i* of MANUAL_CONTROL (``buttons``; 16 and up in ``buttons2``), and the vehicle decides what
+each does (``BTNn_FUNCTION``, ArduSub's numbers and default map, whose button order is this
+one).  The defaults, ``rov gcs`` as with QGroundControl and ArduSub:
+
+=================  ===  =============================  ========================================
+control            bit  on this vehicle (default)      note (ArduSub's default)
+=================  ===  =============================  ========================================
+left stick up/dn        heave (up / down)              throttle
+left stick l/r          yaw                            yaw
+right stick up/dn       surge (fwd / back)             forward
+right stick l/r         sway                           lateral
+RT − LT                 pitch (nose up / down)         — (camera tilt on the shoulders)
+a                  0    —                              —
+b                  1    MANUAL                         mode_manual
+x                  2    ALT_HOLD                       mode_depth_hold
+y                  3    STABILIZE                      mode_stabilize
+back               4    disarm                         disarm
+guide (logo)       5    shift                          shift
+start              6    arm                            arm
+left stick click   7    —                              mount_center
+right stick click  8    input hold                     input_hold_set
+left shoulder      9    —                              mount_tilt_down (shift: pan left)
+right shoulder     10   —                              mount_tilt_up (shift: pan right)
+d-pad up / down    11   gain up / down                 gain_inc / gain_dec (shift: pitch trim)
+                   12
+d-pad left         13   lamp 1 off (shift: lamp 2)     lights1_dimmer (shift: roll trim)
+d-pad right        14   lamp 1 on (shift: lamp 2)      lights1_brighter (shift: roll trim)
+=================  ===  =============================  ========================================
+
+Remap on the vehicle: ``param set BTN3_FUNCTION 7`` (README, "Joystick buttons").
+
+**What stays in the station** is what only a station can do.  EMERGENCY is F12 and the button
+in the window.  The pad's guide button, which used to be EMERGENCY here, is ArduSub's shift now;
+a pad with a spare button (``misc1``, a paddle) can have EMERGENCY back in the map file,
+``misc1 = "emergency"``: a button bound to the station acts here, for the vehicle on screen,
+and is not sent to the vehicle.  ``"none"`` keeps a button from being sent at all.
 
 Dead zones: 10 % of full deflection on the sticks, 5 % on the triggers (re-scaled so the output
-still reaches full scale).  Gain: starts at 50 %, 25 % to 100 % in steps of 25 %, and scales
-every axis (ArduSub applies its gain onboard; this vehicle has none, so the station does).
+still reaches full scale).
 
 **Remapping.**  ``$XDG_CONFIG_HOME/rov/gamepad.toml`` (usually ``~/.config/rov/gamepad.toml``;
 ``gamepad.json`` also works) or ``rov gcs --gamepad-map FILE`` is read over the default: each
-key given replaces the default one and ``"none"`` removes a binding.  ``rov gcs
---print-gamepad-map`` prints :data:`DEFAULT_MAP_TOML` to start from.
+key given replaces the default one and ``"none"`` removes an axis.  ``rov gcs
+--print-gamepad-map`` prints :data:`DEFAULT_MAP_TOML` to start from.  A map of the old kind
+(buttons bound to arm, modes, lamps or gain; a ``[gain]`` table) is refused with a note saying
+which vehicle parameter does that now.
 
-**Safety.**  Input counts only once every stick and trigger has been seen at rest after the pad
-was plugged in, so a pad plugged in with a stick held does not drive the vehicle.  Unplugging it
+**Safety.**  Input counts only once every stick and trigger has been seen at rest and every
+button let go after the pad was plugged in, so a pad plugged in with a stick or a button held
+does not drive the vehicle or press anything on it.  Unplugging it
 makes the station send neutral commands (and warn) instead of the last stick position: never a
-stuck stick.  Plugging a pad back in is picked up by SDL's hot-plug events.
+stuck stick, never a held button.  Plugging a pad back in is picked up by SDL's hot-plug events.
 
 **Sending.**  :class:`ManualControlSender` paces MANUAL_CONTROL at 25 Hz while a pad is
 connected, and sends a change at once (no sooner than 20 ms after the previous message), so the
-latency from the stick to the vehicle is not the 40 ms of the period.
+latency from the stick to the vehicle is not the 40 ms of the period; a button pressed and let
+go between two messages still goes out pressed in one (the vehicle acts on presses it sees).
 """
 
 from __future__ import annotations
@@ -58,14 +80,17 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rovlink.jsbutton import PAD_BUTTONS
+
 AXES = ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger")
 TRIGGERS = ("lefttrigger", "righttrigger")
-BUTTONS = ("a", "b", "x", "y", "back", "guide", "start", "leftstick", "rightstick",
-           "leftshoulder", "rightshoulder", "dpup", "dpdown", "dpleft", "dpright", "misc1",
-           "paddle1", "paddle2", "paddle3", "paddle4", "touchpad")
+BUTTONS = PAD_BUTTONS  #: SDL's buttons; button i goes to the vehicle as MANUAL_CONTROL bit i
 PILOT_AXES = ("surge", "sway", "heave", "yaw", "pitch")
-ACTIONS = ("arm", "disarm", "mode_manual", "mode_alt_hold", "mode_stabilize",
-           "emergency", "lamps_on", "lamps_off", "lamps_toggle", "gain_up", "gain_down")
+STATION_ACTIONS = ("emergency", "none")  #: what a button can do in the station instead
+#: actions the station's map once had, and the vehicle's parameter that does it now
+MOVED_TO_VEHICLE = {"arm": 3, "disarm": 4, "mode_manual": 5, "mode_alt_hold": 7,
+                    "mode_stabilize": 6, "lamps_on": 32, "lamps_off": 33, "lamps_toggle": 31,
+                    "gain_up": 42, "gain_down": 43}
 AXIS_FULL_SCALE = 32767  #: SDL's axis range is −32768…32767 (triggers 0…32767)
 
 DEFAULT_MAP_TOML = """\
@@ -75,6 +100,7 @@ DEFAULT_MAP_TOML = """\
 #
 # Axes: leftx lefty rightx righty lefttrigger righttrigger.  SDL's y axes are positive DOWN,
 # so "-lefty" means "left stick pushed forward".  Terms can be added: "righttrigger - lefttrigger".
+# The pilot's gain is the vehicle's (JS_GAIN_DEFAULT ... and its gain buttons): not here.
 [axes]
 surge = "-righty"                      # right stick forward: forward
 sway = "rightx"                        # right stick right: to starboard
@@ -87,28 +113,20 @@ pitch = "righttrigger - lefttrigger"   # right trigger: nose up, left trigger: n
 sticks = 0.10
 triggers = 0.05
 
-# Buttons: a b x y back guide start leftstick rightstick leftshoulder rightshoulder
-#          dpup dpdown dpleft dpright misc1 paddle1..paddle4 touchpad
-# Actions: arm disarm mode_manual mode_alt_hold mode_stabilize emergency
-#          lamps_on lamps_off lamps_toggle gain_up gain_down
+# Buttons go to the vehicle, SDL button i as MANUAL_CONTROL bit i, and the vehicle decides what
+# they do (BTNn_FUNCTION; remap there, e.g. MAVProxy's `param set BTN3_FUNCTION 7`):
+#   bit  0 a          (none)          1 b      MANUAL        2 x         ALT_HOLD
+#        3 y          STABILIZE       4 back   disarm        5 guide     shift
+#        6 start      arm             7 leftstick (none)     8 rightstick input hold
+#        9 leftshoulder (none)       10 rightshoulder (none)
+#       11 dpup       gain up        12 dpdown gain down
+#       13 dpleft     lamp 1 off (shift: lamp 2 off)
+#       14 dpright    lamp 1 on (shift: lamp 2 on)
+#       15 misc1, 16-19 paddle1-4, 20 touchpad: (none)
+# Here a button can instead be the station's: "emergency" (EMERGENCY for the vehicle on screen,
+# as F12) or "none" (not sent); such a button is not sent to the vehicle.  For example:
+#   misc1 = "emergency"
 [buttons]
-start = "arm"
-back = "disarm"
-b = "mode_manual"
-x = "mode_alt_hold"
-y = "mode_stabilize"
-guide = "emergency"
-dpup = "gain_up"
-dpdown = "gain_down"
-dpright = "lamps_on"
-dpleft = "lamps_off"
-
-# Scales every axis; gain_up / gain_down step it.
-[gain]
-default = 0.5
-min = 0.25
-max = 1.0
-step = 0.25
 """
 
 
@@ -148,16 +166,12 @@ class AxisBinding:
 
 @dataclass
 class GamepadMap:
-    """Which axis drives what, which button does what, dead zones and gain steps."""
+    """Which axis drives what, which buttons the station keeps, and the dead zones."""
 
     axes: dict[str, AxisBinding]  #: pilot axis → binding
-    buttons: dict[str, str]  #: SDL button name → action
+    buttons: dict[str, str]  #: SDL button name → station action (not sent to the vehicle)
     deadzone_sticks: float = 0.10  #: fraction of full deflection
     deadzone_triggers: float = 0.05
-    gain_default: float = 0.5
-    gain_min: float = 0.25
-    gain_max: float = 1.0
-    gain_step: float = 0.25
     source: str = field(default="default", compare=False)  #: where it was read from
 
     @classmethod
@@ -165,10 +179,14 @@ class GamepadMap:
         """Build a map from a parsed TOML/JSON document, over ``base`` (or nothing)."""
         axes = dict(base.axes) if base else {}
         buttons = dict(base.buttons) if base else {}
-        unknown = set(doc) - {"axes", "deadzone", "buttons", "gain"}
+        if "gain" in doc:
+            raise GamepadMapError(f"{where}: [gain] is the vehicle's now (ArduSub's "
+                                  "JS_GAIN_DEFAULT, JS_GAIN_MIN, JS_GAIN_MAX, JS_GAIN_STEPS, "
+                                  "stepped by its gain buttons): remove the table")
+        unknown = set(doc) - {"axes", "deadzone", "buttons"}
         if unknown:
             raise GamepadMapError(f"{where}: unknown table(s) {', '.join(sorted(unknown))}; "
-                                  "use axes, deadzone, buttons, gain")
+                                  "use axes, deadzone, buttons")
         for name, text in _table(doc, "axes", where).items():
             if name not in PILOT_AXES:
                 raise GamepadMapError(f"{where}: [axes] {name}: pilot axes are "
@@ -183,26 +201,26 @@ class GamepadMap:
                 raise GamepadMapError(f"{where}: [buttons] unknown button {button!r}; buttons "
                                       "are " + ", ".join(BUTTONS))
             action = str(action).strip().lower()
-            if action == "none":
-                buttons.pop(button, None)
-            elif action not in ACTIONS:
-                raise GamepadMapError(f"{where}: [buttons] {button} = {action!r}: actions are "
-                                      + ", ".join(ACTIONS))
-            else:
-                buttons[button] = action
+            if action in MOVED_TO_VEHICLE:
+                raise GamepadMapError(
+                    f"{where}: [buttons] {button} = {action!r}: the vehicle decides what "
+                    f"buttons do now: set BTN{BUTTONS.index(button)}_FUNCTION "
+                    f"{MOVED_TO_VEHICLE[action]} on it; here only " + ", ".join(STATION_ACTIONS))
+            if action not in STATION_ACTIONS:
+                raise GamepadMapError(f"{where}: [buttons] {button} = {action!r}: the station's "
+                                      "actions are " + ", ".join(STATION_ACTIONS))
+            buttons[button] = action
         m = cls(axes, buttons, **({} if base is None else {
-            k: getattr(base, k) for k in ("deadzone_sticks", "deadzone_triggers", "gain_default",
-                                          "gain_min", "gain_max", "gain_step")}))
+            k: getattr(base, k) for k in ("deadzone_sticks", "deadzone_triggers")}))
         dz = _table(doc, "deadzone", where)
         m.deadzone_sticks = _number(dz, "sticks", m.deadzone_sticks, 0.0, 0.9, where)
         m.deadzone_triggers = _number(dz, "triggers", m.deadzone_triggers, 0.0, 0.9, where)
-        g = _table(doc, "gain", where)
-        m.gain_min = _number(g, "min", m.gain_min, 0.01, 1.0, where)
-        m.gain_max = _number(g, "max", m.gain_max, m.gain_min, 1.0, where)
-        m.gain_default = _number(g, "default", m.gain_default, m.gain_min, m.gain_max, where)
-        m.gain_step = _number(g, "step", m.gain_step, 0.01, 1.0, where)
         m.source = where
         return m
+
+    def sent_buttons(self) -> int:
+        """The bit mask of the buttons that go to the vehicle: all but the station's."""
+        return sum(1 << i for i, name in enumerate(BUTTONS) if name not in self.buttons)
 
     @classmethod
     def load(cls, path: str | Path) -> GamepadMap:
@@ -223,11 +241,11 @@ class GamepadMap:
         except (tomllib.TOMLDecodeError, json.JSONDecodeError) as e:
             raise GamepadMapError(f"{path}: {e}") from None
         if not isinstance(doc, dict):
-            raise GamepadMapError(f"{path}: expected tables axes, deadzone, buttons, gain")
+            raise GamepadMapError(f"{path}: expected tables axes, deadzone, buttons")
         return cls.from_dict(doc, str(path), base=DEFAULT_MAP)
 
     def action_buttons(self) -> dict[str, str]:
-        """Action → the button bound to it (the first one), for help texts."""
+        """Station action → the button bound to it (the first one), for help texts."""
         out: dict[str, str] = {}
         for button, action in self.buttons.items():
             out.setdefault(action, button)
@@ -287,7 +305,7 @@ def apply_deadzone(value: float, deadzone: float) -> float:
 
 @dataclass(frozen=True)
 class PilotCommand:
-    """The operator's demand, each axis in −1…1 before the gain.
+    """The operator's demand, each axis in −1…1 (the vehicle applies the pilot's gain).
 
     surge + forward, sway + starboard, heave + **up** (MANUAL_CONTROL's convention), yaw + to
     starboard, pitch + nose up.
@@ -299,12 +317,12 @@ class PilotCommand:
     yaw: float = 0.0
     pitch: float = 0.0
 
-    def manual_control(self, gain: float = 1.0) -> tuple[int, int, int, int, int]:
+    def manual_control(self) -> tuple[int, int, int, int, int]:
         """``(x, y, z, r, s)`` of MANUAL_CONTROL in ArduSub's scaling (z 500 = neutral)."""
         def scale(v: float) -> int:
-            return int(round(1000 * max(-1.0, min(1.0, gain * v))))
+            return int(round(1000 * max(-1.0, min(1.0, v))))
 
-        z = 500 + int(round(500 * max(-1.0, min(1.0, gain * self.heave))))
+        z = 500 + int(round(500 * max(-1.0, min(1.0, self.heave))))
         return scale(self.surge), scale(self.sway), z, scale(self.yaw), scale(self.pitch)
 
 
@@ -317,8 +335,9 @@ class PadReading:
     """What one poll of the pad gave."""
 
     command: PilotCommand | None = None  #: None when no pad is connected
-    buttons: int = 0  #: bit i set while SDL button i is held (sent in MANUAL_CONTROL)
-    actions: list[str] = field(default_factory=list)  #: buttons pressed since the last poll
+    #: bit i set while SDL button i is held, for MANUAL_CONTROL (the station's buttons left out)
+    buttons: int = 0
+    actions: list[str] = field(default_factory=list)  #: station actions pressed since last poll
     events: list[str] = field(default_factory=list)  #: "connected" / "disconnected" lines
 
 
@@ -356,10 +375,9 @@ class Gamepad:
 
     def __init__(self, mapping: GamepadMap = DEFAULT_MAP) -> None:
         self.map = mapping
-        self.gain = mapping.gain_default
         self.error: str | None = None  #: why there is no gamepad support, if there is none
         self.name = ""  #: the connected pad's name, "" when none
-        self.at_rest_seen = False  #: sticks seen at rest since the pad was plugged in
+        self.at_rest_seen = False  #: sticks at rest, buttons let go, since it was plugged in
         self._controller = None
         self._instance_id: int | None = None
         self._held: set[str] = set()
@@ -435,28 +453,28 @@ class Gamepad:
         if pad is None:
             return out
         raw = {name: pad.get_axis(i) for i, name in enumerate(AXES)}
-        held = set()
-        for i, name in enumerate(BUTTONS[:15]):  # the 15 buttons every SDL controller has
-            if pad.get_button(i):
+        held, bits = set(), 0
+        for i, name in enumerate(BUTTONS):
+            if self._button(pad, i):
                 held.add(name)
-                out.buttons |= 1 << i
+                bits |= 1 << i
         for name in sorted(held - self._held):
             action = self.map.buttons.get(name)
-            if action is not None:
-                out.actions.append(action)
-                self._gain_action(action)
+            if action is not None and action != "none":
+                out.actions.append(action)  # EMERGENCY acts even before the sticks centre
         self._held = held
         if not self.at_rest_seen:
-            self.at_rest_seen = at_rest(raw, self.map)
+            self.at_rest_seen = at_rest(raw, self.map) and not bits
+        out.buttons = bits & self.map.sent_buttons() if self.at_rest_seen else 0
         out.command = read_axes(raw, self.map) if self.at_rest_seen else NEUTRAL
         return out
 
-    def _gain_action(self, action: str) -> None:
-        m = self.map
-        if action == "gain_up":
-            self.gain = min(m.gain_max, round(self.gain + m.gain_step, 6))
-        elif action == "gain_down":
-            self.gain = max(m.gain_min, round(self.gain - m.gain_step, 6))
+    @staticmethod
+    def _button(pad, index: int) -> bool:
+        try:
+            return bool(pad.get_button(index))
+        except Exception:  # an SDL older than the button (misc1 and up came in SDL 2.0.14)
+            return False
 
     def close(self) -> None:
         """Release the pad."""
@@ -464,11 +482,15 @@ class Gamepad:
 
 
 class ManualControlSender:
-    """When to send MANUAL_CONTROL: every 1/25 s, and at once when the command changes.
+    """When to send MANUAL_CONTROL: every 1/25 s, and at once when the sticks or buttons change.
 
     The steady sends keep their phase (the next one is due one period after the previous
     *due time*, not after the poll that happened to send it), so polling every 10 ms still
     gives 25 Hz on average rather than rounding each period up to the next poll.
+
+    A button seen held since the last message goes out held in the next one even if it was let
+    go meanwhile: the vehicle acts on the presses it sees, and a quick click must not fall
+    between two messages.
 
     Parameters
     ----------
@@ -483,19 +505,24 @@ class ManualControlSender:
         self.min_gap_s = min_gap_s
         self.last_s = -math.inf
         self.next_s = -math.inf
-        self.last_fields: tuple | None = None
+        self.last_sent: tuple | None = None  #: (x, y, z, r, s, buttons) last sent
+        self._seen_held = 0  #: buttons seen held since the last message
 
-    def due(self, now_s: float, fields: tuple) -> bool:
-        """Whether ``fields`` should go out at ``now_s`` (s); if so it counts as sent."""
+    def due(self, now_s: float, axes: tuple, buttons: int = 0) -> tuple | None:
+        """What to send at ``now_s`` (s) for the sticks ``axes`` (x, y, z, r, s) and the
+        buttons held (bit i: button i): ``(x, y, z, r, s, buttons)``, which then counts as
+        sent, or None when nothing is due."""
+        self._seen_held |= buttons
+        fields = (*axes, buttons | self._seen_held)
         steady = now_s >= self.next_s - 1e-9
-        changed = fields != self.last_fields and now_s - self.last_s >= self.min_gap_s - 1e-9
+        changed = fields != self.last_sent and now_s - self.last_s >= self.min_gap_s - 1e-9
         if not (steady or changed):
-            return False
+            return None
         if changed and not steady:
             self.next_s = now_s + self.period_s  # a new phase from the change
         else:
             self.next_s += self.period_s
             if self.next_s <= now_s:  # after a pause (or the first send): start afresh
                 self.next_s = now_s + self.period_s
-        self.last_s, self.last_fields = now_s, fields
-        return True
+        self.last_s, self.last_sent, self._seen_held = now_s, fields, 0
+        return fields

@@ -273,9 +273,10 @@ class GcsLink:
     def manual_control(self, sysid: int, x: int, y: int, z: int, r: int, s: int,
                        buttons: int = 0) -> None:
         """One MANUAL_CONTROL, ArduSub's scaling: x surge, y sway, r yaw, s pitch in −1000…1000;
-        z heave 0…1000 with 500 neutral and > 500 up."""
+        z heave 0…1000 with 500 neutral and > 500 up; bit i of ``buttons`` holds button i
+        (0–15 in ``buttons``, 16–31 in ``buttons2``)."""
         self.endpoint.send(self.endpoint.mav.manual_control_encode(
-            sysid, x, y, z, r, buttons & 0xFFFF, 0, 0x01, s))
+            sysid, x, y, z, r, buttons & 0xFFFF, buttons >> 16 & 0xFFFF, 0x01, s))
 
     def motor_manual(self, sysid: int, thrust: Sequence[float]) -> None:
         """ROV_MOTOR_MANUAL: thrust fraction −1…1 per motor (T, yf, yr, zf, zr)."""

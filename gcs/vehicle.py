@@ -216,6 +216,8 @@ class VehicleState:
         self.board_outputs = (0, 0, 0)
         self.mag_rejected = self.acc_rejected = self.gcs_refused = 0
         self.pressure_hpa = [_NAN, _NAN]
+        #: NAMED_VALUE_FLOAT by name, as the vehicle last reported it (PilotGain, Lights1, ...)
+        self.named_values: dict[str, float] = {}
         self.raw_imu = None
         self.sonar: dict[int, SonarBeam] = {}
         self.log_serial = 0  #: lines ever logged, so a view can tell which are new
@@ -360,6 +362,11 @@ class VehicleState:
         self.log.append(LogLine(t_s, int(m.severity), text.split("\x00", 1)[0]))
         self.log_serial += 1
 
+    def _named_value(self, m, t_s: float) -> None:
+        name = m.name.decode("ascii", errors="replace") if isinstance(m.name, bytes) else m.name
+        if math.isfinite(m.value):
+            self.named_values[name.split("\x00", 1)[0]] = m.value
+
     def _param_value(self, m, t_s: float) -> None:
         self.params.last_s = t_s
         result = self.params.on_param_value(m)
@@ -374,6 +381,7 @@ class VehicleState:
         "SYS_STATUS": _sys_status, "ROV_STATUS": _rov_status, "SCALED_PRESSURE": _pressure,
         "SCALED_PRESSURE2": _pressure2, "RAW_IMU": _raw_imu, "DISTANCE_SENSOR": _distance,
         "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value,
+        "NAMED_VALUE_FLOAT": _named_value,
     }
 
     # ---- derived -----------------------------------------------------------------------

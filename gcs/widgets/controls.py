@@ -359,20 +359,6 @@ class RelayPanel(QtWidgets.QWidget):
         if text != self.reported.text():
             self.reported.setText(text)
 
-    def set_lamps(self, on: bool) -> None:
-        """Switch both lamps (the gamepad's lamp buttons); always sent, even when the boxes
-        already say so, since the vehicle does not report what its lamps are doing."""
-        for instance in LAMPS:
-            box = self.boxes[instance]
-            box.blockSignals(True)
-            box.setChecked(on)
-            box.blockSignals(False)
-            self._toggled(instance, on)
-
-    def toggle_lamps(self) -> None:
-        """Lamps on if any is off, else off."""
-        self.set_lamps(not all(self.boxes[i].isChecked() for i in LAMPS))
-
 
 class ControlPanel(QtWidgets.QWidget):
     """Arm, disarm, modes, EMERGENCY and terminate on top; references, sliders and relays below.

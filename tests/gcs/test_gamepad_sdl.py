@@ -1,5 +1,6 @@
 """Driving through SDL's virtual joystick (pygame's own SDL; no uinput, no real pad): sticks to
-MANUAL_CONTROL at 25 Hz, buttons to commands, unplug to neutral with a warning, hot-plug."""
+MANUAL_CONTROL at 25 Hz, buttons as its bits for the vehicle to act on (and the station's own
+EMERGENCY button), unplug to neutral with a warning, hot-plug."""
 
 from __future__ import annotations
 
@@ -10,12 +11,22 @@ from rovlink.protocol import mavlink
 
 
 @pytest.fixture
-def padwin(qtbot, monkeypatch, tmp_path):
-    """A MainWindow that uses the gamepad (with the default map), on a free UDP port."""
+def user_map(tmp_path) -> str:
+    """The text of the user's gamepad.toml (none: the default map)."""
+    return ""
+
+
+@pytest.fixture
+def padwin(qtbot, monkeypatch, tmp_path, user_map):
+    """A MainWindow that uses the gamepad (the default map, or ``user_map``), on a free UDP
+    port."""
     from gcs.app import GcsOptions, MainWindow
     from rovlink.links import UdpTransport
 
     monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path))  # no user map from the home folder
+    if user_map:
+        (tmp_path / "rov").mkdir()
+        (tmp_path / "rov" / "gamepad.toml").write_text(user_map)
     listener = UdpTransport("127.0.0.1", 0, listen=True)
     w = MainWindow(GcsOptions(gamepad=True), transports=[listener])
     w.port = listener.local_address[1]
@@ -44,10 +55,10 @@ def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_fo
     pad.stick("righty", -1.0)  # right stick fully forward: surge
     pad.stick("lefty", 1.0)  # left stick fully back: down
     pad.stick("righttrigger", 1.0)  # nose up
-    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 500)
+    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 1000)
     m = manual(vehicle)[-1]
-    # gain 50 %: full stick is 500 of 1000; heave down is z below 500
-    assert (m.x, m.y, m.z, m.r, m.s) == (500, 0, 250, 0, 500)
+    # full stick is full scale: the pilot's gain is the vehicle's; heave down is z below 500
+    assert (m.x, m.y, m.z, m.r, m.s, m.buttons) == (1000, 0, 0, 0, 1000, 0)
     assert m.target == 1 and m.enabled_extensions & 0x01
     n0 = len(manual(vehicle))
     qtbot.wait(1000)  # sticks held still for one second: the steady rate
@@ -63,39 +74,57 @@ def test_dead_zone_holds_a_slightly_off_centre_stick_at_neutral(padwin, pad, mak
     pad.stick("rightx", 0.3)
     wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].y != 0)
     m = manual(vehicle)[-1]
-    assert m.r == 0 and m.y == round(1000 * 0.5 * (0.3 - 0.1) / 0.9)
+    assert m.r == 0 and m.y == round(1000 * (0.3 - 0.1) / 0.9)
 
 
-def test_buttons_arm_change_mode_gain_lamps_and_emergency(padwin, pad, make_vehicle, wait_for):
+def click(padwin, pad, wait_for, button):
+    pad.press(button)
+    wait_for(lambda: button in padwin.pad._held)
+    pad.release(button)
+    wait_for(lambda: button not in padwin.pad._held)
+
+
+def test_buttons_go_to_the_vehicle_as_manual_control_bits(padwin, pad, make_vehicle, wait_for):
     vehicle = make_vehicle(padwin.port)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    for button, bit in (("start", 6), ("guide", 5), ("dpright", 14), ("a", 0)):
+        n0 = len(manual(vehicle))
+        click(padwin, pad, wait_for, button)
+        wait_for(lambda n0=n0, bit=bit: any(m.buttons == 1 << bit for m in manual(vehicle, n0)))
+        wait_for(lambda: manual(vehicle)[-1].buttons == 0)  # and let go
+        assert all(m.buttons in (0, 1 << bit) and m.buttons2 == 0 for m in manual(vehicle, n0))
+    pad.press("x")  # held: every message says so, as QGroundControl's do
+    wait_for(lambda: len([m for m in manual(vehicle) if m.buttons == 1 << 2]) >= 5)
+    pad.release("x")
+    wait_for(lambda: manual(vehicle)[-1].buttons == 0)
+    assert not vehicle.of_type("COMMAND_LONG"), "the station acted on a vehicle's button"
 
-    def click(button):
-        pad.press(button)
-        wait_for(lambda: button in padwin.pad._held)
-        pad.release(button)
-        wait_for(lambda: button not in padwin.pad._held)
 
-    def cmds(command):
-        return [m for m in vehicle.of_type("COMMAND_LONG") if m.command == command]
+@pytest.mark.parametrize("user_map", ['[buttons]\na = "emergency"\n'])
+def test_a_button_the_map_gives_the_station_acts_there_and_is_not_sent(padwin, pad, make_vehicle,
+                                                                       wait_for):
+    vehicle = make_vehicle(padwin.port)
+    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    click(padwin, pad, wait_for, "a")
+    wait_for(lambda: [m for m in vehicle.of_type("COMMAND_LONG")
+                      if m.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH])
+    click(padwin, pad, wait_for, "b")
+    wait_for(lambda: any(m.buttons == 1 << 1 for m in manual(vehicle)))
+    assert not any(m.buttons & 1 for m in manual(vehicle)), "the station's button was sent"
 
-    click("start")
-    wait_for(lambda: cmds(mavlink.MAV_CMD_COMPONENT_ARM_DISARM))
-    assert cmds(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)[-1].param1 == 1.0
-    click("y")
-    wait_for(lambda: cmds(mavlink.MAV_CMD_DO_SET_MODE))
-    assert cmds(mavlink.MAV_CMD_DO_SET_MODE)[-1].param2 == mavlink.ROV_MODE_STABILIZE
-    click("dpright")
-    wait_for(lambda: len(cmds(mavlink.MAV_CMD_DO_SET_RELAY)) == 2)
-    assert {(m.param1, m.param2) for m in cmds(mavlink.MAV_CMD_DO_SET_RELAY)} == {(3, 1), (4, 1)}
-    click("dpup")
-    assert padwin.pad.gain == 0.75
-    pad.stick("righty", -1.0)
-    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 750)
-    click("guide")
-    wait_for(lambda: cmds(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH))
-    click("back")
-    wait_for(lambda: cmds(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)[-1].param1 == 0.0)
+
+def test_the_real_vehicle_arms_and_steps_its_gain_from_the_pad(padwin, pad, lockstep_vehicle,
+                                                               wait_for):
+    v = lockstep_vehicle(padwin.port)
+    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected, 5000)
+    wait_for(lambda: v.ls.ap.frame is not None and v.ls.ap.frame.healthy, 10000)
+    click(padwin, pad, wait_for, "start")
+    wait_for(lambda: v.ls.ap.armed, 5000)
+    wait_for(lambda: "gain 50 %" in padwin.pad_label.text(), 5000)  # the vehicle's PilotGain
+    click(padwin, pad, wait_for, "dpup")
+    wait_for(lambda: "gain 75 %" in padwin.pad_label.text(), 5000)
+    assert v.ls.ap.buttons.gain == 0.75
+    assert "#Gain is 75%" in padwin.tab(1).log.plain_text()
 
 
 def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, make_vehicle,
@@ -104,28 +133,32 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
     pad.stick("righty", -1.0)
     pad.stick("leftx", 1.0)
-    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 500)
-    pad.unplug()  # with both sticks held over
+    pad.press("x")
+    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 1000)
+    pad.unplug()  # with both sticks held over, and a button
     wait_for(lambda: padwin.pad_lost)
     n0 = len(manual(vehicle))
     wait_for(lambda: len(manual(vehicle)) > n0 + 3)
     after = manual(vehicle, n0)
-    assert all((m.x, m.y, m.z, m.r, m.s) == (0, 0, 500, 0, 0) for m in after), \
-        "never a stuck stick"
+    assert all((m.x, m.y, m.z, m.r, m.s, m.buttons) == (0, 0, 500, 0, 0, 0) for m in after), \
+        "never a stuck stick, never a held button"
     wait_for(lambda: any(a.key == "gamepad" for a in padwin.banner.showing()))
     assert "GAMEPAD UNPLUGGED" in padwin.banner.label.text()
     assert "unplugged" in padwin.tab(1).log.plain_text()
 
-    again = VirtualPad()  # plugged back in, with a stick already pushed
+    again = VirtualPad()  # plugged back in, with a stick already pushed and a button held
     try:
         again.stick("rightx", 1.0)
+        again.press("start")
         wait_for(lambda: padwin.pad.connected)
         qtbot.wait(200)
-        assert manual(vehicle)[-1].y == 0, "a stick held while plugging in is ignored"
-        again.stick("rightx", 0.0)  # centred once ...
+        last = manual(vehicle)[-1]
+        assert (last.y, last.buttons) == (0, 0), "what is held while plugging in is ignored"
+        again.stick("rightx", 0.0)  # centred once, and let go ...
+        again.release("start")
         wait_for(lambda: padwin.pad.at_rest_seen)
         again.stick("rightx", 1.0)  # ... then it drives
-        wait_for(lambda: manual(vehicle)[-1].y == 500)
+        wait_for(lambda: manual(vehicle)[-1].y == 1000)
         assert not padwin.pad_lost
     finally:
         again.unplug()
