@@ -50,6 +50,14 @@ def test_ring_buffer_views_cannot_be_written_by_a_plot():
 
 # ---- vehicle state -----------------------------------------------------------------------------
 
+def test_named_values_are_kept_by_name_as_the_vehicle_last_sent_them():
+    s = VehicleState(1)
+    for name, value in ((b"PilotGain", 0.5), (b"Lights1", 1.0), (b"PilotGain", 0.75),
+                        (b"Lights2", math.nan)):  # not a value: kept out
+        s.apply(msg(MAV.named_value_float_encode(10, name, value)), 0.1)
+    assert s.named_values == {"PilotGain": 0.75, "Lights1": 1.0}
+
+
 def test_telemetry_fills_the_state_in_si_units():
     s = VehicleState(1)
     s.apply(msg(MAV.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC,
