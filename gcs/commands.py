@@ -18,8 +18,11 @@ Connections (pymavlink's address forms, as QGroundControl and MAVProxy write the
                                   listen on several addresses.
   --connect udpout:HOST:PORT      send to one vehicle at HOST:PORT instead.
 
-Gamepad: an ArduSub-like default map (`rov gcs --print-gamepad-map` prints it, with the way to
-change it); ~/.config/rov/gamepad.toml or --gamepad-map FILE remaps it.
+Gamepad: sticks and buttons go to the vehicle as QGroundControl sends them, and the vehicle's
+BTNn_FUNCTION parameters (ArduSub's) decide what each button does; `rov gcs
+--print-gamepad-map` prints the default map with those buttons and the way to change it;
+~/.config/rov/gamepad.toml or --gamepad-map FILE changes the axes and the station's own
+buttons (EMERGENCY).
 
 Screenshots: --screenshot PATH [--after S] connects as usual, writes a PNG of the main window
 after S seconds and exits (offscreen when there is no display)."""

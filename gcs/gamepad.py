@@ -34,8 +34,8 @@ left stick click   7    —                              mount_center
 right stick click  8    input hold                     input_hold_set
 left shoulder      9    —                              mount_tilt_down (shift: pan left)
 right shoulder     10   —                              mount_tilt_up (shift: pan right)
-d-pad up / down    11   gain up / down                 gain_inc / gain_dec (shift: pitch trim)
-                   12
+d-pad up           11   gain up                        gain_inc (shift: pitch trim)
+d-pad down         12   gain down                      gain_dec (shift: pitch trim)
 d-pad left         13   lamp 1 off (shift: lamp 2)     lights1_dimmer (shift: roll trim)
 d-pad right        14   lamp 1 on (shift: lamp 2)      lights1_brighter (shift: roll trim)
 =================  ===  =============================  ========================================

@@ -166,6 +166,10 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     mp.expect(r"Failed to set DEC_DEPTH_KP to 500", mark, 10)
     mark = mp.type("param show DEC_DEPTH_KP")
     mp.expect(r"DEC_DEPTH_KP\s+1\.25", mark, 10)
+    mp.type("param set BTN3_FUNCTION 7")  # the README's remap: y to ALT_HOLD
+    mp.ask_until("param show BTN3_FUNCTION", r"BTN3_FUNCTION\s+7", 10)
+    mark = mp.type("param set BTN3_FUNCTION 22")
+    mp.expect(r"refused: BTN3_FUNCTION=22: mount_tilt_up", mark, 10)
 
     # ALT_HOLD with MAVProxy alone: no sticks, and the depth is held where it was armed.
     mark = mp.type("mode ALT_HOLD")
