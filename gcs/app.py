@@ -255,6 +255,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 # The pad moves to another vehicle: leave this one with neutral sticks.
                 self.link.manual_control(self.pad_target, *NEUTRAL_FIELDS)
             self.pad_target = target
+            self.sender = ManualControlSender()  # no press seen for one vehicle goes to another
         if tab is not None:
             tab.frame(self._now(tab))
             tab.refresh(self._now(tab))
@@ -416,7 +417,7 @@ class MainWindow(QtWidgets.QMainWindow):
         elif pad.connected:
             target = f"→ vehicle {self.pad_target}" if self.pad_target is not None else \
                 "(no live vehicle on screen)"
-            rest = "" if pad.at_rest_seen else " · centre the sticks to start"
+            rest = "" if pad.at_rest_seen else " · centre the sticks, let go of the buttons"
             state = self.link.fleet.vehicles.get(self.pad_target)
             gain = state.named_values.get("PilotGain") if state is not None else None
             gain_text = f" · gain {gain * 100:.0f} %" if gain is not None else ""
