@@ -32,7 +32,8 @@ function                              what it does here
 mode_depth_hold
 31-33 lights1_cycle, _brighter,       lamp 1 toggled, on, off (our lamps are on/off where
 _dimmer; 34-36 lights2_...            ArduSub's lights dim); lamp 2 likewise
-41 gain_toggle                        the gain to 50 %, then 100 %, and back ("#Gain: 50%")
+41 gain_toggle                        the gain to 50 %, then 100 %, and back, within the
+                                      limits below ("#Gain: 50%")
 42 gain_inc, 43 gain_dec              the gain one step up or down ("#Gain is 75%")
 48 input_hold_set                     hold surge, sway and heave where they are (below)
 51-53, 54-56, 57-59 relay_n_on,       motor relay n (its driver's power while armed) on, off,
@@ -40,20 +41,22 @@ _off, _toggle                         toggled, said in a STATUSTEXT
 ====================================  =========================================================
 
 **The gain** (ArduSub's ``JS_GAIN_*``) scales every stick axis, in every mode: in MANUAL full
-stick gives that fraction of the thrust the axis can have; in the stabilised modes the sticks
-the controllers add or the reference rates they ask.  It starts at ``JS_GAIN_DEFAULT`` (or, if
-that lies outside [``JS_GAIN_MIN``, ``JS_GAIN_MAX``], at ArduSub's middle setting) and steps by
-(MAX − MIN) / (``JS_GAIN_STEPS`` − 1) within those limits (with 1 step, a press goes back to
-the default).  Unlike ArduSub, which re-checks only at the next press, a change of the limits
-takes the gain inside them at once.
+stick gives that fraction of the thrust the axis can have; in the stabilised modes it scales
+what the sticks add to the PID controller's output, or the reference rates they ask of LQ.
+It starts at ``JS_GAIN_DEFAULT`` (or, if that lies outside [``JS_GAIN_MIN``, ``JS_GAIN_MAX``],
+at ArduSub's middle setting) and steps by (MAX − MIN) / (``JS_GAIN_STEPS`` − 1) within those
+limits (with 1 step, a press goes back to the default).  Unlike ArduSub, which re-checks only
+at the next press, a change of the limits takes the gain inside them at once.
 
-**Input hold** (ArduSub's ``input_hold_set``, exactly): only while armed.  A press takes the
-surge, sway and heave of the message *before* it (pressing a stick's click moves the stick),
-each only beyond ArduSub's dead band of 50 (of ±1000 on surge and sway, of the 500 half range
-on heave), as trims, and says "#Input Hold Set"; pressed with those three centred it ends the
-hold ("#Input Hold Disabled").  From the press until surge, sway and heave are back inside the
-dead band the trims alone drive those axes; after that the sticks add to them.  Yaw and pitch
-are never held.  Any arm or disarm request ends a hold, as does a pilot dropout.
+**Input hold** (ArduSub's ``input_hold_set``): only while armed (here a press while disarmed
+is refused; ArduSub ignores it).  A press takes the surge, sway and heave of the message
+*before* it (pressing a stick's click moves the stick), each only beyond ArduSub's dead band of
+50 (of ±1000 on surge and sway, of the 500 half range on heave), as trims, and says "#Input
+Hold Set"; pressed with those three centred it ends the hold ("#Input Hold Disabled").  From the
+press until surge, sway and heave are back inside the dead band the trims alone drive those
+axes; after that the sticks add to them.  Yaw and pitch are never held.  Disarming ends a hold,
+as in ArduSub; here so do arming (a hold never outlives its armed session) and a pilot
+dropout (said, as the end of a hold is).
 
 **Reported** as NAMED_VALUE_FLOAT, as ArduSub names them, once a board second and at once on
 a change: ``PilotGain`` (the gain, 0.1–1), ``Lights1`` and ``Lights2`` (0 off, 1 on: ArduSub
