@@ -13,6 +13,7 @@ and in real time with the APM board; only "board silent" is measured on the wall
   in ROV_STATUS), MAV_STATE_CRITICAL while a failsafe is active;
 - streams at their SR_*_HZ rates (:mod:`autopilot.telemetry`), changed with SET_MESSAGE_INTERVAL;
   DISTANCE_SENSOR from the SONAR forwarded as it comes; STATUSTEXT for every event;
+  NAMED_VALUE_FLOAT PilotGain, Lights1, Lights2 and InputHold, as ArduSub names them;
 - commands (each answered by a COMMAND_ACK whose result says why it was refused, with a
   STATUSTEXT giving the reason in words): MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE
   (and SET_MODE), MAV_CMD_DO_SET_RELAY (instances 0–2 the motor relays, 3–4 the lamps),
@@ -25,8 +26,9 @@ and in real time with the APM board; only "board silent" is measured on the wall
 - MAVLink FTP: refused at once (:mod:`autopilot.ftp`), so MAVProxy falls back to the PARAM
   protocol without a timeout;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,
-  r yaw, s pitch), ROV_MOTOR_MANUAL (per-motor), ROV_DEC_REF and ROV_LQ_REF (references), and
-  the PARAM protocol for every parameter;
+  r yaw, s pitch; the buttons act on the vehicle through BTNn_FUNCTION, and the pilot's gain
+  scales the sticks, as in ArduSub: :mod:`autopilot.buttons`), ROV_MOTOR_MANUAL (per-motor),
+  ROV_DEC_REF and ROV_LQ_REF (references), and the PARAM protocol for every parameter;
 - the onboard logs (:mod:`autopilot.onboard_logs`, ``rov autopilot --log-dir DIR``):
   LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_REQUEST_END and LOG_ERASE (disarmed only), answered
   with LOG_ENTRY and LOG_DATA, a bounded number per :meth:`Autopilot.process_gcs` call;
@@ -51,6 +53,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from autopilot.buttons import Buttons
 from autopilot.failsafe import Failsafes
 from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
@@ -129,6 +132,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.surface = SurfaceController(self.params, self.vehicle)
         self.mixer = ManualMixer(self.params, self.vehicle)
         self.failsafes = Failsafes(self.params)
+        self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
         self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
         self.param_server = ParamServer(self.params, gcs) if gcs else None
@@ -368,6 +372,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
     def arm(self, on: bool, force: bool = False) -> tuple[int, str]:
         """Arm or disarm; return (MAV_RESULT, reason)."""
+        self.buttons.clear_hold()  # an input hold never outlives the armed session it was set in
         if not on:
             self.armed = False
             self._status_due = True

@@ -223,6 +223,8 @@ class VehicleState:
         self.board_outputs = (0, 0, 0)
         self.mag_rejected = self.acc_rejected = self.gcs_refused = 0
         self.pressure_hpa = [_NAN, _NAN]
+        #: NAMED_VALUE_FLOAT by name, as the vehicle last reported it (PilotGain, Lights1, ...)
+        self.named_values: dict[str, float] = {}
         self.raw_imu = None
         self.sonar: dict[int, SonarBeam] = {}
         self.log_serial = 0  #: lines ever logged, so a view can tell which are new
@@ -383,6 +385,11 @@ class VehicleState:
     def _mag_cal_report(self, m, t_s: float) -> None:
         self.mag_cal_report, self.mag_cal_report_t_s = m, t_s
 
+    def _named_value(self, m, t_s: float) -> None:
+        name = m.name.decode("ascii", errors="replace") if isinstance(m.name, bytes) else m.name
+        if math.isfinite(m.value):
+            self.named_values[name.split("\x00", 1)[0]] = m.value
+
     def _param_value(self, m, t_s: float) -> None:
         self.params.last_s = t_s
         result = self.params.on_param_value(m)
@@ -402,6 +409,7 @@ class VehicleState:
         "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value, "COMMAND_ACK": _command_ack,
         "MAG_CAL_PROGRESS": _mag_cal_progress, "MAG_CAL_REPORT": _mag_cal_report,
         "LOG_ENTRY": _log_message, "LOG_DATA": _log_message,
+        "NAMED_VALUE_FLOAT": _named_value,
     }
 
     # ---- derived -----------------------------------------------------------------------

@@ -132,6 +132,15 @@ def _batt_volts(name: str) -> Reader:
     return lambda v, old: [(name, v if old.get("FS_BATT_ENABLE", 1) else 0.0)]
 
 
+def _man_gain(v: float, _: Mapping[str, float]) -> list[tuple[str, float]]:
+    """MAN_GAIN (manual mode's fraction of full thrust at full stick) became ArduSub's pilot
+    gain, which scales the sticks in every mode: the same start, and a lower bound that lets
+    a gain below ArduSub's 0.25 stay where it was."""
+    gain = min(max(v, 0.1), 1.0)
+    return [("JS_GAIN_DEFAULT", gain)] + ([("JS_GAIN_MIN", min(gain, 0.8))] if gain < 0.25
+                                          else [])
+
+
 _ON_OFF = {0: "off", 1: "on"}
 
 #: Every parameter of an older format that is read differently today, by its old name.
@@ -149,6 +158,7 @@ CHANGES: dict[str, Change] = {c.old: c for c in (
            _table("BATT_FS_CRT_ACT", {0: 0, 1: 3}), ("BATT_FS_CRT_ACT",)),
     Change("FS_EKF_ENABLE", {0: "off", 1: "MANUAL, neutral sticks"},
            _table("FS_EKF_ACTION", {0: 0, 1: 3}), ("FS_EKF_ACTION",)),
+    Change("MAN_GAIN", None, _man_gain, ("JS_GAIN_DEFAULT", "JS_GAIN_MIN")),
 )}
 
 

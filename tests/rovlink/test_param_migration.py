@@ -32,6 +32,8 @@ EXPECTED = {
     ("FS_BATT_ACTION", 1): {"BATT_FS_CRT_ACT": 3},
     ("FS_EKF_ENABLE", 0): {"FS_EKF_ACTION": 0},
     ("FS_EKF_ENABLE", 1): {"FS_EKF_ACTION": 3},
+    ("MAN_GAIN", 0.7): {"JS_GAIN_DEFAULT": 0.7},  # full stick: 70 % of full thrust, as before
+    ("MAN_GAIN", 0.15): {"JS_GAIN_DEFAULT": 0.15, "JS_GAIN_MIN": 0.15},  # below ArduSub's min
 }
 
 
@@ -222,13 +224,13 @@ def test_the_table_names_only_parameters_that_exist_today_and_old_ones_that_do_n
 
 
 def test_a_rename_added_to_the_table_is_read_with_a_note(tmp_path, monkeypatch):
-    """How another parameter would be renamed (say MAN_GAIN, once JS_GAIN_DEFAULT replaces it):
+    """How another parameter would be renamed (say JS_GAIN_MAX, once called PILOT_GAIN_MAX):
     one entry in CHANGES."""
-    monkeypatch.setitem(CHANGES, "OLD_MAN_GAIN", renamed("OLD_MAN_GAIN", "MAN_GAIN"))
-    reg, problems, notes = _load(tmp_path, f"{FORMAT_LINE}\nOLD_MAN_GAIN 0.7\n")
-    assert problems == [] and reg["MAN_GAIN"] == 0.7
-    assert notes == [f"{tmp_path / 'old.param'}:2: OLD_MAN_GAIN 0.7 read as MAN_GAIN 0.7"]
-    assert param_migration.replaced("OLD_MAN_GAIN") == "OLD_MAN_GAIN: now MAN_GAIN"
+    monkeypatch.setitem(CHANGES, "PILOT_GAIN_MAX", renamed("PILOT_GAIN_MAX", "JS_GAIN_MAX"))
+    reg, problems, notes = _load(tmp_path, f"{FORMAT_LINE}\nPILOT_GAIN_MAX 0.7\n")
+    assert problems == [] and reg["JS_GAIN_MAX"] == 0.7
+    assert notes == [f"{tmp_path / 'old.param'}:2: PILOT_GAIN_MAX 0.7 read as JS_GAIN_MAX 0.7"]
+    assert param_migration.replaced("PILOT_GAIN_MAX") == "PILOT_GAIN_MAX: now JS_GAIN_MAX"
 
 
 def test_rov_params_check_prints_the_notes_and_passes_a_migrated_file(tmp_path, capsys):

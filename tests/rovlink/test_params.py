@@ -126,13 +126,47 @@ def test_a_parameter_with_listed_values_takes_only_those(tmp_path):
     """MOTn_DIRECTION is -1 or 1: a 0 (a motor silently disabled) or 0.5 within [min, max]
     is refused like a value out of range, and the old value stays."""
     reg = ParamRegistry()
-    assert reg.defs["MOT4_DIRECTION"].values == (-1.0, 1.0)
+    assert reg.defs["MOT4_DIRECTION"].values == {-1.0: "reversed", 1.0: "normal"}
     assert reg.set("MOT4_DIRECTION", -1) == -1.0
     for bad in (0.0, 0.5, -0.999):
-        with pytest.raises(ParamError, match="-1 or 1"):
+        with pytest.raises(ParamError, match="not one of -1 reversed, 1 normal"):
             reg.set("MOT4_DIRECTION", bad)
         assert reg["MOT4_DIRECTION"] == -1.0
     f = tmp_path / "p.toml"
-    f.write_text('[g.X]\ndefault=0\nmin=-1\nmax=1\nvalues=[-1, 1]\nunit=""\ndescription="x"\n')
-    with pytest.raises(ParamError, match="-1 or 1"):
+    f.write_text('[g.X]\ndefault=0\nmin=-1\nmax=1\nvalues={ "-1" = "a", "1" = "b" }\nunit=""\n'
+                 'description="x"\n')
+    with pytest.raises(ParamError, match="not one of"):
         load_definitions(f)  # a default that is not one of its values
+
+
+def test_a_set_of_allowed_values_refuses_the_others_with_their_reason():
+    d = ParamDef("MODE_X", 0.0, 0.0, 9.0, "", "a choice", integer=True,
+                 values={0.0: "off", 1.0: "slow", 3.0: "fast"},
+                 refusals={2.0: "medium was removed"})
+    assert d.check(3) == 3.0
+    with pytest.raises(ParamError, match=r"^MODE_X=2: medium was removed$"):
+        d.check(2)
+    with pytest.raises(ParamError, match=r"^MODE_X=4 is not one of 0 off, 1 slow, 3 fast$"):
+        d.check(4)
+    with pytest.raises(ParamError, match="out of range"):  # the range is checked first
+        d.check(10)
+    reg = ParamRegistry([d])
+    with pytest.raises(ParamError):
+        reg.set("MODE_X", 4)
+    assert reg["MODE_X"] == 0.0
+
+
+def test_allowed_values_can_be_declared_in_toml(tmp_path):
+    f = tmp_path / "p.toml"
+    table = '[g.CTL]\ndefault=1\nmin=0\nmax=5\nunit=""\ndescription="x"\ninteger=true\n'
+    f.write_text(table + 'values = { 0 = "PID", 1 = "LQ" }\n')
+    (d,) = load_definitions(f)
+    assert d.values == {0.0: "PID", 1.0: "LQ"}
+    with pytest.raises(ParamError, match="CTL=4 is not one of 0 PID, 1 LQ"):
+        d.check(4)
+    f.write_text(table.replace("default=1", "default=3") + 'values = { 0 = "PID", 1 = "LQ" }\n')
+    with pytest.raises(ParamError, match="CTL=3 is not one of"):  # a default it refuses
+        load_definitions(f)
+    f.write_text(table + 'values = ["PID", "LQ"]\n')
+    with pytest.raises(ParamError, match="write values as"):
+        load_definitions(f)
