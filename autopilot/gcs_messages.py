@@ -59,6 +59,15 @@ class GcsMessages:
             sticks = Pilot(msg.x / 1000.0, msg.y / 1000.0, heave, pitch, msg.r / 1000.0)
             buttons = msg.buttons | msg.buttons2 << 16  # ArduSub's 32 buttons
             self.refi.set_pilot(self.buttons.manual_control(sticks, buttons, self.t_s), self.t_s)
+        elif kind == "RC_CHANNELS_OVERRIDE":  # MAVProxy's `rc` and joystick module
+            if self._not_my_gcs(msg):
+                return
+            sticks, bad = rc_override_sticks(msg)
+            if bad:
+                self._refuse_input(f"RC override refused: {bad}")
+            elif sticks is not None:  # the buttons stay as the last MANUAL_CONTROL held them
+                self.refi.set_pilot(self.buttons.manual_control(sticks, self.buttons.held,
+                                                                self.t_s), self.t_s)
         elif kind == "FILE_TRANSFER_PROTOCOL":  # no files here: refuse at once (autopilot/ftp.py)
             reply = nak_for(msg.payload)
             if reply is not None and self.gcs:
@@ -196,6 +205,36 @@ class GcsMessages:
 
 
 _MODE_LIST = "use " + " ".join(name for _, name in sorted(MODE_NAMES.items()))  # < 50 chars
+
+
+#: RC_CHANNELS_OVERRIDE as ArduSub reads it (its default RCMAP): channel → stick, the sign
+#: that makes our Pilot's sense (+ heave pushes down, so throttle up is negative heave).
+RC_STICKS = (("pitch", "chan1_raw", 1), ("heave", "chan3_raw", -1), ("yaw", "chan4_raw", 1),
+             ("surge", "chan5_raw", 1), ("sway", "chan6_raw", 1))
+RC_NEUTRAL_US, RC_HALF_RANGE_US = 1500, 400  #: 1100..1900 µs is full deflection
+RC_RELEASED = (0, 65535)  #: "released" and "ignore this channel": the stick is neutral
+
+
+def rc_override_sticks(msg) -> tuple[Pilot | None, str]:
+    """The sticks an RC_CHANNELS_OVERRIDE gives, and why it is refused ("" if it is not).
+
+    Returns
+    -------
+    (Pilot or None, str)
+        None when every stick channel is released (nothing to fly); a channel outside
+        800-2200 µs refuses the whole message.
+    """
+    axes, any_set = {}, False
+    for axis, field, sign in RC_STICKS:
+        us = getattr(msg, field)
+        if us in RC_RELEASED:
+            axes[axis] = 0.0
+            continue
+        if not 800 <= us <= 2200:
+            return None, f"ch{field[4:-4]}={us} us not in 800-2200"
+        any_set = True
+        axes[axis] = sign * max(-1.0, min(1.0, (us - RC_NEUTRAL_US) / RC_HALF_RANGE_US))
+    return (Pilot(**axes) if any_set else None), ""
 
 
 def _manual_control_problem(x: int, y: int, z: int, r: int, s: int) -> str:

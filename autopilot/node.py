@@ -23,6 +23,8 @@ and in real time with the APM board; only "board silent" is measured on the wall
   MAV_CMD_PREFLIGHT_CALIBRATION (level, pressure), MAV_CMD_DO_MOTOR_TEST (one motor, disarmed,
   :mod:`autopilot.motor_test`), MAV_CMD_DO_START_MAG_CAL / _ACCEPT_ / _CANCEL_ (the hard iron,
   with MAG_CAL_PROGRESS and MAG_CAL_REPORT as ArduPilot sends them, :mod:`autopilot.mag_cal`);
+- RC_CHANNELS_OVERRIDE (MAVProxy's `rc` and joystick module), flown as the same sticks by
+  ArduSub's channel map;
 - MAVLink FTP: refused at once (:mod:`autopilot.ftp`), so MAVProxy falls back to the PARAM
   protocol without a timeout;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,

@@ -8,6 +8,7 @@ depth hold in ALT_HOLD is the vehicle's own doing.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import shutil
@@ -145,6 +146,15 @@ def _true_depths(truth: Endpoint, seconds: float) -> list[float]:
     return depths
 
 
+def _true_speeds(truth: Endpoint, seconds: float) -> list[float]:
+    """The simulator's true horizontal speeds, m/s, over ``seconds`` wall seconds."""
+    speeds, end = [], time.monotonic() + seconds
+    while time.monotonic() < end:
+        speeds += [math.hypot(m.vel_ned[0], m.vel_ned[1]) for m in truth.recv(0.05)
+                   if m.get_type() == "ROV_STATE" and m.source == mavlink.ROV_STATE_TRUTH]
+    return speeds
+
+
 def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_depth(vehicle):
     mp, truth, tlog, stop = vehicle
     mp.expect(r"online system 1", 0, 30)
@@ -186,6 +196,19 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     mark = mp.type("disarm")
     mp.expect(r"DISARMED", mark, 10)
 
+    # MANUAL, driven as MAVProxy's joystick module drives ArduSub: RC overrides (channel 5 is
+    # forward), 10 a second while set.
+    mark = mp.type("mode MANUAL")
+    mp.expect(r"Mode MANUAL|^MANUAL> ", mark, 10)
+    mark = mp.type("arm throttle")
+    mp.expect(r"ARMED", mark, 10)
+    mp.type("rc 5 1900")
+    forward = _true_speeds(truth, 4.0)
+    mp.type("rc 5 0")  # released: neutral
+    mark = mp.type("disarm")
+    mp.expect(r"DISARMED", mark, 10)
+    assert max(forward) > 0.1, f"at most {max(forward):.2f} m/s ahead on RC override"
+
     stop()  # the autopilot's tlog is whole once it has stopped
-    kinds = [m.get_type() for _, m in TlogReader(tlog)]
-    assert "MANUAL_CONTROL" not in kinds and "COMMAND_LONG" in kinds
+    kinds = {m.get_type() for _, m in TlogReader(tlog)}
+    assert "MANUAL_CONTROL" not in kinds and {"COMMAND_LONG", "RC_CHANNELS_OVERRIDE"} <= kinds

@@ -480,3 +480,30 @@ def test_mavlink_ftp_is_refused_at_once_so_clients_fall_back_to_the_param_protoc
     seq, session, opcode, size, req_opcode = struct.unpack_from("<HBBBB", bytes(reply.payload))
     assert (reply.target_system, seq, session, opcode, size, req_opcode) == (255, 42, 7, 129, 1, 4)
     assert reply.payload[12] == 10  # ERR_FileNotFound
+
+
+def test_rc_channels_override_flies_as_the_same_manual_control_does():
+    """MAVProxy's `rc` command and joystick module send RC_CHANNELS_OVERRIDE (ArduSub's
+    channels: 1 pitch, 3 throttle, 4 yaw, 5 forward, 6 lateral; 1500 µs neutral, ±400 µs full):
+    the motors get the codes the equivalent MANUAL_CONTROL gives; a wild channel is refused."""
+    def codes_after(send) -> list[int]:
+        t = AutoTest(seed=12)
+        t.run(2.0)
+        t.arm()
+        for _ in range(30):
+            send(t)
+            t.step()
+        return t, list(t.ap.out.codes)
+
+    def rc(t, ch1=1500, ch3=1500, ch4=1500, ch5=1500, ch6=1500):
+        t.gcs.send(t.gcs.mav.rc_channels_override_encode(1, 1, ch1, 0, ch3, ch4, ch5, ch6,
+                                                         65535, 0))
+
+    _, by_rc = codes_after(lambda t: rc(t, ch3=1700, ch4=1400, ch5=1900, ch6=1300))
+    _, by_mc = codes_after(lambda t: t.manual(x=1000, y=-500, z=750, r=-250))
+    assert by_rc == by_mc and by_rc[0] > 127
+    t, released = codes_after(lambda t: rc(t, 0, 0, 0, 0, 0))  # every channel released
+    assert released == [127] * 5 and t.ap.counters.commands_refused == 0
+    t, _ = codes_after(lambda t: rc(t, ch5=3000))
+    assert t.ap.counters.commands_refused > 0 and list(t.ap.out.codes) == [127] * 5
+    assert any(text == "RC override refused: ch5=3000 us not in 800-2200" for _, text in t.statustexts)
