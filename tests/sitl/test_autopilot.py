@@ -506,4 +506,5 @@ def test_rc_channels_override_flies_as_the_same_manual_control_does():
     assert released == [127] * 5 and t.ap.counters.commands_refused == 0
     t, _ = codes_after(lambda t: rc(t, ch5=3000))
     assert t.ap.counters.commands_refused > 0 and list(t.ap.out.codes) == [127] * 5
-    assert any(text == "RC override refused: ch5=3000 us not in 800-2200" for _, text in t.statustexts)
+    said = [text for _, text in t.statustexts]
+    assert "RC override refused: ch5=3000 us not in 800-2200" in said
