@@ -11,7 +11,9 @@ def test_demo_with_two_vehicles_opens_the_station(tmp_path):
     png = tmp_path / "demo.png"
     env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
     out = subprocess.run([sys.executable, "-m", "autopilot.cli", "demo", "--vehicles", "2",
-                          "--screenshot", str(png), "--after", "4"],
+                          # 10 s: room for both autopilots to start on a loaded 2-core
+                          # machine (each takes about 3 s to import and bind) before it ends
+                          "--screenshot", str(png), "--after", "10"],
                          capture_output=True, text=True, timeout=120, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "system 1" in out.stdout and "system 2" in out.stdout  # both autopilots started
