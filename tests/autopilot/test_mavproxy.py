@@ -155,10 +155,40 @@ def _true_speeds(truth: Endpoint, seconds: float) -> list[float]:
     return speeds
 
 
+def _drain(truth: Endpoint) -> None:
+    """Forget the truth samples queued so far (the socket kept them since the start)."""
+    while truth.recv(0.0):
+        pass
+
+
 def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_depth(vehicle):
     mp, truth, tlog, stop = vehicle
     mp.expect(r"online system 1", 0, 30)
     mp.expect(r"Mode MANUAL", 0, 10)  # our MANUAL is 19, ArduSub's: named right at once
+
+    # ALT_HOLD with MAVProxy alone, first, while the vehicle is still deep: it is buoyant and
+    # rises when nothing holds it.  No sticks: the depth is held where it was armed.
+    mark = mp.type("mode ALT_HOLD")
+    mp.expect(r"Mode ALT_HOLD|^ALT_HOLD> ", mark, 10)
+    deadline = time.monotonic() + 20
+    while True:  # the estimator aligns in its first second of board frames: until then, no
+        mark = mp.type("arm throttle")
+        result = mp.expect(r"COMPONENT_ARM_DISARM: (\w+)", mark, 10).group(1)
+        if result == "ACCEPTED" or time.monotonic() > deadline:
+            break
+        mp.expect(r"arming refused: estimator unhealthy", mark, 10)  # the reason, then again
+    assert result == "ACCEPTED", mp.lines[-10:]
+    mp.expect(r"ARMED", mark, 10)
+    _true_depths(truth, 1.0)  # the hand-over from rest settles
+    _drain(truth)
+    depths = _true_depths(truth, 10.0)
+    assert len(depths) > 300, f"{len(depths)} truth samples in 10 s"
+    start = depths[0]
+    worst = max(abs(d - start) for d in depths)
+    assert start > 0.8, f"armed at {start:.2f} m: floating, not held (started at 1.5 m)"
+    assert worst < 0.10, f"depth wandered {worst * 100:.1f} cm from {start:.2f} m in ALT_HOLD"
+    mark = mp.type("disarm")
+    mp.expect(r"DISARMED", mark, 10)
 
     for mode in ("ALT_HOLD", "SURFACE", "MANUAL", "STABILIZE"):
         mark = mp.type(f"mode {mode}")
@@ -167,7 +197,8 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     mark = mp.type("mode ACRO")  # ArduSub's, not ours: refused with the reason
     mp.expect(r"no mode 1: use STABILIZE ALT_HOLD SURFACE MANUAL", mark, 10)
 
-    # Parameters: MAVProxy fetches the list first (it tries MAVLink FTP, then PARAM_REQUEST_LIST).
+    # Parameters: MAVProxy fetches the list first (MAVLink FTP is refused at once, then
+    # PARAM_REQUEST_LIST).
     mp.expect(r"Received \d+ parameters", 0, 60)
     mp.type("param set DEC_DEPTH_KP 1.25")
     mp.ask_until("param show DEC_DEPTH_KP", r"DEC_DEPTH_KP\s+1\.25", 10)
@@ -181,27 +212,13 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     mark = mp.type("param set BTN3_FUNCTION 22")
     mp.expect(r"refused: BTN3_FUNCTION=22: mount_tilt_up", mark, 10)
 
-    # ALT_HOLD with MAVProxy alone: no sticks, and the depth is held where it was armed.
-    mark = mp.type("mode ALT_HOLD")
-    mp.expect(r"Mode ALT_HOLD|^ALT_HOLD> ", mark, 10)
-    mark = mp.type("arm throttle")  # the estimator aligned seconds ago, while params came
-    assert mp.expect(r"COMPONENT_ARM_DISARM: (\w+)", mark, 10).group(1) == "ACCEPTED"
-    mp.expect(r"ARMED", mark, 10)
-    _true_depths(truth, 1.0)  # the hand-over from rest settles
-    depths = _true_depths(truth, 10.0)
-    assert len(depths) > 300, f"{len(depths)} truth samples in 10 s"
-    start = depths[0]
-    worst = max(abs(d - start) for d in depths)
-    assert worst < 0.10, f"depth wandered {worst * 100:.1f} cm from {start:.2f} m in ALT_HOLD"
-    mark = mp.type("disarm")
-    mp.expect(r"DISARMED", mark, 10)
-
     # MANUAL, driven as MAVProxy's joystick module drives ArduSub: RC overrides (channel 5 is
     # forward), 10 a second while set.
     mark = mp.type("mode MANUAL")
     mp.expect(r"Mode MANUAL|^MANUAL> ", mark, 10)
     mark = mp.type("arm throttle")
     mp.expect(r"ARMED", mark, 10)
+    _drain(truth)
     mp.type("rc 5 1900")
     forward = _true_speeds(truth, 4.0)
     mp.type("rc 5 0")  # released: neutral
