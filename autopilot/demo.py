@@ -70,11 +70,15 @@ def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = Non
 
     Returns the ground station's exit code.
     """
+    import signal
     import subprocess
     import sys
 
     rov = [sys.executable, "-m", "autopilot.cli"]
     children = []
+    # SIGTERM before the station is up (it takes over SIGINT and SIGTERM while it runs) ends
+    # the demo through `finally`, so no simulator or autopilot is left behind.
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     try:
         for sysid in range(1, vehicles + 1):
             port = 14601 + 10 * (sysid - 1)  # vehicle 1 on the defaults, the others beside

@@ -21,6 +21,9 @@ Prints one ``key=value`` line per figure (DESIGN.md):
     Linux); trials start at random phases against the 100 Hz board loop.  Goal ≤ 60 ms.
 ``gamepad_latency_p90_ms``
     The 90th percentile of the same.
+``shutdown_s``, ``shutdown_sigterm_s``
+    A separate ``rov gcs`` process, offscreen, up (its heartbeat heard): from Ctrl+C (SIGINT),
+    or SIGTERM, to the end of the process.  Goal ≤ 1 s.
 
 The child is this file run with ``--vehicle``; it reports each change of the main thruster's
 code as a UDP datagram ``"<code> <monotonic time>"``.
@@ -31,6 +34,7 @@ from __future__ import annotations
 import argparse
 import os
 import random
+import signal
 import socket
 import statistics
 import subprocess
@@ -187,11 +191,41 @@ def main() -> int:
             print("gcs_load: no latency trial completed", file=sys.stderr)
             return 1
         pad.unplug()
+        for name, sig in (("shutdown_s", signal.SIGINT), ("shutdown_sigterm_s", signal.SIGTERM)):
+            seconds = shutdown_seconds(sig)
+            print(f"{name}={seconds:.2f}" if seconds is not None else f"{name}=nan")
         return 0
     finally:
         vehicle.terminate()
         vehicle.wait(10)
         window.shutdown()
+
+
+def shutdown_seconds(sig: int) -> float | None:
+    """Wall seconds from ``sig`` to the end of a running ``rov gcs`` (None: it did not end)."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import UdpTransport
+
+    vehicle = Endpoint(UdpTransport("127.0.0.1", 0, listen=True), 1, 1)
+    env = dict(os.environ, QT_QPA_PLATFORM="offscreen")
+    gcs = subprocess.Popen([sys.executable, "-m", "autopilot.cli", "gcs", "--no-gamepad",
+                            "--connect", f"udpout:127.0.0.1:{vehicle.transport.local_address[1]}"],
+                           cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60
+        while not any(m.get_type() == "HEARTBEAT" for m in vehicle.recv(0.1)):
+            if time.monotonic() > deadline:
+                return None
+        t0 = time.monotonic()
+        gcs.send_signal(sig)
+        gcs.wait(timeout=30)
+        return time.monotonic() - t0
+    except subprocess.TimeoutExpired:
+        return None
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+        vehicle.close()
 
 
 if __name__ == "__main__":

@@ -100,6 +100,10 @@ class MainWindow(QtWidgets.QMainWindow):
         if o.gamepad:
             self._start_gamepad(o.gamepad_map)
         self._shortcuts = emergency_shortcut(self, self.emergency_current, self.emergency_all)
+        quit_key = QtGui.QShortcut(QtGui.QKeySequence(QtGui.QKeySequence.StandardKey.Quit), self)
+        quit_key.setContext(QtCore.Qt.ShortcutContext.ApplicationShortcut)
+        quit_key.activated.connect(self.close)  # Ctrl+Q: the window closes, Qt's loop ends
+        self._shortcuts.append(quit_key)
         self.setWindowTitle(f"rov gcs — {self.link.names}")
         self.resize(*o.size)
         self._timers = []
@@ -605,7 +609,8 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
     Notes
     -----
     This is what ``rov gcs`` runs; ``rov demo`` can call it in-process with the vehicles it
-    started (``GcsOptions(vehicles=[1, 2])``).  Ctrl+C in the terminal closes the window.
+    started (``GcsOptions(vehicles=[1, 2])``).  Ctrl+C in the terminal (SIGINT), SIGTERM,
+    Ctrl+Q and closing the window each end it, with the links closed.
     """
     quiet_qt_messages()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rov gcs"])
@@ -625,8 +630,10 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
 
     if screenshot:
         QtCore.QTimer.singleShot(int(after_s * 1000), shoot)
-    # Ctrl+C: Qt's loop holds the interpreter, so let Python look for signals every 200 ms.
-    previous = signal.signal(signal.SIGINT, lambda *_: app.quit())
+    # Ctrl+C and SIGTERM: Qt's loop holds the interpreter, so let Python look for signals every
+    # 200 ms; each ends the loop, so the callers' clean-up (rov demo's children) runs.
+    previous = {sig: signal.signal(sig, lambda *_: app.quit())
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     wake = QtCore.QTimer()
     wake.timeout.connect(lambda: None)
     wake.start(200)
@@ -634,7 +641,8 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
         code = app.exec()
     finally:
         wake.stop()
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         window.shutdown()
     return result["code"] or int(code)
 

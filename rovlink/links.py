@@ -160,6 +160,8 @@ class UdpTransport(Transport):
                     self.peers.remove(peer)
 
     def read(self, timeout_s: float = 0.0) -> bytes:
+        if self.sock.fileno() < 0:
+            return b""  # closed (a station shutting down): nothing more will come
         if timeout_s > 0:
             ready, _, _ = select.select([self.sock], [], [], timeout_s)
             if not ready:
@@ -170,8 +172,10 @@ class UdpTransport(Transport):
                 data, addr = self.sock.recvfrom(_UDP_MAX)
             except (BlockingIOError, InterruptedError):
                 break
-            except OSError:  # ICMP port unreachable from an earlier send
+            except ConnectionRefusedError:  # ICMP port unreachable from an earlier send
                 continue
+            except OSError:  # closed under us: never spin on it
+                break
             chunks.append(data)
             if self.listen and addr not in self.peers:
                 self.peers.append(addr)

@@ -72,9 +72,11 @@ class ReferenceForm(QtWidgets.QWidget):
     """Reference entry for one controller: ``kind`` is "dec" or "lq".
 
     The spin boxes' ranges are the vehicle's REF_* limits, so a value the vehicle would clamp
-    cannot be entered.  Until the operator edits a field the form follows the references the
-    vehicle reports, so "Send" never commands a stale or accidental value (0 m: surface); once
-    edited it holds the operator's values until they are sent.
+    cannot be entered.  A field the operator has not touched follows the references the vehicle
+    reports, so "Send" never commands a stale or accidental value (0 m: surface).  A field the
+    operator types in (or steps, or has the cursor in) is never refilled: it is marked until it
+    is sent or reverted.  Send, or Enter in any field, sends exactly what is shown; a field
+    whose text is no number refuses the send with a line in the status log.
     """
 
     def __init__(self, kind: str, state: VehicleState, commands: Commands | None) -> None:
@@ -89,6 +91,8 @@ class ReferenceForm(QtWidgets.QWidget):
         self.yaw.setWrapping(True)
         self.u = _spin(-1.5, 1.5, 2, "m/s", 0.05)
         self.v = _spin(-1.5, 1.5, 2, "m/s", 0.05)
+        for name in ("depth", "pitch", "yaw", "u", "v"):
+            getattr(self, name).setObjectName(name)  # named in a refusal
         form.addRow("depth", self.depth)
         if kind == "dec":
             self.pitch_is_rate = QtWidgets.QCheckBox("pitch as rate (°/s)")
@@ -96,6 +100,7 @@ class ReferenceForm(QtWidgets.QWidget):
             self.pitch_is_rate.toggled.connect(self._limits)
             self.yaw_is_rate.toggled.connect(self._limits)
             self.d_dot = _spin(-1.5, 1.5, 2, "m/s", 0.05)
+            self.d_dot.setObjectName("d_dot")
             form.addRow("pitch", self.pitch)
             form.addRow("", self.pitch_is_rate)
             form.addRow("yaw", self.yaw)
@@ -115,26 +120,53 @@ class ReferenceForm(QtWidgets.QWidget):
         self.take_button = QtWidgets.QPushButton("Take current")
         self.take_button.setToolTip("Fill in the vehicle's depth and heading now, level pitch")
         self.take_button.clicked.connect(self.take_current)
+        self.revert_button = QtWidgets.QPushButton("Revert")
+        self.revert_button.setToolTip("Forget the edits: show what the vehicle reports")
+        self.revert_button.clicked.connect(self.revert)
         row.addWidget(self.take_button)
+        row.addWidget(self.revert_button)
         row.addWidget(self.send_button)
         form.addRow(row)
         self._params_version = -1
-        self.edited = False  #: the operator changed a field since the last send
+        self.edited_boxes: set[QtWidgets.QDoubleSpinBox] = set()  #: changed since the last send
         self._filling = False
-        boxes = [self.depth, self.pitch, self.yaw, self.u, self.v]
+        self.boxes = [self.depth, self.pitch, self.yaw, self.u, self.v]
         if kind == "dec":
-            boxes.append(self.d_dot)
-            self.pitch_is_rate.toggled.connect(self._edit)
-            self.yaw_is_rate.toggled.connect(self._edit)
-        for box in boxes:
-            box.valueChanged.connect(self._edit)
+            self.boxes.append(self.d_dot)
+            self.pitch_is_rate.toggled.connect(lambda _: self._edit(self.pitch))
+            self.yaw_is_rate.toggled.connect(lambda _: self._edit(self.yaw))
+        for box in self.boxes:
+            # typing counts at the first key, not at Enter or focus loss (keyboard tracking is
+            # off, so valueChanged alone would come too late: telemetry would refill the field)
+            box.lineEdit().textEdited.connect(lambda _, b=box: self._edit(b))
+            box.valueChanged.connect(lambda _, b=box: self._edit(b))
+            box.lineEdit().returnPressed.connect(self.send)
         self._limits()
         self.setEnabled(commands is not None)
 
-    def _edit(self, *_) -> None:
-        if not self._filling:
-            self.edited = True
+    @property
+    def edited(self) -> bool:
+        """Whether the operator changed a field since the last send (or revert)."""
+        return bool(self.edited_boxes)
 
+    def _edit(self, box: QtWidgets.QDoubleSpinBox) -> None:
+        if not self._filling and box not in self.edited_boxes:
+            self.edited_boxes.add(box)
+            box.setStyleSheet("QDoubleSpinBox { background: #fff3b0; }")
+            box.setToolTip("edited: Send (or Enter) sends it, Revert forgets it")
+
+    def _clear_edits(self) -> None:
+        for box in self.edited_boxes:
+            box.setStyleSheet("")
+            box.setToolTip("")
+        self.edited_boxes.clear()
+
+    def revert(self) -> None:
+        """Forget the operator's edits and show the references the vehicle reports."""
+        self._clear_edits()
+        refs = self.state.refs_in_use()
+        if refs:
+            self.fill(refs)
     def _limits(self) -> None:
         s = self.state
         depth_max, pitch_max = _limit(s, "REF_DEPTH_MAX"), _limit(s, "REF_PITCH_MAX")
@@ -163,42 +195,45 @@ class ReferenceForm(QtWidgets.QWidget):
             self._filling = True
             self._limits()
             self._filling = False
-        if not self.edited:
-            refs = self.state.refs_in_use()
-            if refs:
-                self.fill(refs)
+        refs = self.state.refs_in_use()
+        if refs:  # every field but those the operator edited or is in
+            self.fill(refs, skip={b for b in self.boxes if b in self.edited_boxes or b.hasFocus()})
 
-    def fill(self, refs: dict[str, float]) -> None:
-        """Show ``refs`` (SI, as :meth:`VehicleState.refs_in_use` gives them) in the form."""
+    def fill(self, refs: dict[str, float], skip: set = frozenset()) -> None:
+        """Show ``refs`` (SI, as :meth:`VehicleState.refs_in_use` gives them) in the form,
+        leaving the boxes in ``skip`` as they are."""
         self._filling = True
         try:
-            self._fill(refs)
+            self._fill(refs, skip)
         finally:
             self._filling = False
 
-    def _fill(self, refs: dict[str, float]) -> None:
+    def _fill(self, refs: dict[str, float], skip: set) -> None:
         d = math.degrees
+        refs = dict(refs)
         if self.kind == "dec":
-            self.pitch_is_rate.setChecked("pitch_rate" in refs)
-            self.yaw_is_rate.setChecked("yaw_rate" in refs)
-            refs = dict(refs)
+            if self.pitch not in skip:
+                self.pitch_is_rate.setChecked("pitch_rate" in refs)
+            if self.yaw not in skip:
+                self.yaw_is_rate.setChecked("yaw_rate" in refs)
             refs["pitch"] = refs.get("pitch_rate", refs.get("pitch", math.nan))
             if "yaw_rate" in refs:
-                self.yaw.setValue(d(refs["yaw_rate"]))
-                refs.pop("yaw")
-        if math.isfinite(refs.get("depth", math.nan)):
-            self.depth.setValue(refs["depth"])
-        if math.isfinite(refs.get("pitch", math.nan)):
-            self.pitch.setValue(d(refs["pitch"]))
-        if math.isfinite(refs.get("yaw", math.nan)):
-            self.yaw.setValue((d(refs["yaw"]) + 180.0) % 360.0 - 180.0)
-        for box, key in ((self.u, "u"), (self.v, "v")):
-            if math.isfinite(refs.get(key, math.nan)):
-                box.setValue(refs[key])
+                refs["yaw"] = math.nan
+                if self.yaw not in skip:
+                    self.yaw.setValue(d(refs["yaw_rate"]))
+        for box, key in ((self.depth, "depth"), (self.pitch, "pitch"), (self.yaw, "yaw"),
+                         (self.u, "u"), (self.v, "v")):
+            value = refs.get(key, math.nan)
+            if box in skip or not math.isfinite(value):
+                continue
+            if key == "yaw":
+                box.setValue((d(value) + 180.0) % 360.0 - 180.0)
+            else:
+                box.setValue(d(value) if key == "pitch" else value)
 
     def take_current(self) -> None:
-        """Fill in the current depth and heading, level pitch and no speeds."""
-        self.edited = True
+        """Fill in the current depth and heading, level pitch and no speeds (marked as edits:
+        they stay until sent or reverted)."""
         s = self.state
         if math.isfinite(s.depth):
             self.depth.setValue(max(0.0, s.depth))
@@ -207,13 +242,22 @@ class ReferenceForm(QtWidgets.QWidget):
         self.pitch.setValue(0.0)
         for box in (self.u, self.v) + ((self.d_dot,) if self.kind == "dec" else ()):
             box.setValue(0.0)
+        for box in self.boxes:
+            self._edit(box)
 
     def send(self) -> None:
-        """Send the references shown."""
+        """Send the references shown (the text typed in a field counts even before Enter)."""
         if self.commands is None:
             return
+        for box in self.boxes:
+            if not box.hasAcceptableInput():  # "-", "" or "2." half typed: not sent
+                self.state.note(self.state.t_last_s or 0.0, f"references not sent: "
+                                f"{box.objectName() or 'a field'} reads {box.cleanText()!r}, "
+                                "not a number in its range", mavlink.MAV_SEVERITY_WARNING)
+                return
+            box.interpretText()  # what is shown becomes the value
         r = math.radians
-        self.edited = False  # from now on, show what the vehicle reports back
+        self._clear_edits()  # from now on, show what the vehicle reports back
         if self.kind == "lq":
             self.commands.lq_ref(self.depth.value(), r(self.pitch.value()), r(self.yaw.value()),
                                  self.u.value(), self.v.value())

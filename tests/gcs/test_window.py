@@ -149,6 +149,46 @@ def test_reference_entry_for_both_controllers(window, vehicle, qtbot, wait_for):
     assert m.u == pytest.approx(0.3) and math.isnan(m.n)
 
 
+def test_a_typed_reference_stays_until_sent_and_send_sends_what_is_shown(window, vehicle, qtbot,
+                                                                          wait_for):
+    """Typing "3" in Ref LQ's depth while the vehicle reports 2 m: telemetry never refills it,
+    it is marked, Enter sends 3.0 and clears the mark; "2" typed then Send (no Enter) sends 2.0;
+    a field with no number sends nothing and says so; Revert shows the vehicle's again."""
+    from PySide6 import QtCore
+
+    c = window.tab(1).controls
+    f = c.lq_form
+    c.pages.setCurrentWidget(f)
+    wait_for(lambda: f.depth.value() == pytest.approx(2.0))  # untouched: follows the vehicle
+
+    state = window.tab(1).state
+    f.depth.selectAll()
+    qtbot.keyClicks(f.depth, "3")
+    for _ in range(3):  # three new reports of the vehicle's 2 m, each followed by a refresh
+        last = state.dec_ref
+        wait_for(lambda last=last: state.dec_ref is not last)
+        f.refresh()
+    assert f.depth.text().startswith("3") and f.edited and "fff3b0" in f.depth.styleSheet()
+    qtbot.keyClick(f.depth, QtCore.Qt.Key.Key_Return)
+    wait_for(lambda: vehicle.of_type("ROV_LQ_REF"))
+    assert vehicle.last("ROV_LQ_REF").d == pytest.approx(3.0)
+    assert not f.edited and f.depth.styleSheet() == ""
+
+    f.depth.selectAll()
+    qtbot.keyClicks(f.depth, "2")
+    qtbot.mouseClick(f.send_button, QtCore.Qt.MouseButton.LeftButton)
+    wait_for(lambda: vehicle.last("ROV_LQ_REF").d == pytest.approx(2.0))
+
+    sent = len(vehicle.of_type("ROV_LQ_REF"))
+    f.depth.lineEdit().setText("")  # no number at all
+    f._edit(f.depth)
+    qtbot.mouseClick(f.send_button, QtCore.Qt.MouseButton.LeftButton)
+    wait_for(lambda: "references not sent: depth reads ''" in window.tab(1).log.plain_text())
+    assert len(vehicle.of_type("ROV_LQ_REF")) == sent and f.isEnabled()
+    f.revert()
+    assert not f.edited and f.depth.value() == pytest.approx(2.0)
+
+
 def test_reference_forms_start_from_the_vehicles_references(window, vehicle, qtbot, wait_for):
     f = window.tab(1).controls.dec_form
     wait_for(lambda: f.depth.value() == pytest.approx(2.0))

@@ -70,6 +70,14 @@ def test_udpout_to_nobody_does_not_raise():
     t.close()
 
 
+def test_a_closed_udp_socket_reads_nothing_and_never_spins():
+    """A station closing its link while a read is due (Ctrl+C) gets b"" at once, with or
+    without a timeout, instead of retrying recvfrom on a dead socket forever."""
+    t = UdpTransport("127.0.0.1", 0, listen=True)
+    t.close()
+    assert t.read() == b"" and t.read(0.05) == b""
+
+
 def test_serial_loopback():
     t = SerialTransport("loop://", 57600)
     t.write(b"\xfd\x01abc")
