@@ -100,7 +100,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if o.gamepad:
             self._start_gamepad(o.gamepad_map)
         self._shortcuts = emergency_shortcut(self, self.emergency_current, self.emergency_all)
-        quit_key = QtGui.QShortcut(QtGui.QKeySequence(QtGui.QKeySequence.StandardKey.Quit), self)
+        quit_key = QtGui.QShortcut(QtGui.QKeySequence("Ctrl+Q"), self)  # not StandardKey.Quit:
+        # empty on some platforms (offscreen)
         quit_key.setContext(QtCore.Qt.ShortcutContext.ApplicationShortcut)
         quit_key.activated.connect(self.close)  # Ctrl+Q: the window closes, Qt's loop ends
         self._shortcuts.append(quit_key)

@@ -29,6 +29,13 @@ def deg(value: float | None, spec: str = "+6.1f") -> str:
     return fmt(value, spec, 180.0 / math.pi)
 
 
+def heading(value: float | None) -> str:
+    """Radians shown as a heading, 000.0–359.9° (359.96° is 000.0°, as on the tape)."""
+    if value is None or not math.isfinite(value):
+        return DASH
+    return f"{round(math.degrees(value) % 360.0, 1) % 360.0:6.1f}"
+
+
 class NumbersPanel(QtWidgets.QWidget):
     """A compact grid of labelled values (module docstring)."""
 
@@ -85,8 +92,7 @@ class NumbersPanel(QtWidgets.QWidget):
         """Show the values of ``s`` as of ``now_s`` (s)."""
         self._set("roll °", deg(s.roll))
         self._set("pitch °", deg(s.pitch))
-        self._set("yaw °", fmt(s.yaw % (2 * math.pi) if math.isfinite(s.yaw) else math.nan,
-                               "6.1f", 180 / math.pi))
+        self._set("yaw °", heading(s.yaw))
         self._set("p °/s", deg(s.p))
         self._set("q °/s", deg(s.q))
         self._set("r °/s", deg(s.r))
@@ -107,8 +113,7 @@ class NumbersPanel(QtWidgets.QWidget):
             self._set("ref yaw °", deg(refs["yaw_rate"]) + "/s")
         else:
             yaw = refs.get("yaw")
-            self._set("ref yaw °", fmt(None if yaw is None else yaw % (2 * math.pi), "6.1f",
-                                       180 / math.pi))
+            self._set("ref yaw °", heading(yaw))
         self._set("ref u m/s", fmt(refs.get("u"), "+5.2f"))
         self._set("ref v m/s", fmt(refs.get("v"), "+5.2f"))
         heard = s.t_last_s is not None

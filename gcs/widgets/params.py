@@ -106,8 +106,17 @@ class ParamEditor(QtWidgets.QWidget):
                 item.setBackground(PENDING if name in params.pending else QtGui.QBrush())
         finally:
             self._updating = False
-        total = params.count
-        self.count_label.setText(f"{len(params.values)} of {total if total is not None else '?'}")
+        self._show_count()
+
+    def _show_count(self) -> None:
+        """"N of M" received, and how many the filter shows when there is one."""
+        params = self.state.params
+        total = params.count if params.count is not None else "?"
+        text = f"{len(params.values)} of {total}"
+        if self.filter.text().strip():
+            shown = sum(not self.table.isRowHidden(row) for row in self._rows.values())
+            text = f"{shown} shown, {text}"
+        self.count_label.setText(text)
 
     def _rebuild(self, names: list[str]) -> None:
         params = self.state.params
@@ -129,6 +138,7 @@ class ParamEditor(QtWidgets.QWidget):
         for name, row in self._rows.items():
             hay = (name + " " + self.table.item(row, 4).text()).lower()
             self.table.setRowHidden(row, bool(needle) and needle not in hay)
+        self._show_count()
 
     def value_text(self, name: str) -> str:
         """The value shown for ``name`` ("" if not listed), for tests."""

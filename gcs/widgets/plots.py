@@ -201,6 +201,7 @@ class PlotPanel(QtWidgets.QWidget):
         item.showGrid(x=True, y=True, alpha=0.25)
         item.setLabel("left", title, units=None, **{"font-size": "8pt"})
         item.getAxis("left").setWidth(52)
+        item.getAxis("left").enableAutoSIPrefix(False)  # metres stay metres: no "(x0.001)"
         item.setXRange(-self.window_s, 0, padding=0)
         item.setMouseEnabled(x=False, y=True)
         if not bottom:

@@ -78,6 +78,34 @@ def test_arm_disarm_and_modes(window, vehicle, qtbot, wait_for):
     wait_for(lambda: "mode MANUAL: accepted" in window.tab(1).log.plain_text())
 
 
+def test_small_readings_read_as_the_pilot_expects(window, vehicle, qtbot, wait_for):
+    """A heading of 359.96° reads 0.0 in the numbers (as on the tape), not 360.0; the depth axis
+    stays in metres for a dive of a few dm (no "(x0.001)" SI prefix); Ctrl+Q closes."""
+    import math
+
+    vehicle.yaw, vehicle.depth = math.radians(359.96), 0.4
+    tab = window.tab(1)
+    wait_for(lambda: tab.numbers.text("yaw °").strip() == "0.0")
+    wait_for(lambda: tab.plots.frames > 5)
+    axis = tab.plots.plots[0].item.getAxis("left")
+    axis.setRange(0.2, 0.6)
+    assert "x0.001" not in axis.labelString() and "(m" not in axis.labelString()
+    window.activateWindow()
+    qtbot.keyClick(window, QtCore.Qt.Key.Key_Q, QtCore.Qt.KeyboardModifier.ControlModifier)
+    wait_for(lambda: not window.isVisible())
+
+
+def test_the_parameter_count_follows_the_filter(window, vehicle, qtbot, wait_for):
+    editor = window.tab(1).params
+    wait_for(lambda: editor.count_label.text().startswith(f"{len(vehicle.params)} of"))
+    editor.filter.setText("DEC_")
+    shown = sum(not editor.table.isRowHidden(r) for r in range(editor.table.rowCount()))
+    assert 0 < shown < len(vehicle.params)
+    assert editor.count_label.text().startswith(f"{shown} shown, ")
+    editor.filter.setText("")
+    assert "shown" not in editor.count_label.text()
+
+
 def test_emergency_button_and_f12_send_return_to_launch(window, vehicle, qtbot, wait_for):
     window.tab(1).controls.emergency_button.click()
     wait_for(lambda: commands(vehicle, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH))
