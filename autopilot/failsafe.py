@@ -8,8 +8,8 @@ ArduSub's names and action numbers where ArduSub has the same failsafe (``failsa
 failsafe           trigger (our default)                   action parameter: values (our default)
 =================  ======================================  ======================================
 GCS lost           no HEARTBEAT from the GCS SYSID_MYGCS   FS_GCS_ENABLE: 0 off, 1 warn only,
-                   (255) for FS_GCS_TIMEOUT (2 s)          2 disarm, 3 ALT_HOLD, 4 SURFACE (4);
-                                                           SURFACE lasts until a GCS sets a mode
+                   (255) for FS_GCS_TIMEOUT (2 s), armed,  2 disarm, 3 ALT_HOLD, 4 SURFACE (4);
+                   once a GCS was heard (ArduSub's rule)   SURFACE lasts until a GCS sets a mode
 pilot input lost   armed in MANUAL or STABILIZE, no        FS_PILOT_INPUT: 0 off, 1 warn and
                    MANUAL_CONTROL for FS_PILOT_TIMEOUT     neutral sticks, 2 disarm (1)
                    (1 s)
@@ -110,6 +110,8 @@ class Inputs:
     battery_v: float  #: lowest pack voltage, V
     estimator_healthy: bool
     board_age_s: float  #: since the last board frame (wall clock)
+    gcs_heard: bool = True  #: a heartbeat of SYSID_MYGCS came since the start
+    armed: bool = True
 
 
 @dataclass(frozen=True)
@@ -143,7 +145,11 @@ class Failsafes:
         """Re-evaluate every failsafe; return the ones that changed."""
         p = self.params
         now = 0
-        if p["FS_GCS_ENABLE"] and x.gcs_age_s > p["FS_GCS_TIMEOUT"]:
+        # ArduSub's rule: no GCS failsafe before a GCS was ever heard, and none that starts while
+        # disarmed (a vehicle on the bench with its station closed is no emergency); one that
+        # started armed lasts until the GCS is heard again.
+        silent = x.gcs_heard and x.gcs_age_s > p["FS_GCS_TIMEOUT"]
+        if p["FS_GCS_ENABLE"] and silent and (x.armed or self.active & GCS_LOST):
             now |= GCS_LOST
         if p["FS_PILOT_INPUT"] and x.pilot_drives and x.pilot_age_s > p["FS_PILOT_TIMEOUT"]:
             now |= PILOT_LOST

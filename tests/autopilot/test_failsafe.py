@@ -210,3 +210,16 @@ def test_the_events_say_what_happened():
     (off,) = fs.update(NOMINAL)
     assert on.text == "FAILSAFE LEAK" and off.text == "LEAK cleared"
     assert len(on.text) <= 50 and all(len(Event(f, True).text) <= 50 for f in NAMES)
+
+
+def test_no_gcs_failsafe_before_a_gcs_was_heard_nor_one_that_starts_disarmed():
+    """ArduSub's rule: an autopilot started before its station, or a disarmed vehicle whose
+    station closes, raises no alarm; armed, it does, and disarming does not clear it until the
+    GCS is heard again."""
+    fs = Failsafes(ParamRegistry())
+    silent = replace(NOMINAL, gcs_age_s=60.0)
+    assert fs.update(replace(silent, gcs_heard=False)) == []
+    assert fs.update(replace(silent, armed=False)) == []
+    assert fs.update(silent) == [Event(GCS_LOST, True)]
+    assert fs.update(replace(silent, armed=False)) == []  # still lost
+    assert fs.update(replace(NOMINAL, armed=False)) == [Event(GCS_LOST, False)]

@@ -254,3 +254,20 @@ def test_manual_control_of_another_system_is_ignored_and_counted():
         t.step()
     assert t.ap.counters.not_my_gcs == 101
     assert t.ap.out.codes[0] > 150 and t.ap.out.codes[3:] == [127, 127]  # sticks, not sliders
+
+
+def test_an_autopilot_started_before_its_station_raises_no_alarm():
+    """The README's recipe starts the autopilot first: until a GCS is heard there is no GCS
+    failsafe (ArduSub's rule), so no "FAILSAFE GCS lost" and no CRITICAL heartbeat; a station
+    closing while the vehicle is disarmed is none either."""
+    t = AutoTest(seed=21)
+    t.heartbeats = False
+    t.run(5.0)
+    assert not t.ap.failsafes.active & mavlink.ROV_FS_GCS_LOST
+    assert not any("GCS lost" in text for _, text in t.statustexts)
+    assert t.last("HEARTBEAT").system_status == mavlink.MAV_STATE_STANDBY
+    t.heartbeats = True
+    t.run(1.5)
+    t.stop_heartbeats()
+    t.run(4.0)
+    assert not any("GCS lost" in text for _, text in t.statustexts)

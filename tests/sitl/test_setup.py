@@ -201,7 +201,8 @@ def _stop_by_a_refused_command(t):
 @pytest.mark.parametrize("stop, why, within_s", [
     (_stop_by_gcs, "by the GCS", 0.05),
     (_stop_by_pwm_zero, "by the GCS", 0.05),
-    (_stop_by_silence, "FAILSAFE GCS lost", 3.1),  # FS_GCS_TIMEOUT after the last beat
+    # FS_GCS_TIMEOUT after the last beat; disarmed, that is no failsafe (ArduSub's rule)
+    (_stop_by_silence, "GCS 255 went silent", 3.1),
     (_stop_by_silence_without_failsafe, "GCS 255 went silent", 3.1),
     (_stop_by_arming, "arming", 0.05),
     (_stop_by_leak, "FAILSAFE LEAK", 0.1),
