@@ -21,13 +21,11 @@ on every network poll.
 
 from __future__ import annotations
 
-import math
-
 from PySide6 import QtCore, QtWidgets
 
 from gcs.link import GcsLink
 from gcs.log_download import EndpointLogCommands
-from gcs.vehicle import VehicleState
+from gcs.vehicle import LINK_LOST_S, VehicleState
 from gcs.widgets.controls import ControlPanel
 from gcs.widgets.hud import AttitudeIndicator, DepthGauge
 from gcs.widgets.logs import LogPanel
@@ -148,6 +146,11 @@ class VehicleTab(QtWidgets.QWidget):
         self.waiting.setStyleSheet("color: #a60; font-weight: bold")
 
         instruments = QtWidgets.QWidget()
+        self.stale = False  #: nothing heard for LINK_LOST_S: the instruments are greyed
+        self._stale_effect = QtWidgets.QGraphicsOpacityEffect(instruments)
+        self._stale_effect.setOpacity(0.35)
+        self._stale_effect.setEnabled(False)
+        instruments.setGraphicsEffect(self._stale_effect)
         grid = QtWidgets.QGridLayout(instruments)
         grid.setContentsMargins(0, 0, 0, 0)
         grid.setSpacing(2)
@@ -246,15 +249,21 @@ class VehicleTab(QtWidgets.QWidget):
         self.log.refresh()
         self.params.refresh()
         self.setup.refresh(now_s)
+        silent_s = s.silent_s(now_s)
+        stale = s.t_last_s is not None and self.live and silent_s > LINK_LOST_S
         if s.t_last_s is None:
             text = f"waiting for vehicle {s.sysid}…"
-        elif s.silent_s(now_s) > 1.5 and math.isfinite(s.silent_s(now_s)):
-            text = f"nothing heard from vehicle {s.sysid} for {s.silent_s(now_s):.0f} s"
+        elif stale:
+            text = f"NO LINK: nothing heard from vehicle {s.sysid} for {silent_s:.0f} s"
         else:
             text = ""
         if self.waiting.text() != text:
             self.waiting.setText(text)
             self.waiting.setVisible(bool(text))
+        if stale != self.stale:  # what is shown is old: greyed, so no one flies by it
+            self.stale = stale
+            self._stale_effect.setEnabled(stale)
+            self.numbers.setEnabled(not stale)
 
     def tick(self, now_s: float) -> None:
         """The fast part (every network poll): the motor sliders, the log download."""

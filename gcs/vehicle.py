@@ -58,6 +58,7 @@ from rovlink.protocol import (
 #: A vehicle not heard from for this long has lost its link, s.  Telemetry streams at up to
 #: 50 Hz and HEARTBEAT at 1 Hz, so 1.5 s of silence is already one heartbeat missed plus margin.
 LINK_LOST_S = 1.5
+LINK_BACK_S = 3.0  #: a heartbeat after a silence longer than this is announced, s
 #: How long the plots can look back, s.
 HISTORY_S = 300.0
 #: Capacity of the histories, samples: HISTORY_S at up to ~100 Hz streams.
@@ -202,6 +203,7 @@ class VehicleState:
         self.system_status: int | None = None
         self.armed: bool | None = None
         self.mode: int | None = None  #: ROV_CUSTOM_MODE in today's numbering, even from old logs
+        self.status_time_usec: int | None = None  #: the last ROV_STATUS's board time
         #: ROV_CONTROLLER flying (ROV_STATUS; in logs before dialect 4, what the mode said)
         self.controller: int | None = None
         #: the vehicle HEARTBEAT's mavlink_version: which mode table its numbers are from
@@ -271,6 +273,8 @@ class VehicleState:
     def _heartbeat(self, m, t_s: float) -> None:
         if m.type == mavlink.MAV_TYPE_GCS:
             return
+        back_after_s = (t_s - self.t_heartbeat_s if self.t_heartbeat_s is not None
+                        else 0.0)
         self.t_heartbeat_s = t_s
         if m.get_srcComponent() != COMP_AUTOPILOT and m.type != mavlink.MAV_TYPE_SUBMARINE:
             return  # a camera or other component: alive, but not the one with the mode
@@ -279,6 +283,10 @@ class VehicleState:
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             self._set_mode(m.custom_mode, None)
+        if back_after_s > LINK_BACK_S:  # said with the state it came back in
+            self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
+                           f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
+                      mavlink.MAV_SEVERITY_WARNING)
 
     def _set_mode(self, custom_mode: int, controller: int | None) -> None:
         """Take a mode as sent, in the numbering of the vehicle's dialect version."""
@@ -344,6 +352,11 @@ class VehicleState:
             self.battery_min_v = m.voltage_battery / 1000.0
 
     def _rov_status(self, m, t_s: float) -> None:
+        if self.status_time_usec is not None and m.time_usec + 1_000_000 < self.status_time_usec:
+            self.note(t_s, f"autopilot {self.sysid} restarted (its clock began again): "
+                           f"{mode_name(*current_mode(m.mode, self.dialect_version))}, "
+                           f"{'ARMED' if m.armed else 'disarmed'}", mavlink.MAV_SEVERITY_WARNING)
+        self.status_time_usec = m.time_usec
         self._set_mode(m.mode, m.controller)
         self.armed = bool(m.armed)
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)

@@ -37,6 +37,7 @@ from rovlink.protocol import MOTOR_NAMES
 WINDOWS_S = (10, 30, 60, 120, 300)  #: selectable time windows, s
 DEFAULT_WINDOW_S = 30
 YRANGE_PERIOD_S = 0.5  #: how often the y ranges are reconsidered, s
+GAP_S = 1.0  #: a pause longer than this in a series breaks its line (no line across a gap), s
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e")
 REF_COLOUR = "#00a0a0"
 
@@ -58,11 +59,14 @@ class TraceItem(pg.GraphicsObject):
         self.pen.setCosmetic(True)
         self.path = QtGui.QPainterPath()
         self.points = 0  #: points in the path now
+        self.breaks = 0  #: where the path is broken now (gaps, wraps)
         self._bounds = QtCore.QRectF()
 
     def setData(self, x: np.ndarray, y: np.ndarray, connect="all") -> None:  # noqa: N802
         """Replace the curve with ``(x, y)``; ``connect`` as :func:`pyqtgraph.arrayToQPath`."""
         self.points = len(x)
+        self.breaks = 0 if isinstance(connect, str) else int(len(connect) - 1
+                                                              - np.count_nonzero(connect[:-1]))
         if self.points < 2:
             self.path = QtGui.QPainterPath()
         else:
@@ -254,6 +258,8 @@ class PlotPanel(QtWidgets.QWidget):
         update_y = wall >= self._next_yrange_s
         if update_y:
             self._next_yrange_s = wall + YRANGE_PERIOD_S
+        # decimation leaves about one point per pixel column: a gap must be wider than a few
+        gap_s = max(GAP_S, 4.0 * self.window_s / max_points)
         for plot in self.plots:
             lo, hi = math.inf, -math.inf
             for c in plot.curves:
@@ -261,12 +267,14 @@ class PlotPanel(QtWidgets.QWidget):
                 yv = y[c.channel]
                 x = t - now_s
                 x, yv = decimate(x, yv, max_points)
-                if c.wraps_deg and len(yv) > 1:
-                    connect = np.ones(len(yv), dtype=np.int32)
-                    connect[:-1] = np.abs(np.diff(yv)) < 180.0
-                    c.item.setData(x, yv, connect=connect)
-                else:
-                    c.item.setData(x, yv)
+                connect = "all"
+                if len(x) > 1:  # a pause in the data (a lost link) and a wrap break the line
+                    joined = np.diff(x) < gap_s
+                    if c.wraps_deg:
+                        joined &= np.abs(np.diff(yv)) < 180.0
+                    if not joined.all():
+                        connect = np.append(joined, True).astype(np.int32)
+                c.item.setData(x, yv, connect=connect)
                 if update_y and plot.fixed is None and len(yv):
                     with warnings.catch_warnings():
                         warnings.simplefilter("ignore", RuntimeWarning)

@@ -210,3 +210,19 @@ def test_an_old_param_file_is_sent_by_todays_names_with_notes(tmp_path):
     values, problems = table.read_file(path, notes)
     assert problems == [] and values == {"FS_GCS_ENABLE": 4.0, "BATT_CRT_VOLT": 20.8}
     assert len(notes) == 2 and "read as BATT_CRT_VOLT 20.8 V" in notes[1]
+
+
+def test_a_restarted_autopilot_is_announced_with_its_mode_and_arming():
+    """Its board clock begins again: the station says so, with the state it restarted in."""
+    s = VehicleState(1)
+
+    def status(t_s: float, mode: int, armed: int):
+        s.apply(msg(MAV.rov_status_encode(int(t_s * 1e6), mode, armed, 0, 0, 0, 0, 0, 0, 24.0)),
+                t_s)
+
+    status(100.0, mavlink.ROV_MODE_ALT_HOLD, 1)
+    status(100.5, mavlink.ROV_MODE_ALT_HOLD, 1)
+    assert not any("restarted" in line.text for line in s.log)
+    status(1.0, mavlink.ROV_MODE_MANUAL, 0)
+    assert [line.text for line in s.log if "restarted" in line.text] == [
+        "autopilot 1 restarted (its clock began again): MANUAL, disarmed"]

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from PySide6 import QtCore
@@ -104,6 +105,27 @@ def test_the_parameter_count_follows_the_filter(window, vehicle, qtbot, wait_for
     assert editor.count_label.text().startswith(f"{shown} shown, ")
     editor.filter.setText("")
     assert "shown" not in editor.count_label.text()
+
+
+def test_a_silent_vehicle_is_greyed_and_announced_when_it_comes_back(window, vehicle, wait_for):
+    """2.5 s of silence: "NO LINK" with the age, the instruments greyed, the numbers off; the
+    next heartbeat is announced with the mode and arming it came back in; the plots do not
+    draw a line across the gap."""
+    tab = window.tab(1)
+    wait_for(lambda: tab.plots.frames > 5 and not tab.stale)
+    vehicle.timer.stop()
+    wait_for(lambda: tab.stale, 4000)
+    assert tab.waiting.text().startswith("NO LINK: nothing heard from vehicle 1 for ")
+    assert not tab.numbers.isEnabled() and tab._stale_effect.isEnabled()
+    t_quiet = tab.state.t_last_s
+    wait_for(lambda: window.link.now() - t_quiet > 3.2, 5000)  # past LINK_BACK_S
+    vehicle.timer.start(20)
+    wait_for(lambda: not tab.stale, 4000)
+    assert tab.numbers.isEnabled() and not tab._stale_effect.isEnabled()
+    wait_for(lambda: re.search(r"vehicle 1 heard again after \d+ s: MANUAL, disarmed",
+                               tab.log.plain_text()), 3000)
+    depth = tab.plots.plots[0].curves[0].item
+    wait_for(lambda: depth.breaks >= 1)
 
 
 def test_emergency_button_and_f12_send_return_to_launch(window, vehicle, qtbot, wait_for):
