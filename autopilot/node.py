@@ -154,6 +154,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.est = Estimate()
         self.out = Output([MOTOR_STOP_CODE] * 5)
         self.flying = self.refi.controller  #: the ROV_CONTROLLER of the last frame
+        self.mode_reason = "start"  #: why the vehicle is in its mode (ROV_STATUS.mode_reason)
+        self.mode_since_ms = 0  #: board time it was entered, ms
         self.codes_sent = [MOTOR_STOP_CODE] * 5  #: the last ROV_MOTOR_COMMAND's codes
         self._seq = 0
         self._status_due = True
@@ -359,6 +361,9 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         if mode == self.refi.mode:
             return
         self.refi.set_mode(mode, self.est)
+        # latched, and sent in every ROV_STATUS: a station that missed the STATUSTEXT (stalled,
+        # started late, lost datagrams) still shows why the vehicle is in this mode
+        self.mode_reason, self.mode_since_ms = reason or "set", int(self.t_us // 1000)
         self._start_controller(reason)
 
     def _start_controller(self, reason: str) -> None:

@@ -260,7 +260,8 @@ class Telemetry:
             self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
             int(self.out.saturated), h.mag_rejected, h.acc_rejected,
             self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs,
-            self.refi.controller)
+            self.refi.controller, self.mode_since_ms & 0xFFFFFFFF,
+            self.mode_reason.encode("utf-8", "replace")[:40])
 
     def _enc_scaled_pressure(self):
         return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,

@@ -204,6 +204,8 @@ class VehicleState:
         self.armed: bool | None = None
         self.mode: int | None = None  #: ROV_CUSTOM_MODE in today's numbering, even from old logs
         self.status_time_usec: int | None = None  #: the last ROV_STATUS's board time
+        #: why the vehicle is in its mode, as it latched it ("FAILSAFE GCS lost"; "" unknown)
+        self.mode_reason = ""
         #: ROV_CONTROLLER flying (ROV_STATUS; in logs before dialect 4, what the mode said)
         self.controller: int | None = None
         #: the vehicle HEARTBEAT's mavlink_version: which mode table its numbers are from
@@ -358,6 +360,10 @@ class VehicleState:
                            f"{'ARMED' if m.armed else 'disarmed'}", mavlink.MAV_SEVERITY_WARNING)
         self.status_time_usec = m.time_usec
         self._set_mode(m.mode, m.controller)
+        reason = m.mode_reason
+        if isinstance(reason, bytes):
+            reason = reason.decode("utf-8", errors="replace")
+        self.mode_reason = reason.split("\x00", 1)[0]  # "" from an older autopilot
         self.armed = bool(m.armed)
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected

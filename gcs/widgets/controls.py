@@ -526,7 +526,7 @@ class ControlPanel(QtWidgets.QWidget):
         """Show the reported arming and mode (10 Hz)."""
         s = self.state
         ctl_type = s.params.values.get("CTL_TYPE")
-        shown = (s.armed, s.mode, s.controller, ctl_type)
+        shown = (s.armed, s.mode, s.controller, ctl_type, s.mode_reason)
         if shown != self._shown:
             self._shown = shown
             on = "QPushButton { background: %s; color: white; font-weight: bold; }"
@@ -538,9 +538,12 @@ class ControlPanel(QtWidgets.QWidget):
                 b.setStyleSheet(on % "#6a1b9a" if ctl_type == value else "")
             flying = {c: label for _, label, c in CONTROLLERS}.get(s.controller)
             self.flying_label.setText(f"flying: <b>{flying}</b>" if flying else "")
+            why = f" ({s.mode_reason})" if s.mode_reason else ""
             if s.mode == mavlink.ROV_MODE_SURFACE:
-                self.surface_label.setText("<b style='color:#c00'>SURFACE: emergency ascent "
-                                           "— pick a mode to take over</b>")
+                self.surface_label.setText(f"<b style='color:#c00'>SURFACE{why}: emergency "
+                                           "ascent — pick a mode to take over</b>")
+            elif s.mode_reason.startswith(("FAILSAFE", "estimator")):  # a mode no one chose
+                self.surface_label.setText(f"<b style='color:#a60'>{s.mode_name}{why}</b>")
             elif self.commands is not None:
                 self.surface_label.setText("")
         self.dec_form.refresh()

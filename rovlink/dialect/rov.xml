@@ -205,6 +205,8 @@
       <field type="uint8_t" name="lamps" enum="ROV_LAMP" display="bitmask">Lamp outputs as the board last reported them.</field>
       <field type="uint8_t" name="board_state">0 no board status yet, 1 running, 2 its watchdog holds everything off.</field>
       <field type="uint8_t" name="controller" enum="ROV_CONTROLLER">The controller flying now (dialect version 4; absent, read as 0, in older logs).</field>
+      <field type="uint32_t" name="mode_since_ms" units="ms">Board time when the current mode was entered (0 in older logs).</field>
+      <field type="char[40]" name="mode_reason">Why the vehicle is in its current mode, latched until the mode changes: "by GCS", "FAILSAFE GCS lost", "by joystick", ... (empty in older logs).</field>
     </message>
     <message id="46008" name="ROV_MOTOR_MANUAL">
       <description>GCS to autopilot: per-motor commands for manual mode (the GCS's sliders). Holds for FS_PILOT_TIMEOUT.</description>

@@ -226,3 +226,14 @@ def test_a_restarted_autopilot_is_announced_with_its_mode_and_arming():
     status(1.0, mavlink.ROV_MODE_MANUAL, 0)
     assert [line.text for line in s.log if "restarted" in line.text] == [
         "autopilot 1 restarted (its clock began again): MANUAL, disarmed"]
+
+
+def test_the_latched_reason_for_the_mode_is_kept_and_shown_with_surface():
+    s = VehicleState(1)
+    s.apply(msg(MAV.rov_status_encode(5_000_000, mavlink.ROV_MODE_SURFACE, 1, 0, 0, 0, 0, 0, 0,
+                                      24.0, 0, 0, 1, mavlink.ROV_CONTROLLER_SURFACE, 3_000,
+                                      b"FAILSAFE GCS lost")), 5.0)
+    assert s.mode_reason == "FAILSAFE GCS lost"
+    s.apply(msg(MAV.rov_status_encode(6_000_000, mavlink.ROV_MODE_MANUAL, 0, 0, 0, 0, 0, 0, 0,
+                                      24.0)), 6.0)  # an older autopilot: no reason
+    assert s.mode_reason == ""

@@ -508,3 +508,21 @@ def test_rc_channels_override_flies_as_the_same_manual_control_does():
     assert t.ap.counters.commands_refused > 0 and list(t.ap.out.codes) == [127] * 5
     said = [text for _, text in t.statustexts]
     assert "RC override refused: ch5=3000 us not in 800-2200" in said
+
+
+def test_the_reason_for_the_mode_is_latched_in_every_rov_status(dived):
+    """A station that missed every STATUSTEXT still learns why the vehicle surfaces: the
+    reason stays in ROV_STATUS until the mode changes, with the board time it was entered."""
+    t = dived
+    t.wait(lambda: t.last("ROV_STATUS") is not None, 1.0, "a ROV_STATUS")
+    assert t.last("ROV_STATUS").mode_reason == "by GCS"
+    t.stop_heartbeats()
+    t.wait(lambda: t.ap.refi.mode == SURFACE, 4.0, "SURFACE after the GCS timeout")
+    entered_ms = t.ap.t_us // 1000
+    t.clear()
+    t.run(3.0)
+    statuses = [m for m in t.received if m.get_type() == "ROV_STATUS"]
+    assert len(statuses) >= 5
+    assert {m.mode_reason for m in statuses} == {"FAILSAFE GCS lost"}
+    assert {m.mode_since_ms for m in statuses} == {statuses[0].mode_since_ms}
+    assert abs(statuses[0].mode_since_ms - entered_ms) <= 20
