@@ -71,6 +71,17 @@ class AlarmBoard:
             self.serial += 1
         return n
 
+    def acknowledge_one(self, vehicle: str, key: str) -> bool:
+        """Acknowledge one alarm; return whether there was such an unacknowledged one."""
+        alarm = self.alarms.get((vehicle, key))
+        if alarm is None or alarm.acknowledged:
+            return False
+        alarm.acknowledged = True
+        if not alarm.active:
+            del self.alarms[(vehicle, key)]
+        self.serial += 1
+        return True
+
     def unacknowledged(self) -> list[Alarm]:
         """What the banner shows, oldest first."""
         return sorted((a for a in self.alarms.values() if not a.acknowledged),

@@ -1,9 +1,15 @@
-"""The alarm banner: a red bar across the top of the window that cannot be missed.
+"""The alarm area: one band of fixed height across the top of the window that cannot be missed.
 
-It lists every alarm not yet acknowledged, of every vehicle (an alarm of vehicle 2 must be seen
-while the operator looks at vehicle 1's tab), flashes, beeps once per new alarm, and stays until
-"Acknowledge" is pressed (or Ctrl+K).  It is a banner rather than a modal dialog so that the
-EMERGENCY button stays one click away.  See :mod:`gcs.alarms` for the rules.
+It keeps every alarm not yet acknowledged, of every vehicle (an alarm of vehicle 2 must be seen
+while the operator looks at vehicle 1's tab), in order: a leak first, then the active ones,
+newest first, then the cleared ones, marked "(cleared)".  The band shows the first, coloured by
+what it is (a leak white on red, an active alarm dark on orange, a cleared one grey) with how
+many more there are; its border flashes and the station beeps once per new alarm.  "Alarms ▾"
+lists them all (choosing one acknowledges it), "Acknowledge all" (Ctrl+K) takes every one.
+
+Its height never changes, with no alarm or with twenty, so nothing below it moves: a click meant
+for a mode button lands on it.  It is a band rather than a modal dialog so
+that the EMERGENCY button stays one click away.  See :mod:`gcs.alarms` for the rules.
 """
 
 from __future__ import annotations
@@ -16,31 +22,56 @@ from gcs.alarms import Alarm, AlarmBoard
 
 ACK_KEY = "Ctrl+K"
 FLASH_MS = 500
+#: (background, text) of a line: a leak, another active alarm, a cleared one
+COLOURS = {"leak": ("#d00000", "white"), "active": ("#ffb74d", "#3e1f00"),
+           "cleared": ("#e6e6e6", "#666")}
+
+
+def prominence(alarm: Alarm) -> tuple:
+    """Sort key: a leak first, then what is active, newest first."""
+    return (alarm.key != "leak", not alarm.active, -alarm.raised_s)
 
 
 class AlarmBanner(QtWidgets.QFrame):
-    """The banner (module docstring).  Call :meth:`refresh` whenever the board may have changed;
-    it does nothing if the board's serial did not move."""
+    """The alarm area (module docstring).  Call :meth:`refresh` whenever the board may have
+    changed; it does nothing if the board's serial did not move."""
 
     def __init__(self, board: AlarmBoard, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.board = board
         self.setObjectName("alarmBanner")
-        self.label = QtWidgets.QLabel()
+        self.label = QtWidgets.QLabel()  #: the most prominent alarm, or "no alarms"
         self.label.setTextFormat(QtCore.Qt.TextFormat.RichText)
-        self.label.setWordWrap(True)
+        self.label.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
+                                 QtWidgets.QSizePolicy.Policy.Fixed)  # a long text never widens
         f = self.label.font()
-        f.setPointSize(13)
+        f.setPointSize(12)
         f.setBold(True)
         self.label.setFont(f)
-        self.ack_button = QtWidgets.QPushButton(f"Acknowledge ({ACK_KEY})")
-        self.ack_button.setMinimumHeight(36)
-        self.ack_button.clicked.connect(self.acknowledge)
+        #: every alarm kept, in order (not laid out: "Alarms ▾" shows them as a menu)
+        self.list = QtWidgets.QListWidget(self)
+        self.list.hide()
+        self.menu = QtWidgets.QMenu(self)
+        self.menu.triggered.connect(lambda action: self._acknowledge_row(action.data()))
+        self.list_button = QtWidgets.QToolButton()
+        self.list_button.setText("Alarms ▾")
+        self.list_button.setToolTip("Every alarm; choose one to acknowledge it")
+        self.list_button.setMenu(self.menu)
+        self.list_button.setPopupMode(QtWidgets.QToolButton.ToolButtonPopupMode.InstantPopup)
+        self.ack_button = QtWidgets.QPushButton("Acknowledge")
+        self.ack_button.setToolTip("Acknowledge the alarm shown (or the one chosen)")
+        self.ack_button.clicked.connect(self.acknowledge_selected)
+        self.ack_all_button = QtWidgets.QPushButton(f"Acknowledge all ({ACK_KEY})")
+        self.ack_all_button.clicked.connect(self.acknowledge)
         lay = QtWidgets.QHBoxLayout(self)
-        lay.setContentsMargins(10, 6, 10, 6)
+        lay.setContentsMargins(8, 2, 8, 2)
         lay.addWidget(self.label, 1)
+        lay.addWidget(self.list_button)
         lay.addWidget(self.ack_button)
+        lay.addWidget(self.ack_all_button)
+        self.setFixedHeight(self.sizeHint().height())  # the same with 0 alarms or 20
         self._serial = -1
+        self._shown: list[Alarm] = []
         self._bright = True
         self._flash = QtCore.QTimer(self)
         self._flash.setInterval(FLASH_MS)
@@ -48,45 +79,84 @@ class AlarmBanner(QtWidgets.QFrame):
         self.shortcut = QtGui.QShortcut(QtGui.QKeySequence(ACK_KEY), self,
                                         context=QtCore.Qt.ShortcutContext.ApplicationShortcut)
         self.shortcut.activated.connect(self.acknowledge)
-        self._style()
-        self.hide()
+        self._show([])
 
     def showing(self) -> list[Alarm]:
-        """The alarms on the banner now."""
-        return self.board.unacknowledged() if self.isVisible() else []
+        """The alarms listed now, most prominent first."""
+        return list(self._shown)
 
     def acknowledge(self) -> None:
-        """Acknowledge every alarm shown."""
+        """Acknowledge every alarm listed."""
         self.board.acknowledge()
         self.refresh()
 
+    def _acknowledge_row(self, row: int) -> None:
+        self.list.setCurrentRow(row)
+        self.acknowledge_selected()
+
+    def acknowledge_selected(self) -> None:
+        """Acknowledge the chosen line (the first if none is chosen)."""
+        if not self._shown:
+            return
+        row = max(0, self.list.currentRow())
+        alarm = self._shown[min(row, len(self._shown) - 1)]
+        self.board.acknowledge_one(alarm.vehicle, alarm.key)
+        self.refresh()
+
     def refresh(self) -> None:
-        """Show the board's unacknowledged alarms (hide when there are none)."""
+        """Show the board's unacknowledged alarms."""
         if self.board.serial == self._serial:
             return
         self._serial = self.board.serial
-        alarms = self.board.unacknowledged()
-        if not alarms:
-            self._flash.stop()
-            self.hide()
-            return
-        lines = []
-        for a in alarms:
-            state = "" if a.active else " <span style='font-weight:normal'>(cleared)</span>"
-            lines.append(f"⚠ {html.escape(a.vehicle.upper())}: {html.escape(a.text)}{state}")
-        self.label.setText("<br>".join(lines))
-        if not self.isVisible():
+        alarms = sorted(self.board.unacknowledged(), key=prominence)
+        new = any(a not in self._shown for a in alarms)
+        self._show(alarms)
+        if new:
             QtWidgets.QApplication.beep()
             self._bright = True
-            self._style()
             self._flash.start()
-        self.show()
+
+    def _show(self, alarms: list[Alarm]) -> None:
+        self._shown = alarms
+        self.list.clear()
+        self.menu.clear()
+        for row, a in enumerate(alarms):
+            kind = "leak" if a.key == "leak" and a.active else "active" if a.active else "cleared"
+            state = "" if a.active else " (cleared)"
+            item = QtWidgets.QListWidgetItem(f"⚠ {a.vehicle.upper()}: {a.text}{state}")
+            bg, fg = COLOURS[kind]
+            item.setBackground(QtGui.QColor(bg))
+            item.setForeground(QtGui.QColor(fg))
+            f = item.font()
+            f.setBold(a.active)
+            f.setItalic(not a.active)
+            item.setFont(f)
+            self.list.addItem(item)
+            self.menu.addAction(item.text()).setData(row)
+        if alarms:
+            top = alarms[0]
+            more = f" — and {len(alarms) - 1} more" if len(alarms) > 1 else ""
+            state = "" if top.active else " (cleared)"
+            kind = "leak" if top.key == "leak" and top.active else (
+                "active" if top.active else "cleared")
+            bg, fg = COLOURS[kind]
+            self.label.setText(f"<span style='background:{bg}; color:{fg}'>&nbsp;⚠ "
+                               f"{html.escape(top.vehicle.upper())}: {html.escape(top.text)}"
+                               f"{state}&nbsp;</span>{more}")
+        else:
+            self.label.setText("<span style='color:#777; font-weight:normal'>no alarms</span>")
+            self._flash.stop()
+        self.list_button.setEnabled(bool(alarms))
+        self.ack_button.setEnabled(bool(alarms))
+        self.ack_all_button.setEnabled(bool(alarms))
+        self._style()
 
     def _toggle(self) -> None:
         self._bright = not self._bright
         self._style()
 
     def _style(self) -> None:
-        bg = "#e00000" if self._bright else "#800000"
-        self.setStyleSheet(f"#alarmBanner {{ background: {bg}; border: 2px solid #400; }}"
-                           "#alarmBanner QLabel { color: white; }")
+        # Only colours change, never a width: the band's geometry stays as it is.
+        active = any(a.active for a in self._shown)
+        border = ("#ff0000" if self._bright else "#600000") if active else "#bbbbbb"
+        self.setStyleSheet(f"#alarmBanner {{ border: 3px solid {border}; }}")

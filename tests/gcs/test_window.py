@@ -348,9 +348,9 @@ def test_a_leak_raises_the_banner_until_acknowledged(window, vehicle, wait_for):
     vehicle.leak, vehicle.failsafes = False, 0
     vehicle.status()
     wait_for(lambda: "(cleared)" in window.banner.label.text())
-    assert window.banner.isVisible(), "a cleared alarm stays until acknowledged"
-    window.banner.ack_button.click()
-    assert not window.banner.isVisible()
+    assert window.banner.showing(), "a cleared alarm stays until acknowledged"
+    window.banner.ack_all_button.click()
+    assert not window.banner.showing() and "no alarms" in window.banner.label.text()
 
 
 def test_lost_link_low_battery_and_failsafe_alarms(window, vehicle, qtbot, wait_for):
@@ -420,3 +420,37 @@ def test_two_vehicles_get_two_tabs_and_commands_go_to_the_right_one(window, vehi
     # Both hear everything on the shared port (as with QGroundControl); the target tells.
     assert all(m.target_system == 2 for m in commands(vehicle,
                                                        mavlink.MAV_CMD_COMPONENT_ARM_DISARM))
+
+
+def test_ten_alarms_move_no_control_and_the_leak_comes_first(window, vehicle, wait_for):
+    """At 1280×800: the arm, mode, EMERGENCY and Send buttons are where they were after ten
+    alarms; the list is newest first with the leak on top and named in the band; one is
+    acknowledged from the list by itself, then all of them."""
+    window.resize(1280, 800)
+    c = window.tab(1).controls
+    wait_for(lambda: window.tab(1).state.t_last_s is not None)
+    watched = [c.arm_button, c.emergency_button, c.lq_form.send_button,
+               *c.mode_buttons.values()]
+
+    def places():
+        QtCore.QCoreApplication.processEvents()
+        return [(w.mapTo(window, QtCore.QPoint(0, 0)), w.size()) for w in watched]
+
+    before = places()
+    board = window.alarms
+    for k in range(9):
+        board.update("vehicle 1", {f"test:{j}": f"test alarm {j}" for j in range(k + 1)},
+                     100.0 + k)
+    board.update("vehicle 1", {**{f"test:{j}": f"test alarm {j}" for j in range(9)},
+                               "leak": "LEAK"}, 50.0)  # raised with an older stamp: still first
+    window.banner.refresh()
+    assert len(window.banner.showing()) == 10
+    assert places() == before
+    shown = window.banner.showing()
+    assert shown[0].key == "leak" and [a.key for a in shown[1:3]] == ["test:8", "test:7"]
+    assert "LEAK" in window.banner.label.text() and "and 9 more" in window.banner.label.text()
+    window.banner.menu.actions()[1].trigger()  # "Alarms ▾", the second line: acknowledged
+    assert "test:8" not in {a.key for a in window.banner.showing()}
+    assert len(window.banner.showing()) == 9 and places() == before
+    window.banner.acknowledge()
+    assert window.banner.showing() == [] and places() == before
