@@ -137,22 +137,23 @@ def vehicle(tmp_path):
         truth.close()
 
 
-def _true_depths(truth: Endpoint, seconds: float) -> list[float]:
-    """The simulator's true depths (ROV_STATE, source TRUTH) over ``seconds`` wall seconds."""
-    depths, end = [], time.monotonic() + seconds
+def _truth(truth: Endpoint, seconds: float, of) -> list[float]:
+    """``of(ROV_STATE)`` for each of the simulator's truth messages over ``seconds`` wall s."""
+    values, end = [], time.monotonic() + seconds
     while time.monotonic() < end:
-        depths += [m.pos_ned[2] for m in truth.recv(0.05) if m.get_type() == "ROV_STATE"
+        values += [of(m) for m in truth.recv(0.05) if m.get_type() == "ROV_STATE"
                    and m.source == mavlink.ROV_STATE_TRUTH]
-    return depths
+    return values
+
+
+def _true_depths(truth: Endpoint, seconds: float) -> list[float]:
+    """The true depths, m, over ``seconds`` wall seconds."""
+    return _truth(truth, seconds, lambda m: m.pos_ned[2])
 
 
 def _true_speeds(truth: Endpoint, seconds: float) -> list[float]:
-    """The simulator's true horizontal speeds, m/s, over ``seconds`` wall seconds."""
-    speeds, end = [], time.monotonic() + seconds
-    while time.monotonic() < end:
-        speeds += [math.hypot(m.vel_ned[0], m.vel_ned[1]) for m in truth.recv(0.05)
-                   if m.get_type() == "ROV_STATE" and m.source == mavlink.ROV_STATE_TRUTH]
-    return speeds
+    """The true horizontal speeds, m/s, over ``seconds`` wall seconds."""
+    return _truth(truth, seconds, lambda m: math.hypot(m.vel_ned[0], m.vel_ned[1]))
 
 
 def _drain(truth: Endpoint) -> None:
