@@ -35,16 +35,24 @@ from PySide6 import QtCore, QtGui, QtWidgets
 
 from gcs.alarms import AlarmBoard
 from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
+from gcs.keyboard import KEY_HELP, KeyboardDriver
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
 from gcs.playback import SPEEDS, TlogPlayer
 from gcs.tab import VehicleCommands, VehicleTab
 from gcs.vehicle import VehicleState
 from gcs.widgets.alarms import AlarmBanner
 from gcs.widgets.controls import emergency_shortcut
+from gcs.widgets.sticks import VirtualSticks
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
 
 FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
+#: Without a pad, the pilot drives with one of these (the "drive with" box); a pad that is
+#: connected always drives instead.
+FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
+                    ("sticks", "pad, else on-screen sticks"))
+NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
+PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
 DEFAULT_SIZE = (1280, 800)
 
@@ -99,6 +107,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.pad_lost = False  #: a pad was unplugged and none is back: neutral commands go out
         if o.gamepad:
             self._start_gamepad(o.gamepad_map)
+        self.keyboard = KeyboardDriver(self, lambda: self.pilot_source() == "keyboard")
+        self._last_source = self.pilot_source()
         self._shortcuts = emergency_shortcut(self, self.emergency_current, self.emergency_all)
         quit_key = QtGui.QShortcut(QtGui.QKeySequence("Ctrl+Q"), self)  # not StandardKey.Quit:
         # empty on some platforms (offscreen)
@@ -188,6 +198,35 @@ class MainWindow(QtWidgets.QMainWindow):
         lay.addWidget(self.tab_widget, 1)
         lay.addWidget(self.empty, 1)
         self.setCentralWidget(central)
+        self._build_pilot_input()
+
+    def _build_pilot_input(self) -> None:
+        """The pilot's input without a pad: the "drive with" box and the input label in the
+        status bar, the on-screen sticks in a dock under the tabs (shown when chosen)."""
+        self.source_box = QtWidgets.QComboBox()
+        for key, text in FALLBACK_SOURCES:
+            self.source_box.addItem(text, key)
+        self.source_box.setToolTip(KEY_HELP)
+        # No keyboard focus: the box would take letters to search its items, and the keys are
+        # what the pilot has just chosen to drive with.
+        self.source_box.setFocusPolicy(QtCore.Qt.FocusPolicy.NoFocus)
+        self.source_box.currentIndexChanged.connect(self._fallback_changed)
+        self.pilot_label = QtWidgets.QLabel(NO_PILOT_INPUT)
+        self.pilot_label.setFixedWidth(460)  # a changing text must not re-lay out the window
+        self.pilot_label.setToolTip(KEY_HELP + " What a silence does is the vehicle's "
+                                    "FS_PILOT_INPUT, not this station's.")
+        bar = self.statusBar()
+        bar.setSizeGripEnabled(False)
+        bar.addPermanentWidget(QtWidgets.QLabel("drive with:"))
+        bar.addPermanentWidget(self.source_box)
+        bar.addPermanentWidget(self.pilot_label)
+        self.sticks = VirtualSticks()
+        self.sticks_dock = QtWidgets.QDockWidget("On-screen sticks")
+        self.sticks_dock.setObjectName("sticks")
+        self.sticks_dock.setWidget(self.sticks)
+        self.sticks_dock.setFeatures(QtWidgets.QDockWidget.DockWidgetFeature.NoDockWidgetFeatures)
+        self.addDockWidget(QtCore.Qt.DockWidgetArea.BottomDockWidgetArea, self.sticks_dock)
+        self.sticks_dock.hide()
 
     # ---- notices -------------------------------------------------------------------------
 
@@ -255,8 +294,10 @@ class MainWindow(QtWidgets.QMainWindow):
         tab = self.current_tab()
         target = tab.sysid if tab is not None and tab.live else None
         if target != self.pad_target:
+            self._release_pilot_input()  # keys and sticks held do not carry to another vehicle
             if self.pad_target is not None and (self.pad is not None and self.pad.connected
-                                                or self.pad_lost):
+                                                or self.pad_lost
+                                                or self.pilot_source() != "none"):
                 # The pad moves to another vehicle: leave this one with neutral sticks.
                 self.link.manual_control(self.pad_target, *NEUTRAL_FIELDS)
             self.pad_target = target
@@ -338,6 +379,10 @@ class MainWindow(QtWidgets.QMainWindow):
             conditions = state.alarm_conditions(now)
             if self.pad_lost and sysid == self.pad_target:
                 conditions["gamepad"] = "GAMEPAD UNPLUGGED: sending neutral sticks"
+            if sysid != self.pad_target or self.pilot_source() == "none":
+                # This station sends it no pilot input, and says so plainly (pilot_label):
+                # no alarm.  What the silence does is the vehicle's FS_PILOT_INPUT.
+                conditions.pop(PILOT_LOST_ALARM, None)
             self._raise(f"vehicle {sysid}", state, conditions, now, wall)
         if self.player is not None:
             pos = self.player.position_s
@@ -386,18 +431,23 @@ class MainWindow(QtWidgets.QMainWindow):
                 for state in self.link.fleet.vehicles.values():
                     state.note(now, event, mavlink.MAV_SEVERITY_WARNING
                                if "unplugged" in event else mavlink.MAV_SEVERITY_INFO)
-                if "unplugged" in event:
-                    self.pad_lost = True
-                else:
-                    self.pad_lost = False
+                # Unplugged with keyboard or sticks chosen: they take over, nothing is lost.
+                self.pad_lost = "unplugged" in event and self._fallback() == "none"
             if target is not None:
                 for action in reading.actions:
                     self._pad_action(target, action)
+        source = self.pilot_source()
+        if source != self._last_source:  # one source at a time: what the other held is let go
+            self._last_source = source
+            self._release_pilot_input()
         tab = self.tabs.get(("live", target)) if target is not None else None
         if target is None:
             return
         if reading is not None and reading.command is not None:
             fields, buttons = reading.command.manual_control(), reading.buttons
+        elif source in ("keyboard", "sticks"):  # the same message a pad's sticks make
+            device = self.keyboard.pilot if source == "keyboard" else self.sticks
+            fields, buttons = device.command().manual_control(), device.buttons()
         elif self.pad_lost or (tab is not None and tab.controls.sliders.driving):
             # Unplugged: neutral, never the last position.  Sliders: the vehicle's pilot-input
             # failsafe counts only MANUAL_CONTROL, so keep it fed with neutral sticks.
@@ -407,6 +457,31 @@ class MainWindow(QtWidgets.QMainWindow):
         sent = self.sender.due(now, fields, buttons)
         if sent is not None:
             self.link.manual_control(target, *sent[:5], buttons=sent[5])
+
+    def _fallback(self) -> str:
+        """What the pilot chose to drive with when no pad is connected."""
+        return self.source_box.currentData()
+
+    def pilot_source(self) -> str:
+        """The pilot's input now: "pad" (a connected pad always wins), else "keyboard" or
+        "sticks" as chosen in the "drive with" box, or "none"."""
+        if self.pad is not None and self.pad.connected:
+            return "pad"
+        return self._fallback()
+
+    def _fallback_changed(self) -> None:
+        fallback = self._fallback()
+        self.sticks_dock.setVisible(fallback == "sticks")
+        self.keyboard.listen(fallback == "keyboard")
+        if fallback != "none":
+            self.pad_lost = False  # the pilot picked another input: no more neutral for the pad
+        self._release_pilot_input()  # now, not at the next poll: the new input may be in use
+        self._last_source = self.pilot_source()
+        self._pilot_status()
+
+    def _release_pilot_input(self) -> None:
+        self.keyboard.pilot.release_all()
+        self.sticks.release_all()
 
     def _pad_action(self, sysid: int, action: str) -> None:
         """A button the map gives the station (every other one is the vehicle's)."""
@@ -433,6 +508,30 @@ class MainWindow(QtWidgets.QMainWindow):
             text = "gamepad: none (plug one in)"
         if self.pad_label.text() != text:
             self.pad_label.setText(text)
+        self._pilot_status()
+
+    def _pilot_status(self) -> None:
+        """The pilot's input source in the status bar, always (fixed width)."""
+        source = self.pilot_source()
+        state = self.link.fleet.vehicles.get(self.pad_target)
+        armed = state is not None and bool(state.armed)
+        if source == "none":
+            text = NO_PILOT_INPUT
+            # Plain words, not an alarm; amber once it matters (the vehicle is armed).
+            style = "color: #a60; font-weight: bold" if armed else ""
+        else:
+            name = {"pad": f"gamepad {self.pad.name if self.pad else ''}".strip(),
+                    "keyboard": "keyboard (keys: hover here)",
+                    "sticks": "on-screen sticks"}[source]
+            gain = state.named_values.get("PilotGain") if state is not None else None
+            gain_text = f" · gain {gain * 100:.0f} %" if gain is not None else ""
+            target = (f" → vehicle {self.pad_target}" if self.pad_target is not None
+                      else " (no live vehicle on screen)")
+            text, style = f"pilot input: {name}{gain_text}{target}", ""
+        if self.pilot_label.text() != text:
+            self.pilot_label.setText(text)
+        if self.pilot_label.styleSheet() != style:
+            self.pilot_label.setStyleSheet(style)
 
     # ---- connections ---------------------------------------------------------------------
 
@@ -572,6 +671,7 @@ class MainWindow(QtWidgets.QMainWindow):
             t.stop()
         self._load_timer.stop()
         self.link.close()
+        self.keyboard.close()
         if self.pad is not None:
             self.pad.close()
 
