@@ -17,6 +17,11 @@ millisecond per poll, so polling in the GUI thread never freezes the window and 
 gamepad-to-vehicle latency at one poll period.  Alarms are evaluated on every fast tick, so the
 banner is up within one poll of the message that raises it (well inside the 0.5 s required).
 
+The pilot's input is the gamepad when one is connected, else the keyboard or the on-screen
+sticks if the pilot chose one ("drive with" in the status bar), else none; all of them make the
+same MANUAL_CONTROL (:meth:`MainWindow._drive`).  The status bar always says which (README,
+"Driving without a gamepad").
+
 Problems a user can cause or meet — an address that cannot be opened, nothing heard from a
 vehicle, a bad gamepad map, an unreadable or damaged tlog — are shown in the notice bar under
 the toolbar, never as a traceback.

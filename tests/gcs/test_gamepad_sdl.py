@@ -162,3 +162,33 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
         assert not padwin.pad_lost
     finally:
         again.unplug()
+
+
+def test_a_connected_pad_wins_over_the_keyboard_which_takes_over_at_unplug(padwin, pad,
+                                                                          make_vehicle,
+                                                                          wait_for, qtbot):
+    from PySide6 import QtCore, QtWidgets
+
+    vehicle = make_vehicle(padwin.port)
+    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    padwin.source_box.setCurrentIndex(padwin.source_box.findData("keyboard"))
+    padwin.activateWindow()
+    wait_for(lambda: QtWidgets.QApplication.activeWindow() is padwin)
+    wait_for(lambda: padwin.pilot_label.text().startswith("pilot input: gamepad"))
+    assert padwin.pilot_source() == "pad"
+    pad.stick("rightx", 1.0)
+    wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].y == 1000)
+    qtbot.keyPress(padwin, QtCore.Qt.Key.Key_W)  # the pad drives: the keys do not
+    assert not padwin.keyboard.pilot.held
+    qtbot.keyRelease(padwin, QtCore.Qt.Key.Key_W)
+    assert manual(vehicle)[-1].x == 0
+    pad.unplug()
+    wait_for(lambda: padwin.pilot_source() == "keyboard")
+    wait_for(lambda: padwin.pilot_label.text().startswith("pilot input: keyboard"))
+    wait_for(lambda: (manual(vehicle)[-1].x, manual(vehicle)[-1].y) == (0, 0))  # not stuck
+    qtbot.keyPress(padwin, QtCore.Qt.Key.Key_W)
+    wait_for(lambda: manual(vehicle)[-1].x == 500)
+    qtbot.keyRelease(padwin, QtCore.Qt.Key.Key_W)
+    assert not padwin.pad_lost
+    assert "gamepad" not in {a.key for a in padwin.banner.showing()}, \
+        "the keyboard took over: nothing is lost"

@@ -258,3 +258,35 @@ def test_no_pilot_input_is_said_plainly_not_an_alarm(window, vehicle, wait_for):
     assert "ALARM" not in tab.log.plain_text() and "CRITICAL" not in tab.log.plain_text()
     drive_with(window, "keyboard")  # now it should have heard this station: that is an alarm
     wait_for(lambda: PILOT_LOST_ALARM in {a.key for a in window.banner.showing()})
+
+
+# ---- against the real vehicle --------------------------------------------------------------------
+
+def test_keys_drive_the_real_vehicle_forward_and_step_its_gain(window, lockstep_vehicle, qtbot,
+                                                               wait_for):
+    """SITL + the autopilot in lockstep: armed in MANUAL with no pad the vehicle's pilot-input
+    failsafe starts and the station shows it as no pilot input, not an alarm; with the
+    keyboard, W moves the vehicle forward and "+" steps the vehicle's gain (ArduSub's
+    gain_inc on button 11)."""
+    v = lockstep_vehicle(window.port, start_pos_ned=(0.0, 0.0, 1.0))
+    ap = v.ls.ap
+    wait_for(lambda: window.tab(1) is not None and window.pad_target == 1, 5000)
+    wait_for(lambda: ap.frame is not None and ap.frame.healthy, 5000)
+    window.tab(1).controls.arm_button.click()
+    wait_for(lambda: ap.armed and ap.refi.mode == mavlink.ROV_MODE_MANUAL, 5000)
+    wait_for(lambda: window.tab(1).state.failsafes & mavlink.ROV_FS_PILOT_LOST, 5000)
+    assert window.pilot_label.text() == NO_PILOT_INPUT
+    assert PILOT_LOST_ALARM not in {a.key for a in window.banner.showing()}
+
+    window.activateWindow()
+    wait_for(lambda: QtWidgets.QApplication.activeWindow() is window)
+    drive_with(window, "keyboard")
+    wait_for(lambda: not window.tab(1).state.failsafes & mavlink.ROV_FS_PILOT_LOST, 5000)
+    wait_for(lambda: "gain 50 %" in window.pilot_label.text(), 5000)  # the vehicle's PilotGain
+    qtbot.keyPress(window, Key.Key_W)
+    wait_for(lambda: v.ls.sim.truth().nu[0] > 0.05, 8000)  # surge, m/s: forward
+    qtbot.keyRelease(window, Key.Key_W)
+    qtbot.keyClick(window, Key.Key_Plus)
+    wait_for(lambda: ap.buttons.gain == pytest.approx(0.75), 5000)
+    wait_for(lambda: "gain 75 %" in window.pilot_label.text(), 5000)
+    assert "#Gain is 75%" in window.tab(1).log.plain_text()
