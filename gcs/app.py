@@ -36,7 +36,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from gcs.alarms import AlarmBoard
 from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
-from gcs.playback import SPEEDS, TlogPlayer
+from gcs.playback import SPEEDS, TlogPlayer, vehicle_name
 from gcs.tab import VehicleCommands, VehicleTab
 from gcs.vehicle import VehicleState
 from gcs.widgets.alarms import AlarmBanner
@@ -330,7 +330,7 @@ class MainWindow(QtWidgets.QMainWindow):
     # ---- alarms --------------------------------------------------------------------------
 
     def _vehicle_name(self, tab: VehicleTab) -> str:
-        return f"vehicle {tab.sysid}" if tab.live else f"playback vehicle {tab.sysid}"
+        return f"vehicle {tab.sysid}" if tab.live else vehicle_name(tab.sysid)
 
     def _update_alarms(self, now: float) -> None:
         wall = time.monotonic()
@@ -339,11 +339,8 @@ class MainWindow(QtWidgets.QMainWindow):
             if self.pad_lost and sysid == self.pad_target:
                 conditions["gamepad"] = "GAMEPAD UNPLUGGED: sending neutral sticks"
             self._raise(f"vehicle {sysid}", state, conditions, now, wall)
-        if self.player is not None:
-            pos = self.player.position_s
-            for sysid, state in self.player.fleet.vehicles.items():
-                self._raise(f"playback vehicle {sysid}", state, state.alarm_conditions(pos),
-                            pos, wall)
+        # A playback's alarms are raised by its player as it feeds the records (a seek
+        # rebuilds them for the moment sought: gcs/playback.py).
         self.banner.refresh()
 
     def _raise(self, name: str, state: VehicleState, conditions: dict[str, str], now: float,
@@ -462,7 +459,7 @@ class MainWindow(QtWidgets.QMainWindow):
         """Start loading a tlog for playback (progress and problems show in the window)."""
         self.close_tlog()
         self.playback_ready = False
-        self.player = TlogPlayer(path, self.options.sysid)
+        self.player = TlogPlayer(path, self.options.sysid, alarms=self.alarms)
         self.play_file.setText(Path(path).name)
         self.play_bar.show()
         self._load_timer.start(0)

@@ -8,21 +8,42 @@ the playback speed; the views read that fleet exactly as they read the live one,
 dive looks as it did live.
 
 Seeking forward feeds the records in between at once; seeking backward resets the fleet and
-feeds from the start (the status log, parameters and alarms then are what they were at that
-moment).  Messages sent by the ground station itself (its system id, or any HEARTBEAT of type
-GCS) are in the log too and are skipped, as they are live.
+feeds from the start, without drawing anything on the way, so that everything shown is what
+it was at that moment: values, status log, parameters, link loss, and the alarms.  The
+alarms are raised here, as the records are fed, and not by the window at the position it
+stops at: the conditions (:meth:`~gcs.vehicle.VehicleState.alarm_conditions`) are looked at
+after every record that can change one (ROV_STATUS, HEARTBEAT, the battery, a parameter) and
+at least every :data:`ALARM_CHECK_S` of log time (which finds a silent link), so a leak that
+came and went before the moment sought is in the banner as "cleared", and one that comes
+after it is not.  Messages sent by the ground station itself (its system id, or any
+HEARTBEAT of type GCS) are in the log too and are skipped, as they are live.
 """
 
 from __future__ import annotations
 
 import bisect
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
+from gcs.alarms import AlarmBoard
 from gcs.vehicle import Fleet
+from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
 SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0, 50.0)
+#: While records are fed, the alarm conditions are looked at least this often, log time, s.
+#: A tenth of the 1.5 s after which a silent link is an alarm, so a gap is found in time.
+ALARM_CHECK_S = 0.1
+#: Messages after which an alarm condition may have changed (the leak, failsafes and
+#: mode in ROV_STATUS, the state in HEARTBEAT, pack voltages, the BATT_LOW_VOLT threshold).
+_ALARM_MESSAGES = frozenset({"ROV_STATUS", "HEARTBEAT", "SYS_STATUS", "BATTERY_STATUS",
+                             "PARAM_VALUE"})
+
+
+def vehicle_name(sysid: int) -> str:
+    """How the alarm banner names a vehicle of a playback ("playback vehicle 1")."""
+    return f"playback vehicle {sysid}"
 
 
 class TlogPlayer:
@@ -34,11 +55,22 @@ class TlogPlayer:
         The tlog.
     own_sysid : int
         The recording station's system id: its frames are not a vehicle.
+    alarms : AlarmBoard, optional
+        Where to raise the playback's alarms (see the module docstring); None raises none.
+    clock : callable, optional
+        The board's clock, s (default ``time.monotonic``, the window's); an alarm raised at
+        log time t is stamped as if it had been raised ``position - t`` s ago, so the banner
+        orders them as they happened.
     """
 
-    def __init__(self, path: str | Path, own_sysid: int = 255) -> None:
+    def __init__(self, path: str | Path, own_sysid: int = 255, alarms: AlarmBoard | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.path = Path(path)
         self.fleet = Fleet(own_sysid)
+        self.alarms = alarms
+        self._clock = clock
+        self.rewinds = 0  #: times the fleet was reset to replay from the start
+        self._next_check_s = 0.0  #: log time of the next alarm check, s
         self.times: list[float] = []  #: record times, s after the first record
         self.messages: list = []
         self.error: str | None = None  #: why nothing can be played (unreadable, empty)
@@ -135,19 +167,48 @@ class TlogPlayer:
         return self.seek(target)
 
     def seek(self, position_s: float) -> int:
-        """Jump to ``position_s`` (s after the first record); return records fed."""
+        """Jump to ``position_s`` (s after the first record); return records fed.
+
+        Backwards, the vehicles and their alarms are rebuilt from the start of the log up to
+        there (module docstring); forwards, the records in between are fed as when playing.
+        """
         position_s = max(0.0, min(position_s, self.duration_s))
         end = bisect.bisect_right(self.times, position_s)
         if end < self._fed:  # backwards: replay from the start
             self.fleet.reset()
+            if self.alarms is not None:
+                for sysid in self.fleet.vehicles:
+                    self.alarms.forget(vehicle_name(sysid))
             self._fed = 0
+            self._next_check_s = 0.0
+            self.rewinds += 1
         fed = end - self._fed
         route, times, msgs = self.fleet.route, self.times, self.messages
-        for i in range(self._fed, end):
-            route(msgs[i], times[i])
+        if self.alarms is None:
+            for i in range(self._fed, end):
+                route(msgs[i], times[i])
+        else:
+            check, watched = self._check_alarms, _ALARM_MESSAGES
+            for i in range(self._fed, end):
+                t, msg = times[i], msgs[i]
+                if t >= self._next_check_s:  # before the record: a silence ends here
+                    check(t, position_s)
+                    self._next_check_s = t + ALARM_CHECK_S
+                if route(msg, t) is not None and msg.get_type() in watched:
+                    check(t, position_s)
         self._fed = end
         self.position_s = position_s
+        if self.alarms is not None:
+            self._check_alarms(position_s, position_s)
         return fed
+
+    def _check_alarms(self, t_s: float, position_s: float) -> None:
+        """Raise and clear the alarms of every vehicle as they stood at log time ``t_s``."""
+        raised_s = self._clock() - (position_s - t_s)
+        for sysid, state in self.fleet.vehicles.items():
+            for alarm in self.alarms.update(vehicle_name(sysid), state.alarm_conditions(t_s),
+                                            raised_s):
+                state.note(t_s, f"ALARM {alarm.text}", mavlink.MAV_SEVERITY_CRITICAL)
 
     @property
     def at_end(self) -> bool:

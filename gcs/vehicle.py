@@ -166,9 +166,13 @@ class LinkStats:
         return n / span_s
 
     def loss_pct(self, now_s: float) -> float:
-        """Lost messages in the window, % of those sent (NaN when nothing came)."""
-        got = sum(b[1] for b in self._buckets)
-        lost = sum(b[2] for b in self._buckets)
+        """Lost messages in the window before ``now_s``, % of those sent (NaN when nothing
+        came in it).  Only buckets inside the window count, so the figure is of that moment
+        (a playback paused or moved elsewhere) and not of whatever arrived last."""
+        since = now_s - self.bucket_s * self._buckets.maxlen
+        recent = [b for b in self._buckets if since < b[0] <= now_s]
+        got = sum(b[1] for b in recent)
+        lost = sum(b[2] for b in recent)
         return _NAN if got + lost == 0 else 100.0 * lost / (got + lost)
 
 
@@ -190,10 +194,14 @@ class VehicleState:
         self.depth_hist = RingBuffer(HISTORY_SAMPLES, 2)  #: depth (m), depth rate (m/s)
         self.ref_hist = RingBuffer(HISTORY_SAMPLES // 4, 3)  #: depth (m), pitch, yaw (deg) refs
         self.motor_hist = RingBuffer(HISTORY_SAMPLES, len(MOTOR_NAMES))  #: codes 0–255
+        #: bumped by every :meth:`reset`, so a view can tell that what it drew is of an older
+        #: replay (a playback seek backwards) and start afresh
+        self.generation = 0
         self.reset()
 
     def reset(self) -> None:
         """Back to knowing nothing (a replay from the start); the objects stay the same."""
+        self.generation += 1
         self.t_first_s: float | None = None  #: first message, s
         self.t_last_s: float | None = None  #: last message of any kind, s
         self.t_heartbeat_s: float | None = None  #: last HEARTBEAT, s

@@ -25,6 +25,7 @@ from rovlink.protocol import MOTOR_NAMES, mavlink
 
 SLIDER_RATE_HZ = 10.0
 TERMINATE_CONFIRM_S = 3.0  #: the second click must come within this, s
+PLAYBACK_HINT = "playback: controls are off"  #: what a playback tab says where live hints go
 MODES = ((mavlink.ROV_MODE_MANUAL, "MANUAL"), (mavlink.ROV_MODE_STABILIZE, "STABILIZE"),
          (mavlink.ROV_MODE_ALT_HOLD, "ALT_HOLD"))
 #: CTL_TYPE values and their buttons: which controller flies ALT_HOLD
@@ -499,7 +500,7 @@ class ControlPanel(QtWidgets.QWidget):
                   *self.controller_buttons.values()]:
             w.setEnabled(live)
         if not live:
-            self.surface_label.setText("playback: controls are off")
+            self.surface_label.setText(PLAYBACK_HINT)
         self._shown: tuple = ()
 
     def _terminate_clicked(self) -> None:
@@ -544,8 +545,8 @@ class ControlPanel(QtWidgets.QWidget):
                                            "ascent — pick a mode to take over</b>")
             elif s.mode_reason.startswith(("FAILSAFE", "estimator")):  # a mode no one chose
                 self.surface_label.setText(f"<b style='color:#a60'>{s.mode_name}{why}</b>")
-            elif self.commands is not None:
-                self.surface_label.setText("")
+            else:  # nothing to say: no SURFACE hint left from before (a playback seek back)
+                self.surface_label.setText("" if self.commands is not None else PLAYBACK_HINT)
         self.dec_form.refresh()
         self.lq_form.refresh()
         self.sliders.refresh()

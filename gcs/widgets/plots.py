@@ -7,7 +7,9 @@ Kept cheap enough for ≥ 30 fps at 50 Hz telemetry (``bench/gcs_load.py`` measu
 - the x axis is time *relative to now* (−window … 0 s) and fixed, so the axes do not have to be
   re-laid out every frame as they would when scrolling absolute time;
 - the y ranges are chosen by this module twice a second with some hysteresis, instead of
-  pyqtgraph's auto-range on every frame;
+  pyqtgraph's auto-range on every frame; after a jump in time (a playback seek, when a paused
+  playback draws just one frame) or a reset of the state they are fitted at once, with no
+  hysteresis, so they are those of the data shown and not of what was shown before;
 - curves are :class:`TraceItem`, a minimal streaming curve: one QPainterPath built by
   :func:`pyqtgraph.arrayToQPath` from views of the ring buffers, decimated to about two points
   per pixel column (min and max of each column, so spikes stay visible), and a bounding rect
@@ -37,6 +39,7 @@ from rovlink.protocol import MOTOR_NAMES
 WINDOWS_S = (10, 30, 60, 120, 300)  #: selectable time windows, s
 DEFAULT_WINDOW_S = 30
 YRANGE_PERIOD_S = 0.5  #: how often the y ranges are reconsidered, s
+JUMP_S = 1.0  #: a time that moves more than this between two frames has jumped (a seek), s
 GAP_S = 1.0  #: a pause longer than this in a series breaks its line (no line across a gap), s
 PALETTE = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e")
 REF_COLOUR = "#00a0a0"
@@ -160,6 +163,7 @@ class PlotPanel(QtWidgets.QWidget):
         self.window_s = float(DEFAULT_WINDOW_S)
         self.frames = 0  #: refreshes drawn (the benchmark reads it to report fps)
         self._next_yrange_s = 0.0
+        self._drawn = (state.generation, -math.inf)  #: (state generation, now_s) last drawn
         top = QtWidgets.QHBoxLayout()
         top.addWidget(QtWidgets.QLabel("time window"))
         self.window_box = QtWidgets.QComboBox()
@@ -255,7 +259,13 @@ class PlotPanel(QtWidgets.QWidget):
         width_px = max(100, int(self.view.width()))
         max_points = width_px  # min and max of every second pixel column
         wall = time.monotonic()
-        update_y = wall >= self._next_yrange_s
+        generation, last_now = self._drawn
+        # A reset state or a time that went back or leapt (more than a frame timer's stall):
+        # what was drawn is of another moment, so fit the y ranges to this one now.
+        jumped = (generation != self.state.generation or now_s < last_now
+                  or now_s > last_now + JUMP_S)
+        self._drawn = (self.state.generation, now_s)
+        update_y = jumped or wall >= self._next_yrange_s
         if update_y:
             self._next_yrange_s = wall + YRANGE_PERIOD_S
         # decimation leaves about one point per pixel column: a gap must be wider than a few
@@ -281,11 +291,13 @@ class PlotPanel(QtWidgets.QWidget):
                         lo = min(lo, float(np.nanmin(yv)))
                         hi = max(hi, float(np.nanmax(yv)))
             if update_y and plot.fixed is None and math.isfinite(lo) and math.isfinite(hi):
-                self._set_yrange(plot, lo, hi)
+                self._set_yrange(plot, lo, hi, exact=jumped)
         self.frames += 1
 
     @staticmethod
-    def _set_yrange(plot: Plot, lo: float, hi: float) -> None:
+    def _set_yrange(plot: Plot, lo: float, hi: float, exact: bool = False) -> None:
+        """Widen or tighten ``plot``'s y range around data from ``lo`` to ``hi`` when it is
+        outside the range or the range is much too loose (or always, with ``exact``)."""
         span = max(hi - lo, plot.min_span)
         mid = (hi + lo) / 2
         want = (mid - 0.6 * span, mid + 0.6 * span)
@@ -293,5 +305,5 @@ class PlotPanel(QtWidgets.QWidget):
         cur_span = cur_hi - cur_lo
         outside = lo < cur_lo or hi > cur_hi
         too_loose = cur_span > 2.5 * (want[1] - want[0])
-        if outside or too_loose:
+        if outside or too_loose or exact:
             plot.item.setYRange(*want, padding=0)

@@ -189,3 +189,173 @@ def test_a_tlog_from_before_the_renumbering_plays_with_todays_mode_names():
         if not seen or seen[-1] != name:
             seen.append(name)
     assert seen == ["MANUAL", "ALT_HOLD PID", "ALT_HOLD LQ", "SURFACE", "MANUAL"]
+
+
+# ---- a seek rebuilds the moment sought -------------------------------------------------------
+
+LEAK_AT_S, END_S = 12.0, 20.0
+
+
+class _Frames:
+    """A transport that keeps what is written: the vehicle's frames, for a tlog built here."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+    def read(self, timeout_s: float = 0.0) -> bytes:
+        return b""
+
+    def close(self) -> None:
+        pass
+
+
+def dive_with_a_late_leak(path, vehicle_class, leak_until_s: float = END_S,
+                          truncate_bytes: int = 0):
+    """Write a 20 s tlog, as a station would have received it: STABILIZE with the LQ
+    controller at 0.4-0.6 m; at 12 s a leak (failsafe, SURFACE), the vehicle sinks to 6 m
+    and the link gets bad (5 of every 6 messages lost, 83 %, though every ROV_STATUS gets
+    through, so the leak is seen however short); the leak lasts until
+    ``leak_until_s``.  ``truncate_bytes`` cuts that much off the end (a killed recorder)."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.protocol import COMP_AUTOPILOT, mavlink
+    from rovlink.tlog import TlogWriter
+
+    t0 = 1.7e9  # the tlog's stamps, s since the epoch
+    v = vehicle_class(9)  # its UDP endpoint is never used: replaced by one that records
+    v.ep.close()
+    wire = _Frames()
+    v.ep = Endpoint(wire, 1, COMP_AUTOPILOT)
+    v.mode, v.armed, v.ref = mavlink.ROV_MODE_STABILIZE, True, (0.5, 0.0, 1.0)
+    reason = b""
+
+    def status():  # the FakeVehicle's, with the controller and the failsafe's reason
+        v.ep.send(v.ep.mav.rov_status_encode(
+            int(v.t_s * 1e6), v.mode, 1, v.failsafes, int(v.leak), 0, 0, 0, 0, 24.0,
+            0b111, 0, 1, mavlink.ROV_CONTROLLER_LQ, 0, reason))
+
+    v.status = status
+    sent, status_id = 0, mavlink.MAVLINK_MSG_ID_ROV_STATUS
+    with TlogWriter(path) as tlog:
+        while v.t_s < END_S:
+            late = v.t_s >= LEAK_AT_S
+            v.depth = 0.5 + 0.1 * math.sin(v.t_s) if not late else \
+                0.5 + 5.5 * (v.t_s - LEAK_AT_S) / (END_S - LEAK_AT_S)
+            leak = LEAK_AT_S <= v.t_s < leak_until_s
+            if leak != v.leak:
+                v.leak, v.failsafes = leak, mavlink.ROV_FS_LEAK if leak else 0
+                if leak:
+                    v.mode, reason = mavlink.ROV_MODE_SURFACE, b"FAILSAFE leak"
+                status()
+            v.send_telemetry()
+            for frame in wire.frames:
+                sent += 1
+                is_status = int.from_bytes(frame[7:10], "little") == status_id
+                if not late or sent % 6 == 0 or is_status:  # the bad link
+                    tlog.write(frame, t0 + v.t_s)
+            wire.frames.clear()
+    if truncate_bytes:
+        data = path.read_bytes()
+        path.write_bytes(data[:-truncate_bytes])
+    return path
+
+
+@pytest.fixture(scope="module")
+def late_leak(tmp_path_factory, fake_vehicle_class):
+    return dive_with_a_late_leak(tmp_path_factory.mktemp("leak") / "leak.tlog",
+                                 fake_vehicle_class)
+
+
+def _open_paused(path, qtbot, wait_for):
+    from gcs.app import GcsOptions, MainWindow
+
+    w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(path)))
+    qtbot.addWidget(w)
+    w.show()
+    wait_for(lambda: w.playback_ready and w.tab(1, "tlog"))
+    w.play_button.click()
+    assert not w.player.playing
+    return w, w.tab(1, "tlog")
+
+
+def _loss(tab) -> float:
+    text = tab.numbers.text("loss %").strip()
+    return float(text)
+
+
+def _depth_range(tab) -> tuple[float, float]:
+    return tuple(tab.plots.plots[0].item.viewRange()[1])
+
+
+def test_a_seek_back_shows_that_moment_not_the_later_one(late_leak, qtbot, wait_for):
+    """At the end: the LEAK, SURFACE, 83 % loss, 6 m.  Back at 6 s (at once, within the plots'
+    half-second range period): no alarm, the mode's own hint, no loss, the early depths."""
+    from gcs.widgets.controls import PLAYBACK_HINT
+
+    w, tab = _open_paused(late_leak, qtbot, wait_for)
+    w.seek_slider.sliderMoved.emit(1000)
+    wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
+    assert w.banner.showing()[0].active
+    wait_for(lambda: "SURFACE (FAILSAFE leak): emergency" in tab.controls.surface_label.text())
+    wait_for(lambda: _loss(tab) > 70.0)
+    wait_for(lambda: _depth_range(tab)[1] > 5.5)
+
+    w.seek_slider.sliderMoved.emit(300)  # 6 s: long before the leak
+    assert w.player.position_s == pytest.approx(6.0, abs=0.05)
+    wait_for(lambda: tab.numbers.text("mode").strip() == "STABILIZE LQ")
+    assert w.banner.showing() == [], [a.text for a in w.banner.showing()]
+    assert not w.alarms.active("playback vehicle 1")
+    wait_for(lambda: tab.controls.surface_label.text() == PLAYBACK_HINT)
+    wait_for(lambda: _loss(tab) < 1.0)
+    wait_for(lambda: _depth_range(tab)[1] < 3.0)  # 0.4-0.6 m and the 0.5 m reference
+    lo, hi = _depth_range(tab)
+    assert lo < 0.4 and hi > 0.6
+    assert "ALARM" not in tab.log.plain_text()
+    assert tab.numbers.text("leak").strip() == "dry"
+
+    w.seek_slider.sliderMoved.emit(1000)  # and forward again: the leak is back
+    wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
+    wait_for(lambda: "ALARM LEAK" in tab.log.plain_text())
+    w.shutdown()
+
+
+def test_a_seek_over_a_leak_that_ended_shows_it_cleared(tmp_path, fake_vehicle_class):
+    """Jumping from the start to past a leak of 13-14 s: it is in the banner, cleared; and
+    back before it, it is gone."""
+    from gcs.alarms import AlarmBoard
+
+    path = dive_with_a_late_leak(tmp_path / "short.tlog", fake_vehicle_class,
+                                 leak_until_s=LEAK_AT_S + 1.0)
+    board = AlarmBoard()
+    p = TlogPlayer(path, alarms=board)
+    while not p.load_some(500):
+        pass
+    p.seek(16.0)
+    leak = board.alarms.get(("playback vehicle 1", "leak"))
+    assert leak is not None and not leak.active and not leak.acknowledged
+    assert any(x.text.startswith("ALARM LEAK") and LEAK_AT_S <= x.t_s < LEAK_AT_S + 0.2
+               for x in p.fleet.vehicles[1].log)
+    p.seek(5.0)
+    assert board.unacknowledged() == []
+    p.seek(LEAK_AT_S + 0.5)  # in the middle of it
+    assert [a.key for a in board.active("playback vehicle 1")] == ["leak"]
+
+
+def test_a_truncated_tlog_says_so_and_still_seeks_and_plays(tmp_path, fake_vehicle_class,
+                                                           qtbot, wait_for):
+    path = dive_with_a_late_leak(tmp_path / "cut.tlog", fake_vehicle_class, truncate_bytes=20)
+    w, tab = _open_paused(path, qtbot, wait_for)
+    notes = " ".join(w.notices())
+    assert "truncated record at the end" in notes and "good records" in notes, notes
+    w.seek_slider.sliderMoved.emit(1000)
+    assert w.player.at_end
+    wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
+    w.seek_slider.sliderMoved.emit(100)
+    wait_for(lambda: tab.numbers.text("mode").strip() == "STABILIZE LQ")
+    assert w.banner.showing() == []
+    w.play_button.click()
+    assert w.player.playing and w.play_button.isEnabled() and w.seek_slider.isEnabled()
+    wait_for(lambda: w.player.position_s > 2.1)
+    w.shutdown()
