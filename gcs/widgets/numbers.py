@@ -15,6 +15,19 @@ from gcs.vehicle import FAILSAFE_NAMES, VehicleState
 from rovlink.protocol import MOTOR_NAMES, N_BATTERY
 
 DASH = "—"
+#: What the less obvious numbers mean (their labels' and values' tooltips).
+TIPS = {
+    "mag rej": "Compass samples the vehicle's estimator rejected since it started, because the "
+               "field's strength was off the Earth's (EKF_EPS_M) or its dip or heading did "
+               "not fit: a magnet, a motor's current or a compass to calibrate. A few now and "
+               "then is normal; a count that climbs at rest is not.",
+    "acc rej": "Accelerometer samples the estimator rejected since it started, because they "
+               "were not gravity alone (EKF_EPS_A) or did not fit the attitude: hard "
+               "manoeuvres, knocks.",
+    "refused": "Frames from a ground station the vehicle refused: bad CRC, bad signature, "
+               "unknown message id.",
+    "loss %": "Messages missing from the sequence numbers over the last 5 s, % of those sent.",
+}
 
 
 def fmt(value: float | None, spec: str, scale: float = 1.0) -> str:
@@ -70,6 +83,9 @@ class NumbersPanel(QtWidgets.QWidget):
                 widest = "STABILIZE PID" if name == "mode" else "-0000.00"
                 value.setFixedSize(QtGui.QFontMetrics(mono).horizontalAdvance(widest) + 4,
                                    QtGui.QFontMetrics(mono).height() + 2)
+                if name in TIPS:
+                    label.setToolTip(TIPS[name])
+                    value.setToolTip(TIPS[name])
                 grid.addWidget(label, row, 2 * col)
                 grid.addWidget(value, row, 2 * col + 1)
                 self.values[name] = value

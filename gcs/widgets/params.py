@@ -98,12 +98,16 @@ class ParamEditor(QtWidgets.QWidget):
             names = sorted(params.values, key=lambda n: (params.index.get(n, 1 << 30), n))
             if names != list(self._rows):
                 self._rebuild(names)
+            changed = False
             for name, row in self._rows.items():
                 item = self.table.item(row, 1)
                 text = f"{params.values[name]:.7g}"
                 if item.text() != text:
                     item.setText(text)
+                    changed = True
                 item.setBackground(PENDING if name in params.pending else QtGui.QBrush())
+            if changed:  # the column was sized before the values were in: 250000 showed "25…"
+                self.table.resizeColumnToContents(1)
         finally:
             self._updating = False
         self._show_count()

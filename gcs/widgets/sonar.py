@@ -7,6 +7,11 @@ a beam that sees nothing within range is drawn faint to the edge.  The beams are
 so the sectors are drawn wider (±20°) for legibility; the numbers are the measured ranges.  The
 down beam's range (height above the floor) is written at the bottom.  Ranges older than
 :data:`STALE_S` are greyed.
+
+Labels never lie on the vehicle symbol or on each other (:meth:`SonarView.label_layout`): the
+ring labels sit between two beams and a ring too close to the vehicle goes unlabelled; a beam's
+range is written beyond its arc, but never closer to the centre than the vehicle's half
+length plus a margin, nor so close that two neighbouring labels 45° apart touch.
 """
 
 from __future__ import annotations
@@ -20,6 +25,9 @@ from gcs.vehicle import SONAR_BEAMS, SONAR_DOWN, SonarBeam
 STALE_S = 2.0  #: ranges older than this are shown grey, s
 SECTOR_HALF_DEG = 20.0  #: drawn half-width of a beam, deg (the real beam is ±3°)
 SCALES_M = (2.5, 5.0, 10.0, 20.0)  #: display ranges to pick from by clicking
+VEHICLE_LENGTH_M = 1.85  #: drawn to scale when the scale allows
+LABEL_GAP_PX = 4.0  #: the least room between a label and the vehicle or another label, px
+RING_LABEL_DEG = 22.5  #: ring labels are written along this bearing, between two beams
 
 
 def _colour(range_m: float) -> QtGui.QColor:
@@ -65,24 +73,23 @@ class SonarView(QtWidgets.QWidget):
         p.setFont(self._font)
         w, h = self.width(), self.height()
         p.fillRect(self.rect(), QtGui.QColor(12, 22, 30))
-        r_px = max(30.0, min(w, h - 28) / 2 - 6)
-        cx, cy = w / 2, 6 + r_px
-        px_per_m = r_px / self.scale_m
+        cx, cy, r_px, px_per_m = self._geometry()
         # Range rings, every quarter of the scale.
         p.setPen(QtGui.QPen(QtGui.QColor(60, 110, 120), 1))
         for k in range(1, 5):
             rr = r_px * k / 4
             p.drawEllipse(QtCore.QPointF(cx, cy), rr, rr)
-            p.drawText(QtCore.QPointF(cx + 3, cy - rr + 11), f"{self.scale_m * k / 4:g}")
         for orientation, yaw_deg in SONAR_BEAMS.items():
             beam = self.beams.get(orientation)
             self._sector(p, cx, cy, r_px, px_per_m, yaw_deg, beam)
-        # The vehicle: a torpedo outline, bow up, to scale if the scale allows (1.85 m long).
-        length = max(14.0, 1.85 * px_per_m)
+        # The vehicle: a torpedo outline, bow up, to scale if the scale allows.
         p.setPen(QtGui.QPen(QtGui.QColor("white"), 1.5))
         p.setBrush(QtGui.QColor(250, 200, 0))
-        p.drawRoundedRect(QtCore.QRectF(cx - length * 0.1, cy - length / 2, length * 0.2, length),
-                          length * 0.1, length * 0.1)
+        body = self.vehicle_rect()
+        p.drawRoundedRect(body, body.width() / 2, body.width() / 2)
+        for rect, text, kind in self.label_layout():
+            p.setPen(QtGui.QColor("white") if kind == "beam" else QtGui.QColor(90, 150, 160))
+            p.drawText(rect, QtCore.Qt.AlignmentFlag.AlignCenter, text)
         down = self.beams.get(SONAR_DOWN)
         if down is None:
             text = "SONAR: no data" if not self.beams else "down: —"
@@ -122,8 +129,56 @@ class SonarView(QtWidgets.QWidget):
         if not nothing:
             p.setPen(QtGui.QPen(colour.lighter(150), 3))
             p.drawArc(rect, int(start * 16), int(2 * SECTOR_HALF_DEG * 16))
-            a = math.radians(yaw_deg)
-            lr = min(r_px - 8, reach + 12)
-            pos = QtCore.QPointF(cx + lr * math.sin(a) - 14, cy - lr * math.cos(a) + 4)
-            p.setPen(QtGui.QColor("white"))
-            p.drawText(pos, f"{beam.range_m:.1f}")
+
+    # ---- geometry (also for tests) ---------------------------------------------------------
+
+    def _geometry(self) -> tuple[float, float, float, float]:
+        """Centre x, y, radius of the display (px) and px per metre."""
+        w, h = self.width(), self.height()
+        r_px = max(30.0, min(w, h - 28) / 2 - 6)
+        return w / 2, 6 + r_px, r_px, r_px / self.scale_m
+
+    def vehicle_rect(self) -> QtCore.QRectF:
+        """Where the vehicle symbol is drawn, px (to scale, at least 14 px long)."""
+        cx, cy, _, px_per_m = self._geometry()
+        length = max(14.0, VEHICLE_LENGTH_M * px_per_m)
+        return QtCore.QRectF(cx - length * 0.1, cy - length / 2, length * 0.2, length)
+
+    def label_layout(self) -> list[tuple[QtCore.QRectF, str, str]]:
+        """Every label as (rectangle px, text, "ring" or "beam"), placed so that none lies on
+        the vehicle or on another (module docstring)."""
+        cx, cy, r_px, px_per_m = self._geometry()
+        fm = QtGui.QFontMetricsF(self._font)
+        text_h = fm.height()
+        # Keep a label's centre at least this far from the centre: past the vehicle's bow or
+        # stern (the symbol is long and thin), with half a label and a gap to spare.
+        clear_px = self.vehicle_rect().height() / 2 + text_h / 2 + LABEL_GAP_PX
+
+        def box(radius: float, bearing_deg: float, text: str) -> QtCore.QRectF:
+            a = math.radians(bearing_deg)
+            w = fm.horizontalAdvance(text) + 2
+            x, y = cx + radius * math.sin(a), cy - radius * math.cos(a)
+            return QtCore.QRectF(x - w / 2, y - text_h / 2, w, text_h)
+
+        out = []
+        widest = fm.horizontalAdvance("00.0") + 2
+        # Two labels at the same radius 45° apart are 2 r sin 22.5° apart: keep that wider
+        # than a label, so near ranges of neighbouring beams do not touch either.
+        apart_px = (widest + LABEL_GAP_PX) / (2 * math.sin(math.radians(22.5)))
+        for orientation, yaw_deg in SONAR_BEAMS.items():
+            beam = self.beams.get(orientation)
+            if beam is None or math.isinf(beam.range_m):
+                continue
+            reach = min(r_px, beam.range_m * px_per_m)
+            radius = max(min(r_px - 8, reach + 12), clear_px, apart_px)
+            text = f"{beam.range_m:.1f}"
+            out.append((box(radius, yaw_deg, text), text, "beam"))
+        # The rings' labels give way: to the vehicle (a ring inside its reach goes unlabelled)
+        # and to the ranges measured, which matter more.
+        for k in range(1, 5):
+            rr, text = r_px * k / 4, f"{self.scale_m * k / 4:g}"
+            rect = box(rr, RING_LABEL_DEG, text)
+            spaced = rect.adjusted(-LABEL_GAP_PX, -LABEL_GAP_PX, LABEL_GAP_PX, LABEL_GAP_PX)
+            if rr >= clear_px and not any(spaced.intersects(r) for r, _, _ in out):
+                out.append((rect, text, "ring"))
+        return out

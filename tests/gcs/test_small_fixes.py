@@ -1,0 +1,89 @@
+"""Small things of issue #15 item 9: full parameter values, what "mag rej" means, SONAR labels
+that keep off the vehicle and each other."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from gcs.vehicle import VehicleState
+from rovlink.protocol import mavlink
+
+
+def _param(mav, name: str, value: float, count: int, index: int):
+    msg = mav.param_value_encode(name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32, count,
+                                 index)
+    msg.pack(mav)  # a header, as if it had come over the link
+    return msg
+
+
+def test_a_long_parameter_value_is_shown_whole(qtbot):
+    from PySide6 import QtGui
+
+    from gcs.widgets.params import ParamEditor
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    state = VehicleState(1)
+    editor = ParamEditor(state, None)
+    qtbot.addWidget(editor)
+    editor.resize(900, 300)
+    editor.show()
+    for i, (name, value) in enumerate((("PRESS_P_FULL", 250000.0), ("DEC_PR_KP", 2.0))):
+        state.apply(_param(mav, name, value, 2, i), 0.1 * i)
+    editor.refresh()
+    assert editor.value_text("PRESS_P_FULL") == "250000"
+    row = editor._rows["PRESS_P_FULL"]
+    item = editor.table.item(row, 1)
+    needed = QtGui.QFontMetrics(item.font() if item.font() else editor.table.font()) \
+        .horizontalAdvance("250000")
+    assert editor.table.columnWidth(1) >= needed + 6, (editor.table.columnWidth(1), needed)
+
+
+def test_mag_rej_says_what_it_counts(qtbot):
+    from gcs.widgets.numbers import NumbersPanel
+
+    panel = NumbersPanel()
+    qtbot.addWidget(panel)
+    tip = panel.values["mag rej"].toolTip()
+    assert "Compass samples" in tip and "EKF_EPS_M" in tip and "rejected" in tip
+
+
+@pytest.mark.parametrize("scale_m", [2.5, 5.0, 10.0, 20.0])
+@pytest.mark.parametrize("size", [(160, 160), (240, 240), (400, 300)])
+def test_sonar_labels_keep_off_the_vehicle_and_each_other(qtbot, scale_m, size):
+    """Every beam sees something close (0.3-0.9 m): before, their labels lay on the vehicle
+    symbol and on each other, and so did the inner ring's."""
+    from gcs.vehicle import SONAR_BEAMS, SonarBeam
+    from gcs.widgets.sonar import SonarView
+
+    view = SonarView()
+    qtbot.addWidget(view)
+    view.resize(*size)
+    view.scale_m = scale_m
+    beams = {o: SonarBeam(0.3 + 0.1 * i, 20.0, 1.0) for i, o in enumerate(SONAR_BEAMS)}
+    view.set_state(beams, 1.0)
+    labels = view.label_layout()
+    assert sum(kind == "beam" for _, _, kind in labels) == len(SONAR_BEAMS)
+    body = view.vehicle_rect()
+    for i, (rect, text, _) in enumerate(labels):
+        assert not rect.intersects(body), f"{text} on the vehicle at {scale_m} m, {size}"
+        for other, other_text, _ in labels[i + 1:]:
+            assert not rect.intersects(other), f"{text} on {other_text} at {scale_m} m, {size}"
+    view.grab()  # and it paints
+
+
+def test_sonar_far_ranges_are_written_at_their_arc(qtbot):
+    from gcs.vehicle import SONAR_BEAMS, SonarBeam
+    from gcs.widgets.sonar import SonarView
+
+    view = SonarView()
+    qtbot.addWidget(view)
+    view.resize(240, 240)
+    view.scale_m = 10.0
+    view.set_state({o: SonarBeam(6.0, 20.0, 1.0) for o in SONAR_BEAMS}, 1.0)
+    cx, cy, r_px, px_per_m = view._geometry()
+    for rect, _, kind in view.label_layout():
+        if kind == "beam":
+            d = math.hypot(rect.center().x() - cx, rect.center().y() - cy)
+            assert d == pytest.approx(6.0 * px_per_m + 12, abs=1.0)
