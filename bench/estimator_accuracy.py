@@ -6,7 +6,10 @@ Usage::
 
 Prints, one ``key=value`` per line: ``<filter>_<angle>_rms_deg`` for filter in ``ekf``,
 ``ahrs_ekf``, ``ahrs_madgwick`` and angle in ``roll``, ``pitch``, ``yaw``, then
-``ekf_depth_rms_m``. RMS over every frame of the run, errors wrapped to ±180°.
+``ekf_depth_rms_m``. RMS over every frame of the run, errors wrapped to ±180°. Then the share
+of compass samples our EKF's gates rejected, ``ekf_mag_rejected_pct`` over the run (the
+``mag_burst`` faults included) and ``ekf_mag_rejected_at_rest_pct`` over a minute at rest
+(clean samples only: what the "mag rej" counter does while nothing happens).
 
 The data
 --------
@@ -100,6 +103,7 @@ SEGMENTS = [
 #: Magnetic disturbance bursts: (start s, duration s, µT along body x and z).
 FAULTS = [(70.0, 6.0, 25.0), (230.0, 4.0, -30.0), (330.0, 8.0, 12.0), (480.0, 5.0, 40.0)]
 #: The calibration manoeuvre: slow turns (deg/s of yaw reference) at three pitch angles.
+REST_S = 60.0  #: the run at rest (holding 1.5 m and north, no thrust) for the rejection rate, s
 CALIBRATION = [(0, 0, 0.0), (20, 0, 20.0), (40, 0, -20.0)]  # (start s, thrust, pitch deg)
 #: The compassmot run: every motor at high and low power, as SEGMENTS rows.
 MOTOR_CALIBRATION = [(0, 45, 0, 1.5, 0), (8, -25, 90, 1.5, 0), (14, 45, 180, 3.0, 0),
@@ -398,6 +402,13 @@ def main(argv=None) -> int:
         for angle, value in zip(("roll", "pitch", "yaw"), rms(results[name]), strict=True):
             print(f"{name}_{angle}_rms_deg={value:.3f}")
     print(f"ekf_depth_rms_m={rms(depth - data['depth']):.4f}")
+    # What share of the compass samples the gates turn away: over the run (bursts included),
+    # and at rest, where every sample is clean and a gate sized to the noise rejects < 1 %.
+    print(f"ekf_mag_rejected_pct={100.0 * ekf.health.mag_rejected / len(data['t']):.2f}")
+    rest = generate(REST_S, seed=args.seed + 3000, segments=[(0.0, 0.0, 0.0, 1.5, 0.0)],
+                    faults=[], start_depth_m=1.5, params=params)
+    rest_rejected = run_ekf(rest, params)[3].health.mag_rejected
+    print(f"ekf_mag_rejected_at_rest_pct={100.0 * rest_rejected / len(rest['t']):.2f}")
 
     if args.verbose:
         q_np, _, _, _ = run_ekf(data, params, use_pressure=False)

@@ -395,6 +395,12 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                 self._level_sample(acc)
         if mag is not None:
             mx, my, mz = mag
+            # ε_m (EKF_EPS_M) is sized to the sensor: the HMC5883L's noise, ~2 mG = 0.2 µT per
+            # axis, with 0.09 µT steps, gives ‖m‖ a noise of σ ≈ 0.2 µT (only the part along
+            # the field changes the length). 0.4 µT (2σ) turned away ~5 % of clean samples;
+            # 0.8 µT (4σ) keeps all but ~1e-4 of them, with room for a calibration a few
+            # tenths of a µT off, and still rejects what it is for: a magnet or a motor's
+            # current moves ‖m‖ by µT.
             if abs(math.sqrt(mx * mx + my * my + mz * mz) - self.cfg.mag_b) > self.cfg.eps_m:
                 h.mag.reject("norm")
             else:

@@ -141,3 +141,19 @@ def test_heading_innovation_gate_then_yaw_reset_for_a_lasting_disagreement():
     _fly_synthetic(ekf, 3.0, field_turn=turn, t0=t)
     assert ekf.health.yaw_resets == 1
     assert abs(wrap_deg(math.degrees(ekf.estimate().yaw_rad) - 70.0)) < 1.0
+
+
+def test_the_compass_norm_gate_passes_clean_samples_at_rest():
+    """At rest every compass sample is clean: the ε_m gate, sized to the HMC5883L's noise
+    (0.2 µT per axis, ``EKF_EPS_M`` = 4σ of the norm), turns away well under 1 % of them
+    (it was ~5 % at 2σ, and "mag rej" climbed at rest)."""
+    data = quiet_run(seed=23).fly(20.0, yaw_deg=60.0, depth_m=1.5).data()
+    r = run_ekf(data)
+    frames = len(data["t"])
+    rejected = r["ekf"].health.mag.rejected.get("norm", 0)
+    assert rejected < 0.005 * frames, f"{rejected} of {frames} clean samples rejected"
+    # with the former 2σ gate the same data loses a few per cent: the test can tell
+    params = ParamRegistry()
+    params.set("EKF_EPS_M", 0.4)
+    tight = run_ekf(data, params)["ekf"].health.mag.rejected.get("norm", 0)
+    assert tight > 0.02 * frames, f"{tight} of {frames} at 0.4 µT"
