@@ -24,6 +24,7 @@ MAVProxy and QGroundControl:
 from __future__ import annotations
 
 import collections
+import queue
 import select
 import socket
 import threading
@@ -54,6 +55,11 @@ class Transport(ABC):
     def close(self) -> None:  # noqa: B027 - optional for subclasses
         """Release the port or socket."""
 
+    @property
+    def closed(self) -> bool:
+        """Whether :meth:`close` was called (nothing more will be read)."""
+        return False
+
     def __enter__(self) -> Transport:
         return self
 
@@ -77,6 +83,7 @@ class MemoryTransport(Transport):
         self._inbox: collections.deque[bytes] = collections.deque()
         self._ready = threading.Condition()
         self._waiting = False  #: a reader is (about to be) blocked in read()
+        self._closed = False
         self.peer: MemoryTransport | None = None
 
     @classmethod
@@ -111,9 +118,14 @@ class MemoryTransport(Transport):
         return b"".join(parts)
 
     def close(self) -> None:
+        self._closed = True
         if self.peer is not None:
             self.peer.peer = None
         self.peer = None
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
 
 
 class UdpTransport(Transport):
@@ -149,6 +161,32 @@ class UdpTransport(Transport):
         """The (host, port) this socket is bound to."""
         return self.sock.getsockname()
 
+    @property
+    def closed(self) -> bool:
+        return self.sock.fileno() < 0
+
+    def set_receive_buffer(self, nbytes: int) -> int:
+        """Ask the kernel for a receive buffer of ``nbytes`` (SO_RCVBUF); return what it gave.
+
+        Parameters
+        ----------
+        nbytes : int
+            Requested size, bytes.  Linux caps it at ``net.core.rmem_max`` and then doubles
+            it (the other half pays for its bookkeeping of each datagram).
+
+        Returns
+        -------
+        int
+            The size the socket now has, bytes, as ``getsockopt`` reports it: on Linux the
+            doubled value, which is what the queued datagrams' kernel sizes are counted
+            against.
+        """
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, int(nbytes))
+        except OSError:
+            pass  # refused: the socket keeps the size it had, reported below
+        return self.sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+
     def write(self, data: bytes) -> None:
         for peer in list(self.peers):
             try:
@@ -161,7 +199,11 @@ class UdpTransport(Transport):
 
     def read(self, timeout_s: float = 0.0) -> bytes:
         if self.sock.fileno() < 0:
-            return b""  # closed (a station shutting down): nothing more will come
+            # Closed (a station shutting down): nothing more will come.  Wait out the timeout
+            # all the same, so a caller that loops on read(timeout) never spins.
+            if timeout_s > 0:
+                time.sleep(timeout_s)
+            return b""
         if timeout_s > 0:
             ready, _, _ = select.select([self.sock], [], [], timeout_s)
             if not ready:
@@ -220,6 +262,95 @@ class SerialTransport(Transport):
 
     def close(self) -> None:
         self.port.close()
+
+    @property
+    def closed(self) -> bool:
+        return not self.port.is_open
+
+
+class QueuedTransport(Transport):
+    """Another transport, read by a thread of its own into a queue that :meth:`read` drains.
+
+    The thread waits on the link at most :attr:`POLL_S` at a time and moves what arrives into
+    a :class:`queue.SimpleQueue`, so the kernel's buffer is emptied even while the caller is
+    busy (a ground station's GUI thread drawing, loading a file, or stalled): nothing is lost
+    that the process could have kept.  The bytes are not parsed here — MAVLink parsing keeps
+    state per endpoint, and it stays in the one thread that calls :meth:`read`.  Writes go
+    straight to the wrapped transport from the caller's thread (a socket may be written by one
+    thread while another reads it).
+
+    Parameters
+    ----------
+    inner : Transport
+        The link to read; it is closed by :meth:`close`.
+
+    Notes
+    -----
+    A read error (a socket error, a serial port unplugged) is counted in :attr:`errors`, kept
+    in :attr:`last_error`, and the thread waits :attr:`POLL_S` before trying again: it never
+    ends the reading and never spins.  The thread ends when :meth:`close` is called or when
+    the wrapped transport was closed under it.
+    """
+
+    POLL_S = 0.05  #: longest wait on the link per pass, s; :meth:`close` takes up to this
+
+    def __init__(self, inner: Transport) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self._queue: queue.SimpleQueue[bytes] = queue.SimpleQueue()
+        self._stop = threading.Event()
+        self.errors = 0  #: read errors so far
+        self.last_error = ""  #: the last one, as "OSError: [Errno 9] Bad file descriptor"
+        self._thread = threading.Thread(target=self._run, name=f"read {inner.name}",
+                                        daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        inner, stop, put = self.inner, self._stop, self._queue.put
+        while not stop.is_set() and not inner.closed:
+            try:
+                data = inner.read(self.POLL_S)
+            except Exception as e:  # noqa: BLE001 - whatever the link raises, keep reading
+                self.errors += 1
+                self.last_error = f"{type(e).__name__}: {e}"
+                stop.wait(self.POLL_S)  # a link that fails at once every time must not spin
+                continue
+            if data:
+                put(data)
+
+    @property
+    def reading(self) -> bool:
+        """Whether the reader thread is still running."""
+        return self._thread.is_alive()
+
+    def write(self, data: bytes) -> None:
+        self.inner.write(data)
+
+    def read(self, timeout_s: float = 0.0) -> bytes:
+        parts = []
+        try:
+            if timeout_s > 0:
+                parts.append(self._queue.get(timeout=timeout_s))
+            while True:
+                parts.append(self._queue.get_nowait())
+        except queue.Empty:
+            pass
+        return b"".join(parts)
+
+    def close(self) -> None:
+        """Stop the thread (within :attr:`POLL_S`), then close the wrapped transport.
+
+        The thread is stopped first so that it never waits on a closed descriptor, whose
+        number the system may already have given to another file.
+        """
+        self._stop.set()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout=1.0)
+        self.inner.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._stop.is_set() or self.inner.closed
 
 
 class MultiTransport(Transport):

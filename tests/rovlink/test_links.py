@@ -5,7 +5,15 @@ import time
 
 import pytest
 
-from rovlink.links import LinkError, MemoryTransport, SerialTransport, UdpTransport, open_transport
+from rovlink.links import (
+    LinkError,
+    MemoryTransport,
+    QueuedTransport,
+    SerialTransport,
+    Transport,
+    UdpTransport,
+    open_transport,
+)
 
 
 def read_until(t, n: int, timeout_s: float = 2.0) -> bytes:
@@ -71,11 +79,103 @@ def test_udpout_to_nobody_does_not_raise():
 
 
 def test_a_closed_udp_socket_reads_nothing_and_never_spins():
-    """A station closing its link while a read is due (Ctrl+C) gets b"" at once, with or
-    without a timeout, instead of retrying recvfrom on a dead socket forever."""
+    """A station closing its link while a read is due (Ctrl+C) gets b"", instead of retrying
+    recvfrom on a dead socket forever; with a timeout it waits it out, so a loop of
+    read(timeout) calls cannot spin either."""
     t = UdpTransport("127.0.0.1", 0, listen=True)
     t.close()
-    assert t.read() == b"" and t.read(0.05) == b""
+    assert t.closed
+    assert t.read() == b""
+    t0 = time.monotonic()
+    assert t.read(0.05) == b""
+    assert time.monotonic() - t0 >= 0.04  # waited (a spinning loop would return at once)
+
+
+def test_receive_buffer_is_what_the_kernel_reports():
+    t = UdpTransport("127.0.0.1", 0, listen=True)
+    try:
+        before = t.set_receive_buffer(4096)  # small: below every system's cap
+        assert before >= 4096  # Linux reports twice what was asked
+        assert t.set_receive_buffer(1 << 16) >= before
+    finally:
+        t.close()
+
+
+def test_queued_transport_keeps_what_arrives_while_nobody_reads():
+    """A reader thread empties the socket: datagrams sent while the caller does not read wait
+    in the queue, all of them and in order, though they are more than the socket holds."""
+    rx = UdpTransport("127.0.0.1", 0, listen=True)
+    # ~100 datagrams' worth (the kernel charges ~1 KiB each): 2000 would not fit unread
+    rx.set_receive_buffer(1 << 16)
+    q = QueuedTransport(rx)
+    tx = UdpTransport("127.0.0.1", rx.local_address[1], listen=False)
+    try:
+        sent = [b"%05d" % i + b"x" * 200 for i in range(2000)]
+        for i, d in enumerate(sent):
+            tx.write(d)
+            if i % 20 == 19:
+                time.sleep(0.005)  # a paced sender (telemetry), not a flood
+        got = b""
+        deadline = time.monotonic() + 5
+        while len(got) < len(b"".join(sent)) and time.monotonic() < deadline:
+            got += q.read(0.1)
+        assert got == b"".join(sent)
+        q.write(b"back")  # writes go through to the socket's peers
+        assert read_until(tx, 4) == b"back"
+    finally:
+        q.close()
+        tx.close()
+    assert not q.reading and rx.closed and q.closed
+
+
+def test_queued_transport_ends_its_thread_on_close_and_when_closed_under_it():
+    a, b = MemoryTransport.pair()
+    q = QueuedTransport(a)
+    assert q.reading
+    q.close()
+    assert not q.reading  # close() joined it
+    rx = UdpTransport("127.0.0.1", 0, listen=True)
+    q = QueuedTransport(rx)
+    rx.close()  # someone else closed the socket: the thread sees it and ends, no spinning
+    deadline = time.monotonic() + 5
+    while q.reading and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert not q.reading
+    q.close()
+
+
+class _Failing(Transport):
+    """A link whose every read fails at once (an unplugged serial port)."""
+
+    name = "failing"
+
+    def __init__(self) -> None:
+        self.reads = 0
+
+    def write(self, data: bytes) -> None:
+        pass
+
+    def read(self, timeout_s: float = 0.0) -> bytes:
+        self.reads += 1
+        raise OSError(5, "Input/output error")
+
+
+def test_queued_transport_counts_read_errors_and_does_not_spin_on_them():
+    inner = _Failing()
+    q = QueuedTransport(inner)
+    try:
+        deadline = time.monotonic() + 5
+        while q.errors < 3 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert q.errors >= 3 and "Input/output error" in q.last_error
+        assert q.reading and q.read() == b""
+        reads = inner.reads
+        time.sleep(0.2)
+        # it waits POLL_S between failures: a handful in 0.2 s, where a spin makes thousands
+        assert inner.reads - reads < 20
+    finally:
+        q.close()
+    assert not q.reading
 
 
 def test_serial_loopback():
