@@ -1,11 +1,12 @@
 """The ground station's main window: tabs per vehicle, the alarm banner, gamepad and playback.
 
-Everything runs in the GUI thread on three timers — no thread, no lock:
+Everything runs in the GUI thread on three timers; only the links' sockets are read by threads
+of their own into queues, which the fast timer drains (:mod:`gcs.link`):
 
 ====================  ========  ==============================================================
 timer                 period    work
 ====================  ========  ==============================================================
-fast                  10 ms     read the links (non-blocking), route messages, send the 1 Hz
+fast                  10 ms     drain the links' queues, route messages, send the 1 Hz
                                 HEARTBEAT and retries, poll the gamepad and send MANUAL_CONTROL,
                                 advance a playback, motor sliders, evaluate alarms
 frame                 30 ms     redraw the instruments and plots of the tab on screen (33 fps)
@@ -37,6 +38,7 @@ from gcs.alarms import AlarmBoard
 from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
 from gcs.playback import SPEEDS, TlogPlayer
+from gcs.statusfile import StatusLogFile
 from gcs.tab import VehicleCommands, VehicleTab
 from gcs.vehicle import VehicleState
 from gcs.widgets.alarms import AlarmBanner
@@ -57,6 +59,7 @@ class GcsOptions:
     vehicles: list[int] = field(default_factory=list)  #: tabs to open before they are heard
     sysid: int = GCS_SYSID
     tlog: str | None = None  #: write a tlog of the live link here
+    log: str | None = None  #: write the status lines the pilot sees here (gcs.statusfile)
     playback: str | None = None  #: open this tlog at start
     gamepad: bool = True
     gamepad_map: str | None = None
@@ -79,10 +82,19 @@ class MainWindow(QtWidgets.QMainWindow):
         self.options = o = options or GcsOptions()
         self._notices: dict[str, tuple[str, str]] = {}
         self._build()
+        self.status_file, log_problem = None, None
+        if o.log:
+            try:
+                self.status_file = StatusLogFile(o.log)
+            except OSError as e:
+                log_problem = f"cannot write the status log {o.log}: {e.strerror or e}"
         problems: list[str] = []
         if transports is None:
             transports, problems = open_links(o.connect)
         self.link = GcsLink(transports, o.sysid, tlog=o.tlog)
+        self._log_link()
+        if log_problem:
+            self.notice("status-file", log_problem, "error")
         for p in problems:
             self.notice(f"link:{p}", p + " — use \"Add connection…\" or --connect", "error")
         self.alarms = AlarmBoard()
@@ -191,11 +203,30 @@ class MainWindow(QtWidgets.QMainWindow):
 
     # ---- notices -------------------------------------------------------------------------
 
+    def _log_link(self) -> None:
+        """Wire the link's lines to the status file and the notice bar: every status-log
+        line, bad frames and read errors, and each socket's receive buffer (module
+        :mod:`gcs.link`: a short one is a notice, with the way to raise it)."""
+        if self.status_file is not None:
+            self.link.fleet.on_log(self.status_file.vehicle_line)
+        self.link.on_problem = self.notice
+        self._say_buffers(self.link.buffer_reports)
+
+    def _say_buffers(self, reports: list[tuple[str, str, str | None]]) -> None:
+        for name, fact, short in reports:
+            if short:
+                self.notice(f"rcvbuf:{name}", f"{name}: {short}")
+            elif self.status_file is not None:
+                self.status_file.station_line(self.link.now(), fact, "info", "info")
+
     def notice(self, key: str, text: str, level: str = "warning") -> None:
         """Show ``text`` in the notice bar under ``key`` (``level`` "warning" or "error")."""
         if self._notices.get(key) != (text, level):
             self._notices[key] = (text, level)
             self._show_notices()
+            if self.status_file is not None:
+                self.status_file.station_line(self.link.now() if hasattr(self, "link")
+                                              else 0.0, text, level)
 
     def clear_notice(self, key: str) -> None:
         """Remove the notice ``key``."""
@@ -442,7 +473,9 @@ class MainWindow(QtWidgets.QMainWindow):
         if problems:
             self.notice(f"link:{address}", problems[0], "error")
             return problems[0]
+        reported = len(self.link.buffer_reports)
         self.link.add_transport(transports[0])
+        self._say_buffers(self.link.buffer_reports[reported:])
         self.clear_notice(f"link:{address}")
         for key in [k for k in self._notices if k.startswith("link:")]:
             self.clear_notice(key)
@@ -574,6 +607,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.close()
         if self.pad is not None:
             self.pad.close()
+        if self.status_file is not None:
+            self.status_file.close()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 - Qt's name
         self.shutdown()

@@ -51,6 +51,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "of its SYSID_MYGCS only, 255 by default)")
     p.add_argument("--tlog", default=None, metavar="PATH",
                    help="write a tlog of the live link (both directions)")
+    p.add_argument("--log", default=None, metavar="FILE",
+                   help="write what the status logs and the notice bar show (alarms, mode "
+                        "changes and why, the vehicle's messages) to FILE, one timestamped "
+                        "line each, flushed as written")
     p.add_argument("--playback", default=None, metavar="TLOG", help="open a tlog for playback")
     p.add_argument("--gamepad-map", default=None, metavar="FILE",
                    help="gamepad map (.toml or .json) over the default map")
@@ -129,6 +133,6 @@ def run(args: argparse.Namespace) -> int:
     from gcs.link import DEFAULT_CONNECT
 
     options = GcsOptions(connect=args.connect or [DEFAULT_CONNECT], vehicles=vehicles,
-                         sysid=args.sysid, tlog=args.tlog, playback=args.playback,
+                         sysid=args.sysid, tlog=args.tlog, log=args.log, playback=args.playback,
                          gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size)
     return run_station(options, screenshot=args.screenshot, after_s=args.after)

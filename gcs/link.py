@@ -6,11 +6,20 @@ over one or more transports.  The default, like QGroundControl's, is to listen o
 every address it heard from, so several vehicles share one port and are told apart by their
 system id.  Every command carries its target system id; a vehicle ignores commands for others.
 
-:meth:`GcsLink.poll` is called from the GUI's timer (every 10 ms).  It never blocks: it reads
+:meth:`GcsLink.poll` is called from the GUI's timer (every 10 ms).  It never blocks: it takes
 what has arrived, hands each message to :class:`~gcs.vehicle.Fleet`, sends the 1 Hz HEARTBEAT
 (a vehicle whose SYSID_MYGCS is this station's id, 255 by default, acts by FS_GCS_ENABLE when
 they stop for FS_GCS_TIMEOUT: it surfaces after 2 s by default; it also obeys only that
 station's sticks and sliders) and resends commands and parameter sets that went unanswered.
+
+**No lost messages under a stall.**  Each socket or serial link is read by a thread of its own
+(:class:`~rovlink.links.QueuedTransport`) into a queue, which :meth:`GcsLink.poll` drains and
+parses in the GUI thread (the parser keeps state, so it stays in one thread; sends stay in the
+GUI thread too).  A GUI thread busy for seconds thus loses nothing.  When the whole process
+stands still (stopped, swapped out) the kernel's receive buffer holds what arrives, so the
+station asks for one that holds :data:`RECEIVE_BUFFER_S` of telemetry
+(:func:`receive_buffer_request`) and says so when the system gives less
+(:func:`receive_buffer_notice`).  In-memory links (tests) are read in the GUI thread as before.
 
 Commands follow MAVLink's command protocol: a COMMAND_LONG is answered by a COMMAND_ACK; one
 without an answer after :data:`COMMAND_RETRY_S` is sent again with ``confirmation`` + 1, up to
@@ -20,13 +29,22 @@ without an answer after :data:`COMMAND_RETRY_S` is sent again with ``confirmatio
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gcs.vehicle import Fleet, VehicleState
 from rovlink.endpoint import Endpoint
-from rovlink.links import LinkError, MultiTransport, Transport, open_transport
+from rovlink.links import (
+    LinkError,
+    MemoryTransport,
+    MultiTransport,
+    QueuedTransport,
+    Transport,
+    UdpTransport,
+    open_transport,
+)
 from rovlink.params import ParamError
 from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MOTOR_NAMES, mavlink, mode_name, pwm_of_code
 from rovlink.tlog import TlogWriter
@@ -63,6 +81,18 @@ RESULT_NAMES = {
     mavlink.MAV_RESULT_FAILED: "failed",
     mavlink.MAV_RESULT_IN_PROGRESS: "in progress",
 }
+#: Seconds of one vehicle's telemetry the UDP receive buffer should hold: a process that stands
+#: still this long (stopped, swapped out, a debugger) loses nothing.
+RECEIVE_BUFFER_S = 5.0
+#: What one vehicle's telemetry costs a UDP receive buffer, bytes/s.  Measured with ``rov sitl``
+#: and ``rov autopilot`` (default streams, SONAR on) on loopback: 316 datagrams/s carrying
+#: 14.6 kB/s of MAVLink; but the kernel charges every queued datagram at its buffer's true
+#: size (~820 bytes each on loopback), so the buffer fills at ~260 kB/s, not 14.6.
+TELEMETRY_BUFFER_BYTES_PER_S = 260_000
+#: A bad-frame or read-error notice is updated at most this often, s (noise must not flood
+#: the status log).
+PROBLEM_NOTICE_S = 1.0
+
 #: Relay instances of MAV_CMD_DO_SET_RELAY on this vehicle.
 MOTOR_RELAYS = (0, 1, 2)
 LAMPS = (3, 4)
@@ -78,6 +108,38 @@ class PendingCommand:
     label: str
     sent_s: float
     tries: int = 1
+
+
+def receive_buffer_request(seconds: float = RECEIVE_BUFFER_S) -> int:
+    """The SO_RCVBUF to ask for so a UDP socket holds ``seconds`` of telemetry, bytes.
+
+    Linux doubles what is asked (and reports the doubled value), so half the need is asked
+    there; the result is rounded up to 64 KiB.  It is also the ``net.core.rmem_max`` the system
+    must allow.
+    """
+    need = seconds * TELEMETRY_BUFFER_BYTES_PER_S
+    if sys.platform.startswith("linux"):
+        need /= 2
+    return int(math.ceil(need / 65536) * 65536)
+
+
+def receive_buffer_notice(got_bytes: int, seconds: float = RECEIVE_BUFFER_S) -> str | None:
+    """One line for the pilot when the receive buffer holds less than ``seconds``; else None.
+
+    Parameters
+    ----------
+    got_bytes : int
+        The size the socket reports (``getsockopt(SO_RCVBUF)``), bytes.
+    seconds : float
+        What it should hold, s of telemetry.
+    """
+    held_s = got_bytes / TELEMETRY_BUFFER_BYTES_PER_S
+    if held_s >= seconds * 0.999:
+        return None
+    ask = receive_buffer_request(seconds)
+    return (f"UDP receive buffer {got_bytes / 1024:.0f} KiB holds ~{held_s:.1f} s of telemetry; "
+            f"raise net.core.rmem_max to {ask / 1024:.0f} KiB for {seconds:g} s: "
+            f"sudo sysctl -w net.core.rmem_max={ask}")
 
 
 def open_links(addresses: Sequence[str]) -> tuple[list[Transport], list[str]]:
@@ -110,6 +172,12 @@ class GcsLink:
 
     def __init__(self, transports: list[Transport], system_id: int = GCS_SYSID,
                  tlog: str | None = None, clock: Callable[[], float] = time.time) -> None:
+        #: per UDP link: (its name, what its receive buffer holds, a notice if too little)
+        self.buffer_reports: list[tuple[str, str, str | None]] = []
+        #: called with (key, text) for a problem the pilot should see (bad frames, errors)
+        self.on_problem: Callable[[str, str], None] | None = None
+        self._problems_seen: dict[str, tuple[int, float]] = {}
+        transports = [self._read_aside(t) for t in transports]
         self.transports = transports
         transport = transports[0] if len(transports) == 1 else MultiTransport(list(transports))
         self.clock = clock
@@ -138,8 +206,22 @@ class GcsLink:
     def _tlog_clock(self) -> float:
         return self._poll_wall if self._poll_wall is not None else self.clock()
 
+    def _read_aside(self, transport: Transport) -> Transport:
+        """``transport`` read by a thread of its own (module docstring), with a UDP socket's
+        receive buffer asked to hold RECEIVE_BUFFER_S; an in-memory one as it is."""
+        if isinstance(transport, MemoryTransport | QueuedTransport):
+            return transport
+        if isinstance(transport, UdpTransport):
+            got = transport.set_receive_buffer(receive_buffer_request())
+            held_s = got / TELEMETRY_BUFFER_BYTES_PER_S
+            self.buffer_reports.append((transport.name,
+                f"{transport.name}: UDP receive buffer {got / 1024:.0f} KiB, holds "
+                f"~{held_s:.1f} s of telemetry", receive_buffer_notice(got)))
+        return QueuedTransport(transport)
+
     def add_transport(self, transport: Transport) -> None:
         """Listen on one more link (the window's "Add connection…")."""
+        transport = self._read_aside(transport)
         self.transports.append(transport)
         current = self.endpoint.transport
         if isinstance(current, MultiTransport):
@@ -181,7 +263,31 @@ class GcsLink:
         for state in touched.values():
             self._fetch_params(state, now)
         self._retry(now)
+        self._check_problems(now)
         return list(touched.values())
+
+    def _check_problems(self, now: float) -> None:
+        """Tell :attr:`on_problem` of new bad frames and read errors (at most once a
+        PROBLEM_NOTICE_S each): they are dropped and counted, never fatal."""
+        if self.on_problem is None:
+            return
+        parser = self.endpoint.parser
+        bad = parser.bad_frames
+        if bad:
+            kinds = ", ".join(f"{k} {n}" for k, n in sorted(parser.bad.items()))
+            self._problem("link:bad-frames", bad, now, f"{bad} malformed MAVLink frame(s) "
+                          f"dropped ({kinds}): a noisy link, or something else sends here")
+        for t in self.transports:
+            errors = getattr(t, "errors", 0)
+            if errors:
+                self._problem(f"link:errors:{t.name}", errors, now,
+                              f"{t.name}: {errors} read error(s), the last {t.last_error}")
+
+    def _problem(self, key: str, count: int, now: float, text: str) -> None:
+        seen, said_s = self._problems_seen.get(key, (0, -math.inf))
+        if count != seen and now - said_s >= PROBLEM_NOTICE_S:
+            self._problems_seen[key] = (count, now)
+            self.on_problem(key, text)
 
     def _ack(self, state: VehicleState, msg, now: float) -> None:
         pending = self.pending.pop((state.sysid, msg.command), None)

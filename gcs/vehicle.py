@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import collections
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from gcs.params import ParamTable
@@ -190,6 +191,8 @@ class VehicleState:
         self.depth_hist = RingBuffer(HISTORY_SAMPLES, 2)  #: depth (m), depth rate (m/s)
         self.ref_hist = RingBuffer(HISTORY_SAMPLES // 4, 3)  #: depth (m), pitch, yaw (deg) refs
         self.motor_hist = RingBuffer(HISTORY_SAMPLES, len(MOTOR_NAMES))  #: codes 0–255
+        #: called with (state, line) for every status-log line (``rov gcs --log`` writes them)
+        self.on_log: Callable[[VehicleState, LogLine], None] | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -206,6 +209,7 @@ class VehicleState:
         self.status_time_usec: int | None = None  #: the last ROV_STATUS's board time
         #: why the vehicle is in its mode, as it latched it ("FAILSAFE GCS lost"; "" unknown)
         self.mode_reason = ""
+        self._announced_mode: tuple | None = None  #: (mode, reason, since) last announced
         #: ROV_CONTROLLER flying (ROV_STATUS; in logs before dialect 4, what the mode said)
         self.controller: int | None = None
         #: the vehicle HEARTBEAT's mavlink_version: which mode table its numbers are from
@@ -269,8 +273,27 @@ class VehicleState:
 
     def note(self, t_s: float, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """Add a line of the ground station's own to the status log."""
-        self.log.append(LogLine(t_s, severity, text, "gcs"))
+        self._log(LogLine(t_s, severity, text, "gcs"))
+
+    def _log(self, line: LogLine) -> None:
+        self.log.append(line)
         self.log_serial += 1
+        if self.on_log is not None:
+            self.on_log(self, line)
+
+    def _announce_mode(self, t_s: float, since_ms: int | None) -> None:
+        """Say in the status log when the mode changes, with the reason the vehicle latched
+        ("vehicle 1 in SURFACE: FAILSAFE GCS lost"): a station that missed the vehicle's
+        STATUSTEXT (stalled, started late) still shows why."""
+        key = (self.mode, self.controller, self.mode_reason, since_ms)
+        if self.mode is None or key == self._announced_mode:
+            return
+        self._announced_mode = key
+        why = f": {self.mode_reason}" if self.mode_reason else ""
+        chosen_by_none = self.mode_reason.startswith(("FAILSAFE", "estimator"))
+        severity = (mavlink.MAV_SEVERITY_CRITICAL if self.mode == mavlink.ROV_MODE_SURFACE
+                    or chosen_by_none else mavlink.MAV_SEVERITY_NOTICE)
+        self.note(t_s, f"vehicle {self.sysid} in {self.mode_name}{why}", severity)
 
     def _heartbeat(self, m, t_s: float) -> None:
         if m.type == mavlink.MAV_TYPE_GCS:
@@ -285,6 +308,8 @@ class VehicleState:
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             self._set_mode(m.custom_mode, None)
+            if self.status_time_usec is None:  # no ROV_STATUS (a stock vehicle): say it here
+                self._announce_mode(t_s, None)
         if back_after_s > LINK_BACK_S:  # said with the state it came back in
             self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
                            f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
@@ -364,6 +389,7 @@ class VehicleState:
         if isinstance(reason, bytes):
             reason = reason.decode("utf-8", errors="replace")
         self.mode_reason = reason.split("\x00", 1)[0]  # "" from an older autopilot
+        self._announce_mode(t_s, m.mode_since_ms)
         self.armed = bool(m.armed)
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected
@@ -392,8 +418,7 @@ class VehicleState:
         text = m.text
         if isinstance(text, bytes):
             text = text.decode("utf-8", errors="replace")
-        self.log.append(LogLine(t_s, int(m.severity), text.split("\x00", 1)[0]))
-        self.log_serial += 1
+        self._log(LogLine(t_s, int(m.severity), text.split("\x00", 1)[0]))
 
     def _command_ack(self, m, t_s: float) -> None:
         self.acks[m.command] = (m.result, t_s)
@@ -530,12 +555,21 @@ class Fleet:
         self.vehicles: dict[int, VehicleState] = {}
         self.gcs_sysids: set[int] = {own_sysid}  #: other ground stations heard
         self.new: list[int] = []  #: sysids added since the views last looked
+        self._on_log: Callable[[VehicleState, LogLine], None] | None = None
+
+    def on_log(self, callback: Callable[[VehicleState, LogLine], None] | None) -> None:
+        """Call ``callback(state, line)`` for every status-log line of every vehicle, those
+        known now and those heard later."""
+        self._on_log = callback
+        for state in self.vehicles.values():
+            state.on_log = callback
 
     def add(self, sysid: int) -> VehicleState:
         """The state of ``sysid``, created (and listed in :attr:`new`) if it is not known."""
         state = self.vehicles.get(sysid)
         if state is None:
             state = self.vehicles[sysid] = VehicleState(sysid)
+            state.on_log = self._on_log
             self.new.append(sysid)
         return state
 
