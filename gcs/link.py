@@ -89,6 +89,10 @@ RECEIVE_BUFFER_S = 5.0
 #: 14.6 kB/s of MAVLink; but the kernel charges every queued datagram at its buffer's true
 #: size (~820 bytes each on loopback), so the buffer fills at ~260 kB/s, not 14.6.
 TELEMETRY_BUFFER_BYTES_PER_S = 260_000
+#: Polls further apart than this mean the station itself stood still (its process stopped or
+#: starved), s: said in every vehicle's status log, since what arrived meanwhile is stamped
+#: with the time it was read.
+STALL_NOTE_S = 1.0
 #: A bad-frame or read-error notice is updated at most this often, s (noise must not flood
 #: the status log).
 PROBLEM_NOTICE_S = 1.0
@@ -183,6 +187,7 @@ class GcsLink:
         self.clock = clock
         self.t0 = clock()  #: session start, s since the epoch
         self._poll_wall: float | None = None
+        self._last_poll_wall: float | None = None
         # Received frames are stamped with the time of the poll that read them — the very
         # time the live views use — so a playback of this tlog shows the same instants.
         writer = TlogWriter(tlog, clock=self._tlog_clock) if tlog else None
@@ -241,6 +246,12 @@ class GcsLink:
         wall = self.clock()
         now = wall - self.t0
         self._poll_wall = wall
+        stood_s = wall - self._last_poll_wall if self._last_poll_wall is not None else 0.0
+        self._last_poll_wall = wall
+        if stood_s > STALL_NOTE_S:
+            for state in self.fleet.vehicles.values():
+                state.note(now, f"this station stood still for {stood_s:.1f} s; what arrived "
+                                "meanwhile is read now", mavlink.MAV_SEVERITY_WARNING)
         try:
             return self._poll(now)
         finally:

@@ -308,8 +308,8 @@ class VehicleState:
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         if m.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
             self._set_mode(m.custom_mode, None)
-            if self.status_time_usec is None:  # no ROV_STATUS (a stock vehicle): say it here
-                self._announce_mode(t_s, None)
+            if m.autopilot != mavlink.MAV_AUTOPILOT_GENERIC:  # not ours (ArduSub): no
+                self._announce_mode(t_s, None)  # ROV_STATUS will say it with its reason
         if back_after_s > LINK_BACK_S:  # said with the state it came back in
             self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
                            f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
