@@ -17,7 +17,7 @@ from rovlink import UserError
 SUBCOMMANDS = [
     "rovlink.commands",  # params, mavgen
     "autopilot.commands",  # autopilot, demo
-    "sitl.commands",  # sitl
+    "sitl.commands",  # sitl, sitl-fault
     "gcs.commands",  # gcs
     "rovlink.offline.commands",  # replay, report
     "autopilot.offline.commands",  # reestimate, sysid

@@ -126,9 +126,13 @@ class UdpTransport(Transport):
     listen : bool
         Bind ``host:port`` and reply to whoever sends (``udpin``), or send to it
         from an ephemeral port (``udpout``).
+    peer_timeout_s : float, optional
+        ``udpin`` only: forget a peer not heard for this many (wall) seconds, so a listener
+        that went away stops being sent to; None keeps every peer (the default).
     """
 
-    def __init__(self, host: str, port: int, listen: bool) -> None:
+    def __init__(self, host: str, port: int, listen: bool,
+                 peer_timeout_s: float | None = None) -> None:
         self.name = f"{'udpin' if listen else 'udpout'}:{host}:{port}"
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
@@ -143,6 +147,9 @@ class UdpTransport(Transport):
         self.sock.setblocking(False)
         self.peers: list[tuple[str, int]] = [] if listen else [(host, port)]
         self.listen = listen
+        self.peer_timeout_s = peer_timeout_s if listen else None
+        self._heard: dict[tuple[str, int], float] = {}  #: peer -> when last heard (monotonic s)
+        self._pruned_at = 0.0
 
     @property
     def local_address(self) -> tuple[str, int]:
@@ -150,6 +157,8 @@ class UdpTransport(Transport):
         return self.sock.getsockname()
 
     def write(self, data: bytes) -> None:
+        if self.peer_timeout_s is not None:
+            self._forget_silent_peers()
         for peer in list(self.peers):
             try:
                 self.sock.sendto(data, peer)
@@ -179,7 +188,19 @@ class UdpTransport(Transport):
             chunks.append(data)
             if self.listen and addr not in self.peers:
                 self.peers.append(addr)
+            if self.peer_timeout_s is not None:
+                self._heard[addr] = time.monotonic()
         return b"".join(chunks)
+
+    def _forget_silent_peers(self) -> None:
+        now = time.monotonic()
+        if now - self._pruned_at < 0.1:  # a few times a second is enough, and cheap per write
+            return
+        self._pruned_at = now
+        for peer in list(self.peers):
+            if now - self._heard.get(peer, 0.0) > self.peer_timeout_s:
+                self.peers.remove(peer)
+                self._heard.pop(peer, None)
 
     def close(self) -> None:
         self.sock.close()
@@ -249,8 +270,11 @@ class MultiTransport(Transport):
             t.close()
 
 
-def open_transport(address: str) -> Transport:
+def open_transport(address: str, peer_timeout_s: float | None = None) -> Transport:
     """Open a transport from an address string (module docstring lists the forms).
+
+    ``peer_timeout_s`` is passed to a ``udpin`` :class:`UdpTransport` (and ignored by the
+    other kinds): peers not heard for that long are no longer sent to.
 
     Raises
     ------
@@ -262,7 +286,8 @@ def open_transport(address: str) -> Transport:
         host, _, port = rest.rpartition(":")
         if not host or not port.isdigit() or not 0 < int(port) < 65536:
             raise LinkError(f"bad UDP address {address!r}; write it as {kind}:HOST:PORT")
-        return UdpTransport(host, int(port), listen=kind != "udpout")
+        return UdpTransport(host, int(port), listen=kind != "udpout",
+                            peer_timeout_s=peer_timeout_s)
     if kind == "serial":
         address = rest
     if address.startswith("/") or address.startswith("COM") or "://" in address:
@@ -273,3 +298,16 @@ def open_transport(address: str) -> Transport:
     raise LinkError(
         f"unknown link address {address!r}; use udpin:HOST:PORT, udpout:HOST:PORT or /dev/PORT:BAUD"
     )
+
+
+def client_address(address: str) -> str:
+    """The address a client opens to reach the server at ``address``.
+
+    A server's own ``udpin:HOST:PORT`` (or ``udp:``) becomes ``udpout:HOST:PORT`` (0.0.0.0 as
+    127.0.0.1), so the same string can be given to both ends; anything else is returned as it is.
+    """
+    kind, _, rest = address.partition(":")
+    if kind in ("udpin", "udp"):
+        host, _, port = rest.rpartition(":")
+        return f"udpout:{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
+    return address

@@ -1,17 +1,20 @@
-"""``rov sitl``: the simulated vehicle."""
+"""``rov sitl``: the simulated vehicle; ``rov sitl-fault``: inject a fault into a running one."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from rovlink import UserError
+from sitl.runner import TRUTH_PEER_TIMEOUT_S
 
 #: Defaults shared with ``rov autopilot``: the SITL streams board frames to the
 #: autopilot's board port, like a board on a serial line, and the autopilot answers
 #: to the address the frames came from.
 BOARD_LINK_DEFAULT = "udpout:127.0.0.1:14601"
-TRUTH_LINK_DEFAULT = "udpout:127.0.0.1:14602"
+#: The truth channel: the SITL binds it and serves every listener that says hello.
+TRUTH_LINK_DEFAULT = "udpin:127.0.0.1:14602"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,13 +31,19 @@ Endpoints (addresses as pymavlink writes them):
                 waits for an autopilot to send first, /dev/ttyUSB0:500000 acts as
                 the board on a serial line (hardware-in-the-loop with a real onboard PC).
   --truth       ground truth out (ROV_STATE, source TRUTH, 50 Hz) and fault
-                commands in (ROV_SIM_FAULT); default %s; 'none' to disable.
+                commands in (ROV_SIM_FAULT, each answered by a STATUSTEXT); default
+                %s: the SITL binds this port and sends the truth to
+                every peer heard in the last %g s, so several listeners (the GCS's
+                Simulation panel, `rov sitl-fault`, a camera process) can be served at
+                once; a listener says hello by sending anything (a HEARTBEAT a second,
+                as MAVProxy's --master udpout:127.0.0.1:14602 does).  udpout:HOST:PORT
+                streams to one listener there instead (as before); 'none' disables it.
 
 Modes:
   real time (default) steps at the board rate of the wall clock, for people at the
   GCS and for hardware-in-the-loop; --lockstep waits for the command that answers
   each frame before integrating further (deterministic, faster than real time).""" % (
-            BOARD_LINK_DEFAULT, TRUTH_LINK_DEFAULT))
+            BOARD_LINK_DEFAULT, TRUTH_LINK_DEFAULT, TRUTH_PEER_TIMEOUT_S))
     p.add_argument("--board-link", default=BOARD_LINK_DEFAULT, metavar="ADDR")
     p.add_argument("--truth", default=TRUTH_LINK_DEFAULT, metavar="ADDR")
     p.add_argument("--lockstep", action="store_true", help="wait for each frame's answer")
@@ -56,6 +65,7 @@ Modes:
                    help="the board: the Python emulation (default) or the real firmware in "
                         "simavr (built on first use; its UART is bridged to --board-link)")
     p.set_defaults(func=_sitl)
+    _register_fault(sub)
 
 
 def _sitl(args: argparse.Namespace) -> int:
@@ -85,7 +95,8 @@ def _sitl(args: argparse.Namespace) -> int:
                                                       args.sysid, COMP_BOARD, tlog=args.tlog)
         truth = None
         if args.truth != "none":
-            truth = TruthChannel(Endpoint(open_transport(args.truth), args.sysid, COMP_BOARD),
+            transport = open_transport(args.truth, peer_timeout_s=TRUTH_PEER_TIMEOUT_S)
+            truth = TruthChannel(Endpoint(transport, args.sysid, COMP_BOARD),
                                  every=max(1, args.rate // 50))
         sim = Simulation(board, config, board=firmware)
     except (LinkError, WorldFileError) as e:
@@ -103,6 +114,155 @@ def _sitl(args: argparse.Namespace) -> int:
         runner.run(args.duration)
     finally:
         board.close()
+        if truth is not None:
+            truth.endpoint.close()
         if firmware:
             firmware.close()
     return 0
+
+
+# ---- rov sitl-fault ------------------------------------------------------------------------
+
+FAULT_DESCRIPTION = """Inject a fault into a running `rov sitl` through its truth channel, and say
+what the SITL answered: `injected leak` (exit 0), or why it refused (exit 2).  Bad input (an
+unknown fault, a bad index, a value that is not a finite number in range) is refused here,
+with one line and exit 2, and nothing is sent; no answer within --timeout is exit 1.
+
+  rov sitl-fault leak                 the leak sensor reads wet (leak 0 clears it)
+  rov sitl-fault motor_dead 2         motor 2 (yr) gives no thrust
+  rov sitl-fault battery_drop 1 6     pack 1 loses 6 V
+  rov sitl-fault buoyancy -10         10 N less buoyancy (B in Fossen's g(eta))
+  rov sitl-fault current 0.3 90       a 0.3 m/s current flowing towards the east
+  rov sitl-fault mag_burst 40 --for 2 a 40 uT burst for 2 simulated seconds
+  rov sitl-fault --clear leak         end one fault;  --clear alone ends every fault
+  rov sitl-fault --list               every fault, its arguments and units
+
+Indices count from 0.  --truth is the SITL's --truth address (its udpin: form is read as
+where the SITL listens)."""
+
+
+def _register_fault(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("sitl-fault", help="inject a fault into a running `rov sitl`",
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description=FAULT_DESCRIPTION)
+    p.add_argument("name", nargs="?", metavar="NAME", help="the fault (see --list)")
+    p.add_argument("args", nargs="*", metavar="ARG",
+                   help="the fault's arguments in --list's order: INDEX, VALUE, DIRECTION")
+    p.add_argument("--list", action="store_true", help="list the faults and exit")
+    p.add_argument("--clear", action="store_true",
+                   help="end fault NAME, or every fault when no NAME is given")
+    p.add_argument("--for", dest="duration", type=float, default=0.0, metavar="S",
+                   help="simulated seconds the fault lasts (default: until cleared)")
+    p.add_argument("--truth", default=TRUTH_LINK_DEFAULT, metavar="ADDR",
+                   help=f"the SITL's truth channel (default {TRUTH_LINK_DEFAULT})")
+    p.add_argument("--timeout", type=float, default=3.0, metavar="S",
+                   help="wall seconds to wait for the SITL's answer (default 3)")
+    p.set_defaults(func=_sitl_fault)
+
+
+def fault_list() -> str:
+    """``rov sitl-fault --list``: one line per fault of :data:`sitl.faults.FAULTS`."""
+    from sitl.faults import FAULTS
+
+    return "\n".join([f"{'fault and arguments':<28} effect [arguments]"]
+                     + [spec.describe() for spec in FAULTS.values()])
+
+
+def parse_fault(name: str, args: list[str], duration_s: float) -> tuple[int, float, float]:
+    """Read a fault's command-line arguments and check them as the SITL will.
+
+    Returns
+    -------
+    (int, float, float)
+        index, value (in the fault's unit) and direction (deg).
+
+    Raises
+    ------
+    UserError
+        With one line that says what is wrong (an unknown fault lists them all).
+    """
+    from sitl.faults import FAULTS, FaultError, check
+
+    spec = FAULTS.get(name)
+    if spec is None:
+        raise UserError(f"unknown fault {name!r}; faults are:\n{fault_list()}")
+    if len(args) > len(spec.args):
+        raise UserError(f"{name} takes {' '.join(a.upper() for a in spec.args) or 'no arguments'}"
+                        f", got {' '.join(args)}")
+    given: dict[str, float] = {}
+    for what, text in zip(spec.args, args, strict=False):
+        try:
+            given[what] = int(text) if what == "index" else float(text)
+        except ValueError:
+            kind = "an integer" if what == "index" else "a number"
+            raise UserError(f"{name}: {what.upper()} must be {kind}, got {text!r}") from None
+    if spec.indices and "index" not in given:
+        raise UserError(f"{name}: needs an INDEX, 0..{len(spec.indices) - 1} "
+                        f"({' '.join(spec.indices)})")
+    try:
+        _, value = check(name, duration_s or math.inf, int(given.get("index", 0)),
+                         given.get("value"), given.get("direction", 0.0))
+    except FaultError as e:
+        raise UserError(str(e)) from None
+    return int(given.get("index", 0)), value, float(given.get("direction", 0.0))
+
+
+def _sitl_fault(args: argparse.Namespace) -> int:
+    import time
+
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import LinkError, client_address, open_transport
+    from rovlink.protocol import COMP_GCS, mavlink
+    from sitl.faults import CLEAR_ALL, FAULTS
+
+    if args.list:
+        print(fault_list())
+        return 0
+    if not args.name and not args.clear:
+        raise UserError("name a fault (rov sitl-fault --list shows them), or give --clear")
+    if not (args.duration >= 0 and math.isfinite(args.duration)):
+        raise UserError("--for must be a finite number of seconds >= 0")
+    if not 0 < args.timeout <= 60:
+        raise UserError("--timeout must be between 0 and 60 s")
+    if args.clear:
+        if args.args:
+            raise UserError("--clear takes at most a fault NAME")
+        name = args.name or CLEAR_ALL
+        if name != CLEAR_ALL and name not in FAULTS:
+            raise UserError(f"unknown fault {name!r}; faults are:\n{fault_list()}")
+        index, value, direction, duration = 0, 0.0, 0.0, -1.0
+        expect = "cleared"
+    else:
+        name = args.name
+        index, value, direction = parse_fault(name, args.args, args.duration)
+        duration, expect = args.duration, None
+    address = client_address(args.truth)
+    try:
+        ep = Endpoint(open_transport(address), 255, COMP_GCS)
+    except LinkError as e:
+        raise UserError(str(e)) from None
+    request = ep.mav.rov_sim_fault_encode(name.encode(), index, value, duration, direction)
+    word = "all faults" if name == CLEAR_ALL else name
+    try:
+        deadline = time.monotonic() + args.timeout
+        next_send = 0.0
+        while time.monotonic() < deadline:
+            if time.monotonic() >= next_send:  # again every second: UDP may lose one
+                ep.send(request)
+                next_send = time.monotonic() + 1.0
+            for m in ep.recv(timeout_s=0.05):
+                if m.get_type() != "STATUSTEXT" or word not in m.text:
+                    continue  # the truth stream, or another listener's answer
+                if expect and not m.text.startswith(expect):
+                    continue
+                if m.severity <= mavlink.MAV_SEVERITY_WARNING:
+                    print(f"rov sitl-fault: sitl {m.get_srcSystem()} refused: {m.text}",
+                          file=sys.stderr)
+                    return 2
+                print(f"sitl {m.get_srcSystem()}: {m.text}")
+                return 0
+    finally:
+        ep.close()
+    print(f"rov sitl-fault: no answer from a SITL at {address} within {args.timeout:g} s: is "
+          "`rov sitl` running with its --truth there?", file=sys.stderr)
+    return 1

@@ -8,8 +8,8 @@
 - :class:`RealtimeRunner` — one step every 1/loop_hz s of wall time (times
   ``speed``), for people at the GCS and for hardware-in-the-loop.
 
-Both also serve the *truth channel*: ROV_STATE (source TRUTH) out at
-``truth_hz``, ROV_SIM_FAULT in.
+Both also serve the *truth channel* (:class:`TruthChannel`): ROV_STATE (source TRUTH)
+out at ``truth_hz``, ROV_SIM_FAULT in, each answered with a STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -18,26 +18,50 @@ import time
 from dataclasses import dataclass
 
 from rovlink.endpoint import Endpoint
+from rovlink.protocol import mavlink
 from sitl.sim import Simulation
+
+#: A truth listener not heard for this long (wall s) is no longer sent the truth.
+TRUTH_PEER_TIMEOUT_S = 5.0
+#: How often a listener says hello (sends anything: a HEARTBEAT, a ROV_SIM_FAULT), s; five
+#: hellos fit in the timeout, so a lost datagram or two never cuts a listener off.
+TRUTH_HELLO_S = 1.0
 
 
 @dataclass
 class TruthChannel:
-    """Ground truth out, fault commands in, on its own endpoint."""
+    """Ground truth out, fault commands in, on its own endpoint.
+
+    With a ``udpin`` endpoint (``rov sitl``'s default) the SITL is a small server: every peer
+    that has sent anything within :data:`TRUTH_PEER_TIMEOUT_S` gets each truth message, so the
+    GCS, ``rov sitl-fault`` and a camera process can all listen and inject at once.  With
+    ``udpout`` it streams to the one address given, as before.
+
+    Every ROV_SIM_FAULT is acknowledged with a STATUSTEXT to every listener (so a GCS panel
+    sees what the command line did): severity INFO and ``"injected leak"``,
+    ``"cleared leak"``, ``"cleared all faults"``; or WARNING and why it was refused.
+    """
 
     endpoint: Endpoint
     every: int = 2  #: send truth every n-th loop (2 = 50 Hz at a 100 Hz loop)
-    refused: int = 0
+    refused: int = 0  #: fault commands refused so far
+    acknowledged: int = 0  #: fault commands done so far
 
     def serve(self, sim: Simulation) -> None:
         """Send truth if due, and act on fault commands that arrived."""
         if sim.steps % self.every == 0:
             self.endpoint.send(sim.truth_message(self.endpoint.mav))
         for msg in self.endpoint.recv():
-            problem = sim.handle_control(msg)
-            if problem:
+            answer = sim.handle_control(msg)
+            if answer is None:  # a hello, or anything else: the transport noted the peer
+                continue
+            done, text = answer
+            if done:
+                self.acknowledged += 1
+            else:
                 self.refused += 1
-                self.endpoint.send(self.endpoint.mav.statustext_encode(4, problem[:50].encode()))
+            severity = mavlink.MAV_SEVERITY_INFO if done else mavlink.MAV_SEVERITY_WARNING
+            self.endpoint.send(self.endpoint.mav.statustext_encode(severity, text.encode()))
 
 
 class LockstepRunner:

@@ -26,7 +26,7 @@ from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.vehicle import Vehicle
 from sitl.board import LOOP_HZ, BoardEmulator
-from sitl.faults import Faults
+from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults
 from sitl.plant import DT_DEFAULT, Plant, Truth
 from sitl.power import Battery
 from sitl.sensors import SensorConfig, Sensors
@@ -94,6 +94,11 @@ class Simulation:
         self.motor_amps = [0.0] * self.vehicle.n_thrusters
         self._sonar_every = max(1, round(c.loop_hz / c.sonar_config.rate_hz))
         self.last_ranges: list[float] = []
+        # What the buoyancy and current faults changed in the plant, so clearing them puts
+        # back what was there before (a test's own offset, the --current of the command line).
+        self._fault_dB_N = 0.0
+        self._fault_current: tuple[float, float, float] | None = None
+        self._current_before = self.plant.current_ned
 
     @property
     def t_s(self) -> float:
@@ -106,6 +111,8 @@ class Simulation:
         board.rx_enabled = faults.get("link_rx_drop") is None
         board.tx_enabled = faults.get("link_tx_drop") is None
         board.receive()
+        if faults.active or self._fault_dB_N or self._fault_current is not None:
+            self._apply_plant_faults()
 
         powered = board.out.motor_powered()
         dead = faults.get("motor_dead")
@@ -135,6 +142,26 @@ class Simulation:
                     board.ep.send(m)
         faults.tick(self.t_s)  # so a fault injected now starts with the next loop
 
+    def _apply_plant_faults(self) -> None:
+        """Put the ``buoyancy`` and ``current`` faults into the plant, or take them out."""
+        plant, faults = self.plant, self.faults
+        b = faults.get("buoyancy")
+        dB = b.value if b is not None else 0.0  # ΔB, N, added to B in g(η)
+        if dB != self._fault_dB_N:
+            plant.buoyancy_offset_N += dB - self._fault_dB_N
+            self._fault_dB_N = dB
+        c = faults.get("current")
+        if c is None:
+            v_c = None
+        else:  # Fossen's v_c = V_c (cos β_c, sin β_c, 0), NED
+            beta = math.radians(c.direction)
+            v_c = (c.value * math.cos(beta), c.value * math.sin(beta), 0.0)
+        if v_c != self._fault_current:
+            if self._fault_current is None:
+                self._current_before = plant.current_ned
+            plant.current_ned = self._current_before if v_c is None else v_c
+            self._fault_current = v_c
+
     def _current_body(self, truth: Truth) -> tuple[float, float, float]:
         cn, ce, cd = self.plant.current_ned
         R = truth.R_nb
@@ -154,17 +181,51 @@ class Simulation:
                                     list(t.q), list(t.nu[3:]), list(t.pos_ned), list(t.vel_ned),
                                     list(t.nu[:3]))
 
-    def handle_control(self, msg) -> str | None:
-        """Act on a ROV_SIM_FAULT; return an error message if it was refused."""
+    def handle_control(self, msg) -> tuple[bool, str] | None:
+        """Act on a ROV_SIM_FAULT.
+
+        Returns
+        -------
+        (bool, str) or None
+            None for any other message; else whether it was done and the acknowledgement
+            (≤ 50 characters, for a STATUSTEXT): ``"injected leak"``, ``"cleared all faults"``,
+            or why it was refused (``"unknown fault 'gremlins'"``); nothing is injected then.
+        """
         if msg.get_type() != "ROV_SIM_FAULT":
             return None
         name = msg.fault.decode() if isinstance(msg.fault, bytes) else msg.fault
         name = name.split("\x00", 1)[0]
+        direction = float(getattr(msg, "direction", 0.0))  # an extension: 0 from old senders
         if msg.duration < 0 or not math.isfinite(msg.duration):
+            if name == CLEAR_ALL:
+                self.faults.clear()
+                return True, "cleared all faults"
+            if name not in FAULTS:
+                return False, f"unknown fault {name!r}"[:50]
             self.faults.clear(name)
-            return None
+            return True, f"cleared {name}"
+        if name not in FAULTS:
+            return False, f"unknown fault {name!r}"[:50]
         try:
-            self.faults.inject(name, msg.duration or math.inf, msg.index, msg.value)
-        except ValueError as e:
-            return str(e)
-        return None
+            self.faults.inject(name, msg.duration or math.inf, msg.index, msg.value, direction)
+        except FaultError as e:
+            return False, str(e)[:50]
+        if name not in self.faults.active:  # leak 0
+            return True, f"cleared {name}"
+        return True, ack_text(name, msg.index, msg.value, direction, msg.duration)
+
+
+def ack_text(name: str, index: int, value: float, direction: float, duration_s: float) -> str:
+    """What the SITL says when fault ``name`` was injected, ≤ 50 characters:
+    ``"injected battery_drop 2: 6 V for 5 s"``."""
+    spec = FAULTS[name]
+    text = f"injected {name}"
+    if spec.indices:
+        text += f" {index}"
+    if "value" in spec.args and name != "leak":
+        text += f": {value:g} {spec.unit.split(',')[0]}"
+    if "direction" in spec.args:
+        text += f" to {direction:g} deg"
+    if duration_s > 0:
+        text += f" for {duration_s:g} s"
+    return text[:50]

@@ -182,11 +182,13 @@
       <field type="float" name="v" units="m/s">Sway speed feed-forward.</field>
     </message>
     <message id="46006" name="ROV_SIM_FAULT">
-      <description>To the SITL's control channel: start or clear an injected fault (names as in sitl/faults.py).</description>
-      <field type="char[16]" name="fault">Fault name: leak, mag_burst, acc_spike, pressure_stuck, pressure_open, motor_dead, battery_drop, link_tx_drop, link_rx_drop.</field>
-      <field type="uint8_t" name="index">Channel, motor or pack index where the fault has one.</field>
-      <field type="float" name="value">Strength, in the fault's unit.</field>
+      <description>To the SITL's truth channel (rov sitl --truth): start or clear an injected fault (names, units and index ranges as in sitl/faults.py). The SITL answers every one with a STATUSTEXT on the same channel: INFO "injected NAME ..." or "cleared NAME", or WARNING with why it refused (nothing is injected then).</description>
+      <field type="char[16]" name="fault">Fault name: leak, mag_burst, acc_spike, pressure_stuck, pressure_open, motor_dead, battery_drop, link_tx_drop, link_rx_drop, buoyancy, current; "all" with a negative duration clears every fault.</field>
+      <field type="uint8_t" name="index">Channel, motor or pack index (from 0) where the fault has one, else 0.</field>
+      <field type="float" name="value">Strength, in the fault's unit (buoyancy: N added to B; current: speed, m/s).</field>
       <field type="float" name="duration" units="s">How long; 0 = until cleared, negative = clear now.</field>
+      <extensions/>
+      <field type="float" name="direction" units="deg">current: the direction the water flows towards, clockwise from north (0 from senders older than this field).</field>
     </message>
     <message id="46007" name="ROV_STATUS">
       <description>Autopilot to GCS: mode, arming, failsafes, leak and estimator health, at 2 Hz and on every change.</description>

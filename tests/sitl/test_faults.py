@@ -83,3 +83,106 @@ def test_unknown_fault_is_refused_with_the_list():
 
     with pytest.raises(FaultError, match="faults are leak"):
         Faults().inject("gremlins")
+
+
+@pytest.mark.parametrize("kw, words", [
+    (dict(name="motor_dead", index=5), "bad index 5, use 0..4"),
+    (dict(name="battery_drop", index=1), "needs a value"),
+    (dict(name="current", value=float("nan")), "bad value nan"),
+    (dict(name="buoyancy", value=500.0), "use -200..200"),
+    (dict(name="link_tx_drop", index=2), "takes no index"),
+])
+def test_bad_index_or_value_is_refused_and_nothing_is_injected(kw, words):
+    from sitl.faults import Faults
+
+    faults = Faults()
+    with pytest.raises(FaultError, match=words):
+        faults.inject(**kw)
+    assert faults.active == {}
+
+
+def test_every_fault_is_in_the_docstring_table():
+    import sitl.faults
+
+    for name in sitl.faults.NAMES:
+        assert f"``{name}``" in sitl.faults.__doc__
+
+
+def test_leak_zero_clears_the_leak():
+    from sitl.faults import Faults
+
+    faults = Faults()
+    faults.inject("leak", value=1)
+    faults.inject("leak", value=0)
+    assert "leak" not in faults.active
+
+
+def test_buoyancy_loss_sinks_an_uncontrolled_vehicle(harness):
+    """Motors stopped: the vehicle, ballasted 1.96 N light, rises; 10 N less buoyancy in g(η)
+    and it sinks instead."""
+    h = harness(seed=1, sonar=False, start_pos_ned=(0.0, 0.0, 1.5))
+    h.run(5.0)
+    rose = 1.5 - h.sim.truth().pos_ned[2]
+    h.sim.faults.inject("buoyancy", value=-10.0)
+    start = h.sim.truth().pos_ned[2]
+    h.run(5.0)
+    sank = h.sim.truth().pos_ned[2] - start
+    assert rose > 0.05 and sank > 0.3, f"rose {rose:.3f} m, then sank {sank:.3f} m"
+    assert h.sim.plant.buoyancy_offset_N == pytest.approx(-10.0)
+    h.sim.faults.clear("buoyancy")
+    h.run(0.1)
+    assert h.sim.plant.buoyancy_offset_N == 0.0  # what it was before
+
+
+def test_a_current_carries_the_vehicle_along_and_clearing_restores_the_old_one(harness):
+    h = harness(seed=1, sonar=False, start_pos_ned=(0.0, 0.0, 2.0), current_ned=(0.05, 0, 0))
+    h.sim.plant.buoyancy_offset_N = h.sim.vehicle.W - h.sim.vehicle.B  # neutral: stays at 2 m
+    h.sim.faults.inject("current", value=0.3, direction=90.0)  # 0.3 m/s towards the east
+    h.run(15.0)  # 4.5 m at most: the wall is 6 m east
+    t = h.sim.truth()
+    assert h.sim.plant.current_ned == pytest.approx((0.0, 0.3, 0.0), abs=1e-12)
+    assert t.vel_ned[1] == pytest.approx(0.3, abs=0.03) and abs(t.vel_ned[0]) < 0.03
+    assert t.pos_ned[1] > 3.0, f"drifted only {t.pos_ned[1]:.2f} m east"
+    h.sim.faults.clear("current")
+    h.run(0.1)
+    assert h.sim.plant.current_ned == (0.05, 0.0, 0.0)
+
+
+def test_the_depth_controller_compensates_a_buoyancy_loss():
+    """ALT_HOLD (LQ) at 2 m: losing 15 N of buoyancy pulls the vehicle down, and the depth
+    controller brings it back and holds it."""
+    from rovtest.autotest import AutoTest
+
+    t = AutoTest(seed=4)
+    t.run(2.0)
+    t.arm()
+    assert t.hold_with(1) == 0  # LQ, ACCEPTED
+    t.dive_to(2.0)
+    t.wait_depth(2.0, tol=0.05, hold_s=2.0, timeout_s=20.0)
+    t.sim.faults.inject("buoyancy", value=-15.0)
+    deepest = 0.0
+
+    def deeper():
+        nonlocal deepest
+        deepest = max(deepest, t.truth_depth())
+        return False
+
+    with pytest.raises(AssertionError):  # watch it for 3 s: the disturbance is felt
+        t.wait(deeper, 3.0, "nothing")
+    assert deepest > 2.02, f"the buoyancy loss moved the vehicle only to {deepest:.3f} m"
+    t.wait_depth(2.0, tol=0.05, hold_s=5.0, timeout_s=30.0)
+
+
+def test_a_rov_sim_fault_from_before_the_direction_field_still_decodes():
+    """``direction`` is a MAVLink 2 extension: the CRC seed is as before and an old frame
+    (sent by the bindings before it, leak for 0 s) decodes with direction 0."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import MemoryTransport
+    from rovlink.protocol import mavlink
+
+    assert mavlink.MAVLink_rov_sim_fault_message.crc_extra == 201  # as before the extension
+    old = bytes.fromhex("fd0c000000019eb6b3000000803f000000006c65616b0eb2")
+    a, b = MemoryTransport.pair()
+    a.write(old)
+    (msg,) = Endpoint(b, 1, 1).recv()
+    assert (msg.fault, msg.value, msg.duration, msg.direction) == ("leak", 1.0, 0.0, 0.0)

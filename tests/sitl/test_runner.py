@@ -3,6 +3,7 @@
 import subprocess
 import sys
 import threading
+import time
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, UdpTransport
@@ -42,14 +43,84 @@ def test_fault_commands_on_the_truth_channel(harness):
     ctl = Endpoint(b, 255, 190)
     ctl.send(ctl.mav.rov_sim_fault_encode(b"leak", 0, 1.0, 0.0))
     ctl.send(ctl.mav.rov_sim_fault_encode(b"gremlins", 0, 1.0, 0.0))
+    ctl.send(ctl.mav.rov_sim_fault_encode(b"motor_dead", 7, 0.0, 0.0))
     h.sim.step()
     truth.serve(h.sim)
     replies = ctl.recv()
-    assert "leak" in h.sim.faults.active and truth.refused == 1
-    assert [m.get_type() for m in replies] == ["ROV_STATE", "STATUSTEXT"]
+    assert set(h.sim.faults.active) == {"leak"} and truth.refused == 2
+    assert [m.get_type() for m in replies] == ["ROV_STATE"] + ["STATUSTEXT"] * 3
+    assert [(m.severity, m.text) for m in replies[1:]] == [
+        (mavlink.MAV_SEVERITY_INFO, "injected leak"),
+        (mavlink.MAV_SEVERITY_WARNING, "unknown fault 'gremlins'"),
+        (mavlink.MAV_SEVERITY_WARNING, "motor_dead: bad index 7, use 0..4")]
+    ctl.send(ctl.mav.rov_sim_fault_encode(b"current", 0, 0.5, 0.0, 90.0))
+    truth.serve(h.sim)
+    assert ctl.recv()[-1].text == "injected current: 0.5 m/s to 90 deg"
     ctl.send(ctl.mav.rov_sim_fault_encode(b"leak", 0, 0.0, -1.0))
     truth.serve(h.sim)
-    assert "leak" not in h.sim.faults.active
+    assert set(h.sim.faults.active) == {"current"} and ctl.recv()[-1].text == "cleared leak"
+    ctl.send(ctl.mav.rov_sim_fault_encode(b"all", 0, 0.0, -1.0))
+    truth.serve(h.sim)
+    assert not h.sim.faults.active and ctl.recv()[-1].text == "cleared all faults"
+
+
+def test_two_listeners_both_hear_the_truth_and_both_can_inject(harness):
+    """The truth channel on udpin: each peer that said hello gets every truth message."""
+    from rovlink.links import open_transport
+
+    h = harness()
+    server = UdpTransport("127.0.0.1", 0, listen=True, peer_timeout_s=5.0)
+    truth = TruthChannel(Endpoint(server, 1, 158), every=1)
+    port = server.local_address[1]
+    a = Endpoint(open_transport(f"udpout:127.0.0.1:{port}"), 255, 190)
+    b = Endpoint(open_transport(f"udpout:127.0.0.1:{port}"), 254, 190)
+    try:
+        a.send(a.mav.heartbeat_encode(6, 8, 0, 0, 4))  # hello
+        b.send(b.mav.rov_sim_fault_encode(b"leak", 0, 1.0, 0.0))  # a fault is a hello too
+        heard = {id(a): [], id(b): []}
+
+        def both_heard(kind):
+            deadline = time.monotonic() + 5.0
+            while time.monotonic() < deadline:
+                h.sim.step()
+                truth.serve(h.sim)
+                for ep in (a, b):
+                    heard[id(ep)] += ep.recv(timeout_s=0.01)
+                if all(any(kind(m) for m in ms) for ms in heard.values()):
+                    return True
+            return False
+
+        assert both_heard(lambda m: m.get_type() == "ROV_STATE"
+                          and m.source == mavlink.ROV_STATE_TRUTH)
+        assert both_heard(lambda m: m.get_type() == "STATUSTEXT" and m.text == "injected leak")
+        a.send(a.mav.rov_sim_fault_encode(b"motor_dead", 2, 0.0, 0.0))
+        assert both_heard(lambda m: m.get_type() == "STATUSTEXT" and "motor_dead 2" in m.text)
+        assert set(h.sim.faults.active) == {"leak", "motor_dead"}
+        assert len(server.peers) == 2
+    finally:
+        for ep in (a, b, truth.endpoint):
+            ep.close()
+
+
+def test_a_listener_that_stops_saying_hello_is_forgotten():
+    from rovlink.links import UdpTransport
+
+    server = UdpTransport("127.0.0.1", 0, listen=True, peer_timeout_s=0.2)
+    client = UdpTransport(*server.local_address, listen=False)
+    try:
+        client.write(b"hello")
+        assert server.read(timeout_s=2.0) == b"hello"
+        server.write(b"truth")
+        assert client.read(timeout_s=2.0) == b"truth"
+        start = time.monotonic()
+        while server.peers:  # silent: forgotten after 0.2 s (the writes prune it)
+            assert time.monotonic() - start < 5.0, "a silent peer was never forgotten"
+            server.write(b"truth")
+            client.read(timeout_s=0.05)
+        assert time.monotonic() - start >= 0.2
+    finally:
+        server.close()
+        client.close()
 
 
 def test_lockstep_waits_for_each_answer_over_udp():
@@ -88,6 +159,7 @@ def test_rov_sitl_help_explains_the_endpoints():
     out = rov("sitl", "--help")
     assert out.returncode == 0
     assert "udpout:127.0.0.1:14601" in out.stdout and "--lockstep" in out.stdout
+    assert "udpin:127.0.0.1:14602" in out.stdout and "says hello" in out.stdout
 
 
 def test_rov_sitl_runs_without_an_autopilot_and_refuses_bad_input(tmp_path):
