@@ -41,6 +41,7 @@ from gcs.tab import VehicleCommands, VehicleTab
 from gcs.vehicle import VehicleState
 from gcs.widgets.alarms import AlarmBanner
 from gcs.widgets.controls import emergency_shortcut
+from gcs.widgets.simulation import SimTruthLinks
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
 
@@ -61,6 +62,7 @@ class GcsOptions:
     gamepad: bool = True
     gamepad_map: str | None = None
     size: tuple[int, int] = DEFAULT_SIZE  #: window size, px
+    sim_truth: list[str] = field(default_factory=list)  #: SITL truth channels (Simulation page)
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -85,6 +87,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link = GcsLink(transports, o.sysid, tlog=o.tlog)
         for p in problems:
             self.notice(f"link:{p}", p + " — use \"Add connection…\" or --connect", "error")
+        self.sim = SimTruthLinks(o.sim_truth, o.sysid)
+        for p in self.sim.problems:
+            self.notice(f"sim:{p}", p, "error")
         self.alarms = AlarmBoard()
         self.banner.board = self.alarms
         self.tabs: dict[tuple[str, int], VehicleTab] = {}
@@ -230,7 +235,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 sysid = fleet.new.pop(0)
                 state = fleet.vehicles[sysid]
                 commands = VehicleCommands(self.link, sysid) if source == "live" else None
-                tab = VehicleTab(state, commands)
+                tab = VehicleTab(state, commands, sim=self.sim if source == "live" else None)
                 self.tabs[(source, sysid)] = tab
                 index = self.tab_widget.addTab(tab, tab.title())
                 if source == "tlog" and self.tab_widget.count() and not self._live_tabs():
@@ -572,6 +577,7 @@ class MainWindow(QtWidgets.QMainWindow):
             t.stop()
         self._load_timer.stop()
         self.link.close()
+        self.sim.close()
         if self.pad is not None:
             self.pad.close()
 

@@ -17,6 +17,10 @@ Connections (pymavlink's address forms, as QGroundControl and MAVProxy write the
                                   and answer every vehicle heard; give --connect again to
                                   listen on several addresses.
   --connect udpout:HOST:PORT      send to one vehicle at HOST:PORT instead.
+  --sim-truth ADDR                a simulated vehicle's truth channel (rov sitl --truth,
+                                  default udpin:127.0.0.1:14602; repeat for several SITLs):
+                                  the vehicle's tab gets a Simulation page to inject faults
+                                  while its SITL is heard.
 
 Gamepad: sticks and buttons go to the vehicle as QGroundControl sends them, and the vehicle's
 BTNn_FUNCTION parameters (ArduSub's) decide what each button does; `rov gcs
@@ -43,6 +47,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("--connect", action="append", metavar="ADDR",
                    help=f"link address (repeatable; default {DEFAULT_CONNECT})")
+    p.add_argument("--sim-truth", action="append", default=None, metavar="ADDR",
+                   help="a SITL's truth channel, for the Simulation page (repeatable)")
     p.add_argument("--vehicles", default=None, metavar="N|LIST",
                    help="open tabs for system ids 1..N (or a list such as 1,3) before they are "
                         "heard; vehicles not listed still get a tab when they appear")
@@ -130,5 +136,6 @@ def run(args: argparse.Namespace) -> int:
 
     options = GcsOptions(connect=args.connect or [DEFAULT_CONNECT], vehicles=vehicles,
                          sysid=args.sysid, tlog=args.tlog, playback=args.playback,
-                         gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size)
+                         gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size,
+                         sim_truth=args.sim_truth or [])
     return run_station(options, screenshot=args.screenshot, after_s=args.after)

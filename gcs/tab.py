@@ -11,6 +11,8 @@ Layout::
     | [Numbers & log] numbers grid                 | status log                         |
     | [Parameters]    the parameter editor                                              |
     | [Setup]         motor test | compass calibration | onboard logs (add_section)       |
+    | [Simulation]    fault buttons, while the vehicle's SITL truth arrives (rov gcs         |
+    |                 --sim-truth; gcs/widgets/simulation.py)                             |
     +-----------------------------------------------------------------------------------+
 
 A tab is either *live* (its controls send through :class:`gcs.link.GcsLink` to its system id)
@@ -33,6 +35,7 @@ from gcs.widgets.numbers import NumbersPanel
 from gcs.widgets.params import ParamEditor
 from gcs.widgets.plots import PlotPanel
 from gcs.widgets.setup import SetupPanel
+from gcs.widgets.simulation import SimTruthLinks, SimulationPanel
 from gcs.widgets.sonar import SonarView
 from gcs.widgets.statuslog import StatusLog
 
@@ -121,10 +124,14 @@ class VehicleTab(QtWidgets.QWidget):
     state : VehicleState
     commands : VehicleCommands or None
         None makes a playback tab.
+    sim : SimTruthLinks, optional
+        The SITL truth channels: a live tab gets a Simulation page, shown while its vehicle's
+        truth arrives.
     """
 
     def __init__(self, state: VehicleState, commands: VehicleCommands | None,
-                 parent: QtWidgets.QWidget | None = None) -> None:
+                 parent: QtWidgets.QWidget | None = None, *,
+                 sim: SimTruthLinks | None = None) -> None:
         super().__init__(parent)
         self.state, self.commands = state, commands
         self.live = commands is not None
@@ -189,6 +196,12 @@ class VehicleTab(QtWidgets.QWidget):
         self.bottom.addTab(overview, "Numbers && status log")
         self.bottom.addTab(self.params, "Parameters")
         self.bottom.addTab(self.setup, "Setup")
+        #: fault injection, for a simulated vehicle only (hidden until its SITL is heard)
+        self.simulation = (SimulationPanel(sim, state.sysid)
+                           if sim is not None and sim.links and self.live else None)
+        if self.simulation is not None:
+            self.bottom.addTab(self.simulation, "Simulation")
+            self.bottom.setTabVisible(self.bottom.indexOf(self.simulation), False)
 
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         split.addWidget(top)
@@ -249,6 +262,12 @@ class VehicleTab(QtWidgets.QWidget):
         self.log.refresh()
         self.params.refresh()
         self.setup.refresh(now_s)
+        if self.simulation is not None:
+            self.simulation.refresh(now_s)
+            present = self.simulation.links.present(self.sysid)
+            index = self.bottom.indexOf(self.simulation)
+            if self.bottom.isTabVisible(index) != present:
+                self.bottom.setTabVisible(index, present)
         silent_s = s.silent_s(now_s)
         stale = s.t_last_s is not None and self.live and silent_s > LINK_LOST_S
         if s.t_last_s is None:
@@ -269,6 +288,8 @@ class VehicleTab(QtWidgets.QWidget):
         """The fast part (every network poll): the motor sliders, the log download."""
         if self.live:
             self.controls.tick(now_s)
+        if self.simulation is not None:
+            self.simulation.links.poll()
         if self.logs is not None:
             while self.state.log_messages:
                 self.logs.apply(self.state.log_messages.popleft())

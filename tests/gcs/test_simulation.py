@@ -1,0 +1,129 @@
+"""The Simulation page: faults into a SITL's truth channel, and the SITL's answers shown.
+
+The SITL here is the real one (:class:`sitl.sim.Simulation` with its :class:`TruthChannel` on a
+``udpin`` port, as ``rov sitl`` serves it), stepped from a Qt timer; the vehicle the tab is for
+is a FakeVehicle on the station's telemetry link.
+"""
+
+import pytest
+
+from rovlink.endpoint import Endpoint
+from rovlink.links import UdpTransport
+from rovlink.protocol import COMP_BOARD
+
+
+class TruthServer:
+    """A SITL's truth channel on a free local port, stepped in (roughly) real time."""
+
+    def __init__(self, harness) -> None:
+        from PySide6 import QtCore
+
+        from sitl.runner import TRUTH_PEER_TIMEOUT_S, TruthChannel
+
+        self.h = harness(sonar=False)
+        server = UdpTransport("127.0.0.1", 0, listen=True, peer_timeout_s=TRUTH_PEER_TIMEOUT_S)
+        self.address = f"udpin:127.0.0.1:{server.local_address[1]}"
+        self.truth = TruthChannel(Endpoint(server, 1, COMP_BOARD), every=2)
+        self.timer = QtCore.QTimer()
+        self.timer.timeout.connect(self.step)
+        self.timer.start(10)
+
+    def step(self) -> None:
+        for _ in range(2):
+            self.h.sim.step()
+            self.truth.serve(self.h.sim)
+
+    def close(self) -> None:
+        self.timer.stop()
+        self.truth.endpoint.close()
+
+
+@pytest.fixture
+def sim_window(qtbot, make_vehicle, harness):
+    """``sim_window(start_sitl=True)``: (window with --sim-truth, the SITL or None, address)."""
+    from gcs.app import GcsOptions, MainWindow
+
+    made = []
+
+    def make(start_sitl: bool = True):
+        listener = UdpTransport("127.0.0.1", 0, listen=True)
+        server = TruthServer(harness) if start_sitl else None
+        address = server.address if server else "udpin:127.0.0.1:9"
+        w = MainWindow(GcsOptions(gamepad=False, sim_truth=[address]), transports=[listener])
+        qtbot.addWidget(w)
+        w.show()
+        make_vehicle(listener.local_address[1])
+        qtbot.waitUntil(lambda: w.tab(1) is not None, timeout=3000)
+        made.append((w, server))
+        return w, server
+
+    yield make
+    for w, server in made:
+        w.shutdown()
+        if server:
+            server.close()
+
+
+def sim_page_shown(tab) -> bool:
+    return tab.bottom.isTabVisible(tab.bottom.indexOf(tab.simulation))
+
+
+def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qtbot):
+    w, sitl = sim_window()
+    tab = w.tab(1)
+    qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
+    tab.bottom.setCurrentWidget(tab.simulation)
+    qtbot.mouseClick(tab.simulation.buttons["leak"], qtbot_left())
+    qtbot.waitUntil(lambda: "leak" in sitl.h.sim.faults.active, timeout=3000)
+    qtbot.waitUntil(lambda: tab.simulation.answers.text().startswith("✓ injected leak"),
+                    timeout=3000)
+
+    tab.simulation.current_speed.setValue(0.5)
+    tab.simulation.current_towards.setValue(90.0)
+    qtbot.mouseClick(tab.simulation.buttons["current"], qtbot_left())
+    qtbot.waitUntil(lambda: sitl.h.sim.plant.current_ned[1] > 0.49, timeout=3000)
+    assert abs(sitl.h.sim.plant.current_ned[0]) < 1e-9
+    qtbot.waitUntil(lambda: tab.simulation.answer_lines()[0]
+                    == "✓ injected current: 0.5 m/s to 90 deg", timeout=3000)
+
+    tab.simulation.motor.setCurrentIndex(3)
+    qtbot.mouseClick(tab.simulation.buttons["motor_dead"], qtbot_left())
+    qtbot.waitUntil(lambda: "motor_dead" in sitl.h.sim.faults.active, timeout=3000)
+    assert sitl.h.sim.faults.get("motor_dead").index == 3
+
+    qtbot.mouseClick(tab.simulation.buttons["clear"], qtbot_left())
+    qtbot.waitUntil(lambda: not sitl.h.sim.faults.active, timeout=3000)
+    qtbot.waitUntil(lambda: tab.simulation.answer_lines()[0] == "✓ cleared all faults",
+                    timeout=3000)
+    assert sitl.h.sim.plant.current_ned == (0.0, 0.0, 0.0)
+
+
+def test_a_refusal_is_shown_as_a_warning(sim_window, qtbot):
+    w, sitl = sim_window()
+    tab = w.tab(1)
+    qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
+    tab.simulation._link().send_fault("motor_dead", index=9)  # the panel never sends this
+    qtbot.waitUntil(lambda: tab.simulation.answer_lines()[:1]
+                    == ["⚠ motor_dead: bad index 9, use 0..4"], timeout=3000)
+    assert not sitl.h.sim.faults.active
+
+
+def test_no_page_without_a_truth_channel(window, vehicle):
+    assert window.tab(1).simulation is None
+    assert "Simulation" not in [window.tab(1).bottom.tabText(i)
+                                for i in range(window.tab(1).bottom.count())]
+
+
+def test_the_page_stays_hidden_until_the_sitl_is_heard(sim_window, qtbot, harness):
+    w, _ = sim_window(start_sitl=False)
+    tab = w.tab(1)
+    link = w.sim.links[0]
+    qtbot.waitUntil(lambda: link.endpoint.sent >= 2, timeout=4000)  # hellos, unanswered
+    w._slow_tick()
+    assert tab.simulation is not None and not sim_page_shown(tab)
+
+
+def qtbot_left():
+    from PySide6 import QtCore
+
+    return QtCore.Qt.MouseButton.LeftButton
