@@ -68,6 +68,10 @@ def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = Non
     """Start ``vehicles`` simulated vehicles and their autopilots as processes, in real time,
     and open the ground station on them; stop the processes when it closes.
 
+    Vehicle n's board link is UDP port 14601 + 10 (n - 1) and its SITL's truth channel the
+    next port (14602 for vehicle 1, ``rov sitl``'s default), which the station is given, so
+    each tab has a Simulation page for faults (``rov sitl-fault --truth`` reaches it too).
+
     Returns the ground station's exit code.
     """
     import signal
@@ -76,21 +80,23 @@ def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = Non
 
     rov = [sys.executable, "-m", "autopilot.cli"]
     children = []
+    truths = []  # each SITL's truth channel, for the station's Simulation page
     # SIGTERM before the station is up (it takes over SIGINT and SIGTERM while it runs) ends
     # the demo through `finally`, so no simulator or autopilot is left behind.
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     try:
         for sysid in range(1, vehicles + 1):
             port = 14601 + 10 * (sysid - 1)  # vehicle 1 on the defaults, the others beside
+            truths.append(f"udpin:127.0.0.1:{port + 1}")  # 14602 for vehicle 1, as rov sitl's
             children.append(subprocess.Popen(rov + [
                 "autopilot", "--board", f"udpin:127.0.0.1:{port}", "--sysid", str(sysid)]))
             children.append(subprocess.Popen(rov + [
-                "sitl", "--board-link", f"udpout:127.0.0.1:{port}", "--truth", "none",
+                "sitl", "--board-link", f"udpout:127.0.0.1:{port}", "--truth", truths[-1],
                 "--sysid", str(sysid), "--seed", str(seed + sysid)]))
         print(f"rov demo: {vehicles} simulated vehicle(s) with autopilots; opening the GCS")
         from gcs.app import GcsOptions, run_station
 
-        return run_station(GcsOptions(vehicles=list(range(1, vehicles + 1))),
+        return run_station(GcsOptions(vehicles=list(range(1, vehicles + 1)), sim_truth=truths),
                            screenshot=screenshot, after_s=after_s)
     finally:
         for child in children:

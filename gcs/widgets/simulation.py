@@ -206,6 +206,8 @@ class SimulationPanel(QtWidgets.QGroupBox):
         self.answers.setAlignment(QtCore.Qt.AlignmentFlag.AlignTop)
         self.answers.setMinimumWidth(260)
         self.answers.setToolTip("what the SITL answered, newest first")
+        self.truth = QtWidgets.QLabel("")  # the SITL's truth: what the estimate should see
+        grid.addWidget(self.truth, r + 1, 1)
         grid.addWidget(QtWidgets.QLabel("SITL said:"), 0, 2)
         grid.addWidget(self.answers, 1, 2, r + 1, 1)
         grid.setColumnStretch(2, 1)
@@ -269,3 +271,8 @@ class SimulationPanel(QtWidgets.QGroupBox):
         if lines != self._shown:
             self._shown = lines
             self.answers.setText("\n".join(lines))
+        v = self.links.vehicles.get(self.sysid)
+        depth = v.truth_depth_m if v is not None else math.nan
+        text = f"true depth {depth:.2f} m" if math.isfinite(depth) else ""
+        if self.truth.text() != text:
+            self.truth.setText(text)

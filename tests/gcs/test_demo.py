@@ -28,3 +28,34 @@ def test_demo_without_a_display_runs_the_headless_dive():
                          text=True, timeout=180, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "no display" in out.stdout and "surface" in out.stdout
+
+
+def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkeypatch):
+    """The wiring alone (no process started): vehicle n's SITL serves its truth on 14602 +
+    10 (n - 1), and the station is told, so each tab gets its Simulation page."""
+    import signal
+
+    import autopilot.demo as demo
+    import gcs.app
+
+    started, station = [], {}
+
+    class FakeChild:
+        def __init__(self, argv):
+            started.append(argv)
+
+        def terminate(self):
+            pass
+
+        def wait(self, timeout=None):
+            return 0
+
+    monkeypatch.setattr(subprocess, "Popen", FakeChild)
+    monkeypatch.setattr(signal, "signal", lambda *args: None)  # not this test process's SIGTERM
+    monkeypatch.setattr(gcs.app, "run_station",
+                        lambda options, **kw: station.setdefault("options", options) and 0)
+    assert demo.run_live_demo(vehicles=2) == 0
+    sitls = [argv for argv in started if "sitl" in argv]
+    truths = [argv[argv.index("--truth") + 1] for argv in sitls]
+    assert truths == ["udpin:127.0.0.1:14602", "udpin:127.0.0.1:14612"]
+    assert station["options"].sim_truth == truths

@@ -73,6 +73,13 @@ def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qt
     tab = w.tab(1)
     qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
     tab.bottom.setCurrentWidget(tab.simulation)
+
+
+    def shows_the_true_depth():
+        text = tab.simulation.truth.text()  # "true depth 0.30 m"
+        return text and abs(float(text.split()[2]) - sitl.h.sim.truth().pos_ned[2]) < 0.05
+
+    qtbot.waitUntil(shows_the_true_depth, timeout=3000)
     qtbot.mouseClick(tab.simulation.buttons["leak"], qtbot_left())
     qtbot.waitUntil(lambda: "leak" in sitl.h.sim.faults.active, timeout=3000)
     qtbot.waitUntil(lambda: tab.simulation.answers.text().startswith("✓ injected leak"),
