@@ -38,6 +38,10 @@ def test_options_and_defaults():
                                 "x.png", "--after", "3", "--gamepad-map", "pad.toml"])
     assert args.connect == ["udpin:0.0.0.0:14550", "udpin:0.0.0.0:14551"]
     assert (args.vehicles, args.screenshot, args.after) == ("2", "x.png", 3.0)
+    assert args.sim_truth is None
+    args = parser().parse_args(["gcs", "--sim-truth", "udpin:127.0.0.1:14602", "--sim-truth",
+                                "udpin:127.0.0.1:14612"])
+    assert args.sim_truth == ["udpin:127.0.0.1:14602", "udpin:127.0.0.1:14612"]
 
 
 def test_vehicles_and_size_parsing():

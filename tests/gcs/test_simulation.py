@@ -134,3 +134,16 @@ def qtbot_left():
     from PySide6 import QtCore
 
     return QtCore.Qt.MouseButton.LeftButton
+
+
+def test_a_bad_truth_address_is_a_notice_not_a_crash(qtbot):
+    from gcs.app import GcsOptions, MainWindow
+
+    w = MainWindow(GcsOptions(gamepad=False, sim_truth=["carrier-pigeon"]), transports=[])
+    qtbot.addWidget(w)
+    try:
+        assert any(n.startswith("simulation truth channel: unknown link address")
+                   for n in w.notices())
+        assert w.sim.links == []
+    finally:
+        w.shutdown()
