@@ -200,8 +200,13 @@ class VehicleTab(QtWidgets.QWidget):
         self.simulation = (SimulationPanel(sim, state.sysid)
                            if sim is not None and sim.links and self.live else None)
         if self.simulation is not None:
-            self.bottom.addTab(self.simulation, "Simulation")
-            self.bottom.setTabVisible(self.bottom.indexOf(self.simulation), False)
+            # scrolled, so its height never makes the window taller than the screen
+            self.simulation_page = QtWidgets.QScrollArea()  #: the page of the bottom tabs
+            self.simulation_page.setWidgetResizable(True)
+            self.simulation_page.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+            self.simulation_page.setWidget(self.simulation)
+            self.bottom.addTab(self.simulation_page, "Simulation")
+            self.bottom.setTabVisible(self.bottom.indexOf(self.simulation_page), False)
 
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         split.addWidget(top)
@@ -265,7 +270,7 @@ class VehicleTab(QtWidgets.QWidget):
         if self.simulation is not None:
             self.simulation.refresh(now_s)
             present = self.simulation.links.present(self.sysid)
-            index = self.bottom.indexOf(self.simulation)
+            index = self.bottom.indexOf(self.simulation_page)
             if self.bottom.isTabVisible(index) != present:
                 self.bottom.setTabVisible(index, present)
         silent_s = s.silent_s(now_s)

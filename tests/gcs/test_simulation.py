@@ -65,14 +65,14 @@ def sim_window(qtbot, make_vehicle, harness):
 
 
 def sim_page_shown(tab) -> bool:
-    return tab.bottom.isTabVisible(tab.bottom.indexOf(tab.simulation))
+    return tab.bottom.isTabVisible(tab.bottom.indexOf(tab.simulation_page))
 
 
 def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qtbot):
     w, sitl = sim_window()
     tab = w.tab(1)
     qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
-    tab.bottom.setCurrentWidget(tab.simulation)
+    tab.bottom.setCurrentWidget(tab.simulation_page)
 
 
     def shows_the_true_depth():
@@ -147,3 +147,17 @@ def test_a_bad_truth_address_is_a_notice_not_a_crash(qtbot):
         assert w.sim.links == []
     finally:
         w.shutdown()
+
+
+def test_the_simulation_page_does_not_make_the_window_taller_than_1280x800(sim_window, qtbot):
+    """The page holds many controls; it scrolls rather than push the status bar (with the
+    pilot's input source) below the bottom of a 1280x800 screen."""
+    w, _sitl = sim_window()
+    tab = w.tab(1)
+    qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
+    tab.bottom.setCurrentWidget(tab.simulation_page)
+    assert w.minimumSizeHint().height() <= 800
+    w.resize(1280, 800)
+    qtbot.waitUntil(lambda: w.height() == 800)
+    bar = w.statusBar()
+    assert bar.isVisible() and bar.mapTo(w, bar.rect().bottomLeft()).y() < 800
