@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.failsafe import BATT_CRIT, LEAK, Action, Event, Inputs
+from autopilot.failsafe import BATT_CRIT, LEAK, PILOT_LOST, Action, Event, Inputs
 from autopilot.gcs_messages import UNSUPPORTED_QUIET_S
 from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE
 from control.types import Pilot
@@ -43,6 +43,11 @@ class FailsafeActions:
             self._status_due = True
             severity = mavlink.MAV_SEVERITY_EMERGENCY if event.flag == LEAK else (
                 mavlink.MAV_SEVERITY_CRITICAL if event.on else mavlink.MAV_SEVERITY_INFO)
+            if (event.on and event.flag == PILOT_LOST
+                    and self.failsafes.action(PILOT_LOST) is Action.WARN):
+                # the sticks go neutral and nothing else happens (a pilot without a pad, say):
+                # a warning, not the red line of a failsafe that moves the vehicle
+                severity = mavlink.MAV_SEVERITY_WARNING
             self.statustext(event.text, severity)
             if event.on:
                 self._failsafe_act(event)

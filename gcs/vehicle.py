@@ -544,7 +544,11 @@ class VehicleState:
         for bit, name in FAILSAFE_NAMES.items():
             if fs & bit and not bit & (_BATT_FLAGS | mavlink.ROV_FS_LEAK):
                 out[f"failsafe:{bit}"] = f"FAILSAFE: {name}"
-        if not fs and self.system_status in _CRITICAL_STATES and "link" not in out:
+        # A vehicle that sends ROV_STATUS details every failsafe above; its 1 Hz heartbeat
+        # lags a cleared failsafe, so its CRITICAL alone is no news.  Others (a real ArduSub)
+        # have only the heartbeat to say it.
+        if (not fs and self.status_time_usec is None and self.system_status in _CRITICAL_STATES
+                and "link" not in out):
             out["critical"] = "Vehicle reports a CRITICAL state"
         return out
 

@@ -223,3 +223,21 @@ def test_no_gcs_failsafe_before_a_gcs_was_heard_nor_one_that_starts_disarmed():
     assert fs.update(silent) == [Event(GCS_LOST, True)]
     assert fs.update(replace(silent, armed=False)) == []  # still lost
     assert fs.update(replace(NOMINAL, armed=False)) == [Event(GCS_LOST, False)]
+
+
+@pytest.mark.parametrize("fs_pilot_input, severity", [(1, "WARNING"), (2, "CRITICAL")])
+def test_a_pilot_input_failsafe_that_only_warns_says_so_as_a_warning(fs_pilot_input, severity):
+    """Armed in MANUAL with no pad: warn-only (FS_PILOT_INPUT 1, the default) neutralises the
+    sticks and nothing else, so its STATUSTEXT is a WARNING; disarming (2) is CRITICAL."""
+    from autopilot.lockstep import Lockstep
+    from rovlink.protocol import mavlink
+
+    ls = Lockstep()
+    ls.ap.params.set("FS_PILOT_INPUT", fs_pilot_input)
+    ls.run(0.5)
+    ls.arm_now(mavlink.ROV_MODE_MANUAL)
+    ls.run(ls.ap.params["FS_PILOT_TIMEOUT"] + 0.5)
+    said = [m for m in ls.received
+            if m.get_type() == "STATUSTEXT" and m.text == "FAILSAFE pilot input lost"]
+    assert said, "the failsafe was announced"
+    assert said[0].severity == getattr(mavlink, f"MAV_SEVERITY_{severity}")

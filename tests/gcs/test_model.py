@@ -237,3 +237,18 @@ def test_the_latched_reason_for_the_mode_is_kept_and_shown_with_surface():
     s.apply(msg(MAV.rov_status_encode(6_000_000, mavlink.ROV_MODE_MANUAL, 0, 0, 0, 0, 0, 0, 0,
                                       24.0)), 6.0)  # an older autopilot: no reason
     assert s.mode_reason == ""
+
+
+def test_a_critical_heartbeat_is_an_alarm_only_from_a_vehicle_without_rov_status():
+    """Our vehicle details its failsafes in ROV_STATUS, and its 1 Hz heartbeat can still say
+    CRITICAL just after one cleared: that lag is no alarm.  A vehicle with only the heartbeat
+    (a real ArduSub) gets the generic one."""
+    hb = MAV.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                              0, 0, mavlink.MAV_STATE_CRITICAL, 3)
+    ardusub = VehicleState(1)
+    ardusub.apply(msg(hb), 0.0)
+    assert set(ardusub.alarm_conditions(0.1)) == {"critical"}
+    ours = VehicleState(2)
+    ours.apply(msg(MAV.rov_status_encode(0, 0, 1, 0, 0, 0, 0, 0, 0, 24.0)), 0.0)
+    ours.apply(msg(hb), 0.05)
+    assert ours.alarm_conditions(0.1) == {}
