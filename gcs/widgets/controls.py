@@ -447,6 +447,13 @@ class ControlPanel(QtWidgets.QWidget):
         controllers.addWidget(self.flying_label, 1)
         self.surface_label = QtWidgets.QLabel("")
         self.surface_label.setWordWrap(True)  # a long note must not widen the column
+        # Two lines kept for it whether it says anything or not: a hint that appears (SURFACE
+        # and why) must not push EMERGENCY and the forms down under the pilot's pointer.
+        bold = QtGui.QFont(self.surface_label.font())
+        bold.setBold(True)
+        self.surface_label.setFixedHeight(2 * QtGui.QFontMetrics(bold).lineSpacing() + 2)
+        self.surface_label.setAlignment(QtCore.Qt.AlignmentFlag.AlignLeft
+                                        | QtCore.Qt.AlignmentFlag.AlignTop)
         self.emergency_button = QtWidgets.QPushButton(f"EMERGENCY  ({EMERGENCY_KEY})")
         self.emergency_button.setToolTip("Stop translating, level and rise to the surface "
                                          f"(MAV_CMD_NAV_RETURN_TO_LAUNCH). Key: {EMERGENCY_KEY}; "
@@ -541,12 +548,14 @@ class ControlPanel(QtWidgets.QWidget):
             self.flying_label.setText(f"flying: <b>{flying}</b>" if flying else "")
             why = f" ({s.mode_reason})" if s.mode_reason else ""
             if s.mode == mavlink.ROV_MODE_SURFACE:
-                self.surface_label.setText(f"<b style='color:#c00'>SURFACE{why}: emergency "
-                                           "ascent — pick a mode to take over</b>")
+                hint = (f"<b style='color:#c00'>SURFACE{why}: emergency ascent — pick a mode "
+                        "to take over</b>")
             elif s.mode_reason.startswith(("FAILSAFE", "estimator")):  # a mode no one chose
-                self.surface_label.setText(f"<b style='color:#a60'>{s.mode_name}{why}</b>")
+                hint = f"<b style='color:#a60'>{s.mode_name}{why}</b>"
             else:  # nothing to say: no SURFACE hint left from before (a playback seek back)
-                self.surface_label.setText("" if self.commands is not None else PLAYBACK_HINT)
+                hint = "" if self.commands is not None else PLAYBACK_HINT
+            self.surface_label.setText(hint)
+            self.surface_label.setToolTip(hint)  # whole, should two lines not hold it
         self.dec_form.refresh()
         self.lq_form.refresh()
         self.sliders.refresh()

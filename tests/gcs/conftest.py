@@ -47,6 +47,7 @@ class FakeVehicle:
         self.armed = False
         self.leak = False
         self.failsafes = 0
+        self.mode_reason = ""  #: why the vehicle is in its mode (ROV_STATUS.mode_reason)
         self.board_outputs = (0b111, 0, 1)  # relays, lamps, board state (1 running)
         self.roll, self.pitch, self.yaw = 0.05, -0.1, 1.0  # rad
         self.rates = (0.01, -0.02, 0.03)  # rad/s
@@ -126,7 +127,7 @@ class FakeVehicle:
     def status(self) -> None:
         self.ep.send(self.ep.mav.rov_status_encode(
             int(self.t_s * 1e6), self.mode, int(self.armed), self.failsafes, int(self.leak), 0,
-            3, 4, 0, min(self.packs_v), *self.board_outputs))
+            3, 4, 0, min(self.packs_v), *self.board_outputs, 0, 0, self.mode_reason.encode()))
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
         self.ep.send(self.ep.mav.statustext_encode(severity, text.encode()))

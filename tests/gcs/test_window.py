@@ -446,6 +446,11 @@ def test_ten_alarms_move_no_control_and_the_leak_comes_first(window, vehicle, wa
     window.banner.refresh()
     assert len(window.banner.showing()) == 10
     assert places() == before
+    # the vehicle surfaces for a failsafe: the two-line hint above EMERGENCY moves nothing
+    vehicle.mode, vehicle.mode_reason = mavlink.ROV_MODE_SURFACE, "FAILSAFE GCS lost at 12:03:04"
+    vehicle.status()
+    wait_for(lambda: "emergency ascent" in c.surface_label.text())
+    assert places() == before
     shown = window.banner.showing()
     assert shown[0].key == "leak" and [a.key for a in shown[1:3]] == ["test:8", "test:7"]
     assert "LEAK" in window.banner.label.text() and "and 9 more" in window.banner.label.text()
