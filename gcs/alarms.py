@@ -6,8 +6,8 @@ The conditions themselves come from :meth:`gcs.vehicle.VehicleState.alarm_condit
 on every network poll (every 10 ms); this board only remembers what was raised and acknowledged:
 
 - a condition that starts raises an alarm (unacknowledged: the banner shows it);
-- acknowledging hides it from the banner, but a condition that still holds stays listed as
-  active in the vehicle's tab;
+- acknowledging stops its flashing and beeping, but a condition that still holds stays in the
+  banner, marked "acknowledged", until it ends (an acknowledged leak is still a leak);
 - an alarm whose condition has ended stays in the banner, marked "cleared", until acknowledged —
   a leak that lasted 0.2 s must still be seen;
 - a condition that ends and starts again raises a new alarm.
@@ -86,6 +86,11 @@ class AlarmBoard:
         """What the banner shows, oldest first."""
         return sorted((a for a in self.alarms.values() if not a.acknowledged),
                       key=lambda a: a.raised_s)
+
+    def shown(self) -> list[Alarm]:
+        """What the banner lists: every unacknowledged alarm, and every acknowledged one whose
+        condition still holds."""
+        return [a for a in self.alarms.values() if a.active or not a.acknowledged]
 
     def active(self, vehicle: str) -> list[Alarm]:
         """The alarms of ``vehicle`` whose condition holds now, acknowledged or not."""

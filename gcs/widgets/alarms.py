@@ -1,11 +1,14 @@
 """The alarm area: one band of fixed height across the top of the window that cannot be missed.
 
-It keeps every alarm not yet acknowledged, of every vehicle (an alarm of vehicle 2 must be seen
-while the operator looks at vehicle 1's tab), in order: a leak first, then the active ones,
-newest first, then the cleared ones, marked "(cleared)".  The band shows the first, coloured by
-what it is (a leak white on red, an active alarm dark on orange, a cleared one grey) with how
-many more there are; its border flashes and the station beeps once per new alarm.  "Alarms ▾"
-lists them all (choosing one acknowledges it), "Acknowledge all" (Ctrl+K) takes every one.
+It keeps every alarm not yet acknowledged and every one whose condition still holds, of every
+vehicle (an alarm of vehicle 2 must be seen while the operator looks at vehicle 1's tab), in
+order: a leak first, then the active ones not yet acknowledged, newest first, then the active
+ones acknowledged, marked "(acknowledged)", then the cleared ones, marked "(cleared)".  The band
+shows the first, coloured by what it is (a leak white on red, an active alarm dark on orange, a
+cleared one grey) with how many more there are; its border flashes and the station beeps once
+per new alarm, until every active one is acknowledged.  "Alarms ▾" lists them all (choosing one
+acknowledges it), "Acknowledge all" (Ctrl+K) takes every one.  An acknowledged alarm leaves the
+band only when its condition ends: acknowledging a leak does not make the water go away.
 
 Its height never changes, with no alarm or with twenty, so nothing below it moves: a click meant
 for a mode button lands on it.  It is a band rather than a modal dialog so
@@ -28,8 +31,14 @@ COLOURS = {"leak": ("#d00000", "white"), "active": ("#ffb74d", "#3e1f00"),
 
 
 def prominence(alarm: Alarm) -> tuple:
-    """Sort key: a leak first, then what is active, newest first."""
-    return (alarm.key != "leak", not alarm.active, -alarm.raised_s)
+    """Sort key: a leak first, then what is active (not yet acknowledged first), newest
+    first."""
+    return (alarm.key != "leak", not alarm.active, alarm.acknowledged, -alarm.raised_s)
+
+
+def suffix(alarm: Alarm) -> str:
+    """What a line adds after the alarm's text: its state, unless it is active and new."""
+    return " (cleared)" if not alarm.active else " (acknowledged)" if alarm.acknowledged else ""
 
 
 class AlarmBanner(QtWidgets.QFrame):
@@ -96,20 +105,23 @@ class AlarmBanner(QtWidgets.QFrame):
 
     def acknowledge_selected(self) -> None:
         """Acknowledge the chosen line (the first if none is chosen)."""
-        if not self._shown:
+        waiting = [a for a in self._shown if not a.acknowledged]
+        if not waiting:
             return
         row = max(0, self.list.currentRow())
         alarm = self._shown[min(row, len(self._shown) - 1)]
+        if alarm.acknowledged:  # the band's line is an acknowledged one: the first that waits
+            alarm = waiting[0]
         self.board.acknowledge_one(alarm.vehicle, alarm.key)
         self.refresh()
 
     def refresh(self) -> None:
-        """Show the board's unacknowledged alarms."""
+        """Show the board's alarms (module docstring)."""
         if self.board.serial == self._serial:
             return
         self._serial = self.board.serial
-        alarms = sorted(self.board.unacknowledged(), key=prominence)
-        new = any(a not in self._shown for a in alarms)
+        alarms = sorted(self.board.shown(), key=prominence)
+        new = any(not a.acknowledged and all(a is not b for b in self._shown) for a in alarms)
         self._show(alarms)
         if new:
             QtWidgets.QApplication.beep()
@@ -122,8 +134,7 @@ class AlarmBanner(QtWidgets.QFrame):
         self.menu.clear()
         for row, a in enumerate(alarms):
             kind = "leak" if a.key == "leak" and a.active else "active" if a.active else "cleared"
-            state = "" if a.active else " (cleared)"
-            item = QtWidgets.QListWidgetItem(f"⚠ {a.vehicle.upper()}: {a.text}{state}")
+            item = QtWidgets.QListWidgetItem(f"⚠ {a.vehicle.upper()}: {a.text}{suffix(a)}")
             bg, fg = COLOURS[kind]
             item.setBackground(QtGui.QColor(bg))
             item.setForeground(QtGui.QColor(fg))
@@ -132,11 +143,13 @@ class AlarmBanner(QtWidgets.QFrame):
             f.setItalic(not a.active)
             item.setFont(f)
             self.list.addItem(item)
-            self.menu.addAction(item.text()).setData(row)
+            action = self.menu.addAction(item.text())
+            action.setData(row)
+            action.setEnabled(not a.acknowledged)
         if alarms:
             top = alarms[0]
             more = f" — and {len(alarms) - 1} more" if len(alarms) > 1 else ""
-            state = "" if top.active else " (cleared)"
+            state = suffix(top)
             kind = "leak" if top.key == "leak" and top.active else (
                 "active" if top.active else "cleared")
             bg, fg = COLOURS[kind]
@@ -146,9 +159,13 @@ class AlarmBanner(QtWidgets.QFrame):
         else:
             self.label.setText("<span style='color:#777; font-weight:normal'>no alarms</span>")
             self._flash.stop()
+        waiting = any(not a.acknowledged for a in alarms)
+        if not waiting:
+            self._flash.stop()
+            self._bright = True
         self.list_button.setEnabled(bool(alarms))
-        self.ack_button.setEnabled(bool(alarms))
-        self.ack_all_button.setEnabled(bool(alarms))
+        self.ack_button.setEnabled(waiting)
+        self.ack_all_button.setEnabled(waiting)
         self._style()
 
     def _toggle(self) -> None:

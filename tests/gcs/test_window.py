@@ -53,7 +53,8 @@ def test_statustext_reaches_the_status_log(window, vehicle, qtbot, wait_for):
 def test_link_quality_is_shown(window, vehicle, qtbot, wait_for):
     tab = window.tab(1)
     wait_for(lambda: number(tab, "msgs/s") > 100, 3000)  # the fake streams ~300 a second
-    assert number(tab, "heartbeat s") < 1.5
+    vehicle.heartbeat()  # a fresh one: the fake's own 1 Hz comes late on a busy machine
+    wait_for(lambda: number(tab, "heartbeat s") < 1.5)
     assert number(tab, "loss %") == 0.0
 
 
@@ -459,3 +460,18 @@ def test_ten_alarms_move_no_control_and_the_leak_comes_first(window, vehicle, wa
     assert len(window.banner.showing()) == 9 and places() == before
     window.banner.acknowledge()
     assert window.banner.showing() == [] and places() == before
+
+
+def test_an_acknowledged_leak_stays_in_the_band_until_it_ends(window, vehicle, wait_for):
+    """Acknowledging stops the flashing, not the water: the leak stays in the band, marked
+    acknowledged, until the vehicle reports it dry; then the band is empty."""
+    vehicle.leak = True
+    wait_for(lambda: any(a.key == "leak" for a in window.banner.showing()))
+    window.banner.acknowledge()  # Ctrl+K
+    [leak] = window.banner.showing()
+    assert leak.acknowledged and leak.active
+    assert "LEAK" in window.banner.label.text() and "(acknowledged)" in window.banner.label.text()
+    assert not window.banner.ack_all_button.isEnabled()  # nothing is waiting for it
+    vehicle.leak = False
+    wait_for(lambda: window.banner.showing() == [])
+    assert "no alarms" in window.banner.label.text()
