@@ -146,8 +146,10 @@ class UdpTransport(Transport):
     def __init__(self, host: str, port: int, listen: bool,
                  peer_timeout_s: float | None = None) -> None:
         self.name = f"{'udpin' if listen else 'udpout'}:{host}:{port}"
+        # No SO_REUSEADDR: on Linux it lets a second process bind the same UDP port, which
+        # then takes every datagram while the first hears nothing and is not told (a second
+        # `rov sitl` beside a demo).  UDP has no TIME_WAIT, so a closed port rebinds at once.
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             if listen:
                 self.sock.bind((host, port))
@@ -228,10 +230,10 @@ class UdpTransport(Transport):
             except OSError:  # closed under us: never spin on it
                 break
             chunks.append(data)
+            if self.peer_timeout_s is not None:  # first: a write in another thread that
+                self._heard[addr] = time.monotonic()  # prunes must not see it unheard
             if self.listen and addr not in self.peers:
                 self.peers.append(addr)
-            if self.peer_timeout_s is not None:
-                self._heard[addr] = time.monotonic()
         return b"".join(chunks)
 
     def _forget_silent_peers(self) -> None:
@@ -274,11 +276,13 @@ class SerialTransport(Transport):
             return self.port.read(waiting)
         if timeout_s <= 0:
             return b""
-        self.port.timeout = timeout_s
-        try:
-            first = self.port.read(1)
-        finally:
-            self.port.timeout = 0
+        # Setting pyserial's timeout reconfigures the port (termios, or SetCommTimeouts on
+        # Windows), so it is set only when it changes, and left: the reads above never wait,
+        # since they take only what is waiting.  A reader thread polling every 50 ms thus does
+        # not reconfigure the port under the thread that writes it.
+        if self.port.timeout != timeout_s:
+            self.port.timeout = timeout_s
+        first = self.port.read(1)
         return first + self.port.read(self.port.in_waiting) if first else b""
 
     def close(self) -> None:

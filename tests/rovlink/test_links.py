@@ -70,6 +70,19 @@ def test_udp_listener_answers_every_peer():
             t.close()
 
 
+def test_a_bound_udp_port_is_refused_to_a_second_listener_and_free_again_once_closed():
+    """Two listeners on one port would split its datagrams, one of them hearing nothing (a
+    second ``rov sitl`` on a demo's truth port): the second is refused with a message."""
+    first = UdpTransport("127.0.0.1", 0, listen=True)
+    port = first.local_address[1]
+    try:
+        with pytest.raises(LinkError, match="in use"):
+            UdpTransport("127.0.0.1", port, listen=True)
+    finally:
+        first.close()
+    UdpTransport("127.0.0.1", port, listen=True).close()  # no TIME_WAIT for UDP
+
+
 def test_udpout_to_nobody_does_not_raise():
     t = open_transport("udpout:127.0.0.1:9")  # discard port: nobody listens
     t.write(b"x")
