@@ -51,7 +51,8 @@ class FaultSpec:
         The arguments it takes, in the command line's order: ``"index"``, ``"value"``,
         ``"direction"``.
     unit : str
-        Unit or meaning of ``value`` ("" where it has none).
+        Unit or meaning of ``value`` ("" where it has none), in ASCII ("uT", "m/s^2"): the
+        SITL's answers carry it in a STATUSTEXT, which pymavlink decodes as ASCII.
     indices : tuple of str
         Names of the channels ``index`` chooses between (empty: no index).
     value_range : (float, float)
@@ -89,9 +90,9 @@ class FaultSpec:
 FAULTS: dict[str, FaultSpec] = {s.name: s for s in (
     FaultSpec("leak", "the leak sensor reads wet", ("value",), "1 wet, 0 clears",
               value_range=(0.0, 1.0), default_value=1.0),
-    FaultSpec("mag_burst", "magnetometer disturbance along body x+z", ("value",), "µT",
+    FaultSpec("mag_burst", "magnetometer disturbance along body x+z", ("value",), "uT",
               value_range=(-1000.0, 1000.0), default_value=None),
-    FaultSpec("acc_spike", "accelerometer spikes on every axis", ("value",), "m/s²",
+    FaultSpec("acc_spike", "accelerometer spikes on every axis", ("value",), "m/s^2",
               value_range=(0.0, 100.0), default_value=None),
     FaultSpec("pressure_stuck", "a pressure channel frozen at its value", ("index",),
               indices=tuple(str(i) for i in range(N_PRESSURE))),
@@ -167,7 +168,8 @@ def check(name: str, duration_s: float = math.inf, index: int = 0, value: float 
         value = spec.default_value
     lo, hi = spec.value_range
     if not math.isfinite(value) or not lo <= value <= hi:
-        raise FaultError(f"{name}: bad value {value:g}, use {lo:g}..{hi:g} {spec.unit}"
+        unit = spec.unit.split(",")[0]  # "N", not "N, + lighter": the line must fit 50
+        raise FaultError(f"{name}: bad value {value:g}, use {lo:g}..{hi:g} {unit}"
                          if math.isfinite(lo) else f"{name}: value must be finite")
     if not math.isfinite(direction):
         raise FaultError(f"{name}: direction must be finite, deg")

@@ -196,7 +196,9 @@ class Simulation:
         name = msg.fault.decode() if isinstance(msg.fault, bytes) else msg.fault
         name = name.split("\x00", 1)[0]
         direction = float(getattr(msg, "direction", 0.0))  # an extension: 0 from old senders
-        if msg.duration < 0 or not math.isfinite(msg.duration):
+        if math.isnan(msg.duration):  # garbage, not an order to clear
+            return False, f"{name}: duration must be a number, s"[:50]
+        if msg.duration < 0:
             if name == CLEAR_ALL:
                 self.faults.clear()
                 return True, "cleared all faults"
@@ -226,6 +228,6 @@ def ack_text(name: str, index: int, value: float, direction: float, duration_s: 
         text += f": {value:g} {spec.unit.split(',')[0]}"
     if "direction" in spec.args:
         text += f" to {direction:g} deg"
-    if duration_s > 0:
+    if 0 < duration_s < math.inf:  # 0 and inf: until cleared
         text += f" for {duration_s:g} s"
     return text[:50]

@@ -64,6 +64,36 @@ def test_fault_commands_on_the_truth_channel(harness):
     assert not h.sim.faults.active and ctl.recv()[-1].text == "cleared all faults"
 
 
+def test_garbage_and_bad_numbers_on_the_truth_channel_change_nothing(harness):
+    """Noise, a NaN duration (not an order to clear) or an infinite value is refused with a
+    STATUSTEXT a receiver can read (ASCII: pymavlink decodes it so), and nothing moves."""
+    import random
+
+    h = harness()
+    a, b = MemoryTransport.pair()
+    truth = TruthChannel(Endpoint(a, 1, 158), every=1000)
+    ctl = Endpoint(b, 255, 190)
+    ctl.send(ctl.mav.rov_sim_fault_encode(b"motor_dead", 2, 0.0, 0.0))
+    truth.serve(h.sim)
+    noise = random.Random(4)
+    for _ in range(50):
+        b.write(bytes(noise.randrange(256) for _ in range(noise.randrange(1, 300))))
+    nan, inf = float("nan"), float("inf")
+    for fault, value, duration, direction in [
+            (b"motor_dead", 0.0, nan, 0.0), (b"all", 0.0, nan, 0.0),
+            (b"mag_burst", -inf, 0.0, 0.0), (b"current", 1.0, 0.0, nan),
+            (b"buoyancy", 1e38, 0.0, 0.0), (b"\xff\xfe", 1.0, 0.0, 0.0)]:
+        ctl.send(ctl.mav.rov_sim_fault_encode(fault, 0, value, duration, direction))
+    h.sim.step()
+    truth.serve(h.sim)
+    texts = [m.text for m in ctl.recv() if m.get_type() == "STATUSTEXT"]
+    assert texts[0] == "injected motor_dead 2" and truth.refused == 6
+    assert all(t.isascii() and "\ufffd" not in t for t in texts[1:6]), texts
+    assert texts[6].startswith("unknown fault") and len(texts) == 7
+    assert set(h.sim.faults.active) == {"motor_dead"}
+    assert h.sim.plant.current_ned == (0.0, 0.0, 0.0) and h.sim.plant.buoyancy_offset_N == 0.0
+
+
 def test_two_listeners_both_hear_the_truth_and_both_can_inject(harness):
     """The truth channel on udpin: each peer that said hello gets every truth message."""
     from rovlink.links import open_transport
