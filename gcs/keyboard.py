@@ -69,8 +69,8 @@ BUTTON_KEYS: dict[int, int] = {
     Key.Key_Minus: GAIN_DOWN_BIT, Key.Key_Underscore: GAIN_DOWN_BIT,
 }
 
-KEY_HELP = ("Keyboard driving (choose \"pad or keyboard\"): W/S surge, Q/E sway, A/D yaw, "
-            "R/F heave up/down, T/G pitch up/down; half stick, Shift held: full. "
+KEY_HELP = ("Keyboard driving (drive with \"pad, else keyboard\"): W/S surge, Q/E sway, "
+            "A/D yaw, R/F heave up/down, T/G pitch up/down; half stick, Shift held: full. "
             "+ / − step the vehicle's pilot gain. Keys do nothing while a text field has the "
             "focus; a pad, when connected, drives instead.")
 
