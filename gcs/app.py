@@ -367,6 +367,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.player.advance(wall - self._play_wall)
             self._play_wall = wall
             self._add_new_tabs()
+        self.sim.poll()  # the SITLs' truth channels, once for every tab
         for tab in self._live_tabs():
             tab.tick(now)
         self._update_alarms(now)

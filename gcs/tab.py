@@ -288,8 +288,6 @@ class VehicleTab(QtWidgets.QWidget):
         """The fast part (every network poll): the motor sliders, the log download."""
         if self.live:
             self.controls.tick(now_s)
-        if self.simulation is not None:
-            self.simulation.links.poll()
         if self.logs is not None:
             while self.state.log_messages:
                 self.logs.apply(self.state.log_messages.popleft())

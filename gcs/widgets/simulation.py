@@ -125,7 +125,7 @@ class SimTruthLinks:
                 self.problems.append(f"simulation truth channel: {e}")
 
     def poll(self) -> None:
-        """Read every link (non-blocking; cheap enough to call on every tab's tick)."""
+        """Read every link (non-blocking; the window calls it on its fast timer)."""
         for link in self.links:
             link.poll(self.vehicles)
 
