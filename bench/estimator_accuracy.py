@@ -102,8 +102,8 @@ SEGMENTS = [
 ]
 #: Magnetic disturbance bursts: (start s, duration s, µT along body x and z).
 FAULTS = [(70.0, 6.0, 25.0), (230.0, 4.0, -30.0), (330.0, 8.0, 12.0), (480.0, 5.0, 40.0)]
-#: The calibration manoeuvre: slow turns (deg/s of yaw reference) at three pitch angles.
 REST_S = 60.0  #: the run at rest (holding 1.5 m and north, no thrust) for the rejection rate, s
+#: The calibration manoeuvre: slow turns (deg/s of yaw reference) at three pitch angles.
 CALIBRATION = [(0, 0, 0.0), (20, 0, 20.0), (40, 0, -20.0)]  # (start s, thrust, pitch deg)
 #: The compassmot run: every motor at high and low power, as SEGMENTS rows.
 MOTOR_CALIBRATION = [(0, 45, 0, 1.5, 0), (8, -25, 90, 1.5, 0), (14, 45, 180, 3.0, 0),
