@@ -21,7 +21,7 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
-from rovlink.protocol import COMP_AUTOPILOT, DIALECT_VERSION, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, DIALECT_VERSION, mavlink
 from rovlink.tlog import TlogWriter
 
 
@@ -179,15 +179,30 @@ class LockstepVehicle:
     ----------
     gcs_port : int
         The station's UDP port.
+    truth : bool
+        Also serve the SITL's truth channel (:class:`sitl.runner.TruthChannel`, as ``rov
+        sitl`` does) on a free local ``udpin`` port, :attr:`truth_address`: give it to the
+        station as ``GcsOptions(sim_truth=[...])`` (``rov gcs --sim-truth``) for its Simulation
+        page.  Off by default: without it nothing changes.
     sim_config : keyword arguments for :class:`sitl.sim.SimConfig`.
     """
 
-    def __init__(self, gcs_port: int, **sim_config) -> None:
+    def __init__(self, gcs_port: int, truth: bool = False, **sim_config) -> None:
         from PySide6 import QtCore
 
         from autopilot.lockstep import Lockstep
 
         self.ls = Lockstep(gcs_log=False, **sim_config)
+        self.truth = None  #: the truth channel, when asked for
+        self.truth_address: str | None = None  #: where it listens, ``udpin:127.0.0.1:PORT``
+        if truth:
+            from sitl.runner import TRUTH_PEER_TIMEOUT_S, TruthChannel
+
+            server = UdpTransport("127.0.0.1", 0, listen=True,
+                                  peer_timeout_s=TRUTH_PEER_TIMEOUT_S)
+            self.truth_address = f"udpin:127.0.0.1:{server.local_address[1]}"
+            # every=2: 50 Hz at the board's 100 Hz, as rov sitl sends it
+            self.truth = TruthChannel(Endpoint(server, 1, COMP_BOARD), every=2)
         self.ls.heartbeats = False  # the station under test sends the heartbeats
         udp = UdpTransport("127.0.0.1", gcs_port, listen=False)
         self.ls.ap.gcs.transport = udp  # the autopilot now talks to the station over UDP
@@ -211,7 +226,13 @@ class LockstepVehicle:
         for _ in range(50):
             if self.ls.t >= target:
                 break
-            self.ls.step()
+            self._step()
+
+    def _step(self) -> None:
+        """One frame, and the truth channel's turn (truth out, fault commands in)."""
+        self.ls.step()
+        if self.truth is not None:
+            self.truth.serve(self.ls.sim)
 
     def run_ahead(self, seconds: float, before_step: Callable[[float], None] | None = None,
                   poll_every: int = 10) -> None:
@@ -230,7 +251,7 @@ class LockstepVehicle:
         while self.ls.t < end:
             if before_step is not None:
                 before_step(self.ls.t)
-            self.ls.step()
+            self._step()
             frames += 1
             if frames % poll_every == 0:
                 QtWidgets.QApplication.processEvents()
@@ -243,6 +264,8 @@ class LockstepVehicle:
     def close(self) -> None:
         self.timer.stop()
         self.ls.ap.gcs.transport.close()
+        if self.truth is not None:
+            self.truth.endpoint.close()
 
 
 def free_listener() -> UdpTransport:
@@ -317,12 +340,13 @@ def write_tlog(path, records) -> None:
 
 @pytest.fixture
 def lockstep_vehicle(qtbot):
-    """``lockstep_vehicle(port)``: SITL + the real autopilot streaming to the station on
-    ``port``, stepped in real time until the test ends."""
+    """``lockstep_vehicle(port, truth=False, **sim_config)``: SITL + the real autopilot
+    streaming to the station on ``port``, stepped in real time until the test ends (with
+    ``truth``, also its truth channel: :class:`LockstepVehicle`)."""
     made = []
 
-    def make(port: int, **sim_config) -> LockstepVehicle:
-        v = LockstepVehicle(port, **sim_config)
+    def make(port: int, truth: bool = False, **sim_config) -> LockstepVehicle:
+        v = LockstepVehicle(port, truth=truth, **sim_config)
         made.append(v)
         return v
 
