@@ -155,8 +155,19 @@ class SimulationPanel(QtWidgets.QGroupBox):
         super().__init__(f"Simulation (SITL of vehicle {sysid})", parent)
         self.links, self.sysid = links, sysid
         self.buttons: dict[str, QtWidgets.QPushButton] = {}
-        grid = QtWidgets.QGridLayout(self)
+        # The rows scroll inside the page: the page's height must not set the bottom pane's
+        # minimum (a hidden tab's page still counts), or the pane squeezes the controls above
+        # it and Ref DEC's Send goes out of sight at the default 1280×800.
+        rows_widget = QtWidgets.QWidget()
+        grid = QtWidgets.QGridLayout(rows_widget)
         self._grid = grid
+        scroll = QtWidgets.QScrollArea()
+        scroll.setWidget(rows_widget)
+        scroll.setWidgetResizable(True)
+        scroll.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
+        outer = QtWidgets.QVBoxLayout(self)
+        outer.setContentsMargins(0, 0, 0, 0)
+        outer.addWidget(scroll)
 
         self.duration = self._spin(0.0, 600.0, 0.0, " s", 1, "0 = until cleared")
         self.mag_uT = self._spin(-1000.0, 1000.0, 40.0, " µT", 0)
