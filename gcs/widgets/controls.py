@@ -447,6 +447,11 @@ class ControlPanel(QtWidgets.QWidget):
         controllers.addWidget(self.flying_label, 1)
         self.surface_label = QtWidgets.QLabel("")
         self.surface_label.setWordWrap(True)  # a long note must not widen the column
+        # ... nor push EMERGENCY down when it appears (a leak's "SURFACE (FAILSAFE LEAK): ..."
+        # takes two lines): the label keeps room for two lines, with or without a note.
+        bold = self.surface_label.font()
+        bold.setBold(True)
+        self.surface_label.setFixedHeight(2 * QtGui.QFontMetrics(bold).lineSpacing() + 2)
         self.emergency_button = QtWidgets.QPushButton(f"EMERGENCY  ({EMERGENCY_KEY})")
         self.emergency_button.setToolTip("Stop translating, level and rise to the surface "
                                          f"(MAV_CMD_NAV_RETURN_TO_LAUNCH). Key: {EMERGENCY_KEY}; "
@@ -492,8 +497,15 @@ class ControlPanel(QtWidgets.QWidget):
         lay.addLayout(controllers)
         lay.addWidget(self.surface_label)
         lay.addWidget(self.emergency_button)
-        lay.addWidget(self.terminate_button)
-        lay.addWidget(self.level_button)
+        # Side by side, in halves that no text changes ("Click again: STOP MOTORS"): the
+        # column stays short enough for Ref DEC's Send to be in sight at 1280×800.
+        rare = QtWidgets.QGridLayout()
+        for col, button in enumerate((self.terminate_button, self.level_button)):
+            button.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
+                                 QtWidgets.QSizePolicy.Policy.Fixed)
+            rare.addWidget(button, 0, col)
+            rare.setColumnStretch(col, 1)
+        lay.addLayout(rare)
         lay.addWidget(pages, 1)
         for w in [self.arm_button, self.disarm_button, self.emergency_button,
                   self.terminate_button, self.level_button, *self.mode_buttons.values(),
@@ -511,7 +523,7 @@ class ControlPanel(QtWidgets.QWidget):
             self.commands.terminate()
         else:
             self._terminate_armed_until = now + TERMINATE_CONFIRM_S
-            self.terminate_button.setText("Click again to STOP MOTORS")
+            self.terminate_button.setText("Click again: STOP MOTORS")
             QtCore.QTimer.singleShot(int(TERMINATE_CONFIRM_S * 1000), self._terminate_reset)
 
     def _terminate_reset(self) -> None:
