@@ -527,7 +527,8 @@ class VehicleState:
         """The alarms that hold now: key → one line for the banner.
 
         Keys: ``leak``, ``link``, ``battery``, ``failsafe:<bit>`` for every other active
-        failsafe, and ``critical`` when the heartbeat says CRITICAL without details.
+        failsafe, and ``critical`` when the heartbeat says CRITICAL and the vehicle gives no
+        details (no ROV_STATUS).
         """
         out: dict[str, str] = {}
         fs = self.failsafes
@@ -544,7 +545,12 @@ class VehicleState:
         for bit, name in FAILSAFE_NAMES.items():
             if fs & bit and not bit & (_BATT_FLAGS | mavlink.ROV_FS_LEAK):
                 out[f"failsafe:{bit}"] = f"FAILSAFE: {name}"
-        if not fs and self.system_status in _CRITICAL_STATES and "link" not in out:
+        # The heartbeat's CRITICAL means "a failsafe is active"; a vehicle that sends
+        # ROV_STATUS says which, and says it sooner (on every change, the heartbeat only once a
+        # second), so its heartbeat is no news: when a failsafe ends, the last heartbeat would
+        # still say CRITICAL for up to a second, a false alarm.
+        if (not fs and self.system_status in _CRITICAL_STATES and "link" not in out
+                and self.status_time_usec is None):
             out["critical"] = "Vehicle reports a CRITICAL state"
         return out
 

@@ -132,6 +132,27 @@ def test_alarm_conditions_name_leak_link_battery_and_failsafes():
     assert "link" in s.alarm_conditions(LINK_LOST_S + 0.1)
 
 
+def test_a_critical_heartbeat_is_an_alarm_only_from_a_vehicle_that_gives_no_details():
+    """The autopilot's heartbeat says CRITICAL while a failsafe is active, once a second;
+    ROV_STATUS says which failsafe, on every change.  When a failsafe ends, the last heartbeat
+    still says CRITICAL for up to a second: that is no alarm (the pilot's tour met it when the
+    pilot-input failsafe ended).  A vehicle with no ROV_STATUS has only its heartbeat."""
+    def heartbeat(s: VehicleState, state: int, t_s: float) -> None:
+        s.apply(msg(MAV.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
+                                         mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, state,
+                                         DIALECT_VERSION)), t_s)
+
+    ours = VehicleState(1)
+    heartbeat(ours, mavlink.MAV_STATE_CRITICAL, 0.0)  # sent while pilot input was lost
+    ours.apply(msg(MAV.rov_status_encode(200_000, 0, 1, 0, 0, 0, 0, 0, 0, 24.0)), 0.2)  # ended
+    assert ours.alarm_conditions(0.3) == {}
+    stock = VehicleState(2)
+    heartbeat(stock, mavlink.MAV_STATE_CRITICAL, 0.0)
+    assert set(stock.alarm_conditions(0.1)) == {"critical"}
+    heartbeat(stock, mavlink.MAV_STATE_STANDBY, 1.0)
+    assert stock.alarm_conditions(1.1) == {}
+
+
 def test_fleet_routes_by_system_id_and_ignores_ground_stations():
     fleet = Fleet(own_sysid=255)
     other = mavlink.MAVLink(None, srcSystem=2, srcComponent=1)
