@@ -61,6 +61,10 @@ FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
                     ("sticks", "pad, else on-screen sticks"))
 NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
 PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
+#: After this station starts sending pilot input to a vehicle (a source chosen, a pad plugged
+#: in, another tab), the vehicle's "pilot input lost" from before is no alarm for this long,
+#: s: its failsafe ends when the first MANUAL_CONTROL arrives, and says so one round trip later.
+PILOT_ALARM_GRACE_S = 1.0
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
 DEFAULT_SIZE = (1280, 800)
 
@@ -126,6 +130,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.pad: Gamepad | None = None
         self.sender = ManualControlSender()
         self.pad_target: int | None = None
+        #: (source, target, link s) of the pilot input being sent now and since when
+        self._sending_since: tuple[str, int | None, float] = ("none", None, 0.0)
         self.pad_lost = False  #: a pad was unplugged and none is back: neutral commands go out
         if o.gamepad:
             self._start_gamepad(o.gamepad_map)
@@ -420,9 +426,13 @@ class MainWindow(QtWidgets.QMainWindow):
             conditions = state.alarm_conditions(now)
             if self.pad_lost and sysid == self.pad_target:
                 conditions["gamepad"] = "GAMEPAD UNPLUGGED: sending neutral sticks"
-            if sysid != self.pad_target or self.pilot_source() == "none":
+            source, target, since = self._sending_since
+            if (sysid != self.pad_target or self.pilot_source() == "none"
+                    or (source, target) != (self.pilot_source(), sysid)
+                    or now - since < PILOT_ALARM_GRACE_S):
                 # This station sends it no pilot input, and says so plainly (pilot_label):
-                # no alarm.  What the silence does is the vehicle's FS_PILOT_INPUT.
+                # no alarm.  What the silence does is the vehicle's FS_PILOT_INPUT.  Nor
+                # while the vehicle has yet to hear what the station just began to send.
                 conditions.pop(PILOT_LOST_ALARM, None)
             self._raise(f"vehicle {sysid}", state, conditions, now, wall)
         # A playback's alarms are raised by its player as it feeds the records (a seek
@@ -492,6 +502,8 @@ class MainWindow(QtWidgets.QMainWindow):
             fields, buttons = NEUTRAL_FIELDS, 0
         else:
             return
+        if self._sending_since[:2] != (source, target):
+            self._sending_since = (source, target, now)
         sent = self.sender.due(now, fields, buttons)
         if sent is not None:
             self.link.manual_control(target, *sent[:5], buttons=sent[5])

@@ -257,7 +257,34 @@ def test_no_pilot_input_is_said_plainly_not_an_alarm(window, vehicle, wait_for):
     assert PILOT_LOST_ALARM not in {a.key for a in window.banner.showing()}
     assert "ALARM" not in tab.log.plain_text() and "CRITICAL" not in tab.log.plain_text()
     drive_with(window, "keyboard")  # now it should have heard this station: that is an alarm
-    wait_for(lambda: PILOT_LOST_ALARM in {a.key for a in window.banner.showing()})
+    wait_for(lambda: PILOT_LOST_ALARM in {a.key for a in window.banner.showing()}, 4000)
+
+
+def test_the_failsafe_from_before_the_station_drove_is_no_alarm(window, vehicle, wait_for,
+                                                                monkeypatch):
+    """Armed in MANUAL with nothing driving, the vehicle's pilot-input failsafe is on; the
+    pilot chooses the keyboard, and for a round trip the vehicle still reports the failsafe it
+    had before it heard the station.  That is no alarm (the pilot's tour met it): for
+    PILOT_ALARM_GRACE_S after the station starts sending (made long here, so no machine is too
+    slow for the test), then the vehicle hears it and the failsafe ends."""
+    import gcs.app
+
+    monkeypatch.setattr(gcs.app, "PILOT_ALARM_GRACE_S", 3600.0)
+    tab = window.tab(1)
+    wait_for(lambda: window.pad_target == 1)
+    vehicle.armed, vehicle.failsafes = True, mavlink.ROV_FS_PILOT_LOST
+    vehicle.status()
+    wait_for(lambda: tab.state.failsafes & mavlink.ROV_FS_PILOT_LOST and tab.state.armed)
+    drive_with(window, "keyboard")
+    next_messages(vehicle, wait_for)  # the station sends, the vehicle has not answered yet
+    received = tab.state.link.received
+    wait_for(lambda: tab.state.link.received > received + 100)  # reports of the old failsafe
+    assert tab.state.failsafes & mavlink.ROV_FS_PILOT_LOST
+    assert PILOT_LOST_ALARM not in {a.key for a in window.banner.showing()}
+    vehicle.failsafes = 0  # it heard the station
+    vehicle.status()
+    wait_for(lambda: not tab.state.failsafes)
+    assert "ALARM" not in tab.log.plain_text()
 
 
 # ---- against the real vehicle --------------------------------------------------------------------
