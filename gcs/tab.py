@@ -217,6 +217,7 @@ class VehicleTab(QtWidgets.QWidget):
         lay.addWidget(self.waiting)
         lay.addWidget(split, 1)
         self._frame_key: tuple = ()
+        self.refreshes = 0  #: times :meth:`refresh` ran (a test awaits telemetry shown by it)
         self.refresh(0.0)
 
     def _bottom_changed(self, index: int) -> None:
@@ -256,6 +257,7 @@ class VehicleTab(QtWidgets.QWidget):
 
     def refresh(self, now_s: float) -> None:
         """Numbers, controls, log and parameters (10 Hz)."""
+        self.refreshes += 1
         s = self.state
         self.numbers.refresh(s, now_s)
         self.controls.refresh()
