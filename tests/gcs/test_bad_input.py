@@ -1,0 +1,44 @@
+"""Bad input at the station (issue #15, "Bad input"): a vehicle that vanishes in the middle of a
+command.  The station retries, says in the status log that no answer came, and stays usable:
+the next command, to the vehicle back again, works.  (Unparsable numbers in the reference
+forms: tests/gcs/test_window.py and below.)"""
+
+from __future__ import annotations
+
+from PySide6 import QtCore
+
+from gcs.link import COMMAND_TRIES
+from rovlink.protocol import mavlink
+
+LEFT = QtCore.Qt.MouseButton.LeftButton
+
+
+def arm_commands(vehicle) -> list:
+    return [m for m in vehicle.of_type("COMMAND_LONG")
+            if m.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
+
+
+def test_a_vehicle_that_vanishes_mid_command(window, vehicle, make_vehicle, qtbot, wait_for):
+    """ARM is clicked; the vehicle hears it but never answers, then its process goes away.
+    After the retries the log says "arm: no answer from vehicle 1 after 3 tries", the controls
+    are still enabled, and once a vehicle 1 is back, ARM arms it."""
+    tab = window.tab(1)
+    c = tab.controls
+    vehicle.acks = False  # it hears, it does not answer
+    qtbot.mouseClick(c.arm_button, LEFT)
+    wait_for(lambda: arm_commands(vehicle))  # it heard the first try...
+    vehicle.timer.stop()  # ...and vanished
+    vehicle.close()
+    expected = f"arm: no answer from vehicle 1 after {COMMAND_TRIES} tries"
+    wait_for(lambda: expected in tab.log.plain_text(), 3000 * COMMAND_TRIES + 2000)
+    assert not vehicle.armed
+    for w in (c.arm_button, c.disarm_button, c.emergency_button, *c.mode_buttons.values()):
+        assert w.isEnabled(), f"{w.text()} disabled after a lost command"
+
+    back = make_vehicle(window.port)  # vehicle 1 again (a restarted autopilot)
+    wait_for(lambda: back.of_type("HEARTBEAT"), 3000)  # it hears the station again
+    qtbot.mouseClick(c.arm_button, LEFT)
+    wait_for(lambda: back.armed, 3000)
+    wait_for(lambda: tab.state.armed, 3000)
+    wait_for(lambda: "arm: accepted" in tab.log.plain_text())
+    assert len(arm_commands(back)) == 1, "the lost command was not sent again to the new one"
