@@ -77,7 +77,10 @@ class ReferenceForm(QtWidgets.QWidget):
     reports, so "Send" never commands a stale or accidental value (0 m: surface).  A field the
     operator types in (or steps, or has the cursor in) is never refilled: it is marked until it
     is sent or reverted.  Send, or Enter in any field, sends exactly what is shown; a field
-    whose text is no number refuses the send with a line in the status log.
+    whose text is no number ("", "-"), or that refused a key typed in it (the "e" of "1e999",
+    the letters of "nan": the spin box drops them), refuses the send with a line in the status
+    log naming it, until it is typed again — by Enter and by Send alike, though the spin box
+    itself would put its last value back and send that.
     """
 
     def __init__(self, kind: str, state: VehicleState, commands: Commands | None) -> None:
@@ -142,6 +145,19 @@ class ReferenceForm(QtWidgets.QWidget):
             box.lineEdit().textEdited.connect(lambda _, b=box: self._edit(b))
             box.valueChanged.connect(lambda _, b=box: self._edit(b))
             box.lineEdit().returnPressed.connect(self.send)
+            # A key the field's validator refuses ("e" of "1e999", the letters of "nan") never
+            # shows: the field would read a number the pilot did not type ("1").  Say so, and
+            # send nothing until the field is typed again.
+            box.lineEdit().inputRejected.connect(lambda b=box: self._typed(b, refused=True))
+            box.lineEdit().textEdited.connect(lambda _, b=box: self._typed(b))
+            # Enter, or leaving the field (a click on Send), makes a spin box put back its
+            # last value when its text is no number ("" or "-"): that value must not go out
+            # for what the pilot typed.  Enter is stopped before the box sees it, so the text
+            # stays to be corrected; after a focus change :attr:`bad_text` still knows.
+            box.installEventFilter(self)
+        #: field → what the pilot's typing left in it, when that is no number in range or a
+        #: key was refused ("e" of "1e999"); cleared by typing a good number, a send, a revert
+        self.bad_text: dict[QtWidgets.QDoubleSpinBox, tuple[str, bool]] = {}
         self._limits()
         self.setEnabled(commands is not None)
 
@@ -150,6 +166,28 @@ class ReferenceForm(QtWidgets.QWidget):
         """Whether the operator changed a field since the last send (or revert)."""
         return bool(self.edited_boxes)
 
+    def eventFilter(self, watched: QtCore.QObject, event: QtCore.QEvent) -> bool:  # noqa: N802
+        """Refuse Enter in a field whose text is no number, before the spin box reverts it;
+        note such a text when the field loses the focus, before the box puts a number back."""
+        if (event.type() == QtCore.QEvent.Type.FocusOut and watched in self.boxes
+                and not watched.hasAcceptableInput() and watched not in self.bad_text):
+            self.bad_text[watched] = (watched.cleanText(), False)
+        if (event.type() == QtCore.QEvent.Type.KeyPress
+                and event.key() in (QtCore.Qt.Key.Key_Return, QtCore.Qt.Key.Key_Enter)
+                and watched in self.boxes and not self._sendable()):
+            return True  # the refusal is in the status log; the text stays to be corrected
+        return super().eventFilter(watched, event)
+
+    def _typed(self, box: QtWidgets.QDoubleSpinBox, refused: bool = False) -> None:
+        """The pilot typed in ``box`` (or a key was refused): keep what it reads if bad."""
+        retyped = len(box.cleanText()) <= 1  # the first key over a selection, or emptied
+        if refused or (box in self.bad_text and self.bad_text[box][1] and not retyped):
+            self.bad_text[box] = (box.cleanText(), True)  # refused once: until typed anew
+        elif box.hasAcceptableInput():
+            self.bad_text.pop(box, None)
+        else:
+            self.bad_text[box] = (box.cleanText(), False)
+
     def _edit(self, box: QtWidgets.QDoubleSpinBox) -> None:
         if not self._filling and box not in self.edited_boxes:
             self.edited_boxes.add(box)
@@ -157,6 +195,7 @@ class ReferenceForm(QtWidgets.QWidget):
             box.setToolTip("edited: Send (or Enter) sends it, Revert forgets it")
 
     def _clear_edits(self) -> None:
+        self.bad_text.clear()
         for box in self.edited_boxes:
             box.setStyleSheet("")
             box.setToolTip("")
@@ -232,6 +271,24 @@ class ReferenceForm(QtWidgets.QWidget):
             else:
                 box.setValue(d(value) if key == "pitch" else value)
 
+    def _sendable(self) -> bool:
+        """Whether every field reads a number in its range and took every key typed in it;
+        if not, say which field, in the status log."""
+        for box in self.boxes:
+            name = box.objectName() or "a field"
+            text, refused = self.bad_text.get(box, (box.cleanText(), False))
+            if refused:
+                why = (f"{name} refused a key that is not part of a number in its range "
+                       f"(it reads {text!r}): type it again")
+            elif box in self.bad_text or not box.hasAcceptableInput():  # "-", "", "2."
+                why = f"{name} reads {text!r}, not a number in its range"
+            else:
+                continue
+            self.state.note(self.state.t_last_s or 0.0, f"references not sent: {why}",
+                            mavlink.MAV_SEVERITY_WARNING)
+            return False
+        return True
+
     def take_current(self) -> None:
         """Fill in the current depth and heading, level pitch and no speeds (marked as edits:
         they stay until sent or reverted)."""
@@ -248,14 +305,9 @@ class ReferenceForm(QtWidgets.QWidget):
 
     def send(self) -> None:
         """Send the references shown (the text typed in a field counts even before Enter)."""
-        if self.commands is None:
+        if self.commands is None or not self._sendable():
             return
         for box in self.boxes:
-            if not box.hasAcceptableInput():  # "-", "" or "2." half typed: not sent
-                self.state.note(self.state.t_last_s or 0.0, f"references not sent: "
-                                f"{box.objectName() or 'a field'} reads {box.cleanText()!r}, "
-                                "not a number in its range", mavlink.MAV_SEVERITY_WARNING)
-                return
             box.interpretText()  # what is shown becomes the value
         r = math.radians
         self._clear_edits()  # from now on, show what the vehicle reports back

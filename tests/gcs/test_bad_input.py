@@ -42,3 +42,46 @@ def test_a_vehicle_that_vanishes_mid_command(window, vehicle, make_vehicle, qtbo
     wait_for(lambda: tab.state.armed, 3000)
     wait_for(lambda: "arm: accepted" in tab.log.plain_text())
     assert len(arm_commands(back)) == 1, "the lost command was not sent again to the new one"
+
+
+BAD_TEXTS = ("abc", "1e999", "nan", "-", "")  #: letters, too big, not a number, half, nothing
+
+
+def test_unparsable_numbers_in_any_reference_field_send_nothing(window, vehicle, qtbot,
+                                                                 wait_for):
+    """In every field of both reference forms, what the pilot types that is no number in range
+    — letters, "1e999", "nan", a lone "-", an emptied field — is refused with a line naming
+    the field, by Enter and by Send alike, and nothing goes out (neither the old value, which a
+    spin box puts back on Enter, nor the "1" left of "1e999").  Then a good value, typed
+    again, goes out as typed: the only reference message the vehicle got."""
+    tab = window.tab(1)
+    c = tab.controls
+    Key = QtCore.Qt.Key
+    for form, kind in ((c.lq_form, "ROV_LQ_REF"), (c.dec_form, "ROV_DEC_REF")):
+        c.pages.setCurrentWidget(form)
+        for box in form.boxes:
+            for text in BAD_TEXTS:
+                for by_enter in (True, False):
+                    box.setFocus()
+                    qtbot.keyClick(box, Key.Key_A, QtCore.Qt.KeyboardModifier.ControlModifier)
+                    if text:
+                        qtbot.keyClicks(box, text)
+                    else:
+                        qtbot.keyClick(box, Key.Key_Backspace)
+                    lines = tab.state.log_serial
+                    if by_enter:
+                        qtbot.keyClick(box, Key.Key_Return)
+                    else:
+                        qtbot.mouseClick(form.send_button, LEFT)
+                    new = tab.state.log_serial - lines
+                    said = [line.text for line in list(tab.state.log)[-new:]] if new else []
+                    assert said and said[-1].startswith(
+                        f"references not sent: {box.objectName()} "), (box.objectName(), text)
+                    form.revert()
+        form.depth.setFocus()
+        qtbot.keyClick(form.depth, Key.Key_A, QtCore.Qt.KeyboardModifier.ControlModifier)
+        qtbot.keyClicks(form.depth, "1.25")
+        qtbot.keyClick(form.depth, Key.Key_Return)
+        wait_for(lambda kind=kind: vehicle.of_type(kind))
+        assert [m.d if kind == "ROV_LQ_REF" else m.depth for m in vehicle.of_type(kind)] == [
+            1.25], f"{kind}: something went out before the good value"
