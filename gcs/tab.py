@@ -200,13 +200,8 @@ class VehicleTab(QtWidgets.QWidget):
         self.simulation = (SimulationPanel(sim, state.sysid)
                            if sim is not None and sim.links and self.live else None)
         if self.simulation is not None:
-            # scrolled, so its height never makes the window taller than the screen
-            self.simulation_page = QtWidgets.QScrollArea()  #: the page of the bottom tabs
-            self.simulation_page.setWidgetResizable(True)
-            self.simulation_page.setFrameShape(QtWidgets.QFrame.Shape.NoFrame)
-            self.simulation_page.setWidget(self.simulation)
-            self.bottom.addTab(self.simulation_page, "Simulation")
-            self.bottom.setTabVisible(self.bottom.indexOf(self.simulation_page), False)
+            self.bottom.addTab(self.simulation, "Simulation")  # (it scrolls inside)
+            self.bottom.setTabVisible(self.bottom.indexOf(self.simulation), False)
 
         split = QtWidgets.QSplitter(QtCore.Qt.Orientation.Vertical)
         split.addWidget(top)
@@ -222,6 +217,7 @@ class VehicleTab(QtWidgets.QWidget):
         lay.addWidget(self.waiting)
         lay.addWidget(split, 1)
         self._frame_key: tuple = ()
+        self.refreshes = 0  #: times :meth:`refresh` ran (a test awaits telemetry shown by it)
         self.refresh(0.0)
 
     def _bottom_changed(self, index: int) -> None:
@@ -261,6 +257,7 @@ class VehicleTab(QtWidgets.QWidget):
 
     def refresh(self, now_s: float) -> None:
         """Numbers, controls, log and parameters (10 Hz)."""
+        self.refreshes += 1
         s = self.state
         self.numbers.refresh(s, now_s)
         self.controls.refresh()
@@ -270,7 +267,7 @@ class VehicleTab(QtWidgets.QWidget):
         if self.simulation is not None:
             self.simulation.refresh(now_s)
             present = self.simulation.links.present(self.sysid)
-            index = self.bottom.indexOf(self.simulation_page)
+            index = self.bottom.indexOf(self.simulation)
             if self.bottom.isTabVisible(index) != present:
                 self.bottom.setTabVisible(index, present)
         silent_s = s.silent_s(now_s)

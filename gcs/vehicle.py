@@ -527,7 +527,8 @@ class VehicleState:
         """The alarms that hold now: key → one line for the banner.
 
         Keys: ``leak``, ``link``, ``battery``, ``failsafe:<bit>`` for every other active
-        failsafe, and ``critical`` when the heartbeat says CRITICAL without details.
+        failsafe, and ``critical`` when the heartbeat says CRITICAL and the vehicle gives no
+        details (no ROV_STATUS).
         """
         out: dict[str, str] = {}
         fs = self.failsafes

@@ -65,14 +65,14 @@ def sim_window(qtbot, make_vehicle, harness):
 
 
 def sim_page_shown(tab) -> bool:
-    return tab.bottom.isTabVisible(tab.bottom.indexOf(tab.simulation_page))
+    return tab.bottom.isTabVisible(tab.bottom.indexOf(tab.simulation))
 
 
 def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qtbot):
     w, sitl = sim_window()
     tab = w.tab(1)
     qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
-    tab.bottom.setCurrentWidget(tab.simulation_page)
+    tab.bottom.setCurrentWidget(tab.simulation)
 
 
     def shows_the_true_depth():
@@ -155,7 +155,7 @@ def test_the_simulation_page_does_not_make_the_window_taller_than_1280x800(sim_w
     w, _sitl = sim_window()
     tab = w.tab(1)
     qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
-    tab.bottom.setCurrentWidget(tab.simulation_page)
+    tab.bottom.setCurrentWidget(tab.simulation)
     assert w.minimumSizeHint().height() <= 800
     w.resize(1280, 800)
     qtbot.waitUntil(lambda: w.height() == 800)
