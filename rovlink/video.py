@@ -231,7 +231,8 @@ class H264RtpSender:
             raise VideoError(f"cannot stream video to udp {host}:{port}: "
                              f"{_av_error_line(e)}; check the address") from e
         keyint = max(1, round(self.fps))  # one keyframe a second: a late viewer starts in 1 s
-        self._stream = self._out.add_stream("libx264", rate=Fraction(self.fps).limit_denominator(1001))
+        rate = Fraction(self.fps).limit_denominator(1001)  # 29.97 stays 30000/1001
+        self._stream = self._out.add_stream("libx264", rate=rate)
         self._stream.width, self._stream.height = self.width, self.height
         self._stream.pix_fmt = "yuv420p"
         self._stream.codec_context.options = {
@@ -249,7 +250,7 @@ class H264RtpSender:
         self._sdp = sdp_text(self.port, host, self.width, self.height, self.fps)
         if sdp_path:
             try:
-                with open(sdp_path, "w", encoding="ascii") as f:
+                with open(sdp_path, "w", encoding="ascii", newline="") as f:
                     f.write(self._sdp)
             except OSError as e:
                 self.close()
@@ -425,7 +426,8 @@ class VideoReceiver:
     frames : int
         Frames decoded so far.
     errors : int
-        Packets that failed to decode, and failed opens of the source.
+        Packets that failed to decode, frames decoded with damage that FFmpeg concealed (still
+        shown: a smeared picture beats a frozen one), and failures of the thread's own.
 
     Notes
     -----
@@ -589,6 +591,8 @@ class VideoReceiver:
                         errors_since_frame += 1
                         decoded = []
                     for frame in decoded:
+                        if frame.is_corrupt:  # FFmpeg conceals damage; count it all the same
+                            self.errors += 1
                         self._publish(frame.to_ndarray(format="rgb24"), self._render_time(frame))
                         errors_since_frame = 0
                     if errors_since_frame >= 30:
