@@ -428,7 +428,8 @@ def test_camera_component_answers_stream_and_camera_information():
     cam, gcs = camera_link(sysid=2)
     cam.poll(0.0)
     gcs.recv()
-    request(gcs, 2, mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION)
+    stream_info = mavlink.MAVLINK_MSG_ID_VIDEO_STREAM_INFORMATION
+    request(gcs, 2, mavlink.MAV_CMD_REQUEST_MESSAGE, stream_info)
     request(gcs, 2, mavlink.MAV_CMD_REQUEST_CAMERA_INFORMATION, 1, component=0)
     request(gcs, 2, mavlink.MAV_CMD_REQUEST_VIDEO_STREAM_INFORMATION)
     cam.poll(0.2)
