@@ -37,8 +37,10 @@ payload needs no emulation-prevention bytes.  The alternatives were weighed and 
 
 PyAV cannot attach SEI side data to a frame before encoding, so the SEI NAL unit (about 50
 bytes: start code, NAL header, payload type and size, UUID, text, stop bit) is put in front
-of each encoded packet before muxing.  Both ends must share a clock (the same machine, or
-NTP/PTP-synchronised machines) for the stamp to measure latency.
+of each encoded packet before muxing, and an access unit delimiter after it (see
+:data:`ACCESS_UNIT_DELIMITER`: it saves the receiver one frame time of latency).  Both
+ends must share a clock (the same machine, or NTP/PTP-synchronised machines) for the stamp
+to measure latency.
 """
 
 from __future__ import annotations
@@ -646,13 +648,16 @@ class CameraComponent:
         Stream rate, frames/s.
     name : str
         Stream and model name shown by ground stations (≤ 32 characters are sent).
+    hfov_deg : float
+        Horizontal field of view, degrees (VIDEO_STREAM_INFORMATION.hfov).
     """
 
     HEARTBEAT_PERIOD_S = 1.0
 
     def __init__(self, endpoint, port: int, width: int, height: int, fps: float,
-                 name: str = "bow camera") -> None:
+                 name: str = "bow camera", hfov_deg: float = 70.0) -> None:
         self.endpoint = endpoint
+        self.hfov_deg = hfov_deg
         self.port, self.width, self.height, self.fps = int(port), int(width), int(height), fps
         self.name = name
         self.uri = f"udp://0.0.0.0:{self.port}"
@@ -755,5 +760,6 @@ class CameraComponent:
 
         return self.endpoint.mav.video_stream_information_encode(
             1, 1, mavlink.VIDEO_STREAM_TYPE_RTPUDP, mavlink.VIDEO_STREAM_STATUS_FLAGS_RUNNING,
-            float(self.fps), self.width, self.height, 0, 0, 70, self.name.encode()[:32],
+            float(self.fps), self.width, self.height, 0, 0,
+            int(round(self.hfov_deg)) if np.isfinite(self.hfov_deg) else 0, self.name.encode()[:32],
             self.uri.encode()[:160], mavlink.VIDEO_STREAM_ENCODING_H264)

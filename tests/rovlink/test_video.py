@@ -323,7 +323,7 @@ def test_close_is_prompt_whether_waiting_or_streaming(port):
     assert not receiver.running and time.monotonic() - t0 < 0.5
     camera = Camera(port)
     try:
-        receiver = VideoReceiver(f"udp:{port}")
+        receiver = VideoReceiver(f"udp://0.0.0.0:{port}")  # the URI the camera announces
         wait_for(lambda: receiver.frames >= 3, 5, "frames")
         t0 = time.monotonic()
         receiver.close()
@@ -443,6 +443,7 @@ def test_camera_component_answers_stream_and_camera_information():
     assert s.uri == "udp://0.0.0.0:5602" and (s.resolution_h, s.resolution_v) == (W, H)
     assert s.framerate == FPS and s.encoding == mavlink.VIDEO_STREAM_ENCODING_H264
     assert s.type == mavlink.VIDEO_STREAM_TYPE_RTPUDP and s.name == "bow camera"
+    assert s.hfov == 70 and s.flags & mavlink.VIDEO_STREAM_STATUS_FLAGS_RUNNING
     info = [m for m in got if m.get_type() == "CAMERA_INFORMATION"]
     assert len(info) == 1 and info[0].flags & mavlink.CAMERA_CAP_FLAGS_HAS_VIDEO_STREAM
     assert (info[0].resolution_h, info[0].resolution_v) == (W, H)
