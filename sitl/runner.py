@@ -9,7 +9,8 @@
   ``speed``), for people at the GCS and for hardware-in-the-loop.
 
 Both also serve the *truth channel* (:class:`TruthChannel`): ROV_STATE (source TRUTH)
-out at ``truth_hz``, ROV_SIM_FAULT in, each answered with a STATUSTEXT.
+out at ``truth_hz`` and the board's outputs (ROV_BOARD_STATUS: lamps, relays, codes) at a fifth
+of it and on every lamp or relay change, ROV_SIM_FAULT in, each answered with a STATUSTEXT.
 """
 
 from __future__ import annotations
@@ -46,11 +47,22 @@ class TruthChannel:
     every: int = 2  #: send truth every n-th loop (2 = 50 Hz at a 100 Hz loop)
     refused: int = 0  #: fault commands refused so far
     acknowledged: int = 0  #: fault commands done so far
+    #: The lamp and relay bits last sent; the board starts with everything off.
+    _outputs_sent: tuple[int, int] = (0, 0)
 
     def serve(self, sim: Simulation) -> None:
-        """Send truth if due, and act on fault commands that arrived."""
+        """Send truth if due, and act on fault commands that arrived.
+
+        The board's outputs go as ROV_BOARD_STATUS every fifth truth message (10 Hz at the
+        default 50 Hz) and at once when a lamp or relay changes, so a camera process lights
+        its scene within a loop of the board, without a change to ROV_STATE's schema.
+        """
         if sim.steps % self.every == 0:
             self.endpoint.send(sim.truth_message(self.endpoint.mav))
+        outputs = (sim.board.out.lamps, sim.board.out.relays)
+        if outputs != self._outputs_sent or sim.steps % (5 * self.every) == 0:
+            self._outputs_sent = outputs
+            self.endpoint.send(sim.board_status_message(self.endpoint.mav))
         for msg in self.endpoint.recv():
             answer = sim.handle_control(msg)
             if answer is None:  # a hello, or anything else: the transport noted the peer

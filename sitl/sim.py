@@ -181,6 +181,16 @@ class Simulation:
                                     list(t.q), list(t.nu[3:]), list(t.pos_ned), list(t.vel_ned),
                                     list(t.nu[:3]))
 
+    def board_status_message(self, mav):
+        """ROV_BOARD_STATUS of the board's outputs now (codes, relays, lamps), for the truth
+        channel: what a camera process needs to light its scene, with either board."""
+        b, out = self.board, self.board.out
+        return mav.rov_board_status_encode(
+            int(round(self.t_s * 1e6)), self.steps & 0xFFFFFFFF,
+            getattr(b, "cmd_received", 0) & 0xFFFFFFFF, getattr(b, "cmd_dropped", 0) & 0xFFFFFFFF,
+            getattr(b, "last_seq", 0) & 0xFFFF, self.config.loop_hz, list(out.codes)[:5],
+            out.relays, out.lamps, int(bool(getattr(b, "tripped", False))))
+
     def handle_control(self, msg) -> tuple[bool, str] | None:
         """Act on a ROV_SIM_FAULT.
 

@@ -211,3 +211,25 @@ def test_rov_demo_headless_prints_the_dive():
     dive = next(ln for ln in lines if ln.startswith("hold"))
     assert 1.8 < float(dive.split()[2]) < 2.3  # at about 2 m after the dive
     assert "watchdog ok" in lines[-1]
+
+
+def test_the_truth_channel_carries_the_lamps(harness):
+    """ROV_BOARD_STATUS on the truth channel: at once when a lamp changes, and at 10 Hz."""
+    h = harness()
+    a, b = MemoryTransport.pair("truth")
+    truth = TruthChannel(Endpoint(a, 1, 158), every=2)
+    listener = Endpoint(b, 255, 190)
+    h.sim.step()
+    truth.serve(h.sim)
+    assert [m.get_type() for m in listener.recv()] == [], "nothing due at loop 1, lamps off"
+    h.command(lamps=mavlink.ROV_LAMP_2)  # the autopilot's motor command: lamp 2 on
+    h.sim.step()
+    truth.serve(h.sim)
+    got = [m for m in listener.recv() if m.get_type() == "ROV_BOARD_STATUS"]
+    assert [m.lamps for m in got] == [mavlink.ROV_LAMP_2], "a lamp change is sent at once"
+    for _ in range(20):  # 0.2 s at 100 Hz: two periodic statuses, nothing else changed
+        h.command(lamps=mavlink.ROV_LAMP_2)
+        h.sim.step()
+        truth.serve(h.sim)
+    got = [m for m in listener.recv() if m.get_type() == "ROV_BOARD_STATUS"]
+    assert len(got) == 2 and all(m.lamps == mavlink.ROV_LAMP_2 for m in got)
