@@ -54,6 +54,8 @@ onboard computer names its log folder (e.g. --log-dir logs) in the command that 
     d.add_argument("--headless", action="store_true",
                    help="no ground station window: simulate in lockstep and print the table")
     d.add_argument("--vehicles", type=int, default=1, help="how many simulated vehicles (1-8)")
+    d.add_argument("--cameras", type=int, default=1,
+                   help="how many vehicles (the first K) get a simulated bow camera (default 1)")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--screenshot", metavar="PATH", help="write a PNG of the GCS and exit")
     d.add_argument("--after", type=float, default=5.0, metavar="S",
@@ -131,4 +133,6 @@ def _demo(args: argparse.Namespace) -> int:
         return 0
     if not 1 <= args.vehicles <= 8:
         raise UserError("--vehicles must be 1..8")
-    return run_live_demo(args.vehicles, args.seed, args.screenshot, args.after)
+    if not 0 <= args.cameras <= args.vehicles:
+        raise UserError(f"--cameras must be 0..{args.vehicles} (one per vehicle at most)")
+    return run_live_demo(args.vehicles, args.seed, args.screenshot, args.after, args.cameras)

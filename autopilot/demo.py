@@ -64,13 +64,15 @@ def run_demo(seed: int = 0) -> str:
 
 
 def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = None,
-                  after_s: float = 5.0) -> int:
+                  after_s: float = 5.0, cameras: int = 1) -> int:
     """Start ``vehicles`` simulated vehicles and their autopilots as processes, in real time,
     and open the ground station on them; stop the processes when it closes.
 
     Vehicle n's board link is UDP port 14601 + 10 (n - 1) and its SITL's truth channel the
     next port (14602 for vehicle 1, ``rov sitl``'s default), which the station is given, so
     each tab has a Simulation page for faults (``rov sitl-fault --truth`` reaches it too).
+    The first ``cameras`` vehicles also get a simulated bow camera (``rov camera --sim``, its
+    own process) streaming H.264/RTP to 127.0.0.1:5600 + 2 (n - 1).
 
     Returns the ground station's exit code.
     """
@@ -93,7 +95,12 @@ def run_live_demo(vehicles: int = 1, seed: int = 0, screenshot: str | None = Non
             children.append(subprocess.Popen(rov + [
                 "sitl", "--board-link", f"udpout:127.0.0.1:{port}", "--truth", truths[-1],
                 "--sysid", str(sysid), "--seed", str(seed + sysid)]))
-        print(f"rov demo: {vehicles} simulated vehicle(s) with autopilots; opening the GCS")
+            if sysid <= cameras:
+                children.append(subprocess.Popen(rov + [
+                    "camera", "--sim", "--truth", truths[-1], "--sysid", str(sysid),
+                    "--seed", str(seed + sysid)]))
+        print(f"rov demo: {vehicles} simulated vehicle(s) with autopilots, "
+              f"{min(cameras, vehicles)} with a camera; opening the GCS")
         from gcs.app import GcsOptions, run_station
 
         return run_station(GcsOptions(vehicles=list(range(1, vehicles + 1)), sim_truth=truths),

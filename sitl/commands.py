@@ -64,8 +64,19 @@ Modes:
     p.add_argument("--board", choices=("python", "firmware"), default="python",
                    help="the board: the Python emulation (default) or the real firmware in "
                         "simavr (built on first use; its UART is bridged to --board-link)")
+    p.add_argument("--camera", action="store_true",
+                   help="also run `rov camera --sim` on this SITL's truth channel (H.264/RTP "
+                        "to 127.0.0.1:5600 + 2 (sysid - 1)); it ends with the SITL")
+    p.add_argument("--video-port", type=int, default=None, metavar="PORT",
+                   help="--camera: UDP port of the stream (default 5600 + 2 (sysid - 1))")
+    p.add_argument("--camera-gcs", default=None, metavar="ADDR",
+                   help="--camera: the camera component's MAVLink link (default "
+                        "udpout:127.0.0.1:14550, the GCS)")
     p.set_defaults(func=_sitl)
     _register_fault(sub)
+    from sitl.camera_process import register as register_camera
+
+    register_camera(sub)
 
 
 def _sitl(args: argparse.Namespace) -> int:
@@ -103,6 +114,24 @@ def _sitl(args: argparse.Namespace) -> int:
         if firmware:
             firmware.close()
         raise UserError(str(e)) from None
+    camera = None
+    if args.camera:
+        try:
+            extra = [] if args.video_port is None else ["--port", str(args.video_port)]
+            extra += [] if args.camera_gcs is None else ["--gcs", args.camera_gcs]
+            camera = start_camera(args.truth, args.sysid, args.world, args.seed, extra)
+        except UserError:
+            board.close()
+            if truth is not None:
+                truth.endpoint.close()
+            if firmware:
+                firmware.close()
+            raise
+    if camera is not None:
+        import signal
+
+        # SIGTERM ends the SITL through `finally` (not at once), so its camera ends with it.
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
     print(f"rov sitl: {mode}, board link {args.board_link}, truth {args.truth}, "
           f"{args.rate} Hz, seed {args.seed}", flush=True)  # seen at once through a pipe
@@ -113,12 +142,65 @@ def _sitl(args: argparse.Namespace) -> int:
     try:
         runner.run(args.duration)
     finally:
+        if camera is not None:
+            stop_child(camera)
         board.close()
         if truth is not None:
             truth.endpoint.close()
         if firmware:
             firmware.close()
     return 0
+
+
+def start_camera(truth: str, sysid: int, world: str | None = None, seed: int = 0,
+                 extra: list[str] | None = None):
+    """Start ``rov camera --sim`` as a child process following the truth channel ``truth``.
+
+    The camera is its own process so the plant never waits for a frame.
+
+    Returns
+    -------
+    subprocess.Popen
+
+    Raises
+    ------
+    UserError
+        When ``truth`` is not a truth channel the SITL serves (``udpin:HOST:PORT``).
+    """
+    import subprocess
+
+    if not truth.startswith(("udpin:", "udp:")):
+        raise UserError("--camera follows the truth channel: give --truth udpin:HOST:PORT "
+                        f"(the default {TRUTH_LINK_DEFAULT}), not {truth!r}")
+    cmd = [sys.executable, "-m", "autopilot.cli", "camera", "--sim", "--truth", truth,
+           "--sysid", str(sysid), "--seed", str(seed)]
+    if world:
+        cmd += ["--world", str(world)]
+    return subprocess.Popen(cmd + list(extra or []), preexec_fn=_end_with_parent)
+
+
+def _end_with_parent() -> None:
+    """In a child before exec: ask Linux to SIGTERM it when its parent dies, even by SIGKILL
+    (prctl PR_SET_PDEATHSIG), so no camera outlives its SITL; elsewhere a no-op."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL(None).prctl(1, signal.SIGTERM)  # 1 = PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def stop_child(child, timeout_s: float = 5.0) -> None:
+    """End a child process: SIGTERM, then SIGKILL if it has not gone within ``timeout_s``."""
+    import subprocess
+
+    child.terminate()
+    try:
+        child.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
 
 # ---- rov sitl-fault ------------------------------------------------------------------------

@@ -59,3 +59,40 @@ def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkey
     truths = [argv[argv.index("--truth") + 1] for argv in sitls]
     assert truths == ["udpin:127.0.0.1:14602", "udpin:127.0.0.1:14612"]
     assert station["options"].sim_truth == truths
+
+
+def test_demo_gives_vehicle_1_a_camera_and_cameras_asks_for_more(monkeypatch):
+    """The wiring alone: `rov camera --sim` on vehicle n's truth channel, as system n, for the
+    first --cameras vehicles (one by default)."""
+    import signal
+
+    import autopilot.demo as demo
+    import gcs.app
+
+    started = []
+
+    class FakeChild:
+        def __init__(self, argv):
+            started.append(argv)
+
+        def terminate(self):
+            pass
+
+        def wait(self, timeout=None):
+            return 0
+
+    monkeypatch.setattr(subprocess, "Popen", FakeChild)
+    monkeypatch.setattr(signal, "signal", lambda *args: None)
+    monkeypatch.setattr(gcs.app, "run_station", lambda options, **kw: 0)
+
+    def cameras() -> list[tuple[str, str]]:
+        return [(a[a.index("--truth") + 1], a[a.index("--sysid") + 1])
+                for a in started if "camera" in a]
+
+    assert demo.run_live_demo(vehicles=2) == 0
+    assert cameras() == [("udpin:127.0.0.1:14602", "1")]
+    started.clear()
+    assert demo.run_live_demo(vehicles=3, cameras=2) == 0
+    assert cameras() == [("udpin:127.0.0.1:14602", "1"), ("udpin:127.0.0.1:14612", "2")]
+    started.clear()
+    assert demo.run_live_demo(vehicles=2, cameras=0) == 0 and cameras() == []
