@@ -124,3 +124,31 @@ def test_sitl_and_the_simulated_camera_stream_rtp_h264(how):
             assert rtp_datagrams(video, 1.5) == [], "the camera outlived its SITL"
         finally:
             video.close()
+
+
+def test_the_follower_says_hello_and_takes_the_pose_and_lamps_from_the_truth(harness):
+    """What `rov camera --sim` reads from the truth channel: the pose η and the lamp bits."""
+    import math
+
+    from rovlink.endpoint import Endpoint
+    from rovlink.kinematics import euler_from_quat
+    from rovlink.links import MemoryTransport
+    from rovlink.protocol import mavlink
+    from sitl.camera_process import SimFollower
+    from sitl.runner import TruthChannel
+
+    h = harness()
+    a, b = MemoryTransport.pair("truth")
+    truth = TruthChannel(Endpoint(a, 1, 158), every=1)
+    follower = SimFollower(Endpoint(b, 1, 100), 64, 48)
+    follower.poll()
+    assert [m.get_type() for m in truth.endpoint.recv()] == ["HEARTBEAT"], "no hello"
+    for _ in range(50):  # every loop, as the autopilot does (else the watchdog trips)
+        h.command(codes=(200, 127, 127, 180, 180), lamps=mavlink.ROV_LAMP_1)
+        h.sim.step()
+        truth.serve(h.sim)
+    follower.poll()
+    t = h.sim.truth()
+    assert follower.eta[:3] == pytest.approx(tuple(t.pos_ned), abs=1e-5)
+    assert follower.eta[3:] == pytest.approx(tuple(euler_from_quat(t.q)), abs=1e-5)
+    assert follower.lamps == (True, False) and math.isfinite(follower.heard_s)
