@@ -32,6 +32,8 @@ PARAM_VALUE                      :class:`gcs.params.ParamTable`
 MAG_CAL_PROGRESS, MAG_CAL_REPORT the compass calibration (``autopilot/mag_cal.py``): status,
                                  completion %, then the result, ArduPilot's offsets (mG, added
                                  to the raw field: hard iron = -ofs / 10 µT) and fitness (mG)
+VIDEO_STREAM_INFORMATION         the camera's stream (its uri, udp://0.0.0.0:PORT); the
+                                 camera's own HEARTBEAT (component 100) says it is there
 ===============================  ============================================================
 """
 
@@ -252,6 +254,11 @@ class VehicleState:
         self.log_messages: collections.deque = collections.deque(maxlen=4096)
         self.mag_cal_report = None  #: the last MAG_CAL_REPORT
         self.mag_cal_report_t_s = -math.inf
+        #: last HEARTBEAT of the vehicle's camera (component 100, MAV_COMP_ID_CAMERA), s
+        self.camera_heartbeat_s: float | None = None
+        #: the camera's last VIDEO_STREAM_INFORMATION (its uri says where the stream goes)
+        self.video_stream = None
+        self.video_stream_t_s = -math.inf  #: when it came, s
         self.log.clear()
         self.params.clear()
         self.link.clear()
@@ -309,6 +316,8 @@ class VehicleState:
         back_after_s = (t_s - self.t_heartbeat_s if self.t_heartbeat_s is not None
                         else 0.0)
         self.t_heartbeat_s = t_s
+        if m.get_srcComponent() == mavlink.MAV_COMP_ID_CAMERA:
+            self.camera_heartbeat_s = t_s  # gcs/camera.py asks it where its video goes
         if m.get_srcComponent() != COMP_AUTOPILOT and m.type != mavlink.MAV_TYPE_SUBMARINE:
             return  # a camera or other component: alive, but not the one with the mode
         self.mav_type, self.base_mode, self.system_status = m.type, m.base_mode, m.system_status
@@ -452,6 +461,9 @@ class VehicleState:
     def _log_message(self, m, t_s: float) -> None:
         self.log_messages.append(m)
 
+    def _video_stream(self, m, t_s: float) -> None:
+        self.video_stream, self.video_stream_t_s = m, t_s
+
     _HANDLERS = {
         "HEARTBEAT": _heartbeat, "ATTITUDE": _attitude, "ROV_STATE": _rov_state,
         "VFR_HUD": _vfr_hud, "LOCAL_POSITION_NED": _local_position, "ROV_DEC_REF": _dec_ref,
@@ -461,7 +473,7 @@ class VehicleState:
         "STATUSTEXT": _statustext, "PARAM_VALUE": _param_value, "COMMAND_ACK": _command_ack,
         "MAG_CAL_PROGRESS": _mag_cal_progress, "MAG_CAL_REPORT": _mag_cal_report,
         "LOG_ENTRY": _log_message, "LOG_DATA": _log_message,
-        "NAMED_VALUE_FLOAT": _named_value,
+        "NAMED_VALUE_FLOAT": _named_value, "VIDEO_STREAM_INFORMATION": _video_stream,
     }
 
     # ---- derived -----------------------------------------------------------------------
