@@ -149,35 +149,43 @@ class AttitudeIndicator(QtWidgets.QWidget):
         p.drawPoint(QtCore.QPointF(cx, cy))
 
     def _heading_tape(self, p: QtGui.QPainter, w: float, tape_h: float) -> None:
-        p.fillRect(QtCore.QRectF(0, 0, w, tape_h), QtGui.QColor(40, 40, 46))
-        if not _finite(self.yaw):
-            p.setPen(QtGui.QColor(180, 180, 180))
-            p.drawText(QtCore.QRectF(0, 0, w, tape_h), QtCore.Qt.AlignmentFlag.AlignCenter,
-                       "heading —")
-            return
-        yaw_deg = math.degrees(self.yaw) % 360
-        px_per_deg = w / 120.0  # ±60° visible
-        p.setPen(QtGui.QPen(QtGui.QColor("white"), 1))
-        first = int(math.floor((yaw_deg - 60) / 10) * 10)
-        box = QtCore.QRectF(w / 2 - 26, 1, 52, 16)
-        for deg in range(first, first + 130, 10):
-            x = w / 2 + (deg - yaw_deg) * px_per_deg
-            p.drawLine(QtCore.QPointF(x, tape_h - 8), QtCore.QPointF(x, tape_h))
-            d = deg % 360
-            if d % 30 == 0 and abs(x - w / 2) > 40:  # leave the middle to the heading box
-                label = {0: "N", 90: "E", 180: "S", 270: "W"}.get(d, f"{d}")
-                p.drawText(QtCore.QRectF(x - 20, 2, 40, 14), QtCore.Qt.AlignmentFlag.AlignCenter,
-                           label)
-        if self.yaw_ref is not None and math.isfinite(self.yaw_ref):
-            off = (math.degrees(self.yaw_ref) - yaw_deg + 180) % 360 - 180
-            x = w / 2 + max(-60.0, min(60.0, off)) * px_per_deg
-            p.setPen(QtGui.QPen(REF, 3))
-            p.drawLine(QtCore.QPointF(x, tape_h - 12), QtCore.QPointF(x, tape_h))
-        p.setPen(QtGui.QPen(SYMBOL, 2))
-        p.drawLine(QtCore.QPointF(w / 2, box.bottom()), QtCore.QPointF(w / 2, tape_h))
-        p.fillRect(box, QtGui.QColor(0, 0, 0))
-        p.drawRect(box)
-        p.drawText(box, QtCore.Qt.AlignmentFlag.AlignCenter, f"{yaw_deg:05.1f}°")
+        draw_heading_tape(p, w, tape_h, self.yaw, self.yaw_ref)
+
+
+def draw_heading_tape(p: QtGui.QPainter, w: float, tape_h: float, yaw: float,
+                      yaw_ref: float | None, background: QtGui.QColor | None = None) -> None:
+    """A heading tape across the top ``tape_h`` px of a ``w`` px wide painter: ±60° around
+    ``yaw`` (rad, 0 north), the reference ``yaw_ref`` (rad) as a cyan tick.  Shared by the
+    attitude indicator and the HUD over the video (there with a translucent ``background``)."""
+    p.fillRect(QtCore.QRectF(0, 0, w, tape_h), background or QtGui.QColor(40, 40, 46))
+    if not _finite(yaw):
+        p.setPen(QtGui.QColor(180, 180, 180))
+        p.drawText(QtCore.QRectF(0, 0, w, tape_h), QtCore.Qt.AlignmentFlag.AlignCenter,
+                   "heading —")
+        return
+    yaw_deg = math.degrees(yaw) % 360
+    px_per_deg = w / 120.0  # ±60° visible
+    p.setPen(QtGui.QPen(QtGui.QColor("white"), 1))
+    first = int(math.floor((yaw_deg - 60) / 10) * 10)
+    box = QtCore.QRectF(w / 2 - 26, 1, 52, 16)
+    for deg in range(first, first + 130, 10):
+        x = w / 2 + (deg - yaw_deg) * px_per_deg
+        p.drawLine(QtCore.QPointF(x, tape_h - 8), QtCore.QPointF(x, tape_h))
+        d = deg % 360
+        if d % 30 == 0 and abs(x - w / 2) > 40:  # leave the middle to the heading box
+            label = {0: "N", 90: "E", 180: "S", 270: "W"}.get(d, f"{d}")
+            p.drawText(QtCore.QRectF(x - 20, 2, 40, 14), QtCore.Qt.AlignmentFlag.AlignCenter,
+                       label)
+    if yaw_ref is not None and math.isfinite(yaw_ref):
+        off = (math.degrees(yaw_ref) - yaw_deg + 180) % 360 - 180
+        x = w / 2 + max(-60.0, min(60.0, off)) * px_per_deg
+        p.setPen(QtGui.QPen(REF, 3))
+        p.drawLine(QtCore.QPointF(x, tape_h - 12), QtCore.QPointF(x, tape_h))
+    p.setPen(QtGui.QPen(SYMBOL, 2))
+    p.drawLine(QtCore.QPointF(w / 2, box.bottom()), QtCore.QPointF(w / 2, tape_h))
+    p.fillRect(box, QtGui.QColor(0, 0, 0))
+    p.drawRect(box)
+    p.drawText(box, QtCore.Qt.AlignmentFlag.AlignCenter, f"{yaw_deg:05.1f}°")
 
 
 class DepthGauge(QtWidgets.QWidget):
