@@ -34,6 +34,7 @@ import html
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,6 +52,7 @@ from gcs.widgets.alarms import AlarmBanner
 from gcs.widgets.controls import emergency_shortcut
 from gcs.widgets.simulation import SimTruthLinks
 from gcs.widgets.sticks import VirtualSticks
+from gcs.widgets.video import PilotView, VideoSources
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
 
@@ -79,6 +81,11 @@ class GcsOptions:
     gamepad_map: str | None = None
     size: tuple[int, int] = DEFAULT_SIZE  #: window size, px
     sim_truth: list[str] = field(default_factory=list)  #: SITL truth channels (Simulation page)
+    #: video sources given by hand, system id → "udp:PORT" or "/dev/videoN" (gcs.camera)
+    video: dict[int, str] = field(default_factory=dict)
+    video_discovery: bool = True  #: ask the vehicles' cameras (component 100) for their stream
+    #: ``factory(source)`` → a video receiver; None: rovlink.video.VideoReceiver (tests: fakes)
+    video_receiver: Callable[[str], object] | None = None
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -108,6 +115,9 @@ class MainWindow(QtWidgets.QMainWindow):
             transports, problems = open_links(o.connect)
         self.link = GcsLink(transports, o.sysid, tlog=o.tlog)
         self._log_link()
+        self.videos = VideoSources(self.link.endpoint, o.video, o.video_discovery,
+                                   o.video_receiver)
+        self.pilot = PilotView(self)  #: the video over the whole window (F11)
         if log_problem:
             self.notice("status-file", log_problem, "error")
         for p in problems:
@@ -312,6 +322,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 commands = VehicleCommands(self.link, sysid) if source == "live" else None
                 tab = VehicleTab(state, commands, sim=self.sim if source == "live" else None)
                 self.tabs[(source, sysid)] = tab
+                tab.video.pilot_button.clicked.connect(self.pilot.enter)
                 index = self.tab_widget.addTab(tab, tab.title())
                 if source == "tlog" and self.tab_widget.count() and not self._live_tabs():
                     self.tab_widget.setCurrentIndex(index)
@@ -374,7 +385,9 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _frame_tick(self) -> None:
         tab = self.current_tab()
-        if tab is not None:
+        if self.pilot.active:  # only the video is on screen: the rest waits underneath
+            self.pilot.frame(self._now(tab) if tab is not None else self.link.now())
+        elif tab is not None:
             tab.frame(self._now(tab))
 
     def _slow_tick(self) -> None:
@@ -394,6 +407,7 @@ class MainWindow(QtWidgets.QMainWindow):
             self.tab_widget.tabBar().setTabTextColor(i, colour)
         self._status_line(now)
         self._playback_ui()
+        self.videos.poll(self.tabs.values(), now)
 
     def _status_line(self, now: float) -> None:
         fleet = self.link.fleet
@@ -714,6 +728,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.close()
         self.keyboard.close()
         self.sim.close()
+        self.videos.close()
         if self.pad is not None:
             self.pad.close()
         if self.status_file is not None:

@@ -22,6 +22,16 @@ Connections (pymavlink's address forms, as QGroundControl and MAVProxy write the
                                   the vehicle's tab gets a Simulation page to inject faults
                                   while its SITL is heard.
 
+Video (the bow camera, with a HUD over it; F11 shows it over the whole window):
+  found by itself: a vehicle's camera (MAVLink component 100, rov camera) is asked where it
+                                  streams (VIDEO_STREAM_INFORMATION); --no-video-discovery
+                                  does not ask.
+  --video udp:PORT                vehicle 1's stream on this port (H.264 over RTP, as BlueOS
+                                  sends it; vehicle n streams to 5600 + 2(n-1) by default)
+  --video /dev/video0             a webcam plugged into this PC, as vehicle 1's video
+  --video 2=udp:5602              vehicle 2's (repeat --video for several vehicles); a source
+                                  given here wins over what the camera says.
+
 Gamepad: sticks and buttons go to the vehicle as QGroundControl sends them, and the vehicle's
 BTNn_FUNCTION parameters (ArduSub's) decide what each button does; `rov gcs
 --print-gamepad-map` prints the default map with those buttons and the way to change it;
@@ -49,6 +59,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help=f"link address (repeatable; default {DEFAULT_CONNECT})")
     p.add_argument("--sim-truth", action="append", default=None, metavar="ADDR",
                    help="a SITL's truth channel, for the Simulation page (repeatable)")
+    p.add_argument("--video", action="append", default=None, metavar="[SYSID=]SOURCE",
+                   help="a vehicle's video: udp:PORT or /dev/videoN, vehicle 1's unless "
+                        "SYSID= says which (repeatable)")
+    p.add_argument("--no-video-discovery", action="store_true",
+                   help="do not ask the vehicles' cameras where they stream")
     p.add_argument("--vehicles", default=None, metavar="N|LIST",
                    help="open tabs for system ids 1..N (or a list such as 1,3) before they are "
                         "heard; vehicles not listed still get a tab when they appear")
@@ -132,6 +147,9 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.sysid <= 255:
         raise UserError("--sysid must be 1..255")
     vehicles = parse_vehicles(args.vehicles)
+    from gcs.camera import parse_video
+
+    video = parse_video(args.video)
     size = parse_size(args.size)
     _need_display(args.screenshot is not None)
 
@@ -141,5 +159,6 @@ def run(args: argparse.Namespace) -> int:
     options = GcsOptions(connect=args.connect or [DEFAULT_CONNECT], vehicles=vehicles,
                          sysid=args.sysid, tlog=args.tlog, log=args.log, playback=args.playback,
                          gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size,
-                         sim_truth=args.sim_truth or [])
+                         sim_truth=args.sim_truth or [], video=video,
+                         video_discovery=not args.no_video_discovery)
     return run_station(options, screenshot=args.screenshot, after_s=args.after)

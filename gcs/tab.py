@@ -2,11 +2,11 @@
 
 Layout::
 
-    +-----------------+----------+---------------------------+------------------------+
-    | attitude (HUD)  | depth    |  plots: depth, roll/pitch, | ARM  DISARM            |
-    |                 | gauge    |  yaw, motor codes, rates   | MANUAL  DEC  LQ        |
-    +-----------------+----------+  (time window selectable)  | [   EMERGENCY  F12  ]  |
-    |  SONAR (top view)          |                            | refs / motors / lamps  |
+    +-----------------+----------+ [Video] [Plots] -----------+------------------------+
+    | attitude (HUD)  | depth    |  Video: the bow camera     | ARM  DISARM            |
+    |                 | gauge    |  with its HUD; Pilot view  | MANUAL  DEC  LQ        |
+    +-----------------+----------+  (F11) · Plots: depth,     | [   EMERGENCY  F12  ]  |
+    |  SONAR (top view)          |  attitude, motors, rates   | refs / motors / lamps  |
     +----------------------------+---------------------------+------------------------+
     | [Numbers & log] numbers grid                 | status log                         |
     | [Parameters]    the parameter editor                                              |
@@ -14,6 +14,11 @@ Layout::
     | [Simulation]    fault buttons, while the vehicle's SITL truth arrives (rov gcs         |
     |                 --sim-truth; gcs/widgets/simulation.py)                             |
     +-----------------------------------------------------------------------------------+
+
+The middle of the top row is the big view: *Video* (``gcs/widgets/video.py``) and *Plots*
+share it as two pages, so video that appears or stops never moves the instruments or the
+controls.  Plots are on front until the vehicle's first video frame arrives, then Video (once;
+the pilot's choice after that stays); the plots are not redrawn while Video is on front.
 
 A tab is either *live* (its controls send through :class:`gcs.link.GcsLink` to its system id)
 or *playback* (fed from a tlog; controls disabled).  The window calls :meth:`VehicleTab.frame`
@@ -38,6 +43,7 @@ from gcs.widgets.setup import SetupPanel
 from gcs.widgets.simulation import SimTruthLinks, SimulationPanel
 from gcs.widgets.sonar import SonarView
 from gcs.widgets.statuslog import StatusLog
+from gcs.widgets.video import VideoPane
 
 
 class VehicleCommands:
@@ -139,6 +145,14 @@ class VehicleTab(QtWidgets.QWidget):
         self.gauge = DepthGauge()
         self.sonar = SonarView()
         self.plots = PlotPanel(state)
+        self.video = VideoPane(state, live=self.live)
+        #: the big view: the video or the plots (module docstring)
+        self.view = QtWidgets.QTabWidget()
+        self.view.addTab(self.video, "Video")
+        self.view.addTab(self.plots, "Plots")
+        self.view.setCurrentWidget(self.plots)
+        self.video.first_frame.connect(self._video_arrived)
+        self._video_seen = False
         self.controls = ControlPanel(state, commands)
         self.numbers = NumbersPanel()
         self.log = StatusLog(state)
@@ -179,7 +193,7 @@ class VehicleTab(QtWidgets.QWidget):
         controls.setMinimumWidth(self.controls.sizeHint().width() + 16)
         top = QtWidgets.QSplitter(QtCore.Qt.Orientation.Horizontal)
         top.addWidget(instruments)
-        top.addWidget(self.plots)
+        top.addWidget(self.view)
         top.addWidget(controls)
         top.setStretchFactor(0, 3)
         top.setStretchFactor(1, 6)
@@ -224,6 +238,11 @@ class VehicleTab(QtWidgets.QWidget):
         self._frame_key: tuple = ()
         self.refresh(0.0)
 
+    def _video_arrived(self) -> None:
+        if not self._video_seen:  # once: after that the page is the pilot's choice
+            self._video_seen = True
+            self.view.setCurrentWidget(self.video)
+
     def _bottom_changed(self, index: int) -> None:
         # The parameter table wants room, the setup pages some; the numbers do not.
         room = {id(self.params): 0.55, id(self.setup): 0.45}
@@ -248,6 +267,7 @@ class VehicleTab(QtWidgets.QWidget):
     def frame(self, now_s: float) -> None:
         """Redraw the instruments and plots (frame timer, 30+ fps, the tab on screen only)."""
         s = self.state
+        self.video.frame(now_s)  # first: frames come whether or not telemetry does
         key = (now_s, s.link.received)
         if key == self._frame_key:
             return  # nothing new and time stood still (paused playback)
@@ -257,7 +277,8 @@ class VehicleTab(QtWidgets.QWidget):
         self.hud.set_state(s.roll, s.pitch, s.yaw, refs.get("pitch"), refs.get("yaw"), caption)
         self.gauge.set_state(s.depth, s.depth_rate, refs.get("depth"))
         self.sonar.set_state(s.sonar, now_s)
-        self.plots.refresh(now_s)
+        if self.view.currentWidget() is self.plots:  # hidden plots cost, and show nothing
+            self.plots.refresh(now_s)
 
     def refresh(self, now_s: float) -> None:
         """Numbers, controls, log and parameters (10 Hz)."""
