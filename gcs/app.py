@@ -9,8 +9,11 @@ timer                 period    work
 fast                  10 ms     drain the links' queues, route messages, send the 1 Hz
                                 HEARTBEAT and retries, poll the gamepad and send MANUAL_CONTROL,
                                 advance a playback, motor sliders, evaluate alarms
-frame                 30 ms     redraw the instruments and plots of the tab on screen (33 fps)
-slow                  100 ms    numbers, controls, logs, parameters, tab titles, status line
+frame                 30 ms     redraw the instruments and plots of the tab on screen (33 fps),
+                                its video when a new frame came (or only the video, in the
+                                pilot view: gcs/widgets/video.py)
+slow                  100 ms    numbers, controls, logs, parameters, tab titles, status line,
+                                video sources (ask the cameras, open receivers: gcs/camera.py)
 ====================  ========  ==============================================================
 
 At 50 Hz telemetry the network work is a few hundred messages a second, well under a

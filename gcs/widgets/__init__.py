@@ -8,6 +8,7 @@
 - :mod:`gcs.widgets.params` — the parameter editor
 - :mod:`gcs.widgets.statuslog` — the status log
 - :mod:`gcs.widgets.alarms` — the alarm banner
+- :mod:`gcs.widgets.video` — the video pane with its HUD, the video sources, the pilot view
 
 Every view is given a :class:`gcs.vehicle.VehicleState` and redraws from it when told to; none
 of them reads the network.

@@ -15,7 +15,8 @@
   window keeps its size, so every control is where it was when the pilot comes back.
 
 **Cost.**  The receiver decodes in its own thread; here a frame costs one ``QImage`` wrapped
-around the decoder's array (no copy, no colour conversion) and one scaled ``drawImage``.  A
+around the decoder's array (no numpy copy or conversion), made RGB32 inside Qt, and one scaled
+``drawImage`` (bilinear only while that is cheap: :data:`SMOOTH_MAX_AREA`).  A
 view repaints when a new frame arrives, when its message changes, or — with no frames coming —
 when the HUD's values change, at most every :data:`HUD_ONLY_PERIOD_S`; so painting never runs
 faster than the video, and only the view on screen paints.
@@ -41,6 +42,10 @@ from rovlink.protocol import mavlink
 #: is 7 frames at 15 frames/s (never a decoder's hiccup), and leaves room under the 1 s goal.
 NO_VIDEO_S = 0.5
 HUD_ONLY_PERIOD_S = 0.1  #: without new frames, the HUD repaints at most this often, s
+#: Scale the picture smoothly (bilinear) only up to this many times its pixels: beyond, the
+#: nearest pixel.  Measured offscreen at 320×240 → 987×740 (the pilot view): bilinear 7.4 ms
+#: a frame, nearest 0.9 ms; at 2× (the tab's pane) bilinear costs about 2 ms.
+SMOOTH_MAX_AREA = 4.0
 LADDER_SPAN_DEG = 30.0  #: the pitch ladder shows ±this around the horizon
 NO_VIDEO = "NO VIDEO"
 PILOT_KEY = "F11"
@@ -206,6 +211,8 @@ def draw_hud(p: QtGui.QPainter, area: QtCore.QRectF, hud: HudState, fonts: HudFo
     a = QtCore.QRectF(area)
     Align = QtCore.Qt.AlignmentFlag
     p.save()
+    p.setClipRect(a)  # the tape's ticks and the ladder stay on the picture
+    p.save()
     p.translate(a.x(), a.y())
     tape_h = 26.0
     p.setFont(fonts.small)
@@ -241,6 +248,7 @@ def draw_hud(p: QtGui.QPainter, area: QtCore.QRectF, hud: HudState, fonts: HudFo
         p.setFont(fonts.leak)
         p.setPen(QtGui.QColor("white"))
         p.drawText(band, Align.AlignCenter, "LEAK")
+    p.restore()
 
 
 # ---- the views --------------------------------------------------------------------------
@@ -292,10 +300,12 @@ class VideoView(QtWidgets.QWidget):
                 and rgb.flags.c_contiguous):
             rgb = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)  # odd frames only
         h, w = rgb.shape[:2]
-        # A view of the decoder's buffer, not a copy; self._rgb keeps that buffer alive for
-        # as long as the image is drawn.
-        self.image = QtGui.QImage(rgb.data, w, h, 3 * w, QtGui.QImage.Format.Format_RGB888)
+        # Wrapped, not copied, from the decoder's buffer (self._rgb keeps it alive while the
+        # wrap exists); then one conversion inside Qt to RGB32 (0.05 ms at 320×240), because a
+        # scaled draw from RGB32 costs a quarter of one from RGB888.
+        wrapped = QtGui.QImage(rgb.data, w, h, 3 * w, QtGui.QImage.Format.Format_RGB888)
         self._rgb, self.index = rgb, frame.index
+        self.image = wrapped.convertToFormat(QtGui.QImage.Format.Format_RGB32)
 
     def paintEvent(self, event: QtGui.QPaintEvent) -> None:  # noqa: N802 - Qt's name
         self.paints += 1
@@ -306,7 +316,10 @@ class VideoView(QtWidgets.QWidget):
         hud_area = area
         if self.image is not None:
             target = fit_rect(self.image.width(), self.image.height(), area)
-            p.setRenderHint(QtGui.QPainter.RenderHint.SmoothPixmapTransform)
+            grow = target.width() * target.height() / max(1, self.image.width()
+                                                         * self.image.height())
+            p.setRenderHint(QtGui.QPainter.RenderHint.SmoothPixmapTransform,
+                            grow <= SMOOTH_MAX_AREA)
             p.drawImage(target, self.image)
             hud_area = target
             if self.status.kind == "stopped":  # the last picture, dimmed: it is old
