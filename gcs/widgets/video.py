@@ -635,5 +635,18 @@ class PilotView(QtWidgets.QWidget):
 
     def frame(self, now_s: float) -> None:
         """Paint the video if it changed (the window's frame tick, while active)."""
-        if self.pane is not None:
-            self.pane.frame(now_s)
+        tab = self.window_.current_tab()
+        if tab is None:  # its tab was closed (a tlog's): back to the station
+            self.pane = None
+            self.leave()
+            return
+        if tab.video is not self.pane:  # another tab came on screen underneath
+            if self.pane is not None:
+                try:
+                    self.pane.mirror = None
+                except RuntimeError:  # that tab's widgets are gone
+                    pass
+            self.pane = tab.video
+            self.pane.mirror = self.view
+            self.view.clear()
+        self.pane.frame(now_s)
