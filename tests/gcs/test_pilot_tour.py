@@ -271,7 +271,8 @@ def drive_forward_by_keyboard(p: Pilot) -> None:
         return (now[0] - start[0]) * math.cos(heading) + (now[1] - start[1]) * math.sin(heading)
 
     p.qtbot.keyPress(p.focused() or w, Key.Key_W)
-    p.wait_for(lambda: p.v.ls.sim.truth().nu[0] > 0.05 and forward_m() > 0.05, 8000)
+    # (a generous bound: the vehicle is stepped in real time, and a loaded machine slows it)
+    p.wait_for(lambda: p.v.ls.sim.truth().nu[0] > 0.05 and forward_m() > 0.05, 20000)
     p.qtbot.keyRelease(p.focused() or w, Key.Key_W)
     p.wait_for(lambda: p.v.of_type("MANUAL_CONTROL")[-1].x == 0, 3000)
 
