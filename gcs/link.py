@@ -250,6 +250,7 @@ class GcsLink:
         self._last_poll_wall = wall
         if stood_s > STALL_NOTE_S:
             for state in self.fleet.vehicles.values():
+                state.station_stood_s = now
                 state.note(now, f"this station stood still for {stood_s:.1f} s; what arrived "
                                 "meanwhile is read now", mavlink.MAV_SEVERITY_WARNING)
         try:

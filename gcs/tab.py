@@ -163,8 +163,12 @@ class VehicleTab(QtWidgets.QWidget):
                      if commands is not None else None)
         if self.logs is not None:
             self.setup.add_section(self.logs)
-        self.waiting = QtWidgets.QLabel()
-        self.waiting.setStyleSheet("color: #a60; font-weight: bold")
+        # "waiting for vehicle 1…" / "NO LINK …" floats over the top of the tab, outside the
+        # layout: a line that comes and goes must never move the controls under the pointer.
+        self.waiting = QtWidgets.QLabel(self)
+        self.waiting.setStyleSheet("color: #a60; font-weight: bold; background: #fff3e0;"
+                                   "border: 1px solid #a60; padding: 1px 6px")
+        self.waiting.hide()
 
         instruments = QtWidgets.QWidget()
         self.stale = False  #: nothing heard for LINK_LOST_S: the instruments are greyed
@@ -228,7 +232,6 @@ class VehicleTab(QtWidgets.QWidget):
         self.bottom.currentChanged.connect(self._bottom_changed)
         lay = QtWidgets.QVBoxLayout(self)
         lay.setContentsMargins(2, 2, 2, 2)
-        lay.addWidget(self.waiting)
         lay.addWidget(split, 1)
         self._frame_key: tuple = ()
         self.refreshes = 0  #: times :meth:`refresh` ran (a test awaits telemetry shown by it)
@@ -301,7 +304,10 @@ class VehicleTab(QtWidgets.QWidget):
             text = ""
         if self.waiting.text() != text:
             self.waiting.setText(text)
+            self.waiting.adjustSize()
+            self.waiting.move(max(0, (self.width() - self.waiting.width()) // 2), 2)
             self.waiting.setVisible(bool(text))
+            self.waiting.raise_()
         if stale != self.stale:  # what is shown is old: greyed, so no one flies by it
             self.stale = stale
             self._stale_effect.setEnabled(stale)

@@ -62,6 +62,9 @@ from rovlink.protocol import (
 #: 50 Hz and HEARTBEAT at 1 Hz, so 1.5 s of silence is already one heartbeat missed plus margin.
 LINK_LOST_S = 1.5
 LINK_BACK_S = 3.0  #: a heartbeat after a silence longer than this is announced, s
+#: After the station itself stood still (its process stopped or starved), its link readers
+#: stood still too and take a moment to read what queued meanwhile: no LINK LOST in that time.
+RESUME_GRACE_S = 0.5
 #: How long the plots can look back, s.
 HISTORY_S = 300.0
 #: Capacity of the histories, samples: HISTORY_S at up to ~100 Hz streams.
@@ -210,6 +213,9 @@ class VehicleState:
         self.t_first_s: float | None = None  #: first message, s
         self.t_last_s: float | None = None  #: last message of any kind, s
         self.t_heartbeat_s: float | None = None  #: last HEARTBEAT, s
+        #: when the station found it had stood still, s (gcs/link.py): a silence that spans it
+        #: was the station's, not the vehicle's
+        self.station_stood_s = -math.inf
         self.mav_type: int | None = None
         self.base_mode = 0
         self.custom_mode: int | None = None
@@ -327,7 +333,8 @@ class VehicleState:
             self._set_mode(m.custom_mode, None)
             if m.autopilot != mavlink.MAV_AUTOPILOT_GENERIC:  # not ours (ArduSub): no
                 self._announce_mode(t_s, None)  # ROV_STATUS will say it with its reason
-        if back_after_s > LINK_BACK_S:  # said with the state it came back in
+        stood = self.station_stood_s > t_s - back_after_s  # the silence was the station's
+        if back_after_s > LINK_BACK_S and not stood:  # said with the state it came back in
             self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
                            f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
                       mavlink.MAV_SEVERITY_WARNING)
@@ -547,7 +554,8 @@ class VehicleState:
         if self.leak or fs & mavlink.ROV_FS_LEAK:
             out["leak"] = "LEAK: water inside the hull"
         silent = self.silent_s(now_s)
-        if self.t_last_s is not None and silent > LINK_LOST_S:
+        if (self.t_last_s is not None and silent > LINK_LOST_S
+                and now_s - self.station_stood_s > RESUME_GRACE_S):
             out["link"] = f"LINK LOST: nothing heard for {silent:.1f} s"
         low_v = self.battery_low_v()
         if fs & _BATT_FLAGS or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v):

@@ -155,4 +155,8 @@ def test_a_stalled_station_shows_why_the_vehicle_surfaced_and_loses_nothing(stac
 
     gcs.send_signal(signal.SIGTERM)  # its tlog is whole once it has ended
     assert gcs.wait(timeout=30) == 0
+    after = _text(log)[stopped_at:]
+    assert "this station stood still" in after
+    # the silence was the station's own: the vehicle was not lost, nor did it come back
+    assert "LINK LOST" not in after and "heard again" not in after, after
     assert _sequence_gaps(tlog) == 0, "frames lost while the station stood still"

@@ -113,10 +113,22 @@ def test_a_silent_vehicle_is_greyed_and_announced_when_it_comes_back(window, veh
     next heartbeat is announced with the mode and arming it came back in; the plots do not
     draw a line across the gap."""
     tab = window.tab(1)
+    window.resize(1280, 800)
     wait_for(lambda: tab.plots.frames > 5 and not tab.stale)
+    c = tab.controls
+    watched = [c.arm_button, c.disarm_button, c.emergency_button, *c.mode_buttons.values()]
+
+    def places():
+        QtCore.QCoreApplication.processEvents()
+        return [w.mapTo(window, QtCore.QPoint(0, 0)) for w in watched]
+
+    before = places()
     vehicle.timer.stop()
     wait_for(lambda: tab.stale, 4000)
     assert tab.waiting.text().startswith("NO LINK: nothing heard from vehicle 1 for ")
+    assert tab.waiting.isVisible() and places() == before, "NO LINK moved the controls"
+    # (and whether the line was shown before or not: it floats, outside the tab's layout)
+    assert tab.layout().indexOf(tab.waiting) == -1
     assert not tab.numbers.isEnabled() and tab._stale_effect.isEnabled()
     t_quiet = tab.state.t_last_s
     wait_for(lambda: window.link.now() - t_quiet > 3.2, 5000)  # past LINK_BACK_S
