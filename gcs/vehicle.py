@@ -65,6 +65,7 @@ LINK_BACK_S = 3.0  #: a heartbeat after a silence longer than this is announced,
 #: After the station itself stood still (its process stopped or starved), its link readers
 #: stood still too and take a moment to read what queued meanwhile: no LINK LOST in that time.
 RESUME_GRACE_S = 0.5
+START_REASON = "start"  #: ROV_STATUS.mode_reason of the mode an autopilot starts in
 #: How long the plots can look back, s.
 HISTORY_S = 300.0
 #: Capacity of the histories, samples: HISTORY_S at up to ~100 Hz streams.
@@ -403,16 +404,24 @@ class VehicleState:
             self.battery_min_v = m.voltage_battery / 1000.0
 
     def _rov_status(self, m, t_s: float) -> None:
-        if self.status_time_usec is not None and m.time_usec + 1_000_000 < self.status_time_usec:
-            self.note(t_s, f"autopilot {self.sysid} restarted (its clock began again): "
-                           f"{mode_name(*current_mode(m.mode, self.dialect_version))}, "
-                           f"{'ARMED' if m.armed else 'disarmed'}", mavlink.MAV_SEVERITY_WARNING)
-        self.status_time_usec = m.time_usec
-        self._set_mode(m.mode, m.controller)
         reason = m.mode_reason
         if isinstance(reason, bytes):
             reason = reason.decode("utf-8", errors="replace")
-        self.mode_reason = reason.split("\x00", 1)[0]  # "" from an older autopilot
+        reason = reason.split("\x00", 1)[0]  # "" from an older autopilot
+        if self.status_time_usec is not None:
+            # The board's clock began again (the whole vehicle restarted), or the autopilot
+            # alone restarted under a board that ran on: its mode is latched anew "at start".
+            how = (" (its clock began again)" if m.time_usec + 1_000_000 < self.status_time_usec
+                   else "" if reason == START_REASON and self.mode_reason not in ("", START_REASON)
+                   else None)
+            if how is not None:
+                self.note(t_s, f"autopilot {self.sysid} restarted{how}: "
+                               f"{mode_name(*current_mode(m.mode, self.dialect_version))}, "
+                               f"{'ARMED' if m.armed else 'disarmed'}",
+                          mavlink.MAV_SEVERITY_WARNING)
+        self.status_time_usec = m.time_usec
+        self._set_mode(m.mode, m.controller)
+        self.mode_reason = reason
         self._announce_mode(t_s, m.mode_since_ms)
         self.armed = bool(m.armed)
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)

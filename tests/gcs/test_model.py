@@ -273,3 +273,20 @@ def test_a_critical_heartbeat_is_an_alarm_only_from_a_vehicle_without_rov_status
     ours.apply(msg(MAV.rov_status_encode(0, 0, 1, 0, 0, 0, 0, 0, 0, 24.0)), 0.0)
     ours.apply(msg(hb), 0.05)
     assert ours.alarm_conditions(0.1) == {}
+
+
+def test_an_autopilot_restarted_under_a_running_board_is_announced():
+    """Only the autopilot restarted (the board, and so ROV_STATUS's clock, ran on): its mode
+    is latched anew with the reason "start", after one the pilot or a failsafe chose."""
+    s = VehicleState(1)
+
+    def status(t_s: float, mode: int, armed: int, reason: str):
+        s.apply(msg(MAV.rov_status_encode(int(t_s * 1e6), mode, armed, 0, 0, 0, 0, 0, 0, 24.0,
+                                          0, 0, 0, 0, 0, reason.encode())), t_s)
+
+    status(10.0, mavlink.ROV_MODE_MANUAL, 0, "start")
+    status(20.0, mavlink.ROV_MODE_ALT_HOLD, 1, "by GCS")
+    assert not any("restarted" in line.text for line in s.log)
+    status(30.0, mavlink.ROV_MODE_MANUAL, 0, "start")
+    assert [line.text for line in s.log if "restarted" in line.text] == [
+        "autopilot 1 restarted: MANUAL, disarmed"]
