@@ -48,6 +48,7 @@ from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
 from gcs.keyboard import KEY_HELP, KeyboardDriver
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
 from gcs.playback import SPEEDS, TlogPlayer, vehicle_name
+from gcs.recording import VideoRecorders, attach_playback_video
 from gcs.statusfile import StatusLogFile
 from gcs.tab import VehicleCommands, VehicleTab
 from gcs.vehicle import VehicleState
@@ -81,7 +82,9 @@ class GcsOptions:
     connect: list[str] = field(default_factory=lambda: [DEFAULT_CONNECT])
     vehicles: list[int] = field(default_factory=list)  #: tabs to open before they are heard
     sysid: int = GCS_SYSID
-    tlog: str | None = None  #: write a tlog of the live link here
+    #: write a tlog of the live link here, and each vehicle's video beside it
+    #: (FILE.vehicleN.mp4: gcs/recording.py)
+    tlog: str | None = None
     log: str | None = None  #: write the status lines the pilot sees here (gcs.statusfile)
     playback: str | None = None  #: open this tlog at start
     gamepad: bool = True
@@ -122,8 +125,11 @@ class MainWindow(QtWidgets.QMainWindow):
             transports, problems = open_links(o.connect)
         self.link = GcsLink(transports, o.sysid, tlog=o.tlog)
         self._log_link()
+        #: the video recorders beside the tlog (None without --tlog)
+        self.recorders = VideoRecorders(o.tlog, self.link.clock) if o.tlog else None
         self.videos = VideoSources(self.link.endpoint, o.video, o.video_discovery,
-                                   o.video_receiver)
+                                   o.video_receiver,
+                                   self.recorders.attach if self.recorders else None)
         self.pilot = PilotView(self)  #: the video over the whole window (F11)
         if log_problem:
             self.notice("status-file", log_problem, "error")
@@ -332,6 +338,10 @@ class MainWindow(QtWidgets.QMainWindow):
                 tab = VehicleTab(state, commands, sim=self.sim if source == "live" else None)
                 self.tabs[(source, sysid)] = tab
                 tab.video.pilot_button.clicked.connect(self.pilot.enter)
+                if source == "tlog":  # the video recorded beside the tlog, at its position
+                    player = self.player
+                    attach_playback_video(tab.video, player.path, sysid,
+                                          lambda p=player: p.t0_s + p.position_s)
                 index = self.tab_widget.addTab(tab, tab.title())
                 if source == "tlog" and self.tab_widget.count() and not self._live_tabs():
                     self.tab_widget.setCurrentIndex(index)
@@ -667,6 +677,7 @@ class MainWindow(QtWidgets.QMainWindow):
             return
         for key in [k for k in self.tabs if k[0] == "tlog"]:
             tab = self.tabs.pop(key)
+            tab.video.close_receiver()  # the recording's file
             self.alarms.forget(self._vehicle_name(tab))
             self.tab_widget.removeTab(self.tab_widget.indexOf(tab))
             tab.deleteLater()
@@ -743,7 +754,11 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.close()
         self.keyboard.close()
         self.sim.close()
-        self.videos.close()
+        self.videos.close()  # no more frames to record...
+        if self.recorders is not None:
+            self.recorders.close()  # ...then the files are finished
+        for key in [k for k in self.tabs if k[0] == "tlog"]:
+            self.tabs[key].video.close_receiver()
         if self.pad is not None:
             self.pad.close()
         if self.status_file is not None:

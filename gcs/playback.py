@@ -129,6 +129,12 @@ class TlogPlayer:
                f"skipped: {shown}{more}"
 
     @property
+    def t0_s(self) -> float:
+        """Stamp of the first record, s since the epoch (0 before one is loaded): the
+        playback's position on the tlog's clock is ``t0_s + position_s``."""
+        return self._t0 if self._t0 is not None else 0.0
+
+    @property
     def duration_s(self) -> float:
         """Length of what has loaded, s."""
         return self.times[-1] if self.times else 0.0

@@ -430,6 +430,10 @@ class VideoReceiver:
     errors : int
         Packets that failed to decode, frames decoded with damage that FFmpeg concealed (still
         shown: a smeared picture beats a frozen one), and failures of the thread's own.
+    on_frame : callable or None
+        Called as ``on_frame(frame)`` with every :class:`VideoFrame`, in the receiver's
+        thread, as it is decoded (a recorder: :class:`rovlink.videofile.Mp4Recorder`'s
+        ``offer``).  It must return at once; what it raises is counted in :attr:`errors`.
 
     Notes
     -----
@@ -445,6 +449,7 @@ class VideoReceiver:
         self.problem: str | None = None
         self.frames = 0
         self.errors = 0
+        self.on_frame = None
         self._latest: VideoFrame | None = None
         self._stop = threading.Event()
         self._port: int | None = None
@@ -500,9 +505,16 @@ class VideoReceiver:
             self._stop.wait(0.05)
 
     def _publish(self, rgb: np.ndarray, t_render_s: float | None) -> None:
-        self._latest = VideoFrame(rgb, self.frames, time.time(), t_render_s)
+        frame = VideoFrame(rgb, self.frames, time.time(), t_render_s)
+        self._latest = frame
         self.frames += 1
         self.problem = None
+        listener = self.on_frame
+        if listener is not None:
+            try:
+                listener(frame)
+            except Exception:  # noqa: BLE001 - a listener's trouble must not stop the video
+                self.errors += 1
 
     def _run_v4l2(self) -> None:
         try:

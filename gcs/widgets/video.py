@@ -351,7 +351,8 @@ class VideoPane(QtWidgets.QWidget):
     state : VehicleState
         For the HUD, and for the status-log line when the receiver reports a problem.
     live : bool
-        False for a tlog playback's tab (no video: recordings are not played back yet).
+        False for a tlog playback's tab: its video, if any, is the recording beside the tlog
+        (:mod:`gcs.recording`), and :attr:`clock` is the playback's.
     """
 
     first_frame = QtCore.Signal()  #: the first frame of a source has arrived
@@ -367,7 +368,7 @@ class VideoPane(QtWidgets.QWidget):
         self.problem: str | None = None  #: why there is no receiver ("unavailable", a bad uri)
         self.clock: Callable[[], float] = time.time  #: the clock of VideoFrame.t_received_s
         self.status = VideoStatus("none", "")
-        self._said_problem: str | None = None
+        self._said_problem: tuple[str, int] | None = None
         self._got_first = False
         self.label = QtWidgets.QLabel()
         self.label.setSizePolicy(QtWidgets.QSizePolicy.Policy.Ignored,
@@ -406,12 +407,16 @@ class VideoPane(QtWidgets.QWidget):
             self.label.setText(text)
 
     def _note(self, problem: str) -> None:
-        if problem != self._said_problem:  # once per problem, in the status log
-            self._said_problem = problem
+        # Once per problem in the status log; again after a playback's rewind cleared it.
+        key = (problem, getattr(self.state, "generation", 0))
+        if key != self._said_problem:
+            self._said_problem = key
             self.state.note(self.state.t_last_s or 0.0, problem, mavlink.MAV_SEVERITY_WARNING)
 
     def current_status(self, frame) -> VideoStatus:
         """What to say about the stream, given the receiver's newest ``frame`` (or None)."""
+        if self.problem:
+            self._note(self.problem)
         if self.receiver is None:
             if self.problem:
                 return VideoStatus("none", self.problem)
@@ -480,14 +485,19 @@ class VideoSources:
     factory : callable, optional
         ``factory(source)`` → a receiver; :func:`default_receiver_factory` by default (tests
         pass a fake).
+    on_open : callable, optional
+        ``on_open(sysid, receiver)`` after each receiver opened (the recorder of ``rov gcs
+        --tlog`` listens to it: :class:`gcs.recording.VideoRecorders`).
     """
 
     def __init__(self, endpoint, given: dict[int, str] | None = None, discover: bool = True,
-                 factory: Callable[[str], object] | None = None) -> None:
+                 factory: Callable[[str], object] | None = None,
+                 on_open: Callable[[int, object], None] | None = None) -> None:
         self.finder = CameraFinder(endpoint)
         self.given = dict(given or {})
         self.discover = discover
         self.factory = factory or default_receiver_factory
+        self.on_open = on_open
         self._chosen: dict[int, tuple[str | None, str | None]] = {}
         self._panes: dict[int, VideoPane] = {}
 
@@ -510,6 +520,8 @@ class VideoSources:
             receiver = None
             if source is not None:
                 receiver, problem = self._open(source)
+                if receiver is not None and self.on_open is not None:
+                    self.on_open(tab.sysid, receiver)
             pane.attach(source, receiver, problem)
 
     def _open(self, source: str) -> tuple[object | None, str | None]:

@@ -11,6 +11,12 @@ Examples::
     rov report dive.tlog                  # writes dive.png beside the log
     rov report dive.tlog -o dive.html     # one self-contained page: the picture and a table
                                           # (duration, max depth, time per mode, alarms, damage)
+    rov report dive.tlog -o dive.html --stills 12.5,30
+                                          # and the video's frames at 12.5 s and 30 s
+
+Stills come from the video ``rov gcs --tlog`` recorded beside the log (``dive.vehicleN.mp4``,
+:mod:`rovlink.videofile`): at each time given (s after the log's first record) the frame
+shown then, the latest recorded at or before it, as a PNG inside the page.
 
 Where each signal comes from (see ``autopilot/node.py``):
 
@@ -121,6 +127,7 @@ class DiveData:
     texts: list[StatusLine] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
     unknown: int = 0  #: records of message ids this dialect does not know
+    stills_note: str | None = None  #: why stills asked for are missing (write_report)
 
     @property
     def alarms(self) -> list[StatusLine]:
@@ -526,9 +533,64 @@ def summary_rows(data: DiveData) -> list[tuple[str, str]]:
     return rows
 
 
-def render_html(data: DiveData, png: bytes) -> str:
-    """A self-contained page: the figure (PNG as base64), the summary table, the messages."""
+@dataclass
+class Still:
+    """One video frame for the report."""
+
+    t_s: float  #: the time asked for, s after the log's first record
+    frame_t_s: float  #: the frame's own time, s after the log's first record (≤ t_s)
+    png: bytes  #: the frame as a PNG file
+
+
+def video_stills(data: DiveData, times_s: list[float]) -> tuple[list[Still], str | None]:
+    """The frames shown at ``times_s`` in the video recorded beside the log, and one line
+    when some or all are missing (no video, unreadable, a time before its first frame).
+
+    Parameters
+    ----------
+    data : DiveData
+        The extracted log (its path, first stamp and vehicle).
+    times_s : list of float
+        Times, s after the log's first record.
+    """
+    from rovlink.videofile import RecordedVideo, VideoFileError, find_recording, png_bytes
+
+    path, problem = find_recording(data.path, data.sysid if data.sysid is not None else 1)
+    if path is None:
+        return [], problem
+    try:
+        video = RecordedVideo(path)
+    except VideoFileError as e:
+        return [], str(e)
+    stills, before = [], []
+    try:
+        for t in times_s:
+            index = video.index_at(data.start_unix_s + t)
+            rgb = video.frame(index) if index is not None else None
+            if rgb is None:
+                before.append(f"{t:g}")
+                continue
+            stills.append(Still(t, video.times_s[index] - data.start_unix_s, png_bytes(rgb)))
+    finally:
+        video.close()
+    if before:
+        first = video.times_s[0] - data.start_unix_s
+        problem = f"no still at {', '.join(before)} s: {path.name} starts at {first:.2f} s"
+    return stills, problem or video.damage
+
+
+def render_html(data: DiveData, png: bytes, stills: list[Still] = (),
+                stills_note: str | None = None) -> str:
+    """A self-contained page: the figure (PNG as base64), the summary table, the video's
+    stills (:func:`video_stills`) if any, the messages."""
     esc = html.escape
+    figures = "\n".join(
+        f"<figure><img alt=\"video at {s.t_s:g} s\" src=\"data:image/png;base64,"
+        f"{base64.b64encode(s.png).decode('ascii')}\"><figcaption>{s.t_s:g} s (frame of "
+        f"{s.frame_t_s:.2f} s)</figcaption></figure>" for s in stills)
+    if stills or stills_note:
+        note = f"<p>{esc(stills_note)}</p>" if stills_note else ""
+        figures = f"<h2>Video</h2>\n{note}\n<div class=\"stills\">{figures}</div>"
     table = "\n".join(f"<tr><th>{esc(k)}</th><td>{esc(v)}</td></tr>"
                       for k, v in summary_rows(data))
     texts = "\n".join(
@@ -544,12 +606,14 @@ table {{ border-collapse: collapse; margin-bottom: 1.5em; }}
 th, td {{ border: 1px solid #ccc; padding: 0.2em 0.6em; text-align: left; }}
 tr.alarm td {{ color: #b00; }}
 img {{ max-width: 100%; }}
+.stills figure {{ display: inline-block; margin: 0 1em 1em 0; }}
 </style></head><body>
 <h1>Dive report: {esc(data.path.name)}</h1>
 <table>
 {table}
 </table>
 <img alt="depth, attitude, motor codes and events over time" src="data:image/png;base64,{image}">
+{figures}
 <h2>Status messages</h2>
 <table><tr><th>t, s</th><th>severity</th><th>text</th></tr>
 {texts}
@@ -560,8 +624,8 @@ img {{ max-width: 100%; }}
 
 # ---- the command ---------------------------------------------------------------------------
 
-def write_report(log: str | Path, out: str | Path | None = None, sysid: int | None = None
-                 ) -> tuple[Path, DiveData]:
+def write_report(log: str | Path, out: str | Path | None = None, sysid: int | None = None,
+                 stills: list[float] | None = None) -> tuple[Path, DiveData]:
     """Extract a tlog and write its report.
 
     Parameters
@@ -572,6 +636,10 @@ def write_report(log: str | Path, out: str | Path | None = None, sysid: int | No
         ``.png`` (default: the log's name with ``.png``), ``.svg``, ``.pdf`` or ``.html``.
     sysid : int, optional
         The vehicle to report (see :func:`extract`).
+    stills : list of float, optional
+        Put the video's frames at these times (s after the log's first record) into the
+        page (``.html`` only; :func:`video_stills`).  Without a video the page says so in
+        one line, and the report is made all the same.
 
     Returns
     -------
@@ -588,11 +656,15 @@ def write_report(log: str | Path, out: str | Path | None = None, sysid: int | No
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
         raise UserError(f"cannot write {out}: the name must end in one of {', '.join(FORMATS)}")
+    if stills and suffix != ".html":
+        raise UserError(f"--stills go into an HTML page: give -o {out.with_suffix('.html')}")
     data = extract(log, sysid)
     image = render(data, "png" if suffix == ".html" else suffix[1:])
+    shown, note = video_stills(data, list(stills)) if stills else ([], None)
+    data.stills_note = note
     try:
         if suffix == ".html":
-            out.write_text(render_html(data, image), encoding="utf-8")
+            out.write_text(render_html(data, image, shown, note), encoding="utf-8")
         else:
             out.write_bytes(image)
     except OSError as e:
@@ -608,11 +680,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "OUT.html (the picture and a summary table in one file)")
     p.add_argument("--sysid", type=int, default=None,
                    help="the vehicle to report when the log has several")
+    p.add_argument("--stills", type=_times, default=None, metavar="T1,T2,...",
+                   help="with -o OUT.html: the video's frames at these times (s after the "
+                        "log's start), from LOG.vehicleN.mp4 beside the log")
+
+
+def _times(text: str) -> list[float]:
+    try:
+        times = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: give times in s, e.g. 12.5,30") from None
+    if not times or not all(math.isfinite(t) and t >= 0 for t in times):
+        raise argparse.ArgumentTypeError(f"{text!r}: give times >= 0 s, e.g. 12.5,30")
+    return times
 
 
 def run(args: argparse.Namespace) -> int:
     """``rov report``: see the module docstring."""
-    out, data = write_report(args.log, args.output, args.sysid)
+    out, data = write_report(args.log, args.output, args.sysid, getattr(args, "stills", None))
     modes = ", ".join(f"{k} {v:.1f} s" for k, v in data.time_in_modes().items() if v >= 0.05)
     print(f"wrote {out}: {data.duration_s:.1f} s, max depth {data.max_depth():.2f} m, "
           f"{len(data.alarms)} alarm(s); {modes}")
@@ -623,4 +708,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {data.unknown} records of message ids this dialect does not know, skipped")
     for d in data.damage:
         print(f"  tlog damage at {d}")
+    if data.stills_note:
+        print(f"  {data.stills_note}")
     return 0
