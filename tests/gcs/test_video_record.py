@@ -106,7 +106,6 @@ def recorded(tmp_path_factory, fake_vehicle_class):
     timers[1].stop()
     until(lambda: w.recorders.recorders[1]._queue.empty(), 5.0)
     # a little telemetry after the video: playback past the last frame
-    QtCore.QTimer.singleShot(300, lambda: None)
     end = time.monotonic() + 0.3
     until(lambda: time.monotonic() > end, 2.0)
     timers[0].stop()
@@ -115,7 +114,6 @@ def recorded(tmp_path_factory, fake_vehicle_class):
     sender.close()
     v.close()
     assert recorder.dropped == 0 and recorder.errors == 0
-    del app
     return path, sent, recorder.t0_s
 
 
