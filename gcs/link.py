@@ -303,6 +303,9 @@ class GcsLink:
 
     def _ack(self, state: VehicleState, msg, now: float) -> None:
         pending = self.pending.pop((state.sysid, msg.command), None)
+        if (pending is None and msg.result == mavlink.MAV_RESULT_ACCEPTED
+                and msg.get_srcComponent() != COMP_AUTOPILOT):
+            return  # the camera accepting the station's own video discovery: no news
         label = pending.label if pending else COMMAND_NAMES.get(msg.command, str(msg.command))
         word = RESULT_NAMES.get(msg.result, f"result {msg.result}")
         severity = mavlink.MAV_SEVERITY_INFO if msg.result == mavlink.MAV_RESULT_ACCEPTED \

@@ -392,6 +392,8 @@ class FakeCamera:
                     mavlink.MAV_COMP_ID_CAMERA and msg.command == mavlink.MAV_CMD_REQUEST_MESSAGE):
                 self.requests.append(msg)
                 if self.answer and int(msg.param1) == 269:
+                    self.ep.send(self.ep.mav.command_ack_encode(
+                        msg.command, mavlink.MAV_RESULT_ACCEPTED))  # as CameraComponent does
                     self.ep.send(self.ep.mav.video_stream_information_encode(
                         1, 1, mavlink.VIDEO_STREAM_TYPE_RTPUDP, 1, 15.0, 320, 240, 1000000, 0,
                         70, b"bow", self.uri.encode()))
@@ -422,6 +424,8 @@ def test_a_camera_heartbeat_brings_a_request_and_its_answer_opens_the_stream(qtb
         wait_for(lambda: opened, timeout_ms=2500)
         assert [r.source for r in opened] == ["udp:5602"]
         assert window.tab(1).video.source == "udp:5602"
+        # the camera's acknowledgement of the station's own asking is no news to the pilot
+        assert "request message" not in window.tab(1).log.plain_text()
     finally:
         timer.stop()
         camera.close()
