@@ -16,7 +16,7 @@ from autopilot.ftp import nak_for
 from autopilot.onboard_logs import LOG_REQUESTS
 from autopilot.reference import HOLDING, SURFACE
 from control.types import Pilot
-from rovlink.protocol import MODE_NAMES, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, MODE_NAMES, mavlink
 
 UNSUPPORTED_QUIET_S = 10.0  #: board s before the same refusal is said again
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
@@ -43,6 +43,8 @@ class GcsMessages:
         if target not in (0, self.sysid):
             return  # for another vehicle
         if kind == "COMMAND_LONG":
+            if msg.target_component not in (0, COMP_AUTOPILOT):
+                return  # for another component of this vehicle (its camera: component 100)
             self._command_long(msg)
         elif kind == "SET_MODE":
             self._ack(mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))

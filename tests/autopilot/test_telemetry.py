@@ -111,3 +111,23 @@ def test_no_stream_bursts_after_a_pause(pause_s):
         name = mavlink.mavlink_map[msg_id].msgname
         assert due[msg_id] <= hz * 1.0 + 1, f"{due[msg_id]} {name} in 1 s at {hz} Hz"
     assert abs(due[ATTITUDE] - 50) <= 1 and due[ROV_STATUS] >= 1
+
+
+def test_a_command_for_another_component_of_the_vehicle_is_left_to_it():
+    """MAVLink routing: the camera (component 100) answers the commands sent to it; the
+    autopilot (component 1) neither answers nor acts on them."""
+    from autopilot.lockstep import Lockstep
+    from rovlink.protocol import mavlink
+
+    ls = Lockstep()
+    ls.run(0.2)
+
+    def acks_for(component: int) -> list:
+        start = len(ls.received)
+        ls.gcs.send(ls.gcs.mav.command_long_encode(
+            1, component, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+        ls.run(0.2)
+        return [m for m in ls.received[start:] if m.get_type() == "COMMAND_ACK"]
+
+    assert acks_for(mavlink.MAV_COMP_ID_CAMERA) == [] and not ls.ap.armed
+    assert [a.command for a in acks_for(1)] == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM]

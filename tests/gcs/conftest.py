@@ -141,7 +141,8 @@ class FakeVehicle:
         m = self.ep.mav
         for msg in msgs:
             kind = msg.get_type()
-            if kind == "COMMAND_LONG" and msg.target_system == self.sysid and self.acks:
+            if (kind == "COMMAND_LONG" and msg.target_system == self.sysid and self.acks
+                    and msg.target_component in (0, COMP_AUTOPILOT)):  # not the camera's
                 if msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
                     self.armed = msg.param1 == 1.0
                 elif msg.command == mavlink.MAV_CMD_DO_SET_MODE:
