@@ -97,6 +97,15 @@ def code_from_pwm(pwm_us: int) -> int:
     return max(0, min(255, round(127 + (pwm_us - 1500) * 128 / 400)))
 
 
+def _from_autopilot(msg) -> bool:
+    """Whether ``msg`` comes from the vehicle's autopilot: component 1, or a component that
+    says it is the submarine (its HEARTBEAT's type).  Only these count for the link state
+    (NO LINK, the link alarm); the camera (component 100) and others do not."""
+    if msg.get_srcComponent() == COMP_AUTOPILOT:
+        return True
+    return msg.get_type() == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_SUBMARINE
+
+
 @dataclass(frozen=True)
 class LogLine:
     """One status-log line."""
@@ -208,8 +217,8 @@ class VehicleState:
         """Back to knowing nothing (a replay from the start); the objects stay the same."""
         self.generation += 1
         self.t_first_s: float | None = None  #: first message, s
-        self.t_last_s: float | None = None  #: last message of any kind, s
-        self.t_heartbeat_s: float | None = None  #: last HEARTBEAT, s
+        self.t_last_s: float | None = None  #: last message of the autopilot, s
+        self.t_heartbeat_s: float | None = None  #: last HEARTBEAT of the autopilot, s
         self.mav_type: int | None = None
         self.base_mode = 0
         self.custom_mode: int | None = None
@@ -272,7 +281,8 @@ class VehicleState:
         """Take one message of this vehicle, received at ``t_s`` (s)."""
         if self.t_first_s is None:
             self.t_first_s = t_s
-        self.t_last_s = t_s
+        if _from_autopilot(msg):  # a live camera must not hide a dead autopilot (NO LINK)
+            self.t_last_s = t_s
         self.link.heard(msg, t_s)
         handler = self._HANDLERS.get(msg.get_type())
         if handler is None:
@@ -313,13 +323,14 @@ class VehicleState:
     def _heartbeat(self, m, t_s: float) -> None:
         if m.type == mavlink.MAV_TYPE_GCS:
             return
+        if m.get_srcComponent() == mavlink.MAV_COMP_ID_CAMERA:
+            self.camera_heartbeat_s = t_s  # gcs/camera.py asks it where its video goes
+            return  # for discovery only: the camera's beat says nothing of the autopilot
+        if not _from_autopilot(m):
+            return  # another component: alive, but not the one with the mode
         back_after_s = (t_s - self.t_heartbeat_s if self.t_heartbeat_s is not None
                         else 0.0)
         self.t_heartbeat_s = t_s
-        if m.get_srcComponent() == mavlink.MAV_COMP_ID_CAMERA:
-            self.camera_heartbeat_s = t_s  # gcs/camera.py asks it where its video goes
-        if m.get_srcComponent() != COMP_AUTOPILOT and m.type != mavlink.MAV_TYPE_SUBMARINE:
-            return  # a camera or other component: alive, but not the one with the mode
         self.mav_type, self.base_mode, self.system_status = m.type, m.base_mode, m.system_status
         self.custom_mode, self.dialect_version = m.custom_mode, dialect_version_of(m)
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -523,7 +534,7 @@ class VehicleState:
         return math.inf if self.t_heartbeat_s is None else now_s - self.t_heartbeat_s
 
     def silent_s(self, now_s: float) -> float:
-        """Seconds since the last message of any kind (inf if none yet)."""
+        """Seconds since the autopilot's last message (inf if none yet): the link's age."""
         return math.inf if self.t_last_s is None else now_s - self.t_last_s
 
     def battery_low_v(self) -> float:
