@@ -101,7 +101,9 @@ def _camera(args: argparse.Namespace) -> int:
     except video.VideoError as e:
         gcs.close()
         raise UserError(str(e)) from None
-    component = video.CameraComponent(gcs, port, width, height, args.fps)
+    # --sim renders with the vehicle file's field of view, so it announces that one.
+    optics = {"hfov_deg": _sim_hfov_deg()} if args.sim else {}
+    component = video.CameraComponent(gcs, port, width, height, args.fps, **optics)
     what = f"webcam {args.device}" if args.device else f"simulated, truth {args.truth}"
     print(f"rov camera: {what}, H.264/RTP to {args.host}:{port} at {width}x{height} "
           f"{args.fps:g} fps, component 100 of system {args.sysid} on {args.gcs}", flush=True)
@@ -130,6 +132,18 @@ def _camera(args: argparse.Namespace) -> int:
         sender.close()
         gcs.close()
     return 0
+
+
+def _sim_hfov_deg() -> float:
+    """The simulated camera's horizontal field of view, degrees: the vehicle file's
+    (:class:`sitl.camera.CameraConfig`), the one :class:`sitl.camera.Camera` renders with."""
+    from rovlink.vehicle import VehicleFileError
+    from sitl.camera import CameraConfig
+
+    try:
+        return math.degrees(CameraConfig.load().hfov)
+    except VehicleFileError as e:
+        raise UserError(str(e)) from None
 
 
 class SimFollower:
