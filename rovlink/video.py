@@ -77,6 +77,9 @@ READ_POLL_S = 0.2
 #: No frame for this long while open: the problem says so, and the input is reopened (a
 #: restarted sender starts new RTP sequence numbers and SSRC), s.
 STALE_S = 1.0
+#: This many packets that fail to decode with no frame between them make the stream "corrupt"
+#: rather than silent (a stream that simply stops leaves one or two such behind).
+CORRUPT_PACKETS = 10
 
 
 class VideoError(Exception):
@@ -445,6 +448,7 @@ class VideoReceiver:
         self.problem: str | None = None
         self.frames = 0
         self.errors = 0
+        self._bad_since_frame = 0  #: packets that failed to decode since the last frame
         self._latest: VideoFrame | None = None
         self._stop = threading.Event()
         self._port: int | None = None
@@ -502,6 +506,7 @@ class VideoReceiver:
     def _publish(self, rgb: np.ndarray, t_render_s: float | None) -> None:
         self._latest = VideoFrame(rgb, self.frames, time.time(), t_render_s)
         self.frames += 1
+        self._bad_since_frame = 0
         self.problem = None
 
     def _run_v4l2(self) -> None:
@@ -590,6 +595,7 @@ class VideoReceiver:
                         decoded = decoder.decode(packet)
                     except Exception:  # noqa: BLE001 - corrupt or joined mid-GOP: next one
                         self.errors += 1
+                        self._bad_since_frame += 1
                         errors_since_frame += 1
                         decoded = []
                     for frame in decoded:
@@ -598,17 +604,28 @@ class VideoReceiver:
                         self._publish(frame.to_ndarray(format="rgb24"), self._render_time(frame))
                         errors_since_frame = 0
                     if errors_since_frame >= 30:
-                        self.problem = f"corrupt video on {where}: {errors_since_frame} " \
-                                       "packets would not decode"
-                    if self._stop.is_set() or self._stale(opened_s):
+                        self.problem = self._silent_problem(where)
+                    if self._stop.is_set():
                         return
+                    if self._stale(opened_s):
+                        self.problem = self._silent_problem(where)
+                        return  # reopen: a restarted sender is a new RTP session
             except (av.ExitError, TimeoutError):
                 pass  # READ_POLL_S without data: look at the stop flag and the clock
             except Exception:  # noqa: BLE001 - a broken packet the demuxer choked on
-                self.errors += 1
+                self.errors += 1  # (not "corrupt": a sender's goodbye (RTCP BYE) ends so too)
             if self._stale(opened_s):
-                self.problem = f"no video arriving on {where}: is the camera streaming?"
+                self.problem = self._silent_problem(where)
                 return  # reopen: a restarted sender is a new RTP session
+
+    def _silent_problem(self, where: str) -> str:
+        """Why no frame comes: packets that do not decode, or none at all.  Fixed texts (no
+        running count): the GCS logs each new problem text once, and a count would log a line
+        per bad packet."""
+        if self._bad_since_frame >= CORRUPT_PACKETS:
+            return (f"corrupt video on {where}: packets arrive but do not decode; is something "
+                    "else sending to this port?")
+        return f"no video arriving on {where}: is the camera streaming?"
 
     def _stale(self, opened_s: float) -> bool:
         last = self._latest.t_received_s if self._latest is not None else 0.0
