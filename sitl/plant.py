@@ -5,6 +5,8 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
 
     ṗ = R_nb(q) ν₁           q̇ = ½ q ⊗ (0, ν₂)         ν̇ = M⁻¹(τ − C(ν)ν − D(ν_r)ν_r − g)
 
+    τ = B_u (u|u|) + τ_t,     τ_t = [f_t; r_t × f_t],     f_t = R_nbᵀ (−k d |v_r| v_r)
+
 - **Integrator:** fixed step ``dt`` (default 1/200 s, two steps per 100 Hz board
   frame), fourth order: Adams–Bashforth 4, started and restarted with classic RK4.
   Why not RK4 throughout: RK4 costs four model evaluations a step, AB4 one, and at
@@ -17,6 +19,14 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
 - **Thrusters:** each motor's voltage follows its command with a first-order lag
   (exact discretization, once per step), thrust F = C·u|u| along its axis, and the
   force is held over the step.  A motor gives thrust only while its relay is on.
+  ``reverse_thrust_ratio`` (SITL only, issue 17) scales a negative thrust: weaker
+  propellers in reverse, which the controllers' model leaves out.
+- **Tether drag** (SITL only, ``tether_drag_coeff`` = k, N·s²/m³, default 0 = off):
+  the tether paid out grows with the depth d = max(z, 0) of the CG and is swept
+  through the water, so it pulls against the vehicle's velocity relative to the
+  water v_r = ṗ − v_c (NED, at the CG) with magnitude k·d·|v_r|².  The force acts
+  at the tether point r_t = (−L/2, 0, 0), the stern, so it also yaws and pitches
+  the vehicle; it is evaluated at the start of each step and held, like the thrust.
 - **Current:** a constant NED water velocity enters through ν_r = ν − ν_c.
 - **Surface:** buoyancy falls with the submerged fraction of the hull's cross
   section near the surface (a smooth cubic over one hull diameter, like the
@@ -88,6 +98,9 @@ class Plant:
         self._B_sparse = [[(j, b) for j, b in enumerate(row) if b != 0.0]
                           for row in thruster_matrix(vehicle).tolist()]
         self._C = tuple(vehicle.thruster_C.tolist())
+        self.reverse_thrust_ratio = 1.0  #: a negative thrust × this (every C here is > 0)
+        self.tether_drag_coeff = 0.0  #: k, N·s²/m³ (see the module docstring)
+        self.tether_x = -vehicle.length / 2  #: the tether point, m along body x (the stern)
         self._lag = 1.0 - math.exp(-dt / vehicle.time_constant)
         self._radius = vehicle.diameter / 2
         self._B0 = vehicle.B
@@ -138,8 +151,11 @@ class Plant:
         return self.x[2]
 
     def thrust_N(self) -> list[float]:
-        """Current thrust of each motor, N (signed along its axis)."""
-        return [c * v * abs(v) for c, v in zip(self._C, self.motor_volts, strict=True)]
+        """Current thrust of each motor, N (signed along its axis, ``reverse_thrust_ratio``
+        applied)."""
+        rr = self.reverse_thrust_ratio
+        return [c * v * abs(v) * (rr if v < 0 else 1.0)
+                for c, v in zip(self._C, self.motor_volts, strict=True)]
 
     def truth(self) -> Truth:
         """Ground truth now."""
@@ -192,7 +208,11 @@ class Plant:
     def step(self, volts_cmd) -> None:
         """Advance one integration step ``dt`` with motor voltage commands (V, per motor)."""
         mv = self.motor_volts
-        ut = [v * abs(v) for v in mv]
+        rr = self.reverse_thrust_ratio
+        if rr == 1.0:
+            ut = [v * abs(v) for v in mv]
+        else:  # C > 0, so a negative voltage is a negative thrust
+            ut = [v * abs(v) if v >= 0 else rr * v * abs(v) for v in mv]
         tau = []
         for row in self._B_sparse:
             acc = 0.0
@@ -200,6 +220,8 @@ class Plant:
                 acc += b * ut[j]
             tau.append(acc)
         current = self._current_ned if any(self._current_ned) else None
+        if self.tether_drag_coeff > 0.0:
+            self._add_tether(tau)
         h = self.dt
         x = self.x
         f = self._f
@@ -229,6 +251,32 @@ class Plant:
         lag = self._lag  # the motors move towards their commands (exact first-order lag)
         for i, vc in enumerate(volts_cmd):
             mv[i] += (vc - mv[i]) * lag
+
+    def tether_force_ned(self) -> tuple[float, float, float]:
+        """The tether's drag now, N, NED: −k · max(d, 0) · |v_r| v_r (module docstring)."""
+        x = self.x
+        R = R_nb_flat(*x[3:7])
+        u, v, w = x[7:10]
+        cn, ce, cd = self._current_ned
+        vn = R[0] * u + R[1] * v + R[2] * w - cn
+        ve = R[3] * u + R[4] * v + R[5] * w - ce
+        vd = R[6] * u + R[7] * v + R[8] * w - cd
+        s = -self.tether_drag_coeff * max(x[2], 0.0) * math.sqrt(vn * vn + ve * ve + vd * vd)
+        return s * vn, s * ve, s * vd
+
+    def _add_tether(self, tau: list[float]) -> None:
+        """Add τ_t = [f_t; r_t × f_t] of the tether drag, body axes, to ``tau``."""
+        fn, fe, fd = self.tether_force_ned()
+        R = R_nb_flat(*self.x[3:7])
+        fx = R[0] * fn + R[3] * fe + R[6] * fd  # R_nbᵀ f
+        fy = R[1] * fn + R[4] * fe + R[7] * fd
+        fz = R[2] * fn + R[5] * fe + R[8] * fd
+        xt = self.tether_x  # r_t = (x_t, 0, 0): r_t × f = (0, −x_t f_z, x_t f_y)
+        tau[0] += fx
+        tau[1] += fy
+        tau[2] += fz
+        tau[4] -= xt * fz
+        tau[5] += xt * fy
 
     def advance(self, duration_s: float, volts_cmd) -> None:
         """Advance ``duration_s`` (a whole number of steps) and update the specific force.

@@ -16,6 +16,7 @@ so a seed gives a bit-identical run (lockstep determinism).  The runners in
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,11 +35,40 @@ from sitl.sonar import Sonar, SonarConfig
 from sitl.world import World
 
 
+#: Longest ``actuation_delay_frames`` and ``pressure_lag_frames``, board frames (0.5 s at 100 Hz).
+MAX_DELAY_FRAMES = 50
+
+
 @dataclass
 class SimConfig:
-    """How to set up a simulation (every field has a usable default)."""
+    """How to set up a simulation (every field has a usable default).
 
-    seed: int = 0  #: noise, biases and perturbation
+    The last five fields are effects the controllers' model leaves out, added to the SITL
+    only (issue 17); their defaults leave a run bit-identical to one without them.
+
+    Attributes
+    ----------
+    seed : int
+        Seed of the plant's perturbation (``perturb``), and of the sensor noise and biases
+        unless ``noise_seed`` is given.
+    noise_seed : int or None
+        Seed of the sensor (and SONAR) noise and biases, ≥ 0; None: ``seed``.
+    reverse_thrust_ratio : float
+        Thrusters weaker in reverse: a negative thrust is multiplied by this, in (0, 1]
+        (dimensionless; 1 = symmetric, as the controllers' model has it).
+    actuation_delay_frames : int
+        Extra delay between the motor codes the board holds and the ones the motors see,
+        0..50 board frames (1/``loop_hz`` s each).
+    tether_drag_coeff : float
+        k of the tether drag F = −k · d · |v_r| v_r, N·s²/m³ (N per metre of depth per
+        (m/s)²), ≥ 0; see :class:`sitl.plant.Plant`.  About 5 is an 8 mm tether hanging
+        the whole depth, swept broadside (½ ρ C_d d_t with C_d ≈ 1.2).
+    pressure_lag_frames : int
+        The pressure sensors report the vehicle's state (depth, attitude, speed) of this
+        many board frames ago, 0..50 frames.
+    """
+
+    seed: int = 0  #: perturbation, and noise and biases unless noise_seed is given
     perturb: float = 0.0  #: each model coefficient off by up to ±perturb (0.2 = ±20 %)
     current_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: water velocity, m/s
     world: str | Path | None = None  #: world file; None = the packaged pool
@@ -49,6 +79,36 @@ class SimConfig:
     sonar: bool = True
     sensors: SensorConfig = field(default_factory=SensorConfig)
     sonar_config: SonarConfig = field(default_factory=SonarConfig)
+    noise_seed: int | None = None  #: sensor noise and biases; None = seed
+    reverse_thrust_ratio: float = 1.0  #: negative thrust × this, (0, 1]
+    actuation_delay_frames: int = 0  #: codes → motors, board frames
+    tether_drag_coeff: float = 0.0  #: N·s²/m³: F = −k·depth·|v_r|·v_r
+    pressure_lag_frames: int = 0  #: pressure sensors' latency, board frames
+
+    def __post_init__(self) -> None:
+        ns = self.noise_seed
+        if ns is not None and (not _is_int(ns) or ns < 0):
+            raise ValueError(f"noise_seed must be None or an integer ≥ 0, got {ns!r}")
+        r = self.reverse_thrust_ratio
+        if not (_is_real(r) and 0.0 < r <= 1.0):
+            raise ValueError(f"reverse_thrust_ratio must be in (0, 1] (dimensionless), got {r!r}")
+        for name in ("actuation_delay_frames", "pressure_lag_frames"):
+            n = getattr(self, name)
+            if not _is_int(n) or not 0 <= n <= MAX_DELAY_FRAMES:
+                raise ValueError(f"{name} must be an integer 0..{MAX_DELAY_FRAMES} board frames, "
+                                 f"got {n!r}")
+        k = self.tether_drag_coeff
+        if not (_is_real(k) and math.isfinite(k) and k >= 0.0):
+            raise ValueError(f"tether_drag_coeff must be finite and ≥ 0 N·s²/m³, got {k!r}")
+
+
+def _is_int(x) -> bool:
+    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+
+
+def _is_real(x) -> bool:
+    # NaN fails every comparison, so the range checks refuse it too.
+    return isinstance(x, (int, float, np.integer, np.floating)) and not isinstance(x, bool)
 
 
 class Simulation:
@@ -73,11 +133,14 @@ class Simulation:
                  params: ParamRegistry | None = None, vehicle: Vehicle | None = None,
                  board: BoardEmulator | None = None) -> None:
         self.config = c = config or SimConfig()
-        rng = np.random.default_rng(c.seed)
+        # Two seeds, so a campaign can cross noise with plants: None keeps today's single seed.
+        rng = np.random.default_rng(c.seed if c.noise_seed is None else c.noise_seed)
         base = vehicle or Vehicle.load()
         self.vehicle = base.perturbed(c.perturb, c.seed) if c.perturb > 0 else base
         self.world = World.load(c.world)
         self.plant = Plant(self.vehicle, self.world, c.current_ned, c.plant_dt)
+        self.plant.reverse_thrust_ratio = float(c.reverse_thrust_ratio)
+        self.plant.tether_drag_coeff = float(c.tether_drag_coeff)
         self.plant.reset(c.start_pos_ned, c.start_euler)
         self.params = params or ParamRegistry()
         self.sensors = Sensors(self.params, c.sensors, rng)
@@ -99,6 +162,14 @@ class Simulation:
         self._fault_dB_N = 0.0
         self._fault_current: tuple[float, float, float] | None = None
         self._current_before = self.plant.current_ned
+        # The unmodelled latencies: FIFOs of what the motors and the pressure ports get, oldest
+        # first; None when off, so the default path does no extra work.  The motors start with
+        # the board's initial (stop) codes; the ports report the oldest state they have until
+        # n frames have passed.
+        n = c.actuation_delay_frames
+        self._codes_fifo = (deque([list(self.board.out.codes)] * n) if n else None)
+        n = c.pressure_lag_frames
+        self._pressure_fifo = deque(maxlen=n + 1) if n else None
 
     @property
     def t_s(self) -> float:
@@ -118,7 +189,11 @@ class Simulation:
         dead = faults.get("motor_dead")
         if dead is not None and 0 <= dead.index < len(powered):
             powered[dead.index] = False
-        volts = plant.volts_from_codes(board.out.codes, powered, self.battery.bus_volts)
+        codes = board.out.codes
+        if self._codes_fifo is not None:  # the motors see the codes of n frames ago
+            self._codes_fifo.append(list(codes))
+            codes = self._codes_fifo.popleft()
+        volts = plant.volts_from_codes(codes, powered, self.battery.bus_volts)
         plant.advance(self.loop_dt, volts)
         self.steps += 1
 
@@ -131,8 +206,11 @@ class Simulation:
         acc, gyro, mag, temp = self.sensors.imu(truth.f_body, truth.nu[3:], truth.R_nb,
                                                 self.motor_amps, self.loop_dt, faults)
         u_rel = truth.nu[0] - self._current_body(truth)[0]
-        pressure, leak, battery = self.sensors.analog(truth.pos_ned[2], truth.R_nb, u_rel, packs,
-                                                      faults)
+        depth, R_nb = truth.pos_ned[2], truth.R_nb
+        if self._pressure_fifo is not None:  # the ports report the state of n frames ago
+            self._pressure_fifo.append((depth, R_nb, u_rel))
+            depth, R_nb, u_rel = self._pressure_fifo[0]
+        pressure, leak, battery = self.sensors.analog(depth, R_nb, u_rel, packs, faults)
         t_us = int(round(self.t_s * 1e6))
         board.send_frame(t_us, acc, gyro, mag, temp, pressure, leak, battery)
         if self.sonar is not None and self.steps % self._sonar_every == 0:
