@@ -52,12 +52,27 @@ Modes:
     p.add_argument("--speed", type=float, default=1.0, help="real-time factor (real-time mode)")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds to run")
     p.add_argument("--rate", type=int, default=100, help="board loop and IMU rate, Hz")
-    p.add_argument("--seed", type=int, default=0, help="noise and perturbation seed")
+    p.add_argument("--seed", type=int, default=0,
+                   help="perturbation seed, and noise seed unless --noise-seed is given")
     p.add_argument("--perturb", type=float, default=0.0,
                    help="scale every model coefficient by a random factor within ±PERTURB")
     p.add_argument("--current", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                    metavar=("N", "E", "D"), help="water current in NED, m/s")
     p.add_argument("--world", default=None, help="world file (default: the packaged pool)")
+    e = p.add_argument_group(
+        "effects the controllers' model leaves out (SITL only; the defaults switch them off)")
+    e.add_argument("--noise-seed", type=int, default=None, metavar="N",
+                   help="seed of the sensor noise and biases, ≥ 0 (default: --seed)")
+    e.add_argument("--reverse-thrust-ratio", type=float, default=1.0, metavar="R",
+                   help="a negative thrust is multiplied by R, in (0, 1] (default 1)")
+    e.add_argument("--actuation-delay-frames", type=int, default=0, metavar="N",
+                   help="motor codes reach the motors N board frames late, 0..50 (default 0)")
+    e.add_argument("--tether-drag", type=float, default=0.0, metavar="K",
+                   help="tether drag −K·depth·|v_r|·v_r at the stern, K in N·s²/m³, ≥ 0 "
+                        "(about 5 for an 8 mm tether; default 0)")
+    e.add_argument("--pressure-lag-frames", type=int, default=0, metavar="N",
+                   help="the pressure sensors report the depth of N frames ago, 0..50 "
+                        "(default 0)")
     p.add_argument("--depth", type=float, default=0.3, help="start depth, m")
     p.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the vehicle")
     p.add_argument("--tlog", default=None, help="write a tlog of the board link")
@@ -91,8 +106,16 @@ def _sitl(args: argparse.Namespace) -> int:
         raise UserError("--rate must be 1..1000 Hz, --perturb in [0, 1), --speed > 0")
     if not all(math.isfinite(c) for c in args.current):
         raise UserError("--current needs three finite numbers, m/s")
-    config = SimConfig(seed=args.seed, perturb=args.perturb, current_ned=tuple(args.current),
-                       world=args.world, loop_hz=args.rate, start_pos_ned=(0.0, 0.0, args.depth))
+    try:
+        config = SimConfig(seed=args.seed, perturb=args.perturb,
+                           current_ned=tuple(args.current), world=args.world, loop_hz=args.rate,
+                           start_pos_ned=(0.0, 0.0, args.depth), noise_seed=args.noise_seed,
+                           reverse_thrust_ratio=args.reverse_thrust_ratio,
+                           actuation_delay_frames=args.actuation_delay_frames,
+                           tether_drag_coeff=args.tether_drag,
+                           pressure_lag_frames=args.pressure_lag_frames)
+    except ValueError as e:  # the field, its range and unit: say it with the option's name
+        raise UserError(_option_names(str(e))) from None
     firmware = None
     if args.board == "firmware":
         if args.rate != 100 or args.sysid != 1 or args.tlog:
@@ -150,6 +173,13 @@ def _sitl(args: argparse.Namespace) -> int:
         if firmware:
             firmware.close()
     return 0
+
+
+def _option_names(message: str) -> str:
+    """A SimConfig error in terms of the command line (``--tether-drag must be ...``)."""
+    field, _, rest = message.partition(" ")
+    option = {"tether_drag_coeff": "tether-drag"}.get(field, field.replace("_", "-"))
+    return f"--{option} {rest}"
 
 
 def start_camera(truth: str, sysid: int, world: str | None = None, seed: int = 0,
