@@ -34,7 +34,6 @@ from sitl.sensors import SensorConfig, Sensors
 from sitl.sonar import Sonar, SonarConfig
 from sitl.world import World
 
-
 #: Longest ``actuation_delay_frames`` and ``pressure_lag_frames``, board frames (0.5 s at 100 Hz).
 MAX_DELAY_FRAMES = 50
 
