@@ -19,8 +19,10 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
 - **Thrusters:** each motor's voltage follows its command with a first-order lag
   (exact discretization, once per step), thrust F = C·u|u| along its axis, and the
   force is held over the step.  A motor gives thrust only while its relay is on.
-  ``reverse_thrust_ratio`` (SITL only, issue 17) scales a negative thrust: weaker
-  propellers in reverse, which the controllers' model leaves out.
+  ``reverse_thrust_ratio`` (SITL only, issue 17) scales a negative thrust, and the
+  main thruster's reaction torque with it: weaker propellers in reverse, which the
+  controllers' model leaves out.  :meth:`thrust_N` includes it, so the motor currents
+  (computed from the thrust) fall with it too.
 - **Tether drag** (SITL only, ``tether_drag_coeff`` = k, N·s²/m³, default 0 = off):
   the tether paid out grows with the depth d = max(z, 0) of the CG and is swept
   through the water, so it pulls against the vehicle's velocity relative to the
