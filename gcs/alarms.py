@@ -49,8 +49,9 @@ class AlarmBoard:
             elif not alarm.active:  # came back before it was acknowledged: the same alarm
                 alarm.active = True
                 self.serial += 1
-            if alarm.text != text:
+            if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
                 alarm.text = text
+                self.serial += 1
         for (who, key), alarm in self.alarms.items():
             if who == vehicle and alarm.active and key not in conditions:
                 alarm.active = False

@@ -290,3 +290,13 @@ def test_an_autopilot_restarted_under_a_running_board_is_announced():
     status(30.0, mavlink.ROV_MODE_MANUAL, 0, "start")
     assert [line.text for line in s.log if "restarted" in line.text] == [
         "autopilot 1 restarted: MANUAL, disarmed"]
+
+
+def test_an_alarm_whose_text_changes_is_shown_anew():
+    """LINK LOST counts its age on: the banner must see the new text, without a new alarm."""
+    board = AlarmBoard()
+    board.update("vehicle 1", {"link": "LINK LOST: nothing heard for 1.5 s"}, 0.0)
+    serial = board.serial
+    assert board.update("vehicle 1", {"link": "LINK LOST: nothing heard for 4.0 s"}, 2.5) == []
+    assert board.serial != serial
+    assert [a.text for a in board.shown()] == ["LINK LOST: nothing heard for 4.0 s"]
