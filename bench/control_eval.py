@@ -23,8 +23,12 @@ Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
 - ``iae``           integral of the absolute error over the run (m·s or deg·s);
 - ``peak_code``     the motor code farthest from stop, reported as 127 + |code − 127|.
 
+The manoeuvres, their flying and their metrics live in :mod:`autopilot.evaluate.manoeuvres`,
+which ``rov evaluate`` campaigns share.
+
 Goals for the LQ controller (issue #5), and the looser ones stated for the ±20 % perturbed plant
-(the controller keeps the nominal model), checked in :data:`GOALS` and printed as
+(the controller keeps the nominal model), checked in
+:data:`autopilot.evaluate.manoeuvres.GOALS` and printed as
 ``lq.<manoeuvre>.goal=pass`` or ``=FAIL`` with the figure that missed:
 
 ==================  ==========================  ==================================
@@ -46,130 +50,20 @@ Run: ``.venv/bin/python bench/control_eval.py`` (about a minute).
 
 from __future__ import annotations
 
-import math
 import statistics
 import sys
 import timeit
-from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
-
-from autopilot.lockstep import Lockstep
+from autopilot.evaluate.manoeuvres import MANOEUVRES, fly, metrics, verdict
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.types import Pilot, References
-from rovlink.kinematics import euler_from_quat
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
-CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
 OUT = Path(__file__).with_name("out")
-
-
-@dataclass
-class Manoeuvre:
-    name: str
-    seconds: float
-    start_depth: float
-    signal: str  # "depth", "yaw" or "pitch"
-    step: tuple[float, float] | None  # (from, to) for steps; None for a hold at 2 m
-    current: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-
-MANOEUVRES = [
-    Manoeuvre("depth_step", 25.0, 0.1, "depth", (0.0, 2.0)),
-    Manoeuvre("heading_step", 20.0, 2.0, "yaw", (0.0, 90.0)),
-    Manoeuvre("pitch_step", 15.0, 2.0, "pitch", (0.0, 10.0)),
-    Manoeuvre("buoyancy", 45.0, 2.0, "depth", None),
-    Manoeuvre("current", 30.0, 2.0, "depth", None, current=(0.2, 0.0, 0.0)),
-]
-
-
-#: (manoeuvre, perturbed) → {metric: upper bound}: the goals in the module docstring.
-GOALS = {
-    ("depth_step", False): {"overshoot_pct": 5.0, "settle_s": 8.0},
-    ("depth_step", True): {"overshoot_pct": 8.0, "settle_s": 10.0},
-    ("heading_step", False): {"overshoot_pct": 3.0, "settle_s": 8.0, "rms": 1.0},
-    ("heading_step", True): {"overshoot_pct": 5.0, "settle_s": 10.0, "rms": 1.5},
-    ("buoyancy", False): {"rms": 0.02},
-    ("buoyancy", True): {"rms": 0.03},
-    ("current", False): {"rms": 0.02},
-    ("current", True): {"rms": 0.03},
-}
-
-
-def verdict(name: str, perturbed: bool, figures: dict[str, float]) -> str | None:
-    """"pass", or "FAIL" with what missed, for a manoeuvre with goals; None without goals."""
-    goals = GOALS.get((name, perturbed))
-    if goals is None:
-        return None
-    missed = [f"{k}={figures[k]:.3g}>{v:g}" for k, v in goals.items() if not figures[k] <= v]
-    return "pass" if not missed else "FAIL(" + ",".join(missed) + ")"
-
-
-def fly(controller: str, m: Manoeuvre, perturb: float) -> dict[str, np.ndarray]:
-    """Run one manoeuvre; return time, the signal (truth), its reference and the peak codes."""
-    loop = Lockstep(gcs_log=False, seed=3, perturb=perturb, current_ned=m.current,
-                    start_pos_ned=(0.0, 0.0, m.start_depth))
-    # Still and upright at the start: the level calibration an operator does before a dive
-    # (QGC's "level horizon"), then the estimator settles on the surface or at depth.
-    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
-    loop.run(3.0)
-    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, CTL_TYPES[controller])
-    refs = loop.ap.refi.refs
-    refs.yaw = 0.0
-    refs.depth = 2.0 if m.signal != "depth" or m.step is None else m.step[1]
-    if m.signal == "yaw":
-        refs.yaw = math.radians(m.step[1])
-    if m.signal == "pitch":
-        refs.pitch = math.radians(m.step[1])
-    t, y, peak = [], [], []
-    for k in range(round(m.seconds * 100)):
-        if m.name == "buoyancy":
-            if k == 500:
-                loop.sim.plant.buoyancy_offset_N = 10.0
-            elif k == 2500:
-                loop.sim.plant.buoyancy_offset_N = -10.0
-        loop.step()
-        truth = loop.sim.truth()
-        if m.signal == "depth":
-            value = truth.pos_ned[2]
-        else:
-            _, pitch, yaw = euler_from_quat(truth.q)
-            value = math.degrees(yaw if m.signal == "yaw" else pitch)
-        t.append(loop.t)
-        y.append(value)
-        peak.append(max(abs(c - 127) for c in loop.ap.out.codes))
-    return {"t": np.array(t) - t[0], "y": np.array(y), "peak": np.array(peak)}
-
-
-def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
-    t, y = run["t"], run["y"]
-    out = {"peak_code": 127 + float(run["peak"].max())}
-    if m.step is not None:
-        y0, y1 = m.step if m.signal != "depth" else (y[0], m.step[1])
-        span = y1 - y0
-        frac = (y - y0) / span
-        above10, above90 = np.nonzero(frac >= 0.1)[0], np.nonzero(frac >= 0.9)[0]
-        out["rise_s"] = (t[above90[0]] - t[above10[0]]) if len(above90) else math.nan
-        out["overshoot_pct"] = max(0.0, (frac.max() - 1.0) * 100.0)
-        outside = np.nonzero(np.abs(y - y1) > 0.02 * abs(span))[0]
-        out["settle_s"] = t[outside[-1]] if len(outside) else 0.0
-        tail = t >= t[-1] - 10.0
-        out["rms"] = float(np.sqrt(np.mean((y[tail] - y1) ** 2)))
-        out["iae"] = float(np.trapezoid(np.abs(y - y1), t))
-    else:
-        err = y - 2.0
-        out["rise_s"] = out["overshoot_pct"] = math.nan
-        outside = np.nonzero(np.abs(err) > 0.02)[0]
-        out["settle_s"] = t[outside[-1]] if len(outside) else 0.0
-        after = t >= 2.0
-        out["rms"] = float(np.sqrt(np.mean(err[after] ** 2)))
-        out["iae"] = float(np.trapezoid(np.abs(err), t))
-    return out
 
 
 def step_cost_us() -> dict[str, float]:
