@@ -21,6 +21,7 @@ SUBCOMMANDS = [
     "gcs.commands",  # gcs
     "rovlink.offline.commands",  # replay, report
     "autopilot.offline.commands",  # reestimate, sysid
+    "autopilot.evaluate.commands",  # evaluate
 ]
 
 

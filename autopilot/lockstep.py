@@ -23,6 +23,26 @@ from rovlink.tlog import TlogWriter
 SIM_EPOCH_S = 1767225600.0
 
 
+def sim_config_fields() -> frozenset[str]:
+    """The names of :class:`sitl.sim.SimConfig`'s fields: the keyword arguments that
+    :class:`Lockstep` passes on to the simulator (what a campaign may set by name)."""
+    import dataclasses
+
+    from sitl.sim import SimConfig  # here, like Lockstep's own import: the wiring meets sitl
+
+    return frozenset(f.name for f in dataclasses.fields(SimConfig))
+
+
+def sim_config_defaults() -> dict:
+    """Each :class:`sitl.sim.SimConfig` field's default (None where it has a factory)."""
+    import dataclasses
+
+    from sitl.sim import SimConfig
+
+    return {f.name: (None if f.default is dataclasses.MISSING else f.default)
+            for f in dataclasses.fields(SimConfig)}
+
+
 class Lockstep:
     """A simulated vehicle, its autopilot and one ground station.
 

@@ -1,0 +1,132 @@
+"""``rov evaluate``: fly a campaign (or re-fly one of its runs) with the whole stack."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+
+from rovlink import UserError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``evaluate`` to ``rov``."""
+    p = sub.add_parser(
+        "evaluate", help="fly a campaign: controllers x manoeuvres x perturbed plants",
+        description="Fly every run of CAMPAIGN.toml with the whole stack in lockstep and keep "
+                    "one row per run in DIR (results.parquet, results.csv). Re-running the "
+                    "same command resumes.")
+    p.add_argument("campaign", metavar="CAMPAIGN.toml")
+    p.add_argument("-o", "--out", metavar="DIR", help="the results folder")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes (default: all cores; 1: serially in this process)")
+    p.add_argument("--dask", metavar="local|tcp://HOST:PORT",
+                   help="run on Dask: a LocalCluster of --workers, or an existing scheduler")
+    p.add_argument("--rerun", type=int, metavar="RUN_ID",
+                   help="re-fly this one run (and compare with its row in -o DIR, if given)")
+    p.add_argument("--tlog", metavar="FILE", help="with --rerun: write the run's tlog here")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``rov evaluate``; return the exit code (0: every run flew, 1: some failed)."""
+    from autopilot.evaluate import campaign as cp
+
+    campaign = cp.load(args.campaign)
+    if args.rerun is not None:
+        return rerun(campaign, args.rerun, args.tlog, args.out)
+    if args.tlog:
+        raise UserError("--tlog goes with --rerun RUN_ID")
+    if not args.out:
+        raise UserError("say where the results go: -o DIR")
+    workers = args.workers or os.cpu_count() or 1
+    if workers < 1:
+        raise UserError("--workers must be at least 1")
+    rows = evaluate(campaign, args.out, workers=workers, dask=args.dask)
+    failed = sum(r["status"] != "ok" for r in rows)
+    passed = sum(bool(r["passed"]) for r in rows)
+    print(f"runs={len(rows)} passed={passed} failed_runs={failed} "
+          f"results={os.path.join(args.out, 'results.parquet')}")
+    return 1 if failed else 0
+
+
+def evaluate(campaign, out: str, workers: int = 1, dask: str | None = None,
+             stream=None) -> list[dict]:
+    """Fly every run of ``campaign`` not yet in ``out``; return all its rows by run id.
+
+    Parameters
+    ----------
+    campaign : Campaign
+    out : path
+        The results folder (created; resumed when it holds this campaign's rows).
+    workers : int
+        Processes; 1 flies serially in this process (unless ``dask``).
+    dask : str, optional
+        ``"local"`` or a scheduler's address.
+    stream : file, optional
+        Where the progress line goes (default stderr).
+
+    Raises
+    ------
+    UserError
+        ``out`` holds another campaign's results, or the scheduler is unreachable.
+    """
+    from autopilot.evaluate import executors as ex
+    from autopilot.evaluate.results import ResultsDir
+
+    results = ResultsDir(out, campaign)
+    done = results.open()
+    todo = [i for i in range(campaign.n_runs) if i not in done]
+    progress = ex.Progress(campaign.n_runs, len(done), stream)
+
+    def on_row(row: dict) -> None:
+        results.append(row)
+        progress.update(row)
+
+    try:
+        if dask:
+            ex.run_dask(campaign, todo, on_row, dask, workers)
+        elif workers == 1:
+            ex.run_serial(campaign, todo, on_row)
+        else:
+            ex.run_pool(campaign, todo, on_row, workers)
+    finally:  # also on Ctrl-C: the table holds every row finished
+        progress.close()
+        results.write_tables()
+    return results.rows()
+
+
+def rerun(campaign, run_id: int, tlog: str | None, out: str | None) -> int:
+    """Re-fly one run, print its row's metrics, write its tlog; with ``out``, compare with the
+    row stored there (exit 1 if any metric differs)."""
+    from autopilot.evaluate import manoeuvres as mv
+    from autopilot.evaluate.campaign import fly_run
+    from autopilot.evaluate.results import ResultsDir
+
+    if not 0 <= run_id < campaign.n_runs:
+        raise UserError(f"run {run_id} is not in this campaign (0..{campaign.n_runs - 1})")
+    stored = None
+    if out:
+        results = ResultsDir(out, campaign)
+        results.check()
+        stored = {r["run_id"]: r for r in results.rows()}.get(run_id) if os.path.isdir(
+            out) else None
+    row = fly_run(campaign, run_id, tlog=tlog)
+    for key in mv.METRICS[row["manoeuvre"]]:
+        print(f"run{run_id}.{key}={row[key]:.6g}")
+    print(f"run{run_id}.status={row['status']} passed={row['passed']} {row['error']}".rstrip())
+    if tlog:
+        print(f"tlog={tlog}")
+    if stored is None:
+        return 0
+    differ = [k for k in mv.ALL_METRICS if not _same(row[k], stored[k])]
+    if differ:
+        print(f"differs from the stored row: {', '.join(differ)}", file=sys.stderr)
+        return 1
+    print("reproduces the stored row exactly")
+    return 0
+
+
+def _same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))

@@ -1,0 +1,127 @@
+"""A campaign's results folder: one row per run, kept so that nothing finished is lost.
+
+``DIR/campaign.json``   the campaign's identity and hash (results of one campaign only);
+``DIR/rows.jsonl``      the row log: one JSON line per finished run, appended and flushed to
+                        disk as each run ends (Ctrl-C or a kill loses no finished row; a line
+                        torn by a kill mid-write is cut off when the folder is opened again);
+``DIR/results.parquet`` and ``DIR/results.csv``: the table, rows sorted by run id, rebuilt
+                        from the row log at the end of each command (written to a temporary
+                        file and renamed, so a reader never sees half a table).
+
+Floats go through JSON as Python's shortest repr, which reads back bit-identical; nan and inf
+as JSON's NaN and Infinity (Python's json extension).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from autopilot.evaluate.campaign import Campaign
+from rovlink import UserError
+
+CAMPAIGN_FILE = "campaign.json"
+ROW_LOG = "rows.jsonl"
+PARQUET = "results.parquet"
+CSV = "results.csv"
+
+
+class ResultsDir:
+    """The results folder of one campaign; :meth:`open` checks it belongs to it.
+
+    Parameters
+    ----------
+    path : path
+    campaign : Campaign
+    """
+
+    def __init__(self, path: str | Path, campaign: Campaign) -> None:
+        self.path = Path(path)
+        self.campaign = campaign
+
+    def check(self) -> None:
+        """Refuse a folder that holds something other than this campaign's results.
+
+        Raises
+        ------
+        UserError
+            A folder of another campaign (its hash differs), or a non-empty folder that is
+            no results folder; nothing is touched.
+        """
+        p = self.path
+        if p.exists() and not p.is_dir():
+            raise UserError(f"{p} is a file, not a results folder")
+        if not p.exists() or not any(p.iterdir()):
+            return
+        meta = p / CAMPAIGN_FILE
+        if not meta.exists():
+            raise UserError(f"{p} is not empty and holds no {CAMPAIGN_FILE}: not a results "
+                            "folder; choose another -o DIR")
+        try:
+            theirs = json.loads(meta.read_text()).get("hash")
+        except (OSError, ValueError, AttributeError):
+            theirs = None
+        if theirs != self.campaign.hash:
+            raise UserError(f"{p} holds the results of another campaign (hash {theirs}, this "
+                            f"one {self.campaign.hash}): choose another -o DIR")
+
+    def open(self) -> dict[int, dict]:
+        """Check, create if new, and return the rows finished so far by run id."""
+        self.check()
+        self.path.mkdir(parents=True, exist_ok=True)
+        meta = self.path / CAMPAIGN_FILE
+        if not meta.exists():
+            _write_atomic(meta, json.dumps({"hash": self.campaign.hash,
+                                            "campaign": self.campaign.identity()}, indent=1))
+        return self._read_log()
+
+    def _read_log(self) -> dict[int, dict]:
+        log = self.path / ROW_LOG
+        if not log.exists():
+            return {}
+        data = log.read_bytes()
+        if data and not data.endswith(b"\n"):  # torn by a kill mid-write: cut it off
+            data = data[: data.rfind(b"\n") + 1]
+            with open(log, "r+b") as f:
+                f.truncate(len(data))
+        rows = {}
+        for line in data.splitlines():
+            row = json.loads(line)
+            rows[row["run_id"]] = row
+        return rows
+
+    def append(self, row: dict) -> None:
+        """Add one finished row to the row log, on disk before this returns."""
+        with open(self.path / ROW_LOG, "a") as f:
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+
+    def rows(self) -> list[dict]:
+        """Every finished row, sorted by run id."""
+        return [r for _, r in sorted(self._read_log().items())]
+
+    def write_tables(self) -> Path:
+        """Rebuild ``results.parquet`` and ``results.csv`` from the row log; the Parquet path."""
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+        import pyarrow.parquet as pq
+
+        rows = self.rows()
+        table = pa.Table.from_pylist(rows) if rows else pa.table({"run_id": pa.array([],
+                                                                                   pa.int64())})
+        parquet = self.path / PARQUET
+        tmp = parquet.with_suffix(".parquet.tmp")
+        pq.write_table(table, tmp)
+        os.replace(tmp, parquet)
+        tmp = self.path / (CSV + ".tmp")
+        pacsv.write_csv(table, tmp)
+        os.replace(tmp, self.path / CSV)
+        return parquet
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)

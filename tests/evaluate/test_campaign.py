@@ -1,0 +1,187 @@
+"""Campaigns (``rov evaluate``): the same rows on every executor, resuming, failed runs,
+re-flying one run, and one clear line for a bad campaign or a foreign results folder."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from autopilot.cli import main as rov
+from autopilot.evaluate import campaign as cp
+from autopilot.evaluate import executors
+from autopilot.evaluate.commands import evaluate
+from autopilot.evaluate.results import ROW_LOG
+from autopilot.lockstep import sim_config_fields
+
+ROOT = Path(__file__).resolve().parents[2]
+SMOKE = ROOT / "campaigns" / "smoke.toml"
+
+
+@pytest.fixture(scope="module")
+def smoke():
+    return cp.load(SMOKE)
+
+
+@pytest.fixture(scope="module")
+def serial_rows(smoke, tmp_path_factory):
+    """The smoke campaign flown serially, once for the module."""
+    out = tmp_path_factory.mktemp("serial")
+    return out, evaluate(smoke, out, workers=1)
+
+
+def _same_rows(a: list[dict], b: list[dict]) -> bool:
+    """Equal, nan included, floats bit for bit (JSON keeps the shortest exact repr)."""
+    return json.dumps(a) == json.dumps(b)
+
+
+def test_run_spec_is_a_pure_function_of_campaign_and_run_id(smoke):
+    specs = [cp.run_spec(smoke, i) for i in range(smoke.n_runs)]
+    assert specs == [cp.run_spec(cp.load(SMOKE), i) for i in range(smoke.n_runs)]
+    # Runs 0, 1 are lq on plants 0, 1; runs 2, 3 dec on the same plants.
+    assert [s.controller for s in specs] == ["lq", "lq", "dec", "dec"]
+    assert specs[0].plant_seed == specs[2].plant_seed != specs[1].plant_seed
+    assert specs[0].effects == specs[2].effects != specs[1].effects
+    assert specs[0].noise_seed != specs[0].plant_seed  # a stream of its own
+    with pytest.raises(IndexError):
+        cp.run_spec(smoke, smoke.n_runs)
+
+
+def test_serial_pool_and_dask_give_identical_rows(smoke, serial_rows, tmp_path):
+    out, serial = serial_rows
+    assert [r["run_id"] for r in serial] == [0, 1, 2, 3]
+    assert all(r["status"] == "ok" for r in serial), [r["error"] for r in serial]
+    assert serial[0]["rms"] != serial[1]["rms"]  # the plants differ: the comparison means something
+    pool = evaluate(smoke, tmp_path / "pool", workers=2)
+    dask = evaluate(smoke, tmp_path / "dask", workers=2, dask="local")
+    assert _same_rows(serial, pool)
+    assert _same_rows(serial, dask)
+    # The table says what the row log says (Table.equals would call nan unequal to itself).
+    assert _same_rows(pq.read_table(tmp_path / "dask" / "results.parquet").to_pylist(), serial)
+    assert (out / "results.csv").read_bytes() == (tmp_path / "pool" / "results.csv").read_bytes()
+
+
+def test_resume_flies_only_the_missing_runs(smoke, serial_rows, tmp_path, monkeypatch):
+    _, serial = serial_rows
+    out = tmp_path / "resume"
+    out.mkdir()
+    src = serial_rows[0]
+    for name in ("campaign.json", ROW_LOG):
+        (out / name).write_bytes((src / name).read_bytes())
+    lines = (out / ROW_LOG).read_text().splitlines(keepends=True)
+    kept = [line for line in lines if json.loads(line)["run_id"] not in (1, 3)]
+    # ... and a row torn by a kill in mid-write, which must not count nor corrupt the log.
+    (out / ROW_LOG).write_text("".join(kept) + lines[1][:40])
+    flown = []
+    real = executors.fly_run
+    monkeypatch.setattr(executors, "fly_run", lambda c, i: flown.append(i) or real(c, i))
+    rows = evaluate(smoke, out, workers=1)
+    assert flown == [1, 3]
+    assert _same_rows(rows, serial)
+    assert len((out / ROW_LOG).read_text().splitlines()) == 4
+    flown.clear()
+    evaluate(smoke, out, workers=1)
+    assert flown == []
+
+
+def test_a_run_that_raises_or_gives_nan_is_a_failed_row_and_the_rest_fly(smoke, tmp_path,
+                                                                         monkeypatch):
+    real = cp._fly_manoeuvre
+
+    def sometimes_broken(spec, campaign, tlog=None):
+        if spec.run_id == 1:
+            raise RuntimeError("thruster model exploded")
+        figures = real(spec, campaign, tlog)
+        if spec.run_id == 2:
+            figures["rms"] = math.nan
+        return figures
+
+    monkeypatch.setattr(cp, "_fly_manoeuvre", sometimes_broken)
+    rows = evaluate(smoke, tmp_path, workers=1)
+    assert [r["status"] for r in rows] == ["ok", "error", "error", "ok"]
+    assert rows[1]["error"] == "RuntimeError: thruster model exploded"
+    assert rows[2]["error"] == "FloatingPointError: nan rms"
+    assert not rows[1]["passed"] and not rows[2]["passed"]
+    assert math.isfinite(rows[3]["rms"])
+    assert pq.read_table(tmp_path / "results.parquet").num_rows == 4
+
+
+def test_a_reflown_run_reproduces_its_row_and_writes_its_tlog(serial_rows, tmp_path, capsys):
+    out, serial = serial_rows
+    tlog = tmp_path / "run3.tlog"
+    code = rov(["evaluate", str(SMOKE), "--rerun", "3", "--tlog", str(tlog), "-o", str(out)])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    assert "reproduces the stored row exactly" in printed
+    assert f"run3.rms={serial[3]['rms']:.6g}" in printed
+    assert tlog.stat().st_size > 10_000
+    row = cp.fly_run(cp.load(SMOKE), 3)
+    assert _same_rows([row], [serial[3]])
+
+
+BAD = [  # (replace, by, expected line, words in the message)
+    ('manoeuvres = ["depth_step"]', 'manoeuvres = ["depth_step",\n  "barrel_roll"]', 8,
+     "unknown manoeuvre 'barrel_roll'"),
+    ("noise_seeds = 1", "noise_seeds = 1\nwarp = 9", 11, "unknown key 'warp'"),
+    ("perturb = 0.25", "perturb = 1.5", 9, "perturb = 1.5: must be in [0, 1)"),
+    ("current_speed = [0.0, 0.2]", "current_speed = [0.0, 9.0]", 15, "out of range"),
+    ("current_speed = [0.0, 0.2]", "current_speed = [0.0, 0.2]\ngremlins = [0, 1]", 16,
+     "unknown effect 'gremlins'"),
+    ("overshoot_pct = 8.0", "overshoot_pct = 8.0\nflatness = 1.0", 20, "unknown metric 'flatness'"),
+    ("[bounds.depth_step]", "[bounds.loop]", 17, "bounds for unknown manoeuvre 'loop'"),
+    ("seed = 2026", "seed = = 2026", 5, "Invalid"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "line", "words"), BAD)
+def test_a_bad_campaign_is_one_line_with_file_and_line_and_writes_nothing(
+        tmp_path, capsys, old, new, line, words):
+    text = SMOKE.read_text()
+    assert old in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace(old, new))
+    out = tmp_path / "out"
+    assert rov(["evaluate", str(bad), "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith(f"rov evaluate: {bad}:{line}: "), err
+    assert words in err
+    assert not out.exists()
+
+
+def test_a_results_folder_of_another_campaign_is_refused_untouched(serial_rows, tmp_path, capsys):
+    out, _ = serial_rows
+    other = tmp_path / "other.toml"
+    other.write_text(SMOKE.read_text().replace("seed = 2026", "seed = 2027"))
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert rov(["evaluate", str(other), "-o", str(out), "--workers", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "holds the results of another campaign" in err and len(err.splitlines()) == 1
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_an_unreachable_dask_scheduler_is_one_line_within_seconds(smoke, tmp_path):
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(cp.UserError, match=f"no Dask scheduler at tcp://127.0.0.1:{port}"):
+        executors.run_dask(smoke, [0], lambda row: None, f"tcp://127.0.0.1:{port}", 1)
+    assert time.monotonic() - t0 < executors.DASK_CONNECT_TIMEOUT_S + 5
+
+
+def test_the_robustness_campaign_loads_once_simconfig_has_its_effects():
+    path = ROOT / "campaigns" / "robustness.toml"
+    wanted = {"reverse_thrust_ratio", "actuation_delay_frames", "pressure_lag_frames",
+              "tether_drag_coeff"}
+    if wanted <= sim_config_fields():
+        c = cp.load(path)
+        assert c.n_runs == 800 and len(c.manoeuvres) == 8
+    else:
+        with pytest.raises(cp.CampaignError, match=r"robustness.toml:\d+: unknown effect"):
+            cp.load(path)
