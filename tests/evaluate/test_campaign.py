@@ -185,3 +185,19 @@ def test_the_robustness_campaign_loads_once_simconfig_has_its_effects():
     else:
         with pytest.raises(cp.CampaignError, match=r"robustness.toml:\d+: unknown effect"):
             cp.load(path)
+
+
+def test_ctrl_c_keeps_every_finished_row(smoke, tmp_path, monkeypatch):
+    real = executors.fly_run
+
+    def interrupted_at_run_2(c, i):
+        if i == 2:
+            raise KeyboardInterrupt
+        return real(c, i)
+
+    monkeypatch.setattr(executors, "fly_run", interrupted_at_run_2)
+    with pytest.raises(KeyboardInterrupt):
+        evaluate(smoke, tmp_path, workers=1)
+    assert [json.loads(line)["run_id"] for line in (tmp_path / ROW_LOG).read_text().splitlines()
+            ] == [0, 1]
+    assert pq.read_table(tmp_path / "results.parquet").column("run_id").to_pylist() == [0, 1]
