@@ -56,6 +56,9 @@ class StreamSchedule:
         self._next_us: dict[int, int] = {}
         self._periods: dict[int, int] = {}  # cache of period_us, valid for _version
         self._version = -1
+        # The earliest _next_us of any stream: before it nothing is due, and due() returns at
+        # once (about every other frame at the default rates). -1: not known, scan.
+        self._earliest_us = -1
 
     def set_interval(self, msg_id: int, interval_us: float) -> bool:
         """Apply a SET_MESSAGE_INTERVAL: µs between messages, -1 off, 0 default.
@@ -70,6 +73,7 @@ class StreamSchedule:
             self.interval_us[msg_id] = -1 if interval_us < 0 else int(interval_us)
         self._next_us.pop(msg_id, None)
         self._version = -1
+        self._earliest_us = -1
         return True
 
     def period_us(self, msg_id: int) -> int:
@@ -85,13 +89,21 @@ class StreamSchedule:
             self._periods = {m: self.period_us(m) for m in STREAMS}
             self._periods = {m: p for m, p in self._periods.items() if p >= 0}
             self._version = self.params.version
+            self._earliest_us = -1
+        elif 0 <= self._earliest_us and t_us < self._earliest_us:
+            return []
         out = []
+        next_us = self._next_us
+        earliest = None
         for msg_id, period in self._periods.items():
-            nxt = self._next_us.get(msg_id)
+            nxt = next_us.get(msg_id)
             if nxt is None or t_us >= nxt:
                 out.append(msg_id)
                 # Keep the phase (no drift) but never schedule into the past after a pause.
-                self._next_us[msg_id] = max((nxt or t_us) + period, t_us + period // 2)
+                nxt = next_us[msg_id] = max((nxt or t_us) + period, t_us + period // 2)
+            if earliest is None or nxt < earliest:
+                earliest = nxt
+        self._earliest_us = -1 if earliest is None else earliest
         return out
 
 
