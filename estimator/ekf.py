@@ -204,6 +204,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._dx = self._A[:, NX]
         self._P_diag = self._A.reshape(-1)[::NX + 2]  # writable view of P's diagonal
         self._F = np.eye(NX)
+        self._FP = np.empty((NX, NX))  # F P of the prediction, kept (no allocation per frame)
         self._Q = np.zeros((NX, NX))
         self._q_dt = -1.0
         self._H2 = np.zeros((2, NX))
@@ -619,7 +620,9 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                       -(r20 * fy - r21 * fx) * dt)
         F[VD, 6:9] = (-r20 * dt, -r21 * dt, -r22 * dt)
         P = self._P
-        np.matmul(F @ P, F.T, out=P)
+        FP = self._FP
+        np.matmul(F, P, out=FP)
+        np.matmul(FP, F.T, out=P)
         self._P_diag += self._Q_diag
         P[D, VD] += self._Q_dv
         P[VD, D] += self._Q_dv
