@@ -110,6 +110,7 @@ class LQController:
         self.dyn = model.Dynamics(vehicle)
         self._nu_dot = self.dyn.nu_dot_floats
         self.gains: dict[str, Gains] = {}
+        self._ibnd: dict[str, float] = {}  # LQ_IBND_<axis>, read with the gains
         self.integral = {axis: 0.0 for axis in AXES}
         self._version = -1
         self.last_accel = (0.0, 0.0, 0.0)  #: the last wanted (d̈, θ̈, ψ̈), for tests and logs
@@ -124,6 +125,7 @@ class LQController:
                                                  p[f"LQ_QI_{axis}"])
             else:
                 self.gains[axis] = closed_form_gains(lam1, lam2, rule)
+            self._ibnd[axis] = p[f"LQ_IBND_{axis}"]
         self._version = p.version
 
     def reset(self) -> None:
@@ -134,7 +136,7 @@ class LQController:
         """The wanted (d̈, θ̈, ψ̈) from the per-DOF laws, m/s² and rad/s²."""
         if self._version != self.params.version:
             self._configure()
-        p = self.params
+        ibnd = self._ibnd
         sphi, cphi, cth = math.sin(est.roll_rad), math.cos(est.roll_rad), math.cos(est.pitch_rad)
         # Euler-angle rates from the body rates, Θ̇ = T(Θ) ω (the pitch and yaw rows).
         theta_dot = cphi * est.q_rad_s - sphi * est.r_rad_s
@@ -145,7 +147,7 @@ class LQController:
         out = []
         for axis, e, rate in zip(AXES, errors, rates, strict=True):
             g = self.gains[axis]
-            if abs(e) < p[f"LQ_IBND_{axis}"]:  # conditional integration: anti-windup
+            if abs(e) < ibnd[axis]:  # conditional integration: anti-windup
                 self.integral[axis] += e * dt
             out.append(g.kp * e - g.kd * rate + g.ki * self.integral[axis])
         self.last_accel = tuple(out)
