@@ -205,6 +205,12 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._P_diag = self._A.reshape(-1)[::NX + 2]  # writable view of P's diagonal
         self._F = np.eye(NX)
         self._FP = np.empty((NX, NX))  # F P of the prediction, kept (no allocation per frame)
+        # The entries of F that change every frame, as flat indices into F: one numpy
+        # assignment per frame instead of eight (numpy's per-call cost dominates at this size).
+        self._F_flat = self._F.reshape(-1)
+        self._F_idx = np.array([r * NX + c for r, c in (
+            (0, 1), (0, 2), (1, 0), (1, 2), (2, 0), (2, 1),  # −[ω dt]×
+            (VD, 0), (VD, 1), (VD, 2), (VD, 6), (VD, 7), (VD, 8))])  # d(depth rate)/d(δθ, b_a)
         self._Q = np.zeros((NX, NX))
         self._q_dt = -1.0
         self._H2 = np.zeros((2, NX))
@@ -610,15 +616,15 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._u = self._u * self._phi_u + self._ax * dt
             F[U, U] = self._phi_u
         self._ax *= self._phi_ax
-        wdt = (wx * dt, wy * dt, wz * dt)
-        # dδθ/dt = −ω×δθ − δb_g
-        F[0, 1], F[0, 2] = wdt[2], -wdt[1]
-        F[1, 0], F[1, 2] = -wdt[2], wdt[0]
-        F[2, 0], F[2, 1] = wdt[1], -wdt[0]
-        # d(depth rate)/dt = R₃ (f − b_a) + g: its sensitivity to δθ and to b_a.
-        F[VD, 0:3] = (-(r21 * fz - r22 * fy) * dt, -(r22 * fx - r20 * fz) * dt,
-                      -(r20 * fy - r21 * fx) * dt)
-        F[VD, 6:9] = (-r20 * dt, -r21 * dt, -r22 * dt)
+        wxdt, wydt, wzdt = wx * dt, wy * dt, wz * dt
+        # In the order of _F_idx: dδθ/dt = −ω×δθ − δb_g (rows 0-2), then
+        # d(depth rate)/dt = R₃ (f − b_a) + g: its sensitivity to δθ and to b_a (row VD).
+        self._F_flat[self._F_idx] = [
+            wzdt, -wydt,
+            -wzdt, wxdt,
+            wydt, -wxdt,
+            -(r21 * fz - r22 * fy) * dt, -(r22 * fx - r20 * fz) * dt, -(r20 * fy - r21 * fx) * dt,
+            -r20 * dt, -r21 * dt, -r22 * dt]
         P = self._P
         FP = self._FP
         np.matmul(F, P, out=FP)
