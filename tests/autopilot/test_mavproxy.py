@@ -12,7 +12,6 @@ import math
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
 import threading
@@ -20,6 +19,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rovtest.ports import free_udp_port
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
@@ -31,12 +31,6 @@ pytestmark = pytest.mark.skipif(
     MAVPROXY is None, reason="MAVProxy is not installed: bash tools/run.sh test installs it")
 ROV = [sys.executable, "-m", "autopilot.cli"]
 START_DEPTH_M = 1.5
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Console:
@@ -107,7 +101,7 @@ class Console:
 def vehicle(tmp_path):
     """A simulated vehicle at START_DEPTH_M with its autopilot (logging a tlog), in real time;
     yields (MAVProxy console, truth endpoint, autopilot tlog path, a function that stops all)."""
-    board, gcs = _free_udp_port(), _free_udp_port()
+    board, gcs = free_udp_port(), free_udp_port()
     truth = Endpoint(UdpTransport("127.0.0.1", 0, listen=True), 250, COMP_GCS)
     tlog = tmp_path / "autopilot.tlog"
     children = [

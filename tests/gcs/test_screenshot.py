@@ -5,22 +5,16 @@ from __future__ import annotations
 
 import os
 import shutil
-import socket
 import struct
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from rovtest.ports import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[2]
 SIZE = (1280, 800)  # the window's default size
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def png_size(path: Path) -> tuple[int, int]:

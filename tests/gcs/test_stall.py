@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from rovtest.ports import free_udp_port
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
@@ -34,12 +34,6 @@ ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen", SDL_VIDEODRIVER="dummy",
            SDL_AUDIODRIVER="dummy")
 STALL_S = 3.0  #: longer than FS_GCS_TIMEOUT (2 s), shorter than the receive buffer (5 s)
 SURFACE_REASON = "FAILSAFE GCS lost"  #: what the autopilot latches (autopilot/failsafe.py)
-
-
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _text(path: Path) -> str:
@@ -80,7 +74,7 @@ def _command(client: Endpoint, command: int, *params: float, timeout_s: float) -
 def stack(tmp_path):
     """SITL, autopilot and rov gcs as processes; yields (gcs process, its --log, its --tlog,
     the second station's endpoint)."""
-    board, gcs_port = _free_udp_port(), _free_udp_port()
+    board, gcs_port = free_udp_port(), free_udp_port()
     client = Endpoint(UdpTransport("127.0.0.1", 0, listen=True), 250, COMP_GCS)
     log, tlog = tmp_path / "gcs-status.log", tmp_path / "gcs.tlog"
     procs = [

@@ -19,32 +19,11 @@ from PySide6 import QtCore
 
 pytest.importorskip("av")
 
+from rovtest.ports import free_port_pair
+
 from rovlink.video import H264RtpSender  # noqa: E402
 
 W, H, FPS = 320, 240, 15.0
-
-
-def free_port_pair() -> int:
-    """An even UDP port whose odd neighbour (RTCP) is free too, never 5600."""
-    for _ in range(50):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1] & ~1
-        s.close()
-        socks = []
-        try:
-            for p in (port, port + 1):
-                t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(t)
-                t.bind(("0.0.0.0", p))
-            if port != 5600:
-                return port
-        except OSError:
-            pass
-        finally:
-            for t in socks:
-                t.close()
-    raise RuntimeError("no free UDP port pair")
 
 
 @pytest.fixture(scope="module")

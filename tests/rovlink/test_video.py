@@ -16,6 +16,7 @@ import time
 
 import numpy as np
 import pytest
+from rovtest.ports import free_port_pair
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
@@ -34,29 +35,6 @@ from rovlink.video import (
 )
 
 W, H, FPS = 320, 240, 15
-
-
-def free_port_pair() -> int:
-    """An even UDP port P with P and P + 1 free (RTP and RTCP), found by binding port 0."""
-    for _ in range(100):
-        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        probe.bind(("127.0.0.1", 0))
-        port = probe.getsockname()[1] & ~1
-        probe.close()
-        socks = []
-        try:
-            for p in (port, port + 1):
-                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(s)
-                s.bind(("0.0.0.0", p))
-            if port != 5600:
-                return port
-        except OSError:
-            pass
-        finally:
-            for s in socks:
-                s.close()
-    raise RuntimeError("no free UDP port pair")
 
 
 def picture(n: int) -> np.ndarray:

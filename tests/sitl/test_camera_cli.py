@@ -8,18 +8,13 @@ import time
 import types
 
 import pytest
+from rovtest.ports import free_udp_port
 
 import rovlink
 from autopilot.cli import main
 
 ROV = [sys.executable, "-m", "autopilot.cli"]
 HAVE_VIDEO = importlib.util.find_spec("rovlink.video") is not None
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.mark.parametrize("args, says", [

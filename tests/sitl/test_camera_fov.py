@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import socket
 import threading
 import time
 
@@ -12,18 +11,12 @@ import pytest
 
 pytest.importorskip("av")
 
+from rovtest.ports import free_udp_port
+
 from autopilot.cli import main  # noqa: E402
 from rovlink.endpoint import Endpoint  # noqa: E402
 from rovlink.links import UdpTransport  # noqa: E402
 from rovlink.protocol import COMP_GCS, mavlink  # noqa: E402
-
-
-def free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def test_sim_camera_announces_the_vehicle_files_hfov(monkeypatch):

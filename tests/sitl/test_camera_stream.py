@@ -12,13 +12,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import socket
 import time
 
 import numpy as np
 import pytest
 
 pytest.importorskip("av")
+
+from rovtest.ports import free_port_pair
 
 from rovlink.video import H264RtpSender, VideoReceiver  # noqa: E402
 from sitl.camera import BOX, Camera, CameraConfig  # noqa: E402
@@ -32,29 +33,6 @@ FPS = 30.0  #: the test's sender rate, frames/s (the camera's is 15; faster keep
 #: A scene counts as received once this many frames of it have been decoded: the first P-frame
 #: after a scene change is coarse; x264 refines a still picture over the next few.
 SETTLE_FRAMES = 6
-
-
-def free_port_pair() -> int:
-    """An even UDP port whose odd neighbour (RTCP) is free too, never 5600."""
-    for _ in range(50):
-        s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1] & ~1
-        s.close()
-        socks = []
-        try:
-            for p in (port, port + 1):
-                t = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                socks.append(t)
-                t.bind(("0.0.0.0", p))
-            if port != 5600:
-                return port
-        except OSError:
-            pass
-        finally:
-            for t in socks:
-                t.close()
-    raise RuntimeError("no free UDP port pair")
 
 
 class Stream:

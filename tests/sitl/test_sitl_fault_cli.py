@@ -1,23 +1,17 @@
 """`rov sitl-fault` against a running `rov sitl` process (real time, free ports)."""
 
 import select
-import socket
 import subprocess
 import sys
 import time
 
 import pytest
+from rovtest.ports import free_udp_port
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 
 ROV = [sys.executable, "-m", "autopilot.cli"]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def rov(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
