@@ -275,15 +275,40 @@ class Vehicle:
             source=source,
         )
 
+    def perturbation_factors(self, fraction: float, seed: int | None) -> dict[str, float]:
+        """The factors :meth:`perturbed` multiplies each coefficient by, keyed by name.
+
+        Names are the vehicle file's: ``m`` (mass and volume together), ``Ix`` … ``Iz``, the
+        added-mass (``X_udot`` …), linear (``X_u`` …) and quadratic (``X_uu`` …) damping
+        derivatives, ``C_<thruster>`` for each thruster's thrust coefficient, and ``C_Mt``.
+        Each is drawn uniformly from ``[1 - fraction, 1 + fraction]`` with
+        ``numpy.random.default_rng(seed)``, in that order.
+
+        Raises
+        ------
+        ValueError
+            If ``fraction`` is not in [0, 1).
+        """
+        if not 0.0 <= fraction < 1.0:
+            raise ValueError(f"perturbation fraction must be in [0, 1), got {fraction!r}")
+        rng = np.random.default_rng(seed)
+        names = (["m"], ["Ix", "Iy", "Iz"], _ADDED_MASS_KEYS, _LINEAR_KEYS, _QUADRATIC_KEYS,
+                 [f"C_{n}" for n in self.thruster_names], ["C_Mt"])
+        factors: dict[str, float] = {}
+        for group in names:  # one draw per group, as the arrays are scaled
+            draws = rng.uniform(1.0 - fraction, 1.0 + fraction, size=len(group))
+            factors.update(zip(group, (float(x) for x in draws), strict=True))
+        return factors
+
     def perturbed(self, fraction: float, seed: int | None) -> Vehicle:
         """A copy with every mass, hydrodynamic and thrust coefficient randomly scaled.
 
-        Each coefficient is multiplied by its own factor drawn uniformly from
-        ``[1 - fraction, 1 + fraction]`` with ``numpy.random.default_rng(seed)``, so the result is
-        deterministic for a given seed. Perturbed: m and V (by one common factor, so the net
-        buoyancy B - W keeps its sign), Ix, Iy, Iz, the added-mass, linear and quadratic damping
-        derivatives, each thruster's C, and C_Mt. Unchanged: environment (rho, g), geometry
-        (length, diameter, r_b, thruster positions and directions) and the motor driver settings.
+        Each coefficient is multiplied by its own factor from :meth:`perturbation_factors`,
+        so the result is deterministic for a given seed. Perturbed: m and V (by one common
+        factor, so the net buoyancy B - W keeps its sign), Ix, Iy, Iz, the added-mass, linear
+        and quadratic damping derivatives, each thruster's C, and C_Mt. Unchanged: environment
+        (rho, g), geometry (length, diameter, r_b, thruster positions and directions) and the
+        motor driver settings.
 
         Parameters
         ----------
@@ -296,24 +321,21 @@ class Vehicle:
         -------
         Vehicle
         """
-        if not 0.0 <= fraction < 1.0:
-            raise ValueError(f"perturbation fraction must be in [0, 1), got {fraction!r}")
-        rng = np.random.default_rng(seed)
+        f = self.perturbation_factors(fraction, seed)
 
-        def scale(values: np.ndarray | float) -> np.ndarray:
-            return values * rng.uniform(1.0 - fraction, 1.0 + fraction, size=np.shape(values))
+        def scale(values, keys) -> np.ndarray:
+            return np.asarray(values) * np.array([f[k] for k in keys])
 
-        mass_factor = float(scale(1.0))
         return dataclasses.replace(
             self,
-            m=self.m * mass_factor,
-            volume=self.volume * mass_factor,
-            inertia=scale(self.inertia),
-            added_mass=scale(self.added_mass),
-            linear_damping=scale(self.linear_damping),
-            quadratic_damping=scale(self.quadratic_damping),
-            thruster_C=scale(self.thruster_C),
-            C_Mt=float(scale(self.C_Mt)),
+            m=self.m * f["m"],
+            volume=self.volume * f["m"],
+            inertia=scale(self.inertia, ["Ix", "Iy", "Iz"]),
+            added_mass=scale(self.added_mass, _ADDED_MASS_KEYS),
+            linear_damping=scale(self.linear_damping, _LINEAR_KEYS),
+            quadratic_damping=scale(self.quadratic_damping, _QUADRATIC_KEYS),
+            thruster_C=scale(self.thruster_C, [f"C_{n}" for n in self.thruster_names]),
+            C_Mt=self.C_Mt * f["C_Mt"],
             source=f"{self.source} (perturbed +-{fraction:g}, seed {seed})",
         )
 

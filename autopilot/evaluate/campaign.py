@@ -26,13 +26,12 @@ Runs are numbered 0 … n−1 over the cross product (controller outermost, curr
 :func:`run_spec` turns a campaign and a run id into everything the run needs, a pure function,
 so any run can be re-flown from the file and its id alone.  Every plant draws from its own
 stream of the campaign's seed, so both controllers and every manoeuvre meet the same plants.
-
-Until :class:`~sitl.sim.SimConfig` has a ``noise_seed`` field, ``seed`` drives the noise as
-well as the perturbation, and the noise seeds draw but change nothing.
+The sensor noise has its own seeds, drawn per plant and noise index.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -283,7 +282,7 @@ class RunSpec:
     plant : int
         Index of the perturbed plant, 0 … plants−1.
     plant_seed : int
-        The simulator's ``seed`` (its perturbation; also its noise until ``noise_seed``).
+        The simulator's ``seed``: its perturbation.
     noise : int
         Index of the noise seed, 0 … noise_seeds−1.
     noise_seed : int
@@ -308,9 +307,8 @@ class RunSpec:
         """The keyword arguments for :func:`~autopilot.evaluate.manoeuvres.fly`."""
         kw = {k: v for k, v in self.effects.items()
               if k not in (CURRENT_SPEED, "current_heading_deg")}
-        if "noise_seed" in sim_config_fields():
-            kw["noise_seed"] = self.noise_seed
-        return dict(kw, seed=self.plant_seed, perturb=perturb, current_ned=self.current_ned)
+        return dict(kw, noise_seed=self.noise_seed, seed=self.plant_seed, perturb=perturb,
+                    current_ned=self.current_ned)
 
 
 def _seed(*words: int) -> int:
@@ -354,6 +352,13 @@ def run_spec(campaign: Campaign, run_id: int) -> RunSpec:
                    current_ned=(current[0], current[1], current[2]), effects=effects)
 
 
+@functools.cache
+def _nominal_vehicle():
+    from rovlink.vehicle import Vehicle
+
+    return Vehicle.load()
+
+
 def _fly_manoeuvre(spec: RunSpec, campaign: Campaign, tlog=None) -> dict[str, float]:
     """Fly one run and return its metrics (a seam: tests replace it to make runs fail)."""
     m = mv.with_seconds(mv.BY_NAME[spec.manoeuvre], campaign.seconds)
@@ -368,7 +373,9 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
     Returns
     -------
     dict
-        ``run_id``, ``campaign_hash``, the run's axes and effects (``effect_<name>``), every
+        ``run_id``, ``campaign_hash``, the run's axes and effects (``effect_<name>``), the
+        factor each model coefficient of the plant is scaled by (``coef_<name>``, see
+        :meth:`~rovlink.vehicle.Vehicle.perturbation_factors`), every
         metric of :data:`~autopilot.evaluate.manoeuvres.ALL_METRICS` (nan where it means
         nothing), ``status`` ("ok" or "error"), ``passed`` (every bound held), ``missed``
         (the bounds that did not, ``metric=value>bound``) and ``error``.
@@ -380,6 +387,8 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
            "current_n": spec.current_ned[0], "current_e": spec.current_ned[1],
            "current_d": spec.current_ned[2]}
     row.update({f"effect_{k}": float(v) for k, v in spec.effects.items()})
+    row.update({f"coef_{k}": v for k, v in _nominal_vehicle().perturbation_factors(
+        campaign.perturb, spec.plant_seed).items()})
     row.update({k: math.nan for k in mv.ALL_METRICS})
     try:
         figures = _fly_manoeuvre(spec, campaign, tlog)

@@ -17,7 +17,6 @@ from autopilot.evaluate import campaign as cp
 from autopilot.evaluate import executors
 from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import ROW_LOG
-from autopilot.lockstep import sim_config_fields
 
 ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ROOT / "campaigns" / "smoke.toml"
@@ -175,16 +174,24 @@ def test_an_unreachable_dask_scheduler_is_one_line_within_seconds(smoke, tmp_pat
     assert time.monotonic() - t0 < executors.DASK_CONNECT_TIMEOUT_S + 5
 
 
-def test_the_robustness_campaign_loads_once_simconfig_has_its_effects():
-    path = ROOT / "campaigns" / "robustness.toml"
-    wanted = {"reverse_thrust_ratio", "actuation_delay_frames", "pressure_lag_frames",
-              "tether_drag_coeff"}
-    if wanted <= sim_config_fields():
-        c = cp.load(path)
-        assert c.n_runs == 800 and len(c.manoeuvres) == 8
-    else:
-        with pytest.raises(cp.CampaignError, match=r"robustness.toml:\d+: unknown effect"):
-            cp.load(path)
+def test_the_robustness_campaign_loads_with_its_800_runs():
+    c = cp.load(ROOT / "campaigns" / "robustness.toml")
+    assert c.n_runs == 800 and len(c.manoeuvres) == 8 and c.plants == 50
+    assert set(c.effects) == {"reverse_thrust_ratio", "actuation_delay_frames",
+                              "pressure_lag_frames", "tether_drag_coeff", "current_speed"}
+
+
+def test_a_row_names_the_factor_of_each_coefficient_of_its_plant(smoke, serial_rows):
+    from rovlink.vehicle import Vehicle
+
+    _, rows = serial_rows
+    nominal = Vehicle.load()
+    plant = nominal.perturbed(smoke.perturb, rows[1]["plant_seed"])
+    assert rows[1]["coef_Z_w"] == pytest.approx(plant.linear_damping[2]
+                                                / nominal.linear_damping[2], rel=1e-12)
+    assert rows[1]["coef_Z_w"] == rows[3]["coef_Z_w"] != rows[0]["coef_Z_w"]  # same plant
+    assert all(1 - smoke.perturb <= v <= 1 + smoke.perturb
+               for k, v in rows[0].items() if k.startswith("coef_"))
 
 
 def test_ctrl_c_keeps_every_finished_row(smoke, tmp_path, monkeypatch):

@@ -215,6 +215,23 @@ def test_perturbed_with_zero_fraction_is_the_nominal_vehicle(veh):
         np.testing.assert_array_equal(getattr(other, name), getattr(veh, name))
 
 
+def test_perturbation_factors_name_what_perturbed_scales(veh):
+    factors = veh.perturbation_factors(0.25, 11)
+    other = veh.perturbed(0.25, 11)
+    assert other.m / veh.m == pytest.approx(factors["m"], rel=1e-12)
+    assert other.inertia[1] / veh.inertia[1] == pytest.approx(factors["Iy"], rel=1e-12)
+    assert other.added_mass[2] / veh.added_mass[2] == pytest.approx(factors["Z_wdot"], rel=1e-12)
+    assert other.linear_damping[5] / veh.linear_damping[5] == pytest.approx(factors["N_r"],
+                                                                            rel=1e-12)
+    assert other.quadratic_damping[4] / veh.quadratic_damping[4] == pytest.approx(
+        factors["M_qq"], rel=1e-12)
+    name = veh.thruster_names[3]
+    assert other.thruster_C[3] / veh.thruster_C[3] == pytest.approx(factors[f"C_{name}"],
+                                                                    rel=1e-12)
+    assert other.C_Mt / veh.C_Mt == pytest.approx(factors["C_Mt"], rel=1e-12)
+    assert len(factors) == 1 + 3 + 18 + veh.n_thrusters + 1
+
+
 @pytest.mark.parametrize("fraction", [-0.1, 1.0, 2.0])
 def test_perturbed_refuses_a_bad_fraction(veh, fraction):
     with pytest.raises(ValueError, match="fraction"):
