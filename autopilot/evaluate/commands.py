@@ -43,7 +43,15 @@ def main(args: argparse.Namespace) -> int:
     workers = args.workers or os.cpu_count() or 1
     if workers < 1:
         raise UserError("--workers must be at least 1")
-    rows = evaluate(campaign, args.out, workers=workers, dask=args.dask)
+    try:
+        rows = evaluate(campaign, args.out, workers=workers, dask=args.dask)
+    except KeyboardInterrupt:
+        from autopilot.evaluate.results import ResultsDir
+
+        kept = len(ResultsDir(args.out, campaign).rows())
+        print(f"interrupted: {kept} of {campaign.n_runs} runs kept in {args.out}; the same "
+              "command resumes", file=sys.stderr)
+        return 130
     failed = sum(r["status"] != "ok" for r in rows)
     passed = sum(bool(r["passed"]) for r in rows)
     print(f"runs={len(rows)} passed={passed} failed_runs={failed} "

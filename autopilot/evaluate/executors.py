@@ -7,7 +7,10 @@ runs them.  Scheduling is Dask's or concurrent.futures' business, none of ours.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import multiprocessing
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -51,6 +54,20 @@ def _hms(seconds: float) -> str:
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore SIGINT while child processes start (they inherit it), then restore it."""
+    try:
+        old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    except ValueError:  # not the main thread: nothing to inherit from us
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
 def run_serial(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None]):
     """Fly each run in this process, in order."""
     for run_id in run_ids:
@@ -88,8 +105,11 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
 
     cluster = None
     if address == "local":
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+        # The workers start with Ctrl-C ignored: it is this process's to handle (it closes the
+        # cluster), else each worker prints its own KeyboardInterrupt traceback.
+        with _sigint_ignored():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
     else:
         try:

@@ -208,3 +208,42 @@ def test_ctrl_c_keeps_every_finished_row(smoke, tmp_path, monkeypatch):
     assert [json.loads(line)["run_id"] for line in (tmp_path / ROW_LOG).read_text().splitlines()
             ] == [0, 1]
     assert pq.read_table(tmp_path / "results.parquet").column("run_id").to_pylist() == [0, 1]
+
+
+@pytest.mark.parametrize("executor", [["--workers", "2"], ["--workers", "2", "--dask", "local"]],
+                         ids=["pool", "dask"])
+def test_a_real_ctrl_c_ends_the_campaign_and_keeps_its_finished_rows(executor, tmp_path):
+    """SIGINT to the whole process group, as a terminal's Ctrl-C sends it: the command ends
+    with 130 and one line, no worker prints a traceback, and the table has every row the log
+    has."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    many = tmp_path / "many.toml"  # short runs, more than can finish before the signal
+    many.write_text(SMOKE.read_text().replace("plants = 2", "plants = 20")
+                    .replace("seconds = 6.0", "seconds = 1.0"))
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "autopilot.cli", "evaluate", str(many), "-o", str(out),
+           *executor]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    try:
+        log = out / ROW_LOG
+        deadline = time.monotonic() + 120
+        while not (log.exists() and log.stat().st_size) and proc.poll() is None:
+            assert time.monotonic() < deadline, "no run finished in 120 s"
+            time.sleep(0.1)
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    logged = [json.loads(line)["run_id"] for line in log.read_text().splitlines()]
+    assert proc.returncode == 130, err
+    assert 1 <= len(logged) < 40
+    assert "Traceback" not in err, err
+    assert f"interrupted: {len(logged)} of 40 runs kept" in err
+    table = pq.read_table(out / "results.parquet").column("run_id").to_pylist()
+    assert table == sorted(logged)
