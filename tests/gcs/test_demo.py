@@ -21,13 +21,17 @@ def test_demo_with_two_vehicles_opens_the_station(tmp_path):
     assert not image.isNull() and image.width() >= 800 and image.height() >= 600
 
 
-def test_demo_without_a_display_runs_the_headless_dive():
+def test_demo_without_a_display_runs_the_headless_dive_and_prints_it():
     env = {k: v for k, v in os.environ.items()
            if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")}
     out = subprocess.run([sys.executable, "-m", "autopilot.cli", "demo"], capture_output=True,
                          text=True, timeout=180, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
     assert "no display" in out.stdout and "surface" in out.stdout
+    lines = out.stdout.splitlines()
+    dive = next(ln for ln in lines if ln.startswith("hold"))
+    assert 1.8 < float(dive.split()[2]) < 2.3  # at about 2 m after the dive
+    assert "watchdog ok" in lines[-1]
 
 
 def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkeypatch):

@@ -204,15 +204,6 @@ def test_rov_sitl_runs_without_an_autopilot_and_refuses_bad_input(tmp_path):
     assert out.returncode == 2 and "unknown link address" in out.stderr
 
 
-def test_rov_demo_headless_prints_the_dive():
-    out = rov("demo", "--headless", timeout=120)
-    assert out.returncode == 0, out.stderr
-    lines = out.stdout.splitlines()
-    dive = next(ln for ln in lines if ln.startswith("hold"))
-    assert 1.8 < float(dive.split()[2]) < 2.3  # at about 2 m after the dive
-    assert "watchdog ok" in lines[-1]
-
-
 def test_the_truth_channel_carries_the_lamps(harness):
     """ROV_BOARD_STATUS on the truth channel: at once when a lamp changes, and at 10 Hz."""
     h = harness()
