@@ -121,6 +121,19 @@ def test_a_reflown_run_reproduces_its_row_and_writes_its_tlog(serial_rows, tmp_p
     assert tlog.stat().st_size > 10_000
     row = cp.fly_run(cp.load(SMOKE), 3)
     assert _same_rows([row], [serial[3]])
+    # The tlog opens in `rov report` and in the station's playback, ending near the 2 m
+    # the step dives to from the surface (6 s after arming: not yet settled).
+    picture = tmp_path / "run3.png"
+    assert rov(["report", str(tlog), "-o", str(picture)]) == 0
+    assert picture.stat().st_size > 10_000
+    from gcs.playback import TlogPlayer
+
+    player = TlogPlayer(tlog)
+    while not player.load_some():
+        pass
+    assert player.error is None
+    player.seek(player.duration_s)
+    assert 1.5 < player.fleet.vehicles[1].depth < 2.3
 
 
 BAD = [  # (replace, by, expected line, words in the message)
