@@ -3,6 +3,11 @@
 Every executor calls the same pure :func:`~autopilot.evaluate.campaign.fly_run` on the same
 (campaign, run id), and the caller sorts rows by run id, so the results are identical whichever
 runs them.  Scheduling is Dask's or concurrent.futures' business, none of ours.
+
+The same three run any other task too (``rov reestimate --sweep``): :func:`map_serial`,
+:func:`map_pool` and :func:`map_dask` call a picklable function on each of a list of
+argument tuples and hand each result, with its index in the list, to a callback as it
+finishes; :func:`map_tasks` picks one of them as ``--workers`` and ``--dask`` say.
 """
 
 from __future__ import annotations
@@ -10,7 +15,7 @@ from __future__ import annotations
 import multiprocessing
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from autopilot.evaluate.campaign import Campaign, fly_run
@@ -51,32 +56,51 @@ def _hms(seconds: float) -> str:
     return f"{s // 3600}:{s // 60 % 60:02d}:{s % 60:02d}"
 
 
-def run_serial(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None]):
-    """Fly each run in this process, in order."""
-    for run_id in run_ids:
-        on_row(fly_run(campaign, run_id))
+def map_serial(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None]
+               ) -> None:
+    """Call ``fn(*args)`` for each ``args`` of ``tasks`` in this process, in order, handing
+    ``(index, result)`` to ``on_result``."""
+    for i, args in enumerate(tasks):
+        on_result(i, fn(*args))
 
 
-def run_pool(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
+def map_pool(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
              workers: int) -> None:
-    """Fly the runs on a pool of ``workers`` fresh processes (spawned: no state forked from
-    this one), handing each row to ``on_row`` as it finishes."""
+    """Call ``fn(*args)`` for each ``args`` of ``tasks`` on a pool of ``workers`` fresh
+    processes (spawned: no state forked from this one), handing ``(index, result)`` to
+    ``on_result`` as each finishes; ``fn`` and the arguments must pickle."""
     pool = ProcessPoolExecutor(max_workers=workers,
                                mp_context=multiprocessing.get_context("spawn"))
     try:
-        futures = [pool.submit(fly_run, campaign, run_id) for run_id in run_ids]
+        futures = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
         for f in as_completed(futures):
-            on_row(f.result())
-    except BaseException:  # Ctrl-C: drop what has not started; the finished rows are saved
+            on_result(futures[f], f.result())
+    except BaseException:  # Ctrl-C: drop what has not started; the finished results are kept
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
 
 
-def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
-             address: str, workers: int) -> None:
-    """Fly the runs on Dask: ``address`` "local" starts a LocalCluster of ``workers``
-    processes (one thread each), else it is an existing scheduler's (``tcp://HOST:PORT``).
+def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
+             address: str, workers: int, keys: Sequence[str] | None = None) -> None:
+    """Call ``fn(*args)`` for each ``args`` of ``tasks`` on Dask, handing ``(index, result)``
+    to ``on_result`` as each finishes.
+
+    Parameters
+    ----------
+    fn : callable
+        Importable by the workers (a module-level function).
+    tasks : sequence of tuples
+        The positional arguments of each call.
+    on_result : callable
+        Called as ``on_result(index, result)`` in this process.
+    address : str
+        "local" starts a LocalCluster of ``workers`` processes (one thread each), else an
+        existing scheduler's address (``tcp://HOST:PORT``).
+    workers : int
+    keys : sequence of str, optional
+        Dask's key of each task (what its dashboard shows; unique per scheduler); default
+        ``<fn name>-<index>`` after a random token.
 
     Raises
     ------
@@ -86,6 +110,11 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
     from dask.distributed import Client, LocalCluster
     from dask.distributed import as_completed as dask_completed
 
+    if keys is None:
+        import uuid
+
+        token = uuid.uuid4().hex[:12]
+        keys = [f"{getattr(fn, '__name__', 'task')}-{token}-{i}" for i in range(len(tasks))]
     cluster = None
     if address == "local":
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
@@ -99,12 +128,55 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
                             f"({type(e).__name__}, {DASK_CONNECT_TIMEOUT_S:g} s): start one "
                             "with `dask scheduler` or use --dask local") from None
     try:
-        # pure=False: a run is a flight, not a cached value; each key says which run it is.
-        futures = [client.submit(fly_run, campaign, run_id, pure=False,
-                                 key=f"run-{campaign.hash}-{run_id}") for run_id in run_ids]
-        for f in dask_completed(futures):
-            on_row(f.result())
+        # pure=False: a task is work to do, not a cached value; each key says which it is.
+        futures = {client.submit(fn, *args, pure=False, key=key): i
+                   for i, (args, key) in enumerate(zip(tasks, keys, strict=True))}
+        for f in dask_completed(list(futures)):
+            on_result(futures[f], f.result())
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def map_tasks(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
+              workers: int = 1, dask: str | None = None) -> None:
+    """:func:`map_dask` if ``dask`` is given, else :func:`map_serial` for ``workers`` 1 and
+    :func:`map_pool` for more."""
+    if dask:
+        map_dask(fn, tasks, on_result, dask, workers)
+    elif workers == 1:
+        map_serial(fn, tasks, on_result)
+    else:
+        map_pool(fn, tasks, on_result, workers)
+
+
+# ---- a campaign's runs ------------------------------------------------------------------------
+
+def run_serial(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None]):
+    """Fly each run in this process, in order."""
+    for run_id in run_ids:
+        on_row(fly_run(campaign, run_id))
+
+
+def run_pool(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
+             workers: int) -> None:
+    """Fly the runs on a pool of ``workers`` fresh processes (spawned: no state forked from
+    this one), handing each row to ``on_row`` as it finishes."""
+    map_pool(fly_run, [(campaign, run_id) for run_id in run_ids],
+             lambda _, row: on_row(row), workers)
+
+
+def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
+             address: str, workers: int) -> None:
+    """Fly the runs on Dask: ``address`` "local" starts a LocalCluster of ``workers``
+    processes (one thread each), else it is an existing scheduler's (``tcp://HOST:PORT``).
+
+    Raises
+    ------
+    UserError
+        The scheduler did not answer within :data:`DASK_CONNECT_TIMEOUT_S`.
+    """
+    run_ids = list(run_ids)
+    map_dask(fly_run, [(campaign, run_id) for run_id in run_ids], lambda _, row: on_row(row),
+             address, workers, keys=[f"run-{campaign.hash}-{run_id}" for run_id in run_ids])
