@@ -22,7 +22,11 @@ A campaign is a TOML file (``campaigns/smoke.toml``)::
     [bounds.depth_step]           # upper bounds per metric; a run passes when all hold
     overshoot_pct = 8.0
 
-Runs are numbered 0 … n−1 over the cross product (controller outermost, current innermost);
+    [sweep]                       # optional: autopilot parameters' values, crossed
+    LQ_LAM1_D = [0.5, 1.0, 2.0]   # see autopilot.evaluate.sweep; --sweep NAME=v1,v2 adds
+
+Runs are numbered 0 … n−1 over the cross product (the sweep's settings outermost, then
+controller, …, current innermost);
 :func:`run_spec` turns a campaign and a run id into everything the run needs, a pure function,
 so any run can be re-flown from the file and its id alone.  Every plant draws from its own
 stream of the campaign's seed, so both controllers and every manoeuvre meet the same plants.
@@ -43,8 +47,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.evaluate import manoeuvres as mv
+from autopilot.evaluate import sweep as sw
 from autopilot.lockstep import sim_config_fields
 from rovlink import UserError
+from rovlink.params import ParamError, ParamRegistry
 
 #: Effects that are no SimConfig field, handled here.
 CURRENT_SPEED = "current_speed"
@@ -82,18 +88,33 @@ class Campaign:
     seconds: float | None = None
     effects: dict[str, tuple[float, float]] = field(default_factory=dict)
     bounds: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: The parameters swept: (name, values) in order (:mod:`autopilot.evaluate.sweep`).
+    sweep: sw.Sweep = ()
     path: str = ""  #: where it was read from (not part of its identity)
 
     @property
-    def n_runs(self) -> int:
-        """How many runs the cross product holds."""
+    def runs_per_setting(self) -> int:
+        """How many runs the campaign's own cross product holds (one setting's)."""
         return (len(self.controllers) * len(self.manoeuvres) * self.plants * self.noise_seeds
                 * len(self.currents))
 
+    @property
+    def n_settings(self) -> int:
+        """How many settings the sweep has (1 without one)."""
+        return sw.n_settings(self.sweep)
+
+    @property
+    def n_runs(self) -> int:
+        """How many runs the cross product holds: settings × the campaign's own."""
+        return self.n_settings * self.runs_per_setting
+
     def identity(self) -> dict:
-        """What the campaign is, as plain JSON data: everything but where it was read from."""
+        """What the campaign is, as plain JSON data: everything but where it was read from
+        (and without a sweep, no ``sweep`` key: an unswept campaign keeps its hash)."""
         d = asdict(self)
         d.pop("path")
+        if not self.sweep:
+            d.pop("sweep")
         return d
 
     @property
@@ -158,8 +179,8 @@ def load(path: str | Path) -> Campaign:
         raise CampaignError(f"{path}:{_line_of(text, table, key, needle)}: {what}")
 
     for table in data:
-        if table not in ("campaign", "effects", "bounds"):
-            fail(f"unknown table [{table}] (known: campaign, effects, bounds)", table)
+        if table not in ("campaign", "effects", "bounds", "sweep"):
+            fail(f"unknown table [{table}] (known: campaign, effects, bounds, sweep)", table)
     c = data.get("campaign")
     if not isinstance(c, dict):
         raise CampaignError(f"{path}:1: no [campaign] table")
@@ -252,11 +273,20 @@ def load(path: str | Path) -> Campaign:
                 fail(f"bound {metric} = {bound!r}: must be a finite number", where, metric)
         bounds[man] = {k: float(v) for k, v in table.items()}
 
+    sweep = []
+    for name, values in data.get("sweep", {}).items():
+        values = values if isinstance(values, list) else [values]
+        try:
+            sweep.append((name, sw.check(name, values)))
+        except ParamError as e:
+            fail(f"[sweep] {e}", "sweep", name)
+
     return Campaign(name=name, seed=seed, controllers=controllers, manoeuvres=manoeuvres,
                     plants=plants, perturb=float(perturb), noise_seeds=noise_seeds,
                     currents=tuple(tuple(float(x) for x in v) for v in currents),
                     seconds=None if seconds is None else float(seconds),
-                    effects=dict(sorted(effects.items())), bounds=bounds, path=str(path))
+                    effects=dict(sorted(effects.items())), bounds=bounds, sweep=tuple(sweep),
+                    path=str(path))
 
 
 def _finite(x) -> bool:
@@ -291,6 +321,10 @@ class RunSpec:
     effects : dict
         The drawn effects by name (``current_speed`` included, in m/s; its heading in
         ``current_heading_deg``).
+    setting : int
+        Index of the sweep's setting, 0 … n_settings−1 (0 without a sweep).
+    params : dict
+        The setting's parameter values by name, in their units ({} without a sweep).
     """
 
     run_id: int
@@ -302,6 +336,18 @@ class RunSpec:
     noise_seed: int
     current_ned: tuple[float, float, float]
     effects: dict[str, float]
+    setting: int = 0
+    params: dict[str, float] = field(default_factory=dict)
+
+    def param_registry(self) -> ParamRegistry | None:
+        """The autopilot's parameters for this run: the defaults with :attr:`params` set
+        (None without a sweep: the autopilot's own defaults)."""
+        if not self.params:
+            return None
+        registry = ParamRegistry()
+        for name, value in self.params.items():
+            registry.set(name, value)
+        return registry
 
     def sim_config(self, perturb: float) -> dict:
         """The keyword arguments for :func:`~autopilot.evaluate.manoeuvres.fly`."""
@@ -326,7 +372,7 @@ def run_spec(campaign: Campaign, run_id: int) -> RunSpec:
     """
     if not 0 <= run_id < campaign.n_runs:
         raise IndexError(f"run {run_id} not in 0..{campaign.n_runs - 1}")
-    rest = run_id
+    i_setting, rest = divmod(run_id, campaign.runs_per_setting)
     rest, i_current = divmod(rest, len(campaign.currents))
     rest, noise = divmod(rest, campaign.noise_seeds)
     rest, plant = divmod(rest, campaign.plants)
@@ -349,7 +395,8 @@ def run_spec(campaign: Campaign, run_id: int) -> RunSpec:
                    manoeuvre=campaign.manoeuvres[i_manoeuvre], plant=plant,
                    plant_seed=_seed(campaign.seed, plant, 0), noise=noise,
                    noise_seed=_seed(campaign.seed, plant, 2, noise),
-                   current_ned=(current[0], current[1], current[2]), effects=effects)
+                   current_ned=(current[0], current[1], current[2]), effects=effects,
+                   setting=i_setting, params=sw.setting(campaign.sweep, i_setting))
 
 
 @functools.cache
@@ -362,7 +409,8 @@ def _nominal_vehicle():
 def _fly_manoeuvre(spec: RunSpec, campaign: Campaign, tlog=None) -> dict[str, float]:
     """Fly one run and return its metrics (a seam: tests replace it to make runs fail)."""
     m = mv.with_seconds(mv.BY_NAME[spec.manoeuvre], campaign.seconds)
-    trace = mv.fly(spec.controller, m, tlog=tlog, **spec.sim_config(campaign.perturb))
+    trace = mv.fly(spec.controller, m, tlog=tlog, params=spec.param_registry(),
+                   **spec.sim_config(campaign.perturb))
     return mv.metrics(m, trace)
 
 
@@ -373,7 +421,8 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
     Returns
     -------
     dict
-        ``run_id``, ``campaign_hash``, the run's axes and effects (``effect_<name>``), the
+        ``run_id``, ``campaign_hash``, with a sweep its ``setting`` (index) and the setting's
+        values (``param_<NAME>``), the run's axes and effects (``effect_<name>``), the
         factor each model coefficient of the plant is scaled by (``coef_<name>``, see
         :meth:`~rovlink.vehicle.Vehicle.perturbation_factors`), every
         metric of :data:`~autopilot.evaluate.manoeuvres.ALL_METRICS` (nan where it means
@@ -386,6 +435,8 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
            "noise": spec.noise, "noise_seed": spec.noise_seed, "perturb": campaign.perturb,
            "current_n": spec.current_ned[0], "current_e": spec.current_ned[1],
            "current_d": spec.current_ned[2]}
+    if campaign.sweep:
+        row.update(setting=spec.setting, **{f"param_{k}": v for k, v in spec.params.items()})
     row.update({f"effect_{k}": float(v) for k, v in spec.effects.items()})
     row.update({f"coef_{k}": v for k, v in _nominal_vehicle().perturbation_factors(
         campaign.perturb, spec.plant_seed).items()})

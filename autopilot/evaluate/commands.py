@@ -26,6 +26,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rerun", type=int, metavar="RUN_ID",
                    help="re-fly this one run (and compare with its row in -o DIR, if given)")
     p.add_argument("--tlog", metavar="FILE", help="with --rerun: write the run's tlog here")
+    p.add_argument("--sweep", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="cross these values of an autopilot parameter with the campaign "
+                        "(repeatable; replaces the file's [sweep] NAME) and rank the settings "
+                        "by pass rate, then by the mean of metric/bound (DIR/sweep.csv)")
     p.set_defaults(func=main)
 
 
@@ -34,6 +38,10 @@ def main(args: argparse.Namespace) -> int:
     from autopilot.evaluate import campaign as cp
 
     campaign = cp.load(args.campaign)
+    if args.sweep:
+        from autopilot.evaluate import sweep
+
+        campaign = sweep.apply(campaign, args.sweep)
     if args.rerun is not None:
         return rerun(campaign, args.rerun, args.tlog, args.out)
     if args.tlog:
@@ -48,6 +56,10 @@ def main(args: argparse.Namespace) -> int:
     passed = sum(bool(r["passed"]) for r in rows)
     print(f"runs={len(rows)} passed={passed} failed_runs={failed} "
           f"results={os.path.join(args.out, 'results.parquet')}")
+    if campaign.sweep:
+        from autopilot.evaluate import sweep
+
+        sweep.report_campaign(campaign, rows, args.out)
     return 1 if failed else 0
 
 

@@ -44,6 +44,7 @@ import numpy as np
 
 from autopilot.lockstep import Lockstep
 from rovlink.kinematics import euler_from_quat
+from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 
 CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
@@ -146,7 +147,8 @@ def with_seconds(m: Manoeuvre, seconds: float | None) -> Manoeuvre:
 
 
 def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
-        tlog: str | Path | None = None, **sim_config) -> dict[str, np.ndarray]:
+        tlog: str | Path | None = None, params: ParamRegistry | None = None,
+        **sim_config) -> dict[str, np.ndarray]:
     """Fly one manoeuvre with the whole stack in lockstep.
 
     Parameters
@@ -160,6 +162,9 @@ def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
         The simulator's seed (perturbation, and noise unless ``noise_seed`` is given).
     tlog : path, optional
         Write the run's tlog there (with ground truth).
+    params : ParamRegistry, optional
+        The autopilot's parameters (default: the registry's defaults); CTL_TYPE is set by
+        ``controller``.
     **sim_config
         More :class:`sitl.sim.SimConfig` fields (effects, ``noise_seed``); ``current_ned``
         is added to the manoeuvre's own current.
@@ -172,7 +177,7 @@ def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
     """
     extra = sim_config.pop("current_ned", (0.0, 0.0, 0.0))
     current = tuple(float(a + b) for a, b in zip(m.current, extra, strict=True))
-    loop = Lockstep(gcs_log=False, seed=seed, perturb=perturb, current_ned=current,
+    loop = Lockstep(params=params, gcs_log=False, seed=seed, perturb=perturb, current_ned=current,
                     start_pos_ned=(0.0, 0.0, m.start_depth), tlog=tlog, **sim_config)
     try:
         return _fly(loop, controller, m)
