@@ -25,10 +25,11 @@ DASK_CONNECT_TIMEOUT_S = 5.0  #: how long to wait for an existing scheduler, s
 
 
 class Progress:
-    """One line on stderr: runs done of all, failed, and the ETA from the mean so far."""
+    """One line on stderr: runs done of all, failed, and the ETA from the mean so far
+    (``what``: what is counted, "runs" by default)."""
 
-    def __init__(self, total: int, done: int = 0, stream=None) -> None:
-        self.total, self.done, self.failed = total, done, 0
+    def __init__(self, total: int, done: int = 0, stream=None, what: str = "runs") -> None:
+        self.total, self.done, self.failed, self.what = total, done, 0, what
         self._start_done, self._t0 = done, time.monotonic()
         self.stream = stream or sys.stderr
 
@@ -39,8 +40,8 @@ class Progress:
         flown = self.done - self._start_done
         rate = flown / max(time.monotonic() - self._t0, 1e-9)  # runs/s this session
         eta = (self.total - self.done) / rate if rate > 0 else float("inf")
-        self.stream.write(f"\rruns {self.done}/{self.total}, failed {self.failed}, "
-                          f"ETA {_hms(eta)}, {rate * 60:.1f} runs/min ")
+        self.stream.write(f"\r{self.what} {self.done}/{self.total}, failed {self.failed}, "
+                          f"ETA {_hms(eta)}, {rate * 60:.1f} {self.what}/min ")
         self.stream.flush()
 
     def close(self) -> None:

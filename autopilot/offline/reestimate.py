@@ -14,6 +14,19 @@ for bit; it writes
 - ``LOG.reestimate.png``: the four signals, new against logged (and truth);
 
 and prints the RMS differences (against truth when there is one) and the filter's health.
+
+``rov reestimate --sweep NAME=v1,v2,... LOG [LOG ...]`` tries estimator parameters instead
+(:func:`sweep`): every setting of the sweep (the cross product of its lists, see
+:mod:`autopilot.evaluate.sweep`) over every log, serially, on a process pool (``--workers
+N``) or on Dask (``--dask local|tcp://HOST:PORT``), the same numbers whichever.  Each log must
+carry the ground truth (ROV_STATE, source TRUTH: lockstep and SITL tlogs).  The settings are
+ranked by a score, lower is better::
+
+    score = attitude RMS (deg) + 10 deg/m × depth RMS (m)
+
+where a setting's attitude RMS is the mean over the logs of the RMS of the roll, pitch and yaw
+errors together (√((roll² + pitch² + yaw²) / 3) of each angle's RMS, new estimate − truth) and
+its depth RMS the mean over the logs of the depth error's: 1 cm of depth counts as 0.1°.
 """
 
 from __future__ import annotations
@@ -38,6 +51,8 @@ from rovlink.vehicle import Vehicle
 WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,
                         mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
 SIGNALS = ("roll", "pitch", "yaw", "depth")
+#: Weight of the depth RMS in a sweep's score, deg per m (1 cm counts as 0.1°).
+DEPTH_WEIGHT_DEG_PER_M = 10.0
 
 
 @dataclass
@@ -150,6 +165,121 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
                       float(a[-1, 0] - a[0, 0]), wall, list(reader.damage))
 
 
+def has_truth(path: str | Path) -> bool:
+    """Whether the tlog at ``path`` carries the simulator's ground truth (a ROV_STATE of
+    source TRUTH); reads only until the first one."""
+    reader = TlogReader(path, only={mavlink.MAVLINK_MSG_ID_ROV_STATE})
+    return any(m.source == mavlink.ROV_STATE_TRUTH for _, m in reader)
+
+
+def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) -> dict:
+    """Re-estimate one log with one setting and measure it against the logged truth (the task
+    of :func:`sweep`, run in any process).
+
+    Parameters
+    ----------
+    log : str
+        A tlog with board frames and truth.
+    base : dict
+        Parameter values set first (``--params``, ``--param``), by name.
+    setting : dict
+        The setting's values, set after ``base``.
+
+    Returns
+    -------
+    dict
+        ``roll_rms_deg``, ``pitch_rms_deg``, ``yaw_rms_deg`` and ``attitude_rms_deg`` (the
+        three together), deg; ``depth_rms_m``, m; ``frames``; nan where the estimate is not
+        finite.
+    """
+    params = ParamRegistry()
+    for name, value in (base | setting).items():
+        params.set(name, value)
+    r = reestimate(log, params)
+    deg = 180.0 / math.pi
+    out = {f"{s}_rms_deg": r.rms(s) * deg for s in ("roll", "pitch", "yaw")}
+    out["attitude_rms_deg"] = math.sqrt(sum(v * v for v in out.values()) / 3.0)
+    out["depth_rms_m"] = r.rms("depth")
+    out["frames"] = r.frames
+    return out
+
+
+def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
+          workers: int = 1, dask: str | None = None, stream=None) -> tuple[list[dict],
+                                                                           list[dict]]:
+    """Re-estimate every log with every setting of ``swept`` and rank the settings.
+
+    Parameters
+    ----------
+    logs : list of path
+        Tlogs with the board link and the ground truth.
+    swept : Sweep
+        Checked estimator parameters and values (:func:`autopilot.evaluate.sweep.parse`).
+    base : dict, optional
+        Parameter values every setting starts from, by name.
+    workers : int
+        Processes; 1 runs in this process (unless ``dask``).
+    dask : str, optional
+        ``"local"`` or a scheduler's address.
+    stream : file, optional
+        Where the progress line goes (default stderr).
+
+    Returns
+    -------
+    table : list of dict, best first
+        ``rank``, ``setting``, ``param_<NAME>``, ``logs``, the means over the logs of
+        :func:`truth_errors`' ``attitude_rms_deg``, ``roll_rms_deg``, ``pitch_rms_deg``,
+        ``yaw_rms_deg`` (deg) and ``depth_rms_m`` (m), and ``score`` (module docstring; nan
+        ranks last).
+    rows : list of dict
+        One per setting and log, in that order: ``setting``, ``log`` and
+        :func:`truth_errors`' figures.
+
+    Raises
+    ------
+    UserError
+        A log that is missing, or carries no truth, before anything runs.
+    """
+    from autopilot.evaluate import executors as ex
+    from autopilot.evaluate import sweep as sw
+
+    logs = [str(log) for log in logs]
+    for log in logs:
+        if not Path(log).is_file():
+            raise UserError(f"no log file {log}")
+        if not has_truth(log):
+            raise UserError(f"{log} holds no ground truth (ROV_STATE of source TRUTH, as "
+                            "lockstep and SITL tlogs have): a sweep ranks against it")
+    settings = sw.settings(swept)
+    tasks = [(log, dict(base or {}), s) for s in settings for log in logs]
+    results: list[dict | None] = [None] * len(tasks)
+    progress = ex.Progress(len(tasks), 0, stream, what="re-estimates")
+
+    def on_result(i: int, figures: dict) -> None:
+        results[i] = figures
+        progress.update({"status": "ok" if math.isfinite(figures["attitude_rms_deg"])
+                         else "error"})
+
+    try:
+        ex.map_tasks(truth_errors, tasks, on_result, workers=workers, dask=dask)
+    finally:
+        progress.close()
+    rows = [dict(setting=i // len(logs), log=tasks[i][0], **results[i])
+            for i in range(len(tasks))]
+    keys = ("attitude_rms_deg", "roll_rms_deg", "pitch_rms_deg", "yaw_rms_deg", "depth_rms_m")
+    table = []
+    for index, values in enumerate(settings):
+        mine = rows[index * len(logs):(index + 1) * len(logs)]
+        entry = {"setting": index, **{f"param_{k}": v for k, v in values.items()},
+                 "logs": len(mine)}
+        entry.update({k: sum(r[k] for r in mine) / len(mine) for k in keys})
+        entry["score"] = (entry["attitude_rms_deg"]
+                          + DEPTH_WEIGHT_DEG_PER_M * entry["depth_rms_m"])
+        table.append(entry)
+    table.sort(key=lambda e: (math.inf if math.isnan(e["score"]) else e["score"], e["setting"]))
+    return [dict(rank=i, **e) for i, e in enumerate(table, 1)], rows
+
+
 def plot(result: Reestimate, path: str | Path) -> Path:
     """Draw new, logged and true roll, pitch, yaw (deg) and depth (m) into a PNG at ``path``."""
     import matplotlib
@@ -209,13 +339,25 @@ def summary(result: Reestimate) -> list[str]:
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``rov reestimate``."""
-    p.add_argument("log", help="the tlog (from rov autopilot --tlog, or a SITL run)")
+    p.add_argument("log", nargs="+", metavar="LOG",
+                   help="the tlog (from rov autopilot --tlog, or a SITL run); several with "
+                        "--sweep")
     p.add_argument("--params", metavar="FILE", help="a .param file with estimator parameters")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set one parameter (repeatable), e.g. EKF_MAG_NSE=0.5")
-    p.add_argument("-o", "--out", metavar="NPZ", help="arrays out (default LOG.reestimate.npz)")
+    p.add_argument("-o", "--out", metavar="NPZ",
+                   help="arrays out (default LOG.reestimate.npz); with --sweep, the ranked "
+                        "table as CSV (default: printed only)")
     p.add_argument("--plot", metavar="PNG", help="picture out (default LOG.reestimate.png)")
     p.add_argument("--no-plot", action="store_true", help="skip the picture")
+    p.add_argument("--sweep", action="append", default=[], metavar="NAME=v1,v2,...",
+                   help="try these values of an estimator parameter (repeatable: crossed) "
+                        "over every LOG and rank the settings by attitude RMS deg + 10 x "
+                        "depth RMS m against the logged truth (lower first)")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="with --sweep: processes (default 1: serially in this process)")
+    p.add_argument("--dask", metavar="local|tcp://HOST:PORT",
+                   help="with --sweep: run on Dask, a LocalCluster of --workers or a scheduler")
 
 
 def _params(args: argparse.Namespace) -> ParamRegistry:
@@ -241,8 +383,15 @@ def _params(args: argparse.Namespace) -> ParamRegistry:
 
 
 def run(args: argparse.Namespace) -> int:
-    """``rov reestimate``: re-estimate, write the arrays and the picture, print the figures."""
-    log = Path(args.log)
+    """``rov reestimate``: re-estimate, write the arrays and the picture, print the figures
+    (with ``--sweep``: rank the settings over the logs, :func:`run_sweep`)."""
+    if args.sweep:
+        return run_sweep(args)
+    if len(args.log) > 1:
+        raise UserError("several logs go with --sweep NAME=v1,v2,...")
+    if args.workers != 1 or args.dask:
+        raise UserError("--workers and --dask go with --sweep NAME=v1,v2,...")
+    log = Path(args.log[0])
     if not log.is_file():
         raise UserError(f"no log file {log}")
     result = reestimate(log, _params(args))
@@ -253,4 +402,26 @@ def run(args: argparse.Namespace) -> int:
     print(f"arrays: {out}")
     if not args.no_plot:
         print(f"picture: {plot(result, args.plot or log.with_suffix('.reestimate.png'))}")
+    return 0
+
+
+def run_sweep(args: argparse.Namespace) -> int:
+    """``rov reestimate --sweep``: print the settings ranked (best first) and, with ``-o``,
+    write the table as CSV."""
+    from autopilot.evaluate import sweep as sw
+
+    if args.plot or args.no_plot:
+        raise UserError("--plot and --no-plot do not go with --sweep (no picture is drawn)")
+    if args.workers < 1:
+        raise UserError("--workers must be at least 1")
+    swept = sw.parse(args.sweep, groups=sw.ESTIMATOR_GROUPS)
+    params = _params(args)
+    base = {k: v for k, v in params.values.items() if v != params.defs[k].default}
+    table, _ = sweep(args.log, swept, base, workers=args.workers, dask=args.dask)
+    print(f"{len(table)} settings x {len(args.log)} logs, ranked by score = attitude RMS deg "
+          f"+ {DEPTH_WEIGHT_DEG_PER_M:g} x depth RMS m against the truth (lower first)")
+    for line in sw.format_table(table):
+        print(line)
+    if args.out:
+        print(f"table: {sw.write_csv(table, args.out)}")
     return 0
