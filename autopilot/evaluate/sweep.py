@@ -91,8 +91,8 @@ def check(name: str, values: Iterable, groups: Sequence[str] | None = None
     if groups is None and name in NOT_SWEPT:
         raise ParamError(f"{name} cannot be swept: {NOT_SWEPT[name]}")
     if groups is not None and d.group not in groups:
-        raise ParamError(f"{name} is a {d.group or 'other'} parameter, not one the estimator "
-                         f"reads ({' or '.join(groups)} group)")
+        raise ParamError(f"{name} is in the {d.group or '(none)'} group, not a parameter the "
+                         f"estimator reads (the {' or '.join(groups)} group)")
     values = list(values)
     if not values:
         raise ParamError(f"{name}: no values to sweep")
