@@ -23,7 +23,7 @@ A campaign is a TOML file (``campaigns/smoke.toml``)::
     overshoot_pct = 8.0
 
     [sweep]                       # optional: autopilot parameters' values, crossed
-    LQ_LAM1_D = [0.5, 1.0, 2.0]   # see autopilot.evaluate.sweep; --sweep NAME=v1,v2 adds
+    LQ_LAM1_D = [0.5, 1.0, 2.0]   # autopilot.evaluate.sweep; --sweep NAME=v1,v2 overrides
 
 Runs are numbered 0 … n−1 over the cross product (the sweep's settings outermost, then
 controller, …, current innermost);
@@ -274,6 +274,8 @@ def load(path: str | Path) -> Campaign:
         bounds[man] = {k: float(v) for k, v in table.items()}
 
     sweep = []
+    if not isinstance(data.get("sweep", {}), dict):
+        fail("sweep must be a table [sweep] of NAME = [v1, v2, ...]", None, "sweep")
     for name, values in data.get("sweep", {}).items():
         values = values if isinstance(values, list) else [values]
         try:

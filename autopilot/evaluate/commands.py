@@ -29,7 +29,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sweep", action="append", default=[], metavar="NAME=v1,v2,...",
                    help="cross these values of an autopilot parameter with the campaign "
                         "(repeatable; replaces the file's [sweep] NAME) and rank the settings "
-                        "by pass rate, then by the mean of metric/bound (DIR/sweep.csv)")
+                        "by pass rate, then by the mean of metric/bound capped at 10 "
+                        "(lower first), into DIR/sweep.csv")
     p.set_defaults(func=main)
 
 
