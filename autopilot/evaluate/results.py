@@ -1,6 +1,8 @@
 """A campaign's results folder: one row per run, kept so that nothing finished is lost.
 
-``DIR/campaign.json``   the campaign's identity and hash (results of one campaign only);
+``DIR/campaign.json``   the campaign's identity and hash (results of one campaign only), and
+                        the campaign file's path as given (``file``; not part of the
+                        identity: the report's re-fly commands name it);
 ``DIR/rows.jsonl``      the row log: one JSON line per finished run, appended and flushed to
                         disk as each run ends (Ctrl-C or a kill loses no finished row; a line
                         torn by a kill mid-write is cut off when the folder is opened again);
@@ -72,8 +74,12 @@ class ResultsDir:
         self.path.mkdir(parents=True, exist_ok=True)
         meta = self.path / CAMPAIGN_FILE
         if not meta.exists():
-            _write_atomic(meta, json.dumps({"hash": self.campaign.hash,
+            _write_atomic(meta, json.dumps({"hash": self.campaign.hash, "file": self.campaign.path,
                                             "campaign": self.campaign.identity()}, indent=1))
+        else:
+            known = json.loads(meta.read_text())
+            if not known.get("file") and self.campaign.path:  # a folder from before "file"
+                _write_atomic(meta, json.dumps(dict(known, file=self.campaign.path), indent=1))
         return self._read_log()
 
     def _read_log(self) -> dict[int, dict]:
@@ -85,11 +91,7 @@ class ResultsDir:
             data = data[: data.rfind(b"\n") + 1]
             with open(log, "r+b") as f:
                 f.truncate(len(data))
-        rows = {}
-        for line in data.splitlines():
-            row = json.loads(line)
-            rows[row["run_id"]] = row
-        return rows
+        return _parse_log(data)
 
     def append(self, row: dict) -> None:
         """Add one finished row to the row log, on disk before this returns."""
@@ -119,6 +121,40 @@ class ResultsDir:
         pacsv.write_csv(table, tmp)
         os.replace(tmp, self.path / CSV)
         return parquet
+
+
+def read_rows(path: str | Path) -> list[dict]:
+    """The rows of a results folder's row log, sorted by run id, touching nothing.
+
+    For readers (``rov evaluate --report``), which may look at a folder a campaign is still
+    writing: a last line not yet complete is left out, not cut off as :meth:`ResultsDir.open`
+    does (that would tear the line the writer is finishing).
+
+    Parameters
+    ----------
+    path : path
+        The results folder.
+
+    Returns
+    -------
+    list of dict
+        Empty when there is no row log.
+    """
+    log = Path(path) / ROW_LOG
+    if not log.exists():
+        return []
+    data = log.read_bytes()
+    rows = _parse_log(data[: data.rfind(b"\n") + 1])
+    return [r for _, r in sorted(rows.items())]
+
+
+def _parse_log(data: bytes) -> dict[int, dict]:
+    """Whole lines of the row log → rows by run id (a re-flown id: the last line wins)."""
+    rows = {}
+    for line in data.splitlines():
+        row = json.loads(line)
+        rows[row["run_id"]] = row
+    return rows
 
 
 def _write_atomic(path: Path, text: str) -> None:
