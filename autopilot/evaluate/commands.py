@@ -1,4 +1,5 @@
-"""``rov evaluate``: fly a campaign (or re-fly one of its runs) with the whole stack."""
+"""``rov evaluate``: fly a campaign (or re-fly one of its runs) with the whole stack, or report
+on a results folder."""
 
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "evaluate", help="fly a campaign: controllers x manoeuvres x perturbed plants",
         description="Fly every run of CAMPAIGN.toml with the whole stack in lockstep and keep "
                     "one row per run in DIR (results.parquet, results.csv). Re-running the "
-                    "same command resumes.")
-    p.add_argument("campaign", metavar="CAMPAIGN.toml")
+                    "same command resumes. `rov evaluate --report DIR` writes DIR/report.html: "
+                    "pass rates, distributions, sensitivities and the worst runs.")
+    p.add_argument("campaign", metavar="CAMPAIGN.toml", nargs="?",
+                   help="the campaign file (with --report: optional, then checked against DIR)")
     p.add_argument("-o", "--out", metavar="DIR", help="the results folder")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="processes (default: all cores; 1: serially in this process)")
@@ -26,6 +29,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rerun", type=int, metavar="RUN_ID",
                    help="re-fly this one run (and compare with its row in -o DIR, if given)")
     p.add_argument("--tlog", metavar="FILE", help="with --rerun: write the run's tlog here")
+    p.add_argument("--report", metavar="DIR",
+                   help="write DIR/report.html and DIR/report/*.png from the results in DIR "
+                        "(also while the campaign flies), and print the pass rates")
     p.set_defaults(func=main)
 
 
@@ -33,6 +39,17 @@ def main(args: argparse.Namespace) -> int:
     """Run ``rov evaluate``; return the exit code (0: every run flew, 1: some failed)."""
     from autopilot.evaluate import campaign as cp
 
+    if args.report:
+        alone = {"-o": args.out, "--rerun": args.rerun, "--tlog": args.tlog,
+                 "--workers": args.workers, "--dask": args.dask}
+        extra = [k for k, v in alone.items() if v is not None]
+        if extra:
+            raise UserError(f"--report DIR reads the results in DIR and flies nothing: drop "
+                            f"{', '.join(extra)}")
+        return report(args.report, cp.load(args.campaign) if args.campaign else None)
+    if not args.campaign:
+        raise UserError("give the campaign file: rov evaluate CAMPAIGN.toml -o DIR (or "
+                        "--report DIR for the report of a results folder)")
     campaign = cp.load(args.campaign)
     if args.rerun is not None:
         return rerun(campaign, args.rerun, args.tlog, args.out)
@@ -95,6 +112,19 @@ def evaluate(campaign, out: str, workers: int = 1, dask: str | None = None,
         progress.close()
         results.write_tables()
     return results.rows()
+
+
+def report(folder: str, campaign=None) -> int:
+    """Write the report of a results folder; print its headline table and where it went."""
+    import time
+
+    from autopilot.evaluate.report import headline_text, write_report
+
+    t0 = time.monotonic()
+    page, res = write_report(folder, campaign)
+    print(headline_text(res))
+    print(f"report={page} ({time.monotonic() - t0:.1f} s)")
+    return 0
 
 
 def rerun(campaign, run_id: int, tlog: str | None, out: str | None) -> int:
