@@ -405,8 +405,10 @@ def worst_runs(res: Results, manoeuvre: str, metric: str, controller: str,
 
 # ---- drawing --------------------------------------------------------------------------------
 
-def _figure(width: float, height: float, rows: int = 1, cols: int = 1):
-    """A Figure on its own Agg canvas, and its axes (rows × cols), ``width`` × ``height`` in.
+def _figure(width: float, height: float, rows: int = 1, cols: int = 1, bottom: float = 0.5,
+            top: float = 0.55):
+    """A Figure on its own Agg canvas, and its axes (rows × cols), ``width`` × ``height`` in,
+    with ``bottom`` in for the x labels and ``top`` in for the titles.
 
     No pyplot, so no global figure to close and no display needed (each figure is garbage
     once saved).  Fixed margins, in inches, rather than the constrained layout, which draws
@@ -417,8 +419,10 @@ def _figure(width: float, height: float, rows: int = 1, cols: int = 1):
 
     fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
-    fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=0.5 / height,
-                        top=1 - 0.4 / height, wspace=0.3, hspace=0.55 * rows / max(height, 1))
+    gap = 0.8  # in between rows: an x label and the next row's title
+    h = (height - bottom - top - (rows - 1) * gap) / rows  # one axes' height, in
+    fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=bottom / height,
+                        top=1 - top / height, wspace=0.3, hspace=gap / max(h, 0.1))
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
@@ -536,10 +540,19 @@ def _draw_sensitivity(ax, res: Results, manoeuvre: str, metric: str,
         ax.axhline(bound, color=_FAILED, ls="--", lw=1.0)
     if log:
         ax.set_yscale("log")
-    ax.set_xlabel(sens.column + (" (factor)" if sens.column.startswith("coef_") else ""))
+    col = sens.column
+    ax.set_xlabel(col + " (factor)" if col.startswith("coef_") else "effect: " + _effect_label(
+        col[7:]))
     ax.set_ylabel(_label(manoeuvre, metric))
     ax.grid(True, lw=0.4, alpha=0.5)
     ax.legend(fontsize=7, loc="best")
+
+
+def _effect_label(name: str) -> str:
+    """An effect's name, with its unit where the name does not say it."""
+    u = {"current_speed": "m/s", "reverse_thrust_ratio": "reverse/forward",
+         "tether_drag_coeff": "SimConfig's unit"}.get(name)
+    return f"{name}, {u}" if u else name
 
 
 def _no_data(ax, text: str = "no data") -> None:
@@ -597,8 +610,8 @@ def draw_effects(res: Results, pairs: list[tuple[str, str]], path: Path,
             if (~ok).any():
                 ax.scatter(x[~ok], y[~ok], s=12 + 14 * failed[~ok], color=_FAILED, alpha=0.75,
                            label="failed (size: runs)")
-            ax.set_xlabel(a, fontsize=8)
-            ax.set_ylabel(b, fontsize=8)
+            ax.set_xlabel(_effect_label(a), fontsize=8)
+            ax.set_ylabel(_effect_label(b), fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(True, lw=0.4, alpha=0.5)
             ax.set_title(f"{ctl}: {int((~ok).sum())} of {len(plants)} plants failed",
@@ -612,7 +625,7 @@ def draw_pass_rates(res: Results, path: Path) -> None:
     """One PNG: the headline as bars, pass rate by manoeuvre and controller, the goal as a
     line."""
     counts = pass_counts(res)
-    fig, axes = _figure(max(6.0, 1.0 * len(res.manoeuvres) + 2), 3.0)
+    fig, axes = _figure(max(6.0, 1.0 * len(res.manoeuvres) + 2), 3.2, bottom=0.75, top=0.35)
     ax = axes[0][0]
     width = 0.8 / max(len(res.controllers), 1)
     x = np.arange(len(res.manoeuvres))
@@ -626,7 +639,7 @@ def draw_pass_rates(res: Results, path: Path) -> None:
     ax.set_ylabel("pass rate, %")
     ax.set_ylim(0, 105)
     ax.grid(True, axis="y", lw=0.4, alpha=0.5)
-    ax.legend(fontsize=7, loc="lower left")
+    ax.legend(fontsize=7, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=4, frameon=False)
     _save(fig, path)
 
 
