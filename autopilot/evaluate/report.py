@@ -195,7 +195,8 @@ def _label(manoeuvre: str, metric: str) -> str:
 
 
 def _values(rows: list[dict], key: str) -> np.ndarray:
-    return np.array([float(r[key]) for r in rows], dtype=float)
+    """One column as floats; nan where a row lacks it (rows of an older version)."""
+    return np.array([float(r.get(key, math.nan)) for r in rows], dtype=float)
 
 
 # ---- the figures of the headline ------------------------------------------------------------
@@ -377,7 +378,8 @@ def sensitivity(res: Results, manoeuvre: str, metric: str) -> Sensitivity | None
         if not varied:
             continue
         rho, p = spearmanr(np.column_stack([y, x[:, varied]]))
-        rho, p = np.atleast_2d(rho), np.atleast_2d(p)
+        if np.ndim(rho) == 0:  # two columns: spearmanr gives the one number, not a matrix
+            rho, p = np.array([[1.0, rho], [rho, 1.0]]), np.array([[0.0, p], [p, 0.0]])
         per[ctl] = {columns[i]: (float(rho[0, j + 1]), float(p[0, j + 1]))
                     for j, i in enumerate(varied) if not math.isnan(rho[0, j + 1])}
     per = {c: d for c, d in per.items() if d}

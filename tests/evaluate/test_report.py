@@ -161,6 +161,10 @@ def test_each_metric_is_plotted_against_the_column_it_is_most_sensitive_to(synth
     assert sens.rho == {"lq": pytest.approx(1.0), "dec": pytest.approx(-1.0)}
     assert sens.candidates == len(res.effects) + len(res.coefs) == 2 + 28
     assert rp.sensitivity(res, "depth_step", "settle_s") is None  # constant: nothing to say
+    for r in res.rows:  # every other column constant: one candidate left
+        r.update({k: 1.0 for k in r if k.startswith(("coef_", "effect_")) and k != "coef_Z_w"})
+    sens = rp.sensitivity(res, "depth_step", "overshoot_pct")
+    assert sens.column == "coef_Z_w" and sens.rho["dec"] == pytest.approx(-1.0)
     assert "Most sensitive to <b>coef_Z_w</b>" in synthetic["html"]
     assert "lq: rho +1.00" in synthetic["html"] and "dec: rho -1.00" in synthetic["html"]
 
