@@ -278,7 +278,8 @@ def headline_text(res: Results) -> str:
     lines = [f"{res.name}: {len(res.rows)} of {res.n_runs} runs; pass rate = runs inside every "
              "bound / runs flown",
              "  ".join([f"{'manoeuvre':<{w0}}", *(f"{c:<{w}}" for c, w in
-                                                   zip(res.controllers, widths, strict=True))])]
+                                                   zip(res.controllers, widths, strict=True))]
+                       ).rstrip()]
     for name, row in zip(names, cells, strict=True):
         lines.append("  ".join([f"{name:<{w0}}", *(f"{x:<{w}}" for x, w in
                                                    zip(row, widths, strict=True))]).rstrip())
@@ -500,6 +501,8 @@ def draw_metric(res: Results, manoeuvre: str, metric: str, sens: Sensitivity | N
             ax.set_xscale("log")
         ax.set_xlabel(_label(manoeuvre, metric))
         ax.grid(True, lw=0.4, alpha=0.5)
+    if data:  # one metric axis for both panels, so a box sits over its curve
+        ax_box.set_xlim(ax_cdf.get_xlim())
     ax_cdf.set_ylim(0, 1.02)
     ax_cdf.set_ylabel("fraction of runs")
     if ax_cdf.lines:
@@ -516,7 +519,7 @@ def _draw_sensitivity(ax, res: Results, manoeuvre: str, metric: str,
     from matplotlib.transforms import blended_transform_factory
 
     if sens is None:
-        _no_data(ax, "no column varies with it")
+        _no_data(ax, "too few runs, or a metric that does not vary")
         return
     top = blended_transform_factory(ax.transData, ax.transAxes)
     for ctl in res.controllers:
