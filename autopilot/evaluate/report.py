@@ -430,6 +430,15 @@ def _figure(width: float, height: float, rows: int = 1, cols: int = 1, bottom: f
 
 
 def _save(fig, path: Path) -> None:
+    from matplotlib.ticker import AutoLocator, MaxNLocator
+
+    # Fewer ticks on a number axis (not on the names of a box plot or a bar chart): drawing
+    # ticks is most of the report's time (each is a few artists), and these small panels
+    # read no better with more.
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if type(axis.get_major_locator()) is AutoLocator:
+                axis.set_major_locator(MaxNLocator(nbins=5, steps=[1, 2, 2.5, 5, 10]))
     fig.savefig(path, format="png", dpi=DPI)
 
 
@@ -731,6 +740,7 @@ over the runs that flew (an errored run gave no figures: counted beside it).</p>
 {_table(head, rows)}
 <p class="{cls}">{esc(goal_text)}</p>
 <img alt="pass rate by manoeuvre and controller" src="{FIGURE_DIR}/pass-rates.png">
+<p class="note">The same, as text (what the command printed):</p>
 <pre>{esc(headline)}</pre>
 <p>Manoeuvres: {toc} · <a href="#effects">effects</a> · <a href="#errors">errored runs</a></p>
 {"".join(sections)}
