@@ -205,7 +205,9 @@ def test_a_folder_still_being_written_is_reported_and_left_untouched(synthetic, 
     out.mkdir()
     src = synthetic["dir"]
     lines = (src / ROW_LOG).read_text().splitlines(keepends=True)
-    (out / CAMPAIGN_FILE).write_bytes((src / CAMPAIGN_FILE).read_bytes())
+    meta = json.loads((src / CAMPAIGN_FILE).read_text())
+    del meta["file"]  # flown before the folder named its campaign file
+    (out / CAMPAIGN_FILE).write_text(json.dumps(meta))
     log = "".join(lines[:30]) + lines[30][:50]  # a row being written
     (out / ROW_LOG).write_text(log)
     code, stdout, _ = _run_cli(["evaluate", "--report", str(out)])
@@ -213,6 +215,9 @@ def test_a_folder_still_being_written_is_reported_and_left_untouched(synthetic, 
     assert (out / ROW_LOG).read_text() == log
     assert "synthetic: 30 of 120 runs" in stdout
     assert "(30 of its 60 runs flown so far): NOT met so far" in stdout
+    page = (out / rp.REPORT_HTML).read_text()
+    assert "<code>rov evaluate CAMPAIGN.toml --rerun 0 --tlog run-0.tlog</code>" in page
+    assert "The folder does not name its campaign file" in page
 
 
 def test_only_errored_runs_still_make_a_report_that_says_so(tmp_path):
