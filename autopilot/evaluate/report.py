@@ -683,7 +683,7 @@ def _table(header: list[str], rows: list[list[str]], classes: list[str] | None =
     """An HTML table of already escaped cells; a cell starting with a digit, "-" or "inf" is
     right-aligned."""
     def cell(x: str) -> str:
-        num = x[:1].isdigit() or x[:1] in "-–" or x == "inf"
+        num = x[:1].isdigit() or (x[:1] != "" and x[:1] in "-–") or x == "inf"
         return f"<td class=\"num\">{x}</td>" if num else f"<td>{x}</td>"
     head = "".join(f"<th>{h}</th>" for h in header)
     body = "\n".join(f"<tr class=\"{(classes or [''] * len(rows))[i]}\">"
