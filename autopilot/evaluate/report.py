@@ -335,7 +335,9 @@ class Sensitivity:
 
     Computed per controller over its runs that flew (the two controllers meet the same
     plants but answer them differently, so pooling them would blur both); the column picked
-    is the one with the largest |rho| in either controller.
+    is the one whose rho has the smallest p-value in either controller: the largest |rho|
+    when both flew as many runs, and no pick by a controller with a handful of runs (a
+    campaign still flying) on a large rho by chance.
 
     Attributes
     ----------
@@ -386,10 +388,11 @@ def sensitivity(res: Results, manoeuvre: str, metric: str) -> Sensitivity | None
     per = {c: d for c, d in per.items() if d}
     if not per:
         return None
-    # Largest |rho| in any controller; ties to the first column (effects, then coefficients).
-    strength = {col: max(abs(d[col][0]) for d in per.values() if col in d)
+    # Smallest p in any controller, then largest |rho| (p underflows to 0 at |rho| = 1);
+    # ties to the first column (effects, then coefficients).
+    strength = {col: max((-d[col][1], abs(d[col][0])) for d in per.values() if col in d)
                 for col in columns if any(col in d for d in per.values())}
-    column = max(strength, key=lambda col: (strength[col], -columns.index(col)))
+    column = max(strength, key=lambda col: (*strength[col], -columns.index(col)))
     best = {}
     for ctl, d in per.items():
         top = max(d, key=lambda col: (abs(d[col][0]), -columns.index(col)))
@@ -409,7 +412,7 @@ def worst_runs(res: Results, manoeuvre: str, metric: str, controller: str,
 # ---- drawing --------------------------------------------------------------------------------
 
 def _figure(width: float, height: float, rows: int = 1, cols: int = 1, bottom: float = 0.5,
-            top: float = 0.55):
+            top: float = 0.55, **kw):
     """A Figure on its own Agg canvas, and its axes (rows × cols), ``width`` × ``height`` in,
     with ``bottom`` in for the x labels and ``top`` in for the titles.
 
@@ -426,7 +429,7 @@ def _figure(width: float, height: float, rows: int = 1, cols: int = 1, bottom: f
     h = (height - bottom - top - (rows - 1) * gap) / rows  # one axes' height, in
     fig.subplots_adjust(left=0.75 / width, right=1 - 0.15 / width, bottom=bottom / height,
                         top=1 - top / height, wspace=0.3, hspace=gap / max(h, 0.1))
-    return fig, fig.subplots(rows, cols, squeeze=False)
+    return fig, fig.subplots(rows, cols, squeeze=False, **kw)
 
 
 def _save(fig, path: Path) -> None:
@@ -609,8 +612,9 @@ def draw_effects(res: Results, pairs: list[tuple[str, str]], path: Path,
                  manoeuvre: str | None = None) -> None:
     """One PNG: a row per controller, a panel per pair of effects, a point per plant: grey if
     every run of it passed, else red, larger the more runs failed."""
+    # The controllers meet the same plants: the same axes, row under row.
     fig, axes = _figure(3.3 * len(pairs), 2.9 * len(res.controllers), len(res.controllers),
-                        len(pairs))
+                        len(pairs), sharex="col", sharey="col")
     for i, ctl in enumerate(res.controllers):
         plants, failed = failures_by_plant(res, ctl, manoeuvre)
         for j, (a, b) in enumerate(pairs):
@@ -740,6 +744,15 @@ over the runs that flew (an errored run gave no figures: counted beside it).</p>
 {_table(head, rows)}
 <p class="{cls}">{esc(goal_text)}</p>
 <img alt="pass rate by manoeuvre and controller" src="{FIGURE_DIR}/pass-rates.png">
+<p class="note">Below, per manoeuvre and metric and per controller over the runs that flew:
+the distribution (box: quartiles, whiskers 1.5 IQR; the empirical CDF, whose curve stays under
+1 by the runs with an infinite value), the share within the metric's bound (red dashed line),
+the metric against the coefficient factor or effect it is most sensitive to (Spearman's rank
+correlation rho per controller with every <code>coef_</code> and <code>effect_</code> column,
+the column of the smallest p-value in either controller; the p-values uncorrected, then times
+the columns tried, for having looked at them all; runs over the bound ringed red), and the
+{WORST} worst runs with the command that re-flies each and writes its tlog, which
+<code>rov report</code> and <code>rov gcs --playback</code> open.</p>
 <p class="note">The same, as text (what the command printed):</p>
 <pre>{esc(headline)}</pre>
 <p>Manoeuvres: {toc} · <a href="#effects">effects</a> · <a href="#errors">errored runs</a></p>
@@ -792,12 +805,15 @@ def _metric_section(res: Results, m: str, metric: str, out: Path, written: list[
             f"<img alt=\"{esc(m)} {esc(metric)}: distribution and sensitivity\" "
             f"src=\"{FIGURE_DIR}/{name}\">"]
     if sens is not None:
-        per = "; ".join(
-            f"{esc(c)}: rho {sens.rho[c]:+.2f}, p {sens.p[c]:.2g} (its own strongest: "
-            f"{esc(sens.best[c][0])}, {sens.best[c][1]:+.2f})" for c in sens.rho)
-        text.append(f"<p>Most sensitive to <b>{esc(sens.column)}</b> (largest |Spearman rho| "
-                    f"per controller among {sens.candidates} columns; p uncorrected, ×"
-                    f"{sens.candidates} for having looked at all): {per}.</p>")
+        k = sens.candidates
+        per = []
+        for c in sens.rho:
+            own, rho = sens.best[c]
+            per.append(f"{esc(c)} rho {sens.rho[c]:+.2f} (p {sens.p[c]:.2g}, ×{k}: "
+                       f"{min(1.0, k * sens.p[c]):.2g})"
+                       + ("" if own == sens.column else f", its own strongest {esc(own)} "
+                          f"{rho:+.2f}"))
+        text.append(f"<p>Most sensitive to <b>{esc(sens.column)}</b>: {'; '.join(per)}.</p>")
     wrows, classes = [], []
     for ctl in res.controllers:
         for r in worst_runs(res, m, metric, ctl):

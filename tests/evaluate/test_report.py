@@ -166,7 +166,8 @@ def test_each_metric_is_plotted_against_the_column_it_is_most_sensitive_to(synth
     sens = rp.sensitivity(res, "depth_step", "overshoot_pct")
     assert sens.column == "coef_Z_w" and sens.rho["dec"] == pytest.approx(-1.0)
     assert "Most sensitive to <b>coef_Z_w</b>" in synthetic["html"]
-    assert "lq: rho +1.00" in synthetic["html"] and "dec: rho -1.00" in synthetic["html"]
+    assert "Most sensitive to <b>coef_Z_w</b>: lq rho +1.00 (p 0, ×30: 0); dec rho -1.00" \
+        in synthetic["html"]
 
 
 def test_the_rerun_command_parses_with_the_real_cli_and_names_the_stored_campaign(synthetic):
