@@ -568,7 +568,7 @@ def _draw_sensitivity(ax, res: Results, manoeuvre: str, metric: str,
 def _effect_label(name: str) -> str:
     """An effect's name, with its unit where the name does not say it."""
     u = {"current_speed": "m/s", "reverse_thrust_ratio": "reverse/forward",
-         "tether_drag_coeff": "SimConfig's unit"}.get(name)
+         "tether_drag_coeff": "N·s²/m³"}.get(name)
     return f"{name}, {u}" if u else name
 
 
