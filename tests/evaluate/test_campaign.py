@@ -234,14 +234,16 @@ def test_a_real_ctrl_c_ends_the_campaign_and_keeps_its_finished_rows(executor, t
     import subprocess
     import sys
 
+    from rovtest.signals import new_session_with_default_sigint
+
     many = tmp_path / "many.toml"  # short runs, more than can finish before the signal
     many.write_text(SMOKE.read_text().replace("plants = 2", "plants = 20")
                     .replace("seconds = 6.0", "seconds = 1.0"))
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "autopilot.cli", "evaluate", str(many), "-o", str(out),
            *executor]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(cmd, preexec_fn=new_session_with_default_sigint,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     try:
         log = out / ROW_LOG
         deadline = time.monotonic() + 120

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
+from rovtest.signals import default_sigint
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
@@ -35,7 +36,7 @@ def test_rov_gcs_ends_on_a_signal(sig):
     port = vehicle.transport.local_address[1]
     gcs = subprocess.Popen(ROV + ["gcs", "--connect", f"udpout:127.0.0.1:{port}",
                                   "--no-gamepad"], env=ENV, stdout=subprocess.PIPE,
-                           stderr=subprocess.STDOUT, text=True)
+                           stderr=subprocess.STDOUT, text=True, preexec_fn=default_sigint)
     try:
         heard = []
         _until(lambda: heard.extend(m for m in vehicle.recv(0.05)
@@ -71,7 +72,8 @@ def _gone(pid: int) -> bool:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_rov_demo_ends_with_every_process_it_started(sig):
     demo = subprocess.Popen(ROV + ["demo", "--vehicles", "1"], env=ENV,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=default_sigint)
     try:
         started = []
         _until(lambda: len(started := _children(demo.pid)) >= 2 and all(
@@ -84,5 +86,9 @@ def test_rov_demo_ends_with_every_process_it_started(sig):
         demo.wait(timeout=20)
         _until(lambda: all(_gone(c) for c in started), 15, "end of the demo's processes")
     finally:
-        if demo.poll() is None:
+        left = set(started) | set(_children(demo.pid))  # before the kill: then they are
+        if demo.poll() is None:                           # reparented, no longer its own
             demo.kill()
+        for child in left:
+            if not _gone(child):  # a failed run leaves no simulator or camera spinning
+                os.kill(child, signal.SIGKILL)
