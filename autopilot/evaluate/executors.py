@@ -58,25 +58,42 @@ def run_serial(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dic
 
 
 def run_pool(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
-             workers: int) -> None:
+             workers: int, pool: ProcessPoolExecutor | None = None) -> None:
     """Fly the runs on a pool of ``workers`` fresh processes (spawned: no state forked from
-    this one), handing each row to ``on_row`` as it finishes."""
-    pool = ProcessPoolExecutor(max_workers=workers,
-                               mp_context=multiprocessing.get_context("spawn"))
+    this one), handing each row to ``on_row`` as it finishes.
+
+    ``pool``, if given, is an already started pool to fly on instead (``workers`` is then its
+    own business), left running afterwards: ``bench/campaign_scale.py`` times runs without
+    the pool's start-up.
+    """
+    own = pool is None
+    if own:
+        pool = ProcessPoolExecutor(max_workers=workers,
+                                   mp_context=multiprocessing.get_context("spawn"))
+    futures = []
     try:
         futures = [pool.submit(fly_run, campaign, run_id) for run_id in run_ids]
         for f in as_completed(futures):
             on_row(f.result())
     except BaseException:  # Ctrl-C: drop what has not started; the finished rows are saved
-        pool.shutdown(wait=False, cancel_futures=True)
+        if own:
+            pool.shutdown(wait=False, cancel_futures=True)
+        else:  # not ours to shut down: only our runs go
+            for f in futures:
+                f.cancel()
         raise
-    pool.shutdown()
+    if own:
+        pool.shutdown()
 
 
 def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
-             address: str, workers: int) -> None:
+             address: str, workers: int, client=None) -> None:
     """Fly the runs on Dask: ``address`` "local" starts a LocalCluster of ``workers``
     processes (one thread each), else it is an existing scheduler's (``tcp://HOST:PORT``).
+
+    ``client``, if given, is a connected ``dask.distributed.Client`` to fly on instead
+    (``address`` and ``workers`` are then ignored), left open afterwards:
+    ``bench/campaign_scale.py`` times runs without the cluster's start-up.
 
     Raises
     ------
@@ -86,12 +103,12 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
     from dask.distributed import Client, LocalCluster
     from dask.distributed import as_completed as dask_completed
 
-    cluster = None
-    if address == "local":
+    cluster, own = None, client is None
+    if own and address == "local":
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                dashboard_address=None)
         client = Client(cluster)
-    else:
+    elif own:
         try:
             client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as e:
@@ -105,6 +122,7 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
         for f in dask_completed(futures):
             on_row(f.result())
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
