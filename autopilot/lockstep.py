@@ -21,6 +21,7 @@ from rovlink.tlog import TlogWriter
 #: Simulated time 0 in a lockstep tlog, s since the Unix epoch (2026-01-01 00:00 UTC), so that
 #: logs of simulated runs have plausible, reproducible timestamps.
 SIM_EPOCH_S = 1767225600.0
+_STATUSTEXT_ONLY = frozenset({mavlink.MAVLINK_MSG_ID_STATUSTEXT})
 
 
 def sim_config_fields() -> frozenset[str]:
@@ -105,7 +106,9 @@ class Lockstep:
         if self.autopilot_alive:
             self.ap.process_gcs()
             self.ap.process_board()
-        for m in self.gcs.recv():
+        # Without a log of it, the GCS only looks for STATUSTEXT: the rest is checked and
+        # counted, not built (nothing of it flows back into the flight).
+        for m in self.gcs.recv(only=None if self.gcs_log else _STATUSTEXT_ONLY):
             if m.get_type() == "STATUSTEXT":
                 self.statustexts.append((self.t, m.text))
             if self.gcs_log:

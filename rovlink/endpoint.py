@@ -147,17 +147,27 @@ class Endpoint:
         self.sent += 1
         return frame
 
-    def recv(self, timeout_s: float = 0.0) -> list:
-        """Messages that arrived, waiting up to ``timeout_s`` s for the first bytes."""
+    def recv(self, timeout_s: float = 0.0, only=None) -> list:
+        """Messages that arrived, waiting up to ``timeout_s`` s for the first bytes.
+
+        ``only`` (message ids) returns just those, the others checked and counted but not
+        built (:meth:`rovlink.fastcodec.FastParser.feed`); with a tlog every message is
+        built, to be logged.
+        """
         data = self.transport.read(timeout_s)
         if not data:
             return []
+        if only is not None and self.tlog is None:
+            skipped = self.parser.skipped
+            msgs = self.parser.feed(data, only)
+            self.received += len(msgs) + self.parser.skipped - skipped
+            return msgs
         msgs = self.parser.feed(data)
         self.received += len(msgs)
         if self.tlog is not None:
             for m in msgs:
                 self.tlog.write(bytes(m.get_msgbuf()))
-        return msgs
+        return msgs if only is None else [m for m in msgs if m.get_msgId() in only]
 
     def close(self) -> None:
         """Close the transport and the tlog."""

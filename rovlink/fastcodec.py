@@ -351,6 +351,26 @@ def _decode_v2(frame: bytearray) -> Message | str:
     return codec.build(t, frame, crc)
 
 
+_SKIPPED = object()  #: what _check_v2 gives for a valid frame that was not wanted
+
+
+def _check_v2(frame: bytearray, only) -> Message | str | object:
+    """:func:`_decode_v2` for a reader that wants only the ids in ``only``: the same refusals,
+    and for a valid frame of another id :data:`_SKIPPED` instead of its message."""
+    msgid = frame[7] | frame[8] << 8 | frame[9] << 16
+    if msgid in only:
+        return _decode_v2(frame)
+    codec = _BY_ID.get(msgid) or _codec_for_id(msgid)
+    if codec is None:
+        return "unknown_id"
+    if codec.build is None:
+        return _decode_pymavlink(_DEFAULT_MAV, frame)
+    if mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != (frame[-2] | frame[-1] << 8):
+        if not _IGNORE_CRC:
+            return "crc"
+    return _SKIPPED
+
+
 def _decode_pymavlink(mav: mavlink.MAVLink, frame: bytearray) -> Message | str:
     """pymavlink's decode, with its refusals turned into counter names."""
     try:
@@ -520,6 +540,7 @@ class FastParser:
         mav.robust_parsing = True  # if anyone parses with mav itself, garbage must not raise
         self.bad: Counter[str] = Counter()  #: counts by kind: crc, unknown_id, length, …
         self.junk_bytes = 0  #: bytes between frames that started no frame at all
+        self.skipped = 0  #: valid frames not returned because ``feed``'s ``only`` left them out
         self._buf = bytearray()
         # Only our own generated module's objects can take the fast path.
         self._fast_ok = isinstance(mav, mavlink.MAVLink)
@@ -529,13 +550,19 @@ class FastParser:
         """Frames refused so far (all kinds but junk bytes)."""
         return sum(self.bad.values())
 
-    def feed(self, data: bytes) -> list:
+    def feed(self, data: bytes, only=None) -> list:
         """Parse ``data`` (any chunking) and return the valid messages completed by it.
 
         Parameters
         ----------
         data : bytes
             The next bytes of the stream.
+        only : container of int, optional
+            Return only the messages of these ids.  Every frame is still checked and
+            counted as without it (CRC, bad frames, ``mav``'s receive counters); the others
+            are just not built, which costs a fraction of building them: for a reader that
+            wants a few kinds out of a stream (the lockstep's ground station, which looks
+            only for STATUSTEXT).
 
         Returns
         -------
@@ -544,13 +571,13 @@ class FastParser:
         """
         out: list = []
         try:
-            self._feed(data, out)
+            self._feed(data, out, only)
         except Exception as e:  # a bug here must not take the link down; count it, resync
             self.bad["exception:" + type(e).__name__] += 1
             self._buf = bytearray()
         return out
 
-    def _feed(self, data: bytes, out: list) -> None:
+    def _feed(self, data: bytes, out: list, only=None) -> None:
         mav = self.mav
         buf = self._buf
         buf += data
@@ -560,7 +587,7 @@ class FastParser:
         signing = mav.signing
         fast_ok = self._fast_ok
         decode_v2 = _decode_v2
-        packets = errors = 0
+        packets = errors = skipped = 0
         while i < n:
             b0 = buf[i]
             if b0 != _V2 and b0 != _V1:
@@ -585,7 +612,7 @@ class FastParser:
             if b0 == _V2 and incompat & ~_SIGNED:
                 r = "flags"
             elif b0 == _V2 and not incompat and fast_ok and signing.secret_key is None:
-                r = decode_v2(frame)
+                r = decode_v2(frame) if only is None else _check_v2(frame, only)
             else:  # MAVLink 1, signed, or a mav that checks signatures: pymavlink decides
                 r = _decode_pymavlink(mav, frame)
             packets += 1
@@ -595,9 +622,13 @@ class FastParser:
                     errors += 1
                 i += 1  # rescan from the byte after the false start
             else:
-                out.append(r)
+                if only is None or r is not _SKIPPED and r.get_msgId() in only:
+                    out.append(r)
+                else:
+                    skipped += 1
                 i = end
         del buf[:i]
         mav.total_bytes_received += len(data)
         mav.total_packets_received += packets
         mav.total_receive_errors += errors
+        self.skipped += skipped

@@ -330,3 +330,37 @@ def test_frame_packer_signs_like_the_ordinary_path():
     frame = fastcodec.frame_packer(mavlink.MAVLink_attitude_message)(a, 1, 0.1, 0.2, 0.3, 0, 0, 0)
     assert frame == fastcodec.pack(b, mavlink.MAVLink_attitude_message(1, 0.1, 0.2, 0.3, 0, 0, 0))
     assert frame[2] & mavlink.MAVLINK_IFLAG_SIGNED
+
+
+@pytest.mark.parametrize(("extras", "wanted"), [
+    (False, set()), (True, {mavlink.MAVLINK_MSG_ID_RAW_IMU}),
+    (True, {mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})], ids=["none", "v1_raw_imu", "command"])
+def test_only_returns_those_ids_and_counts_as_without(extras, wanted):
+    stream, _ = noisy_stream(60_000, seed=11, extras=extras)
+    all_mav, only_mav = mavlink.MAVLink(None), mavlink.MAVLink(None)
+    every, some = FastParser(all_mav), FastParser(only_mav)
+    rng = random.Random(3)
+    i, got_all, got_some = 0, [], []
+    while i < len(stream):  # the same chunks for both
+        k = rng.randrange(1, 400)
+        got_all += every.feed(stream[i : i + k])
+        got_some += some.feed(stream[i : i + k], only=wanted)
+        i += k
+    assert all(m.get_msgId() in wanted for m in got_some)
+    assert bool(got_some) == bool(wanted)
+    assert [bytes(m.get_msgbuf()) for m in got_some] == [
+        bytes(m.get_msgbuf()) for m in got_all if m.get_msgId() in wanted]
+    assert some.skipped == len(got_all) - len(got_some) > 0
+    assert some.bad == every.bad and some.junk_bytes == every.junk_bytes
+    for counter in ("total_bytes_received", "total_packets_received", "total_receive_errors"):
+        assert getattr(only_mav, counter) == getattr(all_mav, counter), counter
+
+
+def test_endpoint_recv_only_counts_every_message():
+    tx, rx = MemoryTransport.pair()
+    sender, receiver = Endpoint(tx, 1, 1), Endpoint(rx, 255, 190)
+    sender.send(sender.mav.heartbeat_encode(12, 0, 0, 0, 4))
+    sender.send(sender.mav.statustext_encode(6, b"hello"))
+    sender.send(sender.mav.heartbeat_encode(12, 0, 0, 0, 4))
+    out = receiver.recv(only={mavlink.MAVLINK_MSG_ID_STATUSTEXT})
+    assert [m.text for m in out] == ["hello"] and receiver.received == 3
