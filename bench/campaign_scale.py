@@ -33,6 +33,9 @@ the stack and built its caches) and only then timed.  The four measurements run 
 other, never together, so each has the machine to itself — as far as nothing else runs on it:
 the figures mean something only on an otherwise idle machine with at least two cores.
 
+It prints ``load_1m`` first, the machine's one-minute load average as it starts: near 0 the
+figures are the machine's; near or above its cores, something else was running.
+
 Run: ``.venv/bin/python bench/campaign_scale.py`` (about three minutes).
 """
 
@@ -133,6 +136,7 @@ def closed_loop_rtf(repeat: int = 3) -> float:
 
 def main() -> None:
     runs = list(range(CAMPAIGN.n_runs))
+    print(f"load_1m={os.getloadavg()[0]:.2f}")
     print(f"runs={len(runs)}")
     one = pool_rate(1, runs)
     print(f"runs_per_min_1w={one:.1f}")
