@@ -161,12 +161,12 @@ class Plant:
 
     def truth(self) -> Truth:
         """Ground truth now."""
-        x = self.x
-        R = R_nb_flat(*x[3:7])
-        u, v, w = x[7:10]
+        (n, e, d, qw, qx, qy, qz, u, v, w, p, q, r) = self.x
+        R = R_nb_flat(qw, qx, qy, qz)
         vel = (R[0] * u + R[1] * v + R[2] * w, R[3] * u + R[4] * v + R[5] * w,
                R[6] * u + R[7] * v + R[8] * w)
-        return Truth(self.t, tuple(x[0:3]), tuple(x[3:7]), tuple(x[7:13]), vel, self.f_body, R)
+        return Truth(self.t, (n, e, d), (qw, qx, qy, qz), (u, v, w, p, q, r), vel, self.f_body,
+                     R)
 
     # ---- physics -----------------------------------------------------------------------
 
@@ -256,8 +256,11 @@ class Plant:
 
     def tether_force_ned(self) -> tuple[float, float, float]:
         """The tether's drag now, N, NED: −k · max(d, 0) · |v_r| v_r (module docstring)."""
+        return self._tether_ned(R_nb_flat(*self.x[3:7]))
+
+    def _tether_ned(self, R) -> tuple[float, float, float]:
+        """:meth:`tether_force_ned` with R_nb (of the state now) already at hand."""
         x = self.x
-        R = R_nb_flat(*x[3:7])
         u, v, w = x[7:10]
         cn, ce, cd = self._current_ned
         vn = R[0] * u + R[1] * v + R[2] * w - cn
@@ -268,8 +271,8 @@ class Plant:
 
     def _add_tether(self, tau: list[float]) -> None:
         """Add τ_t = [f_t; r_t × f_t] of the tether drag, body axes, to ``tau``."""
-        fn, fe, fd = self.tether_force_ned()
         R = R_nb_flat(*self.x[3:7])
+        fn, fe, fd = self._tether_ned(R)
         fx = R[0] * fn + R[3] * fe + R[6] * fd  # R_nbᵀ f
         fy = R[1] * fn + R[4] * fe + R[7] * fd
         fz = R[2] * fn + R[5] * fe + R[8] * fd

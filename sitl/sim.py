@@ -156,6 +156,9 @@ class Simulation:
         self.motor_amps = [0.0] * self.vehicle.n_thrusters
         self._sonar_every = max(1, round(c.loop_hz / c.sonar_config.rate_hz))
         self.last_ranges: list[float] = []
+        #: the ground truth at the end of the last :meth:`step`, what its sensors sampled (the
+        #: same as :meth:`truth` until something moves the plant; None before the first step)
+        self.last_truth: Truth | None = None
         # What the buoyancy and current faults changed in the plant, so clearing them puts
         # back what was there before (a test's own offset, the --current of the command line).
         self._fault_dB_N = 0.0
@@ -178,30 +181,32 @@ class Simulation:
     def step(self) -> None:
         """Run one board loop (see the module docstring)."""
         faults, board, plant = self.faults, self.board, self.plant
-        board.rx_enabled = faults.get("link_rx_drop") is None
-        board.tx_enabled = faults.get("link_tx_drop") is None
+        active = faults.active  # Faults.get is a look-up in it
+        board.rx_enabled = "link_rx_drop" not in active
+        board.tx_enabled = "link_tx_drop" not in active
         board.receive()
         if faults.active or self._fault_dB_N or self._fault_current is not None:
             self._apply_plant_faults()
 
         powered = board.out.motor_powered()
-        dead = faults.get("motor_dead")
+        dead = active.get("motor_dead") if active else None
         if dead is not None and 0 <= dead.index < len(powered):
             powered[dead.index] = False
         codes = board.out.codes
         if self._codes_fifo is not None:  # the motors see the codes of n frames ago
             self._codes_fifo.append(list(codes))
             codes = self._codes_fifo.popleft()
-        volts = plant.volts_from_codes(codes, powered, self.battery.bus_volts)
+        bus_volts = self.battery.bus_volts  # the packs change only in update(), below
+        volts = plant.volts_from_codes(codes, powered, bus_volts)
         plant.advance(self.loop_dt, volts)
         self.steps += 1
 
         thrust = plant.thrust_N()
-        self.motor_amps = self.battery.motor_amps(thrust, self.battery.bus_volts)
+        self.motor_amps = self.battery.motor_amps(thrust, bus_volts)
         total = sum(self.motor_amps) + self.battery.config.hotel_amps
         packs = self.battery.update(total, self.loop_dt, faults)
 
-        truth = plant.truth()
+        truth = self.last_truth = plant.truth()
         acc, gyro, mag, temp = self.sensors.imu(truth.f_body, truth.nu[3:], truth.R_nb,
                                                 self.motor_amps, self.loop_dt, faults)
         u_rel = truth.nu[0] - self._current_body(truth)[0]
