@@ -322,6 +322,11 @@ def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
 
 
 def euler_from_quat(q) -> np.ndarray:
+    """Zyx Euler angles of a quaternion, as an array: :func:`euler_floats` (see there)."""
+    return np.array(euler_floats(q))
+
+
+def euler_floats(q) -> tuple[float, float, float]:
     """Zyx Euler angles of a quaternion.
 
     The one quaternion-to-Euler conversion of the stack; the estimator's :meth:`estimate`
@@ -336,9 +341,10 @@ def euler_from_quat(q) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (3,)
+    tuple of 3 float
         (phi, theta, psi) in rad; phi, psi in (-pi, pi], theta in [-pi/2, pi/2]. At
-        theta = +-pi/2 only phi -+ psi is defined.
+        theta = +-pi/2 only phi -+ psi is defined (a tuple of Python floats: cheaper per
+        frame than the array of :func:`euler_from_quat`, with the same values).
 
     Raises
     ------
@@ -356,7 +362,7 @@ def euler_from_quat(q) -> np.ndarray:
     # Clip: rounding can push |sin(theta)| a hair over 1 near the gimbal-lock attitude.
     theta = math.asin(max(-1.0, min(1.0, 2 * (w * y - x * z))))
     psi = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return np.array([phi, theta, psi])
+    return phi, theta, psi
 
 
 def quat_normalize(q: np.ndarray) -> np.ndarray:

@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.lockstep import Lockstep
-from rovlink.kinematics import euler_from_quat
+from rovlink.kinematics import euler_floats
 from rovlink.protocol import mavlink
 
 CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
@@ -211,8 +211,8 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
             else:
                 raise ValueError(f"unknown event {m.event!r}")
         loop.step()
-        truth = loop.sim.truth()
-        _, pitch, yaw = euler_from_quat(truth.q)
+        truth = loop.sim.last_truth  # = sim.truth(): nothing moved the plant since its step
+        _, pitch, yaw = euler_floats(truth.q)
         d = truth.pos_ned[2]
         if m.signal == "depth":
             value = d
@@ -222,7 +222,7 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         y.append(value)
         depth.append(d)
         pitch_deg.append(math.degrees(pitch))
-        peak.append(max(abs(c - 127) for c in loop.ap.out.codes))
+        peak.append(max([abs(c - 127) for c in loop.ap.out.codes]))
     return {"t": np.array(t) - t[0], "y": np.array(y), "depth": np.array(depth),
             "pitch": np.array(pitch_deg), "peak": np.array(peak)}
 
