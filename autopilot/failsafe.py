@@ -166,6 +166,8 @@ class Failsafes:
             now |= BOARD_SILENT
         changed = now ^ self.active
         self.active = now
+        if not changed:  # the common case: nothing to scan
+            return []
         return [Event(flag, bool(now & flag)) for flag in NAMES if changed & flag]
 
     def action(self, flag: int) -> Action:

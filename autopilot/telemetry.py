@@ -15,13 +15,16 @@ from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
 from rovlink.protocol import DIALECT_VERSION, dialect_fingerprint, mavlink
 
-# The streams of 25 Hz and more, packed without building message objects.
+# The streams of 10 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
 _PACK_ATTITUDE_QUATERNION = frame_packer(mavlink.MAVLink_attitude_quaternion_message)
 _PACK_ROV_STATE = frame_packer(mavlink.MAVLink_rov_state_message)
 _PACK_VFR_HUD = frame_packer(mavlink.MAVLink_vfr_hud_message)
 _PACK_LOCAL_POSITION = frame_packer(mavlink.MAVLink_local_position_ned_message)
 _PACK_SERVO = frame_packer(mavlink.MAVLink_servo_output_raw_message)
+_PACK_SCALED_PRESSURE = frame_packer(mavlink.MAVLink_scaled_pressure_message)
+_PACK_SCALED_PRESSURE2 = frame_packer(mavlink.MAVLink_scaled_pressure2_message)
+_PACK_RAW_IMU = frame_packer(mavlink.MAVLink_raw_imu_message)
 
 #: message id → the parameter that sets its default rate
 STREAMS = {
@@ -214,7 +217,7 @@ class Telemetry:
 
     # The stream encoders: each builds its message from the state of the last frame. They are
     # bound once (a table built per frame cost more than the messages it sent). The streams of
-    # 25 Hz and more return (packer, *values) for Endpoint.send_values, which skips building
+    # 10 Hz and more return (packer, *values) for Endpoint.send_values, which skips building
     # a message object; the others return the message.
 
     @property
@@ -276,18 +279,15 @@ class Telemetry:
             self.mode_reason.encode("utf-8", "replace")[:40])
 
     def _enc_scaled_pressure(self):
-        return self.gcs.mav.scaled_pressure_encode(self._ms, self.frame.pressure_pa[0] / 100.0,
-                                                   0.0, 2500)
+        return _PACK_SCALED_PRESSURE, self._ms, self.frame.pressure_pa[0] / 100.0, 0.0, 2500
 
     def _enc_scaled_pressure2(self):
-        return self.gcs.mav.scaled_pressure2_encode(self._ms, self.frame.pressure_pa[1] / 100.0,
-                                                    0.0, 2500)
+        return _PACK_SCALED_PRESSURE2, self._ms, self.frame.pressure_pa[1] / 100.0, 0.0, 2500
 
     def _enc_raw_imu(self):
         imu = self._imu
-        return self.gcs.mav.raw_imu_encode(
-            imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro, imu.zgyro,
-            imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
+        return (_PACK_RAW_IMU, imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro,
+                imu.zgyro, imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
 
     def _enc_servo(self):
         codes = self.codes_sent  # what the board was sent (reversed motors mirrored)

@@ -548,7 +548,8 @@ class FastParser:
     @property
     def bad_frames(self) -> int:
         """Frames refused so far (all kinds but junk bytes)."""
-        return sum(self.bad.values())
+        bad = self.bad
+        return sum(bad.values()) if bad else 0  # asked several times a frame; mostly none
 
     def feed(self, data: bytes, only=None) -> list:
         """Parse ``data`` (any chunking) and return the valid messages completed by it.
