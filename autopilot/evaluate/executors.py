@@ -83,24 +83,38 @@ def map_serial(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, o
 
 
 def map_pool(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
-             workers: int) -> None:
+             workers: int, pool: ProcessPoolExecutor | None = None) -> None:
     """Call ``fn(*args)`` for each ``args`` of ``tasks`` on a pool of ``workers`` fresh
     processes (spawned: no state forked from this one), handing ``(index, result)`` to
-    ``on_result`` as each finishes; ``fn`` and the arguments must pickle."""
-    pool = ProcessPoolExecutor(max_workers=workers,
-                               mp_context=multiprocessing.get_context("spawn"))
+    ``on_result`` as each finishes; ``fn`` and the arguments must pickle.
+
+    ``pool``, if given, is an already started pool to use instead (``workers`` is then its own
+    business), left running afterwards: ``bench/campaign_scale.py`` times runs without the
+    pool's start-up.
+    """
+    own = pool is None
+    if own:
+        pool = ProcessPoolExecutor(max_workers=workers,
+                                   mp_context=multiprocessing.get_context("spawn"))
+    futures = {}
     try:
         futures = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
         for f in as_completed(futures):
             on_result(futures[f], f.result())
     except BaseException:  # Ctrl-C: drop what has not started; the finished results are kept
-        pool.shutdown(wait=False, cancel_futures=True)
+        if own:
+            pool.shutdown(wait=False, cancel_futures=True)
+        else:  # not ours to shut down: only our tasks go
+            for f in futures:
+                f.cancel()
         raise
-    pool.shutdown()
+    if own:
+        pool.shutdown()
 
 
 def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
-             address: str, workers: int, keys: Sequence[str] | None = None) -> None:
+             address: str, workers: int, keys: Sequence[str] | None = None,
+             client=None) -> None:
     """Call ``fn(*args)`` for each ``args`` of ``tasks`` on Dask, handing ``(index, result)``
     to ``on_result`` as each finishes.
 
@@ -119,6 +133,10 @@ def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
     keys : sequence of str, optional
         Dask's key of each task (what its dashboard shows; unique per scheduler); default
         ``<fn name>-<index>`` after a random token.
+    client : dask.distributed.Client, optional
+        A connected client to use instead (``address`` and ``workers`` are then ignored),
+        left open afterwards: ``bench/campaign_scale.py`` times runs without the cluster's
+        start-up.
 
     Raises
     ------
@@ -133,15 +151,15 @@ def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
 
         token = uuid.uuid4().hex[:12]
         keys = [f"{getattr(fn, '__name__', 'task')}-{token}-{i}" for i in range(len(tasks))]
-    cluster = None
-    if address == "local":
+    cluster, own = None, client is None
+    if own and address == "local":
         # The workers start with Ctrl-C ignored: it is this process's to handle (it closes the
         # cluster), else each worker prints its own KeyboardInterrupt traceback.
         with _sigint_ignored():
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
         client = Client(cluster)
-    else:
+    elif own:
         try:
             client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
         except (OSError, TimeoutError, ValueError) as e:
@@ -155,7 +173,8 @@ def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
         for f in dask_completed(list(futures)):
             on_result(futures[f], f.result())
     finally:
-        client.close()
+        if own:
+            client.close()
         if cluster is not None:
             cluster.close()
 
@@ -181,17 +200,22 @@ def run_serial(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dic
 
 
 def run_pool(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
-             workers: int) -> None:
+             workers: int, pool: ProcessPoolExecutor | None = None) -> None:
     """Fly the runs on a pool of ``workers`` fresh processes (spawned: no state forked from
-    this one), handing each row to ``on_row`` as it finishes."""
+    this one), handing each row to ``on_row`` as it finishes; on ``pool`` if given (see
+    :func:`map_pool`)."""
     map_pool(fly_run, [(campaign, run_id) for run_id in run_ids],
-             lambda _, row: on_row(row), workers)
+             lambda _, row: on_row(row), workers, pool=pool)
 
 
 def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict], None],
-             address: str, workers: int) -> None:
+             address: str, workers: int, client=None) -> None:
     """Fly the runs on Dask: ``address`` "local" starts a LocalCluster of ``workers``
     processes (one thread each), else it is an existing scheduler's (``tcp://HOST:PORT``).
+
+    ``client``, if given, is a connected ``dask.distributed.Client`` to fly on instead
+    (``address`` and ``workers`` are then ignored), left open afterwards:
+    ``bench/campaign_scale.py`` times runs without the cluster's start-up.
 
     Raises
     ------
@@ -200,4 +224,5 @@ def run_dask(campaign: Campaign, run_ids: Iterable[int], on_row: Callable[[dict]
     """
     run_ids = list(run_ids)
     map_dask(fly_run, [(campaign, run_id) for run_id in run_ids], lambda _, row: on_row(row),
-             address, workers, keys=[f"run-{campaign.hash}-{run_id}" for run_id in run_ids])
+             address, workers, keys=[f"run-{campaign.hash}-{run_id}" for run_id in run_ids],
+             client=client)
