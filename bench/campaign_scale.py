@@ -103,13 +103,8 @@ def pool_rate(workers: int, runs: list[int]) -> float:
 
 def dask_rate(workers: int, runs: list[int]) -> tuple[float, float]:
     """(start-up s, runs per minute) on a LocalCluster of ``workers`` processes."""
-    from dask.distributed import Client, LocalCluster
-
     t0 = time.perf_counter()
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
-    client = Client(cluster)
-    client.wait_for_workers(workers)
+    cluster, client = executors.start_local_cluster(workers)  # as rov evaluate --dask local
     startup = time.perf_counter() - t0
     try:
         client.run(_warm)  # on every worker

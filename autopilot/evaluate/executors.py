@@ -112,6 +112,32 @@ def map_pool(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
         pool.shutdown()
 
 
+#: Dask settings for the LocalCluster's workers: its sampling profiler (a stack walk of the
+#: task's thread every 10 ms) and its GIL monitor cost a pure-Python run dearly, and nobody
+#: looks at a dashboard here.
+LOCAL_CLUSTER_CONFIG = {"distributed.worker.profile.enabled": False,
+                        "distributed.admin.system-monitor.gil.enabled": False}
+
+
+def start_local_cluster(workers: int):
+    """Start a ``dask.distributed`` LocalCluster of ``workers`` processes (one thread each)
+    and its client; return ``(cluster, client)``.
+
+    The workers start with Ctrl-C ignored (it is this process's to handle: it closes the
+    cluster, else each worker prints its own KeyboardInterrupt traceback), their logs quiet
+    below ERROR, and :data:`LOCAL_CLUSTER_CONFIG`.
+    """
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    with _sigint_ignored(), dask.config.set(LOCAL_CLUSTER_CONFIG):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+        client.wait_for_workers(workers)
+    return cluster, client
+
+
 def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, object], None],
              address: str, workers: int, keys: Sequence[str] | None = None,
              client=None) -> None:
@@ -143,7 +169,7 @@ def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
     UserError
         The scheduler did not answer within :data:`DASK_CONNECT_TIMEOUT_S`.
     """
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
     from dask.distributed import as_completed as dask_completed
 
     if keys is None:
@@ -153,12 +179,7 @@ def map_dask(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
         keys = [f"{getattr(fn, '__name__', 'task')}-{token}-{i}" for i in range(len(tasks))]
     cluster, own = None, client is None
     if own and address == "local":
-        # The workers start with Ctrl-C ignored: it is this process's to handle (it closes the
-        # cluster), else each worker prints its own KeyboardInterrupt traceback.
-        with _sigint_ignored():
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster)
+        cluster, client = start_local_cluster(workers)
     elif own:
         try:
             client = Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
