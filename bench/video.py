@@ -41,7 +41,6 @@ figures are what a pilot would see with the whole stack on one PC.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import socket
 import statistics
@@ -54,16 +53,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from camera import POSES  # noqa: E402  bench/camera.py's: both benches see the same scenes
+
 WIDTH, HEIGHT, FPS = 320, 240, 15.0
-#: bench/camera.py's poses η (x, y, z, φ, θ, ψ; m, rad): open pool, near the floor nose
-#: down, facing the box, beside the pillar, looking up at the surface.
-POSES = (
-    (0.0, 0.0, 2.0, 0.0, 0.0, 0.0),
-    (0.0, 0.0, 3.2, 0.0, math.radians(-20), 0.0),
-    (2.6, -2.0, 3.5, 0.0, 0.0, 0.0),
-    (-5.0, -1.0, 2.0, 0.0, 0.0, math.radians(90)),
-    (-8.0, 0.0, 2.0, 0.05, math.radians(40), 0.3),
-)
 
 
 def free_video_port() -> int:

@@ -4,6 +4,7 @@ import os
 import subprocess
 import sys
 
+import pytest
 from PySide6 import QtGui
 
 
@@ -34,12 +35,12 @@ def test_demo_without_a_display_runs_the_headless_dive_and_prints_it():
     assert "watchdog ok" in lines[-1]
 
 
-def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkeypatch):
-    """The wiring alone (no process started): vehicle n's SITL serves its truth on 14602 +
-    10 (n - 1), and the station is told, so each tab gets its Simulation page."""
+@pytest.fixture
+def wiring(monkeypatch):
+    """`rov demo` with no process started: returns (the argv of each child it would start,
+    what the station was given); the station returns at once."""
     import signal
 
-    import autopilot.demo as demo
     import gcs.app
 
     started, station = [], {}
@@ -58,6 +59,15 @@ def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkey
     monkeypatch.setattr(signal, "signal", lambda *args: None)  # not this test process's SIGTERM
     monkeypatch.setattr(gcs.app, "run_station",
                         lambda options, **kw: station.setdefault("options", options) and 0)
+    return started, station
+
+
+def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(wiring):
+    """The wiring alone (no process started): vehicle n's SITL serves its truth on 14602 +
+    10 (n - 1), and the station is told, so each tab gets its Simulation page."""
+    import autopilot.demo as demo
+
+    started, station = wiring
     assert demo.run_live_demo(vehicles=2) == 0
     sitls = [argv for argv in started if "sitl" in argv]
     truths = [argv[argv.index("--truth") + 1] for argv in sitls]
@@ -65,29 +75,12 @@ def test_demo_gives_each_sitl_a_truth_channel_and_the_station_its_address(monkey
     assert station["options"].sim_truth == truths
 
 
-def test_demo_gives_vehicle_1_a_camera_and_cameras_asks_for_more(monkeypatch):
+def test_demo_gives_vehicle_1_a_camera_and_cameras_asks_for_more(wiring):
     """The wiring alone: `rov camera --sim` on vehicle n's truth channel, as system n, for the
     first --cameras vehicles (one by default)."""
-    import signal
-
     import autopilot.demo as demo
-    import gcs.app
 
-    started = []
-
-    class FakeChild:
-        def __init__(self, argv):
-            started.append(argv)
-
-        def terminate(self):
-            pass
-
-        def wait(self, timeout=None):
-            return 0
-
-    monkeypatch.setattr(subprocess, "Popen", FakeChild)
-    monkeypatch.setattr(signal, "signal", lambda *args: None)
-    monkeypatch.setattr(gcs.app, "run_station", lambda options, **kw: 0)
+    started, _ = wiring
 
     def cameras() -> list[tuple[str, str]]:
         return [(a[a.index("--truth") + 1], a[a.index("--sysid") + 1])

@@ -9,19 +9,17 @@ import math
 
 import numpy as np
 import pytest
+from rovtest.camera_scene import (
+    WORLD,
+    expected_floor_line_row,
+    facing_the_box,
+    floor_line_row,
+)
 
 from rovlink.vehicle import VehicleFileError
 from sitl.camera import BOX, FLOOR, Camera, CameraConfig
-from sitl.world import World
 
-WORLD = World.load()  # the packaged pool: box centre (6, -2, 3.5), 1 m a side
 NO_BOX = dataclasses.replace(WORLD, boxes=())
-LENS_X = CameraConfig.load().position[0]  # m, body x of the lens
-
-
-def facing_the_box(yaw_rad: float = 0.0) -> tuple[float, ...]:
-    """η with the lens 2 m in front of the box's near face (n = 5.5), level, at its depth."""
-    return (5.5 - 2.0 - LENS_X, -2.0, 3.5, 0.0, 0.0, yaw_rad)
 
 
 def test_the_box_is_where_the_pose_says():
@@ -65,23 +63,6 @@ def test_each_lamp_lights_its_own_side():
     left_1, right_1 = gain[0][:, :half].mean(), gain[0][:, half:].mean()
     left_2, right_2 = gain[1][:, :half].mean(), gain[1][:, half:].mean()
     assert left_1 > right_1 + 2 and right_2 > left_2 + 2, (left_1, right_1, left_2, right_2)
-
-
-def floor_line_row(img: np.ndarray) -> int:
-    """Row where the floor begins below the far wall: the largest rise of green going down
-    (the floor faces up and gets all the ambient light; the wall above it less)."""
-    green = img[:, 190:240, 1].astype(float).mean(axis=1)  # beside the centre lane line
-    k = 5
-    rise = [green[r:r + k].mean() - green[r - k:r].mean() for r in range(k, len(green) - k)]
-    return k + int(np.argmax(rise))
-
-
-def expected_floor_line_row(cam: Camera, eta) -> float:
-    """Pinhole geometry: where the line floor/north wall should be, row (0 = top)."""
-    n, _, d, _, theta, _ = eta
-    lens_n, lens_d = n + LENS_X * math.cos(theta), d - LENS_X * math.sin(theta)
-    below = math.atan2(WORLD.floor_depth - lens_d, WORLD.north[1] - lens_n)  # rad under level
-    return cam.height / 2 + cam.focal_px * math.tan(below + theta) - 0.5
 
 
 def test_pitching_nose_down_moves_the_floor_line_up_the_image():

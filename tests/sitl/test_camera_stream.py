@@ -19,15 +19,18 @@ import pytest
 
 pytest.importorskip("av")
 
+from rovtest.camera_scene import (  # noqa: E402
+    WORLD,
+    expected_floor_line_row,
+    facing_the_box,
+    floor_line_row,
+)
 from rovtest.ports import free_port_pair
 
 from rovlink.video import H264RtpSender, VideoReceiver  # noqa: E402
-from sitl.camera import BOX, Camera, CameraConfig  # noqa: E402
-from sitl.world import World  # noqa: E402
+from sitl.camera import BOX, Camera  # noqa: E402
 
-WORLD = World.load()  # the packaged pool: box centre (6, -2, 3.5), 1 m a side
 NO_BOX = dataclasses.replace(WORLD, boxes=())
-LENS_X = CameraConfig.load().position[0]  # m, body x of the lens
 W, H = 320, 240
 FPS = 30.0  #: the test's sender rate, frames/s (the camera's is 15; faster keeps tests short)
 #: A scene counts as received once this many frames of it have been decoded: the first P-frame
@@ -77,11 +80,6 @@ def stream():
     s = Stream()
     yield s
     s.close()
-
-
-def facing_the_box(yaw_rad: float = 0.0) -> tuple[float, ...]:
-    """η with the lens 2 m in front of the box's near face (n = 5.5), level, at its depth."""
-    return (5.5 - 2.0 - LENS_X, -2.0, 3.5, 0.0, 0.0, yaw_rad)
 
 
 def test_the_box_is_where_the_pose_says_in_the_decoded_stream(stream):
@@ -138,23 +136,6 @@ def test_lamps_light_a_dark_scene_at_4_m_in_the_decoded_stream(stream):
     on = stream.decoded(cam.render(DARK_ETA, (True, True))).mean()
     assert off < 40, f"lamps off at 4 m: decoded mean {off:.1f}, expected dark (< 40)"
     assert on - off >= 60, f"lamps on raised the decoded mean by {on - off:.1f}, expected >= 60"
-
-
-def floor_line_row(img: np.ndarray) -> int:
-    """Row where the floor begins below the far wall: the largest rise of green going down
-    (the floor faces up and gets all the ambient light; the wall above it less)."""
-    green = img[:, 190:240, 1].astype(float).mean(axis=1)  # beside the centre lane line
-    k = 5
-    rise = [green[r:r + k].mean() - green[r - k:r].mean() for r in range(k, len(green) - k)]
-    return k + int(np.argmax(rise))
-
-
-def expected_floor_line_row(cam: Camera, eta) -> float:
-    """Pinhole geometry: where the line floor/north wall should be, row (0 = top)."""
-    n, _, d, _, theta, _ = eta
-    lens_n, lens_d = n + LENS_X * math.cos(theta), d - LENS_X * math.sin(theta)
-    below = math.atan2(WORLD.floor_depth - lens_d, WORLD.north[1] - lens_n)  # rad under level
-    return cam.height / 2 + cam.focal_px * math.tan(below + theta) - 0.5
 
 
 def test_pitching_nose_down_moves_the_floor_line_up_the_decoded_image(stream):
