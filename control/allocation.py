@@ -109,6 +109,7 @@ def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
     """
     stop, hi, lo = vehicle.code_stop, vehicle.code_max, vehicle.code_min
     up, down = (hi - stop) / v_bus, (stop - lo) / v_bus
+    band = vehicle.deadband_codes
     out = []
     for v in volts:
         if v != v:  # NaN never moves a motor
@@ -116,6 +117,8 @@ def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
             continue
         c = stop + v * (up if v >= 0 else down)
         c = math.floor(c + 0.5) if abs(c) < 1e9 else (hi if c > 0 else lo)
+        if -band <= c - stop <= band:  # the motor does not turn there: send the stop itself
+            c = stop
         out.append(hi if c > hi else (lo if c < lo else int(c)))
     return out
 

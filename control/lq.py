@@ -23,6 +23,19 @@ from the Riccati equation of the augmented system ξ = (∫e, e, ė), with a wei
 the integral state and the derivative penalty Q3 (LQ_Q3_*) as the cross term 2 ė Q3 a,
 L = R⁻¹(BᵀS + Nᵀ) (7.16–7.17), solved by ``scipy.linalg.solve_continuous_are``.
 
+**The wanted acceleration as a state** (LQ_RHO_* > 0).  Noise on the estimate (the pressure
+sensor's counts, the gyro's noise) goes straight through K_p and K_d into the thrust, and the
+square-root map from thrust to voltage magnifies it near zero: the thrusters hum.  With a weight
+ρ on the *rate* of the acceleration, each DOF's state becomes ξ = (∫e, e, ė, a) with input
+v = ȧ and cost ∫ (q_I (∫e)² + e² + λ1 ė² + λ2 a² + ρ v²) dt:
+
+    A = [[0 1 0 0], [0 0 1 0], [0 0 0 1], [0 0 0 0]],  B = (0, 0, 0, 1)ᵀ,
+    Q = diag(q_I, 1, λ1, λ2),  R = ρ,  L = R⁻¹ Bᵀ S,   v = −L ξ,   a ← a + v dt
+
+so the controller integrates its own output: above the loop's bandwidth the noise's gain falls
+as 1/ω instead of staying at K_d, and the Riccati design counts the lag this costs (unlike a
+filter added after the gains).  q_I = 0 drops the integral state.  ρ = 0 is the static law above.
+
 Worth knowing: for one DOF, 2 ė Q3 ë = Q3 d(ė²)/dt is a total derivative, so its integral
 depends only on the end points and the cross term cannot change the optimal gains (a test
 shows it).  What the full LQ changes is the integral gain, which it derives from LQ_QI_*
@@ -41,11 +54,28 @@ from control.allocation import Allocator
 from control.types import Output, References
 from rovlink import model
 from rovlink.kinematics import wrap_pi
-from rovlink.params import ParamRegistry
+from rovlink.params import ParamError, ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 AXES = ("D", "TH", "PSI")  # parameter suffixes: depth, pitch, yaw
+#: Fastest closed-loop pole a ρ > 0 design may have, rad/s: a = ∫ȧ is integrated once per
+#: 10 ms frame, which follows poles well below the 100 Hz loop's 628 rad/s, not near it.
+MAX_POLE_RAD_S = 30.0
+
+
+class RiccatiError(ValueError):
+    """Weights for which the Riccati equation has no stabilizing solution."""
+
+
+@dataclass(frozen=True)
+class RateGains:
+    """Gains of v = ȧ = −(l_int ∫e + l_e e + l_rate ė + l_a a), e = η − η_r (1/s⁴ … 1/s)."""
+
+    l_int: float
+    l_e: float
+    l_rate: float
+    l_a: float
 
 
 @dataclass(frozen=True)
@@ -93,6 +123,85 @@ def riccati_gains(lam1: float, lam2: float, q3: float = 0.0, q_int: float = 0.0)
     return Gains(kp=L[0], kd=L[1], ki=0.0)
 
 
+def rate_weighted_gains(lam1: float, lam2: float, rho: float, q_int: float = 0.0) -> RateGains:
+    """LQ gains for one double integrator whose acceleration ``a`` is a state (module docstring).
+
+    Parameters
+    ----------
+    lam1 : float
+        Weight on ė², s².
+    lam2 : float
+        Weight on a², s⁴.
+    rho : float
+        Weight on ȧ², s⁶ (> 0).
+    q_int : float
+        Weight on (∫e)², 1/s²; 0 leaves the integral state out (``l_int`` = 0).
+
+    Raises
+    ------
+    RiccatiError
+        If no stabilizing solution exists or it is not finite (the weights are too extreme).
+    """
+    n = 4 if q_int > 0 else 3
+    A = np.eye(n, k=1)
+    B = np.zeros((n, 1))
+    B[-1, 0] = 1.0
+    Q = np.diag([q_int, 1.0, lam1, lam2][4 - n:])
+    try:
+        S = solve_continuous_are(A, B, Q, np.array([[rho]]))
+        L = (B.T @ S).ravel() / rho
+        poles = np.linalg.eigvals(A - B @ L[None, :])
+    except (ValueError, np.linalg.LinAlgError, ZeroDivisionError) as e:
+        raise RiccatiError(f"no LQ solution for lambda1={lam1:g}, lambda2={lam2:g}, "
+                           f"rho={rho:g}, q_I={q_int:g}: {e}") from None
+    if not (np.all(np.isfinite(L)) and np.all(poles.real < 0)):
+        raise RiccatiError(f"no stabilizing LQ solution for lambda1={lam1:g}, "
+                           f"lambda2={lam2:g}, rho={rho:g}, q_I={q_int:g}")
+    fastest = float(np.abs(poles).max())
+    if fastest > MAX_POLE_RAD_S:
+        raise RiccatiError(f"rho={rho:g} with lambda1={lam1:g}, lambda2={lam2:g}, q_I={q_int:g} "
+                           f"puts a pole at {fastest:.0f} rad/s, faster than the 100 Hz loop "
+                           f"follows (<= {MAX_POLE_RAD_S:g} rad/s): raise rho or lambda2")
+    L = L.tolist()
+    l_e, l_rate, l_a = L[-3:]
+    return RateGains(L[0] if n == 4 else 0.0, l_e, l_rate, l_a)
+
+
+def design(params) -> tuple[dict, dict]:
+    """Per-axis gains (:class:`Gains` or :class:`RateGains`) and integral bounds.
+
+    ``params`` is a ParamRegistry or a mapping of parameter names to values.
+
+    Raises
+    ------
+    RiccatiError
+        If an axis's weights have no stabilizing solution.
+    """
+    p = params
+    rule = int(p["LQ_KI_RULE"])
+    gains, ibnd = {}, {}
+    for axis in AXES:
+        lam1, lam2, rho = p[f"LQ_LAM1_{axis}"], p[f"LQ_LAM2_{axis}"], p[f"LQ_RHO_{axis}"]
+        if rho > 0:  # the acceleration as a state, weighted by its rate
+            gains[axis] = rate_weighted_gains(lam1, lam2, rho, p[f"LQ_QI_{axis}"])
+        elif p["LQ_FULL"] > 0.5:  # the full LQ: integral weight and derivative cross term
+            gains[axis] = riccati_gains(lam1, lam2, p[f"LQ_Q3_{axis}"], p[f"LQ_QI_{axis}"])
+        else:
+            gains[axis] = closed_form_gains(lam1, lam2, rule)
+        ibnd[axis] = p[f"LQ_IBND_{axis}"]
+    return gains, ibnd
+
+
+def _refuse_unsolvable(params: ParamRegistry, name: str, value: float) -> None:
+    """Registry validator: refuse an ``LQ_*`` value whose weights have no usable LQ solution."""
+    if not name.startswith("LQ_"):
+        return
+    try:
+        design({**params.values, name: value})
+    except RiccatiError as e:
+        raise ParamError(f"{name} = {value:g} refused, the gains in use stay: {e}") from None
+
+
 class LQController:
     """Depth, pitch and yaw by LQ on the exactly linearized model.
 
@@ -109,28 +218,30 @@ class LQController:
         self.allocator = Allocator(vehicle)
         self.dyn = model.Dynamics(vehicle)
         self._nu_dot = self.dyn.nu_dot_floats
-        self.gains: dict[str, Gains] = {}
+        self.gains: dict[str, Gains | RateGains] = {}
         self._ibnd: dict[str, float] = {}  # LQ_IBND_<axis>, read with the gains
         self.integral = {axis: 0.0 for axis in AXES}
+        self.accel_state = {axis: 0.0 for axis in AXES}  #: a of the ρ > 0 laws, m/s², rad/s²
+        self.config_error: str | None = None  #: why the last parameter change was not used
+        if _refuse_unsolvable not in params.validators:
+            params.validators.append(_refuse_unsolvable)
         self._version = -1
         self.last_accel = (0.0, 0.0, 0.0)  #: the last wanted (d̈, θ̈, ψ̈), for tests and logs
 
     def _configure(self) -> None:
         p = self.params
-        rule = int(p["LQ_KI_RULE"])
-        for axis in AXES:
-            lam1, lam2 = p[f"LQ_LAM1_{axis}"], p[f"LQ_LAM2_{axis}"]
-            if p["LQ_FULL"] > 0.5:  # the full LQ: integral weight and derivative cross term
-                self.gains[axis] = riccati_gains(lam1, lam2, p[f"LQ_Q3_{axis}"],
-                                                 p[f"LQ_QI_{axis}"])
-            else:
-                self.gains[axis] = closed_form_gains(lam1, lam2, rule)
-            self._ibnd[axis] = p[f"LQ_IBND_{axis}"]
         self._version = p.version
+        try:
+            self.gains, self._ibnd = design(p)
+        except RiccatiError as e:  # keep flying on the gains in use (never the case at start)
+            if not self.gains:
+                raise
+            self.config_error = str(e)
 
     def reset(self) -> None:
-        """Forget the integrals (on entering the mode)."""
+        """Forget the integrals and the wanted accelerations (on entering the mode)."""
         self.integral = {axis: 0.0 for axis in AXES}
+        self.accel_state = {axis: 0.0 for axis in AXES}
 
     def accelerations(self, est: Estimate, refs: References, dt: float) -> tuple:
         """The wanted (d̈, θ̈, ψ̈) from the per-DOF laws, m/s² and rad/s²."""
@@ -149,7 +260,14 @@ class LQController:
             g = self.gains[axis]
             if abs(e) < ibnd[axis]:  # conditional integration: anti-windup
                 self.integral[axis] += e * dt
-            out.append(g.kp * e - g.kd * rate + g.ki * self.integral[axis])
+            if type(g) is Gains:
+                out.append(g.kp * e - g.kd * rate + g.ki * self.integral[axis])
+            else:  # ȧ = −L ξ with ξ = (∫(η − η_r), η − η_r, η̇, a): e here is η_r − η
+                a = self.accel_state[axis]
+                a += (g.l_int * self.integral[axis] + g.l_e * e - g.l_rate * rate
+                      - g.l_a * a) * dt
+                self.accel_state[axis] = a
+                out.append(a)
         self.last_accel = tuple(out)
         return self.last_accel
 

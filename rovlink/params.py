@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 import tomllib
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -144,6 +144,9 @@ class ParamRegistry:
         self.values: dict[str, float] = {d.name: d.default for d in defs}
         self.names = list(self.defs)  # index order of the PARAM protocol
         self.version = 0  #: bumped on every change, so users can cache derived values
+        #: Checks beyond a value's range, each ``f(registry, name, value)`` raising ParamError
+        #: to refuse it (the LQ controller refuses weights with no Riccati solution).
+        self.validators: list[Callable[[ParamRegistry, str, float], None]] = []
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
@@ -175,7 +178,10 @@ class ParamRegistry:
         if name not in self.defs:
             raise ParamError(param_migration.replaced(name)
                              or f"no parameter {name!r}; `rov params` lists them")
-        self.values[name] = self.defs[name].check(value)
+        value = self.defs[name].check(value)
+        for validate in self.validators:
+            validate(self, name, value)
+        self.values[name] = value
         self.version += 1
         return self.values[name]
 

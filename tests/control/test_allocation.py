@@ -23,9 +23,15 @@ def test_round_trip_within_limits():
         assert not ALLOC.saturated
 
 
-def test_codes_match_the_models_conversion():
+def test_codes_match_the_models_conversion_outside_the_dead_band():
     volts = np.linspace(-30, 30, 601)
-    assert volts_to_codes(VEH, volts, 24.0) == model.volts_to_code(VEH, volts, 24.0).tolist()
+    model_codes = model.volts_to_code(VEH, volts, 24.0)
+    in_band = np.abs(model_codes - VEH.code_stop) <= VEH.deadband_codes
+    assert 0 < in_band.sum() < len(volts) // 10
+    got = np.array(volts_to_codes(VEH, volts, 24.0))
+    assert got[~in_band].tolist() == model_codes[~in_band].tolist()
+    # A code the motor does not turn at is sent as the stop itself (no hum within the band).
+    assert set(got[in_band].tolist()) == {VEH.code_stop}
     assert volts_to_codes(VEH, [math.nan, math.inf, -math.inf], 24.0) == [127, 255, 0]
 
 

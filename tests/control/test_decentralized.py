@@ -22,13 +22,29 @@ def controller(**params):
 
 
 def test_depth_error_pushes_both_verticals_down_scaled_by_alpha_r():
-    c, reg = controller(DEC_DEPTH_USE_DZ=0)
+    c, reg = controller(DEC_DEPTH_USE_DZ=0, DEC_OUT_TAU=0)
     out = c.step(Estimate(depth_m=1.0), References(depth=1.2), Pilot(), 0.01)
     f_zf = ((out.codes[3] - 127) / 128) ** 2
     f_zr = ((out.codes[4] - 127) / 128) ** 2
     assert out.codes[3] > 127 and out.codes[4] > 127
     assert f_zr / f_zf == pytest.approx(reg["DEC_ALPHA_R"], rel=0.05)
     assert f_zf == pytest.approx(reg["DEC_DEPTH_KP"] * 0.2, rel=0.05)
+
+
+def test_the_output_low_pass_reaches_the_unfiltered_output_with_its_time_constant():
+    tau_s, dt = 0.1, 0.01
+    c, reg = controller(DEC_DEPTH_USE_DZ=0, DEC_OUT_TAU=tau_s)
+    est, refs = Estimate(depth_m=1.0), References(depth=1.2)
+    fraction = [((c.step(est, refs, Pilot(), dt).codes[3] - 127) / 128) ** 2 / 0.2
+                for _ in range(100)]
+    k = dt / (tau_s + dt)
+    assert fraction[0] == pytest.approx(k, rel=0.1)  # one step: a k-th of the way
+    after_tau = 1.0 - (1.0 - k) ** 10  # 10 steps = one time constant: about 63 %
+    assert fraction[9] == pytest.approx(after_tau, rel=0.05)
+    assert fraction[-1] == pytest.approx(reg["DEC_DEPTH_KP"], rel=0.02)
+    c.reset()
+    assert ((c.step(est, refs, Pilot(), dt).codes[3] - 127) / 128) ** 2 / 0.2 == pytest.approx(
+        k, rel=0.1)  # reset forgets the filter
 
 
 def test_pitch_and_yaw_rate_loops_have_the_right_signs():

@@ -6,11 +6,18 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from control.lq import LQController, closed_form_gains, riccati_gains
+from control.lq import (
+    MAX_POLE_RAD_S,
+    LQController,
+    RiccatiError,
+    closed_form_gains,
+    rate_weighted_gains,
+    riccati_gains,
+)
 from control.types import References
 from rovlink import model
 from rovlink.kinematics import R_nb_euler, T_euler
-from rovlink.params import ParamRegistry
+from rovlink.params import ParamError, ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
@@ -49,6 +56,78 @@ def test_lq_full_switch_selects_the_riccati_gains():
     assert lq.gains["D"].ki == pytest.approx(riccati_gains(
         params["LQ_LAM1_D"], params["LQ_LAM2_D"], 0.0, params["LQ_QI_D"]).ki)
     assert lq.gains["D"].ki != pytest.approx(closed.ki)
+
+
+@pytest.mark.parametrize("q_int", [0.0, 0.5])
+def test_the_rate_weighted_design_is_optimal_and_tends_to_the_static_law(q_int):
+    lam1, lam2 = 0.1, 0.05
+    g = rate_weighted_gains(lam1, lam2, 0.01, q_int)
+    n = 4 if q_int else 3
+    L = np.array([g.l_int, g.l_e, g.l_rate, g.l_a][4 - n:])
+    A, B = np.eye(n, k=1), np.eye(n)[:, -1:]
+    assert np.all(np.linalg.eigvals(A - B @ L[None, :]).real < 0)
+    if not q_int:
+        assert g.l_int == 0.0
+    # The cost of v = −Lξ from ξ0 is ξ0ᵀ S ξ0; nudging any gain only raises it (a minimum).
+    Q = np.diag([q_int, 1.0, lam1, lam2][4 - n:])
+
+    def cost(gains):
+        Acl = A - B @ gains[None, :]
+        # ∫ ξᵀ(Q + Lᵀ ρ L)ξ dt = ξ0ᵀ P ξ0 with Aclᵀ P + P Acl = −(Q + Lᵀ ρ L)
+        from scipy.linalg import solve_continuous_lyapunov
+        P = solve_continuous_lyapunov(Acl.T, -(Q + 0.01 * np.outer(gains, gains)))
+        x0 = np.eye(n)[1 if q_int else 0]  # a unit depth error
+        return x0 @ P @ x0
+
+    best = cost(L)
+    for i in range(n):
+        for d in (-0.02, 0.02):
+            nudged = L.copy()
+            nudged[i] *= 1 + d
+            assert cost(nudged) > best
+    # As ρ → 0 the acceleration tends to the static law's, a = −(l_e e + l_rate ė)/l_a.
+    static = closed_form_gains(lam1, lam2)
+    misses = []
+    for rho in (1e-2, 1e-3, 1e-4):
+        r = rate_weighted_gains(lam1, lam2, rho)
+        misses.append((abs(r.l_e / r.l_a - static.kp), abs(r.l_rate / r.l_a - static.kd)))
+    assert misses[0][0] > misses[1][0] > misses[2][0] and misses[2][0] < 0.15 * static.kp
+    assert misses[0][1] > misses[1][1] > misses[2][1] and misses[2][1] < 0.1 * static.kd
+
+
+def test_the_rate_weighted_law_integrates_its_acceleration_and_forgets_it_on_reset():
+    params = ParamRegistry()
+    params.set("LQ_RHO_D", 0.1)
+    lq = LQController(params, VEH)
+    g = rate_weighted_gains(params["LQ_LAM1_D"], params["LQ_LAM2_D"], 0.1, params["LQ_QI_D"])
+    est, refs = Estimate(depth_m=1.0), References(depth=1.2)  # 0.2 m above the reference
+    first = lq.accelerations(est, refs, 0.01)[0]
+    # One frame: a = 0 + (l_int·∫e + l_e·e)·dt, with ∫e = e·dt (the error is within LQ_IBND_D).
+    assert first == pytest.approx((g.l_int * 0.2 * 0.01 + g.l_e * 0.2) * 0.01)
+    for _ in range(50):
+        last = lq.accelerations(est, refs, 0.01)[0]
+    assert last > 10 * first  # it keeps growing towards the error: the acceleration is a state
+    lq.reset()
+    assert lq.accelerations(est, refs, 0.01)[0] == pytest.approx(first)
+
+
+def test_weights_without_a_usable_solution_are_refused_and_the_gains_stay():
+    params = ParamRegistry()
+    lq = LQController(params, VEH)
+    lq.accelerations(Estimate(), References(), 0.01)
+    before = dict(lq.gains)
+    with pytest.raises(ParamError, match=r"LQ_RHO_D = 1e-09 refused.*raise rho"):
+        params.set("LQ_RHO_D", 1e-9)  # poles far beyond what a 10 ms frame can integrate
+    assert params["LQ_RHO_D"] == 0.0
+    lq.accelerations(Estimate(), References(), 0.01)
+    assert lq.gains == before
+    with pytest.raises(RiccatiError, match=f"<= {MAX_POLE_RAD_S:g} rad/s"):
+        rate_weighted_gains(0.1, 0.05, 1e-9, 0.1)
+    with pytest.raises(RiccatiError):
+        rate_weighted_gains(100.0, 100.0, 1e-15, 100.0)  # no finite solution at all
+    params.set("LQ_RHO_D", 0.5)  # a usable one is taken
+    lq.accelerations(Estimate(), References(), 0.01)
+    assert lq.gains["D"] != before["D"]
 
 
 def exact_tau(est, refs, accel):

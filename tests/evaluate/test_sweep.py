@@ -32,8 +32,8 @@ seconds = 5.0
 overshoot_pct = 8.0
 peak_code = 255.0
 """
-#: LQ_LAM2_D: the default (0.03) and ten times it, which overshoots the 2 m step more.
-LAM2 = "LQ_LAM2_D=0.03,0.3"
+#: LQ_LAM2_D: the default (0.05) and ten times it, which overshoots the 2 m step more.
+LAM2 = "LQ_LAM2_D=0.05,0.5"
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +87,7 @@ def test_a_sweep_flies_each_setting_with_its_parameters(one_file, swept, swept_r
     _, rows = swept_rows
     assert swept.n_runs == 2 and [r["run_id"] for r in rows] == [0, 1]
     assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
-    assert [(r["setting"], r["param_LQ_LAM2_D"]) for r in rows] == [(0, 0.03), (1, 0.3)]
+    assert [(r["setting"], r["param_LQ_LAM2_D"]) for r in rows] == [(0, 0.05), (1, 0.5)]
     assert rows[0]["plant_seed"] == rows[1]["plant_seed"]
     # The gain matters: ten times the acceleration weight overshoots the step more.
     assert rows[1]["overshoot_pct"] > rows[0]["overshoot_pct"] + 1.0
@@ -152,7 +152,7 @@ def test_the_cli_prints_the_ranked_settings_and_writes_sweep_csv(one_file, swept
     assert "pass rate" in printed[head - 1] and "bound ratio" in printed[head - 1]
     assert "param_LQ_LAM2_D" in printed[head].split()
     first, second = (printed[head + 1].split(), printed[head + 2].split())
-    assert first[:3] == ["1", "0", "0.03"] and second[:3] == ["2", "1", "0.3"]
+    assert first[:3] == ["1", "0", "0.05"] and second[:3] == ["2", "1", "0.5"]
     with open(out / "sweep.csv") as f:
         table = list(csv.DictReader(f))
     expected = sw.rank_campaign(sw.apply(cp.load(one_file), [LAM2]), rows)
@@ -171,7 +171,7 @@ def test_the_sweep_is_part_of_the_hash_and_resume_flies_only_the_missing_runs(
     out.mkdir()
     (out / "campaign.json").write_bytes((src / "campaign.json").read_bytes())
     assert json.loads((out / "campaign.json").read_text())["campaign"]["sweep"] == [
-        ["LQ_LAM2_D", [0.03, 0.3]]]
+        ["LQ_LAM2_D", [0.05, 0.5]]]
     (out / ROW_LOG).write_text((src / ROW_LOG).read_text().splitlines(keepends=True)[0])
     flown = []
     real = executors.fly_run
