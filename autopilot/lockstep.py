@@ -22,6 +22,8 @@ from rovlink.tlog import TlogWriter
 #: logs of simulated runs have plausible, reproducible timestamps.
 SIM_EPOCH_S = 1767225600.0
 _STATUSTEXT_ONLY = frozenset({mavlink.MAVLINK_MSG_ID_STATUSTEXT})
+# sitl.sim's PACK_SIM_POWER, made here too: this module imports sitl only inside Lockstep.
+_PACK_SIM_POWER = fastcodec.frame_packer(mavlink.MAVLink_rov_sim_power_message)
 
 
 def sim_config_fields() -> frozenset[str]:
@@ -59,7 +61,8 @@ class Lockstep:
     tlog : path, optional
         Write a tlog as the onboard autopilot would (both links), stamped in simulated time
         from :data:`SIM_EPOCH_S`, plus the simulator's ground truth (ROV_STATE, source TRUTH)
-        once per frame, so that offline tools can compare against it.
+        and its thrusters' power (ROV_SIM_POWER) once per frame, so that offline tools can
+        compare against the truth and give the energy the thrusters drew.
     sim_config : keyword arguments for :class:`sitl.sim.SimConfig`.
     """
 
@@ -102,6 +105,8 @@ class Lockstep:
         if self.tlog is not None:
             mav = self._truth_mav
             self.tlog.write(fastcodec.pack(mav, self.sim.truth_message(mav)))
+            mav.seq = (mav.seq + 1) % 256
+            self.tlog.write(_PACK_SIM_POWER(mav, *self.sim.power_values()))
             mav.seq = (mav.seq + 1) % 256
         if self.autopilot_alive:
             self.ap.process_gcs()

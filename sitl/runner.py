@@ -8,8 +8,9 @@
 - :class:`RealtimeRunner` — one step every 1/loop_hz s of wall time (times
   ``speed``), for people at the GCS and for hardware-in-the-loop.
 
-Both also serve the *truth channel* (:class:`TruthChannel`): ROV_STATE (source TRUTH)
-out at ``truth_hz`` and the board's outputs (ROV_BOARD_STATUS: lamps, relays, codes) at a fifth
+Both also serve the *truth channel* (:class:`TruthChannel`): ROV_STATE (source TRUTH) and the
+thrusters' power (ROV_SIM_POWER: motor currents, bus voltage) out at ``truth_hz`` and the
+board's outputs (ROV_BOARD_STATUS: lamps, relays, codes) at a fifth
 of it and on every lamp or relay change, ROV_SIM_FAULT in, each answered with a STATUSTEXT.
 """
 
@@ -20,7 +21,7 @@ from dataclasses import dataclass
 
 from rovlink.endpoint import Endpoint
 from rovlink.protocol import mavlink
-from sitl.sim import Simulation
+from sitl.sim import PACK_SIM_POWER, Simulation
 
 #: A truth listener not heard for this long (wall s) is no longer sent the truth.
 TRUTH_PEER_TIMEOUT_S = 5.0
@@ -59,6 +60,7 @@ class TruthChannel:
         """
         if sim.steps % self.every == 0:
             self.endpoint.send(sim.truth_message(self.endpoint.mav))
+            self.endpoint.send_values(PACK_SIM_POWER, *sim.power_values())
         outputs = (sim.board.out.lamps, sim.board.out.relays)
         if outputs != self._outputs_sent or sim.steps % (5 * self.every) == 0:
             self._outputs_sent = outputs

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from rovlink.endpoint import Endpoint
+from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.vehicle import Vehicle
@@ -36,6 +37,9 @@ from sitl.world import World
 
 #: Longest ``actuation_delay_frames`` and ``pressure_lag_frames``, board frames (0.5 s at 100 Hz).
 MAX_DELAY_FRAMES = 50
+#: ``(mav, *Simulation.power_values()) -> frame``: ROV_SIM_POWER packed without a message object
+#: (it goes out with every truth message, and every frame into a lockstep tlog).
+PACK_SIM_POWER = frame_packer(mavlink.MAVLink_rov_sim_power_message)
 
 
 @dataclass
@@ -154,6 +158,9 @@ class Simulation:
         self.loop_dt = 1.0 / c.loop_hz
         self.steps = 0
         self.motor_amps = [0.0] * self.vehicle.n_thrusters
+        #: the bus voltage the motors drew :attr:`motor_amps` at over the last step, V (the
+        #: packs sag only after it), so that their power is motor_amps × motor_bus_volts
+        self.motor_bus_volts = self.battery.bus_volts
         self._sonar_every = max(1, round(c.loop_hz / c.sonar_config.rate_hz))
         self.last_ranges: list[float] = []
         #: the ground truth at the end of the last :meth:`step`, what its sensors sampled (the
@@ -203,6 +210,7 @@ class Simulation:
 
         thrust = plant.thrust_N()
         self.motor_amps = self.battery.motor_amps(thrust, bus_volts)
+        self.motor_bus_volts = bus_volts
         total = sum(self.motor_amps) + self.battery.config.hotel_amps
         packs = self.battery.update(total, self.loop_dt, faults)
 
@@ -262,6 +270,11 @@ class Simulation:
         return mav.rov_state_encode(int(round(self.t_s * 1e6)), mavlink.ROV_STATE_TRUTH,
                                     list(t.q), list(t.nu[3:]), list(t.pos_ned), list(t.vel_ned),
                                     list(t.nu[:3]))
+
+    def power_values(self) -> tuple[int, list[float], float]:
+        """The fields of ROV_SIM_POWER now, for :data:`PACK_SIM_POWER`: board time (µs), the
+        five motor currents over the last step (A) and the bus voltage they were drawn at (V)."""
+        return int(round(self.t_s * 1e6)), self.motor_amps, self.motor_bus_volts
 
     def board_status_message(self, mav):
         """ROV_BOARD_STATUS of the board's outputs now (codes, relays, lamps), for the truth

@@ -216,5 +216,11 @@
       <field type="uint8_t" name="target_component">Component id.</field>
       <field type="float[5]" name="thrust">Thrust fraction per motor, -1..1 (T, yf, yr, zf, zr).</field>
     </message>
+    <message id="46009" name="ROV_SIM_POWER">
+      <description>Simulator only, on its truth channel beside ROV_STATE (source TRUTH) and in lockstep tlogs: the electrical power the simulated thrusters draw, so that log tools (rov report) can give the energy they use. No vehicle sends it.</description>
+      <field type="uint64_t" name="time_usec" units="us">Board time of the frame the currents belong to.</field>
+      <field type="float[5]" name="motor_current" units="A">Current each motor drew over the frame: T, yf, yr, zf, zr.</field>
+      <field type="float" name="bus_voltage" units="V">Motor bus voltage the currents were drawn at.</field>
+    </message>
   </messages>
 </mavlink>

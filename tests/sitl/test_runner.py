@@ -1,9 +1,13 @@
 """Determinism, the truth channel, the lockstep runner and `rov sitl`."""
 
+import math
 import subprocess
 import sys
 import threading
 import time
+
+import numpy as np
+import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, UdpTransport
@@ -36,6 +40,27 @@ def test_truth_message_carries_the_plant_state(harness):
     assert list(msg.vel_body) == list(t.nu[:3]) and list(msg.rates) == list(t.nu[3:])
 
 
+def test_the_truth_channel_carries_the_power_the_motors_draw(harness):
+    """ROV_SIM_POWER beside each truth message: the motors' currents and the bus voltage they
+    were drawn at, whose product is the electrical power the battery model charges for."""
+    h = harness()
+    h.run(1.0, codes=(160, 127, 127, 150, 150))
+    a, b = MemoryTransport.pair("truth")
+    truth = TruthChannel(Endpoint(a, 1, 158), every=1)
+    listener = Endpoint(b, 255, 190)
+    h.command((160, 127, 127, 150, 150))
+    h.sim.step()
+    truth.serve(h.sim)
+    got = [m for m in listener.recv() if m.get_type() == "ROV_SIM_POWER"]
+    assert len(got) == 1 and got[0].time_usec == round(h.sim.t_s * 1e6)
+    amps, volts = list(got[0].motor_current), got[0].bus_voltage
+    assert amps == pytest.approx(h.sim.motor_amps, rel=1e-6)  # float32 on the wire
+    assert amps[1] == amps[2] == 0.0 and min(amps[0], amps[3], amps[4]) > 0.01  # stopped: none
+    c = h.sim.battery.config
+    disk_w = np.abs(h.sim.plant.thrust_N()) ** 1.5 / math.sqrt(2 * c.rho * c.disk_area)
+    np.testing.assert_allclose(np.array(amps) * volts, disk_w / c.efficiency, rtol=1e-5)
+
+
 def test_fault_commands_on_the_truth_channel(harness):
     h = harness()
     a, b = MemoryTransport.pair("truth")
@@ -48,8 +73,8 @@ def test_fault_commands_on_the_truth_channel(harness):
     truth.serve(h.sim)
     replies = ctl.recv()
     assert set(h.sim.faults.active) == {"leak"} and truth.refused == 2
-    assert [m.get_type() for m in replies] == ["ROV_STATE"] + ["STATUSTEXT"] * 3
-    assert [(m.severity, m.text) for m in replies[1:]] == [
+    assert [m.get_type() for m in replies] == ["ROV_STATE", "ROV_SIM_POWER"] + ["STATUSTEXT"] * 3
+    assert [(m.severity, m.text) for m in replies[2:]] == [
         (mavlink.MAV_SEVERITY_INFO, "injected leak"),
         (mavlink.MAV_SEVERITY_WARNING, "unknown fault 'gremlins'"),
         (mavlink.MAV_SEVERITY_WARNING, "motor_dead: bad index 7, use 0..4")]
