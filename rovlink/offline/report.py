@@ -29,7 +29,20 @@ references                  ROV_LQ_REF (d, theta, psi), else ROV_DEC_REF (depth,
 motor codes                 ROV_MOTOR_COMMAND code[0..4], else SERVO_OUTPUT_RAW servo1..5
 mode, armed                 the vehicle's HEARTBEAT (custom_mode, SAFETY_ARMED) and ROV_STATUS
 events                      STATUSTEXT
+thruster activity           ROV_MOTOR_COMMAND (one per board frame): code[0..4] of the frames
+                            whose relays power the motor drivers (armed, or a motor test)
+thruster energy             ROV_SIM_POWER (motor currents, bus voltage; the SITL sends it on its
+                            truth channel and lockstep tlogs carry it), in those frames
 ==========================  ================================================================
+
+The thruster activity (:mod:`rovlink.activity`: each thruster's code standard deviation, mean
+step per frame and reversals per minute beyond the dead band) is taken over the board frames
+whose motor command powered the drivers (relays not all off), as if they were one window;
+the energy, in Wh per minute of those frames, only where the log has the SITL's motor
+currents (a real vehicle's log has none: the line is left out, not guessed).  Both go in the
+page's table and in what ``rov report`` prints; the motor panel's legend gives each code's
+spread.  For a lockstep flight of :mod:`autopilot.evaluate.manoeuvres` measured whole these
+are the figures of the run's own metrics.
 
 Only one vehicle is reported: the first that sent a heartbeat or an estimate, or ``--sysid``.
 """
@@ -39,6 +52,7 @@ from __future__ import annotations
 import argparse
 import base64
 import datetime
+import functools
 import html
 import io
 import math
@@ -47,7 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
-from rovlink import UserError
+from rovlink import UserError, activity
 from rovlink.kinematics import euler_from_quat
 from rovlink.protocol import (
     DIALECT_VERSION,
@@ -58,6 +72,7 @@ from rovlink.protocol import (
     mode_name,
 )
 from rovlink.tlog import Damage, TlogReader
+from rovlink.vehicle import Vehicle
 
 #: STATUSTEXT severities counted as alarms: WARNING and worse (MAV_SEVERITY, 0 = emergency).
 ALARM_SEVERITY = mavlink.MAV_SEVERITY_WARNING
@@ -124,6 +139,11 @@ class DiveData:
     #: (mode, armed 0/1, controller) samples, shape (n, 3): today's ROV_CUSTOM_MODE numbers
     #: whatever dialect version recorded the log; controller is ROV_CONTROLLER or -1 unknown
     modes: Series
+    #: ROV_MOTOR_COMMAND's relay bits, shape (n,): 0 while the motor drivers are unpowered
+    relays: Series = field(default_factory=Series.empty)
+    #: the SITL's five motor currents, A, then the bus voltage, V: shape (n, 6); empty
+    #: without ROV_SIM_POWER (any log of a real vehicle)
+    power: Series = field(default_factory=lambda: Series.empty(6))
     texts: list[StatusLine] = field(default_factory=list)
     damage: list[Damage] = field(default_factory=list)
     unknown: int = 0  #: records of message ids this dialect does not know
@@ -160,6 +180,36 @@ class DiveData:
         out["armed"] = float(spans[v[:, 1] > 0].sum())
         return out
 
+    def powered_at(self, t: np.ndarray) -> np.ndarray:
+        """Mask over the times ``t`` (s): True where the last motor command at or before it
+        powered the motor drivers (a sample stamped with a command belongs to it)."""
+        r = self.relays
+        i = np.searchsorted(r.t, t, side="right") - 1
+        return (i >= 0) & (r.v[np.maximum(i, 0)] != 0) if len(r) else np.zeros(len(t), bool)
+
+    def activity(self) -> activity.Activity | None:
+        """The thrusters' activity in the frames that powered them (see the module
+        docstring), with the energy where the log has the SITL's currents; None without two
+        such ROV_MOTOR_COMMANDs (PWM at a stream rate has no per-frame steps)."""
+        m = self.motors
+        if m.source != "ROV_MOTOR_COMMAND":
+            return None
+        on = self.relays.v != 0  # one relay sample per command
+        if on.sum() < 2:
+            return None
+        dt = float(np.median(np.diff(m.t)))  # the board frame
+        energy = None
+        p = self.power
+        if len(p):
+            # Each sample holds until the next (the last for the typical spacing), over the
+            # whole log, so that a gap while unpowered counts for nothing.
+            last = float(np.median(np.diff(p.t))) if len(p) > 1 else dt
+            hold = np.diff(p.t, append=p.t[-1] + last)
+            p_on = self.powered_at(p.t)
+            energy = activity.energy_wh(p.v[p_on, :5], p.v[p_on, 5], hold[p_on])
+        veh = _vehicle()
+        return activity.activity(m.v[on], dt, veh.code_stop, veh.deadband_codes, energy)
+
 
 class _Rows:
     """What one system id sent, as rows of floats, before they become arrays."""
@@ -169,6 +219,7 @@ class _Rows:
         self.attitude, self.lpos, self.hud = [], [], []
         self.lq, self.dec = [], []
         self.command, self.servo = [], []
+        self.power = []  # (t, five motor currents, bus voltage)
         self.modes = []  # (t, custom_mode as sent, armed, controller or -1)
         self.dialect_version = DIALECT_VERSION  # the vehicle HEARTBEAT's mavlink_version
         self.texts: list[StatusLine] = []
@@ -199,7 +250,7 @@ def _collect(rows: _Rows, t: float, msg, msg_id: int) -> None:
         yaw = math.nan if msg.flags & M.ROV_DEC_REF_YAW_IS_RATE else msg.yaw
         rows.dec.append((t, msg.depth, pitch, yaw))
     elif msg_id == M.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND:
-        rows.command.append((t, *msg.code))
+        rows.command.append((t, *msg.code, msg.relays))
     elif msg_id == M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW:
         rows.servo.append((t, msg.servo1_raw, msg.servo2_raw, msg.servo3_raw, msg.servo4_raw,
                            msg.servo5_raw))
@@ -210,6 +261,8 @@ def _collect(rows: _Rows, t: float, msg, msg_id: int) -> None:
                 rows.dialect_version = dialect_version_of(msg)
             rows.modes.append((t, msg.custom_mode, 1 if msg.base_mode & _ARMED else 0, -1))
             rows.vehicle = True
+    elif msg_id == M.MAVLINK_MSG_ID_ROV_SIM_POWER:
+        rows.power.append((t, *msg.motor_current, msg.bus_voltage))
     elif msg_id == M.MAVLINK_MSG_ID_ROV_STATUS:
         # Logs before dialect version 4 have no controller field: pymavlink reads it as 0.
         rows.modes.append((t, msg.mode, msg.armed, msg.controller))
@@ -219,7 +272,14 @@ def _collect(rows: _Rows, t: float, msg, msg_id: int) -> None:
 
 _WANTED = frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in (
     "ROV_STATE", "ATTITUDE", "LOCAL_POSITION_NED", "VFR_HUD", "ROV_LQ_REF", "ROV_DEC_REF",
-    "ROV_MOTOR_COMMAND", "SERVO_OUTPUT_RAW", "HEARTBEAT", "ROV_STATUS", "STATUSTEXT"))
+    "ROV_MOTOR_COMMAND", "SERVO_OUTPUT_RAW", "HEARTBEAT", "ROV_STATUS", "STATUSTEXT",
+    "ROV_SIM_POWER"))
+
+
+@functools.cache
+def _vehicle() -> Vehicle:
+    """The vehicle file's stop code and dead band, which the reversals count against."""
+    return Vehicle.load()
 
 
 def _text(text) -> str:
@@ -312,8 +372,11 @@ def _dive_data(path: Path, reader: TlogReader, rows: _Rows, t0: float, duration:
         attitude = _array(rows.attitude, 3, "ATTITUDE")
         depth = (_array(rows.lpos, 0, "LOCAL_POSITION_NED") if rows.lpos
                  else _array(rows.hud, 0, "VFR_HUD"))
+    relays = Series.empty()
     if rows.command:
-        motors = _array(rows.command, 5, "ROV_MOTOR_COMMAND")
+        command = _array(rows.command, 6, "ROV_MOTOR_COMMAND")
+        motors = Series(command.t, command.v[:, :5], command.source)
+        relays = Series(command.t, command.v[:, 5], command.source)
     else:
         motors = _array(rows.servo, 5, "SERVO_OUTPUT_RAW")
         # The inverse of the autopilot's PWM = 1500 + 400 (code - 127) / 128 µs.
@@ -326,8 +389,9 @@ def _dive_data(path: Path, reader: TlogReader, rows: _Rows, t0: float, duration:
         attitude_truth=Series(truth.t, _euler_rows(truth.v[:, :4]), truth.source)
         if len(truth) else Series.empty(3),
         ref=_array(rows.lq, 3, "ROV_LQ_REF") if rows.lq else _array(rows.dec, 3, "ROV_DEC_REF"),
-        motors=motors, modes=_modes(rows), texts=rows.texts,
-        damage=list(reader.damage), unknown=reader.unknown)
+        motors=motors, modes=_modes(rows), relays=relays,
+        power=_array(rows.power, 6, "ROV_SIM_POWER"),
+        texts=rows.texts, damage=list(reader.damage), unknown=reader.unknown)
 
 
 def _modes(rows: _Rows) -> Series:
@@ -449,9 +513,11 @@ def figure(data: DiveData):
         _finish(ax, any(drawn))
 
     m = data.motors
+    act = data.activity()
     if len(m):
         for k, name in enumerate(MOTOR_NAMES):
-            ax_motors.plot(*_thin(m.t, m.v[:, k]), lw=0.9, label=name)
+            label = name if act is None else f"{name} σ {act.code_std[k]:.1f}"  # powered
+            ax_motors.plot(*_thin(m.t, m.v[:, k]), lw=0.9, label=label)
         ax_motors.axhline(127, color="#888888", lw=0.6, ls=":")
         ax_motors.set_ylim(-5, 260)
     ax_motors.set_ylabel(f"motor code\n({m.source or 'none'})")
@@ -524,6 +590,7 @@ def summary_rows(data: DiveData) -> list[tuple[str, str]]:
         rows.append(("max depth (truth)", fmt_m(data.max_depth(truth=True))))
     for name, s in data.time_in_modes().items():
         rows.append((f"time {name}" if name == "armed" else f"time in {name}", f"{s:.1f} s"))
+    rows += [(what, text) for what, text, _ in activity_rows(data)]
     rows.append(("alarms (WARNING or worse)", str(len(data.alarms))))
     rows.append(("status messages", str(len(data.texts))))
     rows.append(("damage", "none" if not data.damage
@@ -531,6 +598,31 @@ def summary_rows(data: DiveData) -> list[tuple[str, str]]:
     if data.other_sysids:
         rows.append(("other vehicles in the log", ", ".join(map(str, data.other_sysids))))
     return rows
+
+
+def activity_rows(data: DiveData) -> list[tuple[str, str, str]]:
+    """The thrusters' activity (:meth:`DiveData.activity`) as (what, value in words, value in
+    columns) rows: empty without it, no energy row without the SITL's currents."""
+    act = data.activity()
+    if act is None:
+        return []
+    veh = _vehicle()
+
+    def per(values, fmt) -> tuple[str, str]:
+        return (" · ".join(f"{n} {v:{fmt}}" for n, v in zip(MOTOR_NAMES, values, strict=True)),
+                "".join(f"{v:>8{fmt}}" for v in values))
+
+    out = [("thruster activity", f"over {60 * act.minutes:.1f} s with the motors powered", ""),
+           ("code std, codes", *per(act.code_std, ".1f")),
+           ("mean |code step|, codes per frame", *per(act.code_step_mean, ".2f")),
+           (f"reversals beyond ±{veh.deadband_codes} codes, per min",
+            *per(act.reversals_per_min, ".1f"))]
+    if act.energy_wh_per_min is not None:
+        words, cols = per(act.energy_wh_per_min, ".4f")
+        total = float(act.energy_wh_per_min.sum())
+        out.append(("thruster energy (SITL currents), Wh per min",
+                    f"{words} · total {total:.4f}", f"{cols}   total {total:.4f}"))
+    return out
 
 
 @dataclass
@@ -701,6 +793,13 @@ def run(args: argparse.Namespace) -> int:
     modes = ", ".join(f"{k} {v:.1f} s" for k, v in data.time_in_modes().items() if v >= 0.05)
     print(f"wrote {out}: {data.duration_s:.1f} s, max depth {data.max_depth():.2f} m, "
           f"{len(data.alarms)} alarm(s); {modes}")
+    rows = activity_rows(data)
+    if rows:
+        width = max(len(what) for what, _, _ in rows[1:])
+        print(f"  {rows[0][0]} {rows[0][1]}:")
+        print(f"    {'':<{width}}{''.join(f'{n:>8}' for n in MOTOR_NAMES)}")
+        for what, _, cols in rows[1:]:
+            print(f"    {what:<{width}}{cols}")
     if data.other_sysids:
         print(f"  the log also has system(s) {', '.join(map(str, data.other_sysids))}; "
               "--sysid to report one")

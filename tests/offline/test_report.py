@@ -12,7 +12,14 @@ from autopilot.cli import main
 from rovlink import UserError
 from rovlink.kinematics import quat_from_euler
 from rovlink.offline import report
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, DIALECT_VERSION, mavlink
+from rovlink.protocol import (
+    COMP_AUTOPILOT,
+    COMP_BOARD,
+    COMP_GCS,
+    DIALECT_VERSION,
+    MOTOR_NAMES,
+    mavlink,
+)
 from rovlink.tlog import TlogReader, TlogWriter
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -32,13 +39,19 @@ def codes_of(k):
     return [(127 + k + i) % 256 for i in range(5)]
 
 
-def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, truth=True):
+AMPS = [1.0, 2.0, 3.0, 4.0, 5.0]  #: the motor currents of a known dive with power, A
+
+
+def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, truth=True,
+                     power=False):
     """A tlog of known signals, 10 Hz, as an autopilot, a board, a GCS and a second vehicle.
 
     Vehicle 1: depth 0.1·t m, attitude :func:`euler_of`, LQ reference depth 0.5 m, motor codes
-    :func:`codes_of`, MANUAL and disarmed until ``manual_until_s`` then ALT_HOLD armed,
-    a NOTICE at 3 s and a CRITICAL at 6 s.  The GCS (system 255) sends a different reference
-    and vehicle 2 a different depth: neither may leak into vehicle 1's report.
+    :func:`codes_of` (the relays on only while armed), MANUAL and disarmed until
+    ``manual_until_s`` then ALT_HOLD armed, a NOTICE at 3 s and a CRITICAL at 6 s.  The GCS
+    (system 255) sends a different reference and vehicle 2 a different depth: neither may
+    leak into vehicle 1's report.  With ``power``, the board (as the SITL) says motor i draws
+    :data:`AMPS` [i] at 24 V throughout.
     """
     ap = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_AUTOPILOT)
     board = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_BOARD)
@@ -68,10 +81,13 @@ def write_known_dive(path, duration_s=10.0, manual_until_s=3.0, vehicle=True, tr
                 w.write(ap.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_ESTIMATE, q,
                                             [0, 0, 0], [math.nan, math.nan, depth_of(t)],
                                             [0, 0, 0.1], [0, 0, 0]).pack(ap), stamp)
-                w.write(ap.rov_motor_command_encode(k, codes_of(k), 7, 0).pack(ap), stamp)
+                w.write(ap.rov_motor_command_encode(k, codes_of(k), 7 if armed else 0,
+                                                    0).pack(ap), stamp)
                 w.write(other.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_ESTIMATE,
                                                [1, 0, 0, 0], [0, 0, 0], [0, 0, 5.0], [0, 0, 0],
                                                [0, 0, 0]).pack(other), stamp)
+            if power:
+                w.write(board.rov_sim_power_encode(int(t * 1e6), AMPS, 24.0).pack(board), stamp)
             if truth:
                 q = list(quat_from_euler(0.0, 0.0, 0.3 + 0.02 * t))
                 w.write(board.rov_state_encode(int(t * 1e6), mavlink.ROV_STATE_TRUTH, q,
@@ -132,6 +148,32 @@ def test_a_log_from_before_the_renumbering_names_its_modes_right():
     assert [round(v, 1) for v in modes.values()] == [2.0, 1.5, 1.5, 1.0, 5.0]
 
 
+def test_thruster_activity_of_the_known_codes_while_powered_and_no_energy_without_currents(
+        known, tmp_path):
+    # Powered from 3 s (frame 30) to 10 s: 71 frames, each code ramping up a code a frame
+    # from beyond the dead band's top, so never reversing.
+    act = report.extract(known).activity()
+    assert act.minutes * 60 == pytest.approx(7.1, abs=1e-4)
+    np.testing.assert_allclose(act.code_std, np.std(np.arange(71)))
+    np.testing.assert_allclose(act.code_step_mean, 1.0)
+    np.testing.assert_array_equal(act.reversals_per_min, 0.0)
+    assert act.energy_wh_per_min is None  # no SITL currents in this log
+    out, _ = report.write_report(known, tmp_path / "known.html")
+    cells = dict(re.findall(r"<tr><th>(.*?)</th><td>(.*?)</td></tr>", out.read_text()))
+    assert cells["code std, codes"] == " · ".join(f"{n} 20.5" for n in MOTOR_NAMES)
+    assert not any("energy" in k for k in cells)
+
+
+def test_thruster_energy_from_the_sitls_currents_while_powered(tmp_path, capsys):
+    # 24 V × I A for the 7.1 s powered: 24·I/60 Wh per minute; the 3 s before do not count.
+    log = write_known_dive(tmp_path / "power.tlog", power=True)
+    act = report.extract(log).activity()
+    np.testing.assert_allclose(act.energy_wh_per_min, np.array(AMPS) * 24 / 60, rtol=1e-4)
+    assert main(["report", str(log), "-o", str(tmp_path / "power.html")]) == 0
+    energy = [line for line in capsys.readouterr().out.splitlines() if "thruster energy" in line]
+    assert len(energy) == 1 and energy[0].endswith("total 6.0000"), energy
+
+
 def test_sysid_picks_the_other_vehicle(known):
     d = report.extract(known, sysid=2)
     np.testing.assert_allclose(d.depth.v, 5.0)
@@ -167,6 +209,9 @@ def test_rov_report_writes_a_png_beside_the_log(dive, capsys):
     assert (width, height) == (1100, 1400)
     out = capsys.readouterr().out
     assert f"wrote {png}" in out and "ALT_HOLD LQ" in out
+    # A lockstep log carries the SITL's motor currents: the thrusters' energy is given.
+    assert "thruster activity over 2.0 s with the motors powered" in out
+    assert "thruster energy (SITL currents), Wh per min" in out
 
 
 def test_html_embeds_the_picture_and_the_summary(known, tmp_path):
