@@ -11,6 +11,8 @@ heading_step        at 2 m, heading reference +90°
 pitch_step          at 2 m, pitch reference +10°
 buoyancy            holding 2 m, buoyancy +10 N at 5 s, −10 N at 25 s (ArduSub's autotest)
 current             holding 2 m in a 0.2 m/s current (north, along the hull)
+depth_hold          holding 2 m for 30 s; measured over the last 20 s (after settling)
+heading_hold        at 2 m, heading reference +90°, 40 s; measured over the last 20 s
 gcs_loss_surface    holding 2 m, the GCS stops its heartbeat at 2 s: the failsafe surfaces
 leak_surface        holding 2 m, the leak sensor goes wet at 2 s: the failsafe surfaces
 thruster_dead       holding 2 m, motor 3 (zf, front vertical) dead from 2 s
@@ -22,12 +24,32 @@ Metrics (:func:`metrics`), all floats:
 - ``overshoot_pct``     beyond the step, % of the step (nan for the others);
 - ``settle_s``          last time outside the 2 % band of a step (holds: outside ±2 cm), s;
 - ``rms``               steady-state RMS error (m for depth, deg for angles): last 10 s of a
-                        step, the whole run after 2 s for a hold;
+                        step, the whole run after 2 s for a hold; for the two manoeuvres with a
+                        measured window (``depth_hold``, ``heading_hold``) over that window;
 - ``iae``               integral of the absolute error over the run, m·s or deg·s;
 - ``time_to_surface_s`` failsafe manoeuvres: from the event to the first frame shallower than
                         :data:`SURFACE_DEPTH_M`, s (inf: not within the run);
 - ``worst_pitch_deg``   failsafe manoeuvres: largest |pitch| after the event, deg;
 - ``peak_code``         the motor code farthest from stop, as 127 + |code − 127|.
+
+Thruster activity, for the manoeuvres with a measured window (:attr:`Manoeuvre.window_s`: the
+last ``window_s`` s of the run, all of it if the run is shorter), from the codes the autopilot
+commands each frame (``Autopilot.out.codes``) and the SITL's motor currents and bus voltage
+(``Simulation.motor_amps``, ``motor_bus_volts``), as :mod:`rovlink.activity` defines them, per
+thruster ``<n>`` of T, yf, yr, zf, zr (motors 0 … 4):
+
+- ``code_std_<n>``           population standard deviation of the codes, codes;
+- ``code_step_mean_<n>``     mean |code[k] − code[k−1]| over the window's frames, codes/frame;
+- ``reversals_per_min_<n>``  sign changes of code − 127 per minute of window; codes within the
+                             vehicle's dead band (``deadband_codes``, 3: codes 124 … 130) carry
+                             no sign and do not reset the last sign;
+- ``energy_wh_per_min_<n>``  Σ motor current × bus voltage × dt over the window, Wh, per
+                             minute of window;
+
+and the summaries the goals use: ``code_std``, ``code_step_mean`` and ``reversals_per_min``,
+the largest over the thrusters the manoeuvre works (:attr:`Manoeuvre.activity_thrusters`:
+the verticals zf, zr in ``depth_hold``, the laterals yf, yr in ``heading_hold``), and
+``energy_wh_per_min``, the total of all five.
 
 :data:`METRICS` says which of them mean something for each manoeuvre (the others are nan);
 a campaign counts a nan among those as a failed run.
@@ -36,6 +58,7 @@ a campaign counts a nan among those as a failed run.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,9 +66,11 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.lockstep import Lockstep
+from rovlink import activity
 from rovlink.kinematics import euler_floats
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import MOTOR_NAMES, mavlink
+from rovlink.vehicle import Vehicle
 
 CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
 HOLD_DEPTH_M = 2.0  #: the depth of every manoeuvre but the depth step's start, m
@@ -76,6 +101,13 @@ class Manoeuvre:
         When, s after arming.
     motor_index : int
         The dead motor of ``"motor_dead"`` (0..4: T yf yr zf zr).
+    window_s : float or None
+        The measured window, the last ``window_s`` s of the run (all of it if shorter): the
+        ``rms`` and the thruster activity are taken over it; None: no activity metrics, and
+        ``rms`` over the manoeuvre kind's own window.
+    activity_thrusters : tuple of int
+        The motors (0..4) whose activity the summaries ``code_std``, ``code_step_mean`` and
+        ``reversals_per_min`` take the largest of: the ones the manoeuvre works.
     """
 
     name: str
@@ -87,6 +119,8 @@ class Manoeuvre:
     event: str | None = None
     event_s: float = 2.0
     motor_index: int = 3
+    window_s: float | None = None
+    activity_thrusters: tuple[int, ...] = ()
 
 
 MANOEUVRES = [
@@ -95,6 +129,11 @@ MANOEUVRES = [
     Manoeuvre("pitch_step", 15.0, 2.0, "pitch", (0.0, 10.0)),
     Manoeuvre("buoyancy", 45.0, 2.0, "depth", None),
     Manoeuvre("current", 30.0, 2.0, "depth", None, current=(0.2, 0.0, 0.0)),
+    # The two holds of the quiet-thruster goals: settled after 10 s, then 20 s measured.
+    Manoeuvre("depth_hold", 30.0, 2.0, "depth", None, window_s=20.0,
+              activity_thrusters=(3, 4)),  # the verticals zf, zr
+    Manoeuvre("heading_hold", 40.0, 2.0, "yaw", (0.0, 90.0), window_s=20.0,
+              activity_thrusters=(1, 2)),  # the laterals yf, yr
 ]
 #: The failsafe and fault manoeuvres (bench/control_eval.py flies only :data:`MANOEUVRES`).
 FAULT_MANOEUVRES = [
@@ -108,18 +147,26 @@ BY_NAME = {m.name: m for m in MANOEUVRES + FAULT_MANOEUVRES}
 _STEP = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "peak_code")
 _HOLD = ("settle_s", "rms", "iae", "peak_code")
 _SURFACE = ("time_to_surface_s", "worst_pitch_deg", "peak_code")
+#: The activity summaries of a manoeuvre with a measured window (see the module docstring).
+ACTIVITY_SUMMARY = ("code_std", "code_step_mean", "reversals_per_min", "energy_wh_per_min")
+#: The activity of each thruster: ``<summary>_<thruster>`` for T, yf, yr, zf, zr.
+PER_THRUSTER = tuple(f"{k}_{n}" for k in ACTIVITY_SUMMARY for n in MOTOR_NAMES)
+_ACTIVITY = ACTIVITY_SUMMARY + PER_THRUSTER
 #: manoeuvre → the metrics that mean something for it (the rest are nan).
 METRICS = {
     "depth_step": _STEP, "heading_step": _STEP, "pitch_step": _STEP,
     "buoyancy": _HOLD, "current": _HOLD, "thruster_dead": _HOLD,
+    "depth_hold": _HOLD + _ACTIVITY, "heading_hold": _STEP + _ACTIVITY,
     "gcs_loss_surface": _SURFACE, "leak_surface": _SURFACE,
 }
-#: Every metric, in the order of a results table.
+#: Every metric, in the order of a results table (new ones at the end: a row log's columns
+#: keep their order).
 ALL_METRICS = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "time_to_surface_s",
-               "worst_pitch_deg", "peak_code")
+               "worst_pitch_deg", "peak_code") + _ACTIVITY
 
-#: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (issue #5)
-#: and the looser ones for a ±20 % perturbed plant (the controller keeps the nominal model).
+#: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (issue #5;
+#: the holds' precision: the quiet-thruster issue's) and the looser ones for a ±20 % perturbed
+#: plant (the controller keeps the nominal model).
 GOALS = {
     ("depth_step", False): {"overshoot_pct": 5.0, "settle_s": 8.0},
     ("depth_step", True): {"overshoot_pct": 8.0, "settle_s": 10.0},
@@ -129,21 +176,81 @@ GOALS = {
     ("buoyancy", True): {"rms": 0.03},
     ("current", False): {"rms": 0.02},
     ("current", True): {"rms": 0.03},
+    ("depth_hold", False): {"rms": 0.01},
+    ("heading_hold", False): {"rms": 1.0},
 }
+
+#: Today's figures: measured with this module's metrics on main (commit e43e9f0) before the
+#: controllers were tuned for quiet thrusters, by ``bench/control_eval.py`` (nominal plant,
+#: sensor noise, seed 3), each rounded up in its 4th significant digit (so that today's run
+#: meets a bound of "no more than today"); the reference of the goals below.
+#: (controller, manoeuvre) → {metric: value}; rms in m (depth_hold) or deg (heading_hold).
+BASELINE = {
+    ("lq", "depth_hold"): {"rms": 0.004115, "code_std": 18.63, "reversals_per_min": 177.0,
+                           "energy_wh_per_min": 0.03742},
+    ("lq", "heading_hold"): {"rms": 0.2355, "code_std": 3.353, "reversals_per_min": 231.0,
+                             "energy_wh_per_min": 0.03823},
+    ("dec", "depth_hold"): {"rms": 0.01945, "code_std": 6.623, "reversals_per_min": 60.0,
+                            "energy_wh_per_min": 0.02168},
+    ("dec", "heading_hold"): {"rms": 0.3581, "code_std": 3.937, "reversals_per_min": 1152.0,
+                              "energy_wh_per_min": 0.02209},
+}
+
+
+def _activity_goals() -> dict[tuple[str, str], dict[str, float]]:
+    """The quiet-thruster goals, nominal plant with sensor noise (``rms`` in m or deg)."""
+    goals = {}
+    for hold, precision in (("depth_hold", 0.01), ("heading_hold", 1.0)):
+        lq, dec = BASELINE[("lq", hold)], BASELINE[("dec", hold)]
+        # LQ: precise, quiet, and no more energy than today.
+        goals[("lq", hold)] = {"rms": precision, "code_std": 5.0, "reversals_per_min": 6.0,
+                               "energy_wh_per_min": lq["energy_wh_per_min"]}
+        # Decentralized: its precision kept within 20 % of today's, its code spread halved.
+        goals[("dec", hold)] = {"rms": 1.2 * dec["rms"], "code_std": 0.5 * dec["code_std"]}
+    return goals
+
+
+#: (controller, manoeuvre) → {metric: upper bound}: the quiet-thruster goals, each hold's
+#: precision included (quiet thrusters bought with a sloppy hold are no goal met).
+ACTIVITY_GOALS = _activity_goals()
 
 
 def verdict(name: str, perturbed: bool, figures: dict[str, float]) -> str | None:
     """"pass", or "FAIL(...)" with what missed, for a manoeuvre with goals; None without."""
-    goals = GOALS.get((name, perturbed))
+    return _check(GOALS.get((name, perturbed)), figures)
+
+
+def activity_verdict(controller: str, name: str, figures: dict[str, float]) -> str | None:
+    """:data:`ACTIVITY_GOALS` checked: "pass", "FAIL(...)" with what missed, or None for a
+    controller and manoeuvre without them (figures of the nominal plant)."""
+    return _check(ACTIVITY_GOALS.get((controller, name)), figures)
+
+
+def _check(goals: dict[str, float] | None, figures: dict[str, float]) -> str | None:
     if goals is None:
         return None
-    missed = [f"{k}={figures[k]:.3g}>{v:g}" for k, v in goals.items() if not figures[k] <= v]
+    missed = [f"{k}={figures[k]:.3g}>{v:.4g}" for k, v in goals.items() if not figures[k] <= v]
     return "pass" if not missed else "FAIL(" + ",".join(missed) + ")"
 
 
-def with_seconds(m: Manoeuvre, seconds: float | None) -> Manoeuvre:
-    """``m`` shortened (or lengthened) to ``seconds`` s after arming; ``m`` itself for None."""
-    return m if seconds is None else dataclasses.replace(m, seconds=float(seconds))
+def with_seconds(m: Manoeuvre, seconds: float | None, window_s: float | None = None
+                 ) -> Manoeuvre:
+    """``m`` shortened (or lengthened) to ``seconds`` s after arming; ``m`` itself for None.
+
+    ``window_s`` also changes the measured window of a manoeuvre that has one (for short test
+    flights); by default it stays, and a run shorter than it is measured whole.
+    """
+    if seconds is not None:
+        m = dataclasses.replace(m, seconds=float(seconds))
+    if window_s is not None and m.window_s is not None:
+        m = dataclasses.replace(m, window_s=float(window_s))
+    return m
+
+
+@functools.cache
+def _vehicle() -> Vehicle:
+    """The nominal vehicle: its stop code and dead band define the reversals."""
+    return Vehicle.load()
 
 
 def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
@@ -171,9 +278,12 @@ def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
 
     Returns
     -------
-    dict of arrays, one value per frame after arming
+    dict of arrays, one value (row) per frame after arming
         ``t`` (s from arming), ``y`` (the signal, truth: m or deg), ``depth`` (m),
-        ``pitch`` (deg) and ``peak`` (largest |code − 127| of the five motors).
+        ``pitch`` (deg), ``peak`` (largest |code − 127| of the five motors), ``codes``
+        (the five codes the autopilot commanded, shape (n, 5)), ``amps`` (the SITL's five
+        motor currents over the frame, A, shape (n, 5)) and ``bus_v`` (the bus voltage they
+        were drawn at, V).
     """
     extra = sim_config.pop("current_ned", (0.0, 0.0, 0.0))
     current = tuple(float(a + b) for a, b in zip(m.current, extra, strict=True))
@@ -199,7 +309,8 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
     if m.signal == "pitch":
         refs.pitch = math.radians(m.step[1])
     event_k = round(m.event_s * LOOP_HZ)
-    t, y, depth, pitch_deg, peak = [], [], [], [], []
+    t, y, depth, pitch_deg, peak, codes, amps, bus_v = [], [], [], [], [], [], [], []
+    sim = loop.sim
     for k in range(round(m.seconds * LOOP_HZ)):
         if m.name == "buoyancy":
             if k == 500:
@@ -227,16 +338,23 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         y.append(value)
         depth.append(d)
         pitch_deg.append(math.degrees(pitch))
-        peak.append(max([abs(c - 127) for c in loop.ap.out.codes]))
+        out = loop.ap.out.codes
+        peak.append(max([abs(c - 127) for c in out]))
+        codes.append(tuple(out))
+        amps.append(sim.motor_amps)  # a new list every step: no copy needed
+        bus_v.append(sim.motor_bus_volts)
     return {"t": np.array(t) - t[0], "y": np.array(y), "depth": np.array(depth),
-            "pitch": np.array(pitch_deg), "peak": np.array(peak)}
+            "pitch": np.array(pitch_deg), "peak": np.array(peak),
+            "codes": np.array(codes, dtype=float), "amps": np.array(amps, dtype=float),
+            "bus_v": np.array(bus_v, dtype=float)}
 
 
 def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
     """The metrics of one flown manoeuvre (see the module docstring), keyed by name.
 
     A step or hold gives ``peak_code``, ``rise_s``, ``overshoot_pct``, ``settle_s``, ``rms``,
-    ``iae`` in that order (what ``bench/control_eval.py`` prints); a failsafe manoeuvre gives
+    ``iae`` in that order (what ``bench/control_eval.py`` prints), then with a measured window
+    the activity summaries and the per-thruster activity; a failsafe manoeuvre gives
     ``peak_code``, ``time_to_surface_s`` and ``worst_pitch_deg``.
     """
     t, y = run["t"], run["y"]
@@ -257,15 +375,42 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
         out["overshoot_pct"] = max(0.0, (frac.max() - 1.0) * 100.0)
         outside = np.nonzero(np.abs(y - y1) > 0.02 * abs(span))[0]
         out["settle_s"] = t[outside[-1]] if len(outside) else 0.0
-        tail = t >= t[-1] - 10.0
-        out["rms"] = float(np.sqrt(np.mean((y[tail] - y1) ** 2)))
-        out["iae"] = float(np.trapezoid(np.abs(y - y1), t))
+        err = y - y1
+        steady = t >= t[-1] - 10.0
     else:
         err = y - HOLD_DEPTH_M
         out["rise_s"] = out["overshoot_pct"] = math.nan
         outside = np.nonzero(np.abs(err) > 0.02)[0]
         out["settle_s"] = t[outside[-1]] if len(outside) else 0.0
-        after = t >= 2.0
-        out["rms"] = float(np.sqrt(np.mean(err[after] ** 2)))
-        out["iae"] = float(np.trapezoid(np.abs(err), t))
-    return {k: float(v) for k, v in out.items()}
+        steady = t >= 2.0
+    if m.window_s is not None:  # the measured window replaces the kind's own
+        steady = np.zeros(len(t), bool)
+        steady[-_window_frames(m, len(t)):] = True
+    out["rms"] = float(np.sqrt(np.mean(err[steady] ** 2)))
+    out["iae"] = float(np.trapezoid(np.abs(err), t))
+    out = {k: float(v) for k, v in out.items()}
+    if m.window_s is not None:
+        out.update(activity_metrics(m, run))
+    return out
+
+
+def _window_frames(m: Manoeuvre, n: int) -> int:
+    """How many of the run's last ``n`` frames the measured window holds (≥ 1)."""
+    return max(1, min(n, round(m.window_s * LOOP_HZ)))
+
+
+def activity_metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
+    """The thruster activity over ``m``'s measured window (see the module docstring): the
+    summaries, then ``<metric>_<thruster>`` for each thruster."""
+    k = _window_frames(m, len(run["t"]))
+    dt = 1.0 / LOOP_HZ
+    veh = _vehicle()
+    energy = activity.energy_wh(run["amps"][-k:], run["bus_v"][-k:], dt)
+    act = activity.activity(run["codes"][-k:], dt, veh.code_stop, veh.deadband_codes, energy)
+    worked = list(m.activity_thrusters) or list(range(len(MOTOR_NAMES)))
+    out = {"code_std": float(act.code_std[worked].max()),
+           "code_step_mean": float(act.code_step_mean[worked].max()),
+           "reversals_per_min": float(act.reversals_per_min[worked].max()),
+           "energy_wh_per_min": float(act.energy_wh_per_min.sum())}
+    out.update(act.named(MOTOR_NAMES))
+    return out

@@ -183,10 +183,14 @@ def rerun_command(file: str, run_id: int) -> str:
 def unit(manoeuvre: str, metric: str) -> str:
     """The unit of ``metric`` in ``manoeuvre`` (a depth's rms is in m, a heading's in deg)."""
     angle = mv.BY_NAME[manoeuvre].signal != "depth" if manoeuvre in mv.BY_NAME else False
+    if metric in mv.PER_THRUSTER:  # code_std_zf: as code_std
+        metric = metric.rsplit("_", 1)[0]
     return {"rise_s": "s", "overshoot_pct": "% of the step", "settle_s": "s",
             "rms": "deg" if angle else "m", "iae": "deg·s" if angle else "m·s",
             "time_to_surface_s": "s", "worst_pitch_deg": "deg",
-            "peak_code": "motor code"}.get(metric, "")
+            "peak_code": "motor code", "code_std": "motor codes",
+            "code_step_mean": "motor codes per frame", "reversals_per_min": "1/min",
+            "energy_wh_per_min": "Wh/min"}.get(metric, "")
 
 
 def _label(manoeuvre: str, metric: str) -> str:
@@ -890,7 +894,15 @@ def write_report(path: str | Path, campaign=None) -> tuple[Path, Results]:
             bounds = res.bounds.get(m, {})
             sections.append("<p class=\"note\">Bounds: " + (", ".join(
                 f"{esc(k)} ≤ {v:g}" for k, v in bounds.items()) or "none") + ".</p>")
-            for metric in mv.METRICS.get(m, ()):
+            # Twenty per-thruster activity columns would bury the rest: shown when bounded,
+            # else only their summaries (code_std, ...), and the table has them all.
+            shown = [k for k in mv.METRICS.get(m, ())
+                     if k not in mv.PER_THRUSTER or k in bounds]
+            if len(shown) < len(mv.METRICS.get(m, ())):
+                sections.append("<p class=\"note\">Each thruster's activity "
+                                "(<code>code_std_zf</code>, …) is in results.parquet; bound "
+                                "one in the campaign file to see it here.</p>")
+            for metric in shown:
                 sections.append(_metric_section(res, m, metric, out, written))
         sections.append(_errors_section(res))
     for stale in out.glob("*.png"):  # figures of an earlier report no page shows now
