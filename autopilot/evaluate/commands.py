@@ -171,10 +171,16 @@ def rerun(campaign, run_id: int, tlog: str | None, out: str | None) -> int:
         print(f"tlog={tlog}")
     if stored is None:
         return 0
-    differ = [k for k in mv.ALL_METRICS if not _same(row[k], stored[k])]
+    # A row stored by an older version lacks the metrics added since: compare the rest.
+    newer = [k for k in mv.ALL_METRICS if k not in stored]
+    differ = [k for k in mv.ALL_METRICS if k in stored and not _same(row[k], stored[k])]
     if differ:
         print(f"differs from the stored row: {', '.join(differ)}", file=sys.stderr)
         return 1
+    if newer:
+        print(f"reproduces the stored row exactly (it predates {len(newer)} metrics, not "
+              f"compared: {', '.join(newer[:3])}{', ...' if len(newer) > 3 else ''})")
+        return 0
     print("reproduces the stored row exactly")
     return 0
 

@@ -8,7 +8,9 @@
                         torn by a kill mid-write is cut off when the folder is opened again);
 ``DIR/results.parquet`` and ``DIR/results.csv``: the table, rows sorted by run id, rebuilt
                         from the row log at the end of each command (written to a temporary
-                        file and renamed, so a reader never sees half a table).
+                        file and renamed, so a reader never sees half a table).  Its columns
+                        are every row's: a folder resumed by a newer version, whose rows carry
+                        metrics the older rows lack, keeps them, empty (null) in the older rows.
 
 Floats go through JSON as Python's shortest repr, which reads back bit-identical; nan and inf
 as JSON's NaN and Infinity (Python's json extension).
@@ -111,8 +113,10 @@ class ResultsDir:
         import pyarrow.parquet as pq
 
         rows = self.rows()
-        table = pa.Table.from_pylist(rows) if rows else pa.table({"run_id": pa.array([],
-                                                                                   pa.int64())})
+        # Table.from_pylist takes its columns from the first row alone: give it all of them.
+        columns = list(dict.fromkeys(k for r in rows for k in r))
+        table = (pa.Table.from_pylist([{k: r.get(k) for k in columns} for r in rows]) if rows
+                 else pa.table({"run_id": pa.array([], pa.int64())}))
         parquet = self.path / PARQUET
         tmp = parquet.with_suffix(".parquet.tmp")
         pq.write_table(table, tmp)

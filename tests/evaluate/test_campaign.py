@@ -190,6 +190,8 @@ def test_an_unreachable_dask_scheduler_is_one_line_within_seconds(smoke, tmp_pat
 def test_the_robustness_campaign_loads_with_its_800_runs():
     c = cp.load(ROOT / "campaigns" / "robustness.toml")
     assert c.n_runs == 800 and len(c.manoeuvres) == 8 and c.plants == 50
+    # Its hash as flown into results folders before the activity metrics: they still resume.
+    assert c.hash == "159237acb8d61cd8"
     assert set(c.effects) == {"reverse_thrust_ratio", "actuation_delay_frames",
                               "pressure_lag_frames", "tether_drag_coeff", "current_speed"}
 
@@ -262,3 +264,67 @@ def test_a_real_ctrl_c_ends_the_campaign_and_keeps_its_finished_rows(executor, t
     assert f"interrupted: {len(logged)} of 40 runs kept" in err
     table = pq.read_table(out / "results.parquet").column("run_id").to_pylist()
     assert table == sorted(logged)
+
+
+HOLD = """[campaign]
+name = "hold"
+seed = 5
+controllers = ["dec"]
+manoeuvres = ["depth_hold"]
+plants = 2
+perturb = 0.1
+seconds = 3.0
+"""
+
+
+@pytest.fixture(scope="module")
+def hold(tmp_path_factory):
+    """A campaign of two short depth holds (3 s, measured whole), and run 0 flown with its
+    tlog."""
+    folder = tmp_path_factory.mktemp("hold")
+    path = folder / "hold.toml"
+    path.write_text(HOLD)
+    campaign = cp.load(path)
+    tlog = folder / "run0.tlog"
+    return campaign, cp.fly_run(campaign, 0, tlog=tlog), tlog
+
+
+def test_a_hold_run_has_the_thrusters_activity_and_rov_report_agrees(hold):
+    from autopilot.evaluate import manoeuvres as mv
+    from rovlink.offline import report
+    from rovlink.protocol import MOTOR_NAMES
+
+    _, row, tlog = hold
+    assert row["status"] == "ok", row["error"]
+    activity = {k: row[k] for k in mv.ACTIVITY_SUMMARY + mv.PER_THRUSTER}
+    assert all(math.isfinite(v) for v in activity.values()), activity
+    assert row["code_std_zf"] > 1.0 and row["energy_wh_per_min_zf"] > 0.0  # it works
+    assert row["code_std"] == max(row["code_std_zf"], row["code_std_zr"])  # the verticals'
+    assert row["energy_wh_per_min"] == pytest.approx(
+        sum(row[f"energy_wh_per_min_{n}"] for n in MOTOR_NAMES), rel=1e-12)
+    # The run's tlog, read by `rov report`, gives the same figures (its window is the run:
+    # the frames the motors were powered); float32 currents and µs stamps differ a little.
+    logged = report.extract(tlog).activity().named(MOTOR_NAMES)
+    assert logged == pytest.approx({k: row[k] for k in logged}, rel=1e-4, abs=1e-9)
+
+
+def test_a_results_folder_from_before_the_activity_metrics_resumes_and_refly_compares(
+        hold, tmp_path, capsys):
+    """A row logged before the activity metrics lacks their columns: the folder resumes (the
+    table keeps the new columns, empty in the old row) and --rerun compares what it has."""
+    from autopilot.evaluate import manoeuvres as mv
+    from autopilot.evaluate.results import ResultsDir
+
+    campaign, row, _ = hold
+    old = {k: v for k, v in row.items() if k not in mv.ACTIVITY_SUMMARY + mv.PER_THRUSTER}
+    out = tmp_path / "old"
+    results = ResultsDir(out, campaign)
+    results.open()
+    results.append(old)
+    rows = evaluate(campaign, out, workers=1)  # flies run 1 only
+    assert [r["run_id"] for r in rows] == [0, 1] and "code_std_zf" not in rows[0]
+    table = pq.read_table(out / "results.parquet").to_pylist()
+    assert table[0]["code_std_zf"] is None and math.isfinite(table[1]["code_std_zf"])
+    assert rov(["evaluate", campaign.path, "--rerun", "0", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "reproduces the stored row exactly (it predates 24 metrics, not compared" in printed
