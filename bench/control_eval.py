@@ -9,7 +9,9 @@ perturbed by up to ±20 %, suffix ``_perturbed``):
 - ``pitch_step``    at 2 m, pitch reference +10°;
 - ``buoyancy``      holding 2 m, buoyancy +10 N at 5 s, back to −10 N at 25 s (the disturbance
                     ArduSub's autotest uses);
-- ``current``       holding 2 m in a 0.2 m/s current (north, along the hull).
+- ``current``       holding 2 m in a 0.2 m/s current (north, along the hull);
+- ``depth_hold``    holding 2 m for 30 s, measured over the last 20 s;
+- ``heading_hold``  at 2 m, heading reference +90°, 40 s, measured over the last 20 s.
 
 Each run starts still: a level calibration (2 s), 1 s more, then arm and go.
 
@@ -19,9 +21,19 @@ Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
 - ``overshoot_pct`` beyond the step, in % of the step (nan for the holds);
 - ``settle_s``      last time outside the 2 % band of the step (holds: outside ±2 cm);
 - ``rms``           steady-state RMS error (m for depth, deg for angles): last 10 s of a step,
-                    the whole run after 2 s for a hold;
+                    the whole run after 2 s for a hold, the measured window for the two
+                    ``*_hold`` manoeuvres;
 - ``iae``           integral of the absolute error over the run (m·s or deg·s);
-- ``peak_code``     the motor code farthest from stop, reported as 127 + |code − 127|.
+- ``peak_code``     the motor code farthest from stop, reported as 127 + |code − 127|;
+
+and for ``depth_hold`` and ``heading_hold`` the thrusters' activity over the measured window
+(defined in :mod:`autopilot.evaluate.manoeuvres` and :mod:`rovlink.activity`), per thruster
+``<n>`` of T, yf, yr, zf, zr: ``code_std_<n>`` (codes), ``code_step_mean_<n>`` (mean |Δcode|
+per frame), ``reversals_per_min_<n>`` (direction changes beyond the ±3-code dead band per
+minute), ``energy_wh_per_min_<n>`` (Σ the SITL's motor current × bus voltage × dt, Wh per
+minute); and the summaries ``code_std``, ``code_step_mean``, ``reversals_per_min`` (the
+largest of the thrusters the manoeuvre works: zf, zr in depth_hold, yf, yr in heading_hold)
+and ``energy_wh_per_min`` (all five).
 
 The manoeuvres, their flying and their metrics live in :mod:`autopilot.evaluate.manoeuvres`,
 which ``rov evaluate`` campaigns share.
@@ -38,24 +50,55 @@ depth_step          overshoot ≤ 5 %, settle ≤ 8 s   overshoot ≤ 8 %, settl
 heading_step        overshoot ≤ 3 %, settle ≤ 8 s,  overshoot ≤ 5 %, settle ≤ 10 s,
                     hold RMS ≤ 1°                   hold RMS ≤ 1.5°
 buoyancy, current   depth hold RMS ≤ 2 cm           depth hold RMS ≤ 3 cm
+depth_hold          RMS ≤ 1 cm                      –
+heading_hold        RMS ≤ 1°                        –
 ==================  ==========================  ==================================
 
 (The heading "hold RMS" is the ``rms`` of the heading step: the last 10 s, against truth.)
 
+The quiet-thruster goals, nominal plant with sensor noise, both controllers, checked in
+:data:`autopilot.evaluate.manoeuvres.ACTIVITY_GOALS` against today's figures
+(:data:`~autopilot.evaluate.manoeuvres.BASELINE`, measured before the tuning) and printed as
+``<controller>.depth_hold.activity_goal=`` and ``<controller>.heading_hold.activity_goal=``:
+
+- LQ: RMS ≤ 1 cm (depth_hold) and ≤ 1° (heading_hold), ``code_std`` ≤ 5 codes,
+  ``reversals_per_min`` ≤ 6, ``energy_wh_per_min`` no more than today;
+- decentralized: RMS within 120 % of today's, ``code_std`` at most half today's.
+
 Also ``lq_step_us=`` and ``dec_step_us=``: median cost of one controller step plus allocation.
 A PNG of the responses goes to ``bench/out/control_eval.png``.
 
-Run: ``.venv/bin/python bench/control_eval.py`` (about a minute).
+Run: ``.venv/bin/python bench/control_eval.py`` (about two minutes).  For the tuner, instead
+of the evaluation:
+
+- ``--delay-margin``: per controller, the largest extra actuation delay (SimConfig's
+  ``actuation_delay_frames``, 10 ms a frame, 0 … :data:`DELAY_MAX_FRAMES`) at which the
+  nominal plant still meets :data:`DELAY_LIMITS` (depth_step overshoot ≤ 8 %, depth_hold RMS
+  ≤ 3 cm), printed as ``<controller>.delay_margin_ms=``, with one line per delay flown;
+  searched coarse (every :data:`DELAY_COARSE_FRAMES` frames) then fine below the first miss;
+- ``--tradeoff``: per controller, the depth_hold and heading_hold for each value of the
+  parameter :data:`TRADEOFF` names (the current default and :data:`DEFAULTS_BEFORE` are
+  always among them), one line per setting, and precision (RMS) against ``code_std`` and
+  against energy in ``bench/out/control_tradeoff.png``.
 """
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import sys
 import timeit
 from pathlib import Path
 
-from autopilot.evaluate.manoeuvres import MANOEUVRES, fly, metrics, verdict
+from autopilot.evaluate import sweep
+from autopilot.evaluate.manoeuvres import (
+    BY_NAME,
+    MANOEUVRES,
+    activity_verdict,
+    fly,
+    metrics,
+    verdict,
+)
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.types import Pilot, References
@@ -64,6 +107,23 @@ from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 OUT = Path(__file__).with_name("out")
+CONTROLLERS = ("lq", "dec")
+
+# ---- --tradeoff: the tuner's table ---------------------------------------------------------
+#: controller → (the parameter swept, the values flown, in its unit).
+TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.1, 0.3, 1.0]),
+            "dec": ("DEC_DEPTH_KP", [0.5, 1.0, 2.0, 4.0])}
+#: The parameters' defaults before the quiet-thruster issue (rovlink/parameters.toml then),
+#: marked in the picture beside today's defaults.
+DEFAULTS_BEFORE = {"LQ_LAM2_D": 0.03, "DEC_DEPTH_KP": 1.0}
+TRADEOFF_HOLDS = ("depth_hold", "heading_hold")  #: flown for each setting
+
+# ---- --delay-margin ------------------------------------------------------------------------
+#: manoeuvre → (metric, upper bound): a delay passes while every one holds (nominal plant).
+DELAY_LIMITS = {"depth_step": ("overshoot_pct", 8.0), "depth_hold": ("rms", 0.03)}
+DELAY_MAX_FRAMES = 30  #: the longest extra delay tried, board frames
+DELAY_COARSE_FRAMES = 5  #: the coarse search's step, board frames
+FRAME_MS = 10.0  #: one board frame at 100 Hz, ms
 
 
 def step_cost_us() -> dict[str, float]:
@@ -109,11 +169,12 @@ def plot(runs: dict) -> Path | None:
     return path
 
 
-def main() -> None:
+def evaluate() -> None:
+    """The manoeuvres, their metrics and goals, the step costs and the picture."""
     runs = {}
     for perturbed in (False, True):
         for m in MANOEUVRES:
-            for controller in ("lq", "dec"):
+            for controller in CONTROLLERS:
                 run = fly(controller, m, 0.2 if perturbed else 0.0)
                 runs[(controller, m.name, perturbed)] = run
                 suffix = "_perturbed" if perturbed else ""
@@ -123,11 +184,149 @@ def main() -> None:
                 goal = verdict(m.name, perturbed, figures) if controller == "lq" else None
                 if goal:
                     print(f"{controller}.{m.name}{suffix}.goal={goal}", flush=True)
+                quiet = None if perturbed else activity_verdict(controller, m.name, figures)
+                if quiet:
+                    print(f"{controller}.{m.name}.activity_goal={quiet}", flush=True)
     for key, value in step_cost_us().items():
         print(f"{key}={value:.1f}")
     path = plot(runs)
     if path:
         print(f"picture={path}")
+
+
+def delay_passes(controller: str, frames: int) -> tuple[bool, str]:
+    """Fly :data:`DELAY_LIMITS`' manoeuvres with ``frames`` of extra actuation delay: whether
+    every limit held, and what missed (the first miss ends the check)."""
+    for name, (metric, bound) in DELAY_LIMITS.items():
+        m = BY_NAME[name]
+        value = metrics(m, fly(controller, m, 0.0, actuation_delay_frames=frames))[metric]
+        if not value <= bound:
+            return False, f"{name}.{metric}={value:.3g}>{bound:g}"
+    return True, ""
+
+
+def delay_margin(controller: str) -> None:
+    """Search the largest extra delay that passes (see the module docstring) and print it."""
+    tried: dict[int, bool] = {}
+
+    def passes(frames: int) -> bool:
+        ok, missed = delay_passes(controller, frames)
+        tried[frames] = ok
+        said = "pass" if ok else f"FAIL({missed})"
+        print(f"{controller}.delay_{frames * FRAME_MS:g}ms={said}", flush=True)
+        return ok
+
+    # Coarse, then every frame between the last coarse pass and the first coarse miss: the
+    # margin is the frame before the first miss (a later pass beyond it is no margin).
+    coarse = list(range(0, DELAY_MAX_FRAMES + 1, DELAY_COARSE_FRAMES))
+    if coarse[-1] != DELAY_MAX_FRAMES:
+        coarse.append(DELAY_MAX_FRAMES)
+    first_miss = next((f for f in coarse if not passes(f)), None)
+    if first_miss is None:
+        print(f"{controller}.delay_margin_ms={DELAY_MAX_FRAMES * FRAME_MS:g}")
+        print(f"{controller}.delay_margin_note=no miss up to {DELAY_MAX_FRAMES} frames")
+        return
+    last_pass = max((f for f, ok in tried.items() if ok and f < first_miss), default=None)
+    if last_pass is None:
+        print(f"{controller}.delay_margin_ms=nan")
+        print(f"{controller}.delay_margin_note=misses without extra delay")
+        return
+    for f in range(last_pass + 1, first_miss):
+        if not passes(f):
+            first_miss = f
+            break
+    print(f"{controller}.delay_margin_ms={(first_miss - 1) * FRAME_MS:g}")
+
+
+def tradeoff() -> None:
+    """Fly the holds for each setting of :data:`TRADEOFF`, print and draw them."""
+    results = {}  # controller → [(value, {hold: figures})]
+    for controller, (name, values) in TRADEOFF.items():
+        now, before = ParamRegistry()[name], DEFAULTS_BEFORE[name]
+        # Checked against the registry's ranges; today's default and the one before the
+        # issue are always flown, so that the picture can mark them.
+        flown = sorted(sweep.check(name, sorted({*values, now, before})))
+        results[controller] = []
+        for value in flown:
+            figures = {}
+            for hold in TRADEOFF_HOLDS:
+                m = BY_NAME[hold]
+                params = ParamRegistry()  # one per flight: the flight sets CTL_TYPE in it
+                params.set(name, value)
+                figures[hold] = metrics(m, fly(controller, m, 0.0, params=params))
+            results[controller].append((value, figures))
+            tags = [tag for tag, on in (("default_now", value == now),
+                                        ("before", value == before)) if on]
+            marks = f" marks={','.join(tags)}" if tags else ""
+            print(f"{controller}.tradeoff.{name}={value:g} " + " ".join(
+                f"{hold}.rms_{'m' if BY_NAME[hold].signal == 'depth' else 'deg'}="
+                f"{f['rms']:.4g} {hold}.code_std={f['code_std']:.4g} "
+                f"{hold}.energy_wh_per_min={f['energy_wh_per_min']:.4g}"
+                for hold, f in figures.items()) + marks, flush=True)
+    path = plot_tradeoff(results)
+    if path:
+        print(f"tradeoff_picture={path}")
+
+
+def plot_tradeoff(results: dict) -> Path | None:
+    """Precision against code_std and against energy, a row per hold, a line per controller;
+    today's default ringed, the setting before the issue marked with a cross."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        print("no matplotlib: skipping the picture", file=sys.stderr)
+        return None
+    fig, axes = plt.subplots(len(TRADEOFF_HOLDS), 2, figsize=(11, 4 * len(TRADEOFF_HOLDS)),
+                             squeeze=False)
+    for row, hold in zip(axes, TRADEOFF_HOLDS, strict=True):
+        unit = "m" if BY_NAME[hold].signal == "depth" else "deg"
+        for ax, (x_key, x_label) in zip(row, (("code_std", "code std of the worked thrusters, "
+                                               "codes"),
+                                              ("energy_wh_per_min", "thruster energy, Wh/min")),
+                                        strict=True):
+            for i, (controller, points) in enumerate(results.items()):
+                name = TRADEOFF[controller][0]
+                now, before = ParamRegistry()[name], DEFAULTS_BEFORE[name]
+                xs = [f[hold][x_key] for _, f in points]
+                ys = [f[hold]["rms"] for _, f in points]
+                color = f"C{i}"
+                ax.plot(xs, ys, "o-", color=color, label=f"{controller}: {name}")
+                for (value, _), x, y in zip(points, xs, ys, strict=True):
+                    ax.annotate(f"{value:g}", (x, y), fontsize=7, xytext=(3, 3),
+                                textcoords="offset points")
+                    if value == now:
+                        ax.plot(x, y, "o", ms=13, mfc="none", mec=color)
+                    if value == before:
+                        ax.plot(x, y, "x", ms=11, color="k")
+            ax.set_xlabel(x_label)
+            ax.set_ylabel(f"{hold} rms, {unit}")
+            ax.grid(True)
+        row[0].legend(loc="best", fontsize=8, title="ringed: default now; x: before",
+                      title_fontsize=7)
+    fig.tight_layout()
+    OUT.mkdir(exist_ok=True)
+    path = OUT / "control_tradeoff.png"
+    fig.savefig(path, dpi=80)
+    return path
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--delay-margin", action="store_true",
+                   help="only the largest extra actuation delay each controller passes with")
+    p.add_argument("--tradeoff", action="store_true",
+                   help="only the precision / activity trade-off of TRADEOFF's settings")
+    args = p.parse_args(argv)
+    if args.delay_margin:
+        for controller in CONTROLLERS:
+            delay_margin(controller)
+    if args.tradeoff:
+        tradeoff()
+    if not (args.delay_margin or args.tradeoff):
+        evaluate()
 
 
 if __name__ == "__main__":
