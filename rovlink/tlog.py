@@ -123,7 +123,8 @@ class TlogReader:
     A record is accepted when its frame's CRC is valid.  After a bad record the
     reader slides forward byte by byte until a valid record starts again, and
     logs the skipped stretch in :attr:`damage`.  Frames of message ids this
-    dialect does not know are counted in :attr:`unknown` and skipped.
+    dialect does not know are counted in :attr:`unknown` and skipped; inside a
+    damaged stretch they cannot be told from garbage and count as damage.
     """
 
     path: str | Path
@@ -155,6 +156,10 @@ class TlogReader:
                         self.skipped += 1
                         continue
                 msg = self._decode(mav, frame)
+                if bad_start is not None and msg.__class__ is str:
+                    # Inside damage a frame of an unknown id proves nothing (no CRC extra
+                    # to check it by: a stray start byte in garbage reads as one): slide on.
+                    msg = None
             if msg is None:
                 if bad_start is None:
                     bad_start = i

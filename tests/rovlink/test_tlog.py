@@ -116,3 +116,23 @@ def test_unknown_ids_in_a_tlog_are_counted_and_skipped(tmp_path):
     reader = TlogReader(log)
     assert [t for t, _ in reader] == [5.0, 6.0]
     assert (reader.unknown, reader.damage) == (1, [])
+
+
+def test_a_stray_start_byte_inside_damage_does_not_end_it_as_an_unknown_message(tmp_path):
+    """Garbage that holds 0xfe and a length reads as a MAVLink 1 frame of an unknown id, which
+    no CRC can check: inside damage it must not swallow the good record that follows."""
+    log = tmp_path / "dive.tlog"
+    write_dive_log(log, n=3)
+    data = log.read_bytes()
+    first = 8 + data[9] + 12  # the first record (a RAW_IMU), then the rest
+    # Garbage: a record's stamp and a bad frame, with a MAVLink 1 header inside whose length
+    # (60) reaches over the next records' start, and whose id (3) our dialect lacks.
+    garbage = (b"\x00" * 8 + b"\xfd\x05\x00\x00\x00\x01\x01\x00\x00\x00"
+               + b"\xfe\x3c\x00\x01\x01\x03")
+    assert 3 not in mavlink.mavlink_map
+    bad = tmp_path / "bad.tlog"
+    bad.write_bytes(data[:first] + garbage + data[first:])
+    reader = TlogReader(bad)
+    assert [bytes(m.get_msgbuf()) for _, m in reader] == [
+        bytes(m.get_msgbuf()) for _, m in TlogReader(log)]
+    assert reader.unknown == 0 and [d.offset for d in reader.damage] == [first]
