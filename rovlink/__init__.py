@@ -13,6 +13,8 @@ packages (the layers are in docs/architecture.md and checked by import-linter).
 - :mod:`rovlink.vehicle`, :mod:`rovlink.kinematics`, :mod:`rovlink.model` — the vehicle
   description and Fossen's 6-DOF model
 - :mod:`rovlink.state` — the one estimate type, filled by the estimator, read by the controllers
+- :mod:`rovlink.activity` — the thrusters' activity (code spread, steps, reversals) and energy,
+  for the evaluation and ``rov report``
 - :mod:`rovlink.commands` — ``rov params`` and ``rov mavgen``
 - :mod:`rovlink.offline` — the log tools that need nothing above the floor: replay, report and
   sysid's regressors, fit and vehicle-file output
