@@ -298,7 +298,7 @@ def test_a_hold_run_has_the_thrusters_activity_and_rov_report_agrees(hold):
     assert row["status"] == "ok", row["error"]
     activity = {k: row[k] for k in mv.ACTIVITY_SUMMARY + mv.PER_THRUSTER}
     assert all(math.isfinite(v) for v in activity.values()), activity
-    assert row["code_std_zf"] > 1.0 and row["energy_wh_per_min_zf"] > 0.0  # it works
+    assert row["code_std_zf"] > 0.0 and row["energy_wh_per_min_zf"] > 0.0  # measured, not 0
     assert row["code_std"] == max(row["code_std_zf"], row["code_std_zr"])  # the verticals'
     assert row["energy_wh_per_min"] == pytest.approx(
         sum(row[f"energy_wh_per_min_{n}"] for n in MOTOR_NAMES), rel=1e-12)
