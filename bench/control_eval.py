@@ -77,9 +77,11 @@ of the evaluation:
   ≤ 3 cm), printed as ``<controller>.delay_margin_ms=``, with one line per delay flown;
   searched coarse (every :data:`DELAY_COARSE_FRAMES` frames) then fine below the first miss;
 - ``--tradeoff``: per controller, the depth_hold and heading_hold for each value of the
-  parameter :data:`TRADEOFF` names (the current default and :data:`DEFAULTS_BEFORE` are
-  always among them), one line per setting, and precision (RMS) against ``code_std`` and
-  against energy in ``bench/out/control_tradeoff.png``.
+  parameter :data:`TRADEOFF` names (the current default always among them) and once with all
+  of :data:`DEFAULTS_BEFORE`, one line per setting, and precision (RMS) against ``code_std``
+  and against energy in ``bench/out/control_tradeoff.png``;
+- ``--before`` (with either, or alone for the evaluation): every flight with
+  :data:`DEFAULTS_BEFORE`, the settings before the quiet-thruster work.
 """
 
 from __future__ import annotations
@@ -110,12 +112,25 @@ OUT = Path(__file__).with_name("out")
 CONTROLLERS = ("lq", "dec")
 
 # ---- --tradeoff: the tuner's table ---------------------------------------------------------
-#: controller → (the parameter swept, the values flown, in its unit).
-TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.1, 0.3, 1.0]),
-            "dec": ("DEC_DEPTH_KP", [0.5, 1.0, 2.0, 4.0])}
-#: The parameters' defaults before the quiet-thruster issue (rovlink/parameters.toml then),
-#: marked in the picture beside today's defaults.
-DEFAULTS_BEFORE = {"LQ_LAM2_D": 0.03, "DEC_DEPTH_KP": 1.0}
+#: controller → (the parameter swept, the values flown, in its unit): the LQ's depth weight
+#: λ2 and the decentralized loops' output filter, the others at today's defaults.
+TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.05, 0.1, 0.3, 1.0]),
+            "dec": ("DEC_OUT_TAU", [0.0, 0.05, 0.1, 0.2, 0.3])}
+#: Every default the quiet-thruster work changed, as it was before (rovlink/parameters.toml
+#: then).  ``--before`` flies with them; the trade-off marks them with a cross.  Not a
+#: parameter, so not undone: codes within the dead band are now sent as the stop itself.
+DEFAULTS_BEFORE = {"EKF_VERT_NSE": 0.1, "LQ_LAM2_D": 0.03, "LQ_LAM1_PSI": 0.5,
+                   "LQ_RHO_PSI": 0.0, "LQ_QI_PSI": 0.1, "DEC_OUT_TAU": 0.0, "MOT_REV_HYST": 0}
+BEFORE = False  #: ``--before``: every flight with :data:`DEFAULTS_BEFORE`
+
+
+def registry(**values: float) -> ParamRegistry:
+    """A fresh registry (a flight sets CTL_TYPE in it) with the ``--before`` settings when asked
+    for, then ``values``."""
+    params = ParamRegistry()
+    for name, value in ({**DEFAULTS_BEFORE, **values} if BEFORE else values).items():
+        params.set(name, value)
+    return params
 TRADEOFF_HOLDS = ("depth_hold", "heading_hold")  #: flown for each setting
 
 # ---- --delay-margin ------------------------------------------------------------------------
@@ -175,7 +190,7 @@ def evaluate() -> None:
     for perturbed in (False, True):
         for m in MANOEUVRES:
             for controller in CONTROLLERS:
-                run = fly(controller, m, 0.2 if perturbed else 0.0)
+                run = fly(controller, m, 0.2 if perturbed else 0.0, params=registry())
                 runs[(controller, m.name, perturbed)] = run
                 suffix = "_perturbed" if perturbed else ""
                 figures = metrics(m, run)
@@ -199,7 +214,8 @@ def delay_passes(controller: str, frames: int) -> tuple[bool, str]:
     every limit held, and what missed (the first miss ends the check)."""
     for name, (metric, bound) in DELAY_LIMITS.items():
         m = BY_NAME[name]
-        value = metrics(m, fly(controller, m, 0.0, actuation_delay_frames=frames))[metric]
+        value = metrics(m, fly(controller, m, 0.0, params=registry(),
+                               actuation_delay_frames=frames))[metric]
         if not value <= bound:
             return False, f"{name}.{metric}={value:.3g}>{bound:g}"
     return True, ""
@@ -239,30 +255,34 @@ def delay_margin(controller: str) -> None:
 
 
 def tradeoff() -> None:
-    """Fly the holds for each setting of :data:`TRADEOFF`, print and draw them."""
-    results = {}  # controller → [(value, {hold: figures})]
+    """Fly the holds for each setting of :data:`TRADEOFF` and once with :data:`DEFAULTS_BEFORE`;
+    print and draw them."""
+    results = {}  # controller → ([(value, {hold: figures})], {hold: figures} before)
+
+    def holds(controller: str, **values: float) -> dict:
+        return {hold: metrics(BY_NAME[hold], fly(controller, BY_NAME[hold], 0.0,
+                                                 params=registry(**values)))
+                for hold in TRADEOFF_HOLDS}
+
+    def line(controller: str, what: str, figures: dict) -> None:
+        print(f"{controller}.tradeoff.{what} " + " ".join(
+            f"{hold}.rms_{'m' if BY_NAME[hold].signal == 'depth' else 'deg'}="
+            f"{f['rms']:.4g} {hold}.code_std={f['code_std']:.4g} "
+            f"{hold}.reversals_per_min={f['reversals_per_min']:.4g} "
+            f"{hold}.energy_wh_per_min={f['energy_wh_per_min']:.4g}"
+            for hold, f in figures.items()), flush=True)
+
     for controller, (name, values) in TRADEOFF.items():
-        now, before = ParamRegistry()[name], DEFAULTS_BEFORE[name]
-        # Checked against the registry's ranges; today's default and the one before the
-        # issue are always flown, so that the picture can mark them.
-        flown = sorted(sweep.check(name, sorted({*values, now, before})))
-        results[controller] = []
-        for value in flown:
-            figures = {}
-            for hold in TRADEOFF_HOLDS:
-                m = BY_NAME[hold]
-                params = ParamRegistry()  # one per flight: the flight sets CTL_TYPE in it
-                params.set(name, value)
-                figures[hold] = metrics(m, fly(controller, m, 0.0, params=params))
-            results[controller].append((value, figures))
-            tags = [tag for tag, on in (("default_now", value == now),
-                                        ("before", value == before)) if on]
-            marks = f" marks={','.join(tags)}" if tags else ""
-            print(f"{controller}.tradeoff.{name}={value:g} " + " ".join(
-                f"{hold}.rms_{'m' if BY_NAME[hold].signal == 'depth' else 'deg'}="
-                f"{f['rms']:.4g} {hold}.code_std={f['code_std']:.4g} "
-                f"{hold}.energy_wh_per_min={f['energy_wh_per_min']:.4g}"
-                for hold, f in figures.items()) + marks, flush=True)
+        now = ParamRegistry()[name]
+        # Checked against the registry's ranges; today's default is always flown.
+        points = []
+        for value in sorted(sweep.check(name, sorted({*values, now}))):
+            points.append((value, holds(controller, **{name: value})))
+            line(controller, f"{name}={value:g}" + (" marks=default_now" if value == now
+                                                     else ""), points[-1][1])
+        before = holds(controller, **DEFAULTS_BEFORE)
+        line(controller, "before_issue", before)
+        results[controller] = (points, before)
     path = plot_tradeoff(results)
     if path:
         print(f"tradeoff_picture={path}")
@@ -287,9 +307,9 @@ def plot_tradeoff(results: dict) -> Path | None:
                                                "codes"),
                                               ("energy_wh_per_min", "thruster energy, Wh/min")),
                                         strict=True):
-            for i, (controller, points) in enumerate(results.items()):
+            for i, (controller, (points, before)) in enumerate(results.items()):
                 name = TRADEOFF[controller][0]
-                now, before = ParamRegistry()[name], DEFAULTS_BEFORE[name]
+                now = ParamRegistry()[name]
                 xs = [f[hold][x_key] for _, f in points]
                 ys = [f[hold]["rms"] for _, f in points]
                 color = f"C{i}"
@@ -299,12 +319,12 @@ def plot_tradeoff(results: dict) -> Path | None:
                                 textcoords="offset points")
                     if value == now:
                         ax.plot(x, y, "o", ms=13, mfc="none", mec=color)
-                    if value == before:
-                        ax.plot(x, y, "x", ms=11, color="k")
+                ax.plot(before[hold][x_key], before[hold]["rms"], "x", ms=11, color=color,
+                        mew=2)
             ax.set_xlabel(x_label)
             ax.set_ylabel(f"{hold} rms, {unit}")
             ax.grid(True)
-        row[0].legend(loc="best", fontsize=8, title="ringed: default now; x: before",
+        row[0].legend(loc="best", fontsize=8, title="ringed: default now; x: all settings before",
                       title_fontsize=7)
     fig.tight_layout()
     OUT.mkdir(exist_ok=True)
@@ -319,7 +339,11 @@ def main(argv: list[str] | None = None) -> None:
                    help="only the largest extra actuation delay each controller passes with")
     p.add_argument("--tradeoff", action="store_true",
                    help="only the precision / activity trade-off of TRADEOFF's settings")
+    p.add_argument("--before", action="store_true",
+                   help="fly with the defaults from before the quiet-thruster work")
     args = p.parse_args(argv)
+    global BEFORE
+    BEFORE = args.before
     if args.delay_margin:
         for controller in CONTROLLERS:
             delay_margin(controller)

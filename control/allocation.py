@@ -123,6 +123,45 @@ def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
     return out
 
 
+class ReversalGuard:
+    """Keeps a motor from reversing for a small push the other way.
+
+    A motor that pushes one way keeps its direction while the other way asks for no more than
+    ``hyst_codes`` beyond the dead band; it gets the stop code instead.  Near zero thrust the
+    square-root map makes a fraction of a newton many codes (the vertical thrusters trim about
+    1 N each), so noise on the estimate would flip the propeller back and forth for nothing:
+    at 5 codes the force given up is at most C·(8/127·V_bus)² ≈ 0.2 N per motor.
+
+    Parameters
+    ----------
+    n_motors : int
+    """
+
+    def __init__(self, n_motors: int) -> None:
+        self.direction = [0] * n_motors  #: per motor: +1, −1, or 0 (not pushed since reset)
+
+    def reset(self) -> None:
+        """Forget the directions (on entering a mode)."""
+        self.direction = [0] * len(self.direction)
+
+    def apply(self, vehicle: Vehicle, codes: list[int], hyst_codes: float) -> list[int]:
+        """``codes`` with small reversals replaced by the stop code."""
+        stop, band = vehicle.code_stop, vehicle.deadband_codes
+        limit = band + hyst_codes
+        direction = self.direction
+        out = []
+        for i, c in enumerate(codes):
+            d = c - stop
+            now = 1 if d > band else (-1 if d < -band else 0)
+            if now:
+                if now != direction[i] and direction[i] and -limit <= d <= limit:
+                    c = stop  # a small push the other way: not worth reversing the propeller
+                else:
+                    direction[i] = now
+            out.append(c)
+        return out
+
+
 def reversed_code(vehicle: Vehicle, code: int) -> int:
     """The code that drives a motor at the opposite voltage of ``code`` (its mirror about the
     stop code, in volts: the code range is 127 codes below the stop and 128 above).

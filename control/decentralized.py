@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from control.allocation import volts_to_codes
+from control.allocation import ReversalGuard, volts_to_codes
 from control.pid import PID
 from control.types import Output, Pilot, References
 from rovlink.kinematics import wrap_pi
@@ -52,6 +52,7 @@ class DecentralizedController:
         self.depth_loop_on = True
         self._ref_depth_seen: float | None = None
         self.u_filtered = [0.0, 0.0, 0.0]  #: (pitch, yaw, depth) outputs after DEC_OUT_TAU
+        self.guard = ReversalGuard(vehicle.n_thrusters)
         self._version = -1
 
     def _configure(self) -> None:
@@ -69,6 +70,7 @@ class DecentralizedController:
         self.depth_hold = None if est is None else est.depth_m
         self._ref_depth_seen = None
         self.u_filtered = [0.0, 0.0, 0.0]
+        self.guard.reset()
 
     def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float,
              hold_depth: bool = True) -> Output:
@@ -134,7 +136,9 @@ class DecentralizedController:
         saturated = any(abs(x) > 1.0 for x in f)
         v_bus = est.v_bus_v
         volts = [v_bus * math.copysign(math.sqrt(min(abs(x), 1.0)), x) for x in f]
-        return Output(volts_to_codes(self.vehicle, volts, v_bus), saturated=saturated)
+        codes = volts_to_codes(self.vehicle, volts, v_bus)
+        codes = self.guard.apply(self.vehicle, codes, p["MOT_REV_HYST"])
+        return Output(codes, saturated=saturated)
 
 def _clip(x: float, limit: float) -> float:
     return max(-limit, min(limit, x))

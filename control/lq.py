@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from control.allocation import Allocator
+from control.allocation import Allocator, ReversalGuard
 from control.types import Output, References
 from rovlink import model
 from rovlink.kinematics import wrap_pi
@@ -216,6 +216,7 @@ class LQController:
     def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
         self.params, self.vehicle = params, vehicle
         self.allocator = Allocator(vehicle)
+        self.guard = ReversalGuard(vehicle.n_thrusters)
         self.dyn = model.Dynamics(vehicle)
         self._nu_dot = self.dyn.nu_dot_floats
         self.gains: dict[str, Gains | RateGains] = {}
@@ -242,6 +243,7 @@ class LQController:
         """Forget the integrals and the wanted accelerations (on entering the mode)."""
         self.integral = {axis: 0.0 for axis in AXES}
         self.accel_state = {axis: 0.0 for axis in AXES}
+        self.guard.reset()
 
     def accelerations(self, est: Estimate, refs: References, dt: float) -> tuple:
         """The wanted (d̈, θ̈, ψ̈) from the per-DOF laws, m/s² and rad/s²."""
@@ -312,4 +314,5 @@ class LQController:
         tau6 = self.tau_for(est, refs, accel)
         tau = [tau6[i] for i in model.CONTROLLED_DOF]
         codes = self.allocator.codes(tau, est.v_bus_v)
+        codes = self.guard.apply(self.vehicle, codes, self.params["MOT_REV_HYST"])
         return Output(codes, tau, self.allocator.saturated)

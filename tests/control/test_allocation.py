@@ -84,3 +84,21 @@ def test_motor_directions_mirror_only_the_reversed_motors_and_follow_the_paramet
     assert directions.wire(codes) == [200, 60, 127, 94, 0]
     params.set("MOT4_DIRECTION", 1)
     assert directions.wire(codes) == [200, 60, 127, 160, 0]
+
+
+def test_a_motor_keeps_its_direction_for_a_small_push_the_other_way():
+    from control.allocation import ReversalGuard
+
+    guard, stop, band = ReversalGuard(2), VEH.code_stop, VEH.deadband_codes
+    hyst = 5
+    small_back = stop - band - hyst  # the largest reverse push that is held at the stop
+    seq = [stop + 20, stop, small_back, stop + 10, small_back - 1, small_back, stop + 20]
+    got = [guard.apply(VEH, [c, stop], hyst)[0] for c in seq]
+    # forward; stop passes; a small reverse is held at the stop; forward again; a reverse
+    # beyond the hysteresis goes through and takes the direction, so the small reverse after
+    # it goes through too; a large forward push goes through.
+    assert got == [stop + 20, stop, stop, stop + 10, small_back - 1, small_back, stop + 20]
+    assert guard.apply(VEH, [stop + band + 1, stop], hyst)[0] == stop + band + 1
+    guard.reset()  # a fresh start knows no direction: the first push goes either way
+    assert guard.apply(VEH, [small_back, stop - 4], hyst) == [small_back, stop - 4]
+    assert guard.apply(VEH, [stop + 6, stop + 6], 0) == [stop + 6, stop + 6]  # 0: no hysteresis
