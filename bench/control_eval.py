@@ -115,12 +115,12 @@ CONTROLLERS = ("lq", "dec")
 #: controller → (the parameter swept, the values flown, in its unit): the LQ's depth weight
 #: λ2 and the decentralized loops' output filter, the others at today's defaults.
 TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.05, 0.1, 0.3, 1.0]),
-            "dec": ("DEC_OUT_TAU", [0.0, 0.05, 0.1, 0.2, 0.3])}
+            "dec": ("DEC_OUT_TAU", [0.0, 0.05, 0.1, 0.15, 0.2, 0.3])}
 #: Every default the quiet-thruster work changed, as it was before (rovlink/parameters.toml
 #: then).  ``--before`` flies with them; the trade-off marks them with a cross.  Not a
 #: parameter, so not undone: codes within the dead band are now sent as the stop itself.
 DEFAULTS_BEFORE = {"EKF_VERT_NSE": 0.1, "LQ_LAM2_D": 0.03, "LQ_LAM1_PSI": 0.5,
-                   "LQ_RHO_PSI": 0.0, "LQ_QI_PSI": 0.1, "DEC_OUT_TAU": 0.0, "MOT_REV_HYST": 0}
+                   "LQ_RHO_PSI": 0.0, "LQ_QI_PSI": 0.1, "DEC_OUT_TAU": 0.0, "LQ_REV_HYST": 0}
 BEFORE = False  #: ``--before``: every flight with :data:`DEFAULTS_BEFORE`
 
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from control.allocation import ReversalGuard, volts_to_codes
+from control.allocation import volts_to_codes
 from control.pid import PID
 from control.types import Output, Pilot, References
 from rovlink.kinematics import wrap_pi
@@ -52,7 +52,6 @@ class DecentralizedController:
         self.depth_loop_on = True
         self._ref_depth_seen: float | None = None
         self.u_filtered = [0.0, 0.0, 0.0]  #: (pitch, yaw, depth) outputs after DEC_OUT_TAU
-        self.guard = ReversalGuard(vehicle.n_thrusters)
         self._version = -1
 
     def _configure(self) -> None:
@@ -70,7 +69,6 @@ class DecentralizedController:
         self.depth_hold = None if est is None else est.depth_m
         self._ref_depth_seen = None
         self.u_filtered = [0.0, 0.0, 0.0]
-        self.guard.reset()
 
     def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float,
              hold_depth: bool = True) -> Output:
@@ -136,9 +134,9 @@ class DecentralizedController:
         saturated = any(abs(x) > 1.0 for x in f)
         v_bus = est.v_bus_v
         volts = [v_bus * math.copysign(math.sqrt(min(abs(x), 1.0)), x) for x in f]
-        codes = volts_to_codes(self.vehicle, volts, v_bus)
-        codes = self.guard.apply(self.vehicle, codes, p["MOT_REV_HYST"])
-        return Output(codes, saturated=saturated)
+        # No reversal guard here (control.allocation.ReversalGuard): the rate loops' integrators
+        # wind through the dead zone it makes and limit-cycle.
+        return Output(volts_to_codes(self.vehicle, volts, v_bus), saturated=saturated)
 
 def _clip(x: float, limit: float) -> float:
     return max(-limit, min(limit, x))

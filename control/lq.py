@@ -314,5 +314,5 @@ class LQController:
         tau6 = self.tau_for(est, refs, accel)
         tau = [tau6[i] for i in model.CONTROLLED_DOF]
         codes = self.allocator.codes(tau, est.v_bus_v)
-        codes = self.guard.apply(self.vehicle, codes, self.params["MOT_REV_HYST"])
+        codes = self.guard.apply(self.vehicle, codes, self.params["LQ_REV_HYST"])
         return Output(codes, tau, self.allocator.saturated)
