@@ -41,6 +41,6 @@ case "$job" in
     .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
     export QT_QPA_PLATFORM=offscreen SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy
     # pytest exits 5 when it collected nothing; that is a failure here, like any non-zero code.
-    exec .venv/bin/python -m pytest -q "$@" ;;
+    exec .venv/bin/python -m pytest -q --durations=15 "$@" ;;
   *) echo "usage: bash tools/run.sh demo|test [args]" >&2; exit 2 ;;
 esac
