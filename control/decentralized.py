@@ -51,7 +51,7 @@ class DecentralizedController:
         self.depth_hold: float | None = None  # depth the loop holds after the operator let go
         self.depth_loop_on = True
         self._ref_depth_seen: float | None = None
-        self.u_filtered = [0.0, 0.0, 0.0]  #: (pitch, yaw, depth) outputs after DEC_OUT_TAU
+        self.u_filtered = [0.0, 0.0]  #: the (yaw, depth) loops' outputs after DEC_OUT_TAU
         self._version = -1
 
     def _configure(self) -> None:
@@ -68,7 +68,7 @@ class DecentralizedController:
         self.depth_integral = 0.0
         self.depth_hold = None if est is None else est.depth_m
         self._ref_depth_seen = None
-        self.u_filtered = [0.0, 0.0, 0.0]
+        self.u_filtered = [0.0, 0.0]
 
     def step(self, est: Estimate, refs: References, pilot: Pilot, dt: float,
              hold_depth: bool = True) -> Output:
@@ -112,17 +112,17 @@ class DecentralizedController:
                 self.depth_integral = _clip(self.depth_integral + ki * e * dt, p["DEC_I_LIMIT"])
             u_depth += self.depth_integral
 
-        # A first-order low-pass on the loops' outputs (not on the pilot's): the gyro's and the
-        # depth rate's noise reach the thrusters through K_p and K_d otherwise.  Its lag is in
-        # the loops, so the gains were tuned with it (bench/control_eval.py --tradeoff).
+        # A first-order low-pass on the yaw and depth loops' outputs (not on the pilot's): the
+        # gyro's and the depth rate's noise reach the thrusters through K_p and K_d otherwise.
+        # Not on pitch: there its lag cost overshoot (1.6 % -> 9.8 % on a 10 deg step) for
+        # little quiet, the vertical thrusters being well off the stop code.
         tau = p["DEC_OUT_TAU"]
         if tau > 0.0:
             k = dt / (tau + dt)
             uf = self.u_filtered
-            uf[0] += k * (u_pitch - uf[0])
-            uf[1] += k * (u_yaw - uf[1])
-            uf[2] += k * (u_depth - uf[2])
-            u_pitch, u_yaw, u_depth = uf
+            uf[0] += k * (u_yaw - uf[0])
+            uf[1] += k * (u_depth - uf[1])
+            u_yaw, u_depth = uf
         alpha = p["DEC_ALPHA_R"]
         heave = u_depth + pilot.heave
         f = [0.0] * 5
