@@ -119,8 +119,7 @@ TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.05, 0.1, 0.3, 1.0]),
 #: Every default the quiet-thruster work changed, as it was before (rovlink/parameters.toml
 #: then).  ``--before`` flies with them; the trade-off marks them with a cross.  Not a
 #: parameter, so not undone: codes within the dead band are now sent as the stop itself.
-DEFAULTS_BEFORE = {"EKF_VERT_NSE": 0.1, "LQ_LAM2_D": 0.03, "LQ_LAM1_PSI": 0.5,
-                   "LQ_RHO_PSI": 0.0, "LQ_QI_PSI": 0.1, "DEC_OUT_TAU": 0.0, "LQ_REV_HYST": 0}
+DEFAULTS_BEFORE = {"EKF_VERT_NSE": 0.1, "LQ_LAM2_D": 0.03, "DEC_OUT_TAU": 0.0, "LQ_REV_HYST": 0}
 BEFORE = False  #: ``--before``: every flight with :data:`DEFAULTS_BEFORE`
 
 
