@@ -16,6 +16,7 @@ from autopilot.evaluate import executors
 from autopilot.evaluate import sweep as sw
 from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import ROW_LOG
+from rovlink.params import ParamRegistry
 
 #: One run per setting: the LQ's depth step on one plant, 5 s after arming.
 ONE = """\
@@ -32,8 +33,10 @@ seconds = 5.0
 overshoot_pct = 8.0
 peak_code = 255.0
 """
-#: LQ_LAM2_D: the default (0.05) and ten times it, which overshoots the 2 m step more.
-LAM2 = "LQ_LAM2_D=0.05,0.5"
+#: LQ_LAM2_D: the default and ten times it, which overshoots the 2 m step more.
+LAM2_DEFAULT = ParamRegistry()["LQ_LAM2_D"]
+LAM2_TENFOLD = round(10 * LAM2_DEFAULT, 9)
+LAM2 = f"LQ_LAM2_D={LAM2_DEFAULT},{LAM2_TENFOLD}"
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +90,8 @@ def test_a_sweep_flies_each_setting_with_its_parameters(one_file, swept, swept_r
     _, rows = swept_rows
     assert swept.n_runs == 2 and [r["run_id"] for r in rows] == [0, 1]
     assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
-    assert [(r["setting"], r["param_LQ_LAM2_D"]) for r in rows] == [(0, 0.05), (1, 0.5)]
+    assert [(r["setting"], r["param_LQ_LAM2_D"]) for r in rows] == [
+        (0, LAM2_DEFAULT), (1, LAM2_TENFOLD)]
     assert rows[0]["plant_seed"] == rows[1]["plant_seed"]
     # The gain matters: ten times the acceleration weight overshoots the step more.
     assert rows[1]["overshoot_pct"] > rows[0]["overshoot_pct"] + 1.0
@@ -152,7 +156,8 @@ def test_the_cli_prints_the_ranked_settings_and_writes_sweep_csv(one_file, swept
     assert "pass rate" in printed[head - 1] and "bound ratio" in printed[head - 1]
     assert "param_LQ_LAM2_D" in printed[head].split()
     first, second = (printed[head + 1].split(), printed[head + 2].split())
-    assert first[:3] == ["1", "0", "0.05"] and second[:3] == ["2", "1", "0.5"]
+    assert first[:3] == ["1", "0", str(LAM2_DEFAULT)]
+    assert second[:3] == ["2", "1", str(LAM2_TENFOLD)]
     with open(out / "sweep.csv") as f:
         table = list(csv.DictReader(f))
     expected = sw.rank_campaign(sw.apply(cp.load(one_file), [LAM2]), rows)
@@ -171,7 +176,7 @@ def test_the_sweep_is_part_of_the_hash_and_resume_flies_only_the_missing_runs(
     out.mkdir()
     (out / "campaign.json").write_bytes((src / "campaign.json").read_bytes())
     assert json.loads((out / "campaign.json").read_text())["campaign"]["sweep"] == [
-        ["LQ_LAM2_D", [0.05, 0.5]]]
+        ["LQ_LAM2_D", [LAM2_DEFAULT, LAM2_TENFOLD]]]
     (out / ROW_LOG).write_text((src / ROW_LOG).read_text().splitlines(keepends=True)[0])
     flown = []
     real = executors.fly_run
