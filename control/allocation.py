@@ -130,7 +130,7 @@ class ReversalGuard:
     ``hyst_codes`` beyond the dead band; it gets the stop code instead.  Near zero thrust the
     square-root map makes a fraction of a newton many codes (the vertical thrusters trim about
     1 N each), so noise on the estimate would flip the propeller back and forth for nothing:
-    at 5 codes the force given up is at most C·(8/127·V_bus)² ≈ 0.2 N per motor.
+    at 8 codes the force given up is at most C·(11/127·V_bus)² ≈ 0.4 N per motor.
 
     Parameters
     ----------
