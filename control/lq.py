@@ -223,7 +223,6 @@ class LQController:
         self._ibnd: dict[str, float] = {}  # LQ_IBND_<axis>, read with the gains
         self.integral = {axis: 0.0 for axis in AXES}
         self.accel_state = {axis: 0.0 for axis in AXES}  #: a of the ρ > 0 laws, m/s², rad/s²
-        self.config_error: str | None = None  #: why the last parameter change was not used
         if _refuse_unsolvable not in params.validators:
             params.validators.append(_refuse_unsolvable)
         self._version = -1
@@ -234,10 +233,9 @@ class LQController:
         self._version = p.version
         try:
             self.gains, self._ibnd = design(p)
-        except RiccatiError as e:  # keep flying on the gains in use (never the case at start)
-            if not self.gains:
+        except RiccatiError:  # the registry's validator refuses such values; this is the
+            if not self.gains:  # backstop: keep flying on the gains in use, never start on none
                 raise
-            self.config_error = str(e)
 
     def reset(self) -> None:
         """Forget the integrals and the wanted accelerations (on entering the mode)."""
