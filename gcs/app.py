@@ -509,6 +509,8 @@ class MainWindow(QtWidgets.QMainWindow):
                                if "unplugged" in event else mavlink.MAV_SEVERITY_INFO)
                 # Unplugged with keyboard or sticks chosen: they take over, nothing is lost.
                 self.pad_lost = "unplugged" in event and self._fallback() == "none"
+                if "unplugged" in event:  # nothing the gone pad held goes out after it
+                    self.sender = ManualControlSender()
             if target is not None:
                 for action in reading.actions:
                     self._pad_action(target, action)
@@ -699,6 +701,14 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.player is not None and self.player.loaded:
             self.player.seek(value / 1000.0 * self.player.duration_s)
             self._add_new_tabs()
+            # Show the moment sought at once, not at the next tick: the banner and the tab on
+            # screen would otherwise still show where the playback was before the seek.
+            self.banner.refresh()
+            tab = self.current_tab()
+            if tab is not None and not tab.live:
+                tab.frame(self._now(tab))
+                tab.refresh(self._now(tab))
+            self._playback_ui()
 
     def _playback_ui(self) -> None:
         p = self.player
