@@ -9,7 +9,26 @@ os.environ.setdefault("SDL_AUDIODRIVER", "dummy")
 import pytest  # noqa: E402
 from rovtest import Harness  # noqa: E402
 
+#: Every wait of a Qt test on a condition (``qtbot.waitUntil``, and the ``wait_for`` fixture
+#: built on it) allows this many times the timeout it states.  A stated timeout is how long
+#: the condition may take on an idle machine; with both cores busy the station, the vehicle
+#: and the test's own timers run several times slower, and a timeout costs time only when the
+#: condition never comes.  ``ROV_TEST_WAIT_SLACK=1`` gives the stated timeouts.
+WAIT_SLACK = float(os.environ.get("ROV_TEST_WAIT_SLACK", "5"))
+
 
 @pytest.fixture
 def harness():
     return Harness
+
+
+@pytest.fixture
+def qtbot(qtbot):
+    """pytest-qt's ``qtbot``, whose ``waitUntil`` allows :data:`WAIT_SLACK` × its timeout."""
+    wait_until = qtbot.waitUntil
+
+    def wait_until_with_slack(callback, *, timeout: int = 5000) -> None:
+        wait_until(callback, timeout=int(timeout * WAIT_SLACK))
+
+    qtbot.waitUntil = wait_until_with_slack
+    return qtbot

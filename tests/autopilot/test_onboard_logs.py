@@ -28,6 +28,7 @@ from pathlib import Path
 
 import pytest
 from rovtest.autotest import AutoTest
+from rovtest.signals import default_sigint
 
 from autopilot.lockstep import Lockstep
 from autopilot.onboard_logs import (
@@ -520,6 +521,7 @@ def rov(*args: str, **kw) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=60, **kw)
 
 
+@pytest.mark.realtime
 def test_rov_autopilot_keeps_each_run_as_the_next_numbered_log(tmp_path, capsys):
     """Two runs, two logs numbered 1 and 2; ``--help`` says how logs are kept and served;
     ``--tlog`` (one file, not served) and ``--log-dir`` exclude each other."""
@@ -620,8 +622,10 @@ def _vehicle(logs: Path, gcs: int, sim_s: float | None = None) -> list[Console]:
     ``sim_s`` simulated s (or until stopped)."""
     board = free_udp_port()
     rov_ = [sys.executable, "-m", "autopilot.cli"]
+    # (SIGINT at its default: the test ends the first run by Ctrl+C, also from a background job)
     ap = Console([*rov_, "autopilot", "--log-dir", str(logs), "--board",
-                  f"udpin:127.0.0.1:{board}", "--gcs", f"udpout:127.0.0.1:{gcs}"], cwd=ROOT)
+                  f"udpin:127.0.0.1:{board}", "--gcs", f"udpout:127.0.0.1:{gcs}"], cwd=ROOT,
+                 preexec_fn=default_sigint)
     ap.expect(r"rov autopilot: system 1", 60)  # its sockets are open: the board may start
     sitl = Console([*rov_, "sitl", "--board-link", f"udpout:127.0.0.1:{board}", "--truth",
                     "none", *(["--duration", str(sim_s)] if sim_s else [])], cwd=ROOT)
@@ -676,6 +680,7 @@ class LossyRelay:
 MAVPROXY = _mavproxy()
 
 
+@pytest.mark.realtime
 @pytest.mark.skipif(MAVPROXY is None, reason="MAVProxy is not installed (pip install MAVProxy)")
 def test_mavproxy_lists_and_downloads_the_logs_of_a_running_autopilot(tmp_path):
     """A real ``rov autopilot --log-dir`` + ``rov sitl`` pair, run once for 3 s (log 1, closed)

@@ -173,6 +173,10 @@ class FakeVehicle:
         return found[-1] if found else None
 
 
+#: The most simulated time a :class:`LockstepVehicle` steps beyond the wall time that passed, s.
+MAX_BURST_S = 0.1
+
+
 class LockstepVehicle:
     """SITL + the real autopilot in lockstep, its GCS link on UDP to the station, stepped in
     real time from a Qt timer (so the station's 1 Hz heartbeat keeps it from surfacing).
@@ -223,11 +227,19 @@ class LockstepVehicle:
         return msgs
 
     def catch_up(self) -> None:
-        """Step until simulated time matches the wall time since start (at most 50 frames)."""
-        target = time.monotonic() - self.start
-        for _ in range(50):
-            if self.ls.t >= target:
-                break
+        """Step until simulated time matches the wall time since start.
+
+        One call steps at most :data:`MAX_BURST_S` of simulated time: when the machine is too
+        busy to keep up, the simulation falls behind and drops what it could not step, as the
+        real-time SITL does.  Catching up in a burst would let seconds
+        of simulated time pass between two of the station's wall-clock heartbeats, and the
+        vehicle's GCS failsafe would fire for a station that never fell silent."""
+        now = time.monotonic()
+        target = now - self.start
+        if target > self.ls.t + MAX_BURST_S:  # behind: drop the time it could not step
+            target = self.ls.t + MAX_BURST_S
+            self.start = now - target
+        while self.ls.t < target:
             self._step()
 
     def _step(self) -> None:

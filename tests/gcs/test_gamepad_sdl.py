@@ -9,6 +9,8 @@ import pytest
 from gcs.virtualpad import VirtualPad
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 @pytest.fixture
 def user_map(tmp_path) -> str:
@@ -49,8 +51,17 @@ def manual(vehicle, since: int = 0) -> list:
     return vehicle.of_type("MANUAL_CONTROL")[since:]
 
 
-def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_for, qtbot):
+def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_for, qtbot,
+                                              monkeypatch):
     vehicle = make_vehicle(padwin.port)
+    sent_s: list[float] = []  #: the station's clock at each MANUAL_CONTROL it sends
+    send = padwin.link.manual_control
+
+    def spy(sysid, *fields, buttons=0):
+        sent_s.append(padwin.link.now())
+        send(sysid, *fields, buttons=buttons)
+
+    monkeypatch.setattr(padwin.link, "manual_control", spy)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
     pad.stick("righty", -1.0)  # right stick fully forward: surge
     pad.stick("lefty", 1.0)  # left stick fully back: down
@@ -60,10 +71,17 @@ def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_fo
     # full stick is full scale: the pilot's gain is the vehicle's; heave down is z below 500
     assert (m.x, m.y, m.z, m.r, m.s, m.buttons) == (1000, 0, 0, 0, 1000, 0)
     assert m.target == 1 and m.enabled_extensions & 0x01
-    n0 = len(manual(vehicle))
-    qtbot.wait(1000)  # sticks held still for one second: the steady rate
-    rate = len(manual(vehicle)) - n0
-    assert 21 <= rate <= 29, f"{rate} MANUAL_CONTROL in 1 s, expected 25"
+    # Sticks held still: the same message goes on at the steady 25 Hz, never faster (how much
+    # slower, a busy machine's late timer decides: gcs/gamepad.py's ManualControlSender keeps
+    # the phase, and tests/gcs/test_gamepad_map.py checks its 25 Hz on a clock of its own).
+    n0, k0 = len(manual(vehicle)), len(sent_s)
+    wait_for(lambda: len(sent_s) > k0 + 25 and len(manual(vehicle)) > n0 + 20)
+    steady = sent_s[k0:]
+    # each steady send is due 1/25 s after the last one's due time (the phase is kept), so n
+    # of them span at least n - 2 periods whatever the timer's lateness
+    span_s = steady[-1] - steady[0]
+    assert span_s >= (len(steady) - 2) / 25 - 1e-3, f"{len(steady)} sends in {span_s:.2f} s"
+    assert all(m.x == 1000 for m in manual(vehicle, n0)), "the held stick, every time"
 
 
 def test_dead_zone_holds_a_slightly_off_centre_stick_at_neutral(padwin, pad, make_vehicle,
@@ -128,20 +146,31 @@ def test_the_real_vehicle_arms_and_steps_its_gain_from_the_pad(padwin, pad, lock
 
 
 def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, make_vehicle,
-                                                                   wait_for, qtbot):
+                                                                   wait_for, qtbot, monkeypatch):
     vehicle = make_vehicle(padwin.port)
+    # Every MANUAL_CONTROL the station sends, with whether it knew the pad was gone: what it
+    # sent before it noticed may still be on its way to the vehicle when it notices.
+    sent: list[tuple[bool, tuple]] = []
+    send = padwin.link.manual_control
+
+    def spy(sysid, *fields, buttons=0):
+        sent.append((padwin.pad_lost, (*fields, buttons)))
+        send(sysid, *fields, buttons=buttons)
+
+    monkeypatch.setattr(padwin.link, "manual_control", spy)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
     pad.stick("righty", -1.0)
     pad.stick("leftx", 1.0)
     pad.press("x")
     wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].x == 1000)
     pad.unplug()  # with both sticks held over, and a button
-    wait_for(lambda: padwin.pad_lost)
-    n0 = len(manual(vehicle))
-    wait_for(lambda: len(manual(vehicle)) > n0 + 3)
-    after = manual(vehicle, n0)
-    assert all((m.x, m.y, m.z, m.r, m.s, m.buttons) == (0, 0, 500, 0, 0, 0) for m in after), \
-        "never a stuck stick, never a held button"
+    wait_for(lambda: sum(lost for lost, _ in sent) > 3)
+    after = [fields for lost, fields in sent if lost]
+    assert all(f == (0, 0, 500, 0, 0, 0) for f in after), \
+        f"never a stuck stick, never a held button: {after}"
+    wait_for(lambda: len(manual(vehicle)) >= len(sent) - 1)  # and they got there
+    last = manual(vehicle)[-1]
+    assert (last.x, last.y, last.z, last.r, last.s, last.buttons) == (0, 0, 500, 0, 0, 0)
     wait_for(lambda: any(a.key == "gamepad" for a in padwin.banner.showing()))
     assert "GAMEPAD UNPLUGGED" in padwin.banner.label.text()
     assert "unplugged" in padwin.tab(1).log.plain_text()
@@ -151,7 +180,8 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
         again.stick("rightx", 1.0)
         again.press("start")
         wait_for(lambda: padwin.pad.connected)
-        qtbot.wait(200)
+        n = len(manual(vehicle))
+        wait_for(lambda: len(manual(vehicle)) > n + 3)  # what the plugged pad made got there
         last = manual(vehicle)[-1]
         assert (last.y, last.buttons) == (0, 0), "what is held while plugging in is ignored"
         again.stick("rightx", 0.0)  # centred once, and let go ...

@@ -5,11 +5,14 @@ from __future__ import annotations
 
 import math
 import os
+import time
 
 import numpy as np
 import pytest
 
 from gcs.playback import TlogPlayer
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 
 @pytest.fixture(scope="module")
@@ -40,12 +43,13 @@ def recorded(tmp_path_factory, fake_vehicle_class):
     timer = QtCore.QTimer()
     timer.timeout.connect(step)
     timer.start(20)
-    loop = QtCore.QEventLoop()
-    QtCore.QTimer.singleShot(2000, loop.quit)
-    loop.exec()
+    # ~2 s of telemetry, counted in the vehicle's frames (a busy machine runs the timer late);
+    # then until the station has read the last frame sent.
+    _run_until(lambda: v.frame >= 100)
     timer.stop()
-    QtCore.QTimer.singleShot(100, loop.quit)  # the last datagrams in
-    loop.exec()
+    v.statustext("the end")  # loopback keeps the order: once it is read, everything is
+    _run_until(lambda: 1 in w.link.fleet.vehicles
+               and "the end" in [x.text for x in w.link.fleet.vehicles[1].log])
     live = w.link.fleet.vehicles[1]
     snapshot = {
         "depth": live.depth_hist.latest(), "att": live.att_hist.latest(),
@@ -58,6 +62,18 @@ def recorded(tmp_path_factory, fake_vehicle_class):
     v.close()
     del app
     return path, snapshot
+
+
+def _run_until(condition, timeout_s: float = 60.0) -> None:
+    """Let Qt run until ``condition()`` holds (a module fixture has no qtbot)."""
+    from PySide6 import QtCore
+
+    deadline = time.monotonic() + timeout_s
+    loop = QtCore.QEventLoop()
+    while not condition():
+        assert time.monotonic() < deadline, "the recorded session did not get through"
+        QtCore.QTimer.singleShot(10, loop.quit)
+        loop.exec()
 
 
 def test_playback_reproduces_the_live_values(recorded, qtbot, wait_for):

@@ -21,6 +21,8 @@ from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 RED, BLUE = (255, 0, 0), (0, 0, 255)
 FRAME_MS = 66  #: 15 frames/s, the simulated camera's rate
 
@@ -444,7 +446,9 @@ def test_a_source_given_by_hand_wins_and_discovery_can_be_off(qtbot, opened, mak
         wait_for(lambda: window.tab(1) is not None and opened)
         camera.heartbeat()
         wait_for(lambda: window.tab(1).state.camera_heartbeat_s is not None)
-        qtbot.wait(300)  # three slow ticks in which a request would have gone out
+        refreshes = window.tab(1).refreshes
+        wait_for(lambda: window.tab(1).refreshes >= refreshes + 3)  # three slow ticks in which
+        camera.poll()  # a request would have gone out, and would be here now
         assert camera.requests == [] and [r.source for r in opened] == ["/dev/video0"]
     finally:
         timer.stop()

@@ -11,6 +11,8 @@ from PySide6 import QtCore
 
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def number(tab, name: str) -> float:
     """A value of the numbers panel as a float (NaN while it shows "—")."""
@@ -313,8 +315,10 @@ def test_parameter_set_in_range_is_sent_and_out_of_range_is_refused(window, vehi
     assert not editor.set_value("REF_DEPTH_MAX", "1e6")
     assert not editor.set_value("REF_DEPTH_MAX", "deep")
     assert "out of range" in editor.message.text() or "not a number" in editor.message.text()
-    qtbot.wait(100)  # give a wrongly sent frame time to arrive before counting
-    vehicle.poll()
+    # A wrongly sent frame would come before this one (loopback keeps the order): then count.
+    reads = len(vehicle.of_type("PARAM_REQUEST_READ"))
+    window.link.param_read(1, "REF_DEPTH_MAX")
+    wait_for(lambda: len(vehicle.of_type("PARAM_REQUEST_READ")) > reads)
     assert len(vehicle.of_type("PARAM_SET")) == n_sets
     assert editor.value_text("REF_DEPTH_MAX") == "10"
 
