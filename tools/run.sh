@@ -2,6 +2,7 @@
 # One entry point for a fresh machine (Debian 12, Python 3.11, root, no display):
 #   bash tools/run.sh demo   set up, then run the headless demo dive
 #   bash tools/run.sh test   set up, then run the whole test suite
+#   bash tools/run.sh setup  set up for the tests only (tools/stress_tests.sh calls it)
 # Set-up is idempotent: Debian packages are installed only when missing, the
 # virtual environment in .venv is created once and refreshed with pip.
 set -euo pipefail
@@ -33,14 +34,19 @@ python="${PYTHON:-python3}"
 [ -x .venv/bin/python ] || "$python" -m venv .venv
 .venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
 
+setup_tests() {
+  # MAVProxy is a test client.  Its wheel asks for vtk, opencv and wxPython, which its console
+  # never imports; --no-deps keeps those off (what it does import is already installed).
+  .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
+}
+
 case "$job" in
   demo) exec .venv/bin/rov demo "$@" ;;  # the GCS with a display, the headless dive without
+  setup) setup_tests ;;
   test)
-    # MAVProxy is a test client.  Its wheel asks for vtk, opencv and wxPython, which its console
-    # never imports; --no-deps keeps those off (what it does import is already installed).
-    .venv/bin/python -m pip install -q --disable-pip-version-check --no-deps "MAVProxy==1.8.75"
+    setup_tests
     export QT_QPA_PLATFORM=offscreen SDL_VIDEODRIVER=dummy SDL_AUDIODRIVER=dummy
     # pytest exits 5 when it collected nothing; that is a failure here, like any non-zero code.
     exec .venv/bin/python -m pytest -q --durations=15 "$@" ;;
-  *) echo "usage: bash tools/run.sh demo|test [args]" >&2; exit 2 ;;
+  *) echo "usage: bash tools/run.sh demo|test|setup [args]" >&2; exit 2 ;;
 esac

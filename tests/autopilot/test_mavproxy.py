@@ -27,8 +27,8 @@ from rovlink.protocol import COMP_GCS, mavlink
 from rovlink.tlog import TlogReader
 
 MAVPROXY = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent))
-pytestmark = pytest.mark.skipif(
-    MAVPROXY is None, reason="MAVProxy is not installed: bash tools/run.sh test installs it")
+pytestmark = [pytest.mark.realtime, pytest.mark.skipif(
+    MAVPROXY is None, reason="MAVProxy is not installed: bash tools/run.sh test installs it")]
 ROV = [sys.executable, "-m", "autopilot.cli"]
 START_DEPTH_M = 1.5
 

@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import random
 
+import pytest
+
 from rovlink.protocol import COMP_BOARD, mavlink
 from sitl.board import HEARTBEAT_EVERY, LOOP_HZ, STATUS_EVERY, WATCHDOG_LOOPS
 from sitl.firmware_board import SensorValues
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 STOP = 127
 LOOP_US = 1_000_000 // LOOP_HZ

@@ -23,6 +23,8 @@ from sitl.firmware_board import (
 )
 from sitl.sim import SimConfig, Simulation
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 FLASH_FOR_PROGRAM = 253_952  # 256 KiB less the 8 KiB bootloader
 RAM = 8192
 

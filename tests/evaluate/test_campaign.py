@@ -51,6 +51,7 @@ def test_run_spec_is_a_pure_function_of_campaign_and_run_id(smoke):
         cp.run_spec(smoke, smoke.n_runs)
 
 
+@pytest.mark.realtime
 def test_serial_pool_and_dask_give_identical_rows(smoke, serial_rows, tmp_path):
     out, serial = serial_rows
     assert [r["run_id"] for r in serial] == [0, 1, 2, 3]
@@ -177,6 +178,7 @@ def test_a_results_folder_of_another_campaign_is_refused_untouched(serial_rows, 
     assert {p.name: p.read_bytes() for p in out.iterdir()} == before
 
 
+@pytest.mark.realtime
 def test_an_unreachable_dask_scheduler_is_one_line_within_seconds(smoke, tmp_path):
     with socket.socket() as s:  # a port nobody listens on
         s.bind(("127.0.0.1", 0))
@@ -225,6 +227,7 @@ def test_ctrl_c_keeps_every_finished_row(smoke, tmp_path, monkeypatch):
     assert pq.read_table(tmp_path / "results.parquet").column("run_id").to_pylist() == [0, 1]
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize("executor", [["--workers", "2"], ["--workers", "2", "--dask", "local"]],
                          ids=["pool", "dask"])
 def test_a_real_ctrl_c_ends_the_campaign_and_keeps_its_finished_rows(executor, tmp_path):

@@ -5,10 +5,13 @@ forms: tests/gcs/test_window.py and below.)"""
 
 from __future__ import annotations
 
+import pytest
 from PySide6 import QtCore
 
 from gcs.link import COMMAND_TRIES
 from rovlink.protocol import mavlink
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 LEFT = QtCore.Qt.MouseButton.LeftButton
 

@@ -14,6 +14,8 @@ import pytest
 from gcs.commands import parse_size, parse_vehicles, register
 from rovlink import UserError
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

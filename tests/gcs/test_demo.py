@@ -7,6 +7,8 @@ import sys
 import pytest
 from PySide6 import QtGui
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def test_demo_with_two_vehicles_opens_the_station(tmp_path):
     png = tmp_path / "demo.png"

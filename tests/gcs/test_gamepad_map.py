@@ -17,6 +17,8 @@ from gcs.gamepad import (
     read_axes,
 )
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def test_default_map_sends_every_button_to_the_vehicle():
     assert DEFAULT_MAP.buttons == {}  # no button is the station's

@@ -20,6 +20,8 @@ from gcs.link import (
 from rovlink.links import MemoryTransport, QueuedTransport, UdpTransport
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def test_the_buffer_asked_for_holds_five_seconds():
     ask = receive_buffer_request()

@@ -7,12 +7,15 @@ still streaming would hide a dead autopilot: no NO LINK greying, no link alarm.
 
 from __future__ import annotations
 
+import pytest
 from PySide6 import QtCore
 
 from gcs.vehicle import LINK_LOST_S, VehicleState
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 from rovlink.protocol import COMP_AUTOPILOT, mavlink
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 CAMERA = mavlink.MAV_COMP_ID_CAMERA
 

@@ -10,6 +10,8 @@ import pytest
 
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def test_shows_the_depth_of_a_real_vehicle(window, lockstep_vehicle, wait_for):
     v = lockstep_vehicle(window.port, start_pos_ned=(0.0, 0.0, 1.2))

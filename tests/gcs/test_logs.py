@@ -14,6 +14,8 @@ from autopilot.onboard_logs import LogFolder
 from gcs.log_download import GIVE_UP_ASKS, EndpointLogCommands, LogDownload
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 class SteppedVehicle:
     """A lockstep vehicle serving ``folder`` (log 1 there already, log 2 being written), whose

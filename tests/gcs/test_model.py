@@ -14,6 +14,8 @@ from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState, code_from_pwm
 from rovlink.params import ParamError
 from rovlink.protocol import DIALECT_VERSION, mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
 GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
 

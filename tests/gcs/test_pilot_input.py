@@ -12,6 +12,8 @@ from gcs.app import NO_PILOT_INPUT, PILOT_LOST_ALARM
 from gcs.keyboard import GAIN_DOWN_BIT, GAIN_UP_BIT
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 Key = QtCore.Qt.Key
 NEUTRAL = (0, 0, 500, 0, 0, 0)
 

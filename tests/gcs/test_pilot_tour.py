@@ -32,6 +32,8 @@ from rovlink.kinematics import euler_from_quat
 from rovlink.links import UdpTransport
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 Key = QtCore.Qt.Key
 LEFT = QtCore.Qt.MouseButton.LeftButton
 START_DEPTH_M = 1.0  #: where the vehicle is put in the water, m (NED down)

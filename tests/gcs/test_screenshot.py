@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 from rovtest.ports import free_udp_port
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROOT = Path(__file__).resolve().parents[2]
 SIZE = (1280, 800)  # the window's default size
 

@@ -12,6 +12,8 @@ from rovtest.turns import HandTurns
 from rovlink.protocol import mavlink
 from sitl.sensors import SensorConfig
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 STOPPED = [127] * 5
 ZF = 3  #: the vertical fore thruster's index
 TRUE_HARD_IRON = (14.0, -9.0, 11.0)  #: the simulated compass's, µT

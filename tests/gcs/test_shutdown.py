@@ -17,6 +17,8 @@ from rovtest.signals import default_sigint
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROV = [sys.executable, "-m", "autopilot.cli"]
 ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen", SDL_VIDEODRIVER="dummy")
 

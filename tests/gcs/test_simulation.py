@@ -11,6 +11,8 @@ from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 from rovlink.protocol import COMP_BOARD
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 class TruthServer:
     """A SITL's truth channel on a free local port, stepped in (roughly) real time."""

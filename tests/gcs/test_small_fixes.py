@@ -10,6 +10,8 @@ import pytest
 from gcs.vehicle import VehicleState
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def _param(mav, name: str, value: float, count: int, index: int):
     msg = mav.param_value_encode(name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32, count,

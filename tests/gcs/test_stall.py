@@ -29,6 +29,8 @@ from rovlink.links import UdpTransport
 from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, mavlink
 from rovlink.tlog import TlogReader
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROV = [sys.executable, "-m", "autopilot.cli"]
 ENV = dict(os.environ, QT_QPA_PLATFORM="offscreen", SDL_VIDEODRIVER="dummy",
            SDL_AUDIODRIVER="dummy")

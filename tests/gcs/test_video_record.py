@@ -16,6 +16,8 @@ import time
 
 import pytest
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 FRAME_S = 1 / 15
 BITS = 10
 

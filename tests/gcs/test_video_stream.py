@@ -23,6 +23,8 @@ from rovtest.ports import free_port_pair
 
 from rovlink.video import H264RtpSender  # noqa: E402
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 W, H, FPS = 320, 240, 15.0
 
 

@@ -193,6 +193,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.realtime
 def test_rov_replay_over_udp_delivers_every_frame_as_a_datagram(dive_frames, capsys):
     path, received = dive_frames
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

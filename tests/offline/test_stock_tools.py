@@ -18,6 +18,8 @@ from autopilot.lockstep import Lockstep
 from rovlink.offline import report
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 BIN = Path(sys.executable).parent
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

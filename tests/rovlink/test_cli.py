@@ -4,6 +4,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 REPO = Path(__file__).resolve().parents[2]
 
 

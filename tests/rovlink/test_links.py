@@ -15,6 +15,8 @@ from rovlink.links import (
     open_transport,
 )
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def read_until(t, n: int, timeout_s: float = 2.0) -> bytes:
     """Read from ``t`` until ``n`` bytes arrived or the timeout passed."""

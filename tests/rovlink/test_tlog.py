@@ -6,10 +6,14 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader, TlogWriter, read_tlog
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 MAVLOGDUMP = Path(sys.executable).with_name("mavlogdump.py")
 

@@ -34,6 +34,8 @@ from rovlink.video import (
     video_port,
 )
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 W, H, FPS = 320, 240, 15
 
 

@@ -13,6 +13,8 @@ from rovtest.ports import free_udp_port
 import rovlink
 from autopilot.cli import main
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROV = [sys.executable, "-m", "autopilot.cli"]
 HAVE_VIDEO = importlib.util.find_spec("rovlink.video") is not None
 

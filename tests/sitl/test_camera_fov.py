@@ -18,6 +18,8 @@ from rovlink.endpoint import Endpoint  # noqa: E402
 from rovlink.links import UdpTransport  # noqa: E402
 from rovlink.protocol import COMP_GCS, mavlink  # noqa: E402
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def test_sim_camera_announces_the_vehicle_files_hfov(monkeypatch):
     """A vehicle file with a 90° lens: VIDEO_STREAM_INFORMATION.hfov says 90, not the

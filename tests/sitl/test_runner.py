@@ -15,6 +15,8 @@ from rovlink.protocol import mavlink
 from sitl.runner import LockstepRunner, TruthChannel
 from sitl.sim import SimConfig, Simulation
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 
 def trajectory(harness, seed):
     h = harness(seed=seed, perturb=0.2, current_ned=(0.1, 0.05, 0.0))

@@ -11,6 +11,8 @@ from rovtest.ports import free_udp_port
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 ROV = [sys.executable, "-m", "autopilot.cli"]
 
 
