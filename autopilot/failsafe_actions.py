@@ -24,6 +24,8 @@ from control.types import Pilot
 from rovlink.protocol import mavlink
 
 PILOT_DRIVES = (MANUAL, STABILIZE)  #: the modes in which the sticks fly the vehicle
+LEAK_REMINDER = "Leak Detected"  #: ArduSub's words, which its users look for
+LEAK_REPEAT_S = 20.0  #: board s between two leak reminders (ArduSub's 20 s)
 
 
 class FailsafeActions:
@@ -41,18 +43,37 @@ class FailsafeActions:
             board_age_s=0.0, gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed))
         for event in events:
             self._status_due = True
-            severity = mavlink.MAV_SEVERITY_EMERGENCY if event.flag == LEAK else (
-                mavlink.MAV_SEVERITY_CRITICAL if event.on else mavlink.MAV_SEVERITY_INFO)
-            if (event.on and event.flag == PILOT_LOST
-                    and self.failsafes.action(PILOT_LOST) is Action.WARN):
-                # the sticks go neutral and nothing else happens (a pilot without a pad, say):
-                # a warning, not the red line of a failsafe that moves the vehicle
-                severity = mavlink.MAV_SEVERITY_WARNING
-            self.statustext(event.text, severity)
+            self.statustext(event.text, self._severity(event))
             if event.on:
                 self._failsafe_act(event)
+        if self.failsafes.active & LEAK:
+            self._leak_reminder(events)
         if p["FS_PILOT_INPUT"] and pilot_age_s > p["FS_PILOT_TIMEOUT"]:
             refi.pilot = Pilot()  # old sticks are neutral in every mode, never a stuck stick
+
+    def _severity(self, event: Event) -> int:
+        """The STATUSTEXT severity of a failsafe that starts or ends (module docstring of
+        :mod:`autopilot.failsafe`)."""
+        if not event.on:  # back to normal: information, whatever it was
+            return mavlink.MAV_SEVERITY_INFO
+        if event.flag == LEAK:
+            return mavlink.MAV_SEVERITY_EMERGENCY
+        if event.flag == PILOT_LOST and self.failsafes.action(PILOT_LOST) is Action.WARN:
+            # the sticks go neutral and nothing else happens (a pilot without a pad, say):
+            # a warning, not the red line of a failsafe that moves the vehicle
+            return mavlink.MAV_SEVERITY_WARNING
+        return mavlink.MAV_SEVERITY_CRITICAL
+
+    def _leak_reminder(self, events: list[Event]) -> None:
+        """While the leak failsafe is up, armed or not, say "Leak Detected" every
+        :data:`LEAK_REPEAT_S` board seconds, as ArduSub does, so that a station that came
+        late or missed the line still hears it; the frame the failsafe starts, its own
+        "FAILSAFE LEAK" says it, and the reminders count from there."""
+        if Event(LEAK, True) in events:
+            self._leak_said_s = self.t_s
+        elif self.t_s - self._leak_said_s >= LEAK_REPEAT_S:
+            self._leak_said_s = self.t_s
+            self.statustext(LEAK_REMINDER, mavlink.MAV_SEVERITY_CRITICAL)
 
     def _failsafe_act(self, event: Event) -> None:
         """Do what the parameters ask for the failsafe that just started."""

@@ -162,6 +162,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self._hb_second = -1
         self._calibrating = False
         self._input_refused_s = -math.inf  #: board time of the last "refused" STATUSTEXT
+        self._leak_said_s = -math.inf  #: board time the leak was last said
         self._refusals_said: dict[tuple[int, str], float] = {}  #: (command, reason) → board s
         self._kept: ParamFile | None = None
         self.param_file = param_file
