@@ -16,9 +16,10 @@ pilot input lost   armed in MANUAL or STABILIZE, no        FS_PILOT_INPUT: 0 off
 leak               leak sensor above LEAK_V_WET            FS_LEAK_ENABLE: 0 off (no alarm),
                                                            1 warn only, 2 SURFACE (2)
 battery low        lowest pack < BATT_LOW_VOLT (21.8 V;    BATT_FS_LOW_ACT: 0 or 1 warn,
-                   0 = off)                                2 disarm, 3 SURFACE (0)
+                   0 = off); ends once it has read at or   2 disarm, 3 SURFACE (0)
+                   above for BATT_CLR_TIMER (10 s)
 battery critical   lowest pack < BATT_CRT_VOLT (21.2 V;    BATT_FS_CRT_ACT: the same values (3)
-                   0 = off)
+                   0 = off); ends as battery low does
 estimator          the estimator reports unhealthy (tilt   FS_EKF_ACTION: 0 off, 1 warn only,
                    uncertainty > EST_MAX_TILT_SD, not      2 disarm, 3 leave ALT_HOLD and
                    aligned, not finite)                    STABILIZE for MANUAL, neutral sticks
@@ -58,7 +59,12 @@ Where we differ from ArduSub, and why:
 - **FS_GCS_ENABLE 3** needs a healthy estimator to hold depth; without one it surfaces (ArduSub
   disarms when it cannot enter its depth hold).
 - **The battery** is the lowest of the six packs, and acts at once (ArduPilot waits
-  BATT_LOW_TIMER, 10 s).  BATT_FS_*_ACT 0 and 1 both warn: ArduPilot's 0 (none) also says so.
+  BATT_LOW_TIMER, 10 s, of readings all below before it starts one).  BATT_FS_*_ACT 0 and 1
+  both warn: ArduPilot's 0 (none) also says so.  ArduPilot never ends a battery failsafe; ours
+  ends, but only after BATT_CLR_TIMER (ours, 10 s by default) of readings all at or above the
+  threshold, so that a pack at the threshold (one ADC count, 29 mV, up and down; sag under
+  thrust) starts it once and not every frame.  BATT_CLR_TIMER 0 ends it at the first good
+  reading (which lets a noisy pack flap, one STATUSTEXT per flip).
 """
 
 from __future__ import annotations
@@ -121,6 +127,7 @@ class Inputs:
     board_age_s: float  #: since the last board frame (wall clock)
     gcs_heard: bool = True  #: a heartbeat of SYSID_MYGCS came since the start
     armed: bool = True
+    t_s: float = 0.0  #: board time of this frame, s (the battery failsafes' BATT_CLR_TIMER)
 
 
 @dataclass(frozen=True)
@@ -149,6 +156,9 @@ class Failsafes:
     def __init__(self, params: ParamRegistry) -> None:
         self.params = params
         self.active = 0  #: bitmask of ROV_FAILSAFE flags
+        #: battery flag → board time since which the lowest pack has been at or above that
+        #: failsafe's voltage while it is active, s (None: not since the last low reading)
+        self._battery_good_since: dict[int, float | None] = {BATT_LOW: None, BATT_CRIT: None}
 
     def update(self, x: Inputs) -> list[Event]:
         """Re-evaluate every failsafe; return the ones that changed."""
@@ -164,11 +174,8 @@ class Failsafes:
             now |= PILOT_LOST
         if p["FS_LEAK_ENABLE"] and x.leak:
             now |= LEAK
-        # 0 V turns a battery failsafe off; a NaN (no reading yet) compares False
-        if p["BATT_LOW_VOLT"] > 0 and x.battery_v < p["BATT_LOW_VOLT"]:
-            now |= BATT_LOW
-        if p["BATT_CRT_VOLT"] > 0 and x.battery_v < p["BATT_CRT_VOLT"]:
-            now |= BATT_CRIT
+        now |= self._battery(BATT_LOW, p["BATT_LOW_VOLT"], x)
+        now |= self._battery(BATT_CRIT, p["BATT_CRT_VOLT"], x)
         if p["FS_EKF_ACTION"] and not x.estimator_healthy:
             now |= EST_UNHEALTHY
         if x.board_age_s > p["FS_BOARD_TIMEOUT"]:
@@ -178,6 +185,34 @@ class Failsafes:
         if not changed:  # the common case: nothing to scan
             return []
         return [Event(flag, bool(now & flag)) for flag in NAMES if changed & flag]
+
+    def _battery(self, flag: int, threshold_v: float, x: Inputs) -> int:
+        """``flag`` if the battery failsafe ``flag`` is (still) active this frame, else 0.
+
+        It starts at the first reading of the lowest pack below ``threshold_v``, and ends only
+        once the pack has read at or above it for BATT_CLR_TIMER board seconds without a
+        reading below: a pack hovering at the threshold (noise, one ADC count up and down,
+        sag under thrust) gives one start, not one per frame.  A threshold of 0 V turns the
+        failsafe off at once; a NaN reading (none yet) neither starts it nor counts as good.
+        """
+        if threshold_v <= 0:
+            self._battery_good_since[flag] = None
+            return 0
+        if x.battery_v < threshold_v:
+            self._battery_good_since[flag] = None
+            return flag
+        if not self.active & flag:
+            return 0
+        if not x.battery_v >= threshold_v:  # NaN: no news, and not a good reading
+            self._battery_good_since[flag] = None
+            return flag
+        since = self._battery_good_since[flag]
+        if since is None:
+            since = self._battery_good_since[flag] = x.t_s
+        if x.t_s - since >= self.params["BATT_CLR_TIMER"] - 1e-9:  # not a rounding short
+            self._battery_good_since[flag] = None
+            return 0
+        return flag
 
     def action(self, flag: int) -> Action:
         """The action the parameters choose for failsafe ``flag`` now."""

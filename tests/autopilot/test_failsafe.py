@@ -43,23 +43,46 @@ ROWS = [
 ROW_IDS = [NAMES[row[0]] for row in ROWS]
 
 
-def _sweep(fs: Failsafes, field: str, values) -> list[tuple[float, Event]]:
-    """Update once per value of ``field`` (the rest nominal); every event, with its value."""
-    return [(v, e) for v in values for e in fs.update(replace(NOMINAL, **{field: v}))]
+FRAME_S = 0.01  #: board time between two updates, s (100 Hz)
+
+
+class Frames:
+    """Updates of one Failsafes, a board frame apart (the battery's BATT_CLR_TIMER counts
+    board time)."""
+
+    def __init__(self, fs: Failsafes) -> None:
+        self.fs, self.k = fs, 0
+
+    def update(self, inputs: Inputs) -> list[Event]:
+        self.k += 1
+        return self.fs.update(replace(inputs, t_s=self.k * FRAME_S))
+
+    @property
+    def t_s(self) -> float:
+        return self.k * FRAME_S
+
+
+def _sweep(fs: Failsafes | Frames, field: str, values) -> list[tuple[float, Event]]:
+    """Update once per value of ``field`` (the rest nominal), a frame apart; every event, with
+    its value."""
+    frames = fs if isinstance(fs, Frames) else Frames(fs)
+    return [(v, e) for v in values for e in frames.update(replace(NOMINAL, **{field: v}))]
 
 
 @pytest.mark.parametrize("flag, field, bad, enable", ROWS, ids=ROW_IDS)
 def test_each_failsafe_is_raised_and_cleared_once(flag, field, bad, enable):
     """A bad input raises its flag with one ``on`` Event; held bad it repeats nothing; good
-    again, one ``off`` Event clears it. Nothing else is raised (but a critical battery is
-    also low)."""
+    again, one ``off`` Event clears it (a battery failsafe once BATT_CLR_TIMER has passed).
+    Nothing else is raised (but a critical battery is also low)."""
     fs = Failsafes(ParamRegistry())
-    assert fs.update(NOMINAL) == [] and fs.active == 0
-    events = [e for _ in range(50) for e in fs.update(replace(NOMINAL, **{field: bad}))]
+    frames = Frames(fs)
+    assert frames.update(NOMINAL) == [] and fs.active == 0
+    events = [e for _ in range(50) for e in frames.update(replace(NOMINAL, **{field: bad}))]
     assert events.count(Event(flag, True)) == 1
     expected = flag | BATT_LOW if flag == BATT_CRIT else flag
     assert fs.active == expected and len(events) == bin(expected).count("1")
-    events = [e for _ in range(50) for e in fs.update(NOMINAL)]
+    good_frames = round(ParamRegistry()["BATT_CLR_TIMER"] / FRAME_S) + 50
+    events = [e for _ in range(good_frames) for e in frames.update(NOMINAL)]
     assert events.count(Event(flag, False)) == 1 and not fs.active & flag
     assert fs.active == 0
 
@@ -84,16 +107,49 @@ def test_the_timeouts_trigger_at_their_parameter(flag, field, param, value):
     (BATT_LOW, "BATT_LOW_VOLT", 22.4), (BATT_CRIT, "BATT_CRT_VOLT", 20.3),
 ], ids=["battery low", "battery critical"])
 def test_the_battery_failsafes_trigger_below_their_voltage(flag, param, value):
-    """A pack voltage falling in 10 mV steps raises "battery low" just below BATT_LOW_VOLT and
-    "battery critical" just below BATT_CRT_VOLT; rising again, each clears above it."""
-    params = ParamRegistry()
-    params.set(param, value)
-    down = [25.0 - k * 0.01 for k in range(800)]
-    fs = Failsafes(params)
-    on = [v for v, e in _sweep(fs, "battery_v", down) if e == Event(flag, True)]
-    assert len(on) == 1 and value - 0.01 - 1e-9 <= on[0] < value
-    off = [v for v, e in _sweep(fs, "battery_v", down[::-1]) if e == Event(flag, False)]
-    assert len(off) == 1 and value <= off[0] <= value + 0.01 + 1e-9
+    """A pack voltage falling in 10 mV steps a frame apart raises "battery low" just below
+    BATT_LOW_VOLT and "battery critical" just below BATT_CRT_VOLT; rising again, each clears
+    BATT_CLR_TIMER (set to 0.5 s: 50 frames, 0.5 V further up) after the first reading at or
+    above it, with BATT_CLR_TIMER 0 at that reading."""
+    for clear_s in (0.5, 0.0):
+        params = ParamRegistry()
+        params.set(param, value)
+        params.set("BATT_CLR_TIMER", clear_s)
+        down = [25.0 - k * 0.01 for k in range(800)]
+        frames = Frames(Failsafes(params))
+        on = [v for v, e in _sweep(frames, "battery_v", down) if e == Event(flag, True)]
+        assert len(on) == 1 and value - 0.01 - 1e-9 <= on[0] < value
+        off = [v for v, e in _sweep(frames, "battery_v", down[::-1]) if e == Event(flag, False)]
+        first_good = min(v for v in down if v >= value)
+        assert off == [pytest.approx(first_good + clear_s, abs=1e-9)]
+
+
+def test_a_pack_hovering_at_the_threshold_starts_battery_low_once():
+    """The lowest pack one ADC count (29 mV) below and above BATT_LOW_VOLT in turn, every frame
+    for two minutes: one start, held (it never reads good for BATT_CLR_TIMER on end), where
+    the instantaneous comparison gave a start and an end every two frames."""
+    fs = Failsafes(ParamRegistry())
+    low = fs.params["BATT_LOW_VOLT"]
+    hovering = [low - 0.0293 if k % 2 else low + 0.0293 for k in range(12000)]
+    events = [e for _, e in _sweep(fs, "battery_v", hovering)]
+    assert events == [Event(BATT_LOW, True)] and fs.active == BATT_LOW
+
+
+def test_battery_low_ends_only_after_batt_clr_timer_of_good_readings():
+    """Good readings for less than BATT_CLR_TIMER, then one low reading: still on, and the
+    count starts again; an unbroken BATT_CLR_TIMER of good readings ends it, on the frame the
+    timer is up.  A NaN (no reading) is no good reading: it restarts the count too."""
+    fs = Failsafes(ParamRegistry())
+    frames = Frames(fs)
+    clear_s, low = fs.params["BATT_CLR_TIMER"], fs.params["BATT_LOW_VOLT"]
+    good, bad = replace(NOMINAL, battery_v=low + 0.5), replace(NOMINAL, battery_v=low - 0.5)
+    assert frames.update(bad) == [Event(BATT_LOW, True)]
+    n = round(clear_s / FRAME_S)
+    for interruption in (bad, replace(NOMINAL, battery_v=float("nan"))):
+        assert [e for _ in range(n - 1) for e in frames.update(good)] == []
+        assert frames.update(interruption) == [] and fs.active == BATT_LOW
+    assert [e for _ in range(n) for e in frames.update(good)] == []
+    assert frames.update(good) == [Event(BATT_LOW, False)] and fs.active == 0
 
 
 def test_a_critical_battery_is_also_low():

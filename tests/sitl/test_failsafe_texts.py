@@ -1,8 +1,11 @@
 """What the vehicle says about its failsafes, on the whole vehicle in lockstep: a leak said at
-once and every 20 s armed or not (as ArduSub says "Leak Detected"), and the severity of a
-failsafe that starts and of one that ends."""
+once and every 20 s armed or not (as ArduSub says "Leak Detected"), the severity of a failsafe
+that starts and of one that ends, and a battery at its threshold that starts "battery low"
+once instead of once a frame."""
 
 from __future__ import annotations
+
+import collections
 
 import pytest
 from rovtest.autotest import AutoTest
@@ -81,3 +84,54 @@ def test_every_failsafe_that_ends_is_said_at_info_and_starts_at_its_severity():
     assert starts == {"GCS lost": CRITICAL, "pilot input lost": mavlink.MAV_SEVERITY_WARNING,
                       "LEAK": EMERGENCY, "battery low": CRITICAL, "battery critical": CRITICAL,
                       "estimator unhealthy": CRITICAL, "board silent": CRITICAL}
+
+
+def _hovering(t: AutoTest) -> float:
+    """The lowest pack's most frequent reading over two seconds, V: a threshold it hovers at
+    (the noise takes it one ADC count below, 29 mV, now and then)."""
+    readings = collections.Counter()
+    for _ in range(200):
+        t.step()
+        readings[t.ap.frame.battery_min_v] += 1
+    (most, _), = readings.most_common(1)
+    assert sum(n for v, n in readings.items() if v < most) >= 10, readings  # it does dip
+    return most
+
+
+@pytest.mark.parametrize("clear_s, starts", [(10.0, (1, 1)), (0.0, (20, None))],
+                         ids=["BATT_CLR_TIMER 10 s (default)", "0 s: the flapping it stops"])
+def test_a_pack_hovering_at_batt_low_volt_says_battery_low_once(clear_s, starts):
+    """BATT_LOW_VOLT set at the reading the lowest pack hovers at: with BATT_CLR_TIMER's
+    default, 20 s give one "FAILSAFE battery low" and no "cleared"; with 0 s (an instantaneous
+    comparison, as before it existed) the station is flooded, a start every few frames."""
+    t = AutoTest(seed=1)
+    t.run(1.0)
+    threshold_v = _hovering(t)
+    assert t.set_param("BATT_CLR_TIMER", clear_s) == clear_s
+    t.statustexts.clear()
+    t.set_param("BATT_LOW_VOLT", threshold_v)
+    t.run(20.0)
+    said = collections.Counter(text for _, text in t.statustexts)
+    low, most = starts
+    assert said["FAILSAFE battery low"] >= low
+    if most is not None:
+        assert said["FAILSAFE battery low"] <= most and said["battery low cleared"] == 0, said
+    assert t.ap.failsafes.active & mavlink.ROV_FS_BATT_LOW or most is None
+
+
+def test_a_battery_failsafe_ends_batt_clr_timer_after_the_pack_recovers():
+    """A pack drops 5 V for 2 s (below BATT_CRT_VOLT), disarmed: "battery low" and "battery
+    critical" start at once, and end BATT_CLR_TIMER (10 s) after the pack is back, at INFO."""
+    t = AutoTest(seed=1)
+    t.run(1.0)
+    t.sim.faults.inject("battery_drop", index=4, value=5.0, duration_s=2.0)
+    lines = [(s, sev, text) for s, sev, text in _listen(t, 15.0) if "battery" in text]
+    clear_s = t.ap.params["BATT_CLR_TIMER"]
+    starts = [(sev, text) for _, sev, text in lines[:2]]
+    assert sorted(starts) == [(CRITICAL, "FAILSAFE battery critical"),
+                              (CRITICAL, "FAILSAFE battery low")]
+    ends = lines[2:]
+    assert sorted((sev, text) for _, sev, text in ends) == [
+        (INFO, "battery critical cleared"), (INFO, "battery low cleared")], lines
+    back_s = lines[0][0] + 2.0  # the fault lasts 2 s from the frame it began
+    assert all(abs(s - (back_s + clear_s)) <= 0.05 for s, _, _ in ends), (back_s, ends)
