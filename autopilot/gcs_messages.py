@@ -75,6 +75,8 @@ class GcsMessages:
             if reply is not None and self.gcs:
                 self.gcs.send(self.gcs.mav.file_transfer_protocol_encode(
                     0, msg.get_srcSystem(), msg.get_srcComponent(), reply))
+        elif kind == "TIMESYNC":
+            self._timesync(msg)
         elif kind in LOG_REQUESTS and self.onboard_logs is not None:
             self.onboard_logs.handle(msg, self.armed)
         elif kind == "ROV_MOTOR_MANUAL":
@@ -87,6 +89,24 @@ class GcsMessages:
             for note in notes:
                 self.counters.references_clamped += 1
                 self.statustext(f"ref {note}", mavlink.MAV_SEVERITY_WARNING)
+
+    def _timesync(self, msg) -> None:
+        """Answer a TIMESYNC request as ArduPilot does: a request has tc1 = 0; the answer has
+        tc1 = our time, ns, and the asker's ts1 as it came, on the GCS link (all its stations
+        hear it; each knows its own ts1).  Answers (tc1 ≠ 0) are ignored: we ask nothing.
+
+        Our time is the **board time** of the last frame (RAW_IMU's ``time_usec``), the
+        clock every timer, stream and stamp of this node runs on (``time_boot_ms`` of
+        ATTITUDE, ROV_STATE's ``time_usec``): in lockstep the simulated time, in real time
+        the board's own clock.  So a station's offset from the exchange maps our stamps to its
+        clock; its round trip (now − ts1, on its own clock) is the link's latency whatever our
+        clock is.  It steps once a frame (10 ms) and stands still while the board is silent.
+        Before the first frame it is 0, sent as 1 ns, since tc1 = 0 would read as a request.
+        """
+        if msg.tc1 != 0 or not self.gcs:
+            return
+        tc1_ns = max(1, self.t_us * 1000)
+        self.gcs.send(self.gcs.mav.timesync_encode(tc1_ns, msg.ts1))
 
     def _command_long(self, msg) -> None:
         cmd, p1, p2 = msg.command, msg.param1, msg.param2

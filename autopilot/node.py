@@ -25,6 +25,8 @@ and in real time with the APM board; only "board silent" is measured on the wall
   with MAG_CAL_PROGRESS and MAG_CAL_REPORT as ArduPilot sends them, :mod:`autopilot.mag_cal`);
 - RC_CHANNELS_OVERRIDE (MAVProxy's `rc` and joystick module), flown as the same sticks by
   ArduSub's channel map;
+- TIMESYNC requests, answered as ArduPilot does, with the board time of the last frame as our
+  clock (:meth:`autopilot.gcs_messages.GcsMessages._timesync`; MAVProxy's ``ping``);
 - MAVLink FTP: refused at once (:mod:`autopilot.ftp`), so MAVProxy falls back to the PARAM
   protocol without a timeout;
 - MANUAL_CONTROL (x surge, y sway, z 0–1000 with 500 neutral and > 500 up as in ArduSub,

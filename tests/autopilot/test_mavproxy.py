@@ -192,6 +192,12 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     mark = mp.type("mode ACRO")  # ArduSub's, not ours: refused with the reason
     mp.expect(r"no mode 1: use STABILIZE ALT_HOLD SURFACE MANUAL", mark, 10)
 
+    # TIMESYNC, in real time: MAVProxy's ping sends a request and prints the round trip of
+    # the vehicle's answer (its own ts1 back), on its own clock.
+    mark = mp.type("link ping")
+    rtt_ms = float(mp.expect(r"ping response: ([\d.]+)ms from=1/1", mark, 10).group(1))
+    assert 0 < rtt_ms < 1000, mp.lines[-5:]
+
     # Parameters: MAVProxy fetches the list first (MAVLink FTP is refused at once, then
     # PARAM_REQUEST_LIST).
     mp.expect(r"Received \d+ parameters", 0, 60)
