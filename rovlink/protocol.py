@@ -20,6 +20,7 @@ import hashlib
 import importlib.util
 import io
 import os
+import re
 import shutil
 import sys
 import tempfile
@@ -51,6 +52,39 @@ def pwm_of_code(code: float) -> float:
 COMP_AUTOPILOT = 1  # MAV_COMP_ID_AUTOPILOT1
 COMP_BOARD = 158  # MAV_COMP_ID_PERIPHERAL: the APM board (or its SITL stand-in)
 COMP_GCS = 190  # MAV_COMP_ID_MISSIONPLANNER, what ground stations use
+
+#: The real-time simulator reports falling behind the wall clock at most once in this many wall
+#: seconds (``sitl.runner.RealtimeRunner``); the autopilot takes a report as the reason for a
+#: silent board for twice as long (``autopilot.node``), so a lag that goes on keeps explaining.
+SIM_LAG_REPORT_S = 5.0
+#: The report's longest text: 50 characters less the ``"board: "`` the autopilot puts before
+#: the board's texts when it forwards them.
+SIM_LAG_TEXT_MAX = 43
+_SIM_LAG_TEXT = re.compile(r"SITL (\d+\.\d) s late \((\d+)x\): machine too busy")
+
+
+def sim_lag_text(late_s: float, overruns: int) -> str:
+    """The simulator's STATUSTEXT when it fell behind real time (≤ :data:`SIM_LAG_TEXT_MAX`).
+
+    Parameters
+    ----------
+    late_s : float
+        The worst lateness since the last report, wall s behind the step's due time.
+    overruns : int
+        How many times it fell behind since the last report.
+
+    Returns
+    -------
+    str
+        ``"SITL 0.3 s late (2x): machine too busy"``.
+    """
+    late_s = min(max(late_s, 0.0), 999.9)
+    return f"SITL {late_s:.1f} s late ({min(max(overruns, 1), 9999)}x): machine too busy"
+
+
+def is_sim_lag_text(text: str) -> bool:
+    """Whether a STATUSTEXT's text is the simulator's report of :func:`sim_lag_text`."""
+    return _SIM_LAG_TEXT.fullmatch(text) is not None
 
 
 def _common_xml_dir() -> Path:

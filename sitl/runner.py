@@ -6,7 +6,14 @@
   (wall clock) the loop goes on without one, as a real board would, and the
   board's watchdog counts it.
 - :class:`RealtimeRunner` — one step every 1/loop_hz s of wall time (times
-  ``speed``), for people at the GCS and for hardware-in-the-loop.
+  ``speed``), for people at the GCS and for hardware-in-the-loop.  A step that starts more
+  than :data:`OVERRUN_S` late (a machine too busy to keep up) is an overrun: the runner does
+  not catch up in a burst but goes on from now, and says so in a STATUSTEXT (WARNING) on the
+  board link and the truth channel, at once and then at most once every
+  :data:`rovlink.protocol.SIM_LAG_REPORT_S` wall seconds, with the worst lateness and the count
+  since the last report: ``"SITL 0.3 s late (2x): machine too busy"``.  The autopilot forwards
+  it to the ground stations and gives it as the reason of a "board silent" that follows.  The
+  lockstep runner never falls behind: it has no schedule to be late for.
 
 Both also serve the *truth channel* (:class:`TruthChannel`): ROV_STATE (source TRUTH) and the
 thrusters' power (ROV_SIM_POWER: motor currents, bus voltage) out at ``truth_hz`` and the
@@ -16,11 +23,13 @@ of it and on every lamp or relay change, ROV_SIM_FAULT in, each answered with a 
 
 from __future__ import annotations
 
+import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from rovlink.endpoint import Endpoint
-from rovlink.protocol import mavlink
+from rovlink.protocol import SIM_LAG_REPORT_S, mavlink, sim_lag_text
 from sitl.sim import PACK_SIM_POWER, Simulation
 
 #: A truth listener not heard for this long (wall s) is no longer sent the truth.
@@ -28,6 +37,8 @@ TRUTH_PEER_TIMEOUT_S = 5.0
 #: How often a listener says hello (sends anything: a HEARTBEAT, a ROV_SIM_FAULT), s; five
 #: hellos fit in the timeout, so a lost datagram or two never cuts a listener off.
 TRUTH_HELLO_S = 1.0
+#: A real-time step that starts later than this after its due time (wall s) is an overrun.
+OVERRUN_S = 0.1
 
 
 @dataclass
@@ -74,8 +85,11 @@ class TruthChannel:
                 self.acknowledged += 1
             else:
                 self.refused += 1
-            severity = mavlink.MAV_SEVERITY_INFO if done else mavlink.MAV_SEVERITY_WARNING
-            self.endpoint.send(self.endpoint.mav.statustext_encode(severity, text.encode()))
+            self.say(mavlink.MAV_SEVERITY_INFO if done else mavlink.MAV_SEVERITY_WARNING, text)
+
+    def say(self, severity: int, text: str) -> None:
+        """Send a STATUSTEXT to every listener (``text`` ≤ 50 characters)."""
+        self.endpoint.send(self.endpoint.mav.statustext_encode(severity, text[:50].encode()))
 
 
 class LockstepRunner:
@@ -107,27 +121,69 @@ class LockstepRunner:
 
 
 class RealtimeRunner:
-    """Step at the board's rate in wall time (``speed`` × real time)."""
+    """Step at the board's rate in wall time (``speed`` × real time), and say when the machine
+    cannot keep up (see the module docstring).
+
+    Parameters
+    ----------
+    sim : Simulation
+    truth : TruthChannel, optional
+    speed : float
+        Simulated seconds per wall second, > 0.
+    clock, sleep : callable, optional
+        The wall clock (s) and the way to wait on it; ``time.monotonic`` and ``time.sleep``
+        but in tests, which stall the runner on a clock of their own.
+    """
 
     def __init__(self, sim: Simulation, truth: TruthChannel | None = None,
-                 speed: float = 1.0) -> None:
+                 speed: float = 1.0, clock: Callable[[], float] = time.monotonic,
+                 sleep: Callable[[float], None] = time.sleep) -> None:
         self.sim, self.truth, self.speed = sim, truth, speed
-        self.overruns = 0
+        self.clock, self.sleep = clock, sleep
+        self.overruns = 0  #: steps that started more than OVERRUN_S late, since the start
+        self.lag_reports = 0  #: STATUSTEXTs sent about them
+        self._unsaid = 0  # overruns since the last report
+        self._worst_s = 0.0  # the worst of them, wall s late
+        self._said_at = -math.inf  # wall time of the last report
 
     def run(self, duration_s: float | None = None) -> None:
         """Run for ``duration_s`` simulated seconds (None: until interrupted)."""
-        sim = self.sim
+        sim, clock = self.sim, self.clock
         period = sim.loop_dt / self.speed
         end = None if duration_s is None else sim.t_s + duration_s
-        next_t = time.monotonic()
+        next_t = clock()  # when the coming step is due, wall s
         while end is None or sim.t_s < end - 1e-9:
+            now = clock()
+            if now - next_t > OVERRUN_S:  # do not try to catch up in a burst: go on from now
+                self._overrun(now - next_t, now)
+                next_t = now
+            elif self._unsaid and now - self._said_at >= SIM_LAG_REPORT_S:
+                self._report(now)  # overruns held back by the rate limit, said when it allows
             sim.step()
             if self.truth:
                 self.truth.serve(sim)
             next_t += period
-            delay = next_t - time.monotonic()
+            delay = next_t - clock()
             if delay > 0:
-                time.sleep(delay)  # pacing to the wall clock, not synchronisation
-            elif delay < -0.1:  # more than 100 ms behind: do not try to catch up in a burst
-                self.overruns += 1
-                next_t = time.monotonic()
+                self.sleep(delay)  # pacing to the wall clock, not synchronisation
+
+    def _overrun(self, late_s: float, now: float) -> None:
+        """Count a step that starts ``late_s`` wall s late; report it unless one was said
+        within SIM_LAG_REPORT_S (before the step: the autopilot reads why before the frame)."""
+        self.overruns += 1
+        self._unsaid += 1
+        self._worst_s = max(self._worst_s, late_s)
+        if now - self._said_at >= SIM_LAG_REPORT_S:
+            self._report(now)
+
+    def _report(self, now: float) -> None:
+        """Say the overruns not said yet, on the board link and the truth channel."""
+        text = sim_lag_text(self._worst_s, self._unsaid)
+        self._unsaid, self._worst_s, self._said_at = 0, 0.0, now
+        self.lag_reports += 1
+        board = self.sim.board
+        if board.tx_enabled:  # the link_tx_drop fault: the board sends nothing
+            board.ep.send(board.ep.mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
+                                                         text.encode()))
+        if self.truth:
+            self.truth.say(mavlink.MAV_SEVERITY_WARNING, text)
