@@ -17,7 +17,15 @@ from __future__ import annotations
 
 import math
 
-from autopilot.failsafe import BATT_CRIT, LEAK, PILOT_LOST, Action, Event, Inputs
+from autopilot.failsafe import (
+    BATT_CRIT,
+    BOARD_SILENT,
+    LEAK,
+    PILOT_LOST,
+    Action,
+    Event,
+    Inputs,
+)
 from autopilot.gcs_messages import UNSUPPORTED_QUIET_S
 from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE
 from control.types import Pilot
@@ -44,7 +52,8 @@ class FailsafeActions:
             t_s=self.t_s))
         for event in events:
             self._status_due = True
-            self.statustext(event.text, self._severity(event))
+            why = self.silence_reason() if event.flag == BOARD_SILENT else ""
+            self.statustext(event.text + why, self._severity(event))
             if event.on:
                 self._failsafe_act(event)
         if self.failsafes.active & LEAK:

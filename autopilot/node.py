@@ -6,6 +6,13 @@ one controller step and one ROV_MOTOR_COMMAND back.  Failsafe
 timers and telemetry run on the board's time, so the same code runs in lockstep with the SITL
 and in real time with the APM board; only "board silent" is measured on the wall clock.
 
+**What the board says** (a STATUSTEXT on the board link) goes on to the ground stations with
+its severity, as ArduPilot passes on its components' texts, marked ``"board: "`` (cut to
+MAVLink's 50 characters).  The real firmware sends none; the real-time SITL says when it falls
+behind real time (:func:`rovlink.protocol.sim_lag_text`), and a "board silent" that starts or
+ends within 2 × SIM_LAG_REPORT_S wall seconds of such a report says why: ``"board silent for
+0.3 s: SITL behind real time"``.
+
 **Towards the ground stations** (UDP; any number of GCSs; ``rov autopilot --help``):
 
 - HEARTBEAT, MAV_TYPE_SUBMARINE, MAV_AUTOPILOT_GENERIC, custom_mode = ROV_CUSTOM_MODE
@@ -54,6 +61,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -78,11 +86,22 @@ from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
 from rovlink.param_server import ParamServer
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink, mode_name
+from rovlink.protocol import (
+    MOTOR_STOP_CODE,
+    SIM_LAG_REPORT_S,
+    is_sim_lag_text,
+    mavlink,
+    mode_name,
+)
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 RELAYS_ALL = 0b111
+BOARD_TEXT_PREFIX = "board: "  #: before every STATUSTEXT of the board's, forwarded
+#: A simulator lag report explains a silent board for this long after it, wall s: two report
+#: intervals, so that a lag that goes on (one report per interval) keeps explaining.
+SIM_LAG_EXPLAINS_S = 2 * SIM_LAG_REPORT_S
+SIM_LAG_REASON = "SITL behind real time"  #: why the board went silent, when a report says so
 
 # Goes out every frame: packed without building a message object.
 _PACK_MOTOR_COMMAND = frame_packer(mavlink.MAVLink_rov_motor_command_message)
@@ -97,6 +116,7 @@ class Counters:
     references_clamped: int = 0
     board_bad: int = 0
     not_my_gcs: int = 0  #: pilot input from a system other than SYSID_MYGCS, ignored
+    board_texts: int = 0  #: the board's STATUSTEXTs, forwarded to the ground stations
 
 
 class Autopilot(GcsMessages, FailsafeActions, Telemetry):
@@ -119,12 +139,16 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     log_folder : LogFolder, optional
         The numbered tlogs served to the ground stations (:mod:`autopilot.onboard_logs`);
         without one, a log list is empty.
+    wall_clock : callable, optional
+        The wall clock "board silent" is measured on, s (``time.monotonic``; tests give a
+        clock of their own).
     """
 
     def __init__(self, board: Endpoint, gcs: Endpoint | None = None,
                  params: ParamRegistry | None = None, vehicle: Vehicle | None = None,
                  param_file: str | Path | None = None,
-                 log_folder: LogFolder | None = None) -> None:
+                 log_folder: LogFolder | None = None,
+                 wall_clock: Callable[[], float] = time.monotonic) -> None:
         self.board, self.gcs = board, gcs
         self.params = params or ParamRegistry()
         self.vehicle = vehicle or Vehicle.load()
@@ -149,7 +173,9 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.t_s = 0.0  #: board time of the last frame, s
         self.t_us = 0
         self._start_s: float | None = None
-        self._last_frame_wall = time.monotonic()
+        self.wall_clock = wall_clock  #: what "board silent" is measured on, s
+        self._last_frame_wall = self.wall_clock()
+        self._sim_lag_wall = -math.inf  #: wall time of the last simulator lag report
         self._analog = None  #: the last ROV_BOARD_ANALOG
         self._imu = None
         self.frame: Feedback | None = None  #: the last frame's SI values and estimate
@@ -209,6 +235,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                 self._board_status(msg)
             elif kind == "DISTANCE_SENSOR" and self.gcs:
                 self._forward(msg)
+            elif kind == "STATUSTEXT":
+                self._board_text(msg)
         self.counters.board_bad += self.board.parser.bad_frames - bad_before
         return frames
 
@@ -223,6 +251,16 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                                 mavlink.MAV_SEVERITY_CRITICAL)
             self.board_outputs = state
             self._status_due = True
+
+    def _board_text(self, msg) -> None:
+        """Pass what the board said on to the ground stations, marked as the board's (module
+        docstring), and note a simulator lag report as the reason of a silence to come."""
+        text = msg.text.split("\x00", 1)[0]
+        if is_sim_lag_text(text):
+            self._sim_lag_wall = self.wall_clock()
+        self.counters.board_texts += 1
+        self.statustext(BOARD_TEXT_PREFIX + text, min(int(msg.severity),
+                                                      mavlink.MAV_SEVERITY_DEBUG))
 
     def process_gcs(self, timeout_s: float = 0.0) -> None:
         """Handle what the ground stations sent."""
@@ -240,8 +278,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
     def run(self, duration_s: float | None = None) -> None:
         """Serve both links in real time until interrupted (or for ``duration_s`` wall s)."""
-        end = None if duration_s is None else time.monotonic() + duration_s
-        while end is None or time.monotonic() < end:
+        end = None if duration_s is None else self.wall_clock() + duration_s
+        while end is None or self.wall_clock() < end:
             self.process_board(timeout_s=0.02)
             self.process_gcs()
             self._check_board_silence()
@@ -254,7 +292,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         t_s = imu.time_usec * 1e-6
         if self._start_s is None:
             self._start_s = t_s
-        self._last_frame_wall = time.monotonic()
+        self._last_frame_wall = self.wall_clock()
         self.counters.frames += 1
         stepper = self.stepper
         self.frame = stepper.step(t_s, (imu.xacc, imu.yacc, imu.zacc),
@@ -341,21 +379,32 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
         Telemetry normally runs on board frames; with none arriving, a HEARTBEAT and
         ROV_STATUS still go out once a second so a GCS sees "board silent", not "link lost".
+        Its start is said here (CRITICAL), its end by the failsafes at the first frame back
+        (INFO), each with the reason when the simulator reported falling behind real time
+        shortly before (module docstring, :meth:`silence_reason`).
         """
-        now = time.monotonic()
+        now = self.wall_clock()
         silent_s = now - self._last_frame_wall
         if silent_s <= self.params["FS_BOARD_TIMEOUT"]:
             self.failsafes.active &= ~mavlink.ROV_FS_BOARD_SILENT
             return
         if not self.failsafes.active & mavlink.ROV_FS_BOARD_SILENT:
             self.failsafes.active |= mavlink.ROV_FS_BOARD_SILENT
-            self.statustext(f"board silent for {silent_s:.1f} s", mavlink.MAV_SEVERITY_CRITICAL)
+            self.statustext(f"board silent for {silent_s:.1f} s{self.silence_reason()}",
+                            mavlink.MAV_SEVERITY_CRITICAL)
             self._silent_report_s = 0.0
         if self.gcs and now - getattr(self, "_silent_report_s", 0.0) >= 1.0:
             self._silent_report_s = now
             self._send_heartbeat()
             if self.frame is not None:
                 self._send_stream(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
+
+    def silence_reason(self) -> str:
+        """Why the board is (or was) silent, as the end of a STATUSTEXT: ``": SITL behind real
+        time"`` within SIM_LAG_EXPLAINS_S wall s of the simulator's lag report, else ""."""
+        if self.wall_clock() - self._sim_lag_wall <= SIM_LAG_EXPLAINS_S:
+            return f": {SIM_LAG_REASON}"
+        return ""
 
     # ---- modes and arming --------------------------------------------------------------
 

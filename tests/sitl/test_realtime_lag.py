@@ -173,3 +173,96 @@ def test_rov_sitl_speed_runs_faster_than_real_time():
     assert out.returncode == 0, out.stderr
     assert "real time x20" in out.stdout and "Traceback" not in out.stderr
 
+
+# ---- the autopilot: what the station is told ------------------------------------------------
+
+
+class RealtimeVehicle:
+    """`rov sitl` and `rov autopilot` in real time, on one wall clock of the test's own: the
+    runner's sleeps are where wall time passes, and the autopilot runs its loop (board, GCS,
+    the board-silent watch) every 5 ms of them.  A stall makes the simulator's sleep longer
+    while the autopilot goes on, as when a busy machine does not schedule the simulator."""
+
+    def __init__(self, harness) -> None:
+        from autopilot.node import Autopilot
+        from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS
+
+        h = harness(sonar=False)
+        self.sim = h.sim
+        self.t_s, self.stalls = 1000.0, {}
+        gcs_a, gcs_b = MemoryTransport.pair("gcs")
+        self.ap = Autopilot(h.pilot, Endpoint(gcs_a, 1, COMP_AUTOPILOT), wall_clock=self.clock)
+        self.station = Endpoint(gcs_b, 255, COMP_GCS)
+        self.said: list[tuple[float, int, str]] = []  #: (wall s, severity, text) at the station
+        self.runner = RealtimeRunner(h.sim, None, clock=self.clock, sleep=self.sleep)
+
+    def clock(self) -> float:
+        return self.t_s
+
+    def sleep(self, seconds: float) -> None:
+        end = self.t_s + seconds + self.stalls.pop(self.sim.steps, 0.0)
+        while self.t_s < end - 1e-12:
+            self.t_s = min(end, self.t_s + 0.005)
+            self.ap.process_board()
+            self.ap.process_gcs()
+            self.ap._check_board_silence()
+            self.said += [(self.t_s, m.severity, m.text) for m in self.station.recv()
+                          if m.get_type() == "STATUSTEXT"]
+
+    def board_lines(self) -> list[tuple[int, str]]:
+        return [(sev, text) for _, sev, text in self.said if text.startswith("board")]
+
+
+def test_the_autopilot_passes_the_lag_on_and_says_why_the_board_went_silent(harness):
+    """Stalls of the simulator (0.36 s: longer than FS_BOARD_TIMEOUT, 0.2 s) while the autopilot
+    runs on.  The first: "board silent" before the simulator can say anything, then its report
+    passed on as the board's, then the end with the reason.  3 s later: the reason at once,
+    the report held back by the simulator's rate limit (and said 5 s after the first).  Over
+    10 s after that report: the start knows no reason yet (the report is too old to count),
+    the end does.  A silence never takes a lag for its reason without a report."""
+    v = RealtimeVehicle(harness)
+    v.stalls.update({100: 0.36, 400: 0.36, 1700: 0.36})
+    v.runner.run(18.0)
+    CRIT, INFO = mavlink.MAV_SEVERITY_CRITICAL, mavlink.MAV_SEVERITY_INFO
+    reason = ": SITL behind real time"
+    assert v.board_lines() == [
+        (CRIT, "board silent for 0.2 s"),
+        (WARNING, "board: SITL 0.4 s late (1x): machine too busy"),
+        (INFO, "board silent cleared" + reason),
+        (CRIT, "board silent for 0.2 s" + reason),
+        (INFO, "board silent cleared" + reason),
+        (WARNING, "board: SITL 0.4 s late (1x): machine too busy"),  # the held-back one
+        (CRIT, "board silent for 0.2 s"),
+        (WARNING, "board: SITL 0.4 s late (1x): machine too busy"),
+        (INFO, "board silent cleared" + reason),
+    ], v.board_lines()
+    assert v.runner.overruns == 3 and v.ap.counters.board_texts == 3
+    assert not v.ap.failsafes.active & mavlink.ROV_FS_BOARD_SILENT
+
+
+def test_without_lag_reports_a_silent_board_gets_no_reason(harness):
+    """A board that never reports lag (the real firmware, a SITL that kept up, a cable pulled:
+    link_tx_drop for 0.5 s): "board silent" and its end say nothing about the simulator (its
+    watchdog tripped meanwhile: no command came for 20 of its loops)."""
+    v = RealtimeVehicle(harness)
+    v.runner.run(1.0)
+    v.sim.faults.inject("link_tx_drop", duration_s=0.5)
+    v.runner.run(2.0)
+    assert v.board_lines() == [
+        (mavlink.MAV_SEVERITY_CRITICAL, "board silent for 0.2 s"),
+        (mavlink.MAV_SEVERITY_CRITICAL, "board watchdog tripped: motors, relays, lamps off"),
+        (mavlink.MAV_SEVERITY_INFO, "board silent cleared")]
+    assert v.runner.overruns == 0
+
+
+def test_any_board_text_is_passed_on_marked_as_the_boards(harness):
+    """A board's STATUSTEXT of any other kind goes to the stations with its severity, after
+    "board: ", cut to 50 characters, and is no lag report."""
+    v = RealtimeVehicle(harness)
+    board = v.sim.board.ep
+    board.send(board.mav.statustext_encode(mavlink.MAV_SEVERITY_NOTICE, b"x" * 50))
+    board.send(board.mav.statustext_encode(200, b"odd severity"))
+    v.runner.run(0.1)
+    assert v.board_lines() == [(mavlink.MAV_SEVERITY_NOTICE, "board: " + "x" * 43),
+                               (mavlink.MAV_SEVERITY_DEBUG, "board: odd severity")]
+    assert v.ap.silence_reason() == ""
