@@ -4,9 +4,10 @@ A SITL (``rov sitl``) serves a *truth channel*: it binds a UDP port (``--truth``
 ``udpin:127.0.0.1:14602``) and sends ground truth (ROV_STATE, source TRUTH) to every peer
 that said hello within the last few seconds; a peer injects a fault with ROV_SIM_FAULT and
 the SITL answers every one with a STATUSTEXT to every peer (INFO ``"injected leak"``, or
-WARNING and why it refused).  The station reaches it through its own link,
-:class:`SimTruthLinks` (``rov gcs --sim-truth ADDR``), never through the autopilot: the
-autopilot cannot tell a SITL from the real board, and must not.
+WARNING and why it refused), and says on its own when it falls behind real time (WARNING
+``"SITL 0.3 s late (2x): machine too busy"``); the panel shows every such line.  The station
+reaches it through its own link, :class:`SimTruthLinks` (``rov gcs --sim-truth ADDR``), never
+through the autopilot: the autopilot cannot tell a SITL from the real board, and must not.
 
 - :class:`SimTruthLinks` — one link per truth address; says hello (a HEARTBEAT a second),
   reads the truth and the answers, and files them by the vehicle's system id (the SITL sends
@@ -216,7 +217,7 @@ class SimulationPanel(QtWidgets.QGroupBox):
         self.answers.setTextFormat(QtCore.Qt.TextFormat.PlainText)
         self.answers.setAlignment(QtCore.Qt.AlignmentFlag.AlignTop)
         self.answers.setMinimumWidth(260)
-        self.answers.setToolTip("what the SITL answered, newest first")
+        self.answers.setToolTip("what the SITL said (answers, its lag reports), newest first")
         self.truth = QtWidgets.QLabel("")  # the SITL's truth: what the estimate should see
         grid.addWidget(self.truth, r + 1, 1)
         grid.addWidget(QtWidgets.QLabel("SITL said:"), 0, 2)

@@ -161,3 +161,26 @@ def test_the_simulation_page_does_not_make_the_window_taller_than_1280x800(sim_w
     qtbot.waitUntil(lambda: w.height() == 800)
     bar = w.statusBar()
     assert bar.isVisible() and bar.mapTo(w, bar.rect().bottomLeft()).y() < 800
+
+
+def test_the_sitls_own_lag_report_is_shown_as_its_warning(sim_window, qtbot):
+    """Unasked, the SITL says on its truth channel that it fell behind real time (its real-time
+    runner, stalled on a clock of the test's own): the page shows the line, newest first, as a
+    warning under "SITL said"."""
+    from sitl.runner import RealtimeRunner
+
+    w, sitl = sim_window()
+    tab = w.tab(1)
+    qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
+    wall = {"t": 0.0}
+    stall_after = sitl.h.sim.steps + 1  # the runner's first step: then 0.5 s unscheduled
+
+    def sleep(seconds: float) -> None:
+        wall["t"] += seconds + (0.5 if sitl.h.sim.steps == stall_after else 0.0)
+
+    runner = RealtimeRunner(sitl.h.sim, sitl.truth, clock=lambda: wall["t"], sleep=sleep)
+    sitl.timer.stop()  # the runner steps this SITL now
+    runner.run(0.05)
+    assert runner.lag_reports == 1
+    qtbot.waitUntil(lambda: tab.simulation.answer_lines()[:1]
+                    == ["⚠ SITL 0.5 s late (1x): machine too busy"], timeout=3000)
