@@ -24,8 +24,11 @@ estimator          the estimator reports unhealthy (tilt   FS_EKF_ACTION: 0 off,
                    uncertainty > EST_MAX_TILT_SD, not      2 disarm, 3 leave ALT_HOLD and
                    aligned, not finite)                    STABILIZE for MANUAL, neutral sticks
                                                            (3)
-board silent       no board frame for FS_BOARD_TIMEOUT     warn; the board's own watchdog stops
-                   (0.2 s, wall clock)                     the motors after 20 loops
+board silent       no board frame for FS_BOARD_TIMEOUT     warn, with the reason when the SITL
+                   (0.2 s, wall clock); ends at the first  just said it fell behind real time
+                   frame back                              (``autopilot.node``); the board's own
+                                                           watchdog stops the motors after 20
+                                                           loops
 =================  ======================================  ======================================
 
 Every failsafe that starts or ends is a STATUSTEXT, and while any but "battery low" is active

@@ -331,3 +331,32 @@ def test_frame_sequence_numbers_count_up_and_last_seq_follows_the_commands(board
         board.command(codes=(STOP,) * 5, seq=seq)
         frames = board.step(STATUS_EVERY)
         assert last_status(frames).last_seq == seq
+
+
+# ---- what the real-time SITL adds on the board link ---------------------------------------------
+
+def test_no_board_text_of_its_own_but_the_realtime_sitls_lag_report_gets_through(board):
+    """Neither board sends a STATUSTEXT of its own; when the real-time runner falls behind
+    (stalled 0.3 s on a clock of the test's own), its report reaches the autopilot's end of
+    the link beside either board's frames, between the frames of loops 20 and 21 (with the
+    firmware through the SITL's own way onto the link, as its SONAR frames)."""
+    import time
+
+    from rovlink.protocol import sim_lag_text
+    from sitl.runner import RealtimeRunner
+
+    wall = {"t": 0.0}
+    first = board.sim.steps
+
+    def sleep(seconds: float) -> None:
+        wall["t"] += seconds + (0.3 if board.sim.steps == first + 20 else 0.0)
+
+    RealtimeRunner(board.sim, clock=lambda: wall["t"], sleep=sleep).run(0.4)
+    frames, deadline = [], time.monotonic() + 5.0
+    while len(of_type(frames, "RAW_IMU")) < 40 and time.monotonic() < deadline:
+        frames += board.pilot.recv(timeout_s=0.05)
+    texts = [(i, m) for i, m in enumerate(frames) if m.get_type() == "STATUSTEXT"]
+    assert [(m.severity, m.text) for _, m in texts] == [
+        (mavlink.MAV_SEVERITY_WARNING, sim_lag_text(0.3, 1))], f"{board.name}: {texts}"
+    loops_before = len(of_type(frames[:texts[0][0]], "RAW_IMU"))
+    assert loops_before == 20, f"{board.name}: the report came after loop {loops_before}"
