@@ -40,6 +40,8 @@ __all__ = [
     "D",
     "g_vector",
     "g_euler",
+    "submerged_fraction",
+    "floating_depth",
     "thrust_N",
     "thruster_matrix",
     "tau_thrusters",
@@ -233,6 +235,67 @@ def g_euler(veh: Vehicle, phi: float, theta: float, buoyancy_N: float | None = N
             B * (x_b * cth * sphi + y_b * sth),
         ]
     )
+
+
+# --- at the surface -----------------------------------------------------------------------------
+
+
+def submerged_fraction(veh: Vehicle, depth_m: float) -> float:
+    """The share of its buoyancy B the hull keeps with its CG at ``depth_m``, 0 … 1.
+
+    The hull is under water while the CG is deeper than one hull radius r and out of it above
+    −r; in between, the share follows the submerged height h = d + r of the cross section as a
+    smooth cubic, f = s²(3 − 2s) with s = h / 2r (a smooth version of the linear ramp in
+    ArduSub's SITL).  It depends on the depth only, not on the attitude.  The simulator's
+    buoyancy is B·f; :func:`floating_depth` solves B·f = W.
+
+    Parameters
+    ----------
+    veh : Vehicle
+        Its ``diameter`` (m) sets r.
+    depth_m : float
+        Depth of the CG, m (NED down; negative above the surface).
+
+    Returns
+    -------
+    float
+        f, dimensionless: 1 fully submerged, 0 out of the water.
+    """
+    r = veh.diameter / 2
+    s = (depth_m + r) / (2 * r)
+    if s >= 1.0:
+        return 1.0
+    if s <= 0.0:
+        return 0.0
+    return s * s * (3.0 - 2.0 * s)
+
+
+def floating_depth(veh: Vehicle) -> float:
+    """The CG depth at which the vehicle floats at rest with its motors stopped, m.
+
+    Where the buoyancy B·f(d) of :func:`submerged_fraction` equals the weight W: the inverse of
+    f = s²(3 − 2s) on [0, 1] is s = ½ − sin(asin(1 − 2f)/3), so with f = W/B
+    d = r·(2s − 1) = −2r·sin(asin(1 − 2W/B)/3).  About 0.10 m for this vehicle, whose B − W is
+    0.4 % of B; it depends on W/B and the diameter only, so a plant perturbed by
+    :meth:`Vehicle.perturbed` (m and V scaled together) floats at the same depth.
+
+    Parameters
+    ----------
+    veh : Vehicle
+
+    Returns
+    -------
+    float
+        m, between −r and r.
+
+    Raises
+    ------
+    ValueError
+        If W ≥ B: the vehicle does not float.
+    """
+    if veh.W >= veh.B:
+        raise ValueError(f"the vehicle does not float: W = {veh.W:.2f} N >= B = {veh.B:.2f} N")
+    return -veh.diameter * math.sin(math.asin(1.0 - 2.0 * veh.W / veh.B) / 3.0)
 
 
 # --- thrusters ----------------------------------------------------------------------------------

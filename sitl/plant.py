@@ -31,8 +31,9 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
   the vehicle; it is evaluated at the start of each step and held, like the thrust.
 - **Current:** a constant NED water velocity enters through ν_r = ν − ν_c.
 - **Surface:** buoyancy falls with the submerged fraction of the hull's cross
-  section near the surface (a smooth cubic over one hull diameter, like the
-  linear ramp in ArduSub's SITL), so the vehicle cannot fly out of the water.
+  section near the surface (:func:`rovlink.model.submerged_fraction`, a smooth
+  cubic over one hull diameter), so the vehicle cannot fly out of the water; it
+  floats at :func:`rovlink.model.floating_depth`.
 - **World:** after each frame the hull (spheres along its axis) is pushed out of
   the floor, walls and obstacles, and its velocity into them removed.
 
@@ -48,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rovlink.kinematics import R_nb_flat
-from rovlink.model import Dynamics, code_to_volts, thruster_matrix
+from rovlink.model import Dynamics, code_to_volts, submerged_fraction, thruster_matrix
 from rovlink.vehicle import Vehicle
 from sitl.world import World
 
@@ -171,17 +172,8 @@ class Plant:
     # ---- physics -----------------------------------------------------------------------
 
     def buoyancy_N(self, depth: float) -> float:
-        """Buoyancy at CG depth ``depth``: full below one hull radius, zero above it, N."""
-        r = self._radius
-        h = depth + r  # submerged height of the cross section
-        if h >= 2 * r:
-            frac = 1.0
-        elif h <= 0.0:
-            frac = 0.0
-        else:
-            s = h / (2 * r)
-            frac = s * s * (3 - 2 * s)
-        return (self._B0 + self.buoyancy_offset_N) * frac
+        """Buoyancy at CG depth ``depth`` m (:func:`rovlink.model.submerged_fraction`), N."""
+        return (self._B0 + self.buoyancy_offset_N) * submerged_fraction(self.vehicle, depth)
 
     def _f(self, x, tau, current):
         """dx/dt for the integrator (see the module docstring)."""

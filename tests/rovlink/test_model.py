@@ -145,6 +145,34 @@ def test_level_restoring_force_is_net_buoyancy_only(veh):
     np.testing.assert_allclose(model.g_vector(veh, LEVEL, 0.0), [0, 0, -veh.W, 0, 0, 0])
 
 
+def test_the_submerged_fraction_runs_smoothly_from_out_of_the_water_to_under_it(veh):
+    r = veh.diameter / 2
+    depths = np.linspace(-2 * r, 2 * r, 401)
+    f = np.array([model.submerged_fraction(veh, d) for d in depths])
+    assert f[0] == 0.0 and f[-1] == 1.0
+    assert model.submerged_fraction(veh, 0.0) == pytest.approx(0.5)  # CG at the waterline
+    assert np.all(np.diff(f) >= 0)  # deeper never loses buoyancy
+    # Smooth at both ends of the cubic: no step in f, and its slope goes to 0 there.
+    for end in (-r, r):
+        inside = model.submerged_fraction(veh, end - math.copysign(1e-6, end))
+        assert inside == pytest.approx(model.submerged_fraction(veh, end), abs=1e-9)
+
+
+@pytest.mark.parametrize("fraction, seed", [(0.0, None), (0.2, 1), (0.2, 2), (0.5, 3)])
+def test_at_the_floating_depth_buoyancy_equals_weight(veh, fraction, seed):
+    v = veh.perturbed(fraction, seed) if fraction else veh
+    d_f = model.floating_depth(v)
+    assert -v.diameter / 2 < d_f < v.diameter / 2
+    assert v.B * model.submerged_fraction(v, d_f) == pytest.approx(v.W, rel=1e-12)
+    # m and V are perturbed together, so every such plant floats where the nominal one does.
+    assert d_f == pytest.approx(model.floating_depth(veh), abs=1e-12)
+
+
+def test_a_vehicle_that_does_not_float_has_no_floating_depth(veh):
+    with pytest.raises(ValueError, match="does not float"):
+        model.floating_depth(neutral(veh))
+
+
 # --- motion at rest -----------------------------------------------------------------------------
 
 

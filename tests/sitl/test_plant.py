@@ -47,7 +47,7 @@ def test_motors_off_the_vehicle_rises_to_the_surface():
     for _ in range(200 * 120):
         plant.step([0.0] * 5)
     # It floats with the top of its hull just out of the water (0.4 % positive buoyancy).
-    assert 0.0 < plant.depth < VEH.diameter / 2, plant.depth
+    assert plant.depth == pytest.approx(model.floating_depth(VEH), abs=1e-3), plant.depth
     assert abs(plant.x[9]) < 1e-3  # at rest there
 
 
