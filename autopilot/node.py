@@ -372,6 +372,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.refi.set_mode(self.refi.mode, self.est)
         self.dec.reset(self.est)
         self.lq.reset()
+        self.surface.reset()
         self.flying = self.refi.controller
         self._status_due = True
         self.statustext(f"mode {mode_name(self.refi.mode, self.flying)}"
@@ -397,6 +398,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.armed = True
         self.dec.reset(self.est)
         self.lq.reset()
+        self.surface.reset()
         self.flying = self.refi.controller
         if self.refi.mode in HOLDING:
             self.refi.set_mode(self.refi.mode, self.est)  # hold where it is when armed

@@ -271,12 +271,14 @@ class LQController:
         self.last_accel = tuple(out)
         return self.last_accel
 
-    def tau_for(self, est: Estimate, refs: References, accel) -> list[float]:
+    def tau_for(self, est: Estimate, refs: References, accel,
+                buoyancy_N: float | None = None) -> list[float]:
         """Exact linearization: the 6-DOF τ that gives ``accel`` = (d̈, θ̈, ψ̈), N and N m.
 
         τ = M a^b + C(ν)ν + D(ν)ν + g(η), evaluated as M (a^b − ν̇₀) where ν̇₀ is the model's
         acceleration with no thrust (``Dynamics.nu_dot_floats``, the simulator's own model):
         the same equation, on floats, because this runs every 10 ms on a slow onboard PC.
+        ``buoyancy_N`` is the B in g(η), N (default ρgV, fully submerged).
         """
         d_dd, th_dd, psi_dd = accel
         p_, q_, r_ = est.p_rad_s, est.q_rad_s, est.r_rad_s
@@ -300,7 +302,7 @@ class LQController:
         cx, cy, cz = q_ * w - r_ * v, r_ * u - p_ * w, p_ * v - q_ * u
         w_dot = (d_dd - (R20 * cx + R21 * cy + R22 * cz)) / R22
         nu = (u, v, w, p_, q_, r_)
-        free = self._nu_dot((R20, R21, R22), nu, (0.0,) * 6)
+        free = self._nu_dot((R20, R21, R22), nu, (0.0,) * 6, None, buoyancy_N)
         a_b = (0.0, 0.0, w_dot, 0.0, q_dot, r_dot)
         return [m * (a - f) for m, a, f in zip(self.dyn.M_diag, a_b, free, strict=True)]
 

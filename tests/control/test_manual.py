@@ -1,4 +1,4 @@
-"""Emergency surfacing and manual mode."""
+"""Manual mode (emergency surfacing: test_surface.py)."""
 
 import math
 
@@ -6,22 +6,11 @@ import numpy as np
 import pytest
 
 from control.manual import ManualMixer, motor_codes
-from control.surface import SurfaceController
 from control.types import Pilot
 from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
-
-
-def test_surfacing_pushes_up_and_levels_then_stops_at_the_surface():
-    s = SurfaceController(ParamRegistry(), VEH)
-    out = s.step(Estimate(depth_m=3.0, pitch_rad=math.radians(-10)), 0.01)
-    assert out.tau[2] < 0  # upward (z is down)
-    assert out.tau[3] > 0  # nose-up moment against the nose-down pitch
-    assert out.tau[0] == 0 and out.tau[1] == 0  # no translation
-    assert s.step(Estimate(depth_m=0.1), 0.01).codes == [127] * 5 and s.at_surface
 
 
 def test_manual_per_motor_and_combined():

@@ -1,0 +1,113 @@
+"""Emergency surfacing (control/surface.py): the rate reference, braking, when the motors stop.
+
+The closed-loop criteria (overshoot, sink-back, settling, rise time) are flown in lockstep with
+the estimator in the loop in ``tests/sitl/test_surfacing.py``.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from control.lq import LQController
+from control.surface import MIN_BRAKE_M, SurfaceController
+from control.types import References
+from rovlink import model
+from rovlink.params import ParamRegistry
+from rovlink.state import Estimate
+from rovlink.vehicle import Vehicle
+
+VEH = Vehicle.load()
+D_F = model.floating_depth(VEH)
+STOP = [VEH.code_stop] * 5
+
+
+def surfacing(**values) -> SurfaceController:
+    params = ParamRegistry()
+    for name, value in values.items():
+        params.set(name, value)
+    return SurfaceController(params, VEH)
+
+
+def at(depth_m: float, rate_m_s: float = 0.0, pitch_deg: float = 0.0) -> Estimate:
+    return Estimate(depth_m=depth_m, depth_rate_m_s=rate_m_s, pitch_rad=math.radians(pitch_deg))
+
+
+def test_the_floating_depth_is_the_models():
+    assert surfacing().floating_depth_m == D_F
+    assert 0.05 < D_F < VEH.diameter / 2  # the top of the hull just out of the water
+
+
+def test_the_rate_reference_is_full_speed_up_to_surf_depth_then_falls_to_zero_at_d_f():
+    """A property over settings drawn from the registry's ranges: deeper than SURF_DEPTH the
+    full SURF_RATE up; from there a straight line, continuous, to zero at d_f; above d_f it
+    turns down."""
+    rng = np.random.default_rng(25)
+    for _ in range(50):
+        rate, surf = rng.uniform(0.05, 1.0), rng.uniform(0.0, 2.0)
+        s = surfacing(SURF_RATE=rate, SURF_DEPTH=surf)
+        top = D_F + max(surf - D_F, MIN_BRAKE_M)  # where braking starts
+        for d in rng.uniform(top, 10.0, 5):
+            assert s.rate_reference(d) == (-rate, 0.0)
+        assert s.rate_reference(top - 1e-9)[0] == pytest.approx(-rate, rel=1e-6)
+        assert s.rate_reference(D_F)[0] == 0.0
+        depths = np.linspace(D_F - 0.05, top, 40)
+        refs = np.array([s.rate_reference(d)[0] for d in depths])
+        assert np.all(np.diff(refs) < 0), "shallower must mean slower up"
+        assert np.all(np.abs(refs[depths >= D_F]) <= rate + 1e-12)
+        assert refs[0] > 0  # above the floating depth: back down
+        slope = s.rate_reference(0.5 * (D_F + top))[1]
+        np.testing.assert_allclose(np.diff(refs) / np.diff(depths), slope, rtol=1e-9)
+
+
+def test_rising_deep_it_pushes_up_and_levels():
+    out = surfacing().step(at(3.0, 0.0, pitch_deg=-10), 0.01)
+    assert out.tau[2] < 0  # upward (z is down)
+    assert out.tau[3] > 0  # nose-up moment against the nose-down pitch
+    assert out.tau[0] == 0 and out.tau[1] == 0  # no translation
+
+
+def test_it_brakes_rising_fast_near_the_floating_depth_instead_of_stopping():
+    s = surfacing()
+    for d in (0.25, 0.15, D_F + 0.005):
+        out = s.step(at(d, -0.3), 0.01)
+        assert out.codes != STOP and not s.at_surface, f"stopped at {d:.3f} m, rising 0.3 m/s"
+        assert out.tau[2] > 0, f"no braking (downward) force at {d:.3f} m: Z = {out.tau[2]:.1f} N"
+
+
+def test_the_motors_stop_only_near_the_floating_depth_and_nearly_still():
+    s = surfacing()
+    dz = s.params["SURF_STOP_DZ"]
+    still = -s.rate_reference(D_F + dz)[0]  # what the ramp asks SURF_STOP_DZ from d_f
+    assert s.step(at(D_F + 2 * dz, 0.0), 0.01).codes != STOP  # still, but not there yet
+    assert s.step(at(D_F, -2 * still), 0.01).codes != STOP  # there, but moving
+    assert s.step(at(D_F + 0.5 * dz, 0.5 * still), 0.01).codes == STOP and s.at_surface
+
+
+def test_stopped_it_stays_stopped_until_it_sinks_below_surf_depth():
+    s = surfacing()
+    s.step(at(D_F), 0.01)
+    assert s.at_surface
+    for d in (0.05, 0.2, s.params["SURF_DEPTH"]):  # bobbing, a wave: floats, motors off
+        assert s.step(at(d, 0.1), 0.01).codes == STOP, f"motors on at {d} m"
+    out = s.step(at(s.params["SURF_DEPTH"] + 0.05), 0.01)
+    assert out.codes != STOP and out.tau[2] < 0 and not s.at_surface  # pushed under: up again
+    s.step(at(D_F), 0.01)
+    s.reset()  # entering the mode: rising again, whatever it did before
+    assert not s.at_surface and s.step(at(1.0), 0.01).codes != STOP
+
+
+def test_holding_the_floating_depth_needs_no_thrust():
+    """The exact linearization with the hull's submerged fraction: at d_f, at rest, level, the
+    weight and the buoyancy left balance, so the heave force asked for zero acceleration is
+    zero; with the full-submergence buoyancy it would push 2 N down."""
+    lq = LQController(ParamRegistry(), VEH)
+    est, refs = at(D_F), References(depth=D_F)
+    buoyancy = VEH.B * model.submerged_fraction(VEH, D_F)
+    assert lq.tau_for(est, refs, [0.0, 0.0, 0.0], buoyancy)[2] == pytest.approx(0.0, abs=1e-9)
+    assert lq.tau_for(est, refs, [0.0, 0.0, 0.0])[2] == pytest.approx(VEH.B - VEH.W)
+
+
+def test_a_non_finite_estimate_stops_the_motors():
+    out = surfacing().step(at(math.nan), 0.01)
+    assert out.codes == STOP and out.fault
