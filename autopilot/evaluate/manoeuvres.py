@@ -30,6 +30,14 @@ Metrics (:func:`metrics`), all floats:
 - ``time_to_surface_s`` failsafe manoeuvres: from the event to the first frame shallower than
                         :data:`SURFACE_DEPTH_M`, s (inf: not within the run);
 - ``worst_pitch_deg``   failsafe manoeuvres: largest |pitch| after the event, deg;
+- ``float_overshoot_m``,  failsafe manoeuvres, how the vehicle comes to rest at its floating
+  ``sink_back_m``,      depth (the truth plant's, :func:`rovlink.model.floating_depth`), from
+  ``float_settle_s``    the first frame after the event shallower than the autopilot's
+                        ``SURF_DEPTH`` (:func:`surfacing_metrics`): how far above the floating
+                        depth it rose, m; how far it sank back below a depth it had already
+                        reached (counted from no higher than the floating depth), m; and the
+                        last time outside ±:data:`FLOAT_BAND_M` of the floating depth, s from
+                        that crossing (all three inf: never crossed within the run);
 - ``peak_code``         the motor code farthest from stop, as 127 + |code − 127|.
 
 Thruster activity, for the manoeuvres with a measured window (:attr:`Manoeuvre.window_s`: the
@@ -68,6 +76,7 @@ import numpy as np
 from autopilot.lockstep import Lockstep
 from rovlink import activity
 from rovlink.kinematics import euler_floats
+from rovlink.model import floating_depth
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_NAMES, mavlink
 from rovlink.vehicle import Vehicle
@@ -75,6 +84,7 @@ from rovlink.vehicle import Vehicle
 CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
 HOLD_DEPTH_M = 2.0  #: the depth of every manoeuvre but the depth step's start, m
 SURFACE_DEPTH_M = 0.25  #: shallower than this counts as surfaced, m (it floats near 0.1 m)
+FLOAT_BAND_M = 0.02  #: within this of the floating depth counts as settled there, m
 LOOP_HZ = 100  #: the board frame rate the frame counts below assume, Hz
 
 
@@ -146,7 +156,9 @@ BY_NAME = {m.name: m for m in MANOEUVRES + FAULT_MANOEUVRES}
 
 _STEP = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "peak_code")
 _HOLD = ("settle_s", "rms", "iae", "peak_code")
-_SURFACE = ("time_to_surface_s", "worst_pitch_deg", "peak_code")
+#: How the vehicle comes to rest at the surface (:func:`surfacing_metrics`).
+FLOATING = ("float_overshoot_m", "sink_back_m", "float_settle_s")
+_SURFACE = ("time_to_surface_s", "worst_pitch_deg", "peak_code") + FLOATING
 #: The activity summaries of a manoeuvre with a measured window (see the module docstring).
 ACTIVITY_SUMMARY = ("code_std", "code_step_mean", "reversals_per_min", "energy_wh_per_min")
 #: The activity of each thruster: ``<summary>_<thruster>`` for T, yf, yr, zf, zr.
@@ -162,7 +174,7 @@ METRICS = {
 #: Every metric, in the order of a results table (new ones at the end: a row log's columns
 #: keep their order).
 ALL_METRICS = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "time_to_surface_s",
-               "worst_pitch_deg", "peak_code") + _ACTIVITY
+               "worst_pitch_deg", "peak_code") + _ACTIVITY + FLOATING
 
 #: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (issue #5;
 #: the holds' precision: the quiet-thruster issue's) and the looser ones for a ±20 % perturbed
@@ -179,6 +191,11 @@ GOALS = {
     ("depth_hold", False): {"rms": 0.01},
     ("heading_hold", False): {"rms": 1.0},
 }
+#: Surfacing without bobbing (issue #25, item 3), on the nominal and the perturbed plant: at
+#: most 5 cm above the floating depth, at most 5 cm back down, settled within 8 s.
+_FLOATING_GOALS = {"float_overshoot_m": 0.05, "sink_back_m": 0.05, "float_settle_s": 8.0}
+GOALS.update({(name, perturbed): dict(_FLOATING_GOALS)
+              for name in ("gcs_loss_surface", "leak_surface") for perturbed in (False, True)})
 
 #: Today's figures: measured with this module's metrics on main (commit e43e9f0) before the
 #: controllers were tuned for quiet thrusters, by ``bench/control_eval.py`` (nominal plant,
@@ -282,8 +299,9 @@ def fly(controller: str, m: Manoeuvre, perturb: float, seed: int = 3,
         ``t`` (s from arming), ``y`` (the signal, truth: m or deg), ``depth`` (m),
         ``pitch`` (deg), ``peak`` (largest |code − 127| of the five motors), ``codes``
         (the five codes the autopilot commanded, shape (n, 5)), ``amps`` (the SITL's five
-        motor currents over the frame, A, shape (n, 5)) and ``bus_v`` (the bus voltage they
-        were drawn at, V).
+        motor currents over the frame, A, shape (n, 5)), ``bus_v`` (the bus voltage they
+        were drawn at, V), ``surf_depth`` (the autopilot's ``SURF_DEPTH``, m) and
+        ``floating_depth`` (where the truth plant floats with its motors stopped, m).
     """
     extra = sim_config.pop("current_ned", (0.0, 0.0, 0.0))
     current = tuple(float(a + b) for a, b in zip(m.current, extra, strict=True))
@@ -310,7 +328,8 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         refs.pitch = math.radians(m.step[1])
     event_k = round(m.event_s * LOOP_HZ)
     t, y, depth, pitch_deg, peak, codes, amps, bus_v = [], [], [], [], [], [], [], []
-    sim = loop.sim
+    surf_depth = []
+    sim, params = loop.sim, loop.ap.params
     for k in range(round(m.seconds * LOOP_HZ)):
         if m.name == "buoyancy":
             if k == 500:
@@ -343,10 +362,12 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         codes.append(tuple(out))
         amps.append(sim.motor_amps)  # a new list every step: no copy needed
         bus_v.append(sim.motor_bus_volts)
+        surf_depth.append(params["SURF_DEPTH"])
     return {"t": np.array(t) - t[0], "y": np.array(y), "depth": np.array(depth),
             "pitch": np.array(pitch_deg), "peak": np.array(peak),
             "codes": np.array(codes, dtype=float), "amps": np.array(amps, dtype=float),
-            "bus_v": np.array(bus_v, dtype=float)}
+            "bus_v": np.array(bus_v, dtype=float), "surf_depth": np.array(surf_depth),
+            "floating_depth": np.full(len(t), floating_depth(sim.vehicle))}
 
 
 def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
@@ -355,7 +376,7 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
     A step or hold gives ``peak_code``, ``rise_s``, ``overshoot_pct``, ``settle_s``, ``rms``,
     ``iae`` in that order (what ``bench/control_eval.py`` prints), then with a measured window
     the activity summaries and the per-thruster activity; a failsafe manoeuvre gives
-    ``peak_code``, ``time_to_surface_s`` and ``worst_pitch_deg``.
+    ``peak_code``, ``time_to_surface_s``, ``worst_pitch_deg`` and :data:`FLOATING`.
     """
     t, y = run["t"], run["y"]
     out = {"peak_code": 127 + float(run["peak"].max())}
@@ -364,6 +385,8 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
         up = np.nonzero(after & (run["depth"] < SURFACE_DEPTH_M))[0]
         out["time_to_surface_s"] = float(t[up[0]] - m.event_s) if len(up) else math.inf
         out["worst_pitch_deg"] = float(np.abs(run["pitch"][after]).max())
+        out.update(surfacing_metrics(t[after], run["depth"][after], run["surf_depth"][after],
+                                     run["floating_depth"][after]))
         return out
     if m.step is not None:
         y0, y1 = m.step if m.signal != "depth" else (y[0], m.step[1])
@@ -392,6 +415,43 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
     if m.window_s is not None:
         out.update(activity_metrics(m, run))
     return out
+
+
+def surfacing_metrics(t_s, depth_m, surf_depth_m, floating_depth_m) -> dict[str, float]:
+    """How a surfacing vehicle comes to rest at its floating depth (see the module docstring).
+
+    Measured from the first frame shallower than ``surf_depth_m``, where the surfacing
+    controller starts braking.
+
+    Parameters
+    ----------
+    t_s, depth_m : array_like, shape (n,)
+        Time, s, and the true depth of the CG, m, one value per frame.
+    surf_depth_m, floating_depth_m : float or array_like, shape (n,)
+        The autopilot's ``SURF_DEPTH`` and the truth plant's floating depth d_f, m (per frame,
+        or one value for all).
+
+    Returns
+    -------
+    dict
+        ``float_overshoot_m``: max(0, d_f − min d), m; ``sink_back_m``: the largest
+        d − max(d_f, the shallowest depth so far), m; ``float_settle_s``: the last time
+        outside d_f ± :data:`FLOAT_BAND_M`, s after the crossing (0: never outside).  All inf
+        when the depth never gets shallower than ``surf_depth_m``.
+    """
+    t, d = np.asarray(t_s, float), np.asarray(depth_m, float)
+    surf = np.broadcast_to(np.asarray(surf_depth_m, float), d.shape)
+    d_f = np.broadcast_to(np.asarray(floating_depth_m, float), d.shape)
+    up = np.nonzero(d < surf)[0]
+    if not len(up):
+        return dict.fromkeys(FLOATING, math.inf)
+    k = up[0]
+    t, d, d_f = t[k:] - t[k], d[k:], d_f[k:]
+    outside = np.nonzero(np.abs(d - d_f) > FLOAT_BAND_M)[0]
+    reached = np.maximum(d_f, np.minimum.accumulate(d))  # no credit for rising above d_f
+    return {"float_overshoot_m": max(0.0, float((d_f - d).max())),
+            "sink_back_m": max(0.0, float((d - reached).max())),
+            "float_settle_s": float(t[outside[-1]]) if len(outside) else 0.0}
 
 
 def _window_frames(m: Manoeuvre, n: int) -> int:

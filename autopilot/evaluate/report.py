@@ -190,7 +190,8 @@ def unit(manoeuvre: str, metric: str) -> str:
             "time_to_surface_s": "s", "worst_pitch_deg": "deg",
             "peak_code": "motor code", "code_std": "motor codes",
             "code_step_mean": "motor codes per frame", "reversals_per_min": "1/min",
-            "energy_wh_per_min": "Wh/min"}.get(metric, "")
+            "energy_wh_per_min": "Wh/min", "float_overshoot_m": "m", "sink_back_m": "m",
+            "float_settle_s": "s"}.get(metric, "")
 
 
 def _label(manoeuvre: str, metric: str) -> str:

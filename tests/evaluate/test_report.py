@@ -75,7 +75,8 @@ def _synthetic_flight(campaign):
             if not lq and p == 5:
                 raise RuntimeError("synthetic failure")
             t = (math.inf if p == 3 else 7 + 0.1 * p) if lq else 9 + 0.5 * p
-            out.update(time_to_surface_s=t, worst_pitch_deg=4.0 + 0.2 * p, peak_code=200.0)
+            out.update(time_to_surface_s=t, worst_pitch_deg=4.0 + 0.2 * p, peak_code=200.0,
+                       float_overshoot_m=0.01, sink_back_m=0.01, float_settle_s=2.0)
         return out
 
     return fly, rank
@@ -187,7 +188,8 @@ def test_the_page_is_self_contained_and_its_figures_are_real_pngs(synthetic):
     page, folder = synthetic["html"], synthetic["dir"]
     images = re.findall(r"<img [^>]*src=\"([^\"]+)\"", page)
     # pass rates, the effects overview and the two manoeuvres with failures, one per metric
-    assert len(images) == 1 + 1 + 2 + 6 + 3 + 6
+    # (depth_step 6; gcs_loss_surface 3, and 3 of how it comes to rest; pitch_step 6)
+    assert len(images) == 1 + 1 + 2 + 6 + (3 + 3) + 6
     assert {f"report/{n}" for n in ("pass-rates.png", "effects.png", "effects-depth_step.png",
                                     "depth_step-overshoot_pct.png",
                                     "gcs_loss_surface-time_to_surface_s.png")} <= set(images)
