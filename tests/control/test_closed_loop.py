@@ -11,8 +11,10 @@ from control.lq import LQController
 from control.surface import SurfaceController
 from control.types import Pilot, References
 from rovlink.kinematics import euler_from_quat
+from rovlink.model import floating_depth
 from rovlink.params import ParamRegistry
 from rovlink.state import Estimate
+from rovlink.vehicle import Vehicle
 
 
 def truth_estimate(sim) -> Estimate:
@@ -64,8 +66,9 @@ def test_heading_step(harness, kind):
     assert np.abs(log[:, 1] - 2.0).max() < 0.2  # depth held through the turn
 
 
-def test_emergency_surfacing_rises_level(harness):
+def test_emergency_surfacing_rises_level_and_floats(harness):
     log = fly(harness, "surface", None, 30.0, depth0=3.0)
-    assert log[-1, 1] < 0.3
+    d_f = floating_depth(Vehicle.load())
+    assert abs(log[-1, 1] - d_f) < 0.01, f"at {log[-1, 1]:.3f} m, floats at {d_f:.3f} m"
     rising = log[log[:, 1] > 0.3]
     assert np.abs(rising[:, 2]).max() < 5.0
