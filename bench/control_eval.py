@@ -11,7 +11,10 @@ perturbed by up to ±20 %, suffix ``_perturbed``):
                     ArduSub's autotest uses);
 - ``current``       holding 2 m in a 0.2 m/s current (north, along the hull);
 - ``depth_hold``    holding 2 m for 30 s, measured over the last 20 s;
-- ``heading_hold``  at 2 m, heading reference +90°, 40 s, measured over the last 20 s.
+- ``heading_hold``  at 2 m, heading reference +90°, 40 s, measured over the last 20 s;
+- ``gcs_loss_surface``, ``leak_surface``  holding 2 m, the GCS goes quiet (the leak sensor
+                    goes wet) at 2 s: the failsafe surfaces (SURFACE flies the same whichever
+                    controller held the depth before).
 
 Each run starts still: a level calibration (2 s), 1 s more, then arm and go.
 
@@ -25,6 +28,11 @@ Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
                     ``*_hold`` manoeuvres;
 - ``iae``           integral of the absolute error over the run (m·s or deg·s);
 - ``peak_code``     the motor code farthest from stop, reported as 127 + |code − 127|;
+- for the two surfacing manoeuvres instead of the step and hold figures:
+  ``time_to_surface_s`` (from the event to the first frame shallower than 0.25 m),
+  ``worst_pitch_deg``, and how the vehicle comes to rest at its floating depth, from the first
+  crossing of ``SURF_DEPTH``: ``float_overshoot_m`` (above it), ``sink_back_m`` (back down
+  below a depth already reached) and ``float_settle_s`` (last time outside ±2 cm of it);
 
 and for ``depth_hold`` and ``heading_hold`` the thrusters' activity over the measured window
 (defined in :mod:`autopilot.evaluate.manoeuvres` and :mod:`rovlink.activity`), per thruster
@@ -52,9 +60,13 @@ heading_step        overshoot ≤ 3 %, settle ≤ 8 s,  overshoot ≤ 5 %, settl
 buoyancy, current   depth hold RMS ≤ 2 cm           depth hold RMS ≤ 3 cm
 depth_hold          RMS ≤ 1 cm                      –
 heading_hold        RMS ≤ 1°                        –
+gcs_loss_surface,   ≤ 5 cm above the floating       the same
+leak_surface        depth, ≤ 5 cm back down,
+                    settled (±2 cm) in 8 s
 ==================  ==========================  ==================================
 
-(The heading "hold RMS" is the ``rms`` of the heading step: the last 10 s, against truth.)
+(The heading "hold RMS" is the ``rms`` of the heading step: the last 10 s, against truth.  The
+surfacing goals are SURFACE's, so they are printed after either controller's hold.)
 
 The quiet-thruster goals, nominal plant with sensor noise, both controllers, checked in
 :data:`autopilot.evaluate.manoeuvres.ACTIVITY_GOALS` against today's figures
@@ -68,7 +80,7 @@ The quiet-thruster goals, nominal plant with sensor noise, both controllers, che
 Also ``lq_step_us=`` and ``dec_step_us=``: median cost of one controller step plus allocation.
 A PNG of the responses goes to ``bench/out/control_eval.png``.
 
-Run: ``.venv/bin/python bench/control_eval.py`` (about two minutes).  For the tuner, instead
+Run: ``.venv/bin/python bench/control_eval.py`` (about three minutes).  For the tuner, instead
 of the evaluation:
 
 - ``--delay-margin``: per controller, the largest extra actuation delay (SimConfig's
@@ -110,6 +122,9 @@ from rovlink.vehicle import Vehicle
 
 OUT = Path(__file__).with_name("out")
 CONTROLLERS = ("lq", "dec")
+#: The failsafe manoeuvres flown besides :data:`MANOEUVRES`: SURFACE, after each hold.
+SURFACING = (BY_NAME["gcs_loss_surface"], BY_NAME["leak_surface"])
+FLOWN = (*MANOEUVRES, *SURFACING)
 
 # ---- --tradeoff: the tuner's table ---------------------------------------------------------
 #: controller → (the parameter swept, the values flown, in its unit): the LQ's depth weight
@@ -162,8 +177,8 @@ def plot(runs: dict) -> Path | None:
     except ImportError:
         print("no matplotlib: skipping the picture", file=sys.stderr)
         return None
-    fig, axes = plt.subplots(len(MANOEUVRES), 1, figsize=(9, 2.6 * len(MANOEUVRES)))
-    for ax, m in zip(axes, MANOEUVRES, strict=True):
+    fig, axes = plt.subplots(len(FLOWN), 1, figsize=(9, 2.6 * len(FLOWN)))
+    for ax, m in zip(axes, FLOWN, strict=True):
         for (controller, name, perturbed), run in runs.items():
             if name != m.name:
                 continue
@@ -187,7 +202,7 @@ def evaluate() -> None:
     """The manoeuvres, their metrics and goals, the step costs and the picture."""
     runs = {}
     for perturbed in (False, True):
-        for m in MANOEUVRES:
+        for m in FLOWN:
             for controller in CONTROLLERS:
                 run = fly(controller, m, 0.2 if perturbed else 0.0, params=registry())
                 runs[(controller, m.name, perturbed)] = run
@@ -195,7 +210,8 @@ def evaluate() -> None:
                 figures = metrics(m, run)
                 for key, value in figures.items():
                     print(f"{controller}.{m.name}{suffix}.{key}={value:.4g}", flush=True)
-                goal = verdict(m.name, perturbed, figures) if controller == "lq" else None
+                judged = controller == "lq" or m in SURFACING
+                goal = verdict(m.name, perturbed, figures) if judged else None
                 if goal:
                     print(f"{controller}.{m.name}{suffix}.goal={goal}", flush=True)
                 quiet = None if perturbed else activity_verdict(controller, m.name, figures)
