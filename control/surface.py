@@ -30,8 +30,8 @@ from rovlink.params import ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
-#: The shortest braking distance, m: with SURF_DEPTH set at or near d_f the ramp would ask
-#: for an endless deceleration.
+#: The shortest braking distance, m: with SURF_DEPTH set at or above d_f the ramp's slope
+#: would be infinite or of the wrong sign.
 MIN_BRAKE_M = 0.05
 
 

@@ -30,7 +30,7 @@ Metrics (:func:`metrics`), all floats:
 - ``time_to_surface_s`` failsafe manoeuvres: from the event to the first frame shallower than
                         :data:`SURFACE_DEPTH_M`, s (inf: not within the run);
 - ``worst_pitch_deg``   failsafe manoeuvres: largest |pitch| after the event, deg;
-- ``float_overshoot_m``,  failsafe manoeuvres, how the vehicle comes to rest at its floating
+- ``float_overshoot_m``, failsafe manoeuvres: how the vehicle comes to rest at its floating
   ``sink_back_m``,      depth (the truth plant's, :func:`rovlink.model.floating_depth`), from
   ``float_settle_s``    the first frame after the event shallower than the autopilot's
                         ``SURF_DEPTH`` (:func:`surfacing_metrics`): how far above the floating
