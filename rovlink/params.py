@@ -147,6 +147,9 @@ class ParamRegistry:
         #: Checks beyond a value's range, each ``f(registry, name, value)`` raising ParamError
         #: to refuse it (the LQ controller refuses weights with no Riccati solution).
         self.validators: list[Callable[[ParamRegistry, str, float], None]] = []
+        #: Told ``f(name, value)`` after every accepted change, whatever its path (PARAM_SET, a
+        #: calibration, a tool, a test): the onboard node logs each one for re-estimation.
+        self.listeners: list[Callable[[str, float], None]] = []
 
     def __getitem__(self, name: str) -> float:
         return self.values[name]
@@ -183,7 +186,9 @@ class ParamRegistry:
             validate(self, name, value)
         self.values[name] = value
         self.version += 1
-        return self.values[name]
+        for listener in self.listeners:
+            listener(name, value)
+        return value
 
     def group(self, group: str) -> dict[str, float]:
         """Values of one TOML group (for example ``"dec"``), by name."""

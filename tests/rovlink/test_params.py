@@ -41,6 +41,20 @@ def test_set_checks_range_and_finiteness_and_keeps_old_value():
     assert reg.group("failsafe") == {"FS_GCS_TIMEOUT": 2.0}
 
 
+def test_listeners_hear_every_accepted_change_and_no_refused_one(tmp_path):
+    reg = ParamRegistry(DEFS)
+    heard = []
+    reg.listeners.append(lambda name, value: heard.append((name, value, reg[name])))
+    reg.set("DEC_PITCH_KP", 3)
+    with pytest.raises(ParamError):
+        reg.set("DEC_PITCH_KP", 99.0)
+    path = tmp_path / "a.param"
+    path.write_text("FS_GCS_TIMEOUT 4.5\nDEC_PITCH_KP 1e9\n")
+    assert len(reg.load(path)) == 1
+    assert heard == [("DEC_PITCH_KP", 3.0, 3.0), ("FS_GCS_TIMEOUT", 4.5, 4.5)]
+    assert type(heard[0][1]) is float  # the value as the registry holds it
+
+
 def test_bad_definitions_are_refused(tmp_path):
     f = tmp_path / "p.toml"
     f.write_text('[g.A_NAME_THAT_IS_TOO_LONG]\ndefault=1\nmin=0\nmax=2\nunit=""\ndescription="x"\n')
