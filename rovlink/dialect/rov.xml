@@ -93,6 +93,16 @@
         <param index="7">Empty.</param>
       </entry>
     </enum>
+    <enum name="ROV_CHANGE_KIND">
+      <description>What an ROV_CHANGE record says changed.</description>
+      <entry value="0" name="ROV_CHANGE_START"><description>The node started writing change records: value is the number of PARAM records that follow at once, every parameter's value at the start.</description></entry>
+      <entry value="1" name="ROV_CHANGE_PARAM"><description>A parameter took a new value, whatever the path (PARAM_SET, a calibration's result, a compass calibration accepted, a tool): param_id and value.</description></entry>
+      <entry value="2" name="ROV_CHANGE_LEVEL_START"><description>A level calibration started (MAV_CMD_PREFLIGHT_CALIBRATION param5 = 2): the estimator averages the next value accelerometer samples at rest.</description></entry>
+      <entry value="3" name="ROV_CHANGE_SURFACE_START"><description>A pressure calibration started (MAV_CMD_PREFLIGHT_CALIBRATION param3 = 1): the estimator averages the next value frames of pressure.</description></entry>
+      <entry value="4" name="ROV_CHANGE_LEVEL_RESULT"><description>The estimator finished a level calibration in this frame: param_id and the value it found (NaN: refused, the old value stays). Its PARAM record follows when the node set it.</description></entry>
+      <entry value="5" name="ROV_CHANGE_SURFACE_RESULT"><description>The estimator finished a pressure calibration in this frame, as ROV_CHANGE_LEVEL_RESULT.</description></entry>
+      <entry value="6" name="ROV_CHANGE_MAG_CAL_ACCEPTED"><description>A compass calibration was accepted (MAV_CMD_DO_ACCEPT_MAG_CAL, or autosaved): value is the fit's RMS residual in uT; the PARAM records of EKF_MAG_HX, HY and HZ follow.</description></entry>
+    </enum>
     <enum name="ROV_FAILSAFE" bitmask="true">
       <description>Failsafes that are active now (ROV_STATUS.failsafes).</description>
       <entry value="1" name="ROV_FS_GCS_LOST"><description>No heartbeat of the GCS SYSID_MYGCS names within FS_GCS_TIMEOUT.</description></entry>
@@ -221,6 +231,14 @@
       <field type="uint64_t" name="time_usec" units="us">Board time of the frame the currents belong to.</field>
       <field type="float[5]" name="motor_current" units="A">Current each motor drew over the frame: T, yf, yr, zf, zr.</field>
       <field type="float" name="bus_voltage" units="V">Motor bus voltage the currents were drawn at.</field>
+    </message>
+    <message id="46010" name="ROV_CHANGE">
+      <description>Onboard tlog only, never sent on a link: what changed in the estimator's inputs besides the board frames (a parameter, a calibration), in the order the node made the changes relative to the board frames, so that rov reestimate replays them where they took effect. Stations learn the same facts from PARAM_VALUE, COMMAND_ACK, MAG_CAL_REPORT and STATUSTEXT.</description>
+      <field type="uint64_t" name="time_usec" units="us">Board time (RAW_IMU.time_usec) of the last frame the node had stepped when the change was made; the change acts from the next frame on. 0: before the first frame.</field>
+      <field type="double" name="value">The new value, in the parameter's unit, exactly as the node holds it (a double: a calibration's value is no float32); what else it means is the kind's (ROV_CHANGE_KIND).</field>
+      <field type="uint32_t" name="seq">Records written since the node started, the START record being 0: a gap is a lost record.</field>
+      <field type="uint8_t" name="kind" enum="ROV_CHANGE_KIND">What changed.</field>
+      <field type="char[16]" name="param_id">The parameter's name (PARAM and the RESULTs), else empty.</field>
     </message>
   </messages>
 </mavlink>
