@@ -26,6 +26,12 @@ The rules
   gets no pressure (None), the packs read nothing (bus voltage NaN, so the estimate is not
   finite and nothing stabilises on it), and the motor model runs at the vehicle's nominal bus
   voltage.
+- **Calibrations finished** in a frame are taken with it (:attr:`Feedback.calibrations`), right
+  after the estimator's step, for the owner to set their values.
+- **Changes** (a parameter's new value, a calibration started: :class:`Change`) are made between
+  frames, after the estimator stepped one and before the next: whatever the node changes while
+  handling a frame or between frames acts from the next frame on, and a replay that makes the
+  logged changes at the same place (:meth:`FrameStepper.apply`) gets the same numbers.
 - **The motors** follow what was sent at the bus voltage measured in the frame before (what
   drove them until now); a bus voltage that is not finite counts as the nominal one.  The codes
   are those on the wire (ROV_MOTOR_COMMAND, as a log has them); a motor with
@@ -47,10 +53,11 @@ from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
-__all__ = ["FIRST_DT_S", "Feedback", "FrameStepper", "sent_codes"]
+__all__ = ["FIRST_DT_S", "Change", "Feedback", "FrameStepper", "sent_codes"]
 
 FIRST_DT_S = 0.01  #: the first frame's interval, s (the board's 100 Hz)
 MAX_DT_S = 0.5  #: an interval this long or longer is not believed, s
+MAX_CALIBRATION_SAMPLES = 100_000  #: more than a log's calibration asks is damage (1000 s)
 
 
 @dataclass(slots=True)
@@ -65,6 +72,32 @@ class Feedback:
     battery_min_v: float  #: the lowest pack, V (NaN before the first analog frame)
     leak: bool  #: the leak sensor reads wet
     healthy: bool  #: the estimator is aligned, finite and confident enough to stabilise on
+    #: the calibrations the estimator finished in this frame (:class:`estimator.CalibrationResult`,
+    #: rarely two: level and pressure), for the owner to set and keep
+    calibrations: tuple = ()
+
+
+PARAM, LEVEL, SURFACE = "param", "level", "surface"  #: the kinds of :class:`Change`
+
+
+@dataclass(frozen=True, slots=True)
+class Change:
+    """A change of what the estimator runs on, made between two board frames (module docstring).
+
+    Attributes
+    ----------
+    kind : str
+        ``"param"``: parameter ``name`` takes ``value`` (in its unit); ``"level"``: a level
+        calibration over the next ``value`` accelerometer samples; ``"surface"``: a pressure
+        calibration over the next ``value`` frames.
+    name : str
+        The parameter (``"param"``), else ``""``.
+    value : float
+    """
+
+    kind: str
+    name: str = ""
+    value: float = math.nan
 
 
 def sent_codes(codes, relays: int) -> list[int]:
@@ -154,8 +187,13 @@ class FrameStepper:
         healthy = (ekf.health.aligned and est.finite() and est.roll_sd_rad < tilt_sd
                    and est.pitch_sd_rad < tilt_sd)
         pressure = ekf.pressure_pa or (math.nan, math.nan)  # converted once, by the EKF
+        calibrations = ()
+        result = ekf.take_calibration()
+        if result is not None:  # rare: no tuple built in the other frames
+            calibrations = (result, *iter(ekf.take_calibration, None))
         return Feedback(t_s, self.dt_s, est, pressure, packs, min(packs) if packs else math.nan,
-                        cv.leak_wet(leak_count) if analog is not None else False, healthy)
+                        cv.leak_wet(leak_count) if analog is not None else False, healthy,
+                        calibrations)
 
     def step_motors(self, t_s: float, analog=None) -> list[float]:
         """Step only the motor model over one board frame (what sysid needs: the thrust, not
@@ -177,7 +215,43 @@ class FrameStepper:
         self.frames += 1
         return dt
 
-    def take_calibration(self):
-        """A calibration the estimator finished since the last call, or None
-        (:class:`estimator.CalibrationResult`: the values for its owner to set and keep)."""
-        return self.ekf.take_calibration()
+    def calibrate(self, level_samples: int = 0, surface_frames: int = 0) -> None:
+        """Start the estimator's level calibration over the next ``level_samples``
+        accelerometer samples at rest, and its pressure calibration over the next
+        ``surface_frames`` frames (0: not that one); they collect from the next frame on.
+
+        Raises
+        ------
+        ValueError
+            A count that is negative.
+        """
+        if level_samples < 0 or surface_frames < 0:
+            raise ValueError("calibrate: sample and frame counts are not negative")
+        if level_samples:
+            self.ekf.calibrate_level(level_samples)
+        if surface_frames:
+            self.ekf.calibrate_surface(surface_frames)
+
+    def apply(self, change: Change) -> None:
+        """Make a change a log recorded, where the node made it: after the frame it follows,
+        before the next (the module docstring).
+
+        Raises
+        ------
+        ValueError
+            A change that cannot be made: :class:`rovlink.params.ParamError` (a ValueError) for
+            an unknown parameter or a refused value, or a calibration count that is not a
+            positive whole number, or an unknown kind.
+        """
+        if change.kind == PARAM:
+            self.params.set(change.name, change.value)
+            return
+        if change.kind not in (LEVEL, SURFACE):
+            raise ValueError(f"no change of kind {change.kind!r}")
+        n = change.value
+        if not (math.isfinite(n) and n == int(n) and 0 < n <= MAX_CALIBRATION_SAMPLES):
+            raise ValueError(f"a {change.kind} calibration over {n:g} samples")
+        if change.kind == LEVEL:
+            self.calibrate(level_samples=int(n))
+        else:
+            self.calibrate(surface_frames=int(n))

@@ -162,11 +162,11 @@ class GcsMessages:
             return UNSUPPORTED, "calibration: only level (param5=2) and pressure (param3=1)"
         if self.armed:
             return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "calibration: disarm first"
-        ekf, frames_per_s = self.stepper.ekf, max(1, round(1.0 / self.stepper.dt_s))
-        if level:
-            ekf.calibrate_level(2 * frames_per_s)
-        if pressure:
-            ekf.calibrate_surface(frames_per_s)
+        frames_per_s = max(1, round(1.0 / self.stepper.dt_s))
+        level_samples, surface_frames = 2 * frames_per_s if level else 0, \
+            frames_per_s if pressure else 0
+        self.stepper.calibrate(level_samples, surface_frames)
+        self.changes.calibration_started(level_samples, surface_frames)
         self._calibrating = True
         self.statustext("calibrating: keep the vehicle still, upright and at the surface"
                         if pressure else "calibrating level: keep the vehicle still and upright")

@@ -93,7 +93,7 @@ class CompassCalibration:
     node : autopilot.node.Autopilot
         What it reads: ``t_s``, ``armed``, ``est``, ``stepper`` (its converter and health),
         ``params``, whether something else calibrates (``calibrating``) or a motor test runs;
-        what it uses: ``set_param``, ``statustext``, ``gcs``.
+        what it uses: ``set_param``, ``statustext``, ``gcs``, ``changes`` (the tlog's record).
     """
 
     def __init__(self, node) -> None:
@@ -272,6 +272,7 @@ class CompassCalibration:
     def _save(self, result: Result) -> str:
         """Set the offsets into the parameters; return why not, or ""."""
         node = self.node
+        node.changes.compass_accepted(result.residual_rms_uT)  # the offsets' PARAM records follow
         problems = [p for p in (node.set_param(n, v) for n, v in
                                 zip(HARD_IRON, result.hard_iron_uT, strict=True)) if p]
         if problems:

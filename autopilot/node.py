@@ -56,6 +56,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.buttons import Buttons
+from autopilot.changes import ChangeLog
 from autopilot.failsafe import Failsafes
 from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
@@ -173,6 +174,10 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.mag_cal = CompassCalibration(self)  #: MAV_CMD_DO_START/ACCEPT/CANCEL_MAG_CAL
         #: the set-up commands the GCS handlers dispatch: command → handler(msg)
         self.setup_commands = {**self.motor_test.commands, **self.mag_cal.commands}
+        tlog = getattr(board, "tlog", None) or getattr(gcs, "tlog", None)
+        #: the change records of the tlog: every parameter change and calibration, stamped with
+        #: the last frame stepped (:mod:`autopilot.changes`), for ``rov reestimate``
+        self.changes = ChangeLog(tlog, self.sysid, self.params, lambda: self.t_us)
 
     @property
     def calibrating(self) -> bool:
@@ -194,7 +199,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         """Handle what the board sent (waiting up to ``timeout_s`` s); return frames stepped."""
         frames = 0
         bad_before = self.board.parser.bad_frames
-        for msg in self.board.recv(timeout_s):
+        if not self.changes.started:  # before the first board frame is logged
+            self.changes.start()
+        # each message logged as it is handled: the tlog has a frame's motor command and change
+        # records before the next frame, even when one read brought several frames
+        for msg in self.board.recv_each(timeout_s):
             kind = msg.get_type()
             if kind == "RAW_IMU":
                 self._imu = msg
@@ -260,10 +269,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.t_s, dt = t_s, self.frame.dt_s
         self.est = self.frame.estimate
         self._failsafes()
-        result = stepper.take_calibration()
-        while result is not None:  # rarely more than one (level and pressure together)
+        for result in self.frame.calibrations:  # taken with the frame by the stepper
             self._apply_calibration(result)
-            result = stepper.take_calibration()
         self.mag_cal.step((imu.xmag, imu.ymag, imu.zmag))
         if self._kept is not None and self.params.version != self._kept.version:
             self._keep_params()
@@ -318,6 +325,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     def _apply_calibration(self, result) -> None:
         """A calibration the estimator finished: set and keep its values, and say so."""
         self._calibrating = self.stepper.ekf.calibrating
+        self.changes.calibration_finished(result)
         if result.refused:
             self.statustext(result.refused[:50], mavlink.MAV_SEVERITY_WARNING)
             return

@@ -15,7 +15,7 @@ reference the fast parser is tested against.
 from __future__ import annotations
 
 from collections import Counter
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from rovlink import fastcodec
@@ -168,6 +168,21 @@ class Endpoint:
             for m in msgs:
                 self.tlog.write(bytes(m.get_msgbuf()))
         return msgs if only is None else [m for m in msgs if m.get_msgId() in only]
+
+    def recv_each(self, timeout_s: float = 0.0) -> Iterator:
+        """The messages that arrived, as :meth:`recv`, one at a time, each logged as it is
+        taken: the tlog then has what arrived in the order the caller handled it, between what
+        the caller sent and logged meanwhile (a reply is logged before the next message)."""
+        data = self.transport.read(timeout_s)
+        if not data:
+            return
+        msgs = self.parser.feed(data)
+        self.received += len(msgs)
+        tlog = self.tlog
+        for m in msgs:
+            if tlog is not None:
+                tlog.write(bytes(m.get_msgbuf()))
+            yield m
 
     def close(self) -> None:
         """Close the transport and the tlog."""

@@ -41,6 +41,9 @@ DEFAULT_TO = "udpout:127.0.0.1:14550"
 GCS_SYSID = 255
 #: Messages the autopilot sends only on its board link: a ground station never saw them.
 BOARD_LINK_IDS = frozenset({mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
+#: Records the autopilot writes only into its own tlog, on no link (its parameter changes and
+#: calibrations, ROV_CHANGE): a ground station never saw them either.
+TLOG_ONLY_IDS = frozenset({mavlink.MAVLINK_MSG_ID_ROV_CHANGE})
 #: Log gaps longer than this (s of log time) are shortened to it by ``rov replay``: a tlog that
 #: was appended to across sessions would otherwise have the replay sleep for hours.
 DEFAULT_MAX_GAP_S = 10.0
@@ -62,13 +65,14 @@ def is_gcs_traffic(msg) -> bool:
     bool
         False for frames from the board (component ``COMP_BOARD``: raw sensors, board status,
         the simulator's ground truth), from a ground station (component ``COMP_GCS``, system
-        255, or a HEARTBEAT of type GCS) and for what the autopilot sends only to the board
-        (:data:`BOARD_LINK_IDS`); True for everything else.
+        255, or a HEARTBEAT of type GCS), for what the autopilot sends only to the board
+        (:data:`BOARD_LINK_IDS`) and for what it writes only into its tlog
+        (:data:`TLOG_ONLY_IDS`); True for everything else.
     """
     if msg.get_srcComponent() in (COMP_BOARD, COMP_GCS) or msg.get_srcSystem() == GCS_SYSID:
         return False
     msg_id = msg.get_msgId()
-    if msg_id in BOARD_LINK_IDS:
+    if msg_id in BOARD_LINK_IDS or msg_id in TLOG_ONLY_IDS:
         return False
     return not (msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT and msg.type == mavlink.MAV_TYPE_GCS)
 
