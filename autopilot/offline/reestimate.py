@@ -4,8 +4,13 @@ This is how the EKF gets tuned from a pool test: record with ``rov autopilot --t
 parameters offline (``--params FILE`` or ``--param NAME=VALUE``) until the estimate looks right.
 The tool steps a fresh :class:`autopilot.frame.FrameStepper`, the object the autopilot steps, on
 each RAW_IMU from the board with the last ROV_BOARD_ANALOG before it and the motor command sent
-after the frame before, so with the autopilot's parameters it reproduces the logged estimate bit
-for bit; it writes
+after the frame before, and makes the changes the node logged (ROV_CHANGE: the parameters it
+started with, every parameter change, each level and pressure calibration, the compass
+calibrations accepted) where the node made them (:mod:`autopilot.offline.changes`), so it
+reproduces the logged estimate bit for bit, calibrations and all.  Parameters given on the
+command line win over the log's values of the same names (the output says where they
+differed); a log without change records (older, or not the autopilot's own) is re-estimated
+from the defaults and the command line, and the output says what that means.  It writes
 
 - ``LOG.reestimate.npz``: ``t`` (board time, s) and the new ``roll``, ``pitch``, ``yaw`` (rad),
   ``depth`` (m), ``q`` (w, x, y, z), ``depth_sd`` (m); the logged estimate as ``logged_t``,
@@ -35,6 +40,7 @@ import argparse
 import math
 import sys
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,7 +55,8 @@ from rovlink.vehicle import Vehicle
 
 #: What the re-estimation reads; everything else in the log is CRC-checked and skipped.
 WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,
-                        mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
+                        mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND,
+                        mavlink.MAVLINK_MSG_ID_ROV_CHANGE})
 SIGNALS = ("roll", "pitch", "yaw", "depth")
 #: Weight of the depth RMS in a sweep's score, deg per m (1 cm counts as 0.1°).
 DEPTH_WEIGHT_DEG_PER_M = 10.0
@@ -65,6 +72,9 @@ class Reestimate:
     log_duration_s: float
     wall_s: float
     damage: list[Damage] = field(default_factory=list)
+    #: one line each: what was replayed of the log's changes, and what makes the new estimate
+    #: differ from the flight's (:meth:`autopilot.offline.changes.ChangeReplay.notes`)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def rtf(self) -> float:
@@ -97,15 +107,18 @@ class Reestimate:
         return s.get(f"{prefix}t", np.empty(0)), s.get(f"{prefix}{signal}", np.empty(0))
 
 
-def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestimate:
-    """Step a fresh estimator over the board frames of the tlog at ``path``.
+def reestimate(path: str | Path, params: Mapping[str, float] | None = None) -> Reestimate:
+    """Step a fresh estimator over the board frames of the tlog at ``path``, making the
+    logged changes where the node made them.
 
     Parameters
     ----------
     path : path
         A tlog with the board link (``rov autopilot --tlog``, or a lockstep run).
-    params : ParamRegistry, optional
-        The estimator's parameters (default: the registry's defaults).
+    params : mapping of str to float, optional
+        Parameter values (each in its unit) that win over the log's, by name: the start is the
+        log's parameters (the defaults if it has none) with these on top, and a logged change
+        of one of them is not made.
 
     Returns
     -------
@@ -114,13 +127,18 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
     Raises
     ------
     UserError
-        If the log cannot be read or holds no board frames.
+        If the log cannot be read or holds no board frames, or a value of ``params`` is
+        refused.
     """
     from autopilot.frame import FrameStepper  # here: `rov --help` need not load filterpy
+    from autopilot.offline.changes import ChangeReplay
 
     reader = TlogReader(path, only=WANTED_IDS)
-    params = params if params is not None else ParamRegistry()
-    stepper = FrameStepper(params, Vehicle.load())
+    stepper = FrameStepper(ParamRegistry(), Vehicle.load())
+    try:
+        changes = ChangeReplay(stepper, params)
+    except (ParamError, KeyError) as e:
+        raise UserError(f"reestimate: {e}") from None
     step = stepper.step
     new: list[tuple] = []
     logged: list[tuple] = []
@@ -133,10 +151,14 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
             if kind == "RAW_IMU":
                 if m.get_srcComponent() != COMP_BOARD:
                     continue  # the autopilot's 10 Hz pass-through to the GCS
-                e = step(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro),
-                         (m.xmag, m.ymag, m.zmag), analog).estimate
+                fb = step(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc),
+                          (m.xgyro, m.ygyro, m.zgyro), (m.xmag, m.ymag, m.zmag), analog)
+                changes.stepped(m.time_usec, fb)
+                e = fb.estimate
                 new.append((e.t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
                             e.depth_sd_m))
+            elif kind == "ROV_CHANGE":
+                changes.record(m)
             elif kind == "ROV_BOARD_ANALOG":
                 if m.get_srcComponent() == COMP_BOARD:
                     analog = m
@@ -148,6 +170,7 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
                 logged.append((m.time_usec * 1e-6, *euler_from_quat(m.q), m.pos_ned[2]))
     except OSError as e:
         raise UserError(f"cannot read {path}: {e.strerror or e}") from None
+    changes.finish()
     wall = time.perf_counter() - t0
     if not new:
         raise UserError(f"{path} holds no board frames (RAW_IMU from the board, component "
@@ -162,7 +185,7 @@ def reestimate(path: str | Path, params: ParamRegistry | None = None) -> Reestim
             for i, s in enumerate(SIGNALS):
                 series[f"{name}_{s}"] = b[:, 1 + i]
     return Reestimate(series, stepper.ekf.health_snapshot(), len(new),
-                      float(a[-1, 0] - a[0, 0]), wall, list(reader.damage))
+                      float(a[-1, 0] - a[0, 0]), wall, list(reader.damage), changes.notes())
 
 
 def has_truth(path: str | Path) -> bool:
@@ -181,9 +204,9 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
     log : str
         A tlog with board frames and truth.
     base : dict
-        Parameter values set first (``--params``, ``--param``), by name.
+        Parameter values (``--params``, ``--param``), by name; they win over the log's.
     setting : dict
-        The setting's values, set after ``base``.
+        The setting's values, over ``base``; they win over the log's too.
 
     Returns
     -------
@@ -192,10 +215,7 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
         three together), deg; ``depth_rms_m``, m; ``frames``; nan where the estimate is not
         finite.
     """
-    params = ParamRegistry()
-    for name, value in (base | setting).items():
-        params.set(name, value)
-    r = reestimate(log, params)
+    r = reestimate(log, base | setting)
     deg = 180.0 / math.pi
     out = {f"{s}_rms_deg": r.rms(s) * deg for s in ("roll", "pitch", "yaw")}
     out["attitude_rms_deg"] = math.sqrt(sum(v * v for v in out.values()) / 3.0)
@@ -216,7 +236,8 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
     swept : Sweep
         Checked estimator parameters and values (:func:`autopilot.evaluate.sweep.parse`).
     base : dict, optional
-        Parameter values every setting starts from, by name.
+        Parameter values of every setting, by name (winning over the logs', as the
+        setting's own do).
     workers : int
         Processes; 1 runs in this process (unless ``dask``).
     dask : str, optional
@@ -331,6 +352,7 @@ def summary(result: Reestimate) -> list[str]:
                  f"pressure rejected {h.pressure.rejected_total}, covariance resets "
                  f"{h.covariance_resets}, yaw resets {h.yaw_resets}")
     lines += [f"  damaged log: {d}" for d in result.damage]
+    lines += [f"  {note}" for note in result.notes]
     return lines
 
 
@@ -342,9 +364,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", nargs="+", metavar="LOG",
                    help="the tlog (from rov autopilot --tlog, or a SITL run); several with "
                         "--sweep")
-    p.add_argument("--params", metavar="FILE", help="a .param file with estimator parameters")
+    p.add_argument("--params", metavar="FILE",
+                   help="a .param file with estimator parameters: its values win over the "
+                        "log's")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set one parameter (repeatable), e.g. EKF_MAG_NSE=0.5")
+                   help="set one parameter (repeatable), e.g. EKF_MAG_NSE=0.5; it wins over "
+                        "the log's value and changes of it")
     p.add_argument("-o", "--out", metavar="NPZ",
                    help="arrays out (default LOG.reestimate.npz); with --sweep, the ranked "
                         "table as CSV (default: printed only)")
@@ -360,8 +385,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --sweep: run on Dask, a LocalCluster of --workers or a scheduler")
 
 
-def _params(args: argparse.Namespace) -> ParamRegistry:
+def _params(args: argparse.Namespace) -> dict[str, float]:
+    """The command line's parameter values (``--params`` then ``--param``), checked, by name:
+    they win over the log's."""
     params = ParamRegistry()
+    given: dict[str, float] = {}
+    params.listeners.append(given.__setitem__)  # the names the file and the options set
     if args.params:
         if not Path(args.params).is_file():
             raise UserError(f"no parameter file {args.params}")
@@ -379,7 +408,7 @@ def _params(args: argparse.Namespace) -> ParamRegistry:
             params.set(name.strip(), number)
         except (ParamError, KeyError) as e:
             raise UserError(f"--param {item!r}: {e}") from None
-    return params
+    return given
 
 
 def run(args: argparse.Namespace) -> int:
@@ -415,8 +444,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise UserError("--workers must be at least 1")
     swept = sw.parse(args.sweep, groups=sw.ESTIMATOR_GROUPS)
-    params = _params(args)
-    base = {k: v for k, v in params.values.items() if v != params.defs[k].default}
+    base = _params(args)
     table, _ = sweep(args.log, swept, base, workers=args.workers, dask=args.dask)
     print(f"{len(table)} settings x {len(args.log)} logs, ranked by score = attitude RMS deg "
           f"+ {DEPTH_WEIGHT_DEG_PER_M:g} x depth RMS m against the truth (lower first)")

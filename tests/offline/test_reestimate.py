@@ -10,7 +10,6 @@ import pytest
 from autopilot.cli import main
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
-from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
@@ -42,9 +41,7 @@ def test_defaults_reproduce_what_the_autopilot_logged(dive_log):
 
 
 def test_other_parameters_give_another_estimate(dive_log):
-    params = ParamRegistry()
-    params.set("EKF_MAG_NSE", 1.0)  # hardly trust the compass
-    r = reestimate(dive_log, params)
+    r = reestimate(dive_log, {"EKF_MAG_NSE": 1.0})  # hardly trust the compass
     assert r.rms("yaw", "new", "logged") > 1e-4
 
 
