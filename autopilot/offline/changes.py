@@ -176,7 +176,9 @@ class ChangeReplay:
             expected = 0
         if seq > expected:
             if not self.lost:
-                self._first_lost = (f"records {expected}-{seq - 1}, between board time "
+                which = (f"record {expected}" if seq - 1 == expected
+                         else f"records {expected}-{seq - 1}")
+                self._first_lost = (f"{which}, between board time "
                                     f"{self._last_record_us * _US:.2f} s and "
                                     f"{msg.time_usec * _US:.2f} s")
             self.lost += seq - expected

@@ -1,0 +1,214 @@
+"""rov reestimate over a dive with calibrations and parameter changes: the node's estimate, bit
+for bit, because the tlog's ROV_CHANGE records are made again where the node made them."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from rovtest.turns import HandTurns, turn_by_hand
+
+from autopilot.cli import main
+from autopilot.lockstep import Lockstep
+from autopilot.offline.reestimate import reestimate
+from rovlink.protocol import mavlink
+from rovlink.tlog import TlogReader, TlogWriter
+from sitl.sensors import SensorConfig
+
+#: The simulated compass's hard iron, far from the estimator's defaults: the compass
+#: calibration changes the heading the estimator gives.
+HARD_IRON_UT = (14.0, -9.0, 11.0)
+#: The parameter changes the dive makes, in order, by every path: PARAM_SET, the level and
+#: pressure calibrations' results, the compass calibration accepted, the registry set directly
+#: (Lockstep.arm_now's CTL_TYPE), Autopilot.set_param.
+CHANGED = ("EKF_P_ATM", "EKF_ACC_BY", "EKF_MAG_NSE", "LQ_LAM2_D", "EKF_MAG_HX", "EKF_MAG_HY",
+           "EKF_MAG_HZ", "CTL_TYPE", "WATER_RHO", "EKF_MAG_NSE")
+#: Faster turns than an operator's (rovtest.turns' defaults): the same cells, half the frames.
+QUICK_TURNS = HandTurns(yaw_rate_deg_s=60.0, turn_s=6.5, tilt_s=1.0)
+SIGNALS = {"t": "t_s", "roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad",
+           "depth": "depth_m", "depth_sd": "depth_sd_m"}
+
+
+def _param_set(loop: Lockstep, name: str, value: float) -> None:
+    loop.gcs.send(loop.gcs.mav.param_set_encode(1, 1, name.encode(), value,
+                                                mavlink.MAV_PARAM_TYPE_REAL32))
+
+
+@pytest.fixture(scope="module")
+def calibrated_dive(tmp_path_factory):
+    """A pool dive as it starts at the pool, logged as the autopilot logs it: level and
+    pressure calibrations at the surface, PARAM_SETs of estimator, sensor and controller
+    parameters (and one refused), a compass calibration turned by hand and accepted, then
+    a dive to 0.8 m with a turn and more parameter changes on the way.  Returns the tlog, the
+    node's estimate of every frame and the STATUSTEXTs."""
+    path = tmp_path_factory.mktemp("changes") / "calibrated.tlog"
+    loop = Lockstep(gcs_log=False, tlog=path, seed=11, start_pos_ned=(0.0, 0.0, 0.1),
+                    sensors=SensorConfig(hard_iron=HARD_IRON_UT))
+    node: list = []
+    loop.step = _recording(loop.step, loop, node)  # what run() and turn_by_hand() call
+    run = loop.run
+    run(0.5)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1, 0, 2)  # pressure, level
+    run(2.2)
+    _param_set(loop, "EKF_MAG_NSE", 0.07)  # an estimator parameter
+    _param_set(loop, "EKF_MAG_NSE", 1e9)  # refused: no change
+    _param_set(loop, "LQ_LAM2_D", 0.09)  # a controller's: the estimator reads it not
+    run(0.3)
+    loop.send_command(mavlink.MAV_CMD_DO_START_MAG_CAL, 0, 0, 0, 0, 0)  # no autosave
+    run(0.05)
+    turn_by_hand(loop, QUICK_TURNS)
+    run(0.5)
+    loop.send_command(mavlink.MAV_CMD_DO_ACCEPT_MAG_CAL, 0)
+    run(0.5)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl_type=1)  # CTL_TYPE set on the registry itself
+    loop.ap.refi.refs.depth = 0.8
+    run(2.0)
+    _param_set(loop, "WATER_RHO", 1010.0)  # a sensor parameter, mid-dive
+    loop.ap.refi.refs.yaw = math.radians(40)
+    run(1.5)
+    loop.ap.set_param("EKF_MAG_NSE", 0.06)  # the node's own path
+    run(1.5)
+    loop.close()
+    texts = [text for _, text in loop.statustexts]
+    return path, node, texts
+
+
+def _recording(step, loop, node):
+    """``loop.step`` that keeps the node's estimate of every frame it stepped in ``node``
+    (so that ``turn_by_hand``, which calls ``loop.step``, is recorded too)."""
+    def recorded() -> None:
+        frames = loop.ap.counters.frames
+        step()
+        if loop.ap.counters.frames != frames:
+            node.append(loop.ap.frame.estimate)
+    return recorded
+
+
+def _assert_bit_identical(series, node) -> None:
+    assert len(series["t"]) == len(node)
+    for key, name in SIGNALS.items():
+        np.testing.assert_array_equal(series[key], np.array([getattr(e, name) for e in node]),
+                                      err_msg=key)
+    np.testing.assert_array_equal(series["q"], np.array([e.quat_nb for e in node]))
+
+
+def _strip_changes(src, dst) -> int:
+    """Copy the tlog ``src`` to ``dst`` without its ROV_CHANGE records (a log as the node
+    wrote it before them); return how many were left out."""
+    left_out = 0
+    with TlogWriter(dst) as out:
+        for t, msg in TlogReader(src):
+            if msg.get_msgId() == mavlink.MAVLINK_MSG_ID_ROV_CHANGE:
+                left_out += 1
+            else:
+                out.write(bytes(msg.get_msgbuf()), t)
+    return left_out
+
+
+def _last_change_record(data: bytes, name: bytes) -> int:
+    """Byte offset of the last ROV_CHANGE frame of parameter ``name`` in a tlog's bytes (not a
+    PARAM_SET or PARAM_VALUE of it)."""
+    header, id_bytes = 10, mavlink.MAVLINK_MSG_ID_ROV_CHANGE.to_bytes(3, "little")
+    name_at = 8 + 8 + 4 + 1  # param_id after time_usec, value, seq and kind (MAVLink's order)
+    at = len(data)
+    while (at := data.rfind(name, 0, at)) >= 0:
+        start = at - name_at - header
+        if data[start] == 0xFD and data[start + 7:start + 10] == id_bytes:
+            return start
+    raise AssertionError(f"no ROV_CHANGE record of {name!r}")
+
+
+def test_the_dive_did_calibrate_and_change_parameters(calibrated_dive):
+    path, _, texts = calibrated_dive
+    said = " | ".join(texts)
+    for calibrated in ("calibrated: EKF_P_ATM", "calibrated: EKF_ACC_BY",
+                       "calibrated: EKF_MAG_H"):
+        assert calibrated in said
+    assert "refused: EKF_MAG_NSE" in said
+    records = [m for _, m in TlogReader(path, only={mavlink.MAVLINK_MSG_ID_ROV_CHANGE})]
+    kinds = [m.kind for m in records]
+    for kind in (mavlink.ROV_CHANGE_LEVEL_START, mavlink.ROV_CHANGE_SURFACE_START,
+                 mavlink.ROV_CHANGE_LEVEL_RESULT, mavlink.ROV_CHANGE_SURFACE_RESULT,
+                 mavlink.ROV_CHANGE_MAG_CAL_ACCEPTED):
+        assert kinds.count(kind) == 1, kind
+    start = records[0]
+    assert (start.kind, start.seq, start.time_usec) == (mavlink.ROV_CHANGE_START, 0, 0)
+    assert [m.seq for m in records] == list(range(len(records)))
+    changes = records[1 + int(start.value):]
+    assert [m.param_id for m in changes if m.kind == mavlink.ROV_CHANGE_PARAM] == list(CHANGED)
+    assert all(m.time_usec > 0 for m in changes)  # each after the frame it followed
+
+
+def test_reestimate_gives_the_calibrated_dives_estimate_bit_for_bit(calibrated_dive):
+    path, node, _ = calibrated_dive
+    r = reestimate(path)
+    _assert_bit_identical(r.series, node)
+    assert r.notes == [f"replayed from the log: the start parameters, {len(CHANGED)} parameter "
+                       "changes, 2 calibrations (1 level, 1 pressure), 1 compass calibration"]
+    # what the node logged (ROV_STATE, float32 on the wire) is that same estimate
+    by_t = {round(t * 1e6): i for i, t in enumerate(r.series["t"])}
+    states = [(m.time_usec, m.q) for _, m in TlogReader(
+        path, only={mavlink.MAVLINK_MSG_ID_ROV_STATE}) if m.source == mavlink.ROV_STATE_ESTIMATE]
+    assert len(states) > 100
+    for t_us, q in states:
+        np.testing.assert_array_equal(np.float32(q), np.float32(r.series["q"][by_t[t_us]]))
+
+
+def test_the_command_line_gives_the_same_arrays_and_says_what_it_replayed(calibrated_dive,
+                                                                          tmp_path, capsys):
+    path, node, _ = calibrated_dive
+    out = tmp_path / "re.npz"
+    assert main(["reestimate", str(path), "-o", str(out), "--no-plot"]) == 0
+    text = capsys.readouterr().out
+    assert f"replayed from the log: the start parameters, {len(CHANGED)} parameter" in text
+    with np.load(out) as z:
+        _assert_bit_identical(z, node)
+
+
+def test_a_parameter_on_the_command_line_wins_over_the_logged_one(calibrated_dive, capsys):
+    path, node, _ = calibrated_dive
+    assert main(["reestimate", str(path), "--param", "EKF_MAG_NSE=0.5", "--no-plot",
+                 "-o", str(path.with_suffix(".pinned.npz"))]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if "command line" in line]
+    assert len(lines) == 1
+    assert "EKF_MAG_NSE=0.5" in lines[0] and "0.052 at the start" in lines[0]
+    assert "0.07 at" in lines[0] and "0.06 at" in lines[0]
+    with np.load(path.with_suffix(".pinned.npz")) as z:
+        yaw = np.array([e.yaw_rad for e in node])
+        assert np.max(np.abs(z["yaw"] - yaw)) > 1e-4
+
+
+def test_without_the_change_records_the_old_difference_comes_back_and_is_said(
+        calibrated_dive, tmp_path, capsys):
+    path, node, _ = calibrated_dive
+    stripped = tmp_path / "stripped.tlog"
+    assert _strip_changes(path, stripped) > 200
+    r = reestimate(stripped)
+    assert len(r.notes) == 1 and r.notes[0].startswith("no change records in this log")
+    worst = {key: np.nanmax(np.abs(r.series[key] - np.array([getattr(e, name) for e in node])))
+             for key, name in SIGNALS.items() if key != "t"}
+    # the calibrations, the compass's above all, are not replayed: a difference, as before
+    assert worst["yaw"] > math.radians(1.0) and worst["depth"] > 1e-3, worst
+    assert main(["reestimate", str(stripped), "--no-plot", "-o", str(tmp_path / "s.npz")]) == 0
+    said = [line for line in capsys.readouterr().out.splitlines() if "change records" in line]
+    assert len(said) == 1 and "not replayed" in said[0]
+
+
+def test_a_damaged_change_record_is_said_and_the_rest_replayed(calibrated_dive, tmp_path):
+    path, node, _ = calibrated_dive
+    data = bytearray(path.read_bytes())
+    at = _last_change_record(data, b"WATER_RHO")  # the mid-dive change, not the start's
+    data[at + 12:at + 20] = b"\x00" * 8  # its CRC fails: the record is lost
+    damaged = tmp_path / "damaged.tlog"
+    damaged.write_bytes(bytes(data[:-5]))  # and a cut tail
+    r = reestimate(damaged)
+    assert r.damage and r.damage[-1].reason.startswith("truncated")
+    lost = [n for n in r.notes if "lost to damage" in n]
+    assert len(lost) == 1 and lost[0].startswith("1 change record lost")
+    depth = np.array([e.depth_m for e in node])
+    n = len(r.series["t"])
+    assert n >= len(node) - 1
+    # up to the lost change the replay is the flight; after it the density differs
+    np.testing.assert_array_equal(r.series["depth"][:n // 2], depth[:n // 2])
+    assert np.nanmax(np.abs(r.series["depth"][:n] - depth[:n])) > 0
