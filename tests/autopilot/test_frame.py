@@ -8,12 +8,12 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from autopilot.frame import FIRST_DT_S, FrameStepper, sent_codes
+from autopilot.frame import FIRST_DT_S, Change, FrameStepper, sent_codes
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
 from rovlink.model import Motors
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import COMP_BOARD, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import TlogReader
 from rovlink.vehicle import Vehicle
 from sitl import board as sitl_board
@@ -92,6 +92,42 @@ def test_a_reversed_motor_is_modelled_in_the_vehicle_files_sense():
     assert reversed_.motors.volts[0] == pytest.approx(plain.motors.volts[0], rel=0.01)
     assert plain.motors.volts[0] > 2.0  # the motor did speed up (the 0.1 s lag)
     assert reversed_.motors.effort[0] == pytest.approx(plain.motors.effort[0], rel=0.03)
+
+
+def test_a_change_is_made_between_frames_and_a_frames_calibrations_come_with_it():
+    params = ParamRegistry()
+    stepper = FrameStepper(params, VEHICLE)
+    at_rest = ((0, 0, -8192), (0, 0, 0), (300, 30, 950))  # 1 g at the default 8192 LSB/g
+    stepper.apply(Change("level", value=3))  # three samples at rest
+    results = [stepper.step(0.01 * (k + 1), *at_rest).calibrations for k in range(5)]
+    assert [len(r) for r in results] == [0, 0, 0, 1, 0]  # aligned first, then three samples
+    assert results[3][0].kind == "level" and "EKF_ACC_BY" in results[3][0].values
+    stepper.apply(Change("param", "EKF_MAG_NSE", 0.2))
+    assert params["EKF_MAG_NSE"] == 0.2
+    for bad in (Change("level", value=-1), Change("surface", value=math.nan),
+                Change("param", "NO_SUCH", 1.0), Change("param", "EKF_MAG_NSE", 1e9),
+                Change("spin", value=1)):
+        with pytest.raises(ValueError):
+            stepper.apply(bad)
+    assert params["EKF_MAG_NSE"] == 0.2
+
+
+def test_the_node_logs_a_frames_command_before_the_next_frame_whatever_one_read_brings(tmp_path):
+    """Two board frames in one read (a node running late): the tlog still has the first
+    frame's motor command (and so whatever the node logged while handling that frame, its
+    change records too) before the second frame."""
+    path = tmp_path / "late.tlog"
+    loop = Lockstep(gcs_log=False, tlog=path)
+    loop.run(0.5)
+    loop.sim.step()
+    loop.sim.step()  # both frames wait in the board link
+    assert loop.ap.process_board() == 2
+    loop.close()
+    kinds = [m.get_type() for _, m in TlogReader(path, only={
+        mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
+        if m.get_type() != "RAW_IMU" or m.get_srcComponent() == COMP_BOARD]
+    assert kinds[-4:] == ["RAW_IMU", "ROV_MOTOR_COMMAND"] * 2
+    assert kinds == ["RAW_IMU", "ROV_MOTOR_COMMAND"] * (len(kinds) // 2)
 
 
 # ---- the node and rov reestimate: the same numbers, bit for bit --------------------------------
