@@ -46,7 +46,7 @@ from dataclasses import dataclass
 
 from control.allocation import MotorDirections
 from estimator import AttitudeDepthEKF
-from estimator.convert import bus_of_packs
+from estimator.convert import CountsConverter, bus_of_packs
 from rovlink.model import Motors
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
@@ -134,6 +134,8 @@ class FrameStepper:
         self._v_bus = vehicle.v_bus  #: the bus voltage that drives them, V
         self._version = -1
         self._tilt_sd = math.nan
+        self._motor_version = -1  #: the registry version step_motors last read
+        self._bus_volts = None
 
     @property
     def health(self):
@@ -201,9 +203,14 @@ class FrameStepper:
 
         Returns the motor voltages at ``t_s`` (:attr:`rovlink.model.Motors.volts`), V.
         """
-        self.motors.signs = self.directions.signs
+        p = self.params
+        if self._motor_version != p.version:  # MOTn_DIRECTION and the bus scales, per change
+            self._motor_version = p.version
+            self.motors.signs = self.directions.signs
+            # not the estimator's converter: it is re-read only by the estimator's own step
+            self._bus_volts = CountsConverter.from_params(p, self.ekf.g).bus_volts
         self.motors.update(self._sent, self._v_bus, self._interval(t_s))
-        v_bus = self.ekf.convert.bus_volts(analog.battery if analog is not None else ())
+        v_bus = self._bus_volts(analog.battery if analog is not None else ())
         self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus
         return self.motors.volts
 

@@ -48,7 +48,7 @@ class ChangeReplay:
         Parameter values that win over the log's, by name (checked: ParamError if refused).
     estimator : bool
         Whether the replay steps the estimator (``rov reestimate``); without it (sysid's motor
-        state) calibration results are not expected, and not checked.
+        state) only the parameters are made, and the calibrations are no concern.
     """
 
     def __init__(self, stepper: FrameStepper, pinned: Mapping[str, float] | None = None,
@@ -112,6 +112,8 @@ class ChangeReplay:
         if change is None:
             self._refuse(f"record kind {kind} unknown here")
             return
+        if change.kind != "param" and not self.estimator:
+            return  # a calibration: of the estimator, which this replay does not step
         if change.kind == "param" and change.name in self.pinned:
             self._pinned_logged.setdefault(change.name, []).append((msg.time_usec, change.value))
             self.stepper.params.set(change.name, self.pinned[change.name])  # the same place
@@ -134,15 +136,21 @@ class ChangeReplay:
         """One line for what was replayed, and one for each thing that makes the replay
         differ from the flight (module docstring)."""
         if not self.records:
+            if not self.estimator:
+                return ["no change records in this log (written before the autopilot logged "
+                        "them, or not its own tlog): the motor parameters (MOTn_DIRECTION, the "
+                        "bus scales) are the defaults and the command line's, throughout"]
             return ["no change records in this log (written before the autopilot logged them, "
                     "or not its own tlog): calibrations and parameter changes during the dive "
                     "are not replayed and parameters start from the defaults and the command "
                     "line, so new-logged also shows their effect"]
         c = self.changes
-        lines = [f"replayed from the log: {'the start parameters, ' if self.started else ''}"
-                 f"{_n(c['param'], 'parameter change')}, "
-                 f"{_n(c['level'] + c['surface'], 'calibration')} ({c['level']} level, "
-                 f"{c['surface']} pressure), {_n(c['compass'], 'compass calibration')}"]
+        made = f"{'the start parameters, ' if self.started else ''}" \
+               f"{_n(c['param'], 'parameter change')}"
+        if self.estimator:
+            made += (f", {_n(c['level'] + c['surface'], 'calibration')} ({c['level']} level, "
+                     f"{c['surface']} pressure), {_n(c['compass'], 'compass calibration')}")
+        lines = [f"replayed from the log: {made}"]
         if self.lost:
             lines.append(f"{_n(self.lost, 'change record')} lost to damage "
                          f"({self._first_lost}): from there the new estimate may differ from "

@@ -46,8 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="prior vehicle file: known mass, inertia, buoyancy, geometry, "
                              "motors (default: the packaged rovlink/vehicle.toml)")
     parser.add_argument("--params", metavar="FILE",
-                        help=".param file with the board's ADC_VREF and BATT_DIVIDER "
-                             "(default: the registry's defaults)")
+                        help=".param file with the board's ADC_VREF, BATT_DIVIDER and "
+                             "MOTn_DIRECTION: its values win over the logs' (default: the "
+                             "logs' own, or the registry's defaults)")
     parser.add_argument("--window", type=float, default=None, metavar="S",
                         help="filter window, s (default 0.11 truth, 0.81 estimate)")
     parser.add_argument("--filter", choices=FILTERS, default="hann",
@@ -70,6 +71,8 @@ def run(args: argparse.Namespace) -> int:
         params = ParamRegistry()
     except (VehicleFileError, ParamError) as e:
         raise UserError(str(e)) from None
+    given: dict[str, float] = {}  # what the file sets wins over the logs' values
+    params.listeners.append(given.__setitem__)
     if args.params:
         if not Path(args.params).is_file():
             raise UserError(f"{args.params}: no such .param file")
@@ -79,9 +82,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--window must be a positive number of seconds")
     logs = []
     for path in args.logs:
-        log = read_log(path, params, vehicle)
+        log = read_log(path, given, vehicle)
         for d in log.damage:
             print(f"{path}: damaged at {d} - carried on after it")
+        for note in log.notes:
+            print(f"{path}: {note}")
         print(f"{path}: {log.t_motor.size} board frames with the motors commanded, "
               f"{log.truth['t'].size} truth and {log.estimate['t'].size} estimate states")
         logs.append(log)

@@ -14,6 +14,11 @@
   u~ = v|v|, recorded at the tlog stamp of that RAW_IMU record: the motion (ROV_STATE) is
   stamped on the same clock (not the board's), and the fit interpolates u~ onto it.
 - **the motion**: the ROV_STATEs of source TRUTH and ESTIMATE.
+- **the parameters** the motor model reads (``MOTn_DIRECTION``, the bus voltage's scales
+  ``ADC_VREF`` and ``BATT_DIVIDER``) are the vehicle's: the log's change records (ROV_CHANGE:
+  its start values and every change) are made on each system's stepper where the node made
+  them (:class:`autopilot.offline.changes.ChangeReplay`, parameters only: the estimator is not
+  stepped, so calibrations are no concern); values given by the caller win.
 
 The vehicle is the system that sent the first ROV_MOTOR_COMMAND; other systems' records are
 ignored from then on. Until then each system's board frames step a stepper of its own (so the
@@ -23,13 +28,14 @@ recorded: whose motors they are is not known yet, and nothing has been sent to t
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from rovlink import UserError
 from rovlink.offline.sysid.regressors import LogData
-from rovlink.params import ParamRegistry
+from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import COMP_BOARD, mavlink
 from rovlink.tlog import TlogReader
 from rovlink.vehicle import Vehicle
@@ -38,31 +44,35 @@ __all__ = ["WANTED_IDS", "read_log"]
 
 #: What sysid reads; everything else in the log is CRC-checked and skipped.
 WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,
-                        mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND})
+                        mavlink.MAVLINK_MSG_ID_ROV_STATE, mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND,
+                        mavlink.MAVLINK_MSG_ID_ROV_CHANGE})
 
 
 class _Board:
-    """One system's frame stepper and the last analog message of its board."""
+    """One system's frame stepper, what makes its log's changes, the last analog message."""
 
-    __slots__ = ("analog", "stepper")
+    __slots__ = ("analog", "changes", "stepper")
 
-    def __init__(self, stepper) -> None:
+    def __init__(self, stepper, changes) -> None:
         self.stepper = stepper
+        self.changes = changes
         self.analog = None
 
 
-def read_log(path: str | Path, params: ParamRegistry | None = None,
+def read_log(path: str | Path, params: Mapping[str, float] | None = None,
              vehicle: Vehicle | None = None) -> LogData:
     """Read one vehicle's motor state and ROV_STATEs from a tlog (see the module docstring).
 
-    Damage is skipped (see :class:`rovlink.tlog.TlogReader`) and kept in ``damage``.
+    Damage is skipped (see :class:`rovlink.tlog.TlogReader`) and kept in ``damage``; what the
+    log's change records gave, and lacked, is said in ``notes``.
 
     Parameters
     ----------
     path : str or Path
-    params : ParamRegistry, optional
-        The board's scales (ADC_VREF, BATT_DIVIDER: the bus voltage) as the frame stepper reads
-        them (default: the registry's defaults).
+    params : mapping of str to float, optional
+        Parameter values that win over the log's, by name (``--params``): the board's scales
+        (ADC_VREF, BATT_DIVIDER: the bus voltage) and MOTn_DIRECTION as the frame stepper reads
+        them; the others come from the log (its start values and changes, or the defaults).
     vehicle : Vehicle, optional
         The motors' code map, dead band and lag (default: the packaged vehicle file); the
         command passes its prior vehicle.
@@ -74,14 +84,16 @@ def read_log(path: str | Path, params: ParamRegistry | None = None,
     Raises
     ------
     rovlink.UserError
-        If the file is missing, holds no motor commands, or no board frames after the first.
+        If the file is missing, holds no motor commands, or no board frames after the first,
+        or a value of ``params`` is refused.
     """
     from autopilot.frame import FrameStepper  # here: `rov --help` need not load the estimator
+    from autopilot.offline.changes import ChangeReplay
 
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: no such log file")
-    params = params if params is not None else ParamRegistry()
+    pinned = dict(params or {})
     vehicle = vehicle if vehicle is not None else Vehicle.load()
     reader = TlogReader(path, only=WANTED_IDS)
     system = None  # the vehicle: who sent the first motor command
@@ -95,8 +107,13 @@ def read_log(path: str | Path, params: ParamRegistry | None = None,
 
     def board_of(src: int) -> _Board:
         board = boards.get(src)
-        if board is None:
-            board = boards[src] = _Board(FrameStepper(params, vehicle))
+        if board is None:  # a registry of its own: the log's changes are this system's
+            stepper = FrameStepper(ParamRegistry(), vehicle)
+            try:
+                changes = ChangeReplay(stepper, pinned, estimator=False)
+            except (ParamError, KeyError) as e:
+                raise UserError(f"{path}: {e}") from None
+            board = boards[src] = _Board(stepper, changes)
         return board
 
     for t_s, msg in reader:
@@ -109,6 +126,7 @@ def read_log(path: str | Path, params: ParamRegistry | None = None,
                 continue  # the autopilot's pass-through to the GCS: not a board frame
             board = board_of(src)
             volts = board.stepper.step_motors(msg.time_usec * 1e-6, board.analog)
+            board.changes.stepped(msg.time_usec)
             if system is not None:
                 t_motor.append(t_s)
                 u_tilde.append([v * abs(v) for v in volts])
@@ -120,6 +138,8 @@ def read_log(path: str | Path, params: ParamRegistry | None = None,
                 system = src
             board_of(src).stepper.sent(msg.code, msg.relays)
             commands += 1
+        elif kind == "ROV_CHANGE":
+            board_of(src).changes.record(msg)
         elif kind == "ROV_STATE" and msg.source in states:
             s = states[msg.source]
             s["t"].append(t_s)
@@ -141,4 +161,5 @@ def read_log(path: str | Path, params: ParamRegistry | None = None,
 
     return LogData(str(path), np.array(t_motor), np.array(u_tilde, dtype=float),
                    arrays(states[mavlink.ROV_STATE_TRUTH]),
-                   arrays(states[mavlink.ROV_STATE_ESTIMATE]), list(reader.damage))
+                   arrays(states[mavlink.ROV_STATE_ESTIMATE]), list(reader.damage),
+                   boards[system].changes.notes())

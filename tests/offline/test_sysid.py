@@ -8,6 +8,7 @@ coefficients are perturbed by up to +-20 %, and fit starting from the unperturbe
 from __future__ import annotations
 
 import dataclasses
+import math
 import shutil
 
 import numpy as np
@@ -152,6 +153,14 @@ class _BoardLink:
         self.now, ep = t_s, ep or self.pilot
         ep.send(ep.mav.rov_motor_command_encode(0, list(codes), relays, 0))
 
+    def change(self, t_s: float, frame_s: float, seq: int, kind: int, name: str = "",
+               value: float = math.nan) -> None:
+        """An ROV_CHANGE record, as the node writes into its tlog after the frame at
+        ``frame_s`` (board time, s)."""
+        self.now, mav = t_s, self.pilot.mav
+        self.tlog.write(bytes(mav.rov_change_encode(int(round(frame_s * 1e6)), value, seq, kind,
+                                                    name.encode()).pack(mav)))
+
     def state(self, t_s: float, source: int, depth: float, ep: Endpoint | None = None) -> None:
         self.now, ep = t_s, ep or self.pilot
         ep.send(ep.mav.rov_state_encode(int(t_s * 1e6), source, [1, 0, 0, 0], [0.1, 0.2, 0.3],
@@ -177,8 +186,9 @@ def test_read_log_steps_the_frame_stepper_on_the_vehicles_board_frames(tmp_path,
     link.frame(t0 + 0.02, 5.03, [810] * 6)
     link.tlog.close()
 
-    params = ParamRegistry()
-    log = read_log(tmp_path / "tiny.tlog", params, base)
+    params = ParamRegistry()  # the defaults: a log without change records is read with them
+    log = read_log(tmp_path / "tiny.tlog", None, base)
+    assert len(log.notes) == 1 and log.notes[0].startswith("no change records")
     per_count = params["ADC_VREF"] / 1023.0 * params["BATT_DIVIDER"]
     ref = Motors(base)
     ref.update([MOTOR_STOP_CODE] * 5, base.v_bus, 0.01)  # the first frame: nothing sent yet
@@ -193,6 +203,41 @@ def test_read_log_steps_the_frame_stepper_on_the_vehicles_board_frames(tmp_path,
     assert np.all(log.u_tilde[1, [0, 1, 3, 4]] != 0.0)  # relay on: the same motors push
     assert log.truth["t"].size == 1 and log.truth["pos_ned"][0, 2] == pytest.approx(2.0)
     assert log.estimate["t"].size == 1 and log.estimate["vel_body"].shape == (1, 3)
+
+
+def test_read_log_makes_the_logs_parameter_changes_and_the_callers_values_win(tmp_path, base):
+    """A change of BATT_DIVIDER logged after a frame scales the bus voltage measured from the
+    next frame on, which drives the motors in the frame after; a value the caller gives wins."""
+    t0, codes = 1.7e9, [200, 60, 127, 220, 90]
+    link = _BoardLink(tmp_path / "changed.tlog")
+    link.change(t0, 0.0, 0, mavlink.ROV_CHANGE_START, value=0.0)
+    link.frame(t0 + 0.01, 5.00, [800] * 6)
+    link.command(t0 + 0.012, codes, 0b111)
+    link.frame(t0 + 0.02, 5.01, [800] * 6)
+    link.command(t0 + 0.022, codes, 0b111)
+    link.change(t0 + 0.023, 5.01, 1, mavlink.ROV_CHANGE_PARAM, "BATT_DIVIDER", 7.5)
+    link.frame(t0 + 0.03, 5.02, [800] * 6)
+    link.command(t0 + 0.032, codes, 0b111)
+    link.frame(t0 + 0.04, 5.03, [800] * 6)
+    link.tlog.close()
+    defaults = ParamRegistry()
+
+    def expected(dividers):
+        ref = Motors(base)
+        ref.update([MOTOR_STOP_CODE] * 5, base.v_bus, 0.01)
+        out = []
+        for divider in dividers:  # the bus the frame before measured
+            ref.update(codes, 800 * defaults["ADC_VREF"] / 1023.0 * divider, 0.01)
+            out.append([v * abs(v) for v in ref.volts])
+        return out
+
+    log = read_log(tmp_path / "changed.tlog", None, base)
+    np.testing.assert_allclose(log.u_tilde, expected([6.0, 6.0, 7.5]), rtol=1e-12, atol=0)
+    assert log.notes == ["replayed from the log: the start parameters, 1 parameter change"]
+    pinned = read_log(tmp_path / "changed.tlog", {"BATT_DIVIDER": 6.0}, base)
+    np.testing.assert_allclose(pinned.u_tilde, expected([6.0, 6.0, 6.0]), rtol=1e-12, atol=0)
+    assert pinned.notes[-1] == ("the command line wins over the log for BATT_DIVIDER=6 "
+                                "(the log: 7.5 at 5.01 s)")
 
 
 def test_read_log_refuses_a_log_without_motor_commands(tmp_path):

@@ -132,6 +132,9 @@ class LogData:
         ROV_STATE by source: ``t`` (s), ``q`` (n, 4), ``rates`` (n, 3) rad/s, ``pos_ned``
         (n, 3) m, ``vel_ned`` (n, 3) m/s, ``vel_body`` (n, 3) m/s (NaN where not estimated).
     damage : list of rovlink.tlog.Damage
+    notes : list of str
+        One line each about the log's parameter changes: what the reader made of them, and
+        what it could not (see :mod:`autopilot.offline.changes`).
     """
 
     path: str
@@ -140,6 +143,7 @@ class LogData:
     truth: dict[str, np.ndarray]
     estimate: dict[str, np.ndarray]
     damage: list = field(default_factory=list)
+    notes: list = field(default_factory=list)
 
 
 # --- from the log to the columns of the equation ------------------------------------------------
