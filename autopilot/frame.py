@@ -14,8 +14,9 @@ frame, and the motor codes that were last sent, into the controllers' feedback:
    analog channels in SI and whether the estimate is healthy enough to stabilise on.
 
 The onboard node, ``rov reestimate`` and ``rov sysid``'s log reading all step this one object,
-so each rule of a frame is written once and an offline re-estimation with the node's
-parameters reproduces the node's estimate bit for bit.
+so each rule of a frame is written once and an offline re-estimation that makes the node's
+logged changes where the node made them (:mod:`autopilot.changes`,
+:mod:`autopilot.offline.changes`) reproduces the node's estimate bit for bit.
 
 The rules
 ---------

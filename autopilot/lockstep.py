@@ -59,7 +59,8 @@ class Lockstep:
         The simulator's truth model (default ``rovlink/vehicle.toml``, perturbed by the
         ``perturb`` option); the autopilot keeps the nominal one, as on a real vehicle.
     tlog : path, optional
-        Write a tlog as the onboard autopilot would (both links), stamped in simulated time
+        Write a tlog as the onboard autopilot would (both links and its change records,
+        :mod:`autopilot.changes`), stamped in simulated time
         from :data:`SIM_EPOCH_S`, plus the simulator's ground truth (ROV_STATE, source TRUTH)
         and its thrusters' power (ROV_SIM_POWER) once per frame, so that offline tools can
         compare against the truth and give the energy the thrusters drew.

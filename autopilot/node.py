@@ -31,7 +31,9 @@ and in real time with the APM board; only "board silent" is measured on the wall
   r yaw, s pitch; the buttons act on the vehicle through BTNn_FUNCTION, and the pilot's gain
   scales the sticks, as in ArduSub: :mod:`autopilot.buttons`), ROV_MOTOR_MANUAL (per-motor),
   ROV_DEC_REF and ROV_LQ_REF (references), and the PARAM protocol for every parameter;
-- the onboard logs (:mod:`autopilot.onboard_logs`, ``rov autopilot --log-dir DIR``):
+- the onboard logs (:mod:`autopilot.onboard_logs`, ``rov autopilot --log-dir DIR``; with
+  ROV_CHANGE records of every parameter change and calibration, written to the tlog only:
+  :mod:`autopilot.changes`):
   LOG_REQUEST_LIST, LOG_REQUEST_DATA, LOG_REQUEST_END and LOG_ERASE (disarmed only), answered
   with LOG_ENTRY and LOG_DATA, a bounded number per :meth:`Autopilot.process_gcs` call;
 - optional MAVLink 2 signing with a key file: unsigned or wrongly signed frames are then
