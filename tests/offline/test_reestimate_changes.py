@@ -212,3 +212,33 @@ def test_a_damaged_change_record_is_said_and_the_rest_replayed(calibrated_dive, 
     # up to the lost change the replay is the flight; after it the density differs
     np.testing.assert_array_equal(r.series["depth"][:n // 2], depth[:n // 2])
     assert np.nanmax(np.abs(r.series["depth"][:n] - depth[:n])) > 0
+
+
+def _record(seq: int, kind: int, time_usec: int = 0, name: str = "", value: float = math.nan):
+    return mavlink.MAVLink_rov_change_message(time_usec, value, seq, kind, name.encode())
+
+
+def test_changes_this_version_cannot_make_or_place_are_said_once_each():
+    from autopilot.frame import FrameStepper
+    from autopilot.offline.changes import ChangeReplay
+    from rovlink.params import ParamRegistry
+    from rovlink.vehicle import Vehicle
+
+    params = ParamRegistry()
+    replay = ChangeReplay(FrameStepper(params, Vehicle.load()))
+    P, LEVEL = mavlink.ROV_CHANGE_PARAM, mavlink.ROV_CHANGE_LEVEL_START
+    replay.record(_record(0, mavlink.ROV_CHANGE_START, value=1.0))
+    replay.record(_record(1, P, name="OLD_NAME", value=1.0))  # a parameter since renamed
+    replay.stepped(10_000)
+    replay.record(_record(2, P, 10_000, "EKF_MAG_NSE", 5.0))  # out of today's range
+    replay.record(_record(3, LEVEL, 10_000, value=-3.0))  # a damaged count
+    replay.record(_record(4, P, 20_000, "EKF_MAG_NSE", 0.2))  # names a frame not yet stepped
+    replay.record(_record(4, P, 10_000, "EKF_MAG_NSE", 0.3))  # the same seq again
+    replay.finish()
+    notes = replay.notes()
+    assert notes[0].startswith("replayed from the log: the start parameters, 2 parameter")
+    said = " | ".join(notes[1:])
+    assert "3 logged changes could not be made here (first: no parameter 'OLD_NAME'" in said
+    assert "2 change records after another board frame" in said
+    assert len(notes) == 3
+    assert params["EKF_MAG_NSE"] == 0.3  # what could be made was made, in the log's order
