@@ -48,7 +48,7 @@ from dataclasses import dataclass
 from control.allocation import MotorDirections
 from estimator import AttitudeDepthEKF
 from estimator.convert import CountsConverter, bus_of_packs
-from rovlink.model import Motors
+from rovlink.model import Motors, floating_depth
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
 from rovlink.state import Estimate
@@ -227,6 +227,9 @@ class FrameStepper:
         """Start the estimator's level calibration over the next ``level_samples``
         accelerometer samples at rest, and its pressure calibration over the next
         ``surface_frames`` frames (0: not that one); they collect from the next frame on.
+        The pressure calibration takes the vehicle to float at the surface, its centre of
+        gravity at the floating depth (:func:`rovlink.model.floating_depth`), so that depth 0
+        is the surface and SURFACE's floating depth is the one it floats at.
 
         Raises
         ------
@@ -237,8 +240,8 @@ class FrameStepper:
             raise ValueError("calibrate: sample and frame counts are not negative")
         if level_samples:
             self.ekf.calibrate_level(level_samples)
-        if surface_frames:
-            self.ekf.calibrate_surface(surface_frames)
+        if surface_frames:  # at the surface the vehicle floats: its CG is d_f under it
+            self.ekf.calibrate_surface(surface_frames, cg_depth_m=floating_depth(self.vehicle))
 
     def apply(self, change: Change) -> None:
         """Make a change a log recorded, where the node made it: after the frame it follows,

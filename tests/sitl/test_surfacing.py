@@ -178,3 +178,22 @@ def test_the_floating_depth_is_where_the_truth_plant_comes_to_rest(flight):
     assert abs(flight.depth_m[-1] - flight.d_f) <= 0.005, (
         f"expected to rest at {flight.d_f:.3f} m; at {flight.depth_m[-1]:.3f} m at the end. "
         f"{flight.said()}")
+
+
+def test_a_pressure_calibration_afloat_makes_the_estimated_depth_the_true_one():
+    """Calibrated floating at the surface (MAV_CMD_PREFLIGHT_CALIBRATION, param3 = 1), the
+    estimate puts the centre of gravity at the floating depth, where the truth has it, so that
+    SURFACE's floating depth is the vehicle's: not at 0 m, 0.1 m too shallow."""
+    from rovlink.vehicle import Vehicle
+
+    d_f = floating_depth(Vehicle.load())
+    t = AutoTest(seed=3, start_pos_ned=(0.0, 0.0, d_f + 0.03))
+    t.run(8.0)  # buoyant, it floats up and comes to rest at the surface
+    assert t.truth_depth() == pytest.approx(d_f, abs=0.01), "afloat before the calibration"
+    assert t.command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1, 0, 0) == \
+        mavlink.MAV_RESULT_ACCEPTED
+    t.wait(lambda: any(s.startswith("calibrated") for _, s in t.statustexts), 5.0,
+           "a 'calibrated' STATUSTEXT")
+    t.run(2.0)
+    assert t.ap.est.depth_m == pytest.approx(t.truth_depth(), abs=0.02), \
+        f"estimated {t.ap.est.depth_m:.3f} m, true {t.truth_depth():.3f} m"
