@@ -125,14 +125,16 @@ def start_local_cluster(workers: int):
 
     The workers start with Ctrl-C ignored (it is this process's to handle: it closes the
     cluster, else each worker prints its own KeyboardInterrupt traceback), their logs quiet
-    below ERROR, and :data:`LOCAL_CLUSTER_CONFIG`.
+    below CRITICAL, and :data:`LOCAL_CLUSTER_CONFIG`.  Not ERROR: a worker whose heartbeat
+    meets the scheduler closing under it (Ctrl-C on a busy machine) logs an ERROR with a
+    traceback for what is a normal end; a run's own error comes back as its row anyway.
     """
     import dask
     from dask.distributed import Client, LocalCluster
 
     with _sigint_ignored(), dask.config.set(LOCAL_CLUSTER_CONFIG):
         cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=logging.ERROR)
+                               dashboard_address=None, silence_logs=logging.CRITICAL)
         client = Client(cluster)
         client.wait_for_workers(workers)
     return cluster, client
