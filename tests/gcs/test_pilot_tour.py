@@ -272,9 +272,29 @@ def drive_forward_by_keyboard(p: Pilot) -> None:
         now = p.v.ls.sim.truth().pos_ned
         return (now[0] - start[0]) * math.cos(heading) + (now[1] - start[1]) * math.sin(heading)
 
-    p.qtbot.keyPress(p.focused() or w, Key.Key_W)
-    # (a generous bound: the vehicle is stepped in real time, and a loaded machine slows it)
-    p.wait_for(lambda: p.v.ls.sim.truth().nu[0] > 0.05 and forward_m() > 0.05, 20000)
+    def seen() -> str:  # what the pilot could have looked at, had the vehicle not moved
+        sent = p.v.of_type("MANUAL_CONTROL")
+        return (f"surge {p.v.ls.sim.truth().nu[0]:.3f} m/s, {forward_m():.3f} m ahead; "
+                f"mode {p.ap.refi.mode}, failsafes {p.ap.failsafes.active:#x}, armed "
+                f"{p.ap.armed}; keys held {sorted(w.keyboard.pilot.held)}, listening "
+                f"{w.keyboard.listening}, source {w.pilot_source()}, focus {p.focused()!r}, "
+                f"active window {QtWidgets.QApplication.activeWindow()!r}; last "
+                f"MANUAL_CONTROL x {sent[-1].x if sent else None} of {len(sent)}")
+
+    def moving() -> bool:
+        return p.v.ls.sim.truth().nu[0] > 0.05 and forward_m() > 0.05
+
+    # The pilot holds W until the vehicle goes forward.  Should the station let go of it
+    # (another window took the keys: the offscreen platform may hand the closed "drive with"
+    # popup a late activation, and a held key is let go when the window loses the keys, by
+    # design), the pilot presses it again, as a person would.
+    presses = 0
+    while not moving():
+        assert presses < 5, f"W pressed {presses} times, the vehicle did not go forward: {seen()}"
+        p.qtbot.keyPress(p.focused() or w, Key.Key_W)
+        presses += 1
+        # (a generous bound: the vehicle is stepped in real time, and a loaded machine slows it)
+        p.wait_for(lambda: moving() or not w.keyboard.pilot.held, 20000)
     p.qtbot.keyRelease(p.focused() or w, Key.Key_W)
     p.wait_for(lambda: p.v.of_type("MANUAL_CONTROL")[-1].x == 0, 3000)
 
