@@ -98,7 +98,11 @@ def map_pool(fn: Callable, tasks: Sequence[tuple], on_result: Callable[[int, obj
                                    mp_context=multiprocessing.get_context("spawn"))
     futures = {}
     try:
-        futures = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
+        # The workers are spawned as the tasks are submitted: with Ctrl-C ignored, which they
+        # inherit, since it is this process's to handle (else a worker caught unpickling its
+        # task prints a KeyboardInterrupt traceback).
+        with _sigint_ignored():
+            futures = {pool.submit(fn, *args): i for i, args in enumerate(tasks)}
         for f in as_completed(futures):
             on_result(futures[f], f.result())
     except BaseException:  # Ctrl-C: drop what has not started; the finished results are kept
