@@ -103,6 +103,12 @@
       <entry value="32" name="ROV_FS_EST_UNHEALTHY"><description>The estimator reports itself unhealthy.</description></entry>
       <entry value="64" name="ROV_FS_BOARD_SILENT"><description>No board frames within FS_BOARD_TIMEOUT.</description></entry>
     </enum>
+    <enum name="ROV_STATION_EVENT_KIND">
+      <description>What a ROV_STATION_EVENT records.</description>
+      <entry value="1" name="ROV_STATION_STALL"><description>The station itself stood still (its process stopped or starved) for value seconds, until the record's time: a silence of the vehicle over that time was the station's.</description></entry>
+      <entry value="2" name="ROV_STATION_ALARM"><description>The station raised an alarm of its own (not the vehicle's: "GAMEPAD UNPLUGGED"); text says it.</description></entry>
+      <entry value="3" name="ROV_STATION_ACK"><description>The operator acknowledged an alarm; text says which and how.</description></entry>
+    </enum>
   </enums>
   <messages>
     <message id="191" name="MAG_CAL_PROGRESS">
@@ -221,6 +227,13 @@
       <field type="uint64_t" name="time_usec" units="us">Board time of the frame the currents belong to.</field>
       <field type="float[5]" name="motor_current" units="A">Current each motor drew over the frame: T, yf, yr, zf, zr.</field>
       <field type="float" name="bus_voltage" units="V">Motor bus voltage the currents were drawn at.</field>
+    </message>
+    <message id="46010" name="ROV_STATION_EVENT">
+      <description>Ground station only, in its own tlog and never sent on a link: what the station itself did or found, which its telemetry cannot show (it stood still, an alarm of its own, an acknowledgement), so a playback can tell it and keep a silence of the station's from being a lost link. Written with the station's own system id; stock tools (pymavlink's default dialect, MAVProxy) do not know the id and skip it.</description>
+      <field type="uint8_t" name="kind" enum="ROV_STATION_EVENT_KIND">What happened.</field>
+      <field type="uint8_t" name="target_system">The vehicle it concerns; 0 for every vehicle.</field>
+      <field type="float" name="value" units="s">ROV_STATION_STALL: how long the station stood still; else 0.</field>
+      <field type="char[50]" name="text">What the station said (as in its status log), else empty.</field>
     </message>
   </messages>
 </mavlink>
