@@ -444,7 +444,9 @@ class VideoReceiver:
     only sets :attr:`problem`, and the thread keeps trying (once a second), so the picture
     comes back on its own when the camera does.  The thread reopens the input when no frame
     has come for :data:`STALE_S` (a restarted sender), and stops within about
-    :data:`READ_POLL_S` of :meth:`close`.
+    :data:`READ_POLL_S` of :meth:`close`.  Time the thread itself did not run (its whole
+    process stood still: stopped, swapped out, starved) is not the stream's silence: the
+    socket kept what arrived, and the thread reads it when it runs again.
     """
 
     def __init__(self, source: str) -> None:
@@ -454,6 +456,8 @@ class VideoReceiver:
         self.errors = 0
         self.on_frame = None
         self._bad_since_frame = 0  #: packets that failed to decode since the last frame
+        self._awake_s = time.time()  #: when the thread last looked at the clock, s
+        self._resumed_s = 0.0  #: when it last found it had stood still itself, s
         self._latest: VideoFrame | None = None
         self._stop = threading.Event()
         self._port: int | None = None
@@ -572,7 +576,7 @@ class VideoReceiver:
                              "buffer_size": str(1 << 20)},
                     timeout=(READ_POLL_S, READ_POLL_S))
             except (av.ExitError, TimeoutError):  # nothing arrived while opening: try again
-                if self._latest is None or time.time() - self._latest.t_received_s > STALE_S:
+                if self._stale(0.0):
                     self.problem = f"no video arriving on {where}: is the camera streaming?"
                 return
             except Exception as e:  # noqa: BLE001
@@ -640,8 +644,15 @@ class VideoReceiver:
         return f"no video arriving on {where}: is the camera streaming?"
 
     def _stale(self, opened_s: float) -> bool:
+        """Whether no frame came for STALE_S while this thread ran (since ``opened_s``, s)."""
+        now = time.time()
+        # The thread looks every READ_POLL_S at most; a longer gap means it stood still
+        # itself, and so did the time it would count.
+        if now - self._awake_s > STALE_S:
+            self._resumed_s = now
+        self._awake_s = now
         last = self._latest.t_received_s if self._latest is not None else 0.0
-        return time.time() - max(last, opened_s) > STALE_S
+        return now - max(last, opened_s, self._resumed_s) > STALE_S
 
     @staticmethod
     def _render_time(frame) -> float | None:
