@@ -2,20 +2,54 @@
 
 SPEC §2.2: a leak must raise an alarm at the surface at once; issue 7 adds a lost link, a low
 battery and any active failsafe, each "unmistakable within 0.5 s, staying until acknowledged".
-The conditions themselves come from :meth:`gcs.vehicle.VehicleState.alarm_conditions`, evaluated
-on every network poll (every 10 ms); this board only remembers what was raised and acknowledged:
+The conditions themselves come from :meth:`gcs.vehicle.VehicleState.alarm_conditions`; the
+station's own rules over them are here, in one copy that the live station and a tlog playback
+both use (:class:`AlarmFeed`), so a playback raises exactly the alarms the live station raised.
 
-- a condition that starts raises an alarm (unacknowledged: the banner shows it);
+The board (:class:`AlarmBoard`) remembers what was raised and acknowledged:
+
+- a condition that starts raises an alarm (unacknowledged: the banner shows it, the station
+  beeps, and the status log says "ALARM …");
 - acknowledging stops its flashing and beeping, but a condition that still holds stays in the
   banner, marked "acknowledged", until it ends (an acknowledged leak is still a leak);
 - an alarm whose condition has ended stays in the banner, marked "cleared", until acknowledged —
   a leak that lasted 0.2 s must still be seen;
-- a condition that ends and starts again raises a new alarm.
+- **debounce**: a condition that comes back within :data:`ALARM_DEBOUNCE_S` of its end is the
+  same alarm (a pack flapping around BATT_LOW_VOLT raises one alarm, not one a second; if it
+  was acknowledged it stays so); one that comes back later is a new alarm — a second GCS loss
+  20 s after the first is news, acknowledged or not.  An alarm that stayed away for the
+  debounce is over, and the status log says so once ("alarm over: …", NOTICE).
+
+The station's own rules (:class:`AlarmFeed`):
+
+- the conditions are looked at after every message that can change one (:data:`WATCHED`) and
+  on every tick (live: each 10 ms poll; playback: every ALARM_CHECK_S of log time, for the
+  silences), so a failsafe that came and went while messages waited in a buffer is raised
+  all the same, live and in playback;
+- the vehicle's "pilot input lost" is an alarm only while this station is sending it pilot
+  input (:meth:`gcs.vehicle.VehicleState.sending_pilot_input`, from the MANUAL_CONTROL it
+  sent, which its tlog holds too): with nothing driving, the silence is the vehicle's
+  FS_PILOT_INPUT's business;
+- an alarm's "ALARM" line is placed at the vehicle's time of the message that raised it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from rovlink.protocol import mavlink
+
+#: A condition that comes back within this of its end is the same alarm, s.  Longer than a few
+#: ROV_STATUS periods (2 Hz) and the sag of a pack under a burst of thrust, so a value flapping
+#: around its threshold raises one alarm; short enough that a failsafe that returns after it
+#: is news to the pilot.
+ALARM_DEBOUNCE_S = 5.0
+PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
+#: Messages after which an alarm condition may have changed (the leak, failsafes and mode in
+#: ROV_STATUS, the state in HEARTBEAT, pack voltages, the BATT_LOW_VOLT threshold).
+WATCHED = frozenset({"ROV_STATUS", "HEARTBEAT", "SYS_STATUS", "BATTERY_STATUS", "PARAM_VALUE"})
 
 
 @dataclass
@@ -28,49 +62,93 @@ class Alarm:
     raised_s: float  #: when it was raised, s (wall clock of the board's caller)
     active: bool = True  #: the condition still holds
     acknowledged: bool = False
+    #: when its condition last ended, s (board clock; NaN while it holds, -inf once over)
+    ended_s: float = math.nan
+
+
+@dataclass
+class AlarmChanges:
+    """What one :meth:`AlarmBoard.apply` changed."""
+
+    raised: list[Alarm] = field(default_factory=list)  #: new alarms
+    ended: list[Alarm] = field(default_factory=list)  #: conditions that ended now
+    over: list[Alarm] = field(default_factory=list)  #: ended longer ago than the debounce
 
 
 class AlarmBoard:
-    """Every alarm raised, by (system id, key)."""
+    """Every alarm raised, by (vehicle, key).
 
-    def __init__(self) -> None:
+    Parameters
+    ----------
+    debounce_s : float
+        A condition that comes back within this of its end is the same alarm (module
+        docstring).
+    """
+
+    def __init__(self, debounce_s: float = ALARM_DEBOUNCE_S) -> None:
+        self.debounce_s = debounce_s
         self.alarms: dict[tuple[str, str], Alarm] = {}
+        #: ended alarms that were acknowledged (so no longer shown), kept for the debounce
+        self._resting: dict[tuple[str, str], Alarm] = {}
         self.serial = 0  #: bumped when the banner has something new to show
 
     def update(self, vehicle: str, conditions: dict[str, str], now_s: float) -> list[Alarm]:
         """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised."""
-        raised = []
+        return self.apply(vehicle, conditions, now_s).raised
+
+    def apply(self, vehicle: str, conditions: dict[str, str], now_s: float) -> AlarmChanges:
+        """Apply the conditions that hold at ``now_s`` (s) for ``vehicle``; return what
+        changed (module docstring)."""
+        out = AlarmChanges()
         for key, text in conditions.items():
-            alarm = self.alarms.get((vehicle, key))
-            if alarm is None or not alarm.active and alarm.acknowledged:
-                alarm = self.alarms[(vehicle, key)] = Alarm(vehicle, key, text, now_s)
-                raised.append(alarm)
-                self.serial += 1
-            elif not alarm.active:  # came back before it was acknowledged: the same alarm
-                alarm.active = True
+            k = (vehicle, key)
+            alarm = self.alarms.get(k) or self._resting.pop(k, None)
+            if alarm is not None and not alarm.active:
+                if now_s - alarm.ended_s <= self.debounce_s:  # back within it: the same
+                    alarm.active, alarm.ended_s = True, math.nan
+                    self.alarms[k] = alarm
+                    self.serial += 1
+                else:
+                    alarm = None
+            if alarm is None:
+                alarm = self.alarms[k] = Alarm(vehicle, key, text, now_s)
+                out.raised.append(alarm)
                 self.serial += 1
             if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
                 alarm.text = text
                 self.serial += 1
-        for (who, key), alarm in self.alarms.items():
-            if who == vehicle and alarm.active and key not in conditions:
-                alarm.active = False
+        for (who, key), alarm in list(self.alarms.items()):
+            if who != vehicle or key in conditions:
+                continue
+            if alarm.active:
+                alarm.active, alarm.ended_s = False, now_s
+                out.ended.append(alarm)
                 self.serial += 1
-        return raised
+        for store in (self.alarms, self._resting):
+            for (who, key), alarm in list(store.items()):
+                if (who == vehicle and not alarm.active and math.isfinite(alarm.ended_s)
+                        and now_s - alarm.ended_s > self.debounce_s):
+                    out.over.append(alarm)
+                    alarm.ended_s = -math.inf  # said once; a return is a new alarm
+                    if store is self._resting:
+                        del store[(who, key)]
+        return out
 
     def acknowledge(self, vehicle: str | None = None) -> int:
         """Acknowledge every unacknowledged alarm (of ``vehicle`` only, if given); return how
         many."""
-        n = 0
-        for alarm in self.alarms.values():
-            if not alarm.acknowledged and (vehicle is None or alarm.vehicle == vehicle):
-                alarm.acknowledged = True
-                n += 1
-        # Cleared and acknowledged alarms are finished: forget them.
-        self.alarms = {k: a for k, a in self.alarms.items() if a.active or not a.acknowledged}
-        if n:
+        return len(self.acknowledge_all(vehicle))
+
+    def acknowledge_all(self, vehicle: str | None = None) -> list[Alarm]:
+        """Acknowledge every unacknowledged alarm (of ``vehicle`` only, if given); return them."""
+        done = [a for a in self.alarms.values()
+                if not a.acknowledged and (vehicle is None or a.vehicle == vehicle)]
+        for alarm in done:
+            alarm.acknowledged = True
+        self._rest()
+        if done:
             self.serial += 1
-        return n
+        return done
 
     def acknowledge_one(self, vehicle: str, key: str) -> bool:
         """Acknowledge one alarm; return whether there was such an unacknowledged one."""
@@ -78,10 +156,16 @@ class AlarmBoard:
         if alarm is None or alarm.acknowledged:
             return False
         alarm.acknowledged = True
-        if not alarm.active:
-            del self.alarms[(vehicle, key)]
+        self._rest()
         self.serial += 1
         return True
+
+    def _rest(self) -> None:
+        # Cleared and acknowledged alarms leave the banner; the debounce still remembers them.
+        for k, a in list(self.alarms.items()):
+            if not a.active and a.acknowledged:
+                del self.alarms[k]
+                self._resting[k] = a
 
     def unacknowledged(self) -> list[Alarm]:
         """What the banner shows, oldest first."""
@@ -100,4 +184,69 @@ class AlarmBoard:
     def forget(self, vehicle: str) -> None:
         """Drop every alarm of ``vehicle`` (its tab was closed, a playback ended)."""
         self.alarms = {k: a for k, a in self.alarms.items() if a.vehicle != vehicle}
+        self._resting = {k: a for k, a in self._resting.items() if a.vehicle != vehicle}
         self.serial += 1
+
+
+def vehicle_conditions(state, now_s: float) -> dict[str, str]:
+    """The alarms that hold for ``state`` (a :class:`gcs.vehicle.VehicleState`) at ``now_s``
+    (s, arrival clock), by the station's rules (module docstring): its own conditions, less the
+    vehicle's "pilot input lost" while this station is not sending it pilot input."""
+    conditions = state.alarm_conditions(now_s)
+    if PILOT_LOST_ALARM in conditions and not state.sending_pilot_input(now_s):
+        # This station sends it no pilot input, and says so plainly (the status bar); what
+        # the silence does is the vehicle's FS_PILOT_INPUT.  Nor while the vehicle has yet to
+        # hear what the station just began to send.
+        del conditions[PILOT_LOST_ALARM]
+    return conditions
+
+
+class AlarmFeed:
+    """Raise one fleet's alarms on a board, by the station's rules (module docstring).
+
+    Parameters
+    ----------
+    board : AlarmBoard
+    name_of : callable
+        ``name_of(sysid)`` → the vehicle's name on the board ("vehicle 1").
+    board_time : callable
+        ``board_time(t_s)`` → the board's clock at the fleet's time ``t_s`` (s).
+    on_raised : callable, optional
+        ``on_raised(state, alarm)`` after an alarm was raised and said (the live station
+        writes its own alarms into its tlog).
+    """
+
+    def __init__(self, board: AlarmBoard, name_of: Callable[[int], str],
+                 board_time: Callable[[float], float],
+                 on_raised: Callable[[object, Alarm], None] | None = None) -> None:
+        self.board, self.name_of, self.board_time = board, name_of, board_time
+        self.on_raised = on_raised
+        #: sysid → the station's own conditions for that vehicle ("gamepad": …), kept until
+        #: changed, so that every check sees them
+        self.extra: dict[int, dict[str, str]] = {}
+        self._ended_at: dict[tuple[str, str], float] = {}  #: where each ended condition was
+
+    def after(self, state, msg, t_s: float) -> None:
+        """``msg`` was applied to ``state`` at ``t_s`` (s): look if it can change an alarm."""
+        if msg.get_type() in WATCHED:
+            self.check(state, t_s)
+
+    def check(self, state, t_s: float) -> AlarmChanges:
+        """Raise and clear the alarms of ``state``'s vehicle as they stand at ``t_s`` (s);
+        say each in its status log, at the vehicle's time."""
+        name = self.name_of(state.sysid)
+        conditions = vehicle_conditions(state, t_s)
+        conditions.update(self.extra.get(state.sysid, {}))
+        changes = self.board.apply(name, conditions, self.board_time(t_s))
+        if changes.raised or changes.ended or changes.over:
+            placed = state.placed_now(t_s)
+            for alarm in changes.raised:
+                state.note(placed, f"ALARM {alarm.text}", mavlink.MAV_SEVERITY_CRITICAL)
+                if self.on_raised is not None:
+                    self.on_raised(state, alarm)
+            for alarm in changes.ended:
+                self._ended_at[(name, alarm.key)] = placed
+            for alarm in changes.over:
+                at = self._ended_at.pop((name, alarm.key), placed)
+                state.note(at, f"alarm over: {alarm.text}", mavlink.MAV_SEVERITY_NOTICE)
+        return changes

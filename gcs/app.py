@@ -18,8 +18,15 @@ slow                  100 ms    numbers, controls, logs, parameters, tab titles,
 
 At 50 Hz telemetry the network work is a few hundred messages a second, well under a
 millisecond per poll, so polling in the GUI thread never freezes the window and keeps the
-gamepad-to-vehicle latency at one poll period.  Alarms are evaluated on every fast tick, so the
-banner is up within one poll of the message that raises it (well inside the 0.5 s required).
+gamepad-to-vehicle latency at one poll period.  Alarms are evaluated after every message that
+can change one and on every fast tick (:class:`gcs.alarms.AlarmFeed`, the same rules a
+playback uses), so the banner is up within one poll of the message that raises it (well
+inside the 0.5 s required).  Every tick first asks the link whether the station stood still
+(:meth:`gcs.link.GcsLink.check_stall`).
+
+The top bar shows each vehicle's link as it is now (:func:`link_state_text`): its round trip by
+TIMESYNC and the messages lost, and — in amber, then red — how old the newest data is once it
+is more than :data:`LATE_DATA_S` old, or NO LINK.
 
 The pilot's input is the gamepad when one is connected, else the keyboard or the on-screen
 sticks if the pilot chose one ("drive with" in the status bar), else none; all of them make the
@@ -34,6 +41,7 @@ the toolbar, never as a traceback.
 from __future__ import annotations
 
 import html
+import math
 import signal
 import sys
 import time
@@ -43,7 +51,7 @@ from pathlib import Path
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from gcs.alarms import AlarmBoard
+from gcs.alarms import Alarm, AlarmBoard, AlarmFeed
 from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
 from gcs.keyboard import KEY_HELP, KeyboardDriver
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
@@ -51,7 +59,7 @@ from gcs.playback import SPEEDS, TlogPlayer, vehicle_name
 from gcs.recording import VideoRecorders, attach_playback_video
 from gcs.statusfile import StatusLogFile
 from gcs.tab import VehicleCommands, VehicleTab
-from gcs.vehicle import VehicleState
+from gcs.vehicle import LINK_LOST_S, VehicleState
 from gcs.widgets.alarms import AlarmBanner
 from gcs.widgets.controls import emergency_shortcut
 from gcs.widgets.simulation import SimTruthLinks
@@ -65,13 +73,16 @@ FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
 #: connected always drives instead.
 FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
                     ("sticks", "pad, else on-screen sticks"))
+DEFAULT_FALLBACK = "none"
 NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
-PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
-#: After this station starts sending pilot input to a vehicle (a source chosen, a pad plugged
-#: in, another tab), the vehicle's "pilot input lost" from before is no alarm for this long,
-#: s: its failsafe ends when the first MANUAL_CONTROL arrives, and says so one round trip later.
-PILOT_ALARM_GRACE_S = 1.0
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
+#: Newest data older than this makes a vehicle's link "late" in the top bar (amber, with its
+#: age), s: twice the slowest stream that matters (the 1 Hz heartbeat is the only slower one,
+#: and a vehicle that sends nothing else is silent, not late), well above the station's own
+#: poll jitter on a loaded machine (a few hundred ms), and far below the 10 s a pilot was
+#: left flying by without a word (Cockpit #2618).
+LATE_DATA_S = 1.0
+LINK_STATE_WIDTH_PX = 520  #: the top bar's link state, fixed (a changing text never re-lays out)
 DEFAULT_SIZE = (1280, 800)
 
 
@@ -94,6 +105,8 @@ class GcsOptions:
     #: video sources given by hand, system id → "udp:PORT" or "/dev/videoN" (gcs.camera)
     video: dict[int, str] = field(default_factory=dict)
     video_discovery: bool = True  #: ask the vehicles' cameras (component 100) for their stream
+    #: what drives without a pad: "none", "keyboard" or "sticks" (FALLBACK_SOURCES)
+    drive_with: str = DEFAULT_FALLBACK
     #: ``factory(source)`` → a video receiver; None: rovlink.video.VideoReceiver (tests: fakes)
     video_receiver: Callable[[str], object] | None = None
 
@@ -140,6 +153,12 @@ class MainWindow(QtWidgets.QMainWindow):
             self.notice(f"sim:{p}", p, "error")
         self.alarms = AlarmBoard()
         self.banner.board = self.alarms
+        self.banner.acknowledged.connect(self._acknowledged)
+        # The board's clock (time.monotonic, as a playback's) at the link's session time t.
+        mono0 = time.monotonic() - self.link.now()
+        self.feed = AlarmFeed(self.alarms, lambda sysid: f"vehicle {sysid}",
+                              lambda t: mono0 + t, on_raised=self._station_alarm)
+        self.link.fleet.on_message = self.feed.after
         self.tabs: dict[tuple[str, int], VehicleTab] = {}
         for sysid in o.vehicles:
             self.link.fleet.add(sysid)
@@ -149,12 +168,13 @@ class MainWindow(QtWidgets.QMainWindow):
         self.pad: Gamepad | None = None
         self.sender = ManualControlSender()
         self.pad_target: int | None = None
-        #: (source, target, link s) of the pilot input being sent now and since when
-        self._sending_since: tuple[str, int | None, float] = ("none", None, 0.0)
         self.pad_lost = False  #: a pad was unplugged and none is back: neutral commands go out
         if o.gamepad:
             self._start_gamepad(o.gamepad_map)
         self.keyboard = KeyboardDriver(self, lambda: self.pilot_source() == "keyboard")
+        index = self.source_box.findData(o.drive_with)
+        self.source_box.setCurrentIndex(index if index >= 0 else 0)
+        self._fallback_changed()
         self._last_source = self.pilot_source()
         self._shortcuts = emergency_shortcut(self, self.emergency_current, self.emergency_all)
         quit_key = QtGui.QShortcut(QtGui.QKeySequence("Ctrl+Q"), self)  # not StandardKey.Quit:
@@ -186,7 +206,13 @@ class MainWindow(QtWidgets.QMainWindow):
         bar.setMovable(False)
         self.link_label = QtWidgets.QLabel()
         self.pad_label = QtWidgets.QLabel()
+        #: each vehicle's link now: round trip, loss, late data (link_state_text)
+        self.link_state = QtWidgets.QLabel()
+        self.link_state.setTextFormat(QtCore.Qt.TextFormat.RichText)
+        self.link_state.setFixedWidth(LINK_STATE_WIDTH_PX)  # its text changes 10 times a second
         bar.addWidget(self.link_label)
+        bar.addSeparator()
+        bar.addWidget(self.link_state)
         bar.addSeparator()
         bar.addWidget(self.pad_label)
         spacer = QtWidgets.QWidget()
@@ -386,7 +412,7 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _fast_tick(self) -> None:
         try:
-            self.link.poll()
+            self.link.poll()  # (it asks whether the station stood still first)
         except Exception as e:  # a transport surprise must not stop the station
             self.notice("link:poll", f"link error: {type(e).__name__}: {e}", "error")
         now = self.link.now()
@@ -403,6 +429,7 @@ class MainWindow(QtWidgets.QMainWindow):
         self._update_alarms(now)
 
     def _frame_tick(self) -> None:
+        self.link.check_stall()  # before the video judges its stream by the clock
         tab = self.current_tab()
         if self.pilot.active:  # only the video is on screen: the rest waits underneath
             self.pilot.frame(self._now(tab) if tab is not None else self.link.now())
@@ -410,6 +437,7 @@ class MainWindow(QtWidgets.QMainWindow):
             tab.frame(self._now(tab))
 
     def _slow_tick(self) -> None:
+        self.link.check_stall()
         now = self.link.now()
         tab = self.current_tab()
         if tab is not None:
@@ -435,6 +463,17 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.link.endpoint.tlog is not None:
             text += f" · logging to {self.link.endpoint.tlog.path.name}"
         self.link_label.setText(text)
+        live = [self.link.fleet.vehicles[t.sysid] for t in self._live_tabs()
+                if t.sysid in self.link.fleet.vehicles]
+        state_text = " &nbsp;│&nbsp; ".join(link_state_text(s, now) for s in live)
+        if self.link_state.text() != state_text:
+            self.link_state.setText(state_text)
+            self.link_state.setToolTip(
+                "Each vehicle's link now: the round trip of a TIMESYNC request (once a second; "
+                "— while the vehicle does not answer them), the messages lost by their "
+                f"sequence numbers over 5 s, and how old the newest data is once it is more "
+                f"than {LATE_DATA_S:g} s old (amber), or NO LINK after {LINK_LOST_S:g} s of "
+                "silence (red).")
         if not heard and now > NOTHING_HEARD_S and self.link.transports and self.player is None:
             self.notice("nothing-heard", f"nothing heard on {self.link.names} for {now:.0f} s: "
                         "is the autopilot running and sending to this address "
@@ -449,28 +488,43 @@ class MainWindow(QtWidgets.QMainWindow):
         return f"vehicle {tab.sysid}" if tab.live else vehicle_name(tab.sysid)
 
     def _update_alarms(self, now: float) -> None:
-        wall = time.monotonic()
-        for sysid, state in self.link.fleet.vehicles.items():
-            conditions = state.alarm_conditions(now)
-            if self.pad_lost and sysid == self.pad_target:
-                conditions["gamepad"] = "GAMEPAD UNPLUGGED: sending neutral sticks"
-            source, target, since = self._sending_since
-            if (sysid != self.pad_target or self.pilot_source() == "none"
-                    or (source, target) != (self.pilot_source(), sysid)
-                    or now - since < PILOT_ALARM_GRACE_S):
-                # This station sends it no pilot input, and says so plainly (pilot_label):
-                # no alarm.  What the silence does is the vehicle's FS_PILOT_INPUT.  Nor
-                # while the vehicle has yet to hear what the station just began to send.
-                conditions.pop(PILOT_LOST_ALARM, None)
-            self._raise(f"vehicle {sysid}", state, conditions, now, wall)
+        # The station's own conditions; the vehicles' and the rules over them (the pilot-input
+        # alarm only while this station drives the vehicle) are the feed's, as in a playback.
+        self.feed.extra = ({self.pad_target: {"gamepad": "GAMEPAD UNPLUGGED: sending neutral "
+                                                         "sticks"}}
+                           if self.pad_lost and self.pad_target is not None else {})
+        for state in self.link.fleet.vehicles.values():
+            self.feed.check(state, now)
         # A playback's alarms are raised by its player as it feeds the records (a seek
         # rebuilds them for the moment sought: gcs/playback.py).
         self.banner.refresh()
 
-    def _raise(self, name: str, state: VehicleState, conditions: dict[str, str], now: float,
-               wall: float) -> None:
-        for alarm in self.alarms.update(name, conditions, wall):
-            state.note(now, f"ALARM {alarm.text}", mavlink.MAV_SEVERITY_CRITICAL)
+    def _station_alarm(self, state: VehicleState, alarm: Alarm) -> None:
+        """An alarm was raised for a live vehicle: one of the station's own (not in the
+        vehicle's telemetry) goes into the tlog for a playback to tell."""
+        if alarm.key == "gamepad":
+            self.link.station_event(mavlink.ROV_STATION_ALARM, state.sysid, 0.0, alarm.text)
+
+    def _state_of(self, vehicle: str) -> VehicleState | None:
+        """The state an alarm's vehicle name belongs to (live or the playback's)."""
+        for tab in self.tabs.values():
+            if self._vehicle_name(tab) == vehicle:
+                return tab.state
+        return None
+
+    def _acknowledged(self, alarms: list, how: str) -> None:
+        """Every acknowledgement, by key, button or list, goes to the status log (and so to
+        ``--log``) of the alarm's vehicle, saying what and how; a live one to the tlog too."""
+        for alarm in alarms:
+            state = self._state_of(alarm.vehicle)
+            if state is None:
+                continue
+            live = state is self.link.fleet.vehicles.get(state.sysid)
+            now = self.link.now() if live else (self.player.position_s if self.player else 0.0)
+            text = f"acknowledged by {how}: {alarm.text}{' (cleared)' if not alarm.active else ''}"
+            state.note(state.placed_now(now), text, mavlink.MAV_SEVERITY_INFO)
+            if live:
+                self.link.station_event(mavlink.ROV_STATION_ACK, state.sysid, 0.0, text)
 
     # ---- emergency -----------------------------------------------------------------------
 
@@ -530,8 +584,6 @@ class MainWindow(QtWidgets.QMainWindow):
             fields, buttons = NEUTRAL_FIELDS, 0
         else:
             return
-        if self._sending_since[:2] != (source, target):
-            self._sending_since = (source, target, now)
         sent = self.sender.due(now, fields, buttons)
         if sent is not None:
             self.link.manual_control(target, *sent[:5], buttons=sent[5])
@@ -641,10 +693,17 @@ class MainWindow(QtWidgets.QMainWindow):
         """Start loading a tlog for playback (progress and problems show in the window)."""
         self.close_tlog()
         self.playback_ready = False
-        self.player = TlogPlayer(path, self.options.sysid, alarms=self.alarms)
+        self.player = TlogPlayer(path, self.options.sysid, alarms=self.alarms,
+                                 on_log=self._playback_line)
         self.play_file.setText(Path(path).name)
         self.play_bar.show()
         self._load_timer.start(0)
+
+    def _playback_line(self, state: VehicleState, line) -> None:
+        """A playback's status-log line, the first time it is made: to ``--log`` too, named
+        as the playback's vehicle, so that the dive's two accounts can be compared."""
+        if self.status_file is not None:
+            self.status_file.named_line(vehicle_name(state.sysid), line)
 
     def _load_step(self) -> None:
         player = self.player
@@ -767,6 +826,38 @@ class MainWindow(QtWidgets.QMainWindow):
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 - Qt's name
         self.shutdown()
         super().closeEvent(event)
+
+
+def link_state_text(state: VehicleState, now_s: float) -> str:
+    """One vehicle's link now, for the top bar (rich text): ``vehicle 1: rtt 12 ms · lost 0.3 %``;
+    amber ``vehicle 1: LATE, data 2.4 s old · rtt …`` once its newest data arrived more than
+    LATE_DATA_S after the vehicle's time of it, or the round trip is longer; red ``NO LINK 4 s``
+    while it is silent.
+
+    Parameters
+    ----------
+    state : VehicleState
+    now_s : float
+        Session time, s.
+    """
+    rtt = state.round_trip_s(now_s)
+    rtt_text = (f"rtt {rtt * 1e3:.0f} ms" if math.isfinite(rtt) and rtt < 10.0
+                else f"rtt {rtt:.0f} s" if math.isfinite(rtt) else "rtt —")
+    loss = state.link.loss_pct(now_s)
+    loss_text = f"lost {loss:.1f} %" if math.isfinite(loss) else "lost —"
+    name = f"vehicle {state.sysid}"
+    silent = state.silent_s(now_s)
+    if state.t_last_s is None:
+        return f"{name}: waiting"
+    if silent > LINK_LOST_S:
+        return (f"<span style='background:#c00000; color:white'>&nbsp;{name}: NO LINK "
+                f"{silent:.0f} s&nbsp;</span> {rtt_text}")
+    late = max(state.data_lag_s(), rtt if math.isfinite(rtt) else 0.0)
+    if late > LATE_DATA_S:
+        age = max(late, state.data_age_s(now_s))
+        return (f"<span style='background:#ffb74d; color:#3e1f00'>&nbsp;<b>{name}: LATE, "
+                f"data {age:.1f} s old</b>&nbsp;</span> {rtt_text} · {loss_text}")
+    return f"{name}: {rtt_text} · {loss_text}"
 
 
 #: Qt warnings that say nothing to a user (the offscreen plugin's, for screenshots).

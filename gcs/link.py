@@ -21,6 +21,19 @@ station asks for one that holds :data:`RECEIVE_BUFFER_S` of telemetry
 (:func:`receive_buffer_request`) and says so when the system gives less
 (:func:`receive_buffer_notice`).  In-memory links (tests) are read in the GUI thread as before.
 
+**The link's state** (the window's top bar): once every :data:`TIMESYNC_PERIOD_S` the station
+sends a TIMESYNC request (``tc1`` 0, ``ts1`` its own time in ns), as QGroundControl and MAVProxy
+do; a vehicle answers with its time in ``tc1`` and ``ts1`` echoed, and the round trip is the
+answer's arrival less the request's sending (:meth:`gcs.vehicle.VehicleState.round_trip_s`).
+TIMESYNC has no target, so one request reaches every vehicle on the link and each answers.
+
+**When the station stood still** (:meth:`GcsLink.check_stall`, at the start of every timer
+tick): ticks further apart than :data:`STALL_GAP_S` mean its process stopped or starved.  Every
+vehicle is told (a silence over that time was the station's, not the vehicle's: no LINK LOST,
+no NO VIDEO just after), its status log says it when it lasted more than STALL_NOTE_S and the
+vehicle had been heard before it began, and the tlog gets a ROV_STATION_EVENT record so a
+playback knows it too (:meth:`GcsLink.station_event`: the station's own records, never sent).
+
 Commands follow MAVLink's command protocol: a COMMAND_LONG is answered by a COMMAND_ACK; one
 without an answer after :data:`COMMAND_RETRY_S` is sent again with ``confirmation`` + 1, up to
 :data:`COMMAND_TRIES` times, and the outcome is written to the vehicle's status log.
@@ -35,6 +48,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gcs.vehicle import Fleet, VehicleState
+from rovlink import fastcodec
 from rovlink.endpoint import Endpoint
 from rovlink.links import (
     LinkError,
@@ -89,10 +103,13 @@ RECEIVE_BUFFER_S = 5.0
 #: 14.6 kB/s of MAVLink; but the kernel charges every queued datagram at its buffer's true
 #: size (~820 bytes each on loopback), so the buffer fills at ~260 kB/s, not 14.6.
 TELEMETRY_BUFFER_BYTES_PER_S = 260_000
-#: Polls further apart than this mean the station itself stood still (its process stopped or
-#: starved), s: said in every vehicle's status log, since what arrived meanwhile is stamped
-#: with the time it was read.
-STALL_NOTE_S = 1.0
+#: Timer ticks further apart than this mean the station itself stood still (its process stopped
+#: or starved: its timers tick every 10 to 100 ms), s.  Longer stalls than STALL_NOTE_S are said
+#: in the status log; from this one on, the video and the link are given a moment after it
+#: (a 0.5 s stall is enough for a NO VIDEO that nothing caused).
+STALL_GAP_S = 0.3
+#: How often the station asks every vehicle for a TIMESYNC answer, s (QGroundControl: 1 s).
+TIMESYNC_PERIOD_S = 1.0
 #: A bad-frame or read-error notice is updated at most this often, s (noise must not flood
 #: the status log).
 PROBLEM_NOTICE_S = 1.0
@@ -187,11 +204,17 @@ class GcsLink:
         self.clock = clock
         self.t0 = clock()  #: session start, s since the epoch
         self._poll_wall: float | None = None
-        self._last_poll_wall: float | None = None
+        self._tick_wall: float | None = None  #: the last timer tick, s since the epoch
+        #: (start, end) of every time the station stood still, session s
+        self.stalls: list[tuple[float, float]] = []
+        self._next_timesync_s = -math.inf
         # Received frames are stamped with the time of the poll that read them — the very
         # time the live views use — so a playback of this tlog shows the same instants.
         writer = TlogWriter(tlog, clock=self._tlog_clock) if tlog else None
         self.endpoint = Endpoint(transport, system_id, COMP_GCS, tlog=writer)
+        #: packs the station's own tlog records (a sequence of their own: the wire's must not
+        #: skip a number for a frame that never went out)
+        self._records = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=COMP_GCS)
         self.fleet = Fleet(system_id)
         self.pending: dict[tuple[int, int], PendingCommand] = {}
         self.heartbeats = True  #: send our HEARTBEAT (tests turn it off to provoke GCS loss)
@@ -246,17 +269,38 @@ class GcsLink:
         wall = self.clock()
         now = wall - self.t0
         self._poll_wall = wall
-        stood_s = wall - self._last_poll_wall if self._last_poll_wall is not None else 0.0
-        self._last_poll_wall = wall
-        if stood_s > STALL_NOTE_S:
-            for state in self.fleet.vehicles.values():
-                state.station_stood_s = now
-                state.note(now, f"this station stood still for {stood_s:.1f} s; what arrived "
-                                "meanwhile is read now", mavlink.MAV_SEVERITY_WARNING)
         try:
+            self.check_stall(wall)
             return self._poll(now)
         finally:
             self._poll_wall = None
+
+    def check_stall(self, wall: float | None = None) -> float:
+        """Call at the start of every timer tick (``wall``: its time, s since the epoch; now if
+        None): when the last tick was more than STALL_GAP_S ago the station stood still, and
+        every vehicle, the status logs and the tlog are told (module docstring).  Return how
+        long it stood still (0 if it did not)."""
+        wall = self.clock() if wall is None else wall
+        last, self._tick_wall = self._tick_wall, wall
+        if last is None or wall - last <= STALL_GAP_S:
+            return 0.0
+        start, end = last - self.t0, wall - self.t0
+        self.stalls.append((start, end))
+        for state in self.fleet.vehicles.values():
+            state.station_stood_still(start, end)
+        self.station_event(mavlink.ROV_STATION_STALL, 0, wall - last, "")
+        return wall - last
+
+    def station_event(self, kind: int, sysid: int, value: float, text: str) -> None:
+        """Write one ROV_STATION_EVENT into the tlog (if one is written): a fact of the
+        station's own, for a playback; never sent on the link."""
+        tlog = self.endpoint.tlog
+        if tlog is None:
+            return
+        msg = self._records.rov_station_event_encode(
+            kind, sysid, value, text.encode("utf-8", "replace")[:50])
+        tlog.write(fastcodec.pack(self._records, msg))
+        self._records.seq = (self._records.seq + 1) % 256
 
     def _poll(self, now: float) -> list[VehicleState]:
         if self.heartbeats and now >= self._next_heartbeat_s:
@@ -264,6 +308,11 @@ class GcsLink:
             self.endpoint.send(self.endpoint.mav.heartbeat_encode(
                 mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                 mavlink.MAV_STATE_ACTIVE))
+        if now >= self._next_timesync_s and self.fleet.vehicles:
+            self._next_timesync_s = now + TIMESYNC_PERIOD_S
+            request = self.endpoint.mav.timesync_encode(0, int(round(self.clock() * 1e9)))
+            self.endpoint.send(request)
+            self.fleet.sent(request, now)
         touched: dict[int, VehicleState] = {}
         for msg in self.endpoint.recv():
             state = self.fleet.route(msg, now)
@@ -430,8 +479,10 @@ class GcsLink:
         """One MANUAL_CONTROL, ArduSub's scaling: x surge, y sway, r yaw, s pitch in −1000…1000;
         z heave 0…1000 with 500 neutral and > 500 up; bit i of ``buttons`` holds button i
         (0–15 in ``buttons``, 16–31 in ``buttons2``)."""
-        self.endpoint.send(self.endpoint.mav.manual_control_encode(
-            sysid, x, y, z, r, buttons & 0xFFFF, buttons >> 16 & 0xFFFF, 0x01, s))
+        msg = self.endpoint.mav.manual_control_encode(
+            sysid, x, y, z, r, buttons & 0xFFFF, buttons >> 16 & 0xFFFF, 0x01, s)
+        self.endpoint.send(msg)
+        self.fleet.sent(msg, self.now())  # whether the station drives it: gcs/alarms.py
 
     def motor_manual(self, sysid: int, thrust: Sequence[float]) -> None:
         """ROV_MOTOR_MANUAL: thrust fraction −1…1 per motor (T, yf, yr, zf, zr)."""

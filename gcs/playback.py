@@ -11,12 +11,22 @@ Seeking forward feeds the records in between at once; seeking backward resets th
 feeds from the start, without drawing anything on the way, so that everything shown is what
 it was at that moment: values, status log, parameters, link loss, and the alarms.  The
 alarms are raised here, as the records are fed, and not by the window at the position it
-stops at: the conditions (:meth:`~gcs.vehicle.VehicleState.alarm_conditions`) are looked at
-after every record that can change one (ROV_STATUS, HEARTBEAT, the battery, a parameter) and
-at least every :data:`ALARM_CHECK_S` of log time (which finds a silent link), so a leak that
-came and went before the moment sought is in the banner as "cleared", and one that comes
-after it is not.  Messages sent by the ground station itself (its system id, or any
-HEARTBEAT of type GCS) are in the log too and are skipped, as they are live.
+stops at, by the same rules as live (:class:`gcs.alarms.AlarmFeed`): the conditions are
+looked at after every record that can change one and at least every :data:`ALARM_CHECK_S` of
+log time (which finds a silent link), so a leak that came and went before the moment sought
+is in the banner as "cleared", and one that comes after it is not.  The records are stamped
+with the time the station read them, and every message is placed at the vehicle's time of it
+just as live (:mod:`gcs.vehicle_time`), from the same records.
+
+What the ground station itself wrote (its system id) is not a vehicle's, as live:
+
+- its MANUAL_CONTROL and TIMESYNC requests tell whether it was driving each vehicle (the
+  pilot-input alarm's rule) and the link's round trip (:meth:`gcs.vehicle.Fleet.sent`);
+- its ROV_STATION_EVENT records say what only the station knew: when it stood still (a
+  silence over that time was the station's: no LINK LOST; gcs/link.py), its own alarms and the
+  acknowledgements — shown in the status log as "the station said: …";
+- a damaged stretch of the tlog is a time of which nothing is known: a silence over it is no
+  proof of a lost link (the status log says "damaged stretch" there instead).
 """
 
 from __future__ import annotations
@@ -26,8 +36,8 @@ import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
-from gcs.alarms import AlarmBoard
-from gcs.vehicle import Fleet
+from gcs.alarms import AlarmBoard, AlarmFeed
+from gcs.vehicle import Fleet, LogLine, VehicleState
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
@@ -35,10 +45,7 @@ SPEEDS = (0.1, 0.25, 0.5, 1.0, 2.0, 4.0, 10.0, 50.0)
 #: While records are fed, the alarm conditions are looked at least this often, log time, s.
 #: A tenth of the 1.5 s after which a silent link is an alarm, so a gap is found in time.
 ALARM_CHECK_S = 0.1
-#: Messages after which an alarm condition may have changed (the leak, failsafes and
-#: mode in ROV_STATUS, the state in HEARTBEAT, pack voltages, the BATT_LOW_VOLT threshold).
-_ALARM_MESSAGES = frozenset({"ROV_STATUS", "HEARTBEAT", "SYS_STATUS", "BATTERY_STATUS",
-                             "PARAM_VALUE"})
+_STATION_SAID = "the station said: "
 
 
 def vehicle_name(sysid: int) -> str:
@@ -61,18 +68,38 @@ class TlogPlayer:
         The board's clock, s (default ``time.monotonic``, the window's); an alarm raised at
         log time t is stamped as if it had been raised ``position - t`` s ago, so the banner
         orders them as they happened.
+    on_log : callable, optional
+        ``on_log(state, line)`` for every status-log line of the playback's vehicles the first
+        time it is made (not again when a seek backwards replays it): ``rov gcs --log``.
     """
 
     def __init__(self, path: str | Path, own_sysid: int = 255, alarms: AlarmBoard | None = None,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic,
+                 on_log: Callable[[VehicleState, LogLine], None] | None = None) -> None:
         self.path = Path(path)
+        self.own_sysid = own_sysid
         self.fleet = Fleet(own_sysid)
         self.alarms = alarms
         self._clock = clock
+        self._board_base = 0.0  #: board clock − log time during this seek, s
+        self.feed = (AlarmFeed(alarms, vehicle_name, lambda t: self._board_base + t)
+                     if alarms is not None else None)
+        if self.feed is not None:
+            self.fleet.on_message = self.feed.after
+        self._on_log = on_log
+        self._new_lines = True  #: the lines made now were not made before (no rewind replay)
+        self._furthest = 0  #: records ever fed
+        self._furthest_s = -1.0  #: furthest position ever checked, s
+        self.fleet.on_log(self._log_line)
         self.rewinds = 0  #: times the fleet was reset to replay from the start
         self._next_check_s = 0.0  #: log time of the next alarm check, s
         self.times: list[float] = []  #: record times, s after the first record
         self.messages: list = []
+        #: (start, end) log times, s, of when the recording station stood still (its
+        #: ROV_STATION_EVENT records), in order
+        self.stalls: list[tuple[float, float]] = []
+        #: record index → the damage the reader skipped just before it
+        self.damage_before: dict[int, list] = {}
         self.error: str | None = None  #: why nothing can be played (unreadable, empty)
         self.loaded = False
         self.position_s = 0.0  #: playback time, s after the first record
@@ -95,12 +122,19 @@ class TlogPlayer:
         try:
             if self._iter is None:
                 self._iter = iter(self._reader)
+            damage = self._reader.damage
             for _ in range(max_records):
+                seen = len(damage)
                 t, msg = next(self._iter)
                 if self._t0 is None:
                     self._t0 = t
+                if len(damage) > seen:  # skipped since the record before: between the two
+                    self.damage_before[len(self.messages)] = damage[seen:]
                 self.times.append(t - self._t0)
                 self.messages.append(msg)
+                if (msg.get_type() == "ROV_STATION_EVENT" and msg.kind == mavlink.ROV_STATION_STALL
+                        and msg.get_srcSystem() == self.own_sysid):
+                    self.stalls.append((t - self._t0 - msg.value, t - self._t0))
         except StopIteration:
             self.loaded = True
         except OSError as e:
@@ -189,32 +223,85 @@ class TlogPlayer:
             self._next_check_s = 0.0
             self.rewinds += 1
         fed = end - self._fed
-        route, times, msgs = self.fleet.route, self.times, self.messages
-        if self.alarms is None:
-            for i in range(self._fed, end):
-                route(msgs[i], times[i])
-        else:
-            check, watched = self._check_alarms, _ALARM_MESSAGES
-            for i in range(self._fed, end):
-                t, msg = times[i], msgs[i]
-                if t >= self._next_check_s:  # before the record: a silence ends here
-                    check(t, position_s)
-                    self._next_check_s = t + ALARM_CHECK_S
-                if route(msg, t) is not None and msg.get_type() in watched:
-                    check(t, position_s)
+        self._board_base = self._clock() - position_s
+        route, times, msgs, own = self.fleet.route, self.times, self.messages, self.own_sysid
+        feed, damage_before = self.feed, self.damage_before
+        for i in range(self._fed, end):
+            t, msg = times[i], msgs[i]
+            self._new_lines = i >= self._furthest
+            ours = msg.get_srcSystem() == own
+            if ours:  # before a check: a stall's record comes first after its silence
+                self._station_frame(msg, t)
+            if i in damage_before:
+                self._damaged(i)
+            if feed is not None and t >= self._next_check_s:  # a silence ends here
+                self._check_all(t)
+                self._next_check_s = t + ALARM_CHECK_S
+            if not ours:
+                route(msg, t)
         self._fed = end
+        self._furthest = max(self._furthest, end)
         self.position_s = position_s
-        if self.alarms is not None:
-            self._check_alarms(position_s, position_s)
+        if feed is not None:
+            self._new_lines = position_s > self._furthest_s
+            self._unknown_at(position_s)
+            self._check_all(position_s)
+        self._furthest_s = max(self._furthest_s, position_s)
+        self._new_lines = True
         return fed
 
-    def _check_alarms(self, t_s: float, position_s: float) -> None:
+    def _check_all(self, t_s: float) -> None:
         """Raise and clear the alarms of every vehicle as they stood at log time ``t_s``."""
-        raised_s = self._clock() - (position_s - t_s)
-        for sysid, state in self.fleet.vehicles.items():
-            for alarm in self.alarms.update(vehicle_name(sysid), state.alarm_conditions(t_s),
-                                            raised_s):
-                state.note(t_s, f"ALARM {alarm.text}", mavlink.MAV_SEVERITY_CRITICAL)
+        for state in self.fleet.vehicles.values():
+            self.feed.check(state, t_s)
+
+    def _log_line(self, state: VehicleState, line: LogLine) -> None:
+        if self._on_log is not None and self._new_lines:
+            self._on_log(state, line)
+
+    def _station_frame(self, msg, t_s: float) -> None:
+        """A frame the recording station wrote: what it sent (the vehicles' pilot input and
+        round trip), or a ROV_STATION_EVENT (module docstring)."""
+        if msg.get_type() != "ROV_STATION_EVENT":
+            self.fleet.sent(msg, t_s)
+            return
+        text = msg.text.decode("utf-8", "replace") if isinstance(msg.text, bytes) else msg.text
+        text = text.split("\x00", 1)[0]
+        states = [s for sysid, s in self.fleet.vehicles.items()
+                  if msg.target_system in (0, sysid)]
+        for state in states:
+            if msg.kind == mavlink.ROV_STATION_STALL:
+                state.station_stood_still(t_s - msg.value, t_s, who=_STATION_SAID + "it")
+            elif msg.kind == mavlink.ROV_STATION_ALARM:
+                state.note(state.placed_now(t_s), f"{_STATION_SAID}ALARM {text}",
+                           mavlink.MAV_SEVERITY_CRITICAL)
+            elif msg.kind == mavlink.ROV_STATION_ACK:
+                state.note(state.placed_now(t_s), _STATION_SAID + text,
+                           mavlink.MAV_SEVERITY_INFO)
+
+    def _damaged(self, i: int) -> None:
+        """Records were lost between record ``i - 1`` and ``i``: nothing is known of that
+        time, so a silence over it proves no lost link."""
+        start, end = (self.times[i - 1] if i else 0.0), self.times[i]
+        skipped = sum(d.length for d in self.damage_before[i])
+        for state in self.fleet.vehicles.values():
+            state.unknown_until_s = max(state.unknown_until_s, end)
+            state.note(start, f"damaged stretch of the tlog ({skipped} bytes skipped) from "
+                              f"{start:.2f} s to {end:.2f} s: what the link did there is "
+                              "unknown", mavlink.MAV_SEVERITY_WARNING)
+
+    def _unknown_at(self, position_s: float) -> None:
+        """At a position inside a silence the station stood still through, or inside a
+        damaged stretch, a check there must not call it a lost link either."""
+        i = bisect.bisect_right(self.times, position_s)
+        if i >= len(self.times) or self.times[i] <= position_s:
+            return
+        inside_stall = any(a < position_s < b for a, b in self.stalls)
+        for state in self.fleet.vehicles.values():
+            if inside_stall:
+                state.station_stood_s = max(state.station_stood_s, position_s)
+            if i in self.damage_before:
+                state.unknown_until_s = max(state.unknown_until_s, position_s)
 
     @property
     def at_end(self) -> bool:

@@ -9,6 +9,10 @@ cannot tell them apart ("a recorded dive looks exactly as it did live").
 
 Times are whatever clock the caller passes, in s: the receive time for a live link, the tlog's
 record stamp for playback — both relative to the session's start, so plots stay in float range.
+That time is the message's *arrival*, and the link's liveness goes by it (NO LINK, LINK LOST,
+the heartbeat's age).  What a message says is *placed* at when the vehicle sent it, by its own
+clock (:mod:`gcs.vehicle_time`): histories, the status log and ``--log`` lines, so what waited
+in a buffer while the station stood still is shown where it happened, not where it was read.
 
 Where the vehicle's values come from (``rovlink/dialect/rov.xml``, ``autopilot/node.py``):
 
@@ -46,6 +50,7 @@ from dataclasses import dataclass
 
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
+from gcs.vehicle_time import VehicleClock, vehicle_time_s
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_GCS,
@@ -65,6 +70,25 @@ LINK_BACK_S = 3.0  #: a heartbeat after a silence longer than this is announced,
 #: After the station itself stood still (its process stopped or starved), its link readers
 #: stood still too and take a moment to read what queued meanwhile: no LINK LOST in that time.
 RESUME_GRACE_S = 0.5
+#: The station standing still longer than this is said in the status log, s (shorter ones are
+#: only given their grace: gcs/link.py STALL_GAP_S).
+STALL_NOTE_S = 1.0
+#: ... and only once the vehicle had been heard this long before the stall began, s: until
+#: then the station has nothing to be late with (its own first paint at start-up, the first
+#: paint of the vehicle's new tab, which stands the station still for a second on a busy
+#: machine, are no news to a pilot).
+STALL_WARMUP_S = 2.0
+#: This station is *sending* pilot input to a vehicle while its MANUAL_CONTROL (25 Hz) follow
+#: each other closer than this, s; a longer gap (the source let go, the station stood still)
+#: ends the run.
+PILOT_SENDING_GAP_S = 0.5
+#: After this station starts sending pilot input to a vehicle (a source chosen, a pad plugged
+#: in, another tab), the vehicle's "pilot input lost" from before is no alarm for this long,
+#: s: its failsafe ends when the first MANUAL_CONTROL arrives, and says so one round trip later.
+PILOT_ALARM_GRACE_S = 1.0
+#: TIMESYNC requests older than this without an answer are forgotten, s (a vehicle that does
+#: not answer any more is not "late" for ever).
+TIMESYNC_FORGET_S = 10.0
 START_REASON = "start"  #: ROV_STATUS.mode_reason of the mode an autopilot starts in
 #: How long the plots can look back, s.
 HISTORY_S = 300.0
@@ -213,6 +237,7 @@ class VehicleState:
         #: bumped by every :meth:`reset`, so a view can tell that what it drew is of an older
         #: replay (a playback seek backwards) and start afresh
         self.generation = 0
+        self.clock = VehicleClock()  #: the vehicle's time on the station's clock
         #: called with (state, line) for every status-log line (``rov gcs --log`` writes them)
         self.on_log: Callable[[VehicleState, LogLine], None] | None = None
         self.reset()
@@ -223,9 +248,24 @@ class VehicleState:
         self.t_first_s: float | None = None  #: first message, s
         self.t_last_s: float | None = None  #: last message of the autopilot, s
         self.t_heartbeat_s: float | None = None  #: last HEARTBEAT of the autopilot, s
+        #: where the newest message of the autopilot was placed (its vehicle time), s
+        self.t_data_s: float | None = None
+        #: the arrival of the message being applied, s (handlers of liveness read it)
+        self.arrival_s = 0.0
+        self.clock.reset()
+        #: (start, end) of this station's runs of MANUAL_CONTROL to the vehicle, s
+        self.pilot_sent: tuple[float, float] | None = None
+        self._timesync_out: dict[int, float] = {}  #: ts1 of a request → when it was sent, s
+        self.rtt_s = _NAN  #: the last round trip by TIMESYNC, s (NaN: never answered)
+        self._rtt_request_s = -math.inf  #: when the request it answered was sent, s
         #: when the station found it had stood still, s (gcs/link.py): a silence that spans it
         #: was the station's, not the vehicle's
         self.station_stood_s = -math.inf
+        self.station_stood_total_s = 0.0  #: how long the station stood still in all, s
+        self._stood_at_heartbeat_s = 0.0  #: that total at the last heartbeat, s
+        #: the end of the latest stretch of which nothing is known (a tlog's damage), s: a
+        #: silence counts from there, since what was lost in it may have been the vehicle's
+        self.unknown_until_s = -math.inf
         self.mav_type: int | None = None
         self.base_mode = 0
         self.custom_mode: int | None = None
@@ -284,24 +324,99 @@ class VehicleState:
 
     # ---- input -------------------------------------------------------------------------
 
-    def apply(self, msg, t_s: float) -> None:
-        """Take one message of this vehicle, received at ``t_s`` (s)."""
+    def apply(self, msg, t_s: float) -> float:
+        """Take one message of this vehicle, received at ``t_s`` (s); return where it is
+        placed (the vehicle's time of it, on the same clock: module docstring)."""
         if self.t_first_s is None:
             self.t_first_s = t_s
-        if _from_autopilot(msg):  # a live camera must not hide a dead autopilot (NO LINK)
+        autopilot = _from_autopilot(msg)
+        if autopilot:  # a live camera must not hide a dead autopilot (NO LINK)
             self.t_last_s = t_s
+        # Only the autopilot's times are the vehicle's clock (a camera keeps its own).
+        placed = self.clock.place(vehicle_time_s(msg) if autopilot else None, t_s)
+        if autopilot and (self.t_data_s is None or placed > self.t_data_s):
+            self.t_data_s = placed
+        self.arrival_s = t_s
         self.link.heard(msg, t_s)
         handler = self._HANDLERS.get(msg.get_type())
         if handler is None:
-            return
+            return placed
         try:
-            handler(self, msg, t_s)
+            handler(self, msg, placed)
         except (TypeError, ValueError, AttributeError, IndexError, OverflowError) as e:
             # A message we cannot make sense of must never stop the station; say it once.
             self.odd_messages += 1
             if self.odd_messages == 1:
-                self.note(t_s, f"ignored a {msg.get_type()} it could not read: {e}",
+                self.note(placed, f"ignored a {msg.get_type()} it could not read: {e}",
                           mavlink.MAV_SEVERITY_WARNING)
+        return placed
+
+    def placed_now(self, now_s: float) -> float:
+        """Where ``now_s`` (arrival clock, s) is on the vehicle's time: the place of a message
+        without a time of its own arriving now (an alarm raised now is noted there)."""
+        return self.clock.place(None, now_s)
+
+    def sent(self, msg, t_s: float) -> None:
+        """Take one message this station sent to the vehicle (or to every vehicle) at ``t_s``
+        (s): its MANUAL_CONTROL (whether it is driving the vehicle) and its TIMESYNC requests
+        (the round trip).  Live, :class:`gcs.link.GcsLink` calls it as it sends; a playback,
+        for the station's own frames in the tlog."""
+        kind = msg.get_type()
+        if kind == "MANUAL_CONTROL":
+            run = self.pilot_sent
+            if run is None or t_s - run[1] > PILOT_SENDING_GAP_S or t_s < run[1]:
+                self.pilot_sent = (t_s, t_s)
+            else:
+                self.pilot_sent = (run[0], t_s)
+        elif kind == "TIMESYNC" and msg.tc1 == 0:
+            out = self._timesync_out
+            for ts1 in [k for k, sent_s in out.items() if t_s - sent_s > TIMESYNC_FORGET_S]:
+                del out[ts1]
+            out[msg.ts1] = t_s
+
+    def station_stood_still(self, start_s: float, end_s: float,
+                            who: str = "this station") -> None:
+        """The station stood still from ``start_s`` to ``end_s`` (s): a silence over that time
+        was the station's (no LINK LOST, no NO VIDEO just after).  Said in the status log, at
+        its start, when it lasted more than STALL_NOTE_S and the vehicle had been heard for
+        STALL_WARMUP_S before it began (before that the station had nothing to be late with)."""
+        self.station_stood_s = max(self.station_stood_s, end_s)
+        self.station_stood_total_s += max(0.0, end_s - start_s)
+        if (end_s - start_s > STALL_NOTE_S and self.t_first_s is not None
+                and self.t_first_s < start_s - STALL_WARMUP_S):
+            self.note(start_s, f"{who} stood still for {end_s - start_s:.1f} s: what the "
+                               "vehicle sent meanwhile is shown at its own time",
+                      mavlink.MAV_SEVERITY_WARNING)
+
+    def sending_pilot_input(self, now_s: float) -> bool:
+        """Whether this station has been sending the vehicle pilot input for at least
+        PILOT_ALARM_GRACE_S and still is (its last MANUAL_CONTROL within
+        PILOT_SENDING_GAP_S): only then is the vehicle's "pilot input lost" news."""
+        run = self.pilot_sent
+        return (run is not None and now_s - run[1] <= PILOT_SENDING_GAP_S
+                and now_s - run[0] >= PILOT_ALARM_GRACE_S)
+
+    def round_trip_s(self, now_s: float) -> float:
+        """The link's round trip by TIMESYNC, s: the last one measured, or longer while the
+        answer to a later request is overdue (NaN while the vehicle never answered)."""
+        if not math.isfinite(self.rtt_s):
+            return _NAN
+        waiting = [t for t in self._timesync_out.values() if t > self._rtt_request_s]
+        overdue = now_s - min(waiting) if waiting else 0.0
+        return max(self.rtt_s, overdue)
+
+    def data_age_s(self, now_s: float) -> float:
+        """How old the newest data of the autopilot is at ``now_s``, s, by the vehicle's time of
+        it (inf before any): what waited in a buffer, or a silent link, makes it old."""
+        return math.inf if self.t_data_s is None else max(0.0, now_s - self.t_data_s)
+
+    def data_lag_s(self) -> float:
+        """How late the newest data arrived, s: its arrival less the vehicle's time of it (0
+        before any).  A silent link is not late (NO LINK says that); a buffer or a queue on
+        the way is."""
+        if self.t_data_s is None or self.t_last_s is None:
+            return 0.0
+        return max(0.0, self.t_last_s - self.t_data_s)
 
     def note(self, t_s: float, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """Add a line of the ground station's own to the status log."""
@@ -330,14 +445,17 @@ class VehicleState:
     def _heartbeat(self, m, t_s: float) -> None:
         if m.type == mavlink.MAV_TYPE_GCS:
             return
+        arrival = self.arrival_s  # the link's liveness goes by arrival
         if m.get_srcComponent() == mavlink.MAV_COMP_ID_CAMERA:
-            self.camera_heartbeat_s = t_s  # gcs/camera.py asks it where its video goes
+            self.camera_heartbeat_s = arrival  # gcs/camera.py asks it where its video goes
             return  # for discovery only: the camera's beat says nothing of the autopilot
         if not _from_autopilot(m):
             return  # another component: alive, but not the one with the mode
-        back_after_s = (t_s - self.t_heartbeat_s if self.t_heartbeat_s is not None
+        back_after_s = (arrival - self.t_heartbeat_s if self.t_heartbeat_s is not None
                         else 0.0)
-        self.t_heartbeat_s = t_s
+        # what of the silence was the station's own standing still
+        stood_s = self.station_stood_total_s - self._stood_at_heartbeat_s
+        self.t_heartbeat_s, self._stood_at_heartbeat_s = arrival, self.station_stood_total_s
         self.mav_type, self.base_mode, self.system_status = m.type, m.base_mode, m.system_status
         self.custom_mode, self.dialect_version = m.custom_mode, dialect_version_of(m)
         self.armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
@@ -345,8 +463,7 @@ class VehicleState:
             self._set_mode(m.custom_mode, None)
             if m.autopilot != mavlink.MAV_AUTOPILOT_GENERIC:  # not ours (ArduSub): no
                 self._announce_mode(t_s, None)  # ROV_STATUS will say it with its reason
-        stood = self.station_stood_s > t_s - back_after_s  # the silence was the station's
-        if back_after_s > LINK_BACK_S and not stood:  # said with the state it came back in
+        if back_after_s - stood_s > LINK_BACK_S:  # said with the state it came back in
             self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
                            f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
                       mavlink.MAV_SEVERITY_WARNING)
@@ -456,7 +573,7 @@ class VehicleState:
         cm = m.current_distance
         nothing = cm > m.max_distance or cm < m.min_distance
         self.sonar[m.orientation] = SonarBeam(math.inf if nothing else cm / 100.0,
-                                              m.max_distance / 100.0, t_s)
+                                              m.max_distance / 100.0, self.arrival_s)
 
     def _statustext(self, m, t_s: float) -> None:
         text = m.text
@@ -465,13 +582,14 @@ class VehicleState:
         self._log(LogLine(t_s, int(m.severity), text.split("\x00", 1)[0]))
 
     def _command_ack(self, m, t_s: float) -> None:
-        self.acks[m.command] = (m.result, t_s)
+        self.acks[m.command] = (m.result, self.arrival_s)
 
+    # What is compared with the station's now (is it fresh?) keeps its arrival.
     def _mag_cal_progress(self, m, t_s: float) -> None:
-        self.mag_cal_progress, self.mag_cal_progress_t_s = m, t_s
+        self.mag_cal_progress, self.mag_cal_progress_t_s = m, self.arrival_s
 
     def _mag_cal_report(self, m, t_s: float) -> None:
-        self.mag_cal_report, self.mag_cal_report_t_s = m, t_s
+        self.mag_cal_report, self.mag_cal_report_t_s = m, self.arrival_s
 
     def _named_value(self, m, t_s: float) -> None:
         name = m.name.decode("ascii", errors="replace") if isinstance(m.name, bytes) else m.name
@@ -479,7 +597,7 @@ class VehicleState:
             self.named_values[name.split("\x00", 1)[0]] = m.value
 
     def _param_value(self, m, t_s: float) -> None:
-        self.params.last_s = t_s
+        self.params.last_s = self.arrival_s  # gcs/link.py asks again after a silence of them
         result = self.params.on_param_value(m)
         if result is not None and not result.accepted:
             self.note(t_s, f"{result.name}: vehicle kept {result.got:g} (asked {result.asked:g})",
@@ -489,7 +607,17 @@ class VehicleState:
         self.log_messages.append(m)
 
     def _video_stream(self, m, t_s: float) -> None:
-        self.video_stream, self.video_stream_t_s = m, t_s
+        self.video_stream, self.video_stream_t_s = m, self.arrival_s
+
+    def _timesync(self, m, t_s: float) -> None:
+        if m.tc1 == 0 or not _from_autopilot(m):
+            return  # a request (the vehicle's own), or another component's answer
+        sent_s = self._timesync_out.pop(m.ts1, None)
+        if sent_s is None:
+            return  # not an answer to this station's request (another station's)
+        self.rtt_s, self._rtt_request_s = self.arrival_s - sent_s, sent_s
+        for ts1 in [k for k, s in self._timesync_out.items() if s < sent_s]:
+            del self._timesync_out[ts1]  # older ones unanswered: lost on the way
 
     _HANDLERS = {
         "HEARTBEAT": _heartbeat, "ATTITUDE": _attitude, "ROV_STATE": _rov_state,
@@ -501,6 +629,7 @@ class VehicleState:
         "MAG_CAL_PROGRESS": _mag_cal_progress, "MAG_CAL_REPORT": _mag_cal_report,
         "LOG_ENTRY": _log_message, "LOG_DATA": _log_message,
         "NAMED_VALUE_FLOAT": _named_value, "VIDEO_STREAM_INFORMATION": _video_stream,
+        "TIMESYNC": _timesync,
     }
 
     # ---- derived -----------------------------------------------------------------------
@@ -573,10 +702,12 @@ class VehicleState:
         fs = self.failsafes
         if self.leak or fs & mavlink.ROV_FS_LEAK:
             out["leak"] = "LEAK: water inside the hull"
-        silent = self.silent_s(now_s)
-        if (self.t_last_s is not None and silent > LINK_LOST_S
-                and now_s - self.station_stood_s > RESUME_GRACE_S):
-            out["link"] = f"LINK LOST: nothing heard for {silent:.1f} s"
+        if self.t_last_s is not None and now_s - self.station_stood_s > RESUME_GRACE_S:
+            silent = now_s - max(self.t_last_s, self.unknown_until_s)
+            if silent > LINK_LOST_S:
+                after = (" after a damaged stretch of the tlog"
+                         if self.unknown_until_s > self.t_last_s else "")
+                out["link"] = f"LINK LOST: nothing heard for {silent:.1f} s{after}"
         low_v = self.battery_low_v()
         if fs & _BATT_FLAGS or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v):
             word = "CRITICAL" if fs & mavlink.ROV_FS_BATT_CRIT else "LOW"
@@ -609,6 +740,8 @@ class Fleet:
         self.gcs_sysids: set[int] = {own_sysid}  #: other ground stations heard
         self.new: list[int] = []  #: sysids added since the views last looked
         self._on_log: Callable[[VehicleState, LogLine], None] | None = None
+        #: called with (state, msg, t_s) after each message was applied (the alarms look)
+        self.on_message: Callable[[VehicleState, object, float], None] | None = None
 
     def on_log(self, callback: Callable[[VehicleState, LogLine], None] | None) -> None:
         """Call ``callback(state, line)`` for every status-log line of every vehicle, those
@@ -639,7 +772,24 @@ class Fleet:
             return None  # a ground station's command heard before its first heartbeat
         state = self.add(sysid)
         state.apply(msg, t_s)
+        if self.on_message is not None:
+            self.on_message(state, msg, t_s)
         return state
+
+    def sent(self, msg, t_s: float) -> None:
+        """Take a message this station sent at ``t_s`` (s): to its target vehicle if it has
+        one and that vehicle is known, else (a broadcast) to every vehicle known
+        (:meth:`VehicleState.sent`)."""
+        target = getattr(msg, "target", None)  # MANUAL_CONTROL names its vehicle so
+        if target is None:
+            target = getattr(msg, "target_system", 0)
+        if target:
+            state = self.vehicles.get(target)
+            if state is not None:
+                state.sent(msg, t_s)
+            return
+        for state in self.vehicles.values():
+            state.sent(msg, t_s)
 
     def reset(self) -> None:
         """Every vehicle back to knowing nothing (the states and their views stay)."""

@@ -8,10 +8,13 @@ shows the first, coloured by what it is (a leak white on red, an active alarm da
 cleared one grey) with how many more there are; its border flashes and the station beeps once
 per new alarm, until every active one is acknowledged.  "Alarms ▾" lists them all (choosing one
 acknowledges it), "Acknowledge all" (Ctrl+K) takes every one.  An acknowledged alarm leaves the
-band only when its condition ends: acknowledging a leak does not make the water go away.
+band only when its condition ends: acknowledging a leak does not make the water go away.  Every
+acknowledgement, by key, button or list, is announced (:attr:`AlarmBanner.acknowledged`) with
+what was acknowledged and how, for the status log.
 
 Its height never changes, with no alarm or with twenty, so nothing below it moves: a click meant
-for a mode button lands on it.  It is a band rather than a modal dialog so
+for a mode button lands on it.  A text longer than the band is wide ends in "…"; the whole of it
+is in the band's tooltip and in the list.  It is a band rather than a modal dialog so
 that the EMERGENCY button stays one click away.  See :mod:`gcs.alarms` for the rules.
 """
 
@@ -45,6 +48,9 @@ class AlarmBanner(QtWidgets.QFrame):
     """The alarm area (module docstring).  Call :meth:`refresh` whenever the board may have
     changed; it does nothing if the board's serial did not move."""
 
+    #: (the alarms just acknowledged, how: "Ctrl+K", "the Acknowledge all button", ...)
+    acknowledged = QtCore.Signal(list, str)
+
     def __init__(self, board: AlarmBoard, parent: QtWidgets.QWidget | None = None) -> None:
         super().__init__(parent)
         self.board = board
@@ -69,9 +75,9 @@ class AlarmBanner(QtWidgets.QFrame):
         self.list_button.setPopupMode(QtWidgets.QToolButton.ToolButtonPopupMode.InstantPopup)
         self.ack_button = QtWidgets.QPushButton("Acknowledge")
         self.ack_button.setToolTip("Acknowledge the alarm shown (or the one chosen)")
-        self.ack_button.clicked.connect(self.acknowledge_selected)
+        self.ack_button.clicked.connect(lambda: self.acknowledge_selected("the Acknowledge button"))
         self.ack_all_button = QtWidgets.QPushButton(f"Acknowledge all ({ACK_KEY})")
-        self.ack_all_button.clicked.connect(self.acknowledge)
+        self.ack_all_button.clicked.connect(lambda: self.acknowledge("the Acknowledge all button"))
         lay = QtWidgets.QHBoxLayout(self)
         lay.setContentsMargins(8, 2, 8, 2)
         lay.addWidget(self.label, 1)
@@ -81,29 +87,32 @@ class AlarmBanner(QtWidgets.QFrame):
         self.setFixedHeight(self.sizeHint().height())  # the same with 0 alarms or 20
         self._serial = -1
         self._shown: list[Alarm] = []
+        self._top: tuple[str, str, str, str] | None = None  #: (plain text, more, bg, fg)
         self._bright = True
         self._flash = QtCore.QTimer(self)
         self._flash.setInterval(FLASH_MS)
         self._flash.timeout.connect(self._toggle)
         self.shortcut = QtGui.QShortcut(QtGui.QKeySequence(ACK_KEY), self,
                                         context=QtCore.Qt.ShortcutContext.ApplicationShortcut)
-        self.shortcut.activated.connect(self.acknowledge)
+        self.shortcut.activated.connect(lambda: self.acknowledge(ACK_KEY))
         self._show([])
 
     def showing(self) -> list[Alarm]:
         """The alarms listed now, most prominent first."""
         return list(self._shown)
 
-    def acknowledge(self) -> None:
-        """Acknowledge every alarm listed."""
-        self.board.acknowledge()
+    def acknowledge(self, how: str = "Acknowledge all") -> None:
+        """Acknowledge every alarm listed (``how``: by what, for the status log)."""
+        done = self.board.acknowledge_all()
         self.refresh()
+        if done:
+            self.acknowledged.emit(done, how)
 
     def _acknowledge_row(self, row: int) -> None:
         self.list.setCurrentRow(row)
-        self.acknowledge_selected()
+        self.acknowledge_selected("the Alarms list")
 
-    def acknowledge_selected(self) -> None:
+    def acknowledge_selected(self, how: str = "Acknowledge") -> None:
         """Acknowledge the chosen line (the first if none is chosen)."""
         waiting = [a for a in self._shown if not a.acknowledged]
         if not waiting:
@@ -112,8 +121,9 @@ class AlarmBanner(QtWidgets.QFrame):
         alarm = self._shown[min(row, len(self._shown) - 1)]
         if alarm.acknowledged:  # the band's line is an acknowledged one: the first that waits
             alarm = waiting[0]
-        self.board.acknowledge_one(alarm.vehicle, alarm.key)
-        self.refresh()
+        if self.board.acknowledge_one(alarm.vehicle, alarm.key):
+            self.refresh()
+            self.acknowledged.emit([alarm], how)
 
     def refresh(self) -> None:
         """Show the board's alarms (module docstring)."""
@@ -149,16 +159,17 @@ class AlarmBanner(QtWidgets.QFrame):
         if alarms:
             top = alarms[0]
             more = f" — and {len(alarms) - 1} more" if len(alarms) > 1 else ""
-            state = suffix(top)
             kind = "leak" if top.key == "leak" and top.active else (
                 "active" if top.active else "cleared")
-            bg, fg = COLOURS[kind]
-            self.label.setText(f"<span style='background:{bg}; color:{fg}'>&nbsp;⚠ "
-                               f"{html.escape(top.vehicle.upper())}: {html.escape(top.text)}"
-                               f"{state}&nbsp;</span>{more}")
+            self._top = (f"⚠ {top.vehicle.upper()}: {top.text}{suffix(top)}", more,
+                         *COLOURS[kind])
+            self.label.setToolTip("\n".join(self.list.item(i).text()
+                                             for i in range(self.list.count())))
         else:
-            self.label.setText("<span style='color:#777; font-weight:normal'>no alarms</span>")
+            self._top = None
+            self.label.setToolTip("")
             self._flash.stop()
+        self._fit()
         waiting = any(not a.acknowledged for a in alarms)
         if not waiting:
             self._flash.stop()
@@ -167,6 +178,29 @@ class AlarmBanner(QtWidgets.QFrame):
         self.ack_button.setEnabled(waiting)
         self.ack_all_button.setEnabled(waiting)
         self._style()
+
+    def _fit(self) -> None:
+        """The band's line, its alarm's text cut with "…" where the band is too narrow (the
+        whole text is in the tooltip and the list): the band never grows."""
+        if self._top is None:
+            self.label.setText("<span style='color:#777; font-weight:normal'>no alarms</span>")
+            return
+        text, more, bg, fg = self._top
+        metrics = QtGui.QFontMetrics(self.label.font())
+        room = self.label.width() - metrics.horizontalAdvance(more + "  ") - 12
+        shown = metrics.elidedText(text, QtCore.Qt.TextElideMode.ElideRight, max(room, 40))
+        self.label.setText(f"<span style='background:{bg}; color:{fg}'>&nbsp;"
+                           f"{html.escape(shown)}&nbsp;</span>{html.escape(more)}")
+
+    def shown_text(self) -> str:
+        """The band's line as plain text (tests read it)."""
+        doc = QtGui.QTextDocument()
+        doc.setHtml(self.label.text())
+        return doc.toPlainText()
+
+    def resizeEvent(self, event: QtGui.QResizeEvent) -> None:  # noqa: N802 - Qt's name
+        super().resizeEvent(event)
+        self._fit()
 
     def _toggle(self) -> None:
         self._bright = not self._bright

@@ -4,7 +4,11 @@
   HUD (:func:`draw_hud`): heading tape, pitch ladder, mode and controller, armed, depth and
   depth rate, lamps, lowest battery, and a leak in red across the middle.  Without frames it
   says why, in one line: ``waiting for video on udp:5600`` (and the receiver's problem, if it
-  has one), or ``NO VIDEO`` once the stream has stopped for :data:`NO_VIDEO_S`.
+  has one), or ``NO VIDEO`` once the stream has stopped for :data:`NO_VIDEO_S`.  The stream is
+  judged by when its frames reached the receiver (whose thread decodes on while the window is
+  busy); after the station itself stood still (``VehicleState.station_stood_s``) it is given
+  NO_VIDEO_S to show what came meanwhile before it counts as stopped — a stall of the
+  station is no fault of the camera's.
 - :class:`VideoPane` is a tab's "Video" page: a view, the source, and the *Pilot view* button.
 - :class:`VideoSources` (one per window) decides each live vehicle's source — ``rov gcs
   --video``, else what the vehicle's camera announced (:mod:`gcs.camera`) — and opens a
@@ -413,8 +417,13 @@ class VideoPane(QtWidgets.QWidget):
             self._said_problem = key
             self.state.note(self.state.t_last_s or 0.0, problem, mavlink.MAV_SEVERITY_WARNING)
 
-    def current_status(self, frame) -> VideoStatus:
-        """What to say about the stream, given the receiver's newest ``frame`` (or None)."""
+    def current_status(self, frame, now_s: float | None = None) -> VideoStatus:
+        """What to say about the stream, given the receiver's newest ``frame`` (or None) at
+        session time ``now_s`` (s; None: no grace after a stall of the station)."""
+        resumed = (now_s is not None
+                   and now_s - getattr(self.state, "station_stood_s", -math.inf) <= NO_VIDEO_S)
+        if resumed and self.status.kind in ("live", "waiting"):
+            return self.status  # the station just stood still: what came meanwhile is due
         if self.problem:
             self._note(self.problem)
         if self.receiver is None:
@@ -443,7 +452,7 @@ class VideoPane(QtWidgets.QWidget):
         if frame is not None and not self._got_first:
             self._got_first = True
             self.first_frame.emit()
-        self.status = self.current_status(frame)
+        self.status = self.current_status(frame, now_s)
         views = [v for v in (self.view, self.mirror) if v is not None and v.isVisible()]
         if not views:
             return

@@ -2,8 +2,8 @@
 
 - :class:`FakeVehicle` — a vehicle-side endpoint on UDP that streams the autopilot's telemetry
   mix (the messages and units of ``autopilot/node.py``) from values the test sets, answers
-  commands and PARAM requests, and records everything the station sends — "capture on the
-  vehicle-side endpoint".
+  commands, PARAM and TIMESYNC requests, and records everything the station sends — "capture
+  on the vehicle-side endpoint".
 - :class:`LockstepVehicle` — the real SITL + autopilot (:class:`autopilot.lockstep.Lockstep`)
   whose GCS link is put on UDP towards the station, stepped in real time by a Qt timer.
 - the ``window`` fixture — a :class:`gcs.app.MainWindow` listening on a free local UDP port.
@@ -25,6 +25,34 @@ from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, DIALECT_VERSION, mavlin
 from rovlink.tlog import TlogWriter
 
 
+class HeldLink:
+    """A transport that holds what is written for ``delay_s`` (wall s) before it goes: a link
+    that queues (a slow radio, a full buffer on the way), in order."""
+
+    def __init__(self, transport) -> None:
+        self.transport = transport
+        self.delay_s = 0.0
+        self._held: list[tuple[float, bytes]] = []
+
+    def write(self, data: bytes) -> None:
+        if self.delay_s <= 0.0 and not self._held:
+            self.transport.write(data)
+        else:
+            self._held.append((time.monotonic() + self.delay_s, bytes(data)))
+        self.flush()
+
+    def flush(self) -> None:
+        now = time.monotonic()
+        while self._held and self._held[0][0] <= now:
+            self.transport.write(self._held.pop(0)[1])
+
+    def read(self, timeout_s: float = 0.0) -> bytes:
+        return self.transport.read(timeout_s)
+
+    def close(self) -> None:
+        self.transport.close()
+
+
 class FakeVehicle:
     """A synthetic vehicle talking to the station at ``127.0.0.1:gcs_port`` (module docstring).
 
@@ -37,12 +65,17 @@ class FakeVehicle:
         Log both directions, as the vehicle saw them.
     """
 
-    def __init__(self, gcs_port: int, sysid: int = 1, tlog=None) -> None:
-        self.ep = Endpoint(UdpTransport("127.0.0.1", gcs_port, listen=False), sysid,
-                           COMP_AUTOPILOT, tlog=tlog)
+    def __init__(self, gcs_port: int, sysid: int = 1, tlog=None, realtime: bool = False) -> None:
+        #: its link to the station (``link.delay_s`` holds every frame that long on the way)
+        self.link = HeldLink(UdpTransport("127.0.0.1", gcs_port, listen=False))
+        self.ep = Endpoint(self.link, sysid, COMP_AUTOPILOT, tlog=tlog)
         self.sysid = sysid
         self.received: list = []
-        self.t_s = 0.0
+        self.t_s = 0.0  #: the vehicle's clock (its messages' time_boot_ms, time_usec), s
+        #: the clock follows the wall clock (a vehicle's runs on while its link is silent);
+        #: else it is stepped by each send_telemetry
+        self.realtime = realtime
+        self._start = time.monotonic()
         self.mode = mavlink.ROV_MODE_MANUAL
         self.armed = False
         self.leak = False
@@ -60,6 +93,10 @@ class FakeVehicle:
                        "SR_ATTITUDE_HZ": 50.0}
         self.acks = True  #: answer COMMAND_LONG with COMMAND_ACK
         self.heartbeats = True
+        #: answer TIMESYNC requests (tc1 its time in ns, ts1 echoed, as ArduPilot), this long
+        #: after they came (wall s: a link that holds them); None: not at all
+        self.timesync_delay_s: float | None = 0.0
+        self._timesync_due: list[tuple[float, int]] = []
 
     def close(self) -> None:
         self.ep.close()
@@ -72,7 +109,7 @@ class FakeVehicle:
         status 2 Hz (and on every change, which :meth:`status` sends at once), heartbeat 1 Hz.
         """
         m, ep = self.ep.mav, self.ep
-        self.t_s += dt_s
+        self.t_s = time.monotonic() - self._start if self.realtime else self.t_s + dt_s
         k = self.frame = getattr(self, "frame", -1) + 1
         ms = int(self.t_s * 1000)
         us = int(self.t_s * 1e6)
@@ -136,6 +173,7 @@ class FakeVehicle:
 
     def poll(self) -> list:
         """Read what the station sent, answer it like the autopilot, and record it."""
+        self.link.flush()
         msgs = self.ep.recv()
         self.received += msgs
         m = self.ep.mav
@@ -161,6 +199,12 @@ class FakeVehicle:
                 self.ep.send(m.param_value_encode(name.encode(), msg.param_value,
                                                   mavlink.MAV_PARAM_TYPE_REAL32,
                                                   len(self.params), list(self.params).index(name)))
+            elif kind == "TIMESYNC" and msg.tc1 == 0 and self.timesync_delay_s is not None:
+                self._timesync_due.append((time.monotonic() + self.timesync_delay_s, msg.ts1))
+        now = time.monotonic()
+        for due in [d for d in self._timesync_due if d[0] <= now]:
+            self._timesync_due.remove(due)
+            self.ep.send(m.timesync_encode(max(1, int(self.t_s * 1e9)), due[1]))
         return msgs
 
     def of_type(self, kind: str) -> list:
@@ -311,7 +355,7 @@ def make_vehicle(qtbot):
     made = []
 
     def make(port: int, sysid: int = 1, tlog=None) -> FakeVehicle:
-        v = FakeVehicle(port, sysid, tlog=tlog)
+        v = FakeVehicle(port, sysid, tlog=tlog, realtime=True)
         v.timer = QtCore.QTimer()
         v.timer.timeout.connect(lambda: (v.send_telemetry(), v.poll()))
         v.timer.start(20)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from gcs.alarms import AlarmBoard
+from gcs.alarms import ALARM_DEBOUNCE_S, AlarmBoard
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
 from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState, code_from_pwm
@@ -177,7 +177,42 @@ def test_an_alarm_stays_until_acknowledged_even_after_it_cleared():
     assert len(shown) == 1 and not shown[0].active
     assert board.acknowledge() == 1
     assert board.unacknowledged() == []
-    assert board.update("vehicle 1", {"leak": "LEAK"}, 0.2), "a new leak raises a new alarm"
+    later = 0.1 + ALARM_DEBOUNCE_S + 0.1
+    assert board.update("vehicle 1", {"leak": "LEAK"}, later), "a new leak raises a new alarm"
+
+
+def test_a_condition_back_within_the_debounce_is_the_same_alarm_and_later_a_new_one():
+    """A pack flapping around BATT_LOW_VOLT (2 Hz, for 20 s) raises one alarm, which stays
+    acknowledged once it was; a second GCS loss 20 s after the first is a new alarm though
+    the first was never acknowledged (the tester's: "status log only")."""
+    board = AlarmBoard()
+    raised = []
+    for k in range(40):
+        low = k % 2 == 0
+        raised += board.update("vehicle 1", {"battery": "BATTERY LOW"} if low else {}, 0.5 * k)
+        if k == 5:
+            board.acknowledge()
+    assert [a.key for a in raised] == ["battery"]
+    assert board.alarms[("vehicle 1", "battery")].acknowledged
+
+    gcs = {"failsafe:1": "FAILSAFE: GCS lost"}
+    first = board.update("vehicle 2", gcs, 100.0)
+    board.update("vehicle 2", {}, 103.0)
+    second = board.update("vehicle 2", gcs, 123.0)
+    assert len(first) == len(second) == 1 and first[0] is not second[0]
+    assert second[0].active and not second[0].acknowledged
+
+
+def test_an_alarm_is_over_once_it_stayed_away_for_the_debounce():
+    board = AlarmBoard()
+    board.update("vehicle 1", {"leak": "LEAK"}, 0.0)
+    changes = board.apply("vehicle 1", {}, 1.0)
+    assert [a.key for a in changes.ended] == ["leak"] and not changes.over
+    assert not board.apply("vehicle 1", {}, 1.0 + ALARM_DEBOUNCE_S - 0.1).over
+    over = board.apply("vehicle 1", {}, 1.0 + ALARM_DEBOUNCE_S + 0.1).over
+    assert [a.key for a in over] == ["leak"]
+    assert not board.apply("vehicle 1", {}, 30.0).over, "said once"
+    assert board.unacknowledged(), "still in the band, cleared, until acknowledged"
 
 
 def test_an_acknowledged_alarm_that_still_holds_is_not_raised_again():

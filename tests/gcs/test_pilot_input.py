@@ -8,7 +8,8 @@ from __future__ import annotations
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from gcs.app import NO_PILOT_INPUT, PILOT_LOST_ALARM
+from gcs.alarms import PILOT_LOST_ALARM
+from gcs.app import NO_PILOT_INPUT
 from gcs.keyboard import GAIN_DOWN_BIT, GAIN_UP_BIT
 from rovlink.protocol import mavlink
 
@@ -267,9 +268,9 @@ def test_the_failsafe_from_before_the_station_drove_is_no_alarm(window, vehicle,
     had before it heard the station.  That is no alarm (the pilot's tour met it): for
     PILOT_ALARM_GRACE_S after the station starts sending (made long here, so no machine is too
     slow for the test), then the vehicle hears it and the failsafe ends."""
-    import gcs.app
+    import gcs.vehicle
 
-    monkeypatch.setattr(gcs.app, "PILOT_ALARM_GRACE_S", 3600.0)
+    monkeypatch.setattr(gcs.vehicle, "PILOT_ALARM_GRACE_S", 3600.0)
     tab = window.tab(1)
     wait_for(lambda: window.pad_target == 1)
     vehicle.armed, vehicle.failsafes = True, mavlink.ROV_FS_PILOT_LOST

@@ -472,3 +472,21 @@ def test_the_finder_asks_again_after_a_camera_restart():
     s.video_stream, s.video_stream_t_s = SimpleNamespace(uri=b"udp://0.0.0.0:5600"), 20.1
     finder.poll([s], 21.5)
     assert len(sent) == 6 and finder.discovered(s) == ("udp:5600", None)
+
+
+def test_no_video_warning_after_the_station_itself_stood_still(video_window, streaming,
+                                                              wait_for):
+    """The station stands still for 1.5 s (this test holds its GUI thread, and the fake
+    receiver's frames, delivered from a Qt timer, stop with it, as a decoder's do when the
+    whole process stands still): the pane never says NO VIDEO for it, nor the status log
+    anything about the video, while the frames come again."""
+    pane = video_window.tab(1).video
+    wait_for(lambda: pane.status.kind == "live")
+    judged = []
+    judge = pane.current_status
+    pane.current_status = lambda *args: judged.append(judge(*args)) or judged[-1]
+    frames = pane.receiver.frames
+    time.sleep(1.5)  # the stimulus: the station stands still
+    wait_for(lambda: pane.receiver.frames > frames + 15, timeout_ms=4000)
+    assert judged and "stopped" not in {s.kind for s in judged}
+    assert not any("video" in line.text for line in pane.state.log)
