@@ -21,6 +21,7 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from gcs.link import LAMPS, MOTOR_RELAYS
 from gcs.params import definitions
 from gcs.vehicle import VehicleState
+from gcs.widgets.hud import heading_deg
 from rovlink.protocol import MOTOR_NAMES, mavlink
 
 SLIDER_RATE_HZ = 10.0
@@ -31,6 +32,17 @@ MODES = ((mavlink.ROV_MODE_MANUAL, "MANUAL"), (mavlink.ROV_MODE_STABILIZE, "STAB
 #: CTL_TYPE values and their buttons: which controller flies ALT_HOLD
 CONTROLLERS = ((0, "PID", mavlink.ROV_CONTROLLER_PID), (1, "LQ", mavlink.ROV_CONTROLLER_LQ))
 EMERGENCY_KEY = "F12"
+#: What a yaw reference field takes, deg: a heading as the station shows them (0 to 359.9,
+#: as the tape, the HUD and the numbers) or as many pilots type them (-180 to 180).  The
+#: vehicle's references are shown 0 to 359.9; what was typed is kept as typed (180 stays 180,
+#: -90 stays -90) while the vehicle reports the same heading back.
+YAW_RANGE_DEG = (-180.0, 360.0)
+
+
+def _same_heading(a_deg: float, b_deg: float) -> bool:
+    """Whether two headings (deg) are the same to the field's tenth of a degree (180 and
+    -180 are)."""
+    return abs((a_deg - b_deg + 180.0) % 360.0 - 180.0) < 0.05
 
 
 class Commands(Protocol):
@@ -91,8 +103,7 @@ class ReferenceForm(QtWidgets.QWidget):
         form.setVerticalSpacing(2)
         self.depth = _spin(0.0, 10.0, 2, "m", 0.1)
         self.pitch = _spin(-45.0, 45.0, 1, "°", 1.0)
-        self.yaw = _spin(-180.0, 180.0, 1, "°", 5.0)
-        self.yaw.setWrapping(True)
+        self.yaw = _spin(*YAW_RANGE_DEG, 1, "°", 5.0)
         self.u = _spin(-1.5, 1.5, 2, "m/s", 0.05)
         self.v = _spin(-1.5, 1.5, 2, "m/s", 0.05)
         for name in ("depth", "pitch", "yaw", "u", "v"):
@@ -220,11 +231,9 @@ class ReferenceForm(QtWidgets.QWidget):
         self.pitch.setRange(-limit, limit)
         self.pitch.setSuffix(" °/s" if pitch_rate else " °")
         if yaw_rate:
-            self.yaw.setWrapping(False)
             self.yaw.setRange(-rate_max, rate_max)
         else:
-            self.yaw.setRange(-180.0, 180.0)
-            self.yaw.setWrapping(True)
+            self.yaw.setRange(*YAW_RANGE_DEG)
         self.yaw.setSuffix(" °/s" if yaw_rate else " °")
 
     def refresh(self) -> None:
@@ -267,7 +276,8 @@ class ReferenceForm(QtWidgets.QWidget):
             if box in skip or not math.isfinite(value):
                 continue
             if key == "yaw":
-                box.setValue((d(value) + 180.0) % 360.0 - 180.0)
+                if not _same_heading(box.value(), d(value)):  # else keep what was typed
+                    box.setValue(heading_deg(value))
             else:
                 box.setValue(d(value) if key == "pitch" else value)
 
@@ -296,7 +306,7 @@ class ReferenceForm(QtWidgets.QWidget):
         if math.isfinite(s.depth):
             self.depth.setValue(max(0.0, s.depth))
         if math.isfinite(s.yaw) and not (self.kind == "dec" and self.yaw_is_rate.isChecked()):
-            self.yaw.setValue((math.degrees(s.yaw) + 180.0) % 360.0 - 180.0)
+            self.yaw.setValue(heading_deg(s.yaw))
         self.pitch.setValue(0.0)
         for box in (self.u, self.v) + ((self.d_dot,) if self.kind == "dec" else ()):
             box.setValue(0.0)

@@ -23,6 +23,20 @@ def _finite(*values: float) -> bool:
     return all(v is not None and math.isfinite(v) for v in values)
 
 
+def heading_deg(yaw: float) -> float:
+    """A yaw (rad) as the heading the station shows, in [0, 360) to a tenth of a degree:
+    359.96° is 0.0 (never 360.0), -90° is 270.0."""
+    return round(math.degrees(yaw) % 360.0, 1) % 360.0
+
+
+def heading_text(yaw: float | None) -> str:
+    """A yaw (rad) written as every heading in the station is: ``000.0`` to ``359.9`` (the
+    tape, the HUD over the video, the numbers), or "—" when unknown."""
+    if yaw is None or not math.isfinite(yaw):
+        return "—"
+    return f"{heading_deg(yaw):05.1f}"
+
+
 class AttitudeIndicator(QtWidgets.QWidget):
     """Horizon with roll scale and pitch ladder, a heading tape, and the references in cyan."""
 
@@ -185,7 +199,7 @@ def draw_heading_tape(p: QtGui.QPainter, w: float, tape_h: float, yaw: float,
     p.drawLine(QtCore.QPointF(w / 2, box.bottom()), QtCore.QPointF(w / 2, tape_h))
     p.fillRect(box, QtGui.QColor(0, 0, 0))
     p.drawRect(box)
-    p.drawText(box, QtCore.Qt.AlignmentFlag.AlignCenter, f"{yaw_deg:05.1f}°")
+    p.drawText(box, QtCore.Qt.AlignmentFlag.AlignCenter, f"{heading_text(yaw)}°")
 
 
 class DepthGauge(QtWidgets.QWidget):

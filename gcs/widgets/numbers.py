@@ -12,6 +12,7 @@ import math
 from PySide6 import QtGui, QtWidgets
 
 from gcs.vehicle import FAILSAFE_NAMES, VehicleState
+from gcs.widgets.hud import heading_text
 from rovlink.protocol import MOTOR_NAMES, N_BATTERY
 
 DASH = "—"
@@ -43,10 +44,11 @@ def deg(value: float | None, spec: str = "+6.1f") -> str:
 
 
 def heading(value: float | None) -> str:
-    """Radians shown as a heading, 000.0–359.9° (359.96° is 000.0°, as on the tape)."""
+    """Radians shown as a heading, 000.0–359.9° (359.96° is 000.0°), as everywhere
+    (:func:`gcs.widgets.hud.heading_text`)."""
     if value is None or not math.isfinite(value):
         return DASH
-    return f"{round(math.degrees(value) % 360.0, 1) % 360.0:6.1f}"
+    return heading_text(value)
 
 
 class NumbersPanel(QtWidgets.QWidget):

@@ -441,3 +441,48 @@ def test_a_damaged_stretch_is_no_lost_link(tmp_path, fake_vehicle_class):
     assert any(t.startswith("damaged stretch of the tlog") for t in log), log
     assert not any("LINK LOST" in t for t in log)
 
+
+# ---- small things -----------------------------------------------------------------------------
+
+def test_a_heading_reads_the_same_everywhere_and_a_typed_one_stays_as_typed(window, vehicle,
+                                                                           qtbot, wait_for):
+    """359.96° is 000.0 on the tape and in the numbers; a yaw typed as 180 stays 180 when the
+    vehicle reports it back as -180; a reference the vehicle reports at -90 reads 270.0."""
+    from PySide6 import QtGui
+
+    from gcs.widgets.hud import draw_heading_tape, heading_text
+
+    class Recording(QtGui.QPainter):
+        texts: list = []
+
+        def drawText(self, *args):  # noqa: N802 - Qt's name
+            self.texts.append(args[-1])
+            super().drawText(*args)
+
+    image = QtGui.QImage(400, 40, QtGui.QImage.Format.Format_RGB32)
+    p = Recording(image)
+    draw_heading_tape(p, 400, 32, math.radians(359.96), None)
+    p.end()
+    assert "000.0°" in Recording.texts and "360.0°" not in Recording.texts
+    assert heading_text(math.radians(-90.0)) == "270.0"
+
+    vehicle.yaw = math.radians(359.96)
+    tab = window.tab(1)
+    wait_for(lambda: tab.numbers.text("yaw °").strip() == "000.0")
+
+    form = tab.controls.lq_form
+    vehicle.ref = (2.0, 0.0, -math.pi / 2)
+    wait_for(lambda: form.yaw.value() == pytest.approx(270.0))
+    form.yaw.setFocus()
+    form.yaw.selectAll()
+    qtbot.keyClicks(form.yaw, "180")
+    qtbot.keyClick(form.yaw, QtCore.Qt.Key.Key_Return)
+    wait_for(lambda: vehicle.of_type("ROV_LQ_REF"))
+    assert vehicle.last("ROV_LQ_REF").psi == pytest.approx(math.pi)
+    form.yaw.clearFocus()
+    vehicle.ref = (2.0, 0.0, -math.pi)  # the vehicle reports it back, wrapped
+    state = tab.state
+    wait_for(lambda: state.lq_ref is not None and state.lq_ref.psi == pytest.approx(-math.pi))
+    refreshes = tab.refreshes
+    wait_for(lambda: tab.refreshes > refreshes + 2)
+    assert form.yaw.value() == pytest.approx(180.0) and form.yaw.cleanText() == "180.0"

@@ -30,7 +30,7 @@ def test_telemetry_shows_as_numbers_instruments_and_plots(window, vehicle, qtbot
     tab = window.tab(1)
     window.tab_widget.setCurrentWidget(tab)
     wait_for(lambda: tab.numbers.text("depth m").strip() == "1.25")
-    assert tab.numbers.text("yaw °").strip() == f"{math.degrees(1.0):.1f}"
+    assert tab.numbers.text("yaw °").strip() == f"{math.degrees(1.0):05.1f}"
     assert tab.numbers.text("zf code").strip() == "150"
     assert tab.numbers.text("pack 6 V").strip() == "23.80"
     assert tab.numbers.text("leak") == "dry"
@@ -81,13 +81,13 @@ def test_arm_disarm_and_modes(window, vehicle, qtbot, wait_for):
 
 
 def test_small_readings_read_as_the_pilot_expects(window, vehicle, qtbot, wait_for):
-    """A heading of 359.96° reads 0.0 in the numbers (as on the tape), not 360.0; the depth axis
+    """A heading of 359.96° reads 000.0 in the numbers (as on the tape), not 360.0; the depth axis
     stays in metres for a dive of a few dm (no "(x0.001)" SI prefix); Ctrl+Q closes."""
     import math
 
     vehicle.yaw, vehicle.depth = math.radians(359.96), 0.4
     tab = window.tab(1)
-    wait_for(lambda: tab.numbers.text("yaw °").strip() == "0.0")
+    wait_for(lambda: tab.numbers.text("yaw °").strip() == "000.0")
     wait_for(lambda: tab.plots.frames > 5)
     axis = tab.plots.plots[0].item.getAxis("left")
     axis.setRange(0.2, 0.6)
