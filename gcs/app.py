@@ -70,10 +70,11 @@ from rovlink.protocol import mavlink
 
 FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
 #: Without a pad, the pilot drives with one of these (the "drive with" box); a pad that is
-#: connected always drives instead.
+#: connected always drives instead.  The default is the keyboard: a new pilot without a pad
+#: expects to drive.
 FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
                     ("sticks", "pad, else on-screen sticks"))
-DEFAULT_FALLBACK = "none"
+DEFAULT_FALLBACK = "keyboard"
 NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
 #: Newest data older than this makes a vehicle's link "late" in the top bar (amber, with its

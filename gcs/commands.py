@@ -80,6 +80,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--gamepad-map", default=None, metavar="FILE",
                    help="gamepad map (.toml or .json) over the default map")
     p.add_argument("--no-gamepad", action="store_true", help="do not use a gamepad")
+    p.add_argument("--drive-with", choices=("none", "keyboard", "sticks"), default="keyboard",
+                   help="what drives while no gamepad is connected (the status bar's \"drive "
+                        "with\"): nothing, the keyboard (default) or the on-screen sticks")
     p.add_argument("--print-gamepad-map", action="store_true",
                    help="print the default gamepad map (a starting point for a config file)")
     p.add_argument("--screenshot", default=None, metavar="PATH",
@@ -160,5 +163,6 @@ def run(args: argparse.Namespace) -> int:
                          sysid=args.sysid, tlog=args.tlog, log=args.log, playback=args.playback,
                          gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size,
                          sim_truth=args.sim_truth or [], video=video,
-                         video_discovery=not args.no_video_discovery)
+                         video_discovery=not args.no_video_discovery,
+                         drive_with=args.drive_with)
     return run_station(options, screenshot=args.screenshot, after_s=args.after)

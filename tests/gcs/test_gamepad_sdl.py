@@ -131,6 +131,7 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
                                                                    wait_for, qtbot):
     vehicle = make_vehicle(padwin.port)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    padwin.source_box.setCurrentIndex(padwin.source_box.findData("none"))  # "pad only"
     pad.stick("righty", -1.0)
     pad.stick("leftx", 1.0)
     pad.press("x")

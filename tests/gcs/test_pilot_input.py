@@ -1,7 +1,8 @@
 """Driving without a gamepad: the keyboard and the on-screen sticks send the MANUAL_CONTROL a pad
 would (captured on the vehicle's endpoint), text fields keep their keys, no key stays held
 across a focus change, the window always says what the pilot's input is, and no pilot input
-is a plain state, not an alarm."""
+is a plain state, not an alarm.  Without a pad the station drives with the keyboard unless
+the pilot chose otherwise ("pad, else keyboard" is the default)."""
 
 from __future__ import annotations
 
@@ -82,9 +83,20 @@ def test_each_key_drives_its_axis_with_its_sign_and_lets_go(keyed, vehicle, qtbo
     assert m.target == 1 and m.enabled_extensions & 0x01  # pitch travels, as from the pad
 
 
+def test_without_a_pad_the_keyboard_drives_by_default(window, vehicle, wait_for):
+    """A new pilot without a pad expects to drive: "pad, else keyboard" is chosen, and the
+    station sends neutral sticks to the vehicle on screen until a key is pressed."""
+    assert window.source_box.currentData() == "keyboard"
+    assert window.source_box.currentText() == "pad, else keyboard"
+    wait_for(lambda: window.pilot_source() == "keyboard" and window.pad_target == 1)
+    wait_for(lambda: last_fields(vehicle) == NEUTRAL)
+    assert window.pilot_label.text().startswith("pilot input: keyboard")
+
+
 def test_keys_do_not_drive_until_the_keyboard_is_chosen(window, vehicle, qtbot, wait_for):
     window.activateWindow()
     wait_for(lambda: window.pad_target == 1)
+    drive_with(window, "none")
     assert window.pilot_source() == "none"
     qtbot.keyPress(window, Key.Key_W)
     assert not window.keyboard.pilot.held
@@ -227,7 +239,9 @@ def test_the_source_label_reads_right_and_moves_no_control(window, vehicle, wait
         return [(w.mapTo(window, QtCore.QPoint(0, 0)), w.size()) for w in watched]
 
     label = window.pilot_label
-    assert label.isVisible() and label.text() == NO_PILOT_INPUT
+    drive_with(window, "none")
+    wait_for(lambda: label.text() == NO_PILOT_INPUT)
+    assert label.isVisible()
     width, before = label.width(), places()
     drive_with(window, "keyboard")
     wait_for(lambda: label.text().startswith("pilot input: keyboard"))
@@ -249,6 +263,7 @@ def test_no_pilot_input_is_said_plainly_not_an_alarm(window, vehicle, wait_for):
     chosen the station does send, so the same failsafe is an alarm then."""
     tab = window.tab(1)
     wait_for(lambda: window.pad_target == 1)
+    drive_with(window, "none")
     vehicle.armed = True
     vehicle.failsafes = mavlink.ROV_FS_PILOT_LOST
     vehicle.status()
@@ -273,6 +288,7 @@ def test_the_failsafe_from_before_the_station_drove_is_no_alarm(window, vehicle,
     monkeypatch.setattr(gcs.vehicle, "PILOT_ALARM_GRACE_S", 3600.0)
     tab = window.tab(1)
     wait_for(lambda: window.pad_target == 1)
+    drive_with(window, "none")
     vehicle.armed, vehicle.failsafes = True, mavlink.ROV_FS_PILOT_LOST
     vehicle.status()
     wait_for(lambda: tab.state.failsafes & mavlink.ROV_FS_PILOT_LOST and tab.state.armed)
@@ -298,6 +314,7 @@ def test_keys_drive_the_real_vehicle_forward_and_step_its_gain(window, lockstep_
     gain_inc on button 11)."""
     v = lockstep_vehicle(window.port, start_pos_ned=(0.0, 0.0, 1.0))
     ap = v.ls.ap
+    drive_with(window, "none")
     wait_for(lambda: window.tab(1) is not None and window.pad_target == 1, 5000)
     wait_for(lambda: ap.frame is not None and ap.frame.healthy, 5000)
     window.tab(1).controls.arm_button.click()

@@ -351,7 +351,8 @@ def pilot(qtbot, lockstep_vehicle, wait_for):
     listener = UdpTransport("127.0.0.1", 0, listen=True)
     v = lockstep_vehicle(listener.local_address[1], truth=True,
                          start_pos_ned=(0.0, 0.0, START_DEPTH_M))
-    w = MainWindow(GcsOptions(gamepad=False, sim_truth=[v.truth_address]),
+    # (this pilot starts with "pad only" and chooses the keyboard on the way: drive_forward_...)
+    w = MainWindow(GcsOptions(gamepad=False, sim_truth=[v.truth_address], drive_with="none"),
                    transports=[listener])
     qtbot.addWidget(w)
     w.show()
