@@ -308,6 +308,7 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # nothing drives: no alarm
         quiet_for(0.5)
         failsafe(0)
+        quiet_for(1.5)  # past the debounce: the next one would be a new alarm either way
         w.source_box.setCurrentIndex(w.source_box.findData("sticks"))
         wait_for(lambda: state.sending_pilot_input(w.link.now()), 3000)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # the station drives: something is wrong
