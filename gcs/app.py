@@ -359,6 +359,7 @@ class MainWindow(QtWidgets.QMainWindow):
             fleets.append(("tlog", self.player.fleet))
         for source, fleet in fleets:
             while fleet.new:
+                self.link.quiet()  # its first paint may stand the station still: no news
                 sysid = fleet.new.pop(0)
                 state = fleet.vehicles[sysid]
                 commands = VehicleCommands(self.link, sysid) if source == "live" else None

@@ -31,8 +31,12 @@ TIMESYNC has no target, so one request reaches every vehicle on the link and eac
 tick): ticks further apart than :data:`STALL_GAP_S` mean its process stopped or starved.  Every
 vehicle is told (a silence over that time was the station's, not the vehicle's: no LINK LOST,
 no NO VIDEO just after), its status log says it when it lasted more than STALL_NOTE_S and the
-vehicle had been heard before it began, and the tlog gets a ROV_STATION_EVENT record so a
-playback knows it too (:meth:`GcsLink.station_event`: the station's own records, never sent).
+vehicle had been heard before it began (before that the station had nothing to be late with)
+— unless it began within :data:`QUIET_S` of a new tab (:meth:`GcsLink.quiet`): a tab's first
+paint stands the station still for a second on a busy machine, and that is no news to a
+pilot — and the tlog gets a
+ROV_STATION_EVENT record with what was said, so a playback knows it too
+(:meth:`GcsLink.station_event`: the station's own records, never sent).
 
 Commands follow MAVLink's command protocol: a COMMAND_LONG is answered by a COMMAND_ACK; one
 without an answer after :data:`COMMAND_RETRY_S` is sent again with ``confirmation`` + 1, up to
@@ -108,6 +112,9 @@ TELEMETRY_BUFFER_BYTES_PER_S = 260_000
 #: in the status log; from this one on, the video and the link are given a moment after it
 #: (a 0.5 s stall is enough for a NO VIDEO that nothing caused).
 STALL_GAP_S = 0.3
+#: A stall that begins this soon after a new tab is that tab's first paint, given its grace but
+#: not said, s.
+QUIET_S = 1.0
 #: How often the station asks every vehicle for a TIMESYNC answer, s (QGroundControl: 1 s).
 TIMESYNC_PERIOD_S = 1.0
 #: A bad-frame or read-error notice is updated at most this often, s (noise must not flood
@@ -205,6 +212,7 @@ class GcsLink:
         self.t0 = clock()  #: session start, s since the epoch
         self._poll_wall: float | None = None
         self._tick_wall: float | None = None  #: the last timer tick, s since the epoch
+        self._quiet_until_wall = -math.inf  #: a stall that begins before this is not said
         #: (start, end) of every time the station stood still, session s
         self.stalls: list[tuple[float, float]] = []
         self._next_timesync_s = -math.inf
@@ -286,10 +294,17 @@ class GcsLink:
             return 0.0
         start, end = last - self.t0, wall - self.t0
         self.stalls.append((start, end))
-        for state in self.fleet.vehicles.values():
-            state.station_stood_still(start, end)
-        self.station_event(mavlink.ROV_STATION_STALL, 0, wall - last, "")
+        say = last > self._quiet_until_wall
+        said = [state.station_stood_still(start, end, say)
+                for state in self.fleet.vehicles.values()]
+        text = f"it stood still for {wall - last:.1f} s" if any(said) else ""
+        self.station_event(mavlink.ROV_STATION_STALL, 0, wall - last, text)
         return wall - last
+
+    def quiet(self) -> None:
+        """A stall that begins within QUIET_S from now is the station's own paint (the window
+        calls this when it adds a tab): given its grace, not said."""
+        self._quiet_until_wall = self.clock() + QUIET_S
 
     def station_event(self, kind: int, sysid: int, value: float, text: str) -> None:
         """Write one ROV_STATION_EVENT into the tlog (if one is written): a fact of the

@@ -270,8 +270,9 @@ class TlogPlayer:
         states = [s for sysid, s in self.fleet.vehicles.items()
                   if msg.target_system in (0, sysid)]
         for state in states:
-            if msg.kind == mavlink.ROV_STATION_STALL:
-                state.station_stood_still(t_s - msg.value, t_s, who=_STATION_SAID + "it")
+            if msg.kind == mavlink.ROV_STATION_STALL:  # said there if the station said it
+                state.station_stood_still(t_s - msg.value, t_s, say=bool(text),
+                                          who=_STATION_SAID + "it")
             elif msg.kind == mavlink.ROV_STATION_ALARM:
                 state.note(state.placed_now(t_s), f"{_STATION_SAID}ALARM {text}",
                            mavlink.MAV_SEVERITY_CRITICAL)

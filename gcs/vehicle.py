@@ -73,11 +73,6 @@ RESUME_GRACE_S = 0.5
 #: The station standing still longer than this is said in the status log, s (shorter ones are
 #: only given their grace: gcs/link.py STALL_GAP_S).
 STALL_NOTE_S = 1.0
-#: ... and only once the vehicle had been heard this long before the stall began, s: until
-#: then the station has nothing to be late with (its own first paint at start-up, the first
-#: paint of the vehicle's new tab, which stands the station still for a second on a busy
-#: machine, are no news to a pilot).
-STALL_WARMUP_S = 2.0
 #: This station is *sending* pilot input to a vehicle while its MANUAL_CONTROL (25 Hz) follow
 #: each other closer than this, s; a longer gap (the source let go, the station stood still)
 #: ends the run.
@@ -374,19 +369,21 @@ class VehicleState:
                 del out[ts1]
             out[msg.ts1] = t_s
 
-    def station_stood_still(self, start_s: float, end_s: float,
-                            who: str = "this station") -> None:
+    def station_stood_still(self, start_s: float, end_s: float, say: bool = True,
+                            who: str = "this station") -> bool:
         """The station stood still from ``start_s`` to ``end_s`` (s): a silence over that time
         was the station's (no LINK LOST, no NO VIDEO just after).  Said in the status log, at
-        its start, when it lasted more than STALL_NOTE_S and the vehicle had been heard for
-        STALL_WARMUP_S before it began (before that the station had nothing to be late with)."""
+        its start, when ``say``, it lasted more than STALL_NOTE_S and the vehicle had been heard
+        before it began (before that the station had nothing to be late with); return whether
+        it was said."""
         self.station_stood_s = max(self.station_stood_s, end_s)
         self.station_stood_total_s += max(0.0, end_s - start_s)
-        if (end_s - start_s > STALL_NOTE_S and self.t_first_s is not None
-                and self.t_first_s < start_s - STALL_WARMUP_S):
-            self.note(start_s, f"{who} stood still for {end_s - start_s:.1f} s: what the "
-                               "vehicle sent meanwhile is shown at its own time",
-                      mavlink.MAV_SEVERITY_WARNING)
+        if not (say and end_s - start_s > STALL_NOTE_S and self.t_first_s is not None
+                and self.t_first_s < start_s):
+            return False
+        self.note(start_s, f"{who} stood still for {end_s - start_s:.1f} s: what the vehicle "
+                           "sent meanwhile is shown at its own time", mavlink.MAV_SEVERITY_WARNING)
+        return True
 
     def sending_pilot_input(self, now_s: float) -> bool:
         """Whether this station has been sending the vehicle pilot input for at least

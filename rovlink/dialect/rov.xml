@@ -105,7 +105,7 @@
     </enum>
     <enum name="ROV_STATION_EVENT_KIND">
       <description>What a ROV_STATION_EVENT records.</description>
-      <entry value="1" name="ROV_STATION_STALL"><description>The station itself stood still (its process stopped or starved) for value seconds, until the record's time: a silence of the vehicle over that time was the station's.</description></entry>
+      <entry value="1" name="ROV_STATION_STALL"><description>The station itself stood still (its process stopped or starved) for value seconds, until the record's time: a silence of the vehicle over that time was the station's. text is what the station said of it ("it stood still for 3.0 s"), empty when it said nothing (its own first paint at start-up).</description></entry>
       <entry value="2" name="ROV_STATION_ALARM"><description>The station raised an alarm of its own (not the vehicle's: "GAMEPAD UNPLUGGED"); text says it.</description></entry>
       <entry value="3" name="ROV_STATION_ACK"><description>The operator acknowledged an alarm; text says which and how.</description></entry>
     </enum>

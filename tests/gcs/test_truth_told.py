@@ -26,7 +26,7 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from gcs.app import LATE_DATA_S
-from gcs.vehicle import STALL_WARMUP_S
+from gcs.link import QUIET_S
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
@@ -201,7 +201,7 @@ def test_what_waited_in_the_buffers_is_shown_at_the_vehicles_time(qtbot, make_ve
     w.show()
     vehicle = make_vehicle(listener.local_address[1])
     try:
-        wait_for(lambda: heard_for(w, 1, STALL_WARMUP_S + 0.5), 6000)
+        wait_for(lambda: heard_for(w, 1, QUIET_S + 0.5), 6000)
         state = w.tab(1).state
         said = {}
 
@@ -244,17 +244,20 @@ def test_what_waited_in_the_buffers_is_shown_at_the_vehicles_time(qtbot, make_ve
 # ---- no warning when nothing is wrong --------------------------------------------------------
 
 def test_no_stood_still_at_start_up_but_later_yes(window, make_vehicle, wait_for):
-    """The first second of a vehicle's tab (its first paint on a busy machine) is no news; a
-    stall once the vehicle had been heard a while is."""
+    """A stall as a vehicle's tab appears (its first paint, a second on a busy machine) is no
+    news; one once the tab has been there a while is."""
+    wait_for(lambda: window.link.now() > QUIET_S + 0.5, 4000)  # the station ran a while
     vehicle = make_vehicle(window.port)
     wait_for(lambda: window.tab(1) is not None)
+    wait_for(lambda: window.tab(1).refreshes > 2)  # heard, and the station ticked on a while
+    assert window.link.now() - window.tab(1).state.t_first_s < QUIET_S
     vehicle.timer.stop()
     stand_still(1.5, vehicle)
     vehicle.timer.start(20)
     wait_for(lambda: window.link.stalls and window.tab(1).refreshes > 3)
     wait_for(lambda: window.tab(1).state.link.received > 100)
     assert "stood still" not in window.tab(1).log.plain_text()
-    wait_for(lambda: heard_for(window, 1, STALL_WARMUP_S + 0.5), 6000)
+    wait_for(lambda: heard_for(window, 1, QUIET_S + 0.5), 6000)
     vehicle.timer.stop()
     stand_still(1.5, vehicle)
     vehicle.timer.start(20)
@@ -285,7 +288,7 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
     w.alarms.debounce_s = 1.0  # (the same board raises the playback's: the same debounce)
     vehicle = make_vehicle(listener.local_address[1])
     try:
-        wait_for(lambda: heard_for(w, 1, STALL_WARMUP_S + 0.5), 6000)
+        wait_for(lambda: heard_for(w, 1, QUIET_S + 0.5), 6000)
         state = w.tab(1).state
 
         def failsafe(bits: int) -> None:
