@@ -25,8 +25,8 @@ inside the 0.5 s required).  Every tick first asks the link whether the station 
 (:meth:`gcs.link.GcsLink.check_stall`).
 
 The top bar shows each vehicle's link as it is now (:func:`link_state_text`): its round trip by
-TIMESYNC and the messages lost, and — in amber, then red — how old the newest data is once it
-is more than :data:`LATE_DATA_S` old, or NO LINK.
+TIMESYNC and the messages lost, and — in amber — how old the newest data is once it arrived
+more than :data:`LATE_DATA_S` late, or — in red — NO LINK.
 
 The pilot's input is the gamepad when one is connected, else the keyboard or the on-screen
 sticks if the pilot chose one ("drive with" in the status bar), else none; all of them make the
@@ -77,11 +77,11 @@ FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
 DEFAULT_FALLBACK = "keyboard"
 NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
-#: Newest data older than this makes a vehicle's link "late" in the top bar (amber, with its
-#: age), s: twice the slowest stream that matters (the 1 Hz heartbeat is the only slower one,
-#: and a vehicle that sends nothing else is silent, not late), well above the station's own
-#: poll jitter on a loaded machine (a few hundred ms), and far below the 10 s a pilot was
-#: left flying by without a word (Cockpit #2618).
+#: A vehicle's link is "late" in the top bar (amber, with the data's age) once its newest data
+#: arrived more than this after the vehicle's time of it, or its round trip is longer, s: well
+#: above what a sound link and the station's own polling on a loaded machine add (tens to a
+#: few hundred ms), far below the 10 s a pilot was left flying by without a word (Cockpit
+#: #2618), and shorter than LINK_LOST_S, so a link is seen late before it is seen lost.
 LATE_DATA_S = 1.0
 LINK_STATE_WIDTH_PX = 520  #: the top bar's link state, fixed (a changing text never re-lays out)
 DEFAULT_SIZE = (1280, 800)
@@ -473,9 +473,9 @@ class MainWindow(QtWidgets.QMainWindow):
             self.link_state.setToolTip(
                 "Each vehicle's link now: the round trip of a TIMESYNC request (once a second; "
                 "— while the vehicle does not answer them), the messages lost by their "
-                f"sequence numbers over 5 s, and how old the newest data is once it is more "
-                f"than {LATE_DATA_S:g} s old (amber), or NO LINK after {LINK_LOST_S:g} s of "
-                "silence (red).")
+                "sequence numbers over 5 s, and how old the newest data is once it arrived "
+                f"more than {LATE_DATA_S:g} s after the vehicle's time of it or the round trip "
+                f"is longer (amber), or NO LINK after {LINK_LOST_S:g} s of silence (red).")
         if not heard and now > NOTHING_HEARD_S and self.link.transports and self.player is None:
             self.notice("nothing-heard", f"nothing heard on {self.link.names} for {now:.0f} s: "
                         "is the autopilot running and sending to this address "

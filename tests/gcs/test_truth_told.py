@@ -243,26 +243,25 @@ def test_what_waited_in_the_buffers_is_shown_at_the_vehicles_time(qtbot, make_ve
 
 # ---- no warning when nothing is wrong --------------------------------------------------------
 
-def test_no_stood_still_at_start_up_but_later_yes(window, make_vehicle, wait_for):
-    """A stall as a vehicle's tab appears (its first paint, a second on a busy machine) is no
-    news; one once the tab has been there a while is."""
-    wait_for(lambda: window.link.now() > QUIET_S + 0.5, 4000)  # the station ran a while
+def test_no_stood_still_for_a_new_tabs_first_paint(window, make_vehicle, wait_for, monkeypatch):
+    """A stall as a vehicle's tab appears (its first paint: a second on a busy machine) is given
+    its grace but is no news: no "stood still", no LINK LOST.  (QUIET_S is made long here, so
+    that no machine is too slow for the story; a stall later is said: the tests above.)"""
+    import gcs.link
+
+    monkeypatch.setattr(gcs.link, "QUIET_S", 60.0)
+    wait_for(lambda: window.link.now() > 1.5, 4000)  # the station ran a while before
     vehicle = make_vehicle(window.port)
     wait_for(lambda: window.tab(1) is not None)
-    wait_for(lambda: window.tab(1).refreshes > 2)  # heard, and the station ticked on a while
-    assert window.link.now() - window.tab(1).state.t_first_s < QUIET_S
+    wait_for(lambda: window.tab(1).refreshes > 2)  # heard, and the station ticked on
     vehicle.timer.stop()
     stand_still(1.5, vehicle)
     vehicle.timer.start(20)
-    wait_for(lambda: window.link.stalls and window.tab(1).refreshes > 3)
-    wait_for(lambda: window.tab(1).state.link.received > 100)
-    assert "stood still" not in window.tab(1).log.plain_text()
-    wait_for(lambda: heard_for(window, 1, QUIET_S + 0.5), 6000)
-    vehicle.timer.stop()
-    stand_still(1.5, vehicle)
-    vehicle.timer.start(20)
-    wait_for(lambda: "this station stood still for 1." in window.tab(1).log.plain_text())
-    assert "LINK LOST" not in window.tab(1).log.plain_text()
+    wait_for(lambda: window.link.stalls and window.link.stalls[-1][1] - window.link.stalls[-1][0]
+             > 1.4)
+    wait_for(lambda: window.tab(1).state.link.received > 200)
+    text = window.tab(1).log.plain_text()
+    assert "stood still" not in text and "LINK LOST" not in text
 
 
 # ---- live and playback agree -------------------------------------------------------------------
