@@ -84,7 +84,6 @@ class AlarmBanner(QtWidgets.QFrame):
         lay.addWidget(self.list_button)
         lay.addWidget(self.ack_button)
         lay.addWidget(self.ack_all_button)
-        self.setFixedHeight(self.sizeHint().height())  # the same with 0 alarms or 20
         self._serial = -1
         self._shown: list[Alarm] = []
         self._top: tuple[str, str, str, str] | None = None  #: (plain text, more, bg, fg)
@@ -95,7 +94,11 @@ class AlarmBanner(QtWidgets.QFrame):
         self.shortcut = QtGui.QShortcut(QtGui.QKeySequence(ACK_KEY), self,
                                         context=QtCore.Qt.ShortcutContext.ApplicationShortcut)
         self.shortcut.activated.connect(lambda: self.acknowledge(ACK_KEY))
+        # A whole line of the label's bold font, descenders too, inside the flashing border
+        # (the style sheet's, set by _show): the same height with 0 alarms or 20.
+        self.label.setMinimumHeight(QtGui.QFontMetrics(self.label.font()).height() + 4)
         self._show([])
+        self.setFixedHeight(self.sizeHint().height())
 
     def showing(self) -> list[Alarm]:
         """The alarms listed now, most prominent first."""

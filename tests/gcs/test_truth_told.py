@@ -179,6 +179,10 @@ def test_a_long_alarm_is_cut_with_an_ellipsis_and_whole_in_its_tooltip(window, v
     assert banner.height() == height
     QtCore.QCoreApplication.processEvents()
     assert banner.label.sizeHint().width() <= banner.label.width() + 1, "clipped, not cut"
+    from PySide6 import QtGui
+
+    line = QtGui.QFontMetrics(banner.label.font()).height()
+    assert banner.label.height() >= line, "the line's descenders cut off"
 
 
 # ---- what waited in a buffer ----------------------------------------------------------------
