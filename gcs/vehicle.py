@@ -460,8 +460,9 @@ class VehicleState:
             self._set_mode(m.custom_mode, None)
             if m.autopilot != mavlink.MAV_AUTOPILOT_GENERIC:  # not ours (ArduSub): no
                 self._announce_mode(t_s, None)  # ROV_STATUS will say it with its reason
-        if back_after_s - stood_s > LINK_BACK_S:  # said with the state it came back in
-            self.note(t_s, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
+        if back_after_s - stood_s > LINK_BACK_S:  # said with the state it came back in, at
+            # when it was heard (a late link's heartbeat is old, the news of it is not)
+            self.note(arrival, f"vehicle {self.sysid} heard again after {back_after_s:.0f} s: "
                            f"{self.mode_name}, {'ARMED' if self.armed else 'disarmed'}",
                       mavlink.MAV_SEVERITY_WARNING)
 
