@@ -256,6 +256,7 @@ class VehicleState:
         #: when the station found it had stood still, s (gcs/link.py): a silence that spans it
         #: was the station's, not the vehicle's
         self.station_stood_s = -math.inf
+        self.station_stood_from_s = -math.inf  #: when that latest standing still began, s
         self.station_stood_total_s = 0.0  #: how long the station stood still in all, s
         self._stood_at_heartbeat_s = 0.0  #: that total at the last heartbeat, s
         #: the end of the latest stretch of which nothing is known (a tlog's damage), s: a
@@ -376,7 +377,8 @@ class VehicleState:
         its start, when ``say``, it lasted more than STALL_NOTE_S and the vehicle had been heard
         before it began (before that the station had nothing to be late with); return whether
         it was said."""
-        self.station_stood_s = max(self.station_stood_s, end_s)
+        if end_s >= self.station_stood_s:
+            self.station_stood_s, self.station_stood_from_s = end_s, start_s
         self.station_stood_total_s += max(0.0, end_s - start_s)
         if not (say and end_s - start_s > STALL_NOTE_S and self.t_first_s is not None
                 and self.t_first_s < start_s):

@@ -6,9 +6,10 @@
   says why, in one line: ``waiting for video on udp:5600`` (and the receiver's problem, if it
   has one), or ``NO VIDEO`` once the stream has stopped for :data:`NO_VIDEO_S`.  The stream is
   judged by when its frames reached the receiver (whose thread decodes on while the window is
-  busy); after the station itself stood still (``VehicleState.station_stood_s``) it is given
-  NO_VIDEO_S to show what came meanwhile before it counts as stopped — a stall of the
-  station is no fault of the camera's.
+  busy); after the station itself stood still (``VehicleState.station_stood_s``) with the
+  stream live up to then, it is given NO_VIDEO_S to show what came meanwhile before it counts
+  as stopped — a stall of the station is no fault of the camera's; a stream that had stopped
+  before the station stood still is said stopped at once.
 - :class:`VideoPane` is a tab's "Video" page: a view, the source, and the *Pilot view* button.
 - :class:`VideoSources` (one per window) decides each live vehicle's source — ``rov gcs
   --video``, else what the vehicle's camera announced (:mod:`gcs.camera`) — and opens a
@@ -420,9 +421,7 @@ class VideoPane(QtWidgets.QWidget):
     def current_status(self, frame, now_s: float | None = None) -> VideoStatus:
         """What to say about the stream, given the receiver's newest ``frame`` (or None) at
         session time ``now_s`` (s; None: no grace after a stall of the station)."""
-        resumed = (now_s is not None
-                   and now_s - getattr(self.state, "station_stood_s", -math.inf) <= NO_VIDEO_S)
-        if resumed and self.status.kind in ("live", "waiting"):
+        if self._stood_still_through(frame, now_s) and self.status.kind in ("live", "waiting"):
             return self.status  # the station just stood still: what came meanwhile is due
         if self.problem:
             self._note(self.problem)
@@ -444,6 +443,18 @@ class VideoPane(QtWidgets.QWidget):
             return VideoStatus("stopped", f"nothing from {self.source} for {age_s:.0f} s"
                                + (f" — {problem}" if problem else ""))
         return VideoStatus("live", "")
+
+    def _stood_still_through(self, frame, now_s: float | None) -> bool:
+        """Whether the station stood still up to less than NO_VIDEO_S before ``now_s``
+        (session s) while this stream was live: its frames then came up to when it began
+        (within half of NO_VIDEO_S, a few frames)."""
+        state = self.state
+        if now_s is None or now_s - state.station_stood_s > NO_VIDEO_S:
+            return False
+        if frame is None:
+            return True
+        received_s = now_s - (self.clock() - frame.t_received_s)  # on the session's clock
+        return received_s >= state.station_stood_from_s - NO_VIDEO_S / 2
 
     def frame(self, now_s: float) -> None:
         """Take the receiver's newest frame and repaint the views on screen if anything

@@ -490,3 +490,25 @@ def test_no_video_warning_after_the_station_itself_stood_still(video_window, str
     wait_for(lambda: pane.receiver.frames > frames + 15, timeout_ms=4000)
     assert judged and "stopped" not in {s.kind for s in judged}
     assert not any("video" in line.text for line in pane.state.log)
+
+
+def test_a_stream_that_stopped_before_the_station_stood_still_is_said_stopped_at_once(
+        video_window, streaming, wait_for):
+    """Its last frame came 0.35 s before the station stood still for 1 s: the stall did not
+    stop it, so NO VIDEO at the first look afterwards (no grace)."""
+    pane = video_window.tab(1).video
+    wait_for(lambda: pane.status.kind == "live")
+    judged = []
+    judge = pane.current_status
+    pane.current_status = lambda *args: judged.append(judge(*args)) or judged[-1]
+    receiver = pane.receiver
+    receiver.stop()
+    receiver.frames += 1
+    receiver._latest = SimpleNamespace(rgb=receiver.rgb, index=receiver.frames,
+                                       t_received_s=time.time() - 0.35, t_render_s=None)
+    n = len(judged)
+    wait_for(lambda: len(judged) > n)
+    n = len(judged)
+    time.sleep(1.0)  # the stimulus: the station stands still
+    wait_for(lambda: len(judged) > n)
+    assert judged[n].kind == "stopped", judged[n]
