@@ -490,6 +490,9 @@ class MainWindow(QtWidgets.QMainWindow):
         return f"vehicle {tab.sysid}" if tab.live else vehicle_name(tab.sysid)
 
     def _update_alarms(self, now: float) -> None:
+        # A stall that began after this tick's poll (the process stopped mid-tick) is known
+        # before any silence is judged.
+        self.link.check_stall()
         # The station's own conditions; the vehicles' and the rules over them (the pilot-input
         # alarm only while this station drives the vehicle) are the feed's, as in a playback.
         self.feed.extra = ({self.pad_target: {"gamepad": "GAMEPAD UNPLUGGED: sending neutral "

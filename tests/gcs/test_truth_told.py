@@ -128,6 +128,8 @@ def test_a_second_gcs_loss_after_the_debounce_is_a_new_alarm(window, vehicle, wa
     t_end = window.link.now()
     wait_for(lambda: window.link.now() - t_end > 1.5, 3000)
     wait_for(lambda: "alarm over: FAILSAFE: GCS lost" in tab.log.plain_text())
+    over = next(x for x in tab.state.log if x.text.startswith("alarm over: FAILSAFE: GCS lost"))
+    assert over.severity == mavlink.MAV_SEVERITY_NOTICE, "an end is news, not an alarm"
     fail(True)
     wait_for(lambda: window.alarms.alarms[("vehicle 1", key)] is not raised[0])
     assert not window.alarms.alarms[("vehicle 1", key)].acknowledged
