@@ -228,7 +228,7 @@
       <field type="float[5]" name="motor_current" units="A">Current each motor drew over the frame: T, yf, yr, zf, zr.</field>
       <field type="float" name="bus_voltage" units="V">Motor bus voltage the currents were drawn at.</field>
     </message>
-    <message id="46010" name="ROV_STATION_EVENT">
+    <message id="46011" name="ROV_STATION_EVENT">
       <description>Ground station only, in its own tlog and never sent on a link: what the station itself did or found, which its telemetry cannot show (it stood still, an alarm of its own, an acknowledgement), so a playback can tell it and keep a silence of the station's from being a lost link. Written with the station's own system id; stock tools (pymavlink's default dialect, MAVProxy) do not know the id and skip it.</description>
       <field type="uint8_t" name="kind" enum="ROV_STATION_EVENT_KIND">What happened.</field>
       <field type="uint8_t" name="target_system">The vehicle it concerns; 0 for every vehicle.</field>
