@@ -159,6 +159,7 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
 
     monkeypatch.setattr(padwin.link, "manual_control", spy)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    padwin.source_box.setCurrentIndex(padwin.source_box.findData("none"))  # "pad only"
     pad.stick("righty", -1.0)
     pad.stick("leftx", 1.0)
     pad.press("x")
