@@ -9,6 +9,7 @@ import time
 
 import numpy as np
 import pytest
+from rovtest.streams import FrameRecorder
 
 from gcs.playback import TlogPlayer
 
@@ -212,22 +213,6 @@ def test_a_tlog_from_before_the_renumbering_plays_with_todays_mode_names():
 LEAK_AT_S, END_S = 12.0, 20.0
 
 
-class _Frames:
-    """A transport that keeps what is written: the vehicle's frames, for a tlog built here."""
-
-    def __init__(self) -> None:
-        self.frames: list[bytes] = []
-
-    def write(self, data: bytes) -> None:
-        self.frames.append(bytes(data))
-
-    def read(self, timeout_s: float = 0.0) -> bytes:
-        return b""
-
-    def close(self) -> None:
-        pass
-
-
 def dive_with_a_late_leak(path, vehicle_class, leak_until_s: float = END_S,
                           truncate_bytes: int = 0):
     """Write a 20 s tlog, as a station would have received it: STABILIZE with the LQ
@@ -242,7 +227,7 @@ def dive_with_a_late_leak(path, vehicle_class, leak_until_s: float = END_S,
     t0 = 1.7e9  # the tlog's stamps, s since the epoch
     v = vehicle_class(9)  # its UDP endpoint is never used: replaced by one that records
     v.ep.close()
-    wire = _Frames()
+    wire = FrameRecorder()
     v.ep = Endpoint(wire, 1, COMP_AUTOPILOT)
     v.mode, v.armed, v.ref = mavlink.ROV_MODE_STABILIZE, True, (0.5, 0.0, 1.0)
     reason = b""

@@ -399,29 +399,18 @@ def test_a_damaged_stretch_is_no_lost_link(tmp_path, fake_vehicle_class):
     LINK LOST (the status log says "damaged stretch" instead); the rest plays as it was."""
     import os
 
+    from rovtest.streams import FrameRecorder
+
     from gcs.alarms import AlarmBoard
     from gcs.playback import TlogPlayer
     from rovlink.endpoint import Endpoint
     from rovlink.protocol import COMP_AUTOPILOT
     from rovlink.tlog import TlogWriter
 
-    class Wire:
-        def __init__(self) -> None:
-            self.frames: list[bytes] = []
-
-        def write(self, data: bytes) -> None:
-            self.frames.append(bytes(data))
-
-        def read(self, timeout_s: float = 0.0) -> bytes:
-            return b""
-
-        def close(self) -> None:
-            pass
-
     path = tmp_path / "steady.tlog"
     v = fake_vehicle_class(9)
     v.ep.close()
-    wire = Wire()
+    wire = FrameRecorder()
     v.ep = Endpoint(wire, 1, COMP_AUTOPILOT)
     offsets, at = [], 0  # (vehicle time, byte offset of its records)
     with TlogWriter(path) as tlog:

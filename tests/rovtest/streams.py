@@ -64,3 +64,20 @@ def feed_chunked(parser, stream: bytes, seed: int) -> list:
         out += parser.feed(stream[i : i + k])
         i += k
     return out
+
+
+class FrameRecorder:
+    """A transport that keeps what is written, one frame a write: an endpoint's frames, for a
+    tlog a test builds from them."""
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+    def read(self, timeout_s: float = 0.0) -> bytes:
+        return b""
+
+    def close(self) -> None:
+        pass
