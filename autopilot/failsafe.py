@@ -36,10 +36,10 @@ the HEARTBEAT says MAV_STATE_CRITICAL.  One that starts is said as ``FAILSAFE <n
 CRITICAL (a leak at EMERGENCY; pilot input lost at WARNING when FS_PILOT_INPUT only warns: its
 sticks go neutral, nothing else happens); one that ends as ``<name> cleared`` at INFO, whatever
 it was, since the vehicle is back to normal.  While the leak failsafe lasts, armed or not, the
-vehicle also says ``Leak Detected`` (CRITICAL, ArduSub's words) every 20 board seconds after
-its ``FAILSAFE LEAK``, as ArduSub does at once and every 20 s: a station that connects to a
-vehicle waiting in the water hears of it too (ROV_STATUS carries the leak sensor in any case,
-even with FS_LEAK_ENABLE 0, which raises no alarm).
+vehicle also says ``Leak Detected`` (CRITICAL, ArduSub's words) right after its ``FAILSAFE
+LEAK`` and every 20 board seconds, as ArduSub does at once and every 20 s: a station that
+connects to a vehicle waiting in the water hears of it too (ROV_STATUS carries the leak sensor
+in any case, even with FS_LEAK_ENABLE 0, which raises no alarm).
 
 The actions act once, when the failsafe starts, and only while armed (but FS_EKF_ACTION 3,
 which also keeps a disarmed vehicle out of the holding modes).  A failsafe never takes the

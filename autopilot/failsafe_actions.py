@@ -75,13 +75,11 @@ class FailsafeActions:
         return mavlink.MAV_SEVERITY_CRITICAL
 
     def _leak_reminder(self, events: list[Event]) -> None:
-        """While the leak failsafe is up, armed or not, say "Leak Detected" every
+        """While the leak failsafe is up, armed or not, say "Leak Detected" at once and every
         :data:`LEAK_REPEAT_S` board seconds, as ArduSub does, so that a station that came
-        late or missed the line still hears it; the frame the failsafe starts, its own
-        "FAILSAFE LEAK" says it, and the reminders count from there."""
-        if Event(LEAK, True) in events:
-            self._leak_said_s = self.t_s
-        elif self.t_s - self._leak_said_s >= LEAK_REPEAT_S:
+        late or missed the line still hears it, and ArduSub's users find the words they look
+        for; in the frame the failsafe starts it follows the failsafe's own "FAILSAFE LEAK"."""
+        if Event(LEAK, True) in events or self.t_s - self._leak_said_s >= LEAK_REPEAT_S:
             self._leak_said_s = self.t_s
             self.statustext(LEAK_REMINDER, mavlink.MAV_SEVERITY_CRITICAL)
 

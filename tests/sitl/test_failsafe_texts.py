@@ -36,8 +36,8 @@ def _leak_lines(lines):
 @pytest.mark.parametrize("armed", [False, True], ids=["disarmed", "armed"])
 def test_a_leak_is_said_at_once_and_every_20_s_armed_or_not(armed):
     """A vehicle waiting in the water (or diving, FS_LEAK_ENABLE 1 so it keeps holding): the
-    leak is "FAILSAFE LEAK" (EMERGENCY) in the first frame it is seen, then "Leak Detected"
-    (CRITICAL) every 20 board seconds, never two leak lines in one frame; ROV_STATUS carries the
+    leak is "FAILSAFE LEAK" (EMERGENCY) and "Leak Detected" (CRITICAL, ArduSub's words) in the
+    first frame it is seen, then "Leak Detected" every 20 board seconds; ROV_STATUS carries the
     leak and the failsafe all along; dry again, "LEAK cleared" at INFO and no more reminders."""
     t = AutoTest(seed=5)
     t.run(1.0)
@@ -48,9 +48,10 @@ def test_a_leak_is_said_at_once_and_every_20_s_armed_or_not(armed):
     t0 = t.t
     lines = _leak_lines(_listen(t, 2 * LEAK_REPEAT_S + 5.0))
     assert [(sev, text) for _, sev, text in lines] == [
-        (EMERGENCY, "FAILSAFE LEAK"), (CRITICAL, LEAK_REMINDER), (CRITICAL, LEAK_REMINDER)], lines
-    first, *reminders = [s for s, _, _ in lines]
-    assert first - t0 <= 0.03
+        (EMERGENCY, "FAILSAFE LEAK"), (CRITICAL, LEAK_REMINDER), (CRITICAL, LEAK_REMINDER),
+        (CRITICAL, LEAK_REMINDER)], lines
+    first, at_once, *reminders = [s for s, _, _ in lines]
+    assert first - t0 <= 0.03 and at_once == first
     assert [s - first for s in reminders] == pytest.approx([LEAK_REPEAT_S, 2 * LEAK_REPEAT_S],
                                                            abs=0.011)
     status = t.last("ROV_STATUS")
