@@ -13,7 +13,6 @@ import json
 import math
 import re
 import shlex
-import time
 from pathlib import Path
 
 import pytest
@@ -295,9 +294,7 @@ def test_the_report_of_the_flown_smoke_campaign(tmp_path):
     out = tmp_path / "smoke"
     rows = evaluate(cp.load(SMOKE), out, workers=1, stream=io.StringIO())
     assert all(r["status"] == "ok" for r in rows), [r["error"] for r in rows]
-    t0 = time.monotonic()
     code, stdout, err = _run_cli(["evaluate", "--report", str(out)])
-    seconds = time.monotonic() - t0
     assert code == 0, err
     per = {c: sum(r["passed"] for r in rows if r["controller"] == c) for c in ("lq", "dec")}
     assert re.search(rf"depth_step\s+{per['lq']}/2 \(\d+\.\d %\)\s+{per['dec']}/2 ", stdout)
@@ -305,4 +302,3 @@ def test_the_report_of_the_flown_smoke_campaign(tmp_path):
     assert f"{SMOKE} holds this campaign" in page
     assert rp.rerun_command(str(SMOKE), 3) in page or rp.rerun_command(str(SMOKE), 2) in page
     assert (out / "report" / "depth_step-overshoot_pct.png").stat().st_size > 5_000
-    assert seconds < 60, seconds

@@ -30,6 +30,8 @@ from rovtest.ports import free_port_pair
 from rovlink.video import H264RtpSender, VideoReceiver  # noqa: E402
 from sitl.camera import BOX, Camera  # noqa: E402
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 NO_BOX = dataclasses.replace(WORLD, boxes=())
 W, H = 320, 240
 FPS = 30.0  #: the test's sender rate, frames/s (the camera's is 15; faster keeps tests short)

@@ -161,6 +161,7 @@ def test_the_lag_text_fits_behind_the_autopilots_prefix_and_is_recognised():
     assert not is_sim_lag_text("board: " + sim_lag_text(0.2, 1))
 
 
+@pytest.mark.realtime
 def test_rov_sitl_speed_runs_faster_than_real_time():
     """`rov sitl --speed 20` runs 2 simulated seconds and ends (its pacing is checked on a clock
     of the test's own above; a busy machine may only make it late, and say so)."""
