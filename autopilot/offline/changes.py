@@ -16,7 +16,9 @@ so the estimator reloads, calibrates and restarts exactly where it did on the ve
 - Values given on the command line (``pinned``) win: a logged change of a pinned parameter sets
   the pinned value again at that place instead (so a calibration of it makes way for the
   command line's value from the next frame on, as the node's change made way for the logged
-  one), and :meth:`ChangeReplay.notes` says so.
+  one), and :meth:`ChangeReplay.notes` says so.  A sweep's values (``swept``: names among
+  ``pinned``) win the same way, and the note names them without the value, so that it reads the
+  same for every setting of the sweep.
 - What cannot be trusted is said in one line each by :meth:`ChangeReplay.notes`: no records at
   all (a log from before they were written, or not the node's own), records lost (a gap in
   their ``seq``), records after another frame than their stamp, changes this version refuses
@@ -25,7 +27,7 @@ so the estimator reloads, calibrates and restarts exactly where it did on the ve
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 
 from autopilot.changes import RESULT_KIND, change_of, param_name
 from autopilot.frame import Feedback, FrameStepper
@@ -49,12 +51,15 @@ class ChangeReplay:
     estimator : bool
         Whether the replay steps the estimator (``rov reestimate``); without it (sysid's motor
         state) only the parameters are made, and the calibrations are no concern.
+    swept : iterable of str
+        The names of ``pinned`` that a sweep varies (``rov reestimate --sweep``).
     """
 
     def __init__(self, stepper: FrameStepper, pinned: Mapping[str, float] | None = None,
-                 estimator: bool = True) -> None:
+                 estimator: bool = True, swept: Iterable[str] = ()) -> None:
         self.stepper = stepper
         self.pinned = dict(pinned or {})
+        self.swept = frozenset(swept) & self.pinned.keys()
         for name, value in self.pinned.items():
             stepper.params.set(name, value)
         self.estimator = estimator
@@ -167,11 +172,17 @@ class ChangeReplay:
             lines.append(f"{_n(self.results_differ, 'calibration result')} unlike the log's "
                          f"({self._first_differ}): the logged values were set, as on the "
                          "vehicle")
-        wins = [self._pin_text(n) for n in self.pinned if self._pin_differs(n)]
+        wins = [self._pin_text(n) for n in self.pinned
+                if n not in self.swept and self._pin_differs(n)]
         if wins:
             more = f"; and {len(wins) - _MAX_NAMED} more" if len(wins) > _MAX_NAMED else ""
             lines.append("the command line wins over the log for "
                          + "; ".join(wins[:_MAX_NAMED]) + more)
+        # every swept name the log set, whether or not this setting's value differs: the note
+        # is then the same for all the settings, and a sweep says it once
+        swept = [self._pin_text(n) for n in sorted(self.swept) if n in self._pinned_logged]
+        if swept:
+            lines.append("the swept values win over the log's for " + "; ".join(swept))
         return lines
 
     # ---- helpers -------------------------------------------------------------------------
@@ -233,7 +244,8 @@ class ChangeReplay:
         said = ", ".join(f"{v:.6g} " + ("at the start" if t == 0 else f"at {t * _US:.2f} s")
                          for t, v in logged[:3])
         more = f" and {len(logged) - 3} more" if len(logged) > 3 else ""
-        return f"{name}={self.pinned[name]:g} (the log: {said}{more})"
+        value = "" if name in self.swept else f"={self.pinned[name]:g}"
+        return f"{name}{value} (the log: {said}{more})"
 
 
 def _n(count: int, what: str) -> str:

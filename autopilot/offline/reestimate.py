@@ -32,6 +32,8 @@ ranked by a score, lower is better::
 where a setting's attitude RMS is the mean over the logs of the RMS of the roll, pitch and yaw
 errors together (√((roll² + pitch² + yaw²) / 3) of each angle's RMS, new estimate − truth) and
 its depth RMS the mean over the logs of the depth error's: 1 cm of depth counts as 0.1°.
+After the table each log's notes (what was replayed of its changes, what it lacks, its
+damage) are printed once, however many settings ran on it (:func:`log_notes`).
 """
 
 from __future__ import annotations
@@ -40,7 +42,7 @@ import argparse
 import math
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -107,7 +109,8 @@ class Reestimate:
         return s.get(f"{prefix}t", np.empty(0)), s.get(f"{prefix}{signal}", np.empty(0))
 
 
-def reestimate(path: str | Path, params: Mapping[str, float] | None = None) -> Reestimate:
+def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
+               swept: Iterable[str] = ()) -> Reestimate:
     """Step a fresh estimator over the board frames of the tlog at ``path``, making the
     logged changes where the node made them.
 
@@ -119,6 +122,9 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None) -> R
         Parameter values (each in its unit) that win over the log's, by name: the start is the
         log's parameters (the defaults if it has none) with these on top, and a logged change
         of one of them is not made.
+    swept : iterable of str, optional
+        The names of ``params`` a sweep varies: their note leaves the value out, so it reads
+        the same for every setting (:class:`autopilot.offline.changes.ChangeReplay`).
 
     Returns
     -------
@@ -136,7 +142,7 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None) -> R
     reader = TlogReader(path, only=WANTED_IDS)
     stepper = FrameStepper(ParamRegistry(), Vehicle.load())
     try:
-        changes = ChangeReplay(stepper, params)
+        changes = ChangeReplay(stepper, params, swept=swept)
     except (ParamError, KeyError) as e:
         raise UserError(f"reestimate: {e}") from None
     step = stepper.step
@@ -213,14 +219,16 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
     dict
         ``roll_rms_deg``, ``pitch_rms_deg``, ``yaw_rms_deg`` and ``attitude_rms_deg`` (the
         three together), deg; ``depth_rms_m``, m; ``frames``; nan where the estimate is not
-        finite.
+        finite; and ``notes``, the lines :func:`summary` would print about the log's damage and
+        its change records, so that they come back from any process with the figures.
     """
-    r = reestimate(log, base | setting)
+    r = reestimate(log, base | setting, swept=setting)
     deg = 180.0 / math.pi
     out = {f"{s}_rms_deg": r.rms(s) * deg for s in ("roll", "pitch", "yaw")}
     out["attitude_rms_deg"] = math.sqrt(sum(v * v for v in out.values()) / 3.0)
     out["depth_rms_m"] = r.rms("depth")
     out["frames"] = r.frames
+    out["notes"] = [f"damaged log: {d}" for d in r.damage] + list(r.notes)
     return out
 
 
@@ -254,7 +262,7 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
         ranks last).
     rows : list of dict
         One per setting and log, in that order: ``setting``, ``log`` and
-        :func:`truth_errors`' figures.
+        :func:`truth_errors`' figures and notes (:func:`log_notes` gathers the notes).
 
     Raises
     ------
@@ -299,6 +307,15 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
         table.append(entry)
     table.sort(key=lambda e: (math.inf if math.isnan(e["score"]) else e["score"], e["setting"]))
     return [dict(rank=i, **e) for i, e in enumerate(table, 1)], rows
+
+
+def log_notes(rows: list[dict]) -> dict[str, list[str]]:
+    """Each log's distinct notes over the settings of a sweep (:func:`sweep`'s rows), in the
+    order they first came, by log."""
+    notes: dict[str, dict[str, None]] = {}
+    for row in rows:
+        notes.setdefault(row["log"], {}).update(dict.fromkeys(row["notes"]))
+    return {log: list(said) for log, said in notes.items()}
 
 
 def plot(result: Reestimate, path: str | Path) -> Path:
@@ -445,11 +462,16 @@ def run_sweep(args: argparse.Namespace) -> int:
         raise UserError("--workers must be at least 1")
     swept = sw.parse(args.sweep, groups=sw.ESTIMATOR_GROUPS)
     base = _params(args)
-    table, _ = sweep(args.log, swept, base, workers=args.workers, dask=args.dask)
+    table, rows = sweep(args.log, swept, base, workers=args.workers, dask=args.dask)
     print(f"{len(table)} settings x {len(args.log)} logs, ranked by score = attitude RMS deg "
           f"+ {DEPTH_WEIGHT_DEG_PER_M:g} x depth RMS m against the truth (lower first)")
     for line in sw.format_table(table):
         print(line)
+    # what a log lacks (change records, undamaged bytes) qualifies every figure of it: said
+    # once per log, not once per setting
+    for log, notes in log_notes(rows).items():
+        for note in notes:
+            print(f"{log}: {note}")
     if args.out:
         print(f"table: {sw.write_csv(table, args.out)}")
     return 0

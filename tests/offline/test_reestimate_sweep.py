@@ -19,6 +19,9 @@ from rovlink.tlog import TlogReader, TlogWriter
 MAG = "EKF_MAG_HX=4,60"
 #: A little-wrong gyro scale, which should matter far less.
 GYR = "EKF_GYR_SX=1,1.02"
+#: What a re-estimate of each dive replayed of its change records (arming sets CTL_TYPE).
+REPLAYED = ("replayed from the log: the start parameters, 1 parameter change, 0 calibrations "
+            "(0 level, 0 pressure), 0 compass calibrations")
 
 
 @pytest.fixture(scope="module")
@@ -137,3 +140,46 @@ def test_a_log_without_truth_still_reestimates_alone(no_truth, tmp_path, capsys)
     assert not re.has_truth(no_truth)
     assert main(["reestimate", str(no_truth), "--no-plot", "-o", str(tmp_path / "a.npz")]) == 0
     assert "new-logged" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def old_and_damaged(logs, tmp_path_factory):
+    """The first dive without its change records (a log from before they were written) and the
+    second with a cut tail."""
+    folder = tmp_path_factory.mktemp("notes")
+    old = folder / "old.tlog"
+    with TlogWriter(old) as w:
+        for t, m in TlogReader(logs[0]):
+            if m.get_type() != "ROV_CHANGE":
+                w.write(m.get_msgbuf(), t)
+    damaged = folder / "damaged.tlog"
+    damaged.write_bytes(logs[1].read_bytes()[:-5])
+    return old, damaged
+
+
+def test_a_sweep_says_what_each_log_lacks_once(old_and_damaged, capsys):
+    """The change replay's notes and the damage come back with the results, from a pool too,
+    and each distinct one is printed once per log, however many settings ran on it."""
+    old, damaged = old_and_damaged
+    assert main(["reestimate", "--sweep", MAG, str(old), str(damaged), "--workers", "2"]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    missing = [line for line in printed if "no change records" in line]
+    assert len(missing) == 1 and missing[0].startswith(f"{old}: no change records in this log")
+    assert "not replayed" in missing[0]
+    cut = [line for line in printed if "damaged log" in line]
+    assert len(cut) == 1 and cut[0].startswith(f"{damaged}: damaged log: byte ")
+    replayed = [line for line in printed if "replayed from the log" in line]
+    assert replayed == [f"{damaged}: {REPLAYED}"]
+    # the swept value wins over the logged one, said once for all the settings
+    swept = [line for line in printed if "win over the log" in line]
+    assert swept == [f"{damaged}: the swept values win over the log's for EKF_MAG_HX "
+                     "(the log: 4 at the start)"]
+
+
+def test_the_rows_carry_each_logs_notes(logs, mag_serial):
+    """The same notes for both settings (the swept note leaves the value out); the pool's rows
+    are the serial ones, notes and all (test_serial_and_a_process_pool_give_the_same_table)."""
+    _, rows = mag_serial
+    swept = "the swept values win over the log's for EKF_MAG_HX (the log: 4 at the start)"
+    assert [r["notes"] for r in rows] == [[REPLAYED, swept]] * 4
+    assert re.log_notes(rows) == {str(log): [REPLAYED, swept] for log in logs}
