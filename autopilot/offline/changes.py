@@ -10,11 +10,18 @@ so the estimator reloads, calibrates and restarts exactly where it did on the ve
 
 - The START record and the PARAM records after it give every parameter the node started with,
   so a replay starts from the vehicle's values, not from today's defaults.
+- A parameter file's values (``start``: ``--params FILE``, a full dump or the vehicle's own
+  kept file) stand in for the log's start values of the names it sets: the replay starts with
+  them (and takes them again at a later START, where the node started again), and the changes
+  logged during the dive are made on them as on the vehicle, so a file of the vehicle as it
+  was set up gives the flight, and the end-of-dive file (its calibration results) only moves
+  the start.  :meth:`ChangeReplay.notes` names those whose start differs from the log's.
 - A calibration's result is not taken from the log: the replayed estimator finishes the same
   calibration in the same frame (its result is checked against the logged one), and the PARAM
   record that follows sets the logged value as the node set it.
-- Values given on the command line (``pinned``) win: a logged change of a pinned parameter sets
-  the pinned value again at that place instead (so a calibration of it makes way for the
+- Values given on the command line (``pinned``: ``--param NAME=VALUE``) win throughout, over the
+  start and the changes (how the EKF is tuned offline): a logged change of a pinned parameter
+  sets the pinned value again at that place instead (so a calibration of it makes way for the
   command line's value from the next frame on, as the node's change made way for the logged
   one), and :meth:`ChangeReplay.notes` says so.  A sweep's values (``swept``: names among
   ``pinned``) win the same way, and the note names them without the value, so that it reads the
@@ -30,13 +37,14 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 
 from autopilot.changes import RESULT_KIND, change_of, param_name
-from autopilot.frame import Feedback, FrameStepper
+from autopilot.frame import PARAM, Change, Feedback, FrameStepper
 from rovlink.protocol import mavlink
 
 __all__ = ["ChangeReplay"]
 
 _US = 1e-6
-_MAX_NAMED = 3  #: parameters named in one note
+_DETAILED = 3  #: parameters of a note given with their values; the others by name only
+_LINE_MAX = 300  #: characters of a note that lists parameters: past them, "…" (one line)
 
 
 class ChangeReplay:
@@ -45,22 +53,29 @@ class ChangeReplay:
     Parameters
     ----------
     stepper : FrameStepper
-        The replay's stepper; its registry gets ``pinned`` at once.
+        The replay's stepper; its registry gets ``start`` and then ``pinned`` at once.
     pinned : mapping of str to float, optional
-        Parameter values that win over the log's, by name (checked: ParamError if refused).
+        Parameter values (each in its unit) that win over the log's throughout, by name: its
+        start values and every change of them (checked: ParamError if refused).
     estimator : bool
         Whether the replay steps the estimator (``rov reestimate``); without it (sysid's motor
         state) only the parameters are made, and the calibrations are no concern.
     swept : iterable of str
         The names of ``pinned`` that a sweep varies (``rov reestimate --sweep``).
+    start : mapping of str to float, optional
+        Parameter values (each in its unit) the replay starts with, in place of the log's start
+        values of the same names; the log's changes of them are made (checked: ParamError if
+        refused).  ``pinned`` wins over it.
     """
 
     def __init__(self, stepper: FrameStepper, pinned: Mapping[str, float] | None = None,
-                 estimator: bool = True, swept: Iterable[str] = ()) -> None:
+                 estimator: bool = True, swept: Iterable[str] = (),
+                 start: Mapping[str, float] | None = None) -> None:
         self.stepper = stepper
         self.pinned = dict(pinned or {})
         self.swept = frozenset(swept) & self.pinned.keys()
-        for name, value in self.pinned.items():
+        self.start = {n: v for n, v in (start or {}).items() if n not in self.pinned}
+        for name, value in (*self.start.items(), *self.pinned.items()):
             stepper.params.set(name, value)
         self.estimator = estimator
         self.records = 0  #: ROV_CHANGE records read
@@ -75,7 +90,9 @@ class ChangeReplay:
         self._first_lost = ""
         self._first_refused = ""
         self._first_differ = ""
+        #: by name, the (board time µs, value) of the log's records the command line overrode
         self._pinned_logged: dict[str, list[tuple[int, float]]] = {}
+        self._start_logged: dict[str, list[tuple[int, float]]] = {}
         self._frame_us = 0  #: board time of the last frame stepped, µs (0: none yet)
         self._last_record_us = 0
         self._own: list = []  #: the replay's calibration results of the last frame, unmatched
@@ -123,6 +140,9 @@ class ChangeReplay:
             self._pinned_logged.setdefault(change.name, []).append((msg.time_usec, change.value))
             self.stepper.params.set(change.name, self.pinned[change.name])  # the same place
             return
+        if start and change.name in self.start:  # the file's start value in place of the log's
+            self._start_logged.setdefault(change.name, []).append((msg.time_usec, change.value))
+            change = Change(PARAM, change.name, self.start[change.name])
         try:
             self.stepper.apply(change)
         except ValueError as e:  # ParamError is one: an unknown name, a value out of range
@@ -172,17 +192,22 @@ class ChangeReplay:
             lines.append(f"{_n(self.results_differ, 'calibration result')} unlike the log's "
                          f"({self._first_differ}): the logged values were set, as on the "
                          "vehicle")
-        wins = [self._pin_text(n) for n in self.pinned
-                if n not in self.swept and self._pin_differs(n)]
+        started = [n for n in self.start if _differs(self._start_logged, n, self.start[n])]
+        if started:
+            lines.append(_listing("started from the parameter file, not the log's start, for",
+                                  started, lambda n: self._text(n, self.start[n],
+                                                                self._start_logged, when=False)))
+        wins = [n for n in self.pinned
+                if n not in self.swept and _differs(self._pinned_logged, n, self.pinned[n])]
         if wins:
-            more = f"; and {len(wins) - _MAX_NAMED} more" if len(wins) > _MAX_NAMED else ""
-            lines.append("the command line wins over the log for "
-                         + "; ".join(wins[:_MAX_NAMED]) + more)
+            lines.append(_listing("the command line wins over the log for", wins,
+                                  lambda n: self._text(n, self.pinned[n], self._pinned_logged)))
         # every swept name the log set, whether or not this setting's value differs: the note
         # is then the same for all the settings, and a sweep says it once
-        swept = [self._pin_text(n) for n in sorted(self.swept) if n in self._pinned_logged]
+        swept = [n for n in sorted(self.swept) if n in self._pinned_logged]
         if swept:
-            lines.append("the swept values win over the log's for " + "; ".join(swept))
+            lines.append(_listing("the swept values win over the log's for", swept,
+                                  lambda n: self._text(n, None, self._pinned_logged)))
         return lines
 
     # ---- helpers -------------------------------------------------------------------------
@@ -236,16 +261,42 @@ class ChangeReplay:
         if not self._first_refused:
             self._first_refused = why
 
-    def _pin_differs(self, name: str) -> bool:
-        return any(v != self.pinned[name] for _, v in self._pinned_logged.get(name, ()))
+    @staticmethod
+    def _text(name: str, value: float | None, logged: dict[str, list[tuple[int, float]]],
+              when: bool = True) -> str:
+        """``NAME=VALUE (the log: …)``: the given value (none: a sweep's) and the log's, with
+        where it had them (``when``: not for start values)."""
+        said = ", ".join(f"{v:.6g}" + ("" if not when else " at the start" if t == 0
+                                       else f" at {t * _US:.2f} s")
+                         for t, v in logged[name][:3])
+        more = f" and {len(logged[name]) - 3} more" if len(logged[name]) > 3 else ""
+        given = "" if value is None else f"={value:g}"
+        return f"{name}{given} (the log: {said}{more})"
 
-    def _pin_text(self, name: str) -> str:
-        logged = self._pinned_logged[name]
-        said = ", ".join(f"{v:.6g} " + ("at the start" if t == 0 else f"at {t * _US:.2f} s")
-                         for t, v in logged[:3])
-        more = f" and {len(logged) - 3} more" if len(logged) > 3 else ""
-        value = "" if name in self.swept else f"={self.pinned[name]:g}"
-        return f"{name}{value} (the log: {said}{more})"
+
+def _differs(logged: dict[str, list[tuple[int, float]]], name: str, value: float) -> bool:
+    """Whether the log had another value of ``name`` than ``value`` where it was overridden."""
+    return any(v != value for _, v in logged.get(name, ()))
+
+
+def _listing(head: str, names: list[str], text) -> str:
+    """One line: ``head``, then every name, the first :data:`_DETAILED` as ``text(name)`` (with
+    the values) and the others by name only; if that passes :data:`_LINE_MAX` characters, as
+    many as fit and "…" (the count before them says how many there are)."""
+    lead = f"{head} {len(names)} parameters: " if len(names) > 1 else f"{head} "
+    detailed = [text(n) for n in names[:_DETAILED]]
+
+    def line(k: int) -> str:  # the first k names, "…" for the rest
+        plain = ", ".join(names[_DETAILED:k])
+        body = "; ".join(detailed[:k]) + (f"; and {plain}" if plain else "")
+        return lead + body + ("" if k == len(names) else ", …" if plain else "; …")
+
+    best = line(1)  # at least one name, whatever its length
+    for k in range(2, len(names) + 1):
+        if len(candidate := line(k)) > _LINE_MAX:
+            break
+        best = candidate
+    return best
 
 
 def _n(count: int, what: str) -> str:

@@ -1,16 +1,19 @@
 """Re-run the estimator over a tlog's raw board frames and compare with what was logged.
 
 This is how the EKF gets tuned from a pool test: record with ``rov autopilot --tlog``, then try
-parameters offline (``--params FILE`` or ``--param NAME=VALUE``) until the estimate looks right.
+parameters offline (``--param NAME=VALUE``) until the estimate looks right.
 The tool steps a fresh :class:`autopilot.frame.FrameStepper`, the object the autopilot steps, on
 each RAW_IMU from the board with the last ROV_BOARD_ANALOG before it and the motor command sent
 after the frame before, and makes the changes the node logged (ROV_CHANGE: the parameters it
 started with, every parameter change, each level and pressure calibration, the compass
 calibrations accepted) where the node made them (:mod:`autopilot.offline.changes`), so it
-reproduces the logged estimate bit for bit, calibrations and all.  Parameters given on the
-command line win over the log's values of the same names (the output says where they
-differed); a log without change records (older, or not the autopilot's own) is re-estimated
-from the defaults and the command line, and the output says what that means.  It writes
+reproduces the logged estimate bit for bit, calibrations and all.  ``--param NAME=VALUE`` wins
+over the log's values of the same name throughout, its start and every change of it;
+``--params FILE`` (a full parameter dump, or the vehicle's own kept file) gives the values the
+replay starts with in place of the log's start records, and the changes logged during the dive
+are made on them as on the vehicle; the output says in one line each which names differed from
+the log.  A log without change records (older, or not the autopilot's own) is re-estimated from
+the defaults and the command line, and the output says what that means.  It writes
 
 - ``LOG.reestimate.npz``: ``t`` (board time, s) and the new ``roll``, ``pitch``, ``yaw`` (rad),
   ``depth`` (m), ``q`` (w, x, y, z), ``depth_sd`` (m); the logged estimate as ``logged_t``,
@@ -110,7 +113,8 @@ class Reestimate:
 
 
 def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
-               swept: Iterable[str] = ()) -> Reestimate:
+               swept: Iterable[str] = (), start: Mapping[str, float] | None = None
+               ) -> Reestimate:
     """Step a fresh estimator over the board frames of the tlog at ``path``, making the
     logged changes where the node made them.
 
@@ -119,12 +123,15 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
     path : path
         A tlog with the board link (``rov autopilot --tlog``, or a lockstep run).
     params : mapping of str to float, optional
-        Parameter values (each in its unit) that win over the log's, by name: the start is the
-        log's parameters (the defaults if it has none) with these on top, and a logged change
-        of one of them is not made.
+        Parameter values (each in its unit) that win over the log's throughout, by name
+        (``--param``): the start is the log's parameters (the defaults if it has none) with
+        these on top, and a logged change of one of them sets this value again.
     swept : iterable of str, optional
         The names of ``params`` a sweep varies: their note leaves the value out, so it reads
         the same for every setting (:class:`autopilot.offline.changes.ChangeReplay`).
+    start : mapping of str to float, optional
+        Parameter values (each in its unit) the replay starts with, in place of the log's start
+        values of the same names (``--params FILE``); the log's changes of them are made.
 
     Returns
     -------
@@ -142,7 +149,7 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
     reader = TlogReader(path, only=WANTED_IDS)
     stepper = FrameStepper(ParamRegistry(), Vehicle.load())
     try:
-        changes = ChangeReplay(stepper, params, swept=swept)
+        changes = ChangeReplay(stepper, params, swept=swept, start=start)
     except (ParamError, KeyError) as e:
         raise UserError(f"reestimate: {e}") from None
     step = stepper.step
@@ -201,7 +208,8 @@ def has_truth(path: str | Path) -> bool:
     return any(m.source == mavlink.ROV_STATE_TRUTH for _, m in reader)
 
 
-def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) -> dict:
+def truth_errors(log: str, base: dict[str, float], setting: dict[str, float],
+                 start: dict[str, float] | None = None) -> dict:
     """Re-estimate one log with one setting and measure it against the logged truth (the task
     of :func:`sweep`, run in any process).
 
@@ -210,9 +218,11 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
     log : str
         A tlog with board frames and truth.
     base : dict
-        Parameter values (``--params``, ``--param``), by name; they win over the log's.
+        Parameter values (``--param``), by name; they win over the log's throughout.
     setting : dict
         The setting's values, over ``base``; they win over the log's too.
+    start : dict, optional
+        The values the replay starts with in place of the log's (``--params FILE``), by name.
 
     Returns
     -------
@@ -222,7 +232,7 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
         finite; and ``notes``, the lines :func:`summary` would print about the log's damage and
         its change records, so that they come back from any process with the figures.
     """
-    r = reestimate(log, base | setting, swept=setting)
+    r = reestimate(log, base | setting, swept=setting, start=start)
     deg = 180.0 / math.pi
     out = {f"{s}_rms_deg": r.rms(s) * deg for s in ("roll", "pitch", "yaw")}
     out["attitude_rms_deg"] = math.sqrt(sum(v * v for v in out.values()) / 3.0)
@@ -233,8 +243,8 @@ def truth_errors(log: str, base: dict[str, float], setting: dict[str, float]) ->
 
 
 def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
-          workers: int = 1, dask: str | None = None, stream=None) -> tuple[list[dict],
-                                                                           list[dict]]:
+          workers: int = 1, dask: str | None = None, stream=None,
+          start: dict[str, float] | None = None) -> tuple[list[dict], list[dict]]:
     """Re-estimate every log with every setting of ``swept`` and rank the settings.
 
     Parameters
@@ -244,14 +254,16 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
     swept : Sweep
         Checked estimator parameters and values (:func:`autopilot.evaluate.sweep.parse`).
     base : dict, optional
-        Parameter values of every setting, by name (winning over the logs', as the
-        setting's own do).
+        Parameter values of every setting, by name (winning over the logs' throughout, as the
+        setting's own do: ``--param``).
     workers : int
         Processes; 1 runs in this process (unless ``dask``).
     dask : str, optional
         ``"local"`` or a scheduler's address.
     stream : file, optional
         Where the progress line goes (default stderr).
+    start : dict, optional
+        The values every replay starts with in place of the logs' (``--params FILE``), by name.
 
     Returns
     -------
@@ -280,7 +292,7 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
             raise UserError(f"{log} holds no ground truth (ROV_STATE of source TRUTH, as "
                             "lockstep and SITL tlogs have): a sweep ranks against it")
     settings = sw.settings(swept)
-    tasks = [(log, dict(base or {}), s) for s in settings for log in logs]
+    tasks = [(log, dict(base or {}), s, dict(start or {})) for s in settings for log in logs]
     results: list[dict | None] = [None] * len(tasks)
     progress = ex.Progress(len(tasks), 0, stream, what="re-estimates")
 
@@ -382,11 +394,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="the tlog (from rov autopilot --tlog, or a SITL run); several with "
                         "--sweep")
     p.add_argument("--params", metavar="FILE",
-                   help="a .param file with estimator parameters: its values win over the "
-                        "log's")
+                   help="a .param file (a full dump, or the vehicle's own): the parameters the "
+                        "replay starts with, in place of the log's start values; the changes "
+                        "logged during the dive (PARAM_SETs, calibration results) are still "
+                        "made where they were")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set one parameter (repeatable), e.g. EKF_MAG_NSE=0.5; it wins over "
-                        "the log's value and changes of it")
+                        "the log throughout, over its start value and every logged change of "
+                        "it (how the EKF is tuned offline)")
     p.add_argument("-o", "--out", metavar="NPZ",
                    help="arrays out (default LOG.reestimate.npz); with --sweep, the ranked "
                         "table as CSV (default: printed only)")
@@ -402,17 +417,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="with --sweep: run on Dask, a LocalCluster of --workers or a scheduler")
 
 
-def _params(args: argparse.Namespace) -> dict[str, float]:
-    """The command line's parameter values (``--params`` then ``--param``), checked, by name:
-    they win over the log's."""
+def _params(args: argparse.Namespace) -> tuple[dict[str, float], dict[str, float]]:
+    """The command line's parameter values, checked, by name: ``--params``' (the replay's start,
+    in place of the log's) and ``--param``'s (winning over the log throughout)."""
     params = ParamRegistry()
-    given: dict[str, float] = {}
-    params.listeners.append(given.__setitem__)  # the names the file and the options set
+    start: dict[str, float] = {}
+    params.listeners.append(start.__setitem__)  # the names the file sets
     if args.params:
         if not Path(args.params).is_file():
             raise UserError(f"no parameter file {args.params}")
         for problem in params.load(args.params):
             print(f"rov reestimate: {problem}", file=sys.stderr)
+    given: dict[str, float] = {}  # checked against the file's values, as the node would
+    params.listeners[:] = [given.__setitem__]
     for item in args.param:
         name, sep, value = item.partition("=")
         try:
@@ -425,7 +442,7 @@ def _params(args: argparse.Namespace) -> dict[str, float]:
             params.set(name.strip(), number)
         except (ParamError, KeyError) as e:
             raise UserError(f"--param {item!r}: {e}") from None
-    return given
+    return start, given
 
 
 def run(args: argparse.Namespace) -> int:
@@ -440,7 +457,8 @@ def run(args: argparse.Namespace) -> int:
     log = Path(args.log[0])
     if not log.is_file():
         raise UserError(f"no log file {log}")
-    result = reestimate(log, _params(args))
+    start, pinned = _params(args)
+    result = reestimate(log, pinned, start=start)
     for line in summary(result):
         print(line)
     out = Path(args.out) if args.out else log.with_suffix(".reestimate.npz")
@@ -461,8 +479,9 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise UserError("--workers must be at least 1")
     swept = sw.parse(args.sweep, groups=sw.ESTIMATOR_GROUPS)
-    base = _params(args)
-    table, rows = sweep(args.log, swept, base, workers=args.workers, dask=args.dask)
+    start, base = _params(args)
+    table, rows = sweep(args.log, swept, base, workers=args.workers, dask=args.dask,
+                        start=start)
     print(f"{len(table)} settings x {len(args.log)} logs, ranked by score = attitude RMS deg "
           f"+ {DEPTH_WEIGHT_DEG_PER_M:g} x depth RMS m against the truth (lower first)")
     for line in sw.format_table(table):

@@ -46,9 +46,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="prior vehicle file: known mass, inertia, buoyancy, geometry, "
                              "motors (default: the packaged rovlink/vehicle.toml)")
     parser.add_argument("--params", metavar="FILE",
-                        help=".param file with the board's ADC_VREF, BATT_DIVIDER and "
-                             "MOTn_DIRECTION: its values win over the logs' (default: the "
-                             "logs' own, or the registry's defaults)")
+                        help=".param file (a full dump, or the vehicle's own; ADC_VREF, "
+                             "BATT_DIVIDER and MOTn_DIRECTION are what the motor model reads): "
+                             "the parameters each log's replay starts with, in place of its "
+                             "start values; the changes logged during the dive are still made "
+                             "(default: the logs' own start, or the registry's defaults)")
     parser.add_argument("--window", type=float, default=None, metavar="S",
                         help="filter window, s (default 0.11 truth, 0.81 estimate)")
     parser.add_argument("--filter", choices=FILTERS, default="hann",
@@ -71,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
         params = ParamRegistry()
     except (VehicleFileError, ParamError) as e:
         raise UserError(str(e)) from None
-    given: dict[str, float] = {}  # what the file sets wins over the logs' values
-    params.listeners.append(given.__setitem__)
+    start: dict[str, float] = {}  # what the file sets: the start, in place of the logs'
+    params.listeners.append(start.__setitem__)
     if args.params:
         if not Path(args.params).is_file():
             raise UserError(f"{args.params}: no such .param file")
@@ -82,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError("--window must be a positive number of seconds")
     logs = []
     for path in args.logs:
-        log = read_log(path, given, vehicle)
+        log = read_log(path, None, vehicle, start=start)
         for d in log.damage:
             print(f"{path}: damaged at {d} - carried on after it")
         for note in log.notes:

@@ -18,7 +18,9 @@
   ``ADC_VREF`` and ``BATT_DIVIDER``) are the vehicle's: the log's change records (ROV_CHANGE:
   its start values and every change) are made on each system's stepper where the node made
   them (:class:`autopilot.offline.changes.ChangeReplay`, parameters only: the estimator is not
-  stepped, so calibrations are no concern); values given by the caller win.
+  stepped, so calibrations are no concern).  A parameter file (``rov sysid --params``) gives
+  the start in place of the log's start values, and the logged changes are made on it; values
+  the caller pins win throughout.
 
 The vehicle is the system that sent the first ROV_MOTOR_COMMAND; other systems' records are
 ignored from then on. Until then each system's board frames step a stepper of its own (so the
@@ -59,8 +61,9 @@ class _Board:
         self.analog = None
 
 
-def read_log(path: str | Path, params: Mapping[str, float] | None = None,
-             vehicle: Vehicle | None = None) -> LogData:
+def read_log(path: str | Path, pinned: Mapping[str, float] | None = None,
+             vehicle: Vehicle | None = None, start: Mapping[str, float] | None = None
+             ) -> LogData:
     """Read one vehicle's motor state and ROV_STATEs from a tlog (see the module docstring).
 
     Damage is skipped (see :class:`rovlink.tlog.TlogReader`) and kept in ``damage``; what the
@@ -69,13 +72,18 @@ def read_log(path: str | Path, params: Mapping[str, float] | None = None,
     Parameters
     ----------
     path : str or Path
-    params : mapping of str to float, optional
-        Parameter values that win over the log's, by name (``--params``): the board's scales
-        (ADC_VREF, BATT_DIVIDER: the bus voltage) and MOTn_DIRECTION as the frame stepper reads
-        them; the others come from the log (its start values and changes, or the defaults).
+    pinned : mapping of str to float, optional
+        Parameter values (each in its unit) that win over the log's throughout, by name, its
+        start and its changes: the board's scales (ADC_VREF, BATT_DIVIDER: the bus voltage) and
+        MOTn_DIRECTION are what the frame stepper reads; the others come from the log (its
+        start values and changes, or the defaults).
     vehicle : Vehicle, optional
         The motors' code map, dead band and lag (default: the packaged vehicle file); the
         command passes its prior vehicle.
+    start : mapping of str to float, optional
+        Parameter values (each in its unit) each system's replay starts with, in place of the
+        log's start values of the same names (``--params FILE``); the log's changes of them
+        are made where the node made them.
 
     Returns
     -------
@@ -85,7 +93,7 @@ def read_log(path: str | Path, params: Mapping[str, float] | None = None,
     ------
     rovlink.UserError
         If the file is missing, holds no motor commands, or no board frames after the first,
-        or a value of ``params`` is refused.
+        or a value of ``pinned`` or ``start`` is refused.
     """
     from autopilot.frame import FrameStepper  # here: `rov --help` need not load the estimator
     from autopilot.offline.changes import ChangeReplay
@@ -93,7 +101,7 @@ def read_log(path: str | Path, params: Mapping[str, float] | None = None,
     path = Path(path)
     if not path.is_file():
         raise UserError(f"{path}: no such log file")
-    pinned = dict(params or {})
+    pinned, start = dict(pinned or {}), dict(start or {})
     vehicle = vehicle if vehicle is not None else Vehicle.load()
     reader = TlogReader(path, only=WANTED_IDS)
     system = None  # the vehicle: who sent the first motor command
@@ -110,7 +118,7 @@ def read_log(path: str | Path, params: Mapping[str, float] | None = None,
         if board is None:  # a registry of its own: the log's changes are this system's
             stepper = FrameStepper(ParamRegistry(), vehicle)
             try:
-                changes = ChangeReplay(stepper, pinned, estimator=False)
+                changes = ChangeReplay(stepper, pinned, estimator=False, start=start)
             except (ParamError, KeyError) as e:
                 raise UserError(f"{path}: {e}") from None
             board = boards[src] = _Board(stepper, changes)

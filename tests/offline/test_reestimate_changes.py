@@ -9,9 +9,11 @@ import numpy as np
 import pytest
 from rovtest.turns import HandTurns, turn_by_hand
 
+from autopilot.changes import param_name
 from autopilot.cli import main
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
+from rovlink.param_migration import FORMAT_LINE
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader, TlogWriter
 from sitl.sensors import SensorConfig
@@ -214,6 +216,84 @@ def test_a_damaged_change_record_is_said_and_the_rest_replayed(calibrated_dive, 
     assert np.nanmax(np.abs(r.series["depth"][:n] - depth[:n])) > 0
 
 
+def _param_files(path, folder):
+    """The dive's parameters as .param files: ``start.param`` as the node started (a full dump
+    taken before the dive) and ``end.param`` as it ended (the vehicle's own kept file, with the
+    calibration results and the dive's PARAM_SETs); and the names whose values differ.
+
+    The values are written by repr, not by the registry's 9 digits, so that the start file
+    holds the very doubles the node started with."""
+    records = [m for _, m in TlogReader(path, only={mavlink.MAVLINK_MSG_ID_ROV_CHANGE})]
+    n = int(records[0].value)
+    start = {param_name(m): m.value for m in records[1:1 + n]}
+    end = dict(start)
+    for m in records[1 + n:]:
+        if m.kind == mavlink.ROV_CHANGE_PARAM:
+            end[param_name(m)] = m.value
+    for name, values in (("start", start), ("end", end)):
+        lines = [f"{k} {v!r}" for k, v in sorted(values.items())]
+        (folder / f"{name}.param").write_text("\n".join([FORMAT_LINE, *lines]) + "\n")
+    return folder / "start.param", folder / "end.param", [k for k in start if end[k] != start[k]]
+
+
+def test_a_full_parameter_dump_is_the_start_and_the_logged_changes_are_still_made(
+        calibrated_dive, tmp_path, capsys):
+    """--params FILE with every parameter as the vehicle was set up gives the flight bit for
+    bit: the file stands in for the start records, it does not freeze the calibrations."""
+    path, node, _ = calibrated_dive
+    start, _, _ = _param_files(path, tmp_path)
+    out = tmp_path / "dump.npz"
+    assert main(["reestimate", str(path), "--params", str(start), "-o", str(out),
+                 "--no-plot"]) == 0
+    printed = capsys.readouterr().out
+    assert (f"replayed from the log: the start parameters, {len(CHANGED)} parameter changes, "
+            "2 calibrations (1 level, 1 pressure), 1 compass calibration\n") in printed
+    assert "wins over the log" not in printed and "parameter file" not in printed
+    with np.load(out) as z:
+        _assert_bit_identical(z, node)
+
+
+def test_the_vehicles_end_of_dive_file_moves_only_the_start_and_says_so_in_one_line(
+        calibrated_dive, tmp_path, capsys):
+    """The vehicle's kept .param file holds the dive's calibration results: the replay starts
+    with them, the logged calibrations and changes are made as on the vehicle, and one line
+    names every parameter whose start differs from the log's."""
+    path, node, _ = calibrated_dive
+    _, end, differ = _param_files(path, tmp_path)
+    assert set(differ) == set(CHANGED)
+    lines = end.read_text().splitlines()[1:]  # after the format line
+    r = reestimate(path, start={k: float(v) for k, v in map(str.split, lines)})
+    assert r.notes[0] == (f"replayed from the log: the start parameters, {len(CHANGED)} "
+                          "parameter changes, 2 calibrations (1 level, 1 pressure), 1 compass "
+                          "calibration")
+    started = [n for n in r.notes if "parameter file" in n]
+    assert len(started) == 1 and "\n" not in started[0]
+    assert started[0].startswith(f"started from the parameter file, not the log's start, for "
+                                 f"{len(differ)} parameters: CTL_TYPE=1 (the log: 0); ")
+    assert all(name in started[0] for name in differ) and "…" not in started[0], started[0]
+    assert not [n for n in r.notes if "wins over the log" in n]
+    # the estimator starts from other values, so the estimate is not the flight's
+    yaw = np.array([e.yaw_rad for e in node])
+    assert np.max(np.abs(r.series["yaw"] - yaw)) > 0
+
+
+def test_a_param_wins_over_the_files_start_and_over_every_logged_change(calibrated_dive,
+                                                                       tmp_path, capsys):
+    path, node, _ = calibrated_dive
+    start, _, _ = _param_files(path, tmp_path)
+    assert main(["reestimate", str(path), "--params", str(start), "--param", "EKF_MAG_NSE=0.5",
+                 "--no-plot", "-o", str(tmp_path / "both.npz")]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    wins = [line for line in printed if "wins over the log" in line]
+    assert len(wins) == 1 and wins[0].startswith("  the command line wins over the log for "
+                                                 "EKF_MAG_NSE=0.5 (the log: 0.052 at the start, "
+                                                 "0.07 at "), wins
+    assert not [line for line in printed if "parameter file" in line]  # its start is the log's
+    with np.load(tmp_path / "both.npz") as z:
+        yaw = np.array([e.yaw_rad for e in node])
+        assert np.max(np.abs(z["yaw"] - yaw)) > 1e-4
+
+
 def _record(seq: int, kind: int, time_usec: int = 0, name: str = "", value: float = math.nan):
     return mavlink.MAVLink_rov_change_message(time_usec, value, seq, kind, name.encode())
 
@@ -242,3 +322,54 @@ def test_changes_this_version_cannot_make_or_place_are_said_once_each():
     assert "2 change records after another board frame" in said
     assert len(notes) == 3
     assert params["EKF_MAG_NSE"] == 0.3  # what could be made was made, in the log's order
+
+
+def test_a_files_start_stands_in_for_each_start_and_many_names_stay_one_line():
+    """ChangeReplay(start=...): the file's values at every START (a node that started again:
+    a tlog appended to) in place of the log's, the log's changes made on them, a pinned value
+    winning over both; thirty-one names overridden make one line with the count, the first
+    names and "…"."""
+    from autopilot.frame import FrameStepper
+    from autopilot.offline.changes import _LINE_MAX, ChangeReplay
+    from rovlink.params import ParamRegistry
+    from rovlink.vehicle import Vehicle
+
+    params = ParamRegistry()
+    free = [d.name for d in params.defs.values() if not d.integer and d.values is None
+            and d.min < d.default and d.name not in ("EKF_MAG_NSE", "WATER_RHO")][:30]
+    assert len(free) == 30
+    start = {name: params.defs[name].min for name in free}
+    start |= {"EKF_MAG_NSE": 0.3, "WATER_RHO": 1020.0}
+    replay = ChangeReplay(FrameStepper(params, Vehicle.load()), {"WATER_RHO": 1005.0},
+                          start=start)
+    P = mavlink.ROV_CHANGE_PARAM
+
+    def node_started(seq: int, nse: float) -> int:
+        replay.record(_record(seq, mavlink.ROV_CHANGE_START, value=len(free) + 2.0))
+        for i, name in enumerate(free, seq + 1):
+            replay.record(_record(i, P, name=name, value=params.defs[name].default))
+        replay.record(_record(seq + len(free) + 1, P, name="EKF_MAG_NSE", value=nse))
+        replay.record(_record(seq + len(free) + 2, P, name="WATER_RHO", value=1000.0))
+        return seq + len(free) + 3
+
+    seq = node_started(0, 0.05)
+    assert all(params[name] == start[name] for name in free)
+    assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.3, 1005.0)
+    replay.stepped(10_000)
+    replay.record(_record(seq, P, 10_000, "EKF_MAG_NSE", 0.2))  # a change: made on the file's
+    replay.record(_record(seq + 1, P, 10_000, "WATER_RHO", 1010.0))  # pinned: not made
+    assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.2, 1005.0)
+    replay.stepped(0)  # the node started again, and logged its start (its kept 0.2)
+    node_started(0, 0.2)
+    assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.3, 1005.0)
+    replay.finish()
+    notes = replay.notes()
+    assert notes[0] == ("replayed from the log: the start parameters, 1 parameter change, "
+                        "0 calibrations (0 level, 0 pressure), 0 compass calibrations")
+    started = [n for n in notes if n.startswith("started from the parameter file")]
+    assert len(started) == 1 and len(started[0]) <= _LINE_MAX and started[0].endswith(", …")
+    assert started[0].startswith("started from the parameter file, not the log's start, for 31 "
+                                 f"parameters: {free[0]}=")
+    assert notes[-1] == ("the command line wins over the log for WATER_RHO=1005 (the log: 1000 "
+                         "at the start, 1010 at 0.01 s, 1000 at the start)")
+    assert len(notes) == 3

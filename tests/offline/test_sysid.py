@@ -240,6 +240,51 @@ def test_read_log_makes_the_logs_parameter_changes_and_the_callers_values_win(tm
                                 "(the log: 7.5 at 5.01 s)")
 
 
+def test_a_parameter_file_is_the_start_and_the_logs_changes_are_made_on_it(tmp_path, base,
+                                                                          monkeypatch):
+    """rov sysid --params FILE: the file's BATT_DIVIDER in place of the log's start value, the
+    logged change made on it where the node made it, and one line that says so."""
+    t0, codes = 1.7e9, [200, 60, 127, 220, 90]
+    link = _BoardLink(tmp_path / "started.tlog")
+    link.change(t0, 0.0, 0, mavlink.ROV_CHANGE_START, value=1.0)
+    link.change(t0, 0.0, 1, mavlink.ROV_CHANGE_PARAM, "BATT_DIVIDER", 6.5)
+    for k in range(4):
+        link.frame(t0 + 0.01 * (k + 1), 5.0 + 0.01 * k, [800] * 6)
+        link.command(t0 + 0.01 * (k + 1) + 0.002, codes, 0b111)
+        if k == 1:
+            link.change(t0 + 0.023, 5.01, 2, mavlink.ROV_CHANGE_PARAM, "BATT_DIVIDER", 7.5)
+    link.tlog.close()
+    vref = ParamRegistry()["ADC_VREF"]
+
+    def expected(dividers):
+        ref = Motors(base)
+        ref.update([MOTOR_STOP_CODE] * 5, base.v_bus, 0.01)
+        out = []
+        for divider in dividers:  # the bus the frame before measured
+            ref.update(codes, 800 * vref / 1023.0 * divider, 0.01)
+            out.append([v * abs(v) for v in ref.volts])
+        return out
+
+    log = read_log(tmp_path / "started.tlog", None, base)
+    np.testing.assert_allclose(log.u_tilde, expected([6.5, 6.5, 7.5]), rtol=1e-12, atol=0)
+    log = read_log(tmp_path / "started.tlog", None, base, start={"BATT_DIVIDER": 7.0})
+    np.testing.assert_allclose(log.u_tilde, expected([7.0, 7.0, 7.5]), rtol=1e-12, atol=0)
+    assert log.notes[1:] == ["started from the parameter file, not the log's start, for "
+                             "BATT_DIVIDER=7 (the log: 6.5)"]
+    # and the command gives read_log the file's values as the start, nothing pinned
+    given = []
+
+    def read(path, pinned=None, vehicle=None, start=None):
+        given.append((pinned, start))
+        raise UserError("enough")
+
+    monkeypatch.setattr("autopilot.offline.sysid_log.read_log", read)
+    param_file = tmp_path / "vehicle.param"
+    param_file.write_text("BATT_DIVIDER 7\n")
+    assert main(["sysid", str(tmp_path / "started.tlog"), "--params", str(param_file)]) == 2
+    assert given == [(None, {"BATT_DIVIDER": 7.0})]
+
+
 def test_read_log_refuses_a_log_without_motor_commands(tmp_path):
     link = _BoardLink(tmp_path / "idle.tlog")
     for k in range(3):
