@@ -41,10 +41,9 @@ import math
 from collections.abc import Callable
 
 from autopilot.frame import LEVEL, PARAM, SURFACE, Change
-from rovlink import fastcodec
 from rovlink.params import ParamRegistry
 from rovlink.protocol import COMP_AUTOPILOT, mavlink
-from rovlink.tlog import TlogWriter
+from rovlink.tlog import TlogOnly, TlogWriter
 
 __all__ = ["ChangeLog", "change_of", "KIND_NAMES"]
 
@@ -84,7 +83,7 @@ class ChangeLog:
         self._params = params
         self._frame_us = frame_us
         # its own header sequence: the records are on no link, so no link's numbering skips
-        self._mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=COMP_AUTOPILOT)
+        self._records = TlogOnly(system_id, COMP_AUTOPILOT)
         if tlog is not None:
             params.listeners.append(self.param)
 
@@ -106,10 +105,10 @@ class ChangeLog:
             return
         if not self.started:
             self.start()
-        mav = self._mav
-        msg = mav.rov_change_encode(self._frame_us(), value, self.seq, kind, name.encode())
-        self.tlog.write(fastcodec.pack(mav, msg))
-        mav.seq = (mav.seq + 1) % 256
+        records = self._records
+        msg = records.mav.rov_change_encode(self._frame_us(), value, self.seq, kind,
+                                            name.encode())
+        records.write(self.tlog, msg)
         self.seq += 1
 
     def param(self, name: str, value: float) -> None:

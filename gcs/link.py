@@ -52,7 +52,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from gcs.vehicle import Fleet, VehicleState
-from rovlink import fastcodec
 from rovlink.endpoint import Endpoint
 from rovlink.links import (
     LinkError,
@@ -65,7 +64,7 @@ from rovlink.links import (
 )
 from rovlink.params import ParamError
 from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MOTOR_NAMES, mavlink, mode_name, pwm_of_code
-from rovlink.tlog import TlogWriter
+from rovlink.tlog import TlogOnly, TlogWriter
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
 GCS_SYSID = 255
@@ -222,7 +221,7 @@ class GcsLink:
         self.endpoint = Endpoint(transport, system_id, COMP_GCS, tlog=writer)
         #: packs the station's own tlog records (a sequence of their own: the wire's must not
         #: skip a number for a frame that never went out)
-        self._records = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=COMP_GCS)
+        self._records = TlogOnly(system_id, COMP_GCS)
         self.fleet = Fleet(system_id)
         self.pending: dict[tuple[int, int], PendingCommand] = {}
         self.heartbeats = True  #: send our HEARTBEAT (tests turn it off to provoke GCS loss)
@@ -312,10 +311,9 @@ class GcsLink:
         tlog = self.endpoint.tlog
         if tlog is None:
             return
-        msg = self._records.rov_station_event_encode(
+        msg = self._records.mav.rov_station_event_encode(
             kind, sysid, value, text.encode("utf-8", "replace")[:50])
-        tlog.write(fastcodec.pack(self._records, msg))
-        self._records.seq = (self._records.seq + 1) % 256
+        self._records.write(tlog, msg)
 
     def _poll(self, now: float) -> list[VehicleState]:
         if self.heartbeats and now >= self._next_heartbeat_s:

@@ -82,6 +82,41 @@ class TlogWriter:
         self.close()
 
 
+class TlogOnly:
+    """A process's own records, written into its tlog only and never sent on a link, each
+    packed with a MAVLink header sequence number of their own.
+
+    A link's sequence numbers tell a receiver (and a reader of the tlog) how many of the
+    sender's frames were lost; a record that never went out must not take one of them, or every
+    record would read as a frame lost on the link.  The autopilot's ROV_CHANGE records
+    (``autopilot.changes``) and a station's ROV_STATION_EVENT records (``gcs.link``) are such
+    records.
+
+    Parameters
+    ----------
+    system_id, component_id : int
+        The header's ids: the writer's own, as on its link.
+
+    Attributes
+    ----------
+    mav : mavlink.MAVLink
+        Encodes the records (``mav.rov_change_encode(...)``) and counts their sequence.
+    """
+
+    def __init__(self, system_id: int, component_id: int) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
+
+    def write(self, tlog: TlogWriter, msg, t_s: float | None = None) -> bytes:
+        """Pack ``msg`` (from a ``self.mav.*_encode`` call) with the next sequence number and
+        write it into ``tlog``, stamped ``t_s`` (s since the epoch) or the tlog's clock; return
+        the frame."""
+        mav = self.mav
+        frame = fastcodec.pack(mav, msg)
+        tlog.write(frame, t_s)
+        mav.seq = (mav.seq + 1) % 256  # as pymavlink's send advances it after packing
+        return frame
+
+
 @dataclass
 class Damage:
     """A stretch of a tlog that held no valid record."""

@@ -140,3 +140,30 @@ def test_a_stray_start_byte_inside_damage_does_not_end_it_as_an_unknown_message(
     assert [bytes(m.get_msgbuf()) for _, m in reader] == [
         bytes(m.get_msgbuf()) for _, m in TlogReader(log)]
     assert reader.unknown == 0 and [d.offset for d in reader.damage] == [first]
+
+
+def test_tlog_only_records_count_a_sequence_of_their_own(tmp_path):
+    """Records written with TlogOnly go into the tlog with their own header sequence (0, 1, …,
+    round at 256) and the writer's ids; the link's frames in the same tlog keep theirs, with no
+    number skipped for a record that never went out."""
+    from rovlink.tlog import TlogOnly
+
+    path = tmp_path / "own.tlog"
+    a, b = MemoryTransport.pair()
+    with TlogWriter(path) as tlog:
+        link = Endpoint(a, 7, 190, tlog=tlog)
+        own = TlogOnly(7, 190)
+        for k in range(300):
+            frame = own.write(tlog, own.mav.rov_station_event_encode(
+                mavlink.ROV_STATION_STALL, 0, float(k), b""))
+            if k % 100 == 0:
+                link.send(link.mav.heartbeat_encode(6, 8, 0, 0, 4))
+        link.close()
+    assert len(frame) > 12 and b.read()  # the records never went out; the heartbeats did
+    records = [m for _, m in TlogReader(path)]
+    events = [m for m in records if m.get_type() == "ROV_STATION_EVENT"]
+    beats = [m for m in records if m.get_type() == "HEARTBEAT"]
+    assert [m.get_seq() for m in events] == [k % 256 for k in range(300)]
+    assert [m.value for m in events] == [float(k) for k in range(300)]
+    assert {(m.get_srcSystem(), m.get_srcComponent()) for m in records} == {(7, 190)}
+    assert [m.get_seq() for m in beats] == [0, 1, 2]
