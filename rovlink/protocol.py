@@ -82,6 +82,19 @@ def sim_lag_text(late_s: float, overruns: int) -> str:
     return f"SITL {late_s:.1f} s late ({min(max(overruns, 1), 9999)}x): machine too busy"
 
 
+#: Bytes in STATUSTEXT's text (char[50], without a NUL when full).
+STATUSTEXT_LEN = 50
+
+
+def statustext_bytes(text: str) -> bytes:
+    """``text`` as STATUSTEXT's field takes it: UTF-8, cut to :data:`STATUSTEXT_LEN` bytes at the
+    end of a character (the field would cut through one, which reads as garbage at the end)."""
+    raw = text.encode("utf-8", "replace")
+    if len(raw) <= STATUSTEXT_LEN:
+        return raw
+    return raw[:STATUSTEXT_LEN].decode("utf-8", "ignore").encode("utf-8")  # drops a cut tail
+
+
 def is_sim_lag_text(text: str) -> bool:
     """Whether a STATUSTEXT's text is the simulator's report of :func:`sim_lag_text`."""
     return _SIM_LAG_TEXT.fullmatch(text) is not None

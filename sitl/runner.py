@@ -29,7 +29,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from rovlink.endpoint import Endpoint
-from rovlink.protocol import SIM_LAG_REPORT_S, mavlink, sim_lag_text
+from rovlink.protocol import SIM_LAG_REPORT_S, mavlink, sim_lag_text, statustext_bytes
 from sitl.sim import PACK_SIM_POWER, Simulation
 
 #: A truth listener not heard for this long (wall s) is no longer sent the truth.
@@ -39,6 +39,13 @@ TRUTH_PEER_TIMEOUT_S = 5.0
 TRUTH_HELLO_S = 1.0
 #: A real-time step that starts later than this after its due time (wall s) is an overrun.
 OVERRUN_S = 0.1
+
+
+def say(endpoint: Endpoint, severity: int, text: str) -> None:
+    """Send a STATUSTEXT on ``endpoint``, ``text`` cut to MAVLink's 50 bytes
+    (:func:`rovlink.protocol.statustext_bytes`): the one way the SITL speaks, on the truth
+    channel and on the board link alike."""
+    endpoint.send(endpoint.mav.statustext_encode(severity, statustext_bytes(text)))
 
 
 @dataclass
@@ -88,8 +95,8 @@ class TruthChannel:
             self.say(mavlink.MAV_SEVERITY_INFO if done else mavlink.MAV_SEVERITY_WARNING, text)
 
     def say(self, severity: int, text: str) -> None:
-        """Send a STATUSTEXT to every listener (``text`` ≤ 50 characters)."""
-        self.endpoint.send(self.endpoint.mav.statustext_encode(severity, text[:50].encode()))
+        """Send a STATUSTEXT to every listener (``text`` cut to 50 bytes: :func:`say`)."""
+        say(self.endpoint, severity, text)
 
 
 class LockstepRunner:
@@ -183,7 +190,6 @@ class RealtimeRunner:
         self.lag_reports += 1
         board = self.sim.board
         if board.tx_enabled:  # the link_tx_drop fault: the board sends nothing
-            board.ep.send(board.ep.mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
-                                                         text.encode()))
+            say(board.ep, mavlink.MAV_SEVERITY_WARNING, text)
         if self.truth:
             self.truth.say(mavlink.MAV_SEVERITY_WARNING, text)

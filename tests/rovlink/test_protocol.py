@@ -157,3 +157,13 @@ def test_old_bindings_of_other_dialect_versions_are_pruned(tmp_path):
     protocol._prune_cache(keep)
     assert not old.exists()
     assert keep.exists() and young.exists() and other.exists()
+
+
+def test_statustext_bytes_cut_at_50_bytes_between_characters():
+    from rovlink.protocol import STATUSTEXT_LEN, statustext_bytes
+
+    assert STATUSTEXT_LEN == 50
+    assert statustext_bytes("depth hold") == b"depth hold"
+    assert statustext_bytes("x" * 60) == b"x" * 50
+    assert statustext_bytes("x" * 49 + "é") == b"x" * 49  # not half of the é
+    assert statustext_bytes("€" * 20).decode() == "€" * 16  # 48 bytes of 3-byte characters

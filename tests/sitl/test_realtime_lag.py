@@ -15,6 +15,7 @@ from rovlink.links import MemoryTransport
 from rovlink.protocol import (
     SIM_LAG_REPORT_S,
     SIM_LAG_TEXT_MAX,
+    STATUSTEXT_LEN,
     is_sim_lag_text,
     mavlink,
     sim_lag_text,
@@ -266,3 +267,26 @@ def test_any_board_text_is_passed_on_marked_as_the_boards(harness):
     assert v.board_lines() == [(mavlink.MAV_SEVERITY_NOTICE, "board: " + "x" * 43),
                                (mavlink.MAV_SEVERITY_DEBUG, "board: odd severity")]
     assert v.ap.silence_reason() == ""
+
+
+def _raw_texts(endpoint: Endpoint) -> list[bytes]:
+    """The text fields of the STATUSTEXTs that arrived, as bytes on the wire (pymavlink reads
+    them as ASCII: a character beyond it shows as U+FFFD, one per byte)."""
+    frames = [bytes(m.get_msgbuf()) for m in endpoint.recv() if m.get_type() == "STATUSTEXT"]
+    # MAVLink 2: a 10-byte header, the payload (its length in byte 1, trailing NULs dropped),
+    # whose first byte is the severity
+    return [f[10:10 + f[1]][1:1 + STATUSTEXT_LEN].rstrip(b"\0") for f in frames]
+
+
+def test_the_board_link_and_the_truth_channel_cut_a_long_text_alike(harness, monkeypatch):
+    """Both of the SITL's STATUSTEXTs go one way: UTF-8 cut to MAVLink's 50 bytes at a
+    character's end, never through one (a reader that takes UTF-8, as a station may, would show
+    garbage at the end)."""
+    long = "SITL " + "é" * 40  # 85 bytes
+    monkeypatch.setattr("sitl.runner.sim_lag_text", lambda late_s, overruns: long)
+    runner, wall, pilot, listener = _rig(harness)
+    wall.stalls[10] = 0.2
+    runner.run(0.2)
+    cut = ("SITL " + "é" * 22).encode()  # 49 bytes: the 23rd é would end at byte 51
+    assert _raw_texts(pilot) == [cut]
+    assert _raw_texts(listener) == [cut]
