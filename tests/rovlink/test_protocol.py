@@ -167,3 +167,23 @@ def test_statustext_bytes_cut_at_50_bytes_between_characters():
     assert statustext_bytes("x" * 60) == b"x" * 50
     assert statustext_bytes("x" * 49 + "é") == b"x" * 49  # not half of the é
     assert statustext_bytes("€" * 20).decode() == "€" * 16  # 48 bytes of 3-byte characters
+
+
+def test_every_message_of_the_vehicles_own_is_in_the_protocol_overview():
+    """docs/vehicle.md §7 lists each ROV_* message of the dialect (the tlog-only ones too), and
+    says the board link carries the real-time SITL's STATUSTEXT and the stations TIMESYNC."""
+    from xml.etree import ElementTree
+
+    from rovlink.protocol import DIALECT_XML
+
+    doc = (Path(__file__).parents[2] / "docs" / "vehicle.md").read_text()
+    overview = doc[doc.index("## 7. Board protocol"):doc.index("## 8. ")]
+    names = [m.get("name") for m in ElementTree.parse(DIALECT_XML).iter("message")]
+    ours = [n for n in names if n.startswith("ROV_")]
+    assert len(ours) >= 12
+    missing = [n for n in ours if f"`{n}`" not in overview]
+    assert not missing, f"not in docs/vehicle.md §7: {missing}"
+    rows = {line.split("|")[1].strip(): line for line in overview.splitlines()
+            if line.startswith("| `")}
+    assert "real-time SITL" in rows["`STATUSTEXT`"] and "board → PC" in rows["`STATUSTEXT`"]
+    assert "board time" in rows["`TIMESYNC`"]
