@@ -3,14 +3,15 @@
 - no translation: surge and sway demands are zero;
 - pitch is held level by a PD on the estimated pitch (SURF_PITCH_KP, SURF_PITCH_KD), and
   the yaw rate is damped, through the same model-based τ and allocation as the LQ mode;
-- the vehicle rises at SURF_RATE (m/s) up to SURF_DEPTH; from there the rate reference falls
-  linearly with the depth, to zero at the floating depth d_f, where buoyancy and weight
-  balance with the motors stopped (:func:`rovlink.model.floating_depth`);
+- the vehicle rises at SURF_RATE (m/s) up to SURF_DEPTH (no closer than MIN_BRAKE_M to d_f);
+  from there the rate reference falls linearly with the depth, to zero at the floating depth
+  d_f, where buoyancy and weight balance with the motors stopped
+  (:func:`rovlink.model.floating_depth`);
 - the heave channel follows that reference by a P loop on the depth rate (SURF_RATE_K) plus
   the reference's own derivative; so the depth error d − d_f has two real poles, at
   −SURF_RATE/(SURF_DEPTH − d_f) and −SURF_RATE_K, and does not overshoot d_f;
 - once within SURF_STOP_DZ of d_f and nearly still, every motor stops and the vehicle floats
-  there; should it sink deeper than SURF_DEPTH again, it rises again.
+  there; should it sink deeper than where braking starts again, it rises again.
 
 Stopping the motors before the vehicle is still would not do: near the surface the hull is a
 stiff spring above d_f (the buoyancy it loses as it breaks the surface) and a weak one below
@@ -56,6 +57,13 @@ class SurfaceController:
         """Start rising again (on entering the mode)."""
         self.at_surface = False
 
+    @property
+    def brake_start_m(self) -> float:
+        """Where braking starts, m: SURF_DEPTH, but no closer than :data:`MIN_BRAKE_M` below
+        d_f; stopped, the motors stay off up to this depth (the one border of both)."""
+        return self.floating_depth_m + max(self.params["SURF_DEPTH"] - self.floating_depth_m,
+                                           MIN_BRAKE_M)
+
     def rate_reference(self, depth_m: float) -> tuple[float, float]:
         """The wanted depth rate at ``depth_m`` and its slope.
 
@@ -66,13 +74,11 @@ class SurfaceController:
             SURF_DEPTH, then −SURF_RATE·(d − d_f)/(SURF_DEPTH − d_f) (SURF_DEPTH − d_f at
             least :data:`MIN_BRAKE_M`).
         """
-        p = self.params
-        d_f = self.floating_depth_m
-        rate = p["SURF_RATE"]
-        span = max(p["SURF_DEPTH"] - d_f, MIN_BRAKE_M)
-        if depth_m >= d_f + span:
+        d_f, top = self.floating_depth_m, self.brake_start_m
+        rate = self.params["SURF_RATE"]
+        if depth_m >= top:
             return -rate, 0.0
-        slope = rate / span
+        slope = rate / (top - d_f)
         return -slope * (depth_m - d_f), -slope
 
     def step(self, est: Estimate, dt: float) -> Output:
@@ -83,7 +89,8 @@ class SurfaceController:
         p = self.params
         d, d_dot = est.depth_m, est.depth_rate_m_s
         if self.at_surface:
-            self.at_surface = d <= p["SURF_DEPTH"]  # pushed under: rise again
+            # pushed under: rise again; not SURF_DEPTH itself, which may be above d_f
+            self.at_surface = d <= self.brake_start_m
         else:  # near d_f and nearly still: no faster than the ramp asks SURF_STOP_DZ from it
             d_f, dz = self.floating_depth_m, p["SURF_STOP_DZ"]
             self.at_surface = (abs(d - d_f) <= dz

@@ -111,3 +111,19 @@ def test_holding_the_floating_depth_needs_no_thrust():
 def test_a_non_finite_estimate_stops_the_motors():
     out = surfacing().step(at(math.nan), 0.01)
     assert out.codes == STOP and out.fault
+
+
+def test_no_surf_depth_in_its_range_switches_the_motors_on_and_off_frame_by_frame():
+    """With SURF_DEPTH anywhere in its range, shallower than d_f included, an estimate held
+    still switches the motors on or off once at most: stopped, it stays stopped wherever the
+    braking starts (SURF_DEPTH, or MIN_BRAKE_M below d_f), not where SURF_DEPTH alone says."""
+    spec = ParamRegistry().defs["SURF_DEPTH"]
+    low, high = spec.min, spec.max
+    for surf in np.linspace(low, high, 41):
+        for d in np.linspace(D_F - 0.03, D_F + 0.03, 13):
+            s = surfacing(SURF_DEPTH=surf)
+            stopped = [s.step(at(d), 0.01).codes == STOP for _ in range(50)]
+            switches = int(np.count_nonzero(np.diff(stopped)))
+            assert switches <= 1, (
+                f"SURF_DEPTH {surf:.2f} m, held still at {d:.3f} m (d_f {D_F:.3f} m): expected "
+                f"the motors to switch once at most in 50 frames; switched {switches} times")
