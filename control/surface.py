@@ -10,8 +10,14 @@
 - the heave channel follows that reference by a P loop on the depth rate (SURF_RATE_K) plus
   the reference's own derivative; so the depth error d − d_f has two real poles, at
   −SURF_RATE/(SURF_DEPTH − d_f) and −SURF_RATE_K, and does not overshoot d_f;
-- once within SURF_STOP_DZ of d_f and nearly still, every motor stops and the vehicle floats
-  there; should it sink deeper than where braking starts again, it rises again.
+- once within SURF_STOP_DZ of d_f and nearly still (no faster than the ramp asks there, nor
+  than MIN_STILL_M_S), every motor stops and the vehicle floats there; should it sink deeper
+  than where braking starts again, it rises again;
+- nearly still for SURF_STOP_S while braking but not near d_f, it is held against its float
+  line: the depth estimate reads deep (an air pressure off by 200 Pa is 2 cm; a pressure
+  calibration on deck, 13 cm), and pushing on would lift the hull out for good.  It lets go
+  of the thrust over one heave period at the float line (:attr:`release_s`), so that the hull
+  settles back into the water without bobbing, and then stops the motors as above.
 
 Stopping the motors before the vehicle is still would not do: near the surface the hull is a
 stiff spring above d_f (the buoyancy it loses as it breaks the surface) and a weak one below
@@ -24,6 +30,8 @@ works with a model that is off.
 
 from __future__ import annotations
 
+import math
+
 from control.lq import LQController
 from control.types import Output, References
 from rovlink import model
@@ -34,6 +42,9 @@ from rovlink.vehicle import Vehicle
 #: The shortest braking distance, m: with SURF_DEPTH set at or above d_f the ramp's slope
 #: would be infinite or of the wrong sign.
 MIN_BRAKE_M = 0.05
+#: "Nearly still" is at least this slow, m/s: held still, the estimated depth rate wanders by
+#: a few mm/s (with SURF_DEPTH at 2 m, k·SURF_STOP_DZ alone would be 1.6 mm/s).
+MIN_STILL_M_S = 0.01
 
 
 class SurfaceController:
@@ -52,10 +63,13 @@ class SurfaceController:
         self._lq = LQController(params, vehicle)  # for its exact linearization and allocation
         self.floating_depth_m = model.floating_depth(vehicle)  #: d_f, m
         self.at_surface = False  #: floating with the motors stopped
+        self.still_s = 0.0  #: how long braking, nearly still and asked to rise faster, s
+        self.releasing_s: float | None = None  #: how long it has been letting go, s
+        self.release_s = heave_period_s(vehicle)  #: the time it takes to let go, s
 
     def reset(self) -> None:
         """Start rising again (on entering the mode)."""
-        self.at_surface = False
+        self.at_surface, self.still_s, self.releasing_s = False, 0.0, None
 
     @property
     def brake_start_m(self) -> float:
@@ -63,6 +77,13 @@ class SurfaceController:
         d_f; stopped, the motors stay off up to this depth (the one border of both)."""
         return self.floating_depth_m + max(self.params["SURF_DEPTH"] - self.floating_depth_m,
                                            MIN_BRAKE_M)
+
+    @property
+    def still_m_s(self) -> float:
+        """How slow is nearly still, m/s: what the ramp asks SURF_STOP_DZ from d_f, but no
+        less than :data:`MIN_STILL_M_S`.  The motors stop where the ramp asks no more."""
+        return max(-self.rate_reference(self.floating_depth_m + self.params["SURF_STOP_DZ"])[0],
+                   MIN_STILL_M_S)
 
     def rate_reference(self, depth_m: float) -> tuple[float, float]:
         """The wanted depth rate at ``depth_m`` and its slope.
@@ -88,16 +109,26 @@ class SurfaceController:
             return Output(stop, fault="estimate not finite: motors stopped")
         p = self.params
         d, d_dot = est.depth_m, est.depth_rate_m_s
+        rate_ref, slope = self.rate_reference(d)
         if self.at_surface:
             # pushed under: rise again; not SURF_DEPTH itself, which may be above d_f
             self.at_surface = d <= self.brake_start_m
-        else:  # near d_f and nearly still: no faster than the ramp asks SURF_STOP_DZ from it
-            d_f, dz = self.floating_depth_m, p["SURF_STOP_DZ"]
-            self.at_surface = (abs(d - d_f) <= dz
-                               and abs(d_dot) <= -self.rate_reference(d_f + dz)[0])
+        elif d > self.brake_start_m:  # not braking (pushed under while letting go): rise
+            self.still_s, self.releasing_s = 0.0, None
+        else:
+            v = self.still_m_s
+            slow = abs(d_dot) <= v
+            # Asked up, not going: held against its float line by an estimate that reads deep.
+            self.still_s = self.still_s + dt if slow and rate_ref < -v else 0.0
+            if self.releasing_s is not None:
+                self.releasing_s += dt
+            elif self.still_s >= p["SURF_STOP_S"]:
+                self.releasing_s = 0.0  # let go
+            self.at_surface = (slow and abs(rate_ref) <= v) or (
+                self.releasing_s is not None and self.releasing_s >= self.release_s)
         if self.at_surface:
+            self.still_s, self.releasing_s = 0.0, None
             return Output(stop)
-        rate_ref, slope = self.rate_reference(d)
         # d/dt ḋ_ref = slope·ḋ: with it the rate error e = ḋ − ḋ_ref obeys ė = −SURF_RATE_K·e.
         d_ddot = slope * d_dot + p["SURF_RATE_K"] * (rate_ref - d_dot)
         th_ddot = -p["SURF_PITCH_KP"] * est.pitch_rad - p["SURF_PITCH_KD"] * est.q_rad_s
@@ -106,5 +137,30 @@ class SurfaceController:
         buoyancy = self.vehicle.B * model.submerged_fraction(self.vehicle, d)
         tau6 = self._lq.tau_for(est, refs, [d_ddot, th_ddot, psi_ddot], buoyancy)
         tau = [0.0, 0.0, tau6[2], tau6[4], tau6[5]]  # no surge, no sway
+        if self.releasing_s is not None:  # from all of it to none, smoothly
+            share = 0.5 * (1.0 + math.cos(math.pi * self.releasing_s / self.release_s))
+            tau = [share * x for x in tau]
         codes = self._lq.allocator.codes(tau, est.v_bus_v)
         return Output(codes, tau, self._lq.allocator.saturated)
+
+
+def heave_period_s(vehicle: Vehicle) -> float:
+    """The period of the vehicle's heave oscillation floating at rest at d_f, s.
+
+    2π·√((m − Z_ẇ)/k), with k = B·f′(d_f) the stiffness of the buoyancy B·f(d) the hull keeps
+    (:func:`rovlink.model.submerged_fraction`) at the floating depth: about 2.8 s.  A force
+    taken away smoothly over this long leaves the floating hull nearly still.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+
+    Returns
+    -------
+    float
+        s.
+    """
+    d_f, h = model.floating_depth(vehicle), 1e-4
+    k = vehicle.B * (model.submerged_fraction(vehicle, d_f + h)
+                     - model.submerged_fraction(vehicle, d_f - h)) / (2 * h)  # N/m
+    return 2 * math.pi * math.sqrt((vehicle.m - vehicle.added_mass[2]) / k)

@@ -127,3 +127,61 @@ def test_no_surf_depth_in_its_range_switches_the_motors_on_and_off_frame_by_fram
             assert switches <= 1, (
                 f"SURF_DEPTH {surf:.2f} m, held still at {d:.3f} m (d_f {D_F:.3f} m): expected "
                 f"the motors to switch once at most in 50 frames; switched {switches} times")
+
+
+@pytest.mark.parametrize("reads_deep_m", [0.016, 0.13], ids=["2cm-bias", "deck-calibrated"])
+def test_held_still_short_of_the_floating_depth_it_lets_go_smoothly_and_stops(reads_deep_m):
+    """An estimate that reads deep: the hull rests against its float line while the estimate
+    says d_f + 1.6 cm (a 2 cm bias, where the thrust and the hull's lift balance) or d_f + 13
+    cm (calibrated on deck).  Nearly still for SURF_STOP_S, the heave force goes smoothly to
+    zero over one heave period, then every motor stops, and stays stopped."""
+    s = surfacing()
+    dt, wait_s = 0.01, s.params["SURF_STOP_S"]
+    est = at(D_F + reads_deep_m)
+    heave = []
+    for _ in range(round((wait_s + s.release_s) / dt) + 5):
+        out = s.step(est, dt)
+        if s.at_surface:
+            break
+        heave.append(out.tau[2])
+    heave = np.array(heave)
+    full = round(wait_s / dt) - 1  # frames before it lets go
+    assert out.codes == STOP and s.at_surface, (
+        f"held still at d_f + {reads_deep_m * 100:g} cm for {len(heave) * dt:.2f} s: expected "
+        f"the motors stopped after {wait_s + s.release_s:.2f} s; still running, Z "
+        f"{heave[-1]:.1f} N")
+    assert np.all(heave[:full] == heave[0]) and heave[0] < -1.0, "the full push up at first"
+    assert np.all(np.diff(heave[full:]) >= 0) and abs(heave[-1]) < 0.01 * abs(heave[0]), (
+        f"expected the push to fall smoothly to nothing; from {heave[full]:.1f} N to "
+        f"{heave[-1]:.1f} N")
+    assert np.abs(np.diff(heave)).max() < 0.01 * abs(heave[0]), "no step in the heave force"
+    assert all(s.step(est, dt).codes == STOP for _ in range(500)), "started again"
+
+
+def test_it_does_not_let_go_while_rising_or_deeper_than_the_braking_start():
+    """Entering the mode from rest in the braking zone and rising as asked, rising faster than
+    nearly still, or held still deeper than the braking start (a vehicle too heavy to rise must
+    push on): it pushes on."""
+    s = surfacing()
+    dt, wait_s = 0.01, s.params["SURF_STOP_S"]
+    frames = round(3 * (wait_s + s.release_s) / dt)
+    cases = {"from rest, then as asked": (0.25, lambda t: 0.0 if t < 0.2 else
+                                          s.rate_reference(0.25)[0]),
+             "rising at twice nearly still": (0.2, lambda t: -2 * s.still_m_s),
+             "held deeper than the braking start": (s.brake_start_m + 0.01, lambda t: 0.0)}
+    for what, (d, rate) in cases.items():
+        s.reset()
+        for i in range(frames):
+            out = s.step(at(d, rate(i * dt)), dt)
+            assert out.codes != STOP and s.releasing_s is None, (
+                f"{what}, at {d:.2f} m: expected it to push on; let go after {i * dt:.2f} s")
+
+
+def test_pushed_under_while_letting_go_it_rises_again():
+    s = surfacing()
+    dt = 0.01
+    for _ in range(round((s.params["SURF_STOP_S"] + 0.5 * s.release_s) / dt)):
+        out = s.step(at(D_F + 0.13), dt)
+    assert s.releasing_s is not None and out.codes != STOP  # halfway through letting go
+    deep = s.step(at(s.brake_start_m + 0.01), dt)
+    assert s.releasing_s is None and s.still_s == 0.0 and deep.tau[2] < out.tau[2] < 0

@@ -11,6 +11,10 @@ GCS's EMERGENCY button: SURFACE) and is watched until :data:`WATCH_S` after it f
   ``autopilot.evaluate.manoeuvres.surfacing_metrics`` defines them, which campaigns report);
 - within ±2 cm of the floating depth 8 s after the crossing at the latest, the motors stopped,
   and still so at the end.
+
+The same holds with a depth estimate that reads deep, where the vehicle is held against its
+float line until it lets go (``SURF_STOP_S``): an air pressure ``EKF_P_ATM`` 200 Pa low (a
+day's drift: the estimate 2 cm deep), and the one a pressure calibration on deck gives (13 cm).
 """
 
 from __future__ import annotations
@@ -23,7 +27,10 @@ from rovtest.autotest import AutoTest
 
 from autopilot.evaluate.manoeuvres import FLOAT_BAND_M, surfacing_metrics
 from rovlink.model import floating_depth
+from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
+from rovlink.vehicle import Vehicle
+from sitl.sensors import SensorConfig
 
 LQ = 1  # CTL_TYPE
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
@@ -33,6 +40,12 @@ WATCH_S = 12.0  #: watched after the crossing: the settle bound and 4 s to see i
 RISE_SLACK = 1.03  #: "as fast as before": at most 3 % slower to SURF_DEPTH
 #: A pool deep enough for the 8 m start (the packaged one is 4 m deep).
 DEEP_POOL = "[pool]\ndepth = 12.0\nnorth = [-12.5, 12.5]\neast = [-6.25, 6.25]\n"
+P_ATM_PA = SensorConfig().p_atm  #: the simulated day's air pressure, Pa
+_VEH, _PARAMS = Vehicle.load(), ParamRegistry()
+RHO_G = _VEH.rho * _VEH.g  #: Pa per m of water
+#: EKF_P_ATM's error after a pressure calibration on deck, Pa: each port reads the air, less
+#: the water the calibration takes over it (floating, CG at d_f): about −1290 Pa, 13 cm.
+DECK_PA = -RHO_G * (floating_depth(_VEH) + (_PARAMS["PRESS0_Z"] + _PARAMS["PRESS1_Z"]) / 2)
 
 
 @dataclass(frozen=True)
@@ -41,10 +54,18 @@ class Case:
     pitch_deg: float = 0.0
     perturb: float = 0.0
     seed: int = 3
+    p_atm_error_pa: float = 0.0  #: EKF_P_ATM less the true air pressure, Pa
 
     def __str__(self) -> str:
         plant = f"plant{self.seed}-{self.perturb * 100:g}pct" if self.perturb else "nominal"
-        return f"{plant}-{self.depth_m:g}m-pitch{self.pitch_deg:+g}"
+        error = ("" if not self.p_atm_error_pa else "-deck-calibrated"
+                 if self.p_atm_error_pa == DECK_PA else f"-p_atm{self.p_atm_error_pa:+g}Pa")
+        return f"{plant}-{self.depth_m:g}m-pitch{self.pitch_deg:+g}{error}"
+
+    @property
+    def reads_deep_m(self) -> float:
+        """How much deeper than the truth the depth estimate reads, m."""
+        return -self.p_atm_error_pa / RHO_G
 
 
 CASES = [
@@ -52,6 +73,9 @@ CASES = [
     # Plants 1 and 4 are ones the old controller let rise more than 5 cm above d_f.
     Case(3.0, perturb=0.2, seed=1), Case(1.0, perturb=0.2, seed=4),
     Case(8.0, pitch_deg=-20.0, perturb=0.2, seed=2),
+    # The estimate 2 cm and 13 cm deep: without letting go, the motors never stopped.
+    Case(1.0, p_atm_error_pa=-200.0), Case(3.0, perturb=0.2, seed=1, p_atm_error_pa=-200.0),
+    Case(3.0, p_atm_error_pa=DECK_PA), Case(1.0, perturb=0.2, seed=2, p_atm_error_pa=DECK_PA),
 ]
 
 
@@ -94,12 +118,14 @@ def flight(request, deep_pool) -> Flight:
     """Fly the case once for every test of the module."""
     c: Case = request.param
     world = deep_pool if c.depth_m > 3.0 else None
-    t = AutoTest(seed=c.seed, perturb=c.perturb, start_pos_ned=(0.0, 0.0, c.depth_m),
-                 world=world)
+    ap_params = ParamRegistry()
+    ap_params.set("EKF_P_ATM", P_ATM_PA + c.p_atm_error_pa)
+    t = AutoTest(ap_params, seed=c.seed, perturb=c.perturb,
+                 start_pos_ned=(0.0, 0.0, c.depth_m), world=world)
     t.run(2.0)
     t.arm()
     assert t.hold_with(LQ) == ACCEPTED
-    t.lq_ref(c.depth_m, pitch_deg=c.pitch_deg)
+    t.lq_ref(c.depth_m + c.reads_deep_m, pitch_deg=c.pitch_deg)  # the truth at depth_m
     t.wait(lambda: abs(t.truth_euler_deg()[1] - c.pitch_deg) < 1.0, 10.0,
            f"pitch {c.pitch_deg:+g}° in ALT_HOLD", seen=lambda: f"{t.truth_euler_deg()[1]:.1f}°")
     t.wait_depth(c.depth_m, tol=0.05, hold_s=1.0, timeout_s=15.0)
@@ -184,9 +210,7 @@ def test_a_pressure_calibration_afloat_makes_the_estimated_depth_the_true_one():
     """Calibrated floating at the surface (MAV_CMD_PREFLIGHT_CALIBRATION, param3 = 1), the
     estimate puts the centre of gravity at the floating depth, where the truth has it, so that
     SURFACE's floating depth is the vehicle's: not at 0 m, 0.1 m too shallow."""
-    from rovlink.vehicle import Vehicle
-
-    d_f = floating_depth(Vehicle.load())
+    d_f = floating_depth(_VEH)
     t = AutoTest(seed=3, start_pos_ned=(0.0, 0.0, d_f + 0.03))
     t.run(8.0)  # buoyant, it floats up and comes to rest at the surface
     assert t.truth_depth() == pytest.approx(d_f, abs=0.01), "afloat before the calibration"
