@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from rovlink import UserError
+
 __all__ = ["DOF_NAMES", "Vehicle", "VehicleFileError", "DEFAULT_VEHICLE_FILE"]
 
 DEFAULT_VEHICLE_FILE = Path(__file__).with_name("vehicle.toml")
@@ -33,8 +35,9 @@ _LINEAR_KEYS = ("X_u", "Y_v", "Z_w", "K_p", "M_q", "N_r")
 _QUADRATIC_KEYS = ("X_uu", "Y_vv", "Z_ww", "K_pp", "M_qq", "N_rr")
 
 
-class VehicleFileError(ValueError):
-    """A vehicle file is missing, unreadable, or has a missing or invalid entry."""
+class VehicleFileError(ValueError, UserError):
+    """A vehicle file is missing, unreadable, or has a missing or invalid entry (the user's
+    to fix: ``rov`` prints it as one line)."""
 
 
 def _frozen_array(values: Any, shape: tuple[int, ...] | None = None) -> np.ndarray:
@@ -214,7 +217,7 @@ class Vehicle:
         Raises
         ------
         VehicleFileError
-            If an entry is missing or invalid.
+            If an entry is missing or invalid, or the vehicle would not float (W ≥ B).
         """
         read = _Reader(document, source)
         positive = read.positive
@@ -246,6 +249,15 @@ class Vehicle:
         if not 0 <= deadband < min(code_stop - code_min, code_max - code_stop):
             raise read.error("propulsion.deadband_codes", "must be >= 0 and inside the code range")
 
+        # The specification's vehicle floats up when its motors stop (SPEC §2.2): surfacing,
+        # its floating depth and the pressure calibration all rest on B > W.
+        rho, g, volume, m = (positive(k) for k in ("environment.rho", "environment.g",
+                                                   "geometry.volume", "mass.m"))
+        if m >= rho * volume:
+            raise read.error("mass.m", (
+                f"the vehicle must float, B > W (SPEC §2.2: with its motors stopped it rises): "
+                f"W = m·g = {m * g:.2f} N, B = ρ·g·V = {rho * g * volume:.2f} N; ballast it "
+                f"to a mass below {rho * volume:.3f} kg (ρ·V), or raise geometry.volume"))
         return cls(
             rho=positive("environment.rho"),
             g=positive("environment.g"),

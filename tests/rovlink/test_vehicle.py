@@ -301,6 +301,34 @@ def test_invalid_entry_names_key_and_file(document, key, value, problem):
     assert "\n" not in message
 
 
+@pytest.mark.parametrize("light_kg", [0.0, -0.5], ids=["neutral", "heavy"])
+def test_a_vehicle_that_does_not_float_is_refused_saying_what_to_do(document, light_kg):
+    """The specification's vehicle floats up when its motors stop (B > W): surfacing, its
+    floating depth and the pressure calibration rest on it.  A vehicle file that is neutral or
+    heavy is refused when it is read, in one line a user can act on (`rov` prints a UserError
+    without a traceback), not later by a ValueError deep in the autopilot."""
+    from rovlink import UserError
+
+    rho_v = document["environment"]["rho"] * document["geometry"]["volume"]
+    with pytest.raises(VehicleFileError) as info:
+        Vehicle.from_dict(_edit(document, "mass.m", rho_v - light_kg), source="test.toml")
+    message = str(info.value)
+    assert isinstance(info.value, UserError)
+    assert message.startswith("test.toml: mass.m: the vehicle must float") and "\n" not in message
+    assert "B > W" in message and "geometry.volume" in message, message
+    assert f"below {rho_v:.3f} kg" in message, message  # the number to aim for
+
+
+def test_every_perturbed_plant_still_floats(veh):
+    """Perturbed plants (--perturb, a campaign's perturb) scale m and V together: each one has
+    a floating depth, the nominal one."""
+    from rovlink.model import floating_depth
+
+    for fraction, seed in [(0.25, s) for s in range(50)] + [(0.9, 1)]:
+        other = veh.perturbed(fraction, seed)
+        assert floating_depth(other) == pytest.approx(floating_depth(veh), abs=1e-9)
+
+
 def test_invalid_thruster_direction_is_refused(document):
     broken = copy.deepcopy(document)
     broken["propulsion"]["thrusters"][1]["direction"] = [0.0, 2.0, 0.0]
