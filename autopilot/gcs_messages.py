@@ -188,7 +188,7 @@ class GcsMessages:
         self.stepper.calibrate(level_samples, surface_frames)
         self.changes.calibration_started(level_samples, surface_frames)
         self._calibrating = True
-        self.statustext("calibrating: keep the vehicle still, upright and at the surface"
+        self.statustext("calibrating: hold still, floating at the surface"
                         if pressure else "calibrating level: keep the vehicle still and upright")
         return ACCEPTED, ""
 

@@ -216,6 +216,12 @@ def test_a_pressure_calibration_afloat_makes_the_estimated_depth_the_true_one():
     assert t.truth_depth() == pytest.approx(d_f, abs=0.01), "afloat before the calibration"
     assert t.command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1, 0, 0) == \
         mavlink.MAV_RESULT_ACCEPTED
+    # ArduSub users calibrate on deck: the station must say afloat, whole (50 characters).
+    t.wait(lambda: any(s.startswith("calibrating") for _, s in t.statustexts), 1.0,
+           "a 'calibrating' STATUSTEXT")
+    said = next(s for _, s in t.statustexts if s.startswith("calibrating"))
+    assert said == "calibrating: hold still, floating at the surface", (
+        f"expected the station told to calibrate floating; it read {said!r}")
     t.wait(lambda: any(s.startswith("calibrated") for _, s in t.statustexts), 5.0,
            "a 'calibrated' STATUSTEXT")
     t.run(2.0)
