@@ -189,7 +189,7 @@ class GcsMessages:
         self.changes.calibration_started(level_samples, surface_frames)
         self._calibrating = True
         self.statustext("calibrating: hold still, floating at the surface"
-                        if pressure else "calibrating level: keep the vehicle still and upright")
+                        if pressure else "calibrating level: hold the vehicle still, upright")
         return ACCEPTED, ""
 
     def _relay(self, cmd: int, instance: float, setting: float) -> None:

@@ -131,3 +131,22 @@ def test_a_command_for_another_component_of_the_vehicle_is_left_to_it():
 
     assert acks_for(mavlink.MAV_COMP_ID_CAMERA) == [] and not ls.ap.armed
     assert [a.command for a in acks_for(1)] == [mavlink.MAV_CMD_COMPONENT_ARM_DISARM]
+
+
+def test_every_fixed_statustext_of_the_node_fits_mavlink_s_50_characters():
+    """A STATUSTEXT longer than 50 bytes reaches the station cut ("...upright and a"): every
+    text the node says as a literal fits.  (Texts built at run time are cut where they are
+    built.)"""
+    import ast
+    from pathlib import Path
+
+    long = []
+    for path in sorted((Path(__file__).parents[2] / "autopilot").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if (isinstance(node, ast.Call) and getattr(node.func, "attr", "") == "statustext"
+                    and node.args):
+                for part in ast.walk(node.args[0]):
+                    if isinstance(part, ast.Constant) and isinstance(part.value, str) \
+                            and len(part.value.encode()) > 50:
+                        long.append(f"{path.name}:{node.lineno}: {part.value!r}")
+    assert long == []
