@@ -59,10 +59,11 @@ class Alarm:
     vehicle: str  #: who it is about, as the banner names it: "vehicle 1", "playback vehicle 1"
     key: str  #: what it is about: "leak", "link", "battery", "failsafe:<bit>", "critical"
     text: str  #: one line, updated while the condition holds
-    raised_s: float  #: when it was raised, s (wall clock of the board's caller)
+    raised_s: float  #: when it was raised, s (the board's clock: the banner's order)
     active: bool = True  #: the condition still holds
     acknowledged: bool = False
-    #: when its condition last ended, s (board clock; NaN while it holds, -inf once over)
+    #: when its condition last ended, s (on its vehicle's clock, as the debounce is measured:
+    #: :meth:`AlarmBoard.apply`; NaN while it holds, -inf once over)
     ended_s: float = math.nan
 
 
@@ -92,13 +93,31 @@ class AlarmBoard:
         self._resting: dict[tuple[str, str], Alarm] = {}
         self.serial = 0  #: bumped when the banner has something new to show
 
-    def update(self, vehicle: str, conditions: dict[str, str], now_s: float) -> list[Alarm]:
-        """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised."""
-        return self.apply(vehicle, conditions, now_s).raised
+    def update(self, vehicle: str, conditions: dict[str, str], now_s: float,
+               raised_s: float | None = None) -> list[Alarm]:
+        """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised
+        (:meth:`apply`)."""
+        return self.apply(vehicle, conditions, now_s, raised_s).raised
 
-    def apply(self, vehicle: str, conditions: dict[str, str], now_s: float) -> AlarmChanges:
-        """Apply the conditions that hold at ``now_s`` (s) for ``vehicle``; return what
-        changed (module docstring)."""
+    def apply(self, vehicle: str, conditions: dict[str, str], now_s: float,
+              raised_s: float | None = None) -> AlarmChanges:
+        """Apply the conditions that hold for ``vehicle``; return what changed (module
+        docstring).
+
+        Parameters
+        ----------
+        vehicle : str
+        conditions : dict
+            key → text of every condition that holds.
+        now_s : float
+            When they hold, s, on the clock of ``vehicle``'s conditions: the debounce is
+            measured on it (live: the session's time; a playback: the log's, whatever its
+            speed, pauses and seeks).  Only the same vehicle's times are ever compared.
+        raised_s : float, optional
+            The board's clock at ``now_s``, s (default ``now_s``): the banner orders the
+            alarms of every vehicle, live and played back, by it.
+        """
+        raised_s = now_s if raised_s is None else raised_s
         out = AlarmChanges()
         for key, text in conditions.items():
             k = (vehicle, key)
@@ -111,7 +130,7 @@ class AlarmBoard:
                 else:
                     alarm = None
             if alarm is None:
-                alarm = self.alarms[k] = Alarm(vehicle, key, text, now_s)
+                alarm = self.alarms[k] = Alarm(vehicle, key, text, raised_s)
                 out.raised.append(alarm)
                 self.serial += 1
             if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
@@ -210,7 +229,8 @@ class AlarmFeed:
     name_of : callable
         ``name_of(sysid)`` → the vehicle's name on the board ("vehicle 1").
     board_time : callable
-        ``board_time(t_s)`` → the board's clock at the fleet's time ``t_s`` (s).
+        ``board_time(t_s)`` → the board's clock at the fleet's time ``t_s`` (s): only for
+        the order of the banner (the debounce is measured on ``t_s``).
     on_raised : callable, optional
         ``on_raised(state, alarm)`` after an alarm was raised and said (the live station
         writes its own alarms into its tlog).
@@ -237,7 +257,9 @@ class AlarmFeed:
         name = self.name_of(state.sysid)
         conditions = vehicle_conditions(state, t_s)
         conditions.update(self.extra.get(state.sysid, {}))
-        changes = self.board.apply(name, conditions, self.board_time(t_s))
+        # The debounce on the fleet's own time (a playback's log time), the banner's order on
+        # the board's clock.
+        changes = self.board.apply(name, conditions, t_s, self.board_time(t_s))
         if changes.raised or changes.ended or changes.over:
             placed = state.placed_now(t_s)
             for alarm in changes.raised:

@@ -67,7 +67,9 @@ class TlogPlayer:
     clock : callable, optional
         The board's clock, s (default ``time.monotonic``, the window's); an alarm raised at
         log time t is stamped as if it had been raised ``position - t`` s ago, so the banner
-        orders them as they happened.
+        orders them as they happened.  That stamp is for the banner's order only: the alarms'
+        debounce is measured on the log's time, so the speed, pauses and seeks change nothing
+        of what is raised.
     on_log : callable, optional
         ``on_log(state, line)`` for every status-log line of the playback's vehicles the first
         time it is made (not again when a seek backwards replays it): ``rov gcs --log``.
@@ -81,7 +83,9 @@ class TlogPlayer:
         self.fleet = Fleet(own_sysid)
         self.alarms = alarms
         self._clock = clock
-        self._board_base = 0.0  #: board clock − log time during this seek, s
+        #: board clock − log time during this seek, s (the banner's order of the alarms it
+        #: raises; never their debounce, which is on log time: gcs.alarms)
+        self._board_base = 0.0
         self.feed = (AlarmFeed(alarms, vehicle_name, lambda t: self._board_base + t)
                      if alarms is not None else None)
         if self.feed is not None:

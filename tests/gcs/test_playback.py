@@ -360,3 +360,98 @@ def test_a_truncated_tlog_says_so_and_still_seeks_and_plays(tmp_path, fake_vehic
     assert w.player.playing and w.play_button.isEnabled() and w.seek_slider.isEnabled()
     wait_for(lambda: w.player.position_s > 2.1)
     w.shutdown()
+
+
+# ---- the alarms do not depend on how the tlog is played -----------------------------------------
+
+#: (start, end) of the pack below BATT_LOW_VOLT, the vehicle reporting no battery failsafe (the
+#: station's own comparison, which flaps): the second 3 s after the first (the same alarm), the
+#: third 20 s later (a new one); and of two GCS losses 20 s apart, log time, s
+PACK_LOW_S = ((2.0, 3.0), (6.0, 7.0), (27.0, 28.0))
+GCS_LOST_S = ((4.0, 4.5), (24.5, 25.0))
+FLAP_END_S = 30.0
+
+
+def dive_with_a_flapping_pack(path, vehicle_class):
+    """Write a 30 s tlog of a vehicle whose lowest pack dips under BATT_LOW_VOLT at
+    :data:`PACK_LOW_S` and whose GCS failsafe is on at :data:`GCS_LOST_S`."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.protocol import COMP_AUTOPILOT, mavlink
+    from rovlink.tlog import TlogWriter
+
+    v = vehicle_class(9)  # its UDP endpoint is never used: replaced by one that records
+    v.ep.close()
+    wire = FrameRecorder()
+    v.ep = Endpoint(wire, 1, COMP_AUTOPILOT)
+    with TlogWriter(path) as tlog:
+        while v.t_s < FLAP_END_S:
+            low = any(a <= v.t_s < b for a, b in PACK_LOW_S)
+            lost = mavlink.ROV_FS_GCS_LOST if any(a <= v.t_s < b for a, b in GCS_LOST_S) else 0
+            packs = [21.0 if low else 24.0] * 6
+            if (packs, lost) != (v.packs_v, v.failsafes):
+                v.packs_v, v.failsafes = packs, lost
+                v.status()  # at once, as the autopilot does on a change
+            v.send_telemetry()
+            for frame in wire.frames:
+                tlog.write(frame, 1.7e9 + v.t_s)
+            wire.frames.clear()
+    return path
+
+
+@pytest.fixture(scope="module")
+def flapping_pack(tmp_path_factory, fake_vehicle_class):
+    return dive_with_a_flapping_pack(tmp_path_factory.mktemp("flap") / "flap.tlog",
+                                     fake_vehicle_class)
+
+
+def _alarm_lines(path, speed: float | None, pause_at_s: float | None = None,
+                 pause_s: float = 0.0, seek_to_s: float | None = None) -> list:
+    """The ALARM and "alarm over" lines of a playback of ``path``, sorted: played at ``speed``
+    (None: one seek to the end) in 20 ms ticks of a fake wall clock (the board's too), paused
+    for ``pause_s`` at ``pause_at_s`` of log time and then moved on to ``seek_to_s``."""
+    from gcs.alarms import AlarmBoard
+
+    wall = [1000.0]
+    p = TlogPlayer(path, alarms=AlarmBoard(), clock=lambda: wall[0])
+    while not p.load_some(5000):
+        pass
+    if speed is None:
+        p.seek(p.duration_s)
+    else:
+        p.set_speed(speed)
+        p.play()
+        tick = 0.02
+        while p.playing:
+            if pause_at_s is not None and p.position_s >= pause_at_s:
+                p.pause()
+                for _ in range(round(pause_s / tick)):
+                    wall[0] += tick
+                    p.advance(tick)
+                pause_at_s = None
+                if seek_to_s is not None:
+                    p.seek(seek_to_s)
+                p.play()
+            wall[0] += tick
+            p.advance(tick)
+    assert p.at_end
+    return sorted((round(x.t_s, 6), x.text) for x in p.fleet.vehicles[1].log
+                  if x.text.startswith(("ALARM", "alarm over")))
+
+
+@pytest.mark.parametrize("speed, pause_at_s, seek_to_s", [
+    (1.0, None, None), (0.25, 4.8, None), (1.0, 4.8, None), (10.0, 4.8, None),
+    (50.0, 4.8, None), (4.0, 4.8, 15.0),
+])
+def test_a_playback_raises_the_same_alarms_whatever_its_speed_pauses_and_seeks(
+        flapping_pack, speed, pause_at_s, seek_to_s):
+    """The debounce is measured on the log's time: the pack's dip 3 s after its first is the
+    same alarm, the one 20 s later a new one, and so are the GCS losses 20 s apart, played at
+    a quarter or 50 times the speed, paused for 30 s between the first two dips, or moved on
+    by a seek — exactly as one seek to the end raises them (and as live did)."""
+    expected = _alarm_lines(flapping_pack, None)
+    raised = [(t, text) for t, text in expected if text.startswith("ALARM")]
+    assert [text.split(":")[0] for _, text in raised] == [
+        "ALARM BATTERY LOW", "ALARM FAILSAFE", "ALARM FAILSAFE", "ALARM BATTERY LOW"], raised
+    assert [round(t) for t, _ in raised] == [2, 4, 24, 27]  # (24.5 rounds to even)
+    got = _alarm_lines(flapping_pack, speed, pause_at_s, 30.0, seek_to_s)
+    assert got == expected
