@@ -14,11 +14,22 @@ The board (:class:`AlarmBoard`) remembers what was raised and acknowledged:
   banner, marked "acknowledged", until it ends (an acknowledged leak is still a leak);
 - an alarm whose condition has ended stays in the banner, marked "cleared", until acknowledged —
   a leak that lasted 0.2 s must still be seen;
-- **debounce**: a condition that comes back within :data:`ALARM_DEBOUNCE_S` of its end is the
-  same alarm (a pack flapping around BATT_LOW_VOLT raises one alarm, not one a second; if it
-  was acknowledged it stays so); one that comes back later is a new alarm — a second GCS loss
-  20 s after the first is news, acknowledged or not.  An alarm that stayed away for the
-  debounce is over, and the status log says so once ("alarm over: …", NOTICE).
+- **every new start of a vehicle's failsafe is a new alarm**, always: a ROV_FAILSAFE bit rising
+  in ROV_STATUS, the leak, the vehicle's CRITICAL state, and the station's own (a gamepad
+  unplugged).  A second GCS loss 0.5 s after the first ended is news, acknowledged or not: the
+  vehicle acted on it again.  Such an alarm is over as soon as its condition ends.
+- **debounce, only for a value that flaps around its threshold**: the station's own
+  comparisons (:func:`debounced`) — the lowest pack against BATT_LOW_VOLT while the vehicle
+  reports no battery failsafe, and the link's silence against LINK_LOST_S.  One that comes
+  back within :data:`ALARM_DEBOUNCE_S` of its end is the same alarm (a pack sagging under
+  each burst of thrust raises one alarm, not one a second; acknowledged, it stays so), one
+  that comes back later is a new alarm; once it stayed away for the debounce it is over.  A
+  vehicle's battery failsafe needs none of ours: the vehicle debounces it (its
+  BATT_CLR_TIMER, 10 s, in ``autopilot/failsafe.py``), and a marginal link that keeps going
+  silent beeps once — the top bar says NO LINK each time, and the vehicle's own GCS-lost
+  failsafe, if it acts on it, is a new alarm each time.
+- an alarm that is over is said once in the status log ("alarm over: …", NOTICE), at when it
+  ended.
 
 The station's own rules (:class:`AlarmFeed`):
 
@@ -36,16 +47,17 @@ The station's own rules (:class:`AlarmFeed`):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 from rovlink.protocol import mavlink
 
-#: A condition that comes back within this of its end is the same alarm, s.  Longer than a few
-#: ROV_STATUS periods (2 Hz) and the sag of a pack under a burst of thrust, so a value flapping
-#: around its threshold raises one alarm; short enough that a failsafe that returns after it
-#: is news to the pilot.
+#: One of the station's own threshold comparisons (:func:`debounced`) that comes back within
+#: this of its end is the same alarm, s.  Longer than a few ROV_STATUS periods (2 Hz) and the
+#: sag of a pack under a burst of thrust, so a value flapping around its threshold raises one
+#: alarm; short enough that one that returns after it is news to the pilot.
 ALARM_DEBOUNCE_S = 5.0
+_BATTERY_FAILSAFES = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
 PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
 #: Messages after which an alarm condition may have changed (the leak, failsafes and mode in
 #: ROV_STATUS, the state in HEARTBEAT, pack voltages, the BATT_LOW_VOLT threshold).
@@ -57,7 +69,8 @@ class Alarm:
     """One alarm of one vehicle."""
 
     vehicle: str  #: who it is about, as the banner names it: "vehicle 1", "playback vehicle 1"
-    key: str  #: what it is about: "leak", "link", "battery", "failsafe:<bit>", "critical"
+    #: what it is about: "leak", "link", "battery", "failsafe:<bit>", "critical", "gamepad"
+    key: str
     text: str  #: one line, updated while the condition holds
     raised_s: float  #: when it was raised, s (the board's clock: the banner's order)
     active: bool = True  #: the condition still holds
@@ -65,6 +78,9 @@ class Alarm:
     #: when its condition last ended, s (on its vehicle's clock, as the debounce is measured:
     #: :meth:`AlarmBoard.apply`; NaN while it holds, -inf once over)
     ended_s: float = math.nan
+    #: its condition is one of the station's own threshold comparisons, debounced (as it was
+    #: the last time it held)
+    debounced: bool = False
 
 
 @dataclass
@@ -82,8 +98,8 @@ class AlarmBoard:
     Parameters
     ----------
     debounce_s : float
-        A condition that comes back within this of its end is the same alarm (module
-        docstring).
+        A debounced condition that comes back within this of its end is the same alarm
+        (module docstring), s.
     """
 
     def __init__(self, debounce_s: float = ALARM_DEBOUNCE_S) -> None:
@@ -94,13 +110,13 @@ class AlarmBoard:
         self.serial = 0  #: bumped when the banner has something new to show
 
     def update(self, vehicle: str, conditions: dict[str, str], now_s: float,
-               raised_s: float | None = None) -> list[Alarm]:
+               raised_s: float | None = None, debounced: Collection[str] = ()) -> list[Alarm]:
         """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised
         (:meth:`apply`)."""
-        return self.apply(vehicle, conditions, now_s, raised_s).raised
+        return self.apply(vehicle, conditions, now_s, raised_s, debounced).raised
 
     def apply(self, vehicle: str, conditions: dict[str, str], now_s: float,
-              raised_s: float | None = None) -> AlarmChanges:
+              raised_s: float | None = None, debounced: Collection[str] = ()) -> AlarmChanges:
         """Apply the conditions that hold for ``vehicle``; return what changed (module
         docstring).
 
@@ -116,14 +132,19 @@ class AlarmBoard:
         raised_s : float, optional
             The board's clock at ``now_s``, s (default ``now_s``): the banner orders the
             alarms of every vehicle, live and played back, by it.
+        debounced : collection of str
+            The keys of ``conditions`` that are the station's own threshold comparisons
+            (:func:`debounced`); every other one that starts again is a new alarm.
         """
         raised_s = now_s if raised_s is None else raised_s
         out = AlarmChanges()
         for key, text in conditions.items():
             k = (vehicle, key)
+            flaps = key in debounced
             alarm = self.alarms.get(k) or self._resting.pop(k, None)
             if alarm is not None and not alarm.active:
-                if now_s - alarm.ended_s <= self.debounce_s:  # back within it: the same
+                # Back within the debounce: the same (only a debounced one is not over yet).
+                if flaps and now_s - alarm.ended_s <= self.debounce_s:
                     alarm.active, alarm.ended_s = True, math.nan
                     self.alarms[k] = alarm
                     self.serial += 1
@@ -133,6 +154,7 @@ class AlarmBoard:
                 alarm = self.alarms[k] = Alarm(vehicle, key, text, raised_s)
                 out.raised.append(alarm)
                 self.serial += 1
+            alarm.debounced = flaps  # the battery: the vehicle's failsafe, or our comparison
             if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
                 alarm.text = text
                 self.serial += 1
@@ -146,7 +168,7 @@ class AlarmBoard:
         for store in (self.alarms, self._resting):
             for (who, key), alarm in list(store.items()):
                 if (who == vehicle and not alarm.active and math.isfinite(alarm.ended_s)
-                        and now_s - alarm.ended_s > self.debounce_s):
+                        and (not alarm.debounced or now_s - alarm.ended_s > self.debounce_s)):
                     out.over.append(alarm)
                     alarm.ended_s = -math.inf  # said once; a return is a new alarm
                     if store is self._resting:
@@ -180,11 +202,13 @@ class AlarmBoard:
         return True
 
     def _rest(self) -> None:
-        # Cleared and acknowledged alarms leave the banner; the debounce still remembers them.
+        # Cleared and acknowledged alarms leave the banner; the debounce still remembers those
+        # it may yet join to a return.
         for k, a in list(self.alarms.items()):
             if not a.active and a.acknowledged:
                 del self.alarms[k]
-                self._resting[k] = a
+                if math.isfinite(a.ended_s):
+                    self._resting[k] = a
 
     def unacknowledged(self) -> list[Alarm]:
         """What the banner shows, oldest first."""
@@ -218,6 +242,18 @@ def vehicle_conditions(state, now_s: float) -> dict[str, str]:
         # hear what the station just began to send.
         del conditions[PILOT_LOST_ALARM]
     return conditions
+
+
+def debounced(state, conditions: dict[str, str]) -> set[str]:
+    """The keys of ``conditions`` (of ``state``, a :class:`gcs.vehicle.VehicleState`) that are
+    the station's own comparison of a value with a threshold, which can flap around it, and so
+    are debounced (module docstring): the link's silence, and the lowest pack while the
+    vehicle reports no battery failsafe.  Every other one is a vehicle's failsafe (or the
+    station's own event), a new alarm at each start."""
+    keys = {"link"} & conditions.keys()
+    if "battery" in conditions and not state.failsafes & _BATTERY_FAILSAFES:
+        keys.add("battery")
+    return keys
 
 
 class AlarmFeed:
@@ -258,8 +294,9 @@ class AlarmFeed:
         conditions = vehicle_conditions(state, t_s)
         conditions.update(self.extra.get(state.sysid, {}))
         # The debounce on the fleet's own time (a playback's log time), the banner's order on
-        # the board's clock.
-        changes = self.board.apply(name, conditions, t_s, self.board_time(t_s))
+        # the board's clock; the station's own conditions (extra) are events, never debounced.
+        changes = self.board.apply(name, conditions, t_s, self.board_time(t_s),
+                                   debounced(state, conditions))
         if changes.raised or changes.ended or changes.over:
             placed = state.placed_now(t_s)
             for alarm in changes.raised:

@@ -179,42 +179,97 @@ def test_an_alarm_stays_until_acknowledged_even_after_it_cleared():
     assert len(shown) == 1 and not shown[0].active
     assert board.acknowledge() == 1
     assert board.unacknowledged() == []
-    later = 0.1 + ALARM_DEBOUNCE_S + 0.1
-    assert board.update("vehicle 1", {"leak": "LEAK"}, later), "a new leak raises a new alarm"
+    assert board.update("vehicle 1", {"leak": "LEAK"}, 0.2), "a new leak raises a new alarm"
 
 
-def test_a_condition_back_within_the_debounce_is_the_same_alarm_and_later_a_new_one():
-    """A pack flapping around BATT_LOW_VOLT (2 Hz, for 20 s) raises one alarm, which stays
-    acknowledged once it was; a second GCS loss 20 s after the first is a new alarm though
-    the first was never acknowledged (the tester's: "status log only")."""
+def test_a_flapping_threshold_is_debounced_and_a_vehicle_failsafe_never():
+    """A pack flapping around BATT_LOW_VOLT (the station's own comparison: 2 Hz, for 20 s)
+    raises one alarm, which stays acknowledged once it was; it is a new alarm once it stayed
+    away for the debounce.  A vehicle's failsafe that starts again is a new alarm every time,
+    at once, acknowledged or not, and over as soon as it ends."""
     board = AlarmBoard()
+    low = {"battery": "BATTERY LOW"}
     raised = []
     for k in range(40):
-        low = k % 2 == 0
-        raised += board.update("vehicle 1", {"battery": "BATTERY LOW"} if low else {}, 0.5 * k)
+        raised += board.update("vehicle 1", low if k % 2 == 0 else {}, 0.5 * k,
+                               debounced={"battery"})
         if k == 5:
             board.acknowledge()
     assert [a.key for a in raised] == ["battery"]
     assert board.alarms[("vehicle 1", "battery")].acknowledged
+    later = 19.5 + ALARM_DEBOUNCE_S + 0.5
+    assert board.update("vehicle 1", low, later, debounced={"battery"}), "stayed away: news"
 
     gcs = {"failsafe:1": "FAILSAFE: GCS lost"}
     first = board.update("vehicle 2", gcs, 100.0)
-    board.update("vehicle 2", {}, 103.0)
-    second = board.update("vehicle 2", gcs, 123.0)
+    board.acknowledge()
+    changes = board.apply("vehicle 2", {}, 100.5)
+    assert changes.ended == changes.over == first, "over at once"
+    second = board.update("vehicle 2", gcs, 100.6)  # back within the debounce: news all the same
     assert len(first) == len(second) == 1 and first[0] is not second[0]
     assert second[0].active and not second[0].acknowledged
+    board.update("vehicle 2", {}, 101.0)
+    assert board.update("vehicle 2", gcs, 121.0), "and 20 s later"
 
 
 def test_an_alarm_is_over_once_it_stayed_away_for_the_debounce():
     board = AlarmBoard()
-    board.update("vehicle 1", {"leak": "LEAK"}, 0.0)
+    board.update("vehicle 1", {"link": "LINK LOST"}, 0.0, debounced={"link"})
     changes = board.apply("vehicle 1", {}, 1.0)
-    assert [a.key for a in changes.ended] == ["leak"] and not changes.over
+    assert [a.key for a in changes.ended] == ["link"] and not changes.over
     assert not board.apply("vehicle 1", {}, 1.0 + ALARM_DEBOUNCE_S - 0.1).over
     over = board.apply("vehicle 1", {}, 1.0 + ALARM_DEBOUNCE_S + 0.1).over
-    assert [a.key for a in over] == ["leak"]
+    assert [a.key for a in over] == ["link"]
     assert not board.apply("vehicle 1", {}, 30.0).over, "said once"
     assert board.unacknowledged(), "still in the band, cleared, until acknowledged"
+
+
+def _status(failsafes: int = 0, pack_v: float = 24.0, leak: bool = False):
+    return msg(MAV.rov_status_encode(0, 0, 1, failsafes, int(leak), 0, 0, 0, 0, pack_v))
+
+
+def test_the_feed_debounces_only_the_stations_own_thresholds():
+    """By the station's rules (gcs.alarms.AlarmFeed), on the vehicle's time: a leak and a GCS
+    loss that come back 0.5 s after they ended are new alarms, though the first was
+    acknowledged; the lowest pack flapping around BATT_LOW_VOLT with no battery failsafe from
+    the vehicle is one alarm, and so is a link that keeps going silent; the vehicle's own
+    battery failsafe (debounced by the vehicle: BATT_CLR_TIMER) is a new alarm each start."""
+    from gcs.alarms import AlarmFeed
+
+    board = AlarmBoard()
+    feed = AlarmFeed(board, lambda sysid: f"vehicle {sysid}", lambda t: t)
+    s = VehicleState(1)
+    t = [0.0]
+
+    def send(m, dt: float = 0.5) -> None:
+        t[0] += dt
+        s.apply(m, t[0])
+        feed.after(s, m, t[0])
+
+    def alarms(key: str) -> list[str]:
+        return [x.text for x in s.log if x.text.startswith("ALARM " + key)]
+
+    for _ in range(2):  # a leak, acknowledged, then again 0.5 s after it ended
+        send(_status(mavlink.ROV_FS_LEAK, leak=True))
+        board.acknowledge()
+        send(_status())
+    send(_status(mavlink.ROV_FS_LEAK, leak=True))
+    assert len(alarms("LEAK")) == 3
+    assert not board.alarms[("vehicle 1", "leak")].acknowledged
+    for k in range(6):  # GCS lost, every other 0.5 s
+        send(_status(mavlink.ROV_FS_GCS_LOST if k % 2 == 0 else 0))
+    assert len(alarms("FAILSAFE: GCS lost")) == 3
+    for k in range(20):  # the pack alone, around 21.8 V
+        send(_status(pack_v=21.7 if k % 2 == 0 else 21.9))
+    assert len(alarms("BATTERY LOW")) == 1
+    for k in range(6):  # the vehicle's battery failsafe, starting three times
+        send(_status(mavlink.ROV_FS_BATT_LOW if k % 2 == 0 else 0, pack_v=21.9))
+    assert len(alarms("BATTERY LOW")) == 4
+    for _ in range(3):  # the link silent for 2 s, then heard again, three times
+        t[0] += 2.0
+        feed.check(s, t[0])
+        send(_status(), 0.1)
+    assert len(alarms("LINK LOST")) == 1
 
 
 def test_an_acknowledged_alarm_that_still_holds_is_not_raised_again():

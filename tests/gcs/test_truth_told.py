@@ -2,7 +2,7 @@
 
 - the top bar shows each vehicle's link as it is: its TIMESYNC round trip and loss, and a late
   link in colour and words;
-- every new failsafe raises a new alarm (a second GCS loss after the debounce), every
+- every new failsafe raises a new alarm (a second GCS loss, even at once), every
   acknowledgement is in the status log;
 - what waited in the buffers while the station stood still is shown at the vehicle's time;
 - no "stood still" at start-up;
@@ -104,14 +104,15 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
 
 # ---- alarms ---------------------------------------------------------------------------------
 
-def test_a_second_gcs_loss_after_the_debounce_is_a_new_alarm(window, vehicle, wait_for):
-    """Never acknowledged in between: a GCS loss, its end, and another after the debounce
-    (shortened here to keep the story short): two ALARM lines, two raises; one that comes back
-    within the debounce is the same alarm."""
-    window.alarms.debounce_s = 1.0
+def test_a_gcs_loss_that_comes_back_at_once_is_a_new_alarm(window, vehicle, wait_for,
+                                                           monkeypatch):
+    """A GCS loss, acknowledged, ended (over at once: it is the vehicle's failsafe, no
+    debounce), and back at once: a new alarm, unacknowledged, beeped, with a second ALARM
+    line.  (The debounce of a flapping pack: tests/gcs/test_model.py, on its own clock.)"""
     tab = window.tab(1)
     key = f"failsafe:{mavlink.ROV_FS_GCS_LOST}"
-    raised = []
+    beeps = []
+    monkeypatch.setattr(QtWidgets.QApplication, "beep", lambda: beeps.append(window.link.now()))
 
     def fail(on: bool) -> None:
         vehicle.failsafes = mavlink.ROV_FS_GCS_LOST if on else 0
@@ -120,21 +121,21 @@ def test_a_second_gcs_loss_after_the_debounce_is_a_new_alarm(window, vehicle, wa
 
     fail(True)
     wait_for(lambda: key in {a.key for a in window.banner.showing()})
-    raised.append(window.alarms.alarms[("vehicle 1", key)])
-    fail(False)
-    fail(True)  # back at once: the same alarm
-    assert window.alarms.alarms[("vehicle 1", key)] is raised[0]
-    fail(False)
-    t_end = window.link.now()
-    wait_for(lambda: window.link.now() - t_end > 1.5, 3000)
-    wait_for(lambda: "alarm over: FAILSAFE: GCS lost" in tab.log.plain_text())
-    over = next(x for x in tab.state.log if x.text.startswith("alarm over: FAILSAFE: GCS lost"))
-    assert over.severity == mavlink.MAV_SEVERITY_NOTICE, "an end is news, not an alarm"
-    fail(True)
-    wait_for(lambda: window.alarms.alarms[("vehicle 1", key)] is not raised[0])
-    assert not window.alarms.alarms[("vehicle 1", key)].acknowledged
-    lines = [x for x in tab.state.log if x.text.startswith("ALARM FAILSAFE: GCS lost")]
-    assert len(lines) == 2
+    first = window.alarms.alarms[("vehicle 1", key)]
+    assert len(beeps) == 1
+    window.banner.acknowledge()
+    fail(False)  # (the station has applied the end: it waited for it)
+    fail(True)  # and back at once
+    wait_for(lambda: window.alarms.alarms.get(("vehicle 1", key)) not in (None, first))
+    again = window.alarms.alarms[("vehicle 1", key)]
+    assert again.active and not again.acknowledged
+    wait_for(lambda: again in window.banner.showing())
+    assert len(beeps) == 2
+    said = [x for x in tab.state.log if x.text.startswith(("ALARM FAILSAFE: GCS lost",
+                                                            "alarm over: FAILSAFE: GCS lost"))]
+    assert [x.text.split(":")[0] for x in said] == ["ALARM FAILSAFE", "alarm over",
+                                                    "ALARM FAILSAFE"]
+    assert said[1].severity == mavlink.MAV_SEVERITY_NOTICE, "an end is news, not an alarm"
 
 
 def test_every_acknowledgement_is_in_the_status_log_and_the_file(qtbot, make_vehicle, wait_for,
@@ -276,9 +277,10 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
                                                                        wait_for, tmp_path):
     """One dive with faults, told twice in one --log: live, and by the playback of its tlog.
 
-    GCS lost, ended, and again after the debounce; pilot input lost while the station sends
-    no sticks (no alarm: the vehicle's business) and again while it sends the on-screen
-    sticks' (an alarm); the station stands still 1.5 s and a leak begins meanwhile.  The
+    GCS lost, ended, and again at once (a new alarm: the vehicle's failsafe); pilot input lost
+    while the station sends no sticks (no alarm: the vehicle's business) and again while it
+    sends the on-screen sticks' (an alarm); the station stands still 1.5 s and a leak begins
+    meanwhile.  The
     ALARM lines of "vehicle 1" and of "playback vehicle 1" are the same, in the same order, at
     the same vehicle times (to 2 ms: the tlog's microseconds), with no LINK LOST in either."""
     from gcs.app import GcsOptions, MainWindow
@@ -290,7 +292,6 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
                    transports=[listener])
     qtbot.addWidget(w)
     w.show()
-    w.alarms.debounce_s = 1.0  # (the same board raises the playback's: the same debounce)
     vehicle = make_vehicle(listener.local_address[1])
     try:
         wait_for(lambda: heard_for(w, 1, QUIET_S + 0.5), 6000)
@@ -309,14 +310,12 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         failsafe(mavlink.ROV_FS_GCS_LOST)
         quiet_for(0.3)
         failsafe(0)
-        quiet_for(1.5)  # past the debounce
-        failsafe(mavlink.ROV_FS_GCS_LOST)
+        failsafe(mavlink.ROV_FS_GCS_LOST)  # back at once: a new alarm all the same
         quiet_for(0.3)
         failsafe(0)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # nothing drives: no alarm
         quiet_for(0.5)
         failsafe(0)
-        quiet_for(1.5)  # past the debounce: the next one would be a new alarm either way
         w.source_box.setCurrentIndex(w.source_box.findData("sticks"))
         wait_for(lambda: state.sending_pilot_input(w.link.now()), 3000)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # the station drives: something is wrong
