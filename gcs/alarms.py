@@ -69,7 +69,8 @@ class Alarm:
     """One alarm of one vehicle."""
 
     vehicle: str  #: who it is about, as the banner names it: "vehicle 1", "playback vehicle 1"
-    #: what it is about: "leak", "link", "battery", "failsafe:<bit>", "critical", "gamepad"
+    #: what it is about: "leak", "link", "battery", "battery_critical", "failsafe:<bit>",
+    #: "critical", "gamepad"
     key: str
     text: str  #: one line, updated while the condition holds
     raised_s: float  #: when it was raised, s (the board's clock: the banner's order)

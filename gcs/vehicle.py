@@ -694,9 +694,12 @@ class VehicleState:
     def alarm_conditions(self, now_s: float) -> dict[str, str]:
         """The alarms that hold now: key → one line for the banner.
 
-        Keys: ``leak``, ``link``, ``battery``, ``failsafe:<bit>`` for every other active
-        failsafe, and ``critical`` when the heartbeat says CRITICAL and the vehicle gives no
-        details (no ROV_STATUS).
+        Keys: ``leak``, ``link``, ``battery`` (the vehicle's battery-low failsafe, or the
+        lowest pack under BATT_LOW_VOLT), ``battery_critical`` (the vehicle's battery-critical
+        failsafe: an alarm of its own, for it makes the vehicle surface by default and must
+        not pass as a new text of a BATTERY LOW already acknowledged), ``failsafe:<bit>`` for
+        every other active failsafe, and ``critical`` when the heartbeat says CRITICAL and the
+        vehicle gives no details (no ROV_STATUS).
         """
         out: dict[str, str] = {}
         fs = self.failsafes
@@ -709,10 +712,12 @@ class VehicleState:
                          if self.unknown_until_s > self.t_last_s else "")
                 out["link"] = f"LINK LOST: nothing heard for {silent:.1f} s{after}"
         low_v = self.battery_low_v()
-        if fs & _BATT_FLAGS or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v):
-            word = "CRITICAL" if fs & mavlink.ROV_FS_BATT_CRIT else "LOW"
-            volts = f"{self.battery_min_v:.1f} V" if math.isfinite(self.battery_min_v) else "?"
-            out["battery"] = f"BATTERY {word}: lowest pack {volts}"
+        volts = f"{self.battery_min_v:.1f} V" if math.isfinite(self.battery_min_v) else "?"
+        if (fs & mavlink.ROV_FS_BATT_LOW
+                or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v)):
+            out["battery"] = f"BATTERY LOW: lowest pack {volts}"
+        if fs & mavlink.ROV_FS_BATT_CRIT:
+            out["battery_critical"] = f"BATTERY CRITICAL: lowest pack {volts}"
         for bit, name in FAILSAFE_NAMES.items():
             if fs & bit and not bit & (_BATT_FLAGS | mavlink.ROV_FS_LEAK):
                 out[f"failsafe:{bit}"] = f"FAILSAFE: {name}"

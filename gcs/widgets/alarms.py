@@ -2,8 +2,9 @@
 
 It keeps every alarm not yet acknowledged and every one whose condition still holds, of every
 vehicle (an alarm of vehicle 2 must be seen while the operator looks at vehicle 1's tab), in
-order: a leak first, then the active ones not yet acknowledged, newest first, then the active
-ones acknowledged, marked "(acknowledged)", then the cleared ones, marked "(cleared)".  The band
+order: a leak first, then the active ones not yet acknowledged, newest first (of those raised
+together, battery critical before battery low), then the active ones acknowledged, marked
+"(acknowledged)", then the cleared ones, marked "(cleared)".  The band
 shows the first, coloured by what it is (a leak white on red, an active alarm dark on orange, a
 cleared one grey) with how many more there are; its border flashes and the station beeps once
 per new alarm, until every active one is acknowledged.  "Alarms ▾" lists them all (choosing one
@@ -33,10 +34,15 @@ COLOURS = {"leak": ("#d00000", "white"), "active": ("#ffb74d", "#3e1f00"),
            "cleared": ("#e6e6e6", "#666")}
 
 
+#: Of alarms raised at the same moment (one message), these come first: the more urgent
+URGENT_FIRST = {"battery_critical": 0}
+
+
 def prominence(alarm: Alarm) -> tuple:
     """Sort key: a leak first, then what is active (not yet acknowledged first), newest
-    first."""
-    return (alarm.key != "leak", not alarm.active, alarm.acknowledged, -alarm.raised_s)
+    first; of those raised together, the more urgent (battery critical before low)."""
+    return (alarm.key != "leak", not alarm.active, alarm.acknowledged, -alarm.raised_s,
+            URGENT_FIRST.get(alarm.key, 1))
 
 
 def suffix(alarm: Alarm) -> str:

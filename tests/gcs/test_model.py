@@ -134,6 +134,31 @@ def test_alarm_conditions_name_leak_link_battery_and_failsafes():
     assert "link" in s.alarm_conditions(LINK_LOST_S + 0.1)
 
 
+def test_battery_critical_after_battery_low_is_a_new_alarm():
+    """"FAILSAFE battery critical" (the vehicle surfaces, by default) after a BATTERY LOW that
+    was acknowledged is an alarm of its own, raised unacknowledged; the low one holds on."""
+    from gcs.alarms import AlarmFeed
+
+    board = AlarmBoard()
+    feed = AlarmFeed(board, lambda sysid: f"vehicle {sysid}", lambda t: t)
+    s = VehicleState(1)
+    for t, bits, pack_v in ((0.0, mavlink.ROV_FS_BATT_LOW, 21.5),
+                            (5.0, mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT, 21.0)):
+        m = msg(MAV.rov_status_encode(0, 0, 1, bits, 0, 0, 0, 0, 0, pack_v))
+        s.apply(m, t)
+        feed.after(s, m, t)
+        if t == 0.0:
+            assert [a.key for a in board.unacknowledged()] == ["battery"]
+            board.acknowledge()
+    assert set(s.alarm_conditions(5.0)) == {"battery", "battery_critical"}
+    [critical] = board.unacknowledged()
+    assert critical.key == "battery_critical" and critical.text.startswith("BATTERY CRITICAL")
+    low = board.alarms[("vehicle 1", "battery")]
+    assert low.active and low.acknowledged and low.text.startswith("BATTERY LOW")
+    assert [x.text.split(":")[0] for x in s.log if x.text.startswith("ALARM")] == [
+        "ALARM BATTERY LOW", "ALARM BATTERY CRITICAL"]
+
+
 def test_a_critical_heartbeat_is_an_alarm_only_from_a_vehicle_that_gives_no_details():
     """The autopilot's heartbeat says CRITICAL while a failsafe is active, once a second;
     ROV_STATUS says which failsafe, on every change.  When a failsafe ends, the last heartbeat

@@ -7,7 +7,7 @@ import math
 import re
 
 import pytest
-from PySide6 import QtCore
+from PySide6 import QtCore, QtWidgets
 
 from rovlink.protocol import mavlink
 
@@ -476,6 +476,33 @@ def test_ten_alarms_move_no_control_and_the_leak_comes_first(window, vehicle, wa
     assert len(window.banner.showing()) == 9 and places() == before
     window.banner.acknowledge()
     assert window.banner.showing() == [] and places() == before
+
+
+def test_battery_critical_is_a_new_alarm_on_top_of_an_acknowledged_low(window, vehicle,
+                                                                       wait_for, monkeypatch):
+    """The band: BATTERY LOW acknowledged, then the vehicle's battery critical — a beep, and
+    CRITICAL on top, waiting; and when both come in one message, CRITICAL is on top too."""
+    beeps = []
+    monkeypatch.setattr(QtWidgets.QApplication, "beep", lambda: beeps.append(1))
+    vehicle.packs_v = [21.5] * 6
+    vehicle.failsafes = mavlink.ROV_FS_BATT_LOW
+    vehicle.status()
+    wait_for(lambda: [a.key for a in window.banner.showing()] == ["battery"])
+    assert len(beeps) == 1
+    window.banner.acknowledge()
+    vehicle.packs_v = [21.0] * 6
+    vehicle.failsafes = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
+    vehicle.status()
+    wait_for(lambda: [a.key for a in window.banner.showing()] == ["battery_critical", "battery"])
+    assert len(beeps) == 2
+    assert not window.banner.showing()[0].acknowledged
+    assert "BATTERY CRITICAL" in window.banner.shown_text()
+
+    window.alarms.forget("vehicle 1")  # both at once: the more urgent first
+    window.alarms.update("vehicle 1", {"battery": "BATTERY LOW: x",
+                                       "battery_critical": "BATTERY CRITICAL: x"}, 1.0)
+    window.banner.refresh()
+    assert [a.key for a in window.banner.showing()] == ["battery_critical", "battery"]
 
 
 def test_an_acknowledged_leak_stays_in_the_band_until_it_ends(window, vehicle, wait_for):
