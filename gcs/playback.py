@@ -18,7 +18,11 @@ is in the banner as "cleared", and one that comes after it is not.  The records 
 with the time the station read them, and every message is placed at the vehicle's time of it
 just as live (:mod:`gcs.vehicle_time`), from the same records.
 
-What the ground station itself wrote (its system id) is not a vehicle's, as live:
+What the recording ground station itself wrote is not a vehicle's, as live.  It is known by
+its system id, taken from the tlog (:meth:`TlogPlayer.load_some`), for it may have been
+recorded with another ``--sysid`` than the playing station's: the id of its ROV_STATION_EVENT
+records (only the recording station writes them: they are never sent), else of the first GCS
+HEARTBEAT (it beats at its first poll, before it has read anything), else the player's own.
 
 - its MANUAL_CONTROL and TIMESYNC requests tell whether it was driving each vehicle (the
   pilot-input alarm's rule) and the link's round trip (:meth:`gcs.vehicle.Fleet.sent`);
@@ -61,7 +65,9 @@ class TlogPlayer:
     path : path
         The tlog.
     own_sysid : int
-        The recording station's system id: its frames are not a vehicle.
+        The playing station's system id: the recording station's, unless the tlog says
+        otherwise (module docstring; :attr:`own_sysid` is then the tlog's).  Its frames are
+        not a vehicle's.
     alarms : AlarmBoard, optional
         Where to raise the playback's alarms (see the module docstring); None raises none.
     clock : callable, optional
@@ -79,7 +85,10 @@ class TlogPlayer:
                  clock: Callable[[], float] = time.monotonic,
                  on_log: Callable[[VehicleState, LogLine], None] | None = None) -> None:
         self.path = Path(path)
+        #: the recording station's system id (module docstring)
         self.own_sysid = own_sysid
+        #: how it is known: "" (the player's own id), "heartbeat" or "event"
+        self._own_from = ""
         self.fleet = Fleet(own_sysid)
         self.alarms = alarms
         self._clock = clock
@@ -136,9 +145,14 @@ class TlogPlayer:
                     self.damage_before[len(self.messages)] = damage[seen:]
                 self.times.append(t - self._t0)
                 self.messages.append(msg)
-                if (msg.get_type() == "ROV_STATION_EVENT" and msg.kind == mavlink.ROV_STATION_STALL
-                        and msg.get_srcSystem() == self.own_sysid):
-                    self.stalls.append((t - self._t0 - msg.value, t - self._t0))
+                kind = msg.get_type()
+                if kind == "ROV_STATION_EVENT":
+                    self._recorded_by(msg.get_srcSystem(), "event")
+                    if (msg.kind == mavlink.ROV_STATION_STALL
+                            and msg.get_srcSystem() == self.own_sysid):
+                        self.stalls.append((t - self._t0 - msg.value, t - self._t0))
+                elif kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
+                    self._recorded_by(msg.get_srcSystem(), "heartbeat")
         except StopIteration:
             self.loaded = True
         except OSError as e:
@@ -149,6 +163,15 @@ class TlogPlayer:
                           f"({self.damage_text()})" if self._reader.damage
                           else f"{self.path.name}: the file is empty")
         return self.loaded
+
+    def _recorded_by(self, sysid: int, how: str) -> None:
+        """The tlog says who recorded it (module docstring): a station event outweighs a
+        heartbeat, the first of each kind counts."""
+        if how == self._own_from or self._own_from == "event":
+            return
+        self._own_from, self.own_sysid = how, sysid
+        self.fleet.own_sysid = sysid
+        self.fleet.gcs_sysids.add(sysid)
 
     @property
     def damage(self) -> list:

@@ -455,3 +455,83 @@ def test_a_playback_raises_the_same_alarms_whatever_its_speed_pauses_and_seeks(
     assert [round(t) for t, _ in raised] == [2, 4, 24, 27]  # (24.5 rounds to even)
     got = _alarm_lines(flapping_pack, speed, pause_at_s, 30.0, seek_to_s)
     assert got == expected
+
+
+# ---- the recording station is the one in the tlog ------------------------------------------------
+
+def record_at_sysid_250(path, vehicle_class, stall: bool) -> list[tuple[float, str]]:
+    """A 10 s session of a station with ``--sysid 250`` (its own GcsLink, its tlog, its
+    alarms by the station's rules) on a fake clock, 10 ms polls, with a vehicle at 50 Hz over
+    an in-memory link: the station drives it from 0.5 s on (MANUAL_CONTROL at 25 Hz), the
+    vehicle says "pilot input lost" from 3 to 3.5 s, and with ``stall`` the station stands
+    still from 5 to 8 s while the vehicle sends on.  Return the live ALARM and "stood still"
+    lines, (session s, text), and the session's start (s since the epoch)."""
+    from gcs.alarms import AlarmBoard, AlarmFeed
+    from gcs.link import GcsLink
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import MemoryTransport
+    from rovlink.protocol import COMP_AUTOPILOT, mavlink
+
+    wall = [1.7e9]
+    station_end, vehicle_end = MemoryTransport.pair()
+    link = GcsLink([station_end], system_id=250, tlog=str(path), clock=lambda: wall[0])
+    feed = AlarmFeed(AlarmBoard(), lambda sysid: f"vehicle {sysid}", lambda t: t)
+    link.fleet.on_message = feed.after
+    v = vehicle_class(9)  # its UDP endpoint is never used: replaced by the in-memory one
+    v.ep.close()
+    v.link = type(v.link)(vehicle_end)  # (the FakeVehicle's HeldLink)
+    v.ep = Endpoint(v.link, 1, COMP_AUTOPILOT)
+    for i in range(1000):
+        now = i * 0.01
+        wall[0] = link.t0 + now
+        if i % 2 == 0:
+            lost = mavlink.ROV_FS_PILOT_LOST if 3.0 <= now < 3.5 else 0
+            if lost != v.failsafes:
+                v.failsafes = lost
+                v.status()
+            v.send_telemetry()
+        if not (stall and 5.0 <= now < 8.0):
+            link.poll()
+            if now >= 0.5 and i % 4 == 0:
+                link.manual_control(1, 0, 0, 500, 0, 0)
+            for state in link.fleet.vehicles.values():
+                feed.check(state, link.now())
+        v.poll()  # answers the TIMESYNC requests
+    link.close()
+    return [(x.t_s, x.text) for x in link.fleet.vehicles[1].log
+            if x.source == "gcs" and x.text.startswith("ALARM") or "stood still" in x.text], \
+        link.t0
+
+
+@pytest.mark.parametrize("stall", [True, False])
+def test_a_tlog_recorded_by_a_station_with_another_sysid_plays_as_it_was_live(
+        tmp_path, fake_vehicle_class, stall):
+    """Recorded at ``--sysid 250``, played by a station of its own id (255): the recording
+    station is known from the tlog (its ROV_STATION_EVENT records, else the GCS heartbeats it
+    sent), so its MANUAL_CONTROL (the pilot-input alarm's rule), its TIMESYNC (the round trip)
+    and its stall (no LINK LOST over it) play as they were: the same alarms as live."""
+    from gcs.alarms import AlarmBoard
+
+    path = tmp_path / "sysid250.tlog"
+    said, t0 = record_at_sysid_250(path, fake_vehicle_class, stall)
+    live = [(t, text) for t, text in said if text.startswith("ALARM")]
+    assert [text.split(":")[0] for _, text in live] == ["ALARM FAILSAFE"], said
+    assert any("stood still for 3.0 s" in text for _, text in said) == stall
+
+    p = TlogPlayer(path, own_sysid=255, alarms=AlarmBoard())
+    while not p.load_some(5000):
+        pass
+    p.seek(p.duration_s)
+    state = p.fleet.vehicles[1]
+    shift = p.t0_s - t0  # playback time + shift = the live session's time
+    played = [(x.t_s + shift, x.text) for x in state.log if x.text.startswith("ALARM")]
+    assert [text for _, text in played] == [text for _, text in live]
+    for (t_play, _), (t_live, text) in zip(played, live, strict=True):
+        assert t_play == pytest.approx(t_live, abs=0.002), text
+    assert not any("LINK LOST" in x.text for x in state.log)
+    assert math.isfinite(state.rtt_s) and state.rtt_s > 0, "its TIMESYNC were its own"
+    assert p.own_sysid == 250
+    assert len(p.stalls) == (1 if stall else 0)
+    if stall:
+        assert any(x.text.startswith("the station said: it stood still for 3.0 s")
+                   for x in state.log)
