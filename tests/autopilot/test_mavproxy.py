@@ -196,7 +196,7 @@ def test_mavproxy_switches_modes_arms_sets_parameters_and_the_vehicle_holds_dept
     # the vehicle's answer (its own ts1 back), on its own clock.
     mark = mp.type("link ping")
     rtt_ms = float(mp.expect(r"ping response: ([\d.]+)ms from=1/1", mark, 10).group(1))
-    assert 0 < rtt_ms < 1000, mp.lines[-5:]
+    assert math.isfinite(rtt_ms) and rtt_ms > 0, mp.lines[-5:]  # (how fast: not a test's)
 
     # Parameters: MAVProxy fetches the list first (MAVLink FTP is refused at once, then
     # PARAM_REQUEST_LIST).

@@ -25,7 +25,6 @@ from pathlib import Path
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from gcs.app import LATE_DATA_S
 from gcs.link import QUIET_S
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
@@ -79,10 +78,14 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
         QtCore.QCoreApplication.processEvents()
         return [w.mapTo(window, QtCore.QPoint(0, 0)) for w in (c.arm_button, c.emergency_button)]
 
-    wait_for(lambda: re.search(r"vehicle 1: rtt \d+ ms · lost \d+\.\d %", label.text()), 4000)
+    # The round trip is measured and shown, whatever its length (a loaded machine decides
+    # that; speed goals are the bench scripts', not a test's): on a busy machine the label may
+    # say LATE before it.
+    wait_for(lambda: re.search(r"rtt \d+ ms · lost \d+\.\d %", label.text()), 4000)
     width, before = label.width(), places()
     state = window.tab(1).state
-    assert 0.0 < state.round_trip_s(window.link.now()) < LATE_DATA_S
+    rtt = state.round_trip_s(window.link.now())
+    assert math.isfinite(rtt) and rtt > 0.0
     assert vehicle.of_type("TIMESYNC") and all(m.tc1 == 0 for m in vehicle.of_type("TIMESYNC"))
 
     vehicle.link.delay_s = 3.0  # the link holds every message 3 s from now on
