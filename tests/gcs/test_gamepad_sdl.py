@@ -54,14 +54,20 @@ def manual(vehicle, since: int = 0) -> list:
 def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_for, qtbot,
                                               monkeypatch):
     vehicle = make_vehicle(padwin.port)
-    sent_s: list[float] = []  #: the station's clock at each MANUAL_CONTROL it sends
-    send = padwin.link.manual_control
+    ticks: list[float] = []  #: the station's clock at each fast tick's MainWindow._drive(now)
+    sent_s: list[float] = []  #: the clock of the tick that sent each MANUAL_CONTROL
+    drive, send = padwin._drive, padwin.link.manual_control
 
-    def spy(sysid, *fields, buttons=0):
-        sent_s.append(padwin.link.now())
+    def drive_spy(now):
+        ticks.append(now)
+        drive(now)
+
+    def send_spy(sysid, *fields, buttons=0):
+        sent_s.append(ticks[-1])
         send(sysid, *fields, buttons=buttons)
 
-    monkeypatch.setattr(padwin.link, "manual_control", spy)
+    monkeypatch.setattr(padwin, "_drive", drive_spy)
+    monkeypatch.setattr(padwin.link, "manual_control", send_spy)
     wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
     pad.stick("righty", -1.0)  # right stick fully forward: surge
     pad.stick("lefty", 1.0)  # left stick fully back: down
@@ -71,16 +77,27 @@ def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_fo
     # full stick is full scale: the pilot's gain is the vehicle's; heave down is z below 500
     assert (m.x, m.y, m.z, m.r, m.s, m.buttons) == (1000, 0, 0, 0, 1000, 0)
     assert m.target == 1 and m.enabled_extensions & 0x01
-    # Sticks held still: the same message goes on at the steady 25 Hz, never faster (how much
-    # slower, a busy machine's late timer decides: gcs/gamepad.py's ManualControlSender keeps
-    # the phase, and tests/gcs/test_gamepad_map.py checks its 25 Hz on a clock of its own).
+    # Sticks held still: the same message goes on at the steady 25 Hz.  How often the timer
+    # ticks, a busy machine decides; what the sender does at each tick is checked here, on the
+    # station's clock (gcs/gamepad.py's ManualControlSender keeps the phase, and
+    # tests/gcs/test_gamepad_map.py checks its 25 Hz on a clock of its own).
     n0, k0 = len(manual(vehicle)), len(sent_s)
     wait_for(lambda: len(sent_s) > k0 + 25 and len(manual(vehicle)) > n0 + 20)
     steady = sent_s[k0:]
-    # each steady send is due 1/25 s after the last one's due time (the phase is kept), so n
-    # of them span at least n - 2 periods whatever the timer's lateness
+    period_s = 1 / 25
+    # Never faster: each steady send is due 1/25 s after the last one's due time (the phase
+    # is kept), so n of them span at least n - 2 periods whatever the timer's lateness.
     span_s = steady[-1] - steady[0]
     assert span_s >= (len(steady) - 2) / 25 - 1e-3, f"{len(steady)} sends in {span_s:.2f} s"
+    # Never slower than the ticks allow: a send is due at most one period after the last one,
+    # so no tick that late went by without sending.
+    last, sent = steady[0], set(steady)
+    for t in (t for t in ticks if steady[0] <= t <= steady[-1]):
+        if t in sent:
+            last = t
+        else:
+            assert t - last <= period_s + 1e-3, \
+                f"a tick {1e3 * (t - last):.0f} ms after the last send sent nothing"
     assert all(m.x == 1000 for m in manual(vehicle, n0)), "the held stick, every time"
 
 
