@@ -26,7 +26,8 @@ inside the 0.5 s required).  Every tick first asks the link whether the station 
 
 The top bar shows each vehicle's link as it is now (:func:`link_state_text`): its round trip by
 TIMESYNC and the messages lost, and — in amber — how old the newest data is once it arrived
-more than :data:`LATE_DATA_S` late, or — in red — NO LINK.
+more than :data:`LATE_DATA_S` late, or — in red — NO LINK.  Its width is fixed; what does not
+fit ends in "…" (:func:`elide_pieces`), and its tooltip has every vehicle's whole line.
 
 The pilot's input is the gamepad when one is connected, else the keyboard or the on-screen
 sticks if the pilot chose one ("drive with" in the status bar), else none; all of them make the
@@ -83,7 +84,18 @@ NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start
 #: few hundred ms), far below the 10 s a pilot was left flying by without a word (Cockpit
 #: #2618), and shorter than LINK_LOST_S, so a link is seen late before it is seen lost.
 LATE_DATA_S = 1.0
-LINK_STATE_WIDTH_PX = 520  #: the top bar's link state, fixed (a changing text never re-lays out)
+#: The top bar's link state, fixed (a changing text never re-lays out the window): about two
+#: vehicles' lines; what does not fit ends in "…", and the tooltip has every vehicle's line.
+LINK_STATE_WIDTH_PX = 520
+_NO_LINK_CSS = "background:#c00000; color:white"  #: a silent link, in the top bar
+_LATE_CSS = "background:#ffb74d; color:#3e1f00; font-weight:bold"  #: a late one
+_LINK_SEPARATOR = (" \u00a0│\u00a0 ", "")
+_LINK_STATE_HELP = (
+    "Each vehicle's link now: the round trip of a TIMESYNC request (once a second; — while "
+    "the vehicle does not answer them), the messages lost by their sequence numbers over 5 s, "
+    "and how old the newest data is once it arrived more than {late:g} s after the vehicle's "
+    "time of it or the round trip is longer (amber), or NO LINK after {lost:g} s of silence "
+    "(red).")
 DEFAULT_SIZE = (1280, 800)
 
 
@@ -467,15 +479,25 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link_label.setText(text)
         live = [self.link.fleet.vehicles[t.sysid] for t in self._live_tabs()
                 if t.sysid in self.link.fleet.vehicles]
-        state_text = " &nbsp;│&nbsp; ".join(link_state_text(s, now) for s in live)
-        if self.link_state.text() != state_text:
-            self.link_state.setText(state_text)
-            self.link_state.setToolTip(
-                "Each vehicle's link now: the round trip of a TIMESYNC request (once a second; "
-                "— while the vehicle does not answer them), the messages lost by their "
-                "sequence numbers over 5 s, and how old the newest data is once it arrived "
-                f"more than {LATE_DATA_S:g} s after the vehicle's time of it or the round trip "
-                f"is longer (amber), or NO LINK after {LINK_LOST_S:g} s of silence (red).")
+        lines = [link_state_pieces(s, now) for s in live]
+        pieces = [p for k, line in enumerate(lines) for p in ([_LINK_SEPARATOR] if k else [])
+                  + line]
+        label = self.link_state
+        font = label.font()
+        bold = QtGui.QFont(font)
+        bold.setBold(True)
+        # A few pixels short of the label: the widths of the pieces add up to within that of
+        # the laid-out text.
+        shown = elide_pieces(pieces, QtGui.QFontMetrics(font), QtGui.QFontMetrics(bold),
+                             label.contentsRect().width() - 4)
+        state_text = rich_text(shown)
+        if label.text() != state_text:
+            label.setText(state_text)
+        # Every vehicle's whole line, those cut off too (their lines change unseen).
+        tip = "\n".join([" ".join("".join(text for text, _ in line).split()) for line in lines]
+                        + ["", _LINK_STATE_HELP.format(late=LATE_DATA_S, lost=LINK_LOST_S)])
+        if label.toolTip() != tip:
+            label.setToolTip(tip)
         if not heard and now > NOTHING_HEARD_S and self.link.transports and self.player is None:
             self.notice("nothing-heard", f"nothing heard on {self.link.names} for {now:.0f} s: "
                         "is the autopilot running and sending to this address "
@@ -843,11 +865,11 @@ class MainWindow(QtWidgets.QMainWindow):
         super().closeEvent(event)
 
 
-def link_state_text(state: VehicleState, now_s: float) -> str:
-    """One vehicle's link now, for the top bar (rich text): ``vehicle 1: rtt 12 ms · lost 0.3 %``;
-    amber ``vehicle 1: LATE, data 2.4 s old · rtt …`` once its newest data arrived more than
-    LATE_DATA_S after the vehicle's time of it, or the round trip is longer; red ``NO LINK 4 s``
-    while it is silent.
+def link_state_pieces(state: VehicleState, now_s: float) -> list[tuple[str, str]]:
+    """One vehicle's link now, for the top bar, as (plain text, CSS of its span or "") pieces:
+    ``vehicle 1: rtt 12 ms · lost 0.3 %``; amber ``vehicle 1: LATE, data 2.4 s old · rtt …``
+    once its newest data arrived more than LATE_DATA_S after the vehicle's time of it, or the
+    round trip is longer; red ``NO LINK 4 s`` while it is silent.
 
     Parameters
     ----------
@@ -863,16 +885,65 @@ def link_state_text(state: VehicleState, now_s: float) -> str:
     name = f"vehicle {state.sysid}"
     silent = state.silent_s(now_s)
     if state.t_last_s is None:
-        return f"{name}: waiting"
+        return [(f"{name}: waiting", "")]
     if silent > LINK_LOST_S:
-        return (f"<span style='background:#c00000; color:white'>&nbsp;{name}: NO LINK "
-                f"{silent:.0f} s&nbsp;</span> {rtt_text}")
+        return [(f"\u00a0{name}: NO LINK {silent:.0f} s\u00a0", _NO_LINK_CSS), (f" {rtt_text}", "")]
     late = max(state.data_lag_s(), rtt if math.isfinite(rtt) else 0.0)
     if late > LATE_DATA_S:
         age = max(late, state.data_age_s(now_s))
-        return (f"<span style='background:#ffb74d; color:#3e1f00'>&nbsp;<b>{name}: LATE, "
-                f"data {age:.1f} s old</b>&nbsp;</span> {rtt_text} · {loss_text}")
-    return f"{name}: {rtt_text} · {loss_text}"
+        return [(f"\u00a0{name}: LATE, data {age:.1f} s old\u00a0", _LATE_CSS),
+                (f" {rtt_text} · {loss_text}", "")]
+    return [(f"{name}: {rtt_text} · {loss_text}", "")]
+
+
+def rich_text(pieces: list[tuple[str, str]]) -> str:
+    """The pieces of :func:`link_state_pieces` as the label's rich text."""
+    return "".join(f"<span style='{css}'>{html.escape(text)}</span>" if css
+                   else html.escape(text) for text, css in pieces)
+
+
+def link_state_text(state: VehicleState, now_s: float) -> str:
+    """One vehicle's link now, for the top bar, as rich text (:func:`link_state_pieces`)."""
+    return rich_text(link_state_pieces(state, now_s))
+
+
+def elide_pieces(pieces: list[tuple[str, str]], metrics: QtGui.QFontMetrics,
+                 bold: QtGui.QFontMetrics, width_px: int) -> list[tuple[str, str]]:
+    """``pieces`` as they fit in ``width_px`` (px): all of them, or as many characters as fit
+    followed by "…".
+
+    Parameters
+    ----------
+    pieces : list of (str, str)
+        (plain text, CSS of its span or ""), :func:`link_state_pieces`.
+    metrics, bold : QFontMetrics
+        Of the label's font, and of it in bold (a CSS with ``bold``).
+    width_px : int
+    """
+    def width(ps: list[tuple[str, str]]) -> int:
+        return sum((bold if "bold" in css else metrics).horizontalAdvance(text)
+                   for text, css in ps)
+
+    def head(n: int) -> list[tuple[str, str]]:  # the first n characters
+        out = []
+        for text, css in pieces:
+            if n <= 0:
+                break
+            out.append((text[:n], css))
+            n -= len(text)
+        return out
+
+    if width(pieces) <= width_px:
+        return pieces
+    room = width_px - metrics.horizontalAdvance("…")
+    lo, hi = 0, sum(len(text) for text, _ in pieces)
+    while lo < hi:  # the most characters that fit with the ellipsis
+        mid = (lo + hi + 1) // 2
+        if width(head(mid)) <= room:
+            lo = mid
+        else:
+            hi = mid - 1
+    return [*head(lo), ("…", "")]
 
 
 #: Qt warnings that say nothing to a user (the offscreen plugin's, for screenshots).

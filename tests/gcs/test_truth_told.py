@@ -105,6 +105,51 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
     assert label.width() == width and places() == before
 
 
+def test_the_top_bar_cuts_what_does_not_fit_and_lists_every_vehicle_in_its_tooltip(
+        qtbot, make_vehicle, wait_for):
+    """Eight vehicles (rov demo --vehicles 8), two of them heard: the label keeps its width and
+    the window its layout, what does not fit ends in "…", and the tooltip has every vehicle's
+    whole line."""
+    from PySide6 import QtGui
+
+    from gcs.app import LINK_STATE_WIDTH_PX, GcsOptions, MainWindow
+    from rovlink.links import UdpTransport
+
+    listener = UdpTransport("127.0.0.1", 0, listen=True)
+    w = MainWindow(GcsOptions(gamepad=False, vehicles=list(range(1, 9))), transports=[listener])
+    qtbot.addWidget(w)
+    w.show()
+    w.resize(1280, 800)
+    label = w.link_state
+    for sysid in (1, 2):
+        make_vehicle(listener.local_address[1], sysid=sysid)
+    try:
+        def plain() -> str:
+            doc = QtGui.QTextDocument()
+            doc.setHtml(label.text())
+            return doc.toPlainText()
+
+        def tip_lines() -> list[str]:
+            return [line for line in label.toolTip().splitlines() if line.startswith("vehicle")]
+
+        wait_for(lambda: len(tip_lines()) == 8
+                 and all(re.match(r"vehicle [12]: .*rtt \d+ ms · lost", line)
+                         for line in tip_lines()[:2]), 6000)
+        assert [line.split(":")[0] for line in tip_lines()] == [f"vehicle {k}" for k in
+                                                                range(1, 9)]
+        assert tip_lines()[7] == "vehicle 8: waiting"
+        assert plain().startswith("vehicle 1: ") and plain().endswith("…"), plain()
+        assert "vehicle 8" not in plain()
+        assert label.width() == LINK_STATE_WIDTH_PX
+        doc = QtGui.QTextDocument()  # as the label lays it out: within its width
+        doc.setDocumentMargin(0)
+        doc.setDefaultFont(label.font())
+        doc.setHtml(label.text())
+        assert doc.idealWidth() <= label.width(), (doc.idealWidth(), plain())
+    finally:
+        w.shutdown()
+
+
 # ---- alarms ---------------------------------------------------------------------------------
 
 def test_a_gcs_loss_that_comes_back_at_once_is_a_new_alarm(window, vehicle, wait_for,
