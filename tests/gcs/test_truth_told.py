@@ -29,6 +29,8 @@ from gcs.link import QUIET_S
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 LOG_LINE = re.compile(r"^\S+\s+(-?\d+\.\d+) s  ((?:playback )?vehicle \d+)\s+(vehicle|gcs)\s+"
                       r"(\w+)\s+(.*)$")
 

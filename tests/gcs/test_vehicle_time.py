@@ -13,6 +13,8 @@ from gcs.vehicle import VehicleState
 from gcs.vehicle_time import BLOCK_S, MAX_RISE_S, STEP_S, VehicleClock
 from rovlink.protocol import mavlink
 
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
+
 OFFSET_S = 100.0  #: station time − vehicle time in these stories, s
 LATENCY_S = 0.004  #: how long a message is on the way when nothing holds it, s
 
