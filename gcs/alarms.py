@@ -40,14 +40,17 @@ The station's own rules (:class:`AlarmFeed`):
 - the vehicle's "pilot input lost" is an alarm only while this station is sending it pilot
   input (:meth:`gcs.vehicle.VehicleState.sending_pilot_input`, from the MANUAL_CONTROL it
   sent, which its tlog holds too): with nothing driving, the silence is the vehicle's
-  FS_PILOT_INPUT's business;
+  FS_PILOT_INPUT's business.  Hidden a while by that rule (the station stood still, the pilot
+  looked at another tab) and back within ALARM_DEBOUNCE_S for the same start of the vehicle's
+  failsafe (:attr:`gcs.vehicle.VehicleState.failsafe_starts`), it is the same alarm: only the
+  station's rule flapped, the vehicle's failsafe did not start again;
 - an alarm's "ALARM" line is placed at the vehicle's time of the message that raised it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 
 from rovlink.protocol import mavlink
@@ -82,6 +85,9 @@ class Alarm:
     #: its condition is one of the station's own threshold comparisons, debounced (as it was
     #: the last time it held)
     debounced: bool = False
+    #: which start of the vehicle's failsafe it is about, for one a station's rule can hide a
+    #: while (:meth:`AlarmBoard.apply`); None for the others
+    episode: object = None
 
 
 @dataclass
@@ -111,13 +117,15 @@ class AlarmBoard:
         self.serial = 0  #: bumped when the banner has something new to show
 
     def update(self, vehicle: str, conditions: dict[str, str], now_s: float,
-               raised_s: float | None = None, debounced: Collection[str] = ()) -> list[Alarm]:
+               raised_s: float | None = None, debounced: Collection[str] = (),
+               episodes: Mapping[str, object] | None = None) -> list[Alarm]:
         """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised
         (:meth:`apply`)."""
-        return self.apply(vehicle, conditions, now_s, raised_s, debounced).raised
+        return self.apply(vehicle, conditions, now_s, raised_s, debounced, episodes).raised
 
     def apply(self, vehicle: str, conditions: dict[str, str], now_s: float,
-              raised_s: float | None = None, debounced: Collection[str] = ()) -> AlarmChanges:
+              raised_s: float | None = None, debounced: Collection[str] = (),
+              episodes: Mapping[str, object] | None = None) -> AlarmChanges:
         """Apply the conditions that hold for ``vehicle``; return what changed (module
         docstring).
 
@@ -136,16 +144,24 @@ class AlarmBoard:
         debounced : collection of str
             The keys of ``conditions`` that are the station's own threshold comparisons
             (:func:`debounced`); every other one that starts again is a new alarm.
+        episodes : mapping, optional
+            key → which start of the vehicle's failsafe is on now, for a condition that a
+            station's rule can hide a while (the pilot-input alarm's), given whether the rule
+            shows it now or not.  Hidden with its failsafe still on, the alarm is not over:
+            back within the debounce for the same start, it is the same alarm.
         """
         raised_s = now_s if raised_s is None else raised_s
+        episodes = episodes or {}
         out = AlarmChanges()
         for key, text in conditions.items():
             k = (vehicle, key)
-            flaps = key in debounced
+            flaps, episode = key in debounced, episodes.get(key)
             alarm = self.alarms.get(k) or self._resting.pop(k, None)
             if alarm is not None and not alarm.active:
-                # Back within the debounce: the same (only a debounced one is not over yet).
-                if flaps and now_s - alarm.ended_s <= self.debounce_s:
+                # Back within the debounce (only such ones are not over yet): the same if its
+                # value flaps, or if the vehicle's failsafe never started again meanwhile.
+                same = flaps or (episode is not None and episode == alarm.episode)
+                if same and now_s - alarm.ended_s <= self.debounce_s:
                     alarm.active, alarm.ended_s = True, math.nan
                     self.alarms[k] = alarm
                     self.serial += 1
@@ -156,6 +172,7 @@ class AlarmBoard:
                 out.raised.append(alarm)
                 self.serial += 1
             alarm.debounced = flaps  # the battery: the vehicle's failsafe, or our comparison
+            alarm.episode = episode
             if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
                 alarm.text = text
                 self.serial += 1
@@ -168,8 +185,12 @@ class AlarmBoard:
                 self.serial += 1
         for store in (self.alarms, self._resting):
             for (who, key), alarm in list(store.items()):
-                if (who == vehicle and not alarm.active and math.isfinite(alarm.ended_s)
-                        and (not alarm.debounced or now_s - alarm.ended_s > self.debounce_s)):
+                if who != vehicle or alarm.active or not math.isfinite(alarm.ended_s):
+                    continue
+                # It may yet come back as the same: a value that flaps, or a failsafe of the
+                # vehicle that goes on while a station's rule hides it.
+                hidden = alarm.episode is not None and episodes.get(key) == alarm.episode
+                if not (alarm.debounced or hidden) or now_s - alarm.ended_s > self.debounce_s:
                     out.over.append(alarm)
                     alarm.ended_s = -math.inf  # said once; a return is a new alarm
                     if store is self._resting:
@@ -296,8 +317,11 @@ class AlarmFeed:
         conditions.update(self.extra.get(state.sysid, {}))
         # The debounce on the fleet's own time (a playback's log time), the banner's order on
         # the board's clock; the station's own conditions (extra) are events, never debounced.
+        # Which start of the vehicle's "pilot input lost" is on, shown by the rule or not.
+        episodes = ({PILOT_LOST_ALARM: state.failsafe_starts.get(mavlink.ROV_FS_PILOT_LOST)}
+                    if state.failsafes & mavlink.ROV_FS_PILOT_LOST else None)
         changes = self.board.apply(name, conditions, t_s, self.board_time(t_s),
-                                   debounced(state, conditions))
+                                   debounced(state, conditions), episodes)
         if changes.raised or changes.ended or changes.over:
             placed = state.placed_now(t_s)
             for alarm in changes.raised:

@@ -287,6 +287,9 @@ class VehicleState:
         self.battery_min_v = _NAN  #: lowest pack, V
         self.leak = False
         self.failsafes = 0  #: ROV_FAILSAFE bits
+        #: ROV_FAILSAFE bit → how many times it rose (so far in this replay): which start of
+        #: that failsafe of the vehicle is the one active now
+        self.failsafe_starts: dict[int, int] = {}
         self.saturated = False
         #: (relays, lamps, board state) the board reports: state 0 unknown, 1 running,
         #: 2 its watchdog holds everything off
@@ -552,6 +555,10 @@ class VehicleState:
         self.mode_reason = reason
         self._announce_mode(t_s, m.mode_since_ms)
         self.armed = bool(m.armed)
+        rose = m.failsafes & ~self.failsafes
+        for bit in FAILSAFE_NAMES:
+            if rose & bit:
+                self.failsafe_starts[bit] = self.failsafe_starts.get(bit, 0) + 1
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected
         self.gcs_refused = m.gcs_refused

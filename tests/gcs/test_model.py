@@ -134,6 +134,57 @@ def test_alarm_conditions_name_leak_link_battery_and_failsafes():
     assert "link" in s.alarm_conditions(LINK_LOST_S + 0.1)
 
 
+def test_the_pilot_input_alarm_hidden_a_while_by_the_stations_rule_is_the_same_alarm():
+    """The vehicle reports "pilot input lost" all along while the station drives it: the
+    station stands still 0.8 s (its MANUAL_CONTROL stop: the alarm's rule hides it), then
+    drives on — the same failsafe of the vehicle, so the same alarm, still acknowledged, no
+    second ALARM line.  The vehicle's failsafe ending and starting again is a new alarm."""
+    from gcs.alarms import AlarmFeed
+
+    board = AlarmBoard()
+    feed = AlarmFeed(board, lambda sysid: f"vehicle {sysid}", lambda t: t)
+    s = VehicleState(1)
+    s.apply(msg(MAV.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC,
+                                     0, 0, 0, DIALECT_VERSION)), 0.0)
+    stick = GCS.manual_control_encode(1, 0, 0, 500, 0, 0)
+    lost = mavlink.ROV_FS_PILOT_LOST
+
+    def run(t0: float, t1: float, bits) -> None:  # 25 Hz sticks, 2 Hz ROV_STATUS
+        for k in range(round((t1 - t0) / 0.04)):
+            t = t0 + 0.04 * k
+            s.sent(stick, t)
+            if k % 12 == 0:
+                m = _status(bits(t))
+                s.apply(m, t)
+                feed.after(s, m, t)
+            feed.check(s, t)
+
+    run(0.0, 3.0, lambda t: lost if t >= 1.5 else 0)
+    [alarm] = board.unacknowledged()
+    board.acknowledge()
+    for k in range(8):  # the station stands still: no sticks for 0.8 s (only its ticks' checks)
+        feed.check(s, 3.0 + 0.1 * k)
+    assert not board.alarms[("vehicle 1", alarm.key)].active, "hidden: nothing drives"
+    run(3.8, 6.0, lambda t: lost)
+    assert board.alarms[("vehicle 1", alarm.key)] is alarm and alarm.active and alarm.acknowledged
+    run(6.0, 9.0, lambda t: 0 if t < 6.5 else lost)  # ended, and started again
+    assert board.alarms[("vehicle 1", alarm.key)] is not alarm
+    assert [x.text.split(":")[0] for x in s.log if x.text.startswith("ALARM")] == [
+        "ALARM FAILSAFE", "ALARM FAILSAFE"]
+
+    def overs() -> int:
+        return sum(x.text.startswith("alarm over: FAILSAFE: pilot") for x in s.log)
+
+    assert overs() == 1, "the first: over when the vehicle's failsafe ended"
+    for k in range(8):  # hidden again: not over while the vehicle's failsafe goes on ...
+        feed.check(s, 9.0 + 0.1 * k)
+    assert overs() == 1
+    m = _status(0)
+    s.apply(m, 9.8)
+    feed.after(s, m, 9.8)
+    assert overs() == 2, "... and over as soon as it ends"
+
+
 def test_battery_critical_after_battery_low_is_a_new_alarm():
     """"FAILSAFE battery critical" (the vehicle surfaces, by default) after a BATTERY LOW that
     was acknowledged is an alarm of its own, raised unacknowledged; the low one holds on."""
