@@ -392,10 +392,20 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         shift = w.player.t0_s - w.link.t0  # playback time + shift = live session time
 
         lines = log_lines(log)
+        said = ("ALARM", "alarm over")
         live = [(t, text) for t, whose, src, _, text in lines
                 if whose == "vehicle 1" and src == "gcs" and text.startswith("ALARM")]
         played = [(t + shift, text) for t, whose, src, _, text in lines
                   if whose == "playback vehicle 1" and src == "gcs" and text.startswith("ALARM")]
+        # and each vehicle failsafe's end, at once (no debounce), the same in both
+        ends = [[(t + (shift if whose.startswith("playback") else 0.0), text)
+                 for t, w, src, _, text in lines
+                 if w == whose and src == "gcs" and text.startswith(said)]
+                for whose in ("vehicle 1", "playback vehicle 1")]
+        assert [text for _, text in ends[1]] == [text for _, text in ends[0]]
+        assert sum(text.startswith("alarm over") for _, text in ends[0]) == 3
+        for (t_live, text), (t_play, _) in zip(*ends, strict=True):
+            assert t_play == pytest.approx(t_live, abs=0.002), text
         texts = [text for _, text in live]
         assert texts == [
             "ALARM FAILSAFE: GCS lost (vehicle stopped hearing this station)",
