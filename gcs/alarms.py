@@ -19,7 +19,7 @@ The board (:class:`AlarmBoard`) remembers what was raised and acknowledged:
   unplugged).  A second GCS loss 0.5 s after the first ended is news, acknowledged or not: the
   vehicle acted on it again.  Such an alarm is over as soon as its condition ends.
 - **debounce, only for a value that flaps around its threshold**: the station's own
-  comparisons (:func:`debounced`) — the lowest pack against BATT_LOW_VOLT while the vehicle
+  comparisons (:func:`debounced_keys`) — the lowest pack against BATT_LOW_VOLT while the vehicle
   reports no battery failsafe, and the link's silence against LINK_LOST_S.  One that comes
   back within :data:`ALARM_DEBOUNCE_S` of its end is the same alarm (a pack sagging under
   each burst of thrust raises one alarm, not one a second; acknowledged, it stays so), one
@@ -55,10 +55,10 @@ from dataclasses import dataclass, field
 
 from rovlink.protocol import mavlink
 
-#: One of the station's own threshold comparisons (:func:`debounced`) that comes back within
-#: this of its end is the same alarm, s.  Longer than a few ROV_STATUS periods (2 Hz) and the
-#: sag of a pack under a burst of thrust, so a value flapping around its threshold raises one
-#: alarm; short enough that one that returns after it is news to the pilot.
+#: One of the station's own threshold comparisons (:func:`debounced_keys`) that comes back
+#: within this of its end is the same alarm, s.  Longer than a few ROV_STATUS periods (2 Hz)
+#: and the sag of a pack under a burst of thrust, so a value flapping around its threshold
+#: raises one alarm; short enough that one that returns after it is news to the pilot.
 ALARM_DEBOUNCE_S = 5.0
 _BATTERY_FAILSAFES = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
 PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
@@ -143,7 +143,7 @@ class AlarmBoard:
             alarms of every vehicle, live and played back, by it.
         debounced : collection of str
             The keys of ``conditions`` that are the station's own threshold comparisons
-            (:func:`debounced`); every other one that starts again is a new alarm.
+            (:func:`debounced_keys`); every other one that starts again is a new alarm.
         episodes : mapping, optional
             key → which start of the vehicle's failsafe is on now, for a condition that a
             station's rule can hide a while (the pilot-input alarm's), given whether the rule
@@ -266,7 +266,7 @@ def vehicle_conditions(state, now_s: float) -> dict[str, str]:
     return conditions
 
 
-def debounced(state, conditions: dict[str, str]) -> set[str]:
+def debounced_keys(state, conditions: dict[str, str]) -> set[str]:
     """The keys of ``conditions`` (of ``state``, a :class:`gcs.vehicle.VehicleState`) that are
     the station's own comparison of a value with a threshold, which can flap around it, and so
     are debounced (module docstring): the link's silence, and the lowest pack while the
@@ -315,13 +315,13 @@ class AlarmFeed:
         name = self.name_of(state.sysid)
         conditions = vehicle_conditions(state, t_s)
         conditions.update(self.extra.get(state.sysid, {}))
-        # The debounce on the fleet's own time (a playback's log time), the banner's order on
-        # the board's clock; the station's own conditions (extra) are events, never debounced.
         # Which start of the vehicle's "pilot input lost" is on, shown by the rule or not.
         episodes = ({PILOT_LOST_ALARM: state.failsafe_starts.get(mavlink.ROV_FS_PILOT_LOST)}
                     if state.failsafes & mavlink.ROV_FS_PILOT_LOST else None)
+        # The debounce on the fleet's own time (a playback's log time), the banner's order on
+        # the board's clock; the station's own conditions (extra) are events, never debounced.
         changes = self.board.apply(name, conditions, t_s, self.board_time(t_s),
-                                   debounced(state, conditions), episodes)
+                                   debounced_keys(state, conditions), episodes)
         if changes.raised or changes.ended or changes.over:
             placed = state.placed_now(t_s)
             for alarm in changes.raised:
