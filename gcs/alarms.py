@@ -14,11 +14,22 @@ The board (:class:`AlarmBoard`) remembers what was raised and acknowledged:
   banner, marked "acknowledged", until it ends (an acknowledged leak is still a leak);
 - an alarm whose condition has ended stays in the banner, marked "cleared", until acknowledged —
   a leak that lasted 0.2 s must still be seen;
-- **debounce**: a condition that comes back within :data:`ALARM_DEBOUNCE_S` of its end is the
-  same alarm (a pack flapping around BATT_LOW_VOLT raises one alarm, not one a second; if it
-  was acknowledged it stays so); one that comes back later is a new alarm — a second GCS loss
-  20 s after the first is news, acknowledged or not.  An alarm that stayed away for the
-  debounce is over, and the status log says so once ("alarm over: …", NOTICE).
+- **every new start of a vehicle's failsafe is a new alarm**, always: a ROV_FAILSAFE bit rising
+  in ROV_STATUS, the leak, the vehicle's CRITICAL state, and the station's own (a gamepad
+  unplugged).  A second GCS loss 0.5 s after the first ended is news, acknowledged or not: the
+  vehicle acted on it again.  Such an alarm is over as soon as its condition ends.
+- **debounce, only for a value that flaps around its threshold**: the station's own
+  comparisons (:func:`debounced_keys`) — the lowest pack against BATT_LOW_VOLT while the vehicle
+  reports no battery failsafe, and the link's silence against LINK_LOST_S.  One that comes
+  back within :data:`ALARM_DEBOUNCE_S` of its end is the same alarm (a pack sagging under
+  each burst of thrust raises one alarm, not one a second; acknowledged, it stays so), one
+  that comes back later is a new alarm; once it stayed away for the debounce it is over.  A
+  vehicle's battery failsafe needs none of ours: the vehicle debounces it (its
+  BATT_CLR_TIMER, 10 s, in ``autopilot/failsafe.py``), and a marginal link that keeps going
+  silent beeps once — the top bar says NO LINK each time, and the vehicle's own GCS-lost
+  failsafe, if it acts on it, is a new alarm each time.
+- an alarm that is over is said once in the status log ("alarm over: …", NOTICE), at when it
+  ended.
 
 The station's own rules (:class:`AlarmFeed`):
 
@@ -29,23 +40,27 @@ The station's own rules (:class:`AlarmFeed`):
 - the vehicle's "pilot input lost" is an alarm only while this station is sending it pilot
   input (:meth:`gcs.vehicle.VehicleState.sending_pilot_input`, from the MANUAL_CONTROL it
   sent, which its tlog holds too): with nothing driving, the silence is the vehicle's
-  FS_PILOT_INPUT's business;
+  FS_PILOT_INPUT's business.  Hidden a while by that rule (the station stood still, the pilot
+  looked at another tab) and back within ALARM_DEBOUNCE_S for the same start of the vehicle's
+  failsafe (:attr:`gcs.vehicle.VehicleState.failsafe_starts`), it is the same alarm: only the
+  station's rule flapped, the vehicle's failsafe did not start again;
 - an alarm's "ALARM" line is placed at the vehicle's time of the message that raised it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 
 from rovlink.protocol import mavlink
 
-#: A condition that comes back within this of its end is the same alarm, s.  Longer than a few
-#: ROV_STATUS periods (2 Hz) and the sag of a pack under a burst of thrust, so a value flapping
-#: around its threshold raises one alarm; short enough that a failsafe that returns after it
-#: is news to the pilot.
+#: One of the station's own threshold comparisons (:func:`debounced_keys`) that comes back
+#: within this of its end is the same alarm, s.  Longer than a few ROV_STATUS periods (2 Hz)
+#: and the sag of a pack under a burst of thrust, so a value flapping around its threshold
+#: raises one alarm; short enough that one that returns after it is news to the pilot.
 ALARM_DEBOUNCE_S = 5.0
+_BATTERY_FAILSAFES = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
 PILOT_LOST_ALARM = f"failsafe:{mavlink.ROV_FS_PILOT_LOST}"  #: the vehicle's alarm key
 #: Messages after which an alarm condition may have changed (the leak, failsafes and mode in
 #: ROV_STATUS, the state in HEARTBEAT, pack voltages, the BATT_LOW_VOLT threshold).
@@ -57,13 +72,22 @@ class Alarm:
     """One alarm of one vehicle."""
 
     vehicle: str  #: who it is about, as the banner names it: "vehicle 1", "playback vehicle 1"
-    key: str  #: what it is about: "leak", "link", "battery", "failsafe:<bit>", "critical"
+    #: what it is about: "leak", "link", "battery", "battery_critical", "failsafe:<bit>",
+    #: "critical", "gamepad"
+    key: str
     text: str  #: one line, updated while the condition holds
-    raised_s: float  #: when it was raised, s (wall clock of the board's caller)
+    raised_s: float  #: when it was raised, s (the board's clock: the banner's order)
     active: bool = True  #: the condition still holds
     acknowledged: bool = False
-    #: when its condition last ended, s (board clock; NaN while it holds, -inf once over)
+    #: when its condition last ended, s (on its vehicle's clock, as the debounce is measured:
+    #: :meth:`AlarmBoard.apply`; NaN while it holds, -inf once over)
     ended_s: float = math.nan
+    #: its condition is one of the station's own threshold comparisons, debounced (as it was
+    #: the last time it held)
+    debounced: bool = False
+    #: which start of the vehicle's failsafe it is about, for one a station's rule can hide a
+    #: while (:meth:`AlarmBoard.apply`); None for the others
+    episode: object = None
 
 
 @dataclass
@@ -81,8 +105,8 @@ class AlarmBoard:
     Parameters
     ----------
     debounce_s : float
-        A condition that comes back within this of its end is the same alarm (module
-        docstring).
+        A debounced condition that comes back within this of its end is the same alarm
+        (module docstring), s.
     """
 
     def __init__(self, debounce_s: float = ALARM_DEBOUNCE_S) -> None:
@@ -92,28 +116,63 @@ class AlarmBoard:
         self._resting: dict[tuple[str, str], Alarm] = {}
         self.serial = 0  #: bumped when the banner has something new to show
 
-    def update(self, vehicle: str, conditions: dict[str, str], now_s: float) -> list[Alarm]:
-        """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised."""
-        return self.apply(vehicle, conditions, now_s).raised
+    def update(self, vehicle: str, conditions: dict[str, str], now_s: float,
+               raised_s: float | None = None, debounced: Collection[str] = (),
+               episodes: Mapping[str, object] | None = None) -> list[Alarm]:
+        """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised
+        (:meth:`apply`)."""
+        return self.apply(vehicle, conditions, now_s, raised_s, debounced, episodes).raised
 
-    def apply(self, vehicle: str, conditions: dict[str, str], now_s: float) -> AlarmChanges:
-        """Apply the conditions that hold at ``now_s`` (s) for ``vehicle``; return what
-        changed (module docstring)."""
+    def apply(self, vehicle: str, conditions: dict[str, str], now_s: float,
+              raised_s: float | None = None, debounced: Collection[str] = (),
+              episodes: Mapping[str, object] | None = None) -> AlarmChanges:
+        """Apply the conditions that hold for ``vehicle``; return what changed (module
+        docstring).
+
+        Parameters
+        ----------
+        vehicle : str
+        conditions : dict
+            key → text of every condition that holds.
+        now_s : float
+            When they hold, s, on the clock of ``vehicle``'s conditions: the debounce is
+            measured on it (live: the session's time; a playback: the log's, whatever its
+            speed, pauses and seeks).  Only the same vehicle's times are ever compared.
+        raised_s : float, optional
+            The board's clock at ``now_s``, s (default ``now_s``): the banner orders the
+            alarms of every vehicle, live and played back, by it.
+        debounced : collection of str
+            The keys of ``conditions`` that are the station's own threshold comparisons
+            (:func:`debounced_keys`); every other one that starts again is a new alarm.
+        episodes : mapping, optional
+            key → which start of the vehicle's failsafe is on now, for a condition that a
+            station's rule can hide a while (the pilot-input alarm's), given whether the rule
+            shows it now or not.  Hidden with its failsafe still on, the alarm is not over:
+            back within the debounce for the same start, it is the same alarm.
+        """
+        raised_s = now_s if raised_s is None else raised_s
+        episodes = episodes or {}
         out = AlarmChanges()
         for key, text in conditions.items():
             k = (vehicle, key)
+            flaps, episode = key in debounced, episodes.get(key)
             alarm = self.alarms.get(k) or self._resting.pop(k, None)
             if alarm is not None and not alarm.active:
-                if now_s - alarm.ended_s <= self.debounce_s:  # back within it: the same
+                # Back within the debounce (only such ones are not over yet): the same if its
+                # value flaps, or if the vehicle's failsafe never started again meanwhile.
+                same = flaps or (episode is not None and episode == alarm.episode)
+                if same and now_s - alarm.ended_s <= self.debounce_s:
                     alarm.active, alarm.ended_s = True, math.nan
                     self.alarms[k] = alarm
                     self.serial += 1
                 else:
                     alarm = None
             if alarm is None:
-                alarm = self.alarms[k] = Alarm(vehicle, key, text, now_s)
+                alarm = self.alarms[k] = Alarm(vehicle, key, text, raised_s)
                 out.raised.append(alarm)
                 self.serial += 1
+            alarm.debounced = flaps  # the battery: the vehicle's failsafe, or our comparison
+            alarm.episode = episode
             if alarm.text != text:  # "LINK LOST: nothing heard for 3.1 s" counts on
                 alarm.text = text
                 self.serial += 1
@@ -126,8 +185,12 @@ class AlarmBoard:
                 self.serial += 1
         for store in (self.alarms, self._resting):
             for (who, key), alarm in list(store.items()):
-                if (who == vehicle and not alarm.active and math.isfinite(alarm.ended_s)
-                        and now_s - alarm.ended_s > self.debounce_s):
+                if who != vehicle or alarm.active or not math.isfinite(alarm.ended_s):
+                    continue
+                # It may yet come back as the same: a value that flaps, or a failsafe of the
+                # vehicle that goes on while a station's rule hides it.
+                hidden = alarm.episode is not None and episodes.get(key) == alarm.episode
+                if not (alarm.debounced or hidden) or now_s - alarm.ended_s > self.debounce_s:
                     out.over.append(alarm)
                     alarm.ended_s = -math.inf  # said once; a return is a new alarm
                     if store is self._resting:
@@ -161,11 +224,13 @@ class AlarmBoard:
         return True
 
     def _rest(self) -> None:
-        # Cleared and acknowledged alarms leave the banner; the debounce still remembers them.
+        # Cleared and acknowledged alarms leave the banner; the debounce still remembers those
+        # it may yet join to a return.
         for k, a in list(self.alarms.items()):
             if not a.active and a.acknowledged:
                 del self.alarms[k]
-                self._resting[k] = a
+                if math.isfinite(a.ended_s):
+                    self._resting[k] = a
 
     def unacknowledged(self) -> list[Alarm]:
         """What the banner shows, oldest first."""
@@ -201,6 +266,18 @@ def vehicle_conditions(state, now_s: float) -> dict[str, str]:
     return conditions
 
 
+def debounced_keys(state, conditions: dict[str, str]) -> set[str]:
+    """The keys of ``conditions`` (of ``state``, a :class:`gcs.vehicle.VehicleState`) that are
+    the station's own comparison of a value with a threshold, which can flap around it, and so
+    are debounced (module docstring): the link's silence, and the lowest pack while the
+    vehicle reports no battery failsafe.  Every other one is a vehicle's failsafe (or the
+    station's own event), a new alarm at each start."""
+    keys = {"link"} & conditions.keys()
+    if "battery" in conditions and not state.failsafes & _BATTERY_FAILSAFES:
+        keys.add("battery")
+    return keys
+
+
 class AlarmFeed:
     """Raise one fleet's alarms on a board, by the station's rules (module docstring).
 
@@ -210,7 +287,8 @@ class AlarmFeed:
     name_of : callable
         ``name_of(sysid)`` → the vehicle's name on the board ("vehicle 1").
     board_time : callable
-        ``board_time(t_s)`` → the board's clock at the fleet's time ``t_s`` (s).
+        ``board_time(t_s)`` → the board's clock at the fleet's time ``t_s`` (s): only for
+        the order of the banner (the debounce is measured on ``t_s``).
     on_raised : callable, optional
         ``on_raised(state, alarm)`` after an alarm was raised and said (the live station
         writes its own alarms into its tlog).
@@ -237,7 +315,13 @@ class AlarmFeed:
         name = self.name_of(state.sysid)
         conditions = vehicle_conditions(state, t_s)
         conditions.update(self.extra.get(state.sysid, {}))
-        changes = self.board.apply(name, conditions, self.board_time(t_s))
+        # Which start of the vehicle's "pilot input lost" is on, shown by the rule or not.
+        episodes = ({PILOT_LOST_ALARM: state.failsafe_starts.get(mavlink.ROV_FS_PILOT_LOST)}
+                    if state.failsafes & mavlink.ROV_FS_PILOT_LOST else None)
+        # The debounce on the fleet's own time (a playback's log time), the banner's order on
+        # the board's clock; the station's own conditions (extra) are events, never debounced.
+        changes = self.board.apply(name, conditions, t_s, self.board_time(t_s),
+                                   debounced_keys(state, conditions), episodes)
         if changes.raised or changes.ended or changes.over:
             placed = state.placed_now(t_s)
             for alarm in changes.raised:

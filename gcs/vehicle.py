@@ -287,6 +287,9 @@ class VehicleState:
         self.battery_min_v = _NAN  #: lowest pack, V
         self.leak = False
         self.failsafes = 0  #: ROV_FAILSAFE bits
+        #: ROV_FAILSAFE bit → how many times it rose (so far in this replay): which start of
+        #: that failsafe of the vehicle is the one active now
+        self.failsafe_starts: dict[int, int] = {}
         self.saturated = False
         #: (relays, lamps, board state) the board reports: state 0 unknown, 1 running,
         #: 2 its watchdog holds everything off
@@ -552,6 +555,10 @@ class VehicleState:
         self.mode_reason = reason
         self._announce_mode(t_s, m.mode_since_ms)
         self.armed = bool(m.armed)
+        rose = m.failsafes & ~self.failsafes
+        for bit in FAILSAFE_NAMES:
+            if rose & bit:
+                self.failsafe_starts[bit] = self.failsafe_starts.get(bit, 0) + 1
         self.failsafes, self.leak, self.saturated = m.failsafes, bool(m.leak), bool(m.saturated)
         self.mag_rejected, self.acc_rejected = m.mag_rejected, m.acc_rejected
         self.gcs_refused = m.gcs_refused
@@ -694,9 +701,12 @@ class VehicleState:
     def alarm_conditions(self, now_s: float) -> dict[str, str]:
         """The alarms that hold now: key → one line for the banner.
 
-        Keys: ``leak``, ``link``, ``battery``, ``failsafe:<bit>`` for every other active
-        failsafe, and ``critical`` when the heartbeat says CRITICAL and the vehicle gives no
-        details (no ROV_STATUS).
+        Keys: ``leak``, ``link``, ``battery`` (the vehicle's battery-low failsafe, or the
+        lowest pack under BATT_LOW_VOLT), ``battery_critical`` (the vehicle's battery-critical
+        failsafe: an alarm of its own, for it makes the vehicle surface by default and must
+        not pass as a new text of a BATTERY LOW already acknowledged), ``failsafe:<bit>`` for
+        every other active failsafe, and ``critical`` when the heartbeat says CRITICAL and the
+        vehicle gives no details (no ROV_STATUS).
         """
         out: dict[str, str] = {}
         fs = self.failsafes
@@ -709,10 +719,12 @@ class VehicleState:
                          if self.unknown_until_s > self.t_last_s else "")
                 out["link"] = f"LINK LOST: nothing heard for {silent:.1f} s{after}"
         low_v = self.battery_low_v()
-        if fs & _BATT_FLAGS or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v):
-            word = "CRITICAL" if fs & mavlink.ROV_FS_BATT_CRIT else "LOW"
-            volts = f"{self.battery_min_v:.1f} V" if math.isfinite(self.battery_min_v) else "?"
-            out["battery"] = f"BATTERY {word}: lowest pack {volts}"
+        volts = f"{self.battery_min_v:.1f} V" if math.isfinite(self.battery_min_v) else "?"
+        if (fs & mavlink.ROV_FS_BATT_LOW
+                or (math.isfinite(self.battery_min_v) and self.battery_min_v < low_v)):
+            out["battery"] = f"BATTERY LOW: lowest pack {volts}"
+        if fs & mavlink.ROV_FS_BATT_CRIT:
+            out["battery_critical"] = f"BATTERY CRITICAL: lowest pack {volts}"
         for bit, name in FAILSAFE_NAMES.items():
             if fs & bit and not bit & (_BATT_FLAGS | mavlink.ROV_FS_LEAK):
                 out[f"failsafe:{bit}"] = f"FAILSAFE: {name}"

@@ -360,3 +360,178 @@ def test_a_truncated_tlog_says_so_and_still_seeks_and_plays(tmp_path, fake_vehic
     assert w.player.playing and w.play_button.isEnabled() and w.seek_slider.isEnabled()
     wait_for(lambda: w.player.position_s > 2.1)
     w.shutdown()
+
+
+# ---- the alarms do not depend on how the tlog is played -----------------------------------------
+
+#: (start, end) of the pack below BATT_LOW_VOLT, the vehicle reporting no battery failsafe (the
+#: station's own comparison, which flaps): the second 3 s after the first (the same alarm), the
+#: third 20 s later (a new one); and of two GCS losses 20 s apart, log time, s
+PACK_LOW_S = ((2.0, 3.0), (6.0, 7.0), (27.0, 28.0))
+GCS_LOST_S = ((4.0, 4.5), (24.5, 25.0))
+FLAP_END_S = 30.0
+
+
+def dive_with_a_flapping_pack(path, vehicle_class):
+    """Write a 30 s tlog of a vehicle whose lowest pack dips under BATT_LOW_VOLT at
+    :data:`PACK_LOW_S` and whose GCS failsafe is on at :data:`GCS_LOST_S`."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.protocol import COMP_AUTOPILOT, mavlink
+    from rovlink.tlog import TlogWriter
+
+    v = vehicle_class(9)  # its UDP endpoint is never used: replaced by one that records
+    v.ep.close()
+    wire = FrameRecorder()
+    v.ep = Endpoint(wire, 1, COMP_AUTOPILOT)
+    with TlogWriter(path) as tlog:
+        while v.t_s < FLAP_END_S:
+            low = any(a <= v.t_s < b for a, b in PACK_LOW_S)
+            lost = mavlink.ROV_FS_GCS_LOST if any(a <= v.t_s < b for a, b in GCS_LOST_S) else 0
+            packs = [21.0 if low else 24.0] * 6
+            if (packs, lost) != (v.packs_v, v.failsafes):
+                v.packs_v, v.failsafes = packs, lost
+                v.status()  # at once, as the autopilot does on a change
+            v.send_telemetry()
+            for frame in wire.frames:
+                tlog.write(frame, 1.7e9 + v.t_s)
+            wire.frames.clear()
+    return path
+
+
+@pytest.fixture(scope="module")
+def flapping_pack(tmp_path_factory, fake_vehicle_class):
+    return dive_with_a_flapping_pack(tmp_path_factory.mktemp("flap") / "flap.tlog",
+                                     fake_vehicle_class)
+
+
+def _alarm_lines(path, speed: float | None, pause_at_s: float | None = None,
+                 pause_s: float = 0.0, seek_to_s: float | None = None) -> list:
+    """The ALARM and "alarm over" lines of a playback of ``path``, sorted: played at ``speed``
+    (None: one seek to the end) in 20 ms ticks of a fake wall clock (the board's too), paused
+    for ``pause_s`` at ``pause_at_s`` of log time and then moved on to ``seek_to_s``."""
+    from gcs.alarms import AlarmBoard
+
+    wall = [1000.0]
+    p = TlogPlayer(path, alarms=AlarmBoard(), clock=lambda: wall[0])
+    while not p.load_some(5000):
+        pass
+    if speed is None:
+        p.seek(p.duration_s)
+    else:
+        p.set_speed(speed)
+        p.play()
+        tick = 0.02
+        while p.playing:
+            if pause_at_s is not None and p.position_s >= pause_at_s:
+                p.pause()
+                for _ in range(round(pause_s / tick)):
+                    wall[0] += tick
+                    p.advance(tick)
+                pause_at_s = None
+                if seek_to_s is not None:
+                    p.seek(seek_to_s)
+                p.play()
+            wall[0] += tick
+            p.advance(tick)
+    assert p.at_end
+    return sorted((round(x.t_s, 6), x.text) for x in p.fleet.vehicles[1].log
+                  if x.text.startswith(("ALARM", "alarm over")))
+
+
+@pytest.mark.parametrize("speed, pause_at_s, seek_to_s", [
+    (1.0, None, None), (0.25, 4.8, None), (1.0, 4.8, None), (10.0, 4.8, None),
+    (50.0, 4.8, None), (4.0, 4.8, 15.0),
+])
+def test_a_playback_raises_the_same_alarms_whatever_its_speed_pauses_and_seeks(
+        flapping_pack, speed, pause_at_s, seek_to_s):
+    """The debounce is measured on the log's time: the pack's dip 3 s after its first is the
+    same alarm, the one 20 s later a new one, and so are the GCS losses 20 s apart, played at
+    a quarter or 50 times the speed, paused for 30 s between the first two dips, or moved on
+    by a seek — exactly as one seek to the end raises them (and as live did)."""
+    expected = _alarm_lines(flapping_pack, None)
+    raised = [(t, text) for t, text in expected if text.startswith("ALARM")]
+    assert [text.split(":")[0] for _, text in raised] == [
+        "ALARM BATTERY LOW", "ALARM FAILSAFE", "ALARM FAILSAFE", "ALARM BATTERY LOW"], raised
+    assert [round(t) for t, _ in raised] == [2, 4, 24, 27]  # (24.5 rounds to even)
+    got = _alarm_lines(flapping_pack, speed, pause_at_s, 30.0, seek_to_s)
+    assert got == expected
+
+
+# ---- the recording station is the one in the tlog ------------------------------------------------
+
+def record_at_sysid_250(path, vehicle_class, stall: bool) -> list[tuple[float, str]]:
+    """A 10 s session of a station with ``--sysid 250`` (its own GcsLink, its tlog, its
+    alarms by the station's rules) on a fake clock, 10 ms polls, with a vehicle at 50 Hz over
+    an in-memory link: the station drives it from 0.5 s on (MANUAL_CONTROL at 25 Hz), the
+    vehicle says "pilot input lost" from 3 to 3.5 s, and with ``stall`` the station stands
+    still from 5 to 8 s while the vehicle sends on.  Return the live ALARM and "stood still"
+    lines, (session s, text), and the session's start (s since the epoch)."""
+    from gcs.alarms import AlarmBoard, AlarmFeed
+    from gcs.link import GcsLink
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import MemoryTransport
+    from rovlink.protocol import COMP_AUTOPILOT, mavlink
+
+    wall = [1.7e9]
+    station_end, vehicle_end = MemoryTransport.pair()
+    link = GcsLink([station_end], system_id=250, tlog=str(path), clock=lambda: wall[0])
+    feed = AlarmFeed(AlarmBoard(), lambda sysid: f"vehicle {sysid}", lambda t: t)
+    link.fleet.on_message = feed.after
+    v = vehicle_class(9)  # its UDP endpoint is never used: replaced by the in-memory one
+    v.ep.close()
+    v.link = type(v.link)(vehicle_end)  # (the FakeVehicle's HeldLink)
+    v.ep = Endpoint(v.link, 1, COMP_AUTOPILOT)
+    for i in range(1000):
+        now = i * 0.01
+        wall[0] = link.t0 + now
+        if i % 2 == 0:
+            lost = mavlink.ROV_FS_PILOT_LOST if 3.0 <= now < 3.5 else 0
+            if lost != v.failsafes:
+                v.failsafes = lost
+                v.status()
+            v.send_telemetry()
+        if not (stall and 5.0 <= now < 8.0):
+            link.poll()
+            if now >= 0.5 and i % 4 == 0:
+                link.manual_control(1, 0, 0, 500, 0, 0)
+            for state in link.fleet.vehicles.values():
+                feed.check(state, link.now())
+        v.poll()  # answers the TIMESYNC requests
+    link.close()
+    return [(x.t_s, x.text) for x in link.fleet.vehicles[1].log
+            if x.source == "gcs" and x.text.startswith("ALARM") or "stood still" in x.text], \
+        link.t0
+
+
+@pytest.mark.parametrize("stall", [True, False])
+def test_a_tlog_recorded_by_a_station_with_another_sysid_plays_as_it_was_live(
+        tmp_path, fake_vehicle_class, stall):
+    """Recorded at ``--sysid 250``, played by a station of its own id (255): the recording
+    station is known from the tlog (its ROV_STATION_EVENT records, else the GCS heartbeats it
+    sent), so its MANUAL_CONTROL (the pilot-input alarm's rule), its TIMESYNC (the round trip)
+    and its stall (no LINK LOST over it) play as they were: the same alarms as live."""
+    from gcs.alarms import AlarmBoard
+
+    path = tmp_path / "sysid250.tlog"
+    said, t0 = record_at_sysid_250(path, fake_vehicle_class, stall)
+    live = [(t, text) for t, text in said if text.startswith("ALARM")]
+    assert [text.split(":")[0] for _, text in live] == ["ALARM FAILSAFE"], said
+    assert any("stood still for 3.0 s" in text for _, text in said) == stall
+
+    p = TlogPlayer(path, own_sysid=255, alarms=AlarmBoard())
+    while not p.load_some(5000):
+        pass
+    p.seek(p.duration_s)
+    state = p.fleet.vehicles[1]
+    shift = p.t0_s - t0  # playback time + shift = the live session's time
+    played = [(x.t_s + shift, x.text) for x in state.log if x.text.startswith("ALARM")]
+    assert [text for _, text in played] == [text for _, text in live]
+    for (t_play, _), (t_live, text) in zip(played, live, strict=True):
+        assert t_play == pytest.approx(t_live, abs=0.002), text
+    assert not any("LINK LOST" in x.text for x in state.log)
+    assert math.isfinite(state.rtt_s) and state.rtt_s > 0, "its TIMESYNC were its own"
+    assert p.own_sysid == 250
+    assert len(p.stalls) == (1 if stall else 0)
+    if stall:
+        assert any(x.text.startswith("the station said: it stood still for 3.0 s")
+                   for x in state.log)

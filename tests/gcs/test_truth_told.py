@@ -2,7 +2,7 @@
 
 - the top bar shows each vehicle's link as it is: its TIMESYNC round trip and loss, and a late
   link in colour and words;
-- every new failsafe raises a new alarm (a second GCS loss after the debounce), every
+- every new failsafe raises a new alarm (a second GCS loss, even at once), every
   acknowledgement is in the status log;
 - what waited in the buffers while the station stood still is shown at the vehicle's time;
 - no "stood still" at start-up;
@@ -25,10 +25,11 @@ from pathlib import Path
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from gcs.app import LATE_DATA_S
 from gcs.link import QUIET_S
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
+
+pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 LOG_LINE = re.compile(r"^\S+\s+(-?\d+\.\d+) s  ((?:playback )?vehicle \d+)\s+(vehicle|gcs)\s+"
                       r"(\w+)\s+(.*)$")
@@ -79,10 +80,14 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
         QtCore.QCoreApplication.processEvents()
         return [w.mapTo(window, QtCore.QPoint(0, 0)) for w in (c.arm_button, c.emergency_button)]
 
-    wait_for(lambda: re.search(r"vehicle 1: rtt \d+ ms · lost \d+\.\d %", label.text()), 4000)
+    # The round trip is measured and shown, whatever its length (a loaded machine decides
+    # that; speed goals are the bench scripts', not a test's): on a busy machine the label may
+    # say LATE before it.
+    wait_for(lambda: re.search(r"rtt \d+ ms · lost \d+\.\d %", label.text()), 4000)
     width, before = label.width(), places()
     state = window.tab(1).state
-    assert 0.0 < state.round_trip_s(window.link.now()) < LATE_DATA_S
+    rtt = state.round_trip_s(window.link.now())
+    assert math.isfinite(rtt) and rtt > 0.0
     assert vehicle.of_type("TIMESYNC") and all(m.tc1 == 0 for m in vehicle.of_type("TIMESYNC"))
 
     vehicle.link.delay_s = 3.0  # the link holds every message 3 s from now on
@@ -102,16 +107,62 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
     assert label.width() == width and places() == before
 
 
+def test_the_top_bar_cuts_what_does_not_fit_and_lists_every_vehicle_in_its_tooltip(
+        qtbot, make_vehicle, wait_for):
+    """Eight vehicles (rov demo --vehicles 8), two of them heard: the label keeps its width and
+    the window its layout, what does not fit ends in "…", and the tooltip has every vehicle's
+    whole line."""
+    from PySide6 import QtGui
+
+    from gcs.app import LINK_STATE_WIDTH_PX, GcsOptions, MainWindow
+    from rovlink.links import UdpTransport
+
+    listener = UdpTransport("127.0.0.1", 0, listen=True)
+    w = MainWindow(GcsOptions(gamepad=False, vehicles=list(range(1, 9))), transports=[listener])
+    qtbot.addWidget(w)
+    w.show()
+    w.resize(1280, 800)
+    label = w.link_state
+    for sysid in (1, 2):
+        make_vehicle(listener.local_address[1], sysid=sysid)
+    try:
+        def plain() -> str:
+            doc = QtGui.QTextDocument()
+            doc.setHtml(label.text())
+            return doc.toPlainText()
+
+        def tip_lines() -> list[str]:
+            return [line for line in label.toolTip().splitlines() if line.startswith("vehicle")]
+
+        wait_for(lambda: len(tip_lines()) == 8
+                 and all(re.match(r"vehicle [12]: .*rtt \d+ ms · lost", line)
+                         for line in tip_lines()[:2]), 6000)
+        assert [line.split(":")[0] for line in tip_lines()] == [f"vehicle {k}" for k in
+                                                                range(1, 9)]
+        assert tip_lines()[7] == "vehicle 8: waiting"
+        assert plain().startswith("vehicle 1: ") and plain().endswith("…"), plain()
+        assert "vehicle 8" not in plain()
+        assert label.width() == LINK_STATE_WIDTH_PX
+        doc = QtGui.QTextDocument()  # as the label lays it out: within its width
+        doc.setDocumentMargin(0)
+        doc.setDefaultFont(label.font())
+        doc.setHtml(label.text())
+        assert doc.idealWidth() <= label.width(), (doc.idealWidth(), plain())
+    finally:
+        w.shutdown()
+
+
 # ---- alarms ---------------------------------------------------------------------------------
 
-def test_a_second_gcs_loss_after_the_debounce_is_a_new_alarm(window, vehicle, wait_for):
-    """Never acknowledged in between: a GCS loss, its end, and another after the debounce
-    (shortened here to keep the story short): two ALARM lines, two raises; one that comes back
-    within the debounce is the same alarm."""
-    window.alarms.debounce_s = 1.0
+def test_a_gcs_loss_that_comes_back_at_once_is_a_new_alarm(window, vehicle, wait_for,
+                                                           monkeypatch):
+    """A GCS loss, acknowledged, ended (over at once: it is the vehicle's failsafe, no
+    debounce), and back at once: a new alarm, unacknowledged, beeped, with a second ALARM
+    line.  (The debounce of a flapping pack: tests/gcs/test_model.py, on its own clock.)"""
     tab = window.tab(1)
     key = f"failsafe:{mavlink.ROV_FS_GCS_LOST}"
-    raised = []
+    beeps = []
+    monkeypatch.setattr(QtWidgets.QApplication, "beep", lambda: beeps.append(window.link.now()))
 
     def fail(on: bool) -> None:
         vehicle.failsafes = mavlink.ROV_FS_GCS_LOST if on else 0
@@ -120,21 +171,21 @@ def test_a_second_gcs_loss_after_the_debounce_is_a_new_alarm(window, vehicle, wa
 
     fail(True)
     wait_for(lambda: key in {a.key for a in window.banner.showing()})
-    raised.append(window.alarms.alarms[("vehicle 1", key)])
-    fail(False)
-    fail(True)  # back at once: the same alarm
-    assert window.alarms.alarms[("vehicle 1", key)] is raised[0]
-    fail(False)
-    t_end = window.link.now()
-    wait_for(lambda: window.link.now() - t_end > 1.5, 3000)
-    wait_for(lambda: "alarm over: FAILSAFE: GCS lost" in tab.log.plain_text())
-    over = next(x for x in tab.state.log if x.text.startswith("alarm over: FAILSAFE: GCS lost"))
-    assert over.severity == mavlink.MAV_SEVERITY_NOTICE, "an end is news, not an alarm"
-    fail(True)
-    wait_for(lambda: window.alarms.alarms[("vehicle 1", key)] is not raised[0])
-    assert not window.alarms.alarms[("vehicle 1", key)].acknowledged
-    lines = [x for x in tab.state.log if x.text.startswith("ALARM FAILSAFE: GCS lost")]
-    assert len(lines) == 2
+    first = window.alarms.alarms[("vehicle 1", key)]
+    assert len(beeps) == 1
+    window.banner.acknowledge()
+    fail(False)  # (the station has applied the end: it waited for it)
+    fail(True)  # and back at once
+    wait_for(lambda: window.alarms.alarms.get(("vehicle 1", key)) not in (None, first))
+    again = window.alarms.alarms[("vehicle 1", key)]
+    assert again.active and not again.acknowledged
+    wait_for(lambda: again in window.banner.showing())
+    assert len(beeps) == 2
+    said = [x for x in tab.state.log if x.text.startswith(("ALARM FAILSAFE: GCS lost",
+                                                            "alarm over: FAILSAFE: GCS lost"))]
+    assert [x.text.split(":")[0] for x in said] == ["ALARM FAILSAFE", "alarm over",
+                                                    "ALARM FAILSAFE"]
+    assert said[1].severity == mavlink.MAV_SEVERITY_NOTICE, "an end is news, not an alarm"
 
 
 def test_every_acknowledgement_is_in_the_status_log_and_the_file(qtbot, make_vehicle, wait_for,
@@ -276,9 +327,10 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
                                                                        wait_for, tmp_path):
     """One dive with faults, told twice in one --log: live, and by the playback of its tlog.
 
-    GCS lost, ended, and again after the debounce; pilot input lost while the station sends
-    no sticks (no alarm: the vehicle's business) and again while it sends the on-screen
-    sticks' (an alarm); the station stands still 1.5 s and a leak begins meanwhile.  The
+    GCS lost, ended, and again at once (a new alarm: the vehicle's failsafe); pilot input lost
+    while the station sends no sticks (no alarm: the vehicle's business) and again while it
+    sends the on-screen sticks' (an alarm); the station stands still 1.5 s and a leak begins
+    meanwhile.  The
     ALARM lines of "vehicle 1" and of "playback vehicle 1" are the same, in the same order, at
     the same vehicle times (to 2 ms: the tlog's microseconds), with no LINK LOST in either."""
     from gcs.app import GcsOptions, MainWindow
@@ -290,7 +342,6 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
                    transports=[listener])
     qtbot.addWidget(w)
     w.show()
-    w.alarms.debounce_s = 1.0  # (the same board raises the playback's: the same debounce)
     vehicle = make_vehicle(listener.local_address[1])
     try:
         wait_for(lambda: heard_for(w, 1, QUIET_S + 0.5), 6000)
@@ -309,14 +360,12 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         failsafe(mavlink.ROV_FS_GCS_LOST)
         quiet_for(0.3)
         failsafe(0)
-        quiet_for(1.5)  # past the debounce
-        failsafe(mavlink.ROV_FS_GCS_LOST)
+        failsafe(mavlink.ROV_FS_GCS_LOST)  # back at once: a new alarm all the same
         quiet_for(0.3)
         failsafe(0)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # nothing drives: no alarm
         quiet_for(0.5)
         failsafe(0)
-        quiet_for(1.5)  # past the debounce: the next one would be a new alarm either way
         w.source_box.setCurrentIndex(w.source_box.findData("sticks"))
         wait_for(lambda: state.sending_pilot_input(w.link.now()), 3000)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # the station drives: something is wrong
@@ -343,10 +392,20 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         shift = w.player.t0_s - w.link.t0  # playback time + shift = live session time
 
         lines = log_lines(log)
+        said = ("ALARM", "alarm over")
         live = [(t, text) for t, whose, src, _, text in lines
                 if whose == "vehicle 1" and src == "gcs" and text.startswith("ALARM")]
         played = [(t + shift, text) for t, whose, src, _, text in lines
                   if whose == "playback vehicle 1" and src == "gcs" and text.startswith("ALARM")]
+        # and each vehicle failsafe's end, at once (no debounce), the same in both
+        ends = [[(t + (shift if whose.startswith("playback") else 0.0), text)
+                 for t, w, src, _, text in lines
+                 if w == whose and src == "gcs" and text.startswith(said)]
+                for whose in ("vehicle 1", "playback vehicle 1")]
+        assert [text for _, text in ends[1]] == [text for _, text in ends[0]]
+        assert sum(text.startswith("alarm over") for _, text in ends[0]) == 3
+        for (t_live, text), (t_play, _) in zip(*ends, strict=True):
+            assert t_play == pytest.approx(t_live, abs=0.002), text
         texts = [text for _, text in live]
         assert texts == [
             "ALARM FAILSAFE: GCS lost (vehicle stopped hearing this station)",
