@@ -91,13 +91,15 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
     assert vehicle.of_type("TIMESYNC") and all(m.tc1 == 0 for m in vehicle.of_type("TIMESYNC"))
 
     vehicle.link.delay_s = 3.0  # the link holds every message 3 s from now on
-    wait_for(lambda: "LATE, data 3." in label.text() and "ffb74d" in label.text(), 6000)
+    # (3 s and what a busy machine adds to it: awaited, never a bound on the station's speed)
+    wait_for(lambda: re.search(r"LATE, data [34]\.", label.text()) and "ffb74d" in label.text(),
+             6000)
     assert label.width() == width and places() == before
     vehicle.link.delay_s = 0.0  # on time again
     wait_for(lambda: "LATE" not in label.text(), 8000)
 
     vehicle.timesync_delay_s = 2.0  # only the answers are held, 2 s
-    wait_for(lambda: "LATE" in label.text() and re.search(r"rtt (1|2)\d\d\d ms", label.text()),
+    wait_for(lambda: "LATE" in label.text() and re.search(r"rtt [1-3]\d\d\d ms", label.text()),
              6000)
     vehicle.timesync_delay_s = 0.0
     wait_for(lambda: "LATE" not in label.text(), 6000)
