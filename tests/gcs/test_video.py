@@ -210,15 +210,38 @@ def test_no_video_within_a_second_of_the_stream_stopping_and_recovery(video_wind
     paints = pane.view.paints
     opened = pane.receiver
     opened.stop()
-    stopped = time.monotonic()
+    last = opened.latest()  # the last frame that came (FakeReceiver stamps it with time.time)
+    # "Within a second" is the pane's rule, NO_VIDEO_S after the last frame, on its own
+    # clock (tests below check it on a clock of their own); here: it says so, and not early.
     wait_for(lambda: pane.status.kind == "stopped", timeout_ms=1500)
-    took_s = time.monotonic() - stopped
-    assert took_s >= NO_VIDEO_S * 0.9  # not at the first missing frame
-    wait_for(lambda: pane.view.status.kind == "stopped")  # painted as such
-    assert pane.view.paints > paints
+    assert time.time() - last.t_received_s >= NO_VIDEO_S, "said at the first missing frame"
+    wait_for(lambda: pane.view.status.kind == "stopped" and pane.view.paints > paints)
     opened.start()
     wait_for(lambda: pane.status == VideoStatus("live", ""))
     wait_for(lambda: pane.view.status.kind == "live")
+
+
+def test_no_video_is_said_no_video_s_after_the_last_frame_on_the_panes_clock(qtbot):
+    """The rule itself, on a clock of the test's own: live up to NO_VIDEO_S after the last
+    frame arrived, "stopped" after it (0.5 s: well within the second the pilot is promised),
+    live again at the next frame."""
+    from gcs.vehicle import VehicleState
+    from gcs.widgets.video import VideoPane
+
+    pane = VideoPane(VehicleState(1))
+    qtbot.addWidget(pane)
+    receiver = FakeReceiver("udp:5600")
+    pane.attach("udp:5600", receiver)
+    t = [100.0]
+    pane.clock = lambda: t[0]
+    frame = SimpleNamespace(rgb=receiver.rgb, index=1, t_received_s=100.0, t_render_s=None)
+    assert pane.current_status(frame).kind == "live"
+    t[0] = 100.0 + NO_VIDEO_S - 0.01
+    assert pane.current_status(frame).kind == "live"
+    t[0] = 100.0 + NO_VIDEO_S + 0.01
+    assert pane.current_status(frame).kind == "stopped"
+    newer = SimpleNamespace(rgb=receiver.rgb, index=2, t_received_s=t[0], t_render_s=None)
+    assert pane.current_status(newer).kind == "live"
 
 
 def test_waiting_for_a_first_frame_says_where_and_the_receiver_s_problem(video_window,
