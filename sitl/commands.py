@@ -246,6 +246,9 @@ with one line and exit 2, and nothing is sent; no answer within --timeout is exi
   rov sitl-fault buoyancy -10         10 N less buoyancy (B in Fossen's g(eta))
   rov sitl-fault current 0.3 90       a 0.3 m/s current flowing towards the east
   rov sitl-fault mag_burst 40 --for 2 a 40 uT burst for 2 simulated seconds
+  rov sitl-fault thruster_weak 3 0.5  motor 3 (zf) gives half its thrust
+  rov sitl-fault shock 20 90          a 20 m/s^2 push to starboard, 0.05 s (a bump)
+  rov sitl-fault kidnap 2 180         the vehicle carried 2 m south by hand
   rov sitl-fault --clear leak         end one fault;  --clear alone ends every fault
   rov sitl-fault --list               every fault, its arguments and units
 
@@ -312,7 +315,7 @@ def parse_fault(name: str, args: list[str], duration_s: float) -> tuple[int, flo
         raise UserError(f"{name}: needs an INDEX, 0..{len(spec.indices) - 1} "
                         f"({' '.join(spec.indices)})")
     try:
-        _, value = check(name, duration_s or math.inf, int(given.get("index", 0)),
+        _, value, _ = check(name, duration_s or None, int(given.get("index", 0)),
                          given.get("value"), given.get("direction", 0.0))
     except FaultError as e:
         raise UserError(str(e)) from None

@@ -6,21 +6,49 @@ read them every loop.  Timed faults hold an end time in simulated seconds
 test, the ``ROV_SIM_FAULT`` message (``rov sitl-fault``, the GCS's Simulation panel)
 all say the same words, and all are checked against one table, :data:`FAULTS`:
 
-==================  ==================================================  ======================
-fault               effect                                              index / value
-==================  ==================================================  ======================
-``leak``            leak sensor reads wet                               value 1 (0 clears it)
-``mag_burst``       magnetometer disturbance along body x+z             value µT
-``acc_spike``       accelerometer spikes on every axis                  value m/s²
-``pressure_stuck``  pressure channel ``index`` frozen at its value      index 0..1
-``pressure_open``   pressure channel ``index`` reads 0 V (open wire)    index 0..1
-``motor_dead``      motor ``index`` gives no thrust                     index 0..4 (T yf yr zf zr)
-``battery_drop``    pack ``index`` loses ``value`` volts                index 0..5, value V
-``link_tx_drop``    the board sends nothing                             —
-``link_rx_drop``    the board hears nothing                             —
-``buoyancy``        buoyancy B in g(η) changes by ``value``             value N (+ lighter)
-``current``         water current V_c towards β_c (``direction``)       value m/s, direction deg
-==================  ==================================================  ======================
+=====================  ================================================  ==================
+fault                  effect                                            index / value
+=====================  ================================================  ==================
+``leak``               leak sensor reads wet                             value 1 (0 clears it)
+``mag_burst``          magnetometer disturbance along body x+z           value µT
+``acc_spike``          accelerometer spikes on every axis                value m/s²
+``acc_saturation``     accelerometer shaken past its ±4 g full scale     value g
+``vibration``          band-limited accelerometer and gyro noise         value m/s² RMS
+``shock``              an acceleration pulse (a bump against a wall)     value m/s², direction
+``pressure_stuck``     pressure channel ``index`` frozen at its value    index 0..1
+``pressure_open``      pressure channel ``index`` reads 0 V (open wire)  index 0..1
+``pressure_glitch``    spikes on pressure channel ``index``              index 0..1, value kPa
+``motor_dead``         motor ``index`` gives no thrust                   index 0..4 (T yf yr zf zr)
+``thruster_weak``      motor ``index`` gives ``value`` of its thrust     index 0..4, value 0..1
+``thruster_reversed``  motor ``index`` wired backwards                   index 0..4
+``battery_drop``       pack ``index`` loses ``value`` volts              index 0..5, value V
+``link_tx_drop``       the board sends nothing                           —
+``link_rx_drop``       the board hears nothing                           —
+``buoyancy``           buoyancy B in g(η) changes by ``value``           value N (+ lighter)
+``current``            water current V_c towards β_c (``direction``)     value m/s, direction deg
+``kidnap``             the vehicle carried ``value`` m by hand           value m, direction deg
+=====================  ================================================  ==================
+
+What the new kinds are, exactly (each is what a real vehicle meets in a pool):
+
+- ``acc_saturation``: ±``value`` g is added to every axis, its sign drawn anew each sample, and
+  the counts clip at the configured full scale (32767 counts = 4 g at ``IMU_ACC_LSB_G`` 8192):
+  above 5 g every sample sits on a rail and gravity is lost in them.
+- ``vibration``: white noise through a second-order resonator at :data:`VIBRATION_HZ` with a
+  :data:`VIBRATION_BAND_HZ` band (a loose thruster at 1200 rpm, a strumming tether), scaled to
+  ``value`` m/s² RMS on each accelerometer axis and ``value`` × :data:`VIBRATION_GYRO_PER_ACC`
+  rad/s RMS on each gyro axis.  It is a sensor fault: the hull's mean motion is unchanged.
+- ``shock``: the vehicle is pushed: ``value`` m/s² along ``direction`` in the body's x-y
+  plane (0 = forward, 90 = starboard), through the CG, for the fault's duration (default
+  :data:`SHOCK_S_DEFAULT`, at most 1 s).  It is real motion, so the accelerometer, the velocity
+  and the position all see it.
+- ``pressure_glitch``: each sample of channel ``index`` has a chance of
+  :data:`GLITCH_PROBABILITY` of being off by ±``value`` kPa (a connector that crackles).
+- ``thruster_weak`` and ``thruster_reversed``: the motor's voltage is scaled by √``value``
+  (thrust ∝ u|u|, so the thrust by ``value``) or reversed; its current follows its thrust.
+- ``kidnap``: at the next loop the vehicle is lifted and set down ``value`` m away towards
+  ``direction`` (clockwise from north), with its attitude and velocity kept: nothing the IMU
+  could see.  It is done once; it is not "active" after that loop.
 
 ``buoyancy`` is a ballast change or trapped air escaping: ΔB is added to B in the
 restoring forces g(η), at the centre of buoyancy (negative = the vehicle gets heavier).
@@ -36,6 +64,12 @@ from dataclasses import dataclass, field
 
 from rovlink.protocol import MOTOR_NAMES, N_BATTERY, N_PRESSURE
 
+VIBRATION_HZ = 20.0  #: centre of the ``vibration`` band, Hz (a thruster at 1200 rpm)
+VIBRATION_BAND_HZ = 10.0  #: its width, Hz
+VIBRATION_GYRO_PER_ACC = 0.02  #: gyro RMS per accelerometer RMS of ``vibration``, rad/s per m/s²
+SHOCK_S_DEFAULT = 0.05  #: how long a ``shock`` pushes when no duration is given, s
+GLITCH_PROBABILITY = 0.1  #: chance that a sample of a ``pressure_glitch`` channel is off
+
 
 @dataclass(frozen=True)
 class FaultSpec:
@@ -44,7 +78,8 @@ class FaultSpec:
     Attributes
     ----------
     name : str
-        The fault's name, as ROV_SIM_FAULT.fault carries it (≤ 16 characters).
+        The fault's name; ROV_SIM_FAULT.fault carries its first :data:`WIRE_CHARS`, which
+        no other name begins with (:func:`by_wire_name`).
     effect : str
         What happens, in a few words.
     args : tuple of str
@@ -59,6 +94,12 @@ class FaultSpec:
         Accepted values, in ``unit``.
     default_value : float or None
         ``value`` when none is given; None = it must be given.
+    default_duration_s : float
+        How long it lasts when no duration is given, s (``inf`` = until cleared).
+    max_duration_s : float
+        The longest it may be asked to last, s.
+    direction_text : str
+        What ``direction`` means, for ``--list``.
     """
 
     name: str
@@ -68,6 +109,9 @@ class FaultSpec:
     indices: tuple[str, ...] = ()
     value_range: tuple[float, float] = (-math.inf, math.inf)
     default_value: float | None = 0.0
+    default_duration_s: float = math.inf
+    max_duration_s: float = math.inf
+    direction_text: str = "deg, flowing towards, from north"
 
     def describe(self) -> str:
         """One line for ``rov sitl-fault --list``: name, arguments, effect."""
@@ -81,7 +125,7 @@ class FaultSpec:
             lo, hi = self.value_range
             notes.append(f"VALUE {self.unit}" + (f", {lo:g}..{hi:g}" if math.isfinite(lo) else ""))
         if "direction" in self.args:
-            notes.append("DIRECTION deg, flowing towards, from north")
+            notes.append(f"DIRECTION {self.direction_text}")
         return f"{self.name + ' ' + usage:<28} {self.effect}" + (
             f" [{'; '.join(notes)}]" if notes else "")
 
@@ -94,11 +138,25 @@ FAULTS: dict[str, FaultSpec] = {s.name: s for s in (
               value_range=(-1000.0, 1000.0), default_value=None),
     FaultSpec("acc_spike", "accelerometer spikes on every axis", ("value",), "m/s^2",
               value_range=(0.0, 100.0), default_value=None),
+    FaultSpec("acc_saturation", "the accelerometer shaken past its 4 g full scale", ("value",),
+              "g", value_range=(0.0, 16.0), default_value=6.0),
+    FaultSpec("vibration", "band-limited accelerometer and gyro noise", ("value",),
+              "m/s^2 RMS", value_range=(0.0, 30.0), default_value=None),
+    FaultSpec("shock", "a push of VALUE along DIRECTION (0 fwd, 90 stbd)",
+              ("value", "direction"), "m/s^2", value_range=(0.0, 100.0), default_value=None,
+              default_duration_s=SHOCK_S_DEFAULT, max_duration_s=1.0,
+              direction_text="deg in the body's x-y plane, 0 forward, 90 starboard"),
     FaultSpec("pressure_stuck", "a pressure channel frozen at its value", ("index",),
               indices=tuple(str(i) for i in range(N_PRESSURE))),
     FaultSpec("pressure_open", "a pressure channel reads 0 V (open wire)", ("index",),
               indices=tuple(str(i) for i in range(N_PRESSURE))),
+    FaultSpec("pressure_glitch", "spikes of VALUE on a pressure channel", ("index", "value"),
+              "kPa", indices=tuple(str(i) for i in range(N_PRESSURE)),
+              value_range=(0.0, 250.0), default_value=20.0),
     FaultSpec("motor_dead", "a motor gives no thrust", ("index",), indices=MOTOR_NAMES),
+    FaultSpec("thruster_weak", "a motor gives VALUE of its thrust", ("index", "value"),
+              "fraction", indices=MOTOR_NAMES, value_range=(0.0, 1.0), default_value=0.5),
+    FaultSpec("thruster_reversed", "a motor wired backwards", ("index",), indices=MOTOR_NAMES),
     FaultSpec("battery_drop", "a battery pack loses volts", ("index", "value"), "V",
               indices=tuple(str(i) for i in range(N_BATTERY)), value_range=(0.0, 30.0),
               default_value=None),
@@ -108,9 +166,28 @@ FAULTS: dict[str, FaultSpec] = {s.name: s for s in (
               "N, + lighter", value_range=(-200.0, 200.0), default_value=None),
     FaultSpec("current", "a water current of VALUE towards DIRECTION", ("value", "direction"),
               "m/s", value_range=(0.0, 3.0), default_value=None),
+    FaultSpec("kidnap", "the vehicle carried VALUE towards DIRECTION", ("value", "direction"),
+              "m", value_range=(0.0, 50.0), default_value=None,
+              direction_text="deg, towards, from north"),
 )}
 
 NAMES = tuple(FAULTS)
+
+#: How many characters of a name ROV_SIM_FAULT.fault holds (char[16]; pymavlink cuts a longer
+#: one there, and a name of exactly 16 characters travels without a terminator)
+WIRE_CHARS = 16
+
+
+def by_wire_name(name: str) -> str | None:
+    """The fault whose name is ``name`` or, for a name cut at :data:`WIRE_CHARS` on the wire
+    (``thruster_reverse``), begins with it; None when there is none."""
+    if name in FAULTS:
+        return name
+    if len(name) == WIRE_CHARS:
+        longer = [n for n in NAMES if n.startswith(name)]
+        if len(longer) == 1:
+            return longer[0]
+    return None
 
 #: The name ROV_SIM_FAULT uses, with a negative duration, to clear every fault.
 CLEAR_ALL = "all"
@@ -130,15 +207,17 @@ class Fault:
     direction: float = 0.0  #: deg, for ``current``
 
 
-def check(name: str, duration_s: float = math.inf, index: int = 0, value: float | None = None,
-          direction: float = 0.0) -> tuple[FaultSpec, float]:
-    """Check a fault request against :data:`FAULTS`; return its spec and the value to use.
+def check(name: str, duration_s: float | None = None, index: int = 0,
+          value: float | None = None, direction: float = 0.0) -> tuple[FaultSpec, float, float]:
+    """Check a fault request against :data:`FAULTS`; return its spec, the value and the
+    duration to use.
 
     Parameters
     ----------
     name : str
-    duration_s : float
-        Simulated seconds, > 0 (``inf`` = until cleared).
+    duration_s : float or None
+        Simulated seconds, > 0 (``inf`` = until cleared); None = the fault's default
+        (:attr:`FaultSpec.default_duration_s`).
     index : int
         Channel, motor or pack, from 0, where the fault has one; else 0.
     value : float or None
@@ -155,8 +234,12 @@ def check(name: str, duration_s: float = math.inf, index: int = 0, value: float 
     spec = FAULTS.get(name)
     if spec is None:
         raise FaultError(f"unknown fault {name!r}; faults are {', '.join(NAMES)}")
+    if duration_s is None:
+        duration_s = spec.default_duration_s
     if not duration_s > 0:
         raise FaultError(f"{name}: duration must be > 0 s, got {duration_s}")
+    if duration_s > spec.max_duration_s:
+        raise FaultError(f"{name}: lasts at most {spec.max_duration_s:g} s")
     n = len(spec.indices)
     if n and not 0 <= index < n:
         raise FaultError(f"{name}: bad index {index}, use 0..{n - 1}")
@@ -173,7 +256,7 @@ def check(name: str, duration_s: float = math.inf, index: int = 0, value: float 
                          if math.isfinite(lo) else f"{name}: value must be finite")
     if not math.isfinite(direction):
         raise FaultError(f"{name}: direction must be finite, deg")
-    return spec, float(value)
+    return spec, float(value), float(duration_s)
 
 
 @dataclass
@@ -183,9 +266,10 @@ class Faults:
     active: dict[str, Fault] = field(default_factory=dict)
     now_s: float = 0.0
 
-    def inject(self, name: str, duration_s: float = math.inf, index: int = 0,
+    def inject(self, name: str, duration_s: float | None = None, index: int = 0,
                value: float | None = None, direction: float = 0.0) -> None:
-        """Start fault ``name`` for ``duration_s`` s of simulated time (default: until cleared).
+        """Start fault ``name`` for ``duration_s`` s of simulated time (default: the fault's
+        own, until cleared for most).
 
         The arguments are those of :func:`check`; ``leak`` with value 0 clears the leak.
 
@@ -194,7 +278,7 @@ class Faults:
         FaultError
             From :func:`check`; nothing is injected then.
         """
-        _, value = check(name, duration_s, index, value, direction)
+        _, value, duration_s = check(name, duration_s, index, value, direction)
         if name == "leak" and value == 0.0:
             self.clear(name)
             return

@@ -34,6 +34,8 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
   section near the surface (:func:`rovlink.model.submerged_fraction`, a smooth
   cubic over one hull diameter), so the vehicle cannot fly out of the water; it
   floats at :func:`rovlink.model.floating_depth`.
+- **Push:** ``push_body_mps2`` (the ``shock`` fault) adds its Δv = a·T to ν₁ at the start
+  of each frame it lasts, so the frame's mean acceleration, and the accelerometer, carry it.
 - **World:** after each frame the hull (spheres along its axis) is pushed out of
   the floor, walls and obstacles, and its velocity into them removed.
 
@@ -115,6 +117,8 @@ class Plant:
         self.f_body = (0.0, 0.0, -vehicle.g)
         self.collisions = 0
         self._safe_at, self._safe_r2 = (0.0, 0.0, 0.0), 0.0  # see _collide
+        #: an outside push through the CG, body (x, y), m/s² (the ``shock`` fault); None = none
+        self.push_body_mps2: tuple[float, float] | None = None
 
     # ---- state -------------------------------------------------------------------------
 
@@ -127,6 +131,14 @@ class Plant:
         self.motor_volts = [0.0] * self.vehicle.n_thrusters
         self._history.clear()
         self._safe_r2 = 0.0
+
+    def move_by(self, north_m: float, east_m: float) -> None:
+        """Carry the vehicle ``north_m``, ``east_m`` (m) without turning or slowing it: lifted
+        and set down by hand (the ``kidnap`` fault)."""
+        self.x[0] += north_m
+        self.x[1] += east_m
+        self._history.clear()  # the state jumped
+        self._safe_r2 = 0.0  # and the clearance to the walls must be looked at again
 
     @property
     def current_ned(self) -> tuple[float, float, float]:
@@ -283,6 +295,12 @@ class Plant:
         """
         nu0 = self.x[7:10]
         n = max(1, round(duration_s / self.dt))
+        if self.push_body_mps2 is not None:  # the push's Δv, given at once, in f below
+            ax, ay = self.push_body_mps2
+            T = n * self.dt
+            self.x[7] += ax * T
+            self.x[8] += ay * T
+            self._history.clear()
         for _ in range(n):
             self.step(volts_cmd)
         if self.world is not None:

@@ -17,12 +17,14 @@ samples on every run (lockstep determinism) at a small cost per frame.
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 
 import numpy as np
 
 from rovlink.params import ParamRegistry
-from sitl.faults import Faults
+from sitl.faults import (GLITCH_PROBABILITY, VIBRATION_BAND_HZ, VIBRATION_GYRO_PER_ACC,
+                         VIBRATION_HZ, Faults)
 
 G = 9.81
 DEG = math.pi / 180.0
@@ -87,6 +89,36 @@ class _Noise:
         return self.rows.pop()
 
 
+class _BandNoise:
+    """Band-limited noise of unit RMS per column: white noise through the resonator
+    x_k = a₁ x_{k-1} + a₂ x_{k-2} + w_k, whose poles r·e^{±jω₀} sit at the band's centre
+    f₀ with r = e^{-π B / f_s} (a band B wide)."""
+
+    def __init__(self, noise: _Noise, f0_hz: float, band_hz: float, fs_hz: float) -> None:
+        self.noise = noise
+        r = math.exp(-math.pi * band_hz / fs_hz)
+        a1, a2 = 2.0 * r * math.cos(2.0 * math.pi * f0_hz / fs_hz), -r * r
+        self.a1, self.a2 = a1, a2
+        # the stationary variance of an AR(2) process driven by unit white noise
+        var = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2) ** 2 - a1 * a1))
+        self.gain = 1.0 / math.sqrt(var)
+        self.x1 = [0.0] * noise.width
+        self.x2 = [0.0] * noise.width
+
+    def next(self) -> list[float]:
+        w, a1, a2, x1, x2 = self.noise.next(), self.a1, self.a2, self.x1, self.x2
+        out = []
+        for i, wi in enumerate(w):
+            x = a1 * x1[i] + a2 * x2[i] + wi
+            x2[i], x1[i] = x1[i], x
+            out.append(x * self.gain)
+        return out
+
+
+#: |n| of a standard normal sample beyond which a ``pressure_glitch`` sample is off
+_GLITCH_Z = statistics.NormalDist().inv_cdf(1.0 - GLITCH_PROBABILITY / 2.0)
+
+
 class Sensors:
     """Turns the plant's truth into the board's raw counts.
 
@@ -121,6 +153,16 @@ class Sensors:
         self.press_v_per_pa = (p["PRESS_V_FULL"] - p["PRESS_V_ZERO"]) / p["PRESS_P_FULL"]
         self.battery_divider = p["BATT_DIVIDER"]
         self._last_pressure = [0, 0]
+        # The faults draw from a stream of their own, jumped far ahead of the sensors' (the
+        # jump leaves ``rng`` as it was): a seed gives the same fault-free samples as before
+        # any of these faults existed, and the same faulted ones every run.
+        try:
+            fault_rng = np.random.Generator(rng.bit_generator.jumped())
+        except AttributeError:  # a bit generator that cannot jump: a fixed stream
+            fault_rng = np.random.default_rng(0)
+        self._fault_noise = _Noise(fault_rng, 3 + 2)  # saturation signs, pressure glitches
+        self._vibration_noise = _Noise(fault_rng, 6)
+        self._vibration: _BandNoise | None = None  # made at the first vibration (needs dt)
 
     # ---- IMU ------------------------------------------------------------------------------
 
@@ -161,9 +203,14 @@ class Sensors:
         spike = faults.get("acc_spike") if faults.active else None
         sp = spike.value if spike else 0.0
         a_lsb, g_lsb = self.acc_lsb, self.gyro_lsb
-        acc = [_int16((f_body[i] + ab[i] + an * n[i] + (sp if n[i] > 0 else -sp)) * a_lsb)
-               for i in range(3)]
-        gyro = [_int16((omega[i] + gb[i] + gn * n[3 + i]) * g_lsb) for i in range(3)]
+        if faults.active and ("acc_saturation" in faults.active or "vibration" in faults.active):
+            f, w = self._shaken(f_body, omega, n, sp, dt, faults)
+            acc = [_int16(f[i] * a_lsb) for i in range(3)]  # clips at the full scale
+            gyro = [_int16(w[i] * g_lsb) for i in range(3)]
+        else:
+            acc = [_int16((f_body[i] + ab[i] + an * n[i] + (sp if n[i] > 0 else -sp)) * a_lsb)
+                   for i in range(3)]
+            gyro = [_int16((omega[i] + gb[i] + gn * n[3 + i]) * g_lsb) for i in range(3)]
 
         # Earth's field in body axes (R_nb^T b_n), the motors' disturbance, a burst fault.
         bn, be, bd = c.earth_field_ned
@@ -185,6 +232,31 @@ class Sensors:
                _clip(_int16((fy + hy + mn * n[7]) * m_lsb), -2047, 2047),
                _clip(_int16((fz + hz + mn * n[8]) * m_lsb), -2047, 2047)]
         return acc, gyro, mag, int(round(c.temperature_c * 100))
+
+    def _shaken(self, f_body, omega, n, spike: float, dt: float, faults: Faults
+                ) -> tuple[list[float], list[float]]:
+        """What the IMU reads under ``acc_saturation`` or ``vibration`` (the faults' module
+        docstring): specific force (m/s²) and rates (rad/s) before quantization."""
+        c, ab, gb = self.c, self.acc_bias, self.gyro_bias
+        f = [f_body[i] + ab[i] + c.acc_noise * n[i] + (spike if n[i] > 0 else -spike)
+             for i in range(3)]
+        w = [omega[i] + gb[i] + c.gyro_noise * n[3 + i] for i in range(3)]
+        vib = faults.get("vibration")
+        if vib is not None:
+            if self._vibration is None:
+                self._vibration = _BandNoise(self._vibration_noise, VIBRATION_HZ,
+                                             VIBRATION_BAND_HZ, 1.0 / dt)
+            v = self._vibration.next()
+            a_rms, g_rms = vib.value, vib.value * VIBRATION_GYRO_PER_ACC
+            for i in range(3):
+                f[i] += a_rms * v[i]
+                w[i] += g_rms * v[3 + i]
+        sat = faults.get("acc_saturation")
+        if sat is not None:
+            signs, shake = self._fault_noise.next(), sat.value * G
+            for i in range(3):
+                f[i] += shake if signs[i] > 0 else -shake
+        return f, w
 
     # ---- analog channels -----------------------------------------------------------------
 
@@ -214,6 +286,14 @@ class Sensors:
         pressure = [adc(v0 + k * self.pressure_pa(depth_m, R_nb, u_rel, ch)
                         + c.pressure_noise_v * n[9 + ch]) for ch in (0, 1)]
         if faults.active:
+            glitch = faults.get("pressure_glitch")
+            if glitch and glitch.index in (0, 1):
+                z = self._fault_noise.next()[3]
+                if abs(z) > _GLITCH_Z:  # off by ±value kPa, in counts
+                    off = glitch.value * 1000.0 * k * self.adc_per_volt
+                    ch = glitch.index
+                    pressure[ch] = _clip(_int16(pressure[ch] + (off if z > 0 else -off)),
+                                         0, 1023)
             stuck, open_wire = faults.get("pressure_stuck"), faults.get("pressure_open")
             if stuck and stuck.index in (0, 1):
                 pressure[stuck.index] = self._last_pressure[stuck.index]

@@ -28,7 +28,7 @@ from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.vehicle import Vehicle
 from sitl.board import LOOP_HZ, BoardEmulator
-from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults
+from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults, by_wire_name
 from sitl.plant import DT_DEFAULT, Plant, Truth
 from sitl.power import Battery
 from sitl.sensors import SensorConfig, Sensors
@@ -192,7 +192,8 @@ class Simulation:
         board.rx_enabled = "link_rx_drop" not in active
         board.tx_enabled = "link_tx_drop" not in active
         board.receive()
-        if faults.active or self._fault_dB_N or self._fault_current is not None:
+        if (faults.active or self._fault_dB_N or self._fault_current is not None
+                or plant.push_body_mps2 is not None):
             self._apply_plant_faults()
 
         powered = board.out.motor_powered()
@@ -205,6 +206,8 @@ class Simulation:
             codes = self._codes_fifo.popleft()
         bus_volts = self.battery.bus_volts  # the packs change only in update(), below
         volts = plant.volts_from_codes(codes, powered, bus_volts)
+        if active and ("thruster_weak" in active or "thruster_reversed" in active):
+            self._thruster_faults(volts)
         plant.advance(self.loop_dt, volts)
         self.steps += 1
 
@@ -232,9 +235,30 @@ class Simulation:
                     board.ep.send(m)
         faults.tick(self.t_s)  # so a fault injected now starts with the next loop
 
+    def _thruster_faults(self, volts: list[float]) -> None:
+        """``thruster_weak`` and ``thruster_reversed`` on the motors' voltages (thrust ∝ u|u|,
+        so √fraction of the voltage gives the fraction of the thrust)."""
+        weak = self.faults.get("thruster_weak")
+        if weak is not None and 0 <= weak.index < len(volts):
+            volts[weak.index] *= math.sqrt(weak.value)
+        reversed_ = self.faults.get("thruster_reversed")
+        if reversed_ is not None and 0 <= reversed_.index < len(volts):
+            volts[reversed_.index] = -volts[reversed_.index]
+
     def _apply_plant_faults(self) -> None:
-        """Put the ``buoyancy`` and ``current`` faults into the plant, or take them out."""
+        """Put the ``buoyancy``, ``current`` and ``shock`` faults into the plant, or take them
+        out, and carry out a ``kidnap``."""
         plant, faults = self.plant, self.faults
+        shock = faults.get("shock")
+        if shock is None:
+            plant.push_body_mps2 = None
+        else:  # along DIRECTION in the body's x-y plane
+            psi = math.radians(shock.direction)
+            plant.push_body_mps2 = (shock.value * math.cos(psi), shock.value * math.sin(psi))
+        kidnap = faults.active.pop("kidnap", None)  # once: then it is over
+        if kidnap is not None:
+            beta = math.radians(kidnap.direction)
+            plant.move_by(kidnap.value * math.cos(beta), kidnap.value * math.sin(beta))
         b = faults.get("buoyancy")
         dB = b.value if b is not None else 0.0  # ΔB, N, added to B in g(η)
         if dB != self._fault_dB_N:
@@ -300,6 +324,7 @@ class Simulation:
             return None
         name = msg.fault.decode() if isinstance(msg.fault, bytes) else msg.fault
         name = name.split("\x00", 1)[0]
+        name = by_wire_name(name) or name  # thruster_reversed arrives as thruster_reverse
         direction = float(getattr(msg, "direction", 0.0))  # an extension: 0 from old senders
         if math.isnan(msg.duration):  # garbage, not an order to clear
             return False, f"{name}: duration must be a number, s"[:50]
@@ -314,12 +339,14 @@ class Simulation:
         if name not in FAULTS:
             return False, f"unknown fault {name!r}"[:50]
         try:
-            self.faults.inject(name, msg.duration or math.inf, msg.index, msg.value, direction)
+            self.faults.inject(name, msg.duration or None, msg.index, msg.value, direction)
         except FaultError as e:
             return False, str(e)[:50]
-        if name not in self.faults.active:  # leak 0
+        fault = self.faults.active.get(name)
+        if fault is None:  # leak 0
             return True, f"cleared {name}"
-        return True, ack_text(name, msg.index, msg.value, direction, msg.duration)
+        return True, ack_text(name, fault.index, fault.value, fault.direction,
+                              fault.until_s - self.faults.now_s)
 
 
 def ack_text(name: str, index: int, value: float, direction: float, duration_s: float) -> str:

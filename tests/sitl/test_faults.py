@@ -78,6 +78,153 @@ def test_link_drops(harness):
     assert h.sim.board.tripped  # it heard nothing for 20 loops
 
 
+def imu_si(frames, field_prefix, lsb):
+    """RAW_IMU counts of one sensor (``"acc"``, ``"gyro"``) as an (n, 3) array in SI."""
+    return np.array([[getattr(m, f"{ax}{field_prefix}") for ax in "xyz"]
+                     for m in frames if m.get_type() == "RAW_IMU"], float) / lsb
+
+
+def test_accelerometer_saturation_clips_at_the_full_scale_and_hides_gravity(harness):
+    from rovlink.params import ParamRegistry
+
+    lsb = ParamRegistry()["IMU_ACC_LSB_G"]  # counts per g: 8192, so 32767 is 4 g
+    _, before, after = baseline_and_faulted(harness, "acc_saturation", value=6.0)
+    acc_before, acc_after = imu_si(before, "acc", lsb), imu_si(after, "acc", lsb)
+    assert np.abs(acc_before).max() < 1.5  # about 1 g on z at rest
+    assert set(np.round(np.abs(acc_after).ravel(), 3)) == {round(32767 / lsb, 3), 4.0}
+    assert abs(acc_after[:, 2].mean()) < 0.5  # the -1 g of gravity is lost in the rails
+
+
+def test_vibration_is_band_limited_noise_of_the_rms_asked(harness):
+    from sitl.faults import VIBRATION_BAND_HZ, VIBRATION_GYRO_PER_ACC, VIBRATION_HZ
+
+    h = harness(seed=5, start_pos_ned=(0.0, 0.0, 2.0))
+    before = h.run(1.0)
+    h.sim.faults.inject("vibration", value=5.0, duration_s=20.0)
+    after = h.run(20.0)
+    from rovlink.params import ParamRegistry
+
+    p = ParamRegistry()
+    acc = imu_si(after, "acc", p["IMU_ACC_LSB_G"] / 9.81)
+    gyro = imu_si(after, "gyro", p["IMU_GYR_LSB_DPS"] * 180 / np.pi)
+    quiet = imu_si(before, "acc", p["IMU_ACC_LSB_G"] / 9.81)
+    shake = acc - acc.mean(axis=0)
+    assert shake.std(axis=0) == pytest.approx([5.0] * 3, rel=0.15)
+    assert (gyro - gyro.mean(axis=0)).std(axis=0) == pytest.approx(
+        [5.0 * VIBRATION_GYRO_PER_ACC] * 3, rel=0.15)
+    assert np.linalg.norm(acc.mean(axis=0) - quiet.mean(axis=0)) < 0.3  # no net motion
+    spectrum = np.abs(np.fft.rfft(shake[:, 0])) ** 2
+    hz = np.fft.rfftfreq(len(shake), 1 / 100)
+    in_band = np.abs(hz - VIBRATION_HZ) <= VIBRATION_BAND_HZ
+    assert spectrum[in_band].sum() > 0.7 * spectrum.sum()
+    assert abs(hz[np.argmax(spectrum)] - VIBRATION_HZ) < VIBRATION_BAND_HZ
+
+
+def test_a_shock_pushes_the_vehicle_and_the_accelerometer_feels_it(harness):
+    h = harness(seed=5, sonar=False, start_pos_ned=(0.0, 0.0, 2.0))
+    h.run(1.0)
+    v0 = h.sim.truth().nu[1]
+    h.sim.faults.inject("shock", value=20.0, direction=90.0)  # 0.05 s by default
+    pushed = h.run(0.05)
+    assert h.sim.truth().nu[1] - v0 == pytest.approx(20.0 * 0.05, rel=0.1)  # sway, m/s
+    after = h.run(0.15)
+    from rovlink.params import ParamRegistry
+
+    lsb = ParamRegistry()["IMU_ACC_LSB_G"] / 9.81
+    felt = imu_si(pushed, "acc", lsb)[:, 1]  # the push, less the sway drag as it speeds up
+    assert len(felt) == 5 and felt[0] == pytest.approx(20.0, abs=1.0) and min(felt) > 16.0
+    assert np.abs(imu_si(after, "acc", lsb)[1:, 1]).max() < 3.0  # and then only the drag
+    assert "shock" not in h.sim.faults.active
+
+
+def test_a_pressure_glitch_spikes_one_channel_by_the_value(harness):
+    from sitl.faults import GLITCH_PROBABILITY
+
+    h = harness(seed=3, sonar=False, start_pos_ned=(0.0, 0.0, 2.0))
+    h.sim.plant.buoyancy_offset_N = h.sim.vehicle.W - h.sim.vehicle.B  # neutral: stays
+    h.run(1.0)
+    base = mean(h.frames, "ROV_BOARD_ANALOG", "pressure")
+    h.sim.faults.inject("pressure_glitch", index=1, value=20.0)
+    frames = h.run(20.0)
+    p = np.array([m.pressure for m in frames if m.get_type() == "ROV_BOARD_ANALOG"], float)
+    from rovlink.params import ParamRegistry
+
+    prm = ParamRegistry()  # volts per Pa of the sensor, counts per volt of the ADC
+    counts_per_kpa = ((prm["PRESS_V_FULL"] - prm["PRESS_V_ZERO"]) / prm["PRESS_P_FULL"] * 1000.0
+                      * 1023.0 / prm["ADC_VREF"])
+    off = np.abs(p[:, 1] - base[1])
+    spikes = off > 10 * counts_per_kpa
+    assert spikes.mean() == pytest.approx(GLITCH_PROBABILITY, abs=0.03)
+    assert np.median(off[spikes]) == pytest.approx(20 * counts_per_kpa, abs=3)
+    assert np.abs(p[:, 0] - base[0]).max() < 5  # the other channel is clean
+
+
+def test_a_weak_thruster_gives_its_fraction_of_the_thrust(harness):
+    def surge_after(fault):
+        h = harness(seed=1, sonar=False, start_pos_ned=(0.0, 0.0, 2.0))
+        if fault:
+            h.sim.faults.inject("thruster_weak", index=0, value=0.25)
+        h.run(0.5, codes=(200, 127, 127, 127, 127))
+        return h.sim.plant.thrust_N()[0]
+
+    # not exactly a quarter: the weaker motor draws less, so the packs sag less
+    assert surge_after(True) == pytest.approx(0.25 * surge_after(False), rel=0.02)
+
+
+def test_a_reversed_thruster_pushes_the_other_way(harness):
+    h = harness(seed=1, sonar=False, start_pos_ned=(0.0, 0.0, 2.0))
+    h.sim.faults.inject("thruster_reversed", index=0)
+    h.run(3.0, codes=(200, 127, 127, 127, 127))  # full ahead...
+    assert h.sim.truth().nu[0] < -0.1  # ...goes astern
+
+
+def test_a_kidnap_moves_the_vehicle_once_without_the_imu_seeing_it(harness):
+    h = harness(seed=5, sonar=False, start_pos_ned=(1.0, 0.0, 2.0))
+    h.run(0.5)
+    t0 = h.sim.truth()
+    h.sim.faults.inject("kidnap", value=2.0, direction=90.0)  # 2 m east
+    frames = h.run(0.5)
+    t1 = h.sim.truth()
+    assert t1.pos_ned[1] - t0.pos_ned[1] == pytest.approx(2.0, abs=0.01)
+    assert t1.pos_ned[0] == pytest.approx(t0.pos_ned[0], abs=0.01)
+    assert "kidnap" not in h.sim.faults.active  # done once
+    from rovlink.params import ParamRegistry
+
+    acc = imu_si(frames, "acc", ParamRegistry()["IMU_ACC_LSB_G"] / 9.81)
+    assert np.abs(acc[:, :2]).max() < 0.5  # nothing to feel
+
+
+def test_a_name_cut_at_16_characters_on_the_wire_is_known(harness):
+    """ROV_SIM_FAULT.fault is char[16]: ``thruster_reversed`` travels as ``thruster_reverse``,
+    and the SITL answers for the whole name."""
+    from rovlink.endpoint import Endpoint
+    from rovlink.links import MemoryTransport
+    from sitl.faults import NAMES, WIRE_CHARS, by_wire_name
+
+    assert len({n[:WIRE_CHARS] for n in NAMES}) == len(NAMES)  # the cut names are unique
+    assert by_wire_name("thruster_reverse") == "thruster_reversed"
+    assert by_wire_name("thruster_rever") is None
+    sim = harness(seed=1, sonar=False).sim
+    a, b = MemoryTransport.pair()
+    gcs = Endpoint(a, 255, 190)
+    gcs.send(gcs.mav.rov_sim_fault_encode(b"thruster_reversed", 2, 0.0, 0.0, 0.0))
+    (msg,) = Endpoint(b, 1, 1).recv()
+    assert msg.fault == "thruster_reverse"
+    ok, text = sim.handle_control(msg)
+    assert ok and text == "injected thruster_reversed 2"
+    assert sim.faults.get("thruster_reversed").index == 2
+
+
+def test_a_shock_is_short():
+    from sitl.faults import Faults
+
+    faults = Faults()
+    with pytest.raises(FaultError, match="shock: lasts at most 1 s"):
+        faults.inject("shock", value=10.0, duration_s=5.0)
+    faults.inject("shock", value=10.0)
+    assert faults.active["shock"].until_s == pytest.approx(0.05)
+
+
 def test_unknown_fault_is_refused_with_the_list():
     from sitl.faults import Faults
 
