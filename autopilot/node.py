@@ -95,6 +95,7 @@ from rovlink.protocol import (
     is_sim_lag_text,
     mavlink,
     mode_name,
+    motor_command_check,
 )
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
@@ -326,7 +327,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         codes = self.codes_sent = stepper.directions.wire(codes)  # MOTn_DIRECTION, all modes
         stepper.sent(codes, relays)
         self._seq = (self._seq + 1) & 0xFFFF
-        self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps)
+        self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps,
+                               motor_command_check(self._seq, codes, relays, self.lamps))
         if self.gcs:
             self._telemetry()
 

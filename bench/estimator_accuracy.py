@@ -79,7 +79,7 @@ from rovlink.kinematics import R_nb_quat, euler_from_quat, quat_mul  # noqa: E40
 from rovlink.links import MemoryTransport  # noqa: E402
 from rovlink.model import Motors  # noqa: E402
 from rovlink.params import ParamRegistry  # noqa: E402
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD  # noqa: E402
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command  # noqa: E402
 from rovlink.vehicle import Vehicle  # noqa: E402
 from sitl.sim import SimConfig, Simulation  # noqa: E402
 
@@ -244,7 +244,7 @@ def generate(duration_s: float = DURATION_S, seed: int = SEED, segments=None, fa
         cols["codes"].append(codes)
         cols["bus_v"].append(sim.battery.bus_volts)
         seq = (seq + 1) & 0xFFFF
-        pilot_ep.send(pilot_ep.mav.rov_motor_command_encode(seq, codes, 0b111, 0))
+        pilot_ep.send(motor_command(pilot_ep.mav, seq, codes, 0b111, 0))
         sim.step()
         imu = analog = None
         for m in pilot_ep.recv():

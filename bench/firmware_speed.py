@@ -26,6 +26,7 @@ import time
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
+from rovlink.protocol import motor_command
 from sitl.firmware_board import FIRMWARE_DIR, SensorValues, SimHost, ensure_built
 
 
@@ -49,7 +50,7 @@ def main() -> None:
     sensors = SensorValues(mag=(150, 20, 480), pressure=(420, 430), leak=31, battery=(700,) * 6)
     busy, flood = [], []
     for k in range(300):
-        pilot.send(pilot.mav.rov_motor_command_encode(k, [150] * 5, 7, 0))
+        pilot.send(motor_command(pilot.mav, k, [150] * 5, 7, 0))
         busy.append(host.step(1, sensors).busy_us_last)
         pilot.transport.read()
     rng = random.Random(1)
@@ -65,7 +66,7 @@ def main() -> None:
     for _ in range(5):
         start = time.perf_counter()
         for k in range(200):
-            pilot.send(pilot.mav.rov_motor_command_encode(k, [150] * 5, 7, 0))
+            pilot.send(motor_command(pilot.mav, k, [150] * 5, 7, 0))
             host.step(1, sensors)
             pilot.transport.read()
         rtf.append(2.0 / (time.perf_counter() - start))

@@ -24,7 +24,7 @@ import timeit
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
 from rovlink.vehicle import Vehicle
 from sitl.plant import Plant
 from sitl.sim import SimConfig, Simulation
@@ -50,7 +50,7 @@ def sitl_figures(seconds: float = 20.0) -> tuple[float, float]:
     a, b = MemoryTransport.pair()
     sim = Simulation(Endpoint(a, 1, COMP_BOARD), SimConfig(seed=1, start_pos_ned=(0, 0, 2.0)))
     pilot = Endpoint(b, 1, COMP_AUTOPILOT)
-    answer = pilot.send(pilot.mav.rov_motor_command_encode(0, [150, 127, 127, 140, 140], 7, 0))
+    answer = pilot.send(motor_command(pilot.mav, 0, [150, 127, 127, 140, 140], 7, 0))
     frames = round(seconds * sim.config.loop_hz)
     walls = []
     for _ in range(5):

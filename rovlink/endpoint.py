@@ -19,7 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from rovlink import fastcodec
-from rovlink.fastcodec import FastParser
+from rovlink.fastcodec import FastParser, too_long
 from rovlink.fastcodec import bad_kind as _bad_kind
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
@@ -50,12 +50,18 @@ class FrameParser:
         try:
             m = mav.parse_char(data)
             while m is not None:
-                if isinstance(m, mavlink.MAVLink_bad_data) and m.reason == _PREFIX_JUNK:
+                refused = isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown)
+                if refused and getattr(m, "reason", "") == _PREFIX_JUNK:
                     self.junk_bytes += len(m.data)
-                elif isinstance(m, mavlink.MAVLink_bad_data | mavlink.MAVLink_unknown):
-                    # An unknown id has no CRC seed to check, so it is as likely noise.
-                    reason = getattr(m, "reason", "unknown MAVLink message ID")
-                    self.bad[_bad_kind(str(reason))] += 1
+                elif refused or too_long(m.get_msgbuf()):
+                    # An unknown id has no CRC seed to check, so it is as likely noise.  A
+                    # payload longer than its message is refused for its length first, as the
+                    # C parser does, which looks at the length before the CRC.
+                    kind = (_bad_kind(str(getattr(m, "reason", "unknown MAVLink message ID")))
+                            if refused else "length")
+                    if kind in ("crc", "signature") and too_long(m.get_msgbuf()):
+                        kind = "length"
+                    self.bad[kind] += 1
                     # Rescan from the byte after the false start (see the module docstring).
                     mav.buf = bytearray(m.get_msgbuf()[1:]) + mav.buf[mav.buf_index :]
                     mav.buf_index = 0

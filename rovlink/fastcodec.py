@@ -337,15 +337,17 @@ def _decode_v2(frame: bytearray) -> Message | str:
         codec = _codec_for_id(frame[7] | frame[8] << 8 | frame[9] << 16)
         if codec is None:
             return "unknown_id"
+    size = codec.size
+    if frame[1] > size:  # longer than its message: see too_long
+        return "length"
     if codec.build is None:
         return _decode_pymavlink(_DEFAULT_MAV, frame)
     crc = frame[-2] | frame[-1] << 8
     if mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != crc:
         if not _IGNORE_CRC:
             return "crc"
-    size = codec.size
-    if frame[1] >= size:
-        t = codec.unpack_from(frame, _HEADER_V2)  # longer payloads (newer extensions) are cut
+    if frame[1] == size:
+        t = codec.unpack_from(frame, _HEADER_V2)
     else:  # truncated trailing zeros: pad them back
         t = codec.unpack(frame[_HEADER_V2:-2].ljust(size, b"\x00"))
     return codec.build(t, frame, crc)
@@ -363,6 +365,8 @@ def _check_v2(frame: bytearray, only) -> Message | str | object:
     codec = _BY_ID.get(msgid) or _codec_for_id(msgid)
     if codec is None:
         return "unknown_id"
+    if frame[1] > codec.size:
+        return "length"
     if codec.build is None:
         return _decode_pymavlink(_DEFAULT_MAV, frame)
     if mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != (frame[-2] | frame[-1] << 8):
@@ -371,8 +375,28 @@ def _check_v2(frame: bytearray, only) -> Message | str | object:
     return _SKIPPED
 
 
+def too_long(frame: bytes | bytearray) -> bool:
+    """Whether a whole frame (MAVLink 1 or 2) carries a payload longer than its message.
+
+    pymavlink accepts such a frame and drops the excess (it could be a newer dialect's
+    extensions); MAVLink's C parser, built with ``MAVLINK_CHECK_MESSAGE_LENGTH`` as our
+    firmware's link is (``firmware/src/link.cpp``), refuses it, and so does every parser
+    here.  On a link of ours it can only be damage: a changed length byte whose frame
+    swallowed what followed it and then passed the CRC by chance.  A peer with a newer
+    dialect than our pymavlink's must be met by updating pymavlink.
+    """
+    if len(frame) < (_HEADER_V2 if frame[0] == _V2 else _HEADER_V1):
+        return False  # no whole header: not a frame to judge
+    msgid = frame[7] | frame[8] << 8 | frame[9] << 16 if frame[0] == _V2 else frame[5]
+    codec = _BY_ID.get(msgid) or _codec_for_id(msgid)
+    return codec is not None and frame[1] > codec.size
+
+
 def _decode_pymavlink(mav: mavlink.MAVLink, frame: bytearray) -> Message | str:
-    """pymavlink's decode, with its refusals turned into counter names."""
+    """pymavlink's decode, with its refusals turned into counter names (and a payload
+    longer than its message refused, which pymavlink does not: :func:`too_long`)."""
+    if too_long(frame):
+        return "length"
     try:
         m = mav.decode(frame)
     except mavlink.MAVError as e:
@@ -506,13 +530,14 @@ def frame_id_if_valid(frame: bytes | bytearray) -> int:
 
     For readers that want only some messages (a tlog tool skipping telemetry): checking a CRC
     costs a fraction of building a message.  Returns -1 for a frame that is not MAVLink 2,
-    not unsigned, of an unknown id, or whose CRC fails; decode those the normal way.
+    not unsigned, of an unknown id, longer than its message (:func:`too_long`) or whose CRC
+    fails; decode those the normal way.
     """
     if frame[0] != _V2 or frame[2]:
         return -1
     msgid = frame[7] | frame[8] << 8 | frame[9] << 16
     codec = _BY_ID.get(msgid) or _codec_for_id(msgid)
-    if codec is None or mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != (
+    if codec is None or frame[1] > codec.size or mcrf4xx(frame[1:-2] + codec.extra, _CRC_SEED) != (
             frame[-2] | frame[-1] << 8):
         return -1
     return msgid

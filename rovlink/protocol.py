@@ -22,9 +22,11 @@ import io
 import os
 import re
 import shutil
+import struct
 import sys
 import tempfile
 import time
+import zlib
 from pathlib import Path
 from types import ModuleType
 from xml.etree import ElementTree
@@ -47,6 +49,36 @@ def pwm_of_code(code: float) -> float:
     (SERVO_OUTPUT_RAW rounds it; MAV_CMD_DO_MOTOR_TEST takes it exactly):
     1500 + 400 (code - 127) / 128, so code 0 is 1103 µs, 127 is 1500 and 255 is 1900."""
     return 1500.0 + 400.0 * (code - MOTOR_STOP_CODE) / 128.0
+
+#: ROV_MOTOR_COMMAND's base fields in wire order (seq, code[5], relays, lamps): the 9 bytes its
+#: ``check`` covers
+_MOTOR_COMMAND_BASE = struct.Struct("<H5BBB")
+
+
+def motor_command_check(seq: int, codes, relays: int, lamps: int) -> int:
+    """ROV_MOTOR_COMMAND's ``check``: CRC-32 (IEEE 802.3, as :func:`zlib.crc32`) of its base
+    fields' 9 bytes in wire order.  The board acts on a command only when it matches, so that
+    corrupted traffic which passes the frame's CRC-16 by chance cannot move a motor
+    (``docs/link.md`` gives the odds)."""
+    return zlib.crc32(_MOTOR_COMMAND_BASE.pack(seq, *codes, relays, lamps))
+
+
+def motor_command_ok(msg, check_bits: int = 32) -> bool:
+    """Whether a decoded ROV_MOTOR_COMMAND's ``check`` matches its fields
+    (:func:`motor_command_check`).
+
+    ``check_bits`` < 32 compares only that many low bits: a weakened check, for the test that
+    measures the false-accept rate ``docs/link.md`` predicts for it.  The boards use all 32."""
+    mask = (1 << check_bits) - 1
+    return not (msg.check ^ motor_command_check(msg.seq, msg.code, msg.relays, msg.lamps)) & mask
+
+
+def motor_command(mav, seq: int, codes, relays: int, lamps: int):
+    """An ROV_MOTOR_COMMAND from ``mav`` (``mav.rov_motor_command_encode``) with its check."""
+    codes = list(codes)
+    return mav.rov_motor_command_encode(seq, codes, relays, lamps,
+                                        motor_command_check(seq, codes, relays, lamps))
+
 
 #: MAVLink component ids used by this stack.
 COMP_AUTOPILOT = 1  # MAV_COMP_ID_AUTOPILOT1

@@ -11,8 +11,10 @@ board conformance suite (``tests/board/``) runs against both:
 - **watchdog:** when 20 loops in a row pass without a valid message from the
   onboard PC, relays and lamps go off and every motor goes to 127.  The next valid
   ``ROV_MOTOR_COMMAND`` re-arms it and is applied;
-- a command frame with a bad CRC, a wrong length, or relay/lamp bits outside the
-  defined ones changes nothing and is counted in ``cmd_dropped``.
+- a command frame with a bad CRC, a wrong length (longer than the message), a ``check``
+  that does not match its fields (``rovlink.protocol.motor_command_check``), or relay/lamp
+  bits outside the defined ones changes nothing and is counted in ``cmd_dropped``; one with
+  a wrong check does not feed the watchdog either: it is damage, not the PC talking.
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ from dataclasses import dataclass, field
 
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink, motor_command_ok
 
 # The two frames of every loop, packed without building message objects.
 _PACK_ANALOG = frame_packer(mavlink.MAVLink_rov_board_analog_message)
@@ -106,9 +108,12 @@ class BoardEmulator:
         msgs, self._inbox = self._inbox, []
         heard = False
         for m in msgs:
-            heard = True
             if m.get_type() == "ROV_MOTOR_COMMAND":
+                if not motor_command_ok(m):
+                    self.cmd_dropped += 1
+                    continue
                 self._apply(m)
+            heard = True
         if heard:
             self.quiet_loops = 0
         else:

@@ -23,8 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from rovlink.params import ParamRegistry
-from sitl.faults import (GLITCH_PROBABILITY, VIBRATION_BAND_HZ, VIBRATION_GYRO_PER_ACC,
-                         VIBRATION_HZ, Faults)
+from sitl.faults import (
+    GLITCH_PROBABILITY,
+    VIBRATION_BAND_HZ,
+    VIBRATION_GYRO_PER_ACC,
+    VIBRATION_HZ,
+    Faults,
+)
 
 G = 9.81
 DEG = math.pi / 180.0

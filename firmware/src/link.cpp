@@ -43,14 +43,46 @@ void link_begin(void)
     Serial.begin(BOARD_BAUD);
 }
 
+/* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as Python's zlib.crc32), bit by bit:
+ * 9 bytes cost about 0.1 ms here, 1 % of a loop, and no table in flash. */
+static uint32_t crc32_ieee(const uint8_t *p, uint8_t n)
+{
+    uint32_t crc = 0xFFFFFFFFUL;
+    while (n--) {
+        crc ^= *p++;
+        for (uint8_t k = 0; k < 8; k++)
+            crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1)));
+    }
+    return ~crc;
+}
+
+/* ROV_MOTOR_COMMAND's check covers its first 9 payload bytes (seq, code[5], relays, lamps in
+ * wire order), the bytes as they arrived (the parser has zero-filled a truncated tail). */
+#define MOTOR_COMMAND_CHECKED_BYTES 9
+
 static void handle_frame(struct Board *b, const mavlink_message_t *msg)
 {
-    board_heard(b);
+    /* A payload longer than its message is damage that passed the CRC-16 by chance (a changed
+     * length byte swallowed what followed): refused, as MAVLINK_CHECK_MESSAGE_LENGTH would,
+     * and as the Python parsers do (rovlink.fastcodec.too_long). */
+    const mavlink_msg_entry_t *e = mavlink_get_msg_entry(msg->msgid);
+    if (e == NULL || msg->len > e->max_msg_len) {
+        board_bad_frame(b);
+        return;
+    }
     if (msg->msgid == MAVLINK_MSG_ID_ROV_MOTOR_COMMAND) {
         mavlink_rov_motor_command_t cmd;
         mavlink_msg_rov_motor_command_decode(msg, &cmd);
+        if (cmd.check != crc32_ieee((const uint8_t *)_MAV_PAYLOAD(msg),
+                                    MOTOR_COMMAND_CHECKED_BYTES)) {
+            board_bad_frame(b);  /* damage: neither applied nor a sign of life */
+            return;
+        }
+        board_heard(b);
         board_command(b, cmd.seq, cmd.code, cmd.relays, cmd.lamps);
+        return;
     }
+    board_heard(b);
 }
 
 void link_receive(struct Board *b)

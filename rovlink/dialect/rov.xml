@@ -7,7 +7,8 @@
   Common messages are used where their meaning fits:
     board -> autopilot : HEARTBEAT (1 Hz), RAW_IMU (closes each board frame), ROV_BOARD_ANALOG,
                          ROV_BOARD_STATUS
-    autopilot -> board : ROV_MOTOR_COMMAND (one per board frame; any valid frame feeds the watchdog)
+    autopilot -> board : ROV_MOTOR_COMMAND (one per board frame; any valid frame feeds the watchdog,
+                         a motor command only with a matching check)
   RAW_IMU carries raw sensor counts in the body frame (x forward, y starboard, z down):
     xacc..zacc  MPU-6000 accelerometer, +-4 g range, 8192 LSB/g; specific force, so a level
                 vehicle at rest reads z = -8192 (a real accelerometer's sign)
@@ -135,11 +136,13 @@
       <field type="float" name="direction_z">Body frame direction vector for display.</field>
     </message>
     <message id="46000" name="ROV_MOTOR_COMMAND">
-      <description>Autopilot to board: one per board frame. Any valid frame from the onboard PC feeds the board's 20-loop watchdog.</description>
+      <description>Autopilot to board: one per board frame. Any valid frame from the onboard PC feeds the board's 20-loop watchdog; a motor command only when its check matches.</description>
       <field type="uint16_t" name="seq">Command sequence number, wraps at 65535.</field>
       <field type="uint8_t[5]" name="code">Motor codes 0-255, 127 = stop, order: main T, lateral fore yf, lateral aft yr, vertical fore zf, vertical aft zr.</field>
       <field type="uint8_t" name="relays" enum="ROV_RELAY" display="bitmask">Relay bits, 1 = on.</field>
       <field type="uint8_t" name="lamps" enum="ROV_LAMP" display="bitmask">Lamp bits, 1 = on.</field>
+      <extensions/>
+      <field type="uint32_t" name="check">CRC-32 (IEEE 802.3, as zlib.crc32) of the 9 payload bytes before it (seq, code, relays, lamps in wire order). The board acts on a command, and lets it feed the watchdog, only when it matches: corrupted traffic that passes the frame's CRC-16 by chance then moves no motor (docs/link.md).</field>
     </message>
     <message id="46001" name="ROV_BOARD_ANALOG">
       <description>Board to autopilot: the analog channels as 10-bit ADC counts (5 V reference), sent just before the RAW_IMU of the same frame.</description>
@@ -199,12 +202,12 @@
     </message>
     <message id="46006" name="ROV_SIM_FAULT">
       <description>To the SITL's truth channel (rov sitl --truth): start or clear an injected fault (names, units and index ranges as in sitl/faults.py). The SITL answers every one with a STATUSTEXT on the same channel: INFO "injected NAME ..." or "cleared NAME", or WARNING with why it refused (nothing is injected then).</description>
-      <field type="char[16]" name="fault">Fault name: leak, mag_burst, acc_spike, pressure_stuck, pressure_open, motor_dead, battery_drop, link_tx_drop, link_rx_drop, buoyancy, current; "all" with a negative duration clears every fault.</field>
+      <field type="char[16]" name="fault">Fault name, one of the table in sitl/faults.py (rov sitl-fault --list); a longer name is sent cut at 16 characters, which are unique among the names; "all" with a negative duration clears every fault.</field>
       <field type="uint8_t" name="index">Channel, motor or pack index (from 0) where the fault has one, else 0.</field>
       <field type="float" name="value">Strength, in the fault's unit (buoyancy: N added to B; current: speed, m/s).</field>
       <field type="float" name="duration" units="s">How long; 0 = until cleared, negative = clear now.</field>
       <extensions/>
-      <field type="float" name="direction" units="deg">current: the direction the water flows towards, clockwise from north (0 from senders older than this field).</field>
+      <field type="float" name="direction" units="deg">current, kidnap: the direction the water flows or the vehicle is carried towards, clockwise from north; shock: the push's direction in the body's x-y plane, 0 forward, 90 starboard (0 from senders older than this field).</field>
     </message>
     <message id="46007" name="ROV_STATUS">
       <description>Autopilot to GCS: mode, arming, failsafes, leak and estimator health, at 2 Hz and on every change.</description>

@@ -18,7 +18,7 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, open_transport
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
 from sitl.board import BoardOutputs
 from sitl.firmware_board import (
     FirmwareBoard,
@@ -70,7 +70,7 @@ class Target:
         """Send one ROV_MOTOR_COMMAND (the next sequence number unless ``seq`` is given)."""
         self.seq = (self.seq + 1) & 0xFFFF if seq is None else seq
         mav = self.pilot.mav
-        self.pilot.send(mav.rov_motor_command_encode(self.seq, list(codes), relays, lamps))
+        self.pilot.send(motor_command(mav, self.seq, codes, relays, lamps))
 
     def write(self, data: bytes) -> None:
         """Raw bytes to the board's input."""

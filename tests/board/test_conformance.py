@@ -11,7 +11,7 @@ import random
 
 import pytest
 
-from rovlink.protocol import COMP_BOARD, mavlink
+from rovlink.protocol import COMP_BOARD, mavlink, motor_command
 from sitl.board import HEARTBEAT_EVERY, LOOP_HZ, STATUS_EVERY, WATCHDOG_LOOPS
 from sitl.firmware_board import SensorValues
 
@@ -207,7 +207,7 @@ def test_any_valid_message_feeds_the_watchdog_but_only_a_command_rearms_it(board
 
 def command_frame(board, seq, codes, relays, lamps) -> bytearray:
     mav = board.pilot.mav
-    frame = bytearray(mav.rov_motor_command_encode(seq, list(codes), relays, lamps).pack(mav))
+    frame = bytearray(motor_command(mav, seq, codes, relays, lamps).pack(mav))
     mav.seq = (mav.seq + 1) & 0xFF
     return frame
 
@@ -225,6 +225,52 @@ def test_out_of_range_relay_or_lamp_bits_are_refused_and_counted(board):
     assert after.cmd_dropped - before.cmd_dropped == len(bad)
     loops = after.loop_count - before.loop_count
     assert after.cmd_received - before.cmd_received == loops - len(bad)
+
+
+def test_a_command_whose_check_does_not_match_is_refused_and_feeds_no_watchdog(board):
+    """A command whose CRC-16 passed (here: built so) but whose CRC-32 ``check`` does not match
+    its fields is damage: it moves nothing, is counted, and is no sign of life, so the
+    watchdog trips as if nothing had come."""
+    board.step(5, codes=(140,) * 5, relays=0b011, lamps=0b01)
+    before = step_to_status(board, codes=(140,) * 5, relays=0b011, lamps=0b01)
+    mav = board.pilot.mav
+    statuses = []
+    for k in range(WATCHDOG_LOOPS):
+        msg = motor_command(mav, 1000 + k, (250,) * 5, 0b111, 0b11)
+        msg.check ^= 1 << k  # one bit off: the frame's own CRC is made over it
+        board.pilot.send(msg)
+        frames = board.step()
+        statuses += of_type(frames, "ROV_BOARD_STATUS")
+        if k < WATCHDOG_LOOPS - 1:
+            assert_outputs(board, [140] * 5, 0b011, 0b01, f" after {k + 1} wrong checks")
+    assert_outputs(board, [STOP] * 5, 0, 0, " after 20 loops of commands with wrong checks")
+    assert statuses[-1].watchdog_tripped == 1
+    assert statuses[-1].cmd_dropped - before.cmd_dropped == WATCHDOG_LOOPS
+    assert statuses[-1].cmd_received == before.cmd_received
+
+
+def test_a_payload_longer_than_its_message_is_refused_even_with_a_good_crc(board):
+    """What a changed length byte makes of a frame once the CRC-16 passes by chance: the
+    command's bytes and more.  Both boards refuse it, as MAVLink's C parser does with
+    MAVLINK_CHECK_MESSAGE_LENGTH (pymavlink would take the first bytes and drop the rest)."""
+    import struct
+
+    board.step(5, codes=(140,) * 5)
+    before = step_to_status(board, codes=(140,) * 5)
+    mav = board.pilot.mav
+    for k in range(5):
+        frame = bytearray(motor_command(mav, 2000 + k, (250,) * 5, 0b111, 0b11).pack(mav))
+        mav.seq = (mav.seq + 1) & 0xFF
+        longer = frame[:-2] + bytes([0x55, k + 1])  # two bytes more than ROV_MOTOR_COMMAND has
+        longer[1] += 2
+        crc = mavlink.x25crc(longer[1:])
+        crc.accumulate(bytes((mavlink.MAVLink_rov_motor_command_message.crc_extra,)))
+        board.write(bytes(longer + struct.pack("<H", crc.crc)))
+        board.command(codes=(140,) * 5)
+        board.step()
+        assert_outputs(board, [140] * 5, 0b111, 0, f" after {k + 1} over-long commands")
+    after = step_to_status(board, codes=(140,) * 5)
+    assert after.cmd_dropped - before.cmd_dropped == 5
 
 
 def test_bad_crc_and_wrong_length_frames_change_nothing_and_are_counted(board):

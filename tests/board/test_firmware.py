@@ -11,7 +11,7 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
-from rovlink.protocol import mavlink
+from rovlink.protocol import mavlink, motor_command
 from sitl import firmware_board
 from sitl.board import BoardEmulator
 from sitl.firmware_board import (
@@ -89,7 +89,7 @@ def test_runs_are_deterministic(firmware_build):
         pilot.transport.sock.sendto(b"", (host, int(port)))
         rng, out = random.Random(1), []
         for k in range(60):
-            pilot.send(pilot.mav.rov_motor_command_encode(k, [rng.randrange(256)] * 5, 7, 3))
+            pilot.send(motor_command(pilot.mav, k, [rng.randrange(256)] * 5, 7, 3))
             board.host.step(1, SensorValues(acc=(rng.randrange(-999, 999), 0, -8192)))
             out.append((board.host.hello().codes, pilot.transport.read()))
         board.close()
@@ -119,7 +119,7 @@ def test_the_plant_moves_as_the_firmware_drives_it(firmware_build):
         depths, imu = [], []
         for k in range(300):  # 1 s stopped, then 2 s with both vertical thrusters at 230
             codes = [127] * 5 if k < 100 else [127, 127, 127, 230, 230]
-            pilot.send(pilot.mav.rov_motor_command_encode(k, codes, 0b111, 0))
+            pilot.send(motor_command(pilot.mav, k, codes, 0b111, 0))
             sim.step()
             imu += [m for m in pilot.recv() if m.get_type() == "RAW_IMU"]
             depths.append(sim.truth().pos_ned[2])
@@ -148,7 +148,7 @@ def test_rov_sitl_with_the_firmware_answers_an_autopilot(firmware_build):
                 frames.append(m)
                 if m.get_type() == "RAW_IMU":
                     seq += 1
-                    pilot.send(pilot.mav.rov_motor_command_encode(seq, [140] * 5, 0b111, 0))
+                    pilot.send(motor_command(pilot.mav, seq, [140] * 5, 0b111, 0))
         out, err = proc.communicate(timeout=10)
         frames += pilot.recv(timeout_s=0.1)  # what the last loop sent before the exit
     finally:

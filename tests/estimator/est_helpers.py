@@ -17,7 +17,7 @@ from rovlink.endpoint import Endpoint
 from rovlink.kinematics import euler_from_quat
 from rovlink.links import MemoryTransport
 from rovlink.params import ParamRegistry
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
 from rovlink.vehicle import Vehicle
 from sitl.sim import SimConfig, Simulation
 
@@ -79,7 +79,7 @@ class SitlRun:
             codes = [_code(thrust_n, v), _code(yaw_each, v), _code(-yaw_each, v),
                      _code(heave / 2 - pitch_each, v), _code(heave / 2 + pitch_each, v)]
             self.seq = (self.seq + 1) & 0xFFFF
-            self.pilot.send(self.pilot.mav.rov_motor_command_encode(self.seq, codes, 0b111, 0))
+            self.pilot.send(motor_command(self.pilot.mav, self.seq, codes, 0b111, 0))
             self.sim.step()
             imu = analog = None
             for m in self.pilot.recv():

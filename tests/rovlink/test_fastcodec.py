@@ -126,13 +126,19 @@ def test_extension_fields_present_and_absent():
     base = fastcodec.pack(tx, tx.raw_imu_encode(1, 2, 3, 4, 5, 6, 7, 8, 9, 10))
     assert base[1] == 25  # zmag's high byte is zero too
     assert (decode_frame(base).id, decode_frame(base).temperature) == (0, 0)
-    # A sender with a newer dialect may send more than we know: the excess is ignored.
+    # A payload longer than its message is refused, as MAVLink's C parser refuses it with
+    # MAVLINK_CHECK_MESSAGE_LENGTH (pymavlink cuts it): on our links only damage makes one.
     longer = bytearray(base[:10] + base[10:-2] + b"\x00\x00\x00\x07\x08")
     longer[1] = len(longer) - 10
     crc = mavlink.x25crc(longer[1:])
     crc.accumulate(bytes((mavlink.MAVLink_raw_imu_message.crc_extra,)))
     longer += struct.pack("<H", crc.crc)
-    assert_same_message(decode_frame(longer), mavlink.MAVLink(None).decode(bytearray(longer)))
+    assert mavlink.MAVLink(None).decode(bytearray(longer)).zmag == 10  # pymavlink takes it
+    assert decode_frame(longer) is None and fastcodec.decode_frame_kind(longer) == "length"
+    assert fastcodec.frame_id_if_valid(longer) == -1
+    for parser in (FastParser(mavlink.MAVLink(None)), FrameParser(mavlink.MAVLink(None))):
+        assert parser.feed(bytes(longer)) == []
+        assert parser.bad["length"] == 1, (type(parser).__name__, parser.bad)
 
 
 def test_char_fields_as_bytes_or_str():

@@ -3,6 +3,7 @@
 import re
 import shutil
 import subprocess
+import zlib
 from pathlib import Path
 
 import pytest
@@ -80,6 +81,17 @@ def test_motor_command_round_trip():
     assert (msg.seq, list(msg.code), msg.relays, msg.lamps) == (65535, [0, 127, 255, 1, 254], 5, 2)
 
 
+def test_a_motor_command_carries_the_crc32_of_its_fields():
+    tx = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    msg = protocol.motor_command(tx, 513, [0, 127, 255, 1, 254], 0b101, 0b10)
+    # zlib.crc32 of the 9 base bytes in wire order: seq little-endian, codes, relays, lamps
+    assert msg.check == zlib.crc32(bytes([1, 2, 0, 127, 255, 1, 254, 5, 2]))
+    (back,) = mavlink.MAVLink(None).parse_buffer(msg.pack(tx))
+    assert protocol.motor_command_ok(back)
+    back.code[2] = 254  # what one flipped bit in the payload would do
+    assert not protocol.motor_command_ok(back)
+
+
 def test_cache_is_keyed_on_the_xml(tmp_path, monkeypatch):
     import sys
 
@@ -103,7 +115,7 @@ int main(void) {
     uint8_t codes[5] = {10, 127, 200, 0, 255};
     mavlink_message_t msg;
     uint8_t buf[MAVLINK_MAX_PACKET_LEN];
-    mavlink_msg_rov_motor_command_pack(1, 1, &msg, 4242, codes, 3, 1);
+    mavlink_msg_rov_motor_command_pack(1, 1, &msg, 4242, codes, 3, 1, 0x89ABCDEF);
     uint16_t n = mavlink_msg_to_send_buffer(buf, &msg);
     for (uint16_t i = 0; i < n; i++) printf("%02x", buf[i]);
     printf("\n");
@@ -137,6 +149,7 @@ def test_c_headers_from_the_same_xml_interoperate(tmp_path: Path):
     (msg,) = mavlink.MAVLink(None).parse_buffer(bytes.fromhex(out[0]))
     assert msg.get_type() == "ROV_MOTOR_COMMAND"
     assert (msg.seq, list(msg.code), msg.relays, msg.lamps) == (4242, [10, 127, 200, 0, 255], 3, 1)
+    assert msg.check == 0x89ABCDEF
     assert out[1] == "123456 7 201"
 
 

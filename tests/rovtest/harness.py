@@ -2,7 +2,7 @@
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
 from sitl.sim import SimConfig, Simulation
 
 
@@ -18,8 +18,7 @@ class Harness:
 
     def command(self, codes=(127,) * 5, relays=0b111, lamps=0):
         self.seq = (self.seq + 1) & 0xFFFF
-        self.pilot.send(self.pilot.mav.rov_motor_command_encode(self.seq, list(codes), relays,
-                                                                lamps))
+        self.pilot.send(motor_command(self.pilot.mav, self.seq, codes, relays, lamps))
 
     def run(self, seconds: float, codes=(127,) * 5, relays=0b111, lamps=0, command=True):
         """Step the board for ``seconds`` of sim time, answering every frame (or not)."""

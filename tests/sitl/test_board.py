@@ -2,7 +2,7 @@
 
 import random
 
-from rovlink.protocol import mavlink
+from rovlink.protocol import mavlink, motor_command
 
 
 def test_boot_state_and_frame_layout(harness):
@@ -54,10 +54,10 @@ def test_bad_frames_and_out_of_range_bits_change_nothing_and_are_counted(harness
     rng = random.Random(4)
     mav = h.pilot.mav
     for _ in range(200):
-        frame = bytearray(mav.rov_motor_command_encode(9, [255] * 5, 7, 0).pack(mav))
+        frame = bytearray(motor_command(mav, 9, [255] * 5, 7, 0).pack(mav))
         frame[rng.randrange(1, len(frame))] ^= 1 << rng.randrange(8)  # corrupt one bit
         h.pilot.transport.write(bytes(frame))
-    h.pilot.send(mav.rov_motor_command_encode(10, [255] * 5, 0b1000, 0))  # relay 4 does not exist
+    h.pilot.send(motor_command(mav, 10, [255] * 5, 0b1000, 0))  # relay 4 does not exist
     h.sim.step()
     assert h.sim.board.out.codes == before
     assert h.sim.board.cmd_dropped >= 190  # a flipped bit in the seq or a field still parses

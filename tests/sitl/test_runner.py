@@ -11,7 +11,7 @@ import pytest
 
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, UdpTransport
-from rovlink.protocol import mavlink
+from rovlink.protocol import mavlink, motor_command
 from sitl.runner import LockstepRunner, TruthChannel
 from sitl.sim import SimConfig, Simulation
 
@@ -193,7 +193,7 @@ def test_lockstep_waits_for_each_answer_over_udp():
             for m in pilot.recv(timeout_s=1.0):
                 if m.get_type() == "RAW_IMU":  # the end of a frame: answer it
                     answered.append(m.time_usec)
-                    pilot.send(pilot.mav.rov_motor_command_encode(len(answered), [127] * 5, 7, 0))
+                    pilot.send(motor_command(pilot.mav, len(answered), [127] * 5, 7, 0))
 
     thread = threading.Thread(target=autopilot)
     thread.start()

@@ -1,0 +1,206 @@
+"""Damaged traffic thrown at the parsers that can move a motor: does any of it get through?
+
+Each target gets the real traffic of its link and, between its frames, damage made from that
+traffic by :class:`sitl.link_damage.LinkDamage` (the corruption model of ``docs/link.md``: bit
+flips, changed lengths, cuts, noise, splices, shuffles; never a whole real frame).  The seed
+is fresh every run and printed; ``--seed`` repeats a run.
+
+Targets (``--targets``, default all but the firmware until its bridge takes raw bytes):
+
+- ``sitl_board``: the SITL's board (:class:`sitl.board.BoardEmulator`) behind its parser, fed
+  the autopilot's commands, one a loop, with at most ~100 bytes of damage between them (what the
+  firmware parses in a loop).  A **false accept** is a command the board applied that was never
+  sent; a **motor change** is a loop after which the board drives other codes, relays or lamps
+  than the real commands said.
+- ``autopilot_board`` and ``autopilot_gcs``: the autopilot's board and ground-station ports
+  (:class:`rovlink.fastcodec.FastParser`, as the node's endpoints use it), fed the board's
+  frames and a station's messages.  A **false accept** is a decoded message that was never
+  sent.
+
+Prints ``key=value`` lines: ``seed``, per target ``<target>_frames`` (damaged frames thrown),
+``<target>_false_accepts``, ``<target>_motor_changes`` (boards only) and what the parser
+refused by kind; then ``false_accepts`` and ``motor_changes`` over all targets (both must be 0).
+
+Run: ``.venv/bin/python bench/fuzz.py`` (10⁶ damaged frames a target: minutes), or
+``--frames 20000`` for a quick look.  It is not part of the test suite.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import random
+import time
+from collections import Counter
+
+from rovlink.endpoint import Endpoint
+from rovlink.fastcodec import FastParser
+from rovlink.links import MemoryTransport
+from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink, motor_command
+from sitl.board import BoardEmulator
+from sitl.link_damage import LinkDamage
+from sitl.sim import SimConfig, Simulation
+
+TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs")
+DAMAGE_BYTES_PER_LOOP = 100  #: about what the firmware's 128-byte loop budget leaves
+WINDOW = 32  #: the most recent real frames that damage is made from
+
+
+def _damage_for_loop(damage: LinkDamage, rng: random.Random, window: list[bytes]
+                     ) -> tuple[bytes, int]:
+    """Damage of up to :data:`DAMAGE_BYTES_PER_LOOP` bytes made from ``window``; and how many
+    damaged frames it holds."""
+    damage.traffic = window
+    out, n = bytearray(), 0
+    while True:
+        piece = damage.damage(rng.choice(window))
+        if out and len(out) + len(piece) > DAMAGE_BYTES_PER_LOOP:
+            return bytes(out), n
+        out += piece
+        n += 1
+
+
+def fuzz_sitl_board(frames: int, rng: random.Random) -> dict[str, int]:
+    """Damage between real commands at the SITL's board (module docstring)."""
+    a, b = MemoryTransport.pair("board")
+    sim = Simulation(Endpoint(a, 1, COMP_BOARD), SimConfig(sonar=False, seed=rng.randrange(2**31)))
+    pilot = Endpoint(b, 1, COMP_AUTOPILOT)
+    codes, relays, lamps = [141, 99, 200, 127, 57], 0b101, 0b01
+    sent: set[tuple] = set()
+    applied_false = 0
+    original = BoardEmulator._apply
+
+    def applying(board, m):  # what the board takes: was it sent?
+        nonlocal applied_false
+        before = board.cmd_received
+        original(board, m)
+        fields = (m.seq, tuple(m.code), m.relays, m.lamps)
+        if board.cmd_received > before and fields not in sent:
+            applied_false += 1
+
+    sim.board._apply = applying.__get__(sim.board)
+    window: list[bytes] = []
+    damage = LinkDamage(rng, [b"\xfd\x00" * 8, b"\xfd\x01" * 8])  # real traffic comes next
+    thrown = changes = seq = 0
+    while thrown < frames:
+        seq = (seq + 1) & 0xFFFF
+        msg = motor_command(pilot.mav, seq, codes, relays, lamps)
+        sent.add((seq, tuple(codes), relays, lamps))
+        frame = pilot.send(msg)
+        window = (window + [frame])[-WINDOW:]
+        if len(window) >= 2:
+            junk, n = _damage_for_loop(damage, rng, window)
+            b.write(junk)
+            thrown += n
+        sim.step()
+        pilot.recv()
+        out = sim.board.out
+        if (list(out.codes), out.relays, out.lamps) != (codes, relays, lamps) and seq > 1:
+            changes += 1
+            # the next real command puts it right; count each loop it is wrong
+    bad = sim.board.ep.parser.bad
+    return {"frames": thrown, "false_accepts": applied_false, "motor_changes": changes,
+            **{f"refused_{k}": v for k, v in sorted(bad.items())}}
+
+
+def _board_traffic(loops: int, seed: int) -> list[bytes]:
+    """The frames a SITL board sends in ``loops`` loops (its real traffic, values varying)."""
+    a, b = MemoryTransport.pair("board")
+    sim = Simulation(Endpoint(a, 1, COMP_BOARD), SimConfig(sonar=False, seed=seed,
+                                                           start_pos_ned=(0.0, 0.0, 2.0)))
+    pilot = Endpoint(b, 1, COMP_AUTOPILOT)
+    rng = random.Random(seed)
+    frames: list[bytes] = []
+    parser = FastParser(mavlink.MAVLink(None))
+    for k in range(loops):
+        pilot.send(motor_command(pilot.mav, k + 1, [rng.randrange(100, 156) for _ in range(5)],
+                                 0b111, 0))
+        sim.step()
+        frames += [bytes(m.get_msgbuf()) for m in parser.feed(b.read())]
+    return frames
+
+
+def _gcs_traffic(n: int, seed: int) -> list[bytes]:
+    """What a station sends an autopilot: heartbeats, sticks, commands, parameters."""
+    rng = random.Random(seed)
+    mav = mavlink.MAVLink(None, 255, COMP_GCS)
+    out: list[bytes] = []
+    for k in range(n):
+        r = k % 10
+        if r == 0:
+            msg = mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                       mavlink.MAV_STATE_ACTIVE)
+        elif r == 5:
+            msg = mav.command_long_encode(1, 1, rng.choice((400, 176, 511)), 0,
+                                          *(float(rng.randrange(3)) for _ in range(7)))
+        elif r == 7:
+            msg = mav.param_set_encode(1, 1, b"SURF_DEPTH", rng.uniform(0.1, 1.0),
+                                       mavlink.MAV_PARAM_TYPE_REAL32)
+        else:
+            msg = mav.manual_control_encode(1, *(rng.randrange(-1000, 1001) for _ in range(2)),
+                                            rng.randrange(0, 1001), rng.randrange(-1000, 1001),
+                                            rng.randrange(65536))
+        out.append(bytes(msg.pack(mav)))
+        mav.seq = (mav.seq + 1) % 256
+    return out
+
+
+def fuzz_port(frames: int, rng: random.Random, traffic: list[bytes]) -> dict[str, int]:
+    """Real ``traffic`` in a loop with damage between its frames, into one FastParser (the
+    autopilot's port): what comes out that was never sent."""
+    parser = FastParser(mavlink.MAVLink(None))
+    real = set(traffic)
+    damage = LinkDamage(rng, traffic[:2])
+    window: list[bytes] = []
+    thrown = false = 0
+    for k in itertools.count():
+        if thrown >= frames:
+            break
+        frame = traffic[k % len(traffic)]
+        window = (window + [frame])[-WINDOW:]
+        junk = b""
+        if len(window) >= 2:
+            junk, n = _damage_for_loop(damage, rng, window)
+            thrown += n
+        for m in parser.feed(frame + junk):
+            if bytes(m.get_msgbuf()) not in real:
+                false += 1
+    return {"frames": thrown, "false_accepts": false,
+            **{f"refused_{kind}": v for kind, v in sorted(parser.bad.items())}}
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--frames", type=int, default=1_000_000,
+                   help="damaged frames per target (default 10^6)")
+    p.add_argument("--seed", type=int, default=None, help="repeat a run (default: a fresh one)")
+    p.add_argument("--targets", default=",".join(TARGETS),
+                   help=f"comma-separated, of {', '.join(TARGETS)}")
+    args = p.parse_args(argv)
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(2**31)
+    targets = [t for t in args.targets.split(",") if t]
+    unknown = sorted(set(targets) - set(TARGETS))
+    if unknown:
+        p.error(f"unknown target(s) {', '.join(unknown)}; targets are {', '.join(TARGETS)}")
+    print(f"seed={seed}")
+    totals: Counter[str] = Counter()
+    for name in targets:
+        rng = random.Random(f"{seed}:{name}")
+        start = time.perf_counter()
+        if name == "sitl_board":
+            figures = fuzz_sitl_board(args.frames, rng)
+        elif name == "autopilot_board":
+            figures = fuzz_port(args.frames, rng, _board_traffic(300, rng.randrange(2**31)))
+        else:
+            figures = fuzz_port(args.frames, rng, _gcs_traffic(300, rng.randrange(2**31)))
+        for key, value in figures.items():
+            print(f"{name}_{key}={value}")
+        print(f"{name}_wall_s={time.perf_counter() - start:.1f}")
+        totals["false_accepts"] += figures["false_accepts"]
+        totals["motor_changes"] += figures.get("motor_changes", 0)
+    print(f"false_accepts={totals['false_accepts']}")
+    print(f"motor_changes={totals['motor_changes']}")
+
+
+if __name__ == "__main__":
+    main()
