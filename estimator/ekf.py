@@ -69,8 +69,10 @@ heading south or crossing ±180° is not a special case. A filter whose yaw is o
 gate (a wrong start, even 180°) resets the yaw to the magnetometer once the clean samples have
 disagreed for ``EKF_YAW_RST_S``.
 
-**Gates** (counted in :class:`Health`): accelerometer ``| ‖f‖ − g | > ε_a`` (SPEC 6.8) and a
-χ² innovation gate; magnetometer ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle gate
+**Gates** (counted in :class:`Health`): accelerometer ``| ‖f‖ − g | > ε_a`` (SPEC 6.8), a
+sample that says more vertical acceleration than the vehicle can have (``VERT_ACC_MAX``: spikes
+of a few m/s² on every axis keep ‖f‖ near g in one sample of several, and each such sample
+used to drive the depth channel's INS away), and a χ² innovation gate; magnetometer ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle gate
 (disturbances that turn the field without changing its length) and a χ² heading gate; pressure
 per port: range, port out of the water, χ². No gate can lock the filter out: after
 ``EKF_ACC_REJ_S`` of rejections the accelerometer is fused again, after ``EKF_YAW_RST_S`` the
@@ -122,6 +124,7 @@ from estimator.layout import (
     SURGE_HELD_SD,
     SURGE_UNAIDED_S,
     VD,
+    VERT_ACC_MAX,
     D,
     U,
 )
@@ -398,6 +401,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                 h.acc.reject("norm")
                 acc = None
                 acc_gated = True
+            elif self._depth_known and abs(self._a_down_of(acc)) > VERT_ACC_MAX:
+                h.acc.reject("vertical")
+                acc = None
+                acc_gated = True
             elif self._level is not None:
                 self._level_sample(acc)
         if mag is not None:
@@ -549,6 +556,15 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                 P[:, i] = 0.0
             P[AX, AX] = SURGE_HELD_SD ** 2
             P[U, U] = SURGE_HELD_SD ** 2
+
+    def _a_down_of(self, acc) -> float:
+        """The vertical acceleration (NED down, m/s²) that sample ``acc`` says, at the attitude
+        and accelerometer bias now."""
+        qw, qx, qy, qz = self._q
+        ba = self._ba
+        return (2 * (qx * qz - qw * qy) * (acc[0] - ba[0])
+                + 2 * (qy * qz + qw * qx) * (acc[1] - ba[1])
+                + (1 - 2 * (qx * qx + qy * qy)) * (acc[2] - ba[2]) + self.g)
 
     def _predict(self, dt: float, acc, acc_gated: bool = False) -> None:
         """Propagate the nominal state and P over ``dt``.

@@ -25,6 +25,9 @@ ACC_MAX_G = 16.0  # g, the MPU-6000's widest range
 MAG_MAX = 1000.0  # µT
 PRESS_MAX = 2.0e6  # Pa
 DT_GAP = 0.25  # s: longer between frames is a gap; the attitude is not integrated over it
+#: m/s²: more vertical acceleration than this is not the vehicle's (its thrust and buoyancy give
+#: under 1 m/s²): a sample that says so is a disturbed accelerometer, not motion
+VERT_ACC_MAX = 3.0
 ACC_UNKNOWN = 2.0  # m/s²: vertical acceleration allowed for while the accelerometer is gated
 PRESS_REJ_S = 1.0  # s of every pressure sample gated before the depth restarts from them
 SUBMERGED_M = 0.05  # a port reading less than this much water is treated as out of the water
