@@ -30,7 +30,9 @@ def test_shows_the_depth_of_a_real_vehicle(window, lockstep_vehicle, wait_for):
     tab = window.tab(1)
     # What is shown is the autopilot's estimate, to the 1 cm the label shows.
     wait_for(lambda: abs(float(tab.numbers.text("depth m")) - v.ls.ap.est.depth_m) < 0.03)
-    assert tab.gauge.depth == pytest.approx(v.ls.ap.est.depth_m, abs=0.05)
+    # The gauge is drawn by the frame timer, the numbers by the 10 Hz refresh: on a busy
+    # machine the gauge may not have had its first frame yet when the numbers show.
+    wait_for(lambda: abs(tab.gauge.depth - v.ls.ap.est.depth_m) < 0.05)
     assert abs(tab.state.depth - 1.2) < 0.3, "the estimate is about where the vehicle is"
 
 
