@@ -20,10 +20,11 @@ battery low        lowest pack < BATT_LOW_VOLT (21.8 V;    BATT_FS_LOW_ACT: 0 or
                    above for BATT_CLR_TIMER (10 s)
 battery critical   lowest pack < BATT_CRT_VOLT (21.2 V;    BATT_FS_CRT_ACT: the same values (3)
                    0 = off); ends as battery low does
-estimator          the estimator reports unhealthy (tilt   FS_EKF_ACTION: 0 off, 1 warn only,
-                   uncertainty > EST_MAX_TILT_SD, not      2 disarm, 3 leave ALT_HOLD and
-                   aligned, not finite)                    STABILIZE for MANUAL, neutral sticks
-                                                           (3)
+estimator          the estimate is not to be flown on: not FS_EKF_ACTION: 0 off, 1 warn only,
+                   aligned, not finite, tilt uncertainty   2 disarm, 3 leave ALT_HOLD and
+                   > EST_MAX_TILT_SD, or the estimator     STABILIZE for MANUAL, neutral sticks
+                   distrusts itself (a lock-out reset it,  (3); the reason is said with it and
+                   no pressure, depth uncertain)           kept until it ends
 board silent       no board frame for FS_BOARD_TIMEOUT     warn, with the reason when the SITL
                    (0.2 s, wall clock); ends at the first  just said it fell behind real time
                    frame back                              (``autopilot.node``); the board's own
@@ -73,7 +74,7 @@ Where we differ from ArduSub, and why:
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
@@ -131,6 +132,8 @@ class Inputs:
     gcs_heard: bool = True  #: a heartbeat of SYSID_MYGCS came since the start
     armed: bool = True
     t_s: float = 0.0  #: board time of this frame, s (the battery failsafes' BATT_CLR_TIMER)
+    #: why the estimator is unhealthy (asked only when it is; see FrameStepper.unhealthy_reason)
+    estimator_reason: object = None
 
 
 @dataclass(frozen=True)
@@ -139,11 +142,14 @@ class Event:
 
     flag: int
     on: bool
+    why: str = field(default="", compare=False)  #: its reason, when it has one
 
     @property
     def text(self) -> str:
         """One line for a STATUSTEXT."""
-        return f"FAILSAFE {NAMES[self.flag]}" if self.on else f"{NAMES[self.flag]} cleared"
+        if not self.on:
+            return f"{NAMES[self.flag]} cleared"
+        return f"FAILSAFE {NAMES[self.flag]}" + (f": {self.why}" if self.why else "")
 
 
 class Failsafes:
@@ -159,6 +165,8 @@ class Failsafes:
     def __init__(self, params: ParamRegistry) -> None:
         self.params = params
         self.active = 0  #: bitmask of ROV_FAILSAFE flags
+        #: flag → the reason it started with, kept while it lasts (the estimator's only)
+        self.reasons: dict[int, str] = {}
         #: battery flag → board time since which the lowest pack has been at or above that
         #: failsafe's voltage while it is active, s (None: not since the last low reading)
         self._battery_good_since: dict[int, float | None] = {BATT_LOW: None, BATT_CRIT: None}
@@ -187,7 +195,13 @@ class Failsafes:
         self.active = now
         if not changed:  # the common case: nothing to scan
             return []
-        return [Event(flag, bool(now & flag)) for flag in NAMES if changed & flag]
+        if changed & now & EST_UNHEALTHY:  # latched: the reason it started with
+            reason = x.estimator_reason() if callable(x.estimator_reason) else x.estimator_reason
+            self.reasons[EST_UNHEALTHY] = reason or ""
+        elif changed & EST_UNHEALTHY:
+            self.reasons.pop(EST_UNHEALTHY, None)
+        return [Event(flag, bool(now & flag), self.reasons.get(flag, "") if now & flag else "")
+                for flag in NAMES if changed & flag]
 
     def _battery(self, flag: int, threshold_v: float, x: Inputs) -> int:
         """``flag`` if the battery failsafe ``flag`` is (still) active this frame, else 0.

@@ -49,7 +49,7 @@ class FailsafeActions:
             pilot_drives=self.armed and refi.mode in PILOT_DRIVES,
             leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
             board_age_s=0.0, gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
-            t_s=self.t_s))
+            t_s=self.t_s, estimator_reason=self._unhealthy_reason))
         for event in events:
             self._status_due = True
             why = self.silence_reason() if event.flag == BOARD_SILENT else ""
@@ -58,8 +58,17 @@ class FailsafeActions:
                 self._failsafe_act(event)
         if self.failsafes.active & LEAK:
             self._leak_reminder(events)
+        notices = self.stepper.health.notices
+        if notices:  # the estimator's resets and long disturbances, for the pilot
+            for line in notices:
+                self.statustext(f"EKF: {line}", mavlink.MAV_SEVERITY_WARNING)
+            notices.clear()
         if p["FS_PILOT_INPUT"] and pilot_age_s > p["FS_PILOT_TIMEOUT"]:
             refi.pilot = Pilot()  # old sticks are neutral in every mode, never a stuck stick
+
+    def _unhealthy_reason(self) -> str:
+        """Why this frame's estimate is unhealthy (asked only when a failsafe starts)."""
+        return self.stepper.unhealthy_reason(self.frame)
 
     def _severity(self, event: Event) -> int:
         """The STATUSTEXT severity of a failsafe that starts or ends (module docstring of

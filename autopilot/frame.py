@@ -110,8 +110,10 @@ def sent_codes(codes, relays: int) -> list[int]:
 class FrameStepper:
     """Board frames → controller feedback (see the module docstring).
 
-    Healthy means: aligned, every output finite, depth known, and roll and pitch
-    uncertainties below EST_MAX_TILT_SD (the controllers would steer blind otherwise).
+    Healthy means: aligned, every output finite, depth known, roll and pitch
+    uncertainties below EST_MAX_TILT_SD (the controllers would steer blind otherwise), and
+    trusted by the estimator itself (:attr:`estimator.Health.trusted`: no lock-out just now,
+    pressure coming, depth certain). :meth:`unhealthy_reason` says why not.
 
     Parameters
     ----------
@@ -187,8 +189,9 @@ class FrameStepper:
         est = ekf.estimate(v_bus)
         self._v_bus = v_bus if v_bus == v_bus else self.vehicle.v_bus
         tilt_sd = self._tilt_sd
-        healthy = (ekf.health.aligned and est.finite() and est.roll_sd_rad < tilt_sd
-                   and est.pitch_sd_rad < tilt_sd)
+        health = ekf.health
+        healthy = (health.aligned and health.trusted and est.finite()
+                   and est.roll_sd_rad < tilt_sd and est.pitch_sd_rad < tilt_sd)
         pressure = ekf.pressure_pa or (math.nan, math.nan)  # converted once, by the EKF
         calibrations = ()
         result = ekf.take_calibration()
@@ -197,6 +200,22 @@ class FrameStepper:
         return Feedback(t_s, self.dt_s, est, pressure, packs, min(packs) if packs else math.nan,
                         cv.leak_wet(leak_count) if analog is not None else False, healthy,
                         calibrations)
+
+    def unhealthy_reason(self, feedback: Feedback) -> str:
+        """Why ``feedback`` is not healthy, in at most 20 characters (a STATUSTEXT holds 50,
+        and "FAILSAFE estimator unhealthy: " takes 30), "" if it is."""
+        health, est = self.ekf.health, feedback.estimate
+        if feedback.healthy:
+            return ""
+        if not health.aligned:
+            return "not aligned"
+        if not health.trusted:
+            return health.distrust
+        if not math.isfinite(est.depth_m):
+            return "no depth yet"
+        if not est.finite():
+            return "not finite"
+        return "tilt uncertain"  # beyond EST_MAX_TILT_SD
 
     def step_motors(self, t_s: float, analog=None) -> list[float]:
         """Step only the motor model over one board frame (what sysid needs: the thrust, not

@@ -168,7 +168,8 @@ class GcsMessages:
         if mode not in MODE_NAMES or mode != custom_mode:
             return DENIED, f"no mode {custom_mode:g}: " + _MODE_LIST
         if mode in HOLDING and self.frame is not None and not self.frame.healthy:
-            return DENIED, "mode refused: estimator unhealthy"
+            return DENIED, ("mode refused: estimator unhealthy: "
+                            + self.stepper.unhealthy_reason(self.frame))
         self.set_mode(mode, reason=f"by {by}")
         return ACCEPTED, ""
 

@@ -454,7 +454,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             if self.frame is None:
                 return DENIED, "arming refused: no board frames yet"
             if not self.frame.healthy:
-                return DENIED, "arming refused: estimator unhealthy"
+                return DENIED, ("arming refused: estimator unhealthy: "
+                                + self.stepper.unhealthy_reason(self.frame))
             if self.frame.leak:
                 return DENIED, "arming refused: leak"
             if self.calibrating:

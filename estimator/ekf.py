@@ -45,7 +45,8 @@ u and a_x are what the accelerometer must not read as tilt.
   pressure port is fused the surge states are held at zero, which leaves the plain
   gravity-reference AHRS.
 - *Depth*: ḋ, d̈ = (R (f − b_a))_z + g, the vertical channel of an INS. While the accelerometer
-  is gated its last good sample drives it, with the variance grown as for 2 m/s² unknown.
+  is gated its last good sample drives it for ``ACC_QUIET_S``, then no vertical acceleration
+  at all, with the variance grown as for 2 m/s² unknown.
 - *Pressure* at each port i (SPEC (6.4)–(6.6), in 3-D): p_i = p_atm + ρg (d + R₃·r_i)
   + k_i ½ρu₊², r_i the port's lever arm from the CG, k_i its share of the dynamic pressure.
   With both ports their difference measures pitch; with one, the lever arm and the dynamic
@@ -69,17 +70,27 @@ heading south or crossing ±180° is not a special case. A filter whose yaw is o
 gate (a wrong start, even 180°) resets the yaw to the magnetometer once the clean samples have
 disagreed for ``EKF_YAW_RST_S``.
 
-**Gates** (counted in :class:`Health`): accelerometer ``| ‖f‖ − g | > ε_a`` (SPEC 6.8), a
-sample that says more vertical acceleration than the vehicle can have (``VERT_ACC_MAX``: spikes
-of a few m/s² on every axis keep ‖f‖ near g in one sample of several, and each such sample
-used to drive the depth channel's INS away), and a χ² innovation gate; magnetometer ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle gate
-(disturbances that turn the field without changing its length) and a χ² heading gate; pressure
-per port: range, port out of the water, χ². No gate can lock the filter out: after
-``EKF_ACC_REJ_S`` of rejections the accelerometer is fused again, after ``EKF_YAW_RST_S`` the
-yaw resets, after 1 s of rejected pressure the depth restarts from it. Non-finite or
-out-of-range samples are counted as invalid and never reach the state. A covariance that is not
-finite or not positive definite is reset, a non-finite state re-initialized (counted, reason
-kept).
+**Gates** (counted in :class:`Health`). The accelerometer passes a detector first
+(:meth:`AttitudeDepthEKF._acc_disturbance`): a clipped axis (the MPU-6000's ±4 g), ``| ‖f‖ − g |
+> ε_a`` (SPEC 6.8), more vertical acceleration than the vehicle can have (``VERT_ACC_MAX``),
+or vibration (the running spread of ‖f‖ − g above half of ε_a) mark it disturbed, and every
+sample within ``ACC_QUIET_S`` of a disturbed one is gated too: spikes of a few m/s² on every
+axis keep ‖f‖ near g in one sample of several, and each such sample used to drive the depth
+channel's INS away. While it lasts the gyro carries the attitude and the pressure the depth.
+Then a χ² innovation gate. Magnetometer: ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle
+gate (disturbances that turn the field without changing its length) and a χ² heading gate;
+pressure per port: range, port out of the water, χ².
+
+**Lock-outs.** No gate can lock the filter out: clean measurements of one kind gated for
+``LOCKOUT_S`` (0.5 s; ``EKF_ACC_REJ_S`` and ``EKF_YAW_RST_S``, at most 0.5 s) mean the state is
+wrong, not the sensor, and the states they measure restart from them: roll and pitch from the
+accelerometer, the yaw from the compass, the depth and its rate from the pressure ports. Each
+reset is said (:attr:`Health.notices`) and the estimate is not trusted for
+``TRUST_REGAIN_S`` after it (:attr:`Health.trusted`, with the reason; the autopilot's
+estimator failsafe acts on it), nor while no pressure has come for ``LOCKOUT_S`` or the depth's
+spread exceeds ``DEPTH_SD_MAX``. Non-finite or out-of-range samples are counted as invalid and
+never reach the state. A covariance that is not finite or not positive definite is reset, a
+non-finite state re-initialized (counted, reason kept).
 
 **Cost.** numpy's overhead per call (2–5 µs here for 13×13) dominates, so: the nominal state is
 Python floats and only P is numpy; an update and its correction are one product on [P | δx];
@@ -112,17 +123,25 @@ from estimator.config import EkfConfig
 from estimator.convert import CountsConverter
 from estimator.health import Health, HealthMixin
 from estimator.layout import (
+    ACC_DISTURBED_SAY_S,
     ACC_MAX_G,
+    ACC_QUIET_S,
+    ACC_RAIL_COUNTS,
     ACC_UNKNOWN,
+    ACC_VIB_ALPHA,
+    ACC_VIB_FRACTION,
     AX,
+    DEPTH_SD_MAX,
     DT_GAP,
     GYRO_MAX,
     LEVELLING_S,
+    LOCKOUT_S,
     MAG_MAX,
     NX,
     STATE_NAMES,
     SURGE_HELD_SD,
     SURGE_UNAIDED_S,
+    TRUST_REGAIN_S,
     VD,
     VERT_ACC_MAX,
     D,
@@ -136,6 +155,7 @@ from rovlink.vehicle import Vehicle, VehicleFileError
 __all__ = ["AttitudeDepthEKF", "NX", "STATE_NAMES"]
 
 _NAN = math.nan
+NOTICES_KEPT = 100  #: lines kept for an owner that does not take them (an offline run)
 
 
 class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
@@ -236,6 +256,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         c = self.cfg
         self._mag_decl, self._mag_incl = c.mag_decl, c.mag_incl
         self.health.p_atm_pa = c.p_atm
+        # The ports' ADC step as depth of water (3.1 cm at the defaults): its rounding, σ =
+        # step/√12, is white to the filter but does not average out while the vehicle holds
+        # still, or when a port freezes. The reported depth spread includes it (estimate()).
+        self._depth_round_var = (self.convert.pa_per_count / (c.rho * c.g)) ** 2 / 12.0
 
     def _initial_covariance(self) -> np.ndarray:
         c = self.cfg
@@ -259,11 +283,21 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._gyro_fresh = False
         self._gyro_last = None  # last valid raw gyro sample
         self._f_last = None  # last valid accelerometer sample (for the depth channel)
+        self._f_last_t = -math.inf  # its time, s
+        self._acc_clipped = False  # this frame's accelerometer counts are at the rail
+        self._acc_quiet_until = -math.inf  # board s until which every sample is gated
+        self._acc_e_mean = 0.0  # running mean of ‖f‖ − g, m/s² (the vibration detector)
+        self._acc_var = 0.0  # running variance about it, (m/s²)²
+        self._acc_disturbed_since = math.nan
+        self._acc_disturbed_said = False
+        self._press_valid_t = -math.inf  # when a valid pressure sample last came, s
+        self._lockout_t = -math.inf  # when the last lock-out reset a state, s
+        self._lockout_why = ""
+        self.health.acc_disturbed = False
         self._t = math.nan
         self._P[:] = self._initial_covariance()
         self._frames_since_pd = 0
         self._acc_gated_since = math.nan
-        self._acc_forcing = False
         self._mag_gated_since = math.nan
         self._mag_gated_frame = 0
         self._mag_gated_n = 0
@@ -317,6 +351,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                 if p != p:  # a channel at an ADC rail: an open wire or a saturated sensor
                     self.health.pressure.invalid += 1
         self.pressure_pa = press  # the frame stepper reports them: converted once
+        a0, a1, a2 = acc_counts
+        rail = ACC_RAIL_COUNTS
+        # a clipped axis reads the rail, not the force (the MPU-6000 at ±4 g): step() gates it
+        self._acc_clipped = not (-rail < a0 < rail and -rail < a1 < rail and -rail < a2 < rail)
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
                          cv.mag(mag_counts, motor_effort), press, surge_force_N)
 
@@ -349,6 +387,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             False if the frame was refused (non-finite or non-increasing time).
         """
         h = self.health
+        clipped, self._acc_clipped = self._acc_clipped, False  # set by step_counts only
         if self.params.version != self._version:
             self._registry_changed()
         if not math.isfinite(t_s) or (self._t == self._t and t_s <= self._t):
@@ -358,8 +397,12 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         if gyro is None and gyro_rad_s is not None:
             h.gyro.invalid += 1
         acc = _valid3(acc_m_s2, ACC_MAX_G * self.g)
+        acc_gated = False
         if acc is None and acc_m_s2 is not None:
             h.acc.invalid += 1
+            if clipped and self._aligned:  # a clipped axis reads NaN: a disturbance too
+                self._acc_disturbed_by("saturated", t_s)
+                acc_gated = True
         mag = _valid3(mag_uT, MAG_MAX)
         if mag is None and mag_uT is not None:
             h.mag.invalid += 1
@@ -395,14 +438,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             h.gyro.fused += 1
         if dt > DT_GAP:
             h.time_gaps += 1
-        acc_gated = False
         if acc is not None:
-            if abs(math.sqrt(acc[0] ** 2 + acc[1] ** 2 + acc[2] ** 2) - self.g) > self.cfg.eps_a:
-                h.acc.reject("norm")
-                acc = None
-                acc_gated = True
-            elif self._depth_known and abs(self._a_down_of(acc)) > VERT_ACC_MAX:
-                h.acc.reject("vertical")
+            why = self._acc_disturbance(acc, t_s)
+            if why:
+                h.acc.reject(why)
                 acc = None
                 acc_gated = True
             elif self._level is not None:
@@ -421,7 +460,13 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                 self._mag_pend.append((t_s, mag))
         if press is not None:
             self._press_pend.append((t_s, press))
-        self._predict(dt, acc, acc_gated)
+            self._press_valid_t = t_s
+        if acc is not None and self._acc_gated_since == self._acc_gated_since:
+            # Its innovations are being gated: the attitude may be what is wrong, and the
+            # vertical acceleration R₃ f + g is made with it. The depth channel coasts.
+            self._predict(dt, None, True)
+        else:
+            self._predict(dt, acc, acc_gated)
         qw, qx, qy, qz = self._q
         # NED down in body axes (R₃ of R_nb), shared by the updates of this frame.
         self._v = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
@@ -442,6 +487,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._fuse_pressure(*self._take_pressure())
         self._inject()
         self._check_covariance()
+        self._trust(t_s)
         return True
 
     def estimate(self, v_bus_v: float = _NAN) -> Estimate:
@@ -457,7 +503,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         -------
         rovlink.state.Estimate
             Attitude, rates, depth, surge speed, biases and their uncertainties at the last
-            frame's time, with ``v_bus_v`` as its last field.
+            frame's time, with ``v_bus_v`` as its last field. The depth's spread includes the
+            rounding of the ports' ADC step, which the covariance treats as white.
         """
         qw, qx, qy, qz = self._q
         # rovlink.kinematics.euler_from_quat written out (a call costs more than the formula;
@@ -476,7 +523,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._d if self._depth_known else math.nan, self._vd, self._u, tuple(self._bg),
             tuple(self._ba), sqrt(p00 if p00 > 0.0 else 0.0), sqrt(p11 if p11 > 0.0 else 0.0),
             sqrt(yaw_var if yaw_var > 0.0 else 0.0),
-            sqrt(max(self._P_diag[D], 0.0)), v_bus_v)
+            sqrt(max(self._P_diag[D], 0.0) + self._depth_round_var), v_bus_v)
 
     @property
     def quat_nb(self) -> tuple[float, float, float, float]:
@@ -557,6 +604,96 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             P[AX, AX] = SURGE_HELD_SD ** 2
             P[U, U] = SURGE_HELD_SD ** 2
 
+    # ---- the accelerometer detector, lock-outs and trust ------------------------------------
+
+    def _acc_disturbance(self, acc, t_s: float) -> str:
+        """Why the accelerometer sample ``acc`` is not to be fused, "" if it is.
+
+        A disturbed accelerometer (a shock, spikes, vibration, a clipped axis) is not a
+        gravity reference and not the vehicle's vertical acceleration. Each test on its own
+        misses some of it (spikes on every axis keep ‖f‖ near g in one sample of several), so a
+        disturbed sample gates the next ``ACC_QUIET_S`` too, and vibration is told by the
+        running spread of ‖f‖ − g. Meanwhile the gyro carries the attitude (the pressure ports
+        still measure pitch) and the pressure the depth.
+        """
+        g, eps = self.g, self.cfg.eps_a
+        e = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]) - g
+        # The running variance of ‖f‖ − g about its running mean (a steady offset, a tilted
+        # calibration, is not vibration), each sample's share capped at (2 ε_a)²: one spike is
+        # not vibration, a buzz is.
+        d = e - self._acc_e_mean
+        self._acc_e_mean += ACC_VIB_ALPHA * d
+        self._acc_var += ACC_VIB_ALPHA * (min(d * d, 4.0 * eps * eps) - self._acc_var)
+        if e > eps or e < -eps:
+            why = "norm"
+        elif self._depth_known and abs(self._a_down_of(acc)) > VERT_ACC_MAX:
+            why = "vertical"
+        elif self._acc_var > (ACC_VIB_FRACTION * eps) ** 2:
+            why = "vibration"
+        elif t_s < self._acc_quiet_until:
+            why = "quiet"  # after a disturbed sample: gated, and the quiet time not extended
+        else:
+            if self.health.acc_disturbed:
+                self._acc_disturbance_ended(t_s)
+            return ""
+        self._acc_disturbed_by(why, t_s)
+        return why
+
+    def _acc_disturbed_by(self, why: str, t_s: float) -> None:
+        """Start or extend a disturbance of the accelerometer (``why``: the detector's test)."""
+        h = self.health
+        if why != "quiet":
+            self._acc_quiet_until = t_s + ACC_QUIET_S
+        if not h.acc_disturbed:
+            h.acc_disturbed = True
+            h.acc_disturbances += 1
+            self._acc_disturbed_since = t_s
+            self._acc_disturbed_said = False
+        elif (not self._acc_disturbed_said
+              and t_s - self._acc_disturbed_since >= ACC_DISTURBED_SAY_S):
+            self._acc_disturbed_said = True
+            self._say(f"accel disturbed ({why}): gyro+pressure")
+
+    def _acc_disturbance_ended(self, t_s: float) -> None:
+        h = self.health
+        h.acc_disturbed = False
+        if self._acc_disturbed_said:  # said when it began: say its end too
+            self._say(f"accel back after {t_s - self._acc_disturbed_since:.1f} s")
+
+    def _lockout(self, why: str, line: str) -> None:
+        """A kind of measurement was gated for ``LOCKOUT_S``: its states were just restarted
+        from it. Said (``line``: which and by how much), and not trusted (``why``) for
+        ``TRUST_REGAIN_S``: the controllers flew on the wrong state until now."""
+        self._lockout_t = self._t
+        self._lockout_why = why
+        self._say(line)
+
+    def _say(self, line: str) -> None:
+        """A line for the pilot (:attr:`Health.notices`, at most 45 characters: a STATUSTEXT
+        holds 50, "EKF: " first); an owner that never takes them keeps the last
+        ``NOTICES_KEPT``."""
+        notices = self.health.notices
+        notices.append(line)
+        if len(notices) > NOTICES_KEPT:
+            del notices[0]
+
+    def _trust(self, t_s: float) -> None:
+        """Whether the estimate can be flown on (:attr:`Health.trusted`), and why not."""
+        why = ""
+        if t_s - self._lockout_t < TRUST_REGAIN_S:
+            why = self._lockout_why
+        elif self._depth_known:
+            if t_s - self._press_valid_t >= LOCKOUT_S:
+                why = "no pressure"
+            elif self._P_diag[D] > DEPTH_SD_MAX * DEPTH_SD_MAX:
+                why = "depth uncertain"
+        h = self.health
+        if why != h.distrust:  # rare: no work in the frames that change nothing
+            h.distrust = why
+            h.trusted = not why
+            if why:
+                h.distrust_latched = why
+
     def _a_down_of(self, acc) -> float:
         """The vertical acceleration (NED down, m/s²) that sample ``acc`` says, at the attitude
         and accelerometer bias now."""
@@ -594,9 +731,16 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         r22 = 1 - 2 * (qx * qx + qy * qy)
         if acc is not None:
             self._f_last = acc
-        f = self._f_last
-        ba = self._ba
-        fx, fy, fz = f[0] - ba[0], f[1] - ba[1], f[2] - ba[2]
+            self._f_last_t = self._t
+        if acc is None and acc_gated and self._t - self._f_last_t > ACC_QUIET_S:
+            # Disturbed for a while: the last good sample grows stale as the attitude turns
+            # (10° of pitch makes it 1.7 m/s² of vertical acceleration). Gravity alone, i.e. no
+            # vertical acceleration, with the variance of ACC_UNKNOWN below.
+            fx, fy, fz = -self.g * r20, -self.g * r21, -self.g * r22
+        else:
+            f = self._f_last
+            ba = self._ba
+            fx, fy, fz = f[0] - ba[0], f[1] - ba[1], f[2] - ba[2]
         a_down = r20 * fx + r21 * fy + r22 * fz + self.g
         # Attitude: q ⊗ Exp(ω dt), exact for a constant rate over the step.
         if dt <= DT_GAP and gyro is not None:

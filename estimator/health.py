@@ -90,9 +90,29 @@ class Health:
     yaw_resets : int
         Times the yaw was reset to the magnetometer heading.
     depth_resets : int
-        Times the depth restarted from the pressure after every port was gated for 1 s.
-    acc_forced : int
-        Accelerometer samples fused after ``EKF_ACC_REJ_S`` of continuous gating.
+        Times the depth (and its rate) restarted from the pressure after every port was gated
+        for ``LOCKOUT_S`` (0.5 s).
+    tilt_resets : int
+        Times roll and pitch restarted from the accelerometer after its clean samples were
+        gated for ``EKF_ACC_REJ_S``.
+    acc_disturbed : bool
+        The accelerometer is disturbed now (saturated, off its norm, a vertical acceleration
+        the vehicle cannot have, vibration, or within ``ACC_QUIET_S`` of one): the attitude
+        runs on the gyro and the pressure ports, the depth on the pressure.
+    acc_disturbances : int
+        Disturbances begun since the start.
+    trusted : bool
+        The estimate can be flown on: no lock-out in the last ``TRUST_REGAIN_S``, a pressure
+        reading within ``LOCKOUT_S``, and the depth known to ``DEPTH_SD_MAX``.
+    distrust : str
+        Why it is not trusted now, in a few words ("depth reset", "tilt reset", "heading
+        reset", "no pressure", "depth uncertain"; "" when it is).
+    distrust_latched : str
+        The last reason it was not trusted, kept after trust is back (for the station and
+        the log).
+    notices : list of str
+        Lines for the pilot (a reset, a long disturbance), oldest first; the owner takes
+        them (the autopilot sends each as a STATUSTEXT) and clears the list.
     last_reset_reason : str
         Why the last reset happened, or the last calibration was refused.
     p_atm_pa : float
@@ -117,7 +137,13 @@ class Health:
     state_resets: int = 0
     yaw_resets: int = 0
     depth_resets: int = 0
-    acc_forced: int = 0
+    tilt_resets: int = 0
+    acc_disturbed: bool = False
+    acc_disturbances: int = 0
+    trusted: bool = True
+    distrust: str = ""
+    distrust_latched: str = ""
+    notices: list[str] = field(default_factory=list)
     last_reset_reason: str = ""
     p_atm_pa: float = math.nan
     p_atm_calibrated: bool = False
@@ -137,6 +163,7 @@ class Health:
     def copy(self) -> Health:
         """An independent snapshot."""
         h = Health(**{k: v for k, v in self.__dict__.items()})
+        h.notices = list(self.notices)
         for name in ("gyro", "acc", "mag", "pressure"):
             setattr(h, name, getattr(self, name).copy())
         return h

@@ -29,7 +29,23 @@ DT_GAP = 0.25  # s: longer between frames is a gap; the attitude is not integrat
 #: under 1 m/s²): a sample that says so is a disturbed accelerometer, not motion
 VERT_ACC_MAX = 3.0
 ACC_UNKNOWN = 2.0  # m/s²: vertical acceleration allowed for while the accelerometer is gated
-PRESS_REJ_S = 1.0  # s of every pressure sample gated before the depth restarts from them
+#: s: a kind of measurement rejected this long says the state, not the sensor, is wrong (a
+#: lock-out): the affected states restart from the measurements. ArduPilot's EKF3 waits several
+#: seconds before it resets its height to the barometer; a depth hold on a wrong depth for that
+#: long has moved the vehicle by then.
+LOCKOUT_S = 0.5
+#: s after a disturbed accelerometer sample during which every sample is gated: spikes and
+#: shocks leave samples between them that look clean and are not.
+ACC_QUIET_S = 0.25
+#: per-sample weight of the running mean and variance of ‖f‖ − g (0.2 s at 100 Hz), the
+#: vibration detector; vibration is declared when its spread exceeds ACC_VIB_FRACTION of ε_a.
+ACC_VIB_ALPHA = 0.05
+ACC_VIB_FRACTION = 0.5
+ACC_RAIL_COUNTS = 32767  # |RAW_IMU count| at or beyond this: the accelerometer has clipped
+ACC_DISTURBED_SAY_S = 1.0  # s: a disturbance this long is said (STATUSTEXT), shorter ones counted
+DEPTH_RATE_RESET_SD = 0.3  # m/s: the depth rate's spread after a depth reset (it restarts at 0)
+TRUST_REGAIN_S = 1.0  # s after a lock-out (and its reset) before the estimate is trusted again
+DEPTH_SD_MAX = 0.15  # m: a depth less certain than this is not trusted (0.5 m off is diverged)
 SUBMERGED_M = 0.05  # a port reading less than this much water is treated as out of the water
 PD_CHECK_EVERY = 100  # frames between full positive-definiteness checks (Cholesky)
 SURGE_UNAIDED_S = 2.0  # s without a pressure update before the surge model is held

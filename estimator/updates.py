@@ -17,15 +17,17 @@ import numpy as np
 
 from estimator.layout import (
     AX,
+    DEPTH_RATE_RESET_SD,
     LEVELLING_S,
+    LOCKOUT_S,
     NX,
     PRESS_MAX,
-    PRESS_REJ_S,
     SUBMERGED_M,
+    VD,
     D,
     U,
 )
-from rovlink.kinematics import R_nb_rows, wrap_pi
+from rovlink.kinematics import R_nb_rows, euler_floats, quat_from_euler, wrap_pi
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -217,8 +219,7 @@ class UpdatesMixin:
         # averaging two samples does not reduce (dividing measured worse in the benchmark).
         ry = c.accy_nse ** 2
         rx += turn * turn
-        gate = math.inf if self._acc_forcing else c.chi_acc
-        nis = self._pair_update(H, yx, yy, rx, ry, gate)
+        nis = self._pair_update(H, yx, yy, rx, ry, c.chi_acc)
         if nis < 0.0:
             t0 = self._acc_gated_since
             if t0 != t0:
@@ -226,14 +227,13 @@ class UpdatesMixin:
             if self._t - t0 < c.acc_rej_s:
                 st.rejected["innovation"] = st.rejected.get("innovation", 0) + n
                 return
-            # Gated for EKF_ACC_REJ_S on end: the filter, not the sensor, has drifted. Fuse
-            # again, ungated, until the innovations are back inside the gate.
-            self._acc_forcing = True
-            nis = self._pair_update(H, yx, yy, rx, ry, math.inf)
-        if self._acc_forcing:
-            self.health.acc_forced += n
-            if nis <= c.chi_acc:
-                self._acc_forcing = False
+            # Clean samples (the detector passed them) gated for EKF_ACC_REJ_S on end: the
+            # filter's tilt, not the sensor, is wrong. Restart roll and pitch from the
+            # accelerometer, their covariance back to its initial spread.
+            off = self._reset_tilt(acc)
+            self.health.tilt_resets += 1
+            self._lockout("tilt reset", f"tilt off accel {c.acc_rej_s:g} s: reset {off:.0f} deg")
+            return
         self._acc_gated_since = math.nan
         st.fused += n
         st.nis_sum += nis * n
@@ -278,12 +278,36 @@ class UpdatesMixin:
                     and self._mag_gated_n >= 0.8 * frames):
                 self._inject()
                 self._reset_yaw(y)
+                self._lockout("heading reset", f"heading off compass {c.yaw_rst_s:g} s: "
+                              f"reset {math.degrees(y):+.0f} deg")
             return
         self._mag_gated_since = math.nan
         st.fused += n
         st.nis_sum += nis * n
         st.innov_sq_sum += y * y * n
         st.last_nis = nis
+
+    def _reset_tilt(self, acc) -> float:
+        """Roll and pitch restart from the accelerometer sample ``acc`` (its bias and the
+        modelled surge acceleration removed), as at alignment, the yaw kept; their covariance
+        back to the initial spread, uncorrelated with the rest. Returns how far the tilt
+        moved, deg."""
+        self._inject()  # the frame's corrections so far belong to the old attitude
+        ba = self._ba
+        fx = acc[0] - ba[0] - self._ax - self._a_m
+        fy, fz = acc[1] - ba[1], acc[2] - ba[2]
+        roll, pitch = math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
+        v_old = self._down_in_body()
+        self._q = quat_from_euler(roll, pitch, euler_floats(self._q)[2]).tolist()
+        v = self._down_in_body()
+        vv = np.outer(v, v)
+        T = np.eye(NX)
+        T[0:3, 0:3] = vv  # keeps only the yaw component of δθ
+        P = self._P
+        np.matmul(T @ P, T.T, out=P)
+        P[0:3, 0:3] += (np.eye(3) - vv) * self.cfg.p0_tilt ** 2
+        self._acc_gated_since = math.nan
+        return math.degrees(math.acos(max(-1.0, min(1.0, float(v @ v_old)))))
 
     def _reset_yaw(self, dpsi: float) -> None:
         """Rotate the attitude by ``dpsi`` about NED down and restart the yaw covariance."""
@@ -417,23 +441,32 @@ class UpdatesMixin:
             self._press_gated_since = math.nan
             return
         # Every port gated: a stuck sensor, or the filter's depth has run away. When it
-        # lasts PRESS_REJ_S the pressure is believed: the depth restarts from it.
+        # lasts LOCKOUT_S the pressure is believed: the depth and its rate restart from it (a
+        # depth that ran away ran on a wrong rate, which would take it away again).
         if self._press_gated_since != self._press_gated_since:
             self._press_gated_since = self._t
-        elif self._t - self._press_gated_since >= PRESS_REJ_S:
+        elif self._t - self._press_gated_since >= LOCKOUT_S:
             self._inject()
             offset = sum(r[0] for r in rows) / len(rows) / rho_g
-            self._start_depth(self._d + offset, c.press_nse / rho_g)
+            self._start_depth(self._d + offset, c.press_nse / rho_g, rate_too=True)
             self.health.depth_resets += 1
+            self._lockout("depth reset", f"depth off pressure {LOCKOUT_S:g} s: "
+                          f"reset {offset:+.2f} m")
 
-    def _start_depth(self, depth_m: float, sd_m: float) -> None:
-        """(Re)start the depth from one pressure reading, uncorrelated with the rest."""
+    def _start_depth(self, depth_m: float, sd_m: float, rate_too: bool = False) -> None:
+        """(Re)start the depth from one pressure reading, uncorrelated with the rest; with
+        ``rate_too`` the depth rate too, at rest with ``DEPTH_RATE_RESET_SD``."""
         self._d = depth_m
         self._depth_known = True
         P = self._P
         P[D, :] = 0.0
         P[:, D] = 0.0
         P[D, D] = sd_m * sd_m
+        if rate_too:
+            self._vd = 0.0
+            P[VD, :] = 0.0
+            P[:, VD] = 0.0
+            P[VD, VD] = DEPTH_RATE_RESET_SD ** 2
         self._press_gated_since = math.nan
 
 

@@ -61,20 +61,22 @@ def _per_frame(key, value, data):
     return np.ndim(value) and len(value) == len(data["t"])
 
 
-def test_acc_spikes_are_rejected_and_neither_tilt_nor_depth_move():
+def test_acc_spikes_are_rejected_and_neither_tilt_nor_depth_move(monkeypatch):
     run = quiet_run(seed=22).fly(4.0, yaw_deg=60.0, depth_m=1.5)
     run.fault("acc_spike", 2.0, 3.0).fly(2.0, yaw_deg=60.0, depth_m=1.5)
     data = run.fly(3.0, yaw_deg=60.0, depth_m=1.5).data()
     r = run_ekf(data)
     h = r["ekf"].health
     assert h.acc.rejected.get("norm", 0) >= 0.9 * 2 * LOOP_HZ
+    assert h.acc_disturbances >= 1 and not h.acc_disturbed  # it began, and it ended
     assert np.abs(r["err_deg"][:, :2]).max() < 0.5
     # (from 1 s on: the very first depth is one ADC sample, ±3 cm)
     assert np.abs(r["depth_err"][100:]).max() < 0.03  # the spikes did not drive the depth
-    # Without the ε_a gate the spikes tilt the estimate.
+    # Without the detector (ε_a, the vertical gate, vibration) the spikes tilt the estimate.
     params = ParamRegistry()
     params.set("EKF_EPS_A", 20.0)
     params.set("EKF_CHI_ACC", 1000.0)
+    monkeypatch.setattr("estimator.ekf.VERT_ACC_MAX", math.inf)
     ungated = run_ekf(data, params)
     assert np.abs(ungated["err_deg"][:, :2]).max() > 2 * np.abs(r["err_deg"][:, :2]).max()
 
@@ -128,19 +130,20 @@ def test_dip_gate_rejects_a_field_tilted_without_changing_its_length():
 
 def test_heading_innovation_gate_then_yaw_reset_for_a_lasting_disagreement():
     """A field turned 30° about the vertical keeps its length and dip: only the χ² heading
-    gate sees it. Briefly (1 s) it is rejected; held longer than EKF_YAW_RST_S the filter
+    gate sees it. Briefly (0.4 s) it is rejected; held longer than EKF_YAW_RST_S the filter
     concludes its own yaw is wrong and resets to the magnetometer (by design)."""
     turn = Rz(math.radians(-30.0))  # the field turned by -30° reads as the vehicle at +30°
     ekf = AttitudeDepthEKF()
     t = _fly_synthetic(ekf, 2.0)
-    t = _fly_synthetic(ekf, 1.0, field_turn=turn, t0=t)
-    assert ekf.health.mag.rejected.get("innovation", 0) >= 0.9 * LOOP_HZ
+    t = _fly_synthetic(ekf, 0.4, field_turn=turn, t0=t)
+    assert ekf.health.mag.rejected.get("innovation", 0) >= 0.9 * 0.4 * LOOP_HZ
     assert abs(wrap_deg(math.degrees(ekf.estimate().yaw_rad) - 40.0)) < 0.2
     assert ekf.health.yaw_resets == 0
     t = _fly_synthetic(ekf, 1.0, t0=t)  # clean again: fused, the run of rejections ends
     _fly_synthetic(ekf, 3.0, field_turn=turn, t0=t)
     assert ekf.health.yaw_resets == 1
     assert abs(wrap_deg(math.degrees(ekf.estimate().yaw_rad) - 70.0)) < 1.0
+    assert ekf.health.notices == ["heading off compass 0.5 s: reset +30 deg"]
 
 
 def test_the_compass_norm_gate_passes_clean_samples_at_rest():

@@ -1,0 +1,153 @@
+"""Lock-outs, the disturbed-accelerometer detector and the estimator's trust in itself.
+
+A lock-out is a kind of clean measurement gated for LOCKOUT_S (0.5 s): the state is what is
+wrong, and it restarts from the measurements. Each test forces the wrong state (or the fault)
+and holds the estimate against the simulator's truth.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from est_helpers import SitlRun, wrap_deg
+
+from estimator import AttitudeDepthEKF
+from estimator.layout import LOCKOUT_S, TRUST_REGAIN_S
+from sitl.sensors import SensorConfig
+
+LOOP_HZ = 100
+
+
+def _run(seed=31) -> SitlRun:
+    return SitlRun(seed=seed, start_pos_ned=(0.0, 0.0, 2.0),
+                   start_euler=(0.0, 0.0, math.radians(30)), sensors=SensorConfig(acc_bias=0.0))
+
+
+@pytest.fixture(scope="module")
+def steady():
+    """12 s holding 2 m and 30° on truth, nothing wrong."""
+    return _run().fly(12.0, yaw_deg=30.0, depth_m=2.0).data()
+
+
+def _fly(data, poke=None, at_s=4.0, pressure=True):
+    """Feed ``data`` to a fresh filter; call ``poke(ekf)`` once at ``at_s``. Per frame:
+    depth error (m), roll/pitch/yaw errors (deg), trusted, depth rate (m/s)."""
+    ekf = AttitudeDepthEKF()
+    t, acc, gyr = data["t"].tolist(), data["acc"].tolist(), data["gyr"].tolist()
+    mag, prs = data["mag"].tolist(), data["prs"].tolist()
+    rows = []
+    for k in range(len(t)):
+        if poke is not None and t[k] >= at_s:
+            poke(ekf)
+            poke = None
+        press = prs[k] if pressure is True else pressure(t[k], prs[k])
+        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], press)
+        e = ekf.estimate()
+        rows.append((e.depth_m, math.degrees(e.roll_rad), math.degrees(e.pitch_rad),
+                     math.degrees(e.yaw_rad), ekf.health.trusted, e.depth_rate_m_s))
+    r = np.array(rows, dtype=float)
+    truth = data["euler_deg"]
+    return ekf, {"t": data["t"], "depth_err": r[:, 0] - data["depth"],
+                 "err_deg": wrap_deg(r[:, 1:4] - truth), "trusted": r[:, 4].astype(bool),
+                 "depth_rate": r[:, 5]}
+
+
+def _first(mask, t, after_s=0.0):
+    idx = np.flatnonzero(mask & (t >= after_s))
+    return t[idx[0]] if len(idx) else math.inf
+
+
+def test_a_depth_that_ran_away_restarts_from_the_pressure_with_its_rate(steady):
+    """3 m off and sinking at 1 m/s (what an accelerometer spike used to leave): every port's
+    innovation is gated; after LOCKOUT_S the depth and its rate restart from the pressure, the
+    estimate is distrusted for TRUST_REGAIN_S with the reason kept, and the pilot is told."""
+    def poke(ekf):
+        ekf._d += 3.0
+        ekf._vd += 1.0
+
+    ekf, r = _fly(steady, poke)
+    t = r["t"]
+    assert ekf.health.depth_resets == 1
+    reset_s = _first(np.abs(r["depth_err"]) < 0.05, t, after_s=4.0)
+    assert reset_s - 4.0 <= LOCKOUT_S + 0.1
+    after = t >= reset_s + 0.2
+    assert np.abs(r["depth_err"][after]).max() < 0.05  # and it stays: the rate restarted too
+    assert np.abs(r["depth_rate"][after]).max() < 0.1
+    untrusted = t[~r["trusted"] & (t > 1.0)]
+    assert untrusted.min() == pytest.approx(reset_s, abs=0.05)
+    assert untrusted.max() - untrusted.min() == pytest.approx(TRUST_REGAIN_S, abs=0.05)
+    assert r["trusted"][-1]
+    assert ekf.health.distrust_latched == "depth reset"
+    assert any(n.startswith("depth off pressure 0.5 s: reset -3.") for n in ekf.health.notices)
+
+
+def test_a_tilt_that_is_wrong_restarts_from_the_accelerometer(steady):
+    """20° of roll error: the accelerometer's clean samples are gated by their innovation;
+    after EKF_ACC_REJ_S (0.5 s) roll and pitch restart from it."""
+    def poke(ekf):
+        c, s = math.cos(math.radians(10)), math.sin(math.radians(10))
+        w, x, y, z = ekf._q
+        ekf._q = [w * c - x * s, w * s + x * c, y * c + z * s, z * c - y * s]  # q ⊗ Rx(20°)
+
+    ekf, r = _fly(steady, poke)
+    t = r["t"]
+    assert np.abs(r["err_deg"][(t > 4.0) & (t < 4.3), 0]).max() > 15.0  # it was wrong
+    assert ekf.health.tilt_resets == 1
+    back_s = _first(np.abs(r["err_deg"][:, 0]) < 2.0, t, after_s=4.0)
+    assert back_s - 4.0 <= LOCKOUT_S + 0.3
+    assert np.abs(r["err_deg"][t > back_s + 0.5, :2]).max() < 1.0
+    assert ekf.health.distrust_latched == "tilt reset"
+    assert ekf.health.notices == ["tilt off accel 0.5 s: reset 20 deg"]
+
+
+@pytest.mark.parametrize("fault, value, gate", [("vibration", 3.0, "vibration"),
+                                                ("acc_saturation", 6.0, "invalid"),
+                                                ("acc_spike", 6.0, "norm")])
+def test_a_disturbed_accelerometer_is_ridden_out_on_the_gyro_and_pressure(fault, value, gate):
+    """3 s of a disturbed accelerometer: the detector names it, the attitude and depth stay
+    within 1° and 5 cm, nothing is reset, the estimate stays trusted, and the pilot hears of
+    it (longer than 1 s) and of its end."""
+    run = _run(seed=32).fly(4.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault(fault, 3.0, value).fly(3.0, yaw_deg=30.0, depth_m=2.0)
+    data = run.fly(4.0, yaw_deg=30.0, depth_m=2.0).data()
+    ekf, r = _fly(data)
+    h = ekf.health
+    # a clipped axis reads NaN (invalid); the detector gates what is near it too
+    gated = h.acc.invalid if gate == "invalid" else h.acc.rejected.get(gate, 0)
+    assert gated > 0.3 * 3 * LOOP_HZ, (h.acc.invalid, h.acc.rejected)
+    assert h.acc.rejected.get("quiet", 0) > 0
+    assert h.acc_disturbances >= 1 and not h.acc_disturbed
+    t = r["t"]
+    assert np.abs(r["err_deg"][t > 1.0, :2]).max() < 1.0
+    assert np.abs(r["depth_err"][t > 1.0]).max() < 0.05
+    assert h.depth_resets == h.tilt_resets == h.yaw_resets == 0
+    assert r["trusted"][t > 1.0].all()
+    assert any(n.startswith("accel disturbed (") for n in h.notices), h.notices
+    assert h.notices[-1].startswith("accel back after")
+    assert all(len(n) <= 45 for n in h.notices)  # "EKF: " and the line fit a STATUSTEXT
+
+
+def test_without_any_pressure_reading_the_estimate_is_not_trusted(steady):
+    """Both ports open (no valid reading) from 4 s to 6 s: distrusted from LOCKOUT_S on,
+    trusted again once the readings are back."""
+    def pressure(t_s, counts):
+        return (0, 0) if 4.0 <= t_s < 6.0 else counts  # 0 V: an open wire on both
+
+    ekf, r = _fly(steady, pressure=pressure)
+    t = r["t"]
+    untrusted = t[~r["trusted"] & (t > 1.0)]
+    assert untrusted.min() == pytest.approx(4.0 + LOCKOUT_S, abs=0.05)
+    assert untrusted.max() == pytest.approx(6.0, abs=0.1)
+    assert ekf.health.distrust_latched == "no pressure"
+
+
+def test_a_clean_dive_is_trusted_throughout_and_says_nothing(steady):
+    """The false-alarm side: nothing wrong, nothing reset, nothing said, trusted after the
+    start."""
+    ekf, r = _fly(steady)
+    h = ekf.health
+    assert r["trusted"][r["t"] > 1.0].all()
+    assert h.depth_resets == h.tilt_resets == h.yaw_resets == 0
+    assert h.notices == [] and h.distrust_latched == ""
