@@ -119,8 +119,14 @@ class AlarmBoard:
     def update(self, vehicle: str, conditions: dict[str, str], now_s: float,
                raised_s: float | None = None, debounced: Collection[str] = (),
                episodes: Mapping[str, object] | None = None) -> list[Alarm]:
-        """Apply the conditions that hold now for ``vehicle``; return the alarms newly raised
-        (:meth:`apply`)."""
+        """Apply the conditions that hold now for ``vehicle`` (the arguments of :meth:`apply`,
+        with the same units: ``now_s`` and ``raised_s`` in s).
+
+        Returns
+        -------
+        list of Alarm
+            The alarms newly raised (:attr:`AlarmChanges.raised`).
+        """
         return self.apply(vehicle, conditions, now_s, raised_s, debounced, episodes).raised
 
     def apply(self, vehicle: str, conditions: dict[str, str], now_s: float,
@@ -166,6 +172,9 @@ class AlarmBoard:
                     self.alarms[k] = alarm
                     self.serial += 1
                 else:
+                    if math.isfinite(alarm.ended_s):  # still waiting out its debounce: over
+                        out.over.append(alarm)
+                        alarm.ended_s = -math.inf
                     alarm = None
             if alarm is None:
                 alarm = self.alarms[k] = Alarm(vehicle, key, text, raised_s)
@@ -271,7 +280,20 @@ def debounced_keys(state, conditions: dict[str, str]) -> set[str]:
     the station's own comparison of a value with a threshold, which can flap around it, and so
     are debounced (module docstring): the link's silence, and the lowest pack while the
     vehicle reports no battery failsafe.  Every other one is a vehicle's failsafe (or the
-    station's own event), a new alarm at each start."""
+    station's own event), a new alarm at each start.
+
+    Parameters
+    ----------
+    state : gcs.vehicle.VehicleState
+        The vehicle the conditions are of (its failsafe flags).
+    conditions : dict of str to str
+        key → text of every condition that holds.
+
+    Returns
+    -------
+    set of str
+        The debounced keys among ``conditions``.
+    """
     keys = {"link"} & conditions.keys()
     if "battery" in conditions and not state.failsafes & _BATTERY_FAILSAFES:
         keys.add("battery")

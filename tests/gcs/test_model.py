@@ -185,6 +185,24 @@ def test_the_pilot_input_alarm_hidden_a_while_by_the_stations_rule_is_the_same_a
     assert overs() == 2, "... and over as soon as it ends"
 
 
+def test_a_debounced_alarm_that_comes_back_as_a_new_one_is_over_first():
+    """The station's own low-pack alarm ends and waits out its debounce; the vehicle's battery
+    failsafe then raises the same key, which is not debounced: a new alarm, and the old one is
+    over at that moment (its "alarm over" line is not lost), once."""
+    board = AlarmBoard()
+    board.apply("vehicle 1", {"battery": "BATTERY LOW: 21.7 V"}, 0.0, debounced={"battery"})
+    ended = board.apply("vehicle 1", {}, 1.0)
+    [old] = ended.ended
+    assert not ended.over  # within the debounce: it may yet come back as the same
+    back = board.apply("vehicle 1", {"battery": "FAILSAFE: battery low"}, 2.0)
+    assert back.over == [old]
+    [new] = back.raised
+    assert new is not old and new.active and board.alarms[("vehicle 1", "battery")] is new
+    later = board.apply("vehicle 1", {"battery": "FAILSAFE: battery low"},
+                        2.0 + 2 * ALARM_DEBOUNCE_S)
+    assert not later.over and not later.raised
+
+
 def test_battery_critical_after_battery_low_is_a_new_alarm():
     """"FAILSAFE battery critical" (the vehicle surfaces, by default) after a BATTERY LOW that
     was acknowledged is an alarm of its own, raised unacknowledged; the low one holds on."""
