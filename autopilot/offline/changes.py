@@ -11,11 +11,13 @@ so the estimator reloads, calibrates and restarts exactly where it did on the ve
 - The START record and the PARAM records after it give every parameter the node started with,
   so a replay starts from the vehicle's values, not from today's defaults.
 - A parameter file's values (``start``: ``--params FILE``, a full dump or the vehicle's own
-  kept file) stand in for the log's start values of the names it sets: the replay starts with
-  them (and takes them again at a later START, where the node started again), and the changes
-  logged during the dive are made on them as on the vehicle, so a file of the vehicle as it
-  was set up gives the flight, and the end-of-dive file (its calibration results) only moves
-  the start.  :meth:`ChangeReplay.notes` names those whose start differs from the log's.
+  kept file) stand in for the log's first start values of the names it sets: the replay
+  starts with them, and the changes logged during the dive are made on them as on the vehicle,
+  so a file of the vehicle as it was set up gives the flight, and the end-of-dive file (its
+  calibration results) only moves the start.  At a later START (the node started again, on the
+  values it kept) those names keep what the replay has: the file's, with the changes since,
+  which is what the node kept had it started from the file.  :meth:`ChangeReplay.notes`
+  names those whose start differs from the log's.
 - A calibration's result is not taken from the log: the replayed estimator finishes the same
   calibration in the same frame (its result is checked against the logged one), and the PARAM
   record that follows sets the logged value as the node set it.
@@ -87,6 +89,7 @@ class ChangeReplay:
         self.results_differ = 0  #: calibration results unlike the log's
         self._next_seq: int | None = None
         self._start_left = 0  #: PARAM records of the start still to come
+        self._starts = 0  #: START records read
         self._first_lost = ""
         self._first_refused = ""
         self._first_differ = ""
@@ -118,6 +121,7 @@ class ChangeReplay:
         kind = msg.kind
         if kind == mavlink.ROV_CHANGE_START:
             self.started = True
+            self._starts += 1
             n = msg.value
             self._start_left = int(n) if n == n and 0 <= n <= 1e4 else 0
             return
@@ -140,7 +144,10 @@ class ChangeReplay:
             self._pinned_logged.setdefault(change.name, []).append((msg.time_usec, change.value))
             self.stepper.params.set(change.name, self.pinned[change.name])  # the same place
             return
-        if start and change.name in self.start:  # the file's start value in place of the log's
+        if start and change.name in self.start:
+            if self._starts > 1:  # started again on its kept values: the replay has them
+                return
+            # the file's start value in place of the log's
             self._start_logged.setdefault(change.name, []).append((msg.time_usec, change.value))
             change = Change(PARAM, change.name, self.start[change.name])
         try:

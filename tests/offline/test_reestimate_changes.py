@@ -325,10 +325,11 @@ def test_changes_this_version_cannot_make_or_place_are_said_once_each():
 
 
 def test_a_files_start_stands_in_for_each_start_and_many_names_stay_one_line():
-    """ChangeReplay(start=...): the file's values at every START (a node that started again:
-    a tlog appended to) in place of the log's, the log's changes made on them, a pinned value
-    winning over both; thirty-one names overridden make one line with the count, the first
-    names and "…"."""
+    """ChangeReplay(start=...): the file's values at the first START in place of the log's, the
+    log's changes made on them, and at a later START (a node that started again on its kept
+    values: a tlog appended to) the file's with those changes kept, a pinned value winning
+    over both; thirty-one names overridden make one line with the count, the first names and
+    "…"."""
     from autopilot.frame import FrameStepper
     from autopilot.offline.changes import _LINE_MAX, ChangeReplay
     from rovlink.params import ParamRegistry
@@ -359,9 +360,11 @@ def test_a_files_start_stands_in_for_each_start_and_many_names_stay_one_line():
     replay.record(_record(seq, P, 10_000, "EKF_MAG_NSE", 0.2))  # a change: made on the file's
     replay.record(_record(seq + 1, P, 10_000, "WATER_RHO", 1010.0))  # pinned: not made
     assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.2, 1005.0)
-    replay.stepped(0)  # the node started again, and logged its start (its kept 0.2)
-    node_started(0, 0.2)
-    assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.3, 1005.0)
+    replay.stepped(0)  # the node started again, and logged its start (its kept 0.25)
+    node_started(0, 0.25)
+    # the file's 0.3 with the change to 0.2 since: what it kept, had it started from the file
+    assert (params["EKF_MAG_NSE"], params["WATER_RHO"]) == (0.2, 1005.0)
+    assert all(params[name] == start[name] for name in free)
     replay.finish()
     notes = replay.notes()
     assert notes[0] == ("replayed from the log: the start parameters, 1 parameter change, "
