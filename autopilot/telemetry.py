@@ -13,7 +13,7 @@ import math
 from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import DIALECT_VERSION, dialect_fingerprint, mavlink
+from rovlink.protocol import DIALECT_VERSION, dialect_fingerprint, mavlink, statustext_bytes
 
 # The streams of 10 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -142,9 +142,10 @@ class Telemetry:
     """The node's messages to the ground stations (mixed into the node, whose state it reads)."""
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        """Send a STATUSTEXT to the ground stations (cut to MAVLink's 50 characters)."""
+        """Send a STATUSTEXT to the ground stations (UTF-8, cut to MAVLink's 50 bytes at the
+        end of a character: :func:`rovlink.protocol.statustext_bytes`)."""
         if self.gcs:
-            self.gcs.send(self.gcs.mav.statustext_encode(severity, text[:50].encode()))
+            self.gcs.send(self.gcs.mav.statustext_encode(severity, statustext_bytes(text)))
 
     def _send_heartbeat(self) -> None:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (

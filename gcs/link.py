@@ -63,7 +63,15 @@ from rovlink.links import (
     open_transport,
 )
 from rovlink.params import ParamError
-from rovlink.protocol import COMP_AUTOPILOT, COMP_GCS, MOTOR_NAMES, mavlink, mode_name, pwm_of_code
+from rovlink.protocol import (
+    COMP_AUTOPILOT,
+    COMP_GCS,
+    MOTOR_NAMES,
+    mavlink,
+    mode_name,
+    pwm_of_code,
+    statustext_bytes,
+)
 from rovlink.tlog import TlogOnly, TlogWriter
 
 DEFAULT_CONNECT = "udpin:0.0.0.0:14550"
@@ -312,7 +320,7 @@ class GcsLink:
         if tlog is None:
             return
         msg = self._records.mav.rov_station_event_encode(
-            kind, sysid, value, text.encode("utf-8", "replace")[:50])
+            kind, sysid, value, statustext_bytes(text))  # 50 bytes, as STATUSTEXT's
         self._records.write(tlog, msg)
 
     def _poll(self, now: float) -> list[VehicleState]:

@@ -7,7 +7,7 @@ do not load pymavlink.
 from __future__ import annotations
 
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import mavlink, statustext_bytes
 
 
 class ParamServer:
@@ -72,8 +72,8 @@ class ParamServer:
         return problem
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> None:
-        """Send a STATUSTEXT (cut to MAVLink's 50 characters)."""
-        self.endpoint.send(self.endpoint.mav.statustext_encode(severity, text[:50].encode()))
+        """Send a STATUSTEXT (UTF-8, cut to MAVLink's 50 bytes at the end of a character)."""
+        self.endpoint.send(self.endpoint.mav.statustext_encode(severity, statustext_bytes(text)))
 
     def _send_value(self, index: int) -> None:
         name = self.registry.names[index]
