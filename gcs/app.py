@@ -480,6 +480,9 @@ class MainWindow(QtWidgets.QMainWindow):
         live = [self.link.fleet.vehicles[t.sysid] for t in self._live_tabs()
                 if t.sysid in self.link.fleet.vehicles]
         lines = [link_state_pieces(s, now) for s in live]
+        # red, then amber, then the rest (each in tab order): what is cut for width is never a
+        # vehicle that has lost its link
+        lines.sort(key=lambda line: (line[0][1] != _NO_LINK_CSS, line[0][1] != _LATE_CSS))
         pieces = [p for k, line in enumerate(lines) for p in ([_LINK_SEPARATOR] if k else [])
                   + line]
         label = self.link_state
@@ -876,6 +879,11 @@ def link_state_pieces(state: VehicleState, now_s: float) -> list[tuple[str, str]
     state : VehicleState
     now_s : float
         Session time, s.
+
+    Returns
+    -------
+    list of (str, str)
+        Its pieces in order; the first one's CSS says the state (red, amber or "").
     """
     rtt = state.round_trip_s(now_s)
     rtt_text = (f"rtt {rtt * 1e3:.0f} ms" if math.isfinite(rtt) and rtt < 10.0
@@ -897,13 +905,36 @@ def link_state_pieces(state: VehicleState, now_s: float) -> list[tuple[str, str]
 
 
 def rich_text(pieces: list[tuple[str, str]]) -> str:
-    """The pieces of :func:`link_state_pieces` as the label's rich text."""
+    """The pieces of :func:`link_state_pieces` as the label's rich text.
+
+    Parameters
+    ----------
+    pieces : list of (str, str)
+        (plain text, CSS of its span or "").
+
+    Returns
+    -------
+    str
+        Qt rich text: each piece escaped, those with a CSS in a span of it.
+    """
     return "".join(f"<span style='{css}'>{html.escape(text)}</span>" if css
                    else html.escape(text) for text, css in pieces)
 
 
 def link_state_text(state: VehicleState, now_s: float) -> str:
-    """One vehicle's link now, for the top bar, as rich text (:func:`link_state_pieces`)."""
+    """One vehicle's link now, for the top bar, as rich text.
+
+    Parameters
+    ----------
+    state : VehicleState
+    now_s : float
+        Session time, s.
+
+    Returns
+    -------
+    str
+        :func:`rich_text` of :func:`link_state_pieces`.
+    """
     return rich_text(link_state_pieces(state, now_s))
 
 
@@ -919,6 +950,13 @@ def elide_pieces(pieces: list[tuple[str, str]], metrics: QtGui.QFontMetrics,
     metrics, bold : QFontMetrics
         Of the label's font, and of it in bold (a CSS with ``bold``).
     width_px : int
+        The room, px.
+
+    Returns
+    -------
+    list of (str, str)
+        ``pieces`` unchanged if they fit, else the most of their first characters that fit,
+        each in its piece's CSS, then a plain "…".
     """
     def width(ps: list[tuple[str, str]]) -> int:
         return sum((bold if "bold" in css else metrics).horizontalAdvance(text)
