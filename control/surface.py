@@ -10,14 +10,17 @@
 - the heave channel follows that reference by a P loop on the depth rate (SURF_RATE_K) plus
   the reference's own derivative; so the depth error d − d_f has two real poles, at
   −SURF_RATE/(SURF_DEPTH − d_f) and −SURF_RATE_K, and does not overshoot d_f;
-- once within SURF_STOP_DZ of d_f and nearly still (no faster than the ramp asks there, nor
-  than MIN_STILL_M_S), every motor stops and the vehicle floats there; should it sink deeper
-  than where braking starts again, it rises again;
+- once nearly still (no faster than the larger of what the ramp asks SURF_STOP_DZ from d_f
+  and MIN_STILL_M_S) where the ramp asks no more than that, every motor stops and the vehicle
+  floats there; should it sink deeper than where braking starts again, it rises again.  With
+  the defaults that place is SURF_STOP_DZ from d_f; with a gentle ramp (SURF_DEPTH far below
+  d_f, where MIN_STILL_M_S is the larger) it is farther: 6 cm with SURF_DEPTH at 2 m;
 - nearly still for SURF_STOP_S while braking but not near d_f, it is held against its float
   line: the depth estimate reads deep (an air pressure off by 200 Pa is 2 cm; a pressure
   calibration on deck, 13 cm), and pushing on would lift the hull out for good.  It lets go
   of the thrust over one heave period at the float line (:attr:`release_s`), so that the hull
-  settles back into the water without bobbing, and then stops the motors as above.
+  settles back into the water without bobbing; the thrust is zero by then, and the motors
+  stay stopped as above.
 
 Stopping the motors before the vehicle is still would not do: near the surface the hull is a
 stiff spring above d_f (the buoyancy it loses as it breaks the surface) and a weak one below

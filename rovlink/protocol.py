@@ -88,7 +88,17 @@ STATUSTEXT_LEN = 50
 
 def statustext_bytes(text: str) -> bytes:
     """``text`` as STATUSTEXT's field takes it: UTF-8, cut to :data:`STATUSTEXT_LEN` bytes at the
-    end of a character (the field would cut through one, which reads as garbage at the end)."""
+    end of a character (the field would cut through one, which reads as garbage at the end).
+
+    Parameters
+    ----------
+    text : str
+
+    Returns
+    -------
+    bytes
+        At most :data:`STATUSTEXT_LEN` bytes of valid UTF-8 (unencodable characters as "?").
+    """
     raw = text.encode("utf-8", "replace")
     if len(raw) <= STATUSTEXT_LEN:
         return raw

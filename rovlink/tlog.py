@@ -107,9 +107,21 @@ class TlogOnly:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
 
     def write(self, tlog: TlogWriter, msg, t_s: float | None = None) -> bytes:
-        """Pack ``msg`` (from a ``self.mav.*_encode`` call) with the next sequence number and
-        write it into ``tlog``, stamped ``t_s`` (s since the epoch) or the tlog's clock; return
-        the frame."""
+        """Pack ``msg`` with the next sequence number and write it into ``tlog``.
+
+        Parameters
+        ----------
+        tlog : TlogWriter
+        msg : MAVLink message
+            From a ``self.mav.*_encode`` call.
+        t_s : float, optional
+            Its stamp, s since the Unix epoch (default: the tlog's clock).
+
+        Returns
+        -------
+        bytes
+            The frame written.
+        """
         mav = self.mav
         frame = fastcodec.pack(mav, msg)
         tlog.write(frame, t_s)

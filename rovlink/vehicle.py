@@ -255,7 +255,8 @@ class Vehicle:
                                                    "geometry.volume", "mass.m"))
         if m >= rho * volume:
             raise read.error("mass.m", (
-                f"the vehicle must float, B > W (SPEC §2.2: with its motors stopped it rises): "
+                f"the vehicle must float, B > W (with its motors stopped it rises; "
+                f"docs/vehicle.md, section 11): "
                 f"W = m·g = {m * g:.2f} N, B = ρ·g·V = {rho * g * volume:.2f} N; ballast it "
                 f"to a mass below {rho * volume:.3f} kg (ρ·V), or raise geometry.volume"))
         return cls(

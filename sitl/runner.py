@@ -44,7 +44,15 @@ OVERRUN_S = 0.1
 def say(endpoint: Endpoint, severity: int, text: str) -> None:
     """Send a STATUSTEXT on ``endpoint``, ``text`` cut to MAVLink's 50 bytes
     (:func:`rovlink.protocol.statustext_bytes`): the one way the SITL speaks, on the truth
-    channel and on the board link alike."""
+    channel and on the board link alike.
+
+    Parameters
+    ----------
+    endpoint : rovlink.endpoint.Endpoint
+    severity : int
+        MAV_SEVERITY_*.
+    text : str
+    """
     endpoint.send(endpoint.mav.statustext_encode(severity, statustext_bytes(text)))
 
 

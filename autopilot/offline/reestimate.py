@@ -322,8 +322,18 @@ def sweep(logs: list[str | Path], swept, base: dict[str, float] | None = None,
 
 
 def log_notes(rows: list[dict]) -> dict[str, list[str]]:
-    """Each log's distinct notes over the settings of a sweep (:func:`sweep`'s rows), in the
-    order they first came, by log."""
+    """Each log's distinct notes over the settings of a sweep, in the order they first came.
+
+    Parameters
+    ----------
+    rows : list of dict
+        :func:`sweep`'s rows (each with ``log`` and ``notes``).
+
+    Returns
+    -------
+    dict of str to list of str
+        Log → its notes, each once.
+    """
     notes: dict[str, dict[str, None]] = {}
     for row in rows:
         notes.setdefault(row["log"], {}).update(dict.fromkeys(row["notes"]))

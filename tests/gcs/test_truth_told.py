@@ -92,15 +92,21 @@ def test_the_top_bar_shows_the_links_round_trip_loss_and_when_it_is_late(window,
 
     vehicle.link.delay_s = 3.0  # the link holds every message 3 s from now on
     # (3 s and what a busy machine adds to it: awaited, never a bound on the station's speed)
-    wait_for(lambda: re.search(r"LATE, data [34]\.", label.text()) and "ffb74d" in label.text(),
-             6000)
+    def said_late(at_least_s: float) -> bool:  # "LATE, data 3.4 s old": at least, never at most
+        m = re.search(r"LATE, data (\d+\.\d) s old", label.text())
+        return m is not None and float(m.group(1)) >= at_least_s and "ffb74d" in label.text()
+
+    wait_for(lambda: said_late(3.0), 6000)
     assert label.width() == width and places() == before
     vehicle.link.delay_s = 0.0  # on time again
     wait_for(lambda: "LATE" not in label.text(), 8000)
 
     vehicle.timesync_delay_s = 2.0  # only the answers are held, 2 s
-    wait_for(lambda: "LATE" in label.text() and re.search(r"rtt [1-3]\d\d\d ms", label.text()),
-             6000)
+    def round_trip_s() -> float:  # "rtt 2043 ms", or "rtt 12 s" from 10 s on
+        m = re.search(r"rtt (\d+) (ms|s)\b", label.text())
+        return math.nan if m is None else int(m.group(1)) * (1e-3 if m.group(2) == "ms" else 1.0)
+
+    wait_for(lambda: "LATE" in label.text() and round_trip_s() >= 2.0, 6000)
     vehicle.timesync_delay_s = 0.0
     wait_for(lambda: "LATE" not in label.text(), 6000)
 
