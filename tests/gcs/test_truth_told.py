@@ -320,10 +320,11 @@ def test_no_stood_still_for_a_new_tabs_first_paint(window, make_vehicle, wait_fo
     wait_for(lambda: window.tab(1) is not None)
     wait_for(lambda: window.tab(1).refreshes > 2)  # heard, and the station ticked on
     vehicle.timer.stop()
+    before = len(window.link.stalls)
     stand_still(1.5, vehicle)
     vehicle.timer.start(20)
-    wait_for(lambda: window.link.stalls and window.link.stalls[-1][1] - window.link.stalls[-1][0]
-             > 1.4)
+    # this test's stall, seen; any of those since (a busy machine adds short ones after it)
+    wait_for(lambda: any(end - start > 1.4 for start, end in window.link.stalls[before:]))
     wait_for(lambda: window.tab(1).state.link.received > 200)
     text = window.tab(1).log.plain_text()
     assert "stood still" not in text and "LINK LOST" not in text
