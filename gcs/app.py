@@ -1019,7 +1019,23 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
     """
     quiet_qt_messages()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rov gcs"])
-    window = MainWindow(options)
+    # Ctrl+C and SIGTERM each end the loop, so that the callers' clean-up (rov demo's children)
+    # runs. Qt's loop holds the interpreter, so Python looks for signals every 200 ms (the wake
+    # timer). A signal can also come before the loop runs (a busy machine takes seconds to build
+    # the window), when quit() does nothing: it is kept, and the wake timer quits the loop then.
+    stop: list[int] = []
+
+    def on_signal(sig, _frame) -> None:
+        stop.append(sig)
+        app.quit()
+
+    previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        window = MainWindow(options)
+    except BaseException:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        raise
     window.show()
     result = {"code": 0}
 
@@ -1035,15 +1051,11 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
 
     if screenshot:
         QtCore.QTimer.singleShot(int(after_s * 1000), shoot)
-    # Ctrl+C and SIGTERM: Qt's loop holds the interpreter, so let Python look for signals every
-    # 200 ms; each ends the loop, so the callers' clean-up (rov demo's children) runs.
-    previous = {sig: signal.signal(sig, lambda *_: app.quit())
-                for sig in (signal.SIGINT, signal.SIGTERM)}
     wake = QtCore.QTimer()
-    wake.timeout.connect(lambda: None)
+    wake.timeout.connect(lambda: app.quit() if stop else None)
     wake.start(200)
     try:
-        code = app.exec()
+        code = 0 if stop else app.exec()
     finally:
         wake.stop()
         for sig, handler in previous.items():
