@@ -158,10 +158,18 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controller", choices=("lq", "dec"), default="lq")
     ap.add_argument("--seed", type=int, default=4)
-    ap.add_argument("--quick", action="store_true", help="three trials only")
+    ap.add_argument("--quick", action="store_true", help="four trials only")
+    ap.add_argument("--only", metavar="FAULT", action="append",
+                    help="only the trials of this fault (repeatable); the goal then covers them only")
     args = ap.parse_args(argv)
     started = time.perf_counter()
     trials = QUICK if args.quick else TRIALS + [ACC_BURST]
+    if args.only:
+        unknown = sorted(set(args.only) - {f for f, _, _ in TRIALS})
+        if unknown:
+            ap.error(f"no trials of {', '.join(unknown)}; the faults here: "
+                     + ", ".join(dict.fromkeys(f for f, _, _ in TRIALS)))
+        trials = [t for t in trials if t[0] in args.only]
     results = []
     burst = math.nan
     for fault, kwargs, duration in trials:
@@ -182,7 +190,7 @@ def main(argv=None) -> int:
     print(f"divergences={sum(r.diverged for r in results)}")
     print(f"silent_divergences={silent}")
     print(f"failsafes_fired={sum(r.fired for r in results)}")
-    ok = recovery_max <= 5.0 and burst <= 0.2 and silent == 0
+    ok = recovery_max <= 5.0 and not burst > 0.2 and silent == 0
     print(f"faults_goal={'pass' if ok else 'fail'}")
     print(f"wall_s={time.perf_counter() - started:.0f}")
     return 0 if ok else 1

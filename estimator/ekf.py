@@ -77,6 +77,9 @@ or vibration (the running spread of ‖f‖ − g above half of ε_a) mark it di
 sample within ``ACC_QUIET_S`` of a disturbed one is gated too: spikes of a few m/s² on every
 axis keep ‖f‖ near g in one sample of several, and each such sample used to drive the depth
 channel's INS away. While it lasts the gyro carries the attitude and the pressure the depth.
+A disturbance that is a push (horizontal, beyond the models, keeping its direction: a bump
+or a tether snatch, see :meth:`AttitudeDepthEKF._push_sample`) is real motion: its integral
+goes into the surge speed and a sway speed, whose drag the accelerometer's y then reads.
 Then a χ² innovation gate. Magnetometer: ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle
 gate (disturbances that turn the field without changing its length) and a χ² heading gate;
 pressure per port: range, port out of the water, χ².
@@ -138,6 +141,10 @@ from estimator.layout import (
     LOCKOUT_S,
     MAG_MAX,
     NX,
+    PUSH_COS,
+    PUSH_MIN_SAMPLES,
+    PUSH_SD_FRACTION,
+    PUSH_VERT_MAX,
     STATE_NAMES,
     SURGE_HELD_SD,
     SURGE_UNAIDED_S,
@@ -210,6 +217,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._surge_m = float(vehicle.m - vehicle.added_mass[0])
         self._surge_xu = float(vehicle.linear_damping[0])
         self._surge_xuu = float(vehicle.quadratic_damping[0])
+        # The sway equation v̇ = (Y_v v + Y_|v|v |v| v)/(m − Y_v̇), for the sway speed of a push.
+        self._sway_m = float(vehicle.m - vehicle.added_mass[1])
+        self._sway_yv = float(vehicle.linear_damping[1])
+        self._sway_yvv = float(vehicle.quadratic_damping[1])
         self._thrust_x = None  # this frame's surge force, N, or None if unknown
         self.pressure_pa = None  #: the last step_counts' port pressures, Pa (None: no reading)
         self._thrust_known = False
@@ -285,11 +296,16 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._f_last = None  # last valid accelerometer sample (for the depth channel)
         self._f_last_t = -math.inf  # its time, s
         self._acc_clipped = False  # this frame's accelerometer counts are at the rail
+        self._acc_at_rail = (0.0, 0.0, 0.0)  # then the sample with its clipped axes at the rail
         self._acc_quiet_until = -math.inf  # board s until which every sample is gated
         self._acc_e_mean = 0.0  # running mean of ‖f‖ − g, m/s² (the vibration detector)
         self._acc_var = 0.0  # running variance about it, (m/s²)²
+        self._acc_vibrating = False  # that variance said vibration before the last sample
         self._acc_disturbed_since = math.nan
         self._acc_disturbed_said = False
+        self._push = [0.0, 0.0, 0]  # a push so far: Δu, Δv (m/s, body x, y) and its samples
+        self._v_sway = 0.0  # the sway speed pushes gave, m/s (decays by the sway drag)
+        self._a_sway = 0.0  # its acceleration this frame, m/s² (read by the accelerometer's y)
         self._press_valid_t = -math.inf  # when a valid pressure sample last came, s
         self._lockout_t = -math.inf  # when the last lock-out reset a state, s
         self._lockout_why = ""
@@ -353,8 +369,13 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self.pressure_pa = press  # the frame stepper reports them: converted once
         a0, a1, a2 = acc_counts
         rail = ACC_RAIL_COUNTS
-        # a clipped axis reads the rail, not the force (the MPU-6000 at ±4 g): step() gates it
+        # a clipped axis reads the rail, not the force (the MPU-6000 at ±4 g): step() gates it,
+        # and a push that clipped counts at least the rail (_push_sample)
         self._acc_clipped = not (-rail < a0 < rail and -rail < a1 < rail and -rail < a2 < rail)
+        if self._acc_clipped:
+            lo, hi = -rail + 1, rail - 1
+            self._acc_at_rail = cv.acc((min(max(a0, lo), hi), min(max(a1, lo), hi),
+                                        min(max(a2, lo), hi)))
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
                          cv.mag(mag_counts, motor_effort), press, surge_force_N)
 
@@ -398,11 +419,13 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             h.gyro.invalid += 1
         acc = _valid3(acc_m_s2, ACC_MAX_G * self.g)
         acc_gated = False
+        pushing = None  # a disturbed sample that may be a push, m/s²
         if acc is None and acc_m_s2 is not None:
             h.acc.invalid += 1
             if clipped and self._aligned:  # a clipped axis reads NaN: a disturbance too
                 self._acc_disturbed_by("saturated", t_s)
                 acc_gated = True
+                pushing = self._acc_at_rail
         mag = _valid3(mag_uT, MAG_MAX)
         if mag is None and mag_uT is not None:
             h.mag.invalid += 1
@@ -440,12 +463,18 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             h.time_gaps += 1
         if acc is not None:
             why = self._acc_disturbance(acc, t_s)
+            if why == "norm":
+                pushing = acc
             if why:
                 h.acc.reject(why)
                 acc = None
                 acc_gated = True
             elif self._level is not None:
                 self._level_sample(acc)
+        if pushing is not None:
+            self._push_sample(pushing, dt)
+        elif self._push[2]:
+            self._push_end()
         if mag is not None:
             mx, my, mz = mag
             # ε_m (EKF_EPS_M) is sized to the sensor: the HMC5883L's noise, ~2 mG = 0.2 µT per
@@ -622,6 +651,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         # calibration, is not vibration), each sample's share capped at (2 ε_a)²: one spike is
         # not vibration, a buzz is.
         d = e - self._acc_e_mean
+        # vibrating before this sample: a push cannot be told from the buzz (_push_sample)
+        self._acc_vibrating = self._acc_var > (ACC_VIB_FRACTION * eps) ** 2
         self._acc_e_mean += ACC_VIB_ALPHA * d
         self._acc_var += ACC_VIB_ALPHA * (min(d * d, 4.0 * eps * eps) - self._acc_var)
         if e > eps or e < -eps:
@@ -659,6 +690,51 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         h.acc_disturbed = False
         if self._acc_disturbed_said:  # said when it began: say its end too
             self._say(f"accel back after {t_s - self._acc_disturbed_since:.1f} s")
+
+    def _push_sample(self, acc, dt: float) -> None:
+        """A disturbed sample ``acc`` (m/s²): if it is part of a push (layout.PUSH_*), add it
+        to the push so far, or start one; else end the push so far."""
+        push = self._push
+        if abs(self._a_down_of(acc)) > PUSH_VERT_MAX:
+            if push[2]:
+                self._push_end()
+            return
+        v0, v1, _ = self._v
+        ba, g = self._ba, self.g
+        # beyond gravity, the bias and what the surge and sway models explain
+        au = acc[0] + g * v0 - ba[0] - self._a_m - self._ax
+        av = acc[1] + g * v1 - ba[1] - self._a_sway - self._w[2] * self._u
+        if au * au + av * av < self.cfg.eps_a * self.cfg.eps_a:
+            if push[2]:
+                self._push_end()
+            return
+        du, dv = au * dt, av * dt
+        su, sv, n = push
+        dot = su * du + sv * dv
+        if n and dot * dot >= PUSH_COS * PUSH_COS * (su * su + sv * sv) * (du * du + dv * dv) \
+                and dot > 0.0:
+            push[0], push[1], push[2] = su + du, sv + dv, n + 1
+        else:
+            if n:
+                self._push_end()
+            if not self._acc_vibrating:  # a buzz's samples come in runs of a few alike
+                push[0], push[1], push[2] = du, dv, 1
+
+    def _push_end(self) -> None:
+        """A push is over: if it was one (``PUSH_MIN_SAMPLES`` in a row), the vehicle now moves
+        by what it gave: the surge speed (a state, its spread grown by ``PUSH_SD_FRACTION`` of
+        it) and the sway speed (a model: its drag reads on the accelerometer's y as tilt)."""
+        su, sv, n = self._push
+        self._push[0] = self._push[1] = 0.0
+        self._push[2] = 0
+        if n < PUSH_MIN_SAMPLES:
+            return
+        if self._surge_aided:
+            self._u += su
+            self._P[U, U] += (PUSH_SD_FRACTION * su) ** 2
+        self._v_sway += sv
+        self.health.pushes += 1
+        self._say(f"pushed {su:+.1f} m/s fwd, {sv:+.1f} m/s stbd")
 
     def _lockout(self, why: str, line: str) -> None:
         """A kind of measurement was gated for ``LOCKOUT_S``: its states were just restarted
@@ -776,6 +852,14 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._u = self._u * self._phi_u + self._ax * dt
             F[U, U] = self._phi_u
         self._ax *= self._phi_ax
+        vs = self._v_sway
+        if vs != 0.0:  # a push's sway speed, slowing by the vehicle's sway drag
+            a = (self._sway_yv * vs + self._sway_yvv * abs(vs) * vs) / self._sway_m
+            vs += a * dt
+            self._a_sway = a
+            self._v_sway = vs if vs * self._v_sway > 0.0 and abs(vs) > 1e-3 else 0.0
+            if self._v_sway == 0.0:
+                self._a_sway = 0.0
         wxdt, wydt, wzdt = wx * dt, wy * dt, wz * dt
         # In the order of _F_idx: dδθ/dt = −ω×δθ − δb_g (rows 0-2), then
         # d(depth rate)/dt = R₃ (f − b_a) + g: its sensitivity to δθ and to b_a (row VD).

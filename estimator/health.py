@@ -101,6 +101,10 @@ class Health:
         runs on the gyro and the pressure ports, the depth on the pressure.
     acc_disturbances : int
         Disturbances begun since the start.
+    pushes : int
+        Disturbances that were a push (the vehicle bumped or shoved: the horizontal specific
+        force kept its direction for ``PUSH_MIN_SAMPLES``), whose speed was added to the
+        surge speed and a sway speed.
     trusted : bool
         The estimate can be flown on: no lock-out in the last ``TRUST_REGAIN_S``, a pressure
         reading within ``LOCKOUT_S``, and the depth known to ``DEPTH_SD_MAX``.
@@ -140,6 +144,7 @@ class Health:
     tilt_resets: int = 0
     acc_disturbed: bool = False
     acc_disturbances: int = 0
+    pushes: int = 0
     trusted: bool = True
     distrust: str = ""
     distrust_latched: str = ""

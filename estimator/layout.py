@@ -43,6 +43,16 @@ ACC_VIB_ALPHA = 0.05
 ACC_VIB_FRACTION = 0.5
 ACC_RAIL_COUNTS = 32767  # |RAW_IMU count| at or beyond this: the accelerometer has clipped
 ACC_DISTURBED_SAY_S = 1.0  # s: a disturbance this long is said (STATUSTEXT), shorter ones counted
+#: A push (a bump against a wall, a tether snatch) is real motion, unlike spikes, a clipping
+#: or vibration, and is told from them by its shape: horizontal (spikes and clipping hit the
+#: vertical axis too: more than PUSH_VERT_MAX of vertical acceleration is not a push), more
+#: than ε_a beyond what the model explains, and keeping its direction (within PUSH_COS of the
+#: sum so far) for PUSH_MIN_SAMPLES in a row. Its integral is added to the surge speed and a
+#: sway speed.
+PUSH_MIN_SAMPLES = 3
+PUSH_COS = 0.7  # cos 45°
+PUSH_VERT_MAX = 1.0  # m/s²: the vehicle's own vertical acceleration stays under this
+PUSH_SD_FRACTION = 0.3  # the pushed speed's spread, as a share of it (bias, timing, the drag)
 DEPTH_RATE_RESET_SD = 0.3  # m/s: the depth rate's spread after a depth reset (it restarts at 0)
 TRUST_REGAIN_S = 1.0  # s after a lock-out (and its reset) before the estimate is trusted again
 DEPTH_SD_MAX = 0.15  # m: a depth less certain than this is not trusted (0.5 m off is diverged)

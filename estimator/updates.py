@@ -22,6 +22,7 @@ from estimator.layout import (
     LOCKOUT_S,
     NX,
     PRESS_MAX,
+    PUSH_SD_FRACTION,
     SUBMERGED_M,
     VD,
     D,
@@ -200,7 +201,8 @@ class UpdatesMixin:
         xp = c.sway_xp
         ba = self._ba
         yx = fx - (-g * v0 + ba[0] + self._ax + self._a_m + xp * r * r)
-        yy = fy - (-g * v1 + ba[1] + r * u)
+        a_sway = self._a_sway  # a push's sway speed slowing down (0 but after one)
+        yy = fy - (-g * v1 + ba[1] + r * u + a_sway)
         H = self._H2
         H[:] = 0.0
         H[0, 1], H[0, 2] = g * v2, -g * v1
@@ -217,7 +219,7 @@ class UpdatesMixin:
         rx = (c.accy_nse if self._t - self._t_aligned < LEVELLING_S else c.accx_nse) ** 2
         # Not divided by n: what these noises stand for is mostly unmodelled motion, which
         # averaging two samples does not reduce (dividing measured worse in the benchmark).
-        ry = c.accy_nse ** 2
+        ry = c.accy_nse ** 2 + (PUSH_SD_FRACTION * a_sway) ** 2
         rx += turn * turn
         nis = self._pair_update(H, yx, yy, rx, ry, c.chi_acc)
         if nis < 0.0:

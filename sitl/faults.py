@@ -34,8 +34,9 @@ What the new kinds are, exactly (each is what a real vehicle meets in a pool):
 - ``acc_saturation``: ±``value`` g is added to every axis, its sign drawn anew each sample, and
   the counts clip at the configured full scale (32767 counts = 4 g at ``IMU_ACC_LSB_G`` 8192):
   above 5 g every sample sits on a rail and gravity is lost in them.
-- ``vibration``: white noise through a second-order resonator at :data:`VIBRATION_HZ` with a
-  :data:`VIBRATION_BAND_HZ` band (a loose thruster at 1200 rpm, a strumming tether), scaled to
+- ``vibration``: white noise through a second-order band-pass resonator at
+  :data:`VIBRATION_HZ` with a :data:`VIBRATION_BAND_HZ` band and nothing at 0 Hz (a loose
+  thruster at 1200 rpm, a strumming tether: the shaking averages out), scaled to
   ``value`` m/s² RMS on each accelerometer axis and ``value`` × :data:`VIBRATION_GYRO_PER_ACC`
   rad/s RMS on each gyro axis.  It is a sensor fault: the hull's mean motion is unchanged.
 - ``shock``: the vehicle is pushed: ``value`` m/s² along ``direction`` in the body's x-y

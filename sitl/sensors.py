@@ -95,27 +95,40 @@ class _Noise:
 
 
 class _BandNoise:
-    """Band-limited noise of unit RMS per column: white noise through the resonator
-    x_k = a₁ x_{k-1} + a₂ x_{k-2} + w_k, whose poles r·e^{±jω₀} sit at the band's centre
-    f₀ with r = e^{-π B / f_s} (a band B wide)."""
+    """Band-limited noise of unit RMS per column: white noise through the band-pass resonator
+    x_k = a₁ x_{k-1} + a₂ x_{k-2} + w_k − w_{k-2}, whose poles r·e^{±jω₀} sit at the band's
+    centre f₀ with r = e^{-π B / f_s} (a band B wide) and whose zeros at 0 Hz and at Nyquist
+    keep the band's ends out. Without the zero at 0 Hz a broad resonator passes so much slow
+    noise that the gyro's share of a vibration integrates to an attitude random walk (about
+    1°/√s at 8 m/s²), which a loose thruster does not do: its shaking averages out."""
 
     def __init__(self, noise: _Noise, f0_hz: float, band_hz: float, fs_hz: float) -> None:
         self.noise = noise
         r = math.exp(-math.pi * band_hz / fs_hz)
         a1, a2 = 2.0 * r * math.cos(2.0 * math.pi * f0_hz / fs_hz), -r * r
         self.a1, self.a2 = a1, a2
-        # the stationary variance of an AR(2) process driven by unit white noise
-        var = (1.0 - a2) / ((1.0 + a2) * ((1.0 - a2) ** 2 - a1 * a1))
-        self.gain = 1.0 / math.sqrt(var)
+        # The stationary variance for unit white noise: the impulse response's energy (it has
+        # decayed below 1e-12 of its start by then: r < 0.9 for any band over 3 Hz at 100 Hz).
+        h1 = h2 = 0.0
+        energy = 0.0
+        for k in range(2000):
+            h = a1 * h1 + a2 * h2 + (k == 0) - (k == 2)
+            h2, h1 = h1, h
+            energy += h * h
+        self.gain = 1.0 / math.sqrt(energy)
         self.x1 = [0.0] * noise.width
         self.x2 = [0.0] * noise.width
+        self.w1 = [0.0] * noise.width
+        self.w2 = [0.0] * noise.width
 
     def next(self) -> list[float]:
-        w, a1, a2, x1, x2 = self.noise.next(), self.a1, self.a2, self.x1, self.x2
+        w, a1, a2 = self.noise.next(), self.a1, self.a2
+        x1, x2, w1, w2 = self.x1, self.x2, self.w1, self.w2
         out = []
         for i, wi in enumerate(w):
-            x = a1 * x1[i] + a2 * x2[i] + wi
+            x = a1 * x1[i] + a2 * x2[i] + wi - w2[i]
             x2[i], x1[i] = x1[i], x
+            w2[i], w1[i] = w1[i], wi
             out.append(x * self.gain)
         return out
 

@@ -101,9 +101,11 @@ class SitlRun:
             rows["nu"].append(tr.nu)
         return self
 
-    def fault(self, name: str, duration_s: float, value: float = 0.0) -> SitlRun:
-        """Inject a SITL fault starting with the next frame."""
-        self.sim.faults.inject(name, duration_s=duration_s, value=value)
+    def fault(self, name: str, duration_s: float | None, value: float = 0.0,
+              **kwargs) -> SitlRun:
+        """Inject a SITL fault starting with the next frame (``kwargs``: its other arguments,
+        as ``direction``)."""
+        self.sim.faults.inject(name, duration_s=duration_s, value=value, **kwargs)
         return self
 
     def data(self) -> dict[str, np.ndarray]:

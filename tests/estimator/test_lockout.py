@@ -123,6 +123,7 @@ def test_a_disturbed_accelerometer_is_ridden_out_on_the_gyro_and_pressure(fault,
     assert np.abs(r["err_deg"][t > 1.0, :2]).max() < 1.0
     assert np.abs(r["depth_err"][t > 1.0]).max() < 0.05
     assert h.depth_resets == h.tilt_resets == h.yaw_resets == 0
+    assert h.pushes == 0  # random spikes, a clipping and a buzz are not the vehicle moving
     assert r["trusted"][t > 1.0].all()
     assert any(n.startswith("accel disturbed (") for n in h.notices), h.notices
     assert h.notices[-1].startswith("accel back after")
@@ -151,3 +152,37 @@ def test_a_clean_dive_is_trusted_throughout_and_says_nothing(steady):
     assert r["trusted"][r["t"] > 1.0].all()
     assert h.depth_resets == h.tilt_resets == h.yaw_resets == 0
     assert h.notices == [] and h.distrust_latched == ""
+
+
+@pytest.mark.parametrize("value, direction", [(40.0, 0.0), (20.0, 90.0)])
+def test_a_push_is_motion_the_surge_speed_and_the_tilt_follow_it(value, direction):
+    """A shove of 0.05 s: 40 m/s² forward (the accelerometer clips at 4 g) gives 2 m/s of
+    surge, 20 m/s² to starboard 1 m/s of sway. The push is told from spikes (one counted,
+    said), its speed goes into the surge speed, and the sway's drag afterwards is not read as
+    roll: surge within 10 %, tilt within 0.3°, depth within 3 cm. Without it the dynamic
+    pressure of the unseen 2 m/s read as 20 cm of depth, and the sway's drag as a roll that
+    the compass's tilt compensation turned into a heading error (0.7°, 4σ)."""
+    run = _run(seed=33).fly(4.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault("shock", None, value, direction=direction)
+    data = run.fly(6.0, yaw_deg=30.0, depth_m=2.0).data()
+    ekf = AttitudeDepthEKF()
+    t, acc, gyr = data["t"].tolist(), data["acc"].tolist(), data["gyr"].tolist()
+    mag, prs = data["mag"].tolist(), data["prs"].tolist()
+    surge, tilt, depth = [], [], []
+    for k in range(len(t)):
+        ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k])
+        e = ekf.estimate()
+        surge.append(e.surge_m_s)
+        tilt.append((math.degrees(e.roll_rad), math.degrees(e.pitch_rad)))
+        depth.append(e.depth_m)
+    after = data["t"] > 4.3
+    u_true = data["nu"][:, 0]
+    err_u = (np.array(surge) - u_true)[after]
+    pushed_u = value * 0.05 * math.cos(math.radians(direction))  # m/s
+    assert np.abs(err_u).max() < max(0.1 * pushed_u, 0.1)
+    tilt_err = wrap_deg(np.array(tilt) - data["euler_deg"][:, :2])
+    assert np.abs(tilt_err[after]).max() < 0.3
+    assert np.abs((np.array(depth) - data["depth"])[after]).max() < 0.03
+    h = ekf.health
+    assert h.pushes == 1
+    assert any(n.startswith("pushed ") for n in h.notices), h.notices

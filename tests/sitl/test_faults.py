@@ -118,6 +118,11 @@ def test_vibration_is_band_limited_noise_of_the_rms_asked(harness):
     in_band = np.abs(hz - VIBRATION_HZ) <= VIBRATION_BAND_HZ
     assert spectrum[in_band].sum() > 0.7 * spectrum.sum()
     assert abs(hz[np.argmax(spectrum)] - VIBRATION_HZ) < VIBRATION_BAND_HZ
+    # The shaking averages out: the gyro's share integrates to a small wobble, not to a random
+    # walk of the attitude: over these 20 s about 0.3° here, where a resonator that passes
+    # 0 Hz gave 1.4-2.4°.
+    angle_deg = np.degrees(np.cumsum(gyro - gyro.mean(axis=0), axis=0) / 100)
+    assert np.abs(angle_deg).max() < 0.7
 
 
 def test_a_shock_pushes_the_vehicle_and_the_accelerometer_feels_it(harness):
