@@ -223,6 +223,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._sway_yvv = float(vehicle.quadratic_damping[1])
         self._thrust_x = None  # this frame's surge force, N, or None if unknown
         self.pressure_pa = None  #: the last step_counts' port pressures, Pa (None: no reading)
+        self.acc_m_s2 = None  #: the last frame's accelerometer sample, m/s² (None: not valid)
         self._thrust_known = False
         self._a_m = 0.0  # the model's surge acceleration this frame, m/s²
         self._da_m = 0.0  # its derivative by u, 1/s
@@ -418,6 +419,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         if gyro is None and gyro_rad_s is not None:
             h.gyro.invalid += 1
         acc = _valid3(acc_m_s2, ACC_MAX_G * self.g)
+        self.acc_m_s2 = acc  # this frame's valid sample, gated or not (thruster health reads it)
         acc_gated = False
         pushing = None  # a disturbed sample that may be a push, m/s²
         if acc is None and acc_m_s2 is not None:

@@ -1,0 +1,316 @@
+"""Thruster health from the vehicle's own model: does each thruster push as it is told?
+
+The motors' voltages are known (the autopilot sends their codes; :class:`rovlink.model.Motors`
+lags them as the motors do), so each thruster's generalized force, φ_i = B_i u_i|u_i| (the
+column of the thruster matrix B times ũ_i), is known too, if the thruster works. The motion
+says what the thrusters really gave, through Fossen's equation solved for τ:
+
+    τ_meas = M ν̇ + C(ν) ν + D(ν) ν + g(η)
+
+with ν̇ measured: the linear part from the accelerometer (the specific force, gravity added back
+at the estimated attitude, ω × v taken out), the angular part from the change of the
+estimator's rates. Each thruster has an effectiveness h_i (1 as modelled, 0 dead, 0.5 half its
+thrust, −1 wired backwards):
+
+    τ_meas ≈ Σ_i h_i φ_i + d,
+
+d what the model misses that changes slowly (a current, a buoyancy change, a trim, an
+accelerometer bias, the drag's error at a steady speed). Both sides are high-passed with the
+same filter (:data:`HIGH_PASS_S`), which removes d: h is learned from *changes* of the thrust
+and of the motion. It is a weighted least-squares fit with forgetting (:data:`MEMORY_S`) over
+blocks of :data:`BLOCK_S` (the mean of their frames: less noise, less work), over the five
+controllable degrees of freedom X, Y, Z, M, N. The accelerometer's y measures the sway: it is
+what tells the fore lateral from the aft one when they turn the vehicle together.
+
+**Judging.** A thruster whose thrust does not change cannot be judged: a prior pulls every h_i
+towards its baseline, and h_i is judged only when the data pin it to :data:`JUDGED_SD` or
+better. :attr:`ThrusterHealth.since` is when its demand first exceeded :data:`DEMAND_N`.
+
+**The margin against model error.** A perturbed plant (each coefficient ±25 %) makes a healthy
+thruster's h anywhere from about 0.6 to 1.6: its thrust coefficient, and the inertia that turns
+force into acceleration, are both off. A weak thruster (half or less) of a plant 25 % strong
+reads 0.6 too. So weak is judged against the thruster's own **baseline**, the h it had while it
+was judged healthy (a slow mean, :data:`BASELINE_S`, from 1): h / baseline under
+:data:`WEAK_RATIO`. Dead (h under :data:`DEAD_H`) and reversed (h under :data:`REVERSED_H`) are
+far from any plant error and need no baseline. A verdict holds for :data:`VERDICT_S` before it
+is given, and is kept until :meth:`ThrusterHealth.reset` (a new dive): a thruster the allocation
+stops using cannot be judged again.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rovlink.model import Dynamics
+from rovlink.vehicle import Vehicle
+
+__all__ = ["ThrusterHealth", "ThrusterVerdict", "OK", "WEAK", "DEAD", "REVERSED"]
+
+OK, WEAK, DEAD, REVERSED = "ok", "weak", "dead", "reversed"
+
+BLOCK_S = 0.1  #: s: frames are averaged over blocks this long
+HIGH_PASS_S = 2.0  #: s: the time constant of the high-pass that removes the slow misses d
+MEMORY_S = 4.0  #: s: the fit forgets with this time constant
+PRIOR_SD = 0.5  #: the prior's spread of each h about its baseline
+JUDGED_SD = 0.08  #: h is judged when the data pin it to this (1σ) or better
+DEMAND_N = 5.0  #: N: a thruster's demand beyond this starts the clock of its judgement
+DEAD_H = 0.2  #: h under this: dead (or nearly: it gives a fifth of its thrust or less)
+REVERSED_H = -0.4  #: h under this: pushing backwards (wired or mounted reversed)
+WEAK_RATIO = 0.65  #: h under this share of its baseline: weak (a 50 % thruster reads 0.5)
+VERDICT_S = 1.0  #: s a verdict must hold before it is given
+BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
+BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
+#: 1σ of τ_meas per block for X, Y, Z (N) and M, N (N m): the accelerometer's noise on a
+#: block times the mass, and what the model misses in a manoeuvre (measured on the SITL)
+TAU_SD = (1.0, 1.5, 1.5, 0.3, 2.5)
+#: A change (a thruster just failed): the fit's recent misfit, a mean of the weighted squared
+#: prediction errors over CHANGE_S, beyond CHANGE_CHI2 per row makes it forget what it knew
+#: (down to FORGET_TO of it), so that it learns the new state from the data since, not a blend
+#: of before and after (which reads a reversed thruster as dead, and its partner as faulty).
+CHANGE_S = 0.3
+CHANGE_CHI2 = 6.0
+FORGET_TO = 0.02
+TILT_FROM_GYRO_S = 10.0  #: s: below this the tilt is the gyro's, above it the estimator's
+SWAY_LEAK_S = 3.0  #: s: the leak of the sway speed's integral
+DOF = (0, 1, 2, 4, 5)  #: rows of the 6-DOF τ that the thrusters control (roll is not)
+
+
+@dataclass(frozen=True)
+class ThrusterVerdict:
+    """What :class:`ThrusterHealth` says of one thruster.
+
+    Attributes
+    ----------
+    index : int
+        The thruster (motor) index, 0-based.
+    name : str
+        Its name in the vehicle file.
+    verdict : str
+        :data:`WEAK`, :data:`DEAD` or :data:`REVERSED`.
+    h : float
+        Its effectiveness when judged (1 = as modelled).
+    t_s : float
+        Board time of the verdict, s.
+    """
+
+    index: int
+    name: str
+    verdict: str
+    h: float
+    t_s: float
+
+
+class ThrusterHealth:
+    """Each thruster's effectiveness, learned from the motion it causes; verdicts on faults.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The model: mass, inertia, added mass, damping, restoring forces, thruster geometry.
+
+    Notes
+    -----
+    Feed every board frame to :meth:`step`. Read :attr:`h`, :attr:`sd`, :attr:`verdicts`
+    (a dict by thruster index of the thrusters judged faulty) and :meth:`take_new` (verdicts
+    not yet taken, for the autopilot's STATUSTEXT and status bit).
+    """
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        self.names = tuple(vehicle.thruster_names)
+        self._dyn = Dynamics(vehicle)
+        n = len(self.names)
+        self._n = n
+        self._B = np.asarray(self._dyn.B_u)[list(DOF), :]  # 5 × n, N/V² and N m/V²
+        self._M = np.array([self._dyn.M_diag[j] for j in DOF])  # kg and kg m²
+        self._w = 1.0 / np.square(TAU_SD)  # the rows' weights
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything (a new dive): h back to 1, no verdicts."""
+        n = self._n
+        self.h = np.ones(n)  #: each thruster's effectiveness now (1 = as modelled)
+        self.sd = np.full(n, PRIOR_SD)  #: its 1σ
+        self.baseline = np.ones(n)  #: its effectiveness while judged healthy
+        self.judged = np.zeros(n, dtype=bool)  #: whether the data pin h now
+        self.since = [math.nan] * n  #: board s its demand first exceeded DEMAND_N
+        self.verdicts: dict[int, ThrusterVerdict] = {}
+        self._new: list[ThrusterVerdict] = []
+        self._suspect = [("", math.nan)] * n  # (verdict, since) not yet held VERDICT_S
+        self._A = np.zeros((n, n))  # the fit's information, Σ λ^k φᵀ W φ
+        self._b = np.zeros(n)  # and Σ λ^k φᵀ W y
+        self._y_lp = None  # the high-pass's low-passed y and φ
+        self._phi_lp = None
+        self._block = None  # the block being summed
+        self._v = 0.0  # the sway speed, m/s (the leaky integral of the measured sway acceleration)
+        self._tilt = None  # [roll, pitch], rad: the complementary filter's
+        self._misfit = 0.0  # the recent weighted squared prediction error per row
+        self.changes = 0  #: times a change made the fit forget
+        self._t_block = math.nan
+
+    # ---- per frame -----------------------------------------------------------------------
+
+    def step(self, t_s: float, volts, acc_m_s2, estimate) -> None:
+        """One board frame.
+
+        Parameters
+        ----------
+        t_s : float
+            Board time, s.
+        volts : sequence of float
+            The motors' voltages in the vehicle file's sense (:attr:`rovlink.model.Motors.volts`),
+            V: what each thruster gives if it works.
+        acc_m_s2 : sequence of 3 float or None
+            The accelerometer's specific force, body frame, m/s² (None or NaN: missing).
+        estimate : rovlink.state.Estimate
+            The estimator's attitude, rates, surge speed and depth rate.
+        """
+        if acc_m_s2 is None or not all(a == a for a in acc_m_s2) or not estimate.finite():
+            self._block = None  # a block with a gap in it is dropped
+            return
+        blk = self._block
+        if blk is None:
+            self._block = blk = _Block(t_s, estimate, self._n)
+            self._t_block = t_s
+        blk.add(volts, acc_m_s2, estimate)
+        for i, u in enumerate(volts):
+            if self.since[i] != self.since[i]:
+                f = self.vehicle.thruster_C[i] * u * u
+                if f > DEMAND_N:
+                    self.since[i] = t_s
+        if t_s - self._t_block >= BLOCK_S - 1e-9:
+            self._block = None
+            self._fit(blk, estimate)
+            self._judge(t_s)
+
+    # ---- the fit ---------------------------------------------------------------------------
+
+    def _fit(self, blk: _Block, est_end) -> None:
+        """One block into the fit: τ_meas (module docstring) and each thruster's φ."""
+        k = 1.0 / blk.n
+        dt = est_end.t_s - blk.est0.t_s
+        if dt <= 0.0:
+            return
+        f = blk.f * k
+        # Roll and pitch for gravity's share of the specific force: the estimator's, but its
+        # fast part from the gyro (a complementary filter, TILT_FROM_GYRO_S). The estimator
+        # fuses the accelerometer's y as a gravity reference, so a sway acceleration (what
+        # tells the laterals apart) leaks into its roll and would vanish from f + g_b.
+        e0 = blk.est0
+        a = min(1.0, dt / TILT_FROM_GYRO_S)
+        if self._tilt is None:
+            self._tilt = [e0.roll_rad, e0.pitch_rad]
+        tilt = self._tilt
+        p_m, q_m = blk.rates[0] * k, blk.rates[1] * k
+        tilt[0] += p_m * dt + a * (est_end.roll_rad - tilt[0])
+        tilt[1] += q_m * dt + a * (est_end.pitch_rad - tilt[1])
+        sr, cr, sp, cp = math.sin(tilt[0]), math.cos(tilt[0]), math.sin(tilt[1]), math.cos(tilt[1])
+        down = (-sp, cp * sr, cp * cr)  # NED down in body axes
+        g = self.vehicle.g
+        u, w = blk.u * k, blk.w * k
+        p, q, r = blk.rates * k
+        v = self._v
+        # body-frame linear acceleration: f + g_b − ω × v
+        a_lin = (f[0] + g * down[0] - (q * w - r * v),
+                 f[1] + g * down[1] - (r * u - p * w),
+                 f[2] + g * down[2] - (p * v - q * u))
+        # The sway speed, which nothing else estimates, from the sway acceleration: a leaky
+        # integral (SWAY_LEAK_S), since a tilt error of 0.3° reads as 0.05 m/s² of it.
+        self._v = (v + a_lin[1] * dt) * math.exp(-dt / SWAY_LEAK_S)
+        a_ang = ((est_end.p_rad_s - e0.p_rad_s) / dt, (est_end.q_rad_s - e0.q_rad_s) / dt,
+                 (est_end.r_rad_s - e0.r_rad_s) / dt)
+        nu = (u, v, w, p, q, r)
+        # ν̇ of the model without thrust; τ_meas = M (ν̇_meas − ν̇_0) on the diagonal M
+        nd0 = self._dyn.nu_dot_floats(down, nu, (0.0,) * 6)
+        acc = a_lin + a_ang
+        y = self._M * np.array([acc[j] - nd0[j] for j in DOF])
+        phi = self._B * (blk.utilde * k)  # 5 × n: each thruster's τ if it works
+        # the high-pass: what is left after a low-pass of HIGH_PASS_S
+        if self._y_lp is None:
+            self._y_lp, self._phi_lp = y.copy(), phi.copy()
+            return
+        alpha = 1.0 - math.exp(-dt / HIGH_PASS_S)
+        self._y_lp += alpha * (y - self._y_lp)
+        self._phi_lp += alpha * (phi - self._phi_lp)
+        yh, ph = y - self._y_lp, phi - self._phi_lp
+        e = yh - ph @ self.h  # the prediction error of the fit so far
+        chi2 = float(e @ (self._w * e)) / len(DOF)
+        self._misfit += (1.0 - math.exp(-dt / CHANGE_S)) * (chi2 - self._misfit)
+        lam = math.exp(-dt / MEMORY_S)
+        if self._misfit > CHANGE_CHI2:
+            lam = FORGET_TO
+            self._misfit = 0.0
+            self.changes += 1
+        wph = ph * self._w[:, None]
+        self._A *= lam
+        self._A += ph.T @ wph
+        self._b *= lam
+        self._b += wph.T @ yh
+        prior = 1.0 / (PRIOR_SD * PRIOR_SD)
+        info = self._A + np.eye(self._n) * prior
+        cov = np.linalg.inv(info)
+        # the prior pulls towards the baseline: h = (A + Λ)⁻¹ (b + Λ h₀)
+        self.h = cov @ (self._b + prior * self.baseline)
+        self.sd = np.sqrt(np.diag(cov))
+        self.judged = self.sd < JUDGED_SD
+
+    def _judge(self, t_s: float) -> None:
+        """Verdicts from the fit, each held for VERDICT_S; the baseline of healthy ones."""
+        for i in range(self._n):
+            if i in self.verdicts or not self.judged[i]:
+                self._suspect[i] = ("", math.nan)
+                continue
+            h = float(self.h[i])
+            if h < REVERSED_H:
+                verdict = REVERSED
+            elif h < DEAD_H:
+                verdict = DEAD
+            elif h < WEAK_RATIO * self.baseline[i]:
+                verdict = WEAK
+            else:
+                verdict = ""
+                a = 1.0 - math.exp(-BLOCK_S / BASELINE_S)
+                lo, hi = BASELINE_RANGE
+                self.baseline[i] = min(hi, max(lo, self.baseline[i] + a * (h - self.baseline[i])))
+            held, since = self._suspect[i]
+            if verdict != held:
+                self._suspect[i] = (verdict, t_s)
+            elif verdict and t_s - since >= VERDICT_S - 1e-9:
+                v = ThrusterVerdict(i, self.names[i], verdict, h, t_s)
+                self.verdicts[i] = v
+                self._new.append(v)
+
+    def take_new(self) -> list[ThrusterVerdict]:
+        """The verdicts given since the last call, oldest first."""
+        new, self._new = self._new, []
+        return new
+
+
+class _Block:
+    """The sums of one block's frames."""
+
+    __slots__ = ("est0", "n", "f", "quat", "u", "w", "rates", "utilde")
+
+    def __init__(self, t_s: float, est0, n_motors: int) -> None:
+        self.est0 = est0
+        self.n = 0
+        self.f = np.zeros(3)
+        self.quat = np.zeros(4)
+        self.u = self.w = 0.0
+        self.rates = np.zeros(3)
+        self.utilde = np.zeros(n_motors)
+
+    def add(self, volts, acc, est) -> None:
+        self.n += 1
+        self.f += acc
+        self.quat += est.quat_nb
+        self.u += est.surge_m_s
+        # the heave speed from the depth rate: ḋ = −sin θ u + cos θ cos φ w (sway left out)
+        c = math.cos(est.pitch_rad) * math.cos(est.roll_rad)
+        self.w += (est.depth_rate_m_s + math.sin(est.pitch_rad) * est.surge_m_s) / (
+            c if abs(c) > 0.2 else 0.2)
+        self.rates += (est.p_rad_s, est.q_rad_s, est.r_rad_s)
+        self.utilde += [x * abs(x) for x in volts]
