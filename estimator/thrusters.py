@@ -50,6 +50,7 @@ from rovlink.vehicle import Vehicle
 __all__ = ["ThrusterHealth", "ThrusterVerdict", "OK", "WEAK", "DEAD", "REVERSED"]
 
 OK, WEAK, DEAD, REVERSED = "ok", "weak", "dead", "reversed"
+SEVERITY = {"": 0, WEAK: 1, DEAD: 2, REVERSED: 3}
 
 BLOCK_S = 0.1  #: s: frames are averaged over blocks this long
 HIGH_PASS_S = 2.0  #: s: the time constant of the high-pass that removes the slow misses d
@@ -63,9 +64,11 @@ WEAK_RATIO = 0.65  #: h under this share of its baseline: weak (a 50 % thruster 
 VERDICT_S = 1.0  #: s a verdict must hold before it is given
 BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
 BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
-#: 1σ of τ_meas per block for X, Y, Z (N) and M, N (N m): the accelerometer's noise on a
-#: block times the mass, and what the model misses in a manoeuvre (measured on the SITL)
-TAU_SD = (1.0, 1.5, 1.5, 0.3, 2.5)
+#: 1σ of τ_meas per block, high-passed, for X, Y, Z (N) and M, N (N m): what the model misses
+#: in the manoeuvres of bench/thruster_faults.py (its RMS there was 0.6-0.8, 1.1-1.4, 3.9-5.3,
+#: 0.3-0.4, 0.1-0.5 on the nominal plant and two perturbed by ±25 %). Z is the worst: the heave
+#: speed comes from the depth rate, and its drag (Z_|w|w = 175 kg/m) from that.
+TAU_SD = (0.8, 1.4, 5.0, 0.4, 0.4)
 #: A change (a thruster just failed): the fit's recent misfit, a mean of the weighted squared
 #: prediction errors over CHANGE_S, beyond CHANGE_CHI2 per row makes it forget what it knew
 #: (down to FORGET_TO of it), so that it learns the new state from the data since, not a blend
@@ -149,6 +152,8 @@ class ThrusterHealth:
         self._tilt = None  # [roll, pitch], rad: the complementary filter's
         self._misfit = 0.0  # the recent weighted squared prediction error per row
         self.changes = 0  #: times a change made the fit forget
+        self.misfit_sum = np.zeros(len(DOF))  #: Σ of the squared prediction errors, per row
+        self.misfit_n = 0
         self._t_block = math.nan
 
     # ---- per frame -----------------------------------------------------------------------
@@ -237,6 +242,8 @@ class ThrusterHealth:
         self._phi_lp += alpha * (phi - self._phi_lp)
         yh, ph = y - self._y_lp, phi - self._phi_lp
         e = yh - ph @ self.h  # the prediction error of the fit so far
+        self.misfit_sum += e * e  # per row, for the noise figures of bench/thruster_faults.py
+        self.misfit_n += 1
         chi2 = float(e @ (self._w * e)) / len(DOF)
         self._misfit += (1.0 - math.exp(-dt / CHANGE_S)) * (chi2 - self._misfit)
         lam = math.exp(-dt / MEMORY_S)
@@ -258,9 +265,11 @@ class ThrusterHealth:
         self.judged = self.sd < JUDGED_SD
 
     def _judge(self, t_s: float) -> None:
-        """Verdicts from the fit, each held for VERDICT_S; the baseline of healthy ones."""
+        """Verdicts from the fit, each held for VERDICT_S; the baseline of healthy ones. A
+        verdict can grow worse (weak, then dead, then reversed: in a change the fit passes
+        through the milder ones), never better."""
         for i in range(self._n):
-            if i in self.verdicts or not self.judged[i]:
+            if not self.judged[i]:
                 self._suspect[i] = ("", math.nan)
                 continue
             h = float(self.h[i])
@@ -270,11 +279,17 @@ class ThrusterHealth:
                 verdict = DEAD
             elif h < WEAK_RATIO * self.baseline[i]:
                 verdict = WEAK
+            elif i in self.verdicts:
+                verdict = ""
             else:
                 verdict = ""
                 a = 1.0 - math.exp(-BLOCK_S / BASELINE_S)
                 lo, hi = BASELINE_RANGE
                 self.baseline[i] = min(hi, max(lo, self.baseline[i] + a * (h - self.baseline[i])))
+            given = self.verdicts.get(i)
+            if given is not None and SEVERITY[verdict] <= SEVERITY[given.verdict]:
+                self._suspect[i] = ("", math.nan)
+                continue
             held, since = self._suspect[i]
             if verdict != held:
                 self._suspect[i] = (verdict, t_s)
