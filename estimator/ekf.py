@@ -141,6 +141,8 @@ from estimator.layout import (
     LOCKOUT_S,
     MAG_MAX,
     NX,
+    PRESS_FROZEN_S,
+    PRESS_LIVE_COUNTS,
     PUSH_COS,
     PUSH_MIN_SAMPLES,
     PUSH_SD_FRACTION,
@@ -304,6 +306,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._acc_vibrating = False  # that variance said vibration before the last sample
         self._acc_disturbed_since = math.nan
         self._acc_disturbed_said = False
+        # per port [since, count, the other port's lowest and highest count since, said]
+        self._frozen = [[math.nan, -1, 0, 0, False], [math.nan, -1, 0, 0, False]]
         self._push = [0.0, 0.0, 0]  # a push so far: Δu, Δv (m/s, body x, y) and its samples
         self._v_sway = 0.0  # the sway speed pushes gave, m/s (decays by the sway drag)
         self._a_sway = 0.0  # its acceleration this frame, m/s² (read by the accelerometer's y)
@@ -367,6 +371,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             for p in press:
                 if p != p:  # a channel at an ADC rail: an open wire or a saturated sensor
                     self.health.pressure.invalid += 1
+            if len(pressure_counts) == 2:
+                press = self._unfrozen(t_s, pressure_counts, press)
         self.pressure_pa = press  # the frame stepper reports them: converted once
         a0, a1, a2 = acc_counts
         rail = ACC_RAIL_COUNTS
@@ -379,6 +385,26 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                                         min(max(a2, lo), hi)))
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
                          cv.mag(mag_counts, motor_effort), press, surge_force_N)
+
+    def _unfrozen(self, t_s: float, counts, press):
+        """``press`` with a frozen port (layout.PRESS_FROZEN_S) made NaN, and said."""
+        fz = self._frozen
+        out = list(press)
+        for i in (0, 1):
+            c, other = counts[i], counts[1 - i]
+            since, value, lo, hi, said = fz[i]
+            if c != value or since != since:
+                fz[i] = [t_s, c, other, other, False]
+                continue
+            lo, hi = min(lo, other), max(hi, other)
+            fz[i][2], fz[i][3] = lo, hi
+            if t_s - since >= PRESS_FROZEN_S and hi - lo >= PRESS_LIVE_COUNTS:
+                out[i] = _NAN
+                self.health.pressure.reject("frozen")
+                if not said:
+                    fz[i][4] = True
+                    self._say(f"pressure port {i} frozen at {c}: not used")
+        return tuple(out)
 
     def step(self, t_s: float, acc_m_s2=None, gyro_rad_s=None, mag_uT=None,
              pressure_pa=None, surge_force_N: float | None = None) -> bool:

@@ -53,6 +53,11 @@ PUSH_MIN_SAMPLES = 3
 PUSH_COS = 0.7  # cos 45°
 PUSH_VERT_MAX = 1.0  # m/s²: the vehicle's own vertical acceleration stays under this
 PUSH_SD_FRACTION = 0.3  # the pushed speed's spread, as a share of it (bias, timing, the drag)
+#: A pressure port whose count has not changed for PRESS_FROZEN_S while the other port's moved
+#: over PRESS_LIVE_COUNTS is frozen (a stuck ADC channel, a seized sensor): a live port shows
+#: its noise (about 1 count), so an unchanging one is not reading. Not fused until it changes.
+PRESS_FROZEN_S = 0.5
+PRESS_LIVE_COUNTS = 2
 DEPTH_RATE_RESET_SD = 0.3  # m/s: the depth rate's spread after a depth reset (it restarts at 0)
 TRUST_REGAIN_S = 1.0  # s after a lock-out (and its reset) before the estimate is trusted again
 DEPTH_SD_MAX = 0.15  # m: a depth less certain than this is not trusted (0.5 m off is diverged)

@@ -186,3 +186,25 @@ def test_a_push_is_motion_the_surge_speed_and_the_tilt_follow_it(value, directio
     h = ekf.health
     assert h.pushes == 1
     assert any(n.startswith("pushed ") for n in h.notices), h.notices
+
+
+@pytest.mark.parametrize("index", [0, 1])
+def test_a_frozen_pressure_port_is_told_by_its_missing_noise_and_not_used(index):
+    """A port stuck at its count for 3 s while the vehicle pitches to 8° and back: a live port
+    shows its noise (about a count), so it is frozen after PRESS_FROZEN_S and left out (said,
+    counted). The pitch stays within 1° (what one port and the accelerometer give); fusing
+    the stale count put it 2.3° off, and the depth 7 cm."""
+    from estimator.layout import PRESS_FROZEN_S
+
+    run = _run(seed=34).fly(4.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault("pressure_stuck", 3.0, index=index)
+    run.fly(1.5, yaw_deg=30.0, depth_m=2.0, pitch_deg=8.0)
+    data = run.fly(3.5, yaw_deg=30.0, depth_m=2.0, pitch_deg=0.0).data()
+    ekf, r = _fly(data)
+    h = ekf.health
+    assert h.pressure.rejected.get("frozen", 0) > 0.8 * (3.0 - PRESS_FROZEN_S) * LOOP_HZ
+    assert any(n.startswith(f"pressure port {index} frozen") for n in h.notices), h.notices
+    t = r["t"]
+    assert np.abs(r["err_deg"][t > 1.0, 1]).max() < 1.0
+    assert np.abs(r["depth_err"][t > 1.0]).max() < 0.04
+    assert r["trusted"][t > 1.0].all()
