@@ -1,0 +1,70 @@
+"""Thruster health: a faulty thruster is named from the motion it fails to cause, and a healthy
+one on a plant 25 % off the model, in a current, is not.
+
+Each test flies the whole stack in lockstep: ALT_HOLD with the LQ through yaw and depth steps
+and surge and sway speeds, which give every thruster something to do.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.lockstep import Lockstep
+from estimator.thrusters import DEAD, REVERSED, WEAK, ThrusterHealth
+from rovlink.protocol import MOTOR_NAMES, mavlink
+
+CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 0.4, 0.0), (30.0, 2.5, 0.0, 0.2),
+         (-20.0, 2.5, 0.6, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.3, 0.0)]
+STEP_S = 4.0
+
+
+def _dive(**sim):
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), **{"seed": 4, **sim})
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    return loop, ThrusterHealth(loop.ap.vehicle)
+
+
+def _fly(loop, health, steps=CYCLE, stop=lambda: False) -> None:
+    refs, stepper = loop.ap.refi.refs, loop.ap.stepper
+    for yaw, depth, u, v in steps:
+        refs.yaw, refs.depth, refs.u, refs.v = math.radians(yaw), depth, u, v
+        for _ in range(round(STEP_S * 100)):
+            loop.step()
+            health.step(loop.sim.t_s, stepper.motors.volts, stepper.ekf.acc_m_s2, loop.ap.est)
+            if stop():
+                return
+
+
+@pytest.mark.parametrize("fault, kwargs, index, verdict", [
+    ("motor_dead", {}, 3, DEAD),                 # the fore vertical
+    ("thruster_weak", {"value": 0.5}, 4, WEAK),  # the aft vertical at half thrust
+    ("thruster_reversed", {}, 2, REVERSED),      # the aft lateral wired backwards
+])
+def test_a_faulty_thruster_is_named_within_three_seconds(fault, kwargs, index, verdict):
+    loop, health = _dive()
+    _fly(loop, health)
+    assert health.verdicts == {}  # a healthy cycle first: nothing said
+    loop.sim.faults.inject(fault, duration_s=None, index=index, **kwargs)
+    t_fault = loop.sim.t_s
+    _fly(loop, health, stop=lambda: bool(health.verdicts))
+    assert list(health.verdicts) == [index], health.verdicts
+    v = health.verdicts[index]
+    assert (v.name, v.verdict) == (MOTOR_NAMES[index], verdict)
+    assert v.t_s - t_fault < 3.0
+    assert health.take_new() == [v] and health.take_new() == []
+
+
+def test_a_healthy_vehicle_off_its_model_in_a_current_is_never_called_faulty():
+    """Plant 2 of the bench: every coefficient within ±25 % of the model, each thruster's
+    thrust coefficient too; a current of 0.22 m/s. Two cycles: no verdict, and every judged
+    thruster's effectiveness within what such a plant can give."""
+    loop, health = _dive(seed=2, perturb=0.25, current_ned=(0.2, 0.1, 0.0))
+    _fly(loop, health)
+    _fly(loop, health)
+    assert health.verdicts == {}
+    judged = health.h[health.judged]
+    assert len(judged) >= 2 and ((judged > 0.6) & (judged < 1.6)).all(), health.h
