@@ -71,9 +71,12 @@ gate (a wrong start, even 180°) resets the yaw to the magnetometer once the cle
 disagreed for ``EKF_YAW_RST_S``.
 
 **Gates** (counted in :class:`Health`). The accelerometer passes a detector first
-(:meth:`AttitudeDepthEKF._acc_disturbance`): a clipped axis (the MPU-6000's ±4 g), ``| ‖f‖ − g |
-> ε_a`` (SPEC 6.8), more vertical acceleration than the vehicle can have (``VERT_ACC_MAX``),
-or vibration (the running spread of ‖f‖ − g above half of ε_a) mark it disturbed, and every
+(:meth:`AttitudeDepthEKF._acc_disturbance`). ``| ‖f‖ − g | > ε_a`` (SPEC 6.8) reached smoothly,
+with a vertical acceleration the vehicle can have, is the vehicle accelerating: no gravity
+reference, but it drives the depth channel (bobbing at the float line is this; starving the
+depth channel of it made the surfacing loop bob for good). A clipped axis (the MPU-6000's ±4 g),
+a jump off the norm, more vertical acceleration than the vehicle can have (``VERT_ACC_MAX``),
+or vibration (the mean square of the sample-to-sample jumps) mark it disturbed, and every
 sample within ``ACC_QUIET_S`` of a disturbed one is gated too: spikes of a few m/s² on every
 axis keep ‖f‖ near g in one sample of several, and each such sample used to drive the depth
 channel's INS away. While it lasts the gyro carries the attitude and the pressure the depth.
@@ -301,8 +304,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._acc_clipped = False  # this frame's accelerometer counts are at the rail
         self._acc_at_rail = (0.0, 0.0, 0.0)  # then the sample with its clipped axes at the rail
         self._acc_quiet_until = -math.inf  # board s until which every sample is gated
-        self._acc_e_mean = 0.0  # running mean of ‖f‖ − g, m/s² (the vibration detector)
-        self._acc_var = 0.0  # running variance about it, (m/s²)²
+        self._acc_e_prev = 0.0  # the last sample's ‖f‖ − g, m/s² (the vibration detector)
+        self._acc_var = 0.0  # running mean square of its jumps, halved, (m/s²)²
         self._acc_vibrating = False  # that variance said vibration before the last sample
         self._acc_disturbed_since = math.nan
         self._acc_disturbed_said = False
@@ -489,13 +492,17 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             h.gyro.fused += 1
         if dt > DT_GAP:
             h.time_gaps += 1
+        acc_vertical = acc  # what drives the depth channel this frame (None: coast)
         if acc is not None:
             why = self._acc_disturbance(acc, t_s)
-            if why == "norm":
+            if why == "norm" or why == "motion":
                 pushing = acc
-            if why:
-                h.acc.reject(why)
+            if why == "motion":  # not a gravity reference, but the vehicle's own acceleration
+                h.acc.reject("norm")
                 acc = None
+            elif why:
+                h.acc.reject(why)
+                acc = acc_vertical = None
                 acc_gated = True
             elif self._level is not None:
                 self._level_sample(acc)
@@ -518,12 +525,12 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         if press is not None:
             self._press_pend.append((t_s, press))
             self._press_valid_t = t_s
-        if acc is not None and self._acc_gated_since == self._acc_gated_since:
+        if acc_vertical is not None and self._acc_gated_since == self._acc_gated_since:
             # Its innovations are being gated: the attitude may be what is wrong, and the
             # vertical acceleration R₃ f + g is made with it. The depth channel coasts.
             self._predict(dt, None, True)
         else:
-            self._predict(dt, acc, acc_gated)
+            self._predict(dt, acc_vertical, acc_gated)
         qw, qx, qy, qz = self._q
         # NED down in body axes (R₃ of R_nb), shared by the updates of this frame.
         self._v = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
@@ -675,20 +682,29 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         """
         g, eps = self.g, self.cfg.eps_a
         e = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]) - g
-        # The running variance of ‖f‖ − g about its running mean (a steady offset, a tilted
-        # calibration, is not vibration), each sample's share capped at (2 ε_a)²: one spike is
-        # not vibration, a buzz is.
-        d = e - self._acc_e_mean
+        # The jump of ‖f‖ − g from the last sample tells the sensor's garbage (spikes, a buzz:
+        # large jumps) from the vehicle's own motion (bobbing at the float line, a heave
+        # manoeuvre: smooth at 100 Hz). Vibration is the running mean square of the jumps, each
+        # sample's share capped at (2 ε_a)² (one spike is not vibration, a buzz is); half of it
+        # is the variance of a white ‖f‖ − g.
+        jump = e - self._acc_e_prev
+        self._acc_e_prev = e
         # vibrating before this sample: a push cannot be told from the buzz (_push_sample)
         self._acc_vibrating = self._acc_var > (ACC_VIB_FRACTION * eps) ** 2
-        self._acc_e_mean += ACC_VIB_ALPHA * d
-        self._acc_var += ACC_VIB_ALPHA * (min(d * d, 4.0 * eps * eps) - self._acc_var)
-        if e > eps or e < -eps:
+        self._acc_var += ACC_VIB_ALPHA * (0.5 * min(jump * jump, 4.0 * eps * eps) - self._acc_var)
+        if self._acc_var > (ACC_VIB_FRACTION * eps) ** 2:
+            why = "vibration"
+        elif e > eps or e < -eps:
+            if ((jump <= eps and jump >= -eps) and self._depth_known
+                    and abs(self._a_down_of(acc)) <= VERT_ACC_MAX):
+                # The vehicle accelerating (its norm is off gravity's smoothly, and by what it
+                # can do): no gravity reference, but its vertical acceleration is real.
+                if self.health.acc_disturbed and t_s >= self._acc_quiet_until:
+                    self._acc_disturbance_ended(t_s)
+                return "motion"
             why = "norm"
         elif self._depth_known and abs(self._a_down_of(acc)) > VERT_ACC_MAX:
             why = "vertical"
-        elif self._acc_var > (ACC_VIB_FRACTION * eps) ** 2:
-            why = "vibration"
         elif t_s < self._acc_quiet_until:
             why = "quiet"  # after a disturbed sample: gated, and the quiet time not extended
         else:

@@ -67,7 +67,10 @@ def test_acc_spikes_are_rejected_and_neither_tilt_nor_depth_move(monkeypatch):
     data = run.fly(3.0, yaw_deg=60.0, depth_m=1.5).data()
     r = run_ekf(data)
     h = r["ekf"].health
-    assert h.acc.rejected.get("norm", 0) >= 0.9 * 2 * LOOP_HZ
+    # a spike in every sample is a buzz to the detector (large jumps): "vibration" soon after
+    # the first ones ("norm")
+    gated = h.acc.rejected.get("norm", 0) + h.acc.rejected.get("vibration", 0)
+    assert gated >= 0.9 * 2 * LOOP_HZ, h.acc.rejected
     assert h.acc_disturbances >= 1 and not h.acc_disturbed  # it began, and it ended
     assert np.abs(r["err_deg"][:, :2]).max() < 0.5
     # (from 1 s on: the very first depth is one ADC sample, ±3 cm)

@@ -104,7 +104,7 @@ def test_a_tilt_that_is_wrong_restarts_from_the_accelerometer(steady):
 
 @pytest.mark.parametrize("fault, value, gate", [("vibration", 3.0, "vibration"),
                                                 ("acc_saturation", 6.0, "invalid"),
-                                                ("acc_spike", 6.0, "norm")])
+                                                ("acc_spike", 6.0, "vibration")])
 def test_a_disturbed_accelerometer_is_ridden_out_on_the_gyro_and_pressure(fault, value, gate):
     """3 s of a disturbed accelerometer: the detector names it, the attitude and depth stay
     within 1° and 5 cm, nothing is reset, the estimate stays trusted, and the pilot hears of

@@ -3,6 +3,8 @@ and the estimator's own resets reach the pilot as STATUSTEXT."""
 
 from __future__ import annotations
 
+import re
+
 import pytest
 from rovtest.autotest import AutoTest
 
@@ -38,7 +40,8 @@ def test_a_wrong_depth_estimate_fires_the_estimator_failsafe_with_its_reason(act
     t.run(0.5)
     start = t.t
     t.ap.stepper.ekf._d += 3.0
-    said = t.wait(lambda: any(s.startswith("EKF: depth off pressure 0.5 s: reset -3.0")
+    # the reset undoes the 3 m, less what the depth moved meanwhile (a centimetre or so)
+    said = t.wait(lambda: any(re.match(r"EKF: depth off pressure 0\.5 s: reset -(2\.9|3\.0)", s)
                               for s in _texts(t, start)), LOCKOUT_S + 0.3, "the reset said",
                   seen=lambda: _texts(t, start))
     assert said <= LOCKOUT_S + 0.2
