@@ -82,9 +82,18 @@ def test_a_thruster_wired_backwards_without_its_direction_cannot_hold_depth():
     t.run(2.0)
     t.arm()
     assert t.set_mode(HOLD) == ACCEPTED
+    pitch_deg: list[float] = []
+    step = t.step
+
+    def logged_step() -> None:
+        step()
+        pitch_deg.append(t.truth_euler_deg()[1])
+
+    t.step = logged_step
     with pytest.raises(Timeout):
         t.dive_to(2.0, timeout_s=15)
-    assert abs(t.truth_euler_deg()[1]) > 20.0
+    # it tumbles (between ±90° here), so judge the whole attempt, not its last frame
+    assert max(abs(p) for p in pitch_deg) > 20.0
 
 
 # ---- the motor test ---------------------------------------------------------------------------
