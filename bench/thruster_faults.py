@@ -31,10 +31,12 @@ from autopilot.lockstep import Lockstep
 from estimator.thrusters import DEAD, DEMAND_N, REVERSED, WEAK, ThrusterHealth
 from rovlink.protocol import MOTOR_NAMES, mavlink
 
-#: (yaw deg, depth m, surge m/s, sway m/s) references, each held STEP_S
-CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 0.4, 0.0), (30.0, 2.5, 0.0, 0.2),
-         (-20.0, 2.5, 0.6, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.3, 0.0)]
+#: (yaw deg, depth, surge stick (-1..1), sway m/s): references and the pilot's surge stick,
+#: each held STEP_S
+CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 1.0, 0.0), (30.0, 2.5, 0.0, 0.2),
+         (-20.0, 2.5, -0.8, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.6, 0.0)]
 STEP_S = 4.0
+SURGE_STICK = 600  #: MANUAL_CONTROL x for a surge stick of 1
 LOOP_HZ = 100
 FAULTS = (("motor_dead", {}, DEAD), ("thruster_weak", {"value": 0.5}, WEAK),
           ("thruster_reversed", {}, REVERSED))
@@ -55,9 +57,13 @@ def _dive(plant_seed: int | None, **sim):
 def _fly_cycle(loop, health, until=None) -> None:
     refs, stepper = loop.ap.refi.refs, loop.ap.stepper
     C = loop.ap.vehicle.thruster_C
+    gcs = loop.gcs
     for yaw, depth, u, v in CYCLE:
-        refs.yaw, refs.depth, refs.u, refs.v = math.radians(yaw), depth, u, v
-        for _ in range(round(STEP_S * LOOP_HZ)):
+        refs.yaw, refs.depth, refs.v = math.radians(yaw), depth, v
+        for k in range(round(STEP_S * LOOP_HZ)):
+            if k % 10 == 0:  # the pilot's surge stick, 10 Hz (ArduSub's scaling, z 500 neutral)
+                gcs.send(gcs.mav.manual_control_encode(1, round(SURGE_STICK * u), 0, 500, 0,
+                                                       0, 0, 0x01, 0))
             loop.step()
             health.step(loop.sim.t_s, stepper.motors.volts, stepper.ekf.acc_m_s2, loop.ap.est)
             if until is not None and until(loop, C):
