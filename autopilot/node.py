@@ -72,6 +72,7 @@ from autopilot.changes import ChangeLog
 from autopilot.failsafe import Failsafes
 from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
+from estimator.thrusters import DEAD, REVERSED, ThrusterHealth, ThrusterVerdict
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.mag_cal import CompassCalibration
 from autopilot.motor_test import MotorTest
@@ -203,6 +204,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.board_outputs = (0, 0, 0)
         self._stream_encoders = self._bind_stream_encoders()
         self.motor_test = MotorTest(self)  #: MAV_CMD_DO_MOTOR_TEST: disarmed, one motor
+        #: each thruster's effectiveness from the motion it causes; verdicts said once
+        self.thrusters = ThrusterHealth(self.vehicle)
         self.mag_cal = CompassCalibration(self)  #: MAV_CMD_DO_START/ACCEPT/CANCEL_MAG_CAL
         #: the set-up commands the GCS handlers dispatch: command → handler(msg)
         self.setup_commands = {**self.motor_test.commands, **self.mag_cal.commands}
@@ -313,6 +316,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.t_s, dt = t_s, self.frame.dt_s
         self.est = self.frame.estimate
         self._failsafes()
+        self._thruster_health(t_s)
         for result in self.frame.calibrations:  # taken with the frame by the stepper
             self._apply_calibration(result)
         self.mag_cal.step((imu.xmag, imu.ymag, imu.zmag))
@@ -331,6 +335,18 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                                motor_command_check(self._seq, codes, relays, self.lamps))
         if self.gcs:
             self._telemetry()
+
+    def _thruster_health(self, t_s: float) -> None:
+        """Judge the thrusters while they push in the water (armed, deeper than
+        THRUSTERS_JUDGED_BELOW_M: in the air, or with the hull breaking the surface, the
+        model's motion is not the vehicle's); say each new verdict."""
+        est, health = self.est, self.thrusters
+        if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M):
+            health.pause()
+            return
+        health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
+        for verdict in health.take_new():
+            self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)
 
     def _control(self, dt: float) -> Output:
         mode, refi, est = self.refi.mode, self.refi, self.est
@@ -461,6 +477,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             if self.calibrating:
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "arming refused: calibrating"
         self.armed = True
+        self.thrusters.reset()  # a new dive: judged afresh
         self.dec.reset(self.est)
         self.lq.reset()
         self.surface.reset()
@@ -470,3 +487,24 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self._status_due = True
         return ACCEPTED, "armed"
 
+
+#: m: thrusters are judged only with the CG deeper than this (the hull well under water)
+THRUSTERS_JUDGED_BELOW_M = 0.5
+
+
+def thruster_line(verdict: ThrusterVerdict) -> str:
+    """The STATUSTEXT of a thruster verdict (at most 50 characters).
+
+    Examples
+    --------
+    >>> thruster_line(ThrusterVerdict(3, "zf", "reversed", -0.9, 12.0))
+    'Thruster zf reversed: check MOT4_DIRECTION'
+    >>> thruster_line(ThrusterVerdict(4, "zr", "weak", 0.52, 12.0))
+    'Thruster zr weak: 52% of its thrust'
+    """
+    if verdict.verdict == REVERSED:
+        return f"Thruster {verdict.name} reversed: check MOT{verdict.index + 1}_DIRECTION"
+    share = max(0, round(100 * verdict.h))
+    if verdict.verdict == DEAD:
+        return f"Thruster {verdict.name} dead: {share}% of its thrust"
+    return f"Thruster {verdict.name} weak: {share}% of its thrust"

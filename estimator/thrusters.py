@@ -156,6 +156,13 @@ class ThrusterHealth:
         self.misfit_n = 0
         self._t_block = math.nan
 
+    def pause(self) -> None:
+        """Not judging now (disarmed, at the surface): the block being summed is dropped, and
+        the high-pass starts again when judging resumes."""
+        self._block = None
+        self._y_lp = self._phi_lp = None
+        self._tilt = None
+
     # ---- per frame -----------------------------------------------------------------------
 
     def step(self, t_s: float, volts, acc_m_s2, estimate) -> None:

@@ -68,3 +68,30 @@ def test_a_healthy_vehicle_off_its_model_in_a_current_is_never_called_faulty():
     assert health.verdicts == {}
     judged = health.h[health.judged]
     assert len(judged) >= 2 and ((judged > 0.6) & (judged < 1.6)).all(), health.h
+
+
+def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
+    """Wired in: the node judges its thrusters while armed and in the water, and says a verdict
+    once (STATUSTEXT WARNING); disarmed nothing is judged."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    assert not loop.ap.thrusters.judged.any()  # disarmed: nothing was judged
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    refs = loop.ap.refi.refs
+
+    def said():
+        return [text for _, text in loop.statustexts if text.startswith("Thruster")]
+
+    for yaw, depth in ((0.0, 2.0), (30.0, 2.5)):
+        refs.yaw, refs.depth = math.radians(yaw), depth
+        loop.run(STEP_S)
+    assert said() == []
+    loop.sim.faults.inject("motor_dead", duration_s=None, index=3)
+    t_fault = loop.t
+    for yaw, depth in ((-20.0, 2.0), (10.0, 2.4)):
+        refs.yaw, refs.depth = math.radians(yaw), depth
+        loop.run(STEP_S)
+    assert said() == [f"Thruster zf dead: {max(0, round(100 * loop.ap.thrusters.verdicts[3].h))}"
+                      "% of its thrust"]
+    assert loop.ap.thrusters.verdicts[3].t_s - t_fault < 3.0
