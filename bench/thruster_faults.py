@@ -36,7 +36,7 @@ from rovlink.protocol import MOTOR_NAMES, mavlink
 CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 1.0, 0.0), (30.0, 2.5, 0.0, 0.2),
          (-20.0, 2.5, -0.8, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.6, 0.0)]
 STEP_S = 4.0
-SURGE_STICK = 600  #: MANUAL_CONTROL x for a surge stick of 1
+SURGE_STICK = 1000  #: MANUAL_CONTROL x for a surge stick of 1
 LOOP_HZ = 100
 FAULTS = (("motor_dead", {}, DEAD), ("thruster_weak", {"value": 0.5}, WEAK),
           ("thruster_reversed", {}, REVERSED))
