@@ -206,7 +206,7 @@ class ThrusterHealth:
         dt = est_end.t_s - blk.est0.t_s
         if dt <= 0.0:
             return
-        f = blk.f * k
+        f = (blk.f * k).tolist()  # plain floats: no numpy scalar is kept in the state
         # Roll and pitch for gravity's share of the specific force: the estimator's, but its
         # fast part from the gyro (a complementary filter, TILT_FROM_GYRO_S). The estimator
         # fuses the accelerometer's y as a gravity reference, so a sway acceleration (what
@@ -216,14 +216,14 @@ class ThrusterHealth:
         if self._tilt is None:
             self._tilt = [e0.roll_rad, e0.pitch_rad]
         tilt = self._tilt
-        p_m, q_m = blk.rates[0] * k, blk.rates[1] * k
+        p_m, q_m = float(blk.rates[0]) * k, float(blk.rates[1]) * k
         tilt[0] += p_m * dt + a * (est_end.roll_rad - tilt[0])
         tilt[1] += q_m * dt + a * (est_end.pitch_rad - tilt[1])
         sr, cr, sp, cp = math.sin(tilt[0]), math.cos(tilt[0]), math.sin(tilt[1]), math.cos(tilt[1])
         down = (-sp, cp * sr, cp * cr)  # NED down in body axes
         g = self.vehicle.g
         u, w = blk.u * k, blk.w * k
-        p, q, r = blk.rates * k
+        p, q, r = (blk.rates * k).tolist()
         v = self._v
         # body-frame linear acceleration: f + g_b − ω × v
         a_lin = (f[0] + g * down[0] - (q * w - r * v),
