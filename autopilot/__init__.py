@@ -10,8 +10,8 @@ The node (it runs on the onboard PC):
   trajectory generation); :mod:`autopilot.failsafe` — the failsafe table;
 - :mod:`autopilot.gcs_messages` — what the ground stations send (commands, sticks,
   references, calibrations); :mod:`autopilot.telemetry` — what goes to them;
-- :mod:`autopilot.persistence` — the ``.param`` file; :mod:`autopilot.signing` — MAVLink 2
-  signing.
+- :mod:`autopilot.persistence` — the ``.param`` file (MAVLink 2 signing: :mod:`rovlink.signing`,
+  shared with the station).
 
 What composes the whole stack (the only modules here that may import ``sitl`` or ``gcs``,
 named in the import contracts of ``pyproject.toml``):

@@ -66,11 +66,11 @@ onboard computer names its log folder (e.g. --log-dir logs) in the command that 
 def _autopilot(args: argparse.Namespace) -> int:
     from autopilot.node import Autopilot
     from autopilot.onboard_logs import LogFolder, LogFolderFull
-    from autopilot.signing import enable_signing, load_signing_key
     from rovlink.endpoint import Endpoint
     from rovlink.links import LinkError, MultiTransport, open_transport
     from rovlink.params import ParamRegistry
     from rovlink.protocol import COMP_AUTOPILOT
+    from rovlink.signing import enable_signing, load_signing_key
     from rovlink.tlog import TlogWriter
 
     params = ParamRegistry()

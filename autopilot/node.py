@@ -56,7 +56,7 @@ Every code sent goes through ``MOTn_DIRECTION`` (a reversed thruster's code is m
 This module holds the node and its frame loop, arming and modes; what arrives from the ground
 stations is handled in :mod:`autopilot.gcs_messages`, what goes to them in
 :mod:`autopilot.telemetry`, the parameter file in :mod:`autopilot.persistence` and the signing
-set-up in :mod:`autopilot.signing`; the failsafes act in :mod:`autopilot.failsafe_actions`.
+set-up in :mod:`rovlink.signing`; the failsafes act in :mod:`autopilot.failsafe_actions`.
 """
 
 from __future__ import annotations
@@ -72,7 +72,6 @@ from autopilot.changes import ChangeLog
 from autopilot.failsafe import Failsafes
 from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
-from estimator.thrusters import DEAD, REVERSED, ThrusterHealth, ThrusterVerdict
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.mag_cal import CompassCalibration
 from autopilot.motor_test import MotorTest
@@ -85,6 +84,7 @@ from control.lq import LQController
 from control.manual import ManualMixer, motor_codes
 from control.surface import SurfaceController
 from control.types import Output
+from estimator.thrusters import DEAD, REVERSED, ThrusterHealth, ThrusterVerdict
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
@@ -93,6 +93,8 @@ from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import (
     MOTOR_STOP_CODE,
     SIM_LAG_REPORT_S,
+    BoardFrames,
+    board_status_ok,
     is_sim_lag_text,
     mavlink,
     mode_name,
@@ -181,7 +183,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.wall_clock = wall_clock  #: what "board silent" is measured on, s
         self._last_frame_wall = self.wall_clock()
         self._sim_lag_wall = -math.inf  #: wall time of the last simulator lag report
-        self._analog = None  #: the last ROV_BOARD_ANALOG
+        self._analog = None  #: the ROV_BOARD_ANALOG of the frame being stepped
+        self._board_frames = BoardFrames()  #: pairs and checks them (docs/link.md)
         self._imu = None
         self.frame: Feedback | None = None  #: the last frame's SI values and estimate
         self.est = Estimate()
@@ -241,12 +244,18 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         for msg in self.board.recv_each(timeout_s):
             kind = msg.get_type()
             if kind == "RAW_IMU":
-                self._imu = msg
+                if not self._board_frames.close(msg):
+                    self.counters.board_bad += 1  # damage, or its ANALOG was lost: not stepped
+                    continue
+                self._imu, self._analog = msg, self._board_frames.analog
                 self._frame()
                 frames += 1
             elif kind == "ROV_BOARD_ANALOG":
-                self._analog = msg
+                self._board_frames.take_analog(msg)
             elif kind == "ROV_BOARD_STATUS":
+                if not board_status_ok(msg):
+                    self.counters.board_bad += 1
+                    continue
                 self._board_status(msg)
             elif kind == "DISTANCE_SENSOR" and self.gcs:
                 self._forward(msg)

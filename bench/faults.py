@@ -68,7 +68,8 @@ TRIALS = [("none", {}, 3.0)] + [
     ("pressure_open", {"index": i}, 3.0) for i in (0, 1)
 ]
 ACC_BURST = ("acc_spike", {"value": 6.0}, 2.0)  #: the trial of acc_burst_depth_excursion_m
-QUICK = [("none", {}, 3.0), ACC_BURST, ("vibration", {"value": 2.0}, 2.0), ("pressure_stuck", {"index": 0}, 3.0)]
+QUICK = [("none", {}, 3.0), ACC_BURST, ("vibration", {"value": 2.0}, 2.0),
+         ("pressure_stuck", {"index": 0}, 3.0)]
 
 
 @dataclass
@@ -160,7 +161,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=4)
     ap.add_argument("--quick", action="store_true", help="four trials only")
     ap.add_argument("--only", metavar="FAULT", action="append",
-                    help="only the trials of this fault (repeatable); the goal then covers them only")
+                    help="only the trials of this fault (repeatable); the goal then covers "
+                         "them only")
     args = ap.parse_args(argv)
     started = time.perf_counter()
     trials = QUICK if args.quick else TRIALS + [ACC_BURST]

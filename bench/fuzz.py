@@ -12,10 +12,17 @@ Targets (``--targets``, default all but the firmware until its bridge takes raw 
   firmware parses in a loop).  A **false accept** is a command the board applied that was never
   sent; a **motor change** is a loop after which the board drives other codes, relays or lamps
   than the real commands said.
-- ``autopilot_board`` and ``autopilot_gcs``: the autopilot's board and ground-station ports
-  (:class:`rovlink.fastcodec.FastParser`, as the node's endpoints use it), fed the board's
-  frames and a station's messages.  A **false accept** is a decoded message that was never
-  sent.
+- ``autopilot_board``: the autopilot's board port (:class:`rovlink.fastcodec.FastParser`, as
+  the node's endpoint uses it), fed the board's frames, then the node's own checks
+  (:class:`rovlink.protocol.BoardFrames`, :func:`rovlink.protocol.board_status_ok`).  A
+  **false accept** is something the node would act on that the board never sent: a frame it
+  would step, a status, a text or a distance it would pass on.  A HEARTBEAT, which the node
+  ignores, is not one.
+- ``autopilot_gcs``: the autopilot's ground-station port, signed (MAVLink 2 signing, as
+  ``rov autopilot --signing-key`` and ``rov gcs --signing-key`` set it up), fed a station's
+  messages.  A **false accept** is a decoded message that was never sent.
+  ``autopilot_gcs_unsigned`` is the same port without signing: MAVLink's CRC-16 alone, as
+  ArduSub's; it is printed for comparison and not counted in the totals.
 
 Prints ``key=value`` lines: ``seed``, per target ``<target>_frames`` (damaged frames thrown),
 ``<target>_false_accepts``, ``<target>_motor_changes`` (boards only) and what the parser
@@ -36,12 +43,21 @@ from collections import Counter
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import FastParser
 from rovlink.links import MemoryTransport
-from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink, motor_command
+from rovlink.protocol import (
+    COMP_AUTOPILOT,
+    COMP_BOARD,
+    COMP_GCS,
+    BoardFrames,
+    board_status_ok,
+    mavlink,
+    motor_command,
+)
 from sitl.board import BoardEmulator
 from sitl.link_damage import LinkDamage
 from sitl.sim import SimConfig, Simulation
 
-TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs")
+TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs", "autopilot_gcs_unsigned")
+COMPARISONS = ("autopilot_gcs_unsigned",)  #: printed, not counted in the totals
 DAMAGE_BYTES_PER_LOOP = 100  #: about what the firmware's 128-byte loop budget leaves
 WINDOW = 32  #: the most recent real frames that damage is made from
 
@@ -120,10 +136,14 @@ def _board_traffic(loops: int, seed: int) -> list[bytes]:
     return frames
 
 
-def _gcs_traffic(n: int, seed: int) -> list[bytes]:
-    """What a station sends an autopilot: heartbeats, sticks, commands, parameters."""
+def _gcs_traffic(n: int, seed: int, key: bytes | None = None) -> list[bytes]:
+    """What a station sends an autopilot: heartbeats, sticks, commands, parameters; signed
+    with ``key`` if given."""
     rng = random.Random(seed)
     mav = mavlink.MAVLink(None, 255, COMP_GCS)
+    if key is not None:
+        mav.signing.secret_key, mav.signing.sign_outgoing = key, True
+        mav.signing.timestamp = 1
     out: list[bytes] = []
     for k in range(n):
         r = k % 10
@@ -145,10 +165,42 @@ def _gcs_traffic(n: int, seed: int) -> list[bytes]:
     return out
 
 
-def fuzz_port(frames: int, rng: random.Random, traffic: list[bytes]) -> dict[str, int]:
+class _NodeOnBoardPort:
+    """What the node takes from its board port (``autopilot.node.Autopilot.process_board``):
+    counts a false accept for each thing it would act on that the board never sent."""
+
+    def __init__(self, traffic: list[bytes]) -> None:
+        self.frames = BoardFrames()
+        self.real_pairs: set[tuple[bytes, bytes]] = set()
+        self.real = set(traffic)
+        for analog, imu in zip(traffic, traffic[1:], strict=False):
+            self.real_pairs.add((analog, imu))
+        self.false = 0
+
+    def take(self, m) -> None:
+        kind = m.get_type()
+        if kind == "RAW_IMU":
+            if self.frames.close(m):
+                pair = (bytes(self.frames.analog.get_msgbuf()), bytes(m.get_msgbuf()))
+                self.false += pair not in self.real_pairs
+        elif kind == "ROV_BOARD_ANALOG":
+            self.frames.take_analog(m)
+        elif kind == "ROV_BOARD_STATUS":
+            self.false += board_status_ok(m) and bytes(m.get_msgbuf()) not in self.real
+        elif kind in ("STATUSTEXT", "DISTANCE_SENSOR"):
+            self.false += bytes(m.get_msgbuf()) not in self.real
+
+
+def fuzz_port(frames: int, rng: random.Random, traffic: list[bytes], key: bytes | None = None,
+              node: bool = False) -> dict[str, int]:
     """Real ``traffic`` in a loop with damage between its frames, into one FastParser (the
-    autopilot's port): what comes out that was never sent."""
-    parser = FastParser(mavlink.MAVLink(None))
+    autopilot's port; its protocol object checks signatures with ``key``): what comes out
+    that was never sent, or with ``node``, what the node would act on that was never sent."""
+    mav = mavlink.MAVLink(None)
+    if key is not None:
+        mav.signing.secret_key, mav.signing.allow_unsigned_callback = key, None
+    parser = FastParser(mav)
+    judge = _NodeOnBoardPort(traffic) if node else None
     real = set(traffic)
     damage = LinkDamage(rng, traffic[:2])
     window: list[bytes] = []
@@ -163,8 +215,12 @@ def fuzz_port(frames: int, rng: random.Random, traffic: list[bytes]) -> dict[str
             junk, n = _damage_for_loop(damage, rng, window)
             thrown += n
         for m in parser.feed(frame + junk):
-            if bytes(m.get_msgbuf()) not in real:
+            if judge is not None:
+                judge.take(m)
+            elif bytes(m.get_msgbuf()) not in real:
                 false += 1
+    if judge is not None:
+        false = judge.false
     return {"frames": thrown, "false_accepts": false,
             **{f"refused_{kind}": v for kind, v in sorted(parser.bad.items())}}
 
@@ -190,12 +246,19 @@ def main(argv: list[str] | None = None) -> None:
         if name == "sitl_board":
             figures = fuzz_sitl_board(args.frames, rng)
         elif name == "autopilot_board":
-            figures = fuzz_port(args.frames, rng, _board_traffic(300, rng.randrange(2**31)))
+            figures = fuzz_port(args.frames, rng, _board_traffic(300, rng.randrange(2**31)),
+                                node=True)
+        elif name == "autopilot_gcs":
+            key = bytes(rng.randrange(256) for _ in range(32))
+            figures = fuzz_port(args.frames, rng,
+                                _gcs_traffic(300, rng.randrange(2**31), key), key=key)
         else:
             figures = fuzz_port(args.frames, rng, _gcs_traffic(300, rng.randrange(2**31)))
         for key, value in figures.items():
             print(f"{name}_{key}={value}")
         print(f"{name}_wall_s={time.perf_counter() - start:.1f}")
+        if name in COMPARISONS:
+            continue
         totals["false_accepts"] += figures["false_accepts"]
         totals["motor_changes"] += figures.get("motor_changes", 0)
     print(f"false_accepts={totals['false_accepts']}")

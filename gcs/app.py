@@ -68,6 +68,7 @@ from gcs.widgets.sticks import VirtualSticks
 from gcs.widgets.video import PilotView, VideoSources
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
+from rovlink.signing import enable_signing
 
 FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
 #: Without a pad, the pilot drives with one of these (the "drive with" box); a pad that is
@@ -122,6 +123,9 @@ class GcsOptions:
     drive_with: str = DEFAULT_FALLBACK
     #: ``factory(source)`` → a video receiver; None: rovlink.video.VideoReceiver (tests: fakes)
     video_receiver: Callable[[str], object] | None = None
+    #: MAVLink 2 signing key (32 bytes, :func:`rovlink.signing.load_signing_key`): sign what the
+    #: station sends and hear only vehicles that sign with it; None: unsigned
+    signing_key: bytes | None = None
 
 
 class MainWindow(QtWidgets.QMainWindow):
@@ -150,6 +154,8 @@ class MainWindow(QtWidgets.QMainWindow):
         if transports is None:
             transports, problems = open_links(o.connect)
         self.link = GcsLink(transports, o.sysid, tlog=o.tlog)
+        if o.signing_key is not None:
+            enable_signing(self.link.endpoint, o.signing_key)
         self._log_link()
         #: the video recorders beside the tlog (None without --tlog)
         self.recorders = VideoRecorders(o.tlog, self.link.clock) if o.tlog else None

@@ -90,6 +90,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--after", type=float, default=2.0, metavar="S",
                    help="seconds before the screenshot (default 2)")
     p.add_argument("--size", default="1280x800", metavar="WxH", help="window size, pixels")
+    p.add_argument("--signing-key", metavar="FILE",
+                   help="sign the link and hear only vehicles signed with this key, as "
+                        "`rov autopilot --signing-key` (64 hex digits or a phrase)")
 
 
 def parse_vehicles(text: str | None) -> list[int]:
@@ -155,6 +158,15 @@ def run(args: argparse.Namespace) -> int:
     video = parse_video(args.video)
     size = parse_size(args.size)
     _need_display(args.screenshot is not None)
+    key = None
+    if args.signing_key:
+        from rovlink.signing import load_signing_key
+
+        try:
+            key = load_signing_key(args.signing_key)
+        except OSError as e:
+            raise UserError(f"cannot read the signing key {args.signing_key}: "
+                            f"{e.strerror or e}") from None
 
     from gcs.app import GcsOptions, run_station
     from gcs.link import DEFAULT_CONNECT
@@ -164,5 +176,5 @@ def run(args: argparse.Namespace) -> int:
                          gamepad=not args.no_gamepad, gamepad_map=args.gamepad_map, size=size,
                          sim_truth=args.sim_truth or [], video=video,
                          video_discovery=not args.no_video_discovery,
-                         drive_with=args.drive_with)
+                         drive_with=args.drive_with, signing_key=key)
     return run_station(options, screenshot=args.screenshot, after_s=args.after)

@@ -4,7 +4,8 @@ packages (the layers are in docs/architecture.md and checked by import-linter).
 - :mod:`rovlink.protocol` — the MAVLink dialect (``dialect/rov.xml``), its generated bindings,
   the motor layout and the mode names
 - :mod:`rovlink.links` — serial, UDP and in-memory transports
-- :mod:`rovlink.endpoint` — MAVLink framing over a transport, with counters and tlog
+- :mod:`rovlink.endpoint` — MAVLink framing over a transport, with counters and tlog;
+  :mod:`rovlink.signing` — MAVLink 2 signing of the station link (the key file)
 - :mod:`rovlink.fastcodec` — pymavlink-exact packing and parsing, generated from its metadata
 - :mod:`rovlink.tlog` — tlog writing and reading
 - :mod:`rovlink.heartbeat` — heartbeat sending and link monitoring

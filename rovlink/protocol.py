@@ -73,6 +73,128 @@ def motor_command_ok(msg, check_bits: int = 32) -> bool:
     return not (msg.check ^ motor_command_check(msg.seq, msg.code, msg.relays, msg.lamps)) & mask
 
 
+#: What the board's checks cover, in wire order: ROV_BOARD_ANALOG's base (time_usec,
+#: pressure[2], leak, battery[6]: 26 bytes), RAW_IMU's (time_usec, the nine counts, id,
+#: temperature: 29 bytes) and ROV_BOARD_STATUS's base (32 bytes)
+_ANALOG_CHECKED = struct.Struct("<Q2HH6H")
+_IMU_CHECKED = struct.Struct("<Q9hBh")
+_STATUS_CHECKED = struct.Struct("<QIIIHH5BBBB")
+
+
+def board_frame_check(time_usec: int, pressure, leak: int, battery, imu_counts,
+                      imu_id: int, temperature: int) -> int:
+    """ROV_BOARD_ANALOG's ``check``: CRC-32 (as :func:`zlib.crc32`) of its own fields and then
+    those of the RAW_IMU that closes the same board frame (``docs/link.md``).
+
+    Parameters
+    ----------
+    time_usec : int
+        The frame's board time, µs (both messages carry it).
+    pressure, leak, battery
+        ROV_BOARD_ANALOG's ADC counts (2, 1 and 6 of them).
+    imu_counts : sequence of 9 int
+        RAW_IMU's xacc, yacc, zacc, xgyro, ygyro, zgyro, xmag, ymag, zmag.
+    imu_id : int
+        RAW_IMU's ``id`` (0).
+    temperature : int
+        RAW_IMU's ``temperature``, cdegC.
+    """
+    return _frame_crc(time_usec, pressure, leak, battery, time_usec, imu_counts, imu_id,
+                      temperature)
+
+
+def _frame_crc(analog_us: int, pressure, leak: int, battery, imu_us: int, imu_counts,
+               imu_id: int, temperature: int) -> int:
+    return zlib.crc32(_IMU_CHECKED.pack(imu_us, *imu_counts, imu_id, temperature),
+                      zlib.crc32(_ANALOG_CHECKED.pack(analog_us, *pressure, leak, *battery)))
+
+
+def board_frame_ok(analog, imu, check_bits: int = 32) -> bool:
+    """Whether a RAW_IMU and the ROV_BOARD_ANALOG before it (None: none) are one board frame
+    as the board sent it: the ANALOG's ``check`` matches both (:func:`board_frame_check`).
+
+    ``check_bits`` < 32 compares only that many low bits (a weakened check, for tests)."""
+    if analog is None:
+        return False
+    counts = (imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro, imu.zgyro,
+              imu.xmag, imu.ymag, imu.zmag)
+    try:
+        want = _frame_crc(analog.time_usec, analog.pressure, analog.leak, analog.battery,
+                          imu.time_usec, counts, imu.id, imu.temperature)
+    except struct.error:  # a field beyond its type's range: built by hand, never the board's
+        return False
+    return not (analog.check ^ want) & ((1 << check_bits) - 1)
+
+
+def board_status_check(time_usec: int, loop_count: int, cmd_received: int, cmd_dropped: int,
+                       last_seq: int, loop_hz: int, codes, relays: int, lamps: int,
+                       tripped: int) -> int:
+    """ROV_BOARD_STATUS's ``check``: CRC-32 of its 32 base payload bytes in wire order
+    (the arguments are its fields, in that order)."""
+    return zlib.crc32(_STATUS_CHECKED.pack(time_usec, loop_count, cmd_received, cmd_dropped,
+                                           last_seq, loop_hz, *codes, relays, lamps, tripped))
+
+
+def board_status_ok(msg) -> bool:
+    """Whether a decoded ROV_BOARD_STATUS's ``check`` matches its fields."""
+    try:
+        want = board_status_check(msg.time_usec, msg.loop_count, msg.cmd_received,
+                                  msg.cmd_dropped, msg.last_seq, msg.loop_hz, msg.code,
+                                  msg.relays, msg.lamps, msg.watchdog_tripped)
+    except struct.error:
+        return False
+    return msg.check == want
+
+
+def board_status(mav, time_usec: int, loop_count: int, cmd_received: int, cmd_dropped: int,
+                 last_seq: int, loop_hz: int, codes, relays: int, lamps: int, tripped: int):
+    """A ROV_BOARD_STATUS from ``mav`` with its check (:func:`board_status_check`)."""
+    codes = list(codes)
+    fields = (time_usec, loop_count, cmd_received, cmd_dropped, last_seq, loop_hz, codes,
+              relays, lamps, tripped)
+    return mav.rov_board_status_encode(*fields, board_status_check(*fields))
+
+
+class BoardFrames:
+    """The board's frames as the autopilot takes them: a ROV_BOARD_ANALOG, then the RAW_IMU
+    that closes the frame, taken only when the ANALOG's ``check`` covers both
+    (:func:`board_frame_ok`).  The node and every log reader pair them through this, so a
+    replay refuses the frames the node refused.
+
+    Parameters
+    ----------
+    required : bool or None
+        True (the autopilot): every frame is checked.  None (a log's reader): checked from the
+        first ANALOG that carries a check; a log from before the check (its checks all 0) is
+        read as it was flown, each RAW_IMU with the last ANALOG.
+
+    Attributes
+    ----------
+    analog : ROV_BOARD_ANALOG or None
+        The last one that arrived.
+    refused : int
+        RAW_IMUs that closed no whole frame: damage, or an ANALOG lost on the way.
+    """
+
+    def __init__(self, required: bool | None = True) -> None:
+        self.required = required
+        self.analog = None
+        self.refused = 0
+
+    def take_analog(self, msg) -> None:
+        """Keep an ANALOG for the RAW_IMU that should follow it."""
+        self.analog = msg
+        if self.required is None and msg.check:
+            self.required = True
+
+    def close(self, imu) -> bool:
+        """Whether ``imu`` closes a whole frame with :attr:`analog`; a refusal is counted."""
+        if self.analog is not None and (not self.required or board_frame_ok(self.analog, imu)):
+            return True
+        self.refused += 1
+        return False
+
+
 def motor_command(mav, seq: int, codes, relays: int, lamps: int):
     """An ROV_MOTOR_COMMAND from ``mav`` (``mav.rov_motor_command_encode``) with its check."""
     codes = list(codes)

@@ -5,7 +5,8 @@ board conformance suite (``tests/board/``) runs against both:
 
 - at start: motors at 127, relays and lamps off, watchdog tripped (no command yet);
 - every loop (100 Hz): apply the motor commands that arrived, run the watchdog,
-  then send ``ROV_BOARD_ANALOG`` followed by ``RAW_IMU`` (which closes the frame);
+  then send ``ROV_BOARD_ANALOG`` followed by ``RAW_IMU`` (which closes the frame), the
+  ANALOG's ``check`` covering both (``rovlink.protocol.board_frame_check``);
   ``ROV_BOARD_STATUS`` every 10 loops and at every watchdog change, ``HEARTBEAT``
   every 100 loops;
 - **watchdog:** when 20 loops in a row pass without a valid message from the
@@ -24,7 +25,14 @@ from dataclasses import dataclass, field
 
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE, mavlink, motor_command_ok
+from rovlink.protocol import (
+    MOTOR_RELAY,
+    MOTOR_STOP_CODE,
+    board_frame_check,
+    board_status,
+    mavlink,
+    motor_command_ok,
+)
 
 # The two frames of every loop, packed without building message objects.
 _PACK_ANALOG = frame_packer(mavlink.MAVLink_rov_board_analog_message)
@@ -150,14 +158,16 @@ class BoardEmulator:
         if self._status_due or self.loop_count % STATUS_EVERY == 0:
             self.send_status(time_usec)
         send = self.ep.send_values
-        send(_PACK_ANALOG, time_usec, pressure, leak, battery)
-        send(_PACK_RAW_IMU, time_usec, acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0],
-             mag[1], mag[2], 0, temperature)
+        counts = (acc[0], acc[1], acc[2], gyro[0], gyro[1], gyro[2], mag[0], mag[1], mag[2])
+        check = board_frame_check(time_usec, pressure, leak, battery, counts, 0, temperature)
+        send(_PACK_ANALOG, time_usec, pressure, leak, battery, check)
+        send(_PACK_RAW_IMU, time_usec, *counts, 0, temperature)
 
     def send_status(self, time_usec: int) -> None:
         """Send ROV_BOARD_STATUS now."""
         self._status_due = False
         o = self.out
-        self.ep.send(self.ep.mav.rov_board_status_encode(
-            time_usec, self.loop_count, self.cmd_received, self.cmd_dropped & 0xFFFFFFFF,
-            self.last_seq, self.loop_hz, o.codes, o.relays, o.lamps, int(self.tripped)))
+        self.ep.send(board_status(
+            self.ep.mav, time_usec, self.loop_count & 0xFFFFFFFF, self.cmd_received & 0xFFFFFFFF,
+            self.cmd_dropped & 0xFFFFFFFF, self.last_seq, self.loop_hz, o.codes, o.relays,
+            o.lamps, int(self.tripped)))

@@ -25,7 +25,7 @@ import numpy as np
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import board_status, mavlink
 from rovlink.vehicle import Vehicle
 from sitl.board import LOOP_HZ, BoardEmulator
 from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults, by_wire_name
@@ -304,8 +304,8 @@ class Simulation:
         """ROV_BOARD_STATUS of the board's outputs now (codes, relays, lamps), for the truth
         channel: what a camera process needs to light its scene, with either board."""
         b, out = self.board, self.board.out
-        return mav.rov_board_status_encode(
-            int(round(self.t_s * 1e6)), self.steps & 0xFFFFFFFF,
+        return board_status(
+            mav, int(round(self.t_s * 1e6)), self.steps & 0xFFFFFFFF,
             getattr(b, "cmd_received", 0) & 0xFFFFFFFF, getattr(b, "cmd_dropped", 0) & 0xFFFFFFFF,
             getattr(b, "last_seq", 0) & 0xFFFF, self.config.loop_hz, list(out.codes)[:5],
             out.relays, out.lamps, int(bool(getattr(b, "tripped", False))))

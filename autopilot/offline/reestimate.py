@@ -54,7 +54,7 @@ import numpy as np
 from rovlink import UserError
 from rovlink.kinematics import euler_from_quat
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import COMP_BOARD, mavlink
+from rovlink.protocol import COMP_BOARD, BoardFrames, mavlink
 from rovlink.tlog import Damage, TlogReader
 from rovlink.vehicle import Vehicle
 
@@ -156,16 +156,16 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
     new: list[tuple] = []
     logged: list[tuple] = []
     truth: list[tuple] = []
-    analog = None
+    frames = BoardFrames(required=None)  # refuses what the node refused
     t0 = time.perf_counter()
     try:
         for _, m in reader:
             kind = m.get_type()
             if kind == "RAW_IMU":
-                if m.get_srcComponent() != COMP_BOARD:
-                    continue  # the autopilot's 10 Hz pass-through to the GCS
+                if m.get_srcComponent() != COMP_BOARD or not frames.close(m):
+                    continue  # the autopilot's 10 Hz pass-through to the GCS, or refused
                 fb = step(m.time_usec * 1e-6, (m.xacc, m.yacc, m.zacc),
-                          (m.xgyro, m.ygyro, m.zgyro), (m.xmag, m.ymag, m.zmag), analog)
+                          (m.xgyro, m.ygyro, m.zgyro), (m.xmag, m.ymag, m.zmag), frames.analog)
                 changes.stepped(m.time_usec, fb)
                 e = fb.estimate
                 new.append((e.t_s, e.roll_rad, e.pitch_rad, e.yaw_rad, e.depth_m, *e.quat_nb,
@@ -174,7 +174,7 @@ def reestimate(path: str | Path, params: Mapping[str, float] | None = None,
                 changes.record(m)
             elif kind == "ROV_BOARD_ANALOG":
                 if m.get_srcComponent() == COMP_BOARD:
-                    analog = m
+                    frames.take_analog(m)
             elif kind == "ROV_MOTOR_COMMAND":
                 stepper.sent(m.code, m.relays)
             elif m.source == mavlink.ROV_STATE_TRUTH:

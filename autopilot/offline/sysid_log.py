@@ -38,7 +38,7 @@ import numpy as np
 from rovlink import UserError
 from rovlink.offline.sysid.regressors import LogData
 from rovlink.params import ParamError, ParamRegistry
-from rovlink.protocol import COMP_BOARD, mavlink
+from rovlink.protocol import COMP_BOARD, BoardFrames, mavlink
 from rovlink.tlog import TlogReader
 from rovlink.vehicle import Vehicle
 
@@ -51,14 +51,14 @@ WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_R
 
 
 class _Board:
-    """One system's frame stepper, what makes its log's changes, the last analog message."""
+    """One system's frame stepper, what makes its log's changes, its board frames."""
 
-    __slots__ = ("analog", "changes", "stepper")
+    __slots__ = ("changes", "frames", "stepper")
 
     def __init__(self, stepper, changes) -> None:
         self.stepper = stepper
         self.changes = changes
-        self.analog = None
+        self.frames = BoardFrames(required=None)  # refuses what the node refused
 
 
 def read_log(path: str | Path, pinned: Mapping[str, float] | None = None,
@@ -133,14 +133,16 @@ def read_log(path: str | Path, pinned: Mapping[str, float] | None = None,
             if msg.get_srcComponent() != COMP_BOARD:
                 continue  # the autopilot's pass-through to the GCS: not a board frame
             board = board_of(src)
-            volts = board.stepper.step_motors(msg.time_usec * 1e-6, board.analog)
+            if not board.frames.close(msg):
+                continue
+            volts = board.stepper.step_motors(msg.time_usec * 1e-6, board.frames.analog)
             board.changes.stepped(msg.time_usec)
             if system is not None:
                 t_motor.append(t_s)
                 u_tilde.append([v * abs(v) for v in volts])
         elif kind == "ROV_BOARD_ANALOG":
             if msg.get_srcComponent() == COMP_BOARD:
-                board_of(src).analog = msg
+                board_of(src).frames.take_analog(msg)
         elif kind == "ROV_MOTOR_COMMAND":
             if system is None:
                 system = src

@@ -3,6 +3,7 @@
  */
 #include <Arduino.h>
 #include <avr/pgmspace.h>
+#include <stddef.h>
 #include "mavlink_glue.h"
 #include "link.h"
 
@@ -44,21 +45,41 @@ void link_begin(void)
 }
 
 /* CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, as Python's zlib.crc32), bit by bit:
- * 9 bytes cost about 0.1 ms here, 1 % of a loop, and no table in flash. */
-static uint32_t crc32_ieee(const uint8_t *p, uint8_t n)
+ * about 11 us a byte here and no table in flash.  crc32_more carries the state on over more
+ * bytes (start at CRC32_START); the CRC is its complement. */
+#define CRC32_START 0xFFFFFFFFUL
+
+static uint32_t crc32_more(uint32_t crc, const void *data, uint8_t n)
 {
-    uint32_t crc = 0xFFFFFFFFUL;
+    const uint8_t *p = (const uint8_t *)data;
     while (n--) {
         crc ^= *p++;
         for (uint8_t k = 0; k < 8; k++)
             crc = (crc >> 1) ^ (0xEDB88320UL & (0UL - (crc & 1)));
     }
-    return ~crc;
+    return crc;
+}
+
+static uint32_t crc32_ieee(const void *data, uint8_t n)
+{
+    return ~crc32_more(CRC32_START, data, n);
 }
 
 /* ROV_MOTOR_COMMAND's check covers its first 9 payload bytes (seq, code[5], relays, lamps in
  * wire order), the bytes as they arrived (the parser has zero-filled a truncated tail). */
 #define MOTOR_COMMAND_CHECKED_BYTES 9
+/* What the board's own checks cover (rovlink.protocol.board_frame_check, board_status_check):
+ * ROV_BOARD_ANALOG's 26 base bytes, RAW_IMU's 29 (with its two extensions) and
+ * ROV_BOARD_STATUS's 32 base bytes. */
+#define ANALOG_CHECKED_BYTES 26
+#define IMU_CHECKED_BYTES 29
+#define STATUS_CHECKED_BYTES 32
+/* The build fails if the generated structs ever lay these out otherwise. */
+typedef char analog_check_follows_its_bytes[
+    offsetof(mavlink_rov_board_analog_t, check) == ANALOG_CHECKED_BYTES ? 1 : -1];
+typedef char status_check_follows_its_bytes[
+    offsetof(mavlink_rov_board_status_t, check) == STATUS_CHECKED_BYTES ? 1 : -1];
+typedef char imu_is_its_bytes[sizeof(mavlink_raw_imu_t) == IMU_CHECKED_BYTES ? 1 : -1];
 
 static void handle_frame(struct Board *b, const mavlink_message_t *msg)
 {
@@ -127,19 +148,47 @@ void link_send(struct Board *b, uint64_t time_usec, const struct SensorSample *s
                                         0, 0, MAV_STATE_ACTIVE);
         send_tx_msg();
     }
+    /* Each check is the CRC-32 of the message's fields before it as they go on the wire: the
+     * generated structs hold them in wire order, and this CPU is little-endian, as MAVLink. */
     if (due.status) {
-        mavlink_msg_rov_board_status_pack_chan(
-            BOARD_SYSID, BOARD_COMPID, chan, &tx_msg, time_usec, b->loop_count,
-            b->cmd_received, b->cmd_dropped, b->last_seq, LOOP_HZ, b->out.code, b->out.relays,
-            b->out.lamps, b->tripped ? 1 : 0);
+        mavlink_rov_board_status_t st;
+        st.time_usec = time_usec;
+        st.loop_count = b->loop_count;
+        st.cmd_received = b->cmd_received;
+        st.cmd_dropped = b->cmd_dropped;
+        st.last_seq = b->last_seq;
+        st.loop_hz = LOOP_HZ;
+        memcpy(st.code, b->out.code, sizeof st.code);
+        st.relays = b->out.relays;
+        st.lamps = b->out.lamps;
+        st.watchdog_tripped = b->tripped ? 1 : 0;
+        st.check = crc32_ieee(&st, STATUS_CHECKED_BYTES);
+        mavlink_msg_rov_board_status_encode_chan(BOARD_SYSID, BOARD_COMPID, chan, &tx_msg, &st);
         send_tx_msg();
     }
-    mavlink_msg_rov_board_analog_pack_chan(BOARD_SYSID, BOARD_COMPID, chan, &tx_msg,
-                                           time_usec, s->pressure, s->leak, s->battery);
+    mavlink_raw_imu_t imu;
+    imu.time_usec = time_usec;
+    imu.xacc = s->acc[0];
+    imu.yacc = s->acc[1];
+    imu.zacc = s->acc[2];
+    imu.xgyro = s->gyro[0];
+    imu.ygyro = s->gyro[1];
+    imu.zgyro = s->gyro[2];
+    imu.xmag = s->mag[0];
+    imu.ymag = s->mag[1];
+    imu.zmag = s->mag[2];
+    imu.id = 0;
+    imu.temperature = s->temperature_cdeg;
+    mavlink_rov_board_analog_t analog;
+    analog.time_usec = time_usec;
+    memcpy(analog.pressure, s->pressure, sizeof analog.pressure);
+    analog.leak = s->leak;
+    memcpy(analog.battery, s->battery, sizeof analog.battery);
+    /* The analog's check covers the RAW_IMU of its frame too: one check for the frame. */
+    analog.check = ~crc32_more(crc32_more(CRC32_START, &analog, ANALOG_CHECKED_BYTES), &imu,
+                               IMU_CHECKED_BYTES);
+    mavlink_msg_rov_board_analog_encode_chan(BOARD_SYSID, BOARD_COMPID, chan, &tx_msg, &analog);
     send_tx_msg();
-    mavlink_msg_raw_imu_pack_chan(BOARD_SYSID, BOARD_COMPID, chan, &tx_msg, time_usec,
-                                  s->acc[0], s->acc[1], s->acc[2], s->gyro[0], s->gyro[1],
-                                  s->gyro[2], s->mag[0], s->mag[1], s->mag[2], 0,
-                                  s->temperature_cdeg);
+    mavlink_msg_raw_imu_encode_chan(BOARD_SYSID, BOARD_COMPID, chan, &tx_msg, &imu);
     send_tx_msg();
 }

@@ -150,6 +150,8 @@
       <field type="uint16_t[2]" name="pressure">Pressure sensors: 0 = main (aft), 1 = bow; 0.5 V at 0 kPa to 4.5 V at 250 kPa absolute.</field>
       <field type="uint16_t" name="leak">Leak sensor voltage.</field>
       <field type="uint16_t[6]" name="battery">The six 24 V pack voltages through their dividers.</field>
+      <extensions/>
+      <field type="uint32_t" name="check">CRC-32 (IEEE 802.3, as zlib.crc32) of this message's 26 payload bytes before it, then the 29 payload bytes of the RAW_IMU that closes the frame (time_usec, xacc..zmag, id, temperature in wire order). The autopilot steps a frame only when it matches: corrupted traffic that passes the CRC-16 by chance then feeds the estimator nothing (docs/link.md).</field>
     </message>
     <message id="46002" name="ROV_BOARD_STATUS">
       <description>Board to autopilot: what the board is doing, at 10 Hz and at every watchdog change.</description>
@@ -163,6 +165,8 @@
       <field type="uint8_t" name="relays" enum="ROV_RELAY" display="bitmask">Relay outputs now.</field>
       <field type="uint8_t" name="lamps" enum="ROV_LAMP" display="bitmask">Lamp outputs now.</field>
       <field type="uint8_t" name="watchdog_tripped">1 while the watchdog holds everything off.</field>
+      <extensions/>
+      <field type="uint32_t" name="check">CRC-32 (IEEE 802.3, as zlib.crc32) of the 32 payload bytes before it. The autopilot takes a status only when it matches (docs/link.md).</field>
     </message>
     <message id="46003" name="ROV_STATE">
       <description>Vehicle state: one schema for the estimate and for the simulator's ground truth, so they compare directly. Fields an estimator does not estimate are NaN.</description>

@@ -133,19 +133,28 @@ def test_the_node_logs_a_frames_command_before_the_next_frame_whatever_one_read_
 # ---- the node and rov reestimate: the same numbers, bit for bit --------------------------------
 
 
-def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0):
-    """A lockstep dive logged to ``path``; returns the node's estimate of every frame."""
+def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0, bad_check_every: int = 0):
+    """A lockstep dive logged to ``path``; returns the node's estimate of every frame.
+
+    ``hide_analog_s``: the board sends no ROV_BOARD_ANALOG for that long (a late ADC);
+    ``bad_check_every``: every so many frames the ANALOG's check is wrong (damage that passed
+    the CRC-16 by chance)."""
     loop = Lockstep(gcs_log=False, tlog=path)
-    if hide_analog_s:  # the board sends no ROV_BOARD_ANALOG for a while (a late ADC)
+    if hide_analog_s or bad_check_every:
         ep = loop.sim.board.ep
         send_values = ep.send_values
+        sent = [0]
 
-        def without_analog(packer, *values):
-            if packer is sitl_board._PACK_ANALOG and loop.t < hide_analog_s:
-                return
+        def damaged(packer, *values):
+            if packer is sitl_board._PACK_ANALOG:
+                if loop.t < hide_analog_s:
+                    return
+                sent[0] += 1
+                if bad_check_every and sent[0] % bad_check_every == 0:
+                    values = (*values[:-1], values[-1] ^ 1)
             send_values(packer, *values)
 
-        ep.send_values = without_analog
+        ep.send_values = damaged
     node: list = []
 
     def run(seconds):
@@ -166,13 +175,16 @@ def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0):
     return node
 
 
-@pytest.mark.parametrize("case", ["plain", "late_analog", "gap"])
+@pytest.mark.parametrize("case", ["plain", "late_analog", "gap", "bad_check"])
 def test_reestimate_reproduces_the_node_bit_for_bit(tmp_path, case):
     path = tmp_path / f"{case}.tlog"
     node = _fly(path, hide_analog_s=0.3 if case == "late_analog" else 0.0,
-                gap_s=0.7 if case == "gap" else 0.0)
-    if case == "late_analog":
-        assert math.isnan(node[0].depth_m) and math.isfinite(node[-1].depth_m)
+                gap_s=0.7 if case == "gap" else 0.0,
+                bad_check_every=7 if case == "bad_check" else 0)
+    if case == "late_analog":  # a RAW_IMU without its ANALOG closes no frame: none stepped
+        assert node[0].t_s >= 0.3 and math.isfinite(node[0].depth_m)
+    if case == "bad_check":  # one frame in 7 refused, by the node and by the replay alike
+        assert len(node) == pytest.approx(3.5 * 100 * 6 / 7, abs=3)
     if case == "gap":
         t = np.array([e.t_s for e in node])
         assert np.diff(t).max() > 0.5  # the log does have the gap

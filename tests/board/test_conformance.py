@@ -11,7 +11,13 @@ import random
 
 import pytest
 
-from rovlink.protocol import COMP_BOARD, mavlink, motor_command
+from rovlink.protocol import (
+    COMP_BOARD,
+    board_frame_ok,
+    board_status_ok,
+    mavlink,
+    motor_command,
+)
 from sitl.board import HEARTBEAT_EVERY, LOOP_HZ, STATUS_EVERY, WATCHDOG_LOOPS
 from sitl.firmware_board import SensorValues
 
@@ -141,6 +147,11 @@ def test_sensor_frames_every_loop_carry_that_loops_inputs(board):
         assert seen == want, f"{board.name} loop {k + 1}: got {seen}, injected {want}"
         # The MPU-6000 has 1/340 degC per count: 0.3 cdegC.
         assert abs(i.temperature - v.temperature_cdeg) <= 1, (k, i.temperature, v)
+        # the ANALOG's check covers both messages of the frame (docs/link.md), and only them
+        assert board_frame_ok(a, i), f"{board.name} loop {k + 1}: the frame's check is wrong"
+        assert not board_frame_ok(a, imu[k - 1]), f"{board.name}: a check that covers nothing"
+    statuses = of_type(frames, "ROV_BOARD_STATUS")
+    assert all(board_status_ok(m) for m in statuses), f"{board.name}: a status's check is wrong"
 
 
 # ---- outputs ------------------------------------------------------------------------------------
@@ -270,7 +281,9 @@ def test_a_payload_longer_than_its_message_is_refused_even_with_a_good_crc(board
         board.step()
         assert_outputs(board, [140] * 5, 0b111, 0, f" after {k + 1} over-long commands")
     after = step_to_status(board, codes=(140,) * 5)
-    assert after.cmd_dropped - before.cmd_dropped == 5
+    # each is counted; the parser then looks again from the byte after its start, and a 0xFD
+    # inside it (the check is random bytes) can start a second refusal
+    assert 5 <= after.cmd_dropped - before.cmd_dropped <= 10
 
 
 def test_bad_crc_and_wrong_length_frames_change_nothing_and_are_counted(board):

@@ -200,3 +200,56 @@ def test_every_message_of_the_vehicles_own_is_in_the_protocol_overview():
             if line.startswith("| `")}
     assert "real-time SITL" in rows["`STATUSTEXT`"] and "board → PC" in rows["`STATUSTEXT`"]
     assert "board time" in rows["`TIMESYNC`"]
+
+
+# ---- the board's checks (docs/link.md) ---------------------------------------------------------
+
+_MAV = mavlink.MAVLink(None, 1, protocol.COMP_BOARD)
+
+
+def _board_frame(t_us: int, acc_x: int = 0, check_xor: int = 0):
+    """A board frame as the board sends it: (ANALOG, RAW_IMU); ``check_xor`` damages the check."""
+    counts = (acc_x, 0, -8192, 1, 2, 3, 300, 30, 950)
+    pressure, battery = [200, 210], [800] * 6
+    check = protocol.board_frame_check(t_us, pressure, 10, battery, counts, 0, 2500)
+    analog = _MAV.rov_board_analog_encode(t_us, pressure, 10, battery, check ^ check_xor)
+    return analog, _MAV.raw_imu_encode(t_us, *counts, 0, 2500)
+
+
+def test_a_board_frame_is_taken_only_whole_and_as_sent():
+    analog, imu = _board_frame(10_000)
+    assert protocol.board_frame_ok(analog, imu)
+    assert not protocol.board_frame_ok(None, imu)  # its ANALOG lost
+    assert not protocol.board_frame_ok(*_board_frame(10_000, check_xor=1 << 31))
+    _, other = _board_frame(10_000, acc_x=1)  # one count changed in the RAW_IMU
+    assert not protocol.board_frame_ok(analog, other)
+    _, later = _board_frame(20_000)  # the next frame's RAW_IMU
+    assert not protocol.board_frame_ok(analog, later)
+    # a check cut to 8 bits (for the odds test) passes what differs above its low byte
+    damaged, imu = _board_frame(10_000, check_xor=1 << 8)
+    assert protocol.board_frame_ok(damaged, imu, check_bits=8)
+
+
+def test_board_frames_pairs_and_counts_and_reads_old_logs_unchecked():
+    live = protocol.BoardFrames()
+    analog, imu = _board_frame(10_000)
+    assert not live.close(imu)  # no ANALOG yet
+    live.take_analog(analog)
+    assert live.close(imu) and live.analog is analog
+    live.take_analog(_board_frame(20_000, check_xor=5)[0])
+    assert not live.close(_board_frame(20_000)[1])
+    assert live.refused == 2
+    old = protocol.BoardFrames(required=None)  # a log from before the check: all checks 0
+    unchecked = _MAV.rov_board_analog_encode(10_000, [200, 210], 10, [800] * 6)
+    old.take_analog(unchecked)
+    assert old.close(_board_frame(30_000)[1]) and old.refused == 0  # as it was flown
+    old.take_analog(analog)  # the first checked ANALOG: checked from here on
+    assert not old.close(_board_frame(40_000)[1]) and old.refused == 1
+
+
+def test_a_board_status_is_taken_only_as_sent():
+    fields = (10_000, 7, 5, 1, 4, 100, [127] * 5, 0b111, 0, 0)
+    status = protocol.board_status(_MAV, *fields)
+    assert protocol.board_status_ok(status)
+    status.watchdog_tripped = 1  # the false alarm a damaged status would raise
+    assert not protocol.board_status_ok(status)

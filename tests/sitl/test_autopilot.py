@@ -370,7 +370,7 @@ def test_references_out_of_range_are_clamped_and_reported(dived):
 
 
 def test_signing_refuses_unsigned_and_wrongly_signed_commands():
-    from autopilot.signing import enable_signing
+    from rovlink.signing import enable_signing
 
     t = AutoTest(seed=7)
     enable_signing(t.ap.gcs, bytes(range(32)))

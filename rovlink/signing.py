@@ -1,4 +1,5 @@
-"""MAVLink 2 signing on the ground-station link: the key file and switching it on."""
+"""MAVLink 2 signing on the ground-station link: the key file and switching it on, for the
+autopilot (``rov autopilot --signing-key``) and the station (``rov gcs --signing-key``) alike."""
 
 from __future__ import annotations
 
