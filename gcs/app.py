@@ -1020,14 +1020,16 @@ def run_station(options: GcsOptions | None = None, screenshot: str | None = None
     quiet_qt_messages()
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication(["rov gcs"])
     # Ctrl+C and SIGTERM each end the loop, so that the callers' clean-up (rov demo's children)
-    # runs. Qt's loop holds the interpreter, so Python looks for signals every 200 ms (the wake
-    # timer). A signal can also come before the loop runs (a busy machine takes seconds to build
-    # the window), when quit() does nothing: it is kept, and the wake timer quits the loop then.
+    # runs. The handler only keeps the signal: Python runs it between any two bytecodes of the
+    # main thread, maybe inside the tlog's lock, and quit() closes the window there and then
+    # (closeEvent → shutdown → the tlog's close waits on that lock for ever). The wake timer
+    # quits from the loop, every 200 ms, which also lets Python look for signals while Qt's loop
+    # holds the interpreter; a signal that comes before the loop runs (a busy machine takes
+    # seconds to build the window) is kept until then.
     stop: list[int] = []
 
     def on_signal(sig, _frame) -> None:
         stop.append(sig)
-        app.quit()
 
     previous = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -52,6 +52,62 @@ def test_rov_gcs_ends_on_a_signal(sig):
         vehicle.close()
 
 
+# A station whose window sends itself SIGTERM at an awkward moment: WHEN is "build" (while the
+# window is still being built, before Qt's loop runs) or "tlog" (while the main thread holds the
+# tlog's lock, as it does for every frame it logs: a station catching up after a stall).
+_AWKWARD_SIGNAL = """
+import os, signal, sys
+from PySide6 import QtCore
+import gcs.app as station
+
+when, tlog_path = sys.argv[1], sys.argv[2]
+
+class SignalOnWrite:
+    def __init__(self, file):
+        self.file = file
+    def __getattr__(self, name):
+        return getattr(self.file, name)
+    def write(self, data):
+        n = self.file.write(data)
+        os.kill(os.getpid(), signal.SIGTERM)  # its handler runs before the lock is let go
+        return n
+
+class Window(station.MainWindow):
+    def __init__(self, options):
+        if when == "build":
+            os.kill(os.getpid(), signal.SIGTERM)
+        super().__init__(options)
+        if when == "tlog":
+            tlog = self.link.endpoint.tlog
+            tlog._file = SignalOnWrite(tlog._file)
+            QtCore.QTimer.singleShot(300, lambda: tlog.write(bytes(12)))
+
+station.MainWindow = Window
+sys.exit(station.run_station(station.GcsOptions(
+    connect=["udpin:127.0.0.1:0"], gamepad=False, tlog=tlog_path)))
+"""
+
+
+@pytest.mark.parametrize("when", ["build", "tlog"])
+def test_rov_gcs_ends_on_a_signal_at_an_awkward_moment(when, tmp_path):
+    """SIGTERM while the window is still being built, or while the station is inside its
+    tlog's lock, ends it with exit code 0 and a whole tlog: the handler only notes the signal,
+    and the loop ends at its next wake.  Before, quit() from the handler did nothing before
+    the loop ran, and inside the lock it closed the window there and then: the tlog's close
+    waited on that lock for ever (tests/gcs/test_stall.py hung so under two CPU hogs)."""
+    tlog = tmp_path / "gcs.tlog"
+    gcs = subprocess.Popen([sys.executable, "-c", _AWKWARD_SIGNAL, when, str(tlog)], env=ENV,
+                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        out, _ = gcs.communicate(timeout=60)  # a hung station fails here
+        assert gcs.returncode == 0, out[-2000:]
+        assert tlog.exists(), out[-2000:]
+    finally:
+        if gcs.poll() is None:
+            gcs.kill()
+            gcs.wait()
+
+
 def _children(pid: int) -> list[int]:
     path = Path(f"/proc/{pid}/task/{pid}/children")
     return [int(c) for c in path.read_text().split()] if path.exists() else []
