@@ -282,7 +282,9 @@ class GcsLink:
     def poll(self) -> list[VehicleState]:
         """Receive and route what arrived, beat, retry; return the vehicles that got messages."""
         wall = self.clock()
-        now = wall - self.t0
+        # on the tlog's grid (its stamps are whole µs of the wall clock): a playback then sees
+        # the very arrival times this poll gives its messages (gcs.vehicle_time)
+        now = (int(wall * 1e6) - int(self.t0 * 1e6)) * 1e-6
         self._poll_wall = wall
         try:
             self.check_stall(wall)

@@ -30,6 +30,9 @@ own time of it, mapped onto the station's clock (:class:`VehicleClock`):
 
 Everything here is a function of the messages and their arrival times alone, so a tlog (whose
 records carry the arrival times) played back gives the same places as the live station did.
+The times are compared in whole microseconds, the tlog's resolution, as integers: in floats,
+two differences equal to the microsecond could compare one way live and the other way in a
+playback (whose times count from another start), and the blocks then split elsewhere.
 """
 
 from __future__ import annotations
@@ -79,13 +82,20 @@ def vehicle_time_s(msg) -> float | None:
     return value * field[1]
 
 
+def _us(t_s: float) -> int:
+    """A time in whole microseconds (exact for a tlog's stamps and the vehicles' clocks)."""
+    return round(t_s * 1e6)
+
+
+_BLOCK_US, _MAX_RISE_US, _STEP_US, _RESTART_US = (_us(x) for x in (BLOCK_S, MAX_RISE_S, STEP_S,
+                                                                    RESTART_S))
+
+
 class VehicleClock:
     """One vehicle's time on the station's clock (module docstring).
 
     Attributes
     ----------
-    offset_s : float or None
-        The estimate of station time − vehicle time, s (None before the first timed message).
     restarts : int
         Times the vehicle's clock began again.
     """
@@ -93,59 +103,66 @@ class VehicleClock:
     def __init__(self) -> None:
         self.reset()
 
+    @property
+    def offset_s(self) -> float | None:
+        """The estimate of station time − vehicle time, s (None before the first timed
+        message)."""
+        return None if self._offset is None else self._offset * 1e-6
+
     def reset(self) -> None:
         """Forget everything (a replay from the start)."""
-        self.offset_s: float | None = None
+        self._offset: int | None = None  #: station − vehicle time, µs
         self.restarts = 0
-        self._latest_vt = -math.inf  #: the newest vehicle time seen since the clock began, s
-        self._block_start_vt = 0.0
-        self._block_start_arrival = 0.0
-        self._block_min = math.inf
-        self._refused_since_vt: float | None = None
-        self._placed: float | None = None  #: where the last timed message was placed, s
-        self._arrived: float | None = None  #: when it arrived, s
+        self._latest_vt: int | None = None  #: the newest vehicle time since the clock began, µs
+        self._block_start_vt = 0
+        self._block_start_arrival = 0
+        self._block_min: int | None = None  #: the block's smallest difference, µs
+        self._refused_since_vt: int | None = None
+        self._placed: int | None = None  #: where the last timed message was placed, µs
+        self._arrived: int | None = None  #: when it arrived, µs
 
     def place(self, vehicle_s: float | None, arrival_s: float) -> float:
         """Where a message that arrived at ``arrival_s`` (station time, s) belongs, given its
         vehicle time ``vehicle_s`` (s; None for a message without one)."""
+        a = _us(arrival_s)
         if vehicle_s is None or not math.isfinite(vehicle_s):
             if self._placed is None:
-                return arrival_s
-            return min(arrival_s, self._placed + max(0.0, arrival_s - self._arrived))
-        d = arrival_s - vehicle_s
-        if self.offset_s is None or vehicle_s < self._latest_vt - RESTART_S:
-            if self.offset_s is not None:
+                return a * 1e-6
+            return min(a, self._placed + max(0, a - self._arrived)) * 1e-6
+        v = _us(vehicle_s)
+        d = a - v
+        if self._offset is None or v < self._latest_vt - _RESTART_US:
+            if self._offset is not None:
                 self.restarts += 1
-            self.offset_s, self._latest_vt = d, vehicle_s
-            self._new_block(vehicle_s, arrival_s)
+            self._offset, self._latest_vt = d, v
+            self._new_block(v, a)
             self._refused_since_vt = None
-        elif d <= self.offset_s:  # came at once, or the vehicle's clock runs fast: follow down
-            self.offset_s = d
-            self._new_block(vehicle_s, arrival_s)
+        elif d <= self._offset:  # came at once, or the vehicle's clock runs fast: follow down
+            self._offset = d
+            self._new_block(v, a)
         else:
-            self._block_min = min(self._block_min, d)
-            if vehicle_s - self._block_start_vt >= BLOCK_S:
-                self._end_block(vehicle_s, arrival_s)
-        self._latest_vt = max(self._latest_vt, vehicle_s)
-        # to the microsecond, the tlog's resolution: a place is as exact as the record's stamp
-        placed = min(arrival_s, round((vehicle_s + self.offset_s) * 1e6) * 1e-6)
-        self._placed, self._arrived = placed, arrival_s
-        return placed
+            self._block_min = d if self._block_min is None else min(self._block_min, d)
+            if v - self._block_start_vt >= _BLOCK_US:
+                self._end_block(v, a)
+        self._latest_vt = max(self._latest_vt, v)
+        placed = min(a, v + self._offset)
+        self._placed, self._arrived = placed, a
+        return placed * 1e-6
 
-    def _new_block(self, vehicle_s: float, arrival_s: float) -> None:
-        self._block_start_vt, self._block_start_arrival = vehicle_s, arrival_s
-        self._block_min = math.inf
+    def _new_block(self, vehicle_us: int, arrival_us: int) -> None:
+        self._block_start_vt, self._block_start_arrival = vehicle_us, arrival_us
+        self._block_min = None
 
-    def _end_block(self, vehicle_s: float, arrival_s: float) -> None:
-        spread = arrival_s - self._block_start_arrival >= (vehicle_s - self._block_start_vt) / 2
+    def _end_block(self, vehicle_us: int, arrival_us: int) -> None:
+        spread = 2 * (arrival_us - self._block_start_arrival) >= vehicle_us - self._block_start_vt
         if not spread:
             pass  # what waited in a buffer, read at once: not the clock's doing
-        elif self._block_min - self.offset_s <= MAX_RISE_S:
-            self.offset_s = self._block_min  # drift: the vehicle's clock runs slow
+        elif self._block_min - self._offset <= _MAX_RISE_US:
+            self._offset = self._block_min  # drift: the vehicle's clock runs slow
             self._refused_since_vt = None
         elif self._refused_since_vt is None:
             self._refused_since_vt = self._block_start_vt  # late as a whole: a stall, or...
-        elif vehicle_s - self._refused_since_vt >= STEP_S:
-            self.offset_s = self._block_min  # ...late for STEP_S on end: a step
+        elif vehicle_us - self._refused_since_vt >= _STEP_US:
+            self._offset = self._block_min  # ...late for STEP_S on end: a step
             self._refused_since_vt = None
-        self._new_block(vehicle_s, arrival_s)
+        self._new_block(vehicle_us, arrival_us)

@@ -17,6 +17,7 @@ pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 OFFSET_S = 100.0  #: station time − vehicle time in these stories, s
 LATENCY_S = 0.004  #: how long a message is on the way when nothing holds it, s
+US = 0.5e-6  #: times are placed on whole microseconds, the tlog's resolution (rounded), s
 
 
 def _stream(clock: VehicleClock, vt0: float, vt1: float, arrive, dt: float = 0.02) -> list:
@@ -37,7 +38,7 @@ def _prompt(vt: float) -> float:
 def test_a_prompt_stream_is_placed_at_its_arrival_or_just_before():
     clock = VehicleClock()
     for vt, a, placed in _stream(clock, 1.0, 20.0, _prompt):
-        assert a - 0.013 <= placed <= a, (vt, a, placed)
+        assert a - 0.013 <= placed <= a + US, (vt, a, placed)
 
 
 @pytest.mark.parametrize("stall_s", [0.6, 1.2, 3.0, 5.0])
@@ -66,7 +67,7 @@ def test_a_restarted_vehicle_clock_is_followed_at_once():
     rows = _stream(clock, 0.5, 5.0, lambda vt: vt + 130.0 - 0.5 + LATENCY_S)
     assert clock.restarts == 1
     for _vt, a, placed in rows:
-        assert placed == pytest.approx(a, abs=1e-9)
+        assert placed == pytest.approx(a, abs=US)
 
 
 @pytest.mark.parametrize("rate", [0.999, 0.9, 0.6])
@@ -77,7 +78,7 @@ def test_a_slow_vehicle_clock_is_followed(rate):
     rows = _stream(clock, 1.0, 60.0, lambda vt: (vt - 1.0) / rate + 1.0 + OFFSET_S + LATENCY_S)
     slip = 2 * (1.0 / rate - 1.0) * BLOCK_S
     for vt, a, placed in rows[len(rows) // 10:]:
-        assert a - slip - 0.03 <= placed <= a, (vt, a, placed)
+        assert a - slip - 0.03 <= placed <= a + US, (vt, a, placed)
 
 
 def test_a_step_of_the_vehicle_clock_is_taken_after_step_s():
@@ -117,3 +118,25 @@ def test_the_state_places_what_it_shows_and_keeps_the_arrival_for_the_link():
     assert leak.t_s == pytest.approx(3.02 - 0.015, abs=0.011)
     assert s.t_last_s == resume and s.silent_s(resume + 0.1) == pytest.approx(0.1)
     assert s.data_age_s(resume) == pytest.approx(0.015, abs=0.011)
+
+
+def test_a_playback_places_as_the_live_station_did_whatever_its_clock_starts_at():
+    """Live, arrival times count from the station's start; in a playback, from the tlog's
+    first record: the same whole microseconds, shifted.  Differences equal to the microsecond
+    (a jittery link makes many) compare alike either way, so every message lands in the same
+    place (tests/gcs/test_playback.py once failed under load on a tie that compared the other
+    way in floats)."""
+    rng = np.random.default_rng(7)
+    live, played = VehicleClock(), VehicleClock()
+    start_us = 1_735_084_800_123_457  # where the tlog's clock starts, µs since the epoch
+    shift_us = 987_654_321  # the station started this much earlier than the tlog's first record
+    places = []
+    for k in range(3000):
+        vt_us = 5_000_000 + 20_000 * k
+        late_us = int(rng.choice([4000, 4001, 4400, 5000, 12_000]))  # a few values: ties
+        arrival_us = start_us + vt_us + late_us
+        a_live = (arrival_us - (start_us - shift_us)) * 1e-6  # as GcsLink.poll computes it
+        a_play = arrival_us * 1e-6 - start_us * 1e-6  # as a playback does, from tlog stamps
+        places.append((live.place(vt_us * 1e-6, a_live), played.place(vt_us * 1e-6, a_play)))
+    p = np.array(places)
+    np.testing.assert_allclose(np.diff(p[:, 0]), np.diff(p[:, 1]), atol=1.5e-6)
