@@ -5,7 +5,7 @@ traffic by :class:`sitl.link_damage.LinkDamage` (the corruption model of ``docs/
 flips, changed lengths, cuts, noise, splices, shuffles; never a whole real frame).  The seed
 is fresh every run and printed; ``--seed`` repeats a run.
 
-Targets (``--targets``, default all but the firmware until its bridge takes raw bytes):
+Targets (``--targets``, default all):
 
 - ``sitl_board``: the SITL's board (:class:`sitl.board.BoardEmulator`) behind its parser, fed
   the autopilot's commands, one a loop, with at most ~100 bytes of damage between them (what the
@@ -28,8 +28,11 @@ Prints ``key=value`` lines: ``seed``, per target ``<target>_frames`` (damaged fr
 ``<target>_false_accepts``, ``<target>_motor_changes`` (boards only) and what the parser
 refused by kind; then ``false_accepts`` and ``motor_changes`` over all targets (both must be 0).
 
-Run: ``.venv/bin/python bench/fuzz.py`` (10⁶ damaged frames a target: minutes), or
-``--frames 20000`` for a quick look.  It is not part of the test suite.
+- ``firmware``: the firmware in simavr (``sitl.firmware_board``), as ``sitl_board``, with
+  10⁵ damaged frames (:func:`fuzz_firmware` says how it is judged without a hook inside).
+
+Run: ``.venv/bin/python bench/fuzz.py`` (10⁶ damaged frames a target, 10⁵ at the firmware:
+tens of minutes), or ``--frames 20000`` for a quick look.  It is not part of the test suite.
 """
 
 from __future__ import annotations
@@ -53,10 +56,14 @@ from rovlink.protocol import (
     motor_command,
 )
 from sitl.board import BoardEmulator
+from sitl.firmware_board import FirmwareUnavailable
 from sitl.link_damage import LinkDamage
 from sitl.sim import SimConfig, Simulation
 
-TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs", "autopilot_gcs_unsigned")
+TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs", "autopilot_gcs_unsigned",
+           "firmware")
+FIRMWARE_FRAMES = 100_000  #: at the firmware, unless --frames is smaller: it parses 128 bytes a
+#: loop, so 10^6 would take about 40 board-minutes
 COMPARISONS = ("autopilot_gcs_unsigned",)  #: printed, not counted in the totals
 DAMAGE_BYTES_PER_LOOP = 100  #: about what the firmware's 128-byte loop budget leaves
 WINDOW = 32  #: the most recent real frames that damage is made from
@@ -117,6 +124,52 @@ def fuzz_sitl_board(frames: int, rng: random.Random) -> dict[str, int]:
     bad = sim.board.ep.parser.bad
     return {"frames": thrown, "false_accepts": applied_false, "motor_changes": changes,
             **{f"refused_{k}": v for k, v in sorted(bad.items())}}
+
+
+def fuzz_firmware(frames: int, rng: random.Random) -> dict[str, int]:
+    """Damage between real commands at the firmware in simavr, over its UDP bridge, as
+    :func:`fuzz_sitl_board` does at the SITL's board.  The firmware cannot be hooked, so a
+    **false accept** is read from its ROV_BOARD_STATUS: each time ``cmd_received`` grew by more
+    than the commands sent since the status before (a damaged real command that is refused
+    hides one, so this can only undercount when both happen within ten loops); a **motor
+    change** is a loop after which its pins drive other codes, relays or lamps."""
+    from rovlink.links import open_transport
+    from sitl.firmware_board import FirmwareBoard, SimHost, ensure_built
+
+    board = FirmwareBoard(SimHost(*ensure_built()))
+    _, host, port = board.uart_address.split(":")
+    pilot = Endpoint(open_transport(f"udpout:{host}:{port}"), 1, COMP_AUTOPILOT)
+    pilot.transport.sock.sendto(b"", (host, int(port)))  # tells the bridge where we are
+    sim = Simulation(None, SimConfig(sonar=False, seed=rng.randrange(2**31)), board=board)
+    codes, relays, lamps = [141, 99, 200, 127, 57], 0b101, 0b01
+    window: list[bytes] = []
+    damage = LinkDamage(rng, [b"\xfd\x00" * 8, b"\xfd\x01" * 8])
+    thrown = changes = seq = false = 0
+    last_received = last_sent = None
+    try:
+        while thrown < frames:
+            seq = (seq + 1) & 0xFFFF
+            frame = pilot.send(motor_command(pilot.mav, seq, codes, relays, lamps))
+            window = (window + [frame])[-WINDOW:]
+            if len(window) >= 2:
+                junk, n = _damage_for_loop(damage, rng, window)
+                pilot.transport.write(junk)
+                thrown += n
+            board.wait_for_command(1.0)
+            sim.step()
+            for m in pilot.recv():
+                if m.get_type() != "ROV_BOARD_STATUS":
+                    continue
+                if last_received is not None:
+                    false += max(0, (m.cmd_received - last_received) - (seq - last_sent))
+                last_received, last_sent = m.cmd_received, seq
+            out = board.out
+            if (list(out.codes), out.relays, out.lamps) != (codes, relays, lamps) and seq > 2:
+                changes += 1
+    finally:
+        pilot.close()
+        board.close()
+    return {"frames": thrown, "false_accepts": false, "motor_changes": changes}
 
 
 def _board_traffic(loops: int, seed: int) -> list[bytes]:
@@ -245,6 +298,12 @@ def main(argv: list[str] | None = None) -> None:
         start = time.perf_counter()
         if name == "sitl_board":
             figures = fuzz_sitl_board(args.frames, rng)
+        elif name == "firmware":
+            try:
+                figures = fuzz_firmware(min(args.frames, FIRMWARE_FRAMES), rng)
+            except FirmwareUnavailable as e:
+                raise SystemExit(f"fuzz: the firmware target needs its toolchain: {e} "
+                                 "(or leave it out: --targets sitl_board,...)") from None
         elif name == "autopilot_board":
             figures = fuzz_port(args.frames, rng, _board_traffic(300, rng.randrange(2**31)),
                                 node=True)
