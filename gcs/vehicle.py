@@ -153,6 +153,11 @@ class SonarBeam:
     t_s: float  #: when it arrived, s
 
 
+#: Records that only a tlog holds, with a sequence of their own (rovlink.tlog.TlogOnly).
+_TLOG_ONLY_IDS = frozenset({mavlink.MAVLINK_MSG_ID_ROV_CHANGE,
+                            mavlink.MAVLINK_MSG_ID_ROV_STATION_EVENT})
+
+
 class LinkStats:
     """Messages per second and sequence-number losses, over a sliding window.
 
@@ -179,7 +184,11 @@ class LinkStats:
         self.received = self.lost = 0
 
     def heard(self, msg, t_s: float) -> None:
-        """Count one message received at ``t_s``."""
+        """Count one message received at ``t_s``.  A process's own tlog records (ROV_CHANGE,
+        ROV_STATION_EVENT: :class:`rovlink.tlog.TlogOnly`) never went on a link and count
+        their own sequence: they count neither as received nor as a gap."""
+        if msg.get_msgId() in _TLOG_ONLY_IDS:
+            return
         comp, seq = msg.get_srcComponent(), msg.get_seq()
         last = self._last_seq.get(comp)
         gap = 0 if last is None else (seq - last - 1) % 256

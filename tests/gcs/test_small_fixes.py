@@ -89,3 +89,28 @@ def test_sonar_far_ranges_are_written_at_their_arc(qtbot):
         if kind == "beam":
             d = math.hypot(rect.center().x() - cx, rect.center().y() - cy)
             assert d == pytest.approx(6.0 * px_per_m + 12, abs=1.0)
+
+
+def test_an_autopilots_own_tlog_records_are_no_link_loss():
+    """An autopilot's tlog played in the station: its ROV_CHANGE records (written into the
+    tlog only, with a sequence of their own: rovlink.tlog.TlogOnly) between the frames it
+    sent count as neither messages nor losses."""
+    from rovlink.tlog import TlogOnly
+
+    from gcs.vehicle import LinkStats
+
+    sent = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    records = TlogOnly(1, 1)
+    stats = LinkStats()
+    for k in range(40):
+        msg = sent.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC,
+                                    0, 0, mavlink.MAV_STATE_ACTIVE)
+        msg.pack(sent)
+        sent.seq = (sent.seq + 1) % 256
+        stats.heard(msg, k * 0.05)
+        if k % 3 == 0:
+            change = records.mav.rov_change_encode(k * 50_000, 1.0, k, 0, b"SURF_DEPTH")
+            change.pack(records.mav)
+            records.mav.seq = (records.mav.seq + 1) % 256
+            stats.heard(change, k * 0.05)
+    assert stats.lost == 0 and stats.received == 40
