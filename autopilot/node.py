@@ -356,6 +356,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
         for verdict in health.take_new():
             self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)
+            self._status_due = True  # ROV_STATUS.thrusters says it too, for the alarm
 
     def _control(self, dt: float) -> Output:
         mode, refi, est = self.refi.mode, self.refi, self.est

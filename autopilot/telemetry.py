@@ -13,7 +13,13 @@ import math
 from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
-from rovlink.protocol import DIALECT_VERSION, dialect_fingerprint, mavlink, statustext_bytes
+from rovlink.protocol import (
+    DIALECT_VERSION,
+    dialect_fingerprint,
+    mavlink,
+    statustext_bytes,
+    thrusters_field,
+)
 
 # The streams of 10 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -277,7 +283,8 @@ class Telemetry:
             int(self.out.saturated), h.mag_rejected, h.acc_rejected,
             self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs,
             self.refi.controller, self.mode_since_ms & 0xFFFFFFFF,
-            self.mode_reason.encode("utf-8", "replace")[:40])
+            self.mode_reason.encode("utf-8", "replace")[:40],
+            thrusters_field(self.thrusters.states()))
 
     def _enc_scaled_pressure(self):
         return _PACK_SCALED_PRESSURE, self._ms, self.frame.pressure_pa[0] / 100.0, 0.0, 2500

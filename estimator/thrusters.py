@@ -305,6 +305,12 @@ class ThrusterHealth:
                 self.verdicts[i] = v
                 self._new.append(v)
 
+    def states(self) -> tuple[str, ...]:
+        """Each thruster's verdict so far, in motor order: OK (nothing wrong seen), WEAK, DEAD
+        or REVERSED."""
+        return tuple(self.verdicts[i].verdict if i in self.verdicts else OK
+                     for i in range(self._n))
+
     def take_new(self) -> list[ThrusterVerdict]:
         """The verdicts given since the last call, oldest first."""
         new, self._new = self._new, []

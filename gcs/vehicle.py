@@ -61,6 +61,7 @@ from rovlink.protocol import (
     dialect_version_of,
     mavlink,
     mode_name,
+    thruster_states,
 )
 
 #: A vehicle not heard from for this long has lost its link, s.  Telemetry streams at up to
@@ -296,6 +297,8 @@ class VehicleState:
         self.battery_min_v = _NAN  #: lowest pack, V
         self.leak = False
         self.failsafes = 0  #: ROV_FAILSAFE bits
+        #: each motor's thruster health since arming (rovlink.protocol.THRUSTER_STATES)
+        self.thrusters: tuple[str, ...] = ("ok",) * len(MOTOR_NAMES)
         #: ROV_FAILSAFE bit → how many times it rose (so far in this replay): which start of
         #: that failsafe of the vehicle is the one active now
         self.failsafe_starts: dict[int, int] = {}
@@ -573,6 +576,7 @@ class VehicleState:
         self.gcs_refused = m.gcs_refused
         # Extension fields: an older autopilot's frame leaves them 0, "not reported".
         self.board_outputs = (m.relays, m.lamps, m.board_state)
+        self.thrusters = thruster_states(m.thrusters)
         if math.isfinite(m.battery_v):
             self.battery_min_v = m.battery_v
 
@@ -710,7 +714,8 @@ class VehicleState:
     def alarm_conditions(self, now_s: float) -> dict[str, str]:
         """The alarms that hold now: key → one line for the banner.
 
-        Keys: ``leak``, ``link``, ``battery`` (the vehicle's battery-low failsafe, or the
+        Keys: ``leak``, ``link``, ``thruster:<name>`` (thruster health's verdict on a motor),
+        ``battery`` (the vehicle's battery-low failsafe, or the
         lowest pack under BATT_LOW_VOLT), ``battery_critical`` (the vehicle's battery-critical
         failsafe: an alarm of its own, for it makes the vehicle surface by default and must
         not pass as a new text of a BATTERY LOW already acknowledged), ``failsafe:<bit>`` for
@@ -737,6 +742,12 @@ class VehicleState:
         for bit, name in FAILSAFE_NAMES.items():
             if fs & bit and not bit & (_BATT_FLAGS | mavlink.ROV_FS_LEAK):
                 out[f"failsafe:{bit}"] = f"FAILSAFE: {name}"
+        for i, (name, health) in enumerate(zip(MOTOR_NAMES, self.thrusters, strict=True)):
+            if health == "reversed":
+                out[f"thruster:{name}"] = (f"THRUSTER {name} REVERSED: wired backwards? "
+                                           f"check MOT{i + 1}_DIRECTION")
+            elif health != "ok":
+                out[f"thruster:{name}"] = f"THRUSTER {name} {health.upper()}"
         # A vehicle that sends ROV_STATUS details every failsafe above; its 1 Hz heartbeat
         # lags a cleared failsafe, so its CRITICAL alone is no news.  Others (a real ArduSub)
         # have only the heartbeat to say it.

@@ -195,6 +195,20 @@ class BoardFrames:
         return False
 
 
+#: ROV_STATUS.thrusters: each motor's two bits, from bit 0 in MOTOR_NAMES order
+THRUSTER_STATES = ("ok", "weak", "dead", "reversed")
+
+
+def thrusters_field(states) -> int:
+    """ROV_STATUS.thrusters from one state per motor (of :data:`THRUSTER_STATES`)."""
+    return sum(THRUSTER_STATES.index(s) << (2 * i) for i, s in enumerate(states))
+
+
+def thruster_states(field: int) -> tuple[str, ...]:
+    """Each motor's state (of :data:`THRUSTER_STATES`) from ROV_STATUS.thrusters."""
+    return tuple(THRUSTER_STATES[(field >> (2 * i)) & 3] for i in range(len(MOTOR_NAMES)))
+
+
 def motor_command(mav, seq: int, codes, relays: int, lamps: int):
     """An ROV_MOTOR_COMMAND from ``mav`` (``mav.rov_motor_command_encode``) with its check."""
     codes = list(codes)

@@ -232,6 +232,7 @@
       <field type="uint8_t" name="controller" enum="ROV_CONTROLLER">The controller flying now (dialect version 4; absent, read as 0, in older logs).</field>
       <field type="uint32_t" name="mode_since_ms" units="ms">Board time when the current mode was entered (0 in older logs).</field>
       <field type="char[40]" name="mode_reason">Why the vehicle is in its current mode, latched until the mode changes: "by GCS", "FAILSAFE GCS lost", "by joystick", ... (empty in older logs).</field>
+      <field type="uint16_t" name="thrusters">What thruster health judged each motor since arming, two bits a motor from bit 0 in the order T, yf, yr, zf, zr: 0 nothing wrong seen, 1 weak, 2 dead, 3 reversed (wired backwards: check MOTn_DIRECTION). 0 in older logs.</field>
     </message>
     <message id="46008" name="ROV_MOTOR_MANUAL">
       <description>GCS to autopilot: per-motor commands for manual mode (the GCS's sliders). Holds for FS_PILOT_TIMEOUT.</description>
