@@ -63,135 +63,24 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from rovlink.protocol import MOTOR_NAMES, N_BATTERY, N_PRESSURE
+from rovlink.sim_faults import (  # the table: the station's Simulation page reads it too
+    CLEAR_ALL,
+    FAULTS,
+    NAMES,
+    SHOCK_S_DEFAULT,
+    WIRE_CHARS,
+    FaultSpec,
+    by_wire_name,
+)
+
+__all__ = ["CLEAR_ALL", "FAULTS", "GLITCH_PROBABILITY", "NAMES", "SHOCK_S_DEFAULT",
+           "VIBRATION_BAND_HZ", "VIBRATION_GYRO_PER_ACC", "VIBRATION_HZ", "WIRE_CHARS", "Fault",
+           "FaultError", "FaultSpec", "Faults", "by_wire_name", "check"]
 
 VIBRATION_HZ = 20.0  #: centre of the ``vibration`` band, Hz (a thruster at 1200 rpm)
 VIBRATION_BAND_HZ = 10.0  #: its width, Hz
 VIBRATION_GYRO_PER_ACC = 0.02  #: gyro RMS per accelerometer RMS of ``vibration``, rad/s per m/s²
-SHOCK_S_DEFAULT = 0.05  #: how long a ``shock`` pushes when no duration is given, s
 GLITCH_PROBABILITY = 0.1  #: chance that a sample of a ``pressure_glitch`` channel is off
-
-
-@dataclass(frozen=True)
-class FaultSpec:
-    """What one fault means and what its arguments are (one row of the table above).
-
-    Attributes
-    ----------
-    name : str
-        The fault's name; ROV_SIM_FAULT.fault carries its first :data:`WIRE_CHARS`, which
-        no other name begins with (:func:`by_wire_name`).
-    effect : str
-        What happens, in a few words.
-    args : tuple of str
-        The arguments it takes, in the command line's order: ``"index"``, ``"value"``,
-        ``"direction"``.
-    unit : str
-        Unit or meaning of ``value`` ("" where it has none), in ASCII ("uT", "m/s^2"): the
-        SITL's answers carry it in a STATUSTEXT, which pymavlink decodes as ASCII.
-    indices : tuple of str
-        Names of the channels ``index`` chooses between (empty: no index).
-    value_range : (float, float)
-        Accepted values, in ``unit``.
-    default_value : float or None
-        ``value`` when none is given; None = it must be given.
-    default_duration_s : float
-        How long it lasts when no duration is given, s (``inf`` = until cleared).
-    max_duration_s : float
-        The longest it may be asked to last, s.
-    direction_text : str
-        What ``direction`` means, for ``--list``.
-    """
-
-    name: str
-    effect: str
-    args: tuple[str, ...] = ()
-    unit: str = ""
-    indices: tuple[str, ...] = ()
-    value_range: tuple[float, float] = (-math.inf, math.inf)
-    default_value: float | None = 0.0
-    default_duration_s: float = math.inf
-    max_duration_s: float = math.inf
-    direction_text: str = "deg, flowing towards, from north"
-
-    def describe(self) -> str:
-        """One line for ``rov sitl-fault --list``: name, arguments, effect."""
-        usage = " ".join(a.upper() for a in self.args)
-        notes = []
-        if self.indices:
-            numbers = [str(i) for i in range(len(self.indices))]
-            names = f" ({' '.join(self.indices)})" if list(self.indices) != numbers else ""
-            notes.append(f"INDEX 0..{len(self.indices) - 1}{names}")
-        if "value" in self.args:
-            lo, hi = self.value_range
-            notes.append(f"VALUE {self.unit}" + (f", {lo:g}..{hi:g}" if math.isfinite(lo) else ""))
-        if "direction" in self.args:
-            notes.append(f"DIRECTION {self.direction_text}")
-        return f"{self.name + ' ' + usage:<28} {self.effect}" + (
-            f" [{'; '.join(notes)}]" if notes else "")
-
-
-#: Every fault, in the order of the module docstring's table.
-FAULTS: dict[str, FaultSpec] = {s.name: s for s in (
-    FaultSpec("leak", "the leak sensor reads wet", ("value",), "1 wet, 0 clears",
-              value_range=(0.0, 1.0), default_value=1.0),
-    FaultSpec("mag_burst", "magnetometer disturbance along body x+z", ("value",), "uT",
-              value_range=(-1000.0, 1000.0), default_value=None),
-    FaultSpec("acc_spike", "accelerometer spikes on every axis", ("value",), "m/s^2",
-              value_range=(0.0, 100.0), default_value=None),
-    FaultSpec("acc_saturation", "the accelerometer shaken past its 4 g full scale", ("value",),
-              "g", value_range=(0.0, 16.0), default_value=6.0),
-    FaultSpec("vibration", "band-limited accelerometer and gyro noise", ("value",),
-              "m/s^2 RMS", value_range=(0.0, 30.0), default_value=None),
-    FaultSpec("shock", "a push of VALUE along DIRECTION (0 fwd, 90 stbd)",
-              ("value", "direction"), "m/s^2", value_range=(0.0, 100.0), default_value=None,
-              default_duration_s=SHOCK_S_DEFAULT, max_duration_s=1.0,
-              direction_text="deg in the body's x-y plane, 0 forward, 90 starboard"),
-    FaultSpec("pressure_stuck", "a pressure channel frozen at its value", ("index",),
-              indices=tuple(str(i) for i in range(N_PRESSURE))),
-    FaultSpec("pressure_open", "a pressure channel reads 0 V (open wire)", ("index",),
-              indices=tuple(str(i) for i in range(N_PRESSURE))),
-    FaultSpec("pressure_glitch", "spikes of VALUE on a pressure channel", ("index", "value"),
-              "kPa", indices=tuple(str(i) for i in range(N_PRESSURE)),
-              value_range=(0.0, 250.0), default_value=20.0),
-    FaultSpec("motor_dead", "a motor gives no thrust", ("index",), indices=MOTOR_NAMES),
-    FaultSpec("thruster_weak", "a motor gives VALUE of its thrust", ("index", "value"),
-              "fraction", indices=MOTOR_NAMES, value_range=(0.0, 1.0), default_value=0.5),
-    FaultSpec("thruster_reversed", "a motor wired backwards", ("index",), indices=MOTOR_NAMES),
-    FaultSpec("battery_drop", "a battery pack loses volts", ("index", "value"), "V",
-              indices=tuple(str(i) for i in range(N_BATTERY)), value_range=(0.0, 30.0),
-              default_value=None),
-    FaultSpec("link_tx_drop", "the board sends nothing"),
-    FaultSpec("link_rx_drop", "the board hears nothing"),
-    FaultSpec("buoyancy", "buoyancy changes by VALUE (ballast, trapped air)", ("value",),
-              "N, + lighter", value_range=(-200.0, 200.0), default_value=None),
-    FaultSpec("current", "a water current of VALUE towards DIRECTION", ("value", "direction"),
-              "m/s", value_range=(0.0, 3.0), default_value=None),
-    FaultSpec("kidnap", "the vehicle carried VALUE towards DIRECTION", ("value", "direction"),
-              "m", value_range=(0.0, 50.0), default_value=None,
-              direction_text="deg, towards, from north"),
-)}
-
-NAMES = tuple(FAULTS)
-
-#: How many characters of a name ROV_SIM_FAULT.fault holds (char[16]; pymavlink cuts a longer
-#: one there, and a name of exactly 16 characters travels without a terminator)
-WIRE_CHARS = 16
-
-
-def by_wire_name(name: str) -> str | None:
-    """The fault whose name is ``name`` or, for a name cut at :data:`WIRE_CHARS` on the wire
-    (``thruster_reverse``), begins with it; None when there is none."""
-    if name in FAULTS:
-        return name
-    if len(name) == WIRE_CHARS:
-        longer = [n for n in NAMES if n.startswith(name)]
-        if len(longer) == 1:
-            return longer[0]
-    return None
-
-#: The name ROV_SIM_FAULT uses, with a negative duration, to clear every fault.
-CLEAR_ALL = "all"
 
 
 class FaultError(ValueError):

@@ -13,11 +13,12 @@ through the autopilot: the autopilot cannot tell a SITL from the real board, and
   reads the truth and the answers, and files them by the vehicle's system id (the SITL sends
   as its vehicle's id).
 - :class:`SimulationPanel` — one vehicle's buttons: leak, magnetometer burst, stuck pressure,
-  dead motor, link drop, buoyancy change, current, clear all; and the SITL's answers.  The tab
+  dead motor, link drop, buoyancy change, current, every other fault of the table from a list
+  (its channel, value and direction beside it), clear all; and the SITL's answers.  The tab
   shows it only while that vehicle's truth arrives (:meth:`SimTruthLinks.present`).
 
-The fault names and units are the SITL's (``sitl/faults.py``), spoken as MAVLink: the station
-imports nothing of ``sitl``.
+The fault names, units and ranges are the SITL's table (``rovlink/sim_faults.py``), spoken as
+MAVLink: the station imports nothing of ``sitl``.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from PySide6 import QtCore, QtWidgets
 from rovlink.endpoint import Endpoint
 from rovlink.links import LinkError, client_address, open_transport
 from rovlink.protocol import COMP_GCS, MOTOR_NAMES, N_PRESSURE, mavlink
+from rovlink.sim_faults import FAULTS
 
 HELLO_S = 1.0  #: say hello this often, s (the SITL forgets a peer silent for 5 s)
 PRESENT_S = 3.0  #: a vehicle's truth channel counts as present while heard within this, s
@@ -195,6 +197,22 @@ class SimulationPanel(QtWidgets.QGroupBox):
             ("current", "Current", (self.current_speed, QtWidgets.QLabel("towards"),
                                     self.current_towards), ""),
         )
+        # Every other fault of the SITL's table (rovlink.sim_faults), with its own arguments.
+        offered = {"leak", "mag_burst", "pressure_stuck", "motor_dead", "link_tx_drop",
+                   "link_rx_drop", "buoyancy", "current"}
+        self.other_fault = QtWidgets.QComboBox()
+        for name, spec in FAULTS.items():
+            if name not in offered:
+                self.other_fault.addItem(name, name)
+                self.other_fault.setItemData(self.other_fault.count() - 1, spec.effect,
+                                             QtCore.Qt.ItemDataRole.ToolTipRole)
+        self.other_index = QtWidgets.QComboBox()
+        self.other_value = self._spin(-1000.0, 1000.0, 0.0, "", 2)
+        self.other_direction = self._spin(-360.0, 360.0, 0.0, " °", 0)
+        self.other_fault.currentIndexChanged.connect(self._other_fault_chosen)
+        rows += (("other", "Inject", (self.other_fault, self.other_index, self.other_value,
+                                      self.other_direction), "the fault chosen beside"),)
+        self._other_fault_chosen()
         for r, (key, label, inputs, tip) in enumerate(rows):
             button = QtWidgets.QPushButton(label)
             button.setToolTip(tip)
@@ -236,6 +254,26 @@ class SimulationPanel(QtWidgets.QGroupBox):
         spin.setToolTip(tip)
         return spin
 
+    def _other_fault_chosen(self) -> None:
+        """Fit the inputs beside "Inject" to the fault chosen: its channels, its value's unit,
+        range and default, and whether it has a direction."""
+        spec = FAULTS[self.other_fault.currentData()]
+        self.other_index.clear()
+        self.other_index.addItems([f"{i} {n}" if n != str(i) else n
+                                   for i, n in enumerate(spec.indices)])
+        self.other_index.setVisible(bool(spec.indices))
+        has_value = "value" in spec.args
+        self.other_value.setVisible(has_value)
+        if has_value:
+            lo, hi = spec.value_range
+            self.other_value.setRange(lo if math.isfinite(lo) else -1e6,
+                                      hi if math.isfinite(hi) else 1e6)
+            self.other_value.setSuffix(f" {spec.unit}" if spec.unit else "")
+            if spec.default_value is not None:
+                self.other_value.setValue(spec.default_value)
+        self.other_direction.setVisible("direction" in spec.args)
+        self.other_direction.setToolTip(spec.direction_text if "direction" in spec.args else "")
+
     def _link(self) -> SimTruthLink | None:
         v = self.links.vehicles.get(self.sysid)
         return v.link if v is not None else None
@@ -262,6 +300,11 @@ class SimulationPanel(QtWidgets.QGroupBox):
         elif key == "current":
             link.send_fault("current", value=self.current_speed.value(), duration_s=duration,
                             direction_deg=self.current_towards.value())
+        elif key == "other":
+            spec = FAULTS[self.other_fault.currentData()]
+            link.send_fault(spec.name, index=max(0, self.other_index.currentIndex()),
+                            value=self.other_value.value() if "value" in spec.args else 0.0,
+                            duration_s=duration, direction_deg=self.other_direction.value())
 
     def clear_all(self) -> None:
         """End every fault of this vehicle's SITL."""

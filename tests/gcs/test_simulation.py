@@ -100,6 +100,22 @@ def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qt
     qtbot.waitUntil(lambda: "motor_dead" in sitl.h.sim.faults.active, timeout=3000)
     assert sitl.h.sim.faults.get("motor_dead").index == 3
 
+    # every other fault of the table, from the list: a weak aft lateral at 30 %
+    panel = tab.simulation
+    panel.other_fault.setCurrentIndex(panel.other_fault.findData("thruster_weak"))
+    assert panel.other_value.value() == 0.5  # the table's default, in its unit
+    panel.other_index.setCurrentIndex(2)
+    panel.other_value.setValue(0.3)
+    qtbot.mouseClick(panel.buttons["other"], qtbot_left())
+    qtbot.waitUntil(lambda: "thruster_weak" in sitl.h.sim.faults.active, timeout=3000)
+    weak = sitl.h.sim.faults.get("thruster_weak")
+    assert (weak.index, weak.value) == (2, pytest.approx(0.3))
+    # a name longer than ROV_SIM_FAULT's 16 characters still arrives whole
+    panel.other_fault.setCurrentIndex(panel.other_fault.findData("thruster_reversed"))
+    assert not panel.other_value.isVisibleTo(panel)  # it takes no value
+    qtbot.mouseClick(panel.buttons["other"], qtbot_left())
+    qtbot.waitUntil(lambda: "thruster_reversed" in sitl.h.sim.faults.active, timeout=3000)
+
     qtbot.mouseClick(tab.simulation.buttons["clear"], qtbot_left())
     qtbot.waitUntil(lambda: not sitl.h.sim.faults.active, timeout=3000)
     qtbot.waitUntil(lambda: tab.simulation.answer_lines()[0] == "✓ cleared all faults",
