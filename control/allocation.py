@@ -56,13 +56,48 @@ class Allocator:
         self.vehicle = vehicle
         self.C_u = model.C_u(vehicle)
         self.C_u_inv = np.linalg.inv(self.C_u)
-        inv = self.C_u_inv.tolist()
-        n = len(inv)
-        # Per priority level, the columns of C_u^-1 it uses: u~ = sum_j col_j tau_j.
+        self._n = len(self.C_u_inv)
+        self.saturated = False  #: whether the last allocation had to scale a level down
+        self.lost: frozenset[int] = frozenset()  #: motors flown around (:meth:`fly_without`)
+        self.reversed: frozenset[int] = frozenset()  #: motors taken as wired backwards
+        self.given_up: tuple[int, ...] = ()  #: the DOF no motor left can serve, X..N indices
+        self._use(self.C_u_inv.tolist())
+
+    def _use(self, inv: list[list[float]]) -> None:
+        """Allocate with ``inv`` (ũ = inv τ, n × 5)."""
+        n = self._n
+        # Per priority level, the columns of inv it uses: u~ = sum_j col_j tau_j.
         self._levels = [[(j, [inv[i][j] for i in range(n)]) for j in dofs] for dofs in PRIORITY]
         self._rows = inv
-        self._n = n
-        self.saturated = False  #: whether the last allocation had to scale a level down
+
+    def fly_without(self, lost=(), reversed_=()) -> tuple[int, ...]:
+        """Allocate around thrusters that failed: the ``lost`` ones (dead) get nothing, the
+        ``reversed_`` ones are driven the other way.  The DOF the others can still serve are
+        kept in the order Z, M, N, Y, X, each only if it adds to what the kept ones can do
+        (the rank of C_u over them grows); the rest are given up: with one vertical left it
+        keeps the depth and gives up the pitch, with one lateral the yaw and not the sway,
+        without the main thruster the surge.  Returns the DOF given up (indices of τ).
+
+        Parameters
+        ----------
+        lost, reversed_ : iterable of int
+            Motor indices, 0..4 (T, yf, yr, zf, zr).
+        """
+        self.lost, self.reversed = frozenset(lost), frozenset(reversed_) - frozenset(lost)
+        signs = np.array([-1.0 if i in self.reversed else 1.0 for i in range(self._n)])
+        left = [i for i in range(self._n) if i not in self.lost]
+        C = self.C_u * signs  # a reversed motor's ũ pushes the other way
+        kept: list[int] = []
+        for dof in (Z, M, N, Y, X):
+            trial = kept + [dof]
+            if np.linalg.matrix_rank(C[np.ix_(trial, left)]) == len(trial):
+                kept = trial
+        inv = np.zeros((self._n, 5))
+        if kept:
+            inv[np.ix_(left, kept)] = np.linalg.pinv(C[np.ix_(kept, left)])  # exact on kept
+        self.given_up = tuple(d for d in range(5) if d not in kept)
+        self._use(inv.tolist())
+        return self.given_up
 
     def u_tilde(self, tau, v_bus: float) -> list[float]:
         """ũ = u|u| per motor for ``tau``, within ±v_bus², V² (see the module docstring)."""

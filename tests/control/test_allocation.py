@@ -102,3 +102,32 @@ def test_a_motor_keeps_its_direction_for_a_small_push_the_other_way():
     guard.reset()  # a fresh start knows no direction: the first push goes either way
     assert guard.apply(VEH, [small_back, stop - 4], hyst) == [small_back, stop - 4]
     assert guard.apply(VEH, [stop + 6, stop + 6], 0) == [stop + 6, stop + 6]  # 0: no hysteresis
+
+
+@pytest.mark.parametrize("lost, given_up", [
+    ((3,), (3,)),    # zf dead: one vertical left holds the depth, the pitch is given up
+    ((4,), (3,)),    # zr dead: the same
+    ((1,), (1,)),    # yf dead: one lateral left holds the yaw, the sway is given up
+    ((0,), (0,)),    # the main thruster dead: nothing else pushes forward
+    ((3, 4), (2, 3)),  # both verticals: neither heave nor pitch
+])
+def test_flying_around_a_dead_thruster_serves_what_the_others_can(lost, given_up):
+    a = Allocator(Vehicle.load())
+    assert a.fly_without(lost) == given_up
+    tau = [5.0, 3.0, 20.0, 2.0, 1.0]  # X, Y, Z, M, N: within what the motors give
+    ut = np.array(a.u_tilde(tau, 24.0))
+    assert all(ut[i] == 0.0 for i in lost)  # nothing asked of a dead one
+    delivered = a.C_u @ ut
+    kept = [d for d in range(5) if d not in given_up]
+    np.testing.assert_allclose(delivered[kept], np.array(tau)[kept], atol=1e-9)
+    a.fly_without()  # all back: the full inverse again
+    np.testing.assert_allclose(a.C_u @ np.array(a.u_tilde(tau, 24.0)), tau, atol=1e-9)
+
+
+def test_a_reversed_thruster_is_driven_the_other_way_and_nothing_is_lost():
+    a = Allocator(Vehicle.load())
+    assert a.fly_without(reversed_=(2,)) == ()
+    tau = [5.0, 3.0, 20.0, 2.0, 1.0]
+    ut = np.array(a.u_tilde(tau, 24.0))
+    wired = np.array([1.0, 1.0, -1.0, 1.0, 1.0])  # what the backwards motor really gives
+    np.testing.assert_allclose(a.C_u @ (ut * wired), tau, atol=1e-9)
