@@ -115,8 +115,7 @@ def soak(hours: float, controller: str, seed: int) -> int:
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1 if controller == "lq" else 0)
-    refs = ap.refi.refs
-    refs.yaw, refs.depth = 0.0, HOLD_DEPTH_M
+    ap.refi.refs.yaw, ap.refi.refs.depth = 0.0, HOLD_DEPTH_M  # (a mode change makes new refs)
     started = time.perf_counter()
     rss_warm = None
     t_warm = math.nan
@@ -128,7 +127,7 @@ def soak(hours: float, controller: str, seed: int) -> int:
             rss_warm, t_warm = _rss_mb(), loop.t
         sim.battery.charge = 1.0  # swapped (module docstring)
         name, kwargs, duration = _draw(rng)
-        refs.yaw = math.radians(rng.uniform(-180.0, 180.0))
+        ap.refi.refs.yaw = math.radians(rng.uniform(-180.0, 180.0))
         sim.faults.inject(name, duration_s=duration, **kwargs)
         faults += 1
         t_fault = loop.t
@@ -147,7 +146,7 @@ def soak(hours: float, controller: str, seed: int) -> int:
                 if not ap.armed:
                     ap.arm(True)
                 ap.set_mode(mavlink.ROV_MODE_ALT_HOLD)
-                refs.depth = HOLD_DEPTH_M
+                ap.refi.refs.depth = HOLD_DEPTH_M
                 back_from, ok_since = loop.t, math.nan
             loop.step()
             truth, est = sim.last_truth, ap.est
