@@ -120,7 +120,7 @@ def closed_loop_rtf(repeat: int = 3) -> float:
     """Simulated s per wall s of one campaign run's flight (module docstring), the median."""
     spec = run_spec(CAMPAIGN, 0)  # lq, depth_step, plant 0 with its effects
     assert (spec.controller, spec.manoeuvre) == ("lq", "depth_step")
-    m = mv.with_seconds(mv.BY_NAME[spec.manoeuvre], RTF_SECONDS)
+    m = mv.with_seconds(mv.by_name(spec.manoeuvre), RTF_SECONDS)
     rtfs = []
     for _ in range(repeat):
         t0 = time.perf_counter()

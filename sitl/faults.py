@@ -60,7 +60,6 @@ plant sees it through ν_r = ν − ν_c in C_A(ν_r) and D(ν_r).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 from rovlink.sim_faults import (  # the table: the station's Simulation page reads it too
@@ -69,8 +68,10 @@ from rovlink.sim_faults import (  # the table: the station's Simulation page rea
     NAMES,
     SHOCK_S_DEFAULT,
     WIRE_CHARS,
+    FaultError,
     FaultSpec,
     by_wire_name,
+    check,
 )
 
 __all__ = ["CLEAR_ALL", "FAULTS", "GLITCH_PROBABILITY", "NAMES", "SHOCK_S_DEFAULT",
@@ -83,10 +84,6 @@ VIBRATION_GYRO_PER_ACC = 0.02  #: gyro RMS per accelerometer RMS of ``vibration`
 GLITCH_PROBABILITY = 0.1  #: chance that a sample of a ``pressure_glitch`` channel is off
 
 
-class FaultError(ValueError):
-    """An unknown fault, a bad index or a bad value; the message says what is allowed."""
-
-
 @dataclass
 class Fault:
     """One active fault: until when (sim s), on which channel, how strong, which way."""
@@ -95,58 +92,6 @@ class Fault:
     index: int = 0
     value: float = 0.0  #: in the unit of the fault's :class:`FaultSpec`
     direction: float = 0.0  #: deg, for ``current``
-
-
-def check(name: str, duration_s: float | None = None, index: int = 0,
-          value: float | None = None, direction: float = 0.0) -> tuple[FaultSpec, float, float]:
-    """Check a fault request against :data:`FAULTS`; return its spec, the value and the
-    duration to use.
-
-    Parameters
-    ----------
-    name : str
-    duration_s : float or None
-        Simulated seconds, > 0 (``inf`` = until cleared); None = the fault's default
-        (:attr:`FaultSpec.default_duration_s`).
-    index : int
-        Channel, motor or pack, from 0, where the fault has one; else 0.
-    value : float or None
-        In the fault's unit; None = its default.
-    direction : float
-        deg, where the fault has one.
-
-    Raises
-    ------
-    FaultError
-        Saying what is wrong and what is allowed (one line, ≤ 50 characters where it can be,
-        so a STATUSTEXT carries it whole).
-    """
-    spec = FAULTS.get(name)
-    if spec is None:
-        raise FaultError(f"unknown fault {name!r}; faults are {', '.join(NAMES)}")
-    if duration_s is None:
-        duration_s = spec.default_duration_s
-    if not duration_s > 0:
-        raise FaultError(f"{name}: duration must be > 0 s, got {duration_s}")
-    if duration_s > spec.max_duration_s:
-        raise FaultError(f"{name}: lasts at most {spec.max_duration_s:g} s")
-    n = len(spec.indices)
-    if n and not 0 <= index < n:
-        raise FaultError(f"{name}: bad index {index}, use 0..{n - 1}")
-    if not n and index != 0:
-        raise FaultError(f"{name}: takes no index, got {index}")
-    if value is None:
-        if spec.default_value is None:
-            raise FaultError(f"{name}: needs a value, {spec.unit}")
-        value = spec.default_value
-    lo, hi = spec.value_range
-    if not math.isfinite(value) or not lo <= value <= hi:
-        unit = spec.unit.split(",")[0]  # "N", not "N, + lighter": the line must fit 50
-        raise FaultError(f"{name}: bad value {value:g}, use {lo:g}..{hi:g} {unit}"
-                         if math.isfinite(lo) else f"{name}: value must be finite")
-    if not math.isfinite(direction):
-        raise FaultError(f"{name}: direction must be finite, deg")
-    return spec, float(value), float(duration_s)
 
 
 @dataclass

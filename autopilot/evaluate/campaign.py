@@ -200,20 +200,26 @@ def load(path: str | Path) -> Campaign:
             fail(f"{key} = {v!r}: must be an integer in {low}..{high}", "campaign", key)
         return v
 
-    def names(key, choices):
+    def names(key, choices, fault_names=False):
         v = c[key]
         if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
             fail(f"{key} must be a non-empty list of names", "campaign", key)
         for x in v:
-            if x not in choices:
-                fail(f"unknown {key[:-1]} {x!r} (known: {', '.join(choices)})", "campaign",
-                     key, f'"{x}"')
+            if fault_names and x.startswith(mv.FAULT_PREFIX):
+                try:
+                    mv.by_name(x)
+                except ValueError as e:
+                    fail(str(e), "campaign", key, f'"{x}"')
+            elif x not in choices:
+                fail(f"unknown {key[:-1]} {x!r} (known: {', '.join(choices)}"
+                     + (f", {mv.FAULT_PREFIX}KIND:..." if fault_names else "") + ")",
+                     "campaign", key, f'"{x}"')
         if len(set(v)) != len(v):
             fail(f"{key}: a name twice", "campaign", key)
         return tuple(v)
 
     controllers = names("controllers", list(mv.CTL_TYPES))
-    manoeuvres = names("manoeuvres", list(mv.BY_NAME))
+    manoeuvres = names("manoeuvres", list(mv.BY_NAME), fault_names=True)
     seed = integer("seed", 0, 2**63 - 1)
     plants = integer("plants", 1, 1_000_000)
     noise_seeds = integer("noise_seeds", 1, 1_000_000)
@@ -260,18 +266,21 @@ def load(path: str | Path) -> Campaign:
     bounds = {}
     for man, table in data.get("bounds", {}).items():
         where = f"bounds.{man}"
-        if man not in mv.BY_NAME:
+        key = man
+        if man == FAULT_BOUNDS:
+            man = f"{mv.FAULT_PREFIX}none"  # its metrics are every fault manoeuvre's
+        if man not in mv.BY_NAME and not man.startswith(mv.FAULT_PREFIX):
             fail(f"bounds for unknown manoeuvre {man!r} (known: {', '.join(mv.BY_NAME)})",
                  where)
         if not isinstance(table, dict):
             fail(f"bounds.{man} must be a table of metric = upper bound", "bounds", man)
         for metric, bound in table.items():
-            if metric not in mv.METRICS[man]:
+            if metric not in mv.metrics_of(man):
                 fail(f"unknown metric {metric!r} for {man} (known: "
-                     f"{', '.join(mv.METRICS[man])})", where, metric)
+                     f"{', '.join(mv.metrics_of(man))})", where, metric)
             if not _finite(bound):
                 fail(f"bound {metric} = {bound!r}: must be a finite number", where, metric)
-        bounds[man] = {k: float(v) for k, v in table.items()}
+        bounds[key] = {k: float(v) for k, v in table.items()}
 
     sweep = []
     if not isinstance(data.get("sweep", {}), dict):
@@ -410,10 +419,22 @@ def _nominal_vehicle():
 
 def _fly_manoeuvre(spec: RunSpec, campaign: Campaign, tlog=None) -> dict[str, float]:
     """Fly one run and return its metrics (a seam: tests replace it to make runs fail)."""
-    m = mv.with_seconds(mv.BY_NAME[spec.manoeuvre], campaign.seconds)
+    m = mv.with_seconds(mv.by_name(spec.manoeuvre), campaign.seconds)
     trace = mv.fly(spec.controller, m, tlog=tlog, params=spec.param_registry(),
                    **spec.sim_config(campaign.perturb))
     return mv.metrics(m, trace)
+
+
+FAULT_BOUNDS = "fault"  #: [bounds.fault]: for every fault manoeuvre without bounds of its own
+
+
+def bounds_of(campaign: Campaign, manoeuvre: str) -> dict[str, float]:
+    """The bounds a run of ``manoeuvre`` is checked against: its own, or for a fault
+    manoeuvre those of ``[bounds.fault]``."""
+    own = campaign.bounds.get(manoeuvre)
+    if own is None and manoeuvre.startswith(mv.FAULT_PREFIX):
+        own = campaign.bounds.get(FAULT_BOUNDS)
+    return own or {}
 
 
 def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> dict:
@@ -445,13 +466,13 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
     row.update({k: math.nan for k in mv.ALL_METRICS})
     try:
         figures = _fly_manoeuvre(spec, campaign, tlog)
-        nan = [k for k in mv.METRICS[spec.manoeuvre] if math.isnan(figures[k])]
+        nan = [k for k in mv.metrics_of(spec.manoeuvre) if math.isnan(figures[k])]
         if nan:
             raise FloatingPointError(f"nan {', '.join(nan)}")
     except Exception as e:  # noqa: BLE001 - any failure of a run is a result, not a crash
         return dict(row, status="error", passed=False, missed="",
                     error=f"{type(e).__name__}: {e}"[:500])
     row.update({k: float(v) for k, v in figures.items()})
-    bounds = campaign.bounds.get(spec.manoeuvre, {})
+    bounds = bounds_of(campaign, spec.manoeuvre)
     missed = [f"{k}={row[k]:.4g}>{b:g}" for k, b in bounds.items() if not row[k] <= b]
     return dict(row, status="ok", passed=not missed, missed=",".join(missed), error="")

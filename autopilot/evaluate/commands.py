@@ -164,7 +164,7 @@ def rerun(campaign, run_id: int, tlog: str | None, out: str | None) -> int:
         stored = {r["run_id"]: r for r in results.rows()}.get(run_id) if os.path.isdir(
             out) else None
     row = fly_run(campaign, run_id, tlog=tlog)
-    for key in mv.METRICS[row["manoeuvre"]]:
+    for key in mv.metrics_of(row["manoeuvre"]):
         print(f"run{run_id}.{key}={row[key]:.6g}")
     print(f"run{run_id}.status={row['status']} passed={row['passed']} {row['error']}".rstrip())
     if tlog:

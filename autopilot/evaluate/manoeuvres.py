@@ -16,6 +16,7 @@ heading_hold        at 2 m, heading reference +90°, 40 s; measured over the las
 gcs_loss_surface    holding 2 m, the GCS stops its heartbeat at 2 s: the failsafe surfaces
 leak_surface        holding 2 m, the leak sensor goes wet at 2 s: the failsafe surfaces
 thruster_dead       holding 2 m, motor 3 (zf, front vertical) dead from 2 s
+fault:KIND:...      holding 2 m, one fault of the SITL's table injected (:func:`by_name`)
 ==================  =========================================================================
 
 Metrics (:func:`metrics`), all floats:
@@ -59,7 +60,26 @@ the largest over the thrusters the manoeuvre works (:attr:`Manoeuvre.activity_th
 the verticals zf, zr in ``depth_hold``, the laterals yf, yr in ``heading_hold``), and
 ``energy_wh_per_min``, the total of all five.
 
-:data:`METRICS` says which of them mean something for each manoeuvre (the others are nan);
+A fault manoeuvre (``fault:acc_spike:value=6:for=2:at=5``: a fault of
+:data:`rovlink.sim_faults.FAULTS` with its ``index``, ``value``, ``direction``, its duration
+``for`` and its onset ``at``, s after arming; holding 2 m with the heading north, then
+:data:`FAULT_AFTER_S` more) gives:
+
+- ``detected``            1 when the autopilot said something (a STATUSTEXT other than a
+                          mode's announcement) within :data:`DETECT_WITHIN_S` of the onset;
+- ``detect_s``            from the onset to that text, s (inf: none);
+- ``depth_excursion_m``   largest |true depth − 2 m| from the onset on, m;
+- ``heading_excursion_deg`` largest |true heading − north| from the onset on, deg;
+- ``recovery_s``          from the fault's end until the true depth is within 0.1 m of the
+                          reference and the estimate within 5 cm and 2° of the truth for 2 s, s
+                          (inf: not within the run); where the autopilot surfaced the vehicle
+                          (a leak, a silent board, a failed estimator) the time it took to get
+                          shallower than :data:`SURFACE_DEPTH_M`;
+- ``surfaced``            1 when the autopilot went to SURFACE, else 0;
+- ``false_alarms``        texts the autopilot said between arming and the onset (of
+                          ``fault:none``: in the whole run).
+
+:func:`metrics_of` says which of them mean something for each manoeuvre (the others are nan);
 a campaign counts a nan among those as a failed run.
 """
 
@@ -131,6 +151,9 @@ class Manoeuvre:
     motor_index: int = 3
     window_s: float | None = None
     activity_thrusters: tuple[int, ...] = ()
+    #: the fault of a fault manoeuvre: (name, Faults.inject's keyword arguments as pairs,
+    #: duration s or None for the fault's own)
+    fault: tuple[str, tuple[tuple[str, float], ...], float | None] | None = None
 
 
 MANOEUVRES = [
@@ -151,8 +174,79 @@ FAULT_MANOEUVRES = [
     Manoeuvre("leak_surface", 25.0, 2.0, "depth", None, event="leak"),
     Manoeuvre("thruster_dead", 30.0, 2.0, "depth", None, event="motor_dead"),
 ]
-#: Every manoeuvre by name.
+#: Every manoeuvre by name (fault manoeuvres are made from theirs: :func:`by_name`).
 BY_NAME = {m.name: m for m in MANOEUVRES + FAULT_MANOEUVRES}
+FAULT_PREFIX = "fault:"
+ONE_SHOT = ("kidnap",)  #: faults done at once, never "active" (sitl.faults)
+FAULT_AFTER_S = 25.0  #: a fault manoeuvre flies this long after the fault's end, s
+DETECT_WITHIN_S = 3.0  #: a text this soon after a fault's onset counts as its detection, s
+RECOVERY_DEPTH_M, RECOVERY_DEPTH_EST_M, RECOVERY_ANGLE_DEG, RECOVERY_STAY_S = 0.1, 0.05, 2.0, 2.0
+
+
+def by_name(name: str) -> Manoeuvre:
+    """The manoeuvre called ``name``: one of :data:`BY_NAME`, or a fault manoeuvre,
+    ``fault:KIND[:index=I][:value=V][:direction=D][:for=S][:at=S]`` (KIND of
+    :data:`rovlink.sim_faults.FAULTS`, or ``none`` for the same flight without a fault; ``for``
+    defaults to the fault's own duration, ``at`` to 5 s).
+
+    Raises
+    ------
+    ValueError
+        An unknown manoeuvre or fault, or a bad argument, in one line.
+    """
+    if name in BY_NAME:
+        return BY_NAME[name]
+    if not name.startswith(FAULT_PREFIX):
+        raise ValueError(f"unknown manoeuvre {name!r} (known: {', '.join(BY_NAME)}, "
+                         f"and {FAULT_PREFIX}KIND:...)")
+    return _fault_manoeuvre(name)
+
+
+@functools.cache
+def _fault_manoeuvre(name: str) -> Manoeuvre:
+    from rovlink.sim_faults import FAULTS
+
+    kind, *args = name[len(FAULT_PREFIX):].split(":")
+    if kind != "none" and kind not in FAULTS:
+        raise ValueError(f"{name}: unknown fault {kind!r} (faults: none, {', '.join(FAULTS)})")
+    kwargs, duration, onset = [], None, 5.0
+    for arg in args:
+        key, _, text = arg.partition("=")
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"{name}: {arg!r} is not KEY=NUMBER") from None
+        if key in ("index", "value", "direction"):
+            kwargs.append((key, int(value) if key == "index" else value))
+        elif key == "for":
+            duration = value
+        elif key == "at":
+            onset = value
+        else:
+            raise ValueError(f"{name}: unknown argument {key!r} (index, value, direction, for, at)")
+    if kind != "none":
+        from rovlink.sim_faults import FaultError, check
+
+        try:
+            spec, _, duration_used = check(kind, duration, **dict(kwargs))
+        except FaultError as e:
+            raise ValueError(f"{name}: {e}") from None
+        lasts = 0.0 if kind in ONE_SHOT else (duration_used if math.isfinite(duration_used)
+                                               else None)
+        if lasts is None:
+            raise ValueError(f"{name}: {kind} lasts until cleared: give for=SECONDS")
+    else:
+        lasts = duration or 0.0
+    if not 1.0 <= onset <= 60.0:
+        raise ValueError(f"{name}: at= must be 1..60 s")
+    return Manoeuvre(name, onset + lasts + FAULT_AFTER_S, HOLD_DEPTH_M, "depth", None,
+                     event="fault", event_s=onset, fault=(kind, tuple(kwargs), duration))
+
+
+def metrics_of(name: str) -> tuple[str, ...]:
+    """The metrics that mean something for manoeuvre ``name`` (:data:`METRICS`, and
+    :data:`FAULT_METRICS` for a fault manoeuvre)."""
+    return FAULT_METRICS if name.startswith(FAULT_PREFIX) else METRICS[name]
 
 _STEP = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "peak_code")
 _HOLD = ("settle_s", "rms", "iae", "peak_code")
@@ -171,10 +265,13 @@ METRICS = {
     "depth_hold": _HOLD + _ACTIVITY, "heading_hold": _STEP + _ACTIVITY,
     "gcs_loss_surface": _SURFACE, "leak_surface": _SURFACE,
 }
+#: A fault manoeuvre's metrics (module docstring).
+FAULT_METRICS = ("detected", "detect_s", "depth_excursion_m", "heading_excursion_deg",
+                 "recovery_s", "surfaced", "false_alarms")
 #: Every metric, in the order of a results table (new ones at the end: a row log's columns
 #: keep their order).
 ALL_METRICS = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "time_to_surface_s",
-               "worst_pitch_deg", "peak_code") + _ACTIVITY + FLOATING
+               "worst_pitch_deg", "peak_code") + _ACTIVITY + FLOATING + FAULT_METRICS
 
 #: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (issue #5;
 #: the holds' precision: the quiet-thruster issue's) and the looser ones for a ±20 % perturbed
@@ -328,7 +425,10 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         refs.pitch = math.radians(m.step[1])
     event_k = round(m.event_s * LOOP_HZ)
     t, y, depth, pitch_deg, peak, codes, amps, bus_v = [], [], [], [], [], [], [], []
-    surf_depth = []
+    surf_depth, yaw_deg, est_ok, surfacing = [], [], [], []
+    fault_end = [None]  # when the fault was gone, s from arming
+    t_armed = loop.t
+    texts_before = len(loop.statustexts)
     sim, params = loop.sim, loop.ap.params
     for k in range(round(m.seconds * LOOP_HZ)):
         if m.name == "buoyancy":
@@ -343,6 +443,10 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
                 loop.sim.faults.inject("leak", value=1.0)
             elif m.event == "motor_dead":
                 loop.sim.faults.inject("motor_dead", index=m.motor_index)
+            elif m.event == "fault":
+                kind, kwargs, duration = m.fault
+                if kind != "none":
+                    loop.sim.faults.inject(kind, duration_s=duration, **dict(kwargs))
             else:
                 raise ValueError(f"unknown event {m.event!r}")
         loop.step()
@@ -363,7 +467,25 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         amps.append(sim.motor_amps)  # a new list every step: no copy needed
         bus_v.append(sim.motor_bus_volts)
         surf_depth.append(params["SURF_DEPTH"])
-    return {"t": np.array(t) - t[0], "y": np.array(y), "depth": np.array(depth),
+        if m.event == "fault":
+            est = loop.ap.est
+            roll_t, _, _ = euler_floats(truth.q)
+            errs = (est.roll_rad - roll_t, est.pitch_rad - pitch,
+                    (est.yaw_rad - yaw + math.pi) % (2 * math.pi) - math.pi)
+            yaw_deg.append(math.degrees((yaw + math.pi) % (2 * math.pi) - math.pi))
+            est_ok.append(abs(est.depth_m - d) <= RECOVERY_DEPTH_EST_M
+                          and all(abs(math.degrees(e)) <= RECOVERY_ANGLE_DEG for e in errs))
+            surfacing.append(loop.ap.refi.mode == mavlink.ROV_MODE_SURFACE)
+            if (fault_end[0] is None and k >= event_k
+                    and (m.fault[0] == "none" or m.fault[0] not in sim.faults.active)):
+                fault_end[0] = loop.t - t_armed
+    extra = {}
+    if m.event == "fault":
+        extra = {"yaw": np.array(yaw_deg), "est_ok": np.array(est_ok, bool),
+                 "surfacing": np.array(surfacing, bool),
+                 "fault_end_s": math.nan if fault_end[0] is None else fault_end[0],
+                 "texts": [(ts - t_armed, text) for ts, text in loop.statustexts[texts_before:]]}
+    return {**extra, "t": np.array(t) - t[0], "y": np.array(y), "depth": np.array(depth),
             "pitch": np.array(pitch_deg), "peak": np.array(peak),
             "codes": np.array(codes, dtype=float), "amps": np.array(amps, dtype=float),
             "bus_v": np.array(bus_v, dtype=float), "surf_depth": np.array(surf_depth),
@@ -380,6 +502,8 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
     """
     t, y = run["t"], run["y"]
     out = {"peak_code": 127 + float(run["peak"].max())}
+    if m.event == "fault":
+        return fault_metrics(m, run)
     if m.event in ("gcs_loss", "leak"):
         after = t >= t[0] + m.event_s - 1e-9
         up = np.nonzero(after & (run["depth"] < SURFACE_DEPTH_M))[0]
@@ -414,6 +538,41 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
     out = {k: float(v) for k, v in out.items()}
     if m.window_s is not None:
         out.update(activity_metrics(m, run))
+    return out
+
+
+def fault_metrics(m: Manoeuvre, run: dict) -> dict[str, float]:
+    """A fault manoeuvre's metrics (module docstring) from its trace."""
+    t, depth = run["t"], run["depth"]
+    onset = m.event_s
+    # a mode's announcement ("mode ALT_HOLD LQ" at arming) tells of no fault
+    texts = [x for x in run["texts"] if not x[1].startswith("mode ")]
+    if m.fault[0] == "none":
+        before, said = texts, []
+    else:
+        before = [x for x in texts if x[0] < onset - 1e-9]
+        said = [ts - onset for ts, _ in texts if onset - 1e-9 <= ts <= onset + DETECT_WITHIN_S]
+    after = t >= onset - 1e-9
+    out = {"detected": float(bool(said)), "detect_s": min(said) if said else math.inf,
+           "depth_excursion_m": float(np.abs(depth[after] - HOLD_DEPTH_M).max()),
+           "heading_excursion_deg": float(np.abs(run["yaw"][after]).max()),
+           "surfaced": float(run["surfacing"][after].any()),
+           "false_alarms": float(len(before))}
+    end = run["fault_end_s"]
+    recovery = math.inf
+    if out["surfaced"]:
+        up = np.nonzero(after & (depth < SURFACE_DEPTH_M))[0]
+        recovery = float(t[up[0]] - onset) if len(up) else math.inf
+    elif end == end:
+        ok = (np.abs(depth - HOLD_DEPTH_M) <= RECOVERY_DEPTH_M) & run["est_ok"] & (t >= end)
+        stay = round(RECOVERY_STAY_S * LOOP_HZ)
+        run_len = 0
+        for i in np.nonzero(t >= end)[0]:
+            run_len = run_len + 1 if ok[i] else 0
+            if run_len >= stay:
+                recovery = float(t[i - stay + 1] - end)
+                break
+    out["recovery_s"] = recovery
     return out
 
 

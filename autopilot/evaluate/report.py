@@ -29,6 +29,7 @@ drawn at the edge of a plot, with its count said.
 
 from __future__ import annotations
 
+import functools
 import html
 import json
 import math
@@ -835,6 +836,49 @@ def _metric_section(res: Results, m: str, metric: str, out: Path, written: list[
     return "\n".join(text)
 
 
+def fault_summary(res: Results, manoeuvre: str, controller: str) -> list[str]:
+    """One row of the faults table: runs, passed, detected, median detection time, the worst
+    excursions, recovered (a finite recovery), surfaced and false alarms, as text."""
+    rows = res.select(manoeuvre, controller, ok=True)
+    if not rows:
+        return [str(len(res.select(manoeuvre, controller))), "0"] + ["–"] * 7
+    col = functools.partial(_values, rows)
+    detect = col("detect_s")
+    finite = detect[np.isfinite(detect)]
+    return [str(len(rows)), str(sum(bool(r["passed"]) for r in rows)),
+            f"{int(col('detected').sum())}",
+            _fmt(float(np.median(finite))) if len(finite) else "–",
+            _fmt(float(col("depth_excursion_m").max())),
+            _fmt(float(col("heading_excursion_deg").max())),
+            f"{int(np.isfinite(col('recovery_s')).sum())}",
+            f"{int(col('surfaced').sum())}", f"{int(col('false_alarms').sum())}"]
+
+
+def _faults_section(res: Results, faults: list[str]) -> str:
+    """The fault manoeuvres in one table: a row per fault and controller (module docstring
+    of :mod:`autopilot.evaluate.manoeuvres` for the figures)."""
+    esc = html.escape
+    bounds = res.bounds.get("fault", {})
+    header = ["fault", "controller", "runs", "passed", "detected", "detect s (median)",
+              "depth excursion m (max)", "heading excursion ° (max)", "recovered",
+              "surfaced", "false alarms"]
+    rows, classes = [], []
+    for m in faults:
+        for c in res.controllers:
+            cells = fault_summary(res, m, c)
+            rows.append([esc(m[len(mv.FAULT_PREFIX):]), esc(c)] + cells)
+            classes.append("" if cells[0] == cells[1] else "failed")
+    flown = [r for m in faults for r in res.select(m, ok=True)]
+    recovered = sum(math.isfinite(r["recovery_s"]) for r in flown)
+    passed = sum(bool(r["passed"]) for r in flown)
+    head = (f"<h2 id=\"faults\">Faults</h2><p>{len(flown)} fault runs flown: {passed} "
+            f"({_pct(passed / len(flown) if flown else math.nan)}) within their bounds, "
+            f"{recovered} recovered or surfaced. Bounds of every fault run "
+            f"(<code>[bounds.fault]</code>): "
+            + (", ".join(f"{esc(k)} ≤ {v:g}" for k, v in bounds.items()) or "none") + ".</p>")
+    return head + _table(header, rows, classes)
+
+
 def _errors_section(res: Results) -> str:
     esc = html.escape
     bad = res.select(ok=False)
@@ -884,7 +928,12 @@ def write_report(path: str | Path, campaign=None) -> tuple[Path, Results]:
         draw_pass_rates(res, out / "pass-rates.png")
         sections = [_effects_section(res, out, written)]
         esc = html.escape
+        faults = [m for m in res.manoeuvres if m.startswith(mv.FAULT_PREFIX)]
+        if faults:
+            sections.append(_faults_section(res, faults))
         for m in res.manoeuvres:
+            if m in faults:
+                continue
             flown = res.select(m, ok=True)
             sections.append(f"<h2 id=\"{_anchor(m)}\">{esc(m)}</h2>")
             if not flown:

@@ -223,7 +223,7 @@ def rank_campaign(campaign, rows: Sequence[dict]) -> list[dict]:
     medians = []
     for man in campaign.manoeuvres:
         keys = list(campaign.bounds.get(man, {}))
-        if "rms" in mv.METRICS[man] and "rms" not in keys:
+        if "rms" in mv.metrics_of(man) and "rms" not in keys:
             keys.append("rms")
         medians += [(man, k) for k in keys]
     by_setting: dict[int, list[dict]] = {i: [] for i in range(n_settings(campaign.sweep))}

@@ -1,0 +1,62 @@
+"""Fault manoeuvres (``fault:KIND:...``) and the fault campaign: a fault of the SITL's table
+flown from a steady hold, with whether it was detected, how far the vehicle went, and when it
+was back."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.evaluate import campaign as cp
+from autopilot.evaluate import manoeuvres as mv
+from rovlink import UserError
+
+
+@pytest.mark.parametrize("name, says", [
+    ("fault:nosuch:for=2", "unknown fault 'nosuch'"),
+    ("fault:leak:for=2:when=3", "unknown argument 'when'"),
+    ("fault:leak:value=x", "not KEY=NUMBER"),
+    ("fault:vibration:value=2", "give for=SECONDS"),      # it lasts until cleared
+    ("fault:motor_dead:index=9:for=2", "index"),           # the SITL's own range check
+    ("fault:shock:value=500", "value"),
+])
+def test_a_bad_fault_manoeuvre_says_what_is_wrong(name, says):
+    with pytest.raises(ValueError, match=says):
+        mv.by_name(name)
+
+
+def test_a_fault_manoeuvre_lasts_its_fault_and_the_time_after():
+    m = mv.by_name("fault:acc_spike:value=6:for=2:at=5")
+    assert (m.event, m.event_s, m.fault) == ("fault", 5.0, ("acc_spike", (("value", 6.0),), 2.0))
+    assert m.seconds == 5.0 + 2.0 + mv.FAULT_AFTER_S
+    assert mv.by_name("fault:kidnap:value=1:direction=90").seconds == 5.0 + mv.FAULT_AFTER_S
+    assert mv.metrics_of(m.name) == mv.FAULT_METRICS
+
+
+def test_a_leak_is_detected_at_once_and_surfaced_from():
+    m = mv.with_seconds(mv.by_name("fault:leak:value=1:for=3:at=2"), 14.0)
+    figures = mv.metrics(m, mv.fly("lq", m, 0.0))
+    assert figures["detected"] == 1.0 and figures["detect_s"] < 0.1
+    assert figures["surfaced"] == 1.0 and math.isfinite(figures["recovery_s"])
+    assert figures["depth_excursion_m"] > 1.5  # it went up: 2 m to the surface
+    assert figures["false_alarms"] == 0.0
+
+
+def test_an_accelerometer_burst_is_ridden_out_and_said():
+    m = mv.by_name("fault:acc_spike:value=6:for=2:at=3")
+    figures = mv.metrics(m, mv.fly("lq", m, 0.0))
+    assert figures["detected"] == 1.0 and figures["surfaced"] == 0.0
+    assert figures["recovery_s"] <= 5.0 and figures["depth_excursion_m"] < 0.2
+
+
+def test_the_fault_campaign_loads_and_bounds_every_fault_run(tmp_path):
+    campaign = cp.load("campaigns/faults.toml")
+    assert all(m.startswith(mv.FAULT_PREFIX) for m in campaign.manoeuvres)
+    assert cp.bounds_of(campaign, campaign.manoeuvres[0]) == {"recovery_s": 10.0,
+                                                              "false_alarms": 0.0}
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[campaign]\nname = "x"\nseed = 1\ncontrollers = ["lq"]\n'
+                   'manoeuvres = ["fault:nosuch:for=1"]\nplants = 1\nperturb = 0.0\n')
+    with pytest.raises(UserError, match="unknown fault 'nosuch'"):
+        cp.load(bad)
