@@ -97,6 +97,14 @@ class Results:
     file: str
     rows: list[dict]
 
+    def bounds_of(self, manoeuvre: str) -> dict[str, float]:
+        """The bounds of ``manoeuvre``'s runs: its own, or a fault manoeuvre's
+        ``[bounds.fault]`` (:func:`autopilot.evaluate.campaign.bounds_of`)."""
+        own = self.bounds.get(manoeuvre)
+        if own is None and manoeuvre.startswith(mv.FAULT_PREFIX):
+            own = self.bounds.get("fault")
+        return own or {}
+
     def select(self, manoeuvre: str | None = None, controller: str | None = None,
                ok: bool | None = None) -> list[dict]:
         """The rows of one manoeuvre and/or controller; ``ok`` True: flown without error."""
@@ -274,7 +282,7 @@ def headline_text(res: Results) -> str:
     """The headline table as plain text (what ``rov evaluate --report`` prints), the goal
     line last."""
     counts = pass_counts(res)
-    unbounded = [m for m in res.manoeuvres if not res.bounds.get(m)]
+    unbounded = [m for m in res.manoeuvres if not res.bounds_of(m)]
     names = [m + ("*" if m in unbounded else "") for m in res.manoeuvres] + ["all"]
     keys = [*res.manoeuvres, "all"]
     cells = [[counts[(m, c)].text() for c in res.controllers] for m in keys]
@@ -324,7 +332,7 @@ def metric_summary(res: Results, manoeuvre: str, metric: str,
                    controller: str) -> MetricSummary:
     """The figures of one metric's table row."""
     y = _values(res.select(manoeuvre, controller, ok=True), metric)
-    bound = res.bounds.get(manoeuvre, {}).get(metric)
+    bound = res.bounds_of(manoeuvre).get(metric)
     n = len(y)
 
     def q(p: float) -> float:  # a value of the sample (inverted CDF): no inf − inf = nan
@@ -488,7 +496,7 @@ def draw_metric(res: Results, manoeuvre: str, metric: str, sens: Sensitivity | N
     sensitive column; the bound as a red dashed line, runs over it marked."""
     fig, axes = _figure(12, 3.0, 1, 3)
     ax_box, ax_cdf, ax_sens = axes[0]
-    bound = res.bounds.get(manoeuvre, {}).get(metric)
+    bound = res.bounds_of(manoeuvre).get(metric)
     every = _values(res.select(manoeuvre, ok=True), metric)
     log = _log_scale(every)
     data, labels = [], []
@@ -732,7 +740,7 @@ def render_html(res: Results, sections: list[str], headline: str) -> str:
     counts = pass_counts(res)
     head = ["manoeuvre", *map(esc, res.controllers)]
     rows = [[f"<a href=\"#{_anchor(m)}\">{esc(m)}</a>"
-             + ("" if res.bounds.get(m) else " (no bounds)"),
+             + ("" if res.bounds_of(m) else " (no bounds)"),
              *(esc(counts[(m, c)].text()) for c in res.controllers)] for m in res.manoeuvres]
     rows.append(["all", *(esc(counts[("all", c)].text()) for c in res.controllers)])
     errors = len(res.select(ok=False))
@@ -797,7 +805,7 @@ def _metric_section(res: Results, m: str, metric: str, out: Path, written: list[
     name = f"{m}-{metric}.png"
     draw_metric(res, m, metric, sens, out / name)
     written.append(name)
-    bound = res.bounds.get(m, {}).get(metric)
+    bound = res.bounds_of(m).get(metric)
     rows = []
     for ctl in res.controllers:
         s = metric_summary(res, m, metric, ctl)
@@ -941,7 +949,7 @@ def write_report(path: str | Path, campaign=None) -> tuple[Path, Results]:
                 sections.append(f"<p>No run of {esc(m)} flew ({n} errored): nothing to show."
                                 "</p>")
                 continue
-            bounds = res.bounds.get(m, {})
+            bounds = res.bounds_of(m)
             sections.append("<p class=\"note\">Bounds: " + (", ".join(
                 f"{esc(k)} ≤ {v:g}" for k, v in bounds.items()) or "none") + ".</p>")
             # Twenty per-thruster activity columns would bury the rest: shown when bounded,
