@@ -25,7 +25,8 @@ Targets (``--targets``, default all):
   ArduSub's; it is printed for comparison and not counted in the totals.
 
 Prints ``key=value`` lines: ``seed``, per target ``<target>_frames`` (damaged frames thrown),
-``<target>_false_accepts``, ``<target>_motor_changes`` (boards only) and what the parser
+``<target>_false_accepts``, ``<target>_motor_changes`` and ``<target>_watchdog_stops``
+(boards only: loops spent all off, :data:`_ALL_OFF`, a stop and not a change) and what the parser
 refused by kind; then ``false_accepts`` and ``motor_changes`` over all targets (both must be 0).
 
 - ``firmware``: the firmware in simavr (``sitl.firmware_board``), as ``sitl_board``, with
@@ -65,6 +66,10 @@ TARGETS = ("sitl_board", "autopilot_board", "autopilot_gcs", "autopilot_gcs_unsi
 FIRMWARE_FRAMES = 100_000  #: at the firmware, unless --frames is smaller: it parses 128 bytes a
 #: loop, so 10^6 would take about 40 board-minutes
 COMPARISONS = ("autopilot_gcs_unsigned",)  #: printed, not counted in the totals
+#: What a board drives while its watchdog holds everything off: motors stopped, relays and
+#: lamps off.  A loop spent so is a **watchdog stop**, counted apart from a motor change: the
+#: board heard no valid command for 20 loops (damage swallowed them) and did the safe thing.
+_ALL_OFF = ([127] * 5, 0, 0)
 DAMAGE_BYTES_PER_LOOP = 100  #: about what the firmware's 128-byte loop budget leaves
 WINDOW = 32  #: the most recent real frames that damage is made from
 
@@ -104,7 +109,7 @@ def fuzz_sitl_board(frames: int, rng: random.Random) -> dict[str, int]:
     sim.board._apply = applying.__get__(sim.board)
     window: list[bytes] = []
     damage = LinkDamage(rng, [b"\xfd\x00" * 8, b"\xfd\x01" * 8])  # real traffic comes next
-    thrown = changes = seq = 0
+    thrown = changes = seq = trips = 0
     while thrown < frames:
         seq = (seq + 1) & 0xFFFF
         msg = motor_command(pilot.mav, seq, codes, relays, lamps)
@@ -118,12 +123,16 @@ def fuzz_sitl_board(frames: int, rng: random.Random) -> dict[str, int]:
         sim.step()
         pilot.recv()
         out = sim.board.out
-        if (list(out.codes), out.relays, out.lamps) != (codes, relays, lamps) and seq > 1:
-            changes += 1
+        driven = (list(out.codes), out.relays, out.lamps)
+        if driven != (codes, relays, lamps) and seq > 1:
             # the next real command puts it right; count each loop it is wrong
+            if driven == _ALL_OFF:
+                trips += 1
+            else:
+                changes += 1
     bad = sim.board.ep.parser.bad
     return {"frames": thrown, "false_accepts": applied_false, "motor_changes": changes,
-            **{f"refused_{k}": v for k, v in sorted(bad.items())}}
+            "watchdog_stops": trips, **{f"refused_{k}": v for k, v in sorted(bad.items())}}
 
 
 def fuzz_firmware(frames: int, rng: random.Random) -> dict[str, int]:
@@ -144,8 +153,9 @@ def fuzz_firmware(frames: int, rng: random.Random) -> dict[str, int]:
     codes, relays, lamps = [141, 99, 200, 127, 57], 0b101, 0b01
     window: list[bytes] = []
     damage = LinkDamage(rng, [b"\xfd\x00" * 8, b"\xfd\x01" * 8])
-    thrown = changes = seq = false = 0
+    thrown = changes = seq = false = trips = 0
     last_received = last_sent = None
+    examples: list[str] = []
     try:
         while thrown < frames:
             seq = (seq + 1) & 0xFFFF
@@ -164,12 +174,22 @@ def fuzz_firmware(frames: int, rng: random.Random) -> dict[str, int]:
                     false += max(0, (m.cmd_received - last_received) - (seq - last_sent))
                 last_received, last_sent = m.cmd_received, seq
             out = board.out
-            if (list(out.codes), out.relays, out.lamps) != (codes, relays, lamps) and seq > 2:
-                changes += 1
+            driven = (list(out.codes), out.relays, out.lamps)
+            if driven != (codes, relays, lamps) and seq > 2:
+                if driven == _ALL_OFF:
+                    trips += 1
+                else:
+                    changes += 1
+                    if len(examples) < 5:
+                        examples.append(f"loop {seq}: codes {driven[0]} relays {driven[1]} "
+                                        f"lamps {driven[2]}")
     finally:
         pilot.close()
         board.close()
-    return {"frames": thrown, "false_accepts": false, "motor_changes": changes}
+    for line in examples:
+        print(f"firmware_change: {line}")
+    return {"frames": thrown, "false_accepts": false, "motor_changes": changes,
+            "watchdog_stops": trips}
 
 
 def _board_traffic(loops: int, seed: int) -> list[bytes]:
