@@ -354,9 +354,21 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             health.pause()
             return
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
-        for verdict in health.take_new():
+        new = health.take_new()
+        for verdict in new:
             self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)
             self._status_due = True  # ROV_STATUS.thrusters says it too, for the alarm
+        if new:
+            given_up = self._fly_with(effectiveness(health.verdicts, self.vehicle.n_thrusters))
+            self.statustext(fly_around_line([v.name for v in new], given_up),
+                            mavlink.MAV_SEVERITY_WARNING)
+
+    def _fly_with(self, h=None) -> tuple[int, ...]:
+        """Every mode's allocation flies with thruster effectiveness ``h`` (None: as
+        modelled); the DOF given up."""
+        for allocator in (self.lq.allocator, self.surface.allocator, self.mixer.allocator):
+            given_up = allocator.fly_with(h)
+        return given_up
 
     def _control(self, dt: float) -> Output:
         mode, refi, est = self.refi.mode, self.refi, self.est
@@ -487,7 +499,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             if self.calibrating:
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "arming refused: calibrating"
         self.armed = True
-        self.thrusters.reset()  # a new dive: judged afresh
+        self.thrusters.reset()  # a new dive: judged afresh, and flown on all of them
+        self._fly_with(None)
         self.dec.reset(self.est)
         self.lq.reset()
         self.surface.reset()
@@ -500,6 +513,41 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
 #: m: thrusters are judged only with the CG deeper than this (the hull well under water)
 THRUSTERS_JUDGED_BELOW_M = 0.5
+
+
+#: the names of τ's DOF (X, Y, Z, M, N) for the pilot
+DOF_NAMES = ("surge", "sway", "heave", "pitch", "yaw")
+#: the effectiveness the allocation takes for a weak thruster at least (its h is noisy)
+WEAK_H_MIN = 0.3
+
+
+def effectiveness(verdicts: dict[int, ThrusterVerdict], n: int) -> list[float]:
+    """Per motor, what the allocation takes it to give: 0 dead, -1 reversed, a weak one's h.
+
+    Examples
+    --------
+    >>> effectiveness({3: ThrusterVerdict(3, "zf", "dead", 0.05, 9.0)}, 5)
+    [1.0, 1.0, 1.0, 0.0, 1.0]
+    """
+    h = [1.0] * n
+    for i, v in verdicts.items():
+        h[i] = 0.0 if v.verdict == DEAD else -1.0 if v.verdict == REVERSED else \
+            min(1.0, max(WEAK_H_MIN, v.h))
+    return h
+
+
+def fly_around_line(names, given_up) -> str:
+    """The STATUSTEXT when the allocation changes for faulty thrusters (50 characters at most).
+
+    Examples
+    --------
+    >>> fly_around_line(["zf"], (3,))
+    'Flying around zf: pitch given up'
+    >>> fly_around_line(["yr"], ())
+    'Flying around yr: all DOF kept'
+    """
+    lost = ", ".join(DOF_NAMES[d] for d in given_up)
+    return f"Flying around {', '.join(names)}: " + (f"{lost} given up" if lost else "all DOF kept")
 
 
 def thruster_line(verdict: ThrusterVerdict) -> str:

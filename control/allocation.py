@@ -18,6 +18,12 @@ level the demand keeps its direction (it is scaled, never clipped motor by motor
 saturated depth-and-pitch demand still pushes in the right combination.  A level that does not
 fit at all gets the largest fraction that does.
 
+**Faulty thrusters** (:meth:`Allocator.fly_with`): when the autopilot judges a thruster dead,
+weak or wired backwards (:mod:`estimator.thrusters`), the allocation scales its column of C_u by
+what it gives and serves the DOF the others can, giving up the rest: one vertical left holds
+the depth, and the pitch is left to the restoring moment, with the heave limited so that it
+tips the vehicle no more than :data:`PITCH_GIVEN_UP_MAX_RAD` at rest.
+
 **Reversed motors** (``MOTn_DIRECTION`` = -1, ArduSub's parameter): every controller and the
 motor test give codes in the vehicle file's sense (a code above the stop pushes along the
 thruster's ``direction``); :class:`MotorDirections` mirrors the codes of a reversed motor about
@@ -38,6 +44,9 @@ from rovlink.vehicle import Vehicle
 #: Index of each DOF in the 5-vector τ = (X, Y, Z, M, N).
 X, Y, Z, M, N = range(5)
 PRIORITY = ((Z, M), (N,), (Y,), (X,))
+#: rad: with the pitch given up (one vertical left), the heave is limited so that its moment
+#: tips the vehicle no further than this at rest (:meth:`Allocator.fly_with`)
+PITCH_GIVEN_UP_MAX_RAD = math.radians(15.0)
 
 
 class Allocator:
@@ -58,9 +67,10 @@ class Allocator:
         self.C_u_inv = np.linalg.inv(self.C_u)
         self._n = len(self.C_u_inv)
         self.saturated = False  #: whether the last allocation had to scale a level down
-        self.lost: frozenset[int] = frozenset()  #: motors flown around (:meth:`fly_without`)
-        self.reversed: frozenset[int] = frozenset()  #: motors taken as wired backwards
+        #: each motor's effectiveness allocated for (:meth:`fly_with`), 1 as modelled
+        self.effectiveness = (1.0,) * self._n
         self.given_up: tuple[int, ...] = ()  #: the DOF no motor left can serve, X..N indices
+        self.heave_limit_N = math.inf  #: |Z| allowed, N (finite when the pitch is given up)
         self._use(self.C_u_inv.tolist())
 
     def _use(self, inv: list[list[float]]) -> None:
@@ -70,32 +80,51 @@ class Allocator:
         self._levels = [[(j, [inv[i][j] for i in range(n)]) for j in dofs] for dofs in PRIORITY]
         self._rows = inv
 
-    def fly_without(self, lost=(), reversed_=()) -> tuple[int, ...]:
-        """Allocate around thrusters that failed: the ``lost`` ones (dead) get nothing, the
-        ``reversed_`` ones are driven the other way.  The DOF the others can still serve are
-        kept in the order Z, M, N, Y, X, each only if it adds to what the kept ones can do
+    def fly_with(self, effectiveness=None) -> tuple[int, ...]:
+        """Allocate for thrusters that do not push as modelled.
+
+        Each motor's column of C_u is scaled by its effectiveness: 0 a dead one (it gets
+        nothing), 0.5 one at half its thrust (it is driven harder, and saturates sooner), -1 one
+        wired backwards (it is driven the other way).  The DOF the motors left can still serve
+        are kept in the order Z, M, N, Y, X, each only if it adds to what the kept ones can do
         (the rank of C_u over them grows); the rest are given up: with one vertical left it
         keeps the depth and gives up the pitch, with one lateral the yaw and not the sway,
-        without the main thruster the surge.  Returns the DOF given up (indices of τ).
+        without the main thruster the surge.
+
+        A given-up pitch is held by the restoring moment alone, (z_g W - z_b B) sin θ, against
+        the moment the one vertical's heave gives; so the heave is limited to what keeps that
+        within :data:`PITCH_GIVEN_UP_MAX_RAD` at rest (:attr:`heave_limit_N`).  Without the
+        limit a 0.5 m depth step tipped the vehicle to 87°.
 
         Parameters
         ----------
-        lost, reversed_ : iterable of int
-            Motor indices, 0..4 (T, yf, yr, zf, zr).
+        effectiveness : sequence of float, optional
+            Per motor (T, yf, yr, zf, zr), 1 as modelled; None: all as modelled.
+
+        Returns
+        -------
+        tuple of int
+            The DOF given up (indices of τ: X, Y, Z, M, N = 0..4).
         """
-        self.lost, self.reversed = frozenset(lost), frozenset(reversed_) - frozenset(lost)
-        signs = np.array([-1.0 if i in self.reversed else 1.0 for i in range(self._n)])
-        left = [i for i in range(self._n) if i not in self.lost]
-        C = self.C_u * signs  # a reversed motor's ũ pushes the other way
+        h = np.ones(self._n) if effectiveness is None else np.asarray(effectiveness, float)
+        self.effectiveness = tuple(float(x) for x in h)
+        left = [i for i in range(self._n) if h[i] != 0.0]
+        C = self.C_u * h  # what each motor's ũ really gives
         kept: list[int] = []
         for dof in (Z, M, N, Y, X):
             trial = kept + [dof]
-            if np.linalg.matrix_rank(C[np.ix_(trial, left)]) == len(trial):
+            if left and np.linalg.matrix_rank(C[np.ix_(trial, left)]) == len(trial):
                 kept = trial
         inv = np.zeros((self._n, 5))
         if kept:
             inv[np.ix_(left, kept)] = np.linalg.pinv(C[np.ix_(kept, left)])  # exact on kept
         self.given_up = tuple(d for d in range(5) if d not in kept)
+        self.heave_limit_N = math.inf
+        if Z in kept and M in self.given_up:
+            pitch_per_heave = abs((C @ inv)[M, Z])  # N m of pitch moment per N of heave
+            stiffness = -self.vehicle.r_b[2] * self.vehicle.B  # z_g W - z_b B, the CG at 0
+            if pitch_per_heave > 1e-9:
+                self.heave_limit_N = stiffness * math.sin(PITCH_GIVEN_UP_MAX_RAD) / pitch_per_heave
         self._use(inv.tolist())
         return self.given_up
 
@@ -104,6 +133,10 @@ class Allocator:
         limit = v_bus * v_bus
         self.saturated = False
         t0, t1, t2, t3, t4 = tau
+        if not -self.heave_limit_N <= t2 <= self.heave_limit_N:
+            t2 = math.copysign(self.heave_limit_N, t2)
+            tau = (t0, t1, t2, t3, t4)
+            self.saturated = True
         total = [a * t0 + b * t1 + c * t2 + d * t3 + e * t4 for a, b, c, d, e in self._rows]
         if all(-limit <= x <= limit for x in total):
             return total

@@ -70,6 +70,11 @@ class SurfaceController:
         self.releasing_s: float | None = None  #: how long it has been letting go, s
         self.release_s = heave_period_s(vehicle)  #: the time it takes to let go, s
 
+    @property
+    def allocator(self):
+        """The allocation it flies through (the LQ's own): :meth:`Allocator.fly_with` it."""
+        return self._lq.allocator
+
     def reset(self) -> None:
         """Start rising again (on entering the mode)."""
         self.at_surface, self.still_s, self.releasing_s = False, 0.0, None

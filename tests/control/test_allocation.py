@@ -104,6 +104,11 @@ def test_a_motor_keeps_its_direction_for_a_small_push_the_other_way():
     assert guard.apply(VEH, [stop + 6, stop + 6], 0) == [stop + 6, stop + 6]  # 0: no hysteresis
 
 
+def _without(lost=(), reversed_=()):
+    """Effectiveness per motor: 0 for a dead one, -1 for one wired backwards."""
+    return [0.0 if i in lost else -1.0 if i in reversed_ else 1.0 for i in range(5)]
+
+
 @pytest.mark.parametrize("lost, given_up", [
     ((3,), (3,)),    # zf dead: one vertical left holds the depth, the pitch is given up
     ((4,), (3,)),    # zr dead: the same
@@ -113,20 +118,44 @@ def test_a_motor_keeps_its_direction_for_a_small_push_the_other_way():
 ])
 def test_flying_around_a_dead_thruster_serves_what_the_others_can(lost, given_up):
     a = Allocator(Vehicle.load())
-    assert a.fly_without(lost) == given_up
-    tau = [5.0, 3.0, 20.0, 2.0, 1.0]  # X, Y, Z, M, N: within what the motors give
+    assert a.fly_with(_without(lost)) == given_up
+    tau = [5.0, 3.0, 2.0, 2.0, 1.0]  # X, Y, Z, M, N: within what the motors give
     ut = np.array(a.u_tilde(tau, 24.0))
     assert all(ut[i] == 0.0 for i in lost)  # nothing asked of a dead one
     delivered = a.C_u @ ut
     kept = [d for d in range(5) if d not in given_up]
     np.testing.assert_allclose(delivered[kept], np.array(tau)[kept], atol=1e-9)
-    a.fly_without()  # all back: the full inverse again
+    a.fly_with()  # all back: the full inverse again
+    assert a.heave_limit_N == math.inf
     np.testing.assert_allclose(a.C_u @ np.array(a.u_tilde(tau, 24.0)), tau, atol=1e-9)
+
+
+@pytest.mark.parametrize("dead", [3, 4])
+def test_with_one_vertical_the_heave_is_limited_to_what_tips_the_vehicle_15_degrees(dead):
+    veh = Vehicle.load()
+    a = Allocator(veh)
+    a.fly_with(_without((dead,)))
+    ut = np.array(a.u_tilde([0.0, 0.0, 40.0, 0.0, 0.0], 24.0))  # a hard push down
+    Z_, M_ = (a.C_u @ ut)[[2, 3]]
+    assert a.saturated and Z_ == pytest.approx(a.heave_limit_N)
+    # at rest the restoring moment -z_b B sin(theta) balances the moment the heave gives
+    theta = math.asin(abs(M_) / (-veh.r_b[2] * veh.B))
+    assert math.degrees(theta) == pytest.approx(15.0)
+    assert a.heave_limit_N > veh.B - veh.W  # it can still hold the vehicle down
+
+
+def test_a_weak_thruster_is_driven_harder():
+    a = Allocator(Vehicle.load())
+    h = [1.0, 1.0, 0.5, 1.0, 1.0]
+    assert a.fly_with(h) == ()
+    tau = [5.0, 3.0, 20.0, 2.0, 1.0]
+    ut = np.array(a.u_tilde(tau, 24.0))
+    np.testing.assert_allclose(a.C_u @ (ut * h), tau, atol=1e-9)
 
 
 def test_a_reversed_thruster_is_driven_the_other_way_and_nothing_is_lost():
     a = Allocator(Vehicle.load())
-    assert a.fly_without(reversed_=(2,)) == ()
+    assert a.fly_with(_without(reversed_=(2,))) == ()
     tau = [5.0, 3.0, 20.0, 2.0, 1.0]
     ut = np.array(a.u_tilde(tau, 24.0))
     wired = np.array([1.0, 1.0, -1.0, 1.0, 1.0])  # what the backwards motor really gives
