@@ -41,10 +41,14 @@ LOOP_HZ = 100
 FAULTS = (("motor_dead", {}, DEAD), ("thruster_weak", {"value": 0.5}, WEAK),
           ("thruster_reversed", {}, REVERSED))
 PERTURB = 0.25
+#: m: where each dive starts, in the pool's south-west (it is 25 m × 12.5 m): two cycles and
+#: the current of the clean trials carry it about 12 m north and 5 m east, clear of the walls
+#: (against a wall no thruster can be judged: no h explains the motion)
+START_NED = (-9.0, -3.0, 2.0)
 
 
 def _dive(plant_seed: int | None, **sim):
-    kw = dict(gcs_log=False, seed=4, start_pos_ned=(0.0, 0.0, 2.0), **sim)
+    kw = dict(gcs_log=False, seed=4, start_pos_ned=START_NED, **sim)
     if plant_seed is not None:
         kw.update(seed=plant_seed, perturb=PERTURB)
     loop = Lockstep(**kw)
@@ -135,7 +139,7 @@ def main(argv=None) -> int:
                 print(f"trial plant={plant} {fault} {name}: detect_s={detect:.2f} "
                       f"verdict={got!r} early_false={len(early)}", flush=True)
     clean = [(p, {}) for p in plants] + [
-        (p, {"current_ned": (0.2, 0.1, 0.0)}) for p in plants]
+        (p, {"current_ned": (0.2, -0.1, 0.0)}) for p in plants]
     for plant, sim in clean:
         verdicts = clean_trial(plant, **sim)
         false_alarms += len(verdicts)

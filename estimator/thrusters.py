@@ -57,7 +57,10 @@ HIGH_PASS_S = 2.0  #: s: the time constant of the high-pass that removes the slo
 MEMORY_S = 4.0  #: s: the fit forgets with this time constant
 PRIOR_SD = 0.5  #: the prior's spread of each h about its baseline
 JUDGED_SD = 0.08  #: h is judged when the data pin it to this (1σ) or better
-DEMAND_N = 5.0  #: N: a thruster's demand beyond this starts the clock of its judgement
+#: N: a thruster's demand beyond this starts the clock of its judgement. A fifth of its 50 N:
+#: at half thrust, 6 N (a 10° turn) leaves the vehicle 2 N·m short in yaw, 4σ of what the model
+#: misses, over a few tenths of a second; a weak lateral was then named only at the next turn.
+DEMAND_N = 10.0
 DEAD_H = 0.2  #: h under this: dead (or nearly: it gives a fifth of its thrust or less)
 REVERSED_H = -0.4  #: h under this: pushing backwards (wired or mounted reversed)
 WEAK_RATIO = 0.65  #: h under this share of its baseline: weak (a 50 % thruster reads 0.5)
@@ -76,8 +79,21 @@ TAU_SD = (0.8, 1.4, 5.0, 0.4, 0.4)
 CHANGE_S = 0.3
 CHANGE_CHI2 = 6.0
 FORGET_TO = 0.02
+#: A block whose misfit is beyond BUMP_CHI2 per row (a healthy block's is about 1, a bump
+#: against a wall gave 100) is held back; if BUMP_BLOCKS follow it, it is a change (above), and
+#: for CHANGE_LEARN_S after one every block is fitted; if not, it was a bump and is dropped.
+BUMP_CHI2 = 25.0
+BUMP_BLOCKS = 3
+CHANGE_LEARN_S = 1.0
+#: A fault is a change or two (a reversed thruster passes through dead), and a plant 25 % off
+#: its model makes up to four in 10 s of steps; a vehicle grinding along a wall, or on a
+#: snagged tether, changes all the time, since no h explains its motion (15 in 20 s). With
+#: more than UNSETTLED_CHANGES changes in the last UNSETTLED_S, no verdict is given but
+#: "reversed" (see _judge). A steady push into a wall looks like a dead thruster to any fit
+#: of thrust against motion: the wall takes the thrust.
+UNSETTLED_S = 10.0
+UNSETTLED_CHANGES = 5
 TILT_FROM_GYRO_S = 10.0  #: s: below this the tilt is the gyro's, above it the estimator's
-SWAY_LEAK_S = 3.0  #: s: the leak of the sway speed's integral
 DOF = (0, 1, 2, 4, 5)  #: rows of the 6-DOF τ that the thrusters control (roll is not)
 
 
@@ -127,7 +143,8 @@ class ThrusterHealth:
         self._dyn = Dynamics(vehicle)
         n = len(self.names)
         self._n = n
-        self._B = np.asarray(self._dyn.B_u)[list(DOF), :]  # 5 × n, N/V² and N m/V²
+        self._B6 = np.asarray(self._dyn.B_u)  # 6 × n, N/V² and N m/V²
+        self._B = self._B6[list(DOF), :]  # the controllable rows
         self._M = np.array([self._dyn.M_diag[j] for j in DOF])  # kg and kg m²
         self._w = 1.0 / np.square(TAU_SD)  # the rows' weights
         self.reset()
@@ -141,6 +158,7 @@ class ThrusterHealth:
         self.judged = np.zeros(n, dtype=bool)  #: whether the data pin h now
         self.since = [math.nan] * n  #: board s its demand first exceeded DEMAND_N
         self.verdicts: dict[int, ThrusterVerdict] = {}
+        self._faulty = np.zeros(n, dtype=bool)  # those with a verdict
         self._new: list[ThrusterVerdict] = []
         self._suspect = [("", math.nan)] * n  # (verdict, since) not yet held VERDICT_S
         self._A = np.zeros((n, n))  # the fit's information, Σ λ^k φᵀ W φ
@@ -148,7 +166,10 @@ class ThrusterHealth:
         self._y_lp = None  # the high-pass's low-passed y and φ
         self._phi_lp = None
         self._block = None  # the block being summed
-        self._v = 0.0  # the sway speed, m/s (the leaky integral of the measured sway acceleration)
+        self._uv = None  # (u, v), m/s: the surge and sway speeds of the model (see _fit)
+        self._bumps = 0  # blocks held back in a row (BUMP_CHI2)
+        self._changed_at: list[float] = []  # board s of the changes in the last UNSETTLED_S
+        self._no_bump_until = -math.inf  # board s: after a change, every block is fitted
         self._tilt = None  # [roll, pitch], rad: the complementary filter's
         self._misfit = 0.0  # the recent weighted squared prediction error per row
         self.changes = 0  #: times a change made the fit forget
@@ -162,6 +183,7 @@ class ThrusterHealth:
         self._block = None
         self._y_lp = self._phi_lp = None
         self._tilt = None
+        self._uv = None
 
     # ---- per frame -----------------------------------------------------------------------
 
@@ -203,35 +225,48 @@ class ThrusterHealth:
     def _fit(self, blk: _Block, est_end) -> None:
         """One block into the fit: τ_meas (module docstring) and each thruster's φ."""
         k = 1.0 / blk.n
-        dt = est_end.t_s - blk.est0.t_s
+        dt = est_end.t_s - blk.est0.t_s  # from the first frame to the last: for the rates' change
         if dt <= 0.0:
             return
+        # the block's length, one frame more: what the tilt and the speeds are integrated over
+        # (with dt the tilt turned 10 % less than the vehicle, and lagged 0.4° in a dive)
+        span = dt * blk.n / (blk.n - 1)
         f = (blk.f * k).tolist()  # plain floats: no numpy scalar is kept in the state
         # Roll and pitch for gravity's share of the specific force: the estimator's, but its
         # fast part from the gyro (a complementary filter, TILT_FROM_GYRO_S). The estimator
         # fuses the accelerometer's y as a gravity reference, so a sway acceleration (what
         # tells the laterals apart) leaks into its roll and would vanish from f + g_b.
         e0 = blk.est0
-        a = min(1.0, dt / TILT_FROM_GYRO_S)
+        a = min(1.0, span / TILT_FROM_GYRO_S)
         if self._tilt is None:
             self._tilt = [e0.roll_rad, e0.pitch_rad]
         tilt = self._tilt
-        p_m, q_m = float(blk.rates[0]) * k, float(blk.rates[1]) * k
-        tilt[0] += p_m * dt + a * (est_end.roll_rad - tilt[0])
-        tilt[1] += q_m * dt + a * (est_end.pitch_rad - tilt[1])
+        p_m, q_m, r_m = (blk.rates * k).tolist()
+        # Euler-angle rates, Θ̇ = T(Θ) ω: in a turn with the bow down a few degrees, r tan θ is
+        # as large as p, and integrating p alone put the roll 0.3° off (8 N in the sway row)
+        s0, c0 = math.sin(tilt[0]), math.cos(tilt[0])
+        roll_rate = p_m + (q_m * s0 + r_m * c0) * math.tan(tilt[1])
+        pitch_rate = q_m * c0 - r_m * s0
+        tilt[0] += roll_rate * span + a * (est_end.roll_rad - tilt[0])
+        tilt[1] += pitch_rate * span + a * (est_end.pitch_rad - tilt[1])
         sr, cr, sp, cp = math.sin(tilt[0]), math.cos(tilt[0]), math.sin(tilt[1]), math.cos(tilt[1])
         down = (-sp, cp * sr, cp * cr)  # NED down in body axes
         g = self.vehicle.g
-        u, w = blk.u * k, blk.w * k
+        w = blk.w * k
         p, q, r = (blk.rates * k).tolist()
-        v = self._v
+        # The surge and sway speeds: the model's, driven by the thrust each thruster is taken
+        # to give. Nothing measures them: the
+        # estimator's surge was 0.13 m/s off in a cruise, and an integral of the measured sway
+        # acceleration took the wrong sign within seconds (a tilt error of 0.3° reads as
+        # 0.05 m/s² of it); the speeds at turns at speed (a sideslip of 0.2 m/s) are what the
+        # Munk moment and the sway drag are made of, and they called a healthy lateral weak.
+        if self._uv is None:
+            self._uv = (e0.surge_m_s, 0.0)
+        u, v = self._uv
         # body-frame linear acceleration: f + g_b − ω × v
         a_lin = (f[0] + g * down[0] - (q * w - r * v),
                  f[1] + g * down[1] - (r * u - p * w),
                  f[2] + g * down[2] - (p * v - q * u))
-        # The sway speed, which nothing else estimates, from the sway acceleration: a leaky
-        # integral (SWAY_LEAK_S), since a tilt error of 0.3° reads as 0.05 m/s² of it.
-        self._v = (v + a_lin[1] * dt) * math.exp(-dt / SWAY_LEAK_S)
         a_ang = ((est_end.p_rad_s - e0.p_rad_s) / dt, (est_end.q_rad_s - e0.q_rad_s) / dt,
                  (est_end.r_rad_s - e0.r_rad_s) / dt)
         nu = (u, v, w, p, q, r)
@@ -244,20 +279,37 @@ class ThrusterHealth:
         if self._y_lp is None:
             self._y_lp, self._phi_lp = y.copy(), phi.copy()
             return
-        alpha = 1.0 - math.exp(-dt / HIGH_PASS_S)
-        self._y_lp += alpha * (y - self._y_lp)
-        self._phi_lp += alpha * (phi - self._phi_lp)
-        yh, ph = y - self._y_lp, phi - self._phi_lp
+        alpha = 1.0 - math.exp(-span / HIGH_PASS_S)
+        y_lp = self._y_lp + alpha * (y - self._y_lp)
+        phi_lp = self._phi_lp + alpha * (phi - self._phi_lp)
+        yh, ph = y - y_lp, phi - phi_lp
         e = yh - ph @ self.h  # the prediction error of the fit so far
+        chi2 = float(e @ (self._w * e)) / len(DOF)
+        if chi2 > BUMP_CHI2 and self._bumps < BUMP_BLOCKS and blk.est0.t_s > self._no_bump_until:
+            # A block no thruster state explains: a bump (a wall, the tether, a hand) or the
+            # first blocks of a fault. It waits, and the speeds follow the accelerometer, which
+            # felt the bump that the model knows nothing of.
+            self._bumps += 1
+            self._uv = (u + a_lin[0] * span, v + a_lin[1] * span)
+            return
+        changed = self._bumps >= BUMP_BLOCKS  # it went on: a change of the thrusters
+        self._bumps = 0
+        self._y_lp, self._phi_lp = y_lp, phi_lp
+        # the thrust each is taken to give: its baseline (a faulty one's: its verdict's h), not
+        # the h of the fit, which would feed the fit's errors back into the speeds
+        nd = self._dyn.nu_dot_floats(down, nu,
+                                     (self._B6 @ (blk.utilde * k * self.baseline)).tolist())
+        self._uv = (u + nd[0] * span, v + nd[1] * span)
         self.misfit_sum += e * e  # per row, for the noise figures of bench/thruster_faults.py
         self.misfit_n += 1
-        chi2 = float(e @ (self._w * e)) / len(DOF)
-        self._misfit += (1.0 - math.exp(-dt / CHANGE_S)) * (chi2 - self._misfit)
-        lam = math.exp(-dt / MEMORY_S)
-        if self._misfit > CHANGE_CHI2:
+        self._misfit += (1.0 - math.exp(-span / CHANGE_S)) * (chi2 - self._misfit)
+        lam = math.exp(-span / MEMORY_S)
+        if self._misfit > CHANGE_CHI2 or changed:
             lam = FORGET_TO
             self._misfit = 0.0
             self.changes += 1
+            self._changed_at.append(est_end.t_s)
+            self._no_bump_until = est_end.t_s + CHANGE_LEARN_S  # learn the new state at once
         wph = ph * self._w[:, None]
         self._A *= lam
         self._A += ph.T @ wph
@@ -266,7 +318,8 @@ class ThrusterHealth:
         prior = 1.0 / (PRIOR_SD * PRIOR_SD)
         info = self._A + np.eye(self._n) * prior
         cov = np.linalg.inv(info)
-        # the prior pulls towards the baseline: h = (A + Λ)⁻¹ (b + Λ h₀)
+        # the prior pulls towards the baseline (a faulty one's: its verdict's h):
+        # h = (A + Λ)⁻¹ (b + Λ h₀)
         self.h = cov @ (self._b + prior * self.baseline)
         self.sd = np.sqrt(np.diag(cov))
         self.judged = self.sd < JUDGED_SD
@@ -275,11 +328,17 @@ class ThrusterHealth:
         """Verdicts from the fit, each held for VERDICT_S; the baseline of healthy ones. A
         verdict can grow worse (weak, then dead, then reversed: in a change the fit passes
         through the milder ones), never better."""
+        changed_at = self._changed_at
+        while changed_at and changed_at[0] < t_s - UNSETTLED_S:
+            del changed_at[0]
+        settled = len(changed_at) <= UNSETTLED_CHANGES
         for i in range(self._n):
-            if not self.judged[i]:
+            h = float(self.h[i])
+            # unsettled, only a reversed one is judged: it makes its loop unstable, and the
+            # vehicle tumbles within seconds (its changes come from that)
+            if not (self.judged[i] and (settled or h < REVERSED_H)):
                 self._suspect[i] = ("", math.nan)
                 continue
-            h = float(self.h[i])
             if h < REVERSED_H:
                 verdict = REVERSED
             elif h < DEAD_H:
@@ -304,6 +363,21 @@ class ThrusterHealth:
                 v = ThrusterVerdict(i, self.names[i], verdict, h, t_s)
                 self.verdicts[i] = v
                 self._new.append(v)
+                self._after_verdict(i, h)
+
+    def _after_verdict(self, i: int, h: float) -> None:
+        """A thruster was judged faulty: the fit learns the others afresh from the data that
+        follow. While one fails, the fit blames its partner too for a while (their thrusts
+        change together: a dead zf read zr as h = 0.1), and the allocation that then flies
+        around the faulty one changes what every other is asked for."""
+        self.baseline[i] = h  # the prior of the faulty one: what it was judged to give
+        self._faulty[i] = True
+        self._A *= FORGET_TO
+        self._b *= FORGET_TO
+        self._misfit = 0.0
+        for k in range(self._n):
+            if k not in self.verdicts:
+                self._suspect[k] = ("", math.nan)
 
     def states(self) -> tuple[str, ...]:
         """Each thruster's verdict so far, in motor order: OK (nothing wrong seen), WEAK, DEAD

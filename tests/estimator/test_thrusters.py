@@ -18,10 +18,13 @@ from rovlink.protocol import MOTOR_NAMES, mavlink, thruster_states
 CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 0.4, 0.0), (30.0, 2.5, 0.0, 0.2),
          (-20.0, 2.5, 0.6, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.3, 0.0)]
 STEP_S = 4.0
+#: m: the dives start in the pool's south-west, so that two cycles in a current stay clear of
+#: the walls (against a wall no thruster can be judged)
+START_NED = (-9.0, -3.0, 2.0)
 
 
 def _dive(**sim):
-    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), **{"seed": 4, **sim})
+    loop = Lockstep(gcs_log=False, **{"seed": 4, "start_pos_ned": START_NED, **sim})
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
@@ -62,12 +65,23 @@ def test_a_healthy_vehicle_off_its_model_in_a_current_is_never_called_faulty():
     """Plant 2 of the bench: every coefficient within ±25 % of the model, each thruster's
     thrust coefficient too; a current of 0.22 m/s. Two cycles: no verdict, and every judged
     thruster's effectiveness within what such a plant can give."""
-    loop, health = _dive(seed=2, perturb=0.25, current_ned=(0.2, 0.1, 0.0))
+    loop, health = _dive(seed=2, perturb=0.25, current_ned=(0.2, -0.1, 0.0))
     _fly(loop, health)
     _fly(loop, health)
     assert health.verdicts == {}
     judged = health.h[health.judged]
     assert len(judged) >= 2 and ((judged > 0.6) & (judged < 1.6)).all(), health.h
+
+
+def test_a_vehicle_the_current_pins_against_a_wall_is_never_called_faulty():
+    """From the middle of the pool the current carries it to the east wall, where it grinds
+    for 20 s: no effectiveness explains that motion, and no verdict is given."""
+    loop, health = _dive(seed=1, perturb=0.25, current_ned=(0.2, 0.1, 0.0),
+                         start_pos_ned=(0.0, 2.5, 2.0))
+    _fly(loop, health)
+    _fly(loop, health)
+    assert loop.sim.plant.x[1] > 5.5  # it did reach the wall (6.25 m east, less the hull)
+    assert health.verdicts == {} and loop.ap.thrusters.verdicts == {}
 
 
 def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
@@ -108,3 +122,30 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
     loop.ap.arm(False)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)  # judged afresh
     assert thruster_states(loop.ap._enc_rov_status().thrusters) == ("ok",) * 5
+
+
+@pytest.mark.parametrize("fault, index, said, pitch_max_deg", [
+    ("motor_dead", 3, "Flying around zf: pitch given up", 35.0),
+    ("motor_dead", 4, "Flying around zr: pitch given up", 35.0),
+    ("thruster_reversed", 4, "Flying around zr: all DOF kept", 3.0),
+])
+def test_the_lq_flies_on_around_a_faulty_vertical(fault, index, said, pitch_max_deg):
+    """One vertical dead: the pitch is given up, the heave limited so the vehicle tips little,
+    and the depth still follows a 0.5 m step (with the heave unlimited the vehicle tipped to
+    87°); one wired backwards is driven the other way and flies level again."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.run(5.0)
+    loop.sim.faults.inject(fault, duration_s=None, index=index)
+    loop.run(6.0)  # named, and flown around
+    assert said in [text for _, text in loop.statustexts]
+    refs = loop.ap.refi.refs
+    refs.depth = 2.5
+    pitch_deg = []
+    for _ in range(1500):
+        loop.step()
+        pitch_deg.append(math.degrees(math.asin(-loop.sim.plant.truth().R_nb[6])))
+    assert abs(loop.sim.plant.x[2] - 2.5) < 0.1  # the depth followed
+    assert max(map(abs, pitch_deg)) < pitch_max_deg
