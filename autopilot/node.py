@@ -84,7 +84,7 @@ from control.lq import LQController
 from control.manual import ManualMixer, motor_codes
 from control.surface import SurfaceController
 from control.types import Output
-from estimator.thrusters import DEAD, REVERSED, ThrusterHealth, ThrusterVerdict
+from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
@@ -360,8 +360,9 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             self._status_due = True  # ROV_STATUS.thrusters says it too, for the alarm
         if new:
             given_up = self._fly_with(effectiveness(health.verdicts, self.vehicle.n_thrusters))
-            self.statustext(fly_around_line([v.name for v in new], given_up),
-                            mavlink.MAV_SEVERITY_WARNING)
+            faulty = [v.name for v in health.verdicts.values()]
+            self.statustext(fly_around_line(faulty, given_up) if faulty else
+                            "Flying on all thrusters again", mavlink.MAV_SEVERITY_WARNING)
 
     def _fly_with(self, h=None) -> tuple[int, ...]:
         """Every mode's allocation flies with thruster effectiveness ``h`` (None: as
@@ -560,6 +561,8 @@ def thruster_line(verdict: ThrusterVerdict) -> str:
     >>> thruster_line(ThrusterVerdict(4, "zr", "weak", 0.52, 12.0))
     'Thruster zr weak: 52% of its thrust'
     """
+    if verdict.verdict == OK:
+        return f"Thruster {verdict.name} pushes as modelled again"
     if verdict.verdict == REVERSED:
         return f"Thruster {verdict.name} reversed: check MOT{verdict.index + 1}_DIRECTION"
     share = max(0, round(100 * verdict.h))

@@ -33,8 +33,9 @@ reads 0.6 too. So weak is judged against the thruster's own **baseline**, the h 
 was judged healthy (a slow mean, :data:`BASELINE_S`, from 1): h / baseline under
 :data:`WEAK_RATIO`. Dead (h under :data:`DEAD_H`) and reversed (h under :data:`REVERSED_H`) are
 far from any plant error and need no baseline. A verdict holds for :data:`VERDICT_S` before it
-is given, and is kept until :meth:`ThrusterHealth.reset` (a new dive): a thruster the allocation
-stops using cannot be judged again.
+is given. A dead one is kept until :meth:`ThrusterHealth.reset` (a new dive): the allocation
+stops using it, so it cannot be judged again. A weak or a reversed one is still driven (harder,
+or the other way), and is taken back when it pushes as it did when healthy again.
 """
 
 from __future__ import annotations
@@ -65,6 +66,9 @@ DEAD_H = 0.2  #: h under this: dead (or nearly: it gives a fifth of its thrust o
 REVERSED_H = -0.4  #: h under this: pushing backwards (wired or mounted reversed)
 WEAK_RATIO = 0.65  #: h under this share of its baseline: weak (a 50 % thruster reads 0.5)
 VERDICT_S = 1.0  #: s a verdict must hold before it is given
+#: s a weak or reversed thruster (still driven) must push as it did when healthy to be taken
+#: back (a verdict of OK, given once)
+RECOVERED_S = 2.0
 BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
 BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
 #: 1σ of τ_meas per block, high-passed, for X, Y, Z (N) and M, N (N m): what the model misses
@@ -108,7 +112,8 @@ class ThrusterVerdict:
     name : str
         Its name in the vehicle file.
     verdict : str
-        :data:`WEAK`, :data:`DEAD` or :data:`REVERSED`.
+        :data:`WEAK`, :data:`DEAD` or :data:`REVERSED`; :data:`OK` from :meth:`take_new` when
+        a weak or reversed one is taken back (:data:`RECOVERED_S`).
     h : float
         Its effectiveness when judged (1 = as modelled).
     t_s : float
@@ -159,6 +164,7 @@ class ThrusterHealth:
         self.since = [math.nan] * n  #: board s its demand first exceeded DEMAND_N
         self.verdicts: dict[int, ThrusterVerdict] = {}
         self._faulty = np.zeros(n, dtype=bool)  # those with a verdict
+        self._healthy = np.ones(n)  # a faulty one's baseline before its verdict
         self._new: list[ThrusterVerdict] = []
         self._suspect = [("", math.nan)] * n  # (verdict, since) not yet held VERDICT_S
         self._A = np.zeros((n, n))  # the fit's information, Σ λ^k φᵀ W φ
@@ -327,49 +333,69 @@ class ThrusterHealth:
     def _judge(self, t_s: float) -> None:
         """Verdicts from the fit, each held for VERDICT_S; the baseline of healthy ones. A
         verdict can grow worse (weak, then dead, then reversed: in a change the fit passes
-        through the milder ones), never better."""
+        through the milder ones); a weak or reversed one that pushes as when healthy again is
+        taken back (:data:`RECOVERED_S`)."""
         changed_at = self._changed_at
         while changed_at and changed_at[0] < t_s - UNSETTLED_S:
             del changed_at[0]
         settled = len(changed_at) <= UNSETTLED_CHANGES
         for i in range(self._n):
             h = float(self.h[i])
-            # unsettled, only a reversed one is judged: it makes its loop unstable, and the
-            # vehicle tumbles within seconds (its changes come from that)
-            if not (self.judged[i] and (settled or h < REVERSED_H)):
+            given = self.verdicts.get(i)
+            # A thruster that pushes the other way from what it is driven for (reversed, or one
+            # driven reversed that no longer is) makes its loop unstable, and the vehicle
+            # tumbles within seconds, which unsettles the fit: it is judged all the same.
+            flipped = h < REVERSED_H or (given is not None and given.verdict == REVERSED
+                                         and h > -REVERSED_H)
+            if not (self.judged[i] and (settled or flipped)):
                 self._suspect[i] = ("", math.nan)
                 continue
             if h < REVERSED_H:
                 verdict = REVERSED
             elif h < DEAD_H:
                 verdict = DEAD
-            elif h < WEAK_RATIO * self.baseline[i]:
+            elif h < WEAK_RATIO * (self._healthy[i] if given else self.baseline[i]):
                 verdict = WEAK
-            elif i in self.verdicts:
-                verdict = ""
+            elif given is not None:
+                verdict = OK  # a faulty one pushing as it did when healthy: it may be back
             else:
                 verdict = ""
                 a = 1.0 - math.exp(-BLOCK_S / BASELINE_S)
                 lo, hi = BASELINE_RANGE
                 self.baseline[i] = min(hi, max(lo, self.baseline[i] + a * (h - self.baseline[i])))
-            given = self.verdicts.get(i)
-            if given is not None and SEVERITY[verdict] <= SEVERITY[given.verdict]:
+            if given is not None and verdict != OK and SEVERITY[verdict] <= SEVERITY[given.verdict]:
                 self._suspect[i] = ("", math.nan)
                 continue
             held, since = self._suspect[i]
             if verdict != held:
                 self._suspect[i] = (verdict, t_s)
-            elif verdict and t_s - since >= VERDICT_S - 1e-9:
+            elif verdict == OK and t_s - since >= (VERDICT_S if flipped else RECOVERED_S) - 1e-9:
+                self._recovered_from(i, t_s)
+            elif verdict and verdict != OK and t_s - since >= VERDICT_S - 1e-9:
                 v = ThrusterVerdict(i, self.names[i], verdict, h, t_s)
                 self.verdicts[i] = v
                 self._new.append(v)
                 self._after_verdict(i, h)
+
+    def _recovered_from(self, i: int, t_s: float) -> None:
+        """A weak or reversed thruster (one still driven) pushes as it did when healthy, for
+        RECOVERED_S: a loose connector that holds again, or a fault of the SITL's table that
+        ended. The verdict is dropped, and the fit learns afresh."""
+        v = self.verdicts.pop(i)
+        self._faulty[i] = False
+        self.baseline[i] = self._healthy[i]
+        self._suspect[i] = ("", math.nan)
+        self._new.append(ThrusterVerdict(i, v.name, OK, float(self.h[i]), t_s))
+        self._A *= FORGET_TO
+        self._b *= FORGET_TO
 
     def _after_verdict(self, i: int, h: float) -> None:
         """A thruster was judged faulty: the fit learns the others afresh from the data that
         follow. While one fails, the fit blames its partner too for a while (their thrusts
         change together: a dead zf read zr as h = 0.1), and the allocation that then flies
         around the faulty one changes what every other is asked for."""
+        if not self._faulty[i]:
+            self._healthy[i] = self.baseline[i]  # to judge it against, and to go back to
         self.baseline[i] = h  # the prior of the faulty one: what it was judged to give
         self._faulty[i] = True
         self._A *= FORGET_TO

@@ -149,3 +149,25 @@ def test_the_lq_flies_on_around_a_faulty_vertical(fault, index, said, pitch_max_
         pitch_deg.append(math.degrees(math.asin(-loop.sim.plant.truth().R_nb[6])))
     assert abs(loop.sim.plant.x[2] - 2.5) < 0.1  # the depth followed
     assert max(map(abs, pitch_deg)) < pitch_max_deg
+
+
+def test_a_reversed_thruster_that_comes_right_is_taken_back():
+    """A fault of the SITL's table that ends (a reversed zr for 10 s): driven the other way
+    after its verdict, it pushes against the vehicle again once it is right, and is taken back
+    within a second or two, before the vehicle tumbles; flown as modelled, the vehicle is
+    level and at its depth again."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.run(5.0)
+    loop.sim.faults.inject("thruster_reversed", duration_s=10.0, index=4)
+    loop.run(10.0)
+    assert loop.ap.thrusters.states()[4] == REVERSED
+    loop.run(15.0)
+    said = [text for _, text in loop.statustexts]
+    assert said[-2:] == ["Thruster zr pushes as modelled again", "Flying on all thrusters again"]
+    assert loop.ap.thrusters.states() == ("ok",) * 5
+    assert loop.ap.lq.allocator.effectiveness == (1.0,) * 5
+    assert abs(loop.sim.plant.x[2] - 2.0) < 0.1
+    assert abs(math.degrees(math.asin(-loop.sim.plant.truth().R_nb[6]))) < 2.0
