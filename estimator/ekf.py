@@ -130,6 +130,7 @@ from estimator.convert import CountsConverter
 from estimator.health import Health, HealthMixin
 from estimator.layout import (
     ACC_DISTURBED_SAY_S,
+    MAG_DISTURBED_SAY_S,
     ACC_MAX_G,
     ACC_QUIET_S,
     ACC_RAIL_COUNTS,
@@ -323,6 +324,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._frames_since_pd = 0
         self._acc_gated_since = math.nan
         self._mag_gated_since = math.nan
+        self._mag_disturbed_since = math.nan  # board s the field's length went off, NaN: fine
+        self._mag_disturbed_said = False
+        self._port_gated_t: tuple[list[float], list[float]] = ([], [])  # board s, per port
+        self._port_said_t = [-math.inf, -math.inf]
         self._mag_gated_frame = 0
         self._mag_gated_n = 0
         self._calib = None  # [remaining frames, sum, count] of a surface calibration
@@ -460,6 +465,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         mag = _valid3(mag_uT, MAG_MAX)
         if mag is None and mag_uT is not None:
             h.mag.invalid += 1
+            if self._aligned:  # off the sensor's range (saturated): a disturbance too
+                self._mag_disturbed(t_s)
         press = self._valid_pressure(pressure_pa)
         self._thrust_x = (surge_force_N if surge_force_N is not None
                           and math.isfinite(surge_force_N) else None)
@@ -520,7 +527,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             # current moves ‖m‖ by µT.
             if abs(math.sqrt(mx * mx + my * my + mz * mz) - self.cfg.mag_b) > self.cfg.eps_m:
                 h.mag.reject("norm")
+                self._mag_disturbed(t_s)
             else:
+                if self._mag_disturbed_since == self._mag_disturbed_since:
+                    self._mag_disturbance_ended(t_s)
                 self._mag_pend.append((t_s, mag))
         if press is not None:
             self._press_pend.append((t_s, press))
@@ -734,6 +744,22 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         h.acc_disturbed = False
         if self._acc_disturbed_said:  # said when it began: say its end too
             self._say(f"accel back after {t_s - self._acc_disturbed_since:.1f} s")
+
+    def _mag_disturbed(self, t_s: float) -> None:
+        """A magnetometer sample off the field's length: start or extend a disturbance, said
+        once it has lasted MAG_DISTURBED_SAY_S."""
+        if self._mag_disturbed_since != self._mag_disturbed_since:
+            self._mag_disturbed_since = t_s
+            self._mag_disturbed_said = False
+        elif (not self._mag_disturbed_said
+              and t_s - self._mag_disturbed_since >= MAG_DISTURBED_SAY_S):
+            self._mag_disturbed_said = True
+            self._say("compass disturbed: heading on the gyro")
+
+    def _mag_disturbance_ended(self, t_s: float) -> None:
+        if self._mag_disturbed_said:  # said when it began: say its end too
+            self._say(f"compass back after {t_s - self._mag_disturbed_since:.1f} s")
+        self._mag_disturbed_since = math.nan
 
     def _push_sample(self, acc, dt: float) -> None:
         """A disturbed sample ``acc`` (m/s²): if it is part of a push (layout.PUSH_*), add it

@@ -43,6 +43,15 @@ ACC_VIB_ALPHA = 0.05
 ACC_VIB_FRACTION = 0.5
 ACC_RAIL_COUNTS = 32767  # |RAW_IMU count| at or beyond this: the accelerometer has clipped
 ACC_DISTURBED_SAY_S = 1.0  # s: a disturbance this long is said (STATUSTEXT), shorter ones counted
+#: s: the magnetometer's field off its length (ε_m) this long, with no sample in between that
+#: passed, is said (a magnet, a motor's current, steel nearby); the heading meanwhile is the
+#: gyro's. Shorter ones are only counted.
+MAG_DISTURBED_SAY_S = 1.0
+#: a pressure port gated this many times within PORT_GATED_WINDOW_S s is said (a port spiking);
+#: a clean dive gates none
+PORT_GATED_SAY = 5
+PORT_GATED_WINDOW_S = 2.0
+PORT_SAID_AGAIN_S = 10.0
 #: A push (a bump against a wall, a tether snatch) is real motion, unlike spikes, a clipping
 #: or vibration, and is told from them by its shape: horizontal (spikes and clipping hit the
 #: vertical axis too: more than PUSH_VERT_MAX of vertical acceleration is not a push), more

@@ -21,6 +21,9 @@ from estimator.layout import (
     LEVELLING_S,
     LOCKOUT_S,
     NX,
+    PORT_GATED_SAY,
+    PORT_GATED_WINDOW_S,
+    PORT_SAID_AGAIN_S,
     PRESS_MAX,
     PUSH_SD_FRACTION,
     SUBMERGED_M,
@@ -386,6 +389,7 @@ class UpdatesMixin:
         Rp = c.press_nse ** 2
         rows = []
         ns = []
+        ports = []
         for i, p in enumerate(press):
             if p != p:
                 continue
@@ -397,6 +401,7 @@ class UpdatesMixin:
                 continue
             k = c.port_kdyn[i]
             ns.append(counts[i])
+            ports.append(i)
             rows.append((p - (p_atm + rho_g * (self._d + lever) + k * 0.5 * c.rho * up * up),
                          # ∂(R₃·r)/∂δθ = r × R₃
                          (rho_g * (y * v2 - z * v1), rho_g * (z * v0 - x * v2),
@@ -424,7 +429,7 @@ class UpdatesMixin:
             # One port may be bad (stuck, spiking): try each on its own below.
         h = self._h1
         fused = False
-        for (yv, dth, hu), n in zip(rows, ns, strict=True):
+        for (yv, dth, hu), n, port in zip(rows, ns, ports, strict=True):
             h[:] = 0.0
             h[0:3] = dth
             h[U] = hu
@@ -432,6 +437,7 @@ class UpdatesMixin:
             nis = self._scalar_update(h, yv, Rp / n, c.chi_press)
             if nis < 0.0:
                 st.rejected["innovation"] = st.rejected.get("innovation", 0) + n
+                self._port_gated(port)
                 continue
             fused = True
             self._press_fused_t = self._t
@@ -454,6 +460,19 @@ class UpdatesMixin:
             self.health.depth_resets += 1
             self._lockout("depth reset", f"depth off pressure {LOCKOUT_S:g} s: "
                           f"reset {offset:+.2f} m")
+
+    def _port_gated(self, port: int) -> None:
+        """A pressure port's reading was gated: a port gated PORT_GATED_SAY times within
+        PORT_GATED_WINDOW_S is said (a spiking sensor, a bubble on the port), again only after
+        PORT_SAID_AGAIN_S; fewer are only counted."""
+        times = self._port_gated_t[port]
+        times.append(self._t)
+        while times and times[0] < self._t - PORT_GATED_WINDOW_S:
+            times.pop(0)
+        said_t = self._port_said_t
+        if len(times) >= PORT_GATED_SAY and self._t - said_t[port] >= PORT_SAID_AGAIN_S:
+            said_t[port] = self._t
+            self._say(f"pressure port {port} spiking: readings dropped")
 
     def _start_depth(self, depth_m: float, sd_m: float, rate_too: bool = False) -> None:
         """(Re)start the depth from one pressure reading, uncorrelated with the rest; with

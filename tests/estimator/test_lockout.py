@@ -130,6 +130,33 @@ def test_a_disturbed_accelerometer_is_ridden_out_on_the_gyro_and_pressure(fault,
     assert all(len(n) <= 45 for n in h.notices)  # "EKF: " and the line fit a STATUSTEXT
 
 
+@pytest.mark.parametrize("value", [50.0, 400.0])  # µT: off the field's length; off the range
+def test_a_disturbed_compass_is_said_and_its_end_too(value):
+    """3 s of a magnetometer burst: the heading rides on the gyro (within 1°), and the pilot
+    hears of the disturbance and of its end; a burst under a second is only counted."""
+    run = _run(seed=33).fly(4.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault("mag_burst", 3.0, value).fly(5.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault("mag_burst", 0.5, value).fly(2.0, yaw_deg=30.0, depth_m=2.0)
+    ekf, r = _fly(run.data())
+    notices = ekf.health.notices
+    assert notices == ["compass disturbed: heading on the gyro", "compass back after 3.0 s"]
+    assert np.abs(r["err_deg"][r["t"] > 1.0, 2]).max() < 1.0
+    assert ekf.health.yaw_resets == 0
+
+
+@pytest.mark.parametrize("port, value", [(0, 5.0), (1, 50.0)])  # kPa
+def test_a_spiking_pressure_port_is_said(port, value, steady):
+    """3 s of spikes on one port: its readings are dropped, the depth stays within 5 cm on the
+    other, and the pilot hears which port; the clean dive before it said nothing."""
+    ekf, _ = _fly(steady)
+    assert ekf.health.notices == []
+    run = _run(seed=34).fly(4.0, yaw_deg=30.0, depth_m=2.0)
+    run.fault("pressure_glitch", 3.0, value, index=port).fly(5.0, yaw_deg=30.0, depth_m=2.0)
+    ekf, r = _fly(run.data())
+    assert ekf.health.notices == [f"pressure port {port} spiking: readings dropped"]
+    assert np.abs(r["depth_err"][r["t"] > 1.0]).max() < 0.05
+
+
 def test_without_any_pressure_reading_the_estimate_is_not_trusted(steady):
     """Both ports open (no valid reading) from 4 s to 6 s: distrusted from LOCKOUT_S on,
     trusted again once the readings are back."""

@@ -165,8 +165,9 @@ def test_a_reversed_thruster_that_comes_right_is_taken_back():
     loop.run(10.0)
     assert loop.ap.thrusters.states()[4] == REVERSED
     loop.run(15.0)
-    said = [text for _, text in loop.statustexts]
-    assert said[-2:] == ["Thruster zr pushes as modelled again", "Flying on all thrusters again"]
+    said = [text for _, text in loop.statustexts if text.startswith(("Thruster", "Flying"))]
+    assert said == ["Thruster zr reversed: check MOT5_DIRECTION", "Flying around zr: all DOF kept",
+                    "Thruster zr pushes as modelled again", "Flying on all thrusters again"]
     assert loop.ap.thrusters.states() == ("ok",) * 5
     assert loop.ap.lq.allocator.effectiveness == (1.0,) * 5
     assert abs(loop.sim.plant.x[2] - 2.0) < 0.1
