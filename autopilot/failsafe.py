@@ -69,6 +69,9 @@ Where we differ from ArduSub, and why:
   threshold, so that a pack at the threshold (one ADC count, 29 mV, up and down; sag under
   thrust) starts it once and not every frame.  BATT_CLR_TIMER 0 ends it at the first good
   reading (which lets a noisy pack flap, one STATUSTEXT per flip).
+
+Not a failsafe, but said with them: a pack that falls away from the other five
+(:class:`PackBalance`), which no threshold on the lowest pack sees while it is still above it.
 """
 
 from __future__ import annotations
@@ -235,3 +238,41 @@ class Failsafes:
         """The action the parameters choose for failsafe ``flag`` now."""
         name, table = ACTIONS[flag]
         return table.get(int(self.params[name]), Action.WARN) if name else Action.WARN
+
+
+#: V: a pack this far under the median of the others is said. Six packs in parallel read alike
+#: (within a few of the ADC's 29 mV counts); one that loses a cell, or its contact, falls away,
+#: long before the lowest pack reaches BATT_LOW_VOLT.
+PACK_IMBALANCE_V = 1.0
+PACK_IMBALANCE_S = 1.0  #: s it must last to be said (a sag under a thrust step is shorter)
+
+
+class PackBalance:
+    """Watches the six packs against each other: a pack that falls away from the others is
+    said once, with its voltage, and once again when it is back within half the margin."""
+
+    def __init__(self) -> None:
+        self._low_since: dict[int, float] = {}
+        self._said: set[int] = set()
+
+    def update(self, packs, t_s: float) -> list[str]:
+        """The lines to say for the packs' voltages ``packs`` (V) at board time ``t_s`` (s)."""
+        lines: list[str] = []
+        if len(packs) < 3 or not all(v == v for v in packs):
+            return lines
+        for i, v in enumerate(packs):
+            others = sorted(packs[:i] + packs[i + 1:])
+            n = len(others)
+            median = 0.5 * (others[(n - 1) // 2] + others[n // 2])
+            if v < median - PACK_IMBALANCE_V:
+                since = self._low_since.setdefault(i, t_s)
+                if i not in self._said and t_s - since >= PACK_IMBALANCE_S - 1e-9:
+                    self._said.add(i)
+                    lines.append(f"Battery pack {i + 1} at {v:.1f} V, {median - v:.1f} V "
+                                 "under the others")
+            else:
+                self._low_since.pop(i, None)
+                if i in self._said and v >= median - 0.5 * PACK_IMBALANCE_V:
+                    self._said.discard(i)
+                    lines.append(f"Battery pack {i + 1} back in line at {v:.1f} V")
+        return lines

@@ -58,6 +58,8 @@ class FailsafeActions:
                 self._failsafe_act(event)
         if self.failsafes.active & LEAK:
             self._leak_reminder(events)
+        for line in self.pack_balance.update(f.battery_v, self.t_s):
+            self.statustext(line, mavlink.MAV_SEVERITY_WARNING)
         notices = self.stepper.health.notices
         if notices:  # the estimator's resets and long disturbances, for the pilot
             for line in notices:

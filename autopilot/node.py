@@ -69,7 +69,7 @@ from pathlib import Path
 
 from autopilot.buttons import Buttons
 from autopilot.changes import ChangeLog
-from autopilot.failsafe import Failsafes
+from autopilot.failsafe import Failsafes, PackBalance
 from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
@@ -167,6 +167,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.surface = SurfaceController(self.params, self.vehicle)
         self.mixer = ManualMixer(self.params, self.vehicle)
         self.failsafes = Failsafes(self.params)
+        self.pack_balance = PackBalance()  #: a pack that falls away from the others is said
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
         self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])

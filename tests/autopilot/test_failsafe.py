@@ -297,3 +297,21 @@ def test_a_pilot_input_failsafe_that_only_warns_says_so_as_a_warning(fs_pilot_in
             if m.get_type() == "STATUSTEXT" and m.text == "FAILSAFE pilot input lost"]
     assert said, "the failsafe was announced"
     assert said[0].severity == getattr(mavlink, f"MAV_SEVERITY_{severity}")
+
+
+def test_a_pack_that_falls_away_from_the_others_is_said_once_and_its_return_too():
+    """Six packs in parallel read alike: one 3 V under the rest for a second is said (a sag
+    shorter than that, or a 0.5 V spread, is not), and so is its return."""
+    from autopilot.failsafe import PackBalance
+
+    watch = PackBalance()
+    packs = [25.0, 25.1, 24.9, 25.0, 25.0, 25.1]
+    assert watch.update(packs, 0.0) == []
+    sag = [22.0] + packs[1:]
+    assert watch.update(sag, 1.0) == [] and watch.update(packs, 1.5) == []  # 0.5 s: a sag
+    assert watch.update([24.5] + packs[1:], 2.0) == []  # 0.5 V under: within the margin
+    assert watch.update(sag, 3.0) == []
+    assert watch.update(sag, 4.0) == ["Battery pack 1 at 22.0 V, 3.0 V under the others"]
+    assert watch.update(sag, 9.0) == []  # said once
+    assert watch.update([24.7] + packs[1:], 10.0) == ["Battery pack 1 back in line at 24.7 V"]
+    assert watch.update([float("nan")] * 6, 11.0) == []  # no reading: no news
