@@ -317,6 +317,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         t_s = imu.time_usec * 1e-6
         if self._start_s is None:
             self._start_s = t_s
+        elif t_s - self.t_s > self.params["FS_BOARD_TIMEOUT"]:
+            # The board's clock ran on while none of its frames came: lost on the way (in
+            # lockstep too, where the wall-clock "board silent" failsafe cannot see it).
+            self.statustext(f"board frames resumed after a {t_s - self.t_s:.1f} s gap",
+                            mavlink.MAV_SEVERITY_WARNING)
         self._last_frame_wall = self.wall_clock()
         self.counters.frames += 1
         stepper = self.stepper

@@ -315,3 +315,17 @@ def test_a_pack_that_falls_away_from_the_others_is_said_once_and_its_return_too(
     assert watch.update(sag, 9.0) == []  # said once
     assert watch.update([24.7] + packs[1:], 10.0) == ["Battery pack 1 back in line at 24.7 V"]
     assert watch.update([float("nan")] * 6, 11.0) == []  # no reading: no news
+
+
+@pytest.mark.parametrize("gap_s, said", [(0.1, False), (1.0, True)])
+def test_board_frames_lost_on_the_way_are_said_when_they_come_back(gap_s, said):
+    """In lockstep the wall-clock "board silent" failsafe cannot see a gap; the board's clock
+    can: a gap beyond FS_BOARD_TIMEOUT (0.2 s) is said with its length, a shorter one is not."""
+    from autopilot.lockstep import Lockstep
+
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.run(2.0)
+    loop.sim.faults.inject("link_tx_drop", gap_s)
+    loop.run(2.0)
+    texts = [text for _, text in loop.statustexts if text.startswith("board frames")]
+    assert texts == ([f"board frames resumed after a {gap_s:.1f} s gap"] if said else [])

@@ -245,7 +245,8 @@ def test_the_autopilot_passes_the_lag_on_and_says_why_the_board_went_silent(harn
 def test_without_lag_reports_a_silent_board_gets_no_reason(harness):
     """A board that never reports lag (the real firmware, a SITL that kept up, a cable pulled:
     link_tx_drop for 0.5 s): "board silent" and its end say nothing about the simulator (its
-    watchdog tripped meanwhile: no command came for 20 of its loops)."""
+    watchdog tripped meanwhile: no command came for 20 of its loops); the board's clock says
+    how long the gap was."""
     v = RealtimeVehicle(harness)
     v.runner.run(1.0)
     v.sim.faults.inject("link_tx_drop", duration_s=0.5)
@@ -253,6 +254,7 @@ def test_without_lag_reports_a_silent_board_gets_no_reason(harness):
     assert v.board_lines() == [
         (mavlink.MAV_SEVERITY_CRITICAL, "board silent for 0.2 s"),
         (mavlink.MAV_SEVERITY_CRITICAL, "board watchdog tripped: motors, relays, lamps off"),
+        (mavlink.MAV_SEVERITY_WARNING, "board frames resumed after a 0.5 s gap"),  # its clock
         (mavlink.MAV_SEVERITY_INFO, "board silent cleared")]
     assert v.runner.overruns == 0
 
