@@ -84,7 +84,7 @@ from control.lq import LQController
 from control.manual import ManualMixer, motor_codes
 from control.surface import SurfaceController
 from control.types import Output
-from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict
+from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict, TrimWatch
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.heartbeat import LinkMonitor
@@ -210,6 +210,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.motor_test = MotorTest(self)  #: MAV_CMD_DO_MOTOR_TEST: disarmed, one motor
         #: each thruster's effectiveness from the motion it causes; verdicts said once
         self.thrusters = ThrusterHealth(self.vehicle)
+        self.trim = TrimWatch(self.vehicle)  #: a lasting change of the heave held, said once
         self.mag_cal = CompassCalibration(self)  #: MAV_CMD_DO_START/ACCEPT/CANCEL_MAG_CAL
         #: the set-up commands the GCS handlers dispatch: command → handler(msg)
         self.setup_commands = {**self.motor_test.commands, **self.mag_cal.commands}
@@ -358,7 +359,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         est, health = self.est, self.thrusters
         if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M):
             health.pause()
+            self.trim.reset()
             return
+        trim = self.trim.step(t_s, self.stepper.motors.volts, est.depth_rate_m_s)
+        if trim:
+            self.statustext(trim, mavlink.MAV_SEVERITY_WARNING)
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
         new = health.take_new()
         for verdict in new:

@@ -48,7 +48,7 @@ import numpy as np
 from rovlink.model import Dynamics
 from rovlink.vehicle import Vehicle
 
-__all__ = ["ThrusterHealth", "ThrusterVerdict", "OK", "WEAK", "DEAD", "REVERSED"]
+__all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED"]
 
 OK, WEAK, DEAD, REVERSED = "ok", "weak", "dead", "reversed"
 SEVERITY = {"": 0, WEAK: 1, DEAD: 2, REVERSED: 3}
@@ -442,3 +442,70 @@ class _Block:
             c if abs(c) > 0.2 else 0.2)
         self.rates += (est.p_rad_s, est.q_rad_s, est.r_rad_s)
         self.utilde += [x * abs(x) for x in volts]
+
+
+#: N: a change of the heave the thrusters give to hold a depth, this large and lasting
+#: TRIM_HOLD_S, is said: the vehicle got lighter or heavier (a lost or added weight, a flooding
+#: hull). A 0.3 m/s current or a ±25 % plant moves it by under 2 N.
+TRIM_CHANGE_N = 5.0
+TRIM_FAST_S = 2.0  #: s: the heave's mean now
+TRIM_SLOW_S = 60.0  #: s: and what it was (the reference a change is measured from)
+TRIM_HOLD_S = 3.0  #: s a change must hold before it is said
+TRIM_STEADY_M_S = 0.05  #: m/s: the heave is only counted while the depth rate is under this
+#: s of counted frames after which the reference is kept: before, it follows the heave now (at
+#: arming the LQ pushes 11 N, and settles to the 2 N of the ballast within 4 s)
+TRIM_WARMUP_S = 4.0
+
+
+class TrimWatch:
+    """The vehicle's trim from the heave its thrusters give while it holds a depth: a lasting
+    change (a weight lost, a hull flooding) is said, with the newtons and which way.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The thruster geometry (the heave each motor's u|u| gives).
+    """
+
+    def __init__(self, vehicle: Vehicle) -> None:
+        self._Z = np.asarray(Dynamics(vehicle).B_u)[2, :].tolist()  # N per V² of each motor
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the trim (a new dive)."""
+        self.fast = self.slow = math.nan  #: N: the heave's means now and over a minute
+        self._since = math.nan
+        self._t = math.nan
+        self._counted_s = 0.0
+
+    def step(self, t_s: float, volts, depth_rate_m_s: float) -> str | None:
+        """One frame: the motors' voltages ``volts`` (V, the vehicle file's sense) and the
+        estimated depth rate (m/s) at board time ``t_s`` (s). Returns a line to say, or None.
+        """
+        dt = t_s - self._t if self._t == self._t else 0.0
+        self._t = t_s
+        if not (abs(depth_rate_m_s) < TRIM_STEADY_M_S and 0.0 < dt < 1.0):
+            self._since = math.nan
+            return None
+        z = sum(c * u * abs(u) for c, u in zip(self._Z, volts, strict=True))  # +: down
+        if self.fast != self.fast:
+            self.fast = self.slow = z
+            return None
+        self.fast += (1.0 - math.exp(-dt / TRIM_FAST_S)) * (z - self.fast)
+        self._counted_s += dt
+        if self._counted_s < TRIM_WARMUP_S:
+            self.slow = self.fast
+            return None
+        change = self.fast - self.slow
+        if abs(change) < TRIM_CHANGE_N:
+            self._since = math.nan
+            self.slow += (1.0 - math.exp(-dt / TRIM_SLOW_S)) * (z - self.slow)
+            return None
+        if self._since != self._since:
+            self._since = t_s
+        if t_s - self._since < TRIM_HOLD_S:
+            return None
+        self.slow, self._since = self.fast, math.nan  # said once: the new trim is the reference
+        # pushing down harder to hold the depth: the vehicle is lighter
+        way = "lighter" if change > 0 else "heavier: flooding?"
+        return f"Trim changed: {abs(change):.0f} N {way}"

@@ -69,6 +69,7 @@ def test_a_healthy_vehicle_off_its_model_in_a_current_is_never_called_faulty():
     _fly(loop, health)
     _fly(loop, health)
     assert health.verdicts == {}
+    assert [x for _, x in loop.statustexts if x.startswith("Trim")] == []  # nor its trim
     judged = health.h[health.judged]
     assert len(judged) >= 2 and ((judged > 0.6) & (judged < 1.6)).all(), health.h
 
@@ -172,3 +173,24 @@ def test_a_reversed_thruster_that_comes_right_is_taken_back():
     assert loop.ap.lq.allocator.effectiveness == (1.0,) * 5
     assert abs(loop.sim.plant.x[2] - 2.0) < 0.1
     assert abs(math.degrees(math.asin(-loop.sim.plant.truth().R_nb[6]))) < 2.0
+
+
+@pytest.mark.parametrize("ctl", [1, 0])  # LQ, PID
+@pytest.mark.parametrize("newtons, said", [(10.0, "Trim changed: 8 N lighter"),
+                                           (-10.0, "Trim changed: 10 N heavier: flooding?")])
+def test_a_change_of_buoyancy_is_said_with_its_size_and_way(newtons, said, ctl):
+    """10 N of buoyancy gained or lost in a hold (a weight dropped, a hull flooding): the
+    heave the thrusters give to hold the depth moves by it, and that is said within 6 s (its
+    size from a mean that has not quite settled); the return 10 s later too."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, ctl)
+    loop.run(5.0)
+    loop.sim.faults.inject("buoyancy", duration_s=10.0, value=newtons)
+    t_fault = loop.t
+    loop.run(25.0)
+    trims = [(t - t_fault, x) for t, x in loop.statustexts if x.startswith("Trim")]
+    assert len(trims) == 2 and trims[0][0] < 6.0 and trims[1][0] > 10.0, trims
+    assert trims[0][1].split(":")[1].split()[2] == said.split(":")[1].split()[2]  # the way
+    assert abs(float(trims[0][1].split()[2]) - abs(newtons)) <= 3.0  # about its size
