@@ -261,11 +261,11 @@ class ThrusterHealth:
         w = blk.w * k
         p, q, r = (blk.rates * k).tolist()
         # The surge and sway speeds: the model's, driven by the thrust each thruster is taken
-        # to give. Nothing measures them: the
-        # estimator's surge was 0.13 m/s off in a cruise, and an integral of the measured sway
-        # acceleration took the wrong sign within seconds (a tilt error of 0.3° reads as
-        # 0.05 m/s² of it); the speeds at turns at speed (a sideslip of 0.2 m/s) are what the
-        # Munk moment and the sway drag are made of, and they called a healthy lateral weak.
+        # to give (below). Nothing measures them: the estimator's surge was 0.13 m/s off in a
+        # cruise, and an integral of the measured sway acceleration took the wrong sign within
+        # seconds (a tilt error of 0.3° reads as 0.05 m/s² of it). The speeds in a turn at
+        # speed (a sideslip of 0.2 m/s) are what the Munk moment and the sway drag are made of,
+        # and wrong, they called a healthy lateral weak.
         if self._uv is None:
             self._uv = (e0.surge_m_s, 0.0)
         u, v = self._uv
