@@ -3,7 +3,7 @@
 # sockets, processes, the real-time SITL), with every core kept busy by a CPU hog, round after
 # round, each round in a new random order, until one round fails or all have passed.
 #
-#   bash tools/stress_tests.sh                        1 round (8-9 min on 2 cores)
+#   bash tools/stress_tests.sh                        1 round (6.5-9.5 min here, 18 rounds measured)
 #   bash tools/stress_tests.sh 30                     30 rounds
 #   bash tools/stress_tests.sh 10 tests/gcs/test_video.py    10 rounds of these tests only
 #
