@@ -212,7 +212,6 @@ class SimulationPanel(QtWidgets.QGroupBox):
         self.other_fault.currentIndexChanged.connect(self._other_fault_chosen)
         rows += (("other", "Inject", (self.other_fault, self.other_index, self.other_value,
                                       self.other_direction), "the fault chosen beside"),)
-        self._other_fault_chosen()
         for r, (key, label, inputs, tip) in enumerate(rows):
             button = QtWidgets.QPushButton(label)
             button.setToolTip(tip)
@@ -224,6 +223,9 @@ class SimulationPanel(QtWidgets.QGroupBox):
                 box.addWidget(w)
             box.addStretch(1)
             grid.addLayout(box, r, 1)
+        # only now, in the layout: a widget without a parent that is made visible becomes a
+        # window of its own, which takes the keyboard focus from the station's
+        self._other_fault_chosen()
         r = len(rows)
         grid.addWidget(QtWidgets.QLabel("for"), r, 0, QtCore.Qt.AlignmentFlag.AlignRight)
         grid.addWidget(self.duration, r, 1)

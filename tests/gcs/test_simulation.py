@@ -123,6 +123,34 @@ def test_clicking_leak_sends_the_fault_and_shows_the_sitls_answer(sim_window, qt
     assert sitl.h.sim.plant.current_ned == (0.0, 0.0, 0.0)
 
 
+def test_the_page_takes_no_focus_from_the_station(qtbot, make_vehicle, harness):
+    """The station keeps the keyboard focus when a vehicle's Simulation page is built: an input
+    of the page made visible before it had a parent was a window of its own for a moment, and
+    took the focus away for good (the pilot could type nowhere)."""
+    from PySide6 import QtCore, QtWidgets
+
+    from gcs.app import GcsOptions, MainWindow
+
+    listener = UdpTransport("127.0.0.1", 0, listen=True)
+    server = TruthServer(harness)
+    w = MainWindow(GcsOptions(gamepad=False, sim_truth=[server.address]), transports=[listener])
+    qtbot.addWidget(w)
+    try:
+        w.show()
+        w.activateWindow()
+        qtbot.waitUntil(lambda: QtWidgets.QApplication.activeWindow() is w, timeout=3000)
+        make_vehicle(listener.local_address[1])  # its tab, and its Simulation page, are built
+        qtbot.waitUntil(lambda: w.tab(1) is not None, timeout=3000)
+        assert w.tab(1).simulation is not None
+        # what the page's building left to do: shows, hides, a stray window's deletion
+        QtCore.QCoreApplication.sendPostedEvents(None, QtCore.QEvent.Type.DeferredDelete)
+        QtWidgets.QApplication.processEvents()
+        assert QtWidgets.QApplication.activeWindow() is w, "the station lost the focus"
+    finally:
+        w.shutdown()
+        server.close()
+
+
 def test_a_refusal_is_shown_as_a_warning(sim_window, qtbot):
     w, sitl = sim_window()
     tab = w.tab(1)
