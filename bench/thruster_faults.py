@@ -2,7 +2,9 @@
 
 Each trial flies the whole stack in lockstep (:class:`autopilot.lockstep.Lockstep`): a level
 calibration, then ALT_HOLD with the LQ through a cycle of manoeuvres (:data:`CYCLE`: yaw and
-depth steps, surge and sway speeds) that gives every thruster something to do. After one
+depth steps, surge and sway speeds) that gives every thruster something to do, the pilot at
+full gain (:data:`PILOT_GAIN`: at ArduSub's starting half, the main thruster is never asked for
+more than 3.7 N, and is never judged). After one
 cycle a thruster fault of the SITL's table is injected (dead, at half thrust, wired backwards)
 and the cycle flown again; :class:`estimator.thrusters.ThrusterHealth` watches every frame.
 
@@ -26,6 +28,7 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from pathlib import Path
 
 from autopilot.lockstep import Lockstep
 from estimator.thrusters import DEAD, DEMAND_N, REVERSED, WEAK, ThrusterHealth
@@ -37,33 +40,43 @@ CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 1.0, 0.0), (30.0, 2.5, 0.0, 0.2),
          (-20.0, 2.5, -0.8, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.6, 0.0)]
 STEP_S = 4.0
 SURGE_STICK = 1000  #: MANUAL_CONTROL x for a surge stick of 1
+#: the pilot's gain (ArduSub's JS_GAIN, 0.5 at start): at full gain a full surge stick asks for
+#: 1.5 m/s, 15 N of the main thruster; at half, 3.7 N, under DEMAND_N, and it is never judged
+PILOT_GAIN = 1.0
 LOOP_HZ = 100
 FAULTS = (("motor_dead", {}, DEAD), ("thruster_weak", {"value": 0.5}, WEAK),
           ("thruster_reversed", {}, REVERSED))
 PERTURB = 0.25
-#: m: where each dive starts, in the pool's south-west (it is 25 m × 12.5 m): two cycles and
-#: the current of the clean trials carry it about 12 m north and 5 m east, clear of the walls
-#: (against a wall no thruster can be judged: no h explains the motion)
-START_NED = (-9.0, -3.0, 2.0)
+#: m: where each dive starts, in the pool's south (it is 25 m × 12.5 m): a cycle and its mirror
+#: image (``_fly_cycle``) and the current of the clean trials carry it up to 15 m north and 4 m
+#: across, clear of the walls (against a wall no thruster can be judged: no h explains the
+#: motion), in the pool without its objects (OPEN_POOL)
+START_NED = (-9.0, -1.5, 2.0)
+OPEN_POOL = Path(__file__).with_name("open_pool.toml")
+CLEAN_CURRENT_NED = (0.2, 0.0, 0.0)  #: m/s: the current of half the clean trials
 
 
 def _dive(plant_seed: int | None, **sim):
-    kw = dict(gcs_log=False, seed=4, start_pos_ned=START_NED, **sim)
+    kw = dict(gcs_log=False, seed=4, start_pos_ned=START_NED, world=str(OPEN_POOL), **sim)
     if plant_seed is not None:
         kw.update(seed=plant_seed, perturb=PERTURB)
     loop = Lockstep(**kw)
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.ap.buttons.gain = PILOT_GAIN
     return loop, ThrusterHealth(loop.ap.vehicle)
 
 
-def _fly_cycle(loop, health, until=None) -> None:
+def _fly_cycle(loop, health, until=None, mirrored=False) -> None:
+    """One :data:`CYCLE`; ``mirrored``: its turns and sway the other way, which brings the
+    vehicle back across the pool (at full gain one cycle carries it about 4 m east)."""
     refs, stepper = loop.ap.refi.refs, loop.ap.stepper
     C = loop.ap.vehicle.thruster_C
     gcs = loop.gcs
+    side = -1.0 if mirrored else 1.0
     for yaw, depth, u, v in CYCLE:
-        refs.yaw, refs.depth, refs.v = math.radians(yaw), depth, v
+        refs.yaw, refs.depth, refs.v = math.radians(side * yaw), depth, side * v
         for k in range(round(STEP_S * LOOP_HZ)):
             if k % 10 == 0:  # the pilot's surge stick, 10 Hz (ArduSub's scaling, z 500 neutral)
                 gcs.send(gcs.mav.manual_control_encode(1, round(SURGE_STICK * u), 0, 500, 0,
@@ -96,7 +109,7 @@ def fault_trial(index: int, fault: str, kwargs: dict, kind: str, plant_seed: int
         # the verdict may grow worse (dead, then reversed) for a while after it is first given
         return named[0] == named[0] and t - named[0] > 1.5
 
-    _fly_cycle(loop, health, until=watch)
+    _fly_cycle(loop, health, until=watch, mirrored=True)
     new = [v for i, v in health.verdicts.items() if i not in early]
     wrong = [v for v in new if v.index != index]
     final = health.verdicts.get(index)
@@ -111,7 +124,7 @@ def clean_trial(plant_seed: int | None, **sim):
     """A fault-free dive of two cycles: the verdicts it raised."""
     loop, health = _dive(plant_seed, **sim)
     _fly_cycle(loop, health)
-    _fly_cycle(loop, health)
+    _fly_cycle(loop, health, mirrored=True)
     return list(health.verdicts.values())
 
 
@@ -139,7 +152,7 @@ def main(argv=None) -> int:
                 print(f"trial plant={plant} {fault} {name}: detect_s={detect:.2f} "
                       f"verdict={got!r} early_false={len(early)}", flush=True)
     clean = [(p, {}) for p in plants] + [
-        (p, {"current_ned": (0.2, -0.1, 0.0)}) for p in plants]
+        (p, {"current_ned": CLEAN_CURRENT_NED}) for p in plants]
     for plant, sim in clean:
         verdicts = clean_trial(plant, **sim)
         false_alarms += len(verdicts)

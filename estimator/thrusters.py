@@ -16,8 +16,8 @@ thrust, −1 wired backwards):
 
 d what the model misses that changes slowly (a current, a buoyancy change, a trim, an
 accelerometer bias, the drag's error at a steady speed). Both sides are high-passed with the
-same filter (:data:`HIGH_PASS_S`), which removes d: h is learned from *changes* of the thrust
-and of the motion. It is a weighted least-squares fit with forgetting (:data:`MEMORY_S`) over
+same filter (:data:`HIGH_PASS_S`; the surge row's is shorter, :data:`SURGE_HIGH_PASS_S`), which
+removes d: h is learned from *changes* of the thrust and of the motion. It is a weighted least-squares fit with forgetting (:data:`MEMORY_S`) over
 blocks of :data:`BLOCK_S` (the mean of their frames: less noise, less work), over the five
 controllable degrees of freedom X, Y, Z, M, N. The accelerometer's y measures the sway: it is
 what tells the fore lateral from the aft one when they turn the vehicle together.
@@ -55,6 +55,10 @@ SEVERITY = {"": 0, WEAK: 1, DEAD: 2, REVERSED: 3}
 
 BLOCK_S = 0.1  #: s: frames are averaged over blocks this long
 HIGH_PASS_S = 2.0  #: s: the time constant of the high-pass that removes the slow misses d
+#: s: the surge row's, shorter: what the main thruster's push changes (the speed, and with it
+#: the drag the model has 25 % wrong) follows its step within seconds, and a 2 s high-pass
+#: read a healthy one as 0.2. Its step itself is at once: the first 0.3 s tell h.
+SURGE_HIGH_PASS_S = 0.3
 MEMORY_S = 4.0  #: s: the fit forgets with this time constant
 PRIOR_SD = 0.5  #: the prior's spread of each h about its baseline
 JUDGED_SD = 0.08  #: h is judged when the data pin it to this (1σ) or better
@@ -73,9 +77,10 @@ BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
 BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
 #: 1σ of τ_meas per block, high-passed, for X, Y, Z (N) and M, N (N m): what the model misses
 #: in the manoeuvres of bench/thruster_faults.py (its RMS there was 0.6-0.8, 1.1-1.4, 3.9-5.3,
-#: 0.3-0.4, 0.1-0.5 on the nominal plant and two perturbed by ±25 %). Z is the worst: the heave
-#: speed comes from the depth rate, and its drag (Z_|w|w = 175 kg/m) from that.
-TAU_SD = (0.8, 1.4, 5.0, 0.4, 0.4)
+#: 0.3-0.4, 0.1-0.5 on the nominal plant and two perturbed by ±25 %; X 0.33-0.43 since its
+#: shorter high-pass and the tilt at the block's middle). Z is the worst: the heave speed comes
+#: from the depth rate, and its drag (Z_|w|w = 175 kg/m) from that.
+TAU_SD = (0.5, 1.4, 5.0, 0.4, 0.4)
 #: A change (a thruster just failed): the fit's recent misfit, a mean of the weighted squared
 #: prediction errors over CHANGE_S, beyond CHANGE_CHI2 per row makes it forget what it knew
 #: (down to FORGET_TO of it), so that it learns the new state from the data since, not a blend
@@ -152,6 +157,7 @@ class ThrusterHealth:
         self._B = self._B6[list(DOF), :]  # the controllable rows
         self._M = np.array([self._dyn.M_diag[j] for j in DOF])  # kg and kg m²
         self._w = 1.0 / np.square(TAU_SD)  # the rows' weights
+        self._high_pass_s = np.array([SURGE_HIGH_PASS_S] + [HIGH_PASS_S] * (len(DOF) - 1))
         self.reset()
 
     def reset(self) -> None:
@@ -253,9 +259,13 @@ class ThrusterHealth:
         s0, c0 = math.sin(tilt[0]), math.cos(tilt[0])
         roll_rate = p_m + (q_m * s0 + r_m * c0) * math.tan(tilt[1])
         pitch_rate = q_m * c0 - r_m * s0
+        # gravity's share at the tilt of the block's middle, where its mean specific force is:
+        # at its end, half a block late, it put 0.3° of a 6°/s pitch-up (a depth step) into
+        # the surge row, 2.6 N, as much as the main thruster's push
+        mid = (tilt[0] + 0.5 * roll_rate * span, tilt[1] + 0.5 * pitch_rate * span)
         tilt[0] += roll_rate * span + a * (est_end.roll_rad - tilt[0])
         tilt[1] += pitch_rate * span + a * (est_end.pitch_rad - tilt[1])
-        sr, cr, sp, cp = math.sin(tilt[0]), math.cos(tilt[0]), math.sin(tilt[1]), math.cos(tilt[1])
+        sr, cr, sp, cp = math.sin(mid[0]), math.cos(mid[0]), math.sin(mid[1]), math.cos(mid[1])
         down = (-sp, cp * sr, cp * cr)  # NED down in body axes
         g = self.vehicle.g
         w = blk.w * k
@@ -285,9 +295,9 @@ class ThrusterHealth:
         if self._y_lp is None:
             self._y_lp, self._phi_lp = y.copy(), phi.copy()
             return
-        alpha = 1.0 - math.exp(-span / HIGH_PASS_S)
+        alpha = 1.0 - np.exp(-span / self._high_pass_s)  # per row
         y_lp = self._y_lp + alpha * (y - self._y_lp)
-        phi_lp = self._phi_lp + alpha * (phi - self._phi_lp)
+        phi_lp = self._phi_lp + alpha[:, None] * (phi - self._phi_lp)
         yh, ph = y - y_lp, phi - phi_lp
         e = yh - ph @ self.h  # the prediction error of the fit so far
         chi2 = float(e @ (self._w * e)) / len(DOF)

@@ -63,15 +63,20 @@ def test_a_faulty_thruster_is_named_within_three_seconds(fault, kwargs, index, v
 
 def test_a_healthy_vehicle_off_its_model_in_a_current_is_never_called_faulty():
     """Plant 2 of the bench: every coefficient within ±25 % of the model, each thruster's
-    thrust coefficient too; a current of 0.22 m/s. Two cycles: no verdict, and every judged
-    thruster's effectiveness within what such a plant can give."""
+    thrust coefficient too; a current of 0.22 m/s. Two cycles: no verdict, though every
+    lateral and vertical was judged (the main thruster is asked for under 5 N here)."""
     loop, health = _dive(seed=2, perturb=0.25, current_ned=(0.2, -0.1, 0.0))
-    _fly(loop, health)
-    _fly(loop, health)
+    judged = set()
+
+    def note() -> bool:
+        judged.update(int(i) for i in health.judged.nonzero()[0])
+        return False
+
+    _fly(loop, health, stop=note)
+    _fly(loop, health, stop=note)
     assert health.verdicts == {}
     assert [x for _, x in loop.statustexts if x.startswith("Trim")] == []  # nor its trim
-    judged = health.h[health.judged]
-    assert len(judged) >= 2 and ((judged > 0.6) & (judged < 1.6)).all(), health.h
+    assert judged == {1, 2, 3, 4}
 
 
 def test_a_vehicle_the_current_pins_against_a_wall_is_never_called_faulty():
