@@ -66,7 +66,10 @@ A fault manoeuvre (``fault:acc_spike:value=6:for=2:at=5``: a fault of
 :data:`FAULT_AFTER_S` more) gives:
 
 - ``detected``            1 when the autopilot said something (a STATUSTEXT other than a
-                          mode's announcement) within :data:`DETECT_WITHIN_S` of the onset;
+                          mode's announcement) from the onset to the run's end (a trim change
+                          is said only once it has held for seconds, a link gap when the
+                          frames come back; one fault a run, from a steady hold: what is said
+                          is of it);
 - ``detect_s``            from the onset to that text, s (inf: none);
 - ``depth_excursion_m``   largest |true depth − 2 m| from the onset on, m;
 - ``heading_excursion_deg`` largest |true heading − north| from the onset on, deg;
@@ -179,7 +182,6 @@ BY_NAME = {m.name: m for m in MANOEUVRES + FAULT_MANOEUVRES}
 FAULT_PREFIX = "fault:"
 ONE_SHOT = ("kidnap",)  #: faults done at once, never "active" (sitl.faults)
 FAULT_AFTER_S = 25.0  #: a fault manoeuvre flies this long after the fault's end, s
-DETECT_WITHIN_S = 3.0  #: a text this soon after a fault's onset counts as its detection, s
 RECOVERY_DEPTH_M, RECOVERY_DEPTH_EST_M, RECOVERY_ANGLE_DEG, RECOVERY_STAY_S = 0.1, 0.05, 2.0, 2.0
 
 
@@ -551,7 +553,7 @@ def fault_metrics(m: Manoeuvre, run: dict) -> dict[str, float]:
         before, said = texts, []
     else:
         before = [x for x in texts if x[0] < onset - 1e-9]
-        said = [ts - onset for ts, _ in texts if onset - 1e-9 <= ts <= onset + DETECT_WITHIN_S]
+        said = [ts - onset for ts, _ in texts if ts >= onset - 1e-9]
     after = t >= onset - 1e-9
     out = {"detected": float(bool(said)), "detect_s": min(said) if said else math.inf,
            "depth_excursion_m": float(np.abs(depth[after] - HOLD_DEPTH_M).max()),

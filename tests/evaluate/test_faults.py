@@ -43,6 +43,15 @@ def test_a_leak_is_detected_at_once_and_surfaced_from():
     assert figures["false_alarms"] == 0.0
 
 
+def test_a_buoyancy_change_said_once_it_has_held_counts_as_detected():
+    """The trim watch says a buoyancy change only after it has held for seconds: past the
+    first 3 s, which once was all the row counted."""
+    m = mv.by_name("fault:buoyancy:value=-10:for=10:at=5")
+    figures = mv.metrics(m, mv.fly("lq", m, 0.0))
+    assert figures["detected"] == 1.0 and 3.0 < figures["detect_s"] < 10.0, figures
+    assert figures["false_alarms"] == 0.0
+
+
 def test_an_accelerometer_burst_is_ridden_out_and_said():
     m = mv.by_name("fault:acc_spike:value=6:for=2:at=3")
     figures = mv.metrics(m, mv.fly("lq", m, 0.0))
