@@ -84,10 +84,11 @@ TAU_SD = (0.5, 1.4, 5.0, 0.4, 0.4)
 #: A change (a thruster just failed): the fit's recent misfit, a mean of the weighted squared
 #: prediction errors over CHANGE_S, beyond CHANGE_CHI2 per row makes it forget what it knew
 #: (down to FORGET_TO of it), so that it learns the new state from the data since, not a blend
-#: of before and after (which reads a reversed thruster as dead, and its partner as faulty).
+#: of before and after (which reads a reversed thruster as dead, and its partner as faulty;
+#: at 2 %, what a well-pinned fit knew still read a dead lateral as 0.3).
 CHANGE_S = 0.3
 CHANGE_CHI2 = 6.0
-FORGET_TO = 0.02
+FORGET_TO = 0.002
 #: A block whose misfit is beyond BUMP_CHI2 per row (a healthy block's is about 1, a bump
 #: against a wall gave 100) is held back; if BUMP_BLOCKS follow it, it is a change (above), and
 #: for CHANGE_LEARN_S after one every block is fitted; if not, it was a bump and is dropped.
@@ -103,6 +104,12 @@ CHANGE_LEARN_S = 1.0
 UNSETTLED_S = 10.0
 UNSETTLED_CHANGES = 5
 TILT_FROM_GYRO_S = 10.0  #: s: below this the tilt is the gyro's, above it the estimator's
+#: s: the sway speed is the model's, corrected by the measured sway acceleration's departure
+#: from the model's, forgotten over this (a complementary filter: the accelerometer says what
+#: changed in the last second, the model what holds; a tilt error of 0.3°, 0.05 m/s² of sway
+#: acceleration, moves it by 0.05 m/s at most). Without it a dead lateral read 0.3: the model's
+#: sideslip, driven as if it pushed, put the missing sway drag back into its share.
+SWAY_TAU_S = 1.0
 DOF = (0, 1, 2, 4, 5)  #: rows of the 6-DOF τ that the thrusters control (roll is not)
 
 
@@ -178,6 +185,7 @@ class ThrusterHealth:
         self._y_lp = None  # the high-pass's low-passed y and φ
         self._phi_lp = None
         self._block = None  # the block being summed
+        self._dv = 0.0  # m/s: the accelerometer's correction of the model's sway speed
         self._uv = None  # (u, v), m/s: the surge and sway speeds of the model (see _fit)
         self._bumps = 0  # blocks held back in a row (BUMP_CHI2)
         self._changed_at: list[float] = []  # board s of the changes in the last UNSETTLED_S
@@ -196,6 +204,7 @@ class ThrusterHealth:
         self._y_lp = self._phi_lp = None
         self._tilt = None
         self._uv = None
+        self._dv = 0.0
 
     # ---- per frame -----------------------------------------------------------------------
 
@@ -271,14 +280,16 @@ class ThrusterHealth:
         w = blk.w * k
         p, q, r = (blk.rates * k).tolist()
         # The surge and sway speeds: the model's, driven by the thrust each thruster is taken
-        # to give (below). Nothing measures them: the estimator's surge was 0.13 m/s off in a
-        # cruise, and an integral of the measured sway acceleration took the wrong sign within
-        # seconds (a tilt error of 0.3° reads as 0.05 m/s² of it). The speeds in a turn at
-        # speed (a sideslip of 0.2 m/s) are what the Munk moment and the sway drag are made of,
-        # and wrong, they called a healthy lateral weak.
+        # to give (below), the sway's corrected by the accelerometer (SWAY_TAU_S). Nothing
+        # measures them: the estimator's surge was 0.13 m/s off in a cruise, and a plain
+        # integral of the measured sway acceleration took the wrong sign within seconds (a tilt
+        # error of 0.3° reads as 0.05 m/s² of it). The speeds in a turn at speed (a sideslip of
+        # 0.2 m/s) are what the Munk moment and the sway drag are made of, and wrong, they
+        # called a healthy lateral weak.
         if self._uv is None:
             self._uv = (e0.surge_m_s, 0.0)
-        u, v = self._uv
+        u, v_model = self._uv
+        v = v_model + self._dv
         # body-frame linear acceleration: f + g_b − ω × v
         a_lin = (f[0] + g * down[0] - (q * w - r * v),
                  f[1] + g * down[1] - (r * u - p * w),
@@ -306,16 +317,22 @@ class ThrusterHealth:
             # first blocks of a fault. It waits, and the speeds follow the accelerometer, which
             # felt the bump that the model knows nothing of.
             self._bumps += 1
-            self._uv = (u + a_lin[0] * span, v + a_lin[1] * span)
+            self._uv = (u + a_lin[0] * span, v_model + a_lin[1] * span)
             return
         changed = self._bumps >= BUMP_BLOCKS  # it went on: a change of the thrusters
         self._bumps = 0
         self._y_lp, self._phi_lp = y_lp, phi_lp
-        # the thrust each is taken to give: its baseline (a faulty one's: its verdict's h), not
-        # the h of the fit, which would feed the fit's errors back into the speeds
+        # the thrust each is taken to give: its baseline (a faulty one's: its verdict's h), or
+        # the fit's h where the data pin it and it is lower (driven as healthy, a reversed main
+        # thruster ran the model's surge forwards while the vehicle backed, and the r u of the
+        # sway row blamed a lateral); never the fit's h above the baseline, which fed the fit's
+        # errors back into the speeds
+        gain = np.where(self.judged, np.clip(self.h, -1.0, self.baseline), self.baseline)
         nd = self._dyn.nu_dot_floats(down, nu,
-                                     (self._B6 @ (blk.utilde * k * self.baseline)).tolist())
-        self._uv = (u + nd[0] * span, v + nd[1] * span)
+                                     (self._B6 @ (blk.utilde * k * gain)).tolist())
+        self._uv = (u + nd[0] * span, v_model + nd[1] * span)
+        dv = self._dv + (a_lin[1] - nd[1]) * span
+        self._dv = dv * math.exp(-span / SWAY_TAU_S)
         self.misfit_sum += e * e  # per row, for the noise figures of bench/thruster_faults.py
         self.misfit_n += 1
         self._misfit += (1.0 - math.exp(-span / CHANGE_S)) * (chi2 - self._misfit)

@@ -8,6 +8,7 @@ and surge and sway speeds, which give every thruster something to do.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import pytest
 
@@ -199,3 +200,45 @@ def test_a_change_of_buoyancy_is_said_with_its_size_and_way(newtons, said, ctl):
     assert len(trims) == 2 and trims[0][0] < 6.0 and trims[1][0] > 10.0, trims
     assert trims[0][1].split(":")[1].split()[2] == said.split(":")[1].split()[2]  # the way
     assert abs(float(trims[0][1].split()[2]) - abs(newtons)) <= 3.0  # about its size
+
+
+#: bench/thruster_faults.py's cycle: the pilot's surge stick at full gain (up to 1.5 m/s, 15 N
+#: of the main thruster) and sway speeds, in the pool without its objects
+STICK_CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 1.0, 0.0), (30.0, 2.5, 0.0, 0.2),
+               (-20.0, 2.5, -0.8, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.6, 0.0)]
+OPEN_POOL = Path(__file__).parents[2] / "bench" / "open_pool.toml"
+
+
+def _fly_stick(loop, health, mirrored=False, stop=lambda: False) -> None:
+    refs, stepper, gcs = loop.ap.refi.refs, loop.ap.stepper, loop.gcs
+    side = -1.0 if mirrored else 1.0
+    for yaw, depth, stick, v in STICK_CYCLE:
+        refs.yaw, refs.depth, refs.v = math.radians(side * yaw), depth, side * v
+        for k in range(round(STEP_S * 100)):
+            if k % 10 == 0:  # the pilot's stick at 10 Hz (z 500: neutral)
+                gcs.send(gcs.mav.manual_control_encode(1, round(1000 * stick), 0, 500, 0,
+                                                       0, 0, 0x01, 0))
+            loop.step()
+            health.step(loop.sim.t_s, stepper.motors.volts, stepper.ekf.acc_m_s2, loop.ap.est)
+            if stop():
+                return
+
+
+@pytest.mark.parametrize("fault, index, verdict", [
+    ("motor_dead", 1, DEAD),             # the fore lateral: read as weak while its partner's
+                                         # sideslip was the model's alone
+    ("thruster_reversed", 0, REVERSED),  # the main thruster: the model's surge went on forwards
+])                                       # while the vehicle backed, and a lateral was blamed
+def test_a_fault_in_a_cruise_is_named_for_what_it_is(fault, index, verdict):
+    loop = Lockstep(gcs_log=False, seed=4, start_pos_ned=(-9.0, -1.5, 2.0), world=str(OPEN_POOL))
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.ap.buttons.gain = 1.0
+    health = ThrusterHealth(loop.ap.vehicle)
+    _fly_stick(loop, health)
+    assert health.verdicts == {}
+    loop.sim.faults.inject(fault, duration_s=None, index=index)
+    _fly_stick(loop, health, mirrored=True, stop=lambda: bool(health.verdicts))
+    assert [(v.name, v.verdict) for v in health.verdicts.values()] == [
+        (MOTOR_NAMES[index], verdict)]
