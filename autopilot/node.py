@@ -345,7 +345,10 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         if test is not None:
             codes, relays = test
         codes = self.codes_sent = stepper.directions.wire(codes)  # MOTn_DIRECTION, all modes
-        stepper.sent(codes, relays)
+        if self.board_outputs[2] == 2:  # the board's watchdog has every motor off: the model
+            stepper.stop()              # (the thrust the EKF and the thruster check use) too
+        else:
+            stepper.sent(codes, relays)
         self._seq = (self._seq + 1) & 0xFFFF
         self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps,
                                motor_command_check(self._seq, codes, relays, self.lamps))
@@ -355,9 +358,13 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     def _thruster_health(self, t_s: float) -> None:
         """Judge the thrusters while they push in the water (armed, deeper than
         THRUSTERS_JUDGED_BELOW_M: in the air, or with the hull breaking the surface, the
-        model's motion is not the vehicle's); say each new verdict."""
+        model's motion is not the vehicle's), and not while the board's watchdog has cut the
+        motors (they are off, not faulty: with the model still driving them, a link gap of
+        16 s had all four judged dead, for good, and the vehicle floated at the surface after
+        the link came back); say each new verdict."""
         est, health = self.est, self.thrusters
-        if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M):
+        cut = self.board_outputs[2] == 2  # the board says its watchdog tripped
+        if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M) or cut:
             health.pause()
             self.trim.reset()
             return

@@ -131,6 +131,30 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
     assert thruster_states(loop.ap._enc_rov_status().thrusters) == ("ok",) * 5
 
 
+def test_motors_the_board_watchdog_cut_are_not_judged_dead():
+    """A link gap trips the board's watchdog, which stops every motor: they are off, not
+    faulty (judged, all four were dead within 5 s), and the model that the thruster check
+    holds the motion against has them off too (driven on, it called both verticals dead 4 s
+    after the link came back). Then the vehicle dives to its depth on all of them."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.ap.refi.refs.depth = 2.0
+    loop.run(30.0)
+    loop.ap.refi.refs.yaw = math.radians(60.0)  # the laterals' demand grows while they are off
+    loop.sim.faults.inject("link_rx_drop", duration_s=5.0)
+    loop.run(5.0)
+    assert any("watchdog tripped" in text for _, text in loop.statustexts)
+    for _ in range(3000):  # 30 s: the link is back, and the vehicle dives again
+        loop.step()
+        if abs(loop.sim.last_truth.pos_ned[2] - 2.0) < 0.1:
+            break
+    assert abs(loop.sim.last_truth.pos_ned[2] - 2.0) < 0.1
+    loop.run(10.0)
+    assert loop.ap.thrusters.verdicts == {}
+
+
 @pytest.mark.parametrize("fault, index, said, pitch_max_deg", [
     ("motor_dead", 3, "Flying around zf: pitch given up", 35.0),
     ("motor_dead", 4, "Flying around zr: pitch given up", 35.0),
