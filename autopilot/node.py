@@ -373,14 +373,17 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             self.statustext(trim, mavlink.MAV_SEVERITY_WARNING)
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
         new = health.take_new()
-        for verdict in new:
+        news = [v for v in new if v.news]  # (a dead one's trial, and its finding it still
+        for verdict in news:               # dead, change the allocation silently)
             self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)
             self._status_due = True  # ROV_STATUS.thrusters says it too, for the alarm
         if new:
-            given_up = self._fly_with(effectiveness(health.verdicts, self.vehicle.n_thrusters))
-            faulty = [v.name for v in health.verdicts.values()]
-            self.statustext(fly_around_line(faulty, given_up) if faulty else
-                            "Flying on all thrusters again", mavlink.MAV_SEVERITY_WARNING)
+            flown_around = health.flown_around()
+            given_up = self._fly_with(effectiveness(flown_around, self.vehicle.n_thrusters))
+            faulty = [v.name for v in flown_around.values()]
+            if news:
+                self.statustext(fly_around_line(faulty, given_up) if faulty else
+                                "Flying on all thrusters again", mavlink.MAV_SEVERITY_WARNING)
 
     def _fly_with(self, h=None) -> tuple[int, ...]:
         """Every mode's allocation flies with thruster effectiveness ``h`` (None: as

@@ -114,10 +114,10 @@ def fault_trial(index: int, fault: str, kwargs: dict, kind: str, plant_seed: int
     wrong = [v for v in new if v.index != index]
     final = health.verdicts.get(index)
     first = wrong[0] if wrong and (named[0] != named[0] or wrong[0].t_s < named[0]) else final
-    # the clock starts when its demand first exceeds DEMAND_N, or at the fault if it was named
-    # before that (a reversed one can be: its partner's demand tells)
-    start = demand[0] if demand[0] == demand[0] and not demand[0] > named[0] else t_fault
-    detect = (named[0] - max(start, t_fault)) if first is final and final is not None \
+    # the clock starts when its demand first exceeds DEMAND_N; one named before that (a
+    # reversed one can be: its partner's demand tells) is named at 0 s of it
+    start = demand[0] if demand[0] == demand[0] else t_fault
+    detect = max(0.0, named[0] - max(start, t_fault)) if first is final and final is not None \
         and final.verdict == kind else math.inf
     return detect, first, early
 

@@ -33,9 +33,10 @@ reads 0.6 too. So weak is judged against the thruster's own **baseline**, the h 
 was judged healthy (a slow mean, :data:`BASELINE_S`, from 1): h / baseline under
 :data:`WEAK_RATIO`. Dead (h under :data:`DEAD_H`) and reversed (h under :data:`REVERSED_H`) are
 far from any plant error and need no baseline. A verdict holds for :data:`VERDICT_S` before it
-is given. A dead one is kept until :meth:`ThrusterHealth.reset` (a new dive): the allocation
-stops using it, so it cannot be judged again. A weak or a reversed one is still driven (harder,
-or the other way), and is taken back when it pushes as it did when healthy again.
+is given. A dead one gets nothing from the allocation, so it cannot be judged; it is tried
+again after :data:`DEAD_RETRY_S` (driven as healthy, and judged afresh), then at growing
+intervals while it stays dead. A weak or a reversed one is still driven (harder, or the other
+way). Each is taken back when it pushes as it did when healthy again.
 """
 
 from __future__ import annotations
@@ -48,9 +49,11 @@ import numpy as np
 from rovlink.model import Dynamics
 from rovlink.vehicle import Vehicle
 
-__all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED"]
+__all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED",
+           "RETRY"]
 
 OK, WEAK, DEAD, REVERSED = "ok", "weak", "dead", "reversed"
+RETRY = "retry"  #: not a verdict: a dead thruster is being tried again (DEAD_RETRY_S)
 SEVERITY = {"": 0, WEAK: 1, DEAD: 2, REVERSED: 3}
 
 BLOCK_S = 0.1  #: s: frames are averaged over blocks this long
@@ -73,6 +76,13 @@ VERDICT_S = 1.0  #: s a verdict must hold before it is given
 #: s a weak or reversed thruster (still driven) must push as it did when healthy to be taken
 #: back (a verdict of OK, given once)
 RECOVERED_S = 2.0
+#: s: a dead thruster gets nothing, so it can never be judged again; this long after its
+#: verdict it is tried again (driven as healthy, judged afresh), and after each trial that finds
+#: it still dead twice as long, up to DEAD_RETRY_MAX_S. One that came back (a loose connector
+#: that holds again, a fault of the SITL's table that ended) was flown around for good: its
+#: partner then served alone, and a second fault of that partner left no thruster for its DOF.
+DEAD_RETRY_S = 30.0
+DEAD_RETRY_MAX_S = 240.0
 BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
 BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
 #: 1σ of τ_meas per block, high-passed, for X, Y, Z (N) and M, N (N m): what the model misses
@@ -125,11 +135,15 @@ class ThrusterVerdict:
         Its name in the vehicle file.
     verdict : str
         :data:`WEAK`, :data:`DEAD` or :data:`REVERSED`; :data:`OK` from :meth:`take_new` when
-        a weak or reversed one is taken back (:data:`RECOVERED_S`).
+        a faulty one is taken back (:data:`RECOVERED_S`), :data:`RETRY` when a dead one is
+        tried again (:data:`DEAD_RETRY_S`).
     h : float
         Its effectiveness when judged (1 = as modelled).
     t_s : float
         Board time of the verdict, s.
+    news : bool
+        Whether the pilot is told: not a trial, nor a trial's finding that a dead one is still
+        dead (the allocation changes all the same).
     """
 
     index: int
@@ -137,6 +151,7 @@ class ThrusterVerdict:
     verdict: str
     h: float
     t_s: float
+    news: bool = True
 
 
 class ThrusterHealth:
@@ -176,6 +191,10 @@ class ThrusterHealth:
         self.judged = np.zeros(n, dtype=bool)  #: whether the data pin h now
         self.since = [math.nan] * n  #: board s its demand first exceeded DEMAND_N
         self.verdicts: dict[int, ThrusterVerdict] = {}
+        self.trying: set[int] = set()  #: dead ones being tried again (DEAD_RETRY_S)
+        self.trials = 0  #: trials of dead ones so far
+        self._retry_after = [DEAD_RETRY_S] * n
+        self._retry_at = [math.inf] * n  # board s of each dead one's next trial
         self._faulty = np.zeros(n, dtype=bool)  # those with a verdict
         self._healthy = np.ones(n)  # a faulty one's baseline before its verdict
         self._new: list[ThrusterVerdict] = []
@@ -369,6 +388,11 @@ class ThrusterHealth:
         for i in range(self._n):
             h = float(self.h[i])
             given = self.verdicts.get(i)
+            trying = i in self.trying
+            if given is not None and given.verdict == DEAD and not trying \
+                    and t_s >= self._retry_at[i]:
+                self._try_again(i, t_s)
+                continue
             # A thruster that pushes the other way from what it is driven for (reversed, or one
             # driven reversed that no longer is) makes its loop unstable, and the vehicle
             # tumbles within seconds, which unsettles the fit: it is judged all the same.
@@ -390,7 +414,9 @@ class ThrusterHealth:
                 a = 1.0 - math.exp(-BLOCK_S / BASELINE_S)
                 lo, hi = BASELINE_RANGE
                 self.baseline[i] = min(hi, max(lo, self.baseline[i] + a * (h - self.baseline[i])))
-            if given is not None and verdict != OK and SEVERITY[verdict] <= SEVERITY[given.verdict]:
+            # (on trial, a dead one may be found weak, or still dead)
+            if given is not None and verdict != OK and SEVERITY[verdict] <= SEVERITY[given.verdict] \
+                    and not (trying and verdict):
                 self._suspect[i] = ("", math.nan)
                 continue
             held, since = self._suspect[i]
@@ -399,10 +425,30 @@ class ThrusterHealth:
             elif verdict == OK and t_s - since >= (VERDICT_S if flipped else RECOVERED_S) - 1e-9:
                 self._recovered_from(i, t_s)
             elif verdict and verdict != OK and t_s - since >= VERDICT_S - 1e-9:
-                v = ThrusterVerdict(i, self.names[i], verdict, h, t_s)
-                self.verdicts[i] = v
+                again = trying and verdict == DEAD  # still dead: no news, tried later again
+                v = ThrusterVerdict(i, self.names[i], verdict, h, t_s, news=not again)
+                if not again:
+                    self.verdicts[i] = v
                 self._new.append(v)
-                self._after_verdict(i, h)
+                self._after_verdict(i, h, t_s)
+
+    def _try_again(self, i: int, t_s: float) -> None:
+        """A dead thruster's trial (DEAD_RETRY_S): the allocation drives it as healthy, and the
+        fit learns it afresh; its verdict stands (and ROV_STATUS says it) until it is found
+        pushing (:meth:`_recovered_from`) or weak, or still dead (:meth:`_after_verdict`)."""
+        self.trying.add(i)
+        self.trials += 1
+        self.baseline[i] = self._healthy[i]
+        self._suspect[i] = ("", math.nan)
+        self._A *= FORGET_TO
+        self._b *= FORGET_TO
+        self._misfit = 0.0
+        self._new.append(ThrusterVerdict(i, self.names[i], RETRY, float(self.h[i]), t_s,
+                                         news=False))
+
+    def flown_around(self) -> dict[int, ThrusterVerdict]:
+        """The verdicts the allocation flies with: all but those of dead ones on trial."""
+        return {i: v for i, v in self.verdicts.items() if i not in self.trying}
 
     def _recovered_from(self, i: int, t_s: float) -> None:
         """A weak or reversed thruster (one still driven) pushes as it did when healthy, for
@@ -410,19 +456,26 @@ class ThrusterHealth:
         ended. The verdict is dropped, and the fit learns afresh."""
         v = self.verdicts.pop(i)
         self._faulty[i] = False
+        self.trying.discard(i)
+        self._retry_after[i], self._retry_at[i] = DEAD_RETRY_S, math.inf
         self.baseline[i] = self._healthy[i]
         self._suspect[i] = ("", math.nan)
         self._new.append(ThrusterVerdict(i, v.name, OK, float(self.h[i]), t_s))
         self._A *= FORGET_TO
         self._b *= FORGET_TO
 
-    def _after_verdict(self, i: int, h: float) -> None:
+    def _after_verdict(self, i: int, h: float, t_s: float) -> None:
         """A thruster was judged faulty: the fit learns the others afresh from the data that
         follow. While one fails, the fit blames its partner too for a while (their thrusts
         change together: a dead zf read zr as h = 0.1), and the allocation that then flies
         around the faulty one changes what every other is asked for."""
         if not self._faulty[i]:
             self._healthy[i] = self.baseline[i]  # to judge it against, and to go back to
+        if i in self.trying:  # a trial's finding: the next trial waits twice as long
+            self.trying.discard(i)
+            self._retry_after[i] = min(DEAD_RETRY_MAX_S, 2.0 * self._retry_after[i])
+        if self.verdicts[i].verdict == DEAD:
+            self._retry_at[i] = t_s + self._retry_after[i]
         self.baseline[i] = h  # the prior of the faulty one: what it was judged to give
         self._faulty[i] = True
         self._A *= FORGET_TO

@@ -63,7 +63,9 @@ the verticals zf, zr in ``depth_hold``, the laterals yf, yr in ``heading_hold``)
 A fault manoeuvre (``fault:acc_spike:value=6:for=2:at=5``: a fault of
 :data:`rovlink.sim_faults.FAULTS` with its ``index``, ``value``, ``direction``, its duration
 ``for`` and its onset ``at``, s after arming; holding 2 m with the heading north, then
-:data:`FAULT_AFTER_S` more) gives:
+:data:`FAULT_AFTER_S` more; with ``turn`` (deg) and ``dive`` (m) the references step to that
+heading and that much deeper at the onset, so that the thrusters are asked for something: a
+thruster held still is asked for nothing, and its fault shows in no motion) gives:
 
 - ``detected``            1 when the autopilot said something (a STATUSTEXT other than a
                           mode's announcement) from the onset to the run's end (a trim change
@@ -71,8 +73,10 @@ A fault manoeuvre (``fault:acc_spike:value=6:for=2:at=5``: a fault of
                           frames come back; one fault a run, from a steady hold: what is said
                           is of it);
 - ``detect_s``            from the onset to that text, s (inf: none);
-- ``depth_excursion_m``   largest |true depth − 2 m| from the onset on, m;
-- ``heading_excursion_deg`` largest |true heading − north| from the onset on, deg;
+- ``depth_excursion_m``   largest |true depth − its reference| from the onset on, m (with
+                          ``dive``, the step itself included);
+- ``heading_excursion_deg`` largest |true heading − its reference| from the onset on, deg
+                          (with ``turn``, the step itself included);
 - ``recovery_s``          from the fault's end until the true depth is within 0.1 m of the
                           reference and the estimate within 5 cm and 2° of the truth for 2 s, s
                           (inf: not within the run); where the autopilot surfaced the vehicle
@@ -157,6 +161,10 @@ class Manoeuvre:
     #: the fault of a fault manoeuvre: (name, Faults.inject's keyword arguments as pairs,
     #: duration s or None for the fault's own)
     fault: tuple[str, tuple[tuple[str, float], ...], float | None] | None = None
+    #: a fault manoeuvre's new references at its onset: (heading deg from north, depth m
+    #: deeper), so that the thrusters are asked for something (held still, a lateral is
+    #: asked for nothing, and a fault of it can show in no motion)
+    fault_step: tuple[float, float] = (0.0, 0.0)
 
 
 MANOEUVRES = [
@@ -211,7 +219,7 @@ def _fault_manoeuvre(name: str) -> Manoeuvre:
     kind, *args = name[len(FAULT_PREFIX):].split(":")
     if kind != "none" and kind not in FAULTS:
         raise ValueError(f"{name}: unknown fault {kind!r} (faults: none, {', '.join(FAULTS)})")
-    kwargs, duration, onset = [], None, 5.0
+    kwargs, duration, onset, turn, dive = [], None, 5.0, 0.0, 0.0
     for arg in args:
         key, _, text = arg.partition("=")
         try:
@@ -224,8 +232,13 @@ def _fault_manoeuvre(name: str) -> Manoeuvre:
             duration = value
         elif key == "at":
             onset = value
+        elif key == "turn":
+            turn = value
+        elif key == "dive":
+            dive = value
         else:
-            raise ValueError(f"{name}: unknown argument {key!r} (index, value, direction, for, at)")
+            raise ValueError(f"{name}: unknown argument {key!r} "
+                             "(index, value, direction, for, at, turn, dive)")
     if kind != "none":
         from rovlink.sim_faults import FaultError, check
 
@@ -241,8 +254,11 @@ def _fault_manoeuvre(name: str) -> Manoeuvre:
         lasts = duration or 0.0
     if not 1.0 <= onset <= 60.0:
         raise ValueError(f"{name}: at= must be 1..60 s")
+    if not (-180.0 <= turn <= 180.0 and -1.0 <= dive <= 1.0):
+        raise ValueError(f"{name}: turn= must be -180..180 deg and dive= -1..1 m")
     return Manoeuvre(name, onset + lasts + FAULT_AFTER_S, HOLD_DEPTH_M, "depth", None,
-                     event="fault", event_s=onset, fault=(kind, tuple(kwargs), duration))
+                     event="fault", event_s=onset, fault=(kind, tuple(kwargs), duration),
+                     fault_step=(turn, dive))
 
 
 def metrics_of(name: str) -> tuple[str, ...]:
@@ -427,7 +443,7 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
         refs.pitch = math.radians(m.step[1])
     event_k = round(m.event_s * LOOP_HZ)
     t, y, depth, pitch_deg, peak, codes, amps, bus_v = [], [], [], [], [], [], [], []
-    surf_depth, yaw_deg, est_ok, surfacing = [], [], [], []
+    surf_depth, yaw_deg, est_ok, surfacing, ref_depth = [], [], [], [], []
     fault_end = [None]  # when the fault was gone, s from arming
     t_armed = loop.t
     texts_before = len(loop.statustexts)
@@ -449,6 +465,9 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
                 kind, kwargs, duration = m.fault
                 if kind != "none":
                     loop.sim.faults.inject(kind, duration_s=duration, **dict(kwargs))
+                turn_deg, dive_m = m.fault_step
+                now = loop.ap.refi.refs  # (a mode change makes new refs)
+                now.yaw, now.depth = math.radians(turn_deg), HOLD_DEPTH_M + dive_m
             else:
                 raise ValueError(f"unknown event {m.event!r}")
         loop.step()
@@ -474,7 +493,10 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
             roll_t, _, _ = euler_floats(truth.q)
             errs = (est.roll_rad - roll_t, est.pitch_rad - pitch,
                     (est.yaw_rad - yaw + math.pi) % (2 * math.pi) - math.pi)
-            yaw_deg.append(math.degrees((yaw + math.pi) % (2 * math.pi) - math.pi))
+            ref_yaw, ref_d = ((math.radians(m.fault_step[0]), HOLD_DEPTH_M + m.fault_step[1])
+                              if k >= event_k else (0.0, HOLD_DEPTH_M))
+            yaw_deg.append(math.degrees((yaw - ref_yaw + math.pi) % (2 * math.pi) - math.pi))
+            ref_depth.append(ref_d)
             est_ok.append(abs(est.depth_m - d) <= RECOVERY_DEPTH_EST_M
                           and all(abs(math.degrees(e)) <= RECOVERY_ANGLE_DEG for e in errs))
             surfacing.append(loop.ap.refi.mode == mavlink.ROV_MODE_SURFACE)
@@ -483,7 +505,8 @@ def _fly(loop: Lockstep, controller: str, m: Manoeuvre) -> dict[str, np.ndarray]
                 fault_end[0] = loop.t - t_armed
     extra = {}
     if m.event == "fault":
-        extra = {"yaw": np.array(yaw_deg), "est_ok": np.array(est_ok, bool),
+        extra = {"yaw": np.array(yaw_deg), "ref_depth": np.array(ref_depth),
+                 "est_ok": np.array(est_ok, bool),
                  "surfacing": np.array(surfacing, bool),
                  "fault_end_s": math.nan if fault_end[0] is None else fault_end[0],
                  "texts": [(ts - t_armed, text) for ts, text in loop.statustexts[texts_before:]]}
@@ -545,7 +568,7 @@ def metrics(m: Manoeuvre, run: dict[str, np.ndarray]) -> dict[str, float]:
 
 def fault_metrics(m: Manoeuvre, run: dict) -> dict[str, float]:
     """A fault manoeuvre's metrics (module docstring) from its trace."""
-    t, depth = run["t"], run["depth"]
+    t, depth, ref_depth = run["t"], run["depth"], run["ref_depth"]
     onset = m.event_s
     # a mode's announcement ("mode ALT_HOLD LQ" at arming) tells of no fault
     texts = [x for x in run["texts"] if not x[1].startswith("mode ")]
@@ -556,7 +579,7 @@ def fault_metrics(m: Manoeuvre, run: dict) -> dict[str, float]:
         said = [ts - onset for ts, _ in texts if ts >= onset - 1e-9]
     after = t >= onset - 1e-9
     out = {"detected": float(bool(said)), "detect_s": min(said) if said else math.inf,
-           "depth_excursion_m": float(np.abs(depth[after] - HOLD_DEPTH_M).max()),
+           "depth_excursion_m": float(np.abs(depth[after] - ref_depth[after]).max()),
            "heading_excursion_deg": float(np.abs(run["yaw"][after]).max()),
            "surfaced": float(run["surfacing"][after].any()),
            "false_alarms": float(len(before))}
@@ -566,7 +589,7 @@ def fault_metrics(m: Manoeuvre, run: dict) -> dict[str, float]:
         up = np.nonzero(after & (depth < SURFACE_DEPTH_M))[0]
         recovery = float(t[up[0]] - onset) if len(up) else math.inf
     elif end == end:
-        ok = (np.abs(depth - HOLD_DEPTH_M) <= RECOVERY_DEPTH_M) & run["est_ok"] & (t >= end)
+        ok = (np.abs(depth - ref_depth) <= RECOVERY_DEPTH_M) & run["est_ok"] & (t >= end)
         stay = round(RECOVERY_STAY_S * LOOP_HZ)
         run_len = 0
         for i in np.nonzero(t >= end)[0]:

@@ -266,3 +266,39 @@ def test_a_fault_in_a_cruise_is_named_for_what_it_is(fault, index, verdict):
     _fly_stick(loop, health, mirrored=True, stop=lambda: bool(health.verdicts))
     assert [(v.name, v.verdict) for v in health.verdicts.values()] == [
         (MOTOR_NAMES[index], verdict)]
+
+
+def _dive_with_depth_steps(fault_s):
+    """zf dead for ``fault_s`` (None: for good) while the depth steps 0.5 m every 4 s, so
+    that the verticals are asked to push; then 100 s of it. The autopilot's texts after the
+    fault, and its thruster check."""
+    loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.run(8.0)
+    t_fault = loop.t
+    loop.sim.faults.inject("motor_dead", duration_s=fault_s, index=3)
+    refs = loop.ap.refi.refs
+    for k in range(25):
+        refs.yaw, refs.depth = math.radians(20.0 * (-1) ** k), 2.0 + 0.5 * (k % 2)
+        loop.run(STEP_S)
+    return [x for t, x in loop.statustexts if t >= t_fault], loop.ap.thrusters
+
+
+def test_a_dead_thruster_that_comes_back_is_tried_again_and_taken_back():
+    """Flown around, a dead thruster gets nothing and can never be judged again; after
+    DEAD_RETRY_S it is driven again on trial, and one that pushes is taken back."""
+    said, health = _dive_with_depth_steps(6.0)
+    assert said[:2] == ["Thruster zf dead: 0% of its thrust", "Flying around zf: pitch given up"]
+    assert said[2:] == ["Thruster zf pushes as modelled again", "Flying on all thrusters again"]
+    assert health.verdicts == {} and health.trials == 1
+
+
+def test_a_thruster_still_dead_on_trial_is_flown_around_again_unsaid():
+    """A trial that finds it still dead says nothing new, and the next waits twice as long."""
+    said, health = _dive_with_depth_steps(None)
+    assert said == ["Thruster zf dead: 0% of its thrust", "Flying around zf: pitch given up"]
+    assert list(health.verdicts) == [3] and health.verdicts[3].verdict == DEAD
+    assert health.trials == 2 and not health.trying  # at 30 s, then 60 s after the first
+    assert health.flown_around() == health.verdicts

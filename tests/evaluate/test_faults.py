@@ -20,6 +20,7 @@ from rovlink import UserError
     ("fault:vibration:value=2", "give for=SECONDS"),      # it lasts until cleared
     ("fault:motor_dead:index=9:for=2", "index"),           # the SITL's own range check
     ("fault:shock:value=500", "value"),
+    ("fault:motor_dead:index=1:for=2:turn=400", "turn= must be"),
 ])
 def test_a_bad_fault_manoeuvre_says_what_is_wrong(name, says):
     with pytest.raises(ValueError, match=says):
@@ -50,6 +51,20 @@ def test_a_buoyancy_change_said_once_it_has_held_counts_as_detected():
     figures = mv.metrics(m, mv.fly("lq", m, 0.0))
     assert figures["detected"] == 1.0 and 3.0 < figures["detect_s"] < 10.0, figures
     assert figures["false_alarms"] == 0.0
+
+
+@pytest.mark.parametrize("ctl", ["lq", "dec"])
+def test_a_dead_lateral_asked_to_turn_is_named(ctl):
+    """Held still, a lateral is asked for nothing, and its death shows in no motion; with
+    turn= the heading reference steps at the onset, the laterals are asked, and it is said."""
+    m = mv.by_name("fault:motor_dead:index=1:for=10:at=5:turn=30")
+    assert m.fault_step == (30.0, 0.0)
+    run = mv.fly(ctl, m, 0.0)
+    figures = mv.metrics(m, run)
+    assert any(text.startswith("Thruster yf dead") for _, text in run["texts"]), run["texts"]
+    assert figures["detected"] == 1.0 and figures["detect_s"] < 5.0, figures
+    assert math.isfinite(figures["recovery_s"]) and figures["false_alarms"] == 0.0
+    assert abs(run["yaw"][-1]) < 2.0  # measured from the new heading: it got there
 
 
 def test_an_accelerometer_burst_is_ridden_out_and_said():
