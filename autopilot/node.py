@@ -266,6 +266,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.counters.board_bad += self.board.parser.bad_frames - bad_before
         return frames
 
+    @property
+    def _board_cut_motors(self) -> bool:
+        """Whether the board says its watchdog tripped: every motor is off."""
+        return self.board_outputs[2] == 2
+
     def _board_status(self, msg) -> None:
         """What the board says its outputs are: reported to the GCS, and a watchdog trip is an
         alarm (the board cut everything: we went quiet for 20 of its loops). A board starts
@@ -345,8 +350,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         if test is not None:
             codes, relays = test
         codes = self.codes_sent = stepper.directions.wire(codes)  # MOTn_DIRECTION, all modes
-        if self.board_outputs[2] == 2:  # the board's watchdog has every motor off: the model
-            stepper.stop()              # (the thrust the EKF and the thruster check use) too
+        if self._board_cut_motors:  # the model (the thrust the EKF and the thruster check
+            stepper.stop()          # use) has them off too
         else:
             stepper.sent(codes, relays)
         self._seq = (self._seq + 1) & 0xFFFF
@@ -363,8 +368,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         16 s had all four judged dead, for good, and the vehicle floated at the surface after
         the link came back); say each new verdict."""
         est, health = self.est, self.thrusters
-        cut = self.board_outputs[2] == 2  # the board says its watchdog tripped
-        if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M) or cut:
+        if not (self.armed and est.depth_m > THRUSTERS_JUDGED_BELOW_M) or self._board_cut_motors:
             health.pause()
             self.trim.reset()
             return

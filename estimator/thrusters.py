@@ -16,10 +16,11 @@ thrust, −1 wired backwards):
 
 d what the model misses that changes slowly (a current, a buoyancy change, a trim, an
 accelerometer bias, the drag's error at a steady speed). Both sides are high-passed with the
-same filter (:data:`HIGH_PASS_S`; the surge row's is shorter, :data:`SURGE_HIGH_PASS_S`), which
-removes d: h is learned from *changes* of the thrust and of the motion. It is a weighted least-squares fit with forgetting (:data:`MEMORY_S`) over
-blocks of :data:`BLOCK_S` (the mean of their frames: less noise, less work), over the five
-controllable degrees of freedom X, Y, Z, M, N. The accelerometer's y measures the sway: it is
+same filter (:data:`HIGH_PASS_S`; the surge row's is shorter, :data:`SURGE_HIGH_PASS_S`),
+which removes d: h is learned from *changes* of the thrust and of the motion. It is a weighted
+least-squares fit with forgetting (:data:`MEMORY_S`) over blocks of :data:`BLOCK_S` (the mean
+of their frames: less noise, less work), over the five controllable degrees of freedom X, Y,
+Z, M, N. The accelerometer's y measures the sway: it is
 what tells the fore lateral from the aft one when they turn the vehicle together.
 
 **Judging.** A thruster whose thrust does not change cannot be judged: a prior pulls every h_i
@@ -415,8 +416,8 @@ class ThrusterHealth:
                 lo, hi = BASELINE_RANGE
                 self.baseline[i] = min(hi, max(lo, self.baseline[i] + a * (h - self.baseline[i])))
             # (on trial, a dead one may be found weak, or still dead)
-            if given is not None and verdict != OK and SEVERITY[verdict] <= SEVERITY[given.verdict] \
-                    and not (trying and verdict):
+            no_worse = given is not None and SEVERITY.get(verdict, 0) <= SEVERITY[given.verdict]
+            if no_worse and verdict != OK and not (trying and verdict):
                 self._suspect[i] = ("", math.nan)
                 continue
             held, since = self._suspect[i]
@@ -451,9 +452,10 @@ class ThrusterHealth:
         return {i: v for i, v in self.verdicts.items() if i not in self.trying}
 
     def _recovered_from(self, i: int, t_s: float) -> None:
-        """A weak or reversed thruster (one still driven) pushes as it did when healthy, for
-        RECOVERED_S: a loose connector that holds again, or a fault of the SITL's table that
-        ended. The verdict is dropped, and the fit learns afresh."""
+        """A faulty thruster that is driven (a weak or reversed one, a dead one on trial)
+        pushes as it did when healthy, for RECOVERED_S: a loose connector that holds again, or
+        a fault of the SITL's table that ended. The verdict is dropped, and the fit learns
+        afresh."""
         v = self.verdicts.pop(i)
         self._faulty[i] = False
         self.trying.discard(i)
