@@ -182,7 +182,8 @@ class FrameStepper:
                 analog.leak
         else:
             pressure_counts, battery_counts, leak_count = None, (), 0
-        ekf.step_counts(t_s, acc, gyro, mag, pressure_counts, surge_N, motors.effort)
+        ekf.step_counts(t_s, acc, gyro, mag, pressure_counts, surge_N, motors.effort,
+                        motors.sway_force_N, motors.lateral_thrust_N)
         cv = ekf.convert  # after the step: the scales of this registry version
         packs = cv.battery(battery_counts)
         v_bus = bus_of_packs(packs)  # from the packs just converted, not the counts again

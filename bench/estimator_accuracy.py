@@ -23,8 +23,9 @@ lateral motors) along :data:`SEGMENTS`: cruising at 0.5-1.3 m/s, turns of 90-180
 (high motor current, to about 2 m/s), braking in reverse, and four ``mag_burst`` faults.
 Open water (the pool's walls are taken away: at these speeds it would be crossed in 20 s).
 
-Our EKF gets what the autopilot gives it onboard: the board's counts and the surge force of the
-motor codes sent (:class:`rovlink.model.Motors`), which drives its surge model; with
+Our EKF gets what the autopilot gives it onboard: the board's counts and the surge and sway
+forces of the motor codes sent (:class:`rovlink.model.Motors`), which drive its surge and sway
+models; with
 ``--verbose`` also ``ekf_no_thrust_depth_rms_m``, the depth without that input.
 
 Before the run, a 60 s calibration manoeuvre (slow turns at three pitch angles) is flown
@@ -315,8 +316,8 @@ def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
             use_thrust: bool = True):
     """Our EKF on the counts, frame by frame; returns (quaternions, depths, first attitude).
 
-    With ``use_thrust`` the EKF also gets the surge force of the motor codes sent, as the
-    autopilot gives it (:class:`rovlink.model.Motors`, from the commanded codes and the
+    With ``use_thrust`` the EKF also gets the surge and sway forces of the motor codes sent,
+    as the autopilot gives them (:class:`rovlink.model.Motors`, from the commanded codes and the
     bus voltage — the autopilot measures the packs).
     """
     ekf = AttitudeDepthEKF(params)
@@ -330,7 +331,8 @@ def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
     for k in range(n):
         x = thrust.update(codes[k], bus_v[k], 0.01)
         ekf.step_counts(t[k], acc[k], gyr[k], mag[k], prs[k] if use_pressure else None,
-                        x if use_thrust else None, thrust.effort)
+                        x if use_thrust else None, thrust.effort,
+                        thrust.sway_force_N if use_thrust else None, thrust.lateral_thrust_N)
         quats[k] = ekf.quat_nb
         depth[k] = ekf.depth_m
         if k == 0:

@@ -32,7 +32,10 @@ u and a_x are what the accelerometer must not read as tilt.
   random walk.
 - *Accelerometer x, y* are the gravity reference with the modelled motion taken out:
   f_x = −g R₃₁ + b_ax + a_x + x_p r² (surge acceleration, and the sideslip coupling −r v with
-  v ≈ −x_p r) and f_y = −g R₃₂ + b_ay + r u (centripetal). f_z drives the depth channel.
+  v ≈ −x_p r) and f_y = −g R₃₂ + b_ay + v̇ + r u (centripetal), v̇ from the sway model
+  (m − Y_v̇) v̇ = Y + Y_v v + Y_|v|v |v| v, driven by the laterals' sway force Y when the
+  autopilot gives it and by pushes; its misses widen the y noise (``SWAY_THRUST_UNKNOWN``).
+  f_z drives the depth channel.
 - *Surge model*: when the autopilot gives the thrusters' surge force X (it knows its motor
   codes), u̇ = (X + X_u u + X_|u|u |u| u)/(m − X_u̇) + a_x, the vehicle's own surge equation,
   and a_x is the Singer residual ȧ_x = −a_x/τ + w of SPEC (6.3) for what the model misses
@@ -223,11 +226,14 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         self._surge_m = float(vehicle.m - vehicle.added_mass[0])
         self._surge_xu = float(vehicle.linear_damping[0])
         self._surge_xuu = float(vehicle.quadratic_damping[0])
-        # The sway equation v̇ = (Y_v v + Y_|v|v |v| v)/(m − Y_v̇), for the sway speed of a push.
+        # The sway equation v̇ = (Y + Y_v v + Y_|v|v |v| v)/(m − Y_v̇): the sway speed of a
+        # strafe or a push.
         self._sway_m = float(vehicle.m - vehicle.added_mass[1])
         self._sway_yv = float(vehicle.linear_damping[1])
         self._sway_yvv = float(vehicle.quadratic_damping[1])
         self._thrust_x = None  # this frame's surge force, N, or None if unknown
+        self._thrust_y = 0.0  # this frame's sway force, N (0 if unknown)
+        self._lateral_thrust = 0.0  # the magnitudes it is the sum of, summed, N
         self.pressure_pa = None  #: the last step_counts' port pressures, Pa (None: no reading)
         self.acc_m_s2 = None  #: the last frame's accelerometer sample, m/s² (None: not valid)
         self._thrust_known = False
@@ -313,7 +319,7 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         # per port [since, count, the other port's lowest and highest count since, said]
         self._frozen = [[math.nan, -1, 0, 0, False], [math.nan, -1, 0, 0, False]]
         self._push = [0.0, 0.0, 0]  # a push so far: Δu, Δv (m/s, body x, y) and its samples
-        self._v_sway = 0.0  # the sway speed pushes gave, m/s (decays by the sway drag)
+        self._v_sway = 0.0  # the sway speed thrust and pushes gave, m/s (the sway model)
         self._a_sway = 0.0  # its acceleration this frame, m/s² (read by the accelerometer's y)
         self._press_valid_t = -math.inf  # when a valid pressure sample last came, s
         self._lockout_t = -math.inf  # when the last lock-out reset a state, s
@@ -348,7 +354,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
 
     def step_counts(self, t_s: float, acc_counts, gyro_counts, mag_counts,
                     pressure_counts=None, surge_force_N: float | None = None,
-                    motor_effort=None) -> bool:
+                    motor_effort=None, sway_force_N: float | None = None,
+                    lateral_thrust_N: float = 0.0) -> bool:
         """One board frame in raw counts.
 
         Parameters
@@ -364,6 +371,9 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         motor_effort : sequence of float, optional
             Each motor's effort (:attr:`rovlink.model.Motors.effort`), for the compass's
             motor-interference compensation (``EKF_MOTn_*``).
+        sway_force_N, lateral_thrust_N : float, optional
+            The thrusters' sway force and their sway forces' summed magnitude, N (see
+            :meth:`step`).
 
         Returns
         -------
@@ -392,7 +402,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._acc_at_rail = cv.acc((min(max(a0, lo), hi), min(max(a1, lo), hi),
                                         min(max(a2, lo), hi)))
         return self.step(t_s, cv.acc(acc_counts), cv.gyro(gyro_counts),
-                         cv.mag(mag_counts, motor_effort), press, surge_force_N)
+                         cv.mag(mag_counts, motor_effort), press, surge_force_N,
+                         sway_force_N, lateral_thrust_N)
 
     def _unfrozen(self, t_s: float, counts, press):
         """``press`` with a frozen port (layout.PRESS_FROZEN_S) made NaN, and said."""
@@ -415,7 +426,8 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         return tuple(out)
 
     def step(self, t_s: float, acc_m_s2=None, gyro_rad_s=None, mag_uT=None,
-             pressure_pa=None, surge_force_N: float | None = None) -> bool:
+             pressure_pa=None, surge_force_N: float | None = None,
+             sway_force_N: float | None = None, lateral_thrust_N: float = 0.0) -> bool:
         """One frame of SI samples: predict to ``t_s``, then fuse what is valid.
 
         Parameters
@@ -436,6 +448,15 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             codes: :class:`rovlink.model.Motors`). With it the surge speed follows the
             vehicle's own surge equation instead of a random walk with a leak, which pins the
             dynamic pressure ½ρu² the ports read.
+        sway_force_N : float, optional
+            The sway force the thrusters give now, N (:attr:`rovlink.model.Motors.sway_force_N`).
+            With it the sway acceleration of a strafe is modelled, which the accelerometer's y
+            would otherwise read as roll: a full strafe was a 4° tilt reset.
+        lateral_thrust_N : float, optional
+            The sum of the thrusters' sway forces' magnitudes, N: a share
+            (``SWAY_THRUST_UNKNOWN``) of it, over the sway mass, is added to the accelerometer
+            y's noise, for what the sway model may miss (a perturbed vehicle; a reversed lateral
+            in a turn, which pushes the vehicle sideways while the model sees a pure moment).
 
         Returns
         -------
@@ -470,6 +491,10 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
         press = self._valid_pressure(pressure_pa)
         self._thrust_x = (surge_force_N if surge_force_N is not None
                           and math.isfinite(surge_force_N) else None)
+        finite_y = (sway_force_N is not None and math.isfinite(sway_force_N)
+                    and math.isfinite(lateral_thrust_N))
+        self._thrust_y = sway_force_N if finite_y else 0.0
+        self._lateral_thrust = abs(lateral_thrust_N) if finite_y else 0.0
         if (self._thrust_x is not None) != self._thrust_known:
             self._thrust_known = not self._thrust_known
             self._q_dt = -1.0  # the Singer noise differs: rebuild Q
@@ -922,14 +947,16 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
             self._u = self._u * self._phi_u + self._ax * dt
             F[U, U] = self._phi_u
         self._ax *= self._phi_ax
-        vs = self._v_sway
-        if vs != 0.0:  # a push's sway speed, slowing by the vehicle's sway drag
-            a = (self._sway_yv * vs + self._sway_yvv * abs(vs) * vs) / self._sway_m
+        vs, Y = self._v_sway, self._thrust_y
+        if vs != 0.0 or Y != 0.0:  # the sway model: thrust against the vehicle's sway drag
+            a = (Y + self._sway_yv * vs + self._sway_yvv * abs(vs) * vs) / self._sway_m
             vs += a * dt
             self._a_sway = a
-            self._v_sway = vs if vs * self._v_sway > 0.0 and abs(vs) > 1e-3 else 0.0
-            if self._v_sway == 0.0:
-                self._a_sway = 0.0
+            if Y == 0.0 and (vs * self._v_sway <= 0.0 or abs(vs) <= 1e-3):
+                vs = self._a_sway = 0.0  # coasted to rest (drag alone cannot reverse it)
+            self._v_sway = vs
+        else:
+            self._a_sway = 0.0
         wxdt, wydt, wzdt = wx * dt, wy * dt, wz * dt
         # In the order of _F_idx: dδθ/dt = −ω×δθ − δb_g (rows 0-2), then
         # d(depth rate)/dt = R₃ (f − b_a) + g: its sensitivity to δθ and to b_a (row VD).

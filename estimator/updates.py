@@ -26,6 +26,7 @@ from estimator.layout import (
     PORT_SAID_AGAIN_S,
     PRESS_MAX,
     PUSH_SD_FRACTION,
+    SWAY_THRUST_UNKNOWN,
     SUBMERGED_M,
     VD,
     D,
@@ -204,7 +205,7 @@ class UpdatesMixin:
         xp = c.sway_xp
         ba = self._ba
         yx = fx - (-g * v0 + ba[0] + self._ax + self._a_m + xp * r * r)
-        a_sway = self._a_sway  # a push's sway speed slowing down (0 but after one)
+        a_sway = self._a_sway  # the sway model's: thrust and a push against the sway drag
         yy = fy - (-g * v1 + ba[1] + r * u + a_sway)
         H = self._H2
         H[:] = 0.0
@@ -222,7 +223,10 @@ class UpdatesMixin:
         rx = (c.accy_nse if self._t - self._t_aligned < LEVELLING_S else c.accx_nse) ** 2
         # Not divided by n: what these noises stand for is mostly unmodelled motion, which
         # averaging two samples does not reduce (dividing measured worse in the benchmark).
-        ry = c.accy_nse ** 2 + (PUSH_SD_FRACTION * a_sway) ** 2
+        # A share of the laterals' thrust may be unmodelled (a perturbed vehicle, a failed
+        # lateral): read as roll, it had a full strafe reset the tilt.
+        ry = (c.accy_nse ** 2 + (PUSH_SD_FRACTION * a_sway) ** 2
+              + (SWAY_THRUST_UNKNOWN * self._lateral_thrust / self._sway_m) ** 2)
         rx += turn * turn
         nis = self._pair_update(H, yx, yy, rx, ry, c.chi_acc)
         if nis < 0.0:

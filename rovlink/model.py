@@ -511,6 +511,9 @@ class Motors:
 
     - :attr:`surge_force_N`, X = Σ_i d_ix C_i u_i|u_i|: what the estimator's surge model needs
       (the speed through the water, and with it the dynamic pressure ½ρu² the ports read);
+    - :attr:`sway_force_N`, Y = Σ_i d_iy C_i u_i|u_i|, and :attr:`lateral_thrust_N`,
+      Σ_i |d_iy C_i u_i|u_i||: the sway acceleration the estimator's accelerometer y reads,
+      and how much of it a failed lateral could change (a reversed one in a turn: all of it);
     - :attr:`effort`, e_i = |u_i|³ / (V_bus V_nom²): proportional to the motor's current
       (actuator-disk power |F|^1.5 over V_bus, F = C u²), 1 at full command on a nominal bus:
       what the compass's motor-interference compensation scales (``EKF_MOTn_*``).
@@ -533,9 +536,13 @@ class Motors:
         self._tau = veh.time_constant
         self._lag_dt, self._lag = -1.0, 1.0
         self._x_motors = [i for i, k in enumerate(self._kx) if k]  # those that push along x
+        self._ky = (veh.thruster_C * veh.thruster_dir[:, 1]).tolist()  # N/V², along y
+        self._y_motors = [i for i, k in enumerate(self._ky) if k]
         self._v_nom2 = veh.v_bus * veh.v_bus
         self.volts = [0.0] * veh.n_thrusters  #: the lagged motor voltages, V
         self.surge_force_N = 0.0  #: X of the lagged voltages, N
+        self.sway_force_N = 0.0  #: Y of the lagged voltages, N
+        self.lateral_thrust_N = 0.0  #: the sum of the sway forces' magnitudes, N
         self.effort = [0.0] * veh.n_thrusters  #: per motor, ∝ its current (1 = full, nominal)
 
     def update(self, codes, v_bus: float, dt: float) -> float:
@@ -555,6 +562,13 @@ class Motors:
             u = new[i]
             x += self._kx[i] * u * (u if u >= 0.0 else -u)
         self.surge_force_N = x
+        y = y_abs = 0.0
+        for i in self._y_motors:
+            u = new[i]
+            f = self._ky[i] * u * (u if u >= 0.0 else -u)
+            y += f
+            y_abs += f if f >= 0.0 else -f
+        self.sway_force_N, self.lateral_thrust_N = y, y_abs
         return x
 
 

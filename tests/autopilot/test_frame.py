@@ -11,6 +11,7 @@ import pytest
 from autopilot.frame import FIRST_DT_S, Change, FrameStepper, sent_codes
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
+from rovlink.kinematics import euler_floats
 from rovlink.model import Motors
 from rovlink.params import ParamRegistry
 from rovlink.protocol import COMP_BOARD, MOTOR_STOP_CODE, mavlink
@@ -205,3 +206,30 @@ def test_reestimate_reproduces_the_node_bit_for_bit(tmp_path, case):
     for t_us, q in logged:
         i = by_t[t_us]
         np.testing.assert_array_equal(np.float32(q), np.float32(s["q"][i]))
+
+
+def test_a_full_strafe_is_sway_not_roll():
+    """The laterals' sway force, from the motor model, drives the estimator's sway model: a
+    full strafe's acceleration is not read as roll. Without it the tilt was reset 0.5 s in,
+    4° off, the estimator failsafe left ALT_HOLD, and the wrong roll turned the compass's
+    heading by 17° (reset too)."""
+    loop = Lockstep(gcs_log=False, seed=3, start_pos_ned=(0.0, 0.0, 2.0))
+    loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
+    loop.run(3.0)
+    loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
+    loop.run(5.0)
+    n_said = len(loop.statustexts)
+    roll_err_deg, lateral_push = [], []
+    for k in range(800):  # 2 s to starboard, 2 s to port, twice
+        sway = 1000 if (k // 200) % 2 == 0 else -1000
+        loop.gcs.send(loop.gcs.mav.manual_control_encode(1, 0, sway, 500, 0, 0))
+        loop.step()
+        lateral_push.append(min(abs(c - 127) for c in loop.ap.out.codes[1:3]))
+        roll_true = euler_floats(loop.sim.last_truth.q)[0]
+        roll_err_deg.append(math.degrees(loop.ap.est.roll_rad - roll_true))
+    assert max(lateral_push) > 100  # both laterals push hard
+    health = loop.ap.stepper.ekf.health
+    assert health.tilt_resets == health.yaw_resets == 0
+    assert loop.ap.refi.mode == mavlink.ROV_MODE_ALT_HOLD
+    assert not [x for _, x in loop.statustexts[n_said:] if x.startswith("FAILSAFE")]
+    assert max(map(abs, roll_err_deg)) < 1.0
