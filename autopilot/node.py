@@ -372,11 +372,14 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             health.pause()
             self.trim.reset()
             return
-        trim = self.trim.step(t_s, self.stepper.motors.volts, est.depth_rate_m_s)
-        if trim:
-            self.statustext(trim, mavlink.MAV_SEVERITY_WARNING)
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
         new = health.take_new()
+        if new or health.trying:  # the heave held is the motors' only while they push as
+            self.trim.reset()     # modelled: a dead one on trial gives none of its share
+        else:
+            trim = self.trim.step(t_s, self.stepper.motors.volts, est.depth_rate_m_s)
+            if trim:
+                self.statustext(trim, mavlink.MAV_SEVERITY_WARNING)
         news = [v for v in new if v.news]  # (a dead one's trial, and its finding it still
         for verdict in news:               # dead, change the allocation silently)
             self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)

@@ -74,6 +74,11 @@ DEAD_H = 0.2  #: h under this: dead (or nearly: it gives a fifth of its thrust o
 REVERSED_H = -0.4  #: h under this: pushing backwards (wired or mounted reversed)
 WEAK_RATIO = 0.65  #: h under this share of its baseline: weak (a 50 % thruster reads 0.5)
 VERDICT_S = 1.0  #: s a verdict must hold before it is given
+#: s a reversed verdict must hold: a thruster pushing the wrong way makes its loop unstable,
+#: and a reversed aft vertical in a dive pitched the vehicle 80° over in the 1 s of VERDICT_S
+#: (then the fit, at that pitch, no longer pinned it, and it was never named); h < -0.4 is
+#: far from what a plant 25 % off gives (0.6 or more)
+REVERSED_VERDICT_S = 0.5
 #: s a weak or reversed thruster (still driven) must push as it did when healthy to be taken
 #: back (a verdict of OK, given once)
 RECOVERED_S = 2.0
@@ -425,7 +430,8 @@ class ThrusterHealth:
                 self._suspect[i] = (verdict, t_s)
             elif verdict == OK and t_s - since >= (VERDICT_S if flipped else RECOVERED_S) - 1e-9:
                 self._recovered_from(i, t_s)
-            elif verdict and verdict != OK and t_s - since >= VERDICT_S - 1e-9:
+            elif verdict and verdict != OK and t_s - since >= (
+                    REVERSED_VERDICT_S if verdict == REVERSED else VERDICT_S) - 1e-9:
                 again = trying and verdict == DEAD  # still dead: no news, tried later again
                 v = ThrusterVerdict(i, self.names[i], verdict, h, t_s, news=not again)
                 if not again:

@@ -67,6 +67,21 @@ def test_a_dead_lateral_asked_to_turn_is_named(ctl):
     assert abs(run["yaw"][-1]) < 2.0  # measured from the new heading: it got there
 
 
+def test_a_reversed_lateral_in_a_turn_is_flown_around_in_alt_hold():
+    """A lateral wired backwards turns the turn's moment into a sideways push, which the
+    accelerometer's y reads as roll. The estimator's sway model allows for the laterals'
+    thrust: the tilt was reset 0.5 s in, the estimator failsafe left ALT_HOLD for MANUAL and
+    the vehicle floated up 1.9 m. Now it stays, the thruster is named, and the LQ holds."""
+    m = mv.by_name("fault:thruster_reversed:index=2:for=10:at=5:turn=30")
+    run = mv.fly("lq", m, 0.25)
+    texts = [text for _, text in run["texts"]]
+    assert [x for x in texts if x.startswith(("FAILSAFE", "mode", "EKF: tilt"))] == [
+        "mode ALT_HOLD LQ"], texts
+    assert any(x.startswith("Thruster yr reversed") for x in texts), texts
+    figures = mv.metrics(m, run)
+    assert figures["depth_excursion_m"] < 0.2 and math.isfinite(figures["recovery_s"]), figures
+
+
 def test_an_accelerometer_burst_is_ridden_out_and_said():
     m = mv.by_name("fault:acc_spike:value=6:for=2:at=3")
     figures = mv.metrics(m, mv.fly("lq", m, 0.0))
