@@ -15,13 +15,16 @@ thrust, −1 wired backwards):
     τ_meas ≈ Σ_i h_i φ_i + d,
 
 d what the model misses that changes slowly (a current, a buoyancy change, a trim, an
-accelerometer bias, the drag's error at a steady speed). Both sides are high-passed with the
-same filter (:data:`HIGH_PASS_S`; the surge row's is shorter, :data:`SURGE_HIGH_PASS_S`),
-which removes d: h is learned from *changes* of the thrust and of the motion. It is a weighted
-least-squares fit with forgetting (:data:`MEMORY_S`) over blocks of :data:`BLOCK_S` (the mean
-of their frames: less noise, less work), over the five controllable degrees of freedom X, Y,
-Z, M, N. The accelerometer's y measures the sway: it is
-what tells the fore lateral from the aft one when they turn the vehicle together.
+accelerometer bias, the drag's error at a steady speed), per row. h and d are estimated
+together, by a Kalman filter over blocks of :data:`BLOCK_S` (the mean of their frames: less
+noise, less work) and the five controllable degrees of freedom X, Y, Z, M, N: h with
+forgetting (:data:`MEMORY_S`), d a random walk as fast as :data:`D_TAU_S` (the surge row's
+faster, :data:`SURGE_D_TAU_S`). So a thrust that holds still is not told from d, and h is
+learned from the *changes* of the thrust and of the motion; but unlike a high-pass of both
+sides (which this replaced), the thrust and motion before a fault do not linger in what the
+fit compares after it: a high-pass remembered the pre-fault regime for seconds, and a dead aft
+lateral whose demand then reversed read 0.2-0.3, "weak". The accelerometer's y measures the
+sway: it is what tells the fore lateral from the aft one when they turn the vehicle together.
 
 **Judging.** A thruster whose thrust does not change cannot be judged: a prior pulls every h_i
 towards its baseline, and h_i is judged only when the data pin it to :data:`JUDGED_SD` or
@@ -58,12 +61,16 @@ RETRY = "retry"  #: not a verdict: a dead thruster is being tried again (DEAD_RE
 SEVERITY = {"": 0, WEAK: 1, DEAD: 2, REVERSED: 3}
 
 BLOCK_S = 0.1  #: s: frames are averaged over blocks this long
-HIGH_PASS_S = 2.0  #: s: the time constant of the high-pass that removes the slow misses d
+#: s: how fast d follows what the model misses (its random walk gives the filter this time
+#: constant on d alone). At 2 s, a model 25 % off in sway, in a turn after a strafe, put its
+#: growing miss into h, and a healthy aft lateral was called dead.
+D_TAU_S = 1.0
 #: s: the surge row's, shorter: what the main thruster's push changes (the speed, and with it
 #: the drag the model has 25 % wrong) follows its step within seconds, and a 2 s high-pass
 #: read a healthy one as 0.2. Its step itself is at once: the first 0.3 s tell h.
-SURGE_HIGH_PASS_S = 0.3
-MEMORY_S = 4.0  #: s: the fit forgets with this time constant
+SURGE_D_TAU_S = 0.3
+MEMORY_S = 4.0  #: s: the fit forgets h with this time constant
+D_START_SD2 = 4.0  #: d's first variance, in TAU_SD² (after a pause d starts anew)
 PRIOR_SD = 0.5  #: the prior's spread of each h about its baseline
 JUDGED_SD = 0.08  #: h is judged when the data pin it to this (1σ) or better
 #: N: a thruster's demand beyond this starts the clock of its judgement. A fifth of its 50 N:
@@ -89,13 +96,17 @@ RECOVERED_S = 2.0
 #: partner then served alone, and a second fault of that partner left no thruster for its DOF.
 DEAD_RETRY_S = 30.0
 DEAD_RETRY_MAX_S = 240.0
-BASELINE_S = 30.0  #: s: the time constant of the baseline's mean
+#: s: the time constant of the baseline's mean (over the blocks its h is judged in). At 30 s,
+#: one cycle of the bench's manoeuvres left a main thruster's baseline at 1.15 where it read
+#: 1.33 (its plant 25 % off), and its fault at half thrust (0.77) was never called weak.
+BASELINE_S = 10.0
 BASELINE_RANGE = (0.6, 1.6)  #: the baseline stays within what a ±25 % plant can give
-#: 1σ of τ_meas per block, high-passed, for X, Y, Z (N) and M, N (N m): what the model misses
-#: in the manoeuvres of bench/thruster_faults.py (its RMS there was 0.6-0.8, 1.1-1.4, 3.9-5.3,
-#: 0.3-0.4, 0.1-0.5 on the nominal plant and two perturbed by ±25 %; X 0.33-0.43 since its
-#: shorter high-pass and the tilt at the block's middle). Z is the worst: the heave speed comes
-#: from the depth rate, and its drag (Z_|w|w = 175 kg/m) from that.
+#: 1σ of τ_meas per block beyond h and d, for X, Y, Z (N) and M, N (N m): what the model
+#: misses in the manoeuvres of bench/thruster_faults.py (measured with a high-pass of 2 s in
+#: place of d: 0.6-0.8, 1.1-1.4, 3.9-5.3, 0.3-0.4, 0.1-0.5 on the nominal plant and two
+#: perturbed by ±25 %; X 0.33-0.43 since its shorter high-pass and the tilt at the block's
+#: middle). Z is the worst: the heave speed comes from the depth rate, and its drag
+#: (Z_|w|w = 175 kg/m) from that.
 TAU_SD = (0.5, 1.4, 5.0, 0.4, 0.4)
 #: A change (a thruster just failed): the fit's recent misfit, a mean of the weighted squared
 #: prediction errors over CHANGE_S, beyond CHANGE_CHI2 per row makes it forget what it knew
@@ -185,7 +196,7 @@ class ThrusterHealth:
         self._B = self._B6[list(DOF), :]  # the controllable rows
         self._M = np.array([self._dyn.M_diag[j] for j in DOF])  # kg and kg m²
         self._w = 1.0 / np.square(TAU_SD)  # the rows' weights
-        self._high_pass_s = np.array([SURGE_HIGH_PASS_S] + [HIGH_PASS_S] * (len(DOF) - 1))
+        self._d_tau_s = np.array([SURGE_D_TAU_S] + [D_TAU_S] * (len(DOF) - 1))
         self.reset()
 
     def reset(self) -> None:
@@ -205,15 +216,14 @@ class ThrusterHealth:
         self._healthy = np.ones(n)  # a faulty one's baseline before its verdict
         self._new: list[ThrusterVerdict] = []
         self._suspect = [("", math.nan)] * n  # (verdict, since) not yet held VERDICT_S
-        self._A = np.zeros((n, n))  # the fit's information, Σ λ^k φᵀ W φ
-        self._b = np.zeros(n)  # and Σ λ^k φᵀ W y
-        self._y_lp = None  # the high-pass's low-passed y and φ
-        self._phi_lp = None
+        self._x = None  # the fit's state: h, then d (the slow misses, per row); None: anew
+        self._P = None  # its covariance
         self._block = None  # the block being summed
         self._dv = 0.0  # m/s: the accelerometer's correction of the model's sway speed
         self._uv = None  # (u, v), m/s: the surge and sway speeds of the model (see _fit)
         self._bumps = 0  # blocks held back in a row (BUMP_CHI2)
         self._changed_at: list[float] = []  # board s of the changes in the last UNSETTLED_S
+        self._settled = True  # whether the last block was settled (UNSETTLED_CHANGES)
         self._no_bump_until = -math.inf  # board s: after a change, every block is fitted
         self._tilt = None  # [roll, pitch], rad: the complementary filter's
         self._misfit = 0.0  # the recent weighted squared prediction error per row
@@ -224,9 +234,9 @@ class ThrusterHealth:
 
     def pause(self) -> None:
         """Not judging now (disarmed, at the surface): the block being summed is dropped, and
-        the high-pass starts again when judging resumes."""
+        d starts again when judging resumes."""
         self._block = None
-        self._y_lp = self._phi_lp = None
+        self._x = None  # d starts again from the first block
         self._tilt = None
         self._uv = None
         self._dv = 0.0
@@ -327,15 +337,17 @@ class ThrusterHealth:
         acc = a_lin + a_ang
         y = self._M * np.array([acc[j] - nd0[j] for j in DOF])
         phi = self._B * (blk.utilde * k)  # 5 × n: each thruster's τ if it works
-        # the high-pass: what is left after a low-pass of HIGH_PASS_S
-        if self._y_lp is None:
-            self._y_lp, self._phi_lp = y.copy(), phi.copy()
+        n = self._n
+        if self._x is None:  # the first block (of a dive, or after a pause): d from it
+            self._x = np.concatenate([self.h, y - phi @ self.h])
+            P = np.zeros((n + len(DOF), n + len(DOF)))
+            P[:n, :n] = np.diag(np.square(self.sd))
+            P[n:, n:] = np.diag(np.square(TAU_SD) * D_START_SD2)
+            self._P = P
             return
-        alpha = 1.0 - np.exp(-span / self._high_pass_s)  # per row
-        y_lp = self._y_lp + alpha * (y - self._y_lp)
-        phi_lp = self._phi_lp + alpha[:, None] * (phi - self._phi_lp)
-        yh, ph = y - y_lp, phi - phi_lp
-        e = yh - ph @ self.h  # the prediction error of the fit so far
+        x, P = self._x, self._P
+        h, d = x[:n], x[n:]
+        e = y - phi @ h - d  # the prediction error of the fit so far
         chi2 = float(e @ (self._w * e)) / len(DOF)
         if chi2 > BUMP_CHI2 and self._bumps < BUMP_BLOCKS and blk.est0.t_s > self._no_bump_until:
             # A block no thruster state explains: a bump (a wall, the tether, a hand) or the
@@ -346,7 +358,6 @@ class ThrusterHealth:
             return
         changed = self._bumps >= BUMP_BLOCKS  # it went on: a change of the thrusters
         self._bumps = 0
-        self._y_lp, self._phi_lp = y_lp, phi_lp
         # the thrust each is taken to give: its baseline (a faulty one's: its verdict's h), or
         # the fit's h where the data pin it and it is lower (driven as healthy, a reversed main
         # thruster ran the model's surge forwards while the vehicle backed, and the r u of the
@@ -368,18 +379,23 @@ class ThrusterHealth:
             self.changes += 1
             self._changed_at.append(est_end.t_s)
             self._no_bump_until = est_end.t_s + CHANGE_LEARN_S  # learn the new state at once
-        wph = ph * self._w[:, None]
-        self._A *= lam
-        self._A += ph.T @ wph
-        self._b *= lam
-        self._b += wph.T @ yh
-        prior = 1.0 / (PRIOR_SD * PRIOR_SD)
-        info = self._A + np.eye(self._n) * prior
-        cov = np.linalg.inv(info)
-        # the prior pulls towards the baseline (a faulty one's: its verdict's h):
-        # h = (A + Λ)⁻¹ (b + Λ h₀)
-        self.h = cov @ (self._b + prior * self.baseline)
-        self.sd = np.sqrt(np.diag(cov))
+        # Predict: h forgets (MEMORY_S); d walks, by the variance q per block that gives a
+        # random walk seen through noise r the steady gain k = span/τ: q = r k²/(1 − k)
+        self._forget(lam)
+        P = self._P
+        k_d = np.minimum(0.9, span / self._d_tau_s)
+        P[n:, n:] += np.diag(np.square(TAU_SD) * k_d * k_d / (1.0 - k_d))
+        # Update: y = φ h + d, with the noise TAU_SD
+        H = np.hstack([phi, np.eye(len(DOF))])
+        PHt = P @ H.T
+        S = H @ PHt + np.diag(np.square(TAU_SD))
+        G = np.linalg.solve(S, PHt.T).T  # the gain, P Hᵀ S⁻¹
+        x = self._x
+        x += G @ (y - H @ x)
+        P -= G @ PHt.T
+        self._P = 0.5 * (P + P.T)
+        self.h = x[:n].copy()
+        self.sd = np.sqrt(np.maximum(np.diag(self._P)[:n], 0.0))
         self.judged = self.sd < JUDGED_SD
 
     def _judge(self, t_s: float) -> None:
@@ -391,6 +407,12 @@ class ThrusterHealth:
         while changed_at and changed_at[0] < t_s - UNSETTLED_S:
             del changed_at[0]
         settled = len(changed_at) <= UNSETTLED_CHANGES
+        if settled and not self._settled:
+            # What the fit learned while the vehicle tumbled or ground along a wall is not
+            # the thrusters' (a healthy main thruster read 0.64 after a reversed vertical's
+            # dive, pinned there while it stood idle, and was called weak once settled).
+            self._forget(FORGET_TO)
+        self._settled = settled
         for i in range(self._n):
             h = float(self.h[i])
             given = self.verdicts.get(i)
@@ -439,6 +461,26 @@ class ThrusterHealth:
                 self._new.append(v)
                 self._after_verdict(i, h, t_s)
 
+    def _forget(self, lam: float) -> None:
+        """The fit keeps ``lam`` of what it knew of h (exponential forgetting: its covariance
+        grows by 1/lam, at most to the prior's, PRIOR_SD); a forgetting to FORGET_TO (a
+        change, a verdict) also moves h back towards its baseline."""
+        if self._x is None:
+            return
+        n = self._n
+        x, P = self._x, self._P
+        P[:n, :n] /= lam
+        r = 1.0 / math.sqrt(lam)
+        P[:n, n:] *= r
+        P[n:, :n] *= r
+        var = np.diag(P)[:n]
+        cap = np.sqrt(np.minimum(1.0, PRIOR_SD * PRIOR_SD / var))  # at most the prior's
+        P[:n, :] *= cap[:, None]
+        P[:, :n] *= cap[None, :]
+        if lam < 0.5:
+            x[:n] = self.baseline + math.sqrt(lam) * (x[:n] - self.baseline)
+            self.h = x[:n].copy()
+
     def _try_again(self, i: int, t_s: float) -> None:
         """A dead thruster's trial (DEAD_RETRY_S): the allocation drives it as healthy, and the
         fit learns it afresh; its verdict stands (and ROV_STATUS says it) until it is found
@@ -447,8 +489,7 @@ class ThrusterHealth:
         self.trials += 1
         self.baseline[i] = self._healthy[i]
         self._suspect[i] = ("", math.nan)
-        self._A *= FORGET_TO
-        self._b *= FORGET_TO
+        self._forget(FORGET_TO)
         self._misfit = 0.0
         self._new.append(ThrusterVerdict(i, self.names[i], RETRY, float(self.h[i]), t_s,
                                          news=False))
@@ -469,8 +510,7 @@ class ThrusterHealth:
         self.baseline[i] = self._healthy[i]
         self._suspect[i] = ("", math.nan)
         self._new.append(ThrusterVerdict(i, v.name, OK, float(self.h[i]), t_s))
-        self._A *= FORGET_TO
-        self._b *= FORGET_TO
+        self._forget(FORGET_TO)
 
     def _after_verdict(self, i: int, h: float, t_s: float) -> None:
         """A thruster was judged faulty: the fit learns the others afresh from the data that
@@ -486,8 +526,7 @@ class ThrusterHealth:
             self._retry_at[i] = t_s + self._retry_after[i]
         self.baseline[i] = h  # the prior of the faulty one: what it was judged to give
         self._faulty[i] = True
-        self._A *= FORGET_TO
-        self._b *= FORGET_TO
+        self._forget(FORGET_TO)
         self._misfit = 0.0
         for k in range(self._n):
             if k not in self.verdicts:
@@ -574,6 +613,9 @@ class TrimWatch:
         self._t = t_s
         if not (abs(depth_rate_m_s) < TRIM_STEADY_M_S and 0.0 < dt < 1.0):
             self._since = math.nan
+            if self._counted_s < TRIM_WARMUP_S:  # the warm-up is one steady stretch (a
+                self.fast = self.slow = math.nan  # sample caught between the surges of a
+                self._counted_s = 0.0             # tumble set the reference 60 N off)
             return None
         z = sum(c * u * abs(u) for c, u in zip(self._Z, volts, strict=True))  # +: down
         if self.fast != self.fast:

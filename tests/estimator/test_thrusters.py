@@ -248,13 +248,23 @@ def _fly_stick(loop, health, mirrored=False, stop=lambda: False) -> None:
                 return
 
 
-@pytest.mark.parametrize("fault, index, verdict", [
-    ("motor_dead", 1, DEAD),             # the fore lateral: read as weak while its partner's
-                                         # sideslip was the model's alone
-    ("thruster_reversed", 0, REVERSED),  # the main thruster: the model's surge went on forwards
-])                                       # while the vehicle backed, and a lateral was blamed
-def test_a_fault_in_a_cruise_is_named_for_what_it_is(fault, index, verdict):
-    loop = Lockstep(gcs_log=False, seed=4, start_pos_ned=(-9.0, -1.5, 2.0), world=str(OPEN_POOL))
+@pytest.mark.parametrize("fault, index, verdict, plant", [
+    ("motor_dead", 1, DEAD, None),             # the fore lateral: read as weak while its
+                                               # partner's sideslip was the model's alone
+    ("thruster_reversed", 0, REVERSED, None),  # the main thruster: the model's surge went on
+                                               # forwards while the vehicle backed, and a
+                                               # lateral was blamed
+    ("motor_dead", 2, DEAD, None),   # the aft lateral: its demand reversed after the fault,
+                                     # and a high-pass that remembered the thrust before it
+                                     # read 0.2, "weak"
+    ("thruster_weak", 0, WEAK, 2),   # the main thruster of a plant 25 % off, where it reads
+                                     # 1.33: its baseline, slower, was still at 1.15, and
+                                     # half of its thrust (0.77) was never called weak
+])
+def test_a_fault_in_a_cruise_is_named_for_what_it_is(fault, index, verdict, plant):
+    sim = {} if plant is None else {"seed": plant, "perturb": 0.25}
+    loop = Lockstep(gcs_log=False, start_pos_ned=(-9.0, -1.5, 2.0), world=str(OPEN_POOL),
+                    **({"seed": 4} | sim))
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)
@@ -262,7 +272,8 @@ def test_a_fault_in_a_cruise_is_named_for_what_it_is(fault, index, verdict):
     health = ThrusterHealth(loop.ap.vehicle)
     _fly_stick(loop, health)
     assert health.verdicts == {}
-    loop.sim.faults.inject(fault, duration_s=None, index=index)
+    kwargs = {"value": 0.5} if fault == "thruster_weak" else {}
+    loop.sim.faults.inject(fault, duration_s=None, index=index, **kwargs)
     _fly_stick(loop, health, mirrored=True, stop=lambda: bool(health.verdicts))
     assert [(v.name, v.verdict) for v in health.verdicts.values()] == [
         (MOTOR_NAMES[index], verdict)]

@@ -82,6 +82,21 @@ def test_a_reversed_lateral_in_a_turn_is_flown_around_in_alt_hold():
     assert figures["depth_excursion_m"] < 0.2 and math.isfinite(figures["recovery_s"]), figures
 
 
+def test_a_reversed_aft_vertical_in_a_dive_is_named_in_time_and_nothing_else_is_said():
+    """Wired backwards, the aft vertical pitches the vehicle over in a dive step. Held the 1 s
+    of the other verdicts, it was never named (80° of pitch); after it, the fit's tumble had a
+    healthy main thruster called weak, and the trim watch's warm-up caught 60 N of a surge
+    and called the trim 8 N heavier."""
+    m = mv.by_name("fault:thruster_reversed:index=4:for=10:at=5:dive=0.5")
+    run = mv.fly("lq", m, 0.25)
+    said = [x for _, x in run["texts"] if not x.startswith("EKF: compass")]
+    assert said == ["mode ALT_HOLD LQ", "Thruster zr reversed: check MOT5_DIRECTION",
+                    "Flying around zr: all DOF kept", "Thruster zr pushes as modelled again",
+                    "Flying on all thrusters again"], said
+    figures = mv.metrics(m, run)
+    assert figures["detect_s"] < 1.5 and figures["recovery_s"] < 10.0, figures
+
+
 def test_an_accelerometer_burst_is_ridden_out_and_said():
     m = mv.by_name("fault:acc_spike:value=6:for=2:at=3")
     figures = mv.metrics(m, mv.fly("lq", m, 0.0))
