@@ -374,8 +374,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             return
         health.step(t_s, self.stepper.motors.volts, self.stepper.ekf.acc_m_s2, est)
         new = health.take_new()
-        if new or health.trying:  # the heave held is the motors' only while they push as
-            self.trim.reset()     # modelled: a dead one on trial gives none of its share
+        if new or health.trying & self.trim.heave_motors:  # the heave held is the motors'
+            self.trim.reset()  # only while they push as modelled: a dead one on trial gives none
         else:
             trim = self.trim.step(t_s, self.stepper.motors.volts, est.depth_rate_m_s)
             if trim:

@@ -133,7 +133,6 @@ from estimator.convert import CountsConverter
 from estimator.health import Health, HealthMixin
 from estimator.layout import (
     ACC_DISTURBED_SAY_S,
-    MAG_DISTURBED_SAY_S,
     ACC_MAX_G,
     ACC_QUIET_S,
     ACC_RAIL_COUNTS,
@@ -146,6 +145,7 @@ from estimator.layout import (
     GYRO_MAX,
     LEVELLING_S,
     LOCKOUT_S,
+    MAG_DISTURBED_SAY_S,
     MAG_MAX,
     NX,
     PRESS_FROZEN_S,

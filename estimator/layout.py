@@ -61,7 +61,7 @@ PORT_SAID_AGAIN_S = 10.0
 PUSH_MIN_SAMPLES = 3
 PUSH_COS = 0.7  # cos 45°
 PUSH_VERT_MAX = 1.0  # m/s²: the vehicle's own vertical acceleration stays under this
-PUSH_SD_FRACTION = 0.3  # the sway model's spread, as a share of it (bias, timing, the drag)
+PUSH_SD_FRACTION = 0.3  # a pushed speed's spread, and the sway model's, as a share of it
 #: The share of the laterals' summed thrust magnitude that the sway model may miss, as a 1σ
 #: sway force: a lateral wired backwards in a turn pushes the vehicle sideways by the sum of
 #: both (the model sees a pure moment), which is 2σ at 0.5, inside the accelerometer's 4σ

@@ -26,8 +26,9 @@ fit compares after it: a high-pass remembered the pre-fault regime for seconds, 
 lateral whose demand then reversed read 0.2-0.3, "weak". The accelerometer's y measures the
 sway: it is what tells the fore lateral from the aft one when they turn the vehicle together.
 
-**Judging.** A thruster whose thrust does not change cannot be judged: a prior pulls every h_i
-towards its baseline, and h_i is judged only when the data pin it to :data:`JUDGED_SD` or
+**Judging.** A thruster whose thrust does not change cannot be judged: its h_i's spread grows
+as the fit forgets (up to :data:`PRIOR_SD` about its baseline, where a change of the fit puts
+it back), and h_i is judged only when the data pin it to :data:`JUDGED_SD` or
 better. :attr:`ThrusterHealth.since` is when its demand first exceeded :data:`DEMAND_N`.
 
 **The margin against model error.** A perturbed plant (each coefficient ±25 %) makes a healthy
@@ -71,7 +72,7 @@ D_TAU_S = 1.0
 SURGE_D_TAU_S = 0.3
 MEMORY_S = 4.0  #: s: the fit forgets h with this time constant
 D_START_SD2 = 4.0  #: d's first variance, in TAU_SD² (after a pause d starts anew)
-PRIOR_SD = 0.5  #: the prior's spread of each h about its baseline
+PRIOR_SD = 0.5  #: the widest spread of each h: what the fit knows of it with no data
 JUDGED_SD = 0.08  #: h is judged when the data pin it to this (1σ) or better
 #: N: a thruster's demand beyond this starts the clock of its judgement. A fifth of its 50 N:
 #: at half thrust, 6 N (a 10° turn) leaves the vehicle 2 N·m short in yaw, 4σ of what the model
@@ -337,6 +338,8 @@ class ThrusterHealth:
         acc = a_lin + a_ang
         y = self._M * np.array([acc[j] - nd0[j] for j in DOF])
         phi = self._B * (blk.utilde * k)  # 5 × n: each thruster's τ if it works
+        if not (np.isfinite(y).all() and np.isfinite(phi).all()):
+            return  # (a non-finite speed): a NaN in the filter's state would stay for good
         n = self._n
         if self._x is None:  # the first block (of a dive, or after a pause): d from it
             self._x = np.concatenate([self.h, y - phi @ self.h])
@@ -473,13 +476,15 @@ class ThrusterHealth:
         r = 1.0 / math.sqrt(lam)
         P[:n, n:] *= r
         P[n:, :n] *= r
-        var = np.diag(P)[:n]
+        var = np.maximum(np.diag(P)[:n], 1e-12)
         cap = np.sqrt(np.minimum(1.0, PRIOR_SD * PRIOR_SD / var))  # at most the prior's
         P[:n, :] *= cap[:, None]
         P[:, :n] *= cap[None, :]
         if lam < 0.5:
             x[:n] = self.baseline + math.sqrt(lam) * (x[:n] - self.baseline)
             self.h = x[:n].copy()
+            self.sd = np.sqrt(np.maximum(np.diag(P)[:n], 0.0))
+            self.judged = self.sd < JUDGED_SD
 
     def _try_again(self, i: int, t_s: float) -> None:
         """A dead thruster's trial (DEAD_RETRY_S): the allocation drives it as healthy, and the
@@ -596,6 +601,8 @@ class TrimWatch:
 
     def __init__(self, vehicle: Vehicle) -> None:
         self._Z = np.asarray(Dynamics(vehicle).B_u)[2, :].tolist()  # N per V² of each motor
+        #: the motors that give heave (whose fault, or trial, the heave held is not the trim's)
+        self.heave_motors = frozenset(i for i, z in enumerate(self._Z) if z)
         self.reset()
 
     def reset(self) -> None:
