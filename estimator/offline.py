@@ -12,7 +12,10 @@ IN (``numpy.savez``), rows are samples, NaN marks a missing sample of that senso
   the aft/main port (``PRESS0_*``; with ``EKF_PRESS_USE`` = 2, the bow port), two columns are
   the aft and the bow port;
 - ``surge_force`` (N,), optional — the thrusters' surge force, N, for the surge model (what the
-  autopilot gives the filter: :class:`rovlink.model.Motors` of its motor codes).
+  autopilot gives the filter: :class:`rovlink.model.Motors` of its motor codes);
+- ``sway_force`` and ``lateral_thrust`` (N,), optional — the thrusters' sway force and their
+  sway forces' summed magnitude, N, for the sway model (``Motors.sway_force_N`` and
+  ``Motors.lateral_thrust_N``; without them a strafe reads as roll).
 
 OUT: ``t`` (N,), ``q`` (N, 4) — attitude (w, x, y, z) rotating body vectors into NED (NaN
 until the filter has aligned on its first accelerometer sample) — and, when ``pressure`` was
@@ -41,6 +44,8 @@ from estimator.ekf import AttitudeDepthEKF
 from rovlink.params import ParamError, ParamRegistry
 
 __all__ = ["OfflineInputError", "load_input", "run", "main"]
+
+_FORCES = ("surge_force", "sway_force", "lateral_thrust")  #: the optional thrust inputs, N
 
 USAGE_EXIT = 2
 
@@ -84,7 +89,7 @@ def load_input(path: str | Path) -> dict[str, np.ndarray]:
                                 f"(has: {have}); need t, gyr, acc, mag and optionally pressure")
     out = {}
     for name, arr in arrays.items():
-        if name not in ("t", "gyr", "acc", "mag", "pressure", "surge_force"):
+        if name not in ("t", "gyr", "acc", "mag", "pressure") + _FORCES:
             continue
         if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
             raise OfflineInputError(f"{path}: array {name!r} holds {arr.dtype}, not numbers")
@@ -105,9 +110,10 @@ def load_input(path: str | Path) -> dict[str, np.ndarray]:
             raise OfflineInputError(f"{path}: 'pressure' must have shape ({n},), ({n}, 1) or "
                                     f"({n}, 2), got {out['pressure'].shape}")
         out["pressure"] = p
-    if "surge_force" in out and out["surge_force"].shape != (n,):
-        raise OfflineInputError(f"{path}: 'surge_force' must have shape ({n},) like t, "
-                                f"got {out['surge_force'].shape}")
+    for name in _FORCES:
+        if name in out and out[name].shape != (n,):
+            raise OfflineInputError(f"{path}: {name!r} must have shape ({n},) like t, "
+                                    f"got {out[name].shape}")
     return out
 
 
@@ -133,11 +139,14 @@ def run(data: dict[str, np.ndarray], params: ParamRegistry | None = None,
     one_port = press is not None and press.shape[1] == 1
     tl = t.tolist()
     force = data["surge_force"].tolist() if "surge_force" in data else [None] * n
+    sway = data["sway_force"].tolist() if "sway_force" in data else [None] * n
+    lateral = data["lateral_thrust"].tolist() if "lateral_thrust" in data else [0.0] * n
     for k in range(n):
         p = None
         if pr is not None:
             p = pr[k][0] if one_port else tuple(pr[k])
-        ekf.step(tl[k], _row(acc[k]), _row(gyr[k]), _row(mag[k]), p, force[k])
+        ekf.step(tl[k], _row(acc[k]), _row(gyr[k]), _row(mag[k]), p, force[k], sway[k],
+                 lateral[k])
         if ekf.health.aligned:
             q[k] = ekf.quat_nb
         if depth is not None:

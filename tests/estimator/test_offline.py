@@ -82,6 +82,20 @@ def test_runner_takes_the_surge_force(si_file, static_data, tmp_path):
     assert pushed.estimate().surge_m_s > still.estimate().surge_m_s + 0.15
 
 
+def test_runner_takes_the_sway_force(si_file, static_data, tmp_path):
+    """A file with ``sway_force`` reaches the sway model: 40 N of strafe gives the model the
+    sway speed where the sway drag takes the force (the samples are of a vehicle at rest)."""
+    from estimator import AttitudeDepthEKF
+    from estimator.offline import load_input, run
+
+    data = load_input(si_file)
+    n = len(data["t"])
+    still, strafed = AttitudeDepthEKF(), AttitudeDepthEKF()
+    run(data, ekf=still)
+    run({**data, "sway_force": np.full(n, 40.0), "lateral_thrust": np.zeros(n)}, ekf=strafed)
+    assert strafed._v_sway > 0.1 and still._v_sway == 0.0
+
+
 def test_runner_as_a_subprocess(si_file, static_data, tmp_path):
     out = tmp_path / "out.npz"
     proc = subprocess.run([sys.executable, "-m", "estimator.offline", str(si_file), str(out),
@@ -112,6 +126,7 @@ def good_arrays():
     ("short_array", "'acc' must have shape (50, 3)"),
     ("bad_pressure", "'pressure' must have shape"),
     ("bad_force", "'surge_force' must have shape"),
+    ("bad_sway", "'sway_force' must have shape"),
     ("text", "holds <U"),
     ("empty", "N > 0"),
     ("bad_param", "--param"),
@@ -134,6 +149,8 @@ def test_bad_input_is_one_line_and_exit_2(case, expect, tmp_path, good_arrays, c
         path = bad(tmp_path, **a, pressure=np.zeros((50, 3)))
     elif case == "bad_force":
         path = bad(tmp_path, **a, surge_force=np.zeros((50, 2)))
+    elif case == "bad_sway":
+        path = bad(tmp_path, **a, sway_force=np.zeros(49))
     elif case == "text":
         path = bad(tmp_path, **{**a, "t": np.array(["x"] * 50)})
     elif case == "empty":
