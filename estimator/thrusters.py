@@ -348,9 +348,8 @@ class ThrusterHealth:
             P[n:, n:] = np.diag(np.square(TAU_SD) * D_START_SD2)
             self._P = P
             return
-        x, P = self._x, self._P
-        h, d = x[:n], x[n:]
-        e = y - phi @ h - d  # the prediction error of the fit so far
+        x = self._x
+        e = y - phi @ x[:n] - x[n:]  # the prediction error of the fit so far (h, then d)
         chi2 = float(e @ (self._w * e)) / len(DOF)
         if chi2 > BUMP_CHI2 and self._bumps < BUMP_BLOCKS and blk.est0.t_s > self._no_bump_until:
             # A block no thruster state explains: a bump (a wall, the tether, a hand) or the
@@ -384,7 +383,7 @@ class ThrusterHealth:
             self._no_bump_until = est_end.t_s + CHANGE_LEARN_S  # learn the new state at once
         # Predict: h forgets (MEMORY_S); d walks, by the variance q per block that gives a
         # random walk seen through noise r the steady gain k = span/τ: q = r k²/(1 − k)
-        self._forget(lam)
+        self._forget(lam)  # (in place: x and P are the fit's own)
         P = self._P
         k_d = np.minimum(0.9, span / self._d_tau_s)
         P[n:, n:] += np.diag(np.square(TAU_SD) * k_d * k_d / (1.0 - k_d))
@@ -393,11 +392,15 @@ class ThrusterHealth:
         PHt = P @ H.T
         S = H @ PHt + np.diag(np.square(TAU_SD))
         G = np.linalg.solve(S, PHt.T).T  # the gain, P Hᵀ S⁻¹
-        x = self._x
         x += G @ (y - H @ x)
         P -= G @ PHt.T
         self._P = 0.5 * (P + P.T)
-        self.h = x[:n].copy()
+        self._publish()
+
+    def _publish(self) -> None:
+        """h, its spread and whether it is judged, from the fit's state."""
+        n = self._n
+        self.h = self._x[:n].copy()
         self.sd = np.sqrt(np.maximum(np.diag(self._P)[:n], 0.0))
         self.judged = self.sd < JUDGED_SD
 
@@ -482,9 +485,7 @@ class ThrusterHealth:
         P[:, :n] *= cap[None, :]
         if lam < 0.5:
             x[:n] = self.baseline + math.sqrt(lam) * (x[:n] - self.baseline)
-            self.h = x[:n].copy()
-            self.sd = np.sqrt(np.maximum(np.diag(P)[:n], 0.0))
-            self.judged = self.sd < JUDGED_SD
+            self._publish()
 
     def _try_again(self, i: int, t_s: float) -> None:
         """A dead thruster's trial (DEAD_RETRY_S): the allocation drives it as healthy, and the
