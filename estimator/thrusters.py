@@ -87,6 +87,12 @@ VERDICT_S = 1.0  #: s a verdict must hold before it is given
 #: (then the fit, at that pitch, no longer pinned it, and it was never named); h < -0.4 is
 #: far from what a plant 25 % off gives (0.6 or more)
 REVERSED_VERDICT_S = 0.5
+#: s: a thruster flown reversed is watched for pushing the right way again: its h walks so that
+#: the fit follows it within this. Taken back from its verdict, it makes its loop unstable as
+#: a reversed one does, and the growing miss went into d (which follows in D_TAU_S) while the
+#: fit kept h at -0.9: the vehicle pitched 80° over in the 3 s it took.
+REVERSED_FOLLOW_S = 0.3
+FLIP_Z = 4.0  #: σ: a thruster flown reversed is back when its h is this far beyond -REVERSED_H
 #: s a weak or reversed thruster (still driven) must push as it did when healthy to be taken
 #: back (a verdict of OK, given once)
 RECOVERED_S = 2.0
@@ -387,6 +393,11 @@ class ThrusterHealth:
         P = self._P
         k_d = np.minimum(0.9, span / self._d_tau_s)
         P[n:, n:] += np.diag(np.square(TAU_SD) * k_d * k_d / (1.0 - k_d))
+        k_h = min(0.9, span / REVERSED_FOLLOW_S)
+        for i, v in self.verdicts.items():
+            if v.verdict == REVERSED:  # h's variance from this block alone, as d's above
+                r_h = 1.0 / max(1e-12, float(self._w @ np.square(phi[:, i])))
+                P[i, i] += min(PRIOR_SD * PRIOR_SD, r_h * k_h * k_h / (1.0 - k_h))
         # Update: y = φ h + d, with the noise TAU_SD
         H = np.hstack([phi, np.eye(len(DOF))])
         PHt = P @ H.T
@@ -430,9 +441,12 @@ class ThrusterHealth:
             # A thruster that pushes the other way from what it is driven for (reversed, or one
             # driven reversed that no longer is) makes its loop unstable, and the vehicle
             # tumbles within seconds, which unsettles the fit: it is judged all the same.
-            flipped = h < REVERSED_H or (given is not None and given.verdict == REVERSED
-                                         and h > -REVERSED_H)
-            if not (self.judged[i] and (settled or flipped)):
+            flown_reversed = given is not None and given.verdict == REVERSED
+            flipped = h < REVERSED_H or (flown_reversed and h > -REVERSED_H)
+            judged = self.judged[i]
+            if flown_reversed and not judged:  # its h walks (REVERSED_FOLLOW_S): judged
+                judged = h - FLIP_Z * float(self.sd[i]) > -REVERSED_H  # once clearly back
+            if not (judged and (settled or flipped)):
                 self._suspect[i] = ("", math.nan)
                 continue
             if h < REVERSED_H:
@@ -456,7 +470,8 @@ class ThrusterHealth:
             held, since = self._suspect[i]
             if verdict != held:
                 self._suspect[i] = (verdict, t_s)
-            elif verdict == OK and t_s - since >= (VERDICT_S if flipped else RECOVERED_S) - 1e-9:
+            elif verdict == OK and t_s - since >= (
+                    REVERSED_VERDICT_S if flipped else RECOVERED_S) - 1e-9:
                 self._recovered_from(i, t_s)
             elif verdict and verdict != OK and t_s - since >= (
                     REVERSED_VERDICT_S if verdict == REVERSED else VERDICT_S) - 1e-9:
@@ -484,7 +499,12 @@ class ThrusterHealth:
         P[:n, :] *= cap[:, None]
         P[:, :n] *= cap[None, :]
         if lam < 0.5:
+            # (not one flown reversed: its h is watched for it being back, and a change, the
+            # tumble it makes when it is, pulled the h that said so back to its verdict's)
+            keep = [i for i, v in self.verdicts.items() if v.verdict == REVERSED]
+            kept = x[keep]
             x[:n] = self.baseline + math.sqrt(lam) * (x[:n] - self.baseline)
+            x[keep] = kept
             self._publish()
 
     def _try_again(self, i: int, t_s: float) -> None:

@@ -185,8 +185,9 @@ def test_the_lq_flies_on_around_a_faulty_vertical(fault, index, said, pitch_max_
 def test_a_reversed_thruster_that_comes_right_is_taken_back():
     """A fault of the SITL's table that ends (a reversed zr for 10 s): driven the other way
     after its verdict, it pushes against the vehicle again once it is right, and is taken back
-    within a second or two, before the vehicle tumbles; flown as modelled, the vehicle is
-    level and at its depth again."""
+    within about a second, before the vehicle tumbles (its h kept at -0.9 while d took the
+    growing miss, it was taken back after 1.7 s, with the vehicle pitched 46°); flown as
+    modelled, the vehicle is level and at its depth again."""
     loop = Lockstep(gcs_log=False, start_pos_ned=(0.0, 0.0, 2.0), seed=4)
     loop.send_command(mavlink.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 2)
     loop.run(3.0)
@@ -195,7 +196,11 @@ def test_a_reversed_thruster_that_comes_right_is_taken_back():
     loop.sim.faults.inject("thruster_reversed", duration_s=10.0, index=4)
     loop.run(10.0)
     assert loop.ap.thrusters.states()[4] == REVERSED
-    loop.run(15.0)
+    pitch_deg = []
+    for _ in range(1500):
+        loop.step()
+        pitch_deg.append(math.degrees(math.asin(-loop.sim.plant.truth().R_nb[6])))
+    assert max(map(abs, pitch_deg)) < 20.0
     said = [text for _, text in loop.statustexts if text.startswith(("Thruster", "Flying"))]
     assert said == ["Thruster zr reversed: check MOT5_DIRECTION", "Flying around zr: all DOF kept",
                     "Thruster zr pushes as modelled again", "Flying on all thrusters again"]
