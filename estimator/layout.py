@@ -19,6 +19,15 @@ STATE_NAMES = ("dtheta_x", "dtheta_y", "dtheta_z", "gyro_bias_x", "gyro_bias_y",
                "acc_bias_x", "acc_bias_y", "acc_bias_z", "surge_acc", "surge_speed", "depth",
                "depth_rate")
 
+#: The accelerometer's y bias is a *consider* state (Schmidt): its spread is carried in the
+#: covariance, so the roll's spread holds it, but no update moves it or shrinks it. Nothing
+#: in flight tells it from the roll (gravity's y share) but the model's r u, sideslip and
+#: sway terms, and those are what a reversed lateral or a tumble gets wrong: learned from
+#: them, bias and roll came out 0.12 m/s² and 0.8° off together, and the compass's tilt
+#: compensation turned that into 2.5° of heading for good. The level calibration
+#: (EKF_ACC_BY) is what sets it.
+CONSIDER = BA + 1
+
 PI = math.pi
 GYRO_MAX = 35.0  # rad/s, 2000 deg/s: the MPU-6000's widest range
 ACC_MAX_G = 16.0  # g, the MPU-6000's widest range

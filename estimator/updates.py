@@ -17,6 +17,7 @@ import numpy as np
 
 from estimator.layout import (
     AX,
+    CONSIDER,
     DEPTH_RATE_RESET_SD,
     LEVELLING_S,
     LOCKOUT_S,
@@ -126,7 +127,10 @@ class UpdatesMixin:
         HA[1, NX] = -y1
         Si = self._S2
         Si[0, 0], Si[0, 1], Si[1, 0], Si[1, 1] = s11 / det, -s01 / det, -s01 / det, s00 / det
-        self._A -= HA[:, :NX].T @ (Si @ HA)
+        A = self._A
+        kept = A[CONSIDER, CONSIDER], A[CONSIDER, NX]
+        A -= HA[:, :NX].T @ (Si @ HA)
+        A[CONSIDER, CONSIDER], A[CONSIDER, NX] = kept  # (a Schmidt update: see CONSIDER)
         self._dx_used = True
         return nis
 
@@ -140,7 +144,10 @@ class UpdatesMixin:
         if nis > gate:
             return -nis
         hA[NX] = -y
-        self._A -= np.multiply.outer(hA[:NX] / S, hA)
+        A = self._A
+        kept = A[CONSIDER, CONSIDER], A[CONSIDER, NX]
+        A -= np.multiply.outer(hA[:NX] / S, hA)
+        A[CONSIDER, CONSIDER], A[CONSIDER, NX] = kept  # (a Schmidt update: see CONSIDER)
         self._dx_used = True
         return nis
 

@@ -97,6 +97,21 @@ def test_a_reversed_aft_vertical_in_a_dive_is_named_in_time_and_nothing_else_is_
     assert figures["detect_s"] < 1.5 and figures["recovery_s"] < 10.0, figures
 
 
+@pytest.mark.parametrize("fault", ["fault:thruster_reversed:index=4:for=10:at=5:dive=0.5",
+                                   "fault:thruster_reversed:index=2:for=10:at=5:turn=30"])
+def test_a_reversed_thruster_leaves_the_tilt_and_the_heading_right(fault):
+    """On a plant 25 % off, a reversed aft vertical in a dive pitches the vehicle 60° over,
+    and a reversed aft lateral in a turn pushes it sideways. The filter learned the
+    accelerometer's y bias from what the model has wrong there (fast pitching, r u, sway),
+    bias and roll went 0.12-0.18 m/s² and 0.8-0.9° off together, and the compass's tilt
+    compensation made that 2.5-3° of heading, for the rest of the run: the estimate was
+    never trusted again."""
+    m = mv.by_name(fault)
+    run = mv.fly("lq", m, 0.25, seed=1375409354, noise_seed=2245296161)
+    calm = run["t"] > 16.0
+    assert run["est_ok"][calm].all()
+
+
 def test_an_accelerometer_burst_is_ridden_out_and_said():
     m = mv.by_name("fault:acc_spike:value=6:for=2:at=3")
     figures = mv.metrics(m, mv.fly("lq", m, 0.0))
