@@ -88,9 +88,10 @@ VERDICT_S = 1.0  #: s a verdict must hold before it is given
 #: far from what a plant 25 % off gives (0.6 or more)
 REVERSED_VERDICT_S = 0.5
 #: s: a thruster flown reversed is watched for pushing the right way again: its h walks so that
-#: the fit follows it within this. Taken back from its verdict, it makes its loop unstable as
-#: a reversed one does, and the growing miss went into d (which follows in D_TAU_S) while the
-#: fit kept h at -0.9: the vehicle pitched 80° over in the 3 s it took.
+#: the fit follows it within this. Right again but still driven the other way, it makes its
+#: loop unstable as a reversed one does, and the growing miss went into d (which follows in
+#: D_TAU_S) while the fit kept h at -0.9: the vehicle pitched 80° over within 3 s, and the
+#: thruster was taken back only after 7.5 s.
 REVERSED_FOLLOW_S = 0.3
 FLIP_Z = 4.0  #: σ: a thruster flown reversed is back when its h is this far beyond -REVERSED_H
 #: s a weak or reversed thruster (still driven) must push as it did when healthy to be taken
@@ -394,10 +395,9 @@ class ThrusterHealth:
         k_d = np.minimum(0.9, span / self._d_tau_s)
         P[n:, n:] += np.diag(np.square(TAU_SD) * k_d * k_d / (1.0 - k_d))
         k_h = min(0.9, span / REVERSED_FOLLOW_S)
-        for i, v in self.verdicts.items():
-            if v.verdict == REVERSED:  # h's variance from this block alone, as d's above
-                r_h = 1.0 / max(1e-12, float(self._w @ np.square(phi[:, i])))
-                P[i, i] += min(PRIOR_SD * PRIOR_SD, r_h * k_h * k_h / (1.0 - k_h))
+        for i in self._flown_reversed():  # h's variance from this block alone, as d's above
+            r_h = 1.0 / max(1e-12, float(self._w @ np.square(phi[:, i])))
+            P[i, i] += min(PRIOR_SD * PRIOR_SD, r_h * k_h * k_h / (1.0 - k_h))
         # Update: y = φ h + d, with the noise TAU_SD
         H = np.hstack([phi, np.eye(len(DOF))])
         PHt = P @ H.T
@@ -501,11 +501,15 @@ class ThrusterHealth:
         if lam < 0.5:
             # (not one flown reversed: its h is watched for it being back, and a change, the
             # tumble it makes when it is, pulled the h that said so back to its verdict's)
-            keep = [i for i, v in self.verdicts.items() if v.verdict == REVERSED]
+            keep = self._flown_reversed()
             kept = x[keep]
             x[:n] = self.baseline + math.sqrt(lam) * (x[:n] - self.baseline)
             x[keep] = kept
             self._publish()
+
+    def _flown_reversed(self) -> list[int]:
+        """The thrusters with a reversed verdict: the allocation drives them the other way."""
+        return [i for i, v in self.verdicts.items() if v.verdict == REVERSED]
 
     def _try_again(self, i: int, t_s: float) -> None:
         """A dead thruster's trial (DEAD_RETRY_S): the allocation drives it as healthy, and the
