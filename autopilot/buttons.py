@@ -69,7 +69,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from autopilot.reference import ALT_HOLD, MANUAL, STABILIZE
+from autopilot.modes import MODES
 from control.types import Pilot
 from rovlink import jsbutton as js
 from rovlink.params import ParamRegistry
@@ -82,7 +82,7 @@ TOGGLE_GAINS = (0.5, 1.0)  #: gain_toggle's low and high gain, ArduSub's
 LIGHT_ON = 1.0  #: NAMED_VALUE_FLOAT Lights1/2 of a lamp that is on: ArduSub's full brightness
 REPORT_PERIOD_S = 1.0  #: every named value is sent at least this often, board s
 
-_MODES = {js.MODE_MANUAL: MANUAL, js.MODE_STABILIZE: STABILIZE, js.MODE_DEPTH_HOLD: ALT_HOLD}
+_MODES = {m.joystick: n for n, m in MODES.items() if m.joystick is not None}  #: function → mode
 #: function → (the bit of node.lamps, "on" | "off" | "toggle")
 _LAMPS = {js.LIGHTS1_BRIGHTER: (0b01, "on"), js.LIGHTS1_DIMMER: (0b01, "off"),
           js.LIGHTS1_CYCLE: (0b01, "toggle"), js.LIGHTS2_BRIGHTER: (0b10, "on"),
@@ -125,9 +125,10 @@ class Buttons:
     params : ParamRegistry
         ``BTNn_FUNCTION``, ``BTNn_SFUNCTION``, ``JS_GAIN_*``, ``FS_PILOT_TIMEOUT``.
     vehicle : autopilot.node.Autopilot
-        What the buttons act on: its ``arm(on)`` and ``_mode_request(mode, by)`` (each
-        returning (MAV_RESULT, reason)), ``armed``, ``relays`` and ``lamps`` (bit masks),
-        ``statustext(text, severity)`` and ``counters.commands_refused``.
+        What the buttons act on: its ``arm(on)`` (returning (MAV_RESULT, reason)) and
+        ``set_mode(mode, reason)`` (returning why it was refused, "" if not), ``armed``,
+        ``relays`` and ``lamps`` (bit masks), ``statustext(text, severity)`` and
+        ``counters.commands_refused``.
     """
 
     def __init__(self, params: ParamRegistry, vehicle) -> None:
@@ -225,9 +226,9 @@ class Buttons:
                 else:
                     self._refuse(reason)
         elif function in _MODES:
-            result, reason = v._mode_request(_MODES[function], by="joystick")
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                self._refuse(reason)
+            refused = v.set_mode(_MODES[function], reason="by joystick")
+            if refused:
+                self._refuse(refused)
         elif function in _LAMPS:
             bit, how = _LAMPS[function]
             v.lamps = _switched(v.lamps, bit, how)

@@ -27,11 +27,10 @@ from autopilot.failsafe import (
     Inputs,
 )
 from autopilot.gcs_messages import UNSUPPORTED_QUIET_S
-from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE
+from autopilot.modes import ALT_HOLD, MANUAL, MODES, SURFACE
 from control.types import Pilot
 from rovlink.protocol import mavlink
 
-PILOT_DRIVES = (MANUAL, STABILIZE)  #: the modes in which the sticks fly the vehicle
 LEAK_REMINDER = "Leak Detected"  #: ArduSub's words, which its users look for
 LEAK_REPEAT_S = 20.0  #: board s between two leak reminders (ArduSub's 20 s)
 
@@ -46,7 +45,7 @@ class FailsafeActions:
         pilot_age_s = self.t_s - refi.pilot_t_s
         events = self.failsafes.update(Inputs(
             gcs_age_s=self._gcs_age(), pilot_age_s=pilot_age_s,
-            pilot_drives=self.armed and refi.mode in PILOT_DRIVES,
+            pilot_drives=self.armed and refi.flight_mode.pilot_drives,
             leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
             board_age_s=0.0, gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
             t_s=self.t_s, estimator_reason=self._unhealthy_reason))
@@ -98,9 +97,10 @@ class FailsafeActions:
         """Do what the parameters ask for the failsafe that just started."""
         action, mode = self.failsafes.action(event.flag), self.refi.mode
         if action is Action.MANUAL:  # also disarmed: a holding mode needs a healthy estimate
-            if mode in HOLDING:
+            if MODES[mode].holds:
                 self.refi.pilot = Pilot()
-                self.set_mode(MANUAL, reason="estimator unhealthy: stabilised modes left")
+                self.set_mode(MANUAL, reason="estimator unhealthy: stabilised modes left",
+                              force=True)
             return
         if not self.armed:
             return
@@ -108,12 +108,10 @@ class FailsafeActions:
             self.arm(False)
             self.statustext(f"disarmed: {event.text}", mavlink.MAV_SEVERITY_CRITICAL)
         elif action is Action.SURFACE and mode != SURFACE:
-            self.set_mode(SURFACE, reason=event.text)
+            self.set_mode(SURFACE, reason=event.text, force=True)
         elif action is Action.HOLD and mode not in (SURFACE, ALT_HOLD):
-            if self.frame.healthy:
-                self.set_mode(ALT_HOLD, reason=event.text)
-            else:  # no depth to hold: the emergency action instead
-                self.set_mode(SURFACE, reason=f"{event.text}, estimator bad")
+            if self.set_mode(ALT_HOLD, reason=event.text):  # refused: no depth to hold, so
+                self.set_mode(SURFACE, reason=f"{event.text}, estimator bad", force=True)
         elif action is Action.WARN and event.flag == BATT_CRIT:
             self.statustext("battery critical: surface soon", mavlink.MAV_SEVERITY_CRITICAL)
 

@@ -13,10 +13,10 @@ from __future__ import annotations
 import math
 
 from autopilot.ftp import nak_for
+from autopilot.modes import MODE_LIST, SURFACE
 from autopilot.onboard_logs import LOG_REQUESTS
-from autopilot.reference import HOLDING, SURFACE
 from control.types import Pilot
-from rovlink.protocol import COMP_AUTOPILOT, MODE_NAMES, mavlink
+from rovlink.protocol import COMP_AUTOPILOT, mavlink
 
 UNSUPPORTED_QUIET_S = 10.0  #: board s before the same refusal is said again
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
@@ -165,13 +165,10 @@ class GcsMessages:
 
     def _mode_request(self, custom_mode: float, by: str = "GCS") -> tuple[int, str]:
         mode = int(custom_mode) if math.isfinite(custom_mode) else -1
-        if mode not in MODE_NAMES or mode != custom_mode:
-            return DENIED, f"no mode {custom_mode:g}: " + _MODE_LIST
-        if mode in HOLDING and self.frame is not None and not self.frame.healthy:
-            return DENIED, ("mode refused: estimator unhealthy: "
-                            + self.stepper.unhealthy_reason(self.frame))
-        self.set_mode(mode, reason=f"by {by}")
-        return ACCEPTED, ""
+        if mode != custom_mode:
+            return DENIED, f"no mode {custom_mode:g}: " + MODE_LIST
+        refused = self.set_mode(mode, reason=f"by {by}")
+        return (DENIED, refused) if refused else (ACCEPTED, "")
 
     def _calibration(self, msg) -> tuple[int, str]:
         """MAV_CMD_PREFLIGHT_CALIBRATION: param5 = 2 levels (QGC's "level horizon"), param3 = 1
@@ -227,7 +224,6 @@ class GcsMessages:
             self.gcs.send(self.gcs.mav.command_ack_encode(command, result))
 
 
-_MODE_LIST = "use " + " ".join(name for _, name in sorted(MODE_NAMES.items()))  # < 50 chars
 
 
 #: RC_CHANNELS_OVERRIDE as ArduSub reads it (its default RCMAP): channel → stick, the sign

@@ -141,7 +141,9 @@ class Lockstep:
         if ctl_type is not None:
             self.ap.params.set("CTL_TYPE", ctl_type)
         if mode is not None:
-            self.ap.set_mode(mode)
+            refused = self.ap.set_mode(mode)
+            if refused:
+                raise RuntimeError(refused)
         result, reason = self.ap.arm(True)
         if result != mavlink.MAV_RESULT_ACCEPTED:
             raise RuntimeError(reason)

@@ -74,14 +74,15 @@ from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.mag_cal import CompassCalibration
+from autopilot.modes import MODE_LIST, MODES
 from autopilot.motor_test import MotorTest
 from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
-from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, SURFACE, ReferenceInterface
+from autopilot.reference import ReferenceInterface
 from autopilot.telemetry import StreamSchedule, Telemetry
 from control.decentralized import DecentralizedController
 from control.lq import LQController
-from control.manual import ManualMixer, motor_codes
+from control.manual import ManualMixer
 from control.surface import SurfaceController
 from control.types import Output
 from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict, TrimWatch
@@ -400,22 +401,12 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         return given_up
 
     def _control(self, dt: float) -> Output:
-        mode, refi, est = self.refi.mode, self.refi, self.est
         if not self.armed:
             return Output([MOTOR_STOP_CODE] * 5)
-        if mode == SURFACE:
-            return self.surface.step(est, dt)
-        if mode == MANUAL:
-            motors_fresh = self.t_s - refi.manual_motors_t_s <= self.params["FS_PILOT_TIMEOUT"]
-            if refi.manual_motors is not None and motors_fresh:
-                return motor_codes(self.vehicle, refi.manual_motors, est.v_bus_v)
-            return self.mixer.step(refi.pilot, est.v_bus_v if est.finite() else math.nan)
-        if refi.controller != self.flying:  # CTL_TYPE changed in ALT_HOLD: take over smoothly
-            self._start_controller(reason="CTL_TYPE changed")
-        refs = refi.current(self.t_s, est, dt)
-        if self.flying == mavlink.ROV_CONTROLLER_LQ:
-            return self.lq.step(est, refs, dt)
-        return self.dec.step(est, refs, refi.pilot, dt, hold_depth=mode == ALT_HOLD)
+        mode = self.refi.flight_mode
+        if mode.holds and self.refi.controller != self.flying:
+            self._start_controller(reason="CTL_TYPE changed")  # in ALT_HOLD: take over smoothly
+        return mode.run(self, dt)
 
     def _keep_params(self) -> None:
         """Write the changed parameters to :attr:`param_file` (once a board second at most)."""
@@ -487,15 +478,29 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
     # ---- modes and arming --------------------------------------------------------------
 
-    def set_mode(self, mode: int, reason: str = "") -> None:
-        """Change mode (a holding mode starts from the current depth and heading)."""
+    def set_mode(self, mode: int, reason: str = "", force: bool = False) -> str:
+        """The one way into a mode (:mod:`autopilot.modes`), for the ground stations, the
+        joystick, the failsafes and the tests: each gets the mode's checks, which only a
+        failsafe may ``force`` past. A holding mode starts from the current depth and heading.
+
+        Returns why the mode was refused, "" if it is flown now.
+        """
+        flight_mode = MODES.get(mode)
+        if flight_mode is None:
+            return f"no mode {mode}: " + MODE_LIST
+        if not force and self.frame is not None:
+            refused = flight_mode.refusal(self.frame.healthy,
+                                          self.stepper.unhealthy_reason(self.frame))
+            if refused:
+                return refused
         if mode == self.refi.mode:
-            return
+            return ""
         self.refi.set_mode(mode, self.est)
         # latched, and sent in every ROV_STATUS: a station that missed the STATUSTEXT (stalled,
         # started late, lost datagrams) still shows why the vehicle is in this mode
         self.mode_reason, self.mode_since_ms = reason or "set", int(self.t_us // 1000)
         self._start_controller(reason)
+        return ""
 
     def _start_controller(self, reason: str) -> None:
         """Start the controller of the current mode from where the vehicle is, and say which
@@ -534,7 +539,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.lq.reset()
         self.surface.reset()
         self.flying = self.refi.controller
-        if self.refi.mode in HOLDING:
+        if self.refi.flight_mode.holds:
             self.refi.set_mode(self.refi.mode, self.est)  # hold where it is when armed
         self._status_due = True
         return ACCEPTED, "armed"

@@ -14,20 +14,10 @@ it is asked every frame in the stabilised modes, after the operator's input, so 
 trajectory generation (the SAUC-E goal) plugs in here without touching the links or the
 controllers.  Whatever it returns is clamped to the limits like any other reference.
 
-**Modes** are ArduSub's numbers (ROV_CUSTOM_MODE), and :attr:`ReferenceInterface.controller`
-says which controller flies each:
-
-=========  =============================================  ==================================
-mode       what is held                                   controller
-=========  =============================================  ==================================
-MANUAL     nothing: sticks (or sliders) to the motors     the manual mixer
-STABILIZE  pitch and heading; the pilot drives heave      decentralized PID, always
-ALT_HOLD   depth, pitch and heading                       CTL_TYPE: 0 PID, 1 LQ
-SURFACE    level, rise to the surface                     the surfacing controller
-=========  =============================================  ==================================
-
-STABILIZE is always flown by the PID controller, with its depth loop off: the LQ design holds
-depth as one of its states and has no attitude-only form.
+**Modes** are ArduSub's numbers (ROV_CUSTOM_MODE), each a class of :mod:`autopilot.modes`,
+which says what it holds and which controller flies it (:attr:`ReferenceInterface.controller`
+asks it). STABILIZE is always flown by the PID controller, with its depth loop off: the LQ
+design holds depth as one of its states and has no attitude-only form.
 
 With LQ the sticks move the references (yaw and pitch at up to REF_RATE_MAX, depth at up to
 REF_SPEED_MAX, surge and sway speed feed-forward directly); the PID controller adds the sticks
@@ -40,18 +30,12 @@ import math
 from collections.abc import Callable
 from dataclasses import replace
 
+from autopilot.modes import MANUAL, MODES, Mode
 from control.types import Pilot, References
 from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
 from rovlink.state import Estimate
-
-MANUAL = mavlink.ROV_MODE_MANUAL
-STABILIZE = mavlink.ROV_MODE_STABILIZE
-ALT_HOLD = mavlink.ROV_MODE_ALT_HOLD
-SURFACE = mavlink.ROV_MODE_SURFACE
-HOLDING = (STABILIZE, ALT_HOLD)  #: the modes in which a controller holds the attitude
-CTL_LQ = 1  #: CTL_TYPE of the LQ controller (0: PID)
 
 Generator = Callable[[float, Estimate, References], References]
 
@@ -79,7 +63,7 @@ class ReferenceInterface:
 
     def set_mode(self, mode: int, est: Estimate | None) -> None:
         """Enter ``mode``; a stabilised mode starts from where the vehicle is, so nothing jumps."""
-        if mode in HOLDING and est is not None and est.finite():
+        if MODES[mode].holds and est is not None and est.finite():
             self.refs = References(depth=max(0.0, est.depth_m), pitch=0.0, yaw=est.yaw_rad)
         self.mode = mode
 
@@ -118,13 +102,14 @@ class ReferenceInterface:
     # ---- to the controllers --------------------------------------------------------------
 
     @property
+    def flight_mode(self) -> Mode:
+        """The current mode's class (:mod:`autopilot.modes`)."""
+        return MODES[self.mode]
+
+    @property
     def controller(self) -> int:
-        """The ROV_CONTROLLER that flies the current mode (the table in the module docstring)."""
-        if self.mode == ALT_HOLD:
-            return (mavlink.ROV_CONTROLLER_LQ if self.params["CTL_TYPE"] == CTL_LQ
-                    else mavlink.ROV_CONTROLLER_PID)
-        return {STABILIZE: mavlink.ROV_CONTROLLER_PID, SURFACE: mavlink.ROV_CONTROLLER_SURFACE
-                }.get(self.mode, mavlink.ROV_CONTROLLER_MANUAL)
+        """The ROV_CONTROLLER that flies the current mode."""
+        return MODES[self.mode].controller(self.params)
 
     def current(self, t_s: float, est: Estimate, dt: float) -> References:
         """The references for this frame (sticks applied with LQ, generator asked)."""
@@ -139,7 +124,7 @@ class ReferenceInterface:
                 pmax = math.radians(p["REF_PITCH_MAX"])
                 r.pitch = max(-pmax, min(pmax, r.pitch + s.pitch * rate * dt))
             r.u, r.v = s.surge * speed, s.sway * speed
-        if self.generator is not None and self.mode in HOLDING:
+        if self.generator is not None and MODES[self.mode].holds:
             self.refs, _ = self.generator(t_s, est, self.refs).clamped(self.params)
         return self.refs
 

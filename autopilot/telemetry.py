@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 
-from autopilot.reference import MANUAL
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
 from rovlink.protocol import (
@@ -156,7 +155,7 @@ class Telemetry:
     def _send_heartbeat(self) -> None:
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
             mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0) | (
-            mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.refi.mode == MANUAL
+            mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.refi.flight_mode.manual_input
             else mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
         state = (mavlink.MAV_STATE_CRITICAL if self.failsafes.active & ~mavlink.ROV_FS_BATT_LOW
                  else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)

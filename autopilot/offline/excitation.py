@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.lockstep import Lockstep
-from autopilot.reference import MANUAL
+from autopilot.modes import MANUAL
 from rovlink.kinematics import euler_from_quat
 from rovlink.model import C_u
 from rovlink.offline.sysid.regressors import ROWS

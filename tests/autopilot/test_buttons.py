@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from autopilot.buttons import Buttons, start_gain
+from autopilot.modes import ALT_HOLD, MANUAL, MODES, STABILIZE
 from autopilot.node import Counters
-from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE
 from control.types import Pilot
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
@@ -44,12 +44,12 @@ class StandIn:
         self.armed = on
         return ACCEPTED, "armed" if on else "disarmed"
 
-    def _mode_request(self, mode: int, by: str = "GCS") -> tuple[int, str]:
-        if mode in HOLDING and not self.healthy:
-            return DENIED, "mode refused: estimator unhealthy"
+    def set_mode(self, mode: int, reason: str = "") -> str:
+        if MODES[mode].holds and not self.healthy:
+            return "mode refused: estimator unhealthy"
         self.mode = mode
-        self.modes_by.append(by)
-        return ACCEPTED, ""
+        self.modes_by.append(reason.removeprefix("by "))
+        return ""
 
     def send(self, *held: int, sticks: Pilot = CENTRED, after_s: float = PERIOD_S) -> Pilot:
         """One MANUAL_CONTROL holding buttons ``held``, ``after_s`` after the one before."""

@@ -9,7 +9,8 @@ from dataclasses import replace
 
 import pytest
 
-from autopilot.reference import ALT_HOLD, HOLDING, MANUAL, STABILIZE, SURFACE, ReferenceInterface
+from autopilot.modes import ALT_HOLD, MANUAL, MODES, STABILIZE, SURFACE
+from autopilot.reference import ReferenceInterface
 from control.types import Pilot, References
 from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
@@ -54,7 +55,7 @@ def _in(mode: int | str, params: ParamRegistry | None = None, est: Estimate = HE
 # ---- modes -----------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("mode", HOLDING)
+@pytest.mark.parametrize("mode", [n for n, m in MODES.items() if m.holds])
 def test_a_stabilised_mode_starts_from_the_current_depth_and_heading(mode):
     """Entering a stabilised mode holds the estimated depth and heading, level in pitch,
     with no speed or rate references left from before."""

@@ -9,7 +9,7 @@ import pytest
 from rovtest.autotest import AutoTest
 
 from autopilot.failsafe import EST_UNHEALTHY
-from autopilot.reference import ALT_HOLD, MANUAL
+from autopilot.modes import ALT_HOLD, MANUAL
 from estimator.layout import LOCKOUT_S, TRUST_REGAIN_S
 
 
