@@ -30,9 +30,11 @@ class GcsMessages:
     def _gcs_message(self, msg) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
-            mine = msg.get_srcSystem() == self.params["SYSID_MYGCS"]  # only its beats count
-            if msg.type == mavlink.MAV_TYPE_GCS and mine:
-                self.gcs_monitor.heard((msg.get_srcSystem(), msg.get_srcComponent()), self.t_s)
+            if msg.type == mavlink.MAV_TYPE_GCS:
+                sysid = msg.get_srcSystem()
+                self.stations_heard_s[sysid] = self.t_s  # any station's (a motor test's asker)
+                if sysid == self.params["SYSID_MYGCS"]:  # only its beats count for the failsafe
+                    self.gcs_monitor.heard((sysid, msg.get_srcComponent()), self.t_s)
             return
         if self.param_server:
             refused = self.param_server.refused
@@ -47,7 +49,7 @@ class GcsMessages:
                 return  # for another component of this vehicle (its camera: component 100)
             self._command_long(msg)
         elif kind == "SET_MODE":
-            self._ack(mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
+            self._ack(msg, mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
         elif kind == "MANUAL_CONTROL":
             if self._not_my_gcs(msg):  # only SYSID_MYGCS flies (autopilot.failsafe_actions)
                 return
@@ -111,57 +113,57 @@ class GcsMessages:
     def _command_long(self, msg) -> None:
         cmd, p1, p2 = msg.command, msg.param1, msg.param2
         if not all(math.isfinite(v) for v in (p1, p2, msg.param3, msg.param4)):
-            self._ack(cmd, DENIED, "refused: a parameter is not finite")
+            self._ack(msg, cmd, DENIED, "refused: a parameter is not finite")
             return
         if cmd == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             if p1 not in (0.0, 1.0):
-                self._ack(cmd, DENIED, "arm: param1 must be 1 (arm) or 0 (disarm)")
+                self._ack(msg, cmd, DENIED, "arm: param1 must be 1 (arm) or 0 (disarm)")
                 return
-            self._ack(cmd, *self.arm(p1 == 1.0, force=p2 == ARM_FORCE_MAGIC))
+            self._ack(msg, cmd, *self.arm(p1 == 1.0, force=p2 == ARM_FORCE_MAGIC))
         elif cmd == mavlink.MAV_CMD_DO_SET_MODE:
             if not int(p1) & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-                self._ack(cmd, DENIED, "set mode: use a custom mode (MANUAL, ALT_HOLD, ...)")
+                self._ack(msg, cmd, DENIED, "set mode: use a custom mode (MANUAL, ALT_HOLD, ...)")
                 return
-            self._ack(cmd, *self._mode_request(p2))
+            self._ack(msg, cmd, *self._mode_request(p2))
         elif cmd == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             self.set_mode(SURFACE, reason="emergency command")
-            self._ack(cmd, ACCEPTED, "")
+            self._ack(msg, cmd, ACCEPTED, "")
         elif cmd == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
             if p1 >= 0.5:
                 self.motor_test.stop("terminated")
                 self.armed = False
                 self.statustext("TERMINATED: motors stopped, disarmed",
                                 mavlink.MAV_SEVERITY_EMERGENCY)
-            self._ack(cmd, ACCEPTED, "")
+            self._ack(msg, cmd, ACCEPTED, "")
         elif cmd == mavlink.MAV_CMD_DO_SET_RELAY:
-            self._relay(cmd, p1, p2)
+            self._relay(msg, cmd, p1, p2)
         elif cmd == mavlink.MAV_CMD_PREFLIGHT_CALIBRATION:
-            self._ack(cmd, *self._calibration(msg))
+            self._ack(msg, cmd, *self._calibration(msg))
         elif cmd in self.setup_commands:  # motor test, compass calibration (their modules)
-            self._ack(cmd, *self.setup_commands[cmd](msg))
+            self._ack(msg, cmd, *self.setup_commands[cmd](msg))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
             ok = self.schedule.set_interval(int(p1), p2)
-            self._ack(cmd, ACCEPTED if ok else UNSUPPORTED,
+            self._ack(msg, cmd, ACCEPTED if ok else UNSUPPORTED,
                       "" if ok else f"message {int(p1)} is not a stream of this vehicle")
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
                 cmd == mavlink.MAV_CMD_REQUEST_MESSAGE
                 and int(p1) == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION):
             if cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES and p1 != 1.0:
-                self._ack(cmd, DENIED, "capabilities: param1 must be 1")
+                self._ack(msg, cmd, DENIED, "capabilities: param1 must be 1")
                 return
-            self._ack(cmd, ACCEPTED, "")  # ACK first, then the message, as ArduPilot does
+            self._ack(msg, cmd, ACCEPTED, "")  # ACK first, then the message, as ArduPilot does
             if self.gcs:
                 self.gcs.send(self._autopilot_version())
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             if int(p1) in self._stream_encoders and self.frame is not None:
                 self._send_stream(int(p1))
-                self._ack(cmd, ACCEPTED, "")
+                self._ack(msg, cmd, ACCEPTED, "")
             elif int(p1) in self._stream_encoders:
-                self._ack(cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "no board frames yet")
+                self._ack(msg, cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "no board frames yet")
             else:
-                self._ack(cmd, UNSUPPORTED, f"message {int(p1)} cannot be requested")
+                self._ack(msg, cmd, UNSUPPORTED, f"message {int(p1)} cannot be requested")
         else:
-            self._ack(cmd, UNSUPPORTED, f"command {cmd} is not supported")
+            self._ack(msg, cmd, UNSUPPORTED, f"command {cmd} is not supported")
 
     def _mode_request(self, custom_mode: float, by: str = "GCS") -> tuple[int, str]:
         mode = int(custom_mode) if math.isfinite(custom_mode) else -1
@@ -190,17 +192,17 @@ class GcsMessages:
                         if pressure else "calibrating level: hold the vehicle still, upright")
         return ACCEPTED, ""
 
-    def _relay(self, cmd: int, instance: float, setting: float) -> None:
+    def _relay(self, msg, cmd: int, instance: float, setting: float) -> None:
         index = int(instance)
         if index != instance or not 0 <= index <= 4 or setting not in (0.0, 1.0):
-            self._ack(cmd, DENIED, "relay: instance 0-2 motors, 3-4 lamps; setting 0 or 1")
+            self._ack(msg, cmd, DENIED, "relay: instance 0-2 motors, 3-4 lamps; setting 0 or 1")
             return
         if index < 3:
             self.relays = self.relays | (1 << index) if setting else self.relays & ~(1 << index)
         else:
             bit = 1 << (index - 3)
             self.lamps = self.lamps | bit if setting else self.lamps & ~bit
-        self._ack(cmd, ACCEPTED, "")
+        self._ack(msg, cmd, ACCEPTED, "")
 
     def _refuse_input(self, reason: str) -> None:
         """Count a refused stream input and say why, once a board second at most (a pad that
@@ -210,7 +212,10 @@ class GcsMessages:
             self._input_refused_s = self.t_s
             self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
 
-    def _ack(self, command: int, result: int, reason: str) -> None:
+    def _ack(self, msg, command: int, result: int, reason: str) -> None:
+        """COMMAND_ACK of ``command`` to the station that sent ``msg`` (with two stations on
+        the link, each must know whose command was answered); a refusal is counted and its
+        reason said."""
         if result != ACCEPTED:
             self.counters.commands_refused += 1
             # Every refusal is ACKed and counted; its reason is said once per UNSUPPORTED_QUIET_S
@@ -221,7 +226,9 @@ class GcsMessages:
                 self._refusals_said[(command, reason)] = self.t_s
                 self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
         if self.gcs:
-            self.gcs.send(self.gcs.mav.command_ack_encode(command, result))
+            self.gcs.send(self.gcs.mav.command_ack_encode(command, result, 0, 0,
+                                                          msg.get_srcSystem(),
+                                                          msg.get_srcComponent()))
 
 
 

@@ -92,7 +92,7 @@ class MotorTest:
     Parameters
     ----------
     node : autopilot.node.Autopilot
-        What it reads: ``t_s``, ``armed``, ``failsafes.active``, ``gcs_monitor``, ``params``
+        What it reads: ``t_s``, ``armed``, ``failsafes.active``, ``stations_heard_s``, ``params``
         (FS_GCS_TIMEOUT), ``stepper.directions``, whether something calibrates
         (``calibrating``); what it uses: ``statustext``.
     """
@@ -208,8 +208,7 @@ class MotorTest:
     def _gcs_age_s(self, sysid: int) -> float:
         """Board seconds since a GCS HEARTBEAT from any component of system ``sysid``."""
         node = self.node
-        heard = [t for (sys, _comp), t in node.gcs_monitor.last_heard_s.items() if sys == sysid]
-        return node.t_s - max(heard) if heard else math.inf
+        return node.t_s - node.stations_heard_s.get(sysid, -math.inf)
 
     def _say_start(self) -> None:
         run, node = self.run, self.node

@@ -172,6 +172,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
         self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
+        #: board s of the last HEARTBEAT of each ground station (system id), SYSID_MYGCS's or not
+        self.stations_heard_s: dict[int, float] = {}
         self.param_server = ParamServer(self.params, gcs) if gcs else None
         self.onboard_logs = (OnboardLogs(log_folder, gcs, self._refuse_input, self.statustext)
                              if gcs else None)

@@ -145,6 +145,28 @@ def test_a_motor_test_spins_one_motor_at_its_code_for_its_time_then_stops(ready)
     assert not t.ap.armed
 
 
+def test_a_second_station_runs_a_motor_test_and_its_ack_is_addressed_to_it(ready):
+    """A station that is not SYSID_MYGCS (a laptop beside the pilot's, system 201) beats and
+    asks for a motor test: it runs, on that station's heartbeats. Only SYSID_MYGCS's were
+    recorded, so it was refused "no heartbeat from GCS 201"; and every COMMAND_ACK went to
+    system 0, so neither station knew whose command was answered."""
+    t = ready
+    laptop = mavlink.MAVLink(None, srcSystem=201, srcComponent=190)
+    t.gcs.transport.write(laptop.heartbeat_encode(mavlink.MAV_TYPE_GCS,
+                                                  mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                                  mavlink.MAV_STATE_ACTIVE).pack(laptop))
+    t.step()
+    t.clear()
+    t.gcs.transport.write(laptop.command_long_encode(1, 1, MOTOR_TEST, 0, ZF + 1, PWM,
+                                                     pwm_of_code(160), 1, 0, 0, 0).pack(laptop))
+    t.wait(lambda: t.last("COMMAND_ACK") is not None, 0.1, "an ACK")
+    ack = t.last("COMMAND_ACK")
+    assert (ack.result, ack.target_system, ack.target_component) == (ACCEPTED, 201, 190)
+    t.wait(lambda: board_out(t)[0][ZF] == 160, 0.1, "zf at 160")
+    assert t.command(mavlink.MAV_CMD_DO_SET_RELAY, 3, 1) == ACCEPTED  # the pilot's station
+    assert t.last("COMMAND_ACK").target_system == t.gcs.mav.srcSystem
+
+
 def test_percent_throttle_and_a_sequence_of_motors(ready):
     """MAVProxy's ``motortest 2 0 30 2 2``: 30 % is code 165 (127 + 0.3 × 128), for 2 s on yf,
     then 2 s on yr, on their relay; -50 % is code 64 (127 - 0.5 × 127, rounded)."""
