@@ -131,7 +131,7 @@ class GcsMessages:
         elif cmd == mavlink.MAV_CMD_DO_FLIGHTTERMINATION:
             if p1 >= 0.5:
                 self.motor_test.stop("terminated")
-                self.armed = False
+                self.arm(False)
                 self.statustext("TERMINATED: motors stopped, disarmed",
                                 mavlink.MAV_SEVERITY_EMERGENCY)
             self._ack(msg, cmd, ACCEPTED, "")

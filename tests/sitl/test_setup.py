@@ -17,6 +17,7 @@ from rovtest.turns import HandTurns, turn_by_hand
 
 from autopilot.motor_test import MAX_RUN_S
 from control.allocation import reversed_code
+from control.types import Pilot
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_RELAY, mavlink, pwm_of_code
 from rovlink.vehicle import Vehicle
@@ -165,6 +166,18 @@ def test_a_second_station_runs_a_motor_test_and_its_ack_is_addressed_to_it(ready
     t.wait(lambda: board_out(t)[0][ZF] == 160, 0.1, "zf at 160")
     assert t.command(mavlink.MAV_CMD_DO_SET_RELAY, 3, 1) == ACCEPTED  # the pilot's station
     assert t.last("COMMAND_ACK").target_system == t.gcs.mav.srcSystem
+
+
+def test_termination_disarms_as_a_disarm_does_and_ends_the_input_hold(ready):
+    """MAV_CMD_DO_FLIGHTTERMINATION stops the motors and disarms through the one disarm path:
+    it set ``armed`` itself, and an input hold set before stayed for the next dive."""
+    t = ready
+    t.arm()
+    t.ap.buttons.hold, t.ap.buttons.hold_engaged = Pilot(surge=0.5), True
+    assert t.command(mavlink.MAV_CMD_DO_FLIGHTTERMINATION, 1) == ACCEPTED
+    assert not t.ap.armed
+    assert (t.ap.buttons.hold, t.ap.buttons.hold_engaged) == (Pilot(), False)
+    assert "TERMINATED: motors stopped, disarmed" in [text for _, text in t.statustexts]
 
 
 def test_percent_throttle_and_a_sequence_of_motors(ready):
