@@ -32,3 +32,23 @@ def qtbot(qtbot):
 
     qtbot.waitUntil = wait_until_with_slack
     return qtbot
+
+
+#: What makes a test module slow: the closed loop in lockstep or through the SITL harness, a
+#: campaign's flights, a process, the Qt station, the firmware in simavr. Its tests get the
+#: ``slow`` marker; ``pytest -m "not slow"`` is the quick tier for day-to-day work (README),
+#: and CI runs everything.
+SLOW_SIGNS = ("Lockstep", "AutoTest", "Harness", "harness", "subprocess", "qtbot", "mv.fly",
+              "simavr", "dask")
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests of slow modules (:data:`SLOW_SIGNS`) and the real-time ones ``slow``."""
+    slow_modules: dict[str, bool] = {}
+    for item in items:
+        path = str(item.path)
+        if path not in slow_modules:
+            text = item.path.read_text(encoding="utf-8")
+            slow_modules[path] = any(sign in text for sign in SLOW_SIGNS)
+        if slow_modules[path] or item.get_closest_marker("realtime"):
+            item.add_marker(pytest.mark.slow)
