@@ -74,7 +74,7 @@ from autopilot.failsafe_actions import FailsafeActions
 from autopilot.frame import Feedback, FrameStepper
 from autopilot.gcs_messages import ACCEPTED, DENIED, GcsMessages
 from autopilot.mag_cal import CompassCalibration
-from autopilot.modes import MODE_LIST, MODES
+from autopilot.modes import MODE_LIST, MODES, SURFACE
 from autopilot.motor_test import MotorTest
 from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
@@ -125,6 +125,7 @@ class Counters:
     board_bad: int = 0
     not_my_gcs: int = 0  #: pilot input from a system other than SYSID_MYGCS, ignored
     board_texts: int = 0  #: the board's STATUSTEXTs, forwarded to the ground stations
+    control_errors: int = 0  #: frames whose mode raised (stop codes sent instead)
 
 
 class Autopilot(GcsMessages, FailsafeActions, Telemetry):
@@ -199,6 +200,9 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.codes_sent = [MOTOR_STOP_CODE] * 5  #: the last ROV_MOTOR_COMMAND's codes
         self._seq = 0
         self._status_due = True
+        self._texts_held: list[tuple[str, int]] | None = None  #: a frame's, until its command
+        self._control_failures = 0  #: frames in a row whose mode raised
+        self._control_error_said_s = -math.inf
         self._hb_second = -1
         self._calibrating = False
         self._input_refused_s = -math.inf  #: board time of the last "refused" STATUSTEXT
@@ -321,6 +325,22 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     # ---- the frame pipeline ------------------------------------------------------------
 
     def _frame(self) -> None:
+        """One board frame, in the order of its real-time contract (docs/architecture.md):
+        estimate, failsafes and control, the motor command; then what the frame said
+        (STATUSTEXT) and the telemetry; last what may block, the parameter file."""
+        self._texts_held = []
+        try:
+            self._frame_to_command()
+        finally:
+            held, self._texts_held = self._texts_held, None
+            for text, severity in held:
+                self.statustext(text, severity)
+        if self.gcs:
+            self._telemetry()
+        if self._kept is not None and self.params.version != self._kept.version:
+            self._keep_params()
+
+    def _frame_to_command(self) -> None:
         imu = self._imu
         self.t_us = imu.time_usec
         t_s = imu.time_usec * 1e-6
@@ -344,9 +364,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         for result in self.frame.calibrations:  # taken with the frame by the stepper
             self._apply_calibration(result)
         self.mag_cal.step((imu.xmag, imu.ymag, imu.zmag))
-        if self._kept is not None and self.params.version != self._kept.version:
-            self._keep_params()
-        self.out = self._control(dt)
+        try:
+            self.out = self._control(dt)
+            self._control_failures = 0
+        except Exception as e:  # a bug in a mode must not end the node (docs/architecture.md)
+            self.out = self._control_failed(e)
         codes = self.out.codes if self.armed else [MOTOR_STOP_CODE] * 5
         relays = self.relays if self.armed else 0
         test = self.motor_test.output()  # disarmed, one motor at the GCS's code
@@ -360,8 +382,23 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self._seq = (self._seq + 1) & 0xFFFF
         self.board.send_values(_PACK_MOTOR_COMMAND, self._seq, codes, relays, self.lamps,
                                motor_command_check(self._seq, codes, relays, self.lamps))
-        if self.gcs:
-            self._telemetry()
+
+    def _control_failed(self, error: Exception) -> Output:
+        """A frame whose mode raised: stop codes (the vehicle floats: B > W), counted and said
+        (once a board second); after CONTROL_FAILURES_TO_SURFACE in a row, SURFACE, whose
+        controller is another. If SURFACE itself fails, the stop codes go on: the vehicle
+        floats up, and the board link, the telemetry and the failsafes stay alive."""
+        self.counters.control_errors += 1
+        self._control_failures += 1
+        mode = self.refi.flight_mode
+        if self.t_s - self._control_error_said_s >= 1.0:
+            self._control_error_said_s = self.t_s
+            self.statustext(f"{mode.name} failed: {type(error).__name__}: {error}"[:50],
+                            mavlink.MAV_SEVERITY_CRITICAL)
+        if self._control_failures >= CONTROL_FAILURES_TO_SURFACE and mode.number != SURFACE:
+            self.set_mode(SURFACE, reason=f"{mode.name} failed", force=True)
+            self._control_failures = 0
+        return Output([MOTOR_STOP_CODE] * 5)
 
     def _thruster_health(self, t_s: float) -> None:
         """Judge the thrusters while they push in the water (armed, deeper than
@@ -546,6 +583,10 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self._status_due = True
         return ACCEPTED, "armed"
 
+
+#: frames in a row whose mode raised before the vehicle surfaces (0.1 s at 100 Hz): one bad
+#: frame is ridden out on stop codes, a mode that keeps failing is left for SURFACE
+CONTROL_FAILURES_TO_SURFACE = 10
 
 #: m: thrusters are judged only with the CG deeper than this (the hull well under water)
 THRUSTERS_JUDGED_BELOW_M = 0.5

@@ -148,8 +148,11 @@ class Telemetry:
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """Send a STATUSTEXT to the ground stations (UTF-8, cut to MAVLink's 50 bytes at the
-        end of a character: :func:`rovlink.protocol.statustext_bytes`)."""
-        if self.gcs:
+        end of a character: :func:`rovlink.protocol.statustext_bytes`); during a frame, once
+        its motor command is sent (the node's ``_frame``)."""
+        if self._texts_held is not None:
+            self._texts_held.append((text, severity))
+        elif self.gcs:
             self.gcs.send(self.gcs.mav.statustext_encode(severity, statustext_bytes(text)))
 
     def _send_heartbeat(self) -> None:

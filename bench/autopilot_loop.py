@@ -4,6 +4,9 @@ Prints:
 
 - ``frame_us_median``, ``frame_us_p99``  one board frame through the autopilot: decode the
   frame, estimator step, controller step, encode the motor command, telemetry (µs);
+- ``imu_to_command_us_p99``  from the frame's RAW_IMU in the link to its ROV_MOTOR_COMMAND
+  sent (µs): what the frame's real-time contract keeps short by sending the command before the
+  telemetry and the parameter file;
 - ``closed_loop_rtf``  simulated seconds per wall second of SITL + autopilot over in-memory
   links, at the 100 Hz board rate. A ground station beats once a second (or the vehicle would
   surface) and its link is drained, but what it receives is not decoded: that is the GCS's
@@ -29,7 +32,14 @@ def main(seconds: float = 30.0) -> None:
     loop.ap.refi.refs.depth = 2.0
     ap, sim = loop.ap, loop.sim
     gcs_link = loop.gcs.transport
-    frame_us = []
+    frame_us, command_us = [], []
+    send_command = ap.board.send_values
+
+    def timed_send(*values):
+        command_us.append((time.perf_counter() - t0) * 1e6)
+        return send_command(*values)
+
+    ap.board.send_values = timed_send
     frames = round(seconds * sim.config.loop_hz)
     wall = time.perf_counter()
     for _ in range(frames):
@@ -45,6 +55,8 @@ def main(seconds: float = 30.0) -> None:
     frame_us.sort()
     print(f"frame_us_median={statistics.median(frame_us):.1f}")
     print(f"frame_us_p99={frame_us[int(0.99 * len(frame_us))]:.1f}")
+    command_us.sort()
+    print(f"imu_to_command_us_p99={command_us[int(0.99 * len(command_us))]:.1f}")
     print(f"closed_loop_rtf={seconds / wall:.1f}")
     print(f"depth_m={sim.truth().pos_ned[2]:.2f}")
 
