@@ -1,4 +1,5 @@
-"""Failsafes: what the autopilot does when something goes wrong (SPEC §2.2, §9).
+"""Failsafes: what the autopilot does when something goes wrong (docs/vehicle.md,
+"11. Failsafes").
 
 Each failsafe has a trigger with its threshold and an action chosen by a parameter, with
 ArduSub's names and action numbers where ArduSub has the same failsafe (``failsafe`` group of

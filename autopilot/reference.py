@@ -1,6 +1,6 @@
-"""The reference interface (SPEC §10): the one place that holds the mode and every reference.
+"""The reference interface: the one place that holds the mode and every reference.
 
-It sits between communication and control:
+It sits between communication and control (docs/vehicle.md, "Reference interface"):
 
 - the autopilot hands it what arrives from the surface — mode changes, ``ROV_DEC_REF`` and
   ``ROV_LQ_REF``, the operator's sticks (MANUAL_CONTROL) and per-motor commands;
@@ -21,7 +21,7 @@ design holds depth as one of its states and has no attitude-only form.
 
 With LQ the sticks move the references (yaw and pitch at up to REF_RATE_MAX, depth at up to
 REF_SPEED_MAX, surge and sway speed feed-forward directly); the PID controller adds the sticks
-itself (Fig. 7), so they pass through untouched.
+itself (docs/vehicle.md, "Decentralized controller"), so they pass through untouched.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """How a campaign scales: runs per minute on a process pool and on Dask, and one run's speed.
 
-Prints ``key=value`` lines (issue #17, item 6):
+Prints ``key=value`` lines:
 
 - ``runs_per_min_1w``   runs per wall minute on the process pool of
                         :func:`autopilot.evaluate.executors.run_pool` with one worker (a pool,

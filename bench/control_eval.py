@@ -46,7 +46,7 @@ and ``energy_wh_per_min`` (all five).
 The manoeuvres, their flying and their metrics live in :mod:`autopilot.evaluate.manoeuvres`,
 which ``rov evaluate`` campaigns share.
 
-Goals for the LQ controller (issue #5), and the looser ones stated for the ±20 % perturbed plant
+Goals for the LQ controller, and the looser ones stated for the ±20 % perturbed plant
 (the controller keeps the nominal model), checked in
 :data:`autopilot.evaluate.manoeuvres.GOALS` and printed as
 ``lq.<manoeuvre>.goal=pass`` or ``=FAIL`` with the figure that missed:

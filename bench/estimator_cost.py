@@ -12,7 +12,7 @@ samples since, plus the bookkeeping and health checks) — and ``ahrs_ekf_step_u
 samples in SI. Medians over ``--repeats`` passes of ``--frames`` frames of the accuracy
 benchmark's scenario, garbage collection off while timing.
 
-Goal (issue 4): at most 150 µs, and no slower than the ahrs EKF. The onboard Atom D525 is
+Goal: at most 150 µs, and no slower than the ahrs EKF. The onboard Atom D525 is
 about ten times slower than this machine; 100 Hz at 150 µs here is about 15 % of it.
 """
 

@@ -3,7 +3,7 @@ gamepad stick to the motor command in SITL.
 
     python bench/gcs_load.py [--seconds 10] [--trials 20]
 
-Prints one ``key=value`` line per figure (DESIGN.md):
+Prints one ``key=value`` line per figure (docs/architecture.md, "Tests"):
 
 ``gcs_cpu_pct``
     CPU of the station's process, % of one core, with the real vehicle's telemetry (SITL +

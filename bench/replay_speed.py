@@ -5,14 +5,14 @@ Prints ``key=value`` lines:
 - ``log_records``, ``log_bytes``, ``log_sim_s``: the log (61 s of lockstep SITL, armed in
   ALT_HOLD with LQ after 1 s: the board link, the GCS telemetry and the ground truth);
 - ``tlog_parse_msgs_per_s``: :class:`rovlink.tlog.TlogReader` over it, messages per second
-  (issue #9's goal: at least 100 000);
+  (goal: at least 100 000);
 - ``pymavlink_parse_msgs_per_s``: pymavlink's own tlog reader
   (``mavutil.mavlink_connection(path)`` and a ``recv_match()`` loop) on the same file;
 - ``tlog_parse_speedup``: the ratio of the two;
 - ``replay_frames_per_s``: :func:`rovlink.offline.replay.replay` at ``speed=0`` into an
   in-memory link, default filter (what a GCS receives), frames sent per second;
 - ``reestimate_rtf``: :func:`autopilot.offline.reestimate.reestimate` over it, seconds of log per
-  wall second (issue #9's goal: at least 200), and ``reestimate_frame_us``, per board frame.
+  wall second (goal: at least 200), and ``reestimate_frame_us``, per board frame.
 
 Each figure is the median of a few runs.  Run: ``.venv/bin/python bench/replay_speed.py``
 """

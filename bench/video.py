@@ -3,7 +3,7 @@ station, the station's CPU with video on, and how fast a stopped stream says NO 
 
     python bench/video.py [--seconds 10] [--trials 3]
 
-Prints one ``key=value`` line per figure (DESIGN.md; the keys are issue 16's):
+Prints one ``key=value`` line per figure (docs/architecture.md, "Tests"):
 
 ``camera_render_ms``, ``camera_fps``
     CPU time of one :meth:`sitl.camera.Camera.render` at 320×240 in the default pool world,

@@ -1,4 +1,5 @@
-"""Thrust allocation: generalized force τ → motor voltages → driver codes (SPEC 7.13–7.15).
+"""Thrust allocation: generalized force τ → motor voltages → driver codes (docs/vehicle.md,
+"Thrust allocation", and the allocation matrix in "4. Thrusters").
 
     τ = (X, Y, Z, M, N) = C_u ũ,   ũ_i = u_i |u_i|  (V²),   so   ũ = C_u⁻¹ τ,  u = sign(ũ)√|ũ|
 

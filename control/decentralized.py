@@ -1,4 +1,5 @@
-"""The decentralized controller of the original design (SPEC §7.2, Fig. 7).
+"""The decentralized controller of the original design (docs/vehicle.md,
+"Decentralized controller").
 
 - PID on the **pitch rate** and the **yaw rate** (body q and r from the gyro) against rate
   references; an angle reference becomes a rate reference through a P loop

@@ -1,9 +1,10 @@
-"""LQ control on exact linearization of Fossen's model (SPEC §7.3, eqs. 7.6–7.23).
+"""LQ control on exact linearization of Fossen's model (docs/vehicle.md,
+"LQ controller with exact linearization").
 
 **Exact (feedback) linearization.**  For a wanted acceleration of the controlled outputs,
 the thrust is computed from the same model the simulator integrates (``rovlink.model``):
 
-    τ = M a^b + C(ν) ν + D(ν) ν + g(η),      a^b = J⁻¹(a^n − J̇ ν)            (7.6–7.12)
+    τ = M a^b + C(ν) ν + D(ν) ν + g(η),      a^b = J⁻¹(a^n − J̇ ν)
 
 which turns depth d, pitch θ and yaw ψ into decoupled double integrators η̈_i = a_i^n.  The
 surge and sway speeds are not measured onboard (no DVL; n and e drift), so they enter as
@@ -14,14 +15,14 @@ allocation); its passive stability is enough.
 **Per-DOF LQ.**  For J_i = ½∫((η_ri − η_i)² + λ1 η̇_i² + λ2 a_i²) the optimal law is
 
     a_i = K_p (η_ri − η_i) − K_d η̇_i + K_I ∫(η_ri − η_i),
-    K_p = (1/λ2)^½,   K_d = (2 (1/λ2)^½ + λ1/λ2)^½                                 (7.21)
+    K_p = (1/λ2)^½,   K_d = (2 (1/λ2)^½ + λ1/λ2)^½
 
-with K_I by the original's rule K_I = K_p/(5 K_d) (7.23) or from T_i = 4 T_d
+with K_I by the original's rule K_I = K_p/(5 K_d) or from T_i = 4 T_d
 (K_I = K_p²/(4 K_d)), chosen by LQ_KI_RULE.  The integral only runs while |η_r − η| is
 within a bound (conditional integration, LQ_IBND_*).  With LQ_FULL = 1 the gains come instead
 from the Riccati equation of the augmented system ξ = (∫e, e, ė), with a weight LQ_QI_* on
 the integral state and the derivative penalty Q3 (LQ_Q3_*) as the cross term 2 ė Q3 a,
-L = R⁻¹(BᵀS + Nᵀ) (7.16–7.17), solved by ``scipy.linalg.solve_continuous_are``.
+L = R⁻¹(BᵀS + Nᵀ), solved by ``scipy.linalg.solve_continuous_are``.
 
 **The wanted acceleration as a state** (LQ_RHO_* > 0).  Noise on the estimate (the pressure
 sensor's counts, the gyro's noise) goes straight through K_p and K_d into the thrust, and the
@@ -39,7 +40,7 @@ filter added after the gains).  q_I = 0 drops the integral state.  ρ = 0 is the
 Worth knowing: for one DOF, 2 ė Q3 ë = Q3 d(ė²)/dt is a total derivative, so its integral
 depends only on the end points and the cross term cannot change the optimal gains (a test
 shows it).  What the full LQ changes is the integral gain, which it derives from LQ_QI_*
-instead of the rule of thumb (7.23).
+instead of the rule of thumb K_p/(5 K_d).
 """
 
 from __future__ import annotations
@@ -88,9 +89,9 @@ class Gains:
 
 
 def closed_form_gains(lam1: float, lam2: float, ki_rule: int = 0) -> Gains:
-    """Gains of (7.21) for weights λ1 (on η̇², s²) and λ2 (on a², s⁴); K_I by the rule.
+    """Closed-form per-DOF gains for weights λ1 (on η̇², s²) and λ2 (on a², s⁴); K_I by the rule.
 
-    ``ki_rule`` 0: K_I = K_p/(5 K_d) (7.23); 1: T_i = 4 T_d, so K_I = K_p²/(4 K_d).
+    ``ki_rule`` 0: K_I = K_p/(5 K_d), the original's rule; 1: T_i = 4 T_d, so K_I = K_p²/(4 K_d).
     """
     kp = math.sqrt(1.0 / lam2)
     kd = math.sqrt(2.0 * kp + lam1 / lam2)

@@ -1,4 +1,5 @@
-"""Emergency surfacing, the failsafe action (SPEC §2.2): stop, level, rise, brake, float.
+"""Emergency surfacing, the failsafe action (docs/vehicle.md, "Emergency surfacing"): stop,
+level, rise, brake, float.
 
 - no translation: surge and sway demands are zero;
 - pitch is held level by a PD on the estimated pitch (SURF_PITCH_KP, SURF_PITCH_KD), and

@@ -1,4 +1,5 @@
-"""Sensor fusion: raw board data → attitude, rates, gyro bias and depth (SPEC §6).
+"""Sensor fusion: raw board data → attitude, rates, gyro bias and depth (docs/vehicle.md,
+"9. Estimator").
 
 Pure numpy, no MAVLink and no sockets, so it runs onboard, offline on logs
 (``python -m estimator.offline IN.npz OUT.npz``) and in the benchmarks. Its modules:

@@ -125,9 +125,9 @@ class CalibrationMixin:
     def calibrate_surface(self, n_frames: int = 100, cg_depth_m: float = 0.0) -> None:
         """Calibrate p_atm from the next ``n_frames`` pressure samples (vehicle at the surface).
 
-        SPEC §6: "p_atm calibrated at the surface before use". Each port's reading, less the
-        water over it (``cg_depth_m`` plus its lever arm below the CG at the current
-        attitude), is averaged; the mean becomes the p_atm in use and a
+        p_atm is calibrated at the surface before use (docs/vehicle.md, "8. Operating modes").
+        Each port's reading, less the water over it (``cg_depth_m`` plus its lever arm below
+        the CG at the current attitude), is averaged; the mean becomes the p_atm in use and a
         :class:`CalibrationResult` for ``EKF_P_ATM`` (see :meth:`take_calibration`). Depth
         updates wait until it is done.
 

@@ -11,9 +11,9 @@ Procedure on the vehicle: turn slowly through 360° at two or three pitch angles
 thrusters at low power (their currents disturb the field), fit, and write the result to
 ``EKF_MAG_HX``/``HY``/``HZ``.
 
-The motors' currents move the field too (SPEC §4.2): :func:`fit_motor_interference` fits, per
-motor, the offset at full effort from a run with the vehicle tied down (ArduPilot's compassmot),
-for ``EKF_MOTn_X``/``Y``/``Z``.
+The motors' currents move the field too (docs/vehicle.md, "Magnetometer"):
+:func:`fit_motor_interference` fits, per motor, the offset at full effort from a run with the
+vehicle tied down (ArduPilot's compassmot), for ``EKF_MOTn_X``/``Y``/``Z``.
 """
 
 from __future__ import annotations

@@ -1,22 +1,25 @@
 """Attitude, rates, gyro bias, surge speed and depth from the raw board sensors: one EKF.
 
+docs/vehicle.md, "9. Estimator", states the filter with its numbers, and its section 13 lists
+where the filter departs from the original design; the reasons are given below.
+
 Formulation (and why)
 ---------------------
 **Multiplicative (error-state) EKF on the quaternion.** The nominal attitude is a unit quaternion
 q (Hamilton, (w, x, y, z), body → NED) propagated with the bias-corrected gyro; the filter's
 state is the 3-vector error δθ in the body frame, q_true = q ⊗ Exp(δθ), moved into q after each
-frame's updates. Compared with a 4-state quaternion EKF (the ``ahrs`` package's, or SPEC §6.2's
-"normalize after the update") the attitude covariance is 3×3 for 3 degrees of freedom — no
-singular direction along the quaternion's norm, no renormalization that the covariance does not
-know about — and it is linearized about a small angle.
+frame's updates. Compared with a 4-state quaternion EKF (the ``ahrs`` package's, or the
+original design's "normalize after the update") the attitude covariance is 3×3 for 3 degrees of
+freedom — no singular direction along the quaternion's norm, no renormalization that the
+covariance does not know about — and it is linearized about a small angle.
 
 **Error state** (13): δθ (3, rad), gyro bias b_g (3, rad/s), accelerometer bias b_a (3, m/s²),
-surge acceleration a_x (m/s², the Singer model of SPEC (6.3)), surge speed through the water
+surge acceleration a_x (m/s², the original design's Singer model), surge speed through the water
 u (m/s), CG depth d (m, NED down) and depth rate ḋ (m/s). One filter, because the pieces need
 each other: the pressure ports measure pitch (their difference) and u (the dynamic pressure);
 u and a_x are what the accelerometer must not read as tilt.
 
-- *Gyro.* SPEC (6.11) reads the gyro as a measurement of a rate state. We tried that first:
+- *Gyro.* The original design reads the gyro as a measurement of a rate state. We tried that first:
   a rate state needs an angular-acceleration noise large enough to follow the passive roll
   oscillation (ṗ up to ~3 rad/s²), and with it the model lets the attitude wander between
   samples by √(q dt³/12) per step — an angle random walk of ~0.5°/√s, a hundred times the
@@ -38,7 +41,7 @@ u and a_x are what the accelerometer must not read as tilt.
   f_z drives the depth channel.
 - *Surge model*: when the autopilot gives the thrusters' surge force X (it knows its motor
   codes), u̇ = (X + X_u u + X_|u|u |u| u)/(m − X_u̇) + a_x, the vehicle's own surge equation,
-  and a_x is the Singer residual ȧ_x = −a_x/τ + w of SPEC (6.3) for what the model misses
+  and a_x is the original design's Singer residual ȧ_x = −a_x/τ + w for what the model misses
   (currents, a perturbed vehicle): the speed, and with it the dynamic pressure the ports read,
   follows from the thrust. Without X: u̇ = a_x − u/τ_leak, a_x the whole acceleration, and the
   weak leak (``EKF_SURGE_LEAK``) keeps u from wandering at low speed, where neither the
@@ -50,7 +53,7 @@ u and a_x are what the accelerometer must not read as tilt.
 - *Depth*: ḋ, d̈ = (R (f − b_a))_z + g, the vertical channel of an INS. While the accelerometer
   is gated its last good sample drives it for ``ACC_QUIET_S``, then no vertical acceleration
   at all, with the variance grown as for 2 m/s² unknown.
-- *Pressure* at each port i (SPEC (6.4)–(6.6), in 3-D): p_i = p_atm + ρg (d + R₃·r_i)
+- *Pressure* at each port i (the original design's equation, in 3-D): p_i = p_atm + ρg (d + R₃·r_i)
   + k_i ½ρu₊², r_i the port's lever arm from the CG, k_i its share of the dynamic pressure.
   With both ports their difference measures pitch; with one, the lever arm and the dynamic
   pressure are still compensated.
@@ -61,7 +64,7 @@ acceleration; an accelerometer whose noise lets the depth rate drift by ~1 cm/s 
 tell a slow depth change from a change of ½ρu². In a long steady cruise the depth therefore
 carries part of the dynamic pressure (the benchmark removes about half of it).
 
-**Heading update.** SPEC (6.9) drives the east component of R(q) m to zero. Its gradient
+**Heading update.** The original design drives the east component of R(q) m to zero. Its gradient
 vanishes at a 90° heading error and reverses beyond it, so north and south are both equilibria
 (hence the original's flip when m_north < −0.1); it ignores declination; and its Jacobian has
 roll and pitch components, so a disturbed magnetometer tilts the vehicle. Instead the measured
@@ -73,8 +76,8 @@ heading south or crossing ±180° is not a special case. A filter whose yaw is o
 gate (a wrong start, even 180°) resets the yaw to the magnetometer once the clean samples have
 disagreed for ``EKF_YAW_RST_S``.
 
-**Gates** (counted in :class:`Health`). The accelerometer passes a detector first
-(:meth:`AttitudeDepthEKF._acc_disturbance`). ``| ‖f‖ − g | > ε_a`` (SPEC 6.8) reached smoothly,
+**Gates** (counted in :class:`Health`; docs/vehicle.md, "Gates"). The accelerometer passes a
+detector first (:meth:`AttitudeDepthEKF._acc_disturbance`). ``| ‖f‖ − g | > ε_a`` reached smoothly,
 with a vertical acceleration the vehicle can have, is the vehicle accelerating: no gravity
 reference, but it drives the depth channel (bobbing at the float line is this; starving the
 depth channel of it made the surfacing loop bob for good). A clipped axis (the MPU-6000's ±4 g),
@@ -86,7 +89,7 @@ channel's INS away. While it lasts the gyro carries the attitude and the pressur
 A disturbance that is a push (horizontal, beyond the models, keeping its direction: a bump
 or a tether snatch, see :meth:`AttitudeDepthEKF._push_sample`) is real motion: its integral
 goes into the surge speed and a sway speed, whose drag the accelerometer's y then reads.
-Then a χ² innovation gate. Magnetometer: ``| ‖m‖ − b_earth | > ε_m`` (SPEC 6.10), a dip-angle
+Then a χ² innovation gate. Magnetometer: ``| ‖m‖ − b_earth | > ε_m``, a dip-angle
 gate (disturbances that turn the field without changing its length) and a χ² heading gate;
 pressure per port: range, port out of the water, χ².
 

@@ -1,7 +1,8 @@
 """Alarms: raised by a condition, kept until the operator acknowledges them.
 
-SPEC §2.2: a leak must raise an alarm at the surface at once; issue 7 adds a lost link, a low
-battery and any active failsafe, each "unmistakable within 0.5 s, staying until acknowledged".
+A leak must raise an alarm at the surface at once (docs/vehicle.md, "11. Failsafes"); so must
+a lost link, a low battery and any active failsafe, each unmistakable within 0.5 s and staying
+until acknowledged.
 The conditions themselves come from :meth:`gcs.vehicle.VehicleState.alarm_conditions`; the
 station's own rules over them are here, in one copy that the live station and a tlog playback
 both use (:class:`AlarmFeed`), so a playback raises exactly the alarms the live station raised.

@@ -1,4 +1,4 @@
-"""Driving with the keyboard when there is no gamepad (issue #15, "Driving without a gamepad").
+"""Driving with the keyboard when there is no gamepad.
 
 The keys give what a pad's sticks give, and they go to the vehicle the same way: the window
 turns them into one MANUAL_CONTROL (axes x, y, z, r, s and the ``buttons`` bits) on the pad's

@@ -1,6 +1,6 @@
 """Fossen's 6-DOF model of the vehicle, written in the book's notation.
 
-    M nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau        (SPEC 3.5)
+    M nu_dot + C_RB(nu) nu + C_A(nu_r) nu_r + D(nu_r) nu_r + g(eta) = tau
 
 with nu = (u, v, w, p, q, r) the body velocities (m/s, rad/s), nu_r = nu - nu_c the velocity
 relative to the water, eta the NED position and attitude, and tau = (X, Y, Z, K, M, N) the
@@ -19,7 +19,8 @@ the damping derivatives are NEGATIVE numbers and
 
 The readable functions below build the matrices one by one, so the code can be held against the
 equations; :class:`Dynamics` computes the same nu_dot fast for the simulator. References:
-Fossen (2011) §3.3 (C_RB), §6.3 (C_A), §4.1 (g), §12.2 (thrusters).
+Fossen (2011) §3.3 (C_RB), §6.3 (C_A), §4.1 (g), §12.2 (thrusters); docs/vehicle.md,
+"5. Equations of motion", for this vehicle.
 """
 
 from __future__ import annotations
@@ -119,7 +120,7 @@ def C_RB(veh: Vehicle, nu: np.ndarray) -> np.ndarray:
 
 
 def C_A(veh: Vehicle, nu_r: np.ndarray) -> np.ndarray:
-    """Added-mass Coriolis-centripetal matrix for a diagonal M_A (SPEC 3.8, Fossen 2011 §6.3).
+    """Added-mass Coriolis-centripetal matrix for a diagonal M_A (Fossen 2011 §6.3).
 
     C_A(nu_r) = [[0, -S(A11 nu_r1)], [-S(A11 nu_r1), -S(A22 nu_r2)]] with M_A = diag(A11, A22),
     i.e. [[0, 0, 0, 0, -Z_wdot w, Y_vdot v], ..., [-Y_vdot v, X_udot u, 0, -M_qdot q, K_pdot p, 0]].
@@ -152,7 +153,8 @@ def C_A(veh: Vehicle, nu_r: np.ndarray) -> np.ndarray:
 def D(veh: Vehicle, nu_r: np.ndarray) -> np.ndarray:
     """Damping matrix D(nu_r) = -diag(X_u, ..., N_r) - diag(X_uu|u|, ..., N_rr|r|).
 
-    Motions are taken as decoupled (low speeds, SPEC §3.4), so D is diagonal.
+    Motions are taken as decoupled at low speeds (docs/vehicle.md, "5. Equations of motion"),
+    so D is diagonal.
 
     Parameters
     ----------
@@ -200,7 +202,7 @@ def g_vector(veh: Vehicle, R_nb: np.ndarray, buoyancy_N: float | None = None) ->
 
 
 def g_euler(veh: Vehicle, phi: float, theta: float, buoyancy_N: float | None = None) -> np.ndarray:
-    """Restoring forces and moments in closed form from roll and pitch (SPEC 3.10, Fossen 4.6).
+    """Restoring forces and moments in closed form from roll and pitch (Fossen 4.6).
 
     With r_g = 0 and r_b = (x_b, y_b, z_b):
     g = [(W-B) s_theta, -(W-B) c_theta s_phi, -(W-B) c_theta c_phi,
@@ -366,7 +368,8 @@ def tau_thrusters(veh: Vehicle, u_volts: np.ndarray) -> np.ndarray:
 
 
 def C_u(veh: Vehicle) -> np.ndarray:
-    """Allocation matrix: (X, Y, Z, M, N) = C_u u~ with u~ = u|u| per thruster (SPEC 7.13).
+    """Allocation matrix: (X, Y, Z, M, N) = C_u u~ with u~ = u|u| per thruster (docs/vehicle.md,
+    "4. Thrusters").
 
     The roll row K is dropped: all thrust lines cross the x axis, so roll is uncontrollable. With
     five thrusters C_u is square and the allocation is u~ = C_u^-1 tau.

@@ -4,7 +4,8 @@ were renamed or changed meaning, and the rule that applies it (no MAVLink here).
 **Formats.**  Files this stack writes start with the line :data:`FORMAT_LINE`
 (``# rov-params-format 2``); MAVProxy and QGroundControl skip it as a comment.
 
-- **1** — before issue #14 item 4: ``FS_GCS_ENABLE`` 0/1 (1 = surface), ``FS_PILOT_ENABLE``,
+- **1** — before the failsafes took ArduSub's parameters: ``FS_GCS_ENABLE`` 0/1 (1 = surface),
+  ``FS_PILOT_ENABLE``,
   ``FS_LEAK_ENABLE`` 0/1 with ``FS_LEAK_ACTION``, ``FS_BATT_ENABLE`` / ``FS_BATT_LOW_V`` /
   ``FS_BATT_CRIT_V`` / ``FS_BATT_ACTION``, ``FS_EKF_ENABLE``;
 - **2** — ArduSub's names and action numbers: ``FS_GCS_ENABLE`` 0–4, ``FS_PILOT_INPUT``,

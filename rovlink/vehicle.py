@@ -249,8 +249,8 @@ class Vehicle:
         if not 0 <= deadband < min(code_stop - code_min, code_max - code_stop):
             raise read.error("propulsion.deadband_codes", "must be >= 0 and inside the code range")
 
-        # The specification's vehicle floats up when its motors stop (SPEC §2.2): surfacing,
-        # its floating depth and the pressure calibration all rest on B > W.
+        # The vehicle must float up when its motors stop: surfacing, its floating depth and the
+        # pressure calibration all rest on B > W (docs/vehicle.md, "3. Hull, mass and buoyancy").
         rho, g, volume, m = (positive(k) for k in ("environment.rho", "environment.g",
                                                    "geometry.volume", "mass.m"))
         if m >= rho * volume:

@@ -19,7 +19,7 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
 - **Thrusters:** each motor's voltage follows its command with a first-order lag
   (exact discretization, once per step), thrust F = C·u|u| along its axis, and the
   force is held over the step.  A motor gives thrust only while its relay is on.
-  ``reverse_thrust_ratio`` (SITL only, issue 17) scales a negative thrust, and the
+  ``reverse_thrust_ratio`` (SITL only) scales a negative thrust, and the
   main thruster's reaction torque with it: weaker propellers in reverse, which the
   controllers' model leaves out.  :meth:`thrust_N` includes it, so the motor currents
   (computed from the thrust) fall with it too.

@@ -5,7 +5,7 @@
   white noise, a turn-on bias and a bias random walk, quantized at the range set
   in the parameter registry;
 - HMC5883L magnetometer: Earth's field at Linköping, noise, a hard-iron offset,
-  and a disturbance that grows with the motor currents (SPEC §4.2);
+  and a disturbance that grows with the motor currents (docs/vehicle.md, "Magnetometer");
 - two pressure sensors, 0-250 kPa → 0.5-4.5 V → 10-bit counts, with the
   dynamic pressure ½ρu² of a forward-facing port and each port's lever arm;
 - the leak sensor and the six battery dividers.

@@ -47,7 +47,7 @@ class SimConfig:
     """How to set up a simulation (every field has a usable default).
 
     The last five fields are effects the controllers' model leaves out, added to the SITL
-    only (issue 17); their defaults leave a run bit-identical to one without them.
+    only; their defaults leave a run bit-identical to one without them.
 
     Attributes
     ----------

@@ -291,9 +291,9 @@ FAULT_METRICS = ("detected", "detect_s", "depth_excursion_m", "heading_excursion
 ALL_METRICS = ("rise_s", "overshoot_pct", "settle_s", "rms", "iae", "time_to_surface_s",
                "worst_pitch_deg", "peak_code") + _ACTIVITY + FLOATING + FAULT_METRICS
 
-#: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (issue #5;
-#: the holds' precision: the quiet-thruster issue's) and the looser ones for a ±20 % perturbed
-#: plant (the controller keeps the nominal model).
+#: (manoeuvre, perturbed) → {metric: upper bound}: the goals for the LQ controller (the holds'
+#: precision: the quiet-thruster work's) and the looser ones for a ±20 % perturbed plant (the
+#: controller keeps the nominal model).
 GOALS = {
     ("depth_step", False): {"overshoot_pct": 5.0, "settle_s": 8.0},
     ("depth_step", True): {"overshoot_pct": 8.0, "settle_s": 10.0},
@@ -306,8 +306,8 @@ GOALS = {
     ("depth_hold", False): {"rms": 0.01},
     ("heading_hold", False): {"rms": 1.0},
 }
-#: Surfacing without bobbing (issue #25, item 3), on the nominal and the perturbed plant: at
-#: most 5 cm above the floating depth, at most 5 cm back down, settled within 8 s.
+#: Surfacing without bobbing, on the nominal and the perturbed plant: at most 5 cm above the
+#: floating depth, at most 5 cm back down, settled within 8 s.
 _FLOATING_GOALS = {"float_overshoot_m": 0.05, "sink_back_m": 0.05, "float_settle_s": 8.0}
 GOALS.update({(name, perturbed): dict(_FLOATING_GOALS)
               for name in ("gcs_loss_surface", "leak_surface") for perturbed in (False, True)})

@@ -45,7 +45,7 @@ from autopilot.evaluate import manoeuvres as mv
 from autopilot.evaluate import results as rs
 from rovlink import UserError
 
-GOAL_CONTROLLER = "lq"  #: the controller issue #17's goal is about
+GOAL_CONTROLLER = "lq"  #: the controller the campaigns' goal is about
 GOAL_PASS_RATE = 0.99  #: the goal: this fraction of its runs inside the bounds
 WORST = 5  #: worst runs listed per manoeuvre, metric and controller
 REPORT_HTML = "report.html"

@@ -8,8 +8,8 @@
 #define LOOP_HZ 100
 #define LOOP_PERIOD_US (1000000UL / LOOP_HZ)
 
-/* Watchdog (SPEC 5.2): this many loops in a row without a valid message from the onboard PC
- * switch relays and lamps off and every motor to stop. */
+/* Watchdog (docs/vehicle.md, "Board firmware"): this many loops in a row without a valid
+ * message from the onboard PC switch relays and lamps off and every motor to stop. */
 #define WATCHDOG_LOOPS 20
 
 #define STATUS_EVERY_LOOPS 10      /* ROV_BOARD_STATUS at 10 Hz (and at every watchdog change) */

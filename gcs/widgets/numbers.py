@@ -1,8 +1,8 @@
 """The numbers: attitude, rates, depth, references, motor codes, batteries, leak, link quality.
 
-Angles in degrees and rates in °/s at the interface (DESIGN.md), everything else SI.  Values not
-received yet show as "—".  Refreshed ten times a second; a label is only touched when its text
-changes, which keeps Qt's layout work away.
+Angles in degrees and rates in °/s at the interface, everything else SI (README.md,
+"Conventions").  Values not received yet show as "—".  Refreshed ten times a second; a label is
+only touched when its text changes, which keeps Qt's layout work away.
 """
 
 from __future__ import annotations

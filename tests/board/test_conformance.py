@@ -1,4 +1,4 @@
-"""The board contract (SPEC §4.1, §5.2; sitl/board.py), checked on both boards.
+"""The board contract (docs/vehicle.md, "Board firmware"; sitl/board.py), checked on both boards.
 
 Every test here runs twice: against the SITL's Python emulation and against the real
 firmware in simavr (see conftest.py).  A frame is one loop: HEARTBEAT and ROV_BOARD_STATUS

@@ -64,7 +64,7 @@ def test_converges_from_a_90_degree_yaw_error_within_3_s(static_data, p0_yaw):
 
 
 def test_heading_south_is_not_confused_with_north():
-    """The east = 0 pseudo-measurement of SPEC (6.9) is met at 0° and at 180°; atan2 is not."""
+    """The original design's east = 0 pseudo-measurement is met at 0° and at 180°; atan2 is not."""
     run = SitlRun(seed=3, start_pos_ned=(0.0, 0.0, 1.0), start_euler=(0.0, 0.0, math.pi),
                   sensors=SensorConfig(acc_bias=0.0))
     data = run.fly(5.0, yaw_deg=180.0, depth_m=1.0).data()

@@ -193,7 +193,7 @@ def test_the_robustness_campaign_loads_with_its_800_runs():
     c = cp.load(ROOT / "campaigns" / "robustness.toml")
     assert c.n_runs == 800 and len(c.manoeuvres) == 8 and c.plants == 50
     # Pinned, so that no change makes results folders stop resuming unnoticed.  It last moved
-    # with the surfacing bounds of issue #25 (the bounds are part of what a campaign is; its
+    # with the surfacing bounds (the bounds are part of what a campaign is; its
     # surfacing runs flown before were flown by the controller that bobbed).
     assert c.hash == "0da36785b2ee74fa"
     assert set(c.effects) == {"reverse_thrust_ratio", "actuation_delay_frames",

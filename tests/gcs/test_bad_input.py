@@ -1,7 +1,7 @@
-"""Bad input at the station (issue #15, "Bad input"): a vehicle that vanishes in the middle of a
-command.  The station retries, says in the status log that no answer came, and stays usable:
-the next command, to the vehicle back again, works.  (Unparsable numbers in the reference
-forms: tests/gcs/test_window.py and below.)"""
+"""Bad input at the station: a vehicle that vanishes in the middle of a command.  The station
+retries, says in the status log that no answer came, and stays usable: the next command, to the
+vehicle back again, works.  (Unparsable numbers in the reference forms: tests/gcs/test_window.py
+and below.)"""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Only the autopilot's messages keep a vehicle's link alive (review of issue #16).
+"""Only the autopilot's messages keep a vehicle's link alive.
 
 The camera process is component 100 of the vehicle's system and beats its own HEARTBEAT (for
 discovery, gcs/camera.py).  If its messages refreshed the vehicle's last-heard time, a camera

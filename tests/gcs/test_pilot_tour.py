@@ -1,4 +1,4 @@
-"""A pilot's tour (issue #15 item 10): one first dive, told as a story, with keys and clicks only.
+"""A pilot's tour: one first dive, told as a story, with keys and clicks only.
 
 The vehicle is the real one — SITL + the onboard autopilot in lockstep, its GCS link on UDP
 (:class:`LockstepVehicle`), with its SITL's truth channel given to the station as ``rov gcs
@@ -7,7 +7,7 @@ lands where the pointer is (:meth:`Pilot.click` checks that the widget is really
 screen, not covered), keys go to whatever has the keyboard focus (:meth:`Pilot.type`), menus
 are worked by keys.  No ``setValue``, no ``form.send()``, no ``button.click()``.
 
-The story fails on the problems issue #15 listed:
+The story fails on any of these problems:
 
 - a typed reference overwritten by telemetry (a few telemetry refreshes pass between typing and
   sending; what the vehicle receives must be exactly what was typed);

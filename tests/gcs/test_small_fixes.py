@@ -1,5 +1,5 @@
-"""Small things of issue #15 item 9: full parameter values, what "mag rej" means, SONAR labels
-that keep off the vehicle and each other."""
+"""Small things at the station: full parameter values, what "mag rej" means, SONAR labels that
+keep off the vehicle and each other."""
 
 from __future__ import annotations
 

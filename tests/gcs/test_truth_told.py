@@ -1,4 +1,4 @@
-"""Issue #25 item 2, the station's side: the pilot is told the truth, once, at the right time.
+"""The station's side: the pilot is told the truth, once, at the right time.
 
 - the top bar shows each vehicle's link as it is: its TIMESYNC round trip and loss, and a late
   link in colour and words;

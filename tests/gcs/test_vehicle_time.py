@@ -1,6 +1,6 @@
-"""Messages placed at the vehicle's time of them (issue #25 item 2.3), without Qt: what waited
-in a buffer while the station stood still is placed where the vehicle sent it, the link's
-liveness keeps the arrival, a restarted vehicle clock is followed, a slow one too."""
+"""Messages placed at the vehicle's time of them, without Qt: what waited in a buffer while the
+station stood still is placed where the vehicle sent it, the link's liveness keeps the arrival, a
+restarted vehicle clock is followed, a slow one too."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The video pane, its HUD, the pilot view and camera discovery (issue #16, item 3).
+"""The video pane, its HUD, the pilot view and camera discovery.
 
 The decoder (:class:`rovlink.video.VideoReceiver`) is replaced by :class:`FakeReceiver`, which
 hands out synthetic frames a test delivers from a Qt timer; the station gets it through

@@ -1,4 +1,4 @@
-"""The ground station's video pane on a real stream (issue 16, items 3 and 6, and bad input).
+"""The ground station's video pane on a real stream, and bad input.
 
 The real :class:`gcs.app.MainWindow` with its real :class:`rovlink.video.VideoReceiver`,
 listening for video on a free UDP port given as ``GcsOptions.video`` (as ``rov gcs --video

@@ -61,7 +61,7 @@ def test_every_old_name_and_value_keeps_its_meaning(tmp_path, old, value):
     """A format-1 file (no version line) with the one value: today's parameters say what it
     said, everything else stays at its default, and one note names the old and the new (none
     where name and value stay the same: FS_GCS_ENABLE 0 is off in both formats)."""
-    reg, problems, notes = _load(tmp_path, f"# saved by rov before #14\n{old} {value:g}\n")
+    reg, problems, notes = _load(tmp_path, f"# saved by an older rov\n{old} {value:g}\n")
     assert problems == []
     defaults = ParamRegistry()
     changed = {n: v for n, v in reg.values.items() if v != defaults[n]}

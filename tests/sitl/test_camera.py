@@ -1,6 +1,6 @@
 """The simulated bow camera (sitl/camera.py), on the renderer itself: geometry, light, noise.
 
-The same stories are to be repeated through the real H.264 stream (issue 16, item 6); here the
+The same stories are to be repeated through the real H.264 stream (test_camera_stream.py); here the
 frames come straight from :meth:`Camera.render`.
 """
 

@@ -1,5 +1,4 @@
-"""The simulated bow camera through the real stream, decoded as the ground station decodes it
-(issue 16, item 6).
+"""The simulated bow camera through the real stream, decoded as the ground station decodes it.
 
 Frames rendered by :class:`sitl.camera.Camera` are sent by :class:`rovlink.video.H264RtpSender`
 (x264, RTP) to a free local UDP port and decoded by :class:`rovlink.video.VideoReceiver`, the

@@ -1,4 +1,4 @@
-"""The effects the controllers' model leaves out, added to the SITL only (issue 17):
+"""The effects the controllers' model leaves out, added to the SITL only:
 separate noise seed, weaker reverse thrust, actuation delay, tether drag, pressure lag.
 
 Open-loop stories drive a :class:`sitl.sim.Simulation` through a stub board (fixed codes,

@@ -64,7 +64,7 @@ def test_magnetometer_sees_earths_field_turned_with_the_vehicle_and_motor_curren
     assert np.array(mag) / 10.9 == pytest.approx([be, -bn, bd], abs=0.1)
     _, _, loaded, _ = s.imu((0, 0, -G), (0, 0, 0), R_east, [15.0] * 5, 0.01, Faults())
     disturbance = np.linalg.norm((np.array(loaded) - mag) / 10.9)
-    assert disturbance > 3.0  # µT at 15 A a motor (SPEC §4.2)
+    assert disturbance > 3.0  # µT at 15 A a motor (docs/vehicle.md, "Magnetometer")
 
 
 def test_pressure_counts_follow_depth_lever_arm_and_dynamic_pressure():
@@ -72,7 +72,7 @@ def test_pressure_counts_follow_depth_lever_arm_and_dynamic_pressure():
     faults = Faults()
     surface, _, _ = s.analog(0.0, LEVEL, 0.0, [24.0] * 6, faults)
     deep, _, _ = s.analog(2.0, LEVEL, 0.0, [24.0] * 6, faults)
-    pa_per_count = 250e3 / 4.0 * 5.0 / 1023  # ≈ 305 Pa (SPEC §4.3)
+    pa_per_count = 250e3 / 4.0 * 5.0 / 1023  # ≈ 305 Pa (docs/vehicle.md, "6. Electronics")
     assert pa_per_count == pytest.approx(305.5, abs=0.5)
     expected = 998 * G * 2.0 / pa_per_count
     assert deep[0] - surface[0] == pytest.approx(expected, abs=1.0)
@@ -81,7 +81,8 @@ def test_pressure_counts_follow_depth_lever_arm_and_dynamic_pressure():
     R = (math.cos(th), 0, math.sin(th), 0, 1, 0, -math.sin(th), 0, math.cos(th))
     assert s.pressure_pa(2.0, R, 0.0, 1) - s.pressure_pa(2.0, LEVEL, 0.0, 1) == pytest.approx(
         998 * G * 0.85 * math.sin(-th) + 998 * G * 0.06 * (math.cos(th) - 1), rel=1e-6)
-    # 1 m depth at 2 m/s: the dynamic part is about 20 % of the static (SPEC §4.3).
+    # 1 m depth at 2 m/s: the dynamic part is about 20 % of the static (docs/vehicle.md,
+    # "Pressure sensors").
     dyn = s.pressure_pa(1.0, LEVEL, 2.0, 0) - s.pressure_pa(1.0, LEVEL, 0.0, 0)
     assert dyn / (998 * G * 1.0) == pytest.approx(0.2, abs=0.01)
 

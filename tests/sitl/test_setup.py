@@ -33,7 +33,7 @@ CANCEL_CAL = mavlink.MAV_CMD_DO_CANCEL_MAG_CAL
 STOPPED = [127] * 5
 VEHICLE = Vehicle.load()
 ZF = VEHICLE.thruster_index("zf")
-#: The mode that holds a depth: ALT_HOLD once the modes are renumbered (#14), STABILIZE_LQ
+#: The mode that holds a depth: ALT_HOLD once the modes have ArduSub's numbers, STABILIZE_LQ
 #: before; the story is the same in either.
 HOLD = getattr(mavlink, "ROV_MODE_ALT_HOLD", None)
 HOLD = HOLD if HOLD is not None else mavlink.ROV_MODE_STABILIZE_LQ

@@ -1,11 +1,11 @@
-"""Surfacing without bobbing (issue #25, item 3): the whole vehicle in lockstep, the estimator in
-the loop and sensor noise on, judged on the simulator's truth.
+"""Surfacing without bobbing: the whole vehicle in lockstep, the estimator in the loop and
+sensor noise on, judged on the simulator's truth.
 
 Each case holds a depth in ALT_HOLD (LQ), pitched or level, gets the emergency command (the
 GCS's EMERGENCY button: SURFACE) and is watched until :data:`WATCH_S` after it first crosses
 ``SURF_DEPTH``; the tests read that one flight, a criterion each:
 
-- the rise to ``SURF_DEPTH`` is as fast as before issue #25, when nothing braked: a fork of
+- the rise to ``SURF_DEPTH`` is as fast as with the old law, which never braked: a fork of
   the vehicle flown by that law (``SURF_RATE`` all the way) is the reference;
 - from that crossing, at most 5 cm above the floating depth, at most 5 cm back down (both as
   ``autopilot.evaluate.manoeuvres.surfacing_metrics`` defines them, which campaigns report);
@@ -34,8 +34,8 @@ from sitl.sensors import SensorConfig
 
 LQ = 1  # CTL_TYPE
 ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
-OVERSHOOT_M = SINK_BACK_M = 0.05  #: issue #25's bounds, m
-SETTLE_S = 8.0  #: issue #25's bound, s after the crossing of SURF_DEPTH
+OVERSHOOT_M = SINK_BACK_M = 0.05  #: the surfacing bounds, m
+SETTLE_S = 8.0  #: the surfacing bound, s after the crossing of SURF_DEPTH
 WATCH_S = 12.0  #: watched after the crossing: the settle bound and 4 s to see it stays settled
 RISE_SLACK = 1.03  #: "as fast as before": at most 3 % slower to SURF_DEPTH
 #: A pool deep enough for the 8 m start (the packaged one is 4 m deep).
@@ -132,7 +132,7 @@ def flight(request, deep_pool) -> Flight:
     params = {k: t.ap.params[k] for k in ("SURF_DEPTH", "SURF_RATE", "SURF_RATE_K")}
     start_depth, t0 = t.truth_depth(), t.t
     climb_s = 2.0 * start_depth / params["SURF_RATE"] + 10.0
-    unbraked = t.fork()  # the same vehicle, noise and all, rising as before issue #25
+    unbraked = t.fork()  # the same vehicle, noise and all, rising by the old law, never braking
     unbraked.ap.surface.rate_reference = lambda depth_m: (-params["SURF_RATE"], 0.0)
     unbraked.send_command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH)
     unbraked_s = unbraked.wait(lambda: unbraked.truth_depth() < params["SURF_DEPTH"], climb_s,

@@ -16,7 +16,8 @@ excitation flights in the SITL (:mod:`autopilot.offline.excitation`) and the com
 
 The equation
 ------------
-Fossen's model (SPEC 3.5, :mod:`rovlink.model`) is, row by row for the six DOF,
+Fossen's model (:mod:`rovlink.model`; docs/vehicle.md, "5. Equations of motion") is, row by
+row for the six DOF,
 
     M_RB nu_dot + C_RB(nu) nu + g(eta) = tau(u) - M_A nu_dot - C_A(nu) nu - D(nu) nu.
 
@@ -27,7 +28,8 @@ side is **linear in the unknown coefficients** theta:
 
 - added mass X_udot ... N_rdot (in ``M_A nu_dot`` and, cross-coupled, in ``C_A(nu) nu``,
   whose rows hold the Munk moments);
-- linear and quadratic damping X_u ... N_r and X_uu ... N_rr (``D`` is diagonal, SPEC §3.4);
+- linear and quadratic damping X_u ... N_r and X_uu ... N_rr (``D`` is diagonal: the motions
+  are taken as decoupled);
 - each thruster's C in F = C u|u| and the main thruster's roll reaction torque C_Mt
   (``tau = B_u u~``, :func:`rovlink.model.thruster_matrix`).
 
