@@ -231,8 +231,6 @@ class GcsMessages:
                                                           msg.get_srcComponent()))
 
 
-
-
 #: RC_CHANNELS_OVERRIDE as ArduSub reads it (its default RCMAP): channel → stick, the sign
 #: that makes our Pilot's sense (+ heave pushes down, so throttle up is negative heave).
 RC_STICKS = (("pitch", "chan1_raw", 1), ("heave", "chan3_raw", -1), ("yaw", "chan4_raw", 1),
