@@ -48,7 +48,7 @@ import math
 from dataclasses import dataclass, field
 
 from autopilot.failsafe import NAMES as FAILSAFE_NAMES
-from rovlink.protocol import MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, code_of_pwm, mavlink
 
 MAX_RUN_S = 10.0  #: the longest one motor runs per command, s
 PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  #: the PWM range taken (code 0 is 1103 µs, 255 1900)
@@ -64,13 +64,12 @@ _UNSUPPORTED_TYPES = {mavlink.MOTOR_TEST_THROTTLE_PILOT: "PILOT",
 
 def code_of_throttle(throttle_type: int, value: float) -> int:
     """The motor code (0–255, 127 stop) a throttle of ``throttle_type`` asks for (module
-    docstring); the value must already be within its range.  The PWM scale is the inverse of
-    :func:`rovlink.protocol.pwm_of_code`, so a station can ask for any code exactly."""
+    docstring); the value must already be within its range.  A PWM is read by
+    :func:`rovlink.protocol.code_of_pwm`, so a station can ask for any code exactly."""
     if throttle_type == mavlink.MOTOR_TEST_THROTTLE_PWM:
-        code = MOTOR_STOP_CODE + (value - 1500.0) * 128.0 / 400.0
-    else:
-        span = 128.0 if value >= 0 else 127.0  # codes above, below the stop
-        code = MOTOR_STOP_CODE + value / PERCENT_MAX * span
+        return code_of_pwm(value)
+    span = 128.0 if value >= 0 else 127.0  # codes above, below the stop
+    code = MOTOR_STOP_CODE + value / PERCENT_MAX * span
     return max(0, min(255, math.floor(code + 0.5)))
 
 

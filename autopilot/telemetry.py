@@ -16,6 +16,7 @@ from rovlink.protocol import (
     DIALECT_VERSION,
     dialect_fingerprint,
     mavlink,
+    pwm_us_of_code,
     statustext_bytes,
     thrusters_field,
 )
@@ -301,7 +302,7 @@ class Telemetry:
 
     def _enc_servo(self):
         codes = self.codes_sent  # what the board was sent (reversed motors mirrored)
-        pwm = [int(round(1500 + 400 * (c - 127) / 128)) for c in codes]
+        pwm = [pwm_us_of_code(c) for c in codes]
         return (_PACK_SERVO, self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
 
     def _bind_stream_encoders(self) -> dict:

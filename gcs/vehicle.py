@@ -57,6 +57,7 @@ from rovlink.protocol import (
     DIALECT_VERSION,
     MOTOR_NAMES,
     N_BATTERY,
+    code_of_pwm,
     current_mode,
     dialect_version_of,
     mavlink,
@@ -114,11 +115,6 @@ _UINT16_MAX = 65535
 _BATT_FLAGS = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
 _CRITICAL_STATES = (mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_EMERGENCY)
 _NAN = math.nan
-
-
-def code_from_pwm(pwm_us: int) -> int:
-    """Motor code (0–255, 127 = stop) from the SERVO_OUTPUT_RAW pulse width, µs."""
-    return max(0, min(255, round(127 + (pwm_us - 1500) * 128 / 400)))
 
 
 def _from_autopilot(msg) -> bool:
@@ -532,7 +528,7 @@ class VehicleState:
 
     def _servo(self, m, t_s: float) -> None:
         pwm = (m.servo1_raw, m.servo2_raw, m.servo3_raw, m.servo4_raw, m.servo5_raw)
-        self.motor_codes = [code_from_pwm(p) for p in pwm]
+        self.motor_codes = [code_of_pwm(p) for p in pwm]
         self.motor_hist.append(t_s, self.motor_codes)
 
     def _battery(self, m, t_s: float) -> None:

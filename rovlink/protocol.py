@@ -19,6 +19,7 @@ import contextlib
 import hashlib
 import importlib.util
 import io
+import math
 import os
 import re
 import shutil
@@ -30,6 +31,8 @@ import zlib
 from pathlib import Path
 from types import ModuleType
 from xml.etree import ElementTree
+
+import numpy as np
 
 DIALECT_NAME = "rov"
 DIALECT_XML = Path(__file__).with_name("dialect") / "rov.xml"
@@ -46,9 +49,23 @@ N_BATTERY = 6
 
 def pwm_of_code(code: float) -> float:
     """The PWM pulse, µs, that stands for motor ``code`` where MAVLink speaks PWM
-    (SERVO_OUTPUT_RAW rounds it; MAV_CMD_DO_MOTOR_TEST takes it exactly):
+    (MAV_CMD_DO_MOTOR_TEST takes it exactly; SERVO_OUTPUT_RAW sends :func:`pwm_us_of_code`):
     1500 + 400 (code - 127) / 128, so code 0 is 1103 µs, 127 is 1500 and 255 is 1900."""
     return 1500.0 + 400.0 * (code - MOTOR_STOP_CODE) / 128.0
+
+
+def pwm_us_of_code(code: float) -> int:
+    """:func:`pwm_of_code` rounded half up to whole µs, as SERVO_OUTPUT_RAW carries it."""
+    return math.floor(pwm_of_code(code) + 0.5)
+
+
+def code_of_pwm(pwm_us):
+    """The motor code (0–255) nearest a PWM pulse of ``pwm_us`` µs, the inverse of
+    :func:`pwm_of_code`, rounded half up and clipped; so ``code_of_pwm(pwm_us_of_code(c)) == c``
+    (one code is 3.125 µs).  A scalar gives an ``int``, an array an array of floats."""
+    code = np.clip(np.floor(MOTOR_STOP_CODE + (np.asarray(pwm_us, dtype=float) - 1500.0)
+                            * 128.0 / 400.0 + 0.5), 0, 255)
+    return int(code) if code.ndim == 0 else code
 
 #: ROV_MOTOR_COMMAND's base fields in wire order (seq, code[5], relays, lamps): the 9 bytes its
 #: ``check`` covers

@@ -66,6 +66,7 @@ from rovlink.kinematics import euler_from_quat
 from rovlink.protocol import (
     DIALECT_VERSION,
     MOTOR_NAMES,
+    code_of_pwm,
     current_mode,
     dialect_version_of,
     mavlink,
@@ -379,8 +380,7 @@ def _dive_data(path: Path, reader: TlogReader, rows: _Rows, t0: float, duration:
         relays = Series(command.t, command.v[:, 5], command.source)
     else:
         motors = _array(rows.servo, 5, "SERVO_OUTPUT_RAW")
-        # The inverse of the autopilot's PWM = 1500 + 400 (code - 127) / 128 µs.
-        motors.v = np.clip(np.round(127 + (motors.v - 1500) * 128 / 400), 0, 255)
+        motors.v = code_of_pwm(motors.v)
     return DiveData(
         path=path, records=reader.count, start_unix_s=t0, duration_s=duration, sysid=sysid,
         other_sysids=others, depth=depth, attitude=attitude,

@@ -10,7 +10,7 @@ import pytest
 from gcs.alarms import ALARM_DEBOUNCE_S, AlarmBoard
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
-from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState, code_from_pwm
+from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState
 from rovlink.params import ParamError
 from rovlink.protocol import DIALECT_VERSION, mavlink
 
@@ -96,11 +96,6 @@ def test_vfr_hud_depth_only_when_rov_state_is_not_streaming():
     assert s.depth == pytest.approx(2.0)
     s.apply(msg(MAV.vfr_hud_encode(0, 0, 0, 0, -3.0, 0.1)), 2.0)
     assert s.depth == pytest.approx(3.0) and s.depth_rate == pytest.approx(-0.1)
-
-
-def test_motor_code_survives_the_pwm_encoding_for_every_code():
-    for code in range(256):
-        assert code_from_pwm(round(1500 + 400 * (code - 127) / 128)) == code
 
 
 def test_sonar_out_of_range_is_nothing_not_a_distance():

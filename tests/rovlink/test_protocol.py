@@ -6,6 +6,7 @@ import subprocess
 import zlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from rovlink import protocol
@@ -253,3 +254,17 @@ def test_a_board_status_is_taken_only_as_sent():
     assert protocol.board_status_ok(status)
     status.watchdog_tripped = 1  # the false alarm a damaged status would raise
     assert not protocol.board_status_ok(status)
+
+
+def test_every_motor_code_survives_the_whole_microsecond_pwm_and_back():
+    pulses = [protocol.pwm_us_of_code(code) for code in range(256)]
+    assert pulses[0] == 1103 and pulses[127] == 1500 and pulses[255] == 1900
+    assert [protocol.code_of_pwm(p) for p in pulses] == list(range(256))
+    # an array (a log's SERVO_OUTPUT_RAW column) reads by the same rule as one pulse
+    assert protocol.code_of_pwm(np.array(pulses, dtype=float)).tolist() == list(range(256))
+
+
+def test_a_pwm_half_way_between_two_codes_rounds_up_and_out_of_range_clips():
+    half = (protocol.pwm_of_code(130) + protocol.pwm_of_code(131)) / 2
+    assert protocol.code_of_pwm(half) == 131
+    assert protocol.code_of_pwm(900) == 0 and protocol.code_of_pwm(2100) == 255
