@@ -132,7 +132,6 @@ class Inputs:
     leak: bool
     battery_v: float  #: lowest pack voltage, V
     estimator_healthy: bool
-    board_age_s: float  #: since the last board frame (wall clock)
     gcs_heard: bool = True  #: a heartbeat of SYSID_MYGCS came since the start
     armed: bool = True
     t_s: float = 0.0  #: board time of this frame, s (the battery failsafes' BATT_CLR_TIMER)
@@ -193,8 +192,7 @@ class Failsafes:
         now |= self._battery(BATT_CRIT, p["BATT_CRT_VOLT"], x)
         if p["FS_EKF_ACTION"] and not x.estimator_healthy:
             now |= EST_UNHEALTHY
-        if x.board_age_s > p["FS_BOARD_TIMEOUT"]:
-            now |= BOARD_SILENT
+        # BOARD_SILENT is not in ``now``: a frame is the board heard (:meth:`board_silence`)
         changed = now ^ self.active
         self.active = now
         if not changed:  # the common case: nothing to scan
@@ -206,6 +204,26 @@ class Failsafes:
             self.reasons.pop(EST_UNHEALTHY, None)
         return [Event(flag, bool(now & flag), self.reasons.get(flag, "") if now & flag else "")
                 for flag in NAMES if changed & flag]
+
+    def board_silence(self, board_age_s: float) -> Event | None:
+        """The board-silence failsafe, on the wall clock between frames (a silent board
+        brings no frame to :meth:`update` on, so the other failsafes wait).
+
+        Parameters
+        ----------
+        board_age_s : float
+            Wall time since the last board frame, s.
+
+        Returns
+        -------
+        Event or None
+            Its start, once, when ``board_age_s`` passes FS_BOARD_TIMEOUT; the next frame's
+            :meth:`update` ends it.
+        """
+        if self.active & BOARD_SILENT or board_age_s <= self.params["FS_BOARD_TIMEOUT"]:
+            return None
+        self.active |= BOARD_SILENT
+        return Event(BOARD_SILENT, True)
 
     def _battery(self, flag: int, threshold_v: float, x: Inputs) -> int:
         """``flag`` if the battery failsafe ``flag`` is (still) active this frame, else 0.

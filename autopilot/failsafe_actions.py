@@ -47,7 +47,7 @@ class FailsafeActions:
             gcs_age_s=self._gcs_age(), pilot_age_s=pilot_age_s,
             pilot_drives=self.armed and refi.flight_mode.pilot_drives,
             leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
-            board_age_s=0.0, gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
+            gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
             t_s=self.t_s, estimator_reason=self._unhealthy_reason))
         for event in events:
             self._status_due = True

@@ -187,6 +187,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self._start_s: float | None = None
         self.wall_clock = wall_clock  #: what "board silent" is measured on, s
         self._last_frame_wall = self.wall_clock()
+        self._silent_report_s = 0.0  #: wall s of the last HEARTBEAT sent for a silent board
         self._sim_lag_wall = -math.inf  #: wall time of the last simulator lag report
         self._analog = None  #: the ROV_BOARD_ANALOG of the frame being stepped
         self._board_frames = BoardFrames()  #: pairs and checks them (docs/link.md)
@@ -320,7 +321,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         while end is None or self.wall_clock() < end:
             self.process_board(timeout_s=0.02)
             self.process_gcs()
-            self._check_board_silence()
+            self.check_board_silence()
 
     # ---- the frame pipeline ------------------------------------------------------------
 
@@ -483,7 +484,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             return min(ages)
         return self.t_s - (self._start_s if self._start_s is not None else self.t_s)
 
-    def _check_board_silence(self) -> None:
+    def check_board_silence(self) -> None:
         """Report a silent board, and keep the GCS informed on the wall clock meanwhile.
 
         Telemetry normally runs on board frames; with none arriving, a HEARTBEAT and
@@ -494,15 +495,13 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         """
         now = self.wall_clock()
         silent_s = now - self._last_frame_wall
-        if silent_s <= self.params["FS_BOARD_TIMEOUT"]:
-            self.failsafes.active &= ~mavlink.ROV_FS_BOARD_SILENT
-            return
-        if not self.failsafes.active & mavlink.ROV_FS_BOARD_SILENT:
-            self.failsafes.active |= mavlink.ROV_FS_BOARD_SILENT
+        if self.failsafes.board_silence(silent_s) is not None:
             self.statustext(f"board silent for {silent_s:.1f} s{self.silence_reason()}",
                             mavlink.MAV_SEVERITY_CRITICAL)
             self._silent_report_s = 0.0
-        if self.gcs and now - getattr(self, "_silent_report_s", 0.0) >= 1.0:
+        if not self.failsafes.active & mavlink.ROV_FS_BOARD_SILENT:
+            return
+        if self.gcs and now - self._silent_report_s >= 1.0:
             self._silent_report_s = now
             self._send_heartbeat()
             if self.frame is not None:

@@ -27,7 +27,7 @@ from rovlink.params import ParamRegistry
 
 #: All well: every input on its safe side (and armed in MANUAL, so "pilot lost" can trigger).
 NOMINAL = Inputs(gcs_age_s=0.0, pilot_age_s=0.0, pilot_drives=True, leak=False, battery_v=24.0,
-                 estimator_healthy=True, board_age_s=0.0)
+                 estimator_healthy=True)
 
 #: The rows of the table: flag, the input that triggers it, its bad value, the parameter whose
 #: 0 turns it off (the enable, or the threshold of a battery failsafe).
@@ -38,7 +38,6 @@ ROWS = [
     (BATT_LOW, "battery_v", 21.5, "BATT_LOW_VOLT"),
     (BATT_CRIT, "battery_v", 15.0, "BATT_CRT_VOLT"),
     (EST_UNHEALTHY, "estimator_healthy", False, "FS_EKF_ACTION"),
-    (BOARD_SILENT, "board_age_s", 60.0, None),
 ]
 ROW_IDS = [NAMES[row[0]] for row in ROWS]
 
@@ -90,8 +89,7 @@ def test_each_failsafe_is_raised_and_cleared_once(flag, field, bad, enable):
 @pytest.mark.parametrize("flag, field, param, value", [
     (GCS_LOST, "gcs_age_s", "FS_GCS_TIMEOUT", 3.5),
     (PILOT_LOST, "pilot_age_s", "FS_PILOT_TIMEOUT", 0.7),
-    (BOARD_SILENT, "board_age_s", "FS_BOARD_TIMEOUT", 0.35),
-], ids=["GCS lost", "pilot input lost", "board silent"])
+], ids=["GCS lost", "pilot input lost"])
 def test_the_timeouts_trigger_at_their_parameter(flag, field, param, value):
     """An age sweeping up in 10 ms steps raises the flag at the first age past the timeout
     parameter (set away from its default, so the default cannot pass for it), not before."""
@@ -101,6 +99,23 @@ def test_the_timeouts_trigger_at_their_parameter(flag, field, param, value):
     on = [age for age, e in _sweep(Failsafes(params), field, ages) if e == Event(flag, True)]
     assert len(on) == 1
     assert value < on[0] <= value + 0.01 + 1e-9
+
+
+def test_board_silence_starts_once_past_its_timeout_and_the_next_frame_ends_it():
+    """Between frames, on the wall clock: a silence growing in 10 ms steps starts "board
+    silent" once, at the first age past FS_BOARD_TIMEOUT (set away from its default); the
+    other failsafes are left alone; the next frame's update ends it with one ``off`` Event."""
+    params = ParamRegistry()
+    params.set("FS_BOARD_TIMEOUT", 0.35)
+    fs = Failsafes(params)
+    frames = Frames(fs)
+    frames.update(replace(NOMINAL, leak=True))
+    starts = [(k * 0.01, e) for k in range(100) if (e := fs.board_silence(k * 0.01))]
+    assert [e for _, e in starts] == [Event(BOARD_SILENT, True)]
+    assert 0.35 < starts[0][0] <= 0.36 + 1e-9
+    assert fs.active == BOARD_SILENT | LEAK
+    assert frames.update(replace(NOMINAL, leak=True)) == [Event(BOARD_SILENT, False)]
+    assert fs.active == LEAK
 
 
 @pytest.mark.parametrize("flag, param, value", [

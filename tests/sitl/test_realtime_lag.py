@@ -207,7 +207,7 @@ class RealtimeVehicle:
             self.t_s = min(end, self.t_s + 0.005)
             self.ap.process_board()
             self.ap.process_gcs()
-            self.ap._check_board_silence()
+            self.ap.check_board_silence()
             self.said += [(self.t_s, m.severity, m.text) for m in self.station.recv()
                           if m.get_type() == "STATUSTEXT"]
 
