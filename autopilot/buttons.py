@@ -68,6 +68,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import Protocol
 
 from autopilot.modes import MODES
 from control.types import Pilot
@@ -117,6 +118,27 @@ def _switched(bits: int, bit: int, how: str) -> int:
     return bits ^ bit
 
 
+class _Refusals(Protocol):
+    commands_refused: int
+
+
+class ButtonTarget(Protocol):
+    """What the buttons act on: the node."""
+
+    armed: bool
+    relays: int  #: bit n-1: relay n
+    lamps: int  #: bit n-1: lamp n
+    counters: _Refusals  #: a refused press is counted
+
+    def arm(self, on: bool) -> tuple[int, str]:
+        """Arm or disarm: (MAV_RESULT, why it was refused or "")."""
+
+    def set_mode(self, mode: int, reason: str = "", force: bool = False) -> str:
+        """Enter ``mode``: why it was refused, or ""."""
+
+    def statustext(self, text: str, severity: int = ...) -> None: ...
+
+
 class Buttons:
     """What the pilot's buttons do, and the sticks with the input hold and the gain applied.
 
@@ -124,14 +146,11 @@ class Buttons:
     ----------
     params : ParamRegistry
         ``BTNn_FUNCTION``, ``BTNn_SFUNCTION``, ``JS_GAIN_*``, ``FS_PILOT_TIMEOUT``.
-    vehicle : autopilot.node.Autopilot
-        What the buttons act on: its ``arm(on)`` (returning (MAV_RESULT, reason)) and
-        ``set_mode(mode, reason)`` (returning why it was refused, "" if not), ``armed``,
-        ``relays`` and ``lamps`` (bit masks), ``statustext(text, severity)`` and
-        ``counters.commands_refused``.
+    vehicle : ButtonTarget
+        What the buttons act on (the node).
     """
 
-    def __init__(self, params: ParamRegistry, vehicle) -> None:
+    def __init__(self, params: ParamRegistry, vehicle: ButtonTarget) -> None:
         self.params, self.vehicle = params, vehicle
         self.held = 0  #: the buttons the last MANUAL_CONTROL held (bit i: button i)
         self.heard_t_s = -math.inf  #: when the last MANUAL_CONTROL arrived, board s

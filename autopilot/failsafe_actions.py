@@ -26,7 +26,6 @@ from autopilot.failsafe import (
     Event,
     Inputs,
 )
-from autopilot.gcs_messages import UNSUPPORTED_QUIET_S
 from autopilot.modes import ALT_HOLD, MANUAL, MODES, SURFACE
 from control.types import Pilot
 from rovlink.protocol import mavlink
@@ -36,9 +35,12 @@ LEAK_REPEAT_S = 20.0  #: board s between two leak reminders (ArduSub's 20 s)
 
 
 class FailsafeActions:
-    """The failsafes' actions and the SYSID_MYGCS check (mixed into the node)."""
+    """The failsafes' actions (mixed into the node)."""
 
-    def _failsafes(self) -> None:
+    def __init__(self) -> None:
+        self._leak_said_s = -math.inf  #: board time the leak was last said
+
+    def check_failsafes(self) -> None:
         """Feed this frame to the failsafes and act on what started (module docstring of
         :mod:`autopilot.failsafe`)."""
         f, p, refi = self.frame, self.params, self.refi
@@ -50,7 +52,7 @@ class FailsafeActions:
             gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
             t_s=self.t_s, estimator_reason=self._unhealthy_reason))
         for event in events:
-            self._status_due = True
+            self.status_changed()
             why = self.silence_reason() if event.flag == BOARD_SILENT else ""
             self.statustext(event.text + why, self._severity(event))
             if event.on:
@@ -66,6 +68,13 @@ class FailsafeActions:
             notices.clear()
         if p["FS_PILOT_INPUT"] and pilot_age_s > p["FS_PILOT_TIMEOUT"]:
             refi.pilot = Pilot()  # old sticks are neutral in every mode, never a stuck stick
+
+    def _gcs_age(self) -> float:
+        """Board s since SYSID_MYGCS's last heartbeat (since the first frame, if none yet)."""
+        ages = [self.t_s - t for (sys, comp), t in self.gcs_monitor.last_heard_s.items()]
+        if ages:
+            return min(ages)
+        return self.t_s - (self.started_s if self.started_s is not None else self.t_s)
 
     def _unhealthy_reason(self) -> str:
         """Why this frame's estimate is unhealthy (asked only when a failsafe starts)."""
@@ -114,17 +123,3 @@ class FailsafeActions:
                 self.set_mode(SURFACE, reason=f"{event.text}, estimator bad", force=True)
         elif action is Action.WARN and event.flag == BATT_CRIT:
             self.statustext("battery critical: surface soon", mavlink.MAV_SEVERITY_CRITICAL)
-
-    def _not_my_gcs(self, msg) -> bool:
-        """Whether ``msg`` (pilot input) comes from a system other than SYSID_MYGCS; such input
-        is ignored, counted and said once in UNSUPPORTED_QUIET_S board seconds per sender."""
-        sender, mine = msg.get_srcSystem(), int(self.params["SYSID_MYGCS"])
-        if sender == mine:
-            return False
-        self.counters.not_my_gcs += 1
-        key = (msg.get_msgId(), f"from {sender}")
-        if self.t_s - self._refusals_said.get(key, -math.inf) >= UNSUPPORTED_QUIET_S:
-            self._refusals_said[key] = self.t_s
-            self.statustext(f"{msg.get_type()} from {sender} ignored: SYSID_MYGCS {mine}",
-                            mavlink.MAV_SEVERITY_WARNING)
-        return True

@@ -27,7 +27,11 @@ ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MA
 class GcsMessages:
     """Handling of ground-station messages (mixed into the node, whose state it uses)."""
 
-    def _gcs_message(self, msg) -> None:
+    def __init__(self) -> None:
+        self._input_refused_s = -math.inf  #: board time of the last "refused" STATUSTEXT
+        self._refusals_said: dict[tuple[int, str], float] = {}  #: (command, reason) → board s
+
+    def handle_gcs_message(self, msg) -> None:
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             if msg.type == mavlink.MAV_TYPE_GCS:
@@ -51,12 +55,12 @@ class GcsMessages:
         elif kind == "SET_MODE":
             self._ack(msg, mavlink.MAV_CMD_DO_SET_MODE, *self._mode_request(msg.custom_mode))
         elif kind == "MANUAL_CONTROL":
-            if self._not_my_gcs(msg):  # only SYSID_MYGCS flies (autopilot.failsafe_actions)
+            if self._not_my_gcs(msg):  # only SYSID_MYGCS flies
                 return
             pitch_on = msg.enabled_extensions & 0x01
             bad = _manual_control_problem(msg.x, msg.y, msg.z, msg.r, msg.s if pitch_on else 0)
             if bad:  # dropped whole: the sticks stay as they were, and go neutral if it lasts
-                self._refuse_input(f"MANUAL_CONTROL refused: {bad}")
+                self.refuse_input(f"MANUAL_CONTROL refused: {bad}")
                 return
             heave = -(msg.z - 500) / 500.0  # ArduSub: z 0..1000, 500 neutral, > 500 up
             pitch = msg.s / 1000.0 if pitch_on else 0.0
@@ -68,7 +72,7 @@ class GcsMessages:
                 return
             sticks, bad = rc_override_sticks(msg)
             if bad:
-                self._refuse_input(f"RC override refused: {bad}")
+                self.refuse_input(f"RC override refused: {bad}")
             elif sticks is not None:  # the buttons stay as the last MANUAL_CONTROL held them
                 self.refi.set_pilot(self.buttons.manual_control(sticks, self.buttons.held,
                                                                 self.t_s), self.t_s)
@@ -142,7 +146,7 @@ class GcsMessages:
         elif cmd in self.setup_commands:  # motor test, compass calibration (their modules)
             self._ack(msg, cmd, *self.setup_commands[cmd](msg))
         elif cmd == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            ok = self.schedule.set_interval(int(p1), p2)
+            ok = self.telemetry.schedule.set_interval(int(p1), p2)
             self._ack(msg, cmd, ACCEPTED if ok else UNSUPPORTED,
                       "" if ok else f"message {int(p1)} is not a stream of this vehicle")
         elif cmd == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES or (
@@ -152,13 +156,13 @@ class GcsMessages:
                 self._ack(msg, cmd, DENIED, "capabilities: param1 must be 1")
                 return
             self._ack(msg, cmd, ACCEPTED, "")  # ACK first, then the message, as ArduPilot does
-            if self.gcs:
-                self.gcs.send(self._autopilot_version())
+            if self.telemetry:
+                self.gcs.send(self.telemetry.autopilot_version())
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            if int(p1) in self._stream_encoders and self.frame is not None:
-                self._send_stream(int(p1))
+            stream = self.telemetry is not None and self.telemetry.is_stream(int(p1))
+            if stream and self.telemetry.send_stream(int(p1), self.status()):
                 self._ack(msg, cmd, ACCEPTED, "")
-            elif int(p1) in self._stream_encoders:
+            elif stream:
                 self._ack(msg, cmd, mavlink.MAV_RESULT_TEMPORARILY_REJECTED, "no board frames yet")
             else:
                 self._ack(msg, cmd, UNSUPPORTED, f"message {int(p1)} cannot be requested")
@@ -187,7 +191,6 @@ class GcsMessages:
             frames_per_s if pressure else 0
         self.stepper.calibrate(level_samples, surface_frames)
         self.changes.calibration_started(level_samples, surface_frames)
-        self._calibrating = True
         self.statustext("calibrating: hold still, floating at the surface"
                         if pressure else "calibrating level: hold the vehicle still, upright")
         return ACCEPTED, ""
@@ -204,7 +207,21 @@ class GcsMessages:
             self.lamps = self.lamps | bit if setting else self.lamps & ~bit
         self._ack(msg, cmd, ACCEPTED, "")
 
-    def _refuse_input(self, reason: str) -> None:
+    def _not_my_gcs(self, msg) -> bool:
+        """Whether ``msg`` (pilot input) comes from a system other than SYSID_MYGCS; such input
+        is ignored, counted and said once in UNSUPPORTED_QUIET_S board seconds per sender."""
+        sender, mine = msg.get_srcSystem(), int(self.params["SYSID_MYGCS"])
+        if sender == mine:
+            return False
+        self.counters.not_my_gcs += 1
+        key = (msg.get_msgId(), f"from {sender}")
+        if self.t_s - self._refusals_said.get(key, -math.inf) >= UNSUPPORTED_QUIET_S:
+            self._refusals_said[key] = self.t_s
+            self.statustext(f"{msg.get_type()} from {sender} ignored: SYSID_MYGCS {mine}",
+                            mavlink.MAV_SEVERITY_WARNING)
+        return True
+
+    def refuse_input(self, reason: str) -> None:
         """Count a refused stream input and say why, once a board second at most (a pad that
         sends garbage at 25 Hz must not flood the ground station)."""
         self.counters.commands_refused += 1

@@ -47,11 +47,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
+from autopilot.changes import ChangeLog
+from autopilot.frame import FrameStepper
 from estimator.calibration import HardIronFit, fit_hard_iron
+from rovlink.endpoint import Endpoint
+from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
+from rovlink.state import Estimate
 
 HEADINGS = 12  #: heading sectors of a band (30° each)
 PITCH_BAND_DEG = 10.0  #: nose down below minus this, up above it, else level, deg
@@ -85,18 +91,40 @@ class Result:
     reports_left: int = REPORT_REPEATS
 
 
+class _Running(Protocol):
+    running: bool
+
+
+class CalibrationNode(Protocol):
+    """What the compass calibration reads and uses of the node."""
+
+    t_s: float  #: board time of the last frame, s
+    armed: bool
+    est: Estimate
+    stepper: FrameStepper  #: its converter (raw µT) and the estimator's health (aligned)
+    params: ParamRegistry
+    gcs: Endpoint | None  #: MAG_CAL_PROGRESS and MAG_CAL_REPORT go there
+    changes: ChangeLog  #: the tlog's record of an accepted calibration
+    motor_test: _Running  #: none while a motor test runs
+
+    @property
+    def calibrating(self) -> bool: ...
+
+    def set_param(self, name: str, value: float) -> str: ...
+
+    def statustext(self, text: str, severity: int = ...) -> None: ...
+
+
 class CompassCalibration:
     """The compass calibration of the node (module docstring).
 
     Parameters
     ----------
-    node : autopilot.node.Autopilot
-        What it reads: ``t_s``, ``armed``, ``est``, ``stepper`` (its converter and health),
-        ``params``, whether something else calibrates (``calibrating``) or a motor test runs;
-        what it uses: ``set_param``, ``statustext``, ``gcs``, ``changes`` (the tlog's record).
+    node : CalibrationNode
+        What it reads and uses of the node.
     """
 
-    def __init__(self, node) -> None:
+    def __init__(self, node: CalibrationNode) -> None:
         self.node = node
         self.status = NOT_STARTED  #: MAG_CAL_STATUS while collecting, else NOT_STARTED
         self.result: Result | None = None  #: the last fit, until cancelled or started again

@@ -46,8 +46,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from autopilot.failsafe import NAMES as FAILSAFE_NAMES
+from autopilot.failsafe import Failsafes
+from autopilot.frame import FrameStepper
+from rovlink.params import ParamRegistry
 from rovlink.protocol import MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, code_of_pwm, mavlink
 
 MAX_RUN_S = 10.0  #: the longest one motor runs per command, s
@@ -73,6 +77,22 @@ def code_of_throttle(throttle_type: int, value: float) -> int:
     return max(0, min(255, math.floor(code + 0.5)))
 
 
+class MotorTestNode(Protocol):
+    """What a motor test reads and uses of the node."""
+
+    t_s: float  #: board time of the last frame, s
+    armed: bool
+    failsafes: Failsafes  #: its ``active`` bits refuse a test
+    stations_heard_s: dict[int, float]  #: system id → board s of its last HEARTBEAT
+    params: ParamRegistry  #: FS_GCS_TIMEOUT
+    stepper: FrameStepper  #: its ``directions`` wire the test's code as every other code
+
+    @property
+    def calibrating(self) -> bool: ...
+
+    def statustext(self, text: str, severity: int = ...) -> None: ...
+
+
 @dataclass
 class Run:
     """The motor test running: which motor, at which code, until when."""
@@ -90,13 +110,11 @@ class MotorTest:
 
     Parameters
     ----------
-    node : autopilot.node.Autopilot
-        What it reads: ``t_s``, ``armed``, ``failsafes.active``, ``stations_heard_s``, ``params``
-        (FS_GCS_TIMEOUT), ``stepper.directions``, whether something calibrates
-        (``calibrating``); what it uses: ``statustext``.
+    node : MotorTestNode
+        What it reads and uses of the node.
     """
 
-    def __init__(self, node) -> None:
+    def __init__(self, node: MotorTestNode) -> None:
         self.node = node
         self.run: Run | None = None
         #: the commands it answers, for the node's COMMAND_LONG dispatch

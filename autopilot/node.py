@@ -79,7 +79,7 @@ from autopilot.motor_test import MotorTest
 from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
 from autopilot.reference import ReferenceInterface
-from autopilot.telemetry import StreamSchedule, Telemetry
+from autopilot.telemetry import Status, Telemetry
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.manual import ManualMixer
@@ -100,6 +100,7 @@ from rovlink.protocol import (
     mavlink,
     mode_name,
     motor_command_check,
+    statustext_bytes,
 )
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
@@ -128,7 +129,7 @@ class Counters:
     control_errors: int = 0  #: frames whose mode raised (stop codes sent instead)
 
 
-class Autopilot(GcsMessages, FailsafeActions, Telemetry):
+class Autopilot(GcsMessages, FailsafeActions):
     """The onboard node (see the module docstring).
 
     Parameters
@@ -171,12 +172,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.failsafes = Failsafes(self.params)
         self.pack_balance = PackBalance()  #: a pack that falls away from the others is said
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
-        self.schedule = StreamSchedule(self.params)
         self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
         #: board s of the last HEARTBEAT of each ground station (system id), SYSID_MYGCS's or not
         self.stations_heard_s: dict[int, float] = {}
         self.param_server = ParamServer(self.params, gcs) if gcs else None
-        self.onboard_logs = (OnboardLogs(log_folder, gcs, self._refuse_input, self.statustext)
+        self.onboard_logs = (OnboardLogs(log_folder, gcs, self.refuse_input, self.statustext)
                              if gcs else None)
         self.armed = False
         self.relays = RELAYS_ALL  #: motor relays to power while armed
@@ -184,7 +184,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.counters = Counters()
         self.t_s = 0.0  #: board time of the last frame, s
         self.t_us = 0
-        self._start_s: float | None = None
+        self.started_s: float | None = None  #: board time of the first frame, s
         self.wall_clock = wall_clock  #: what "board silent" is measured on, s
         self._last_frame_wall = self.wall_clock()
         self._silent_report_s = 0.0  #: wall s of the last HEARTBEAT sent for a silent board
@@ -200,21 +200,18 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.mode_since_ms = 0  #: board time it was entered, ms
         self.codes_sent = [MOTOR_STOP_CODE] * 5  #: the last ROV_MOTOR_COMMAND's codes
         self._seq = 0
-        self._status_due = True
         self._texts_held: list[tuple[str, int]] | None = None  #: a frame's, until its command
         self._control_failures = 0  #: frames in a row whose mode raised
         self._control_error_said_s = -math.inf
-        self._hb_second = -1
-        self._calibrating = False
-        self._input_refused_s = -math.inf  #: board time of the last "refused" STATUSTEXT
-        self._leak_said_s = -math.inf  #: board time the leak was last said
-        self._refusals_said: dict[tuple[int, str], float] = {}  #: (command, reason) → board s
+        GcsMessages.__init__(self)
+        FailsafeActions.__init__(self)
         self._kept: ParamFile | None = None
         self.param_file = param_file
         #: (relays, lamps, state) as the board reports them; state 0 unknown, 1 running,
         #: 2 its watchdog holds everything off
         self.board_outputs = (0, 0, 0)
-        self._stream_encoders = self._bind_stream_encoders()
+        #: HEARTBEAT, the streams and the rest towards the ground stations (None without them)
+        self.telemetry = Telemetry(gcs, self.params, self.refi, self.sysid) if gcs else None
         self.motor_test = MotorTest(self)  #: MAV_CMD_DO_MOTOR_TEST: disarmed, one motor
         #: each thruster's effectiveness from the motion it causes; verdicts said once
         self.thrusters = ThrusterHealth(self.vehicle)
@@ -230,7 +227,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
     @property
     def calibrating(self) -> bool:
         """A calibration collects data (level, pressure or compass): no arming, no motor test."""
-        return self._calibrating or self.mag_cal.collecting
+        return self.stepper.ekf.calibrating or self.mag_cal.collecting
 
     @property
     def param_file(self) -> Path | None:
@@ -267,8 +264,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                     self.counters.board_bad += 1
                     continue
                 self._board_status(msg)
-            elif kind == "DISTANCE_SENSOR" and self.gcs:
-                self._forward(msg)
+            elif kind == "DISTANCE_SENSOR" and self.telemetry:
+                self.telemetry.forward(msg)
             elif kind == "STATUSTEXT":
                 self._board_text(msg)
         self.counters.board_bad += self.board.parser.bad_frames - bad_before
@@ -289,7 +286,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                 self.statustext("board watchdog tripped: motors, relays, lamps off",
                                 mavlink.MAV_SEVERITY_CRITICAL)
             self.board_outputs = state
-            self._status_due = True
+            self.status_changed()
 
     def _board_text(self, msg) -> None:
         """Pass what the board said on to the ground stations, marked as the board's (module
@@ -307,7 +304,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             return
         for msg in self.gcs.recv(timeout_s):
             try:
-                self._gcs_message(msg)
+                self.handle_gcs_message(msg)
             except Exception as e:  # a bad command must never stop the vehicle's loop
                 self.counters.commands_refused += 1
                 self.statustext(f"refused {msg.get_type()}: {type(e).__name__}",
@@ -323,6 +320,36 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             self.process_gcs()
             self.check_board_silence()
 
+    # ---- what the ground stations hear ----------------------------------------------------
+
+    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        """Send a STATUSTEXT to the ground stations (UTF-8, cut to MAVLink's 50 bytes at the
+        end of a character: :func:`rovlink.protocol.statustext_bytes`); during a frame, once
+        its motor command is sent (:meth:`_frame`)."""
+        if self._texts_held is not None:
+            self._texts_held.append((text, severity))
+        elif self.gcs:
+            self.gcs.send(self.gcs.mav.statustext_encode(severity, statustext_bytes(text)))
+
+    def status_changed(self) -> None:
+        """Something ROV_STATUS carries changed: it goes out with the next frame's streams."""
+        if self.telemetry:
+            self.telemetry.status_due = True
+
+    def status(self) -> Status:
+        """The node's state as its telemetry says it (:class:`autopilot.telemetry.Status`)."""
+        health, flight_mode = self.stepper.health, self.refi.flight_mode
+        return Status(
+            t_us=self.t_us, mode=flight_mode.number, controller=self.refi.controller,
+            manual_input=flight_mode.manual_input, armed=self.armed,
+            failsafes=self.failsafes.active, est=self.est, frame=self.frame, imu=self._imu,
+            codes_sent=self.codes_sent, saturated=self.out.saturated,
+            board_outputs=self.board_outputs, board_bad=self.counters.board_bad,
+            gcs_bad=self.gcs.parser.bad_frames if self.gcs else 0,
+            mode_since_ms=self.mode_since_ms, mode_reason=self.mode_reason,
+            thrusters=self.thrusters.states(), mag_rejected=health.mag_rejected,
+            acc_rejected=health.acc_rejected)
+
     # ---- the frame pipeline ------------------------------------------------------------
 
     def _frame(self) -> None:
@@ -336,8 +363,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             held, self._texts_held = self._texts_held, None
             for text, severity in held:
                 self.statustext(text, severity)
-        if self.gcs:
-            self._telemetry()
+        if self.telemetry:
+            self.telemetry.send_frame(self.status(), self.buttons.reports(self.t_s))
         if self._kept is not None and self.params.version != self._kept.version:
             self._keep_params()
 
@@ -345,8 +372,8 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         imu = self._imu
         self.t_us = imu.time_usec
         t_s = imu.time_usec * 1e-6
-        if self._start_s is None:
-            self._start_s = t_s
+        if self.started_s is None:
+            self.started_s = t_s
         elif t_s - self.t_s > self.params["FS_BOARD_TIMEOUT"]:
             # The board's clock ran on while none of its frames came: lost on the way (in
             # lockstep too, where the wall-clock "board silent" failsafe cannot see it).
@@ -360,7 +387,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
                                   (imu.xmag, imu.ymag, imu.zmag), self._analog)
         self.t_s, dt = t_s, self.frame.dt_s
         self.est = self.frame.estimate
-        self._failsafes()
+        self.check_failsafes()
         self._thruster_health(t_s)
         for result in self.frame.calibrations:  # taken with the frame by the stepper
             self._apply_calibration(result)
@@ -424,7 +451,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         news = [v for v in new if v.news]  # (a dead one's trial, and its finding it still
         for verdict in news:               # dead, change the allocation silently)
             self.statustext(thruster_line(verdict), mavlink.MAV_SEVERITY_WARNING)
-            self._status_due = True  # ROV_STATUS.thrusters says it too, for the alarm
+            self.status_changed()  # ROV_STATUS.thrusters says it too, for the alarm
         if new:
             flown_around = health.flown_around()
             given_up = self._fly_with(effectiveness(flown_around, self.vehicle.n_thrusters))
@@ -467,7 +494,6 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
 
     def _apply_calibration(self, result) -> None:
         """A calibration the estimator finished: set and keep its values, and say so."""
-        self._calibrating = self.stepper.ekf.calibrating
         self.changes.calibration_finished(result)
         if result.refused:
             self.statustext(result.refused[:50], mavlink.MAV_SEVERITY_WARNING)
@@ -477,12 +503,6 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             f"{n}={v:.4g}" for n, v in result.values.items()))
         self.statustext(text[:50], mavlink.MAV_SEVERITY_WARNING if problems else
                         mavlink.MAV_SEVERITY_INFO)
-
-    def _gcs_age(self) -> float:
-        ages = [self.t_s - t for (sys, comp), t in self.gcs_monitor.last_heard_s.items()]
-        if ages:
-            return min(ages)
-        return self.t_s - (self._start_s if self._start_s is not None else self.t_s)
 
     def check_board_silence(self) -> None:
         """Report a silent board, and keep the GCS informed on the wall clock meanwhile.
@@ -501,11 +521,11 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
             self._silent_report_s = 0.0
         if not self.failsafes.active & mavlink.ROV_FS_BOARD_SILENT:
             return
-        if self.gcs and now - self._silent_report_s >= 1.0:
+        if self.telemetry and now - self._silent_report_s >= 1.0:
             self._silent_report_s = now
-            self._send_heartbeat()
-            if self.frame is not None:
-                self._send_stream(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
+            status = self.status()
+            self.telemetry.heartbeat(status)
+            self.telemetry.send_stream(mavlink.MAVLINK_MSG_ID_ROV_STATUS, status)
 
     def silence_reason(self) -> str:
         """Why the board is (or was) silent, as the end of a STATUSTEXT: ``": SITL behind real
@@ -526,9 +546,10 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         flight_mode = MODES.get(mode)
         if flight_mode is None:
             return f"no mode {mode}: " + MODE_LIST
-        if not force and self.frame is not None:
-            refused = flight_mode.refusal(self.frame.healthy,
-                                          self.stepper.unhealthy_reason(self.frame))
+        if not force:  # before the first frame there is no estimate to hold on
+            healthy = self.frame is not None and self.frame.healthy
+            refused = flight_mode.refusal(healthy, "no board frames yet" if self.frame is None
+                                          else self.stepper.unhealthy_reason(self.frame))
             if refused:
                 return refused
         if mode == self.refi.mode:
@@ -548,7 +569,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.lq.reset()
         self.surface.reset()
         self.flying = self.refi.controller
-        self._status_due = True
+        self.status_changed()
         self.statustext(f"mode {mode_name(self.refi.mode, self.flying)}"
                         + (f": {reason}" if reason else ""), mavlink.MAV_SEVERITY_NOTICE)
 
@@ -557,7 +578,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.buttons.clear_hold()  # an input hold never outlives the armed session it was set in
         if not on:
             self.armed = False
-            self._status_due = True
+            self.status_changed()
             return ACCEPTED, "disarmed"
         self.motor_test.stop("arming")
         if not force:
@@ -579,7 +600,7 @@ class Autopilot(GcsMessages, FailsafeActions, Telemetry):
         self.flying = self.refi.controller
         if self.refi.flight_mode.holds:
             self.refi.set_mode(self.refi.mode, self.est)  # hold where it is when armed
-        self._status_due = True
+        self.status_changed()
         return ACCEPTED, "armed"
 
 

@@ -184,7 +184,7 @@ class OnboardLogs:
         The ground-station link (answers go to every station on it).
     refuse : callable
         ``refuse(reason)``: count a refused request and say why (the node's
-        ``_refuse_input``: at most once a board second).
+        ``refuse_input``: at most once a board second).
     say : callable
         ``say(text)``: a STATUSTEXT of what was done (an erase).
     """

@@ -3,13 +3,17 @@
 Rates come from the ``telemetry`` parameters (SR_*_HZ) and can be changed per message with
 MAV_CMD_SET_MESSAGE_INTERVAL, as ArduPilot does.  The schedule (:class:`StreamSchedule`) runs
 on board time, so the same streams come out in lockstep and in real time.  The encoders
-(:class:`Telemetry`, mixed into the node) build each message from the last frame's state.
+(:class:`Telemetry`) build each message from a :class:`Status`, the node's state as the frame
+left it, and never read the node itself.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from dataclasses import dataclass
 
+from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.params import ParamRegistry
 from rovlink.protocol import (
@@ -17,9 +21,9 @@ from rovlink.protocol import (
     dialect_fingerprint,
     mavlink,
     pwm_us_of_code,
-    statustext_bytes,
     thrusters_field,
 )
+from rovlink.state import Estimate
 
 # The streams of 10 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)
@@ -144,34 +148,138 @@ def _millivolts(v: float) -> int:
     return int(min(65534, v * 1000)) if v == v else _MV_UNKNOWN
 
 
+@dataclass(slots=True)
+class Status:
+    """What the telemetry says of the node, taken once its frame's motor command is sent (the
+    node's ``status()``): the encoders read this, never the node."""
+
+    t_us: int  #: board time of the frame, µs
+    mode: int  #: ROV_CUSTOM_MODE
+    controller: int  #: ROV_CONTROLLER flying
+    manual_input: bool  #: the mode's MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    armed: bool
+    failsafes: int  #: ROV_FAILSAFE bits active
+    est: Estimate
+    frame: object  #: the frame stepper's Feedback (None before the first frame)
+    imu: object  #: the frame's RAW_IMU, as the board sent it
+    codes_sent: list[int]  #: the motor command's codes (reversed motors mirrored)
+    saturated: bool  #: the controller asked for more than the thrusters give
+    board_outputs: tuple[int, int, int]  #: (relays, lamps, state) as the board reports them
+    board_bad: int  #: board frames damaged or unpaired
+    gcs_bad: int  #: ground-station frames that did not parse
+    mode_since_ms: int  #: board time the mode was entered, ms
+    mode_reason: str
+    thrusters: tuple[str, ...]  #: each thruster's verdict, in motor order
+    mag_rejected: int  #: magnetometer samples the estimator rejected
+    acc_rejected: int  #: accelerometer samples the estimator rejected
+
+
 class Telemetry:
-    """The node's messages to the ground stations (mixed into the node, whose state it reads)."""
+    """The node's messages to the ground stations: HEARTBEAT, the streams, AUTOPILOT_VERSION and
+    the SONAR forwarded.
 
-    def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        """Send a STATUSTEXT to the ground stations (UTF-8, cut to MAVLink's 50 bytes at the
-        end of a character: :func:`rovlink.protocol.statustext_bytes`); during a frame, once
-        its motor command is sent (the node's ``_frame``)."""
-        if self._texts_held is not None:
-            self._texts_held.append((text, severity))
-        elif self.gcs:
-            self.gcs.send(self.gcs.mav.statustext_encode(severity, statustext_bytes(text)))
+    Parameters
+    ----------
+    gcs : Endpoint
+        The link to the ground stations.
+    params : ParamRegistry
+        ``telemetry`` group (the stream rates).
+    references : object
+        Encodes ROV_DEC_REF and ROV_LQ_REF: ``dec_ref_message(mav, sysid)`` and
+        ``lq_ref_message(mav, sysid)`` (the node's ReferenceInterface).
+    sysid : int
+        The vehicle's system id (AUTOPILOT_VERSION's uid, the references' target).
+    """
 
-    def _send_heartbeat(self) -> None:
+    def __init__(self, gcs: Endpoint, params: ParamRegistry, references, sysid: int) -> None:
+        self.gcs = gcs
+        self.schedule = StreamSchedule(params)
+        self.status_due = True  #: a ROV_STATUS goes out with the next frame's streams
+        self._hb_second = -1
+        self._sysid = sysid
+        refs = references
+        # Bound once (a table built per frame cost more than the messages it sent). The streams
+        # of 10 Hz and more return (packer, *values) for Endpoint.send_values, which skips
+        # building a message object; the others return the message.
+        self._encoders = {
+            mavlink.MAVLINK_MSG_ID_ATTITUDE: _enc_attitude,
+            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: _enc_attitude_quaternion,
+            mavlink.MAVLINK_MSG_ID_ROV_STATE: _enc_rov_state,
+            mavlink.MAVLINK_MSG_ID_VFR_HUD: _enc_vfr_hud,
+            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _enc_local_position,
+            mavlink.MAVLINK_MSG_ID_SYS_STATUS: lambda s: _enc_sys_status(gcs.mav, s),
+            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: lambda s: _enc_battery(gcs.mav, s),
+            mavlink.MAVLINK_MSG_ID_ROV_STATUS: lambda s: _enc_rov_status(gcs.mav, s),
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: _enc_scaled_pressure,
+            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: _enc_scaled_pressure2,
+            mavlink.MAVLINK_MSG_ID_RAW_IMU: _enc_raw_imu,
+            mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: _enc_servo,
+            mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda s: refs.dec_ref_message(gcs.mav, sysid),
+            mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda s: refs.lq_ref_message(gcs.mav, sysid),
+        }
+
+    def is_stream(self, msg_id: int) -> bool:
+        """Whether ``msg_id`` is one of the streams (MAV_CMD_REQUEST_MESSAGE can ask for it)."""
+        return msg_id in self._encoders
+
+    def send_frame(self, status: Status, named_values: Iterable[tuple[str, float]]) -> None:
+        """A frame's telemetry: the HEARTBEAT once a board second, the NAMED_VALUE_FLOATs
+        (PilotGain, Lights1, ..., ArduSub's names), and the streams due."""
+        gcs, ms = self.gcs, _ms(status)
+        if status.t_us // 1_000_000 != self._hb_second:
+            self._hb_second = status.t_us // 1_000_000
+            self.heartbeat(status)
+        for name, value in named_values:
+            gcs.send(gcs.mav.named_value_float_encode(ms, name.encode(), value))
+        due = self.schedule.due(status.t_us)
+        if self.status_due:
+            self.status_due = False
+            if mavlink.MAVLINK_MSG_ID_ROV_STATUS not in due:
+                due.append(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
+        if due and status.frame is not None:
+            encoders, send, send_values = self._encoders, gcs.send, gcs.send_values
+            for msg_id in due:
+                m = encoders[msg_id](status)
+                if m.__class__ is tuple:
+                    send_values(*m)
+                else:
+                    send(m)
+
+    def encode(self, msg_id: int, status: Status):
+        """Stream ``msg_id``'s message for ``status``: a message, or for the streams of 10 Hz
+        and more (packer, *values) as :meth:`rovlink.endpoint.Endpoint.send_values` takes."""
+        return self._encoders[msg_id](status)
+
+    def send_stream(self, msg_id: int, status: Status) -> bool:
+        """Send stream ``msg_id`` now (MAV_CMD_REQUEST_MESSAGE); False before the first
+        frame, which it needs."""
+        if status.frame is None:
+            return False
+        m = self._encoders[msg_id](status)
+        if m.__class__ is tuple:
+            self.gcs.send_values(*m)
+        else:
+            self.gcs.send(m)
+        return True
+
+    def heartbeat(self, status: Status) -> None:
+        """Send a HEARTBEAT: the mode, armed or not, and MAV_STATE_CRITICAL while a failsafe
+        (but a low battery) is active."""
         base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (
-            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0) | (
-            mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if self.refi.flight_mode.manual_input
+            mavlink.MAV_MODE_FLAG_SAFETY_ARMED if status.armed else 0) | (
+            mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED if status.manual_input
             else mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
-        state = (mavlink.MAV_STATE_CRITICAL if self.failsafes.active & ~mavlink.ROV_FS_BATT_LOW
-                 else mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY)
+        state = (mavlink.MAV_STATE_CRITICAL if status.failsafes & ~mavlink.ROV_FS_BATT_LOW
+                 else mavlink.MAV_STATE_ACTIVE if status.armed else mavlink.MAV_STATE_STANDBY)
         # GENERIC, not ARDUPILOTMEGA: pymavlink and MAVProxy name a submarine's modes by
         # ArduSub's table either way, and claiming ArduPilot would make QGroundControl load its
         # ArduSub plugin, which expects ArduSub's whole parameter set (docs/architecture.md).
         # mavlink_version carries the dialect's version, so logs say which mode table they use.
         self.gcs.send(self.gcs.mav.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE,
                                                     mavlink.MAV_AUTOPILOT_GENERIC, base,
-                                                    self.refi.mode, state, DIALECT_VERSION))
+                                                    status.mode, state, DIALECT_VERSION))
 
-    def _autopilot_version(self):
+    def autopilot_version(self):
         """AUTOPILOT_VERSION: what this vehicle can do, and which software and dialect it runs.
 
         The capabilities are the protocol features it serves (float parameters, MAVLink 2,
@@ -187,140 +295,97 @@ class Telemetry:
         sw = major << 24 | minor << 16 | patch << 8 | mavlink.FIRMWARE_VERSION_TYPE_DEV
         custom = list(bytes.fromhex(dialect_fingerprint()[:16]))
         return self.gcs.mav.autopilot_version_encode(caps, sw, 0, 0, 0, custom, [0] * 8, [0] * 8,
-                                                     0, 0, self.sysid)
+                                                     0, 0, self._sysid)
 
-    def _forward(self, msg) -> None:
+    def forward(self, msg) -> None:
+        """Pass a DISTANCE_SENSOR of the board's (the SONAR) on, as it came."""
         m = self.gcs.mav
         self.gcs.send(m.distance_sensor_encode(
             msg.time_boot_ms, msg.min_distance, msg.max_distance, msg.current_distance,
             msg.type, msg.id, msg.orientation, msg.covariance, msg.horizontal_fov,
             msg.vertical_fov, list(msg.quaternion), msg.signal_quality))
 
-    def _telemetry(self) -> None:
-        if self.t_us // 1_000_000 != self._hb_second:
-            self._hb_second = self.t_us // 1_000_000
-            self._send_heartbeat()
-        for name, value in self.buttons.reports(self.t_s):  # PilotGain, Lights1, ... (ArduSub's)
-            self.gcs.send(self.gcs.mav.named_value_float_encode(self._ms, name.encode(), value))
-        due = self.schedule.due(self.t_us)
-        if self._status_due:
-            self._status_due = False
-            if mavlink.MAVLINK_MSG_ID_ROV_STATUS not in due:
-                due.append(mavlink.MAVLINK_MSG_ID_ROV_STATUS)
-        if due and self.frame is not None:
-            encoders, send, send_values = self._stream_encoders, self.gcs.send, self.gcs.send_values
-            for msg_id in due:
-                m = encoders[msg_id]()
-                if m.__class__ is tuple:
-                    send_values(*m)
-                else:
-                    send(m)
 
-    def _send_stream(self, msg_id: int) -> None:
-        encode = self._stream_encoders.get(msg_id)
-        if encode is not None and self.frame is not None:
-            m = encode()
-            if m.__class__ is tuple:
-                self.gcs.send_values(*m)
-            else:
-                self.gcs.send(m)
+# The stream encoders: each builds its message from a Status.
 
-    # The stream encoders: each builds its message from the state of the last frame. They are
-    # bound once (a table built per frame cost more than the messages it sent). The streams of
-    # 10 Hz and more return (packer, *values) for Endpoint.send_values, which skips building
-    # a message object; the others return the message.
+def _ms(s: Status) -> int:
+    return s.t_us // 1000 & 0xFFFFFFFF
 
-    @property
-    def _ms(self) -> int:
-        return self.t_us // 1000 & 0xFFFFFFFF
 
-    def _enc_attitude(self):
-        est = self.est
-        return (_PACK_ATTITUDE, self._ms, est.roll_rad, est.pitch_rad, est.yaw_rad, est.p_rad_s,
-                est.q_rad_s, est.r_rad_s)
+def _enc_attitude(s: Status):
+    est = s.est
+    return (_PACK_ATTITUDE, _ms(s), est.roll_rad, est.pitch_rad, est.yaw_rad, est.p_rad_s,
+            est.q_rad_s, est.r_rad_s)
 
-    def _enc_attitude_quaternion(self):
-        est = self.est
-        return (_PACK_ATTITUDE_QUATERNION, self._ms, *est.quat_nb, est.p_rad_s, est.q_rad_s,
-                est.r_rad_s)
 
-    def _enc_rov_state(self):
-        est, nan = self.est, math.nan
-        return (_PACK_ROV_STATE, self.t_us, mavlink.ROV_STATE_ESTIMATE, est.quat_nb,
-                (est.p_rad_s, est.q_rad_s, est.r_rad_s), (nan, nan, est.depth_m),
-                (nan, nan, est.depth_rate_m_s), (nan, nan, nan))
+def _enc_attitude_quaternion(s: Status):
+    est = s.est
+    return (_PACK_ATTITUDE_QUATERNION, _ms(s), *est.quat_nb, est.p_rad_s, est.q_rad_s,
+            est.r_rad_s)
 
-    def _enc_vfr_hud(self):
-        est = self.est
-        return (_PACK_VFR_HUD, 0.0, 0.0, int(round(math.degrees(est.yaw_rad))) % 360, 0,
-                -est.depth_m, -est.depth_rate_m_s)
 
-    def _enc_local_position(self):
-        est, nan = self.est, math.nan
-        return _PACK_LOCAL_POSITION, self._ms, nan, nan, est.depth_m, nan, nan, est.depth_rate_m_s
+def _enc_rov_state(s: Status):
+    est, nan = s.est, math.nan
+    return (_PACK_ROV_STATE, s.t_us, mavlink.ROV_STATE_ESTIMATE, est.quat_nb,
+            (est.p_rad_s, est.q_rad_s, est.r_rad_s), (nan, nan, est.depth_m),
+            (nan, nan, est.depth_rate_m_s), (nan, nan, nan))
 
-    def _enc_sys_status(self):
-        M = mavlink
-        health = _SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE  # no fence: never breached, as
-        # ArduPilot reports it (MAVProxy says "fence breach" when the bit is missing)
-        if not self.frame.healthy:
-            health &= ~M.MAV_SYS_STATUS_AHRS
-        if self.failsafes.active & (M.ROV_FS_BATT_LOW | M.ROV_FS_BATT_CRIT):
-            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        return self.gcs.mav.sys_status_encode(
-            _SENSORS_PRESENT, _SENSORS_PRESENT, health, 0, _millivolts(self.frame.battery_min_v),
-            -1, -1, 0,
-            self.counters.board_bad & 0xFFFF, 0, 0, 0, 0)
 
-    def _enc_battery(self):
-        packs = [_millivolts(v) for v in self.frame.battery_v]
-        mv = packs + [_MV_UNKNOWN] * (10 - len(packs))  # no reading yet: every cell unknown
-        return self.gcs.mav.battery_status_encode(
-            0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 32767, mv, -1, -1,
-            -1, -1)
+def _enc_vfr_hud(s: Status):
+    est = s.est
+    return (_PACK_VFR_HUD, 0.0, 0.0, int(round(math.degrees(est.yaw_rad))) % 360, 0,
+            -est.depth_m, -est.depth_rate_m_s)
 
-    def _enc_rov_status(self):
-        f, h = self.frame, self.stepper.health
-        return self.gcs.mav.rov_status_encode(
-            self.t_us, self.refi.mode, int(self.armed), self.failsafes.active, int(f.leak),
-            int(self.out.saturated), h.mag_rejected, h.acc_rejected,
-            self.gcs.parser.bad_frames & 0xFFFFFFFF, f.battery_min_v, *self.board_outputs,
-            self.refi.controller, self.mode_since_ms & 0xFFFFFFFF,
-            self.mode_reason.encode("utf-8", "replace")[:40],
-            thrusters_field(self.thrusters.states()))
 
-    def _enc_scaled_pressure(self):
-        return _PACK_SCALED_PRESSURE, self._ms, self.frame.pressure_pa[0] / 100.0, 0.0, 2500
+def _enc_local_position(s: Status):
+    est, nan = s.est, math.nan
+    return _PACK_LOCAL_POSITION, _ms(s), nan, nan, est.depth_m, nan, nan, est.depth_rate_m_s
 
-    def _enc_scaled_pressure2(self):
-        return _PACK_SCALED_PRESSURE2, self._ms, self.frame.pressure_pa[1] / 100.0, 0.0, 2500
 
-    def _enc_raw_imu(self):
-        imu = self._imu
-        return (_PACK_RAW_IMU, imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro,
-                imu.zgyro, imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
+def _enc_sys_status(mav, s: Status):
+    M = mavlink
+    health = _SENSORS_PRESENT | M.MAV_SYS_STATUS_GEOFENCE  # no fence: never breached, as
+    # ArduPilot reports it (MAVProxy says "fence breach" when the bit is missing)
+    if not s.frame.healthy:
+        health &= ~M.MAV_SYS_STATUS_AHRS
+    if s.failsafes & (M.ROV_FS_BATT_LOW | M.ROV_FS_BATT_CRIT):
+        health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+    return mav.sys_status_encode(
+        _SENSORS_PRESENT, _SENSORS_PRESENT, health, 0, _millivolts(s.frame.battery_min_v),
+        -1, -1, 0, s.board_bad & 0xFFFF, 0, 0, 0, 0)
 
-    def _enc_servo(self):
-        codes = self.codes_sent  # what the board was sent (reversed motors mirrored)
-        pwm = [pwm_us_of_code(c) for c in codes]
-        return (_PACK_SERVO, self.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)
 
-    def _bind_stream_encoders(self) -> dict:
-        """msg id → the bound method that encodes that stream's message now."""
-        refi, sysid = self.refi, self.sysid
-        return {
-            mavlink.MAVLINK_MSG_ID_ATTITUDE: self._enc_attitude,
-            mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: self._enc_attitude_quaternion,
-            mavlink.MAVLINK_MSG_ID_ROV_STATE: self._enc_rov_state,
-            mavlink.MAVLINK_MSG_ID_VFR_HUD: self._enc_vfr_hud,
-            mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: self._enc_local_position,
-            mavlink.MAVLINK_MSG_ID_SYS_STATUS: self._enc_sys_status,
-            mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: self._enc_battery,
-            mavlink.MAVLINK_MSG_ID_ROV_STATUS: self._enc_rov_status,
-            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE: self._enc_scaled_pressure,
-            mavlink.MAVLINK_MSG_ID_SCALED_PRESSURE2: self._enc_scaled_pressure2,
-            mavlink.MAVLINK_MSG_ID_RAW_IMU: self._enc_raw_imu,
-            mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: self._enc_servo,
-            mavlink.MAVLINK_MSG_ID_ROV_DEC_REF: lambda: refi.dec_ref_message(self.gcs.mav, sysid),
-            mavlink.MAVLINK_MSG_ID_ROV_LQ_REF: lambda: refi.lq_ref_message(self.gcs.mav, sysid),
-        }
+def _enc_battery(mav, s: Status):
+    packs = [_millivolts(v) for v in s.frame.battery_v]
+    mv = packs + [_MV_UNKNOWN] * (10 - len(packs))  # no reading yet: every cell unknown
+    return mav.battery_status_encode(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_LION, 32767, mv, -1, -1,
+        -1, -1)
+
+
+def _enc_rov_status(mav, s: Status):
+    f = s.frame
+    return mav.rov_status_encode(
+        s.t_us, s.mode, int(s.armed), s.failsafes, int(f.leak), int(s.saturated),
+        s.mag_rejected, s.acc_rejected, s.gcs_bad & 0xFFFFFFFF, f.battery_min_v,
+        *s.board_outputs, s.controller, s.mode_since_ms & 0xFFFFFFFF,
+        s.mode_reason.encode("utf-8", "replace")[:40], thrusters_field(s.thrusters))
+
+
+def _enc_scaled_pressure(s: Status):
+    return _PACK_SCALED_PRESSURE, _ms(s), s.frame.pressure_pa[0] / 100.0, 0.0, 2500
+
+
+def _enc_scaled_pressure2(s: Status):
+    return _PACK_SCALED_PRESSURE2, _ms(s), s.frame.pressure_pa[1] / 100.0, 0.0, 2500
+
+
+def _enc_raw_imu(s: Status):
+    imu = s.imu
+    return (_PACK_RAW_IMU, imu.time_usec, imu.xacc, imu.yacc, imu.zacc, imu.xgyro, imu.ygyro,
+            imu.zgyro, imu.xmag, imu.ymag, imu.zmag, imu.id, imu.temperature)
+
+
+def _enc_servo(s: Status):
+    pwm = [pwm_us_of_code(c) for c in s.codes_sent]
+    return (_PACK_SERVO, s.t_us & 0xFFFFFFFF, 0, *pwm, 0, 0, 0)

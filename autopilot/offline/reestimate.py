@@ -92,8 +92,8 @@ class Reestimate:
         ``of`` and ``against`` are "new", "logged" or "truth"; samples are matched by board
         time, NaN if either series is missing.
         """
-        a_t, a = self._series(of, signal)
-        b_t, b = self._series(against, signal)
+        a_t, a = self.signal(of, signal)
+        b_t, b = self.signal(against, signal)
         if len(a) == 0 or len(b) == 0:
             return math.nan
         idx = np.searchsorted(a_t, b_t)
@@ -106,7 +106,9 @@ class Reestimate:
         d = d[np.isfinite(d)]
         return float(np.sqrt(np.mean(d * d))) if len(d) else math.nan
 
-    def _series(self, which: str, signal: str) -> tuple[np.ndarray, np.ndarray]:
+    def signal(self, which: str, signal: str) -> tuple[np.ndarray, np.ndarray]:
+        """Times (s) and values of ``signal`` (roll, pitch, yaw rad, depth m) of the ``"new"``
+        estimate, the ``"logged"`` one or the ``"truth"``; empty arrays when the log has none."""
         s = self.series
         prefix = "" if which == "new" else f"{which}_"
         return s.get(f"{prefix}t", np.empty(0)), s.get(f"{prefix}{signal}", np.empty(0))
@@ -353,7 +355,7 @@ def plot(result: Reestimate, path: str | Path) -> Path:
     for ax, sig in zip(axes, SIGNALS, strict=True):
         scale = 1.0 if sig == "depth" else 180.0 / math.pi
         for which, style in (("truth", "k-"), ("logged", "C1--"), ("new", "C0-")):
-            t, y = result._series(which, sig)
+            t, y = result.signal(which, sig)
             if len(y):
                 ax.plot(t - t0, y * scale, style, lw=0.8, label=which)
         ax.set_ylabel("depth m" if sig == "depth" else f"{sig} deg")

@@ -16,6 +16,8 @@ from autopilot.lockstep import Lockstep
 from estimator.thrusters import DEAD, REVERSED, WEAK, ThrusterHealth
 from rovlink.protocol import MOTOR_NAMES, mavlink, thruster_states
 
+ROV_STATUS = mavlink.MAVLINK_MSG_ID_ROV_STATUS
+
 CYCLE = [(0.0, 2.0, 0.0, 0.0), (30.0, 2.0, 0.4, 0.0), (30.0, 2.5, 0.0, 0.2),
          (-20.0, 2.5, 0.6, 0.0), (-20.0, 1.8, 0.0, -0.2), (10.0, 2.2, 0.3, 0.0)]
 STEP_S = 4.0
@@ -117,7 +119,7 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
                       "% of its thrust"]
     assert loop.ap.thrusters.verdicts[3].t_s - t_fault < 3.0
     # ...and ROV_STATUS carries it, for the station's alarm (until the next arming)
-    status = loop.ap._enc_rov_status()
+    status = loop.ap.telemetry.encode(ROV_STATUS, loop.ap.status())
     status.pack(loop.ap.gcs.mav)  # as it goes on the wire: the extension field included
     decoded = mavlink.MAVLink(None).decode(status.get_msgbuf())
     assert thruster_states(decoded.thrusters) == ("ok", "ok", "ok", "dead", "ok")
@@ -128,7 +130,8 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
     assert station.alarm_conditions(10.0)["thruster:zf"] == "THRUSTER zf DEAD"
     loop.ap.arm(False)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)  # judged afresh
-    assert thruster_states(loop.ap._enc_rov_status().thrusters) == ("ok",) * 5
+    status = loop.ap.telemetry.encode(ROV_STATUS, loop.ap.status())
+    assert thruster_states(status.thrusters) == ("ok",) * 5
 
 
 def test_motors_the_board_watchdog_cut_are_not_judged_dead():

@@ -206,7 +206,7 @@ def test_the_setup_tab_of_a_live_vehicle_downloads_its_logs(window, lockstep_veh
     folder.path_of(1).write_bytes(old)
     v = lockstep_vehicle(window.port)
     ap = v.ls.ap
-    ap.onboard_logs = OnboardLogs(folder, ap.gcs, ap._refuse_input, ap.statustext)
+    ap.onboard_logs = OnboardLogs(folder, ap.gcs, ap.refuse_input, ap.statustext)
     wait_for(lambda: window.tab(1) is not None)
     panel = window.tab(1).logs
     assert panel in window.tab(1).setup.sections
