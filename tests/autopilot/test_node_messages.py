@@ -12,6 +12,7 @@ import math
 
 import pytest
 
+from autopilot.failsafe import NAMES
 from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, SURFACE
 from autopilot.node import Autopilot
 from rovlink.endpoint import Endpoint
@@ -476,4 +477,7 @@ def test_every_failsafe_starts_at_its_severity_and_ends_at_info():
         (CRITICAL, "FAILSAFE estimator unhealthy: no pressure"),
         (INFO, "estimator unhealthy cleared"),
     ]
+    started = {text.removeprefix("FAILSAFE ").split(":")[0]
+               for _, text in _failsafe_lines(n.heard[start:]) if text.startswith("FAILSAFE")}
+    assert started == set(NAMES.values()) - {"board silent"}  # a new failsafe belongs here
     assert n.ap.armed and n.ap.failsafes.active == 0

@@ -1,7 +1,7 @@
 """What the vehicle says about its failsafes, on the whole vehicle in lockstep: a leak said at
-once and every 20 s armed or not (as ArduSub says "Leak Detected"), the severity of a failsafe
-that starts and of one that ends, and a battery at its threshold that starts "battery low"
-once instead of once a frame."""
+once and every 20 s armed or not (as ArduSub says "Leak Detected"), and a battery at its
+threshold that starts "battery low" once instead of once a frame.  The severity of every
+failsafe that starts and ends is in tests/autopilot/test_node_messages.py."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ import collections
 import pytest
 from rovtest.autotest import AutoTest
 
-from autopilot.failsafe import NAMES, Event
 from autopilot.failsafe_actions import LEAK_REMINDER, LEAK_REPEAT_S
 from rovlink.protocol import mavlink
 
@@ -72,19 +71,6 @@ def test_with_fs_leak_enable_0_a_leak_is_no_alarm_but_rov_status_carries_it():
     assert _leak_lines(_listen(t, LEAK_REPEAT_S + 2.0)) == []
     status = t.last("ROV_STATUS")
     assert status.leak == 1 and not status.failsafes & mavlink.ROV_FS_LEAK and not t.ap.armed
-
-
-def test_every_failsafe_that_ends_is_said_at_info_and_starts_at_its_severity():
-    """The severity of every failsafe's line: its end is INFO (the vehicle is back to normal),
-    its start CRITICAL but a leak (EMERGENCY) and a pilot input lost that only warns
-    (WARNING, FS_PILOT_INPUT 1)."""
-    ap = AutoTest(seed=5).ap
-    for flag in NAMES:
-        assert ap._severity(Event(flag, False)) == INFO, NAMES[flag]
-    starts = {NAMES[flag]: ap._severity(Event(flag, True)) for flag in NAMES}
-    assert starts == {"GCS lost": CRITICAL, "pilot input lost": mavlink.MAV_SEVERITY_WARNING,
-                      "LEAK": EMERGENCY, "battery low": CRITICAL, "battery critical": CRITICAL,
-                      "estimator unhealthy": CRITICAL, "board silent": CRITICAL}
 
 
 def _hovering(t: AutoTest) -> float:
