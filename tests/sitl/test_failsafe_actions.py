@@ -8,12 +8,9 @@ stories in ``test_autopilot.py``; here are the other values, and SYSID_MYGCS.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import pytest
 from rovtest.autotest import AutoTest
 
-from autopilot.failsafe import GCS_LOST, Event
 from rovlink.endpoint import Endpoint
 from rovlink.protocol import COMP_GCS, mavlink
 
@@ -109,14 +106,20 @@ def test_gcs_lost_with_fs_gcs_enable_3_never_leaves_surface(dived):
 
 
 def test_gcs_lost_with_fs_gcs_enable_3_surfaces_when_no_depth_can_be_held(dived):
-    """ALT_HOLD needs a healthy estimate; the frame the GCS is lost says it is not (forced
-    here, the one way to get exactly that frame): the vehicle surfaces instead."""
+    """ALT_HOLD needs a healthy estimator; with one pressure port open and the other stuck it
+    has no depth (FS_EKF_ACTION 1 only warns of it, so STABILIZE goes on): the lost GCS
+    surfaces the vehicle instead."""
     t = dived
     assert t.set_mode(STABILIZE) == ACCEPTED
     _set(t, "FS_GCS_ENABLE", 3)
-    t.ap.frame = replace(t.ap.frame, healthy=False)
-    t.ap._failsafe_act(Event(GCS_LOST, True))
-    assert t.ap.refi.mode == SURFACE and t.ap.armed
+    _set(t, "FS_EKF_ACTION", 1)
+    t.sim.faults.inject("pressure_open", index=0)
+    t.sim.faults.inject("pressure_stuck", index=1)
+    t.wait(lambda: _said(t, "FAILSAFE estimator unhealthy: no pressure"), 3.0,
+           "the estimator without depth", seen=lambda: t.statustexts[-5:])
+    t.stop_heartbeats()
+    t.wait(lambda: t.ap.refi.mode == SURFACE, 3.0, "SURFACE after the 2 s GCS timeout")
+    assert _said(t, "mode SURFACE: FAILSAFE GCS lost, estimator bad") and t.ap.armed
 
 
 # ---- FS_PILOT_INPUT -------------------------------------------------------------------------
