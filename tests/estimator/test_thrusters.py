@@ -117,9 +117,7 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
                       "% of its thrust"]
     assert loop.ap.thrusters.verdicts[3].t_s - t_fault < 3.0
     # ...and ROV_STATUS carries it, for the station's alarm (until the next arming)
-    status = loop.ap._enc_rov_status()
-    status.pack(loop.ap.gcs.mav)  # as it goes on the wire: the extension field included
-    decoded = mavlink.MAVLink(None).decode(status.get_msgbuf())
+    decoded = _rov_status(loop)  # as the station reads it: the extension field included
     assert thruster_states(decoded.thrusters) == ("ok", "ok", "ok", "dead", "ok")
     from gcs.vehicle import VehicleState
 
@@ -128,7 +126,16 @@ def test_the_autopilot_says_a_dead_thruster_once_and_judges_none_on_deck():
     assert station.alarm_conditions(10.0)["thruster:zf"] == "THRUSTER zf DEAD"
     loop.ap.arm(False)
     loop.arm_now(mavlink.ROV_MODE_ALT_HOLD, 1)  # judged afresh
-    assert thruster_states(loop.ap._enc_rov_status().thrusters) == ("ok",) * 5
+    assert thruster_states(_rov_status(loop).thrusters) == ("ok",) * 5
+
+
+def _rov_status(loop):
+    """The ROV_STATUS the station gets when it asks for one now (MAV_CMD_REQUEST_MESSAGE)."""
+    loop.gcs_log, start = True, len(loop.received)
+    loop.send_command(mavlink.MAV_CMD_REQUEST_MESSAGE, mavlink.MAVLINK_MSG_ID_ROV_STATUS)
+    loop.step()
+    loop.gcs_log = False
+    return [m for m in loop.received[start:] if m.get_type() == "ROV_STATUS"][-1]
 
 
 def test_motors_the_board_watchdog_cut_are_not_judged_dead():
