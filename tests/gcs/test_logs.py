@@ -198,15 +198,12 @@ def test_the_setup_tab_of_a_live_vehicle_downloads_its_logs(window, lockstep_veh
                                                             wait_for):
     """The panel as a pilot finds it: the Setup tab of the vehicle's tab, fed by the station's
     own link (VehicleState queues the LOG_* messages, the tab hands them to the panel)."""
-    from autopilot.onboard_logs import OnboardLogs
-
     folder = LogFolder(tmp_path / "onboard")
     folder.path.mkdir()
     old = random.Random(4).randbytes(9_000)
     folder.path_of(1).write_bytes(old)
     v = lockstep_vehicle(window.port)
-    ap = v.ls.ap
-    ap.onboard_logs = OnboardLogs(folder, ap.gcs, ap._refuse_input, ap.statustext)
+    v.ls.ap.onboard_logs.folder = folder  # what `rov autopilot --log-dir` serves
     wait_for(lambda: window.tab(1) is not None)
     panel = window.tab(1).logs
     assert panel in window.tab(1).setup.sections
