@@ -6,9 +6,11 @@ from __future__ import annotations
 
 import pytest
 
+from autopilot import persistence
 from autopilot.lockstep import Lockstep
 from autopilot.modes import ALT_HOLD, SURFACE
 from autopilot.node import CONTROL_FAILURES_TO_SURFACE
+from autopilot.persistence import save_changed_params
 from rovlink.protocol import MOTOR_STOP_CODE, mavlink
 
 
@@ -25,13 +27,14 @@ def holding():
 
 
 def test_the_motor_command_goes_before_the_frames_texts_and_the_parameter_file(holding,
-                                                                               tmp_path):
+                                                                               tmp_path,
+                                                                               monkeypatch):
     """A frame in which a failsafe starts (a leak) and a parameter changed: the board gets its
     motor command before the station hears the failsafe, and the file is written last."""
     loop, ap = holding, holding.ap
     ap.param_file = tmp_path / "rov.param"
     order = []
-    board_send, gcs_send, keep = ap.board.send_values, ap.gcs.send, ap._kept.keep
+    board_send, gcs_send = ap.board.send_values, ap.gcs.send
 
     def to_board(*a):
         order.append("motor command")
@@ -42,11 +45,12 @@ def test_the_motor_command_goes_before_the_frames_texts_and_the_parameter_file(h
             order.append("statustext")
         return gcs_send(m)
 
-    def kept(t_s):
+    def write(params, path):
         order.append("param file")
-        return keep(t_s)
+        return save_changed_params(params, path)
 
-    ap.board.send_values, ap.gcs.send, ap._kept.keep = to_board, to_gcs, kept
+    ap.board.send_values, ap.gcs.send = to_board, to_gcs
+    monkeypatch.setattr(persistence, "save_changed_params", write)
     ap.params.set("REF_SPEED_MAX", 0.4)
     loop.sim.faults.inject("leak")
     for _ in range(50):
