@@ -548,7 +548,7 @@ class Autopilot(GcsMessages, FailsafeActions):
             return f"no mode {mode}: " + MODE_LIST
         if not force:  # before the first frame there is no estimate to hold on
             healthy = self.frame is not None and self.frame.healthy
-            refused = flight_mode.refusal(healthy, "no board frames yet" if self.frame is None
+            refused = flight_mode.refusal(healthy, "no frames yet" if self.frame is None
                                           else self.stepper.unhealthy_reason(self.frame))
             if refused:
                 return refused

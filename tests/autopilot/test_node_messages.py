@@ -338,6 +338,15 @@ def test_a_holding_mode_is_refused_while_the_estimator_is_unhealthy():
     assert acks(n.set_mode(SURFACE))[0][1] == ACCEPTED  # SURFACE holds nothing: no estimate
 
 
+def test_a_holding_mode_is_refused_before_the_first_board_frame_and_manual_is_not():
+    n = Node()
+    heard = n.set_mode(ALT_HOLD)
+    assert acks(heard) == [(mavlink.MAV_CMD_DO_SET_MODE, DENIED, STATION, COMP_GCS)]
+    assert texts(heard) == ["mode refused: estimator unhealthy: no frames yet"]
+    assert n.ap.refi.mode == MANUAL
+    assert acks(n.set_mode(SURFACE))[0][1] == ACCEPTED
+
+
 # ---- other commands ------------------------------------------------------------------------
 
 
