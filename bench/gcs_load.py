@@ -151,7 +151,8 @@ def main() -> int:
 
     try:
         pad = VirtualPad()
-        if not spin(app, lambda: window.tab(1) is not None and window.pad.connected, 20):
+        if not spin(app, lambda: window.tab(1) is not None
+                    and window.pilot_input.pad.connected, 20):
             print("gcs_load: no vehicle or no pad", file=sys.stderr)
             return 1
         window.tab_widget.setCurrentWidget(window.tab(1))

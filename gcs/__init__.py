@@ -10,7 +10,9 @@ known about a vehicle, built from MAVLink messages alone).  The rest, one job pe
 - :mod:`gcs.params` — the parameters a vehicle reported, checks before a set, .param files
 - :mod:`gcs.gamepad` — the SDL GameController, the (remappable) map, MANUAL_CONTROL pacing
 - :mod:`gcs.virtualpad` — an SDL virtual pad for tests and benchmarks
-- :mod:`gcs.playback` — tlogs played into the same views
+- :mod:`gcs.pilot_input` — pad, keyboard or on-screen sticks, one MANUAL_CONTROL
+- :mod:`gcs.playback` — tlogs played into the same views; :mod:`gcs.playback_bar` — its bar
+- :mod:`gcs.link_state` — the top bar's link state of each vehicle
 - :mod:`gcs.tab`, :mod:`gcs.widgets` — what is on screen
 - :mod:`gcs.commands` — the command line
 

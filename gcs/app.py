@@ -24,15 +24,9 @@ playback uses), so the banner is up within one poll of the message that raises i
 inside the 0.5 s required).  Every tick first asks the link whether the station stood still
 (:meth:`gcs.link.GcsLink.check_stall`).
 
-The top bar shows each vehicle's link as it is now (:func:`link_state_text`): its round trip by
-TIMESYNC and the messages lost, and — in amber — how old the newest data is once it arrived
-more than :data:`LATE_DATA_S` late, or — in red — NO LINK.  Its width is fixed; what does not
-fit ends in "…" (:func:`elide_pieces`), and its tooltip has every vehicle's whole line.
-
-The pilot's input is the gamepad when one is connected, else the keyboard or the on-screen
-sticks if the pilot chose one ("drive with" in the status bar), else none; all of them make the
-same MANUAL_CONTROL (:meth:`MainWindow._drive`).  The status bar always says which (README,
-"Driving without a gamepad").
+The top bar shows each vehicle's link as it is now (:mod:`gcs.link_state`); the status bar the
+pilot's input, which drives the live vehicle on screen (:mod:`gcs.pilot_input`); the bar under
+the toolbar a tlog's playback (:mod:`gcs.playback_bar`), whose vehicles get tabs of their own.
 
 Problems a user can cause or meet — an address that cannot be opened, nothing heard from a
 vehicle, a bad gamepad map, an unreadable or damaged tlog — are shown in the notice bar under
@@ -42,7 +36,6 @@ the toolbar, never as a traceback.
 from __future__ import annotations
 
 import html
-import math
 import signal
 import sys
 import time
@@ -53,50 +46,25 @@ from pathlib import Path
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from gcs.alarms import Alarm, AlarmBoard, AlarmFeed
-from gcs.gamepad import NEUTRAL_FIELDS, Gamepad, ManualControlSender, load_map
-from gcs.keyboard import KEY_HELP, KeyboardDriver
 from gcs.link import DEFAULT_CONNECT, GCS_SYSID, GcsLink, open_links
-from gcs.playback import SPEEDS, TlogPlayer, vehicle_name
+from gcs.link_state import LinkStateLabel
+from gcs.pilot_input import DEFAULT_FALLBACK, PilotInput
+from gcs.playback import TlogPlayer, vehicle_name
+from gcs.playback_bar import PlaybackBar
 from gcs.recording import VideoRecorders, attach_playback_video
 from gcs.statusfile import StatusLogFile
 from gcs.tab import VehicleCommands, VehicleTab
-from gcs.vehicle import LINK_LOST_S, VehicleState
+from gcs.vehicle import VehicleState
 from gcs.widgets.alarms import AlarmBanner
 from gcs.widgets.controls import emergency_shortcut
 from gcs.widgets.simulation import SimTruthLinks
-from gcs.widgets.sticks import VirtualSticks
 from gcs.widgets.video import PilotView, VideoSources
 from rovlink.links import Transport
 from rovlink.protocol import mavlink
 from rovlink.signing import enable_signing
 
 FAST_MS, FRAME_MS, SLOW_MS = 10, 30, 100
-#: Without a pad, the pilot drives with one of these (the "drive with" box); a pad that is
-#: connected always drives instead.  The default is the keyboard: a new pilot without a pad
-#: expects to drive.
-FALLBACK_SOURCES = (("none", "pad only"), ("keyboard", "pad, else keyboard"),
-                    ("sticks", "pad, else on-screen sticks"))
-DEFAULT_FALLBACK = "keyboard"
-NO_PILOT_INPUT = "no pilot input: connect a pad, or use keyboard/sticks"
 NOTHING_HEARD_S = 5.0  #: say so when no vehicle was heard this long after start, s
-#: A vehicle's link is "late" in the top bar (amber, with the data's age) once its newest data
-#: arrived more than this after the vehicle's time of it, or its round trip is longer, s: well
-#: above what a sound link and the station's own polling on a loaded machine add (tens to a
-#: few hundred ms), far below the 10 s a pilot was left flying by without a word (Cockpit
-#: #2618), and shorter than LINK_LOST_S, so a link is seen late before it is seen lost.
-LATE_DATA_S = 1.0
-#: The top bar's link state, fixed (a changing text never re-lays out the window): about two
-#: vehicles' lines; what does not fit ends in "…", and the tooltip has every vehicle's line.
-LINK_STATE_WIDTH_PX = 520
-_NO_LINK_CSS = "background:#c00000; color:white"  #: a silent link, in the top bar
-_LATE_CSS = "background:#ffb74d; color:#3e1f00; font-weight:bold"  #: a late one
-_LINK_SEPARATOR = (" \u00a0│\u00a0 ", "")
-_LINK_STATE_HELP = (
-    "Each vehicle's link now: the round trip of a TIMESYNC request (once a second; — while "
-    "the vehicle does not answer them), the messages lost by their sequence numbers over 5 s, "
-    "and how old the newest data is once it arrived more than {late:g} s after the vehicle's "
-    "time of it or the round trip is longer (amber), or NO LINK after {lost:g} s of silence "
-    "(red).")
 DEFAULT_SIZE = (1280, 800)
 
 
@@ -119,7 +87,7 @@ class GcsOptions:
     #: video sources given by hand, system id → "udp:PORT" or "/dev/videoN" (gcs.camera)
     video: dict[int, str] = field(default_factory=dict)
     video_discovery: bool = True  #: ask the vehicles' cameras (component 100) for their stream
-    #: what drives without a pad: "none", "keyboard" or "sticks" (FALLBACK_SOURCES)
+    #: what drives without a pad: "none", "keyboard" or "sticks" (gcs.pilot_input.FALLBACK_SOURCES)
     drive_with: str = DEFAULT_FALLBACK
     #: ``factory(source)`` → a video receiver; None: rovlink.video.VideoReceiver (tests: fakes)
     video_receiver: Callable[[str], object] | None = None
@@ -181,20 +149,8 @@ class MainWindow(QtWidgets.QMainWindow):
         self.tabs: dict[tuple[str, int], VehicleTab] = {}
         for sysid in o.vehicles:
             self.link.fleet.add(sysid)
-        self.player: TlogPlayer | None = None
-        self.playback_ready = False  #: the tlog is loaded and its problems (if any) shown
-        self._play_wall = time.monotonic()
-        self.pad: Gamepad | None = None
-        self.sender = ManualControlSender()
-        self.pad_target: int | None = None
-        self.pad_lost = False  #: a pad was unplugged and none is back: neutral commands go out
-        if o.gamepad:
-            self._start_gamepad(o.gamepad_map)
-        self.keyboard = KeyboardDriver(self, lambda: self.pilot_source() == "keyboard")
-        index = self.source_box.findData(o.drive_with)
-        self.source_box.setCurrentIndex(index if index >= 0 else 0)
-        self._fallback_changed()
-        self._last_source = self.pilot_source()
+        self.pilot_input = PilotInput(self, self.link, self.pad_label, self.notice, o.gamepad,
+                                      o.gamepad_map, o.drive_with)
         self._shortcuts = emergency_shortcut(self, self.emergency_current, self.emergency_all)
         quit_key = QtGui.QShortcut(QtGui.QKeySequence("Ctrl+Q"), self)  # not StandardKey.Quit:
         # empty on some platforms (offscreen)
@@ -211,8 +167,6 @@ class MainWindow(QtWidgets.QMainWindow):
             t.timeout.connect(slot)
             t.start(ms)
             self._timers.append(t)
-        self._load_timer = QtCore.QTimer(self)
-        self._load_timer.timeout.connect(self._load_step)
         self._add_new_tabs()
         if o.playback:
             self.open_tlog(o.playback)
@@ -225,10 +179,7 @@ class MainWindow(QtWidgets.QMainWindow):
         bar.setMovable(False)
         self.link_label = QtWidgets.QLabel()
         self.pad_label = QtWidgets.QLabel()
-        #: each vehicle's link now: round trip, loss, late data (link_state_text)
-        self.link_state = QtWidgets.QLabel()
-        self.link_state.setTextFormat(QtCore.Qt.TextFormat.RichText)
-        self.link_state.setFixedWidth(LINK_STATE_WIDTH_PX)  # its text changes 10 times a second
+        self.link_state = LinkStateLabel()  #: each vehicle's link now
         bar.addWidget(self.link_label)
         bar.addSeparator()
         bar.addWidget(self.link_state)
@@ -244,32 +195,10 @@ class MainWindow(QtWidgets.QMainWindow):
         opened.triggered.connect(self._open_tlog_dialog)
         shot = bar.addAction("Screenshot…")
         shot.triggered.connect(self._screenshot_dialog)
-
-        self.play_bar = QtWidgets.QToolBar("playback")
-        self.play_bar.setMovable(False)
+        self.playback = PlaybackBar(self.notice, self.clear_notice, self._playback_moved,
+                                    self._playback_closed)
         self.addToolBarBreak()
-        self.addToolBar(self.play_bar)
-        self.play_button = QtWidgets.QPushButton("Pause")
-        self.play_button.clicked.connect(self._play_clicked)
-        self.seek_slider = QtWidgets.QSlider(QtCore.Qt.Orientation.Horizontal)
-        self.seek_slider.setRange(0, 1000)
-        self.seek_slider.setMinimumWidth(300)
-        self.seek_slider.sliderMoved.connect(self._seek_moved)
-        self.play_time = QtWidgets.QLabel("")
-        self.play_time.setFixedWidth(170)  # a changing text must not re-lay out the window
-        self.speed_box = QtWidgets.QComboBox()
-        for s in SPEEDS:
-            self.speed_box.addItem(f"{s:g}×", s)
-        self.speed_box.setCurrentIndex(SPEEDS.index(1.0))
-        self.speed_box.currentIndexChanged.connect(
-            lambda: self.player and self.player.set_speed(self.speed_box.currentData()))
-        close = QtWidgets.QPushButton("Close tlog")
-        close.clicked.connect(self.close_tlog)
-        self.play_file = QtWidgets.QLabel("")
-        for w in (QtWidgets.QLabel(" tlog "), self.play_file, self.play_button, self.seek_slider,
-                  self.play_time, QtWidgets.QLabel(" speed "), self.speed_box, close):
-            self.play_bar.addWidget(w)
-        self.play_bar.hide()
+        self.addToolBar(self.playback)
 
         central = QtWidgets.QWidget()
         lay = QtWidgets.QVBoxLayout(central)
@@ -290,35 +219,6 @@ class MainWindow(QtWidgets.QMainWindow):
         lay.addWidget(self.tab_widget, 1)
         lay.addWidget(self.empty, 1)
         self.setCentralWidget(central)
-        self._build_pilot_input()
-
-    def _build_pilot_input(self) -> None:
-        """The pilot's input without a pad: the "drive with" box and the input label in the
-        status bar, the on-screen sticks in a dock under the tabs (shown when chosen)."""
-        self.source_box = QtWidgets.QComboBox()
-        for key, text in FALLBACK_SOURCES:
-            self.source_box.addItem(text, key)
-        self.source_box.setToolTip(KEY_HELP)
-        # No keyboard focus: the box would take letters to search its items, and the keys are
-        # what the pilot has just chosen to drive with.
-        self.source_box.setFocusPolicy(QtCore.Qt.FocusPolicy.NoFocus)
-        self.source_box.currentIndexChanged.connect(self._fallback_changed)
-        self.pilot_label = QtWidgets.QLabel(NO_PILOT_INPUT)
-        self.pilot_label.setFixedWidth(460)  # a changing text must not re-lay out the window
-        self.pilot_label.setToolTip(KEY_HELP + " What a silence does is the vehicle's "
-                                    "FS_PILOT_INPUT, not this station's.")
-        bar = self.statusBar()
-        bar.setSizeGripEnabled(False)
-        bar.addPermanentWidget(QtWidgets.QLabel("drive with:"))
-        bar.addPermanentWidget(self.source_box)
-        bar.addPermanentWidget(self.pilot_label)
-        self.sticks = VirtualSticks()
-        self.sticks_dock = QtWidgets.QDockWidget("On-screen sticks")
-        self.sticks_dock.setObjectName("sticks")
-        self.sticks_dock.setWidget(self.sticks)
-        self.sticks_dock.setFeatures(QtWidgets.QDockWidget.DockWidgetFeature.NoDockWidgetFeatures)
-        self.addDockWidget(QtCore.Qt.DockWidgetArea.BottomDockWidgetArea, self.sticks_dock)
-        self.sticks_dock.hide()
 
     # ---- notices -------------------------------------------------------------------------
 
@@ -373,8 +273,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def _add_new_tabs(self) -> None:
         fleets = [("live", self.link.fleet)]
-        if self.player is not None:
-            fleets.append(("tlog", self.player.fleet))
+        if self.playback.player is not None:
+            fleets.append(("tlog", self.playback.player.fleet))
         for source, fleet in fleets:
             while fleet.new:
                 self.link.quiet()  # its first paint may stand the station still: no news
@@ -385,7 +285,7 @@ class MainWindow(QtWidgets.QMainWindow):
                 self.tabs[(source, sysid)] = tab
                 tab.video.pilot_button.clicked.connect(self.pilot.enter)
                 if source == "tlog":  # the video recorded beside the tlog, at its position
-                    player = self.player
+                    player = self.playback.player
                     attach_playback_video(tab.video, player.path, sysid,
                                           lambda p=player: p.t0_s + p.position_s)
                 index = self.tab_widget.addTab(tab, tab.title())
@@ -410,22 +310,14 @@ class MainWindow(QtWidgets.QMainWindow):
     def _tab_changed(self, index: int) -> None:
         tab = self.current_tab()
         target = tab.sysid if tab is not None and tab.live else None
-        if target != self.pad_target:
-            self._release_pilot_input()  # keys and sticks held do not carry to another vehicle
-            if self.pad_target is not None and (self.pad is not None and self.pad.connected
-                                                or self.pad_lost
-                                                or self.pilot_source() != "none"):
-                # The pad moves to another vehicle: leave this one with neutral sticks.
-                self.link.manual_control(self.pad_target, *NEUTRAL_FIELDS)
-            self.pad_target = target
-            self.sender = ManualControlSender()  # no press seen for one vehicle goes to another
+        self.pilot_input.set_target(target)
         if tab is not None:
             tab.frame(self._now(tab))
             tab.refresh(self._now(tab))
 
     def _now(self, tab: VehicleTab) -> float:
-        if not tab.live and self.player is not None:
-            return self.player.position_s
+        if not tab.live and self.playback.player is not None:
+            return self.playback.player.position_s
         return self.link.now()
 
     # ---- timers --------------------------------------------------------------------------
@@ -437,12 +329,9 @@ class MainWindow(QtWidgets.QMainWindow):
             self.notice("link:poll", f"link error: {type(e).__name__}: {e}", "error")
         now = self.link.now()
         self._add_new_tabs()
-        self._drive(now)
-        if self.player is not None and self.player.playing:
-            wall = time.monotonic()
-            self.player.advance(wall - self._play_wall)
-            self._play_wall = wall
-            self._add_new_tabs()
+        driven = self.tabs.get(("live", self.pilot_input.target))  # its sliders may drive
+        self.pilot_input.drive(now, driven is not None and driven.controls.sliders.driving)
+        self.playback.advance()
         self.sim.poll()  # the SITLs' truth channels, once for every tab
         for tab in self._live_tabs():
             tab.tick(now)
@@ -473,7 +362,7 @@ class MainWindow(QtWidgets.QMainWindow):
             colour = QtGui.QColor("#c00000") if alarms else QtGui.QColor()
             self.tab_widget.tabBar().setTabTextColor(i, colour)
         self._status_line(now)
-        self._playback_ui()
+        self.playback.refresh()
         self.videos.poll(self.tabs.values(), now)
 
     def _status_line(self, now: float) -> None:
@@ -483,37 +372,16 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.link.endpoint.tlog is not None:
             text += f" · logging to {self.link.endpoint.tlog.path.name}"
         self.link_label.setText(text)
-        live = [self.link.fleet.vehicles[t.sysid] for t in self._live_tabs()
-                if t.sysid in self.link.fleet.vehicles]
-        lines = [link_state_pieces(s, now) for s in live]
-        # red, then amber, then the rest (each in tab order): what is cut for width is never a
-        # vehicle that has lost its link
-        lines.sort(key=lambda line: (line[0][1] != _NO_LINK_CSS, line[0][1] != _LATE_CSS))
-        pieces = [p for k, line in enumerate(lines) for p in ([_LINK_SEPARATOR] if k else [])
-                  + line]
-        label = self.link_state
-        font = label.font()
-        bold = QtGui.QFont(font)
-        bold.setBold(True)
-        # A few pixels short of the label: the widths of the pieces add up to within that of
-        # the laid-out text.
-        shown = elide_pieces(pieces, QtGui.QFontMetrics(font), QtGui.QFontMetrics(bold),
-                             label.contentsRect().width() - 4)
-        state_text = rich_text(shown)
-        if label.text() != state_text:
-            label.setText(state_text)
-        # Every vehicle's whole line, those cut off too (their lines change unseen).
-        tip = "\n".join([" ".join("".join(text for text, _ in line).split()) for line in lines]
-                        + ["", _LINK_STATE_HELP.format(late=LATE_DATA_S, lost=LINK_LOST_S)])
-        if label.toolTip() != tip:
-            label.setToolTip(tip)
-        if not heard and now > NOTHING_HEARD_S and self.link.transports and self.player is None:
+        self.link_state.show_states([self.link.fleet.vehicles[t.sysid] for t in self._live_tabs()
+                                     if t.sysid in self.link.fleet.vehicles], now)
+        if (not heard and now > NOTHING_HEARD_S and self.link.transports
+                and self.playback.player is None):
             self.notice("nothing-heard", f"nothing heard on {self.link.names} for {now:.0f} s: "
                         "is the autopilot running and sending to this address "
                         "(rov autopilot sends to 127.0.0.1:14550 by default)?")
         elif heard:
             self.clear_notice("nothing-heard")
-        self._pad_status()
+        self.pilot_input.show_status()
 
     # ---- alarms --------------------------------------------------------------------------
 
@@ -526,9 +394,9 @@ class MainWindow(QtWidgets.QMainWindow):
         self.link.check_stall()
         # The station's own conditions; the vehicles' and the rules over them (the pilot-input
         # alarm only while this station drives the vehicle) are the feed's, as in a playback.
-        self.feed.extra = ({self.pad_target: {"gamepad": "GAMEPAD UNPLUGGED: sending neutral "
-                                                         "sticks"}}
-                           if self.pad_lost and self.pad_target is not None else {})
+        pilot = self.pilot_input
+        self.feed.extra = ({pilot.target: {"gamepad": "GAMEPAD UNPLUGGED: sending neutral sticks"}}
+                           if pilot.pad_lost and pilot.target is not None else {})
         for state in self.link.fleet.vehicles.values():
             self.feed.check(state, now)
         # A playback's alarms are raised by its player as it feeds the records (a seek
@@ -556,7 +424,8 @@ class MainWindow(QtWidgets.QMainWindow):
             if state is None:
                 continue
             live = state is self.link.fleet.vehicles.get(state.sysid)
-            now = self.link.now() if live else (self.player.position_s if self.player else 0.0)
+            player = self.playback.player
+            now = self.link.now() if live else (player.position_s if player else 0.0)
             text = f"acknowledged by {how}: {alarm.text}{' (cleared)' if not alarm.active else ''}"
             state.note(state.placed_now(now), text, mavlink.MAV_SEVERITY_INFO)
             if live:
@@ -576,130 +445,6 @@ class MainWindow(QtWidgets.QMainWindow):
         """EMERGENCY for every live vehicle."""
         for tab in self._live_tabs():
             self.link.emergency(tab.sysid)
-
-    # ---- gamepad -------------------------------------------------------------------------
-
-    def _start_gamepad(self, map_path: str | None) -> None:
-        mapping, problem = load_map(map_path)
-        if problem:
-            self.notice("gamepad-map", problem)
-        self.pad = Gamepad(mapping)
-        if not self.pad.start():
-            self.notice("gamepad", self.pad.error or "no gamepad support")
-
-    def _drive(self, now: float) -> None:
-        """Poll the pad, act on the station's buttons, send MANUAL_CONTROL (sticks and the
-        other buttons, for the vehicle to act on) to the tab on screen."""
-        pad, target = self.pad, self.pad_target
-        reading = pad.poll() if pad is not None else None
-        if reading is not None:
-            for event in reading.events:
-                for state in self.link.fleet.vehicles.values():
-                    state.note(now, event, mavlink.MAV_SEVERITY_WARNING
-                               if "unplugged" in event else mavlink.MAV_SEVERITY_INFO)
-                # Unplugged with keyboard or sticks chosen: they take over, nothing is lost.
-                self.pad_lost = "unplugged" in event and self._fallback() == "none"
-                if "unplugged" in event:  # nothing the gone pad held goes out after it
-                    self.sender = ManualControlSender()
-            if target is not None:
-                for action in reading.actions:
-                    self._pad_action(target, action)
-        source = self.pilot_source()
-        if source != self._last_source:  # one source at a time: what the other held is let go
-            self._last_source = source
-            self._release_pilot_input()
-        tab = self.tabs.get(("live", target)) if target is not None else None
-        if target is None:
-            return
-        if reading is not None and reading.command is not None:
-            fields, buttons = reading.command.manual_control(), reading.buttons
-        elif source in ("keyboard", "sticks"):  # the same message a pad's sticks make
-            device = self.keyboard.pilot if source == "keyboard" else self.sticks
-            fields, buttons = device.command().manual_control(), device.buttons()
-        elif self.pad_lost or (tab is not None and tab.controls.sliders.driving):
-            # Unplugged: neutral, never the last position.  Sliders: the vehicle's pilot-input
-            # failsafe counts only MANUAL_CONTROL, so keep it fed with neutral sticks.
-            fields, buttons = NEUTRAL_FIELDS, 0
-        else:
-            return
-        sent = self.sender.due(now, fields, buttons)
-        if sent is not None:
-            self.link.manual_control(target, *sent[:5], buttons=sent[5])
-
-    def _fallback(self) -> str:
-        """What the pilot chose to drive with when no pad is connected."""
-        return self.source_box.currentData()
-
-    def pilot_source(self) -> str:
-        """The pilot's input now: "pad" (a connected pad always wins), else "keyboard" or
-        "sticks" as chosen in the "drive with" box, or "none"."""
-        if self.pad is not None and self.pad.connected:
-            return "pad"
-        return self._fallback()
-
-    def _fallback_changed(self) -> None:
-        fallback = self._fallback()
-        self.sticks_dock.setVisible(fallback == "sticks")
-        self.keyboard.listen(fallback == "keyboard")
-        if fallback != "none":
-            self.pad_lost = False  # the pilot picked another input: no more neutral for the pad
-        self._release_pilot_input()  # now, not at the next poll: the new input may be in use
-        self._last_source = self.pilot_source()
-        self._pilot_status()
-
-    def _release_pilot_input(self) -> None:
-        self.keyboard.pilot.release_all()
-        self.sticks.release_all()
-
-    def _pad_action(self, sysid: int, action: str) -> None:
-        """A button the map gives the station (every other one is the vehicle's)."""
-        if action == "emergency":
-            self.link.emergency(sysid)
-
-    def _pad_status(self) -> None:
-        pad = self.pad
-        if pad is None:
-            text = "gamepad: off"
-        elif pad.error:
-            text = "gamepad: not available"
-        elif pad.connected:
-            target = f"→ vehicle {self.pad_target}" if self.pad_target is not None else \
-                "(no live vehicle on screen)"
-            rest = "" if pad.at_rest_seen else " · centre the sticks, let go of the buttons"
-            state = self.link.fleet.vehicles.get(self.pad_target)
-            gain = state.named_values.get("PilotGain") if state is not None else None
-            gain_text = f" · gain {gain * 100:.0f} %" if gain is not None else ""
-            text = f"gamepad: {pad.name}{gain_text} {target}{rest}"
-        elif self.pad_lost:
-            text = "<b style='color:#c00'>gamepad UNPLUGGED: sending neutral</b>"
-        else:
-            text = "gamepad: none (plug one in)"
-        if self.pad_label.text() != text:
-            self.pad_label.setText(text)
-        self._pilot_status()
-
-    def _pilot_status(self) -> None:
-        """The pilot's input source in the status bar, always (fixed width)."""
-        source = self.pilot_source()
-        state = self.link.fleet.vehicles.get(self.pad_target)
-        armed = state is not None and bool(state.armed)
-        if source == "none":
-            text = NO_PILOT_INPUT
-            # Plain words, not an alarm; amber once it matters (the vehicle is armed).
-            style = "color: #a60; font-weight: bold" if armed else ""
-        else:
-            name = {"pad": f"gamepad {self.pad.name if self.pad else ''}".strip(),
-                    "keyboard": "keyboard (keys: hover here)",
-                    "sticks": "on-screen sticks"}[source]
-            gain = state.named_values.get("PilotGain") if state is not None else None
-            gain_text = f" · gain {gain * 100:.0f} %" if gain is not None else ""
-            target = (f" → vehicle {self.pad_target}" if self.pad_target is not None
-                      else " (no live vehicle on screen)")
-            text, style = f"pilot input: {name}{gain_text}{target}", ""
-        if self.pilot_label.text() != text:
-            self.pilot_label.setText(text)
-        if self.pilot_label.styleSheet() != style:
-            self.pilot_label.setStyleSheet(style)
 
     # ---- connections ---------------------------------------------------------------------
 
@@ -729,13 +474,8 @@ class MainWindow(QtWidgets.QMainWindow):
 
     def open_tlog(self, path: str | Path) -> None:
         """Start loading a tlog for playback (progress and problems show in the window)."""
-        self.close_tlog()
-        self.playback_ready = False
-        self.player = TlogPlayer(path, self.options.sysid, alarms=self.alarms,
-                                 on_log=self._playback_line)
-        self.play_file.setText(Path(path).name)
-        self.play_bar.show()
-        self._load_timer.start(0)
+        self.playback.open(TlogPlayer(path, self.options.sysid, alarms=self.alarms,
+                                      on_log=self._playback_line))
 
     def _playback_line(self, state: VehicleState, line) -> None:
         """A playback's status-log line, the first time it is made: to ``--log`` too, named
@@ -743,59 +483,9 @@ class MainWindow(QtWidgets.QMainWindow):
         if self.status_file is not None:
             self.status_file.named_line(vehicle_name(state.sysid), line)
 
-    def _load_step(self) -> None:
-        player = self.player
-        if player is None:
-            self._load_timer.stop()
-            return
-        if not player.load_some(20000):
-            self.play_time.setText(f"loading… {player.records} records")
-            return
-        self._load_timer.stop()
-        self.playback_ready = True
-        if player.error:
-            self.notice("tlog", player.error, "error")
-            self.play_time.setText("cannot play")
-            return
-        if player.damage:
-            self.notice("tlog", f"{player.path.name}: {player.damage_text()}; playing the "
-                        f"{player.records} good records")
-        else:
-            self.clear_notice("tlog")
-        player.seek(0.0)
-        player.play()
-        self._play_wall = time.monotonic()
+    def _playback_moved(self, seeked: bool) -> None:
         self._add_new_tabs()
-
-    def close_tlog(self) -> None:
-        """Stop playback and close its tabs."""
-        self._load_timer.stop()
-        if self.player is None:
-            return
-        for key in [k for k in self.tabs if k[0] == "tlog"]:
-            tab = self.tabs.pop(key)
-            tab.video.close_receiver()  # the recording's file
-            self.alarms.forget(self._vehicle_name(tab))
-            self.tab_widget.removeTab(self.tab_widget.indexOf(tab))
-            tab.deleteLater()
-        self.player = None
-        self.clear_notice("tlog")
-        self.play_bar.hide()
-        self._add_new_tabs()
-
-    def _play_clicked(self) -> None:
-        if self.player is None or not self.player.loaded or self.player.error:
-            return
-        if self.player.playing:
-            self.player.pause()
-        else:
-            self.player.play()
-            self._play_wall = time.monotonic()
-
-    def _seek_moved(self, value: int) -> None:
-        if self.player is not None and self.player.loaded:
-            self.player.seek(value / 1000.0 * self.player.duration_s)
-            self._add_new_tabs()
+        if seeked:
             # Show the moment sought at once, not at the next tick: the banner and the tab on
             # screen would otherwise still show where the playback was before the seek.
             self.banner.refresh()
@@ -803,19 +493,15 @@ class MainWindow(QtWidgets.QMainWindow):
             if tab is not None and not tab.live:
                 tab.frame(self._now(tab))
                 tab.refresh(self._now(tab))
-            self._playback_ui()
 
-    def _playback_ui(self) -> None:
-        p = self.player
-        if p is None or not p.loaded or p.error:
-            return
-        self.play_button.setText("Pause" if p.playing else "Play")
-        if not self.seek_slider.isSliderDown():
-            self.seek_slider.blockSignals(True)
-            frac = p.position_s / p.duration_s if p.duration_s > 0 else 0.0
-            self.seek_slider.setValue(int(round(1000 * frac)))
-            self.seek_slider.blockSignals(False)
-        self.play_time.setText(f" {p.position_s:7.1f} / {p.duration_s:.1f} s ")
+    def _playback_closed(self) -> None:
+        for key in [k for k in self.tabs if k[0] == "tlog"]:
+            tab = self.tabs.pop(key)
+            tab.video.close_receiver()  # the recording's file
+            self.alarms.forget(self._vehicle_name(tab))
+            self.tab_widget.removeTab(self.tab_widget.indexOf(tab))
+            tab.deleteLater()
+        self._add_new_tabs()
 
     def _open_tlog_dialog(self) -> None:
         path, _ = QtWidgets.QFileDialog.getOpenFileName(self, "Open tlog", "",
@@ -855,139 +541,21 @@ class MainWindow(QtWidgets.QMainWindow):
         """Stop the timers and close the links, the tlog and the pad."""
         for t in self._timers:
             t.stop()
-        self._load_timer.stop()
+        self.playback.stop_loading()
         self.link.close()
-        self.keyboard.close()
+        self.pilot_input.close()
         self.sim.close()
         self.videos.close()  # no more frames to record...
         if self.recorders is not None:
             self.recorders.close()  # ...then the files are finished
         for key in [k for k in self.tabs if k[0] == "tlog"]:
             self.tabs[key].video.close_receiver()
-        if self.pad is not None:
-            self.pad.close()
         if self.status_file is not None:
             self.status_file.close()
 
     def closeEvent(self, event: QtGui.QCloseEvent) -> None:  # noqa: N802 - Qt's name
         self.shutdown()
         super().closeEvent(event)
-
-
-def link_state_pieces(state: VehicleState, now_s: float) -> list[tuple[str, str]]:
-    """One vehicle's link now, for the top bar, as (plain text, CSS of its span or "") pieces:
-    ``vehicle 1: rtt 12 ms · lost 0.3 %``; amber ``vehicle 1: LATE, data 2.4 s old · rtt …``
-    once its newest data arrived more than LATE_DATA_S after the vehicle's time of it, or the
-    round trip is longer; red ``NO LINK 4 s`` while it is silent.
-
-    Parameters
-    ----------
-    state : VehicleState
-    now_s : float
-        Session time, s.
-
-    Returns
-    -------
-    list of (str, str)
-        Its pieces in order; the first one's CSS says the state (red, amber or "").
-    """
-    rtt = state.round_trip_s(now_s)
-    rtt_text = (f"rtt {rtt * 1e3:.0f} ms" if math.isfinite(rtt) and rtt < 10.0
-                else f"rtt {rtt:.0f} s" if math.isfinite(rtt) else "rtt —")
-    loss = state.link.loss_pct(now_s)
-    loss_text = f"lost {loss:.1f} %" if math.isfinite(loss) else "lost —"
-    name = f"vehicle {state.sysid}"
-    silent = state.silent_s(now_s)
-    if state.t_last_s is None:
-        return [(f"{name}: waiting", "")]
-    if silent > LINK_LOST_S:
-        return [(f"\u00a0{name}: NO LINK {silent:.0f} s\u00a0", _NO_LINK_CSS), (f" {rtt_text}", "")]
-    late = max(state.data_lag_s(), rtt if math.isfinite(rtt) else 0.0)
-    if late > LATE_DATA_S:
-        age = max(late, state.data_age_s(now_s))
-        return [(f"\u00a0{name}: LATE, data {age:.1f} s old\u00a0", _LATE_CSS),
-                (f" {rtt_text} · {loss_text}", "")]
-    return [(f"{name}: {rtt_text} · {loss_text}", "")]
-
-
-def rich_text(pieces: list[tuple[str, str]]) -> str:
-    """The pieces of :func:`link_state_pieces` as the label's rich text.
-
-    Parameters
-    ----------
-    pieces : list of (str, str)
-        (plain text, CSS of its span or "").
-
-    Returns
-    -------
-    str
-        Qt rich text: each piece escaped, those with a CSS in a span of it.
-    """
-    return "".join(f"<span style='{css}'>{html.escape(text)}</span>" if css
-                   else html.escape(text) for text, css in pieces)
-
-
-def link_state_text(state: VehicleState, now_s: float) -> str:
-    """One vehicle's link now, for the top bar, as rich text.
-
-    Parameters
-    ----------
-    state : VehicleState
-    now_s : float
-        Session time, s.
-
-    Returns
-    -------
-    str
-        :func:`rich_text` of :func:`link_state_pieces`.
-    """
-    return rich_text(link_state_pieces(state, now_s))
-
-
-def elide_pieces(pieces: list[tuple[str, str]], metrics: QtGui.QFontMetrics,
-                 bold: QtGui.QFontMetrics, width_px: int) -> list[tuple[str, str]]:
-    """``pieces`` as they fit in ``width_px`` (px): all of them, or as many characters as fit
-    followed by "…".
-
-    Parameters
-    ----------
-    pieces : list of (str, str)
-        (plain text, CSS of its span or ""), :func:`link_state_pieces`.
-    metrics, bold : QFontMetrics
-        Of the label's font, and of it in bold (a CSS with ``bold``).
-    width_px : int
-        The room, px.
-
-    Returns
-    -------
-    list of (str, str)
-        ``pieces`` unchanged if they fit, else the most of their first characters that fit,
-        each in its piece's CSS, then a plain "…".
-    """
-    def width(ps: list[tuple[str, str]]) -> int:
-        return sum((bold if "bold" in css else metrics).horizontalAdvance(text)
-                   for text, css in ps)
-
-    def head(n: int) -> list[tuple[str, str]]:  # the first n characters
-        out = []
-        for text, css in pieces:
-            if n <= 0:
-                break
-            out.append((text[:n], css))
-            n -= len(text)
-        return out
-
-    if width(pieces) <= width_px:
-        return pieces
-    room = width_px - metrics.horizontalAdvance("…")
-    lo, hi = 0, sum(len(text) for text, _ in pieces)
-    while lo < hi:  # the most characters that fit with the ellipsis
-        mid = (lo + hi + 1) // 2
-        if width(head(mid)) <= room:
-            lo = mid
-        else:
-            hi = mid - 1
-    return [*head(lo), ("…", "")]
 
 
 #: Qt warnings that say nothing to a user (the offscreen plugin's, for screenshots).

@@ -2,7 +2,7 @@
 
 The keys give what a pad's sticks give, and they go to the vehicle the same way: the window
 turns them into one MANUAL_CONTROL (axes x, y, z, r, s and the ``buttons`` bits) on the pad's
-path (:meth:`gcs.app.MainWindow._drive`), so the vehicle cannot tell a key from a stick.
+path (:meth:`gcs.pilot_input.PilotInput.drive`), so the vehicle cannot tell a key from a stick.
 
 =====================  ==================================  =====================================
 key                    what it does                        sent as

@@ -9,7 +9,7 @@ gain buttons (MANUAL_CONTROL buttons 12 and 11, the pad's d-pad down and up), he
 mouse holds them.
 
 The window reads :meth:`VirtualSticks.command` and :meth:`VirtualSticks.buttons` on the pad's
-path (:meth:`gcs.app.MainWindow._drive`), so these send exactly what a pad would.
+path (:meth:`gcs.pilot_input.PilotInput.drive`), so these send exactly what a pad would.
 """
 
 from __future__ import annotations

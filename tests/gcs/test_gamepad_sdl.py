@@ -34,7 +34,8 @@ def padwin(qtbot, monkeypatch, tmp_path, user_map):
     w.port = listener.local_address[1]
     qtbot.addWidget(w)
     w.show()
-    assert w.pad is not None and w.pad.error is None, w.pad and w.pad.error
+    pad = w.pilot_input.pad
+    assert pad is not None and pad.error is None, pad and pad.error
     yield w
     w.shutdown()
 
@@ -54,21 +55,21 @@ def manual(vehicle, since: int = 0) -> list:
 def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_for, qtbot,
                                               monkeypatch):
     vehicle = make_vehicle(padwin.port)
-    ticks: list[float] = []  #: the station's clock at each fast tick's MainWindow._drive(now)
+    ticks: list[float] = []  #: the station's clock at each fast tick's PilotInput.drive(now)
     sent_s: list[float] = []  #: the clock of the tick that sent each MANUAL_CONTROL
-    drive, send = padwin._drive, padwin.link.manual_control
+    drive, send = padwin.pilot_input.drive, padwin.link.manual_control
 
-    def drive_spy(now):
+    def drive_spy(now, *args):
         ticks.append(now)
-        drive(now)
+        drive(now, *args)
 
     def send_spy(sysid, *fields, buttons=0):
         sent_s.append(ticks[-1])
         send(sysid, *fields, buttons=buttons)
 
-    monkeypatch.setattr(padwin, "_drive", drive_spy)
+    monkeypatch.setattr(padwin.pilot_input, "drive", drive_spy)
     monkeypatch.setattr(padwin.link, "manual_control", send_spy)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
     pad.stick("righty", -1.0)  # right stick fully forward: surge
     pad.stick("lefty", 1.0)  # left stick fully back: down
     pad.stick("righttrigger", 1.0)  # nose up
@@ -104,7 +105,7 @@ def test_sticks_drive_manual_control_at_25_hz(padwin, pad, make_vehicle, wait_fo
 def test_dead_zone_holds_a_slightly_off_centre_stick_at_neutral(padwin, pad, make_vehicle,
                                                                   wait_for):
     vehicle = make_vehicle(padwin.port)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
     pad.stick("leftx", 0.08)  # inside the 10 % dead zone
     pad.stick("rightx", 0.3)
     wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].y != 0)
@@ -114,14 +115,14 @@ def test_dead_zone_holds_a_slightly_off_centre_stick_at_neutral(padwin, pad, mak
 
 def click(padwin, pad, wait_for, button):
     pad.press(button)
-    wait_for(lambda: button in padwin.pad._held)
+    wait_for(lambda: button in padwin.pilot_input.pad._held)
     pad.release(button)
-    wait_for(lambda: button not in padwin.pad._held)
+    wait_for(lambda: button not in padwin.pilot_input.pad._held)
 
 
 def test_buttons_go_to_the_vehicle_as_manual_control_bits(padwin, pad, make_vehicle, wait_for):
     vehicle = make_vehicle(padwin.port)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
     for button, bit in (("start", 6), ("guide", 5), ("dpright", 14), ("a", 0)):
         n0 = len(manual(vehicle))
         click(padwin, pad, wait_for, button)
@@ -139,7 +140,7 @@ def test_buttons_go_to_the_vehicle_as_manual_control_bits(padwin, pad, make_vehi
 def test_a_button_the_map_gives_the_station_acts_there_and_is_not_sent(padwin, pad, make_vehicle,
                                                                        wait_for):
     vehicle = make_vehicle(padwin.port)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
     click(padwin, pad, wait_for, "a")
     wait_for(lambda: [m for m in vehicle.of_type("COMMAND_LONG")
                       if m.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH])
@@ -151,7 +152,7 @@ def test_a_button_the_map_gives_the_station_acts_there_and_is_not_sent(padwin, p
 def test_the_real_vehicle_arms_and_steps_its_gain_from_the_pad(padwin, pad, lockstep_vehicle,
                                                                wait_for):
     v = lockstep_vehicle(padwin.port)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected, 5000)
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected, 5000)
     wait_for(lambda: v.ls.ap.frame is not None and v.ls.ap.frame.healthy, 10000)
     click(padwin, pad, wait_for, "start")
     wait_for(lambda: v.ls.ap.armed, 5000)
@@ -171,12 +172,13 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
     send = padwin.link.manual_control
 
     def spy(sysid, *fields, buttons=0):
-        sent.append((padwin.pad_lost, (*fields, buttons)))
+        sent.append((padwin.pilot_input.pad_lost, (*fields, buttons)))
         send(sysid, *fields, buttons=buttons)
 
     monkeypatch.setattr(padwin.link, "manual_control", spy)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
-    padwin.source_box.setCurrentIndex(padwin.source_box.findData("none"))  # "pad only"
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
+    box = padwin.pilot_input.source_box
+    box.setCurrentIndex(box.findData("none"))  # "pad only"
     pad.stick("righty", -1.0)
     pad.stick("leftx", 1.0)
     pad.press("x")
@@ -197,17 +199,17 @@ def test_unplug_sends_neutral_and_warns_then_hot_plug_drives_again(padwin, pad, 
     try:
         again.stick("rightx", 1.0)
         again.press("start")
-        wait_for(lambda: padwin.pad.connected)
+        wait_for(lambda: padwin.pilot_input.pad.connected)
         n = len(manual(vehicle))
         wait_for(lambda: len(manual(vehicle)) > n + 3)  # what the plugged pad made got there
         last = manual(vehicle)[-1]
         assert (last.y, last.buttons) == (0, 0), "what is held while plugging in is ignored"
         again.stick("rightx", 0.0)  # centred once, and let go ...
         again.release("start")
-        wait_for(lambda: padwin.pad.at_rest_seen)
+        wait_for(lambda: padwin.pilot_input.pad.at_rest_seen)
         again.stick("rightx", 1.0)  # ... then it drives
         wait_for(lambda: manual(vehicle)[-1].y == 1000)
-        assert not padwin.pad_lost
+        assert not padwin.pilot_input.pad_lost
     finally:
         again.unplug()
 
@@ -218,25 +220,25 @@ def test_a_connected_pad_wins_over_the_keyboard_which_takes_over_at_unplug(padwi
     from PySide6 import QtCore, QtWidgets
 
     vehicle = make_vehicle(padwin.port)
-    wait_for(lambda: padwin.pad_target == 1 and padwin.pad.connected)
-    padwin.source_box.setCurrentIndex(padwin.source_box.findData("keyboard"))
+    wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
+    padwin.pilot_input.source_box.setCurrentIndex(padwin.pilot_input.source_box.findData("keyboard"))
     padwin.activateWindow()
     wait_for(lambda: QtWidgets.QApplication.activeWindow() is padwin)
-    wait_for(lambda: padwin.pilot_label.text().startswith("pilot input: gamepad"))
-    assert padwin.pilot_source() == "pad"
+    wait_for(lambda: padwin.pilot_input.pilot_label.text().startswith("pilot input: gamepad"))
+    assert padwin.pilot_input.source() == "pad"
     pad.stick("rightx", 1.0)
     wait_for(lambda: manual(vehicle) and manual(vehicle)[-1].y == 1000)
     qtbot.keyPress(padwin, QtCore.Qt.Key.Key_W)  # the pad drives: the keys do not
-    assert not padwin.keyboard.pilot.held
+    assert not padwin.pilot_input.keyboard.pilot.held
     qtbot.keyRelease(padwin, QtCore.Qt.Key.Key_W)
     assert manual(vehicle)[-1].x == 0
     pad.unplug()
-    wait_for(lambda: padwin.pilot_source() == "keyboard")
-    wait_for(lambda: padwin.pilot_label.text().startswith("pilot input: keyboard"))
+    wait_for(lambda: padwin.pilot_input.source() == "keyboard")
+    wait_for(lambda: padwin.pilot_input.pilot_label.text().startswith("pilot input: keyboard"))
     wait_for(lambda: (manual(vehicle)[-1].x, manual(vehicle)[-1].y) == (0, 0))  # not stuck
     qtbot.keyPress(padwin, QtCore.Qt.Key.Key_W)
     wait_for(lambda: manual(vehicle)[-1].x == 500)
     qtbot.keyRelease(padwin, QtCore.Qt.Key.Key_W)
-    assert not padwin.pad_lost
+    assert not padwin.pilot_input.pad_lost
     assert "gamepad" not in {a.key for a in padwin.banner.showing()}, \
         "the keyboard took over: nothing is lost"

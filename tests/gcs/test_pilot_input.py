@@ -10,8 +10,8 @@ import pytest
 from PySide6 import QtCore, QtWidgets
 
 from gcs.alarms import PILOT_LOST_ALARM
-from gcs.app import NO_PILOT_INPUT
 from gcs.keyboard import GAIN_DOWN_BIT, GAIN_UP_BIT
+from gcs.pilot_input import NO_PILOT_INPUT
 from rovlink.protocol import mavlink
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
@@ -31,7 +31,7 @@ def last_fields(vehicle) -> tuple | None:
 
 
 def drive_with(window, source: str) -> None:
-    box = window.source_box
+    box = window.pilot_input.source_box
     box.setCurrentIndex(box.findData(source))
 
 
@@ -47,7 +47,7 @@ def keyed(window, vehicle, qtbot, wait_for):
     """The window driving vehicle 1 with the keyboard, active (it has the keys)."""
     window.activateWindow()
     wait_for(lambda: QtWidgets.QApplication.activeWindow() is window)
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "keyboard")
     wait_for(lambda: last_fields(vehicle) == NEUTRAL)
     return window
@@ -88,24 +88,24 @@ def test_each_key_drives_its_axis_with_its_sign_and_lets_go(keyed, vehicle, qtbo
 def test_without_a_pad_the_keyboard_drives_by_default(window, vehicle, wait_for):
     """A new pilot without a pad expects to drive: "pad, else keyboard" is chosen, and the
     station sends neutral sticks to the vehicle on screen until a key is pressed."""
-    assert window.source_box.currentData() == "keyboard"
-    assert window.source_box.currentText() == "pad, else keyboard"
-    wait_for(lambda: window.pilot_source() == "keyboard" and window.pad_target == 1)
+    assert window.pilot_input.source_box.currentData() == "keyboard"
+    assert window.pilot_input.source_box.currentText() == "pad, else keyboard"
+    wait_for(lambda: window.pilot_input.source() == "keyboard" and window.pilot_input.target == 1)
     wait_for(lambda: last_fields(vehicle) == NEUTRAL)
-    assert window.pilot_label.text().startswith("pilot input: keyboard")
+    assert window.pilot_input.pilot_label.text().startswith("pilot input: keyboard")
 
 
 def test_keys_do_not_drive_until_the_keyboard_is_chosen(window, vehicle, qtbot, wait_for):
     window.activateWindow()
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "none")
-    assert window.pilot_source() == "none"
+    assert window.pilot_input.source() == "none"
     qtbot.keyPress(window, Key.Key_W)
-    assert not window.keyboard.pilot.held
+    assert not window.pilot_input.keyboard.pilot.held
     qtbot.keyRelease(window, Key.Key_W)
     drive_with(window, "keyboard")
     qtbot.keyPress(window, Key.Key_W)
-    assert window.keyboard.pilot.held == {"surge+1"}
+    assert window.pilot_input.keyboard.pilot.held == {"surge+1"}
     qtbot.keyRelease(window, Key.Key_W)
 
 
@@ -154,7 +154,7 @@ def test_typing_in_a_text_field_does_not_drive(keyed, vehicle, qtbot, wait_for):
     qtbot.keyClicks(field, "DEC_RATE")  # D, E, R, A, T, E: all driving keys elsewhere
     assert field.text() == "DEC_RATE", "the field lost keys to driving"
     qtbot.keyPress(field, Key.Key_W)  # held in the field: still not driving
-    assert not keyed.keyboard.pilot.held
+    assert not keyed.pilot_input.keyboard.pilot.held
     assert all(m[:5] == NEUTRAL[:5] for m in
                [(m.x, m.y, m.z, m.r, m.s) for m in next_messages(vehicle, wait_for)])
     qtbot.keyRelease(field, Key.Key_W)
@@ -164,24 +164,24 @@ def test_typing_in_a_text_field_does_not_drive(keyed, vehicle, qtbot, wait_for):
     qtbot.keyClicks(depth, "3")
     assert depth.text().startswith("3")
     qtbot.keyPress(depth, Key.Key_S)
-    assert not keyed.keyboard.pilot.held
+    assert not keyed.pilot_input.keyboard.pilot.held
     qtbot.keyRelease(depth, Key.Key_S)
 
 
 def test_ctrl_with_a_driving_key_is_a_shortcut_not_driving(keyed, qtbot):
     qtbot.keyPress(keyed, Key.Key_A, QtCore.Qt.KeyboardModifier.ControlModifier)
-    assert not keyed.keyboard.pilot.held
+    assert not keyed.pilot_input.keyboard.pilot.held
     qtbot.keyRelease(keyed, Key.Key_A, QtCore.Qt.KeyboardModifier.ControlModifier)
 
 
 # ---- on-screen sticks ------------------------------------------------------------------------
 
 def test_dragging_the_sticks_drives_and_they_spring_back(window, vehicle, qtbot, wait_for):
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "sticks")
-    wait_for(lambda: window.sticks_dock.isVisible())
+    wait_for(lambda: window.pilot_input.sticks_dock.isVisible())
     wait_for(lambda: last_fields(vehicle) == NEUTRAL)
-    sticks = window.sticks
+    sticks = window.pilot_input.sticks
     right, left, pitch = sticks.right, sticks.left, sticks.pitch
     left_button = QtCore.Qt.MouseButton.LeftButton
     centre = QtCore.QPoint(right.width() // 2, right.height() // 2)  # rect().center() is 1 px off
@@ -216,22 +216,22 @@ def test_dragging_the_sticks_drives_and_they_spring_back(window, vehicle, qtbot,
 
 
 def test_a_stick_held_when_another_input_is_chosen_is_let_go(window, vehicle, qtbot, wait_for):
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "sticks")
-    right = window.sticks.right
+    right = window.pilot_input.sticks.right
     qtbot.mousePress(right, QtCore.Qt.MouseButton.LeftButton, pos=QtCore.QPoint(
         right.width() // 2, 0))
     wait_for(lambda: last_fields(vehicle) == (1000, 0, 500, 0, 0, 0))
     drive_with(window, "keyboard")  # chosen while the mouse still holds the stick
     wait_for(lambda: last_fields(vehicle) == NEUTRAL)
-    assert not window.sticks_dock.isVisible() and (right.x, right.y) == (0.0, 0.0)
+    assert not window.pilot_input.sticks_dock.isVisible() and (right.x, right.y) == (0.0, 0.0)
 
 
 # ---- what the window says ---------------------------------------------------------------------
 
 def test_the_source_label_reads_right_and_moves_no_control(window, vehicle, wait_for):
     window.resize(1280, 800)
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     c = window.tab(1).controls
     watched = [c.arm_button, c.emergency_button, c.lq_form.send_button,
                *c.mode_buttons.values()]
@@ -240,7 +240,7 @@ def test_the_source_label_reads_right_and_moves_no_control(window, vehicle, wait
         QtCore.QCoreApplication.processEvents()
         return [(w.mapTo(window, QtCore.QPoint(0, 0)), w.size()) for w in watched]
 
-    label = window.pilot_label
+    label = window.pilot_input.pilot_label
     drive_with(window, "none")
     wait_for(lambda: label.text() == NO_PILOT_INPUT)
     assert label.isVisible()
@@ -264,14 +264,15 @@ def test_no_pilot_input_is_said_plainly_not_an_alarm(window, vehicle, wait_for):
     FS_PILOT_INPUT): the station says "no pilot input" and raises no alarm.  With the keyboard
     chosen the station does send, so the same failsafe is an alarm then."""
     tab = window.tab(1)
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "none")
     vehicle.armed = True
     vehicle.failsafes = mavlink.ROV_FS_PILOT_LOST
     vehicle.status()
     wait_for(lambda: tab.state.failsafes & mavlink.ROV_FS_PILOT_LOST and tab.state.armed)
-    wait_for(lambda: "a60" in window.pilot_label.styleSheet())  # amber: armed, nothing drives
-    assert window.pilot_label.text() == NO_PILOT_INPUT
+    label = window.pilot_input.pilot_label
+    wait_for(lambda: "a60" in label.styleSheet())  # amber: armed, nothing drives
+    assert window.pilot_input.pilot_label.text() == NO_PILOT_INPUT
     assert PILOT_LOST_ALARM not in {a.key for a in window.banner.showing()}
     assert "ALARM" not in tab.log.plain_text() and "CRITICAL" not in tab.log.plain_text()
     drive_with(window, "keyboard")  # now it should have heard this station: that is an alarm
@@ -289,7 +290,7 @@ def test_the_failsafe_from_before_the_station_drove_is_no_alarm(window, vehicle,
 
     monkeypatch.setattr(gcs.vehicle, "PILOT_ALARM_GRACE_S", 3600.0)
     tab = window.tab(1)
-    wait_for(lambda: window.pad_target == 1)
+    wait_for(lambda: window.pilot_input.target == 1)
     drive_with(window, "none")
     vehicle.armed, vehicle.failsafes = True, mavlink.ROV_FS_PILOT_LOST
     vehicle.status()
@@ -317,23 +318,24 @@ def test_keys_drive_the_real_vehicle_forward_and_step_its_gain(window, lockstep_
     v = lockstep_vehicle(window.port, start_pos_ned=(0.0, 0.0, 1.0))
     ap = v.ls.ap
     drive_with(window, "none")
-    wait_for(lambda: window.tab(1) is not None and window.pad_target == 1, 5000)
+    wait_for(lambda: window.tab(1) is not None and window.pilot_input.target == 1, 5000)
     wait_for(lambda: ap.frame is not None and ap.frame.healthy, 5000)
     window.tab(1).controls.arm_button.click()
     wait_for(lambda: ap.armed and ap.refi.mode == mavlink.ROV_MODE_MANUAL, 5000)
     wait_for(lambda: window.tab(1).state.failsafes & mavlink.ROV_FS_PILOT_LOST, 5000)
-    assert window.pilot_label.text() == NO_PILOT_INPUT
+    assert window.pilot_input.pilot_label.text() == NO_PILOT_INPUT
     assert PILOT_LOST_ALARM not in {a.key for a in window.banner.showing()}
 
     window.activateWindow()
     wait_for(lambda: QtWidgets.QApplication.activeWindow() is window)
     drive_with(window, "keyboard")
     wait_for(lambda: not window.tab(1).state.failsafes & mavlink.ROV_FS_PILOT_LOST, 5000)
-    wait_for(lambda: "gain 50 %" in window.pilot_label.text(), 5000)  # the vehicle's PilotGain
+    label = window.pilot_input.pilot_label
+    wait_for(lambda: "gain 50 %" in label.text(), 5000)  # the vehicle's PilotGain
     qtbot.keyPress(window, Key.Key_W)
     wait_for(lambda: v.ls.sim.truth().nu[0] > 0.05, 8000)  # surge, m/s: forward
     qtbot.keyRelease(window, Key.Key_W)
     qtbot.keyClick(window, Key.Key_Plus)
     wait_for(lambda: ap.buttons.gain == pytest.approx(0.75), 5000)
-    wait_for(lambda: "gain 75 %" in window.pilot_label.text(), 5000)
+    wait_for(lambda: "gain 75 %" in window.pilot_input.pilot_label.text(), 5000)
     assert "#Gain is 75%" in window.tab(1).log.plain_text()

@@ -173,7 +173,7 @@ def arm(p: Pilot) -> None:
     # (The vehicle itself says "FAILSAFE pilot input lost": armed in MANUAL with nothing
     # driving.  That is its FS_PILOT_INPUT's business, a state the status bar shows, no alarm.)
     assert "ALARM" not in p.tab.log.plain_text()
-    assert p.window.pilot_label.text().startswith("no pilot input")
+    assert p.window.pilot_input.pilot_label.text().startswith("no pilot input")
 
 
 def hold_depth_with_the_lq(p: Pilot) -> None:
@@ -253,12 +253,12 @@ def drive_forward_by_keyboard(p: Pilot) -> None:
     w = p.window
     p.click(p.controls.mode_buttons[mavlink.ROV_MODE_MANUAL])
     p.wait_for(lambda: p.ap.refi.mode == mavlink.ROV_MODE_MANUAL, 3000)
-    box = w.source_box
+    box = w.pilot_input.source_box
     p.click(box)
     p.wait_for(lambda: box.view().isVisible(), 3000)
     p.qtbot.keyClick(box.view(), Key.Key_Down)
     p.qtbot.keyClick(box.view(), Key.Key_Return)
-    p.wait_for(lambda: w.pilot_source() == "keyboard", 3000)
+    p.wait_for(lambda: w.pilot_input.source() == "keyboard", 3000)
     p.wait_for(lambda: not box.view().isVisible())
     w.activateWindow()
     p.wait_for(lambda: QtWidgets.QApplication.activeWindow() is w)
@@ -276,8 +276,9 @@ def drive_forward_by_keyboard(p: Pilot) -> None:
         sent = p.v.of_type("MANUAL_CONTROL")
         return (f"surge {p.v.ls.sim.truth().nu[0]:.3f} m/s, {forward_m():.3f} m ahead; "
                 f"mode {p.ap.refi.mode}, failsafes {p.ap.failsafes.active:#x}, armed "
-                f"{p.ap.armed}; keys held {sorted(w.keyboard.pilot.held)}, listening "
-                f"{w.keyboard.listening}, source {w.pilot_source()}, focus {p.focused()!r}, "
+                f"{p.ap.armed}; keys held {sorted(w.pilot_input.keyboard.pilot.held)}, listening "
+                f"{w.pilot_input.keyboard.listening}, source {w.pilot_input.source()}, "
+                f"focus {p.focused()!r}, "
                 f"active window {QtWidgets.QApplication.activeWindow()!r}; last "
                 f"MANUAL_CONTROL x {sent[-1].x if sent else None} of {len(sent)}")
 
@@ -294,7 +295,7 @@ def drive_forward_by_keyboard(p: Pilot) -> None:
         p.qtbot.keyPress(p.focused() or w, Key.Key_W)
         presses += 1
         # (a generous bound: the vehicle is stepped in real time, and a loaded machine slows it)
-        p.wait_for(lambda: moving() or not w.keyboard.pilot.held, 20000)
+        p.wait_for(lambda: moving() or not w.pilot_input.keyboard.pilot.held, 20000)
     p.qtbot.keyRelease(p.focused() or w, Key.Key_W)
     p.wait_for(lambda: p.v.of_type("MANUAL_CONTROL")[-1].x == 0, 3000)
 

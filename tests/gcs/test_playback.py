@@ -84,9 +84,9 @@ def test_playback_reproduces_the_live_values(recorded, qtbot, wait_for):
     w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(path)))
     qtbot.addWidget(w)
     w.show()
-    wait_for(lambda: w.playback_ready and w.tab(1, "tlog"))
-    w.speed_box.setCurrentIndex(w.speed_box.findData(10.0))
-    wait_for(lambda: w.player.at_end, 3000)
+    wait_for(lambda: w.playback.ready and w.tab(1, "tlog"))
+    w.playback.speed_box.setCurrentIndex(w.playback.speed_box.findData(10.0))
+    wait_for(lambda: w.playback.player.at_end, 3000)
     state = w.tab(1, "tlog").state
     for key, buf in (("depth", state.depth_hist), ("att", state.att_hist),
                      ("motors", state.motor_hist)):
@@ -110,17 +110,18 @@ def test_the_playback_bar_pauses_and_seeks(recorded, qtbot, wait_for):
     w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(path)))
     qtbot.addWidget(w)
     w.show()
-    wait_for(lambda: w.playback_ready and w.player.playing)
-    assert w.play_bar.isVisible()
-    w.play_button.click()
-    assert not w.player.playing
-    w.seek_slider.sliderMoved.emit(500)
-    assert w.player.position_s == pytest.approx(w.player.duration_s / 2, rel=0.01)
-    wait_for(lambda: w.play_time.text().strip().startswith(f"{w.player.position_s:.1f}"))
-    w.play_button.click()
-    wait_for(lambda: w.player.position_s > w.player.duration_s * 0.6)
-    w.close_tlog()
-    assert w.tab(1, "tlog") is None and not w.play_bar.isVisible()
+    wait_for(lambda: w.playback.ready and w.playback.player.playing)
+    assert w.playback.isVisible()
+    w.playback.play_button.click()
+    assert not w.playback.player.playing
+    w.playback.seek_slider.sliderMoved.emit(500)
+    assert w.playback.player.position_s == pytest.approx(w.playback.player.duration_s / 2, rel=0.01)
+    bar = w.playback
+    wait_for(lambda: bar.play_time.text().strip().startswith(f"{bar.player.position_s:.1f}"))
+    w.playback.play_button.click()
+    wait_for(lambda: w.playback.player.position_s > w.playback.player.duration_s * 0.6)
+    w.playback.close_tlog()
+    assert w.tab(1, "tlog") is None and not w.playback.isVisible()
     w.shutdown()
 
 
@@ -161,7 +162,7 @@ def test_a_damaged_tlog_plays_what_is_good_and_says_what_was_skipped(recorded, t
     bad.write_bytes(bytes(data[:-7]))  # and a truncated end
     w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(bad)))
     qtbot.addWidget(w)
-    wait_for(lambda: w.playback_ready)
+    wait_for(lambda: w.playback.ready)
     notes = " ".join(w.notices())
     assert "damaged" in notes and "skipped" in notes and "byte" in notes
     wait_for(lambda: w.tab(1, "tlog") is not None)
@@ -182,11 +183,11 @@ def test_an_unreadable_tlog_is_a_message_in_the_window(tmp_path, qtbot, wait_for
         path.write_bytes(content)
     w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(path)))
     qtbot.addWidget(w)
-    wait_for(lambda: w.playback_ready)
+    wait_for(lambda: w.playback.ready)
     assert any(words in n for n in w.notices()), w.notices()
     assert w.notice_bar.isVisible() or not w.isVisible()
-    assert w.player.records == 0
-    w.close_tlog()
+    assert w.playback.player.records == 0
+    w.playback.close_tlog()
     assert not w.notices()
     w.shutdown()
 
@@ -275,9 +276,9 @@ def _open_paused(path, qtbot, wait_for):
     w = MainWindow(GcsOptions(gamepad=False, connect=[], playback=str(path)))
     qtbot.addWidget(w)
     w.show()
-    wait_for(lambda: w.playback_ready and w.tab(1, "tlog"))
-    w.play_button.click()
-    assert not w.player.playing
+    wait_for(lambda: w.playback.ready and w.tab(1, "tlog"))
+    w.playback.play_button.click()
+    assert not w.playback.player.playing
     return w, w.tab(1, "tlog")
 
 
@@ -296,15 +297,15 @@ def test_a_seek_back_shows_that_moment_not_the_later_one(late_leak, qtbot, wait_
     from gcs.widgets.controls import PLAYBACK_HINT
 
     w, tab = _open_paused(late_leak, qtbot, wait_for)
-    w.seek_slider.sliderMoved.emit(1000)
+    w.playback.seek_slider.sliderMoved.emit(1000)
     wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
     assert w.banner.showing()[0].active
     wait_for(lambda: "SURFACE (FAILSAFE leak): emergency" in tab.controls.surface_label.text())
     wait_for(lambda: _loss(tab) > 70.0)
     wait_for(lambda: _depth_range(tab)[1] > 5.5)
 
-    w.seek_slider.sliderMoved.emit(300)  # 6 s: long before the leak
-    assert w.player.position_s == pytest.approx(6.0, abs=0.05)
+    w.playback.seek_slider.sliderMoved.emit(300)  # 6 s: long before the leak
+    assert w.playback.player.position_s == pytest.approx(6.0, abs=0.05)
     wait_for(lambda: tab.numbers.text("mode").strip() == "STABILIZE LQ")
     assert w.banner.showing() == [], [a.text for a in w.banner.showing()]
     assert not w.alarms.active("playback vehicle 1")
@@ -316,7 +317,7 @@ def test_a_seek_back_shows_that_moment_not_the_later_one(late_leak, qtbot, wait_
     assert "ALARM" not in tab.log.plain_text()
     assert tab.numbers.text("leak").strip() == "dry"
 
-    w.seek_slider.sliderMoved.emit(1000)  # and forward again: the leak is back
+    w.playback.seek_slider.sliderMoved.emit(1000)  # and forward again: the leak is back
     wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
     wait_for(lambda: "ALARM LEAK" in tab.log.plain_text())
     w.shutdown()
@@ -350,15 +351,16 @@ def test_a_truncated_tlog_says_so_and_still_seeks_and_plays(tmp_path, fake_vehic
     w, tab = _open_paused(path, qtbot, wait_for)
     notes = " ".join(w.notices())
     assert "truncated record at the end" in notes and "good records" in notes, notes
-    w.seek_slider.sliderMoved.emit(1000)
-    assert w.player.at_end
+    w.playback.seek_slider.sliderMoved.emit(1000)
+    assert w.playback.player.at_end
     wait_for(lambda: [a.key for a in w.banner.showing()] == ["leak"])
-    w.seek_slider.sliderMoved.emit(100)
+    w.playback.seek_slider.sliderMoved.emit(100)
     wait_for(lambda: tab.numbers.text("mode").strip() == "STABILIZE LQ")
     assert w.banner.showing() == []
-    w.play_button.click()
-    assert w.player.playing and w.play_button.isEnabled() and w.seek_slider.isEnabled()
-    wait_for(lambda: w.player.position_s > 2.1)
+    w.playback.play_button.click()
+    bar = w.playback
+    assert bar.player.playing and bar.play_button.isEnabled() and bar.seek_slider.isEnabled()
+    wait_for(lambda: w.playback.player.position_s > 2.1)
     w.shutdown()
 
 

@@ -122,7 +122,8 @@ def test_the_top_bar_cuts_what_does_not_fit_and_lists_every_vehicle_in_its_toolt
     whole line."""
     from PySide6 import QtGui
 
-    from gcs.app import LINK_STATE_WIDTH_PX, GcsOptions, MainWindow
+    from gcs.app import GcsOptions, MainWindow
+    from gcs.link_state import LINK_STATE_WIDTH_PX
     from rovlink.links import UdpTransport
 
     listener = UdpTransport("127.0.0.1", 0, listen=True)
@@ -375,12 +376,12 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # nothing drives: no alarm
         quiet_for(0.5)
         failsafe(0)
-        w.source_box.setCurrentIndex(w.source_box.findData("sticks"))
+        w.pilot_input.source_box.setCurrentIndex(w.pilot_input.source_box.findData("sticks"))
         wait_for(lambda: state.sending_pilot_input(w.link.now()), 3000)
         failsafe(mavlink.ROV_FS_PILOT_LOST)  # the station drives: something is wrong
         quiet_for(0.3)
         failsafe(0)
-        w.source_box.setCurrentIndex(w.source_box.findData("none"))
+        w.pilot_input.source_box.setCurrentIndex(w.pilot_input.source_box.findData("none"))
 
         def leak(v) -> None:
             v.failsafes, v.leak = mavlink.ROV_FS_LEAK, True
@@ -395,10 +396,10 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
 
         w.link.endpoint.tlog.flush()
         w.open_tlog(tlog)
-        wait_for(lambda: w.playback_ready and w.tab(1, "tlog") is not None, 10000)
-        w.player.pause()
-        w.player.seek(w.player.duration_s)
-        shift = w.player.t0_s - w.link.t0  # playback time + shift = live session time
+        wait_for(lambda: w.playback.ready and w.tab(1, "tlog") is not None, 10000)
+        w.playback.player.pause()
+        w.playback.player.seek(w.playback.player.duration_s)
+        shift = w.playback.player.t0_s - w.link.t0  # playback time + shift = live session time
 
         lines = log_lines(log)
         said = ("ALARM", "alarm over")

@@ -126,14 +126,14 @@ def open_playback(qtbot, wait_for, path):
     qtbot.addWidget(w)
     w.resize(1280, 800)
     w.show()
-    wait_for(lambda: w.playback_ready and w.tab(1, "tlog"))
+    wait_for(lambda: w.playback.ready and w.tab(1, "tlog"))
     return w
 
 
 def shown_at(w, wait_for, position_s: float) -> int:
     """Seek the playback to ``position_s`` and return the number of the frame painted."""
-    w.player.pause()
-    w.player.seek(position_s)
+    w.playback.player.pause()
+    w.playback.player.seek(position_s)
     pane = w.tab(1, "tlog").video
     want = lambda: pane.receiver.latest()  # noqa: E731
     wait_for(lambda: want() is not None and pane.view.index == want().index
@@ -151,21 +151,21 @@ def test_the_recording_plays_in_step_with_the_tlog_within_one_frame(recorded, qt
     path, sent, first_s = recorded
     assert path.with_name("dive.vehicle1.mp4").is_file()
     w = open_playback(qtbot, wait_for, path)
-    t0 = w.player.t0_s
+    t0 = w.playback.player.t0_s
     # forwards, backwards (a rewind), and forwards again
     for after_first_s in (0.5, 2.0, 1.2, 0.2, 2.5):
         t = first_s + after_first_s
         shown = shown_at(w, wait_for, t - t0)
         assert abs(shown - expected_at(sent, t)) <= 1, (after_first_s, shown)
     # playing at 4× moves the video with the telemetry
-    w.player.seek(first_s + 0.3 - t0)
-    w.player.set_speed(4.0)
-    w.player.play()
-    wait_for(lambda: w.player.position_s > first_s + 2.0 - t0, 3000)
-    w.player.pause()
+    w.playback.player.seek(first_s + 0.3 - t0)
+    w.playback.player.set_speed(4.0)
+    w.playback.player.play()
+    wait_for(lambda: w.playback.player.position_s > first_s + 2.0 - t0, 3000)
+    w.playback.player.pause()
     pane = w.tab(1, "tlog").video
     wait_for(lambda: pane.view.index == pane.receiver.latest().index)
-    t = t0 + w.player.position_s
+    t = t0 + w.playback.player.position_s
     assert abs(index_in_image(pane.view.image) - expected_at(sent, t)) <= 1
     w.shutdown()
 
@@ -180,14 +180,14 @@ def test_a_missing_mp4_is_one_line_and_the_telemetry_plays(recorded, qtbot, wait
     alone = tmp_path / "alone.tlog"
     shutil.copy(path, alone)
     w = open_playback(qtbot, wait_for, alone)
-    w.speed_box.setCurrentIndex(w.speed_box.findData(10.0))
-    wait_for(lambda: w.player.at_end, 3000)
+    w.playback.speed_box.setCurrentIndex(w.playback.speed_box.findData(10.0))
+    wait_for(lambda: w.playback.player.at_end, 3000)
     state = w.tab(1, "tlog").state
     assert lines(state, "video") == [
         "no video beside alone.tlog (looked for alone.vehicle1.mp4, alone.mp4)"]
     assert len(state.depth_hist.latest()[0]) > 50  # the telemetry played
-    w.player.seek(0.5)  # a rewind clears the status log: the line comes back, once
-    w.tab(1, "tlog").video.frame(w.player.position_s)
+    w.playback.player.seek(0.5)  # a rewind clears the status log: the line comes back, once
+    w.tab(1, "tlog").video.frame(w.playback.player.position_s)
     assert len(lines(state, "no video beside")) == 1
     w.shutdown()
 
@@ -202,19 +202,19 @@ def test_a_damaged_mp4_is_one_line_and_the_telemetry_plays(recorded, qtbot, wait
     video = data[: len(data) // 2] if damage == "truncated" else b"\x00junk" * 500
     copy.with_name("cut.vehicle1.mp4").write_bytes(video)
     w = open_playback(qtbot, wait_for, copy)
-    w.player.pause()
+    w.playback.player.pause()
     state = w.tab(1, "tlog").state
     said = lines(state, "cut.vehicle1.mp4")
     assert len(said) == 1
     if damage == "truncated":
         assert "damaged" in said[0]
         t = first_s + 0.5
-        shown = shown_at(w, wait_for, t - w.player.t0_s)
+        shown = shown_at(w, wait_for, t - w.playback.player.t0_s)
         assert abs(shown - expected_at(sent, t)) <= 1
     else:
         assert said[0].startswith("cannot play video cut.vehicle1.mp4")
-    w.player.set_speed(10.0)
-    w.player.play()
-    wait_for(lambda: w.player.at_end, 3000)
+    w.playback.player.set_speed(10.0)
+    w.playback.player.play()
+    wait_for(lambda: w.playback.player.at_end, 3000)
     assert len(state.depth_hist.latest()[0]) > 50
     w.shutdown()
