@@ -4,7 +4,8 @@ Start at :mod:`gcs.app` (the window and its three timers) and :mod:`gcs.vehicle`
 known about a vehicle, built from MAVLink messages alone).  The rest, one job per module:
 
 - :mod:`gcs.link` — listening, heartbeats, routing by system id, commands with retries
-- :mod:`gcs.vehicle` — :class:`~gcs.vehicle.VehicleState` and :class:`~gcs.vehicle.Fleet`
+- :mod:`gcs.vehicle` — :class:`~gcs.vehicle.VehicleState`; :mod:`gcs.fleet` — one per system id;
+  :mod:`gcs.linkstats` — rate and losses
 - :mod:`gcs.ringbuffer` — plot histories
 - :mod:`gcs.alarms` — raised until acknowledged
 - :mod:`gcs.params` — the parameters a vehicle reported, checks before a set, .param files

@@ -7,7 +7,7 @@ every address it heard from, so several vehicles share one port and are told apa
 system id.  Every command carries its target system id; a vehicle ignores commands for others.
 
 :meth:`GcsLink.poll` is called from the GUI's timer (every 10 ms).  It never blocks: it takes
-what has arrived, hands each message to :class:`~gcs.vehicle.Fleet`, sends the 1 Hz HEARTBEAT
+what has arrived, hands each message to :class:`~gcs.fleet.Fleet`, sends the 1 Hz HEARTBEAT
 (a vehicle whose SYSID_MYGCS is this station's id, 255 by default, acts by FS_GCS_ENABLE when
 they stop for FS_GCS_TIMEOUT: it surfaces after 2 s by default; it also obeys only that
 station's sticks and sliders) and resends commands and parameter sets that went unanswered.
@@ -51,7 +51,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from gcs.vehicle import Fleet, VehicleState
+from gcs.fleet import Fleet
+from gcs.vehicle import VehicleState
 from rovlink.endpoint import Endpoint
 from rovlink.links import (
     LinkError,
@@ -191,7 +192,7 @@ def open_links(addresses: Sequence[str]) -> tuple[list[Transport], list[str]]:
 
 
 class GcsLink:
-    """Links to every vehicle, one :class:`~gcs.vehicle.Fleet` of their states, and commands.
+    """Links to every vehicle, one :class:`~gcs.fleet.Fleet` of their states, and commands.
 
     Parameters
     ----------

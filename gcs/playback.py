@@ -3,7 +3,7 @@
 The tlog is read with :class:`rovlink.tlog.TlogReader` (which skips damage and lists it in its
 ``damage`` report) a few thousand records per call of :meth:`TlogPlayer.load_some`, so a long
 log loads while the window stays responsive.  The messages are then fed to a
-:class:`~gcs.vehicle.Fleet` at their recorded times, relative to the first record, scaled by
+:class:`~gcs.fleet.Fleet` at their recorded times, relative to the first record, scaled by
 the playback speed; the views read that fleet exactly as they read the live one, so a recorded
 dive looks as it did live.
 
@@ -25,7 +25,7 @@ records (only the recording station writes them: they are never sent), else of t
 HEARTBEAT (it beats at its first poll, before it has read anything), else the player's own.
 
 - its MANUAL_CONTROL and TIMESYNC requests tell whether it was driving each vehicle (the
-  pilot-input alarm's rule) and the link's round trip (:meth:`gcs.vehicle.Fleet.sent`);
+  pilot-input alarm's rule) and the link's round trip (:meth:`gcs.fleet.Fleet.sent`);
 - its ROV_STATION_EVENT records say what only the station knew: when it stood still (a
   silence over that time was the station's: no LINK LOST; gcs/link.py), its own alarms and the
   acknowledgements — shown in the status log as "the station said: …";
@@ -41,7 +41,8 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from gcs.alarms import AlarmBoard, AlarmFeed
-from gcs.vehicle import Fleet, LogLine, VehicleState
+from gcs.fleet import Fleet
+from gcs.vehicle import LogLine, VehicleState
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 

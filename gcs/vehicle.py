@@ -2,10 +2,11 @@
 
 :class:`VehicleState` is fed every message of one system id with :meth:`VehicleState.apply` and
 keeps the latest values (SI inside: m, s, rad, V), short histories for the plots
-(:class:`~gcs.ringbuffer.RingBuffer`), the status log, the parameters, link statistics and the
-alarm conditions.  :class:`Fleet` routes messages to one state per system id.  Nothing here
-knows Qt or sockets, so live telemetry and tlog playback fill the same objects and the widgets
-cannot tell them apart ("a recorded dive looks exactly as it did live").
+(:class:`~gcs.ringbuffer.RingBuffer`), the status log, the parameters, link statistics
+(:class:`gcs.linkstats.LinkStats`) and the alarm conditions.  :class:`gcs.fleet.Fleet` routes
+messages to one state per system id.  Nothing here knows Qt or sockets, so live telemetry and
+tlog playback fill the same objects and the widgets cannot tell them apart ("a recorded dive
+looks exactly as it did live").
 
 Times are whatever clock the caller passes, in s: the receive time for a live link, the tlog's
 record stamp for playback — both relative to the session's start, so plots stay in float range.
@@ -48,12 +49,12 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from gcs.linkstats import LinkStats
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
 from gcs.vehicle_time import VehicleClock, vehicle_time_s
 from rovlink.protocol import (
     COMP_AUTOPILOT,
-    COMP_GCS,
     DIALECT_VERSION,
     MOTOR_NAMES,
     N_BATTERY,
@@ -152,73 +153,6 @@ class SonarBeam:
     range_m: float  #: m; inf when nothing is within range
     max_m: float  #: the sensor's maximum range, m
     t_s: float  #: when it arrived, s
-
-
-#: Records that only a tlog holds, with a sequence of their own (rovlink.tlog.TlogOnly).
-_TLOG_ONLY_IDS = frozenset({mavlink.MAVLINK_MSG_ID_ROV_CHANGE,
-                            mavlink.MAVLINK_MSG_ID_ROV_STATION_EVENT})
-
-
-class LinkStats:
-    """Messages per second and sequence-number losses, over a sliding window.
-
-    Parameters
-    ----------
-    window_s : float
-        Length of the window, s.
-    bucket_s : float
-        Resolution, s.
-    """
-
-    def __init__(self, window_s: float = 5.0, bucket_s: float = 0.25) -> None:
-        self.bucket_s = bucket_s
-        self._buckets: collections.deque[list[float]] = collections.deque(
-            maxlen=int(round(window_s / bucket_s)))
-        self._last_seq: dict[int, int] = {}  #: component id → last sequence number
-        self.received = 0  #: messages since the start
-        self.lost = 0  #: messages missing from the sequence numbers since the start
-
-    def clear(self) -> None:
-        """Forget every count."""
-        self._buckets.clear()
-        self._last_seq.clear()
-        self.received = self.lost = 0
-
-    def heard(self, msg, t_s: float) -> None:
-        """Count one message received at ``t_s``.  A process's own tlog records (ROV_CHANGE,
-        ROV_STATION_EVENT: :class:`rovlink.tlog.TlogOnly`) never went on a link and count
-        their own sequence: they count neither as received nor as a gap."""
-        if msg.get_msgId() in _TLOG_ONLY_IDS:
-            return
-        comp, seq = msg.get_srcComponent(), msg.get_seq()
-        last = self._last_seq.get(comp)
-        gap = 0 if last is None else (seq - last - 1) % 256
-        if gap > 128:  # a restarted sender or a duplicate, not 129+ losses in a row
-            gap = 0
-        self._last_seq[comp] = seq
-        self.received += 1
-        self.lost += gap
-        start = math.floor(t_s / self.bucket_s) * self.bucket_s
-        if not self._buckets or self._buckets[-1][0] != start:
-            self._buckets.append([start, 0, 0])
-        b = self._buckets[-1]
-        b[1] += 1
-        b[2] += gap
-
-    def rate_hz(self, now_s: float, span_s: float = 1.0) -> float:
-        """Messages per second over the last ``span_s`` s before ``now_s``."""
-        n = sum(b[1] for b in self._buckets if b[0] > now_s - span_s - self.bucket_s)
-        return n / span_s
-
-    def loss_pct(self, now_s: float) -> float:
-        """Lost messages in the window before ``now_s``, % of those sent (NaN when nothing
-        came in it).  Only buckets inside the window count, so the figure is of that moment
-        (a playback paused or moved elsewhere) and not of whatever arrived last."""
-        since = now_s - self.bucket_s * self._buckets.maxlen
-        recent = [b for b in self._buckets if since < b[0] <= now_s]
-        got = sum(b[1] for b in recent)
-        lost = sum(b[2] for b in recent)
-        return _NAN if got + lost == 0 else 100.0 * lost / (got + lost)
 
 
 class VehicleState:
@@ -755,75 +689,3 @@ class VehicleState:
                 and "link" not in out):
             out["critical"] = "Vehicle reports a CRITICAL state"
         return out
-
-
-class Fleet:
-    """One :class:`VehicleState` per system id, created when a vehicle is first heard.
-
-    Parameters
-    ----------
-    own_sysid : int
-        This ground station's system id; its own frames (in a tlog) are not a vehicle.
-    """
-
-    def __init__(self, own_sysid: int = 255) -> None:
-        self.own_sysid = own_sysid
-        self.vehicles: dict[int, VehicleState] = {}
-        self.gcs_sysids: set[int] = {own_sysid}  #: other ground stations heard
-        self.new: list[int] = []  #: sysids added since the views last looked
-        self._on_log: Callable[[VehicleState, LogLine], None] | None = None
-        #: called with (state, msg, t_s) after each message was applied (the alarms look)
-        self.on_message: Callable[[VehicleState, object, float], None] | None = None
-
-    def on_log(self, callback: Callable[[VehicleState, LogLine], None] | None) -> None:
-        """Call ``callback(state, line)`` for every status-log line of every vehicle, those
-        known now and those heard later."""
-        self._on_log = callback
-        for state in self.vehicles.values():
-            state.on_log = callback
-
-    def add(self, sysid: int) -> VehicleState:
-        """The state of ``sysid``, created (and listed in :attr:`new`) if it is not known."""
-        state = self.vehicles.get(sysid)
-        if state is None:
-            state = self.vehicles[sysid] = VehicleState(sysid)
-            state.on_log = self._on_log
-            self.new.append(sysid)
-        return state
-
-    def route(self, msg, t_s: float) -> VehicleState | None:
-        """Give ``msg`` to its vehicle; return that vehicle (None for a GCS's own message)."""
-        sysid = msg.get_srcSystem()
-        if sysid in self.gcs_sysids:
-            return None
-        if msg.get_type() == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
-            if sysid not in self.vehicles:
-                self.gcs_sysids.add(sysid)  # another ground station, not a vehicle
-            return None
-        if sysid not in self.vehicles and msg.get_srcComponent() == COMP_GCS:
-            return None  # a ground station's command heard before its first heartbeat
-        state = self.add(sysid)
-        state.apply(msg, t_s)
-        if self.on_message is not None:
-            self.on_message(state, msg, t_s)
-        return state
-
-    def sent(self, msg, t_s: float) -> None:
-        """Take a message this station sent at ``t_s`` (s): to its target vehicle if it has
-        one and that vehicle is known, else (a broadcast) to every vehicle known
-        (:meth:`VehicleState.sent`)."""
-        target = getattr(msg, "target", None)  # MANUAL_CONTROL names its vehicle so
-        if target is None:
-            target = getattr(msg, "target_system", 0)
-        if target:
-            state = self.vehicles.get(target)
-            if state is not None:
-                state.sent(msg, t_s)
-            return
-        for state in self.vehicles.values():
-            state.sent(msg, t_s)
-
-    def reset(self) -> None:
-        """Every vehicle back to knowing nothing (the states and their views stay)."""
-        for state in self.vehicles.values():
-            state.reset()

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from gcs.alarms import ALARM_DEBOUNCE_S, AlarmBoard
+from gcs.fleet import Fleet
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
-from gcs.vehicle import LINK_LOST_S, Fleet, VehicleState, code_from_pwm
+from gcs.vehicle import LINK_LOST_S, VehicleState, code_from_pwm
 from rovlink.params import ParamError
 from rovlink.protocol import DIALECT_VERSION, mavlink
 

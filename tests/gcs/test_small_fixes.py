@@ -95,7 +95,7 @@ def test_an_autopilots_own_tlog_records_are_no_link_loss():
     """An autopilot's tlog played in the station: its ROV_CHANGE records (written into the
     tlog only, with a sequence of their own: rovlink.tlog.TlogOnly) between the frames it
     sent count as neither messages nor losses."""
-    from gcs.vehicle import LinkStats
+    from gcs.linkstats import LinkStats
     from rovlink.tlog import TlogOnly
 
     sent = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
