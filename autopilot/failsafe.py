@@ -34,7 +34,9 @@ board silent       no board frame for FS_BOARD_TIMEOUT     warn, with the reason
 =================  ======================================  ======================================
 
 Every failsafe that starts or ends is a STATUSTEXT, and while any but "battery low" is active
-the HEARTBEAT says MAV_STATE_CRITICAL.  One that starts is said as ``FAILSAFE <name>`` at
+the HEARTBEAT says MAV_STATE_CRITICAL.  Its name is the dialect's (ROV_FAILSAFE; the stations
+show the same: ``rovlink.protocol.FAILSAFE_NAMES``).  One that starts is said as
+``FAILSAFE <name>`` at
 CRITICAL (a leak at EMERGENCY; pilot input lost at WARNING when FS_PILOT_INPUT only warns: its
 sticks go neutral, nothing else happens); one that ends as ``<name> cleared`` at INFO, whatever
 it was, since the vehicle is back to normal.  While the leak failsafe lasts, armed or not, the
@@ -81,7 +83,7 @@ import enum
 from dataclasses import dataclass, field
 
 from rovlink.params import ParamRegistry
-from rovlink.protocol import mavlink
+from rovlink.protocol import FAILSAFE_NAMES, mavlink
 
 GCS_LOST = mavlink.ROV_FS_GCS_LOST
 PILOT_LOST = mavlink.ROV_FS_PILOT_LOST
@@ -91,9 +93,6 @@ BATT_CRIT = mavlink.ROV_FS_BATT_CRIT
 EST_UNHEALTHY = mavlink.ROV_FS_EST_UNHEALTHY
 BOARD_SILENT = mavlink.ROV_FS_BOARD_SILENT
 
-NAMES = {GCS_LOST: "GCS lost", PILOT_LOST: "pilot input lost", LEAK: "LEAK",
-         BATT_LOW: "battery low", BATT_CRIT: "battery critical",
-         EST_UNHEALTHY: "estimator unhealthy", BOARD_SILENT: "board silent"}
 
 
 class Action(enum.Enum):
@@ -152,8 +151,8 @@ class Event:
     def text(self) -> str:
         """One line for a STATUSTEXT."""
         if not self.on:
-            return f"{NAMES[self.flag]} cleared"
-        return f"FAILSAFE {NAMES[self.flag]}" + (f": {self.why}" if self.why else "")
+            return f"{FAILSAFE_NAMES[self.flag]} cleared"
+        return f"FAILSAFE {FAILSAFE_NAMES[self.flag]}" + (f": {self.why}" if self.why else "")
 
 
 class Failsafes:
@@ -205,7 +204,7 @@ class Failsafes:
         elif changed & EST_UNHEALTHY:
             self.reasons.pop(EST_UNHEALTHY, None)
         return [Event(flag, bool(now & flag), self.reasons.get(flag, "") if now & flag else "")
-                for flag in NAMES if changed & flag]
+                for flag in FAILSAFE_NAMES if changed & flag]
 
     def _battery(self, flag: int, threshold_v: float, x: Inputs) -> int:
         """``flag`` if the battery failsafe ``flag`` is (still) active this frame, else 0.

@@ -5,7 +5,8 @@ numbers for the modes we share) and a class here with
 
 - ``holds``: a controller holds the attitude, so the mode needs a healthy estimate to be
   entered, starts its references from where the vehicle is, and lets an onboard generator
-  move them;
+  move them.  The dialect says which modes hold (``rovlink.protocol.HOLDING_MODES``), so that
+  the stations, which cannot import this module, name the controller with the same modes;
 - ``pilot_drives``: the sticks fly the vehicle (the pilot-input failsafe watches them);
 - ``manual_input``: HEARTBEAT says MAV_MODE_FLAG_MANUAL_INPUT_ENABLED (else
   STABILIZE_ENABLED);
@@ -28,7 +29,7 @@ from typing import TYPE_CHECKING, ClassVar
 from control.manual import motor_codes
 from control.types import Output
 from rovlink import jsbutton as js
-from rovlink.protocol import MODE_NAMES, mavlink
+from rovlink.protocol import HOLDING_MODES, MODE_NAMES, mavlink
 
 if TYPE_CHECKING:  # (the node flies the modes; they read it, never import it)
     from autopilot.node import Autopilot
@@ -48,7 +49,6 @@ class Mode:
     """A flight mode (module docstring); the subclasses are the modes."""
 
     number: ClassVar[int]
-    holds: ClassVar[bool] = False
     pilot_drives: ClassVar[bool] = False
     manual_input: ClassVar[bool] = False
     joystick: ClassVar[int | None] = None
@@ -57,6 +57,11 @@ class Mode:
     def name(self) -> str:
         """The dialect's name (``"ALT_HOLD"``)."""
         return MODE_NAMES[self.number]
+
+    @property
+    def holds(self) -> bool:
+        """Whether a controller holds the attitude (module docstring), as the dialect says."""
+        return self.number in HOLDING_MODES
 
     def controller(self, params: ParamRegistry) -> int:
         """The ROV_CONTROLLER that flies this mode under ``params``."""
@@ -99,7 +104,6 @@ class Stabilize(Mode):
     translation."""
 
     number = STABILIZE
-    holds = True
     pilot_drives = True
     joystick = js.MODE_STABILIZE
 
@@ -116,7 +120,6 @@ class AltHold(Mode):
     references."""
 
     number = ALT_HOLD
-    holds = True
     joystick = js.MODE_DEPTH_HOLD
 
     def controller(self, params: ParamRegistry) -> int:

@@ -47,8 +47,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from autopilot.failsafe import NAMES as FAILSAFE_NAMES
-from rovlink.protocol import MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
+from rovlink.protocol import FAILSAFE_NAMES, MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, mavlink
 
 MAX_RUN_S = 10.0  #: the longest one motor runs per command, s
 PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  #: the PWM range taken (code 0 is 1103 µs, 255 1900)

@@ -56,6 +56,7 @@ from gcs.vehicle_time import VehicleClock, vehicle_time_s
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     DIALECT_VERSION,
+    FAILSAFE_NAMES,
     MOTOR_NAMES,
     N_BATTERY,
     current_mode,
@@ -98,15 +99,6 @@ MAG_CAL_STALE_S = 1.5
 MG_PER_UT = 10.0  #: 1 gauss = 100 µT
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
-FAILSAFE_NAMES = {
-    mavlink.ROV_FS_GCS_LOST: "GCS lost (vehicle stopped hearing this station)",
-    mavlink.ROV_FS_PILOT_LOST: "pilot input lost (no MANUAL_CONTROL)",
-    mavlink.ROV_FS_LEAK: "leak",
-    mavlink.ROV_FS_BATT_LOW: "battery low",
-    mavlink.ROV_FS_BATT_CRIT: "battery critical",
-    mavlink.ROV_FS_EST_UNHEALTHY: "estimator unhealthy",
-    mavlink.ROV_FS_BOARD_SILENT: "board silent",
-}
 #: DISTANCE_SENSOR orientation → beam direction in the body frame: (yaw deg, "horizontal"/"down")
 SONAR_BEAMS = {getattr(mavlink, f"MAV_SENSOR_ROTATION_YAW_{a}"): a for a in range(45, 360, 45)}
 SONAR_BEAMS[mavlink.MAV_SENSOR_ROTATION_NONE] = 0

@@ -380,16 +380,34 @@ mavlink = _load()
 #: the log's custom_mode values belong to; logs from before version 4 say 3.
 DIALECT_VERSION = int(ElementTree.parse(DIALECT_XML).getroot().findtext("version"))
 
+
+def _entries(enum: str) -> dict:
+    """The dialect's entries of ``enum`` by value, in the order of their values (as mavgen
+    sorts them), without the ``*_ENUM_END`` that pymavlink adds."""
+    return {value: entry for value, entry in mavlink.enums[enum].items()
+            if not entry.name.endswith("_ENUM_END")}
+
+
 #: Mode names by HEARTBEAT.custom_mode, from the dialect's ROV_CUSTOM_MODE enum
 #: (ROV_MODE_ALT_HOLD → "ALT_HOLD"): ArduSub's numbers and names for the modes we share.
 MODE_NAMES = {value: entry.name.removeprefix("ROV_MODE_")
-              for value, entry in mavlink.enums["ROV_CUSTOM_MODE"].items()
-              if entry.name.startswith("ROV_MODE_")}
+              for value, entry in _entries("ROV_CUSTOM_MODE").items()}
+
+#: What begins the dialect's description of a holding mode (a controller holds the attitude).
+HOLDING_MARK = "Holding mode:"
+#: The modes a controller holds, by the dialect (their descriptions begin with HOLDING_MARK):
+#: they need a healthy estimate, and their name is said with the controller flying them.
+HOLDING_MODES = frozenset(value for value, entry in _entries("ROV_CUSTOM_MODE").items()
+                          if entry.description.startswith(HOLDING_MARK))
 
 #: Controller names by ROV_STATUS.controller.
 CONTROLLER_NAMES = {value: entry.name.removeprefix("ROV_CONTROLLER_")
-                    for value, entry in mavlink.enums["ROV_CONTROLLER"].items()
-                    if entry.name.startswith("ROV_CONTROLLER_") and "ENUM_END" not in entry.name}
+                    for value, entry in _entries("ROV_CONTROLLER").items()}
+
+#: Failsafe names by ROV_FAILSAFE bit, as the vehicle says them and stations show them: each
+#: entry's description up to its first colon ("GCS lost").
+FAILSAFE_NAMES = {value: entry.description.split(":", 1)[0]
+                  for value, entry in _entries("ROV_FAILSAFE").items()}
 
 #: Dialect versions 1-3 numbered the modes MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2,
 #: SURFACE 3: each old number as today's (mode, controller).
@@ -434,8 +452,7 @@ def mode_name(mode: int, controller: int | None = None) -> str:
     """Today's name of mode ``mode`` (``"ALT_HOLD"``), or ``"mode N"`` for an unknown one; with
     the ``controller`` (ROV_CONTROLLER) in the modes a controller holds: ``"ALT_HOLD LQ"``."""
     name = MODE_NAMES.get(int(mode), f"mode {int(mode)}")
-    holding = mode in (mavlink.ROV_MODE_STABILIZE, mavlink.ROV_MODE_ALT_HOLD)
-    if holding and controller in CONTROLLER_NAMES:
+    if mode in HOLDING_MODES and controller in CONTROLLER_NAMES:
         return f"{name} {CONTROLLER_NAMES[controller]}"
     return name
 

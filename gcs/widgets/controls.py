@@ -3,7 +3,8 @@
 Nothing here talks MAVLink: every button calls a :class:`Commands` method (the window binds it
 to :class:`gcs.link.GcsLink` and the tab's system id).  What the buttons *show* — armed, which
 mode — is what the vehicle reports, never what was clicked, so a refused command is visible as
-such (the refusal itself is in the status log).
+such (the refusal itself is in the status log).  The mode buttons are the dialect's modes
+(ROV_CUSTOM_MODE: :data:`rovlink.protocol.MODE_NAMES`), in the order of their numbers.
 
 Manual motor sliders are live only in MANUAL mode while "drive with sliders" is ticked; they are
 released (and zeroed) when the vehicle leaves MANUAL or disarms, so they never hold a thrust the
@@ -22,13 +23,11 @@ from gcs.link import LAMPS, MOTOR_RELAYS
 from gcs.params import definitions
 from gcs.vehicle import VehicleState
 from gcs.widgets.hud import heading_deg
-from rovlink.protocol import MOTOR_NAMES, mavlink
+from rovlink.protocol import MODE_NAMES, MOTOR_NAMES, mavlink
 
 SLIDER_RATE_HZ = 10.0
 TERMINATE_CONFIRM_S = 3.0  #: the second click must come within this, s
 PLAYBACK_HINT = "playback: controls are off"  #: what a playback tab says where live hints go
-MODES = ((mavlink.ROV_MODE_MANUAL, "MANUAL"), (mavlink.ROV_MODE_STABILIZE, "STABILIZE"),
-         (mavlink.ROV_MODE_ALT_HOLD, "ALT_HOLD"))
 #: CTL_TYPE values and their buttons: which controller flies ALT_HOLD
 CONTROLLERS = ((0, "PID", mavlink.ROV_CONTROLLER_PID), (1, "LQ", mavlink.ROV_CONTROLLER_LQ))
 EMERGENCY_KEY = "F12"
@@ -488,7 +487,7 @@ class ControlPanel(QtWidgets.QWidget):
         self.disarm_button.clicked.connect(lambda: commands.arm(False))
         self.mode_buttons: dict[int, QtWidgets.QPushButton] = {}
         modes = QtWidgets.QHBoxLayout()
-        for mode, label in MODES:
+        for mode, label in MODE_NAMES.items():  # every mode of the dialect, in its order
             b = QtWidgets.QPushButton(label)
             b.clicked.connect(lambda _=False, m=mode: commands.set_mode(m))
             modes.addWidget(b)

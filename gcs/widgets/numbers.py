@@ -11,9 +11,9 @@ import math
 
 from PySide6 import QtGui, QtWidgets
 
-from gcs.vehicle import FAILSAFE_NAMES, VehicleState
+from gcs.vehicle import VehicleState
 from gcs.widgets.hud import heading_text
-from rovlink.protocol import MOTOR_NAMES, N_BATTERY
+from rovlink.protocol import FAILSAFE_NAMES, MOTOR_NAMES, N_BATTERY
 
 DASH = "—"
 #: What the less obvious numbers mean (their labels' and values' tooltips).

@@ -27,9 +27,9 @@
   <dialect>46</dialect>
   <enums>
     <enum name="ROV_CUSTOM_MODE">
-      <description>HEARTBEAT.custom_mode of the ROV autopilot: ArduSub's numbers for the modes we share, so stock tools (pymavlink, MAVProxy, QGroundControl) name them right. Dialect version 3 and older numbered them MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2, SURFACE 3 (rovlink.protocol.mode_name reads both).</description>
-      <entry value="0" name="ROV_MODE_STABILIZE"><description>Attitude (pitch, heading) held by the decentralized controller; the pilot drives heave and translation. Needs CTL_TYPE=0.</description></entry>
-      <entry value="2" name="ROV_MODE_ALT_HOLD"><description>Depth and attitude held by the controller CTL_TYPE chooses (0 decentralized PID, 1 LQ); the sticks move the references.</description></entry>
+      <description>HEARTBEAT.custom_mode of the ROV autopilot: ArduSub's numbers for the modes we share, so stock tools (pymavlink, MAVProxy, QGroundControl) name them right. Dialect version 3 and older numbered them MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2, SURFACE 3 (rovlink.protocol.mode_name reads both). A mode whose description begins "Holding mode:" has a controller hold the attitude: it needs a healthy estimate to be entered, and tools name the controller flying it with the mode ("ALT_HOLD LQ"; rovlink.protocol.HOLDING_MODES).</description>
+      <entry value="0" name="ROV_MODE_STABILIZE"><description>Holding mode: attitude (pitch, heading) held by the decentralized controller; the pilot drives heave and translation. Needs CTL_TYPE=0.</description></entry>
+      <entry value="2" name="ROV_MODE_ALT_HOLD"><description>Holding mode: depth and attitude held by the controller CTL_TYPE chooses (0 decentralized PID, 1 LQ); the sticks move the references.</description></entry>
       <entry value="9" name="ROV_MODE_SURFACE"><description>Emergency: stop translating, level, rise to the surface.</description></entry>
       <entry value="19" name="ROV_MODE_MANUAL"><description>Every motor driven from the operator's commands.</description></entry>
     </enum>
@@ -105,14 +105,14 @@
       <entry value="6" name="ROV_CHANGE_MAG_CAL_ACCEPTED"><description>A compass calibration was accepted (MAV_CMD_DO_ACCEPT_MAG_CAL, or autosaved): value is the fit's RMS residual in uT; the PARAM records of EKF_MAG_HX, HY and HZ follow.</description></entry>
     </enum>
     <enum name="ROV_FAILSAFE" bitmask="true">
-      <description>Failsafes that are active now (ROV_STATUS.failsafes).</description>
-      <entry value="1" name="ROV_FS_GCS_LOST"><description>No heartbeat of the GCS SYSID_MYGCS names within FS_GCS_TIMEOUT.</description></entry>
-      <entry value="2" name="ROV_FS_PILOT_LOST"><description>Armed in MANUAL or STABILIZE, no MANUAL_CONTROL within FS_PILOT_TIMEOUT.</description></entry>
-      <entry value="4" name="ROV_FS_LEAK"><description>The leak sensor reads wet.</description></entry>
-      <entry value="8" name="ROV_FS_BATT_LOW"><description>Lowest pack below BATT_LOW_VOLT.</description></entry>
-      <entry value="16" name="ROV_FS_BATT_CRIT"><description>Lowest pack below BATT_CRT_VOLT.</description></entry>
-      <entry value="32" name="ROV_FS_EST_UNHEALTHY"><description>The estimator reports itself unhealthy.</description></entry>
-      <entry value="64" name="ROV_FS_BOARD_SILENT"><description>No board frames within FS_BOARD_TIMEOUT.</description></entry>
+      <description>Failsafes that are active now (ROV_STATUS.failsafes). Each entry's description begins with the failsafe's name up to its first colon: the words the vehicle says it in ("FAILSAFE GCS lost", "GCS lost cleared") and stations show it by (rovlink.protocol.FAILSAFE_NAMES).</description>
+      <entry value="1" name="ROV_FS_GCS_LOST"><description>GCS lost: no heartbeat of the GCS SYSID_MYGCS names within FS_GCS_TIMEOUT.</description></entry>
+      <entry value="2" name="ROV_FS_PILOT_LOST"><description>pilot input lost: armed in MANUAL or STABILIZE, no MANUAL_CONTROL within FS_PILOT_TIMEOUT.</description></entry>
+      <entry value="4" name="ROV_FS_LEAK"><description>LEAK: the leak sensor reads wet.</description></entry>
+      <entry value="8" name="ROV_FS_BATT_LOW"><description>battery low: lowest pack below BATT_LOW_VOLT.</description></entry>
+      <entry value="16" name="ROV_FS_BATT_CRIT"><description>battery critical: lowest pack below BATT_CRT_VOLT.</description></entry>
+      <entry value="32" name="ROV_FS_EST_UNHEALTHY"><description>estimator unhealthy: the estimator reports itself unhealthy.</description></entry>
+      <entry value="64" name="ROV_FS_BOARD_SILENT"><description>board silent: no board frames within FS_BOARD_TIMEOUT.</description></entry>
     </enum>
     <enum name="ROV_STATION_EVENT_KIND">
       <description>What a ROV_STATION_EVENT records.</description>

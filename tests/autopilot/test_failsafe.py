@@ -16,7 +16,6 @@ from autopilot.failsafe import (
     EST_UNHEALTHY,
     GCS_LOST,
     LEAK,
-    NAMES,
     PILOT_LOST,
     Action,
     Event,
@@ -24,6 +23,7 @@ from autopilot.failsafe import (
     Inputs,
 )
 from rovlink.params import ParamRegistry
+from rovlink.protocol import FAILSAFE_NAMES
 
 #: All well: every input on its safe side (and armed in MANUAL, so "pilot lost" can trigger).
 NOMINAL = Inputs(gcs_age_s=0.0, pilot_age_s=0.0, pilot_drives=True, leak=False, battery_v=24.0,
@@ -40,7 +40,7 @@ ROWS = [
     (EST_UNHEALTHY, "estimator_healthy", False, "FS_EKF_ACTION"),
     (BOARD_SILENT, "board_age_s", 60.0, None),
 ]
-ROW_IDS = [NAMES[row[0]] for row in ROWS]
+ROW_IDS = [FAILSAFE_NAMES[row[0]] for row in ROWS]
 
 
 FRAME_S = 0.01  #: board time between two updates, s (100 Hz)
@@ -265,7 +265,7 @@ def test_the_events_say_what_happened():
     (on,) = fs.update(replace(NOMINAL, leak=True))
     (off,) = fs.update(NOMINAL)
     assert on.text == "FAILSAFE LEAK" and off.text == "LEAK cleared"
-    assert len(on.text) <= 50 and all(len(Event(f, True).text) <= 50 for f in NAMES)
+    assert len(on.text) <= 50 and all(len(Event(f, True).text) <= 50 for f in FAILSAFE_NAMES)
 
 
 def test_no_gcs_failsafe_before_a_gcs_was_heard_nor_one_that_starts_disarmed():

@@ -418,9 +418,9 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
             assert t_play == pytest.approx(t_live, abs=0.002), text
         texts = [text for _, text in live]
         assert texts == [
-            "ALARM FAILSAFE: GCS lost (vehicle stopped hearing this station)",
-            "ALARM FAILSAFE: GCS lost (vehicle stopped hearing this station)",
-            "ALARM FAILSAFE: pilot input lost (no MANUAL_CONTROL)",
+            "ALARM FAILSAFE: GCS lost",
+            "ALARM FAILSAFE: GCS lost",
+            "ALARM FAILSAFE: pilot input lost",
             "ALARM LEAK: water inside the hull",
         ], texts
         assert [text for _, text in played] == texts

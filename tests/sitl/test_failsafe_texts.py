@@ -10,9 +10,9 @@ import collections
 import pytest
 from rovtest.autotest import AutoTest
 
-from autopilot.failsafe import NAMES, Event
+from autopilot.failsafe import Event
 from autopilot.failsafe_actions import LEAK_REMINDER, LEAK_REPEAT_S
-from rovlink.protocol import mavlink
+from rovlink.protocol import FAILSAFE_NAMES, mavlink
 
 EMERGENCY, CRITICAL = mavlink.MAV_SEVERITY_EMERGENCY, mavlink.MAV_SEVERITY_CRITICAL
 INFO = mavlink.MAV_SEVERITY_INFO
@@ -79,9 +79,9 @@ def test_every_failsafe_that_ends_is_said_at_info_and_starts_at_its_severity():
     its start CRITICAL but a leak (EMERGENCY) and a pilot input lost that only warns
     (WARNING, FS_PILOT_INPUT 1)."""
     ap = AutoTest(seed=5).ap
-    for flag in NAMES:
-        assert ap._severity(Event(flag, False)) == INFO, NAMES[flag]
-    starts = {NAMES[flag]: ap._severity(Event(flag, True)) for flag in NAMES}
+    for flag in FAILSAFE_NAMES:
+        assert ap._severity(Event(flag, False)) == INFO, FAILSAFE_NAMES[flag]
+    starts = {FAILSAFE_NAMES[flag]: ap._severity(Event(flag, True)) for flag in FAILSAFE_NAMES}
     assert starts == {"GCS lost": CRITICAL, "pilot input lost": mavlink.MAV_SEVERITY_WARNING,
                       "LEAK": EMERGENCY, "battery low": CRITICAL, "battery critical": CRITICAL,
                       "estimator unhealthy": CRITICAL, "board silent": CRITICAL}
