@@ -5,13 +5,27 @@ from __future__ import annotations
 import pytest
 
 from autopilot.lockstep import Lockstep
-from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, MODES, STABILIZE, SURFACE
+from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, MODES, STABILIZE, SURFACE, Mode
 from rovlink.params import ParamRegistry
 from rovlink.protocol import MODE_NAMES, mavlink
 
 
-def test_every_mode_of_the_dialect_has_its_class_and_no_class_is_without_one():
-    assert {n: m.name for n, m in MODES.items()} == MODE_NAMES
+def _mode_classes(cls=Mode) -> set[type]:
+    """Every class of autopilot.modes below ``cls``, listed in MODES or not."""
+    return {c for sub in cls.__subclasses__() for c in {sub} | _mode_classes(sub)}
+
+
+def test_every_mode_of_the_dialect_has_its_class():
+    without = [name for number, name in MODE_NAMES.items() if number not in MODES]
+    assert not without, f"ROV_CUSTOM_MODE entries with no class in autopilot/modes.py: {without}"
+
+
+def test_every_mode_class_has_its_entry_in_the_dialect_and_is_listed():
+    classes = _mode_classes()
+    without = sorted(c.__name__ for c in classes if getattr(c, "number", None) not in MODE_NAMES)
+    assert not without, f"mode classes with no ROV_CUSTOM_MODE entry in rov.xml: {without}"
+    assert {type(m) for m in MODES.values()} == classes, "a mode class not listed in MODES"
+    assert all(number == m.number for number, m in MODES.items())
 
 
 def test_each_mode_says_which_controller_flies_it():

@@ -82,6 +82,34 @@ def test_arm_disarm_and_modes(window, vehicle, qtbot, wait_for):
     wait_for(lambda: "mode MANUAL: accepted" in window.tab(1).log.plain_text())
 
 
+def test_the_mode_buttons_are_exactly_the_dialects_modes(qtbot):
+    """One button per ROV_CUSTOM_MODE entry, by its name, in the dialect's order, each asking
+    for its own mode: a mode added to rov.xml (or taken from it) is one on the station too."""
+    from gcs.vehicle import VehicleState
+    from gcs.widgets.controls import ControlPanel
+    from rovlink.protocol import MODE_NAMES
+
+    asked: list[int] = []
+
+    class Commands:  # records the modes asked for; every other command does nothing
+        def set_mode(self, mode: int) -> None:
+            asked.append(mode)
+
+        def __getattr__(self, name: str):
+            return lambda *args, **kwargs: None
+
+    panel = ControlPanel(VehicleState(1), Commands())
+    qtbot.addWidget(panel)
+    shown = [(mode, b.text()) for mode, b in panel.mode_buttons.items()]
+    entries = [(v, e.name.removeprefix("ROV_MODE_"))
+               for v, e in mavlink.enums["ROV_CUSTOM_MODE"].items()
+               if e.name.startswith("ROV_MODE_")]
+    assert shown == entries == list(MODE_NAMES.items())
+    for b in panel.mode_buttons.values():
+        b.click()
+    assert asked == [mode for mode, _ in entries]
+
+
 def test_small_readings_read_as_the_pilot_expects(window, vehicle, qtbot, wait_for):
     """A heading of 359.96° reads 000.0 in the numbers (as on the tape), not 360.0; the depth axis
     stays in metres for a dive of a few dm (no "(x0.001)" SI prefix); Ctrl+Q closes."""

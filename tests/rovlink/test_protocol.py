@@ -46,6 +46,24 @@ def test_logs_of_dialect_version_3_are_read_by_the_old_table():
     assert protocol.dialect_version_of(ardusub) == 4 and protocol.dialect_version_of(ours_v3) == 3
 
 
+def test_the_dialect_says_which_modes_hold_and_what_each_failsafe_is_called():
+    """rov.xml alone: a holding mode's description begins "Holding mode:", a failsafe's with
+    its name (the words of the node's STATUSTEXTs, which the stations show too)."""
+    assert protocol.HOLDING_MODES == {mavlink.ROV_MODE_STABILIZE, mavlink.ROV_MODE_ALT_HOLD}
+    assert protocol.mode_name(mavlink.ROV_MODE_STABILIZE, mavlink.ROV_CONTROLLER_PID) == \
+        "STABILIZE PID"
+    assert protocol.mode_name(mavlink.ROV_MODE_SURFACE, mavlink.ROV_CONTROLLER_SURFACE) == \
+        "SURFACE"
+    assert protocol.FAILSAFE_NAMES == {
+        mavlink.ROV_FS_GCS_LOST: "GCS lost", mavlink.ROV_FS_PILOT_LOST: "pilot input lost",
+        mavlink.ROV_FS_LEAK: "LEAK", mavlink.ROV_FS_BATT_LOW: "battery low",
+        mavlink.ROV_FS_BATT_CRIT: "battery critical",
+        mavlink.ROV_FS_EST_UNHEALTHY: "estimator unhealthy",
+        mavlink.ROV_FS_BOARD_SILENT: "board silent"}
+    bits = [v for v, e in mavlink.enums["ROV_FAILSAFE"].items() if e.name.startswith("ROV_FS_")]
+    assert list(protocol.FAILSAFE_NAMES) == bits
+
+
 #: Messages of ArduPilot's dialect that this one defines as ArduPilot does (so stock ground
 #: stations read them): the only ids it may share with a shipped dialect.
 BORROWED = {"MAG_CAL_PROGRESS": "ardupilotmega"}
