@@ -48,11 +48,17 @@ import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from autopilot.failsafe import NAMES as FAILSAFE_NAMES
 from autopilot.failsafe import Failsafes
 from autopilot.frame import FrameStepper
 from rovlink.params import ParamRegistry
-from rovlink.protocol import MOTOR_NAMES, MOTOR_RELAY, MOTOR_STOP_CODE, code_of_pwm, mavlink
+from rovlink.protocol import (
+    FAILSAFE_NAMES,
+    MOTOR_NAMES,
+    MOTOR_RELAY,
+    MOTOR_STOP_CODE,
+    code_of_pwm,
+    mavlink,
+)
 
 MAX_RUN_S = 10.0  #: the longest one motor runs per command, s
 PWM_MIN_US, PWM_MAX_US = 1100.0, 1900.0  #: the PWM range taken (code 0 is 1103 µs, 255 1900)

@@ -12,7 +12,6 @@ import math
 
 import pytest
 
-from autopilot.failsafe import NAMES
 from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, SURFACE
 from autopilot.node import Autopilot
 from rovlink.endpoint import Endpoint
@@ -22,6 +21,7 @@ from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_BOARD,
     COMP_GCS,
+    FAILSAFE_NAMES,
     MOTOR_STOP_CODE,
     board_frame_check,
     board_status,
@@ -488,5 +488,5 @@ def test_every_failsafe_starts_at_its_severity_and_ends_at_info():
     ]
     started = {text.removeprefix("FAILSAFE ").split(":")[0]
                for _, text in _failsafe_lines(n.heard[start:]) if text.startswith("FAILSAFE")}
-    assert started == set(NAMES.values()) - {"board silent"}  # a new failsafe belongs here
+    assert started == set(FAILSAFE_NAMES.values()) - {"board silent"}  # a new failsafe belongs here
     assert n.ap.armed and n.ap.failsafes.active == 0
