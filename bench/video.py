@@ -17,8 +17,8 @@ Prints one ``key=value`` line per figure (docs/architecture.md, "Tests"):
     ends on one machine, one clock).  The camera is a child process (this file with
     ``--camera``) that renders a slowly turning pose at 15 frames/s and streams it with
     :class:`rovlink.video.H264RtpSender` to a free UDP port, as ``rov camera --sim`` does; the
-    station receives it with its own :class:`rovlink.video.VideoReceiver` (``GcsOptions.video``)
-    and shows it offscreen at 1280×800.  Goals: median ≤ 80 ms, p95 ≤ 120 ms.
+    station receives it with its own :class:`rovlink.video_receiver.VideoReceiver`
+    (``GcsOptions.video``) and shows it offscreen at 1280×800.  Goals: median ≤ 80 ms, p95 ≤ 120 ms.
 ``gcs_video_fps``, ``video_decoded_fps``
     Frames painted, and frames decoded by the station's receiver, per second over the same
     window (the camera sends 15; decoded below 15 means the camera or the link fell behind,

@@ -1,8 +1,8 @@
 """Video link cost and latency: rovlink.video's sender and receiver on this machine.
 
 Streams a moving 320x240 test card at 15 frames/s for a few seconds from an
-:class:`~rovlink.video.H264RtpSender` to a :class:`~rovlink.video.VideoReceiver` over
-loopback UDP and prints ``key=value`` lines:
+:class:`~rovlink.video.H264RtpSender` to a :class:`~rovlink.video_receiver.VideoReceiver`
+over loopback UDP and prints ``key=value`` lines:
 
 ``video_encode_ms``
     median wall time of one ``send`` (RGB to YUV, x264 encode, SEI, RTP mux), ms;
@@ -25,7 +25,8 @@ import time
 
 import numpy as np
 
-from rovlink.video import H264RtpSender, VideoReceiver
+from rovlink.video import H264RtpSender
+from rovlink.video_receiver import VideoReceiver
 
 W, H, FPS = 320, 240, 15
 

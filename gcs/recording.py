@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from rovlink.video import VideoFrame
+from rovlink.video_receiver import VideoFrame
 
 
 class VideoRecorders:

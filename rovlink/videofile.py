@@ -171,7 +171,7 @@ class Mp4Recorder:
         ----------
         frame : VideoFrame or ndarray, shape (H, W, 3), uint8
             The picture (RGB), or anything with such an ``rgb`` attribute
-            (:class:`rovlink.video.VideoFrame`).  It is kept, not copied: do not change it.
+            (:class:`rovlink.video_receiver.VideoFrame`).  It is kept, not copied: do not change it.
         t_s : float, optional
             Its time on the tlog's clock, s since the epoch; default ``clock()`` now.
         """

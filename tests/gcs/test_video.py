@@ -1,8 +1,9 @@
 """The video pane, its HUD, the pilot view and camera discovery.
 
-The decoder (:class:`rovlink.video.VideoReceiver`) is replaced by :class:`FakeReceiver`, which
-hands out synthetic frames a test delivers from a Qt timer; the station gets it through
-``GcsOptions.video_receiver`` and the tests read the source string it was opened with.
+The decoder (:class:`rovlink.video_receiver.VideoReceiver`) is replaced by
+:class:`FakeReceiver`, which hands out synthetic frames a test delivers from a Qt timer; the
+station gets it through ``GcsOptions.video_receiver`` and the tests read the source string it
+was opened with.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ def synthetic_frame(h: int = 240, w: int = 320) -> np.ndarray:
 
 
 class FakeReceiver:
-    """The interface of rovlink.video.VideoReceiver, fed by the test (module docstring)."""
+    """The interface of rovlink.video_receiver.VideoReceiver, fed by the test (module docstring)."""
 
     def __init__(self, source: str) -> None:
         self.source = source

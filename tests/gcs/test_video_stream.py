@@ -1,6 +1,6 @@
 """The ground station's video pane on a real stream, and bad input.
 
-The real :class:`gcs.app.MainWindow` with its real :class:`rovlink.video.VideoReceiver`,
+The real :class:`gcs.app.MainWindow` with its real :class:`rovlink.video_receiver.VideoReceiver`,
 listening for video on a free UDP port given as ``GcsOptions.video`` (as ``rov gcs --video
 udp:PORT``); a :class:`rovlink.video.H264RtpSender` streams a picture rendered by
 :class:`sitl.camera.Camera`, paced by a Qt timer; a FakeVehicle (conftest) streams telemetry at

@@ -1,4 +1,5 @@
-"""rovlink.video: the H.264/RTP stream as BlueOS sends it, decoded as the GCS decodes it.
+"""rovlink.video and rovlink.video_receiver: the H.264/RTP stream as BlueOS sends it, decoded as
+the GCS decodes it.
 
 Every test streams on free ports found by binding port 0 (never 5600 itself).  Waits are on
 conditions with a timeout, never fixed sleeps for synchronisation; the frame pacing sleeps
@@ -26,13 +27,13 @@ from rovlink.video import (
     RENDER_TIME_UUID,
     H264RtpSender,
     VideoError,
-    VideoReceiver,
     open_v4l2,
     render_time_of,
     render_time_sei,
     sdp_text,
     video_port,
 )
+from rovlink.video_receiver import VideoReceiver
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
@@ -449,7 +450,7 @@ def test_a_receiver_that_stood_still_itself_does_not_call_the_stream_silent(monk
     receiver's thread did not run is no silence of the stream (the socket kept what came), so
     no "no video arriving" and no reopening; a stream that stops while it runs still is
     silent after STALE_S."""
-    import rovlink.video as video
+    import rovlink.video_receiver as video
 
     now = [1000.0]
     monkeypatch.setattr(video.time, "time", lambda: now[0])
