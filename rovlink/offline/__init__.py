@@ -1,6 +1,7 @@
 """The floor's tools on tlogs: replay to a GCS, report a dive, and the model fit of sysid.
 
-- :mod:`rovlink.offline.replay` — ``rov replay``; :mod:`rovlink.offline.report` — ``rov report``;
+- :mod:`rovlink.offline.replay` — ``rov replay``; :mod:`rovlink.offline.report` — ``rov report``,
+  which reads the log with :mod:`rovlink.offline.dive_data`;
 - :mod:`rovlink.offline.sysid` — the regressors, the least-squares fit and the vehicle-file
   output of ``rov sysid`` (whose log reading steps the frame stepper, so it is in
   :mod:`autopilot.offline`, with ``rov reestimate``).

@@ -296,7 +296,7 @@ def hold(tmp_path_factory):
 
 def test_a_hold_run_has_the_thrusters_activity_and_rov_report_agrees(hold):
     from autopilot.evaluate import manoeuvres as mv
-    from rovlink.offline import report
+    from rovlink.offline import dive_data
     from rovlink.protocol import MOTOR_NAMES
 
     _, row, tlog = hold
@@ -309,7 +309,7 @@ def test_a_hold_run_has_the_thrusters_activity_and_rov_report_agrees(hold):
         sum(row[f"energy_wh_per_min_{n}"] for n in MOTOR_NAMES), rel=1e-12)
     # The run's tlog, read by `rov report`, gives the same figures (its window is the run:
     # the frames the motors were powered); float32 currents and µs stamps differ a little.
-    logged = report.extract(tlog).activity().named(MOTOR_NAMES)
+    logged = dive_data.extract(tlog).activity().named(MOTOR_NAMES)
     assert logged == pytest.approx({k: row[k] for k in logged}, rel=1e-4, abs=1e-9)
 
 

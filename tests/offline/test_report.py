@@ -11,7 +11,7 @@ import pytest
 from autopilot.cli import main
 from rovlink import UserError
 from rovlink.kinematics import quat_from_euler
-from rovlink.offline import report
+from rovlink.offline import dive_data, report
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_BOARD,
@@ -111,7 +111,7 @@ def known(tmp_path_factory):
 
 
 def test_extracts_the_known_signals_of_vehicle_1(known):
-    d = report.extract(known)
+    d = dive_data.extract(known)
     t = np.arange(101) / 10
     assert d.sysid == 1 and d.other_sysids == [2]
     assert d.duration_s == pytest.approx(10.0, abs=1e-5)
@@ -131,7 +131,7 @@ def test_extracts_the_known_signals_of_vehicle_1(known):
 
 
 def test_time_in_each_mode_comes_from_the_vehicles_heartbeats(known):
-    modes = report.extract(known).time_in_modes()
+    modes = dive_data.extract(known).time_in_modes()
     assert modes == {"MANUAL": pytest.approx(3.0, abs=1e-5),
                      "ALT_HOLD": pytest.approx(7.0, abs=1e-5),  # no ROV_STATUS: controller?
                      "armed": pytest.approx(7.0, abs=1e-5)}  # the board's heartbeat is no mode
@@ -142,7 +142,7 @@ def test_a_log_from_before_the_renumbering_names_its_modes_right():
     (MANUAL 0, STABILIZE_DEC 1, STABILIZE_LQ 2, SURFACE 3): 1 s disarmed and 1 s armed in
     MANUAL around 1.5 s of each stabilised mode and 1 s of SURFACE.  Read by the HEARTBEAT's
     version, they are today's modes with the controller the old mode named."""
-    d = report.extract(Path(__file__).parents[1] / "data" / "dialect3_modes.tlog")
+    d = dive_data.extract(Path(__file__).parents[1] / "data" / "dialect3_modes.tlog")
     modes = d.time_in_modes()
     assert list(modes) == ["MANUAL", "ALT_HOLD PID", "ALT_HOLD LQ", "SURFACE", "armed"]
     assert [round(v, 1) for v in modes.values()] == [2.0, 1.5, 1.5, 1.0, 5.0]
@@ -152,7 +152,7 @@ def test_thruster_activity_of_the_known_codes_while_powered_and_no_energy_withou
         known, tmp_path):
     # Powered from 3 s (frame 30) to 10 s: 71 frames, each code ramping up a code a frame
     # from beyond the dead band's top, so never reversing.
-    act = report.extract(known).activity()
+    act = dive_data.extract(known).activity()
     assert act.minutes * 60 == pytest.approx(7.1, abs=1e-4)
     np.testing.assert_allclose(act.code_std, np.std(np.arange(71)))
     np.testing.assert_allclose(act.code_step_mean, 1.0)
@@ -167,7 +167,7 @@ def test_thruster_activity_of_the_known_codes_while_powered_and_no_energy_withou
 def test_thruster_energy_from_the_sitls_currents_while_powered(tmp_path, capsys):
     # 24 V × I A for the 7.1 s powered: 24·I/60 Wh per minute; the 3 s before do not count.
     log = write_known_dive(tmp_path / "power.tlog", power=True)
-    act = report.extract(log).activity()
+    act = dive_data.extract(log).activity()
     np.testing.assert_allclose(act.energy_wh_per_min, np.array(AMPS) * 24 / 60, rtol=1e-4)
     assert main(["report", str(log), "-o", str(tmp_path / "power.html")]) == 0
     energy = [line for line in capsys.readouterr().out.splitlines() if "thruster energy" in line]
@@ -175,16 +175,16 @@ def test_thruster_energy_from_the_sitls_currents_while_powered(tmp_path, capsys)
 
 
 def test_sysid_picks_the_other_vehicle(known):
-    d = report.extract(known, sysid=2)
+    d = dive_data.extract(known, sysid=2)
     np.testing.assert_allclose(d.depth.v, 5.0)
     assert d.other_sysids == [1] and not d.texts
     with pytest.raises(UserError, match="no system 7"):
-        report.extract(known, sysid=7)
+        dive_data.extract(known, sysid=7)
 
 
 def test_depth_is_what_the_autopilot_sent_the_gcs(dive):
     path, received = dive
-    d = report.extract(path)
+    d = dive_data.extract(path)
     sent = [m for m in received if m.get_type() == "ROV_STATE"]
     assert len(sent) > 100
     np.testing.assert_array_equal(d.depth.v, [m.pos_ned[2] for m in sent])
@@ -236,7 +236,7 @@ def panels_without_data(fig) -> list[int]:
 
 def test_missing_messages_leave_panels_saying_no_data(tmp_path):
     log = write_known_dive(tmp_path / "truth_only.tlog", vehicle=False)
-    d = report.extract(log)
+    d = dive_data.extract(log)
     assert len(d.depth) == 0 and len(d.motors) == 0 and len(d.depth_truth) == 101
     assert panels_without_data(report.figure(d)) == [4, 5]  # motors, events; truth drawn
     assert d.time_in_modes() == {"unknown": pytest.approx(10.0, abs=1e-5)}
@@ -248,7 +248,7 @@ def test_missing_messages_leave_panels_saying_no_data(tmp_path):
         for k in range(3):
             w.write(gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0,
                                          0, mavlink.MAV_STATE_ACTIVE).pack(gcs), T0 + k)
-    d = report.extract(only_gcs)
+    d = dive_data.extract(only_gcs)
     assert d.sysid is None and d.records == 3
     assert panels_without_data(report.figure(d)) == [0, 1, 2, 3, 4, 5]
 
@@ -262,7 +262,7 @@ def test_fallbacks_servo_output_and_vfr_hud(tmp_path):
             w.write(ap.attitude_encode(k, 0.1, 0.2, 0.3, 0, 0, 0).pack(ap), T0 + k / 10)
             w.write(ap.servo_output_raw_encode(k, 0, 1100, 1500, 1900, 1500, 1500, 0, 0,
                                                0).pack(ap), T0 + k / 10)
-    d = report.extract(log)
+    d = dive_data.extract(log)
     assert d.depth.source == "VFR_HUD" and d.motors.source == "SERVO_OUTPUT_RAW"
     np.testing.assert_allclose(d.depth.v, 0.05 * np.arange(20), atol=F32)
     np.testing.assert_allclose(d.attitude.v, [[0.1, 0.2, 0.3]] * 20, atol=F32)
@@ -287,7 +287,7 @@ def test_damaged_log_still_makes_a_report_and_says_where(known, tmp_path, capsys
     assert f"byte {offsets[k]}:" in out and f"byte {offsets[-1]}:" in out, out
     page = out_html.read_text()
     assert f"byte {offsets[k]}:" in page
-    d = report.extract(bad)
+    d = dive_data.extract(bad)
     assert len(d.depth) >= 99 and d.texts  # the rest of the dive is all there
 
 

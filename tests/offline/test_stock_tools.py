@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from autopilot.lockstep import Lockstep
-from rovlink.offline import report
+from rovlink.offline import dive_data
 from rovlink.protocol import mavlink
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
@@ -57,7 +57,7 @@ def test_mavflightmodes_names_the_modes_as_rov_report_does(flight):
     stock = {name: int(h) * 3600 + int(m) * 60 + int(s)
              for name, h, m, s in re.findall(r"^(\w+)\s+(\d+):(\d\d):(\d\d)", table, re.M)}
     ours: dict[str, float] = {}
-    for name, seconds in report.extract(flight).time_in_modes().items():
+    for name, seconds in dive_data.extract(flight).time_in_modes().items():
         if name != "armed":  # "ALT_HOLD LQ" is ALT_HOLD to a stock tool
             base = name.split()[0]
             ours[base] = ours.get(base, 0.0) + seconds
@@ -71,7 +71,7 @@ def test_mavlogdump_gives_the_depth_rov_report_gives(flight):
                 str(flight), cwd=flight.parent)
     rows = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
     assert len(rows) > 100
-    d = report.extract(flight)
+    d = dive_data.extract(flight)
     t = np.array([r["meta"]["timestamp"] for r in rows]) - d.start_unix_s
     z = np.array([r["data"]["z"] for r in rows])
     ours = np.interp(t, d.depth.t, d.depth.v)
