@@ -139,7 +139,8 @@ def report(folder: str, campaign=None) -> int:
     """Write the report of a results folder; print its headline table and where it went."""
     import time
 
-    from autopilot.evaluate.report import headline_text, write_report
+    from autopilot.evaluate.report import write_report
+    from autopilot.evaluate.summary import headline_text
 
     t0 = time.monotonic()
     page, res = write_report(folder, campaign)

@@ -132,7 +132,7 @@ def test_the_fault_campaign_loads_and_bounds_every_fault_run(tmp_path):
 
 
 def test_the_report_sums_each_fault_up_and_bounds_it_by_bounds_fault(tmp_path):
-    from autopilot.evaluate import report
+    from autopilot.evaluate import report, summary
 
     leak = "fault:leak:value=1:for=5:at=5"
     base = {"controller": "lq", "manoeuvre": leak, "status": "ok"}
@@ -141,7 +141,7 @@ def test_the_report_sums_each_fault_up_and_bounds_it_by_bounds_fault(tmp_path):
             dict(base, passed=False, detected=0.0, detect_s=math.inf, depth_excursion_m=0.3,
                  heading_excursion_deg=4.0, recovery_s=math.inf, surfaced=0.0,
                  false_alarms=2.0)]
-    res = report.Results(tmp_path, "f", "h", ("lq",), (leak,), {"fault": {"recovery_s": 10.0}},
+    res = summary.Results(tmp_path, "f", "h", ("lq",), (leak,), {"fault": {"recovery_s": 10.0}},
                          2, "", rows)
     assert res.bounds_of(leak) == {"recovery_s": 10.0}
     assert report.fault_summary(res, leak, "lq") == [

@@ -21,6 +21,7 @@ from autopilot.cli import build_parser
 from autopilot.cli import main as rov
 from autopilot.evaluate import campaign as cp
 from autopilot.evaluate import report as rp
+from autopilot.evaluate import summary as sm
 from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import CAMPAIGN_FILE, ROW_LOG, ResultsDir
 
@@ -123,30 +124,30 @@ def test_the_headline_gives_pass_rates_by_manoeuvre_and_controller_and_the_goal(
 
 
 def test_the_goal_counts_an_errored_run_outside_and_says_when_it_is_met(synthetic):
-    res = rp.load_results(synthetic["dir"])
+    res = sm.load_results(synthetic["dir"])
     res.rows = [r for r in res.rows if r["controller"] == "dec" or r["passed"]]
     res.n_runs = 2 * 56  # as if the campaign held only the LQ runs that passed
-    text, met = rp.goal(res)
+    text, met = sm.goal(res)
     assert met is True and text.endswith(": 56/56 (100.0 %): met"), text
     res.rows[0] = dict(res.rows[0], status="error", passed=False, error="x")  # an LQ run
-    text, met = rp.goal(res)
+    text, met = sm.goal(res)
     assert met is False and text.endswith("55/56 (98.2 %) (1 errored, counted outside): NOT met")
 
 
 def test_the_worst_five_are_the_largest_values_inf_first_each_with_its_rerun_command(synthetic):
-    res = rp.load_results(synthetic["dir"])
+    res = sm.load_results(synthetic["dir"])
     by_rank = {k: p for p, k in synthetic["rank"].items()}
-    worst = rp.worst_runs(res, "depth_step", "overshoot_pct", "lq")
+    worst = sm.worst_runs(res, "depth_step", "overshoot_pct", "lq")
     assert [r["run_id"] for r in worst] == [LQ_DEPTH + by_rank[k] for k in (19, 18, 17, 16, 15)]
     assert [r["overshoot_pct"] for r in worst] == [9.5, 9.0, 8.5, 8.0, 7.5]
-    worst = rp.worst_runs(res, "depth_step", "overshoot_pct", "dec")
+    worst = sm.worst_runs(res, "depth_step", "overshoot_pct", "dec")
     assert [r["run_id"] for r in worst] == [DEC_DEPTH + by_rank[k] for k in range(5)]
-    gcs = rp.worst_runs(res, "gcs_loss_surface", "time_to_surface_s", "lq")
+    gcs = sm.worst_runs(res, "gcs_loss_surface", "time_to_surface_s", "lq")
     assert [r["run_id"] for r in gcs] == [LQ_GCS + p for p in (3, 19, 18, 17, 16)]
     assert math.isinf(gcs[0]["time_to_surface_s"])
     page = synthetic["html"]
     for r in worst + gcs:
-        cmd = rp.rerun_command(str(synthetic["toml"]), r["run_id"])
+        cmd = sm.rerun_command(str(synthetic["toml"]), r["run_id"])
         assert f"<code>{cmd}</code>" in page
     # The inf run is over the bound, marked as such, and said in the distribution's table.
     assert re.search(rf"<tr class=\"fail\"><td class=\"num\">{LQ_GCS + 3}</td><td>lq</td>"
@@ -155,15 +156,15 @@ def test_the_worst_five_are_the_largest_values_inf_first_each_with_its_rerun_com
 
 
 def test_each_metric_is_plotted_against_the_column_it_is_most_sensitive_to(synthetic):
-    res = rp.load_results(synthetic["dir"])
-    sens = rp.sensitivity(res, "depth_step", "overshoot_pct")
+    res = sm.load_results(synthetic["dir"])
+    sens = sm.sensitivity(res, "depth_step", "overshoot_pct")
     assert sens.column == "coef_Z_w"
     assert sens.rho == {"lq": pytest.approx(1.0), "dec": pytest.approx(-1.0)}
     assert sens.candidates == len(res.effects) + len(res.coefs) == 2 + 28
-    assert rp.sensitivity(res, "depth_step", "settle_s") is None  # constant: nothing to say
+    assert sm.sensitivity(res, "depth_step", "settle_s") is None  # constant: nothing to say
     for r in res.rows:  # every other column constant: one candidate left
         r.update({k: 1.0 for k in r if k.startswith(("coef_", "effect_")) and k != "coef_Z_w"})
-    sens = rp.sensitivity(res, "depth_step", "overshoot_pct")
+    sens = sm.sensitivity(res, "depth_step", "overshoot_pct")
     assert sens.column == "coef_Z_w" and sens.rho["dec"] == pytest.approx(-1.0)
     assert "Most sensitive to <b>coef_Z_w</b>" in synthetic["html"]
     assert "Most sensitive to <b>coef_Z_w</b>: lq rho +1.00 (p 0, ×30: 0); dec rho -1.00" \
@@ -300,5 +301,5 @@ def test_the_report_of_the_flown_smoke_campaign(tmp_path):
     assert re.search(rf"depth_step\s+{per['lq']}/2 \(\d+\.\d %\)\s+{per['dec']}/2 ", stdout)
     page = (out / rp.REPORT_HTML).read_text()
     assert f"{SMOKE} holds this campaign" in page
-    assert rp.rerun_command(str(SMOKE), 3) in page or rp.rerun_command(str(SMOKE), 2) in page
+    assert sm.rerun_command(str(SMOKE), 3) in page or sm.rerun_command(str(SMOKE), 2) in page
     assert (out / "report" / "depth_step-overshoot_pct.png").stat().st_size > 5_000
