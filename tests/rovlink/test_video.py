@@ -450,23 +450,23 @@ def test_a_receiver_that_stood_still_itself_does_not_call_the_stream_silent(monk
     receiver's thread did not run is no silence of the stream (the socket kept what came), so
     no "no video arriving" and no reopening; a stream that stops while it runs still is
     silent after STALE_S."""
-    import rovlink.video_receiver as video
+    import rovlink.video_receiver as video_receiver
 
     now = [1000.0]
-    monkeypatch.setattr(video.time, "time", lambda: now[0])
+    monkeypatch.setattr(video_receiver.time, "time", lambda: now[0])
     receiver = VideoReceiver("udp:")  # a bad source: no thread, only the bookkeeping
-    receiver._latest = video.VideoFrame(picture(0), 0, now[0], None)
+    receiver._latest = video_receiver.VideoFrame(picture(0), 0, now[0], None)
 
     def run_for(seconds: float) -> bool:
         """The thread looking every READ_POLL_S for ``seconds``; whether it found it stale."""
         stale = False
-        for _ in range(int(round(seconds / video.READ_POLL_S))):
-            now[0] += video.READ_POLL_S
+        for _ in range(int(round(seconds / video_receiver.READ_POLL_S))):
+            now[0] += video_receiver.READ_POLL_S
             stale = stale or receiver._stale(0.0)
         return stale
 
     assert not run_for(0.6)
     now[0] += 3.0  # the process stood still
     assert not receiver._stale(0.0), "its own standing still counted as the stream's silence"
-    assert not run_for(video.STALE_S - 0.1)
+    assert not run_for(video_receiver.STALE_S - 0.1)
     assert run_for(0.4), "a real silence after it is still found"
