@@ -5,12 +5,16 @@ Pure numpy, no MAVLink and no sockets, so it runs onboard, offline on logs
 (``python -m estimator.offline IN.npz OUT.npz``) and in the benchmarks. Its modules:
 
 - :mod:`estimator.ekf` — :class:`AttitudeDepthEKF`, the filter: its formulation, state,
-  prediction and the frame's sequence;
+  configuration, the frame's sequence and the estimate;
+- :mod:`estimator.prediction` — the process model: the state from one frame to the next;
 - :mod:`estimator.updates` — the measurement updates (accelerometer, heading, pressure ports,
   gyro rates) and their algebra;
+- :mod:`estimator.disturbances` — the accelerometer's detector, pushes, a disturbed compass,
+  a frozen pressure port;
 - :mod:`estimator.alignment` — alignment, the level and surface calibrations and the
   :class:`CalibrationResult` they give the filter's owner;
-- :mod:`estimator.health` — :class:`Health`, :class:`SensorStats` and the numerical checks;
+- :mod:`estimator.health` — :class:`Health`, :class:`SensorStats`, the numerical checks, the
+  notices and whether the estimate is trusted;
 - :mod:`estimator.layout` — the error state's layout (:data:`NX`, :data:`STATE_NAMES`) and
   fixed constants;
 - :mod:`estimator.config` — :class:`EkfConfig`, the tuning read from the parameter registry;

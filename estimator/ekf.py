@@ -116,10 +116,12 @@ at this size, so filterpy serves where it fits: ``Q_discrete_white_noise`` build
 channel's process noise. See ``bench/estimator_cost.py``.
 
 The class is assembled from its concerns, each in its module (mixins: their methods are the
-class's own, so the split adds no call): :mod:`estimator.updates` (the measurement updates),
-:mod:`estimator.alignment` (alignment, level and surface calibration),
-:mod:`estimator.health` (the health counters and the numerical checks); here the state, the
-prediction and the frame's sequence.
+class's own, so the split adds no call): :mod:`estimator.prediction` (the process model),
+:mod:`estimator.updates` (the measurement updates), :mod:`estimator.disturbances` (the
+accelerometer's detector, pushes, a disturbed compass, a frozen port),
+:mod:`estimator.alignment` (alignment, level and surface calibration), :mod:`estimator.health`
+(the health counters, the numerical checks, the notices and the trust); here the state, its
+configuration, the frame's sequence and the estimate read out of it.
 """
 
 from __future__ import annotations
@@ -127,45 +129,25 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
 
 import rovlink.vehicle
 from estimator.alignment import CalibrationMixin
 from estimator.config import EkfConfig
 from estimator.convert import CountsConverter
+from estimator.disturbances import DisturbanceMixin
 from estimator.health import Health, HealthMixin
 from estimator.layout import (
-    ACC_DISTURBED_SAY_S,
     ACC_MAX_G,
-    ACC_QUIET_S,
     ACC_RAIL_COUNTS,
-    ACC_UNKNOWN,
-    ACC_VIB_ALPHA,
-    ACC_VIB_FRACTION,
-    AX,
-    DEPTH_SD_MAX,
     DT_GAP,
     GYRO_MAX,
-    LEVELLING_S,
-    LOCKOUT_S,
-    MAG_DISTURBED_SAY_S,
     MAG_MAX,
     NX,
-    PRESS_FROZEN_S,
-    PRESS_LIVE_COUNTS,
-    PUSH_COS,
-    PUSH_MIN_SAMPLES,
-    PUSH_SD_FRACTION,
-    PUSH_VERT_MAX,
     STATE_NAMES,
-    SURGE_HELD_SD,
-    SURGE_UNAIDED_S,
-    TRUST_REGAIN_S,
     VD,
-    VERT_ACC_MAX,
     D,
-    U,
 )
+from estimator.prediction import PredictionMixin
 from estimator.updates import UpdatesMixin, _valid3
 from rovlink.params import ParamRegistry
 from rovlink.state import Estimate
@@ -174,10 +156,10 @@ from rovlink.vehicle import Vehicle, VehicleFileError
 __all__ = ["AttitudeDepthEKF", "NX", "STATE_NAMES"]
 
 _NAN = math.nan
-NOTICES_KEPT = 100  #: lines kept for an owner that does not take them (an offline run)
 
 
-class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
+class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, CalibrationMixin,
+                       HealthMixin):
     """The estimator: feed it one board frame at a time, read :meth:`estimate` and :attr:`health`.
 
     Parameters
@@ -408,26 +390,6 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
                          cv.mag(mag_counts, motor_effort), press, surge_force_N,
                          sway_force_N, lateral_thrust_N)
 
-    def _unfrozen(self, t_s: float, counts, press):
-        """``press`` with a frozen port (layout.PRESS_FROZEN_S) made NaN, and said."""
-        fz = self._frozen
-        out = list(press)
-        for i in (0, 1):
-            c, other = counts[i], counts[1 - i]
-            since, value, lo, hi, said = fz[i]
-            if c != value or since != since:
-                fz[i] = [t_s, c, other, other, False]
-                continue
-            lo, hi = min(lo, other), max(hi, other)
-            fz[i][2], fz[i][3] = lo, hi
-            if t_s - since >= PRESS_FROZEN_S and hi - lo >= PRESS_LIVE_COUNTS:
-                out[i] = _NAN
-                self.health.pressure.reject("frozen")
-                if not said:
-                    fz[i][4] = True
-                    self._say(f"pressure port {i} frozen at {c}: not used")
-        return tuple(out)
-
     def step(self, t_s: float, acc_m_s2=None, gyro_rad_s=None, mag_uT=None,
              pressure_pa=None, surge_force_N: float | None = None,
              sway_force_N: float | None = None, lateral_thrust_N: float = 0.0) -> bool:
@@ -641,354 +603,6 @@ class AttitudeDepthEKF(UpdatesMixin, CalibrationMixin, HealthMixin):
     def covariance(self) -> np.ndarray:
         """A copy of the 13×13 error-state covariance, in :data:`STATE_NAMES` order."""
         return self._P.copy()
-
-    # ---- prediction --------------------------------------------------------------------------
-
-    def _build_q(self, dt: float) -> None:
-        """Process noise and the constant part of F for a step of ``dt`` seconds."""
-        c = self.cfg
-        Q = self._Q
-        Q[:] = 0.0
-        gn = (c.gyr_nse * dt) ** 2
-        Q[0, 0] = Q[1, 1] = Q[2, 2] = gn
-        bq = c.gbias_rw ** 2 * dt
-        Q[3, 3] = Q[4, 4] = Q[5, 5] = bq
-        aq = c.abias_rw ** 2 * dt
-        Q[6, 6] = Q[7, 7] = Q[8, 8] = aq
-        phi = math.exp(-dt / c.surge_tau)
-        if self._surge_aided:
-            sd = c.surge_res_sd if self._thrust_known else c.surge_sd
-            Q[AX, AX] = sd ** 2 * (1.0 - phi * phi)
-            Q[U, U] = c.surge_rw ** 2 * dt
-        # else: without pressure the surge states are held at zero (see _set_surge_aided).
-        # Depth and depth rate driven by a piecewise-constant white vertical acceleration.
-        Q[D:VD + 1, D:VD + 1] = Q_discrete_white_noise(2, dt=dt, var=c.vert_nse ** 2)
-        # Q is diagonal but for that block: add it as a diagonal and one pair (cheaper).
-        self._Q_diag = Q.diagonal().copy()
-        self._Q_dv = float(Q[D, VD])
-        F = self._F
-        F[:] = np.eye(NX)
-        F[0, 3] = F[1, 4] = F[2, 5] = -dt
-        F[AX, AX] = phi
-        F[U, AX] = dt
-        # A weak pull of u towards rest (Ornstein-Uhlenbeck, time constant EKF_SURGE_LEAK):
-        # at low speed neither the accelerometer nor the dynamic pressure pins u, and a
-        # free integrator would wander; at speed the dynamic pressure outweighs the pull.
-        self._phi_u = math.exp(-dt / c.surge_leak) if c.surge_leak > 0 else 1.0
-        F[U, U] = self._phi_u
-        F[D, VD] = dt
-        self._phi_ax = phi
-        self._q_dt = dt
-
-
-    def _set_surge_aided(self, aided: bool) -> None:
-        """Switch the surge model (Singer a_x and u) on or off.
-
-        It is off for the first ``LEVELLING_S`` after alignment, while the gyro biases settle
-        with the accelerometer as a plain gravity reference (the vehicle starts at rest, as an
-        INS levels at rest), and whenever the pressure ports are missing:
-
-        only they separate a surge acceleration from a pitch angle (their difference measures
-        pitch); without them a_x would soak up pitch error and u would drift into the
-        centripetal term. So with no pressure fused for ``SURGE_UNAIDED_S`` the filter holds
-        a_x = u = 0 with tight variances, which is the plain gravity-reference AHRS (forward
-        accelerations then count as noise).
-        """
-        self._surge_aided = aided
-        self._q_dt = -1.0  # rebuild Q
-        if not aided:
-            self._ax = 0.0
-            self._u = 0.0
-            P = self._P
-            for i in (AX, U):
-                P[i, :] = 0.0
-                P[:, i] = 0.0
-            P[AX, AX] = SURGE_HELD_SD ** 2
-            P[U, U] = SURGE_HELD_SD ** 2
-
-    # ---- the accelerometer detector, lock-outs and trust ------------------------------------
-
-    def _acc_disturbance(self, acc, t_s: float) -> str:
-        """Why the accelerometer sample ``acc`` is not to be fused, "" if it is.
-
-        A disturbed accelerometer (a shock, spikes, vibration, a clipped axis) is not a
-        gravity reference and not the vehicle's vertical acceleration. Each test on its own
-        misses some of it (spikes on every axis keep ‖f‖ near g in one sample of several), so a
-        disturbed sample gates the next ``ACC_QUIET_S`` too, and vibration is told by the
-        running spread of ‖f‖ − g. Meanwhile the gyro carries the attitude (the pressure ports
-        still measure pitch) and the pressure the depth.
-        """
-        g, eps = self.g, self.cfg.eps_a
-        e = math.sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]) - g
-        # The jump of ‖f‖ − g from the last sample tells the sensor's garbage (spikes, a buzz:
-        # large jumps) from the vehicle's own motion (bobbing at the float line, a heave
-        # manoeuvre: smooth at 100 Hz). Vibration is the running mean square of the jumps, each
-        # sample's share capped at (2 ε_a)² (one spike is not vibration, a buzz is); half of it
-        # is the variance of a white ‖f‖ − g.
-        jump = e - self._acc_e_prev
-        self._acc_e_prev = e
-        # vibrating before this sample: a push cannot be told from the buzz (_push_sample)
-        self._acc_vibrating = self._acc_var > (ACC_VIB_FRACTION * eps) ** 2
-        self._acc_var += ACC_VIB_ALPHA * (0.5 * min(jump * jump, 4.0 * eps * eps) - self._acc_var)
-        if self._acc_var > (ACC_VIB_FRACTION * eps) ** 2:
-            why = "vibration"
-        elif e > eps or e < -eps:
-            if ((jump <= eps and jump >= -eps) and self._depth_known
-                    and abs(self._a_down_of(acc)) <= VERT_ACC_MAX):
-                # The vehicle accelerating (its norm is off gravity's smoothly, and by what it
-                # can do): no gravity reference, but its vertical acceleration is real.
-                if self.health.acc_disturbed and t_s >= self._acc_quiet_until:
-                    self._acc_disturbance_ended(t_s)
-                return "motion"
-            why = "norm"
-        elif self._depth_known and abs(self._a_down_of(acc)) > VERT_ACC_MAX:
-            why = "vertical"
-        elif t_s < self._acc_quiet_until:
-            why = "quiet"  # after a disturbed sample: gated, and the quiet time not extended
-        else:
-            if self.health.acc_disturbed:
-                self._acc_disturbance_ended(t_s)
-            return ""
-        self._acc_disturbed_by(why, t_s)
-        return why
-
-    def _acc_disturbed_by(self, why: str, t_s: float) -> None:
-        """Start or extend a disturbance of the accelerometer (``why``: the detector's test)."""
-        h = self.health
-        if why != "quiet":
-            self._acc_quiet_until = t_s + ACC_QUIET_S
-        if not h.acc_disturbed:
-            h.acc_disturbed = True
-            h.acc_disturbances += 1
-            self._acc_disturbed_since = t_s
-            self._acc_disturbed_said = False
-        elif (not self._acc_disturbed_said
-              and t_s - self._acc_disturbed_since >= ACC_DISTURBED_SAY_S):
-            self._acc_disturbed_said = True
-            self._say(f"accel disturbed ({why}): gyro+pressure")
-
-    def _acc_disturbance_ended(self, t_s: float) -> None:
-        h = self.health
-        h.acc_disturbed = False
-        if self._acc_disturbed_said:  # said when it began: say its end too
-            self._say(f"accel back after {t_s - self._acc_disturbed_since:.1f} s")
-
-    def _mag_disturbed(self, t_s: float) -> None:
-        """A magnetometer sample off the field's length: start or extend a disturbance, said
-        once it has lasted MAG_DISTURBED_SAY_S."""
-        if self._mag_disturbed_since != self._mag_disturbed_since:
-            self._mag_disturbed_since = t_s
-            self._mag_disturbed_said = False
-        elif (not self._mag_disturbed_said
-              and t_s - self._mag_disturbed_since >= MAG_DISTURBED_SAY_S):
-            self._mag_disturbed_said = True
-            self._say("compass disturbed: heading on the gyro")
-
-    def _mag_disturbance_ended(self, t_s: float) -> None:
-        if self._mag_disturbed_said:  # said when it began: say its end too
-            self._say(f"compass back after {t_s - self._mag_disturbed_since:.1f} s")
-        self._mag_disturbed_since = math.nan
-
-    def _push_sample(self, acc, dt: float) -> None:
-        """A disturbed sample ``acc`` (m/s²): if it is part of a push (layout.PUSH_*), add it
-        to the push so far, or start one; else end the push so far."""
-        push = self._push
-        if abs(self._a_down_of(acc)) > PUSH_VERT_MAX:
-            if push[2]:
-                self._push_end()
-            return
-        v0, v1, _ = self._v
-        ba, g = self._ba, self.g
-        # beyond gravity, the bias and what the surge and sway models explain
-        au = acc[0] + g * v0 - ba[0] - self._a_m - self._ax
-        av = acc[1] + g * v1 - ba[1] - self._a_sway - self._w[2] * self._u
-        if au * au + av * av < self.cfg.eps_a * self.cfg.eps_a:
-            if push[2]:
-                self._push_end()
-            return
-        du, dv = au * dt, av * dt
-        su, sv, n = push
-        dot = su * du + sv * dv
-        if n and dot * dot >= PUSH_COS * PUSH_COS * (su * su + sv * sv) * (du * du + dv * dv) \
-                and dot > 0.0:
-            push[0], push[1], push[2] = su + du, sv + dv, n + 1
-        else:
-            if n:
-                self._push_end()
-            if not self._acc_vibrating:  # a buzz's samples come in runs of a few alike
-                push[0], push[1], push[2] = du, dv, 1
-
-    def _push_end(self) -> None:
-        """A push is over: if it was one (``PUSH_MIN_SAMPLES`` in a row), the vehicle now moves
-        by what it gave: the surge speed (a state, its spread grown by ``PUSH_SD_FRACTION`` of
-        it) and the sway speed (a model: its drag reads on the accelerometer's y as tilt)."""
-        su, sv, n = self._push
-        self._push[0] = self._push[1] = 0.0
-        self._push[2] = 0
-        if n < PUSH_MIN_SAMPLES:
-            return
-        if self._surge_aided:
-            self._u += su
-            self._P[U, U] += (PUSH_SD_FRACTION * su) ** 2
-        self._v_sway += sv
-        self.health.pushes += 1
-        self._say(f"pushed {su:+.1f} m/s fwd, {sv:+.1f} m/s stbd")
-
-    def _lockout(self, why: str, line: str) -> None:
-        """A kind of measurement was gated for ``LOCKOUT_S``: its states were just restarted
-        from it. Said (``line``: which and by how much), and not trusted (``why``) for
-        ``TRUST_REGAIN_S``: the controllers flew on the wrong state until now."""
-        self._lockout_t = self._t
-        self._lockout_why = why
-        self._say(line)
-
-    def _say(self, line: str) -> None:
-        """A line for the pilot (:attr:`Health.notices`, at most 45 characters: a STATUSTEXT
-        holds 50, "EKF: " first); an owner that never takes them keeps the last
-        ``NOTICES_KEPT``."""
-        notices = self.health.notices
-        notices.append(line)
-        if len(notices) > NOTICES_KEPT:
-            del notices[0]
-
-    def _trust(self, t_s: float) -> None:
-        """Whether the estimate can be flown on (:attr:`Health.trusted`), and why not."""
-        why = ""
-        if t_s - self._lockout_t < TRUST_REGAIN_S:
-            why = self._lockout_why
-        elif self._depth_known:
-            if t_s - self._press_valid_t >= LOCKOUT_S:
-                why = "no pressure"
-            elif self._P_diag[D] > DEPTH_SD_MAX * DEPTH_SD_MAX:
-                why = "depth uncertain"
-        h = self.health
-        if why != h.distrust:  # rare: no work in the frames that change nothing
-            h.distrust = why
-            h.trusted = not why
-            if why:
-                h.distrust_latched = why
-
-    def _a_down_of(self, acc) -> float:
-        """The vertical acceleration (NED down, m/s²) that sample ``acc`` says, at the attitude
-        and accelerometer bias now."""
-        qw, qx, qy, qz = self._q
-        ba = self._ba
-        return (2 * (qx * qz - qw * qy) * (acc[0] - ba[0])
-                + 2 * (qy * qz + qw * qx) * (acc[1] - ba[1])
-                + (1 - 2 * (qx * qx + qy * qy)) * (acc[2] - ba[2]) + self.g)
-
-    def _predict(self, dt: float, acc, acc_gated: bool = False) -> None:
-        """Propagate the nominal state and P over ``dt``.
-
-        Without an accelerometer sample (missing, or gated as a spike) the depth channel
-        coasts on the last good one, with its variance grown by ``ACC_UNKNOWN``.
-        """
-        aided = (self._t - self._press_fused_t < SURGE_UNAIDED_S
-                 and self._t - self._t_aligned >= LEVELLING_S)
-        if aided != self._surge_aided:
-            self._set_surge_aided(aided)
-        if abs(dt - self._q_dt) > 1e-9:
-            self._build_q(dt)
-        qw, qx, qy, qz = self._q
-        bg = self._bg
-        gyro = self._gyro_last
-        if gyro is None:
-            wx = wy = wz = 0.0
-        else:
-            wx, wy, wz = gyro[0] - bg[0], gyro[1] - bg[1], gyro[2] - bg[2]
-        self._w = [wx, wy, wz]
-        if gyro is not None and self._gyro_fresh:  # a new sample this frame
-            self._update_rate(wx, wy, wz, dt)
-        # The third row of R_nb: NED down in body axes (before the step; fine at 100 Hz).
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
-        if acc is not None:
-            self._f_last = acc
-            self._f_last_t = self._t
-        if acc is None and acc_gated and self._t - self._f_last_t > ACC_QUIET_S:
-            # Disturbed for a while: the last good sample grows stale as the attitude turns
-            # (10° of pitch makes it 1.7 m/s² of vertical acceleration). Gravity alone, i.e. no
-            # vertical acceleration, with the variance of ACC_UNKNOWN below.
-            fx, fy, fz = -self.g * r20, -self.g * r21, -self.g * r22
-        else:
-            f = self._f_last
-            ba = self._ba
-            fx, fy, fz = f[0] - ba[0], f[1] - ba[1], f[2] - ba[2]
-        a_down = r20 * fx + r21 * fy + r22 * fz + self.g
-        # Attitude: q ⊗ Exp(ω dt), exact for a constant rate over the step.
-        if dt <= DT_GAP and gyro is not None:
-            wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-            half = 0.5 * wn * dt
-            if half > 1e-9:
-                c, s = math.cos(half), math.sin(half) / wn
-            else:
-                c, s = 1.0, 0.5 * dt
-            ex, ey, ez = wx * s, wy * s, wz * s
-            qw, qx, qy, qz = (qw * c - qx * ex - qy * ey - qz * ez,
-                              qw * ex + qx * c + qy * ez - qz * ey,
-                              qw * ey - qx * ez + qy * c + qz * ex,
-                              qw * ez + qx * ey - qy * ex + qz * c)
-            n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            self._q = [qw * n, qx * n, qy * n, qz * n]
-        if self._depth_known:
-            self._d += self._vd * dt + 0.5 * a_down * dt * dt
-        self._vd += a_down * dt
-        F = self._F
-        X = self._thrust_x
-        if X is not None and self._surge_aided:
-            # The vehicle's surge equation drives u; a_x is what the model misses (Singer).
-            u = self._u
-            au = u if u > 0.0 else -u
-            m = self._surge_m
-            self._a_m = (X + self._surge_xu * u + self._surge_xuu * au * u) / m
-            self._da_m = (self._surge_xu + 2.0 * self._surge_xuu * au) / m
-            self._u = u + (self._a_m + self._ax) * dt
-            F[U, U] = 1.0 + self._da_m * dt
-        else:
-            self._a_m = self._da_m = 0.0
-            self._u = self._u * self._phi_u + self._ax * dt
-            F[U, U] = self._phi_u
-        self._ax *= self._phi_ax
-        vs, Y = self._v_sway, self._thrust_y
-        if vs != 0.0 or Y != 0.0:  # the sway model: thrust against the vehicle's sway drag
-            a = (Y + self._sway_yv * vs + self._sway_yvv * abs(vs) * vs) / self._sway_m
-            vs += a * dt
-            self._a_sway = a
-            if Y == 0.0 and (vs * self._v_sway <= 0.0 or abs(vs) <= 1e-3):
-                vs = self._a_sway = 0.0  # coasted to rest (drag alone cannot reverse it)
-            self._v_sway = vs
-        else:
-            self._a_sway = 0.0
-        wxdt, wydt, wzdt = wx * dt, wy * dt, wz * dt
-        # In the order of _F_idx: dδθ/dt = −ω×δθ − δb_g (rows 0-2), then
-        # d(depth rate)/dt = R₃ (f − b_a) + g: its sensitivity to δθ and to b_a (row VD).
-        self._F_flat[self._F_idx] = [
-            wzdt, -wydt,
-            -wzdt, wxdt,
-            wydt, -wxdt,
-            -(r21 * fz - r22 * fy) * dt, -(r22 * fx - r20 * fz) * dt, -(r20 * fy - r21 * fx) * dt,
-            -r20 * dt, -r21 * dt, -r22 * dt]
-        P = self._P
-        FP = self._FP
-        np.matmul(F, P, out=FP)
-        np.matmul(FP, F.T, out=P)
-        self._P_diag += self._Q_diag
-        P[D, VD] += self._Q_dv
-        P[VD, D] += self._Q_dv
-        if acc is None and (acc_gated or self._f_last is not None):
-            # The vertical acceleration of this step is unknown (a spike, a hard manoeuvre).
-            qv = (ACC_UNKNOWN * dt) ** 2
-            P[VD, VD] += qv
-            P[D, VD] += 0.5 * dt * qv
-            P[VD, D] += 0.5 * dt * qv
-            P[D, D] += 0.25 * dt * dt * qv
-        if gyro is None or dt > DT_GAP:
-            # No rate over this step (missing gyro or a gap): the attitude is unknown by
-            # up to a large rate times dt.
-            P[0, 0] += (1.0 * dt) ** 2
-            P[1, 1] += (1.0 * dt) ** 2
-            P[2, 2] += (1.0 * dt) ** 2
 
 
 # ---- helpers ---------------------------------------------------------------------------------

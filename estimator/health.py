@@ -1,8 +1,10 @@
-"""How the filter is doing (:class:`Health`, :class:`SensorStats`), and its numerical checks.
+"""How the filter is doing (:class:`Health`, :class:`SensorStats`), its numerical checks, the
+lines it says to the pilot and whether the estimate can be flown on.
 
 No gate can lock the filter out and no number it cannot use reaches its state: a covariance
 that is not finite or not positive definite is reset, a non-finite state re-initialized, each
-counted with its reason in :attr:`Health.last_reset_reason`.
+counted with its reason in :attr:`Health.last_reset_reason`. After a lock-out reset the
+estimate is not trusted for ``TRUST_REGAIN_S`` (:attr:`Health.trusted`).
 """
 
 from __future__ import annotations
@@ -12,9 +14,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from estimator.layout import PD_CHECK_EVERY, SYM_EVERY
+from estimator.layout import (
+    DEPTH_SD_MAX,
+    LOCKOUT_S,
+    PD_CHECK_EVERY,
+    SYM_EVERY,
+    TRUST_REGAIN_S,
+    D,
+)
 
 __all__ = ["Health", "SensorStats"]
+
+NOTICES_KEPT = 100  #: lines kept for an owner that does not take them (an offline run)
 
 
 @dataclass
@@ -175,7 +186,8 @@ class Health:
 
 
 class HealthMixin:
-    """The numerical checks of :class:`estimator.ekf.AttitudeDepthEKF` (its state lives there)."""
+    """The numerical checks, the pilot's notices and the trust of
+    :class:`estimator.ekf.AttitudeDepthEKF` (its state lives there)."""
 
     def health_snapshot(self) -> Health:
         """An independent copy of :attr:`health`."""
@@ -225,3 +237,37 @@ class HealthMixin:
         self.health.covariance_resets += 1
         self.health.last_reset_reason = reason + "; state re-initialized"
         self._reset_state()
+
+    def _lockout(self, why: str, line: str) -> None:
+        """A kind of measurement was gated for ``LOCKOUT_S``: its states were just restarted
+        from it. Said (``line``: which and by how much), and not trusted (``why``) for
+        ``TRUST_REGAIN_S``: the controllers flew on the wrong state until now."""
+        self._lockout_t = self._t
+        self._lockout_why = why
+        self._say(line)
+
+    def _say(self, line: str) -> None:
+        """A line for the pilot (:attr:`Health.notices`, at most 45 characters: a STATUSTEXT
+        holds 50, "EKF: " first); an owner that never takes them keeps the last
+        ``NOTICES_KEPT``."""
+        notices = self.health.notices
+        notices.append(line)
+        if len(notices) > NOTICES_KEPT:
+            del notices[0]
+
+    def _trust(self, t_s: float) -> None:
+        """Whether the estimate can be flown on (:attr:`Health.trusted`), and why not."""
+        why = ""
+        if t_s - self._lockout_t < TRUST_REGAIN_S:
+            why = self._lockout_why
+        elif self._depth_known:
+            if t_s - self._press_valid_t >= LOCKOUT_S:
+                why = "no pressure"
+            elif self._P_diag[D] > DEPTH_SD_MAX * DEPTH_SD_MAX:
+                why = "depth uncertain"
+        h = self.health
+        if why != h.distrust:  # rare: no work in the frames that change nothing
+            h.distrust = why
+            h.trusted = not why
+            if why:
+                h.distrust_latched = why

@@ -79,7 +79,7 @@ def test_acc_spikes_are_rejected_and_neither_tilt_nor_depth_move(monkeypatch):
     params = ParamRegistry()
     params.set("EKF_EPS_A", 20.0)
     params.set("EKF_CHI_ACC", 1000.0)
-    monkeypatch.setattr("estimator.ekf.VERT_ACC_MAX", math.inf)
+    monkeypatch.setattr("estimator.disturbances.VERT_ACC_MAX", math.inf)
     ungated = run_ekf(data, params)
     assert np.abs(ungated["err_deg"][:, :2]).max() > 2 * np.abs(r["err_deg"][:, :2]).max()
 
