@@ -54,6 +54,7 @@ from scipy.linalg import solve_continuous_are
 from control.allocation import Allocator, ReversalGuard
 from control.types import Output, References
 from rovlink import model
+from rovlink.dynamics import Dynamics
 from rovlink.kinematics import wrap_pi
 from rovlink.params import ParamError, ParamRegistry
 from rovlink.state import Estimate
@@ -218,7 +219,7 @@ class LQController:
         self.params, self.vehicle = params, vehicle
         self.allocator = Allocator(vehicle)
         self.guard = ReversalGuard(vehicle.n_thrusters)
-        self.dyn = model.Dynamics(vehicle)
+        self.dyn = Dynamics(vehicle)
         self._nu_dot = self.dyn.nu_dot_floats
         self.gains: dict[str, Gains | RateGains] = {}
         self._ibnd: dict[str, float] = {}  # LQ_IBND_<axis>, read with the gains

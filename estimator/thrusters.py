@@ -51,7 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rovlink.model import Dynamics
+from rovlink.dynamics import Dynamics
 from rovlink.vehicle import Vehicle
 
 __all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED",

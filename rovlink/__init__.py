@@ -12,7 +12,8 @@ packages (the layers are in docs/architecture.md and checked by import-linter).
 - :mod:`rovlink.params` — the parameter registry and ``.param`` files (no MAVLink);
   :mod:`rovlink.param_server` — the PARAM protocol
 - :mod:`rovlink.vehicle`, :mod:`rovlink.kinematics`, :mod:`rovlink.model` — the vehicle
-  description and Fossen's 6-DOF model
+  description and Fossen's 6-DOF model; :mod:`rovlink.dynamics` — its equation of motion fast,
+  on floats
 - :mod:`rovlink.state` — the one estimate type, filled by the estimator, read by the controllers
 - :mod:`rovlink.activity` — the thrusters' activity (code spread, steps, reversals) and energy,
   for the evaluation and ``rov report``

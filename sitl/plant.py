@@ -50,8 +50,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rovlink.dynamics import Dynamics
 from rovlink.kinematics import R_nb_flat
-from rovlink.model import Dynamics, code_to_volts, submerged_fraction, thruster_matrix
+from rovlink.model import code_to_volts, submerged_fraction, thruster_matrix
 from rovlink.vehicle import Vehicle
 from sitl.world import World
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from rovlink import model
+from rovlink.dynamics import Dynamics
 from rovlink.kinematics import R_nb_euler, R_nb_quat, quat_dot, quat_from_euler, quat_normalize
 from rovlink.vehicle import Vehicle
 
@@ -185,7 +186,7 @@ def test_neutral_level_vehicle_at_rest_has_no_acceleration(veh):
     )
 
 
-def integrate(dynamics: model.Dynamics, q: np.ndarray, nu: np.ndarray, seconds: float):
+def integrate(dynamics: Dynamics, q: np.ndarray, nu: np.ndarray, seconds: float):
     """RK4 on (position, quaternion, nu) with the motors off; returns the final state."""
     dt = 0.01
 
@@ -207,7 +208,7 @@ def integrate(dynamics: model.Dynamics, q: np.ndarray, nu: np.ndarray, seconds: 
 
 
 def test_neutral_level_vehicle_at_rest_stays_at_rest(veh):
-    state = integrate(model.Dynamics(neutral(veh)), np.array([1.0, 0, 0, 0]), AT_REST, 5.0)
+    state = integrate(Dynamics(neutral(veh)), np.array([1.0, 0, 0, 0]), AT_REST, 5.0)
     np.testing.assert_allclose(state[:3], 0.0, atol=1e-12)
     np.testing.assert_allclose(state[3:7], [1, 0, 0, 0], atol=1e-12)
     np.testing.assert_allclose(state[7:], 0.0, atol=1e-12)
@@ -223,7 +224,7 @@ def test_default_vehicle_rises_when_the_motors_stop(veh):
 
 def test_tilted_vehicle_rights_itself_and_rises(veh):
     state = integrate(
-        model.Dynamics(veh), quat_from_euler(0.3, -0.2, 1.0), np.zeros(6), seconds=10.0
+        Dynamics(veh), quat_from_euler(0.3, -0.2, 1.0), np.zeros(6), seconds=10.0
     )
     R = R_nb_quat(quat_normalize(state[3:7]))
     assert state[2] < -0.5  # rose by more than half a metre
@@ -276,7 +277,7 @@ def test_fore_vertical_thrust_pitches_the_nose_down(veh):
 
 
 def test_thruster_matrix_reproduces_tau(veh, rng):
-    dynamics = model.Dynamics(veh)
+    dynamics = Dynamics(veh)
     for _ in range(N_SAMPLES):
         u = rng.uniform(-24, 24, size=5)
         tau = model.tau_thrusters(veh, u)
@@ -351,7 +352,7 @@ def test_fast_dynamics_equals_the_readable_model(veh, rng):
         veh.perturbed(0.3, seed=5),
         dataclasses.replace(veh, r_b=[0.01, 0.02, -0.03]),
     ):
-        dynamics = model.Dynamics(vehicle)
+        dynamics = Dynamics(vehicle)
         for _ in range(200):
             case = random_case(vehicle, rng)
             np.testing.assert_allclose(
@@ -360,7 +361,7 @@ def test_fast_dynamics_equals_the_readable_model(veh, rng):
 
 
 def test_fast_dynamics_accepts_sequences(veh):
-    dynamics = model.Dynamics(veh)
+    dynamics = Dynamics(veh)
     nu, tau = [0.5, 0, 0.1, 0, 0.1, 0], [10.0, 0, 0, 0, 0, 1.0]
     np.testing.assert_allclose(
         dynamics.nu_dot(LEVEL, nu, tau, nu_c=[0.1, 0, 0, 0, 0, 0]),
@@ -376,7 +377,7 @@ def test_vehicle_drifting_with_the_current_stays_at_rest_relative_to_the_water(v
     nu = nu_c + [0, 0, 0, 0, 0, 0.5]
     expected_linear = -np.cross(nu[3:], nu_c[:3])
     for f in (
-        model.Dynamics(neutral(veh)).nu_dot,
+        Dynamics(neutral(veh)).nu_dot,
         lambda *a, **k: model.nu_dot(neutral(veh), *a, **k),
     ):
         acc = f(LEVEL, nu, np.zeros(6), nu_c=nu_c)
@@ -403,7 +404,7 @@ def test_terminal_surge_speed_at_full_main_thrust(veh):
 
 
 def test_terminal_speed_is_reached_in_simulation(veh):
-    dynamics = model.Dynamics(veh)
+    dynamics = Dynamics(veh)
     tau = dynamics.tau([24.0, 0, 0, 0, 0])
     nu = np.zeros(6)
     dt = 0.01

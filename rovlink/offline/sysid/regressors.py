@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rovlink.model import Dynamics, thruster_matrix
+from rovlink.dynamics import Dynamics
+from rovlink.model import thruster_matrix
 from rovlink.vehicle import Vehicle
 
 __all__ = [
@@ -352,7 +353,7 @@ def _estimated_nu(vehicle: Vehicle, t: np.ndarray, st: dict[str, np.ndarray], k:
 
     The estimator has no surge or sway speed, but the heave row (d_dot = k . (u, v, w)), the
     Munk moments and C_RB need them. They are integrated from the surge and sway rows of the
-    prior model (:class:`rovlink.model.Dynamics`), driven by the logged thrust and the measured
+    prior model (:class:`rovlink.dynamics.Dynamics`), driven by the logged thrust and the measured
     rates, attitude and heave speed, from rest at the start of each stretch of data.
     """
     dyn = Dynamics(vehicle)
