@@ -55,7 +55,7 @@ from control.allocation import Allocator, ReversalGuard
 from control.types import Output, References
 from rovlink import model
 from rovlink.dynamics import Dynamics
-from rovlink.kinematics import wrap_pi
+from rovlink.kinematics import down_in_body_euler, wrap_pi
 from rovlink.params import ParamError, ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
@@ -286,8 +286,7 @@ class LQController:
         p_, q_, r_ = est.p_rad_s, est.q_rad_s, est.r_rad_s
         sphi, cphi = math.sin(est.roll_rad), math.cos(est.roll_rad)
         sth, cth = math.sin(est.pitch_rad), math.cos(est.pitch_rad)
-        # Third row of R_nb(Θ): the NED down axis in body coordinates.
-        R20, R21, R22 = -sth, cth * sphi, cth * cphi
+        R20, R21, R22 = down_in_body_euler(est.roll_rad, est.pitch_rad)  # third row of R_nb
         u, v = refs.u, refs.v
         w = (est.depth_rate_m_s - R20 * u - R21 * v) / R22  # from ḋ = R[2]·(u, v, w)
         # Rotational part: Θ̈ = T ω̇ + Ṫ ω, the pitch and yaw rows; roll is not controlled,

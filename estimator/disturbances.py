@@ -27,6 +27,7 @@ from estimator.layout import (
     VERT_ACC_MAX,
     U,
 )
+from rovlink.kinematics import down_in_body
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -184,8 +185,6 @@ class DisturbanceMixin:
     def _a_down_of(self, acc) -> float:
         """The vertical acceleration (NED down, m/s²) that sample ``acc`` says, at the attitude
         and accelerometer bias now."""
-        qw, qx, qy, qz = self._q
+        k0, k1, k2 = down_in_body(*self._q)
         ba = self._ba
-        return (2 * (qx * qz - qw * qy) * (acc[0] - ba[0])
-                + 2 * (qy * qz + qw * qx) * (acc[1] - ba[1])
-                + (1 - 2 * (qx * qx + qy * qy)) * (acc[2] - ba[2]) + self.g)
+        return k0 * (acc[0] - ba[0]) + k1 * (acc[1] - ba[1]) + k2 * (acc[2] - ba[2]) + self.g

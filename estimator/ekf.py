@@ -149,6 +149,7 @@ from estimator.layout import (
 )
 from estimator.prediction import PredictionMixin
 from estimator.updates import UpdatesMixin, _valid3
+from rovlink.kinematics import down_in_body
 from rovlink.params import ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle, VehicleFileError
@@ -475,9 +476,7 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
             self._t = t_s
             self._align(acc, mag, gyro)
             if press is not None:
-                qw, qx, qy, qz = self._q
-                self._v = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
-                           1 - 2 * (qx * qx + qy * qy))
+                self._v = down_in_body(*self._q)
                 self._fuse_pressure(press, [1, 1])
             return True
 
@@ -531,9 +530,7 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
             self._predict(dt, None, True)
         else:
             self._predict(dt, acc_vertical, acc_gated)
-        qw, qx, qy, qz = self._q
-        # NED down in body axes (R₃ of R_nb), shared by the updates of this frame.
-        self._v = (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+        self._v = down_in_body(*self._q)  # shared by the updates of this frame
         if acc is not None:
             self._acc_pend.append((t_s, acc))
         # One update per frame, each sensor from the mean of its samples since its last update
@@ -578,7 +575,7 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
         yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
         # The yaw variance vᵀ P_θθ v about NED down, on floats (cheaper than numpy at 3×3).
         (p00, p01, p02), (_, p11, p12), (_, _, p22) = self._P[0:3, 0:3].tolist()
-        v0, v1, v2 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+        v0, v1, v2 = down_in_body(qw, qx, qy, qz)
         yaw_var = (v0 * v0 * p00 + v1 * v1 * p11 + v2 * v2 * p22
                    + 2.0 * (v0 * v1 * p01 + v0 * v2 * p02 + v1 * v2 * p12))
         w, sqrt = self._rate, math.sqrt

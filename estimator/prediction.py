@@ -25,6 +25,7 @@ from estimator.layout import (
     D,
     U,
 )
+from rovlink.kinematics import down_in_body
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -116,9 +117,7 @@ class PredictionMixin:
         if gyro is not None and self._gyro_fresh:  # a new sample this frame
             self._update_rate(wx, wy, wz, dt)
         # The third row of R_nb: NED down in body axes (before the step; fine at 100 Hz).
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
+        r20, r21, r22 = down_in_body(qw, qx, qy, qz)
         if acc is not None:
             self._f_last = acc
             self._f_last_t = self._t

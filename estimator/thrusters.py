@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rovlink.dynamics import Dynamics
+from rovlink.kinematics import down_in_body_euler
 from rovlink.vehicle import Vehicle
 
 __all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED",
@@ -317,8 +318,7 @@ class ThrusterHealth:
         mid = (tilt[0] + 0.5 * roll_rate * span, tilt[1] + 0.5 * pitch_rate * span)
         tilt[0] += roll_rate * span + a * (est_end.roll_rad - tilt[0])
         tilt[1] += pitch_rate * span + a * (est_end.pitch_rad - tilt[1])
-        sr, cr, sp, cp = math.sin(mid[0]), math.cos(mid[0]), math.sin(mid[1]), math.cos(mid[1])
-        down = (-sp, cp * sr, cp * cr)  # NED down in body axes
+        down = down_in_body_euler(mid[0], mid[1])
         g = self.vehicle.g
         w = blk.w * k
         p, q, r = (blk.rates * k).tolist()
@@ -593,10 +593,9 @@ class _Block:
         self.f += acc
         self.quat += est.quat_nb
         self.u += est.surge_m_s
-        # the heave speed from the depth rate: ḋ = −sin θ u + cos θ cos φ w (sway left out)
-        c = math.cos(est.pitch_rad) * math.cos(est.roll_rad)
-        self.w += (est.depth_rate_m_s + math.sin(est.pitch_rad) * est.surge_m_s) / (
-            c if abs(c) > 0.2 else 0.2)
+        # the heave speed from the depth rate: ḋ = k_x u + k_z w, k NED down (sway left out)
+        kx, _, kz = down_in_body_euler(est.roll_rad, est.pitch_rad)
+        self.w += (est.depth_rate_m_s - kx * est.surge_m_s) / (kz if abs(kz) > 0.2 else 0.2)
         self.rates += (est.p_rad_s, est.q_rad_s, est.r_rad_s)
         self.utilde += [x * abs(x) for x in volts]
 

@@ -33,7 +33,7 @@ from estimator.layout import (
     D,
     U,
 )
-from rovlink.kinematics import R_nb_rows, euler_floats, quat_from_euler, wrap_pi
+from rovlink.kinematics import R_nb_rows, down_in_body, euler_floats, quat_from_euler, wrap_pi
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -192,11 +192,6 @@ class UpdatesMixin:
 
     # ---- accelerometer and magnetometer ---------------------------------------------------------
 
-    def _down_in_body(self) -> np.ndarray:
-        qw, qx, qy, qz = self._q
-        return np.array([2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx),
-                         1 - 2 * (qx * qx + qy * qy)])
-
     def _fuse_acc(self, acc, n: int = 1) -> None:
         """Accelerometer x, y as the gravity reference, with surge and turn motion modelled.
 
@@ -313,9 +308,9 @@ class UpdatesMixin:
         fx = acc[0] - ba[0] - self._ax - self._a_m
         fy, fz = acc[1] - ba[1], acc[2] - ba[2]
         roll, pitch = math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
-        v_old = self._down_in_body()
+        v_old = np.array(down_in_body(*self._q))
         self._q = quat_from_euler(roll, pitch, euler_floats(self._q)[2]).tolist()
-        v = self._down_in_body()
+        v = np.array(down_in_body(*self._q))
         vv = np.outer(v, v)
         T = np.eye(NX)
         T[0:3, 0:3] = vv  # keeps only the yaw component of δθ
@@ -330,7 +325,7 @@ class UpdatesMixin:
         c, s = math.cos(0.5 * dpsi), math.sin(0.5 * dpsi)
         qw, qx, qy, qz = self._q
         self._q = [c * qw - s * qz, c * qx - s * qy, c * qy + s * qx, c * qz + s * qw]
-        v = self._down_in_body()
+        v = np.array(down_in_body(*self._q))
         T = np.eye(NX)
         T[0:3, 0:3] -= np.outer(v, v)  # removes the yaw component of δθ
         P = self._P

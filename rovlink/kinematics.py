@@ -8,10 +8,11 @@ to NED: v^n = q (0, v^b) q*.
 Kinematics: eta_dot = J(eta) nu with eta = (n, e, d, phi, theta, psi), nu = (u, v, w, p, q, r) and
 J = diag(R_nb, T); for the quaternion q_dot = 1/2 q (x) (0, omega). Angles in rad, rates in rad/s.
 
-Most functions take and return numpy arrays. :func:`wrap_pi` and :func:`R_nb_rows` are plain
-float arithmetic instead, and :func:`euler_from_quat` computes on floats: the estimator calls
-them in its updates, where numpy's per-call overhead at size 3 costs more than the arithmetic.
-Each is the stack's one definition (the estimator has no private copies).
+Most functions take and return numpy arrays. :func:`wrap_pi`, :func:`R_nb_rows`,
+:func:`down_in_body` and :func:`down_in_body_euler` are plain float arithmetic instead, and
+:func:`euler_from_quat` computes on floats: the estimator and the controllers call them every
+frame, where numpy's per-call overhead at size 3 costs more than the arithmetic. Each is the
+stack's one definition (no private copies).
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ __all__ = [
     "R_nb_quat",
     "R_nb_flat",
     "R_nb_rows",
+    "down_in_body",
+    "down_in_body_euler",
     "quat_mul",
     "quat_conj",
     "quat_dot",
@@ -218,7 +221,8 @@ def R_nb_flat(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
     Returns
     -------
     tuple of 9 float
-        R_nb row by row; the last three are NED down in body axes.
+        R_nb row by row; the last three are NED down in body axes, :func:`down_in_body`
+        written out (a call per step would cost the simulator more than the arithmetic).
     """
     return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
             2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
@@ -256,6 +260,44 @@ def R_nb_rows(q) -> tuple[tuple[float, float, float], ...]:
     """
     r = R_nb_flat(*q)
     return (r[0:3], r[3:6], r[6:9])
+
+
+def down_in_body(qw, qx, qy, qz):
+    """NED down in body axes of a unit quaternion: the third row of R_nb, the one formula.
+
+    Gravity's direction as the body sees it; its components are also d's sensitivity to the
+    body velocities, ḋ = k · (u, v, w). :func:`R_nb_flat` writes the same row out inline (it
+    runs several times a simulator step; a test holds the two equal to the bit).
+
+    Parameters
+    ----------
+    qw, qx, qy, qz : float or ndarray
+        Hamilton quaternion (w, x, y, z), body → NED, unit norm; arrays of N quaternions'
+        components give arrays of N (the same arithmetic, element by element).
+
+    Returns
+    -------
+    tuple of 3 float or 3 ndarray
+        (k_x, k_y, k_z), dimensionless, a unit vector.
+    """
+    return (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+
+
+def down_in_body_euler(phi: float, theta: float) -> tuple[float, float, float]:
+    """NED down in body axes from roll and pitch: the third row of R_nb_euler (any yaw).
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll and pitch, rad.
+
+    Returns
+    -------
+    tuple of 3 float
+        (−sin θ, cos θ sin φ, cos θ cos φ), dimensionless, a unit vector.
+    """
+    cth = math.cos(theta)
+    return (-math.sin(theta), cth * math.sin(phi), cth * math.cos(phi))
 
 
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:

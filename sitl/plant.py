@@ -191,12 +191,7 @@ class Plant:
     def _f(self, x, tau, current):
         """dx/dt for the integrator (see the module docstring)."""
         _, _, d, qw, qx, qy, qz, u, v, w, p, q, r = x
-        # R_nb(q), written out: this runs four times a step.
-        xx, yy, zz = qx * qx, qy * qy, qz * qz
-        xy, xz, yz, wx, wy, wz = qx * qy, qx * qz, qy * qz, qw * qx, qw * qy, qw * qz
-        R00, R01, R02 = 1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)
-        R10, R11, R12 = 2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)
-        R20, R21, R22 = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
+        R00, R01, R02, R10, R11, R12, R20, R21, R22 = R_nb_flat(qw, qx, qy, qz)
         if current is None:
             nu_c = None
         else:  # R_nb^T v_c: the current seen in the body frame

@@ -17,6 +17,8 @@ from rovlink.kinematics import (
     Ry,
     Rz,
     T_euler,
+    down_in_body,
+    down_in_body_euler,
     euler_from_quat,
     quat_conj,
     quat_dot,
@@ -250,6 +252,45 @@ def test_R_nb_rows_is_R_nb_quat_as_float_rows_and_orthonormal(rng):
         np.testing.assert_array_equal(R, R_nb_quat(q))  # the same arithmetic, to the bit
         np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-13)
         assert np.linalg.det(R) == pytest.approx(1.0, abs=1e-13)
+
+
+def test_down_in_body_is_the_third_row_of_R_nb_to_the_bit_and_NED_down_seen_from_the_body(rng):
+    for _ in range(N_SAMPLES):
+        q = random_unit_quat(rng)
+        k = down_in_body(*q.tolist())
+        assert len(k) == 3 and all(type(c) is float for c in k)
+        # R_nb_flat writes the same row out inline for the simulator: held equal to the bit
+        np.testing.assert_array_equal(k, R_nb_quat(q)[2])
+        # and it is what it says: NED down (0, 0, 1) rotated into body axes, q* (0, e_d) q
+        seen = quat_mul(quat_mul(quat_conj(q), [0.0, 0.0, 0.0, 1.0]), q)
+        np.testing.assert_allclose(k, seen[1:], atol=1e-15)
+    # a level vehicle sees down along its z; upside down along −z; nose straight down along x
+    assert down_in_body(1.0, 0.0, 0.0, 0.0) == (0.0, 0.0, 1.0)
+    assert down_in_body(0.0, 1.0, 0.0, 0.0) == (0.0, 0.0, -1.0)
+    nose_down = quat_from_euler(0.0, -math.pi / 2, 0.3).tolist()
+    np.testing.assert_allclose(down_in_body(*nose_down), (1.0, 0.0, 0.0), atol=1e-15)
+
+
+def test_down_in_body_takes_arrays_of_quaternions_with_the_same_numbers(rng):
+    qs = rng.normal(size=(N_SAMPLES, 4))
+    qs /= np.linalg.norm(qs, axis=1, keepdims=True)
+    rows = np.stack(down_in_body(*qs.T), axis=1)
+    np.testing.assert_array_equal(rows, [down_in_body(*q) for q in qs.tolist()])
+
+
+def test_down_in_body_euler_is_the_quaternion_form_at_any_yaw(rng):
+    for _ in range(N_SAMPLES):
+        phi, theta, psi = random_euler(rng)
+        k = down_in_body_euler(phi, theta)
+        assert len(k) == 3 and all(type(c) is float for c in k)
+        np.testing.assert_allclose(k, R_nb_euler(phi, theta, psi)[2], atol=1e-15)
+        np.testing.assert_allclose(k, down_in_body(*quat_from_euler(phi, theta, psi)),
+                                   atol=1e-15)
+    np.testing.assert_allclose(down_in_body_euler(math.pi, 0.0), (0.0, 0.0, -1.0), atol=1e-15)
+    np.testing.assert_allclose(down_in_body_euler(0.0, -math.pi / 2), (1.0, 0.0, 0.0),
+                               atol=1e-15)
+    np.testing.assert_allclose(down_in_body_euler(math.pi / 2, 0.0), (0.0, 1.0, 0.0),
+                               atol=1e-15)
 
 
 def test_euler_from_quat_of_a_unit_quaternion_is_the_closed_form_to_the_bit(rng):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rovlink.dynamics import Dynamics
+from rovlink.kinematics import down_in_body
 from rovlink.model import thruster_matrix
 from rovlink.vehicle import Vehicle
 
@@ -185,12 +186,6 @@ class Samples:
     log_index: np.ndarray
 
 
-def _down_axis(q: np.ndarray) -> np.ndarray:
-    """Third row of R_nb(q) for rows of quaternions: the NED down axis in body axes."""
-    w, x, y, z = q.T
-    return np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=1)
-
-
 def regressors(vehicle: Vehicle, nu: np.ndarray, k: np.ndarray, u_tilde: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """Known side (without M_RB nu_dot) and regressors (without the nu_dot columns).
@@ -298,7 +293,8 @@ def prepare(vehicle: Vehicle, logs: list[LogData], motion: str, window_s: float 
             continue
         t = st["t"]
         with np.errstate(invalid="ignore", divide="ignore"):  # a NaN attitude is masked below
-            k_all = _down_axis(st["q"] / np.linalg.norm(st["q"], axis=1, keepdims=True))
+            q = st["q"] / np.linalg.norm(st["q"], axis=1, keepdims=True)
+            k_all = np.stack(down_in_body(*q.T), axis=1)  # NED down in body axes, per row
         if motion == "truth":
             nu = np.concatenate([st["vel_body"], st["rates"]], axis=1)
         else:
