@@ -25,7 +25,7 @@ from estimator.layout import (
     D,
     U,
 )
-from rovlink.kinematics import down_in_body
+from rovlink.kinematics import down_in_body, quat_mul_exp
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -106,7 +106,6 @@ class PredictionMixin:
             self._set_surge_aided(aided)
         if abs(dt - self._q_dt) > 1e-9:
             self._build_q(dt)
-        qw, qx, qy, qz = self._q
         bg = self._bg
         gyro = self._gyro_last
         if gyro is None:
@@ -117,7 +116,7 @@ class PredictionMixin:
         if gyro is not None and self._gyro_fresh:  # a new sample this frame
             self._update_rate(wx, wy, wz, dt)
         # The third row of R_nb: NED down in body axes (before the step; fine at 100 Hz).
-        r20, r21, r22 = down_in_body(qw, qx, qy, qz)
+        r20, r21, r22 = down_in_body(*self._q)
         if acc is not None:
             self._f_last = acc
             self._f_last_t = self._t
@@ -131,21 +130,8 @@ class PredictionMixin:
             ba = self._ba
             fx, fy, fz = f[0] - ba[0], f[1] - ba[1], f[2] - ba[2]
         a_down = r20 * fx + r21 * fy + r22 * fz + self.g
-        # Attitude: q ⊗ Exp(ω dt), exact for a constant rate over the step.
-        if dt <= DT_GAP and gyro is not None:
-            wn = math.sqrt(wx * wx + wy * wy + wz * wz)
-            half = 0.5 * wn * dt
-            if half > 1e-9:
-                c, s = math.cos(half), math.sin(half) / wn
-            else:
-                c, s = 1.0, 0.5 * dt
-            ex, ey, ez = wx * s, wy * s, wz * s
-            qw, qx, qy, qz = (qw * c - qx * ex - qy * ey - qz * ez,
-                              qw * ex + qx * c + qy * ez - qz * ey,
-                              qw * ey - qx * ez + qy * c + qz * ex,
-                              qw * ez + qx * ey - qy * ex + qz * c)
-            n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-            self._q = [qw * n, qx * n, qy * n, qz * n]
+        if dt <= DT_GAP and gyro is not None:  # exact for a rate constant over the step
+            self._q = quat_mul_exp(self._q, wx * dt, wy * dt, wz * dt)
         if self._depth_known:
             self._d += self._vd * dt + 0.5 * a_down * dt * dt
         self._vd += a_down * dt

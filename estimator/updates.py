@@ -33,7 +33,14 @@ from estimator.layout import (
     D,
     U,
 )
-from rovlink.kinematics import R_nb_rows, down_in_body, euler_floats, quat_from_euler, wrap_pi
+from rovlink.kinematics import (
+    R_nb_rows,
+    down_in_body,
+    euler_floats,
+    quat_from_euler,
+    quat_mul_exp,
+    wrap_pi,
+)
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 
@@ -162,21 +169,7 @@ class UpdatesMixin:
             # A non-finite P gave a non-finite gain: keep the state, restart P.
             self.reset_covariance("covariance not finite (non-finite correction refused)")
             return
-        ex, ey, ez = dx[0], dx[1], dx[2]
-        qw, qx, qy, qz = self._q
-        a2 = ex * ex + ey * ey + ez * ez
-        if a2 < 1e-6:
-            c, s = 1.0, 0.5
-        else:  # exact Exp for the large correction of a first heading
-            a = math.sqrt(a2)
-            c, s = math.cos(0.5 * a), math.sin(0.5 * a) / a
-        ex, ey, ez = ex * s, ey * s, ez * s
-        qw, qx, qy, qz = (qw * c - qx * ex - qy * ey - qz * ez,
-                          qw * ex + qx * c + qy * ez - qz * ey,
-                          qw * ey - qx * ez + qy * c + qz * ex,
-                          qw * ez + qx * ey - qy * ex + qz * c)
-        n = 1.0 / math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
-        self._q = [qw * n, qx * n, qy * n, qz * n]
+        self._q = quat_mul_exp(self._q, dx[0], dx[1], dx[2])  # q_true = q ⊗ Exp(δθ)
         bg, ba = self._bg, self._ba
         bg[0] += dx[3]
         bg[1] += dx[4]

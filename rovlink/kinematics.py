@@ -9,7 +9,8 @@ Kinematics: eta_dot = J(eta) nu with eta = (n, e, d, phi, theta, psi), nu = (u, 
 J = diag(R_nb, T); for the quaternion q_dot = 1/2 q (x) (0, omega). Angles in rad, rates in rad/s.
 
 Most functions take and return numpy arrays. :func:`wrap_pi`, :func:`R_nb_rows`,
-:func:`down_in_body` and :func:`down_in_body_euler` are plain float arithmetic instead, and
+:func:`down_in_body`, :func:`down_in_body_euler` and :func:`quat_mul_exp` are plain float
+arithmetic instead, and
 :func:`euler_from_quat` computes on floats: the estimator and the controllers call them every
 frame, where numpy's per-call overhead at size 3 costs more than the arithmetic. Each is the
 stack's one definition (no private copies).
@@ -39,6 +40,7 @@ __all__ = [
     "quat_mul",
     "quat_conj",
     "quat_dot",
+    "quat_mul_exp",
     "quat_from_euler",
     "euler_from_quat",
     "quat_normalize",
@@ -49,6 +51,10 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 #: |‖q‖² − 1| up to which :func:`euler_from_quat` takes q as unit (a few rounding errors).
 _UNIT_NORM2_TOL = 1e-12
+#: Rotation angle², rad², up to which :func:`quat_mul_exp` takes Exp's limit: below 2e-8 rad
+#: the exact cos(a/2) and sin(a/2)/a round to 1 and 1/2 anyway, so it only keeps a zero
+#: rotation from dividing by zero.
+_EXP_LIMIT_ANGLE2 = 1e-16
 
 
 def wrap_pi(angle: float) -> float:
@@ -335,6 +341,40 @@ def quat_dot(q: np.ndarray, omega: np.ndarray) -> np.ndarray:
         dq/dt, 1/s.
     """
     return 0.5 * quat_mul(q, np.array([0.0, omega[0], omega[1], omega[2]]))
+
+
+def quat_mul_exp(q, rx: float, ry: float, rz: float) -> tuple[float, float, float, float]:
+    """q ⊗ Exp(r): the attitude q turned by the rotation vector r, in body axes.
+
+    The estimator's one attitude step, on floats: its prediction (r = ω dt, exact for a
+    rate constant over dt) and its correction (r = δθ, the error state).
+
+    Parameters
+    ----------
+    q : sequence of 4 float
+        Hamilton quaternion (w, x, y, z), body → NED.
+    rx, ry, rz : float
+        Rotation vector in body axes, rad: the axis times the angle.
+
+    Returns
+    -------
+    tuple of 4 float
+        The product scaled to unit norm, so that rounding does not build up step after step.
+    """
+    a2 = rx * rx + ry * ry + rz * rz
+    if a2 > _EXP_LIMIT_ANGLE2:
+        a = math.sqrt(a2)
+        c, s = math.cos(0.5 * a), math.sin(0.5 * a) / a
+    else:
+        c, s = 1.0, 0.5
+    ex, ey, ez = rx * s, ry * s, rz * s
+    qw, qx, qy, qz = q
+    w, x, y, z = (qw * c - qx * ex - qy * ey - qz * ez,
+                  qw * ex + qx * c + qy * ez - qz * ey,
+                  qw * ey - qx * ez + qy * c + qz * ex,
+                  qw * ez + qx * ey - qy * ex + qz * c)
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return (w * n, x * n, y * n, z * n)
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:

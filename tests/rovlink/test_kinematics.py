@@ -24,6 +24,7 @@ from rovlink.kinematics import (
     quat_dot,
     quat_from_euler,
     quat_mul,
+    quat_mul_exp,
     quat_normalize,
     skew,
     wrap_pi,
@@ -166,6 +167,64 @@ def test_quat_dot_gives_R_dot_equal_R_S_omega(rng):
         q_dot = quat_dot(q, omega)
         R_dot = (R_nb_quat(q + h * q_dot) - R_nb_quat(q - h * q_dot)) / (2 * h)
         np.testing.assert_allclose(R_dot, R_nb_quat(q) @ skew(omega), atol=1e-8)
+
+
+def rodrigues(rotation_vector: np.ndarray) -> np.ndarray:
+    """Rotation matrix of a rotation by |v| about v: I + sin a K + (1 − cos a) K²."""
+    angle = float(np.linalg.norm(rotation_vector))
+    K = skew(rotation_vector / angle)
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * K @ K
+
+
+def test_quat_mul_exp_turns_the_body_by_the_rotation_vector_at_large_angles(rng):
+    for angle in (1e-3, 0.3, 1.0, 2.5, math.pi - 1e-6):
+        for _ in range(N_SAMPLES):
+            q = random_unit_quat(rng)
+            axis = rng.normal(size=3)
+            r = angle * axis / np.linalg.norm(axis)
+            turned = quat_mul_exp(tuple(q.tolist()), *r.tolist())
+            assert len(turned) == 4 and all(type(c) is float for c in turned)
+            assert math.fsum(c * c for c in turned) == pytest.approx(1.0, abs=1e-15)
+            # a body-axes rotation multiplies R_nb on the right
+            np.testing.assert_allclose(R_nb_quat(turned), R_nb_quat(q) @ rodrigues(r),
+                                       atol=1e-14)
+    yawed = quat_mul_exp((1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 2.0)
+    np.testing.assert_allclose(R_nb_quat(yawed), R_nb_euler(0.0, 0.0, 2.0), atol=1e-15)
+
+
+def test_quat_mul_exp_of_a_small_rotation_follows_quat_dot(rng):
+    h = 1e-6
+    for _ in range(N_SAMPLES):
+        q, omega = random_unit_quat(rng), rng.normal(size=3)
+        ahead = np.array(quat_mul_exp(q.tolist(), *(omega * h).tolist()))
+        behind = np.array(quat_mul_exp(q.tolist(), *(-omega * h).tolist()))
+        np.testing.assert_allclose((ahead - behind) / (2 * h), quat_dot(q, omega), atol=1e-9)
+
+
+def test_quat_mul_exp_is_exact_for_a_constant_rate_step_after_step(rng):
+    """Many steps of ω dt make one of ω N dt (a first-order Exp loses a³/12 a step)."""
+    for _ in range(10):
+        q, omega = random_unit_quat(rng), rng.normal(size=3) * 3.0
+        stepped = tuple(q.tolist())
+        for _ in range(100):
+            stepped = quat_mul_exp(stepped, *(omega * 0.01).tolist())
+        np.testing.assert_allclose(R_nb_quat(stepped),
+                                   R_nb_quat(quat_mul_exp(q.tolist(), *omega.tolist())),
+                                   atol=1e-12)
+
+
+def test_quat_mul_exp_is_the_exact_exp_at_every_angle_small_ones_too(rng):
+    """Exact to rounding at every angle: under 1e-8 rad Exp's limit (1, r/2) is what the exact
+    formula rounds to, and above it nothing is first order (the EKF's corrections, 1e-6 to
+    1e-3 rad, once were: 1e-11 rad off at 5e-4)."""
+    for angle in (0.0, 1e-300, 1e-12, 5e-9, 1e-8, 1.0000001e-8, 3e-8, 1e-6, 1e-4, 5e-4, 1e-2):
+        for _ in range(N_SAMPLES):
+            q = random_unit_quat(rng)
+            axis = rng.normal(size=3)
+            r = angle * axis / np.linalg.norm(axis)
+            expected = quat_normalize(quat_mul(q, quat_exp(r)))
+            np.testing.assert_allclose(quat_mul_exp(q.tolist(), *r.tolist()), expected,
+                                       rtol=0, atol=1e-15)
 
 
 def test_T_euler_matches_finite_difference_of_euler_angles(rng):
