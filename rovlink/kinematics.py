@@ -8,10 +8,12 @@ to NED: v^n = q (0, v^b) q*.
 Kinematics: eta_dot = J(eta) nu with eta = (n, e, d, phi, theta, psi), nu = (u, v, w, p, q, r) and
 J = diag(R_nb, T); for the quaternion q_dot = 1/2 q (x) (0, omega). Angles in rad, rates in rad/s.
 
-Most functions take and return numpy arrays. :func:`wrap_pi` and :func:`R_nb_rows` are plain
-float arithmetic instead, and :func:`euler_from_quat` computes on floats: the estimator calls
-them in its updates, where numpy's per-call overhead at size 3 costs more than the arithmetic.
-Each is the stack's one definition (the estimator has no private copies).
+Most functions take and return numpy arrays. :func:`wrap_pi`, :func:`R_nb_rows`,
+:func:`down_in_body`, :func:`down_in_body_euler` and :func:`quat_mul_exp` are plain float
+arithmetic instead, and
+:func:`euler_from_quat` computes on floats: the estimator and the controllers call them every
+frame, where numpy's per-call overhead at size 3 costs more than the arithmetic. Each is the
+stack's one definition (no private copies).
 """
 
 from __future__ import annotations
@@ -33,9 +35,12 @@ __all__ = [
     "R_nb_quat",
     "R_nb_flat",
     "R_nb_rows",
+    "down_in_body",
+    "down_in_body_euler",
     "quat_mul",
     "quat_conj",
     "quat_dot",
+    "quat_mul_exp",
     "quat_from_euler",
     "euler_from_quat",
     "quat_normalize",
@@ -46,6 +51,10 @@ _PI = math.pi
 _TWO_PI = 2.0 * math.pi
 #: |‖q‖² − 1| up to which :func:`euler_from_quat` takes q as unit (a few rounding errors).
 _UNIT_NORM2_TOL = 1e-12
+#: Rotation angle², rad², up to which :func:`quat_mul_exp` takes Exp's limit: below 2e-8 rad
+#: the exact cos(a/2) and sin(a/2)/a round to 1 and 1/2 anyway, so it only keeps a zero
+#: rotation from dividing by zero.
+_EXP_LIMIT_ANGLE2 = 1e-16
 
 
 def wrap_pi(angle: float) -> float:
@@ -218,7 +227,8 @@ def R_nb_flat(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
     Returns
     -------
     tuple of 9 float
-        R_nb row by row; the last three are NED down in body axes.
+        R_nb row by row; the last three are NED down in body axes, :func:`down_in_body`
+        written out (a call per step would cost the simulator more than the arithmetic).
     """
     return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
             2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
@@ -258,6 +268,44 @@ def R_nb_rows(q) -> tuple[tuple[float, float, float], ...]:
     return (r[0:3], r[3:6], r[6:9])
 
 
+def down_in_body(qw, qx, qy, qz):
+    """NED down in body axes of a unit quaternion: the third row of R_nb, the one formula.
+
+    Gravity's direction as the body sees it; its components are also d's sensitivity to the
+    body velocities, ḋ = k · (u, v, w). :func:`R_nb_flat` writes the same row out inline (it
+    runs several times a simulator step; a test holds the two equal to the bit).
+
+    Parameters
+    ----------
+    qw, qx, qy, qz : float or ndarray
+        Hamilton quaternion (w, x, y, z), body → NED, unit norm; arrays of N quaternions'
+        components give arrays of N (the same arithmetic, element by element).
+
+    Returns
+    -------
+    tuple of 3 float or 3 ndarray
+        (k_x, k_y, k_z), dimensionless, a unit vector.
+    """
+    return (2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+
+
+def down_in_body_euler(phi: float, theta: float) -> tuple[float, float, float]:
+    """NED down in body axes from roll and pitch: the third row of R_nb_euler (any yaw).
+
+    Parameters
+    ----------
+    phi, theta : float
+        Roll and pitch, rad.
+
+    Returns
+    -------
+    tuple of 3 float
+        (−sin θ, cos θ sin φ, cos θ cos φ), dimensionless, a unit vector.
+    """
+    cth = math.cos(theta)
+    return (-math.sin(theta), cth * math.sin(phi), cth * math.cos(phi))
+
+
 def quat_mul(p: np.ndarray, q: np.ndarray) -> np.ndarray:
     """Hamilton product p (x) q of quaternions (w, x, y, z), shape (4,)."""
     pw, px, py, pz = p
@@ -293,6 +341,40 @@ def quat_dot(q: np.ndarray, omega: np.ndarray) -> np.ndarray:
         dq/dt, 1/s.
     """
     return 0.5 * quat_mul(q, np.array([0.0, omega[0], omega[1], omega[2]]))
+
+
+def quat_mul_exp(q, rx: float, ry: float, rz: float) -> tuple[float, float, float, float]:
+    """q ⊗ Exp(r): the attitude q turned by the rotation vector r, in body axes.
+
+    The estimator's one attitude step, on floats: its prediction (r = ω dt, exact for a
+    rate constant over dt) and its correction (r = δθ, the error state).
+
+    Parameters
+    ----------
+    q : sequence of 4 float
+        Hamilton quaternion (w, x, y, z), body → NED.
+    rx, ry, rz : float
+        Rotation vector in body axes, rad: the axis times the angle.
+
+    Returns
+    -------
+    tuple of 4 float
+        The product scaled to unit norm, so that rounding does not build up step after step.
+    """
+    a2 = rx * rx + ry * ry + rz * rz
+    if a2 > _EXP_LIMIT_ANGLE2:
+        a = math.sqrt(a2)
+        c, s = math.cos(0.5 * a), math.sin(0.5 * a) / a
+    else:
+        c, s = 1.0, 0.5
+    ex, ey, ez = rx * s, ry * s, rz * s
+    qw, qx, qy, qz = q
+    w, x, y, z = (qw * c - qx * ex - qy * ey - qz * ez,
+                  qw * ex + qx * c + qy * ez - qz * ey,
+                  qw * ey - qx * ez + qy * c + qz * ex,
+                  qw * ez + qx * ey - qy * ex + qz * c)
+    n = 1.0 / math.sqrt(w * w + x * x + y * y + z * z)
+    return (w * n, x * n, y * n, z * n)
 
 
 def quat_from_euler(phi: float, theta: float, psi: float) -> np.ndarray:
