@@ -80,6 +80,7 @@ from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
 from autopilot.reference import ReferenceInterface
 from autopilot.telemetry import Status, Telemetry
+from control.config import DecConfig, LqConfig, SurfaceConfig
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.manual import ManualMixer
@@ -165,10 +166,11 @@ class Autopilot(GcsMessages, FailsafeActions):
         self.sysid = board.system_id
         self.refi = ReferenceInterface(self.params)
         self.stepper = FrameStepper(self.params, self.vehicle)  #: counts → feedback
-        self.dec = DecentralizedController(self.params, self.vehicle)
-        self.lq = LQController(self.params, self.vehicle)
-        self.surface = SurfaceController(self.params, self.vehicle)
-        self.mixer = ManualMixer(self.params, self.vehicle)
+        self.dec = DecentralizedController.from_params(self.params, self.vehicle)
+        self.lq = LQController.from_params(self.params, self.vehicle)
+        self.surface = SurfaceController.from_params(self.params, self.vehicle)
+        self.mixer = ManualMixer(self.vehicle)
+        self._controllers_version = self.params.version  #: the registry's, of their configs
         self.failsafes = Failsafes(self.params)
         self.pack_balance = PackBalance()  #: a pack that falls away from the others is said
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
@@ -467,7 +469,18 @@ class Autopilot(GcsMessages, FailsafeActions):
             given_up = allocator.fly_with(h)
         return given_up
 
+    def _configure_controllers(self) -> None:
+        """The controllers' configs from the registry as it is now: a parameter changed (a
+        PARAM_SET, a calibration, a tool) takes effect at this frame's step."""
+        p = self.params
+        self.dec.configure(DecConfig.from_params(p))
+        self.lq.configure(LqConfig.from_params(p))
+        self.surface.configure(SurfaceConfig.from_params(p))
+        self._controllers_version = p.version
+
     def _control(self, dt: float) -> Output:
+        if self._controllers_version != self.params.version:
+            self._configure_controllers()
         if not self.armed:
             return Output([MOTOR_STOP_CODE] * 5)
         mode = self.refi.flight_mode

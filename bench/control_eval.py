@@ -157,7 +157,8 @@ FRAME_MS = 10.0  #: one board frame at 100 Hz, ms
 
 def step_cost_us() -> dict[str, float]:
     params, veh = ParamRegistry(), Vehicle.load()
-    lq, dec = LQController(params, veh), DecentralizedController(params, veh)
+    lq = LQController.from_params(params, veh)
+    dec = DecentralizedController.from_params(params, veh)
     est = Estimate.of(0.01, 0.02, 0.3, 0.01, 0.02, 0.03, 1.5, 0.1)
     refs = References(depth=2.0, yaw=1.0)
 

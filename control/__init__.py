@@ -4,6 +4,8 @@ benchmarks alike).  Each reads the one estimate type, :class:`rovlink.state.Esti
 - :mod:`control.types` — the operator's sticks (:class:`~control.types.Pilot`), the references
   (:class:`~control.types.References`, with their limits) and a controller's
   :class:`~control.types.Output`
+- :mod:`control.config` — the controllers' tuning, one immutable config each, read from the
+  parameter registry once per change (the controllers themselves never read it)
 - :mod:`control.allocation` — generalized force τ → motor voltages → driver codes
 - :mod:`control.manual` — MANUAL: per-motor commands or the sticks through the allocation
 - :mod:`control.pid` — a PID with anti-windup

@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 
 from control.allocation import volts_to_codes
+from control.config import DecConfig
 from control.pid import PID
 from control.types import Output, Pilot, References
 from rovlink.kinematics import wrap_pi
@@ -38,14 +39,14 @@ class DecentralizedController:
 
     Parameters
     ----------
-    params : ParamRegistry
-        Gains in the ``dec`` group (re-read when the registry changes).
+    config : DecConfig
+        The gains; :meth:`configure` changes them.
     vehicle : Vehicle
         Code range and stop code.
     """
 
-    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
-        self.params, self.vehicle = params, vehicle
+    def __init__(self, config: DecConfig, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
         self.pitch_pid = PID(0.0)
         self.yaw_pid = PID(0.0)
         self.depth_integral = 0.0
@@ -53,14 +54,23 @@ class DecentralizedController:
         self.depth_loop_on = True
         self._ref_depth_seen: float | None = None
         self.u_filtered = [0.0, 0.0]  #: the (yaw, depth) loops' outputs after DEC_OUT_TAU
-        self._version = -1
+        self.configure(config)
 
-    def _configure(self) -> None:
-        p = self.params
-        for pid, axis in ((self.pitch_pid, "PR"), (self.yaw_pid, "YR")):
-            pid.kp, pid.ki, pid.kd = p[f"DEC_{axis}_KP"], p[f"DEC_{axis}_KI"], p[f"DEC_{axis}_KD"]
-            pid.out_limit, pid.i_limit = 1.0, p["DEC_I_LIMIT"]
-        self._version = p.version
+    @classmethod
+    def from_params(cls, params: ParamRegistry, vehicle: Vehicle) -> DecentralizedController:
+        """A controller with the registry's gains now (a snapshot: it does not follow the
+        registry; the node calls :meth:`configure` when the registry changes)."""
+        return cls(DecConfig.from_params(params), vehicle)
+
+    def configure(self, config: DecConfig) -> None:
+        """Fly with ``config`` from the next step on; integrals and filters are kept."""
+        self.config = c = config
+        self.pitch_pid.kp, self.pitch_pid.ki, self.pitch_pid.kd = (
+            c.pitch_rate_kp, c.pitch_rate_ki, c.pitch_rate_kd)
+        self.yaw_pid.kp, self.yaw_pid.ki, self.yaw_pid.kd = (
+            c.yaw_rate_kp, c.yaw_rate_ki, c.yaw_rate_kd)
+        for pid in (self.pitch_pid, self.yaw_pid):
+            pid.out_limit, pid.i_limit = 1.0, c.i_limit
 
     def reset(self, est: Estimate | None = None) -> None:
         """Forget integrals and the held depth (on entering the mode)."""
@@ -78,18 +88,16 @@ class DecentralizedController:
         ``hold_depth`` False keeps the depth loop off, so the operator's heave alone moves the
         vehicle vertically (ArduSub's STABILIZE: attitude held, depth not).
         """
-        if self._version != self.params.version:
-            self._configure()
         if not est.finite():
             return Output([self.vehicle.code_stop] * 5, fault="estimate not finite: motors stopped")
-        p = self.params
+        c = self.config
         pilot = pilot.clamped()
-        max_rate = math.radians(p["REF_RATE_MAX"])
+        max_rate = c.rate_max_rad_s
 
         pitch_rate_ref = refs.pitch_rate if refs.pitch_rate is not None else (
-            p["DEC_PITCH_P"] * (refs.pitch - est.pitch_rad))
+            c.pitch_p * (refs.pitch - est.pitch_rad))
         yaw_rate_ref = refs.yaw_rate if refs.yaw_rate is not None else (
-            p["DEC_YAW_P"] * wrap_pi(refs.yaw - est.yaw_rad))
+            c.yaw_p * wrap_pi(refs.yaw - est.yaw_rad))
         pitch_rate_ref = _clip(pitch_rate_ref + pilot.pitch * max_rate, max_rate)
         yaw_rate_ref = _clip(yaw_rate_ref + pilot.yaw * max_rate, max_rate)
         u_pitch = self.pitch_pid.update(pitch_rate_ref, est.q_rad_s, dt)
@@ -98,33 +106,33 @@ class DecentralizedController:
         # The depth loop, and the switch that turns it off while the operator moves vertically.
         if refs.depth != self._ref_depth_seen:  # a new reference from the surface wins
             self.depth_hold, self._ref_depth_seen = refs.depth, refs.depth
-        self.depth_loop_on = hold_depth and abs(pilot.heave) <= p["DEC_HEAVE_DB"]
+        self.depth_loop_on = hold_depth and abs(pilot.heave) <= c.heave_deadband
         u_depth = 0.0
         if not self.depth_loop_on or self.depth_hold is None:
             self.depth_hold = est.depth_m  # follow the vehicle; hold where the operator lets go
             self.depth_integral = 0.0
         else:
             e = self.depth_hold - est.depth_m
-            u_depth = p["DEC_DEPTH_KP"] * e
-            if p["DEC_DEPTH_USE_DZ"] > 0.5:
-                u_depth -= p["DEC_DEPTH_KD"] * (est.depth_rate_m_s - refs.d_dot)
-            ki = p["DEC_DEPTH_KI"]
+            u_depth = c.depth_kp * e
+            if c.depth_use_rate:
+                u_depth -= c.depth_kd * (est.depth_rate_m_s - refs.d_dot)
+            ki = c.depth_ki
             if ki > 0 and abs(u_depth + self.depth_integral) < 1.0:  # conditional integration
-                self.depth_integral = _clip(self.depth_integral + ki * e * dt, p["DEC_I_LIMIT"])
+                self.depth_integral = _clip(self.depth_integral + ki * e * dt, c.i_limit)
             u_depth += self.depth_integral
 
         # A first-order low-pass on the yaw and depth loops' outputs (not on the pilot's): the
         # gyro's and the depth rate's noise reach the thrusters through K_p and K_d otherwise.
         # Not on pitch: there its lag cost overshoot (1.6 % -> 9.8 % on a 10 deg step) for
         # little quiet, the vertical thrusters being well off the stop code.
-        tau = p["DEC_OUT_TAU"]
+        tau = c.out_tau_s
         if tau > 0.0:
             k = dt / (tau + dt)
             uf = self.u_filtered
             uf[0] += k * (u_yaw - uf[0])
             uf[1] += k * (u_depth - uf[1])
             u_yaw, u_depth = uf
-        alpha = p["DEC_ALPHA_R"]
+        alpha = c.alpha_r
         heave = u_depth + pilot.heave
         f = [0.0] * 5
         f[T] = pilot.surge

@@ -52,6 +52,7 @@ import numpy as np
 from scipy.linalg import solve_continuous_are
 
 from control.allocation import Allocator, ReversalGuard
+from control.config import AXES, LqConfig
 from control.types import Output, References
 from rovlink import model
 from rovlink.kinematics import wrap_pi
@@ -59,7 +60,6 @@ from rovlink.params import ParamError, ParamRegistry
 from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
-AXES = ("D", "TH", "PSI")  # parameter suffixes: depth, pitch, yaw
 #: Fastest closed-loop pole a ρ > 0 design may have, rad/s: a = ∫ȧ is integrated once per
 #: 10 ms frame, which follows poles well below the 100 Hz loop's 628 rad/s, not near it.
 MAX_POLE_RAD_S = 30.0
@@ -168,109 +168,50 @@ def rate_weighted_gains(lam1: float, lam2: float, rho: float, q_int: float = 0.0
     return RateGains(L[0] if n == 4 else 0.0, l_e, l_rate, l_a)
 
 
-def design(params) -> tuple[dict, dict]:
-    """Per-axis gains (:class:`Gains` or :class:`RateGains`) and integral bounds.
-
-    ``params`` is a ParamRegistry or a mapping of parameter names to values.
+def design(config: LqConfig) -> dict[str, Gains | RateGains]:
+    """Per-axis gains (:class:`Gains` or :class:`RateGains`) for ``config``'s weights, by axis.
 
     Raises
     ------
     RiccatiError
         If an axis's weights have no stabilizing solution.
     """
-    p = params
-    rule = int(p["LQ_KI_RULE"])
-    gains, ibnd = {}, {}
-    for axis in AXES:
-        lam1, lam2, rho = p[f"LQ_LAM1_{axis}"], p[f"LQ_LAM2_{axis}"], p[f"LQ_RHO_{axis}"]
+    c = config
+    gains = {}
+    for i, axis in enumerate(AXES):
+        lam1, lam2, rho = c.lam1[i], c.lam2[i], c.rho[i]
         if rho > 0:  # the acceleration as a state, weighted by its rate
-            gains[axis] = rate_weighted_gains(lam1, lam2, rho, p[f"LQ_QI_{axis}"])
-        elif p["LQ_FULL"] > 0.5:  # the full LQ: integral weight and derivative cross term
-            gains[axis] = riccati_gains(lam1, lam2, p[f"LQ_Q3_{axis}"], p[f"LQ_QI_{axis}"])
+            gains[axis] = rate_weighted_gains(lam1, lam2, rho, c.q_int[i])
+        elif c.full:  # the full LQ: integral weight and derivative cross term
+            gains[axis] = riccati_gains(lam1, lam2, c.q3[i], c.q_int[i])
         else:
-            gains[axis] = closed_form_gains(lam1, lam2, rule)
-        ibnd[axis] = p[f"LQ_IBND_{axis}"]
-    return gains, ibnd
+            gains[axis] = closed_form_gains(lam1, lam2, c.ki_rule)
+    return gains
 
 
-def _refuse_unsolvable(params: ParamRegistry, name: str, value: float) -> None:
-    """Registry validator: refuse an ``LQ_*`` value whose weights have no usable LQ solution."""
+def refuse_unsolvable(params: ParamRegistry, name: str, value: float) -> None:
+    """Registry validator: refuse an ``LQ_*`` value whose weights have no usable LQ solution
+    (:meth:`LQController.from_params` installs it)."""
     if not name.startswith("LQ_"):
         return
     try:
-        design({**params.values, name: value})
+        design(LqConfig.from_params({**params.values, name: value}))
     except RiccatiError as e:
         raise ParamError(f"{name} = {value:g} refused, the gains in use stay: {e}") from None
 
 
-class LQController:
-    """Depth, pitch and yaw by LQ on the exactly linearized model.
+class ExactLinearization:
+    """The thrust that gives wanted accelerations, from the model the simulator integrates.
 
     Parameters
     ----------
-    params : ParamRegistry
-        Weights and bounds in the ``lq`` group (re-read when the registry changes).
     vehicle : Vehicle
-        The model used for the linearization and the allocation.
+        Its Fossen model (:class:`rovlink.model.Dynamics`).
     """
 
-    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
-        self.params, self.vehicle = params, vehicle
-        self.allocator = Allocator(vehicle)
-        self.guard = ReversalGuard(vehicle.n_thrusters)
+    def __init__(self, vehicle: Vehicle) -> None:
         self.dyn = model.Dynamics(vehicle)
         self._nu_dot = self.dyn.nu_dot_floats
-        self.gains: dict[str, Gains | RateGains] = {}
-        self._ibnd: dict[str, float] = {}  # LQ_IBND_<axis>, read with the gains
-        self.integral = {axis: 0.0 for axis in AXES}
-        self.accel_state = {axis: 0.0 for axis in AXES}  #: a of the ρ > 0 laws, m/s², rad/s²
-        if _refuse_unsolvable not in params.validators:
-            params.validators.append(_refuse_unsolvable)
-        self._version = -1
-        self.last_accel = (0.0, 0.0, 0.0)  #: the last wanted (d̈, θ̈, ψ̈), for tests and logs
-
-    def _configure(self) -> None:
-        p = self.params
-        self._version = p.version
-        try:
-            self.gains, self._ibnd = design(p)
-        except RiccatiError:  # the registry's validator refuses such values; this is the
-            if not self.gains:  # backstop: keep flying on the gains in use, never start on none
-                raise
-
-    def reset(self) -> None:
-        """Forget the integrals and the wanted accelerations (on entering the mode)."""
-        self.integral = {axis: 0.0 for axis in AXES}
-        self.accel_state = {axis: 0.0 for axis in AXES}
-        self.guard.reset()
-
-    def accelerations(self, est: Estimate, refs: References, dt: float) -> tuple:
-        """The wanted (d̈, θ̈, ψ̈) from the per-DOF laws, m/s² and rad/s²."""
-        if self._version != self.params.version:
-            self._configure()
-        ibnd = self._ibnd
-        sphi, cphi, cth = math.sin(est.roll_rad), math.cos(est.roll_rad), math.cos(est.pitch_rad)
-        # Euler-angle rates from the body rates, Θ̇ = T(Θ) ω (the pitch and yaw rows).
-        theta_dot = cphi * est.q_rad_s - sphi * est.r_rad_s
-        psi_dot = (sphi * est.q_rad_s + cphi * est.r_rad_s) / cth
-        errors = (refs.depth - est.depth_m, refs.pitch - est.pitch_rad,
-                  wrap_pi(refs.yaw - est.yaw_rad))
-        rates = (est.depth_rate_m_s, theta_dot, psi_dot)
-        out = []
-        for axis, e, rate in zip(AXES, errors, rates, strict=True):
-            g = self.gains[axis]
-            if abs(e) < ibnd[axis]:  # conditional integration: anti-windup
-                self.integral[axis] += e * dt
-            if type(g) is Gains:
-                out.append(g.kp * e - g.kd * rate + g.ki * self.integral[axis])
-            else:  # ȧ = −L ξ with ξ = (∫(η − η_r), η − η_r, η̇, a): e here is η_r − η
-                a = self.accel_state[axis]
-                a += (g.l_int * self.integral[axis] + g.l_e * e - g.l_rate * rate
-                      - g.l_a * a) * dt
-                self.accel_state[axis] = a
-                out.append(a)
-        self.last_accel = tuple(out)
-        return self.last_accel
 
     def tau_for(self, est: Estimate, refs: References, accel,
                 buoyancy_N: float | None = None) -> list[float]:
@@ -307,13 +248,97 @@ class LQController:
         a_b = (0.0, 0.0, w_dot, 0.0, q_dot, r_dot)
         return [m * (a - f) for m, a, f in zip(self.dyn.M_diag, a_b, free, strict=True)]
 
+
+class LQController:
+    """Depth, pitch and yaw by LQ on the exactly linearized model.
+
+    Parameters
+    ----------
+    config : LqConfig
+        Weights and bounds; :meth:`configure` changes them.
+    vehicle : Vehicle
+        The model used for the linearization and the allocation.
+
+    Raises
+    ------
+    RiccatiError
+        If ``config``'s weights have no stabilizing solution.
+    """
+
+    def __init__(self, config: LqConfig, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        self.allocator = Allocator(vehicle)
+        self.guard = ReversalGuard(vehicle.n_thrusters)
+        self.linearization = ExactLinearization(vehicle)
+        self.gains: dict[str, Gains | RateGains] = {}
+        self.integral = {axis: 0.0 for axis in AXES}
+        self.accel_state = {axis: 0.0 for axis in AXES}  #: a of the ρ > 0 laws, m/s², rad/s²
+        self.last_accel = (0.0, 0.0, 0.0)  #: the last wanted (d̈, θ̈, ψ̈), for tests and logs
+        self.configure(config)
+
+    @classmethod
+    def from_params(cls, params: ParamRegistry, vehicle: Vehicle) -> LQController:
+        """A controller with the registry's weights now (a snapshot: the node calls
+        :meth:`configure` when the registry changes), and the registry refusing from now on
+        weights with no solution (:func:`refuse_unsolvable`)."""
+        if refuse_unsolvable not in params.validators:
+            params.validators.append(refuse_unsolvable)
+        return cls(LqConfig.from_params(params), vehicle)
+
+    def configure(self, config: LqConfig) -> None:
+        """Fly with ``config`` from the next step on; integrals and accelerations are kept.
+
+        Weights with no solution keep the gains in use (the registry's validator refuses
+        them; this is the backstop), but a controller never starts on none: it raises
+        RiccatiError then.
+        """
+        try:
+            self.gains = design(config)
+        except RiccatiError:
+            if not self.gains:
+                raise
+            return
+        self.config = config
+
+    def reset(self) -> None:
+        """Forget the integrals and the wanted accelerations (on entering the mode)."""
+        self.integral = {axis: 0.0 for axis in AXES}
+        self.accel_state = {axis: 0.0 for axis in AXES}
+        self.guard.reset()
+
+    def accelerations(self, est: Estimate, refs: References, dt: float) -> tuple:
+        """The wanted (d̈, θ̈, ψ̈) from the per-DOF laws, m/s² and rad/s²."""
+        ibnd = self.config.integral_bound
+        sphi, cphi, cth = math.sin(est.roll_rad), math.cos(est.roll_rad), math.cos(est.pitch_rad)
+        # Euler-angle rates from the body rates, Θ̇ = T(Θ) ω (the pitch and yaw rows).
+        theta_dot = cphi * est.q_rad_s - sphi * est.r_rad_s
+        psi_dot = (sphi * est.q_rad_s + cphi * est.r_rad_s) / cth
+        errors = (refs.depth - est.depth_m, refs.pitch - est.pitch_rad,
+                  wrap_pi(refs.yaw - est.yaw_rad))
+        rates = (est.depth_rate_m_s, theta_dot, psi_dot)
+        out = []
+        for axis, e, rate, bound in zip(AXES, errors, rates, ibnd, strict=True):
+            g = self.gains[axis]
+            if abs(e) < bound:  # conditional integration: anti-windup
+                self.integral[axis] += e * dt
+            if type(g) is Gains:
+                out.append(g.kp * e - g.kd * rate + g.ki * self.integral[axis])
+            else:  # ȧ = −L ξ with ξ = (∫(η − η_r), η − η_r, η̇, a): e here is η_r − η
+                a = self.accel_state[axis]
+                a += (g.l_int * self.integral[axis] + g.l_e * e - g.l_rate * rate
+                      - g.l_a * a) * dt
+                self.accel_state[axis] = a
+                out.append(a)
+        self.last_accel = tuple(out)
+        return self.last_accel
+
     def step(self, est: Estimate, refs: References, dt: float) -> Output:
         """One control step of ``dt`` s: motor codes that steer towards ``refs``."""
         if not est.finite():
             return Output([self.vehicle.code_stop] * 5, fault="estimate not finite: motors stopped")
         accel = self.accelerations(est, refs, dt)
-        tau6 = self.tau_for(est, refs, accel)
+        tau6 = self.linearization.tau_for(est, refs, accel)
         tau = [tau6[i] for i in model.CONTROLLED_DOF]
         codes = self.allocator.codes(tau, est.v_bus_v)
-        codes = self.guard.apply(self.vehicle, codes, self.params["LQ_REV_HYST"])
+        codes = self.guard.apply(self.vehicle, codes, self.config.reversal_hysteresis_codes)
         return Output(codes, tau, self.allocator.saturated)

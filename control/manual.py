@@ -17,7 +17,6 @@ import numpy as np
 
 from control.allocation import Allocator, volts_to_codes
 from control.types import Output, Pilot
-from rovlink.params import ParamRegistry
 from rovlink.vehicle import Vehicle
 
 
@@ -33,14 +32,13 @@ class ManualMixer:
 
     Parameters
     ----------
-    params : ParamRegistry
-        Read by no step since the pilot's gain moved onboard; kept so every controller is
-        built the same way.
     vehicle : Vehicle
+        The allocation's thrusters; it has no parameters (the pilot's gain scaled the sticks
+        before).
     """
 
-    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
-        self.params, self.vehicle = params, vehicle
+    def __init__(self, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
         self.allocator = Allocator(vehicle)
         v = vehicle.v_bus
         # The largest |τ_i| each DOF can get alone: every motor at full voltage, the sign

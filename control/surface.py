@@ -36,7 +36,9 @@ from __future__ import annotations
 
 import math
 
-from control.lq import LQController
+from control.allocation import Allocator
+from control.config import SurfaceConfig
+from control.lq import ExactLinearization
 from control.types import Output, References
 from rovlink import model
 from rovlink.params import ParamRegistry
@@ -56,25 +58,31 @@ class SurfaceController:
 
     Parameters
     ----------
-    params : ParamRegistry
-        ``surface`` group.
+    config : SurfaceConfig
+        Rates and gains; :meth:`configure` changes them.
     vehicle : Vehicle
         Its model gives the floating depth and the exact linearization.
     """
 
-    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
-        self.params, self.vehicle = params, vehicle
-        self._lq = LQController(params, vehicle)  # for its exact linearization and allocation
+    def __init__(self, config: SurfaceConfig, vehicle: Vehicle) -> None:
+        self.config, self.vehicle = config, vehicle
+        self.linearization = ExactLinearization(vehicle)  # the LQ mode's, with this buoyancy
+        self.allocator = Allocator(vehicle)  #: what it flies through: :meth:`Allocator.fly_with` it
         self.floating_depth_m = model.floating_depth(vehicle)  #: d_f, m
         self.at_surface = False  #: floating with the motors stopped
         self.still_s = 0.0  #: how long braking, nearly still and asked to rise faster, s
         self.releasing_s: float | None = None  #: how long it has been letting go, s
         self.release_s = heave_period_s(vehicle)  #: the time it takes to let go, s
 
-    @property
-    def allocator(self):
-        """The allocation it flies through (the LQ's own): :meth:`Allocator.fly_with` it."""
-        return self._lq.allocator
+    @classmethod
+    def from_params(cls, params: ParamRegistry, vehicle: Vehicle) -> SurfaceController:
+        """A controller with the registry's values now (a snapshot: the node calls
+        :meth:`configure` when the registry changes)."""
+        return cls(SurfaceConfig.from_params(params), vehicle)
+
+    def configure(self, config: SurfaceConfig) -> None:
+        """Surface with ``config`` from the next step on."""
+        self.config = config
 
     def reset(self) -> None:
         """Start rising again (on entering the mode)."""
@@ -84,14 +92,14 @@ class SurfaceController:
     def brake_start_m(self) -> float:
         """Where braking starts, m: SURF_DEPTH, but no closer than :data:`MIN_BRAKE_M` below
         d_f; stopped, the motors stay off up to this depth (the one border of both)."""
-        return self.floating_depth_m + max(self.params["SURF_DEPTH"] - self.floating_depth_m,
+        return self.floating_depth_m + max(self.config.brake_depth_m - self.floating_depth_m,
                                            MIN_BRAKE_M)
 
     @property
     def still_m_s(self) -> float:
         """How slow is nearly still, m/s: what the ramp asks SURF_STOP_DZ from d_f, but no
         less than :data:`MIN_STILL_M_S`.  The motors stop where the ramp asks no more."""
-        return max(-self.rate_reference(self.floating_depth_m + self.params["SURF_STOP_DZ"])[0],
+        return max(-self.rate_reference(self.floating_depth_m + self.config.stop_dz_m)[0],
                    MIN_STILL_M_S)
 
     def rate_reference(self, depth_m: float) -> tuple[float, float]:
@@ -105,7 +113,7 @@ class SurfaceController:
             least :data:`MIN_BRAKE_M`).
         """
         d_f, top = self.floating_depth_m, self.brake_start_m
-        rate = self.params["SURF_RATE"]
+        rate = self.config.rate_m_s
         if depth_m >= top:
             return -rate, 0.0
         slope = rate / (top - d_f)
@@ -116,7 +124,7 @@ class SurfaceController:
         stop = [self.vehicle.code_stop] * 5
         if not est.finite():
             return Output(stop, fault="estimate not finite: motors stopped")
-        p = self.params
+        c = self.config
         d, d_dot = est.depth_m, est.depth_rate_m_s
         rate_ref, slope = self.rate_reference(d)
         if self.at_surface:
@@ -131,7 +139,7 @@ class SurfaceController:
             self.still_s = self.still_s + dt if slow and rate_ref < -v else 0.0
             if self.releasing_s is not None:
                 self.releasing_s += dt
-            elif self.still_s >= p["SURF_STOP_S"]:
+            elif self.still_s >= c.stop_s:
                 self.releasing_s = 0.0  # let go
             self.at_surface = (slow and abs(rate_ref) <= v) or (
                 self.releasing_s is not None and self.releasing_s >= self.release_s)
@@ -139,18 +147,18 @@ class SurfaceController:
             self.still_s, self.releasing_s = 0.0, None
             return Output(stop)
         # d/dt ḋ_ref = slope·ḋ: with it the rate error e = ḋ − ḋ_ref obeys ė = −SURF_RATE_K·e.
-        d_ddot = slope * d_dot + p["SURF_RATE_K"] * (rate_ref - d_dot)
-        th_ddot = -p["SURF_PITCH_KP"] * est.pitch_rad - p["SURF_PITCH_KD"] * est.q_rad_s
-        psi_ddot = -p["SURF_PITCH_KD"] * est.r_rad_s  # damp the turn, hold no heading
+        d_ddot = slope * d_dot + c.rate_k * (rate_ref - d_dot)
+        th_ddot = -c.pitch_kp * est.pitch_rad - c.pitch_kd * est.q_rad_s
+        psi_ddot = -c.pitch_kd * est.r_rad_s  # damp the turn, hold no heading
         refs = References(depth=d, pitch=0.0, yaw=est.yaw_rad)
         buoyancy = self.vehicle.B * model.submerged_fraction(self.vehicle, d)
-        tau6 = self._lq.tau_for(est, refs, [d_ddot, th_ddot, psi_ddot], buoyancy)
+        tau6 = self.linearization.tau_for(est, refs, [d_ddot, th_ddot, psi_ddot], buoyancy)
         tau = [0.0, 0.0, tau6[2], tau6[4], tau6[5]]  # no surge, no sway
         if self.releasing_s is not None:  # from all of it to none, smoothly
             share = 0.5 * (1.0 + math.cos(math.pi * self.releasing_s / self.release_s))
             tau = [share * x for x in tau]
-        codes = self._lq.allocator.codes(tau, est.v_bus_v)
-        return Output(codes, tau, self._lq.allocator.saturated)
+        codes = self.allocator.codes(tau, est.v_bus_v)
+        return Output(codes, tau, self.allocator.saturated)
 
 
 def heave_period_s(vehicle: Vehicle) -> float:

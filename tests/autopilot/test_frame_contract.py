@@ -1,8 +1,10 @@
 """The frame's real-time contract: the motor command first, then what the frame said and the
 telemetry, then the parameter file; a mode that raises is ridden out on stop codes, then left
-for SURFACE."""
+for SURFACE; a parameter changed before a frame is flown in it."""
 
 from __future__ import annotations
+
+import math
 
 import pytest
 
@@ -86,3 +88,21 @@ def test_a_mode_that_raises_sends_stop_codes_says_so_and_surfaces(holding):
     loop.run(1.0)
     assert ap.out.codes != [MOTOR_STOP_CODE] * 5  # the surfacing controller flies
     assert ap.counters.control_errors == CONTROL_FAILURES_TO_SURFACE
+
+
+def test_a_param_set_in_flight_changes_the_controllers_at_the_next_frame(holding):
+    """PARAM_SET from the station, and the very next frame flies on the new values: the LQ's
+    gains designed anew, and the other controllers' configs rebuilt too."""
+    loop, gcs, ap = holding, holding.gcs, holding.ap
+    lam2, kp, rate = 0.5 * ap.params["LQ_LAM2_D"], 2.0 * ap.params["DEC_DEPTH_KP"], 0.2
+    for name, value in (("LQ_LAM2_D", lam2), ("DEC_DEPTH_KP", kp), ("SURF_RATE", rate)):
+        gcs.send(gcs.mav.param_set_encode(1, 1, name.encode(), value,
+                                          mavlink.MAV_PARAM_TYPE_REAL32))
+    gains_before = ap.lq.gains["D"]
+    loop.step()
+    assert ap.params["LQ_LAM2_D"] == pytest.approx(lam2)  # (sent as float32)
+    assert ap.lq.config.lam2[0] == ap.params["LQ_LAM2_D"]
+    assert ap.lq.gains["D"].kp == pytest.approx(math.sqrt(1.0 / lam2)) != gains_before.kp
+    assert ap.dec.config.depth_kp == ap.params["DEC_DEPTH_KP"] == pytest.approx(kp)
+    assert ap.surface.config.rate_m_s == ap.params["SURF_RATE"] == pytest.approx(rate)
+    assert ap.refi.mode == ALT_HOLD and ap.out.codes != [MOTOR_STOP_CODE] * 5

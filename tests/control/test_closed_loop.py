@@ -29,7 +29,7 @@ def fly(harness, kind, refs, seconds, depth0=0.3):
     params = ParamRegistry()
     veh = h.sim.vehicle
     ctrl = {"lq": LQController, "dec": DecentralizedController,
-            "surface": SurfaceController}[kind](params, veh)
+            "surface": SurfaceController}[kind].from_params(params, veh)
     log = []
     for _ in range(round(seconds * 100)):
         est = truth_estimate(h.sim)

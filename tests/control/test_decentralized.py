@@ -1,9 +1,11 @@
 """The decentralized controller: loops, the depth switch, α_r, anti-windup, bad input."""
 
 import math
+from dataclasses import replace
 
 import pytest
 
+from control.config import DecConfig
 from control.decentralized import DecentralizedController
 from control.pid import PID
 from control.types import Pilot, References
@@ -12,28 +14,28 @@ from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
+DEFAULTS = DecConfig.from_params(ParamRegistry())
 
 
-def controller(**params):
-    reg = ParamRegistry()
-    for k, v in params.items():
-        reg.set(k, v)
-    return DecentralizedController(reg, VEH), reg
+def controller(**changes) -> tuple[DecentralizedController, DecConfig]:
+    """A controller on the default gains with ``changes`` (DecConfig's fields)."""
+    config = replace(DEFAULTS, **changes)
+    return DecentralizedController(config, VEH), config
 
 
 def test_depth_error_pushes_both_verticals_down_scaled_by_alpha_r():
-    c, reg = controller(DEC_DEPTH_USE_DZ=0, DEC_OUT_TAU=0)
+    c, config = controller(depth_use_rate=False, out_tau_s=0.0)
     out = c.step(Estimate(depth_m=1.0), References(depth=1.2), Pilot(), 0.01)
     f_zf = ((out.codes[3] - 127) / 128) ** 2
     f_zr = ((out.codes[4] - 127) / 128) ** 2
     assert out.codes[3] > 127 and out.codes[4] > 127
-    assert f_zr / f_zf == pytest.approx(reg["DEC_ALPHA_R"], rel=0.05)
-    assert f_zf == pytest.approx(reg["DEC_DEPTH_KP"] * 0.2, rel=0.05)
+    assert f_zr / f_zf == pytest.approx(config.alpha_r, rel=0.05)
+    assert f_zf == pytest.approx(config.depth_kp * 0.2, rel=0.05)
 
 
 def test_the_output_low_pass_reaches_the_unfiltered_output_with_its_time_constant():
     tau_s, dt = 0.1, 0.01
-    c, reg = controller(DEC_DEPTH_USE_DZ=0, DEC_OUT_TAU=tau_s)
+    c, config = controller(depth_use_rate=False, out_tau_s=tau_s)
     est, refs = Estimate(depth_m=1.0), References(depth=1.2)
     fraction = [((c.step(est, refs, Pilot(), dt).codes[3] - 127) / 128) ** 2 / 0.2
                 for _ in range(100)]
@@ -41,7 +43,7 @@ def test_the_output_low_pass_reaches_the_unfiltered_output_with_its_time_constan
     assert fraction[0] == pytest.approx(k, rel=0.1)  # one step: a k-th of the way
     after_tau = 1.0 - (1.0 - k) ** 10  # 10 steps = one time constant: about 63 %
     assert fraction[9] == pytest.approx(after_tau, rel=0.05)
-    assert fraction[-1] == pytest.approx(reg["DEC_DEPTH_KP"], rel=0.02)
+    assert fraction[-1] == pytest.approx(config.depth_kp, rel=0.02)
     c.reset()
     assert ((c.step(est, refs, Pilot(), dt).codes[3] - 127) / 128) ** 2 / 0.2 == pytest.approx(
         k, rel=0.1)  # reset forgets the filter
@@ -68,6 +70,20 @@ def test_the_depth_switch_turns_the_loop_off_and_holds_where_released():
     assert c.depth_loop_on and c.depth_hold == pytest.approx(0.8)
     c.step(Estimate(depth_m=0.8), References(depth=3.0), Pilot(), 0.01)  # a new reference wins
     assert c.depth_hold == 3.0
+
+
+def test_a_new_config_changes_the_gains_at_the_next_step_and_keeps_the_integrals():
+    c, config = controller(depth_use_rate=False, out_tau_s=0.0, depth_ki=1.0)
+    est, refs = Estimate(depth_m=1.0), References(depth=1.2)
+    for _ in range(10):
+        c.step(est, refs, Pilot(), 0.01)
+    integral = c.depth_integral
+    assert integral > 0
+    c.configure(replace(config, depth_kp=2 * config.depth_kp, pitch_rate_kp=3.0, i_limit=0.2))
+    assert (c.pitch_pid.kp, c.pitch_pid.i_limit, c.yaw_pid.i_limit) == (3.0, 0.2, 0.2)
+    assert c.depth_integral == integral
+    f_zf = ((c.step(est, refs, Pilot(), 0.01).codes[3] - 127) / 128) ** 2
+    assert f_zf == pytest.approx(2 * config.depth_kp * 0.2 + c.depth_integral, rel=0.05)
 
 
 def test_pid_anti_windup_and_derivative_on_measurement():

@@ -1,13 +1,16 @@
 """LQ gains, exact linearization, anti-windup, bad input."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from control.config import LqConfig
 from control.lq import (
     MAX_POLE_RAD_S,
+    ExactLinearization,
     LQController,
     RiccatiError,
     closed_form_gains,
@@ -22,6 +25,7 @@ from rovlink.state import Estimate
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
+DEFAULTS = LqConfig.from_params(ParamRegistry())
 
 
 @pytest.mark.parametrize("lam1, lam2", [(1.0, 0.2), (0.2, 0.02), (0.0, 1.0), (5.0, 0.5)])
@@ -47,14 +51,12 @@ def test_full_lq_is_stable_and_its_cross_term_is_a_total_derivative():
 
 
 def test_lq_full_switch_selects_the_riccati_gains():
-    params = ParamRegistry()
-    lq = LQController(params, VEH)
-    lq.accelerations(Estimate(), References(), 0.01)
+    lq = LQController(DEFAULTS, VEH)
     closed = lq.gains["D"]
-    params.set("LQ_FULL", 1)
-    lq.accelerations(Estimate(), References(), 0.01)
+    assert closed == closed_form_gains(DEFAULTS.lam1[0], DEFAULTS.lam2[0], DEFAULTS.ki_rule)
+    lq.configure(replace(DEFAULTS, full=True))
     assert lq.gains["D"].ki == pytest.approx(riccati_gains(
-        params["LQ_LAM1_D"], params["LQ_LAM2_D"], 0.0, params["LQ_QI_D"]).ki)
+        DEFAULTS.lam1[0], DEFAULTS.lam2[0], 0.0, DEFAULTS.q_int[0]).ki)
     assert lq.gains["D"].ki != pytest.approx(closed.ki)
 
 
@@ -96,10 +98,8 @@ def test_the_rate_weighted_design_is_optimal_and_tends_to_the_static_law(q_int):
 
 
 def test_the_rate_weighted_law_integrates_its_acceleration_and_forgets_it_on_reset():
-    params = ParamRegistry()
-    params.set("LQ_RHO_D", 0.1)
-    lq = LQController(params, VEH)
-    g = rate_weighted_gains(params["LQ_LAM1_D"], params["LQ_LAM2_D"], 0.1, params["LQ_QI_D"])
+    lq = LQController(replace(DEFAULTS, rho=(0.1, 0.0, 0.0)), VEH)
+    g = rate_weighted_gains(DEFAULTS.lam1[0], DEFAULTS.lam2[0], 0.1, DEFAULTS.q_int[0])
     est, refs = Estimate(depth_m=1.0), References(depth=1.2)  # 0.2 m above the reference
     first = lq.accelerations(est, refs, 0.01)[0]
     # One frame: a = 0 + (l_int·∫e + l_e·e)·dt, with ∫e = e·dt (the error is within LQ_IBND_D).
@@ -111,36 +111,41 @@ def test_the_rate_weighted_law_integrates_its_acceleration_and_forgets_it_on_res
     assert lq.accelerations(est, refs, 0.01)[0] == pytest.approx(first)
 
 
-def test_weights_without_a_usable_solution_are_refused_and_the_gains_stay():
+def test_weights_without_a_usable_solution_are_refused_by_the_registry():
     params = ParamRegistry()
-    lq = LQController(params, VEH)
-    lq.accelerations(Estimate(), References(), 0.01)
-    before = dict(lq.gains)
+    LQController.from_params(params, VEH)  # installs the registry's validator
     with pytest.raises(ParamError, match=r"LQ_RHO_D = 1e-09 refused.*raise rho"):
         params.set("LQ_RHO_D", 1e-9)  # poles far beyond what a 10 ms frame can integrate
     assert params["LQ_RHO_D"] == 0.0
-    lq.accelerations(Estimate(), References(), 0.01)
-    assert lq.gains == before
     with pytest.raises(RiccatiError, match=f"<= {MAX_POLE_RAD_S:g} rad/s"):
         rate_weighted_gains(0.1, 0.05, 1e-9, 0.1)
     with pytest.raises(RiccatiError):
         rate_weighted_gains(100.0, 100.0, 1e-15, 100.0)  # no finite solution at all
-    params.set("LQ_RHO_D", 0.5)  # a usable one is taken
-    lq.accelerations(Estimate(), References(), 0.01)
-    assert lq.gains["D"] != before["D"]
+    assert params.set("LQ_RHO_D", 0.5) == 0.5  # a usable one is taken
+
+
+def test_a_config_without_a_usable_solution_keeps_the_gains_in_use_but_never_starts():
+    unsolvable = replace(DEFAULTS, rho=(1e-9, 0.0, 0.0))
+    with pytest.raises(RiccatiError, match="raise rho"):
+        LQController(unsolvable, VEH)
+    lq = LQController(DEFAULTS, VEH)
+    before = dict(lq.gains)
+    lq.configure(unsolvable)
+    assert lq.gains == before and lq.config == DEFAULTS
+    lq.configure(replace(DEFAULTS, rho=(0.5, 0.0, 0.0)))  # a usable one is taken
+    assert lq.gains["D"] != before["D"] and lq.config.rho[0] == 0.5
 
 
 def exact_tau(est, refs, accel):
     """τ from the readable model matrices, for comparison."""
-    lq = LQController(ParamRegistry(), VEH)
-    return lq, np.array(lq.tau_for(est, refs, accel))
+    return np.array(ExactLinearization(VEH).tau_for(est, refs, accel))
 
 
 def test_fast_tau_equals_the_readable_model():
     est = Estimate.of(0.1, -0.2, 0.5, 0.05, -0.03, 0.02, 2.0, 0.1)
     refs = References(u=0.4, v=0.1)
     accel = (0.3, -0.5, 0.2)
-    _, tau = exact_tau(est, refs, accel)
+    tau = exact_tau(est, refs, accel)
     # Reconstruct the same ν and a^b and use the matrices of rovlink.model.
     R = R_nb_euler(est.roll_rad, est.pitch_rad, est.yaw_rad)
     w = (est.depth_rate_m_s - R[2, 0] * refs.u - R[2, 1] * refs.v) / R[2, 2]
@@ -163,11 +168,10 @@ def test_fast_tau_equals_the_readable_model():
 
 def test_exact_linearization_makes_the_designed_double_integrator():
     """Closed loop on the exact model (no allocation) versus the designed linear response."""
-    params = ParamRegistry()
-    params.set("LQ_IBND_D", 0.0)  # no integral: compare with the pure PD design
-    lq = LQController(params, VEH)
+    config = replace(DEFAULTS, integral_bound=(0.0, *DEFAULTS.integral_bound[1:]))
+    lq = LQController(config, VEH)  # no depth integral: compare with the pure PD design
     refs = References(depth=2.0)
-    g = closed_form_gains(params["LQ_LAM1_D"], params["LQ_LAM2_D"])
+    g = closed_form_gains(config.lam1[0], config.lam2[0])
 
     def f(t, x):
         R = R_nb_euler(*x[3:6])
@@ -176,7 +180,7 @@ def test_exact_linearization_makes_the_designed_double_integrator():
         vel = R @ nu[:3]
         est = Estimate.of(x[3], x[4], x[5], nu[3], nu[4], nu[5], x[2], vel[2])
         accel = lq.accelerations(est, refs, 0.0)
-        tau = np.array(lq.tau_for(est, refs, accel))
+        tau = np.array(lq.linearization.tau_for(est, refs, accel))
         return np.concatenate([vel, euler_dot, model.nu_dot(VEH, R, nu, tau)])
 
     x0 = np.zeros(12)
@@ -189,8 +193,7 @@ def test_exact_linearization_makes_the_designed_double_integrator():
 
 
 def test_conditional_integration_stops_outside_the_bound():
-    params = ParamRegistry()
-    lq = LQController(params, VEH)
+    lq = LQController(DEFAULTS, VEH)
     est = Estimate(depth_m=0.0)
     for _ in range(1000):
         lq.accelerations(est, References(depth=5.0), 0.01)  # 5 m error > LQ_IBND_D
@@ -201,6 +204,6 @@ def test_conditional_integration_stops_outside_the_bound():
 
 
 def test_a_nan_estimate_stops_the_motors():
-    lq = LQController(ParamRegistry(), VEH)
+    lq = LQController(DEFAULTS, VEH)
     out = lq.step(Estimate(depth_m=math.nan), References(depth=1.0), 0.01)
     assert out.codes == [127] * 5 and "not finite" in out.fault

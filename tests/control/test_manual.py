@@ -7,7 +7,6 @@ import pytest
 
 from control.manual import ManualMixer, motor_codes
 from control.types import Pilot
-from rovlink.params import ParamRegistry
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
@@ -16,7 +15,7 @@ VEH = Vehicle.load()
 def test_manual_per_motor_and_combined():
     assert motor_codes(VEH, [1.0, -1.0, 0.0, 0.25, math.nan], 24.0).codes == [
         255, 0, 127, 127 + 64, 127]
-    mixer = ManualMixer(ParamRegistry(), VEH)
+    mixer = ManualMixer(VEH)
     out = mixer.step(Pilot(surge=1.0, heave=-0.5, yaw=0.2), 24.0)
     assert out.codes[0] > 127 and out.codes[3] < 127 and out.codes[4] < 127
     assert out.codes[1] > 127 > out.codes[2]

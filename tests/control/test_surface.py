@@ -5,11 +5,13 @@ the estimator in the loop in ``tests/sitl/test_surfacing.py``.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from control.lq import LQController
+from control.config import SurfaceConfig
+from control.lq import ExactLinearization
 from control.surface import MIN_BRAKE_M, SurfaceController
 from control.types import References
 from rovlink import model
@@ -22,11 +24,12 @@ D_F = model.floating_depth(VEH)
 STOP = [VEH.code_stop] * 5
 
 
-def surfacing(**values) -> SurfaceController:
-    params = ParamRegistry()
-    for name, value in values.items():
-        params.set(name, value)
-    return SurfaceController(params, VEH)
+DEFAULTS = SurfaceConfig.from_params(ParamRegistry())
+
+
+def surfacing(**changes) -> SurfaceController:
+    """A surfacing controller on the defaults with ``changes`` (SurfaceConfig's fields)."""
+    return SurfaceController(replace(DEFAULTS, **changes), VEH)
 
 
 def at(depth_m: float, rate_m_s: float = 0.0, pitch_deg: float = 0.0) -> Estimate:
@@ -45,7 +48,7 @@ def test_the_rate_reference_is_full_speed_up_to_surf_depth_then_falls_to_zero_at
     rng = np.random.default_rng(25)
     for _ in range(50):
         rate, surf = rng.uniform(0.05, 1.0), rng.uniform(0.0, 2.0)
-        s = surfacing(SURF_RATE=rate, SURF_DEPTH=surf)
+        s = surfacing(rate_m_s=rate, brake_depth_m=surf)
         top = D_F + max(surf - D_F, MIN_BRAKE_M)  # where braking starts
         for d in rng.uniform(top, 10.0, 5):
             assert s.rate_reference(d) == (-rate, 0.0)
@@ -77,7 +80,7 @@ def test_it_brakes_rising_fast_near_the_floating_depth_instead_of_stopping():
 
 def test_the_motors_stop_only_near_the_floating_depth_and_nearly_still():
     s = surfacing()
-    dz = s.params["SURF_STOP_DZ"]
+    dz = s.config.stop_dz_m
     still = -s.rate_reference(D_F + dz)[0]  # what the ramp asks SURF_STOP_DZ from d_f
     assert s.step(at(D_F + 2 * dz, 0.0), 0.01).codes != STOP  # still, but not there yet
     assert s.step(at(D_F, -2 * still), 0.01).codes != STOP  # there, but moving
@@ -88,9 +91,9 @@ def test_stopped_it_stays_stopped_until_it_sinks_below_surf_depth():
     s = surfacing()
     s.step(at(D_F), 0.01)
     assert s.at_surface
-    for d in (0.05, 0.2, s.params["SURF_DEPTH"]):  # bobbing, a wave: floats, motors off
+    for d in (0.05, 0.2, s.config.brake_depth_m):  # bobbing, a wave: floats, motors off
         assert s.step(at(d, 0.1), 0.01).codes == STOP, f"motors on at {d} m"
-    out = s.step(at(s.params["SURF_DEPTH"] + 0.05), 0.01)
+    out = s.step(at(s.config.brake_depth_m + 0.05), 0.01)
     assert out.codes != STOP and out.tau[2] < 0 and not s.at_surface  # pushed under: up again
     s.step(at(D_F), 0.01)
     s.reset()  # entering the mode: rising again, whatever it did before
@@ -101,11 +104,12 @@ def test_holding_the_floating_depth_needs_no_thrust():
     """The exact linearization with the hull's submerged fraction: at d_f, at rest, level, the
     weight and the buoyancy left balance, so the heave force asked for zero acceleration is
     zero; with the full-submergence buoyancy it would push 2 N down."""
-    lq = LQController(ParamRegistry(), VEH)
+    linearization = ExactLinearization(VEH)
     est, refs = at(D_F), References(depth=D_F)
     buoyancy = VEH.B * model.submerged_fraction(VEH, D_F)
-    assert lq.tau_for(est, refs, [0.0, 0.0, 0.0], buoyancy)[2] == pytest.approx(0.0, abs=1e-9)
-    assert lq.tau_for(est, refs, [0.0, 0.0, 0.0])[2] == pytest.approx(VEH.B - VEH.W)
+    assert linearization.tau_for(est, refs, [0.0, 0.0, 0.0], buoyancy)[2] == pytest.approx(
+        0.0, abs=1e-9)
+    assert linearization.tau_for(est, refs, [0.0, 0.0, 0.0])[2] == pytest.approx(VEH.B - VEH.W)
 
 
 def test_a_non_finite_estimate_stops_the_motors():
@@ -121,7 +125,7 @@ def test_no_surf_depth_in_its_range_switches_the_motors_on_and_off_frame_by_fram
     low, high = spec.min, spec.max
     for surf in np.linspace(low, high, 41):
         for d in np.linspace(D_F - 0.03, D_F + 0.03, 13):
-            s = surfacing(SURF_DEPTH=surf)
+            s = surfacing(brake_depth_m=surf)
             stopped = [s.step(at(d), 0.01).codes == STOP for _ in range(50)]
             switches = int(np.count_nonzero(np.diff(stopped)))
             assert switches <= 1, (
@@ -136,7 +140,7 @@ def test_held_still_short_of_the_floating_depth_it_lets_go_smoothly_and_stops(re
     cm (calibrated on deck).  Nearly still for SURF_STOP_S, the heave force goes smoothly to
     zero over one heave period, then every motor stops, and stays stopped."""
     s = surfacing()
-    dt, wait_s = 0.01, s.params["SURF_STOP_S"]
+    dt, wait_s = 0.01, s.config.stop_s
     est = at(D_F + reads_deep_m)
     heave = []
     for _ in range(round((wait_s + s.release_s) / dt) + 5):
@@ -163,7 +167,7 @@ def test_it_does_not_let_go_while_rising_or_deeper_than_the_braking_start():
     nearly still, or held still deeper than the braking start (a vehicle too heavy to rise must
     push on): it pushes on."""
     s = surfacing()
-    dt, wait_s = 0.01, s.params["SURF_STOP_S"]
+    dt, wait_s = 0.01, s.config.stop_s
     frames = round(3 * (wait_s + s.release_s) / dt)
     cases = {"from rest, then as asked": (0.25, lambda t: 0.0 if t < 0.2 else
                                           s.rate_reference(0.25)[0]),
@@ -180,7 +184,7 @@ def test_it_does_not_let_go_while_rising_or_deeper_than_the_braking_start():
 def test_pushed_under_while_letting_go_it_rises_again():
     s = surfacing()
     dt = 0.01
-    for _ in range(round((s.params["SURF_STOP_S"] + 0.5 * s.release_s) / dt)):
+    for _ in range(round((s.config.stop_s + 0.5 * s.release_s) / dt)):
         out = s.step(at(D_F + 0.13), dt)
     assert s.releasing_s is not None and out.codes != STOP  # halfway through letting go
     deep = s.step(at(s.brake_start_m + 0.01), dt)
