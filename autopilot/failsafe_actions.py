@@ -49,7 +49,7 @@ class FailsafeActions:
             gcs_age_s=self._gcs_age(), pilot_age_s=pilot_age_s,
             pilot_drives=self.armed and refi.flight_mode.pilot_drives,
             leak=f.leak, battery_v=f.battery_min_v, estimator_healthy=f.healthy,
-            gcs_heard=bool(self.gcs_monitor.last_heard_s), armed=self.armed,
+            gcs_heard=bool(self.my_gcs_heard_s), armed=self.armed,
             t_s=self.t_s, estimator_reason=self._unhealthy_reason))
         for event in events:
             self.status_changed()
@@ -71,7 +71,7 @@ class FailsafeActions:
 
     def _gcs_age(self) -> float:
         """Board s since SYSID_MYGCS's last heartbeat (since the first frame, if none yet)."""
-        ages = [self.t_s - t for (sys, comp), t in self.gcs_monitor.last_heard_s.items()]
+        ages = [self.t_s - t for t in self.my_gcs_heard_s.values()]
         if ages:
             return min(ages)
         return self.t_s - (self.started_s if self.started_s is not None else self.t_s)

@@ -38,7 +38,7 @@ class GcsMessages:
                 sysid = msg.get_srcSystem()
                 self.stations_heard_s[sysid] = self.t_s  # any station's (a motor test's asker)
                 if sysid == self.params["SYSID_MYGCS"]:  # only its beats count for the failsafe
-                    self.gcs_monitor.heard((sysid, msg.get_srcComponent()), self.t_s)
+                    self.my_gcs_heard_s[(sysid, msg.get_srcComponent())] = self.t_s
             return
         if self.param_server:
             refused = self.param_server.refused

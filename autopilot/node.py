@@ -89,7 +89,6 @@ from control.types import Output
 from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict, TrimWatch
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.heartbeat import LinkMonitor
 from rovlink.param_server import ParamServer
 from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import (
@@ -174,7 +173,9 @@ class Autopilot(GcsMessages, FailsafeActions):
         self.failsafes = Failsafes(self.params)
         self.pack_balance = PackBalance()  #: a pack that falls away from the others is said
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
-        self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
+        #: board s of the last HEARTBEAT of each component of SYSID_MYGCS: the GCS failsafe's
+        #: (whose FS_GCS_TIMEOUT the failsafe table reads)
+        self.my_gcs_heard_s: dict[tuple[int, int], float] = {}
         #: board s of the last HEARTBEAT of each ground station (system id), SYSID_MYGCS's or not
         self.stations_heard_s: dict[int, float] = {}
         self.param_server = ParamServer(self.params, gcs) if gcs else None

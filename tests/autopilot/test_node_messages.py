@@ -229,10 +229,10 @@ def test_every_stations_heartbeat_is_heard_but_only_sysid_mygcs_keeps_the_gcs_fa
     n.frames(10)
     n.beat(n.other)
     assert set(n.ap.stations_heard_s) == {OTHER_STATION}
-    assert n.ap.gcs_monitor.last_heard_s == {}
+    assert n.ap.my_gcs_heard_s == {}
     n.beat()
     assert set(n.ap.stations_heard_s) == {STATION, OTHER_STATION}
-    assert list(n.ap.gcs_monitor.last_heard_s) == [(STATION, COMP_GCS)]
+    assert list(n.ap.my_gcs_heard_s) == [(STATION, COMP_GCS)]
 
 
 def test_a_heartbeat_of_a_vehicle_is_no_station():

@@ -25,7 +25,7 @@ def ready_tab(window, v, wait_for):
     ap = v.ls.ap
     wait_for(lambda: window.tab(1) is not None and window.tab(1).state.armed is False, 3000)
     wait_for(lambda: ap.frame is not None and ap.frame.healthy and not ap.failsafes.active
-             and ap.gcs_monitor.last_heard_s, 5000)
+             and ap.my_gcs_heard_s, 5000)
     tab = window.tab(1)
     window.tab_widget.setCurrentWidget(tab)
     tab.bottom.setCurrentWidget(tab.setup)

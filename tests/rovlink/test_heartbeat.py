@@ -1,7 +1,7 @@
-"""Heartbeat sender period and the link monitor's up/down events."""
+"""The heartbeat sender's period."""
 
 from rovlink.endpoint import Endpoint
-from rovlink.heartbeat import HeartbeatSender, LinkMonitor
+from rovlink.heartbeat import HeartbeatSender
 from rovlink.links import MemoryTransport
 from rovlink.protocol import mavlink
 
@@ -14,30 +14,3 @@ def test_sender_sends_once_per_period():
     assert sum(sent) == 4  # at 0, 1, 2, 3 s
     msgs = Endpoint(b, 255, 190).recv()
     assert [m.type for m in msgs] == [mavlink.MAV_TYPE_SUBMARINE] * 4
-
-
-def test_monitor_reports_up_then_down_after_timeout():
-    mon = LinkMonitor(timeout_s=2.0)
-    gcs = (255, 190)
-    assert mon.poll(0.0) == [] and not mon.any_up
-    mon.heard(gcs, 0.5)
-    assert [(e.kind, e.peer) for e in mon.poll(0.5)] == [("up", gcs)]
-    mon.heard(gcs, 1.5)
-    assert mon.poll(3.4) == []  # 1.9 s since last heard
-    (down,) = mon.poll(3.6)
-    assert (down.kind, down.t_s) == ("down", 3.6) and not mon.is_up(gcs)
-    assert mon.age_s(gcs, 3.6) == 3.6 - 1.5
-    mon.heard(gcs, 4.0)
-    assert [e.kind for e in mon.poll(4.0)] == ["up"]
-
-
-def test_monitor_counts_only_heartbeats_by_default():
-    tx = mavlink.MAVLink(None, 7, 1)
-    (hb,) = mavlink.MAVLink(None).parse_buffer(tx.heartbeat_encode(6, 8, 0, 0, 4).pack(tx))
-    (st,) = mavlink.MAVLink(None).parse_buffer(tx.statustext_encode(6, b"hi").pack(tx))
-    mon = LinkMonitor(timeout_s=1.0)
-    mon.heard_message(st, 0.0)
-    assert not mon.any_up
-    mon.heard_message(hb, 0.0)
-    assert mon.is_up((7, 1))
-    assert mon.age_s((9, 9), 0.0) == float("inf")
