@@ -129,7 +129,8 @@ class FrameStepper:
         self.vehicle = vehicle
         self.ekf = AttitudeDepthEKF(params, vehicle=vehicle)
         self.motors = Motors(vehicle)  #: what the motors do: the estimator's known inputs
-        self.directions = MotorDirections(params, vehicle)  #: which motors are wired backwards
+        self._directions = MotorDirections.from_params(params, vehicle)
+        self._directions_version = params.version
         self.frames = 0
         self.t_s = 0.0  #: board time of the last frame, s
         self.dt_s = FIRST_DT_S  #: the last frame interval, s
@@ -139,6 +140,15 @@ class FrameStepper:
         self._tilt_sd = math.nan
         self._motor_version = -1  #: the registry version step_motors last read
         self._bus_volts = None
+
+    @property
+    def directions(self) -> MotorDirections:
+        """Which motors are wired backwards: MOTn_DIRECTION as the registry says now."""
+        p = self.params
+        if self._directions_version != p.version:
+            self._directions_version = p.version
+            self._directions = MotorDirections.from_params(p, self.vehicle)
+        return self._directions
 
     @property
     def health(self):

@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from control.config import param_reader
 from rovlink import model
 from rovlink.params import ParamRegistry
 from rovlink.vehicle import Vehicle
@@ -248,41 +249,45 @@ def reversed_code(vehicle: Vehicle, code: int) -> int:
 
 
 class MotorDirections:
-    """Which motors are reversed (``MOT1_DIRECTION`` … ``MOT5_DIRECTION``, -1 or 1), and the
-    codes to send for codes in the vehicle file's sense (module docstring).
+    """Which motors are reversed, and the codes to send for codes in the vehicle file's sense
+    (module docstring).
 
     Parameters
     ----------
-    params : ParamRegistry
-        The ``motors`` group; re-read when its version changes.
+    directions : sequence of float
+        Per motor, as ``MOT1_DIRECTION`` … ``MOT5_DIRECTION``: negative reversed, else as wired.
     vehicle : Vehicle
         The code range.
     """
 
-    def __init__(self, params: ParamRegistry, vehicle: Vehicle) -> None:
-        self.params, self.vehicle = params, vehicle
-        self._version = -1
-        self._signs: tuple[float, ...] = (1.0,) * vehicle.n_thrusters
-        self._any_reversed = False
+    def __init__(self, directions, vehicle: Vehicle) -> None:
+        self.vehicle = vehicle
+        #: per motor, 1.0 as wired or -1.0 reversed
+        self.signs = tuple(-1.0 if d < 0 else 1.0 for d in directions)
+        if len(self.signs) != vehicle.n_thrusters:
+            raise ValueError(f"{len(self.signs)} motor directions for "
+                             f"{vehicle.n_thrusters} thrusters")
+        self._any_reversed = -1.0 in self.signs
 
-    @property
-    def signs(self) -> tuple[float, ...]:
-        """Per motor, 1.0 as wired or -1.0 reversed."""
-        p = self.params
-        if p.version != self._version:
-            self._version = p.version
-            self._signs = tuple(-1.0 if p[f"MOT{i + 1}_DIRECTION"] < 0 else 1.0
-                                for i in range(self.vehicle.n_thrusters))
-            self._any_reversed = -1.0 in self._signs
-        return self._signs
+    @classmethod
+    def from_params(cls, params: ParamRegistry, vehicle: Vehicle) -> MotorDirections:
+        """The directions the ``motors`` group says now (a snapshot).
+
+        Raises
+        ------
+        ParamError
+            If a ``MOTn_DIRECTION`` is missing, naming it.
+        """
+        read = param_reader(params, cls.__name__)
+        return cls([read(f"MOT{i + 1}_DIRECTION") for i in range(vehicle.n_thrusters)], vehicle)
 
     def wire(self, codes) -> list[int]:
         """The codes to send: those of reversed motors mirrored, the others as they are."""
-        signs = self.signs
         if not self._any_reversed:
             return list(codes)
         v = self.vehicle
-        return [reversed_code(v, c) if s < 0 else c for c, s in zip(codes, signs, strict=True)]
+        return [reversed_code(v, c) if s < 0 else c
+                for c, s in zip(codes, self.signs, strict=True)]
 
 
 def _largest_fit(base, part, limit: float) -> float:

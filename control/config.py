@@ -17,12 +17,12 @@ from dataclasses import dataclass
 
 from rovlink.params import ParamError
 
-__all__ = ["AXES", "DecConfig", "LqConfig", "SurfaceConfig"]
+__all__ = ["AXES", "DecConfig", "LqConfig", "SurfaceConfig", "param_reader"]
 
 AXES = ("D", "TH", "PSI")  #: the LQ's axes, as its parameters end: depth, pitch, yaw
 
 
-def _reader(params: Mapping[str, float], config: str) -> Callable[[str], float]:
+def param_reader(params: Mapping[str, float], config: str) -> Callable[[str], float]:
     """``read(name)``: the value of ``name`` in ``params`` (a registry or a plain mapping);
     raises ParamError naming the parameter and ``config`` if there is none."""
 
@@ -74,7 +74,7 @@ class DecConfig:
         ParamError
             If a parameter is missing, naming it.
         """
-        p = _reader(params, cls.__name__)
+        p = param_reader(params, cls.__name__)
         return cls(
             pitch_rate_kp=p("DEC_PR_KP"),
             pitch_rate_ki=p("DEC_PR_KI"),
@@ -128,7 +128,7 @@ class LqConfig:
         ParamError
             If a parameter is missing, naming it.
         """
-        p = _reader(params, cls.__name__)
+        p = param_reader(params, cls.__name__)
 
         def per_axis(weight: str) -> tuple[float, float, float]:
             return tuple(p(f"LQ_{weight}_{axis}") for axis in AXES)
@@ -171,7 +171,7 @@ class SurfaceConfig:
         ParamError
             If a parameter is missing, naming it.
         """
-        p = _reader(params, cls.__name__)
+        p = param_reader(params, cls.__name__)
         return cls(
             rate_m_s=p("SURF_RATE"),
             brake_depth_m=p("SURF_DEPTH"),

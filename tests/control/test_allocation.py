@@ -7,7 +7,7 @@ import pytest
 
 from control.allocation import Allocator, MotorDirections, reversed_code, volts_to_codes
 from rovlink import model
-from rovlink.params import ParamRegistry
+from rovlink.params import ParamError
 from rovlink.vehicle import Vehicle
 
 VEH = Vehicle.load()
@@ -73,17 +73,24 @@ def test_a_reversed_code_gives_the_opposite_voltage():
     assert all(abs(reversed_code(VEH, c) - 127) <= VEH.deadband_codes for c in range(124, 131))
 
 
-def test_motor_directions_mirror_only_the_reversed_motors_and_follow_the_parameters():
-    params = ParamRegistry()
-    directions = MotorDirections(params, VEH)
+def test_motor_directions_mirror_only_the_reversed_motors():
     codes = [200, 60, 127, 160, 255]
-    assert directions.wire(codes) == codes and directions.signs == (1.0,) * 5
-    params.set("MOT4_DIRECTION", -1)
-    params.set("MOT5_DIRECTION", -1)
-    assert directions.signs == (1.0, 1.0, 1.0, -1.0, -1.0)
-    assert directions.wire(codes) == [200, 60, 127, 94, 0]
-    params.set("MOT4_DIRECTION", 1)
-    assert directions.wire(codes) == [200, 60, 127, 160, 0]
+    as_wired = MotorDirections([1, 1, 1, 1, 1], VEH)
+    assert as_wired.wire(codes) == codes and as_wired.signs == (1.0,) * 5
+    two = MotorDirections([1, 1, 1, -1, -1], VEH)
+    assert two.signs == (1.0, 1.0, 1.0, -1.0, -1.0)
+    assert two.wire(codes) == [200, 60, 127, 94, 0]
+    assert MotorDirections([1, 1, 1, 1, -1], VEH).wire(codes) == [200, 60, 127, 160, 0]
+    with pytest.raises(ValueError, match="4 motor directions for 5 thrusters"):
+        MotorDirections([1, 1, 1, -1], VEH)
+
+
+def test_motor_directions_from_parameters_fail_naming_a_missing_one():
+    values = {f"MOT{i}_DIRECTION": 1.0 for i in (1, 2, 4, 5)}
+    with pytest.raises(ParamError, match="MotorDirections: no parameter 'MOT3_DIRECTION'"):
+        MotorDirections.from_params(values, VEH)
+    reversed_third = MotorDirections.from_params({**values, "MOT3_DIRECTION": -1.0}, VEH)
+    assert reversed_third.signs == (1.0, 1.0, -1.0, 1.0, 1.0)
 
 
 def test_a_motor_keeps_its_direction_for_a_small_push_the_other_way():
