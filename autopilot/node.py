@@ -80,6 +80,7 @@ from autopilot.onboard_logs import LogFolder, OnboardLogs
 from autopilot.persistence import ParamFile
 from autopilot.reference import ReferenceInterface
 from autopilot.telemetry import Status, Telemetry
+from control.config import DecConfig, LqConfig, SurfaceConfig
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.manual import ManualMixer
@@ -88,7 +89,6 @@ from control.types import Output
 from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict, TrimWatch
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.heartbeat import LinkMonitor
 from rovlink.param_server import ParamServer
 from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import (
@@ -165,14 +165,17 @@ class Autopilot(GcsMessages, FailsafeActions):
         self.sysid = board.system_id
         self.refi = ReferenceInterface(self.params)
         self.stepper = FrameStepper(self.params, self.vehicle)  #: counts → feedback
-        self.dec = DecentralizedController(self.params, self.vehicle)
-        self.lq = LQController(self.params, self.vehicle)
-        self.surface = SurfaceController(self.params, self.vehicle)
-        self.mixer = ManualMixer(self.params, self.vehicle)
+        self.dec = DecentralizedController.from_params(self.params, self.vehicle)
+        self.lq = LQController.from_params(self.params, self.vehicle)
+        self.surface = SurfaceController.from_params(self.params, self.vehicle)
+        self.mixer = ManualMixer(self.vehicle)
+        self._controllers_version = self.params.version  #: the registry's, of their configs
         self.failsafes = Failsafes(self.params)
         self.pack_balance = PackBalance()  #: a pack that falls away from the others is said
         self.buttons = Buttons(self.params, self)  #: the pilot's buttons, gain, input hold
-        self.gcs_monitor = LinkMonitor(timeout_s=self.params["FS_GCS_TIMEOUT"])
+        #: board s of the last HEARTBEAT of each component of SYSID_MYGCS: the GCS failsafe's
+        #: (whose FS_GCS_TIMEOUT the failsafe table reads)
+        self.my_gcs_heard_s: dict[tuple[int, int], float] = {}
         #: board s of the last HEARTBEAT of each ground station (system id), SYSID_MYGCS's or not
         self.stations_heard_s: dict[int, float] = {}
         self.param_server = ParamServer(self.params, gcs) if gcs else None
@@ -467,7 +470,18 @@ class Autopilot(GcsMessages, FailsafeActions):
             given_up = allocator.fly_with(h)
         return given_up
 
+    def _configure_controllers(self) -> None:
+        """The controllers' configs from the registry as it is now: a parameter changed (a
+        PARAM_SET, a calibration, a tool) takes effect at this frame's step."""
+        p = self.params
+        self.dec.configure(DecConfig.from_params(p))
+        self.lq.configure(LqConfig.from_params(p))
+        self.surface.configure(SurfaceConfig.from_params(p))
+        self._controllers_version = p.version
+
     def _control(self, dt: float) -> Output:
+        if self._controllers_version != self.params.version:
+            self._configure_controllers()
         if not self.armed:
             return Output([MOTOR_STOP_CODE] * 5)
         mode = self.refi.flight_mode
