@@ -172,6 +172,12 @@ class Allocator:
         return volts_to_codes(self.vehicle, self.volts(tau, v_bus), v_bus)
 
 
+def volts_of_fraction(fraction: float, v_bus: float) -> float:
+    """The motor voltage, V, for a thrust ``fraction`` of full thrust (clipped to [-1, 1]):
+    thrust goes as u|u|, so u = v_bus sign(f) √|f| (v_bus in V)."""
+    return v_bus * math.copysign(math.sqrt(min(abs(fraction), 1.0)), fraction)
+
+
 def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
     """Driver codes for motor voltages, as :func:`rovlink.model.volts_to_code` on plain floats.
 

@@ -20,9 +20,7 @@ noses up (fore vertical up, aft vertical down), + yaw turns the nose to starboar
 
 from __future__ import annotations
 
-import math
-
-from control.allocation import volts_to_codes
+from control.allocation import volts_of_fraction, volts_to_codes
 from control.config import DecConfig
 from control.pid import PID
 from control.types import Output, Pilot, References
@@ -142,7 +140,7 @@ class DecentralizedController:
         f[ZR] = alpha * (heave + u_pitch)
         saturated = any(abs(x) > 1.0 for x in f)
         v_bus = est.v_bus_v
-        volts = [v_bus * math.copysign(math.sqrt(min(abs(x), 1.0)), x) for x in f]
+        volts = [volts_of_fraction(x, v_bus) for x in f]
         # No reversal guard here (control.allocation.ReversalGuard): the rate loops' integrators
         # wind through the dead zone it makes and limit-cycle.
         return Output(volts_to_codes(self.vehicle, volts, v_bus), saturated=saturated)

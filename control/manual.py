@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from control.allocation import Allocator, volts_to_codes
+from control.allocation import Allocator, volts_of_fraction, volts_to_codes
 from control.types import Output, Pilot
 from rovlink.vehicle import Vehicle
 
@@ -23,7 +23,7 @@ from rovlink.vehicle import Vehicle
 def motor_codes(vehicle: Vehicle, fractions, v_bus: float) -> Output:
     """Codes for per-motor thrust fractions in [-1, 1] (NaN → stop, outside → clamped)."""
     clean = [0.0 if not math.isfinite(f) else max(-1.0, min(1.0, f)) for f in fractions]
-    volts = [v_bus * math.copysign(math.sqrt(abs(f)), f) for f in clean]
+    volts = [volts_of_fraction(f, v_bus) for f in clean]
     return Output(volts_to_codes(vehicle, volts, v_bus))
 
 

@@ -5,7 +5,13 @@ import math
 import numpy as np
 import pytest
 
-from control.allocation import Allocator, MotorDirections, reversed_code, volts_to_codes
+from control.allocation import (
+    Allocator,
+    MotorDirections,
+    reversed_code,
+    volts_of_fraction,
+    volts_to_codes,
+)
 from rovlink import model
 from rovlink.params import ParamError
 from rovlink.vehicle import Vehicle
@@ -167,3 +173,11 @@ def test_a_reversed_thruster_is_driven_the_other_way_and_nothing_is_lost():
     ut = np.array(a.u_tilde(tau, 24.0))
     wired = np.array([1.0, 1.0, -1.0, 1.0, 1.0])  # what the backwards motor really gives
     np.testing.assert_allclose(a.C_u @ (ut * wired), tau, atol=1e-9)
+
+
+def test_a_thrust_fraction_takes_the_square_root_of_the_bus_voltage_and_is_clipped():
+    """Thrust goes as u|u|: a quarter of full thrust is half the bus voltage, either way, and
+    a fraction past ±1 asks for no more than the bus gives."""
+    assert volts_of_fraction(0.25, 24.0) == 12.0 and volts_of_fraction(-0.25, 24.0) == -12.0
+    assert volts_of_fraction(3.0, 24.0) == 24.0 and volts_of_fraction(-1.5, 24.0) == -24.0
+    assert volts_of_fraction(0.0, 24.0) == 0.0
