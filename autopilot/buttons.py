@@ -4,7 +4,7 @@ A ground station sends the buttons held as bits of MANUAL_CONTROL (``buttons`` f
 ``buttons2`` for 16–31; QGroundControl and ``rov gcs`` send SDL's button i as bit i).
 :class:`Buttons` turns each new press into the function of that button, ``BTNn_FUNCTION``, or
 ``BTNn_SFUNCTION`` while a button whose function is *shift* is held (ArduSub's numbers and
-default map: :mod:`rovlink.jsbutton`), and hands the sticks back with the input hold and the
+default map: :mod:`rovcore.jsbutton`), and hands the sticks back with the input hold and the
 gain applied.  One place, the vehicle, decides what a button does; remap with the parameters.
 
 **When a button acts**
@@ -72,8 +72,8 @@ from typing import Protocol
 
 from autopilot.modes import MODES
 from control.types import Pilot
-from rovlink import jsbutton as js
-from rovlink.params import ParamRegistry
+from rovcore import jsbutton as js
+from rovcore.params import ParamRegistry
 from rovlink.protocol import mavlink
 
 ALL_BUTTONS = (1 << js.N_BUTTONS) - 1

@@ -24,7 +24,7 @@ What is written:
 - at the start (when the node first reads its board link, or at the first change if that
   comes earlier), one START record (its value: the number of parameters) and one PARAM record per
   parameter with its value then, so a log says what the node started with;
-- PARAM for every accepted change of the registry (:attr:`rovlink.params.ParamRegistry.
+- PARAM for every accepted change of the registry (:attr:`rovcore.params.ParamRegistry.
   listeners`: every path, including a test or a tool that sets the registry directly);
 - LEVEL_START and SURFACE_START when MAV_CMD_PREFLIGHT_CALIBRATION starts a calibration, with
   the number of samples or frames it averages;
@@ -41,7 +41,7 @@ import math
 from collections.abc import Callable
 
 from autopilot.frame import LEVEL, PARAM, SURFACE, Change
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import COMP_AUTOPILOT, mavlink
 from rovlink.tlog import TlogOnly, TlogWriter
 

@@ -2,7 +2,7 @@
 
 Each package keeps its subcommands beside the code they run, in a module with a
 ``register(subparsers)`` function.  This registry lives in the top package, which may
-know every package below it; the floor (``rovlink``) names none above it.
+know every package below it; the core (``rovcore``) names none above it.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import argparse
 import importlib
 import sys
 
-from rovlink import UserError
+from rovcore import UserError
 
 #: (module, what it adds).  Each module has ``register(subparsers)``.
 SUBCOMMANDS = [
@@ -19,7 +19,7 @@ SUBCOMMANDS = [
     "autopilot.commands",  # autopilot, demo
     "sitl.commands",  # sitl, sitl-fault
     "gcs.commands",  # gcs
-    "rovlink.offline.commands",  # replay, report
+    "logtools.commands",  # replay, report
     "autopilot.offline.commands",  # reestimate, sysid
     "autopilot.evaluate.commands",  # evaluate
 ]

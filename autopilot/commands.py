@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rovlink import UserError
+from rovcore import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,9 +66,9 @@ onboard computer names its log folder (e.g. --log-dir logs) in the command that 
 def _autopilot(args: argparse.Namespace) -> int:
     from autopilot.node import Autopilot
     from autopilot.onboard_logs import LogFolder, LogFolderFull
+    from rovcore.params import ParamRegistry
     from rovlink.endpoint import Endpoint
     from rovlink.links import LinkError, MultiTransport, open_transport
-    from rovlink.params import ParamRegistry
     from rovlink.protocol import COMP_AUTOPILOT
     from rovlink.signing import enable_signing, load_signing_key
     from rovlink.tlog import TlogWriter

@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 from autopilot.lockstep import Lockstep
-from rovlink.kinematics import euler_from_quat
+from rovcore.kinematics import euler_from_quat
 from rovlink.protocol import mavlink, mode_name
 
 #: (phase, seconds, what the ground station does at the start of the phase)

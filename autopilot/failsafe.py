@@ -82,7 +82,7 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import FAILSAFE_NAMES, mavlink
 
 GCS_LOST = mavlink.ROV_FS_GCS_LOST

@@ -5,12 +5,12 @@ compass counts, with the board's time), which closes it.  :class:`FrameStepper` 
 frame, and the motor codes that were last sent, into the controllers' feedback:
 
 1. the frame interval ``dt`` from the board's clock (the rule below);
-2. the motor model (:class:`rovlink.model.Motors`): the codes last sent, a stop where the relay
+2. the motor model (:class:`rovcore.model.Motors`): the codes last sent, a stop where the relay
    was off, at the bus voltage of the frame before, through the motor lag over ``dt`` — the
    surge force and each motor's effort, the estimator's known inputs;
 3. the estimator (:class:`estimator.AttitudeDepthEKF`) on the counts, which it converts to SI
    in :mod:`estimator.convert` (battery and leak included);
-4. out: a :class:`Feedback` with the one state type (:class:`rovlink.state.Estimate`), the
+4. out: a :class:`Feedback` with the one state type (:class:`rovcore.state.Estimate`), the
    analog channels in SI and whether the estimate is healthy enough to stabilise on.
 
 The onboard node, ``rov reestimate`` and ``rov sysid``'s log reading all step this one object,
@@ -48,11 +48,11 @@ from dataclasses import dataclass
 from control.allocation import MotorDirections
 from estimator import AttitudeDepthEKF
 from estimator.convert import CountsConverter, bus_of_packs
-from rovlink.model import Motors, floating_depth
-from rovlink.params import ParamRegistry
+from rovcore.model import Motors, floating_depth
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import MOTOR_RELAY, MOTOR_STOP_CODE
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
 
 __all__ = ["FIRST_DT_S", "Change", "Feedback", "FrameStepper", "sent_codes"]
 
@@ -232,7 +232,7 @@ class FrameStepper:
         """Step only the motor model over one board frame (what sysid needs: the thrust, not
         the estimate), by the same rules as :meth:`step`.
 
-        Returns the motor voltages at ``t_s`` (:attr:`rovlink.model.Motors.volts`), V.
+        Returns the motor voltages at ``t_s`` (:attr:`rovcore.model.Motors.volts`), V.
         """
         p = self.params
         if self._motor_version != p.version:  # MOTn_DIRECTION and the bus scales, per change
@@ -258,7 +258,7 @@ class FrameStepper:
         accelerometer samples at rest, and its pressure calibration over the next
         ``surface_frames`` frames (0: not that one); they collect from the next frame on.
         The pressure calibration takes the vehicle to float at the surface, its centre of
-        gravity at the floating depth (:func:`rovlink.model.floating_depth`), so that depth 0
+        gravity at the floating depth (:func:`rovcore.model.floating_depth`), so that depth 0
         is the surface and SURFACE's floating depth is the one it floats at.
 
         Raises
@@ -280,7 +280,7 @@ class FrameStepper:
         Raises
         ------
         ValueError
-            A change that cannot be made: :class:`rovlink.params.ParamError` (a ValueError) for
+            A change that cannot be made: :class:`rovcore.params.ParamError` (a ValueError) for
             an unknown parameter or a refused value, or a calibration count that is not a
             positive whole number, or an unknown kind.
         """

@@ -11,10 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from autopilot.node import Autopilot
+from rovcore.params import ParamRegistry
 from rovlink import fastcodec
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
-from rovlink.params import ParamRegistry
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, COMP_GCS, mavlink
 from rovlink.tlog import TlogWriter
 
@@ -56,7 +56,7 @@ class Lockstep:
     gcs_log : bool
         Keep every message the GCS receives in :attr:`received`.
     truth_vehicle : Vehicle, optional
-        The simulator's truth model (default ``rovlink/vehicle.toml``, perturbed by the
+        The simulator's truth model (default ``rovcore/vehicle.toml``, perturbed by the
         ``perturb`` option); the autopilot keeps the nominal one, as on a real vehicle.
     tlog : path, optional
         Write a tlog as the onboard autopilot would (both links and its change records,

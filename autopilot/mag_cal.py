@@ -54,10 +54,10 @@ import numpy as np
 from autopilot.changes import ChangeLog
 from autopilot.frame import FrameStepper
 from estimator.calibration import HardIronFit, fit_hard_iron
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
 from rovlink.endpoint import Endpoint
-from rovlink.params import ParamRegistry
 from rovlink.protocol import mavlink
-from rovlink.state import Estimate
 
 HEADINGS = 12  #: heading sectors of a band (30° each)
 PITCH_BAND_DEG = 10.0  #: nose down below minus this, up above it, else level, deg

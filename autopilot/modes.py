@@ -28,12 +28,12 @@ from typing import TYPE_CHECKING, ClassVar
 
 from control.manual import motor_codes
 from control.types import Output
-from rovlink import jsbutton as js
+from rovcore import jsbutton as js
 from rovlink.protocol import HOLDING_MODES, MODE_NAMES, mavlink
 
 if TYPE_CHECKING:  # (the node flies the modes; they read it, never import it)
     from autopilot.node import Autopilot
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
 __all__ = ["MODES", "MODE_LIST", "AltHold", "Manual", "Mode", "Stabilize", "Surface", "MANUAL",
            "STABILIZE", "ALT_HOLD", "SURFACE"]

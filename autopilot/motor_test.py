@@ -50,7 +50,7 @@ from typing import Protocol
 
 from autopilot.failsafe import Failsafes
 from autopilot.frame import FrameStepper
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import (
     FAILSAFE_NAMES,
     MOTOR_NAMES,

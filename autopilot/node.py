@@ -87,10 +87,12 @@ from control.manual import ManualMixer
 from control.surface import SurfaceController
 from control.types import Output
 from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerdict, TrimWatch
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.param_server import ParamServer
-from rovlink.params import ParamError, ParamRegistry
 from rovlink.protocol import (
     MOTOR_STOP_CODE,
     SIM_LAG_REPORT_S,
@@ -102,8 +104,6 @@ from rovlink.protocol import (
     motor_command_check,
     statustext_bytes,
 )
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
 
 RELAYS_ALL = 0b111
 BOARD_TEXT_PREFIX = "board: "  #: before every STATUSTEXT of the board's, forwarded
@@ -139,7 +139,7 @@ class Autopilot(GcsMessages, FailsafeActions):
     gcs : Endpoint, optional
         Link to the ground stations (the same identity).
     params : ParamRegistry, optional
-        Every parameter; default values from ``rovlink/parameters.toml``.
+        Every parameter; default values from ``rovcore/parameters.toml``.
     vehicle : Vehicle, optional
         The model for the LQ controller and the allocation.
     param_file : path, optional

@@ -6,7 +6,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from rovlink.params import ParamRegistry, write_param_file
+from rovcore.params import ParamRegistry, write_param_file
 
 
 def save_changed_params(params: ParamRegistry, path: str | Path) -> int:

@@ -32,10 +32,10 @@ from dataclasses import replace
 
 from autopilot.modes import MANUAL, MODES, Mode
 from control.types import Pilot, References
-from rovlink.kinematics import wrap_pi
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import wrap_pi
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
 from rovlink.protocol import mavlink
-from rovlink.state import Estimate
 
 Generator = Callable[[float, Estimate, References], References]
 

@@ -13,9 +13,10 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.params import ParamRegistry
 from rovlink.protocol import (
     DIALECT_VERSION,
     dialect_fingerprint,
@@ -23,7 +24,6 @@ from rovlink.protocol import (
     pwm_us_of_code,
     thrusters_field,
 )
-from rovlink.state import Estimate
 
 # The streams of 10 Hz and more, packed without building message objects.
 _PACK_ATTITUDE = frame_packer(mavlink.MAVLink_attitude_message)

@@ -35,7 +35,7 @@ Printed per manoeuvre as ``<controller>.<manoeuvre>.<metric>=``:
   below a depth already reached) and ``float_settle_s`` (last time outside ±2 cm of it);
 
 and for ``depth_hold`` and ``heading_hold`` the thrusters' activity over the measured window
-(defined in :mod:`autopilot.evaluate.manoeuvres` and :mod:`rovlink.activity`), per thruster
+(defined in :mod:`autopilot.evaluate.manoeuvres` and :mod:`logtools.activity`), per thruster
 ``<n>`` of T, yf, yr, zf, zr: ``code_std_<n>`` (codes), ``code_step_mean_<n>`` (mean |Δcode|
 per frame), ``reversals_per_min_<n>`` (direction changes beyond the ±3-code dead band per
 minute), ``energy_wh_per_min_<n>`` (Σ the SITL's motor current × bus voltage × dt, Wh per
@@ -116,9 +116,9 @@ from autopilot.evaluate.manoeuvres import (
 from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.types import Pilot, References
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 OUT = Path(__file__).with_name("out")
 CONTROLLERS = ("lq", "dec")
@@ -131,7 +131,7 @@ FLOWN = (*MANOEUVRES, *SURFACING)
 #: λ2 and the decentralized loops' output filter, the others at today's defaults.
 TRADEOFF = {"lq": ("LQ_LAM2_D", [0.01, 0.03, 0.05, 0.1, 0.3, 1.0]),
             "dec": ("DEC_OUT_TAU", [0.0, 0.05, 0.1, 0.15, 0.2, 0.3])}
-#: Every default the quiet-thruster work changed, as it was before (rovlink/parameters.toml
+#: Every default the quiet-thruster work changed, as it was before (rovcore/parameters.toml
 #: then).  ``--before`` flies with them; the trade-off marks them with a cross.  Not a
 #: parameter, so not undone: codes within the dead band are now sent as the stop itself.
 DEFAULTS_BEFORE = {"EKF_VERT_NSE": 0.1, "LQ_LAM2_D": 0.03, "DEC_OUT_TAU": 0.0, "LQ_REV_HYST": 0}

@@ -24,7 +24,7 @@ lateral motors) along :data:`SEGMENTS`: cruising at 0.5-1.3 m/s, turns of 90-180
 Open water (the pool's walls are taken away: at these speeds it would be crossed in 20 s).
 
 Our EKF gets what the autopilot gives it onboard: the board's counts and the surge and sway
-forces of the motor codes sent (:class:`rovlink.model.Motors`), which drive its surge and sway
+forces of the motor codes sent (:class:`rovcore.model.Motors`), which drive its surge and sway
 models; with
 ``--verbose`` also ``ekf_no_thrust_depth_rms_m``, the depth without that input.
 
@@ -75,13 +75,13 @@ if str(ROOT) not in sys.path:
 from estimator import AttitudeDepthEKF, CountsConverter  # noqa: E402
 from estimator.calibration import fit_hard_iron, fit_motor_interference  # noqa: E402
 from estimator.config import EkfConfig  # noqa: E402
+from rovcore.kinematics import R_nb_quat, euler_from_quat, quat_mul  # noqa: E402
+from rovcore.model import Motors  # noqa: E402
+from rovcore.params import ParamRegistry  # noqa: E402
+from rovcore.vehicle import Vehicle  # noqa: E402
 from rovlink.endpoint import Endpoint  # noqa: E402
-from rovlink.kinematics import R_nb_quat, euler_from_quat, quat_mul  # noqa: E402
 from rovlink.links import MemoryTransport  # noqa: E402
-from rovlink.model import Motors  # noqa: E402
-from rovlink.params import ParamRegistry  # noqa: E402
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command  # noqa: E402
-from rovlink.vehicle import Vehicle  # noqa: E402
 from sitl.sim import SimConfig, Simulation  # noqa: E402
 
 SEED = 7
@@ -317,7 +317,7 @@ def run_ekf(data: dict, params: ParamRegistry, use_pressure: bool = True,
     """Our EKF on the counts, frame by frame; returns (quaternions, depths, first attitude).
 
     With ``use_thrust`` the EKF also gets the surge and sway forces of the motor codes sent,
-    as the autopilot gives them (:class:`rovlink.model.Motors`, from the commanded codes and the
+    as the autopilot gives them (:class:`rovcore.model.Motors`, from the commanded codes and the
     bus voltage — the autopilot measures the packs).
     """
     ekf = AttitudeDepthEKF(params)

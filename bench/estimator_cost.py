@@ -34,7 +34,7 @@ for p in (ROOT, ROOT / "bench"):
 from estimator_accuracy import AHRS_EKF_NOISES, generate, si_samples  # noqa: E402
 
 from estimator import AttitudeDepthEKF  # noqa: E402
-from rovlink.params import ParamRegistry  # noqa: E402
+from rovcore.params import ParamRegistry  # noqa: E402
 
 WARMUP = 200  # frames not timed (alignment, first depth)
 

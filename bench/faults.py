@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from autopilot.failsafe import EST_UNHEALTHY
 from autopilot.lockstep import Lockstep
-from rovlink.kinematics import euler_floats
+from rovcore.kinematics import euler_floats
 from rovlink.protocol import mavlink
 
 HOLD_DEPTH_M = 2.0

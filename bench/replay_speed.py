@@ -9,7 +9,7 @@ Prints ``key=value`` lines:
 - ``pymavlink_parse_msgs_per_s``: pymavlink's own tlog reader
   (``mavutil.mavlink_connection(path)`` and a ``recv_match()`` loop) on the same file;
 - ``tlog_parse_speedup``: the ratio of the two;
-- ``replay_frames_per_s``: :func:`rovlink.offline.replay.replay` at ``speed=0`` into an
+- ``replay_frames_per_s``: :func:`logtools.replay.replay` at ``speed=0`` into an
   in-memory link, default filter (what a GCS receives), frames sent per second;
 - ``reestimate_rtf``: :func:`autopilot.offline.reestimate.reestimate` over it, seconds of log per
   wall second (goal: at least 200), and ``reestimate_frame_us``, per board frame.
@@ -26,8 +26,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 from autopilot.lockstep import Lockstep
+from logtools.replay import replay
 from rovlink.links import MemoryTransport
-from rovlink.offline.replay import replay
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader
 

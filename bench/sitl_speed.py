@@ -22,10 +22,10 @@ import sys
 import time
 import timeit
 
+from rovcore.vehicle import Vehicle
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
-from rovlink.vehicle import Vehicle
 from sitl.plant import Plant
 from sitl.sim import SimConfig, Simulation
 from sitl.world import World

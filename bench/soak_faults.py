@@ -43,7 +43,7 @@ import time
 from pathlib import Path
 
 from autopilot.lockstep import Lockstep
-from rovlink.kinematics import euler_floats
+from rovcore.kinematics import euler_floats
 from rovlink.protocol import COMP_BOARD, mavlink
 from rovlink.sim_faults import FAULTS
 from rovlink.tlog import TlogReader

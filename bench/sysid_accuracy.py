@@ -6,7 +6,7 @@ Usage::
 
 For each seed the truth is the packaged vehicle with every coefficient that sysid fits (added
 mass, linear and quadratic damping, each thruster's C, C_Mt) scaled by its own random factor
-in [0.8, 1.2] (:func:`rovlink.offline.sysid.regressors.perturb_hydrodynamics`; mass, volume,
+in [0.8, 1.2] (:func:`logtools.sysid.regressors.perturb_hydrodynamics`; mass, volume,
 inertia and geometry stay, since sysid takes them as known). The SITL, with the real autopilot in
 MANUAL, flies that truth through :func:`autopilot.offline.excitation.make_excitation_log`; the
 log is read by :func:`autopilot.offline.sysid_log.read_log` (the motor state from the node's
@@ -49,13 +49,13 @@ if str(ROOT) not in sys.path:
 
 from autopilot.offline.excitation import make_excitation_log  # noqa: E402
 from autopilot.offline.sysid_log import read_log  # noqa: E402
-from rovlink.offline.sysid.fit import SysidResult, fit  # noqa: E402
-from rovlink.offline.sysid.regressors import (  # noqa: E402
+from logtools.sysid.fit import SysidResult, fit  # noqa: E402
+from logtools.sysid.regressors import (  # noqa: E402
     parameter_vector,
     perturb_hydrodynamics,
     with_parameters,
 )
-from rovlink.vehicle import Vehicle  # noqa: E402
+from rovcore.vehicle import Vehicle  # noqa: E402
 
 PERTURBATION = 0.2
 

@@ -16,8 +16,8 @@ Prints one ``key=value`` line per figure (docs/architecture.md, "Tests"):
     :class:`gcs.app.MainWindow`'s video view that drew that frame (``time.time()`` again; both
     ends on one machine, one clock).  The camera is a child process (this file with
     ``--camera``) that renders a slowly turning pose at 15 frames/s and streams it with
-    :class:`rovlink.video.H264RtpSender` to a free UDP port, as ``rov camera --sim`` does; the
-    station receives it with its own :class:`rovlink.video_receiver.VideoReceiver`
+    :class:`video.stream.H264RtpSender` to a free UDP port, as ``rov camera --sim`` does; the
+    station receives it with its own :class:`video.receiver.VideoReceiver`
     (``GcsOptions.video``) and shows it offscreen at 1280×800.  Goals: median ≤ 80 ms, p95 ≤ 120 ms.
 ``gcs_video_fps``, ``video_decoded_fps``
     Frames painted, and frames decoded by the station's receiver, per second over the same
@@ -105,9 +105,9 @@ def run_camera(port: int) -> None:
     """Render a slowly turning pose at FPS and stream it to ``port``, as ``rov camera
     --sim`` does (stamp after the render).  Stdin: ``stop`` pauses, ``go`` resumes, EOF ends.
     """
-    from rovlink.video import H264RtpSender
     from sitl.camera import Camera
     from sitl.world import World
+    from video.stream import H264RtpSender
 
     cam = Camera(World.load(), width=WIDTH, height=HEIGHT)
     sender = H264RtpSender("127.0.0.1", port, WIDTH, HEIGHT, FPS)

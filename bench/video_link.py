@@ -1,7 +1,7 @@
-"""Video link cost and latency: rovlink.video's sender and receiver on this machine.
+"""Video link cost and latency: video.stream's sender and receiver on this machine.
 
 Streams a moving 320x240 test card at 15 frames/s for a few seconds from an
-:class:`~rovlink.video.H264RtpSender` to a :class:`~rovlink.video_receiver.VideoReceiver`
+:class:`~video.stream.H264RtpSender` to a :class:`~video.receiver.VideoReceiver`
 over loopback UDP and prints ``key=value`` lines:
 
 ``video_encode_ms``
@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
-from rovlink.video import H264RtpSender
-from rovlink.video_receiver import VideoReceiver
+from video.receiver import VideoReceiver
+from video.stream import H264RtpSender
 
 W, H, FPS = 320, 240, 15
 

@@ -1,5 +1,5 @@
 """The controllers: pure Python on SI values, no MAVLink (they run onboard, offline and in the
-benchmarks alike).  Each reads the one estimate type, :class:`rovlink.state.Estimate`.
+benchmarks alike).  Each reads the one estimate type, :class:`rovcore.state.Estimate`.
 
 - :mod:`control.types` — the operator's sticks (:class:`~control.types.Pilot`), the references
   (:class:`~control.types.References`, with their limits) and a controller's

@@ -3,7 +3,7 @@
 
     τ = (X, Y, Z, M, N) = C_u ũ,   ũ_i = u_i |u_i|  (V²),   so   ũ = C_u⁻¹ τ,  u = sign(ũ)√|ũ|
 
-C_u comes from the thruster geometry in ``rovlink/vehicle.toml`` (five thrusters, five
+C_u comes from the thruster geometry in ``rovcore/vehicle.toml`` (five thrusters, five
 controllable DOF: roll is not).  Each motor can give at most |ũ_i| ≤ V_bus².
 
 **Saturation keeps the most important DOF.**  When a demand exceeds what the motors can give,
@@ -39,9 +39,9 @@ import math
 import numpy as np
 
 from control.config import param_reader
-from rovlink import model
-from rovlink.params import ParamRegistry
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 
 #: Index of each DOF in the 5-vector τ = (X, Y, Z, M, N).
 X, Y, Z, M, N = range(5)
@@ -179,7 +179,7 @@ def volts_of_fraction(fraction: float, v_bus: float) -> float:
 
 
 def volts_to_codes(vehicle: Vehicle, volts, v_bus: float) -> list[int]:
-    """Driver codes for motor voltages, as :func:`rovlink.model.volts_to_code` on plain floats.
+    """Driver codes for motor voltages, as :func:`rovcore.model.volts_to_code` on plain floats.
 
     Rounded to the nearest code and clamped; a NaN gives the stop code.
     """

@@ -1,6 +1,6 @@
 """The controllers' tuning, read from the parameter registry once per registry version.
 
-Each config is an immutable snapshot of one group of ``rovlink/parameters.toml`` (``dec``,
+Each config is an immutable snapshot of one group of ``rovcore/parameters.toml`` (``dec``,
 ``lq``, ``surface``) in SI units, as :class:`estimator.config.EkfConfig` is the estimator's.
 The controllers are built from a config and read nothing else, so a test builds them without
 a registry; the onboard node rebuilds the configs when ``ParamRegistry.version`` changes
@@ -15,7 +15,7 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
-from rovlink.params import ParamError
+from rovcore.params import ParamError
 
 __all__ = ["AXES", "DecConfig", "LqConfig", "SurfaceConfig", "param_reader"]
 

@@ -24,10 +24,10 @@ from control.allocation import volts_of_fraction, volts_to_codes
 from control.config import DecConfig
 from control.pid import PID
 from control.types import Output, Pilot, References
-from rovlink.kinematics import wrap_pi
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore.kinematics import wrap_pi
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 T, YF, YR, ZF, ZR = range(5)
 

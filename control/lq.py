@@ -2,7 +2,7 @@
 "LQ controller with exact linearization").
 
 **Exact (feedback) linearization.**  For a wanted acceleration of the controlled outputs,
-the thrust is computed from the same model the simulator integrates (``rovlink.model``):
+the thrust is computed from the same model the simulator integrates (``rovcore.model``):
 
     τ = M a^b + C(ν) ν + D(ν) ν + g(η),      a^b = J⁻¹(a^n − J̇ ν)
 
@@ -54,12 +54,12 @@ from scipy.linalg import solve_continuous_are
 from control.allocation import Allocator, ReversalGuard
 from control.config import AXES, LqConfig
 from control.types import Output, References
-from rovlink import model
-from rovlink.dynamics import Dynamics
-from rovlink.kinematics import down_in_body_euler, wrap_pi
-from rovlink.params import ParamError, ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.dynamics import Dynamics
+from rovcore.kinematics import down_in_body_euler, wrap_pi
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 #: Fastest closed-loop pole a ρ > 0 design may have, rad/s: a = ∫ȧ is integrated once per
 #: 10 ms frame, which follows poles well below the 100 Hz loop's 628 rad/s, not near it.
@@ -207,7 +207,7 @@ class ExactLinearization:
     Parameters
     ----------
     vehicle : Vehicle
-        Its Fossen model (:class:`rovlink.dynamics.Dynamics`).
+        Its Fossen model (:class:`rovcore.dynamics.Dynamics`).
     """
 
     def __init__(self, vehicle: Vehicle) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from control.allocation import Allocator, volts_of_fraction, volts_to_codes
 from control.types import Output, Pilot
-from rovlink.vehicle import Vehicle
+from rovcore.vehicle import Vehicle
 
 
 def motor_codes(vehicle: Vehicle, fractions, v_bus: float) -> Output:

@@ -7,7 +7,7 @@ level, rise, brake, float.
 - the vehicle rises at SURF_RATE (m/s) up to SURF_DEPTH (no closer than MIN_BRAKE_M to d_f);
   from there the rate reference falls linearly with the depth, to zero at the floating depth
   d_f, where buoyancy and weight balance with the motors stopped
-  (:func:`rovlink.model.floating_depth`);
+  (:func:`rovcore.model.floating_depth`);
 - the heave channel follows that reference by a P loop on the depth rate (SURF_RATE_K) plus
   the reference's own derivative; so the depth error d − d_f has two real poles, at
   −SURF_RATE/(SURF_DEPTH − d_f) and −SURF_RATE_K, and does not overshoot d_f;
@@ -40,10 +40,10 @@ from control.allocation import Allocator
 from control.config import SurfaceConfig
 from control.lq import ExactLinearization
 from control.types import Output, References
-from rovlink import model
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 #: The shortest braking distance, m: with SURF_DEPTH set at or above d_f the ramp's slope
 #: would be infinite or of the wrong sign.
@@ -165,7 +165,7 @@ def heave_period_s(vehicle: Vehicle) -> float:
     """The period of the vehicle's heave oscillation floating at rest at d_f, s.
 
     2π·√((m − Z_ẇ)/k), with k = B·f′(d_f) the stiffness of the buoyancy B·f(d) the hull keeps
-    (:func:`rovlink.model.submerged_fraction`) at the floating depth: about 2.8 s.  A force
+    (:func:`rovcore.model.submerged_fraction`) at the floating depth: about 2.8 s.  A force
     taken away smoothly over this long leaves the floating hull nearly still.
 
     Parameters

@@ -1,7 +1,7 @@
 """What the controllers read and write besides the estimate: the operator's input, the
 references, the output.
 
-All SI: m, s, rad.  The estimate is :class:`rovlink.state.Estimate`, as the estimator makes it.
+All SI: m, s, rad.  The estimate is :class:`rovcore.state.Estimate`, as the estimator makes it.
 The controllers know nothing of MAVLink; the autopilot fills these in.
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from rovlink.kinematics import wrap_pi
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import wrap_pi
+from rovcore.params import ParamRegistry
 
 
 @dataclass

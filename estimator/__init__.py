@@ -23,7 +23,7 @@ Pure numpy, no MAVLink and no sockets, so it runs onboard, offline on logs
 - :mod:`estimator.calibration` — fitting the magnetometer's hard iron and motor interference;
 - :mod:`estimator.offline` — the filter on a file of samples.
 
-The filter's output is :class:`rovlink.state.Estimate`, re-exported here.
+The filter's output is :class:`rovcore.state.Estimate`, re-exported here.
 """
 
 from estimator.alignment import CalibrationResult
@@ -32,7 +32,7 @@ from estimator.convert import CountsConverter
 from estimator.ekf import AttitudeDepthEKF
 from estimator.health import Health, SensorStats
 from estimator.layout import NX, STATE_NAMES
-from rovlink.state import Estimate
+from rovcore.state import Estimate
 
 __all__ = ["AttitudeDepthEKF", "CalibrationResult", "CountsConverter", "EkfConfig", "Estimate",
            "Health", "SensorStats", "NX", "STATE_NAMES"]

@@ -25,8 +25,8 @@ import math
 from dataclasses import dataclass
 
 from estimator.layout import PI
-from rovlink.kinematics import R_nb_rows, euler_from_quat, quat_from_euler, wrap_pi
-from rovlink.params import ParamError, ParamRegistry
+from rovcore.kinematics import R_nb_rows, euler_from_quat, quat_from_euler, wrap_pi
+from rovcore.params import ParamError, ParamRegistry
 
 __all__ = ["CalibrationResult"]
 

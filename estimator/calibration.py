@@ -122,7 +122,7 @@ def fit_motor_interference(mag_uT, effort, expected_uT=None,
     """Fit each motor's compass interference, as ArduPilot's compassmot does.
 
     The field the compass reads, hard iron removed, is the Earth's field in body axes plus
-    Σ_n e_n k_n, e_n the motor's effort (:attr:`rovlink.model.Motors.effort`, proportional to
+    Σ_n e_n k_n, e_n the motor's effort (:attr:`rovcore.model.Motors.effort`, proportional to
     its current). Procedure on the vehicle: tie it down (the attitude stays put, so the
     Earth's field in body axes is a constant: leave ``expected_uT`` out and it is fitted), and
     run each motor in turn up to full and back; in the SITL the truth gives ``expected_uT``.

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 __all__ = ["EkfConfig", "PORTS"]
 
@@ -23,7 +23,7 @@ class EkfConfig:
     """Everything the EKF needs besides the counts-to-SI scales, in SI units.
 
     Build it with :meth:`from_params`. Field names follow the registry's (``EKF_*``)
-    in lower case; see ``rovlink/parameters.toml`` for the meaning of each.
+    in lower case; see ``rovcore/parameters.toml`` for the meaning of each.
     """
 
     g: float  #: gravity, m/s²

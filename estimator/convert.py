@@ -29,11 +29,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 __all__ = ["CountsConverter", "G_DEFAULT", "bus_of_packs"]
 
-#: Gravity used when no vehicle file is at hand, m/s² (rovlink/vehicle.toml says the same).
+#: Gravity used when no vehicle file is at hand, m/s² (rovcore/vehicle.toml says the same).
 G_DEFAULT = 9.81
 _DEG = math.pi / 180.0
 _NAN = math.nan
@@ -146,7 +146,7 @@ class CountsConverter:
 
         Any axis at the HMC5883L's rails (≥ 2047 in magnitude, or its -4096 overflow code)
         makes the whole vector NaN: the direction is then unknown. With ``motor_effort`` (per
-        motor, :attr:`rovlink.model.Motors.effort`) the motors' interference is removed too:
+        motor, :attr:`rovcore.model.Motors.effort`) the motors' interference is removed too:
         Σ_n e_n ``EKF_MOTn_*``, before the soft iron, like the hard iron.
         """
         cx, cy, cz = counts

@@ -27,7 +27,7 @@ from estimator.layout import (
     VERT_ACC_MAX,
     U,
 )
-from rovlink.kinematics import down_in_body
+from rovcore.kinematics import down_in_body
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 

@@ -130,7 +130,7 @@ import math
 
 import numpy as np
 
-import rovlink.vehicle
+import rovcore.vehicle
 from estimator.alignment import CalibrationMixin
 from estimator.config import EkfConfig
 from estimator.convert import CountsConverter
@@ -149,10 +149,10 @@ from estimator.layout import (
 )
 from estimator.prediction import PredictionMixin
 from estimator.updates import UpdatesMixin, _valid3
-from rovlink.kinematics import down_in_body
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle, VehicleFileError
+from rovcore.kinematics import down_in_body
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle, VehicleFileError
 
 __all__ = ["AttitudeDepthEKF", "NX", "STATE_NAMES"]
 
@@ -175,13 +175,13 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
         tilt-compensated field).
     g : float, optional
         Gravity, m/s²; default from the vehicle.
-    vehicle : rovlink.vehicle.Vehicle, optional
+    vehicle : rovcore.vehicle.Vehicle, optional
         For g and the surge equation used when the thrust is given (mass, X_u̇, X_u,
-        X_|u|u); default: :meth:`rovlink.vehicle.Vehicle.load` of ``rovlink/vehicle.toml``.
+        X_|u|u); default: :meth:`rovcore.vehicle.Vehicle.load` of ``rovcore/vehicle.toml``.
 
     Raises
     ------
-    rovlink.vehicle.VehicleFileError
+    rovcore.vehicle.VehicleFileError
         Without ``vehicle``, if the packaged vehicle file cannot be loaded (a filter on
         made-up placeholders of mass and drag would be worse than none).
 
@@ -355,7 +355,7 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
         surge_force_N : float, optional
             The thrusters' surge force, N (see :meth:`step`).
         motor_effort : sequence of float, optional
-            Each motor's effort (:attr:`rovlink.model.Motors.effort`), for the compass's
+            Each motor's effort (:attr:`rovcore.model.Motors.effort`), for the compass's
             motor-interference compensation (``EKF_MOTn_*``).
         sway_force_N, lateral_thrust_N : float, optional
             The thrusters' sway force and their sway forces' summed magnitude, N (see
@@ -411,11 +411,11 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
             enabled in ``EKF_PRESS_USE``. NaN marks a missing port.
         surge_force_N : float, optional
             The surge force the thrusters give now, N (the autopilot knows it from its motor
-            codes: :class:`rovlink.model.Motors`). With it the surge speed follows the
+            codes: :class:`rovcore.model.Motors`). With it the surge speed follows the
             vehicle's own surge equation instead of a random walk with a leak, which pins the
             dynamic pressure ½ρu² the ports read.
         sway_force_N : float, optional
-            The sway force the thrusters give now, N (:attr:`rovlink.model.Motors.sway_force_N`).
+            The sway force the thrusters give now, N (:attr:`rovcore.model.Motors.sway_force_N`).
             With it the sway acceleration of a strafe is modelled, which the accelerometer's y
             would otherwise read as roll: a full strafe was a 4° tilt reset.
         lateral_thrust_N : float, optional
@@ -562,13 +562,13 @@ class AttitudeDepthEKF(PredictionMixin, UpdatesMixin, DisturbanceMixin, Calibrat
 
         Returns
         -------
-        rovlink.state.Estimate
+        rovcore.state.Estimate
             Attitude, rates, depth, surge speed, biases and their uncertainties at the last
             frame's time, with ``v_bus_v`` as its last field. The depth's spread includes the
             rounding of the ports' ADC step, which the covariance treats as white.
         """
         qw, qx, qy, qz = self._q
-        # rovlink.kinematics.euler_from_quat written out (a call costs more than the formula;
+        # rovcore.kinematics.euler_from_quat written out (a call costs more than the formula;
         # tests/estimator/test_ekf.py holds the two equal to the bit).
         roll = math.atan2(2 * (qw * qx + qy * qz), 1 - 2 * (qx * qx + qy * qy))
         pitch = math.asin(max(-1.0, min(1.0, 2 * (qw * qy - qx * qz))))
@@ -615,11 +615,11 @@ def _unit_quat(q) -> tuple[float, float, float, float]:
 
 def _load_vehicle() -> Vehicle:
     """The packaged vehicle description; a file that cannot be loaded stops the estimator."""
-    path = rovlink.vehicle.DEFAULT_VEHICLE_FILE
+    path = rovcore.vehicle.DEFAULT_VEHICLE_FILE
     try:
         return Vehicle.load(path)
     except VehicleFileError as e:
         reason = str(e).removeprefix(f"{path}: ")
         raise VehicleFileError(
             f"cannot load the vehicle file {path}: {reason}; fix it or pass vehicle= "
-            "(a rovlink.vehicle.Vehicle) to AttitudeDepthEKF") from None
+            "(a rovcore.vehicle.Vehicle) to AttitudeDepthEKF") from None

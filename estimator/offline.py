@@ -12,7 +12,7 @@ IN (``numpy.savez``), rows are samples, NaN marks a missing sample of that senso
   the aft/main port (``PRESS0_*``; with ``EKF_PRESS_USE`` = 2, the bow port), two columns are
   the aft and the bow port;
 - ``surge_force`` (N,), optional — the thrusters' surge force, N, for the surge model (what the
-  autopilot gives the filter: :class:`rovlink.model.Motors` of its motor codes);
+  autopilot gives the filter: :class:`rovcore.model.Motors` of its motor codes);
 - ``sway_force`` and ``lateral_thrust`` (N,), optional — the thrusters' sway force and their
   sway forces' summed magnitude, N, for the sway model (``Motors.sway_force_N`` and
   ``Motors.lateral_thrust_N``; without them a strafe reads as roll).
@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from estimator.ekf import AttitudeDepthEKF
-from rovlink.params import ParamError, ParamRegistry
+from rovcore.params import ParamError, ParamRegistry
 
 __all__ = ["OfflineInputError", "load_input", "run", "main"]
 

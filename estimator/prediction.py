@@ -25,7 +25,7 @@ from estimator.layout import (
     D,
     U,
 )
-from rovlink.kinematics import down_in_body, quat_mul_exp
+from rovcore.kinematics import down_in_body, quat_mul_exp
 
 __all__: list[str] = []  # nothing public: these are AttitudeDepthEKF's own methods
 

@@ -1,6 +1,6 @@
 """Thruster health from the vehicle's own model: does each thruster push as it is told?
 
-The motors' voltages are known (the autopilot sends their codes; :class:`rovlink.model.Motors`
+The motors' voltages are known (the autopilot sends their codes; :class:`rovcore.model.Motors`
 lags them as the motors do), so each thruster's generalized force, φ_i = B_i u_i|u_i| (the
 column of the thruster matrix B times ũ_i), is known too, if the thruster works. The motion
 says what the thrusters really gave, through Fossen's equation solved for τ:
@@ -51,9 +51,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rovlink.dynamics import Dynamics
-from rovlink.kinematics import down_in_body_euler
-from rovlink.vehicle import Vehicle
+from rovcore.dynamics import Dynamics
+from rovcore.kinematics import down_in_body_euler
+from rovcore.vehicle import Vehicle
 
 __all__ = ["ThrusterHealth", "ThrusterVerdict", "TrimWatch", "OK", "WEAK", "DEAD", "REVERSED",
            "RETRY"]
@@ -260,11 +260,11 @@ class ThrusterHealth:
         t_s : float
             Board time, s.
         volts : sequence of float
-            The motors' voltages in the vehicle file's sense (:attr:`rovlink.model.Motors.volts`),
+            The motors' voltages in the vehicle file's sense (:attr:`rovcore.model.Motors.volts`),
             V: what each thruster gives if it works.
         acc_m_s2 : sequence of 3 float or None
             The accelerometer's specific force, body frame, m/s² (None or NaN: missing).
-        estimate : rovlink.state.Estimate
+        estimate : rovcore.state.Estimate
             The estimator's attitude, rates, surge speed and depth rate.
         """
         if acc_m_s2 is None or not all(a == a for a in acc_m_s2) or not estimate.finite():

@@ -33,7 +33,7 @@ from estimator.layout import (
     D,
     U,
 )
-from rovlink.kinematics import (
+from rovcore.kinematics import (
     R_nb_rows,
     down_in_body,
     euler_floats,

@@ -4,7 +4,7 @@ import argparse
 import sys
 
 from gcs.commands import add_arguments, run
-from rovlink import UserError
+from rovcore import UserError
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -89,7 +89,7 @@ class GcsOptions:
     video_discovery: bool = True  #: ask the vehicles' cameras (component 100) for their stream
     #: what drives without a pad: "none", "keyboard" or "sticks" (gcs.pilot_input.FALLBACK_SOURCES)
     drive_with: str = DEFAULT_FALLBACK
-    #: ``factory(source)`` → a video receiver; None: rovlink.video.VideoReceiver (tests: fakes)
+    #: ``factory(source)`` → a video receiver; None: video.stream.VideoReceiver (tests: fakes)
     video_receiver: Callable[[str], object] | None = None
     #: MAVLink 2 signing key (32 bytes, :func:`rovlink.signing.load_signing_key`): sign what the
     #: station sends and hear only vehicles that sign with it; None: unsigned

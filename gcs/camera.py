@@ -1,7 +1,7 @@
 """Where each vehicle's video comes from: the command line, or its camera found over MAVLink.
 
 No Qt here.  The video pane (:mod:`gcs.widgets.video`) shows whatever source this module
-chooses; the decoding is :class:`rovlink.video_receiver.VideoReceiver`'s.
+chooses; the decoding is :class:`video.receiver.VideoReceiver`'s.
 
 **Sources** are the strings a receiver opens: ``udp:PORT`` (H.264 over RTP, as BlueOS sends
 it; vehicle n's camera streams to 5600 + 2(n − 1)) or ``/dev/videoN`` (a webcam plugged into
@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from urllib.parse import urlsplit
 
 from gcs.vehicle import VehicleState
-from rovlink import UserError
+from rovcore import UserError
 from rovlink.protocol import mavlink
 
 CAMERA_COMPONENT = mavlink.MAV_COMP_ID_CAMERA  #: 100, the camera's MAVLink component id

@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from rovlink import UserError
+from rovcore import UserError
 
 DESCRIPTION = """Open the ground station: one tab per vehicle (told apart by MAVLink system id),
 attitude indicator, depth gauge, SONAR, live plots, numbers, controls, EMERGENCY (F12), alarms,

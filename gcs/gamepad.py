@@ -80,7 +80,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rovlink.jsbutton import PAD_BUTTONS
+from rovcore.jsbutton import PAD_BUTTONS
 
 AXES = ("leftx", "lefty", "rightx", "righty", "lefttrigger", "righttrigger")
 TRIGGERS = ("lefttrigger", "righttrigger")

@@ -53,6 +53,7 @@ from dataclasses import dataclass
 
 from gcs.fleet import Fleet
 from gcs.vehicle import VehicleState
+from rovcore.params import ParamError
 from rovlink.endpoint import Endpoint
 from rovlink.links import (
     LinkError,
@@ -63,7 +64,6 @@ from rovlink.links import (
     UdpTransport,
     open_transport,
 )
-from rovlink.params import ParamError
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_GCS,

@@ -1,8 +1,8 @@
 """One vehicle's parameters as the ground station knows them, and the checks before a PARAM_SET.
 
 The vehicle is the authority: a value is shown only once a PARAM_VALUE has reported it.  The
-ranges and units come from ``rovlink/parameters.toml`` and the generated button parameters
-(:func:`rovlink.params.default_definitions`), the same registry the vehicle checks against, so
+ranges and units come from ``rovcore/parameters.toml`` and the generated button parameters
+(:func:`rovcore.params.default_definitions`), the same registry the vehicle checks against, so
 the editor refuses an out-of-range value before it is sent; the vehicle would refuse it too,
 with a STATUSTEXT and the old value.
 
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
-from rovlink.params import (
+from rovcore.params import (
     ParamDef,
     ParamError,
     default_definitions,

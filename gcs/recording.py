@@ -1,7 +1,7 @@
 """The video beside a tlog: recorded with ``rov gcs --tlog``, played with ``--playback``.
 
 Recording (:class:`VideoRecorders`): every receiver the station opens for a live vehicle
-hands each decoded frame, in its own thread, to a :class:`rovlink.videofile.Mp4Recorder`
+hands each decoded frame, in its own thread, to a :class:`video.recording.Mp4Recorder`
 writing ``FILE.vehicleN.mp4`` beside ``FILE.tlog``, stamped with the clock the tlog stamps
 telemetry with (:attr:`gcs.link.GcsLink.clock`).  The recorder's writer thread encodes; the
 GUI thread does no video work for it at all, so recording cannot slow telemetry.  A receiver
@@ -22,7 +22,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from rovlink.video_receiver import VideoFrame
+from video.receiver import VideoFrame
 
 
 class VideoRecorders:
@@ -39,7 +39,7 @@ class VideoRecorders:
     def __init__(self, tlog: str | Path, clock: Callable[[], float]) -> None:
         self.tlog = Path(tlog)
         self.clock = clock
-        self.recorders: dict[int, object] = {}  #: sysid → rovlink.videofile.Mp4Recorder
+        self.recorders: dict[int, object] = {}  #: sysid → video.recording.Mp4Recorder
         self.problems: list[str] = []  #: why a vehicle's video is not recorded (one line each)
 
     def attach(self, sysid: int, receiver) -> None:
@@ -47,9 +47,9 @@ class VideoRecorders:
         recorder = self.recorders.get(sysid)
         if recorder is None:
             try:
-                from rovlink.videofile import Mp4Recorder, recording_path
+                from video.recording import Mp4Recorder, recording_path
             except ImportError as e:
-                self.problems.append(f"video not recorded: rovlink.videofile unavailable ({e})")
+                self.problems.append(f"video not recorded: video.recording unavailable ({e})")
                 return
             recorder = self.recorders[sysid] = Mp4Recorder(recording_path(self.tlog, sysid),
                                                            clock=self.clock)
@@ -67,7 +67,7 @@ class PlaybackVideo:
 
     Parameters
     ----------
-    video : rovlink.videofile.RecordedVideo
+    video : video.recording.RecordedVideo
         The opened recording.
     clock : callable
         The playback's position on the tlog's clock, s since the epoch.
@@ -127,9 +127,9 @@ def attach_playback_video(pane, tlog: str | Path, sysid: int,
     """
     pane.close_receiver()
     try:
-        from rovlink.videofile import RecordedVideo, VideoFileError, find_recording
+        from video.recording import RecordedVideo, VideoFileError, find_recording
     except ImportError as e:
-        pane.attach(None, None, f"video: rovlink.videofile unavailable ({e})")
+        pane.attach(None, None, f"video: video.recording unavailable ({e})")
         return
     path, problem = find_recording(tlog, sysid)
     if path is None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from rovlink import UserError
+from rovcore import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _params(args: argparse.Namespace) -> int:
-    from rovlink.params import ParamError, ParamRegistry
+    from rovcore.params import ParamError, ParamRegistry
 
     try:
         reg = ParamRegistry()

@@ -1,4 +1,4 @@
-"""The MAVLink PARAM protocol, served from a :class:`rovlink.params.ParamRegistry`.
+"""The MAVLink PARAM protocol, served from a :class:`rovcore.params.ParamRegistry`.
 
 Kept apart from the registry so that the estimator and the controllers, which read parameters,
 do not load pymavlink.
@@ -6,7 +6,7 @@ do not load pymavlink.
 
 from __future__ import annotations
 
-from rovlink.params import ParamError, ParamRegistry
+from rovcore.params import ParamError, ParamRegistry
 from rovlink.protocol import mavlink, statustext_bytes
 
 

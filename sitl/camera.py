@@ -33,8 +33,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rovlink.kinematics import R_nb_euler
-from rovlink.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
+from rovcore.kinematics import R_nb_euler
+from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
 from sitl.world import World
 
 # Material numbers in the hit buffer.

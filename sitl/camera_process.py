@@ -13,7 +13,7 @@ import argparse
 import math
 import time
 
-from rovlink import UserError
+from rovcore import UserError
 
 GCS_LINK_DEFAULT = "udpout:127.0.0.1:14550"  #: where `rov gcs` listens
 #: The truth stops for this long (wall s): stop sending frames, so a viewer says "NO VIDEO"
@@ -77,9 +77,9 @@ def _camera(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise UserError("--duration must be > 0 s")
     try:
-        from rovlink import video
+        from video import stream as video
     except ImportError as e:
-        raise UserError(f"video needs rovlink.video and PyAV (pip install av): {e}") from None
+        raise UserError(f"video needs video.stream and PyAV (pip install av): {e}") from None
     port = args.port if args.port is not None else video.video_port(args.sysid)
 
     frames = None
@@ -137,7 +137,7 @@ def _camera(args: argparse.Namespace) -> int:
 def _sim_hfov_deg() -> float:
     """The simulated camera's horizontal field of view, degrees: the vehicle file's
     (:class:`sitl.camera.CameraConfig`), the one :class:`sitl.camera.Camera` renders with."""
-    from rovlink.vehicle import VehicleFileError
+    from rovcore.vehicle import VehicleFileError
     from sitl.camera import CameraConfig
 
     try:
@@ -179,7 +179,7 @@ class SimFollower:
 
     def poll(self, timeout_s: float = 0.0) -> None:
         """Say hello when due and take in what the SITL sent (waits up to ``timeout_s``)."""
-        from rovlink.kinematics import euler_from_quat
+        from rovcore.kinematics import euler_from_quat
         from rovlink.protocol import mavlink
 
         now = time.monotonic()

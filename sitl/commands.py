@@ -6,7 +6,7 @@ import argparse
 import math
 import sys
 
-from rovlink import UserError
+from rovcore import UserError
 from sitl.runner import TRUTH_PEER_TIMEOUT_S
 
 #: Defaults shared with ``rov autopilot``: the SITL streams board frames to the

@@ -35,7 +35,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from rovlink import UserError
+from rovcore import UserError
 from rovlink.endpoint import Endpoint
 from rovlink.links import Transport
 from rovlink.protocol import COMP_BOARD

@@ -31,9 +31,9 @@ body-to-NED quaternion, and ν in the body frame (m/s, rad/s).
   the vehicle; it is evaluated at the start of each step and held, like the thrust.
 - **Current:** a constant NED water velocity enters through ν_r = ν − ν_c.
 - **Surface:** buoyancy falls with the submerged fraction of the hull's cross
-  section near the surface (:func:`rovlink.model.submerged_fraction`, a smooth
+  section near the surface (:func:`rovcore.model.submerged_fraction`, a smooth
   cubic over one hull diameter), so the vehicle cannot fly out of the water; it
-  floats at :func:`rovlink.model.floating_depth`.
+  floats at :func:`rovcore.model.floating_depth`.
 - **Push:** ``push_body_mps2`` (the ``shock`` fault) adds its Δv = a·T to ν₁ at the start
   of each frame it lasts, so the frame's mean acceleration, and the accelerometer, carry it.
 - **World:** after each frame the hull (spheres along its axis) is pushed out of
@@ -50,10 +50,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rovlink.dynamics import Dynamics
-from rovlink.kinematics import R_nb_flat
-from rovlink.model import code_to_volts, submerged_fraction, thruster_matrix
-from rovlink.vehicle import Vehicle
+from rovcore.dynamics import Dynamics
+from rovcore.kinematics import R_nb_flat
+from rovcore.model import code_to_volts, submerged_fraction, thruster_matrix
+from rovcore.vehicle import Vehicle
 from sitl.world import World
 
 DT_DEFAULT = 1.0 / 200.0
@@ -125,7 +125,7 @@ class Plant:
 
     def reset(self, pos_ned=(0.0, 0.0, 0.5), euler=(0.0, 0.0, 0.0), nu=(0.0,) * 6) -> None:
         """Place the vehicle: NED position (m), Euler angles (rad), body velocity."""
-        from rovlink.kinematics import quat_from_euler
+        from rovcore.kinematics import quat_from_euler
 
         q = quat_from_euler(*euler).tolist()
         self.x = [*map(float, pos_ned), *q, *map(float, nu)]
@@ -185,7 +185,7 @@ class Plant:
     # ---- physics -----------------------------------------------------------------------
 
     def buoyancy_N(self, depth: float) -> float:
-        """Buoyancy at CG depth ``depth`` m (:func:`rovlink.model.submerged_fraction`), N."""
+        """Buoyancy at CG depth ``depth`` m (:func:`rovcore.model.submerged_fraction`), N."""
         return (self._B0 + self.buoyancy_offset_N) * submerged_fraction(self.vehicle, depth)
 
     def _f(self, x, tau, current):

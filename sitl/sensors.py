@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from sitl.faults import (
     GLITCH_PROBABILITY,
     VIBRATION_BAND_HZ,

@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
-from rovlink.params import ParamRegistry
 from rovlink.protocol import board_status, mavlink
-from rovlink.vehicle import Vehicle
 from sitl.board import LOOP_HZ, BoardEmulator
 from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults, by_wire_name
 from sitl.plant import DT_DEFAULT, Plant, Truth
@@ -125,7 +125,7 @@ class Simulation:
     params : ParamRegistry, optional
         Sensor scales and geometry (default: the registry's defaults).
     vehicle : Vehicle, optional
-        The truth model before perturbation (default: ``rovlink/vehicle.toml``).
+        The truth model before perturbation (default: ``rovcore/vehicle.toml``).
     board : optional
         A board implementation to use instead of ``BoardEmulator(board_endpoint)``, with the
         same duties (``receive``, ``send_frame``, ``out``, ``ep``, ``wait_for_command``), for

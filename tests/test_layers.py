@@ -43,11 +43,10 @@ def test_the_linter_catches_a_broken_layer(tmp_path):
     assert run.returncode != 0 and "BROKEN" in run.stdout, run.stdout + run.stderr
 
 
-@pytest.mark.parametrize("packages", ["estimator, control", "estimator", "control"])
+@pytest.mark.parametrize("packages", ["estimator, control", "estimator", "control", "rovcore"])
 def test_estimator_and_control_do_not_load_pymavlink(packages):
     code = (f"import sys; import {packages}; "
-            "bad = sorted(m for m in sys.modules if m.startswith('pymavlink') or "
-            "m.startswith('rovlink._mavlink') or m in ('rovlink.protocol', 'rovlink.endpoint'));"
+            "bad = sorted(m for m in sys.modules if m.startswith(('pymavlink', 'rovlink')));"
             "print(bad); sys.exit(1 if bad else 0)")
     run = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
                          timeout=120)

@@ -15,7 +15,7 @@ debian_packages=(gcc-avr avr-libc arduino-core-avr simavr libsimavr-dev avrdude
                  libgl1 libegl1 libxkbcommon0 libxkbcommon-x11-0 libfontconfig1 libdbus-1-3
                  make gcc
                  gstreamer1.0-tools gstreamer1.0-plugins-good gstreamer1.0-plugins-bad
-                 gstreamer1.0-libav)  # QGroundControl's video pipeline, run by tests/rovlink/test_video.py
+                 gstreamer1.0-libav)  # QGroundControl's video pipeline, run by tests/video/test_stream.py
 missing=()
 for p in "${debian_packages[@]}"; do
   dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")

@@ -49,8 +49,8 @@ import numpy as np
 from autopilot.evaluate import manoeuvres as mv
 from autopilot.evaluate import sweep as sw
 from autopilot.lockstep import sim_config_fields
-from rovlink import UserError
-from rovlink.params import ParamError, ParamRegistry
+from rovcore import UserError
+from rovcore.params import ParamError, ParamRegistry
 
 #: Effects that are no SimConfig field, handled here.
 CURRENT_SPEED = "current_speed"
@@ -412,7 +412,7 @@ def run_spec(campaign: Campaign, run_id: int) -> RunSpec:
 
 @functools.cache
 def _nominal_vehicle():
-    from rovlink.vehicle import Vehicle
+    from rovcore.vehicle import Vehicle
 
     return Vehicle.load()
 
@@ -447,7 +447,7 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
         ``run_id``, ``campaign_hash``, with a sweep its ``setting`` (index) and the setting's
         values (``param_<NAME>``), the run's axes and effects (``effect_<name>``), the
         factor each model coefficient of the plant is scaled by (``coef_<name>``, see
-        :meth:`~rovlink.vehicle.Vehicle.perturbation_factors`), every
+        :meth:`~rovcore.vehicle.Vehicle.perturbation_factors`), every
         metric of :data:`~autopilot.evaluate.manoeuvres.ALL_METRICS` (nan where it means
         nothing), ``status`` ("ok" or "error"), ``passed`` (every bound held), ``missed``
         (the bounds that did not, ``metric=value>bound``) and ``error``.

@@ -8,7 +8,7 @@ import math
 import os
 import sys
 
-from rovlink import UserError
+from rovcore import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -22,7 +22,7 @@ from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 from autopilot.evaluate.campaign import Campaign, fly_run
-from rovlink import UserError
+from rovcore import UserError
 
 DASK_CONNECT_TIMEOUT_S = 5.0  #: how long to wait for an existing scheduler, s
 

@@ -32,7 +32,7 @@ Metrics (:func:`metrics`), all floats:
                         :data:`SURFACE_DEPTH_M`, s (inf: not within the run);
 - ``worst_pitch_deg``   failsafe manoeuvres: largest |pitch| after the event, deg;
 - ``float_overshoot_m``, failsafe manoeuvres: how the vehicle comes to rest at its floating
-  ``sink_back_m``,      depth (the truth plant's, :func:`rovlink.model.floating_depth`), from
+  ``sink_back_m``,      depth (the truth plant's, :func:`rovcore.model.floating_depth`), from
   ``float_settle_s``    the first frame after the event shallower than the autopilot's
                         ``SURF_DEPTH`` (:func:`surfacing_metrics`): how far above the floating
                         depth it rose, m; how far it sank back below a depth it had already
@@ -44,7 +44,7 @@ Metrics (:func:`metrics`), all floats:
 Thruster activity, for the manoeuvres with a measured window (:attr:`Manoeuvre.window_s`: the
 last ``window_s`` s of the run, all of it if the run is shorter), from the codes the autopilot
 commands each frame (``Autopilot.out.codes``) and the SITL's motor currents and bus voltage
-(``Simulation.motor_amps``, ``motor_bus_volts``), as :mod:`rovlink.activity` defines them, per
+(``Simulation.motor_amps``, ``motor_bus_volts``), as :mod:`logtools.activity` defines them, per
 thruster ``<n>`` of T, yf, yr, zf, zr (motors 0 … 4):
 
 - ``code_std_<n>``           population standard deviation of the codes, codes;
@@ -101,12 +101,12 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.lockstep import Lockstep
-from rovlink import activity
-from rovlink.kinematics import euler_floats
-from rovlink.model import floating_depth
-from rovlink.params import ParamRegistry
+from logtools import activity
+from rovcore.kinematics import euler_floats
+from rovcore.model import floating_depth
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import MOTOR_NAMES, mavlink
-from rovlink.vehicle import Vehicle
 
 CTL_TYPES = {"lq": 1, "dec": 0}  #: CTL_TYPE of each controller; both fly ALT_HOLD
 HOLD_DEPTH_M = 2.0  #: the depth of every manoeuvre but the depth step's start, m

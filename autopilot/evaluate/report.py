@@ -61,7 +61,7 @@ from autopilot.evaluate.summary import (
     values_of,
     worst_runs,
 )
-from rovlink import UserError
+from rovcore import UserError
 
 REPORT_HTML = "report.html"
 FIGURE_DIR = "report"  #: the PNGs, beside the page

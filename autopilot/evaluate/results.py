@@ -23,7 +23,7 @@ import os
 from pathlib import Path
 
 from autopilot.evaluate.campaign import Campaign
-from rovlink import UserError
+from rovcore import UserError
 
 CAMPAIGN_FILE = "campaign.json"
 ROW_LOG = "rows.jsonl"

@@ -18,7 +18,7 @@ import numpy as np
 
 from autopilot.evaluate import manoeuvres as mv
 from autopilot.evaluate import results as rs
-from rovlink import UserError
+from rovcore import UserError
 
 GOAL_CONTROLLER = "lq"  #: the controller the campaigns' goal is about
 GOAL_PASS_RATE = 0.99  #: the goal: this fraction of its runs inside the bounds

@@ -2,7 +2,7 @@
 a set of tlogs (``rov reestimate --sweep``), and the settings ranked by a stated score.
 
 A sweep is a list of ``(NAME, (v1, v2, …))``: parameters of the registry
-(``rovlink/parameters.toml``) with the values to try, each checked against the parameter's
+(``rovcore/parameters.toml``) with the values to try, each checked against the parameter's
 range and type.  Its *settings* are the cross product of the lists, the first name outermost:
 ``A=1,2 B=5,6`` gives the settings 0 … 3 = (1, 5), (1, 6), (2, 5), (2, 6).
 
@@ -35,8 +35,8 @@ import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
-from rovlink import UserError
-from rovlink.params import ParamDef, ParamError, default_definitions
+from rovcore import UserError
+from rovcore.params import ParamDef, ParamError, default_definitions
 
 #: A sweep: (parameter name, the values to try) in order.
 Sweep = tuple[tuple[str, tuple[float, ...]], ...]
@@ -66,7 +66,7 @@ def check(name: str, values: Iterable, groups: Sequence[str] | None = None
     Parameters
     ----------
     name : str
-        A parameter of ``rovlink/parameters.toml``.
+        A parameter of ``rovcore/parameters.toml``.
     values : iterable of numbers
         The values to try, in the parameter's unit.
     groups : sequence of str, optional

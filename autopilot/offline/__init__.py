@@ -5,8 +5,8 @@
 - :mod:`autopilot.offline.sysid` — ``rov sysid``, the command; :mod:`autopilot.offline.sysid_log`
   reads its logs through the frame stepper, :mod:`autopilot.offline.excitation` flies the SITL
   to make them; the regressors, the fit and the vehicle-file output are in
-  :mod:`rovlink.offline.sysid`;
+  :mod:`logtools.sysid`;
 - :mod:`autopilot.offline.commands` — registers them with ``rov``.
 
-The floor's log tools (replay, report) are in :mod:`rovlink.offline`.
+The log tools that need no estimator (replay, report) are in :mod:`logtools`.
 """

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rovlink.offline.commands import register_tools
+from logtools.commands import register_tools
 
 #: (subcommand, module in autopilot.offline, one-line help)
 TOOLS = [

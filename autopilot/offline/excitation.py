@@ -4,7 +4,7 @@
 hydrodynamics perturbed) so that the DOF ``rov sysid`` fits move, and writes the tlog the
 onboard autopilot would: the recovery tests and ``bench/sysid_accuracy.py`` fit such logs and
 compare with the truth. What each kind of motion can identify, and so how its log is flown:
-:mod:`rovlink.offline.sysid`.
+:mod:`logtools.sysid`.
 """
 
 from __future__ import annotations
@@ -17,10 +17,10 @@ import numpy as np
 
 from autopilot.lockstep import Lockstep
 from autopilot.modes import MANUAL
-from rovlink.kinematics import euler_from_quat
-from rovlink.model import C_u
-from rovlink.offline.sysid.regressors import ROWS
-from rovlink.vehicle import Vehicle
+from logtools.sysid.regressors import ROWS
+from rovcore.kinematics import euler_from_quat
+from rovcore.model import C_u
+from rovcore.vehicle import Vehicle
 
 __all__ = ["make_excitation_log"]
 
@@ -44,7 +44,7 @@ def make_excitation_log(path: str | Path, vehicle: Vehicle | None = None, second
     """Fly the SITL (with the real autopilot in MANUAL) so that the DOF to fit move, into a tlog.
 
     The truth vehicle is ``vehicle`` (for a validation,
-    :func:`rovlink.offline.sysid.regressors.perturb_hydrodynamics` of the prior). The data
+    :func:`logtools.sysid.regressors.perturb_hydrodynamics` of the prior). The data
     generator sends per-motor ROV_MOTOR_MANUAL commands, so the log's motor codes are the
     autopilot's as in a pool run. They come from PD loops on the simulator's
     **truth** (the finless hull is unstable in pitch and yaw at speed and must be steered;
@@ -67,7 +67,7 @@ def make_excitation_log(path: str | Path, vehicle: Vehicle | None = None, second
         thruster stays stopped, the laterals only turn the vehicle (no sway force), and heave,
         pitch (steps within +-10 deg) and yaw take turns of 10 s while the loops hold the
         others, so that the products like q w that drive surge and sway, whose speeds the
-        estimator lacks, stay small (see :mod:`rovlink.offline.sysid`).
+        estimator lacks, stay small (see :mod:`logtools.sysid`).
     start_depth_m : float
         CG depth at the start, m.
 

@@ -51,12 +51,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rovlink import UserError
-from rovlink.kinematics import euler_from_quat
-from rovlink.params import ParamError, ParamRegistry
+from rovcore import UserError
+from rovcore.kinematics import euler_from_quat
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import COMP_BOARD, BoardFrames, mavlink
 from rovlink.tlog import Damage, TlogReader
-from rovlink.vehicle import Vehicle
 
 #: What the re-estimation reads; everything else in the log is CRC-checked and skipped.
 WANTED_IDS = frozenset({mavlink.MAVLINK_MSG_ID_RAW_IMU, mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG,

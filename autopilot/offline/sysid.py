@@ -2,7 +2,7 @@
 
 ``rov sysid LOG.tlog [LOG2.tlog ...] -o OUT.toml`` reads the motor codes the autopilot sent and
 the motion that followed, fits the hydrodynamic coefficients of Fossen's model to them and
-writes a vehicle file in the layout of ``rovlink/vehicle.toml`` with the fitted numbers in
+writes a vehicle file in the layout of ``rovcore/vehicle.toml`` with the fitted numbers in
 place and, beside each of them, where it came from and how well it is determined.
 
 This module is the command: its options (:func:`add_arguments`) and :func:`run`. The work is
@@ -10,7 +10,7 @@ done by
 
 - :func:`autopilot.offline.sysid_log.read_log` — each log's motor state, by the node's frame
   stepper, and its ROV_STATEs;
-- :mod:`rovlink.offline.sysid` — the equation, the filter and what each kind of motion can
+- :mod:`logtools.sysid` — the equation, the filter and what each kind of motion can
   identify (its docstring explains them), the fit and the vehicle-file output;
 - :func:`autopilot.offline.excitation.make_excitation_log` — SITL logs to fit, for tests and
   ``bench/sysid_accuracy.py``.
@@ -22,10 +22,10 @@ import argparse
 import math
 from pathlib import Path
 
-from rovlink import UserError
-from rovlink.offline.sysid.regressors import FILTERS
-from rovlink.params import ParamError, ParamRegistry
-from rovlink.vehicle import Vehicle, VehicleFileError
+from logtools.sysid.regressors import FILTERS
+from rovcore import UserError
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.vehicle import Vehicle, VehicleFileError
 
 __all__ = ["MOTIONS", "add_arguments", "run"]
 
@@ -44,7 +44,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "auto: truth where the logs have it (default)")
     parser.add_argument("--vehicle", metavar="FILE",
                         help="prior vehicle file: known mass, inertia, buoyancy, geometry, "
-                             "motors (default: the packaged rovlink/vehicle.toml)")
+                             "motors (default: the packaged rovcore/vehicle.toml)")
     parser.add_argument("--params", metavar="FILE",
                         help=".param file (a full dump, or the vehicle's own; ADC_VREF, "
                              "BATT_DIVIDER and MOTn_DIRECTION are what the motor model reads): "
@@ -65,8 +65,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``rov sysid``: read the logs, fit, print the summary, write the vehicle file."""
     from autopilot.offline.sysid_log import read_log  # here: `rov --help` stays quick
-    from rovlink.offline.sysid.fit import fit, summary_lines
-    from rovlink.offline.sysid.vehicle_file import write_vehicle_file
+    from logtools.sysid.fit import fit, summary_lines
+    from logtools.sysid.vehicle_file import write_vehicle_file
 
     try:
         vehicle = Vehicle.load(args.vehicle)

@@ -1,13 +1,13 @@
 """Reading a tlog for ``rov sysid``: the motor state by the node's frame stepper, and the motion.
 
 :func:`read_log` walks the tlog once, in order, and fills a
-:class:`rovlink.offline.sysid.regressors.LogData`:
+:class:`logtools.sysid.regressors.LogData`:
 
 - **the motor state u~**, board frame by board frame, from the one frame stepper
   (:class:`autopilot.frame.FrameStepper`), so sysid's thrust follows the rules the node and
   ``rov reestimate`` follow (the frame interval from the board's clock, code -> volts at the
   bus voltage measured in the frame before, a stop where the relay is off, the motor lag of
-  :class:`rovlink.model.Motors`). A board frame is closed by a RAW_IMU from component
+  :class:`rovcore.model.Motors`). A board frame is closed by a RAW_IMU from component
   :data:`rovlink.protocol.COMP_BOARD`; the last ROV_BOARD_ANALOG from the board before it is
   its analog; each ROV_MOTOR_COMMAND of the vehicle is what the stepper is told was sent (it
   drives the motors until the next frame). At each frame the stepper's lagged voltages v give
@@ -35,12 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from rovlink import UserError
-from rovlink.offline.sysid.regressors import LogData
-from rovlink.params import ParamError, ParamRegistry
+from logtools.sysid.regressors import LogData
+from rovcore import UserError
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import COMP_BOARD, BoardFrames, mavlink
 from rovlink.tlog import TlogReader
-from rovlink.vehicle import Vehicle
 
 __all__ = ["WANTED_IDS", "read_log"]
 
@@ -91,7 +91,7 @@ def read_log(path: str | Path, pinned: Mapping[str, float] | None = None,
 
     Raises
     ------
-    rovlink.UserError
+    rovcore.UserError
         If the file is missing, holds no motor commands, or no board frames after the first,
         or a value of ``pinned`` or ``start`` is refused.
     """

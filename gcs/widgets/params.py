@@ -1,7 +1,7 @@
 """The parameter editor: list, read and set a vehicle's parameters; load and save .param files.
 
 Each row shows the value the vehicle reported, its unit and range (from
-``rovlink/parameters.toml``) and its one-line description.  Double-click a value to edit it.
+``rovcore/parameters.toml``) and its one-line description.  Double-click a value to edit it.
 A value out of range (or not a number) is refused here, with the reason under the table, and
 is never sent; a value sent shows yellow until the vehicle answers, and the answer is what the
 row then shows (a refusal by the vehicle is also written to the status log).
@@ -18,7 +18,7 @@ from typing import Protocol
 from PySide6 import QtCore, QtGui, QtWidgets
 
 from gcs.vehicle import VehicleState
-from rovlink.params import ParamError
+from rovcore.params import ParamError
 
 PENDING = QtGui.QColor(255, 240, 150)
 COLUMNS = ("name", "value", "unit", "range", "description")

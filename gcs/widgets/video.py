@@ -13,8 +13,8 @@
 - :class:`VideoPane` is a tab's "Video" page: a view, the source, and the *Pilot view* button.
 - :class:`VideoSources` (one per window) decides each live vehicle's source — ``rov gcs
   --video``, else what the vehicle's camera announced (:mod:`gcs.camera`) — and opens a
-  :class:`rovlink.video_receiver.VideoReceiver` for it.  The import is lazy, so the station
-  starts without PyAV; the pane then says ``video: rovlink.video unavailable (...)``.
+  :class:`video.receiver.VideoReceiver` for it.  The import is lazy, so the station
+  starts without PyAV; the pane then says ``video: video.stream unavailable (...)``.
 - :class:`PilotView` (F11, or the button) lays the video and its HUD over the whole window
   below the alarm band; F11 or Esc returns.  It covers the tabs instead of hiding them, and the
   window keeps its size, so every control is where it was when the pilot comes back.
@@ -484,9 +484,9 @@ class VideoPane(QtWidgets.QWidget):
 # ---- where the video comes from ---------------------------------------------------------
 
 def default_receiver_factory(source: str):
-    """:class:`rovlink.video_receiver.VideoReceiver` for ``source``, imported only now: the
+    """:class:`video.receiver.VideoReceiver` for ``source``, imported only now: the
     station runs without PyAV, and says so in the pane (ImportError)."""
-    from rovlink.video_receiver import VideoReceiver
+    from video.receiver import VideoReceiver
 
     return VideoReceiver(source)
 
@@ -548,7 +548,7 @@ class VideoSources:
         try:
             return self.factory(source), None
         except ImportError as e:
-            return None, f"video: rovlink.video unavailable ({e})"
+            return None, f"video: video.stream unavailable ({e})"
         except Exception as e:  # noqa: BLE001 - the interface says it never raises; if it does
             return None, f"video: cannot open {source}: {type(e).__name__}: {e}"
 

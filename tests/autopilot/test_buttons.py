@@ -10,7 +10,7 @@ from autopilot.buttons import Buttons, start_gain
 from autopilot.modes import ALT_HOLD, MANUAL, MODES, STABILIZE
 from autopilot.node import Counters
 from control.types import Pilot
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import mavlink
 
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED

@@ -22,7 +22,7 @@ from autopilot.failsafe import (
     Failsafes,
     Inputs,
 )
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import FAILSAFE_NAMES
 
 #: All well: every input on its safe side (and armed in MANUAL, so "pilot lost" can trigger).

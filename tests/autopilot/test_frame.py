@@ -11,12 +11,12 @@ import pytest
 from autopilot.frame import FIRST_DT_S, Change, FrameStepper, sent_codes
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
-from rovlink.kinematics import euler_floats
-from rovlink.model import Motors
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import euler_floats
+from rovcore.model import Motors
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import COMP_BOARD, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import TlogReader
-from rovlink.vehicle import Vehicle
 from sitl import board as sitl_board
 
 VEHICLE = Vehicle.load()

@@ -6,7 +6,7 @@ import pytest
 
 from autopilot.lockstep import Lockstep
 from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, MODES, STABILIZE, SURFACE, Mode
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import MODE_NAMES, mavlink
 
 

@@ -14,9 +14,10 @@ import pytest
 
 from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, SURFACE
 from autopilot.node import Autopilot
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
-from rovlink.params import ParamRegistry
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_BOARD,
@@ -28,7 +29,6 @@ from rovlink.protocol import (
     mavlink,
     motor_command_ok,
 )
-from rovlink.vehicle import Vehicle
 
 VEHICLE = Vehicle.load()
 STATION, OTHER_STATION = 255, 254  #: SYSID_MYGCS's default, and a second station

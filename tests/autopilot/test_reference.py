@@ -12,9 +12,9 @@ import pytest
 from autopilot.modes import ALT_HOLD, MANUAL, MODES, STABILIZE, SURFACE
 from autopilot.reference import ReferenceInterface
 from control.types import Pilot, References
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
 from rovlink.protocol import mavlink
-from rovlink.state import Estimate
 
 DT = 0.01
 MAV = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)

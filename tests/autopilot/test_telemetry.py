@@ -8,7 +8,7 @@ from collections import Counter
 import pytest
 
 from autopilot.telemetry import STREAMS, StreamSchedule
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from rovlink.protocol import mavlink
 
 FRAME_US = 10_000  # the board's 100 Hz

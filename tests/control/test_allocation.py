@@ -12,9 +12,9 @@ from control.allocation import (
     volts_of_fraction,
     volts_to_codes,
 )
-from rovlink import model
-from rovlink.params import ParamError
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.params import ParamError
+from rovcore.vehicle import Vehicle
 
 VEH = Vehicle.load()
 ALLOC = Allocator(VEH)

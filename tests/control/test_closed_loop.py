@@ -10,11 +10,11 @@ from control.decentralized import DecentralizedController
 from control.lq import LQController
 from control.surface import SurfaceController
 from control.types import Pilot, References
-from rovlink.kinematics import euler_from_quat
-from rovlink.model import floating_depth
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore.kinematics import euler_from_quat
+from rovcore.model import floating_depth
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 
 def truth_estimate(sim) -> Estimate:

@@ -1,4 +1,4 @@
-"""The controllers' configs: each reads its parameter group of rovlink/parameters.toml, every
+"""The controllers' configs: each reads its parameter group of rovcore/parameters.toml, every
 parameter of it, and a missing name fails when the config is built, naming it."""
 
 from dataclasses import fields
@@ -6,9 +6,9 @@ from dataclasses import fields
 import pytest
 
 from control.config import DecConfig, LqConfig, SurfaceConfig
-from rovlink.params import ParamError, load_definitions
+from rovcore.params import ParamError, load_definitions
 
-DEFINITIONS = load_definitions()  # rovlink/parameters.toml itself, not a registry
+DEFINITIONS = load_definitions()  # rovcore/parameters.toml itself, not a registry
 DEFAULTS = {d.name: d.default for d in DEFINITIONS}
 
 #: each config, and what it reads: its group, and the parameters of other groups it needs

@@ -9,9 +9,9 @@ from control.config import DecConfig
 from control.decentralized import DecentralizedController
 from control.pid import PID
 from control.types import Pilot, References
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 VEH = Vehicle.load()
 DEFAULTS = DecConfig.from_params(ParamRegistry())

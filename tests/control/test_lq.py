@@ -18,11 +18,11 @@ from control.lq import (
     riccati_gains,
 )
 from control.types import References
-from rovlink import model
-from rovlink.kinematics import R_nb_euler, T_euler
-from rovlink.params import ParamError, ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.kinematics import R_nb_euler, T_euler
+from rovcore.params import ParamError, ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 VEH = Vehicle.load()
 DEFAULTS = LqConfig.from_params(ParamRegistry())
@@ -146,7 +146,7 @@ def test_fast_tau_equals_the_readable_model():
     refs = References(u=0.4, v=0.1)
     accel = (0.3, -0.5, 0.2)
     tau = exact_tau(est, refs, accel)
-    # Reconstruct the same ν and a^b and use the matrices of rovlink.model.
+    # Reconstruct the same ν and a^b and use the matrices of rovcore.model.
     R = R_nb_euler(est.roll_rad, est.pitch_rad, est.yaw_rad)
     w = (est.depth_rate_m_s - R[2, 0] * refs.u - R[2, 1] * refs.v) / R[2, 2]
     nu = np.array([refs.u, refs.v, w, est.p_rad_s, est.q_rad_s, est.r_rad_s])

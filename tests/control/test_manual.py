@@ -7,7 +7,7 @@ import pytest
 
 from control.manual import ManualMixer, motor_codes
 from control.types import Pilot
-from rovlink.vehicle import Vehicle
+from rovcore.vehicle import Vehicle
 
 VEH = Vehicle.load()
 

@@ -14,10 +14,10 @@ from control.config import SurfaceConfig
 from control.lq import ExactLinearization
 from control.surface import MIN_BRAKE_M, SurfaceController
 from control.types import References
-from rovlink import model
-from rovlink.params import ParamRegistry
-from rovlink.state import Estimate
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.params import ParamRegistry
+from rovcore.state import Estimate
+from rovcore.vehicle import Vehicle
 
 VEH = Vehicle.load()
 D_F = model.floating_depth(VEH)

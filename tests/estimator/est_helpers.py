@@ -13,12 +13,12 @@ import math
 import numpy as np
 
 from estimator import AttitudeDepthEKF
+from rovcore.kinematics import euler_from_quat
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.endpoint import Endpoint
-from rovlink.kinematics import euler_from_quat
 from rovlink.links import MemoryTransport
-from rovlink.params import ParamRegistry
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
-from rovlink.vehicle import Vehicle
 from sitl.sim import SimConfig, Simulation
 
 VEHICLE = Vehicle.load()
@@ -159,7 +159,7 @@ def perfect_sample(euler_deg, depth_m=1.0, params: ParamRegistry | None = None,
     The pressure at each port follows the SITL's model: p_atm + ρg (d + R₃·r) + ½ρu²; the
     port positions come from ``params`` (default: the registry's defaults).
     """
-    from rovlink.kinematics import R_nb_euler
+    from rovcore.kinematics import R_nb_euler
 
     p = params or _default_params()
     R = R_nb_euler(*np.radians(euler_deg))

@@ -7,7 +7,7 @@ import pytest
 from est_helpers import FIELD_NED, SitlRun
 
 from estimator.calibration import fit_hard_iron
-from rovlink.kinematics import R_nb_euler
+from rovcore.kinematics import R_nb_euler
 from sitl.sensors import SensorConfig
 
 

@@ -16,7 +16,7 @@ from est_helpers import perfect_sample
 
 from estimator import AttitudeDepthEKF, CalibrationResult, EkfConfig
 from estimator.convert import CountsConverter
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 
 def flat(e) -> list[float]:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from estimator.convert import CountsConverter
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 
 @pytest.fixture

@@ -7,8 +7,8 @@ import pytest
 from est_helpers import FIELD_NED, G, SitlRun, perfect_sample, run_ekf
 
 from estimator import AttitudeDepthEKF
-from rovlink.kinematics import R_nb_euler
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import R_nb_euler
+from rovcore.params import ParamRegistry
 from sitl.sensors import SensorConfig
 
 
@@ -105,7 +105,7 @@ def test_with_the_thrust_known_a_long_cruise_keeps_its_speed_and_depth():
     """Given the surge force (the autopilot knows its motor codes), u follows the vehicle's
     surge equation: 20 s of featureless cruise at 1.5 m/s do not relax it, so the dynamic
     pressure is not taken for depth (the case the test above must avoid)."""
-    from rovlink.vehicle import Vehicle
+    from rovcore.vehicle import Vehicle
 
     veh = Vehicle.load()
     ekf = AttitudeDepthEKF(vehicle=veh)

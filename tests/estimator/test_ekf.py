@@ -7,8 +7,8 @@ import pytest
 from est_helpers import SitlRun, perfect_sample, run_ekf, wrap_deg
 
 from estimator import AttitudeDepthEKF
-from rovlink.kinematics import quat_from_euler
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import quat_from_euler
+from rovcore.params import ParamRegistry
 from sitl.sensors import SensorConfig
 
 
@@ -18,7 +18,7 @@ def rms(x, axis=0):
 
 def yawed(q, deg):
     """q turned by ``deg`` about NED down."""
-    from rovlink.kinematics import quat_mul
+    from rovcore.kinematics import quat_mul
 
     return quat_mul(quat_from_euler(0.0, 0.0, math.radians(deg)), np.asarray(q))
 
@@ -152,7 +152,7 @@ def test_the_rate_states_take_the_gyro_as_a_measurement_update():
 
 
 def test_the_estimate_is_the_stack_s_one_state_type_with_the_bus_voltage(static_data):
-    from rovlink.state import Estimate
+    from rovcore.state import Estimate
 
     r = run_ekf({k: v[:300] for k, v in static_data.items() if np.ndim(v) and len(v) > 300})
     ekf = r["ekf"]
@@ -164,9 +164,9 @@ def test_the_estimate_is_the_stack_s_one_state_type_with_the_bus_voltage(static_
 
 
 def test_the_inline_euler_angles_are_the_kinematics_ones_to_the_bit(cruise_data):
-    """estimate() writes rovlink.kinematics.euler_from_quat out for speed: the same numbers,
+    """estimate() writes rovcore.kinematics.euler_from_quat out for speed: the same numbers,
     through a turn across ±180° and at every attitude of the run."""
-    from rovlink.kinematics import euler_from_quat
+    from rovcore.kinematics import euler_from_quat
 
     ekf = AttitudeDepthEKF()
     t, acc, gyr, mag, prs = (cruise_data[k].tolist() for k in ("t", "acc", "gyr", "mag", "prs"))

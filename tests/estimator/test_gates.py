@@ -11,8 +11,8 @@ import pytest
 from est_helpers import SitlRun, perfect_sample, run_ekf, wrap_deg
 
 from estimator import AttitudeDepthEKF
-from rovlink.kinematics import Ry, Rz
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import Ry, Rz
+from rovcore.params import ParamRegistry
 from sitl.sensors import SensorConfig
 
 LOOP_HZ = 100

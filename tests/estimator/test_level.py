@@ -9,7 +9,7 @@ import pytest
 from est_helpers import SitlRun, run_ekf
 
 from estimator import AttitudeDepthEKF
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 BIAS_Y = 0.15  # m/s², 3 σ of the SITL's turn-on bias: a 0.88° roll if taken for tilt
 

@@ -8,9 +8,9 @@ from est_helpers import VEHICLE, SitlRun, run_ekf
 
 from estimator import CountsConverter
 from estimator.calibration import fit_motor_interference
-from rovlink.kinematics import R_nb_quat
-from rovlink.model import Motors
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import R_nb_quat
+from rovcore.model import Motors
+from rovcore.params import ParamRegistry
 from sitl.sensors import SensorConfig
 
 FIELD_NED = np.array(SensorConfig().earth_field_ned)

@@ -10,8 +10,8 @@ from est_helpers import wrap_deg
 
 from estimator import CountsConverter
 from estimator.offline import main
-from rovlink.kinematics import euler_from_quat
-from rovlink.params import ParamRegistry
+from rovcore.kinematics import euler_from_quat
+from rovcore.params import ParamRegistry
 
 ROOT = Path(__file__).resolve().parents[2]
 

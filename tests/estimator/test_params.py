@@ -6,7 +6,7 @@ import pytest
 
 from estimator.config import EkfConfig
 from estimator.convert import CountsConverter
-from rovlink.params import NAME_MAX, ParamRegistry, load_definitions
+from rovcore.params import NAME_MAX, ParamRegistry, load_definitions
 
 
 def test_every_estimator_parameter_is_complete_and_short():

@@ -170,19 +170,19 @@ def test_a_vehicle_file_it_cannot_load_stops_the_filter_with_a_clear_message(
         tmp_path, monkeypatch, content):
     """No silent fallback to placeholder mass and drag: the message names the file and what
     to do; a vehicle passed in is used as it is."""
-    import rovlink.vehicle
-    from rovlink.vehicle import Vehicle, VehicleFileError
+    import rovcore.vehicle
+    from rovcore.vehicle import Vehicle, VehicleFileError
 
     good = Vehicle.load()
     path = tmp_path / "vehicle.toml"
     if content is not None:
         path.write_text(content)
-    monkeypatch.setattr(rovlink.vehicle, "DEFAULT_VEHICLE_FILE", path)
+    monkeypatch.setattr(rovcore.vehicle, "DEFAULT_VEHICLE_FILE", path)
     with pytest.raises(VehicleFileError) as err:
         AttitudeDepthEKF()
     message = str(err.value)
     assert message.startswith(f"cannot load the vehicle file {path}: ")
-    assert message.endswith("fix it or pass vehicle= (a rovlink.vehicle.Vehicle) to "
+    assert message.endswith("fix it or pass vehicle= (a rovcore.vehicle.Vehicle) to "
                             "AttitudeDepthEKF")
     assert "\n" not in message and message.count(str(path)) == 1
     ekf = AttitudeDepthEKF(vehicle=good)

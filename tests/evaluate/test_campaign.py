@@ -201,7 +201,7 @@ def test_the_robustness_campaign_loads_with_its_800_runs():
 
 
 def test_a_row_names_the_factor_of_each_coefficient_of_its_plant(smoke, serial_rows):
-    from rovlink.vehicle import Vehicle
+    from rovcore.vehicle import Vehicle
 
     _, rows = serial_rows
     nominal = Vehicle.load()
@@ -296,7 +296,7 @@ def hold(tmp_path_factory):
 
 def test_a_hold_run_has_the_thrusters_activity_and_rov_report_agrees(hold):
     from autopilot.evaluate import manoeuvres as mv
-    from rovlink.offline import dive_data
+    from logtools import dive_data
     from rovlink.protocol import MOTOR_NAMES
 
     _, row, tlog = hold

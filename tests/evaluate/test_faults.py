@@ -10,7 +10,7 @@ import pytest
 
 from autopilot.evaluate import campaign as cp
 from autopilot.evaluate import manoeuvres as mv
-from rovlink import UserError
+from rovcore import UserError
 
 
 @pytest.mark.parametrize("name, says", [

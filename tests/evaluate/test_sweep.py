@@ -16,7 +16,7 @@ from autopilot.evaluate import executors
 from autopilot.evaluate import sweep as sw
 from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import ROW_LOG
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 
 #: One run per setting: the LQ's depth step on one plant, 5 s after arming.
 ONE = """\

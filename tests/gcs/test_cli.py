@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from gcs.commands import parse_size, parse_vehicles, register
-from rovlink import UserError
+from rovcore import UserError
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 

@@ -30,7 +30,7 @@ def test_default_map_sends_every_button_to_the_vehicle():
 def test_button_bits_are_sdl_gamecontroller_order_as_ardusub_assumes():
     """QGroundControl sends SDL's button i as bit i; ArduSub's default map is written for
     that order (b 1 manual, x 2 depth hold, y 3 stabilize, back 4, guide 5 shift, start 6)."""
-    from rovlink.jsbutton import DEFAULTS
+    from rovcore.jsbutton import DEFAULTS
 
     assert BUTTONS[:15] == ("a", "b", "x", "y", "back", "guide", "start", "leftstick",
                             "rightstick", "leftshoulder", "rightshoulder", "dpup", "dpdown",

@@ -12,7 +12,7 @@ from gcs.fleet import Fleet
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
 from gcs.vehicle import LINK_LOST_S, VehicleState
-from rovlink.params import ParamError
+from rovcore.params import ParamError
 from rovlink.protocol import DIALECT_VERSION, mavlink
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load

@@ -28,7 +28,7 @@ import time
 import pytest
 from PySide6 import QtCore, QtWidgets
 
-from rovlink.kinematics import euler_from_quat
+from rovcore.kinematics import euler_from_quat
 from rovlink.links import UdpTransport
 from rovlink.protocol import mavlink
 

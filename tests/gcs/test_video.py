@@ -1,6 +1,6 @@
 """The video pane, its HUD, the pilot view and camera discovery.
 
-The decoder (:class:`rovlink.video_receiver.VideoReceiver`) is replaced by
+The decoder (:class:`video.receiver.VideoReceiver`) is replaced by
 :class:`FakeReceiver`, which hands out synthetic frames a test delivers from a Qt timer; the
 station gets it through ``GcsOptions.video_receiver`` and the tests read the source string it
 was opened with.
@@ -17,7 +17,7 @@ from PySide6 import QtCore, QtGui
 
 from gcs.camera import CameraFinder, parse_video, source_from_uri
 from gcs.widgets.video import NO_VIDEO_S, VideoStatus, hud_state
-from rovlink import UserError
+from rovcore import UserError
 from rovlink.endpoint import Endpoint
 from rovlink.links import UdpTransport
 from rovlink.protocol import mavlink
@@ -37,7 +37,7 @@ def synthetic_frame(h: int = 240, w: int = 320) -> np.ndarray:
 
 
 class FakeReceiver:
-    """The interface of rovlink.video_receiver.VideoReceiver, fed by the test (module docstring)."""
+    """The interface of video.receiver.VideoReceiver, fed by the test (module docstring)."""
 
     def __init__(self, source: str) -> None:
         self.source = source
@@ -283,8 +283,8 @@ def test_a_missing_decoder_is_one_line_in_the_pane(qtbot, opened, make_vehicle, 
         make_vehicle(listener.local_address[1])
         wait_for(lambda: w.tab(1) is not None and w.tab(1).video.problem)
         assert w.tab(1).video.status.text == \
-            "video: rovlink.video unavailable (No module named 'av')"
-        assert any("rovlink.video unavailable" in line.text for line in w.tab(1).state.log)
+            "video: video.stream unavailable (No module named 'av')"
+        assert any("video.stream unavailable" in line.text for line in w.tab(1).state.log)
     finally:
         w.shutdown()
 

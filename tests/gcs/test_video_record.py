@@ -3,7 +3,7 @@
 frame); a missing or damaged MP4 is one line in the status log and the telemetry plays on.
 
 The stream is real: an H264RtpSender on a free port feeds the station's VideoReceiver with
-frames whose black/white bars spell their number (tests/rovlink/test_videofile.py).
+frames whose black/white bars spell their number (tests/video/test_recording.py).
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def recorded(tmp_path_factory, fake_vehicle_class):
 
     from gcs.app import GcsOptions, MainWindow
     from rovlink.links import UdpTransport
-    from rovlink.video import H264RtpSender
+    from video.stream import H264RtpSender
 
     app = QtWidgets.QApplication.instance() or QtWidgets.QApplication([])
     path = tmp_path_factory.mktemp("rec") / "dive.tlog"

@@ -1,8 +1,8 @@
 """The ground station's video pane on a real stream, and bad input.
 
-The real :class:`gcs.app.MainWindow` with its real :class:`rovlink.video_receiver.VideoReceiver`,
+The real :class:`gcs.app.MainWindow` with its real :class:`video.receiver.VideoReceiver`,
 listening for video on a free UDP port given as ``GcsOptions.video`` (as ``rov gcs --video
-udp:PORT``); a :class:`rovlink.video.H264RtpSender` streams a picture rendered by
+udp:PORT``); a :class:`video.stream.H264RtpSender` streams a picture rendered by
 :class:`sitl.camera.Camera`, paced by a Qt timer; a FakeVehicle (conftest) streams telemetry at
 50 Hz.  Every wait is ``qtbot.waitUntil`` on a condition.
 """
@@ -21,7 +21,7 @@ pytest.importorskip("av")
 
 from rovtest.ports import free_port_pair
 
-from rovlink.video import H264RtpSender  # noqa: E402
+from video.stream import H264RtpSender  # noqa: E402
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 

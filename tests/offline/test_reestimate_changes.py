@@ -13,7 +13,7 @@ from autopilot.changes import param_name
 from autopilot.cli import main
 from autopilot.lockstep import Lockstep
 from autopilot.offline.reestimate import reestimate
-from rovlink.param_migration import FORMAT_LINE
+from rovcore.param_migration import FORMAT_LINE
 from rovlink.protocol import mavlink
 from rovlink.tlog import TlogReader, TlogWriter
 from sitl.sensors import SensorConfig
@@ -301,8 +301,8 @@ def _record(seq: int, kind: int, time_usec: int = 0, name: str = "", value: floa
 def test_changes_this_version_cannot_make_or_place_are_said_once_each():
     from autopilot.frame import FrameStepper
     from autopilot.offline.changes import ChangeReplay
-    from rovlink.params import ParamRegistry
-    from rovlink.vehicle import Vehicle
+    from rovcore.params import ParamRegistry
+    from rovcore.vehicle import Vehicle
 
     params = ParamRegistry()
     replay = ChangeReplay(FrameStepper(params, Vehicle.load()))
@@ -332,8 +332,8 @@ def test_a_files_start_stands_in_for_each_start_and_many_names_stay_one_line():
     "…"."""
     from autopilot.frame import FrameStepper
     from autopilot.offline.changes import _LINE_MAX, ChangeReplay
-    from rovlink.params import ParamRegistry
-    from rovlink.vehicle import Vehicle
+    from rovcore.params import ParamRegistry
+    from rovcore.vehicle import Vehicle
 
     params = ParamRegistry()
     free = [d.name for d in params.defs.values() if not d.integer and d.values is None

@@ -6,9 +6,9 @@ import threading
 import pytest
 
 from autopilot.cli import main
-from rovlink import UserError
+from logtools.replay import ProgressBar, ReplayStats, replay
+from rovcore import UserError
 from rovlink.links import Transport
-from rovlink.offline.replay import ProgressBar, ReplayStats, replay
 from rovlink.tlog import TlogReader
 
 TIMING_TOL_S = 0.0015  # a frame may go out up to SLEEP_MIN_S (1 ms) early

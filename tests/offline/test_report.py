@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from autopilot.cli import main
-from rovlink import UserError
-from rovlink.kinematics import quat_from_euler
-from rovlink.offline import dive_data, report
+from logtools import dive_data, report
+from rovcore import UserError
+from rovcore.kinematics import quat_from_euler
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     COMP_BOARD,

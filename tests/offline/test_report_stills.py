@@ -9,11 +9,11 @@ import re
 import numpy as np
 import pytest
 
-from rovlink import UserError
-from rovlink.offline import report
+from logtools import report
+from rovcore import UserError
 from rovlink.protocol import COMP_AUTOPILOT, mavlink
 from rovlink.tlog import TlogWriter
-from rovlink.videofile import Mp4Recorder
+from video.recording import Mp4Recorder
 
 T0 = 1767225600.0  #: the log's first stamp, s since the epoch
 VIDEO_START_S = 0.5  #: the first frame, s after the log's first record

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from autopilot.lockstep import Lockstep
-from rovlink.offline import dive_data
+from logtools import dive_data
 from rovlink.protocol import mavlink
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load

@@ -17,13 +17,8 @@ import pytest
 from autopilot.cli import main
 from autopilot.offline.excitation import make_excitation_log
 from autopilot.offline.sysid_log import read_log
-from rovlink import UserError
-from rovlink.endpoint import Endpoint
-from rovlink.kinematics import R_nb_quat
-from rovlink.links import MemoryTransport
-from rovlink.model import M_RB, Motors, nu_dot, tau_thrusters
-from rovlink.offline.sysid.fit import SysidResult, fit
-from rovlink.offline.sysid.regressors import (
+from logtools.sysid.fit import SysidResult, fit
+from logtools.sysid.regressors import (
     _filter_pair,
     parameter_names,
     parameter_vector,
@@ -31,11 +26,16 @@ from rovlink.offline.sysid.regressors import (
     regressors,
     with_parameters,
 )
-from rovlink.offline.sysid.vehicle_file import write_vehicle_file
-from rovlink.params import ParamRegistry
+from logtools.sysid.vehicle_file import write_vehicle_file
+from rovcore import UserError
+from rovcore.kinematics import R_nb_quat
+from rovcore.model import M_RB, Motors, nu_dot, tau_thrusters
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
+from rovlink.endpoint import Endpoint
+from rovlink.links import MemoryTransport
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import TlogWriter
-from rovlink.vehicle import Vehicle
 
 SEED = 4
 TOLERANCE = 0.10  # the issue's: coefficients within 10 % of the truth
@@ -113,7 +113,7 @@ def test_estimate_fit_recovers_heave_pitch_and_yaw_within_10_percent(base, truth
 
 
 def test_regressors_reproduce_the_model(base):
-    """y = Phi theta holds exactly for nu_dot from rovlink.model (signs, C_A, thrust, g)."""
+    """y = Phi theta holds exactly for nu_dot from rovcore.model (signs, C_A, thrust, g)."""
     rng = np.random.default_rng(0)
     veh = dataclasses.replace(perturb_hydrodynamics(base, 0.3, 1),
                               added_mass=[-1.0, -40.0, -50.0, -0.05, -6.0, -7.0],
@@ -168,7 +168,7 @@ class _BoardLink:
 
 
 def test_read_log_steps_the_frame_stepper_on_the_vehicles_board_frames(tmp_path, base):
-    """u~ at each board frame is what rovlink.model.Motors gives for the codes sent, a stop
+    """u~ at each board frame is what rovcore.model.Motors gives for the codes sent, a stop
     where the relay is off, the bus of the frame before and the board's frame interval."""
     t0 = 1.7e9
     c1, c2 = [200, 60, 127, 220, 90], [60, 200, 127, 30, 250]

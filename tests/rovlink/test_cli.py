@@ -57,22 +57,22 @@ def test_autopilot_params_file_in_a_missing_folder_is_one_line(tmp_path, capsys)
                                      ["sitl", "--truth", "none", "--board-link"]],
                          ids=["autopilot", "sitl"])
 def test_a_vehicle_file_that_does_not_float_is_one_line(tmp_path, monkeypatch, capsys, command):
-    """A student makes the vehicle heavier in rovlink/vehicle.toml: `rov autopilot` and `rov
+    """A student makes the vehicle heavier in rovcore/vehicle.toml: `rov autopilot` and `rov
     sitl` say what is wrong and what to do in one line, not with a traceback."""
     import socket
 
-    import rovlink.vehicle
+    import rovcore.vehicle
     from autopilot.cli import main
 
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # a free port to listen on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
 
-    text = rovlink.vehicle.DEFAULT_VEHICLE_FILE.read_text()
+    text = rovcore.vehicle.DEFAULT_VEHICLE_FILE.read_text()
     heavy = tmp_path / "vehicle.toml"
     heavy.write_text(text.replace("m = 46.5893", "m = 47.5893", 1))
     assert heavy.read_text() != text
-    monkeypatch.setattr(rovlink.vehicle, "DEFAULT_VEHICLE_FILE", heavy)
+    monkeypatch.setattr(rovcore.vehicle, "DEFAULT_VEHICLE_FILE", heavy)
     assert main([*command, f"udpin:127.0.0.1:{port}", "--duration", "0"]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"rov {command[0]}: {heavy}: mass.m: the vehicle must float"), err

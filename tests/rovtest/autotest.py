@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from autopilot.lockstep import Lockstep
-from rovlink.kinematics import euler_from_quat
+from rovcore.kinematics import euler_from_quat
 from rovlink.links import MemoryTransport
 from rovlink.protocol import mavlink
 

@@ -443,7 +443,7 @@ def test_level_calibration_by_command_then_arming():
 def test_parameter_changes_and_calibrations_are_kept_in_the_param_file(tmp_path):
     """As ArduPilot keeps parameters in EEPROM: a PARAM_SET and a level calibration reach the
     --params file (only what differs from the defaults), and a new start loads them."""
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     path = tmp_path / "vehicle.param"
     t = AutoTest(seed=4)

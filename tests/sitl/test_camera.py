@@ -16,7 +16,7 @@ from rovtest.camera_scene import (
     floor_line_row,
 )
 
-from rovlink.vehicle import VehicleFileError
+from rovcore.vehicle import VehicleFileError
 from sitl.camera import BOX, FLOOR, Camera, CameraConfig
 
 NO_BOX = dataclasses.replace(WORLD, boxes=())

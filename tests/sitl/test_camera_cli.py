@@ -16,7 +16,7 @@ from autopilot.cli import main
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 
 ROV = [sys.executable, "-m", "autopilot.cli"]
-HAVE_VIDEO = importlib.util.find_spec("rovlink.video") is not None
+HAVE_VIDEO = importlib.util.find_spec("video.stream") is not None
 
 
 @pytest.mark.parametrize("args, says", [
@@ -42,9 +42,9 @@ def test_sim_or_device_must_be_given_and_not_both(capsys):
 
 
 def stand_in_video() -> types.ModuleType:
-    """The names of rovlink.video this command uses, until that module merges: open_v4l2
+    """The names of video.stream this command uses, until that module merges: open_v4l2
     refuses a missing device as the real one does (a VideoError with one line)."""
-    video = types.ModuleType("rovlink.video")
+    video = types.ModuleType("video.stream")
 
     class VideoError(Exception):
         pass
@@ -60,7 +60,7 @@ def stand_in_video() -> types.ModuleType:
 def test_a_missing_webcam_exits_2_in_one_line(capsys, monkeypatch):
     if not HAVE_VIDEO:
         fake = stand_in_video()
-        monkeypatch.setitem(sys.modules, "rovlink.video", fake)
+        monkeypatch.setitem(sys.modules, "video.stream", fake)
         monkeypatch.setattr(rovlink, "video", fake, raising=False)
     assert main(["camera", "--device", "/dev/video-that-is-not-there", "--gcs",
                  f"udpout:127.0.0.1:{free_udp_port()}"]) == 2
@@ -79,7 +79,7 @@ def rtp_datagrams(sock: socket.socket, seconds: float) -> list[bytes]:
     return out
 
 
-@pytest.mark.skipif(not HAVE_VIDEO, reason="rovlink.video (H264RtpSender, CameraComponent) is "
+@pytest.mark.skipif(not HAVE_VIDEO, reason="video.stream (H264RtpSender, CameraComponent) is "
                     "on the video branch; this runs once it merges")
 @pytest.mark.parametrize("how", ["two processes", "rov sitl --camera"])
 def test_sitl_and_the_simulated_camera_stream_rtp_h264(how):
@@ -127,8 +127,8 @@ def test_the_follower_says_hello_and_takes_the_pose_and_lamps_from_the_truth(har
     """What `rov camera --sim` reads from the truth channel: the pose η and the lamp bits."""
     import math
 
+    from rovcore.kinematics import euler_from_quat
     from rovlink.endpoint import Endpoint
-    from rovlink.kinematics import euler_from_quat
     from rovlink.links import MemoryTransport
     from rovlink.protocol import mavlink
     from sitl.camera_process import SimFollower

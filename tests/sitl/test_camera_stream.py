@@ -1,8 +1,8 @@
 """The simulated bow camera through the real stream, decoded as the ground station decodes it.
 
-Frames rendered by :class:`sitl.camera.Camera` are sent by :class:`rovlink.video.H264RtpSender`
+Frames rendered by :class:`sitl.camera.Camera` are sent by :class:`video.stream.H264RtpSender`
 (x264, RTP) to a free local UDP port and decoded by
-:class:`rovlink.video_receiver.VideoReceiver`, the station's own decoder.  The stories are
+:class:`video.receiver.VideoReceiver`, the station's own decoder.  The stories are
 tests/sitl/test_camera.py's, on the decoded pictures; the thresholds leave room for H.264's
 losses (a few counts per pixel at the encoder's default quality), and each says what was
 measured.
@@ -27,9 +27,9 @@ from rovtest.camera_scene import (  # noqa: E402
 )
 from rovtest.ports import free_port_pair
 
-from rovlink.video import H264RtpSender  # noqa: E402
-from rovlink.video_receiver import VideoReceiver  # noqa: E402
 from sitl.camera import BOX, Camera  # noqa: E402
+from video.receiver import VideoReceiver  # noqa: E402
+from video.stream import H264RtpSender  # noqa: E402
 
 pytestmark = pytest.mark.realtime  # tools/stress_tests.sh runs these under load
 

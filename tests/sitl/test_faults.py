@@ -85,7 +85,7 @@ def imu_si(frames, field_prefix, lsb):
 
 
 def test_accelerometer_saturation_clips_at_the_full_scale_and_hides_gravity(harness):
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     lsb = ParamRegistry()["IMU_ACC_LSB_G"]  # counts per g: 8192, so 32767 is 4 g
     _, before, after = baseline_and_faulted(harness, "acc_saturation", value=6.0)
@@ -102,7 +102,7 @@ def test_vibration_is_band_limited_noise_of_the_rms_asked(harness):
     before = h.run(1.0)
     h.sim.faults.inject("vibration", value=5.0, duration_s=20.0)
     after = h.run(20.0)
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     p = ParamRegistry()
     acc = imu_si(after, "acc", p["IMU_ACC_LSB_G"] / 9.81)
@@ -133,7 +133,7 @@ def test_a_shock_pushes_the_vehicle_and_the_accelerometer_feels_it(harness):
     pushed = h.run(0.05)
     assert h.sim.truth().nu[1] - v0 == pytest.approx(20.0 * 0.05, rel=0.1)  # sway, m/s
     after = h.run(0.15)
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     lsb = ParamRegistry()["IMU_ACC_LSB_G"] / 9.81
     felt = imu_si(pushed, "acc", lsb)[:, 1]  # the push, less the sway drag as it speeds up
@@ -152,7 +152,7 @@ def test_a_pressure_glitch_spikes_one_channel_by_the_value(harness):
     h.sim.faults.inject("pressure_glitch", index=1, value=20.0)
     frames = h.run(20.0)
     p = np.array([m.pressure for m in frames if m.get_type() == "ROV_BOARD_ANALOG"], float)
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     prm = ParamRegistry()  # volts per Pa of the sensor, counts per volt of the ADC
     counts_per_kpa = ((prm["PRESS_V_FULL"] - prm["PRESS_V_ZERO"]) / prm["PRESS_P_FULL"] * 1000.0
@@ -193,7 +193,7 @@ def test_a_kidnap_moves_the_vehicle_once_without_the_imu_seeing_it(harness):
     assert t1.pos_ned[1] - t0.pos_ned[1] == pytest.approx(2.0, abs=0.01)
     assert t1.pos_ned[0] == pytest.approx(t0.pos_ned[0], abs=0.01)
     assert "kidnap" not in h.sim.faults.active  # done once
-    from rovlink.params import ParamRegistry
+    from rovcore.params import ParamRegistry
 
     acc = imu_si(frames, "acc", ParamRegistry()["IMU_ACC_LSB_G"] / 9.81)
     assert np.abs(acc[:, :2]).max() < 0.5  # nothing to feel

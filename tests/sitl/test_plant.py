@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from rovlink import model
-from rovlink.vehicle import Vehicle
+from rovcore import model
+from rovcore.vehicle import Vehicle
 from sitl.plant import Plant
 from sitl.world import World
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
 from sitl.faults import Faults
 from sitl.sensors import G, SensorConfig, Sensors
 

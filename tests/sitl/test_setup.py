@@ -18,9 +18,9 @@ from rovtest.turns import HandTurns, turn_by_hand
 from autopilot.motor_test import MAX_RUN_S
 from control.allocation import reversed_code
 from control.types import Pilot
-from rovlink.params import ParamRegistry
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import MOTOR_RELAY, mavlink, pwm_of_code
-from rovlink.vehicle import Vehicle
 from sitl.sensors import SensorConfig
 
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED

@@ -26,10 +26,10 @@ import pytest
 from rovtest.autotest import AutoTest
 
 from autopilot.evaluate.manoeuvres import FLOAT_BAND_M, surfacing_metrics
-from rovlink.model import floating_depth
-from rovlink.params import ParamRegistry
+from rovcore.model import floating_depth
+from rovcore.params import ParamRegistry
+from rovcore.vehicle import Vehicle
 from rovlink.protocol import mavlink
-from rovlink.vehicle import Vehicle
 from sitl.sensors import SensorConfig
 
 LQ = 1  # CTL_TYPE
