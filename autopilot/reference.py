@@ -31,6 +31,7 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from autopilot.modes import MANUAL, MODES, Mode
+from control.config import RefLimits
 from control.types import Pilot, References
 from rovcore.kinematics import wrap_pi
 from rovcore.params import ParamRegistry
@@ -58,6 +59,15 @@ class ReferenceInterface:
         self.manual_motors: list[float] | None = None  #: per-motor thrust fractions
         self.manual_motors_t_s = -math.inf
         self.generator: Generator | None = None
+        self._limits, self._limits_version = RefLimits.from_params(params), params.version
+
+    @property
+    def limits(self) -> RefLimits:
+        """The references' limits, as the registry has them now (rebuilt when it changed)."""
+        if self._limits_version != self.params.version:
+            self._limits = RefLimits.from_params(self.params)
+            self._limits_version = self.params.version
+        return self._limits
 
     # ---- from the surface ----------------------------------------------------------------
 
@@ -75,14 +85,14 @@ class ReferenceInterface:
                        pitch_rate=msg.pitch_rate if flags & mavlink.ROV_DEC_REF_PITCH_IS_RATE
                        else None,
                        yaw_rate=msg.yaw_rate if flags & mavlink.ROV_DEC_REF_YAW_IS_RATE else None)
-        self.refs, notes = refs.clamped(self.params)
+        self.refs, notes = refs.clamped(self.limits)
         return notes
 
     def set_lq_ref(self, msg) -> list[str]:
         """Take a ROV_LQ_REF; return one message per value that had to be clamped."""
         refs = replace(self.refs, depth=msg.d, pitch=msg.theta, yaw=msg.psi, u=msg.u, v=msg.v,
                        pitch_rate=None, yaw_rate=None)
-        self.refs, notes = refs.clamped(self.params)
+        self.refs, notes = refs.clamped(self.limits)
         return notes
 
     def set_pilot(self, pilot: Pilot, t_s: float) -> None:
@@ -114,18 +124,18 @@ class ReferenceInterface:
     def current(self, t_s: float, est: Estimate, dt: float) -> References:
         """The references for this frame (sticks applied with LQ, generator asked)."""
         if self.controller == mavlink.ROV_CONTROLLER_LQ and est.finite():
-            p, s, r = self.params, self.pilot, self.refs
-            rate, speed = math.radians(p["REF_RATE_MAX"]), p["REF_SPEED_MAX"]
+            lim, s, r = self.limits, self.pilot, self.refs
+            rate, speed = lim.rate_max_rad_s, lim.speed_max_m_s
             if s.heave:
-                r.depth = max(0.0, min(p["REF_DEPTH_MAX"], r.depth + s.heave * speed * dt))
+                r.depth = max(0.0, min(lim.depth_max_m, r.depth + s.heave * speed * dt))
             if s.yaw:
                 r.yaw = wrap_pi(r.yaw + s.yaw * rate * dt)
             if s.pitch:
-                pmax = math.radians(p["REF_PITCH_MAX"])
+                pmax = lim.pitch_max_rad
                 r.pitch = max(-pmax, min(pmax, r.pitch + s.pitch * rate * dt))
             r.u, r.v = s.surge * speed, s.sway * speed
         if self.generator is not None and MODES[self.mode].holds:
-            self.refs, _ = self.generator(t_s, est, self.refs).clamped(self.params)
+            self.refs, _ = self.generator(t_s, est, self.refs).clamped(self.limits)
         return self.refs
 
     # ---- back to the surface -------------------------------------------------------------

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 from rovcore.params import ParamError
 
-__all__ = ["AXES", "DecConfig", "LqConfig", "SurfaceConfig", "param_reader"]
+__all__ = ["AXES", "DecConfig", "LqConfig", "RefLimits", "SurfaceConfig", "param_reader"]
 
 AXES = ("D", "TH", "PSI")  #: the LQ's axes, as its parameters end: depth, pitch, yaw
 
@@ -33,6 +33,35 @@ def param_reader(params: Mapping[str, float], config: str) -> Callable[[str], fl
             raise ParamError(f"{config}: no parameter {name!r} in the registry") from None
 
     return read
+
+
+@dataclass(frozen=True)
+class RefLimits:
+    """The references' limits (``ref`` group): what :meth:`control.types.References.clamped`
+    keeps them within, and how fast the LQ's sticks move them."""
+
+    depth_max_m: float  #: deepest depth reference, m (REF_DEPTH_MAX)
+    pitch_max_rad: float  #: largest pitch reference either way, rad (REF_PITCH_MAX, deg)
+    rate_max_rad_s: float  #: largest rate reference, and full stick, rad/s (REF_RATE_MAX, deg/s)
+    speed_max_m_s: float  #: largest speed reference, and full stick, m/s (REF_SPEED_MAX)
+
+    @classmethod
+    def from_params(cls, params: Mapping[str, float]) -> RefLimits:
+        """Snapshot the ``ref`` group.
+
+        Parameters
+        ----------
+        params : ParamRegistry or mapping of parameter names to values
+
+        Raises
+        ------
+        ParamError
+            If a parameter is missing, naming it.
+        """
+        p = param_reader(params, cls.__name__)
+        return cls(depth_max_m=p("REF_DEPTH_MAX"), pitch_max_rad=math.radians(p("REF_PITCH_MAX")),
+                   rate_max_rad_s=math.radians(p("REF_RATE_MAX")),
+                   speed_max_m_s=p("REF_SPEED_MAX"))
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from control.config import RefLimits
 from rovcore.kinematics import wrap_pi
-from rovcore.params import ParamRegistry
 
 
 @dataclass
@@ -46,8 +46,9 @@ class References:
     v: float = 0.0  #: sway speed feed-forward, m/s
     d_dot: float = 0.0  #: depth rate feed-forward, m/s (decentralized)
 
-    def clamped(self, params: ParamRegistry) -> tuple[References, list[str]]:
-        """These references within their limits, and one message per field that was changed.
+    def clamped(self, limits: RefLimits) -> tuple[References, list[str]]:
+        """These references within their ``limits``, and one message per field that was
+        changed.
 
         Depth within [0, REF_DEPTH_MAX]; pitch within ±REF_PITCH_MAX; yaw wrapped to
         (-π, π]; rates within ±REF_RATE_MAX; speeds within ±REF_SPEED_MAX.  A non-finite value
@@ -66,10 +67,8 @@ class References:
                 notes.append(f"{name} {value:g} clamped to {c:g}")
             return c
 
-        depth_max = params["REF_DEPTH_MAX"]
-        pitch_max = math.radians(params["REF_PITCH_MAX"])
-        rate_max = math.radians(params["REF_RATE_MAX"])
-        speed_max = params["REF_SPEED_MAX"]
+        depth_max, pitch_max = limits.depth_max_m, limits.pitch_max_rad
+        rate_max, speed_max = limits.rate_max_rad_s, limits.speed_max_m_s
         yaw = self.yaw if math.isfinite(self.yaw) else None
         out = References(
             depth=clamp("depth", self.depth, 0.0, depth_max, 0.0),

@@ -5,7 +5,7 @@ from dataclasses import fields
 
 import pytest
 
-from control.config import DecConfig, LqConfig, SurfaceConfig
+from control.config import DecConfig, LqConfig, RefLimits, SurfaceConfig
 from rovcore.params import ParamError, load_definitions
 
 DEFINITIONS = load_definitions()  # rovcore/parameters.toml itself, not a registry
@@ -13,7 +13,9 @@ DEFAULTS = {d.name: d.default for d in DEFINITIONS}
 
 #: each config, and what it reads: its group, and the parameters of other groups it needs
 CONFIGS = {DecConfig: ("dec", {"REF_RATE_MAX"}), LqConfig: ("lq", set()),
-           SurfaceConfig: ("surface", set())}
+           SurfaceConfig: ("surface", set()), RefLimits: ("ref", set())}
+#: read by no config: which controller flies is the modes' choice (autopilot.modes)
+NO_CONFIG = {"CTL_TYPE"}
 
 
 class Recording(dict):
@@ -30,7 +32,7 @@ class Recording(dict):
 
 def group(config) -> set[str]:
     name, others = CONFIGS[config]
-    return {d.name for d in DEFINITIONS if d.group == name} | others
+    return {d.name for d in DEFINITIONS if d.group == name and d.name not in NO_CONFIG} | others
 
 
 def changed_value(name: str) -> float:

@@ -5,7 +5,7 @@ from dataclasses import replace
 
 import pytest
 
-from control.config import DecConfig
+from control.config import DecConfig, RefLimits
 from control.decentralized import DecentralizedController
 from control.pid import PID
 from control.types import Pilot, References
@@ -116,7 +116,7 @@ def test_bad_estimates_and_sticks():
 
 def test_references_are_clamped_and_reported():
     refs, notes = References(depth=-3.0, pitch=math.radians(80), yaw=4.0, u=9.0,
-                             pitch_rate=math.nan).clamped(ParamRegistry())
+                             pitch_rate=math.nan).clamped(RefLimits.from_params(ParamRegistry()))
     assert refs.depth == 0.0 and refs.pitch == pytest.approx(math.radians(45))
     assert refs.yaw == pytest.approx(4.0 - 2 * math.pi) and refs.u == 1.5
     assert refs.pitch_rate is None
