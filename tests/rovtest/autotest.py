@@ -29,7 +29,6 @@ import numpy as np
 
 from autopilot.lockstep import Lockstep
 from rovcore.kinematics import euler_from_quat
-from rovlink.links import MemoryTransport
 from rovlink.protocol import mavlink
 
 
@@ -79,7 +78,7 @@ class AutoTest(Lockstep):
         what ``copy.deepcopy`` alone gets wrong put right:
 
         - pymavlink's ``struct.Struct`` cannot be copied: they are immutable, so shared;
-        - the lock in each in-memory link cannot be copied: a new one;
+        - a condition (the in-memory links wait on one) cannot be copied: a new one;
         - a function's closure would be shared with the original (the node's stream encoders
           are lambdas over the node): the function is copied with its cells;
         - a numpy view would become an array of its own (the EKF updates its covariance
@@ -98,8 +97,8 @@ class AutoTest(Lockstep):
                 memo[id(obj)] = _view_copy(obj, memo)
             elif isinstance(obj, struct.Struct):
                 memo[id(obj)] = obj
-            elif isinstance(obj, MemoryTransport):
-                memo[id(obj._ready)] = threading.Condition()
+            elif isinstance(obj, threading.Condition):
+                memo[id(obj)] = threading.Condition()
             elif isinstance(obj, types.FunctionType) and obj.__closure__:
                 cells = tuple(types.CellType() for _ in obj.__closure__)
                 fn = types.FunctionType(obj.__code__, obj.__globals__, obj.__name__,
