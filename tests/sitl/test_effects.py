@@ -194,12 +194,21 @@ def test_tether_drag_opposes_the_velocity_through_the_water_with_k_d_v_squared()
     assert (fn, fd) == pytest.approx((0.0, 0.0), abs=1e-12)
     assert fe == pytest.approx(-2.0 * 3.0 * 0.5 * 0.5)
     # At the stern: a sideways drag yaws the vehicle (N = x_t · f_y), a surge drag does not.
-    plant.current_ned = (0.0, 0.0, 0.0)
-    plant.reset((0.0, 0.0, 3.0), nu=(0.0, 0.5, 0.0, 0, 0, 0))
-    tau = [0.0] * 6
-    plant._add_tether(tau)
-    assert tau[1] == pytest.approx(-2.0 * 3.0 * 0.25)
-    assert tau[5] == pytest.approx(plant.tether_x * tau[1]) and tau[5] > 0
+    def change_by_tether(nu):
+        """What the tether changes in one step of ν (u, v, w, p, q, r) from ``nu``."""
+        ends = []
+        for k_d in (2.0, 0.0):
+            p = Plant(sim().vehicle, None)
+            p.tether_drag_coeff = k_d
+            p.reset((0.0, 0.0, 3.0), nu=nu)
+            p.step([0.0] * 5)
+            ends.append(np.array(p.x[7:13]))
+        return ends[0] - ends[1]
+
+    sideways = change_by_tether((0.0, 0.5, 0.0, 0, 0, 0))
+    assert sideways[1] < 0 and sideways[5] > 0  # the stern held back: the bow swings on
+    surging = change_by_tether((0.5, 0.0, 0.0, 0, 0, 0))
+    assert surging[0] < 0 and surging[5] == pytest.approx(0.0, abs=1e-12)
 
 
 # ---- pressure lag ------------------------------------------------------------------------

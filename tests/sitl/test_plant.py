@@ -85,6 +85,12 @@ def test_energy_is_conserved_without_damping():
     assert energy(plant) == pytest.approx(e0, rel=1e-3)
 
 
+def rk4_step(plant: Plant, volts) -> None:
+    """One step by RK4: a jump of the state (here of nothing) restarts the multistep."""
+    plant.move_by(0.0, 0.0)
+    plant.step(volts)
+
+
 def test_adams_bashforth_is_as_accurate_as_rk4():
     """AB4 and RK4 at 200 Hz against RK4 at 2 kHz, through a manoeuvre."""
     ab, rk, fine = Plant(VEH), Plant(VEH), Plant(VEH, dt=1 / 2000)
@@ -93,11 +99,9 @@ def test_adams_bashforth_is_as_accurate_as_rk4():
     for k in range(200 * 5):
         volts = [16.0 * math.sin(k / 150), 8.0, -6.0, 10.0 * math.cos(k / 90), 9.0]
         ab.step(volts)
-        rk._history.clear()  # forces RK4 on every step
-        rk.step(volts)
+        rk4_step(rk, volts)
         for _ in range(10):
-            fine._history.clear()
-            fine.step(volts)
+            rk4_step(fine, volts)
     err_ab = np.max(np.abs(np.array(ab.x) - fine.x))
     err_rk = np.max(np.abs(np.array(rk.x) - fine.x))
     # Both errors are dominated by holding the motor lag over a step, the same in both.
