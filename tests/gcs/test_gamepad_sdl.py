@@ -113,11 +113,12 @@ def test_dead_zone_holds_a_slightly_off_centre_stick_at_neutral(padwin, pad, mak
     assert m.r == 0 and m.y == round(1000 * (0.3 - 0.1) / 0.9)
 
 
-def click(padwin, pad, wait_for, button):
+def click(pad, wait_for, button, done):
+    """Press ``button`` until ``done()`` (what the press does) shows the station saw it: a
+    press let go between two polls of the pad would go unseen."""
     pad.press(button)
-    wait_for(lambda: button in padwin.pilot_input.pad._held)
+    wait_for(done)
     pad.release(button)
-    wait_for(lambda: button not in padwin.pilot_input.pad._held)
 
 
 def test_buttons_go_to_the_vehicle_as_manual_control_bits(padwin, pad, make_vehicle, wait_for):
@@ -125,8 +126,8 @@ def test_buttons_go_to_the_vehicle_as_manual_control_bits(padwin, pad, make_vehi
     wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
     for button, bit in (("start", 6), ("guide", 5), ("dpright", 14), ("a", 0)):
         n0 = len(manual(vehicle))
-        click(padwin, pad, wait_for, button)
-        wait_for(lambda n0=n0, bit=bit: any(m.buttons == 1 << bit for m in manual(vehicle, n0)))
+        click(pad, wait_for, button,
+              lambda n0=n0, bit=bit: any(m.buttons == 1 << bit for m in manual(vehicle, n0)))
         wait_for(lambda: manual(vehicle)[-1].buttons == 0)  # and let go
         assert all(m.buttons in (0, 1 << bit) and m.buttons2 == 0 for m in manual(vehicle, n0))
     pad.press("x")  # held: every message says so, as QGroundControl's do
@@ -141,11 +142,9 @@ def test_a_button_the_map_gives_the_station_acts_there_and_is_not_sent(padwin, p
                                                                        wait_for):
     vehicle = make_vehicle(padwin.port)
     wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected)
-    click(padwin, pad, wait_for, "a")
-    wait_for(lambda: [m for m in vehicle.of_type("COMMAND_LONG")
-                      if m.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH])
-    click(padwin, pad, wait_for, "b")
-    wait_for(lambda: any(m.buttons == 1 << 1 for m in manual(vehicle)))
+    click(pad, wait_for, "a", lambda: [m for m in vehicle.of_type("COMMAND_LONG")
+                                       if m.command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH])
+    click(pad, wait_for, "b", lambda: any(m.buttons == 1 << 1 for m in manual(vehicle)))
     assert not any(m.buttons & 1 for m in manual(vehicle)), "the station's button was sent"
 
 
@@ -154,11 +153,10 @@ def test_the_real_vehicle_arms_and_steps_its_gain_from_the_pad(padwin, pad, lock
     v = lockstep_vehicle(padwin.port)
     wait_for(lambda: padwin.pilot_input.target == 1 and padwin.pilot_input.pad.connected, 5000)
     wait_for(lambda: v.ls.ap.frame is not None and v.ls.ap.frame.healthy, 10000)
-    click(padwin, pad, wait_for, "start")
-    wait_for(lambda: v.ls.ap.armed, 5000)
+    click(pad, lambda done: wait_for(done, 5000), "start", lambda: v.ls.ap.armed)
     wait_for(lambda: "gain 50 %" in padwin.pad_label.text(), 5000)  # the vehicle's PilotGain
-    click(padwin, pad, wait_for, "dpup")
-    wait_for(lambda: "gain 75 %" in padwin.pad_label.text(), 5000)
+    click(pad, lambda done: wait_for(done, 5000), "dpup",
+          lambda: "gain 75 %" in padwin.pad_label.text())
     assert v.ls.ap.buttons.gain == 0.75
     assert "#Gain is 75%" in padwin.tab(1).log.plain_text()
 

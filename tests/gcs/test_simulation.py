@@ -155,7 +155,7 @@ def test_a_refusal_is_shown_as_a_warning(sim_window, qtbot):
     w, sitl = sim_window()
     tab = w.tab(1)
     qtbot.waitUntil(lambda: sim_page_shown(tab), timeout=3000)
-    tab.simulation._link().send_fault("motor_dead", index=9)  # the panel never sends this
+    w.sim.vehicles[1].link.send_fault("motor_dead", index=9)  # the panel never sends this
     qtbot.waitUntil(lambda: tab.simulation.answer_lines()[:1]
                     == ["⚠ motor_dead: bad index 9, use 0..4"], timeout=3000)
     assert not sitl.h.sim.faults.active
@@ -172,7 +172,8 @@ def test_the_page_stays_hidden_until_the_sitl_is_heard(sim_window, qtbot, harnes
     tab = w.tab(1)
     link = w.sim.links[0]
     qtbot.waitUntil(lambda: link.endpoint.sent >= 2, timeout=4000)  # hellos, unanswered
-    w._slow_tick()
+    refreshed = tab.refreshes
+    qtbot.waitUntil(lambda: tab.refreshes > refreshed, timeout=3000)  # and looked at since
     assert tab.simulation is not None and not sim_page_shown(tab)
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+from rovtest.tables import row_of
 
 from gcs.vehicle import VehicleState
 from rovlink.protocol import mavlink
@@ -35,8 +36,7 @@ def test_a_long_parameter_value_is_shown_whole(qtbot):
         state.apply(_param(mav, name, value, 2, i), 0.1 * i)
     editor.refresh()
     assert editor.value_text("PRESS_P_FULL") == "250000"
-    row = editor._rows["PRESS_P_FULL"]
-    item = editor.table.item(row, 1)
+    item = editor.table.item(row_of(editor.table, "PRESS_P_FULL"), 1)
     needed = QtGui.QFontMetrics(item.font() if item.font() else editor.table.font()) \
         .horizontalAdvance("250000")
     assert editor.table.columnWidth(1) >= needed + 6, (editor.table.columnWidth(1), needed)
@@ -84,11 +84,19 @@ def test_sonar_far_ranges_are_written_at_their_arc(qtbot):
     view.resize(240, 240)
     view.scale_m = 10.0
     view.set_state({o: SonarBeam(6.0, 20.0, 1.0) for o in SONAR_BEAMS}, 1.0)
-    cx, cy, r_px, px_per_m = view._geometry()
-    for rect, _, kind in view.label_layout():
-        if kind == "beam":
-            d = math.hypot(rect.center().x() - cx, rect.center().y() - cy)
-            assert d == pytest.approx(6.0 * px_per_m + 12, abs=1.0)
+    labels = view.label_layout()
+    centre = view.vehicle_rect().center()
+
+    def radius_px(rect) -> float:
+        return math.hypot(rect.center().x() - centre.x(), rect.center().y() - centre.y())
+
+    # the scale as the rings show it: each ring's label sits on its ring
+    rings = [radius_px(rect) / float(text) for rect, text, kind in labels if kind == "ring"]
+    assert rings and max(rings) == pytest.approx(min(rings), rel=1e-6)
+    px_per_m = rings[0]
+    beams = [radius_px(rect) for rect, _, kind in labels if kind == "beam"]
+    assert len(beams) == len(SONAR_BEAMS)
+    assert beams == pytest.approx([6.0 * px_per_m + 12] * len(beams), abs=1.0)
 
 
 def test_an_autopilots_own_tlog_records_are_no_link_loss():

@@ -49,11 +49,12 @@ class FakeReceiver:
         self.timer = QtCore.QTimer()
         self.timer.timeout.connect(self.deliver)
 
-    def deliver(self) -> None:
-        """One decoded frame, received now."""
+    def deliver(self, received_s: float | None = None) -> None:
+        """One decoded frame, received at ``received_s`` (s since the epoch; default now)."""
         self.frames += 1
         self._latest = SimpleNamespace(rgb=self.rgb, index=self.frames,
-                                       t_received_s=time.time(), t_render_s=None)
+                                       t_received_s=time.time() if received_s is None
+                                       else received_s, t_render_s=None)
 
     def start(self, ms: int = FRAME_MS) -> None:
         self.timer.start(ms)
@@ -531,9 +532,7 @@ def test_a_stream_that_stopped_before_the_station_stood_still_is_said_stopped_at
     pane.current_status = lambda *args: judged.append(judge(*args)) or judged[-1]
     receiver = pane.receiver
     receiver.stop()
-    receiver.frames += 1
-    receiver._latest = SimpleNamespace(rgb=receiver.rgb, index=receiver.frames,
-                                       t_received_s=time.time() - 0.35, t_render_s=None)
+    receiver.deliver(time.time() - 0.35)
     n = len(judged)
     wait_for(lambda: len(judged) > n)
     n = len(judged)

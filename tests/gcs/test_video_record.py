@@ -105,8 +105,7 @@ def recorded(tmp_path_factory, fake_vehicle_class):
 
     until(lambda: w.recorders is not None and 1 in w.recorders.recorders
           and w.recorders.recorders[1].written >= 45, 15.0)
-    timers[1].stop()
-    until(lambda: w.recorders.recorders[1]._queue.empty(), 5.0)
+    timers[1].stop()  # what the recorder still holds, the shutdown writes
     # a little telemetry after the video: playback past the last frame
     end = time.monotonic() + 0.3
     until(lambda: time.monotonic() > end, 2.0)

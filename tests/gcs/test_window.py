@@ -8,6 +8,7 @@ import re
 
 import pytest
 from PySide6 import QtCore, QtWidgets
+from rovtest.tables import row_of
 
 from rovlink.protocol import mavlink
 
@@ -138,6 +139,11 @@ def test_the_parameter_count_follows_the_filter(window, vehicle, qtbot, wait_for
     assert "shown" not in editor.count_label.text()
 
 
+def greyed(tab) -> bool:
+    """Whether the tab shows a widget faded (the instruments, while the vehicle is silent)."""
+    return any(e.isEnabled() for e in tab.findChildren(QtWidgets.QGraphicsOpacityEffect))
+
+
 def test_a_silent_vehicle_is_greyed_and_announced_when_it_comes_back(window, vehicle, wait_for):
     """2.5 s of silence: "NO LINK" with the age, the instruments greyed, the numbers off; the
     next heartbeat is announced with the mode and arming it came back in; the plots do not
@@ -159,12 +165,12 @@ def test_a_silent_vehicle_is_greyed_and_announced_when_it_comes_back(window, veh
     assert tab.waiting.isVisible() and places() == before, "NO LINK moved the controls"
     # (and whether the line was shown before or not: it floats, outside the tab's layout)
     assert tab.layout().indexOf(tab.waiting) == -1
-    assert not tab.numbers.isEnabled() and tab._stale_effect.isEnabled()
+    assert not tab.numbers.isEnabled() and greyed(tab)
     t_quiet = tab.state.t_last_s
     wait_for(lambda: window.link.now() - t_quiet > 3.2, 5000)  # past LINK_BACK_S
     vehicle.timer.start(20)
     wait_for(lambda: not tab.stale, 4000)
-    assert tab.numbers.isEnabled() and not tab._stale_effect.isEnabled()
+    assert tab.numbers.isEnabled() and not greyed(tab)
     wait_for(lambda: re.search(r"vehicle 1 heard again after \d+ s: MANUAL, disarmed",
                                tab.log.plain_text()), 3000)
     depth = tab.plots.plots[0].curves[0].item
@@ -273,8 +279,9 @@ def test_a_typed_reference_stays_until_sent_and_send_sends_what_is_shown(window,
     wait_for(lambda: vehicle.last("ROV_LQ_REF").d == pytest.approx(2.0))
 
     sent = len(vehicle.of_type("ROV_LQ_REF"))
-    f.depth.lineEdit().setText("")  # no number at all
-    f._edit(f.depth)
+    f.depth.selectAll()
+    qtbot.keyClick(f.depth, QtCore.Qt.Key.Key_Backspace)  # no number at all
+    assert f.depth.cleanText() == "" and f.edited
     qtbot.mouseClick(f.send_button, QtCore.Qt.MouseButton.LeftButton)
     wait_for(lambda: "references not sent: depth reads ''" in window.tab(1).log.plain_text())
     assert len(vehicle.of_type("ROV_LQ_REF")) == sent and f.isEnabled()
@@ -315,7 +322,7 @@ def test_parameters_are_listed_with_range_and_unit(window, vehicle, qtbot, wait_
     editor = window.tab(1).params
     wait_for(lambda: vehicle.of_type("PARAM_REQUEST_LIST"))
     wait_for(lambda: editor.value_text("DEC_PR_KP") == "2")
-    row = editor._rows["REF_DEPTH_MAX"]
+    row = row_of(editor.table, "REF_DEPTH_MAX")
     assert editor.table.item(row, 2).text() == "m"
     assert "…" in editor.table.item(row, 3).text()
 
@@ -323,7 +330,7 @@ def test_parameters_are_listed_with_range_and_unit(window, vehicle, qtbot, wait_
 def test_parameter_read_selected_and_refresh_all(window, vehicle, wait_for):
     editor = window.tab(1).params
     wait_for(lambda: editor.value_text("DEC_PR_KP") == "2")
-    editor.table.selectRow(editor._rows["BATT_LOW_VOLT"])
+    editor.table.selectRow(row_of(editor.table, "BATT_LOW_VOLT"))
     editor.read_button.click()
     wait_for(lambda: vehicle.of_type("PARAM_REQUEST_READ"))
     assert vehicle.last("PARAM_REQUEST_READ").param_id.split("\x00")[0] == "BATT_LOW_VOLT"
