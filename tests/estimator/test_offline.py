@@ -83,17 +83,20 @@ def test_runner_takes_the_surge_force(si_file, static_data, tmp_path):
 
 
 def test_runner_takes_the_sway_force(si_file, static_data, tmp_path):
-    """A file with ``sway_force`` reaches the sway model: 40 N of strafe gives the model the
-    sway speed where the sway drag takes the force (the samples are of a vehicle at rest)."""
-    from estimator import AttitudeDepthEKF
+    """A file with ``sway_force`` reaches the sway model: 40 N of strafe is a sway
+    acceleration the accelerometer of this vehicle at rest never felt, and the attitude
+    found differs; a force of 0 N changes nothing."""
     from estimator.offline import load_input, run
 
     data = load_input(si_file)
     n = len(data["t"])
-    still, strafed = AttitudeDepthEKF(), AttitudeDepthEKF()
-    run(data, ekf=still)
-    run({**data, "sway_force": np.full(n, 40.0), "lateral_thrust": np.zeros(n)}, ekf=strafed)
-    assert strafed._v_sway > 0.1 and still._v_sway == 0.0
+    still = run(data)
+    idle = run({**data, "sway_force": np.zeros(n), "lateral_thrust": np.zeros(n)})
+    strafed = run({**data, "sway_force": np.full(n, 40.0), "lateral_thrust": np.zeros(n)})
+    np.testing.assert_array_equal(idle["q"], still["q"])
+    aligned = np.isfinite(still["q"][:, 0])
+    assert aligned.any() and np.array_equal(aligned, np.isfinite(strafed["q"][:, 0]))
+    assert np.abs(strafed["q"][aligned] - still["q"][aligned]).max() > 0.01  # a degree or more
 
 
 def test_runner_as_a_subprocess(si_file, static_data, tmp_path):

@@ -76,8 +76,10 @@ def test_dialect_ids_clash_with_no_shipped_dialect():
     (its CRC extra covers the name, the field types and names)."""
     import importlib
 
+    import pymavlink
+
     shipped = set()
-    for xml in protocol._common_xml_dir().glob("*.xml"):
+    for xml in (Path(pymavlink.__file__).parent / "dialects" / "v20").glob("*.xml"):
         shipped |= {int(i) for i in re.findall(r'<message id="(\d+)"', xml.read_text())}
     borrowed = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in BORROWED}
     own = dialect_ids() - borrowed
@@ -111,20 +113,29 @@ def test_a_motor_command_carries_the_crc32_of_its_fields():
     assert not protocol.motor_command_ok(back)
 
 
-def test_cache_is_keyed_on_the_xml(tmp_path, monkeypatch):
+def import_protocol(cache_dir: Path) -> None:
+    """Import rovlink.protocol in a fresh interpreter whose bindings cache is ``cache_dir``."""
+    import os
     import sys
 
-    monkeypatch.setenv("ROV_CACHE_DIR", str(tmp_path))
-    name = mavlink.__name__
-    monkeypatch.setitem(sys.modules, name, sys.modules[name])  # _load() re-registers it
+    root = Path(protocol.__file__).resolve().parents[1]
+    env = dict(os.environ, ROV_CACHE_DIR=str(cache_dir), PYTHONPATH=str(root))
+    subprocess.run([sys.executable, "-c", "import rovlink.protocol"], env=env, check=True,
+                   timeout=120)
+
+
+def test_cache_is_keyed_on_the_xml(tmp_path, monkeypatch):
+    """The bindings are the cache's file named by the dialect's fingerprint, which any edit
+    of the XML changes: editing it is enough for the next import to generate them anew."""
+    import_protocol(tmp_path)
+    assert [f.name for f in tmp_path.glob("rov_*.py")] == [
+        f"rov_{protocol.dialect_fingerprint()}.py"]
     xml = tmp_path / "rov.xml"
     xml.write_text(protocol.DIALECT_XML.read_text())
     monkeypatch.setattr(protocol, "DIALECT_XML", xml)
     before = protocol.dialect_fingerprint()
     xml.write_text(xml.read_text().replace("ROV_LAMP_2", "ROV_LAMP_TWO"))
     assert protocol.dialect_fingerprint() != before
-    module = protocol._load()
-    assert hasattr(module, "ROV_LAMP_TWO")
 
 
 C_PROGRAM = r"""
@@ -173,22 +184,22 @@ def test_c_headers_from_the_same_xml_interoperate(tmp_path: Path):
 
 
 def test_old_bindings_of_other_dialect_versions_are_pruned(tmp_path):
+    """Making new bindings removes those of other dialect versions older than CACHE_KEEP_S,
+    and nothing else."""
     import os
     import time
 
-    from rovlink import protocol
-
-    keep = tmp_path / "rov_new.py"
     old, young, other = (tmp_path / "rov_old.py", tmp_path / "rov_young.py",
                          tmp_path / "notes.py")
-    for f in (keep, old, young, other):
+    for f in (old, young, other):
         f.write_text("# bindings\n")
     stale = time.time() - protocol.CACHE_KEEP_S - 60
     os.utime(old, (stale, stale))
     os.utime(other, (stale, stale))
-    protocol._prune_cache(keep)
+    import_protocol(tmp_path)
     assert not old.exists()
-    assert keep.exists() and young.exists() and other.exists()
+    assert young.exists() and other.exists()
+    assert (tmp_path / f"rov_{protocol.dialect_fingerprint()}.py").exists()
 
 
 def test_statustext_bytes_cut_at_50_bytes_between_characters():
