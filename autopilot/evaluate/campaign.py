@@ -417,8 +417,26 @@ def _nominal_vehicle():
     return Vehicle.load()
 
 
-def _fly_manoeuvre(spec: RunSpec, campaign: Campaign, tlog=None) -> dict[str, float]:
-    """Fly one run and return its metrics (a seam: tests replace it to make runs fail)."""
+def fly_manoeuvre(spec: RunSpec, campaign: Campaign,
+                  tlog: str | Path | None = None) -> dict[str, float]:
+    """Fly one run and return its metrics: the flight of :func:`fly_run`, without its row.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run (:func:`run_spec`).
+    campaign : Campaign
+        Its campaign (the manoeuvres' length, the plants' perturbation).
+    tlog : path, optional
+        Where to write the flight's tlog.
+
+    Returns
+    -------
+    dict
+        The manoeuvre's metrics by name, each in its unit
+        (:func:`~autopilot.evaluate.manoeuvres.metrics`).  A flight may raise: :func:`fly_run`
+        makes that an errored row (tests replace this function to make runs fail).
+    """
     m = mv.with_seconds(mv.by_name(spec.manoeuvre), campaign.seconds)
     trace = mv.fly(spec.controller, m, tlog=tlog, params=spec.param_registry(),
                    **spec.sim_config(campaign.perturb))
@@ -465,7 +483,7 @@ def fly_run(campaign: Campaign, run_id: int, tlog: str | Path | None = None) -> 
         campaign.perturb, spec.plant_seed).items()})
     row.update({k: math.nan for k in mv.ALL_METRICS})
     try:
-        figures = _fly_manoeuvre(spec, campaign, tlog)
+        figures = fly_manoeuvre(spec, campaign, tlog)
         nan = [k for k in mv.metrics_of(spec.manoeuvre) if math.isnan(figures[k])]
         if nan:
             raise FloatingPointError(f"nan {', '.join(nan)}")

@@ -91,7 +91,7 @@ def test_resume_flies_only_the_missing_runs(smoke, serial_rows, tmp_path, monkey
 
 def test_a_run_that_raises_or_gives_nan_is_a_failed_row_and_the_rest_fly(smoke, tmp_path,
                                                                          monkeypatch):
-    real = cp._fly_manoeuvre
+    real = cp.fly_manoeuvre
 
     def sometimes_broken(spec, campaign, tlog=None):
         if spec.run_id == 1:
@@ -101,7 +101,7 @@ def test_a_run_that_raises_or_gives_nan_is_a_failed_row_and_the_rest_fly(smoke, 
             figures["rms"] = math.nan
         return figures
 
-    monkeypatch.setattr(cp, "_fly_manoeuvre", sometimes_broken)
+    monkeypatch.setattr(cp, "fly_manoeuvre", sometimes_broken)
     rows = evaluate(smoke, tmp_path, workers=1)
     assert [r["status"] for r in rows] == ["ok", "error", "error", "ok"]
     assert rows[1]["error"] == "RuntimeError: thruster model exploded"

@@ -4,6 +4,7 @@ was back."""
 
 from __future__ import annotations
 
+import io
 import math
 
 import pytest
@@ -131,21 +132,32 @@ def test_the_fault_campaign_loads_and_bounds_every_fault_run(tmp_path):
         cp.load(bad)
 
 
-def test_the_report_sums_each_fault_up_and_bounds_it_by_bounds_fault(tmp_path):
-    from autopilot.evaluate import report, summary
+def test_the_report_sums_each_fault_up_and_bounds_it_by_bounds_fault(tmp_path, monkeypatch):
+    """Two runs of a leak, their figures chosen (the flight replaced): the report's fault
+    table and its line of bounds."""
+    from autopilot.evaluate import report
+    from autopilot.evaluate.commands import evaluate
 
     leak = "fault:leak:value=1:for=5:at=5"
-    base = {"controller": "lq", "manoeuvre": leak, "status": "ok"}
-    rows = [dict(base, passed=True, detected=1.0, detect_s=0.01, depth_excursion_m=1.9,
-                 heading_excursion_deg=1.5, recovery_s=6.5, surfaced=1.0, false_alarms=0.0),
-            dict(base, passed=False, detected=0.0, detect_s=math.inf, depth_excursion_m=0.3,
-                 heading_excursion_deg=4.0, recovery_s=math.inf, surfaced=0.0,
-                 false_alarms=2.0)]
-    res = summary.Results(tmp_path, "f", "h", ("lq",), (leak,), {"fault": {"recovery_s": 10.0}},
-                         2, "", rows)
+    toml = tmp_path / "leak.toml"
+    toml.write_text('[campaign]\nname = "leak"\nseed = 1\ncontrollers = ["lq"]\n'
+                    f'manoeuvres = ["{leak}"]\nplants = 2\nperturb = 0.0\n\n'
+                    '[bounds.fault]\nrecovery_s = 10.0\n')
+    figures = [dict(detected=1.0, detect_s=0.01, depth_excursion_m=1.9,
+                    heading_excursion_deg=1.5, recovery_s=6.5, surfaced=1.0, false_alarms=0.0),
+               dict(detected=0.0, detect_s=math.inf, depth_excursion_m=0.3,
+                    heading_excursion_deg=4.0, recovery_s=math.inf, surfaced=0.0,
+                    false_alarms=2.0)]
+
+    def fly(spec, campaign, tlog=None):
+        return dict(peak_code=200.0, **figures[spec.plant])
+
+    monkeypatch.setattr(cp, "fly_manoeuvre", fly)
+    evaluate(cp.load(toml), tmp_path / "out", workers=1, stream=io.StringIO())
+    page_path, res = report.write_report(tmp_path / "out")
     assert res.bounds_of(leak) == {"recovery_s": 10.0}
     assert report.fault_summary(res, leak, "lq") == [
         "2", "1", "1", "0.01", "1.9", "4", "1", "1", "2"]
-    section = report._faults_section(res, [leak])
-    assert "2 fault runs flown: 1 (50.0 %) within their bounds" in section
-    assert "recovery_s ≤ 10" in section
+    page = page_path.read_text()
+    assert "2 fault runs flown: 1 (50.0 %) within their bounds" in page
+    assert "recovery_s ≤ 10" in page

@@ -24,6 +24,7 @@ from autopilot.evaluate import report as rp
 from autopilot.evaluate import summary as sm
 from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import CAMPAIGN_FILE, ROW_LOG, ResultsDir
+from rovcore.vehicle import Vehicle
 
 ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ROOT / "campaigns" / "smoke.toml"
@@ -60,7 +61,7 @@ def _synthetic_flight(campaign):
     7 + 0.1 plant s for the LQ (plant 3 never surfaces: inf) and 9 + 0.5 plant s for the
     decentralized (plant 5 raises): 19/20 and 12/19 against 15 s.
     """
-    vehicle = cp._nominal_vehicle()
+    vehicle = Vehicle.load()  # the nominal vehicle the runs' plants are perturbed from
     seeds = [cp.run_spec(campaign, i).plant_seed for i in range(PLANTS)]
     zw = [vehicle.perturbation_factors(campaign.perturb, s)["Z_w"] for s in seeds]
     rank = {p: k for k, p in enumerate(sorted(range(PLANTS), key=zw.__getitem__))}
@@ -99,7 +100,7 @@ def synthetic(tmp_path_factory):
     fly, rank = _synthetic_flight(campaign)
     out = base / "results"
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(cp, "_fly_manoeuvre", fly)
+        mp.setattr(cp, "fly_manoeuvre", fly)
         evaluate(campaign, out, workers=1, stream=io.StringIO())
     code, stdout, stderr = _run_cli(["evaluate", "--report", str(out)])
     assert code == 0, stderr
@@ -232,7 +233,7 @@ def test_only_errored_runs_still_make_a_report_that_says_so(tmp_path):
         raise RuntimeError("plant on fire")
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(cp, "_fly_manoeuvre", broken)
+        mp.setattr(cp, "fly_manoeuvre", broken)
         evaluate(campaign, tmp_path / "out", workers=1, stream=io.StringIO())
     code, stdout, _ = _run_cli(["evaluate", str(toml), "--report", str(tmp_path / "out")])
     assert code == 0
