@@ -17,7 +17,6 @@ from rovcore.params import ParamRegistry
 from rovcore.vehicle import Vehicle
 from rovlink.protocol import COMP_BOARD, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import TlogReader
-from sitl import board as sitl_board
 
 VEHICLE = Vehicle.load()
 LEVEL_IMU = ((0, 0, -4096), (0, 0, 0), (300, 30, 950))  # MPU-6000 ±8 g counts, HMC5883L counts
@@ -145,9 +144,11 @@ def _fly(path, hide_analog_s: float = 0.0, gap_s: float = 0.0, bad_check_every: 
         ep = loop.sim.board.ep
         send_values = ep.send_values
         sent = [0]
+        analog_id = mavlink.MAVLINK_MSG_ID_ROV_BOARD_ANALOG.to_bytes(3, "little")
 
         def damaged(packer, *values):
-            if packer is sitl_board._PACK_ANALOG:
+            # which message: its id, bytes 7-9 of a MAVLink 2 header (packing sends nothing)
+            if packer(ep.mav, *values)[7:10] == analog_id:
                 if loop.t < hide_analog_s:
                     return
                 sent[0] += 1
