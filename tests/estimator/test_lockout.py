@@ -1,8 +1,9 @@
 """Lock-outs, the disturbed-accelerometer detector and the estimator's trust in itself.
 
 A lock-out is a kind of clean measurement gated for LOCKOUT_S (0.5 s): the state is what is
-wrong, and it restarts from the measurements. Each test forces the wrong state (or the fault)
-and holds the estimate against the simulator's truth.
+wrong, and it restarts from the measurements. Each test makes the state wrong (by a glitch the
+filter believes, or by setting it where no sensor leads it) or the fault, and holds the
+estimate against the simulator's truth.
 """
 
 from __future__ import annotations
@@ -84,19 +85,20 @@ def test_a_depth_that_ran_away_restarts_from_the_pressure_with_its_rate(steady):
 
 
 def test_a_tilt_that_is_wrong_restarts_from_the_accelerometer(steady):
-    """20° of roll error: the accelerometer's clean samples are gated by their innovation;
-    after EKF_ACC_REJ_S (0.5 s) roll and pitch restart from it."""
-    def poke(ekf):
-        c, s = math.cos(math.radians(10)), math.sin(math.radians(10))
-        w, x, y, z = ekf._q
-        ekf._q = [w * c - x * s, w * s + x * c, y * c + z * s, z * c - y * s]  # q ⊗ Rx(20°)
-
-    ekf, r = _fly(steady, poke)
+    """20° of roll error, left by a gyro glitch (200°/s about x for 0.1 s, a roll the vehicle
+    never made): the accelerometer's clean samples are gated by their innovation; after
+    EKF_ACC_REJ_S (0.5 s) roll and pitch restart from it."""
+    convert = AttitudeDepthEKF().convert
+    counts_per_rad_s = 1.0 / (convert.gyro((1, 0, 0))[0] - convert.gyro((0, 0, 0))[0])
+    gyr = steady["gyr"].copy()
+    gyr[(steady["t"] >= 4.0) & (steady["t"] < 4.1 - 1e-9), 0] += round(
+        math.radians(200.0) * counts_per_rad_s)
+    ekf, r = _fly({**steady, "gyr": gyr})
     t = r["t"]
     assert np.abs(r["err_deg"][(t > 4.0) & (t < 4.3), 0]).max() > 15.0  # it was wrong
     assert ekf.health.tilt_resets == 1
-    back_s = _first(np.abs(r["err_deg"][:, 0]) < 2.0, t, after_s=4.0)
-    assert back_s - 4.0 <= LOCKOUT_S + 0.3
+    back_s = _first(np.abs(r["err_deg"][:, 0]) < 2.0, t, after_s=4.1)  # the glitch's end
+    assert back_s - 4.1 <= LOCKOUT_S + 0.3
     assert np.abs(r["err_deg"][t > back_s + 0.5, :2]).max() < 1.0
     assert ekf.health.distrust_latched == "tilt reset"
     assert ekf.health.notices == ["tilt off accel 0.5 s: reset 20 deg"]
