@@ -49,7 +49,7 @@ class VideoRecorders:
             try:
                 from video.recording import Mp4Recorder, recording_path
             except ImportError as e:
-                self.problems.append(f"video not recorded: video.recording unavailable ({e})")
+                self.problems.append(f"video not recorded: {e} (pip install av)")
                 return
             recorder = self.recorders[sysid] = Mp4Recorder(recording_path(self.tlog, sysid),
                                                            clock=self.clock)
@@ -129,7 +129,7 @@ def attach_playback_video(pane, tlog: str | Path, sysid: int,
     try:
         from video.recording import RecordedVideo, VideoFileError, find_recording
     except ImportError as e:
-        pane.attach(None, None, f"video: video.recording unavailable ({e})")
+        pane.attach(None, None, f"video unavailable: {e} (pip install av)")
         return
     path, problem = find_recording(tlog, sysid)
     if path is None:

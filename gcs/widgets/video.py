@@ -14,7 +14,7 @@
 - :class:`VideoSources` (one per window) decides each live vehicle's source — ``rov gcs
   --video``, else what the vehicle's camera announced (:mod:`gcs.camera`) — and opens a
   :class:`video.receiver.VideoReceiver` for it.  The import is lazy, so the station
-  starts without PyAV; the pane then says ``video: video.stream unavailable (...)``.
+  starts without PyAV; the pane then says ``video unavailable: ... (pip install av)``.
 - :class:`PilotView` (F11, or the button) lays the video and its HUD over the whole window
   below the alarm band; F11 or Esc returns.  It covers the tabs instead of hiding them, and the
   window keeps its size, so every control is where it was when the pilot comes back.
@@ -548,7 +548,7 @@ class VideoSources:
         try:
             return self.factory(source), None
         except ImportError as e:
-            return None, f"video: video.stream unavailable ({e})"
+            return None, f"video unavailable: {e} (pip install av)"
         except Exception as e:  # noqa: BLE001 - the interface says it never raises; if it does
             return None, f"video: cannot open {source}: {type(e).__name__}: {e}"
 

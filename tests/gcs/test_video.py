@@ -284,8 +284,8 @@ def test_a_missing_decoder_is_one_line_in_the_pane(qtbot, opened, make_vehicle, 
         make_vehicle(listener.local_address[1])
         wait_for(lambda: w.tab(1) is not None and w.tab(1).video.problem)
         assert w.tab(1).video.status.text == \
-            "video: video.stream unavailable (No module named 'av')"
-        assert any("video.stream unavailable" in line.text for line in w.tab(1).state.log)
+            "video unavailable: No module named 'av' (pip install av)"
+        assert any("video unavailable" in line.text for line in w.tab(1).state.log)
     finally:
         w.shutdown()
 
