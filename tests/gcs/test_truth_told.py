@@ -430,7 +430,11 @@ def test_a_playback_raises_the_vehicles_alarms_the_live_station_raised(qtbot, ma
         stall = max(w.link.stalls, key=lambda s: s[1] - s[0])  # this test's
         assert stall[0] < leak_t < stall[1] - 0.3, "the leak at the vehicle's time of it"
         said = [text for _, whose, _, _, text in lines if whose == "playback vehicle 1"]
-        assert any(text.startswith("the station said: it stood still for 1.") for text in said)
+        # as long as it stood still: 1.5 s and more on a busy machine
+        stood = [float(m.group(1)) for text in said
+                 if (m := re.match(r"the station said: it stood still for ([\d.]+) s", text))]
+        assert any(x >= 1.45 and abs(x - (stall[1] - stall[0])) < 0.1 for x in stood), (
+            stood, stall)
         assert not any("LINK LOST" in text for *_, text in lines)
     finally:
         w.shutdown()
