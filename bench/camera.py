@@ -19,8 +19,8 @@ import math
 import statistics
 import time
 
+from rovcore.world import World
 from sitl.camera import Camera
-from sitl.world import World
 
 #: Poses η (x, y, z, φ, θ, ψ; m, rad): open pool, near the floor nose down, facing the box,
 #: beside the pillar, looking up at the surface.

@@ -23,12 +23,12 @@ import time
 import timeit
 
 from rovcore.vehicle import Vehicle
+from rovcore.world import World
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, motor_command
 from sitl.plant import Plant
 from sitl.sim import SimConfig, Simulation
-from sitl.world import World
 
 
 def median_us(fn, number: int, repeat: int = 7) -> float:

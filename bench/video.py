@@ -85,8 +85,8 @@ def free_video_port() -> int:
 
 def camera_render_ms(frames: int = 60) -> float:
     """Median CPU ms of one 320×240 render, lamps on (bench/camera.py's measurement)."""
+    from rovcore.world import World
     from sitl.camera import Camera
-    from sitl.world import World
 
     cam = Camera(World.load(), width=WIDTH, height=HEIGHT)
     for eta in POSES:  # warm up: first-touch memory, numpy's caches
@@ -105,8 +105,8 @@ def run_camera(port: int) -> None:
     """Render a slowly turning pose at FPS and stream it to ``port``, as ``rov camera
     --sim`` does (stamp after the render).  Stdin: ``stop`` pauses, ``go`` resumes, EOF ends.
     """
+    from rovcore.world import World
     from sitl.camera import Camera
-    from sitl.world import World
     from video.stream import H264RtpSender
 
     cam = Camera(World.load(), width=WIDTH, height=HEIGHT)

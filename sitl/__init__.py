@@ -7,7 +7,7 @@ APM board.  It imports only :mod:`rovlink` (never the estimator, the controllers
 - :mod:`sitl.power` — the six battery packs and the motor currents
 - :mod:`sitl.board` — the board firmware's behaviour (watchdog, relays, lamps, frames);
   :mod:`sitl.firmware_board` — the real firmware in simavr in its place
-- :mod:`sitl.world` — the pool (TOML world files); :mod:`sitl.sonar` — its SONAR beams
+- :mod:`sitl.sonar` — the SONAR beams, cast against the pool (:mod:`rovcore.world`)
 - :mod:`sitl.faults` — faults to inject
 - :mod:`sitl.runner` — real-time and lockstep runners, and the truth channel
 - :mod:`sitl.commands` — ``rov sitl``

@@ -1,9 +1,9 @@
 """The simulated bow camera: the world file rendered by numpy ray casting, lit underwater.
 
-One ray per pixel, all pixels at once (no Python loop over pixels): the rays are cast against
-the same geometry the SONAR uses (:class:`sitl.world.World`: the pool floor, its walls and the
-water surface, axis-aligned boxes, vertical cylinders), and each hit is shaded with a small
-underwater lighting model:
+One ray per pixel, all pixels at once (no Python loop over pixels): the rays are cast by the
+world's own caster, the SONAR's (:meth:`rovcore.world.World.cast`: the pool's floor and steps,
+its walls and the water surface, boxes, cylinders, ladders), and each hit is shaded with a
+small underwater lighting model:
 
 - **Ambient light** comes down from the surface and falls with depth d of the lit point,
   per colour channel (Beer–Lambert with the diffuse attenuation K_d):
@@ -35,10 +35,7 @@ import numpy as np
 
 from rovcore.kinematics import R_nb_euler
 from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
-from sitl.world import World
-
-# Material numbers in the hit buffer.
-WATER, FLOOR, WALL, SURFACE, BOX, CYLINDER = range(6)
+from rovcore.world import BOX, CYLINDER, FLOOR, LADDER, SURFACE, WALL, WATER, Hits, World
 
 #: How far a ray is followed, m; beyond it the water's own glow is all that is left
 #: (exp(-c r) < 1e-2 in every channel at 60 m with the default water).
@@ -171,17 +168,6 @@ class WaterOptics:
     ambient_side: float = 0.35  #: the part of E_amb a vertical surface receives
 
 
-@dataclass
-class _Hits:
-    """The first surface along each of N rays: float32 arrays of shape (N,)."""
-
-    t: np.ndarray  #: range along the ray, m
-    material: np.ndarray  #: WATER, FLOOR, ... (int8)
-    nx: np.ndarray  #: unit normal into the water, NED, north component
-    ny: np.ndarray  #: east component
-    nz: np.ndarray  #: down component
-
-
 F32 = np.float32
 
 
@@ -251,80 +237,9 @@ class Camera:
         origin[2] = max(origin[2], 0.02)  # a breached camera looks from just under the surface
         return R_nb, pos, origin, R_nb.astype(F32) @ self._rays_body
 
-    def _cast(self, o: np.ndarray, d: np.ndarray) -> _Hits:
+    def _cast(self, o: np.ndarray, d: np.ndarray) -> Hits:
         """The first surface along every ray (columns of ``d``, NED) from the point ``o``."""
-        w = self.world
-        dx, dy, dz = d
-        o = [float(v) for v in o]  # Python floats keep the arithmetic in float32
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            ix, iy, iz = 1.0 / dx, 1.0 / dy, 1.0 / dz
-            # The pool's planes, from the inside: per axis only the plane ahead can be hit,
-            # the floor (dz > 0) or the surface (dz < 0), one end wall, one side wall.
-            t_z = np.where(dz > 0, (w.floor_depth - o[2]) * iz, -o[2] * iz)
-            t_n = np.where(dx > 0, (w.north[1] - o[0]) * ix, (w.north[0] - o[0]) * ix)
-            t_e = np.where(dy > 0, (w.east[1] - o[1]) * iy, (w.east[0] - o[1]) * iy)
-            # A ray along a plane gives ±inf or NaN there: never a hit.
-            candidates = [np.where(t_ > 0, t_, np.inf) for t_ in (t_z, t_n, t_e)]
-            for box in w.boxes:  # slab method, every ray at once
-                tx1, tx2 = (box.lo[0] - o[0]) * ix, (box.hi[0] - o[0]) * ix
-                ty1, ty2 = (box.lo[1] - o[1]) * iy, (box.hi[1] - o[1]) * iy
-                tz1, tz2 = (box.lo[2] - o[2]) * iz, (box.hi[2] - o[2]) * iz
-                t_in = np.maximum(np.maximum(np.minimum(tx1, tx2), np.minimum(ty1, ty2)),
-                                  np.minimum(tz1, tz2))
-                t_out = np.minimum(np.minimum(np.maximum(tx1, tx2), np.maximum(ty1, ty2)),
-                                   np.maximum(tz1, tz2))
-                candidates.append(np.where((t_in <= t_out) & (t_in > 0), t_in, np.inf))
-            a = dx * dx + dy * dy
-            for cyl in w.cylinders:  # the side of a vertical cylinder: |p_ne - c| = radius
-                pn, pe = o[0] - cyl.n, o[1] - cyl.e
-                b = pn * dx + pe * dy
-                disc = b * b - a * (pn * pn + pe * pe - cyl.radius ** 2)
-                t_c = (-b - np.sqrt(np.maximum(disc, 0.0))) / a
-                depth = o[2] + t_c * dz
-                ok = (disc >= 0) & (t_c > 0) & (depth >= cyl.top) & (depth <= cyl.bottom)
-                candidates.append(np.where(ok, t_c, np.inf))
-        # The nearest candidate wins (a running minimum: cheaper than argmin over a stack).
-        t = np.minimum(candidates[0], MAX_RANGE_M)
-        which = np.zeros(t.shape, dtype=np.int8)
-        for k, cand in enumerate(candidates[1:], start=1):
-            closer = cand < t
-            np.putmask(which, closer, k)
-            np.minimum(t, cand, out=t)
-        t = t.astype(F32, copy=False)
-        material = np.full(t.shape, WATER, dtype=np.int8)
-        nx, ny, nz = (np.zeros(t.shape, dtype=F32) for _ in range(3))
-        far = t >= MAX_RANGE_M
-
-        def mark(k: int) -> np.ndarray:
-            return (which == k) & ~far
-
-        m = mark(0)
-        material[m] = np.where(dz[m] > 0, FLOOR, SURFACE)
-        nz[m] = -np.sign(dz[m])
-        m = mark(1)
-        material[m], nx[m] = WALL, -np.sign(dx[m])
-        m = mark(2)
-        material[m], ny[m] = WALL, -np.sign(dy[m])
-        k = 3
-        for box in w.boxes:
-            m = mark(k)
-            material[m] = BOX
-            # The face hit is the one the hit point lies on (nearest in its own axis).
-            faces = np.stack([np.minimum(np.abs(o[j] + t[m] * d[j][m] - box.lo[j]),
-                                         np.abs(o[j] + t[m] * d[j][m] - box.hi[j]))
-                              for j in range(3)])
-            axis = faces.argmin(axis=0)
-            for j, comp in enumerate((nx, ny, nz)):
-                face = np.flatnonzero(m)[axis == j]
-                comp[face] = -np.sign(d[j][face])
-            k += 1
-        for cyl in w.cylinders:
-            m = mark(k)
-            material[m] = CYLINDER
-            nx[m] = (o[0] + t[m] * dx[m] - cyl.n) / cyl.radius
-            ny[m] = (o[1] + t[m] * dy[m] - cyl.e) / cyl.radius
-            k += 1
-        return _Hits(t, material, nx, ny, nz)
+        return self.world.cast(o, d.T, MAX_RANGE_M)
 
     # ---- what things look like -----------------------------------------------------------
 
@@ -338,12 +253,12 @@ class Camera:
         blend = np.clip(footprint / period, 0.0, 1.0)
         return (1 - blend) * cover + blend * (width / period)
 
-    def _albedo(self, h: _Hits, p: np.ndarray, footprint: np.ndarray) -> np.ndarray:
+    def _albedo(self, h: Hits, p: np.ndarray, footprint: np.ndarray) -> np.ndarray:
         """Diffuse reflectance, (3, N), of what each ray hit, at the hit points ``p`` (3, N)."""
         w = self.world
         albedo = np.zeros((3, len(h.t)), dtype=F32)
         grout = np.array([[0.42], [0.46], [0.46]], dtype=F32)
-        m = h.material == FLOOR
+        m = h.kind == FLOOR
         if m.any():
             n_, e_, fp = p[0, m], p[1, m], footprint[m]
             g = np.maximum(self._lines(n_, 0.25, 0.012, fp), self._lines(e_, 0.25, 0.012, fp))
@@ -359,20 +274,21 @@ class Camera:
                 np.abs(across - 2.5 * np.round(across / 2.5)) < 0.5)
             lane = np.maximum(lane, bar)
             albedo[:, m] = a + lane * (np.array([[0.05], [0.08], [0.25]], dtype=F32) - a)
-        m = h.material == WALL
+        m = h.kind == WALL
         if m.any():  # blue wall tiles, so the line where floor meets wall stands out
-            along = np.where(np.abs(h.nx[m]) > 0.5, p[1, m], p[0, m])
+            along = np.where(np.abs(h.normal_n[m]) > 0.5, p[1, m], p[0, m])
             fp = footprint[m]
             g = np.maximum(self._lines(along, 0.25, 0.012, fp),
                            self._lines(p[2, m], 0.25, 0.012, fp))
             wall = np.array([[0.25], [0.45], [0.70]], dtype=F32)
             albedo[:, m] = wall + g * (0.6 * grout - wall)
-        m = h.material == BOX
+        m = h.kind == BOX
         albedo[:, m] = np.array([[0.90], [0.50], [0.08]], dtype=F32)  # a safety-orange target
-        m = h.material == CYLINDER
+        m = h.kind == CYLINDER
         if m.any():  # a grey pillar with a dark band every metre of depth
             band = self._lines(p[2, m], 1.0, 0.1, footprint[m])
             albedo[:, m] = np.array([[0.65], [0.63], [0.58]], dtype=F32) * (1 - 0.8 * band)
+        albedo[:, h.kind == LADDER] = np.array([[0.70], [0.70], [0.72]], dtype=F32)  # steel
         return albedo
 
     # ---- the frame ----------------------------------------------------------------------
@@ -398,12 +314,12 @@ class Camera:
         depth_lens = float(origin[2])
         t = h.t
         p = origin.astype(F32)[:, None] + d * t  # (3, N) hit points, NED
-        cos_i = np.abs(d[0] * h.nx + d[1] * h.ny + d[2] * h.nz)
+        cos_i = np.abs(d[0] * h.normal_n + d[1] * h.normal_e + d[2] * h.normal_d)
         footprint = t / (self.focal_px * np.maximum(cos_i, 0.15))  # a pixel on the surface, m
         albedo = self._albedo(h, p, footprint)
 
         # Irradiance at every hit, lux: the ambient from above, more on what faces up ...
-        share = op.ambient_side + (1 - op.ambient_side) * np.clip(-h.nz, 0.0, 1.0)
+        share = op.ambient_side + (1 - op.ambient_side) * np.clip(-h.normal_d, 0.0, 1.0)
         E = (op.surface_lux * share) * np.exp(-self._K_d * np.clip(p[2], 0.0, None))
         # ... and each lamp that is on: a cone, the inverse square, the water on the way.
         lamp_lux = None  # before the water's attenuation, lux
@@ -420,7 +336,7 @@ class Camera:
             cos_edge, cos_full = math.cos(lamp.half_angle), math.cos(0.6 * lamp.half_angle)
             # Full inside 60 % of the half angle, falling smoothly to zero at the edge.
             cone = np.clip((cos_alpha - cos_edge) / (cos_full - cos_edge), 0.0, 1.0) ** 2
-            lambert = np.clip((lx * h.nx + ly * h.ny + lz * h.nz) / r, 0.0, 1.0)
+            lambert = np.clip((lx * h.normal_n + ly * h.normal_e + lz * h.normal_d) / r, 0.0, 1.0)
             lux = cd * cone * lambert / r2
             if lamp_lux is None:
                 lamp_lux, lamp_r = lux, lux * r
@@ -434,7 +350,7 @@ class Camera:
 
         # Radiance leaving each hit towards the lens, nit (Lambertian: L = ρ E / π).
         L = albedo * E * F32(1 / math.pi)
-        surface = h.material == SURFACE
+        surface = h.kind == SURFACE
         if surface.any():
             up = -d[2, surface]  # cosine of the ray's angle from the vertical
             window = np.clip((up - self._cos_snell) / 0.05, 0.0, 1.0)
@@ -458,8 +374,8 @@ class Camera:
         """What each pixel sees (WATER, FLOOR, WALL, SURFACE, BOX, CYLINDER), shape
         (height, width): the geometry of :meth:`render` without the light, for tests."""
         _, _, origin, d = self._rays(eta)
-        return self._cast(origin, d).material.reshape(self.height, self.width)
+        return self._cast(origin, d).kind.reshape(self.height, self.width)
 
 
-__all__ = ["BOX", "CYLINDER", "FLOOR", "SURFACE", "WALL", "WATER", "Camera", "CameraConfig",
-           "LampConfig", "WaterOptics"]
+__all__ = ["BOX", "CYLINDER", "FLOOR", "LADDER", "SURFACE", "WALL", "WATER", "Camera",
+           "CameraConfig", "LampConfig", "WaterOptics"]

@@ -163,8 +163,8 @@ class SimFollower:
 
     def __init__(self, truth, width: int, height: int, world: str | None = None,
                  seed: int = 0) -> None:
+        from rovcore.world import World, WorldFileError
         from sitl.camera import Camera
-        from sitl.world import World, WorldFileError
 
         try:
             world_model = World.load(world)

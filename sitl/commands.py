@@ -95,12 +95,12 @@ Modes:
 
 
 def _sitl(args: argparse.Namespace) -> int:
+    from rovcore.world import WorldFileError
     from rovlink.endpoint import Endpoint
     from rovlink.links import LinkError, open_transport
     from rovlink.protocol import COMP_BOARD
     from sitl.runner import LockstepRunner, RealtimeRunner, TruthChannel
     from sitl.sim import SimConfig, Simulation
-    from sitl.world import WorldFileError
 
     if not 1 <= args.rate <= 1000 or not 0 <= args.perturb < 1 or not args.speed > 0:
         raise UserError("--rate must be 1..1000 Hz, --perturb in [0, 1), --speed > 0")

@@ -54,7 +54,7 @@ from rovcore.dynamics import Dynamics
 from rovcore.kinematics import R_nb_flat
 from rovcore.model import code_to_volts, submerged_fraction, thruster_matrix
 from rovcore.vehicle import Vehicle
-from sitl.world import World
+from rovcore.world import World
 
 DT_DEFAULT = 1.0 / 200.0
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from rovcore.params import ParamRegistry
 from rovcore.vehicle import Vehicle
+from rovcore.world import World
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.protocol import board_status, mavlink
@@ -33,7 +34,6 @@ from sitl.plant import DT_DEFAULT, Plant, Truth
 from sitl.power import Battery
 from sitl.sensors import SensorConfig, Sensors
 from sitl.sonar import Sonar, SonarConfig
-from sitl.world import World
 
 #: Longest ``actuation_delay_frames`` and ``pressure_lag_frames``, board frames (0.5 s at 100 Hz).
 MAX_DELAY_FRAMES = 50

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rovcore.world import World
 from rovlink.protocol import mavlink
-from sitl.world import World
 
 #: (MAV_SENSOR_ORIENTATION, yaw, pitch) of each beam in the body frame, rad.
 BEAMS = tuple((getattr(mavlink, name), math.radians(yaw), math.radians(pitch))
@@ -61,14 +61,13 @@ class Sonar:
         origin = (pos_ned[0] + R[0] * px + R[1] * py + R[2] * pz,
                   pos_ned[1] + R[3] * px + R[4] * py + R[5] * pz,
                   pos_ned[2] + R[6] * px + R[7] * py + R[8] * pz)
+        # Every ray of every beam in one cast; a beam's range is its nearest ray's.
+        dirs = [(R[0] * dx + R[1] * dy + R[2] * dz, R[3] * dx + R[4] * dy + R[5] * dz,
+                 R[6] * dx + R[7] * dy + R[8] * dz) for rays in self.rays for dx, dy, dz in rays]
+        hits = self.world.rays(origin, np.array(dirs), self.c.max_range).reshape(len(self.rays), -1)
         ranges = []
         noise = self.rng.standard_normal(len(self.rays)).tolist()
-        for rays, n in zip(self.rays, noise, strict=True):
-            best = math.inf
-            for dx, dy, dz in rays:
-                d = (R[0] * dx + R[1] * dy + R[2] * dz, R[3] * dx + R[4] * dy + R[5] * dz,
-                     R[6] * dx + R[7] * dy + R[8] * dz)
-                best = min(best, self.world.ray(origin, d, self.c.max_range))
+        for best, n in zip(hits.min(axis=1).tolist(), noise, strict=True):
             if math.isfinite(best):
                 best = max(0.0, best + n * (self.c.noise + self.c.noise_frac * best))
             ranges.append(best)

@@ -31,8 +31,8 @@ W, H, FPS = 320, 240, 15.0
 @pytest.fixture(scope="module")
 def pool_picture() -> np.ndarray:
     """What the bow camera sees in the open pool, lamps on (rendered once)."""
+    from rovcore.world import World
     from sitl.camera import Camera
-    from sitl.world import World
 
     return Camera(World.load(), width=W, height=H).render((0.0, 0.0, 2.0, 0.0, -0.1, 0.3),
                                                          (True, True))

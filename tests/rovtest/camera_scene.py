@@ -10,8 +10,8 @@ import math
 
 import numpy as np
 
+from rovcore.world import World
 from sitl.camera import Camera, CameraConfig
-from sitl.world import World
 
 WORLD = World.load()  # the packaged pool: box centre (6, -2, 3.5), 1 m a side
 LENS_X = CameraConfig.load().position[0]  # m, body x of the lens

@@ -8,8 +8,8 @@ import pytest
 
 from rovcore import model
 from rovcore.vehicle import Vehicle
+from rovcore.world import World
 from sitl.plant import Plant
-from sitl.world import World
 
 VEH = Vehicle.load()
 

@@ -226,7 +226,7 @@ def test_rov_sitl_runs_without_an_autopilot_and_refuses_bad_input(tmp_path):
     bad = tmp_path / "w.toml"
     bad.write_text("[pool]\ndepth = -3\n")
     out = rov("sitl", "--world", str(bad), "--duration", "0.1", "--truth", "none")
-    assert out.returncode == 2 and f"{bad}:1" in out.stderr and "Traceback" not in out.stderr
+    assert out.returncode == 2 and f"{bad}:2" in out.stderr and "Traceback" not in out.stderr
     out = rov("sitl", "--board-link", "carrier-pigeon", "--duration", "0.1")
     assert out.returncode == 2 and "unknown link address" in out.stderr
 

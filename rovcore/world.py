@@ -1,0 +1,929 @@
+"""The pool: its outline, floor, objects and place on Earth, read from a TOML world file.
+
+The simulator takes a world file as the truth (collisions, SONAR, camera); the vehicle takes
+the same file as its map (``rov autopilot --map``).  Positions are NED metres with the origin
+on the water surface; d is down.  A file may hold::
+
+    [origin]                        # where (0, 0) is on Earth, deg (WGS-84)
+    latitude = 52.2053
+    longitude = 0.1218
+
+    [pool]
+    depth = 4.0                     # m: the floor wherever no [[floor]] region says otherwise
+    outline = [[-12.5, -6.25], [12.5, -6.25], [12.5, 6.25], [-12.5, 6.25]]  # n e, m
+    # ... or, for a rectangle, north = [-12.5, 12.5] and east = [-6.25, 6.25] instead
+
+    [[floor]]                       # a raised part of the floor: a step ...
+    polygon = [[-12.5, -6.25], [-5, -6.25], [-5, 6.25], [-12.5, 6.25]]
+    depth = 1.2
+
+    [[floor]]                       # ... or a slope, level across the line `along`:
+    polygon = [[-5, -6.25], [2, -6.25], [2, 6.25], [-5, 6.25]]
+    depth = [1.2, 4.0]              # m at the first point of `along`, m at the second
+    along = [[-5, 0], [2, 0]]
+
+    [[box]]                         # an axis-aligned box
+    center = [6.0, -2.0, 3.5]       # n e d, m
+    size = [1.0, 1.0, 1.0]          # m
+
+    [[cylinder]]                    # a vertical cylinder: a pillar, a pipe
+    center = [-5.0, 3.0]            # n e, m
+    radius = 0.25                   # m
+    top = 0.0                       # m, depth of its top
+    bottom = 4.0                    # m, depth of its bottom
+
+    [[ladder]]                      # two rails and their rungs, against a wall
+    at = [12.5, 4.0]                # n e, m: the point of the wall the ladder is centred on
+    bottom = 1.5                    # m, depth of the rails' feet (top = 0.0 by default)
+
+The **outline** is any simple polygon (an L-shaped pool, say); its walls are vertical from the
+surface to the floor.  Everything under a ``[[floor]]`` region is solid, so a step has a
+vertical face that a level SONAR beam can hit.  A region only raises the floor (its depth is
+never below ``[pool] depth``); where regions overlap, the shallower floor is the floor.  A
+**diving pit** is therefore a deep ``[pool] depth`` with the shallow floor raised around it:
+for a pit in the middle of the deep end, one U-shaped region (a polygon may be concave) or
+three rectangles.  A **ladder** becomes primitives: two vertical cylinders (the rails, 40 mm
+tube, ``standoff`` from the wall, ``width`` apart) and a square rung every ``rung_spacing``
+below ``top``; it must stand against a wall along n or e (its rungs are boxes).  Without
+``[origin]``, (0, 0) is ArduPilot SITL's default home (CMAC, Canberra:
+:data:`DEFAULT_ORIGIN`), so that stock stations show something familiar.  The water surface
+is not a wall, but it reflects SONAR.
+
+A file with mistakes is refused with a :class:`WorldFileError` holding one line per mistake,
+each ``file:line: what is wrong; what to do``.  ``rov map check FILE`` prints them and
+``rov map show FILE`` draws the pool from above.
+
+The geometry serves three users: :meth:`World.rays` casts many rays at once (numpy; in the
+dtype of the directions, so the camera casts in float32) for the SONAR, the camera and a
+localiser; :meth:`World.cast` adds what was hit and its normal, for the camera;
+:meth:`World.clearance` and :meth:`World.contacts` are the plant's, on Python floats, a point
+at a time.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_WORLD = Path(__file__).with_name("worlds") / "pool.toml"
+#: deg: the latitude and longitude of (0, 0) when a file has no [origin] (ArduPilot SITL's home)
+DEFAULT_ORIGIN = (-35.363261, 149.165230)
+EARTH_RADIUS_M = 6378137.0  #: WGS-84 equatorial radius: a pool is small enough for a flat Earth
+INF = math.inf
+
+#: What a ray hit (:attr:`Hits.kind`): nothing within range, the floor (and the top of a step),
+#: a wall (and the face of a step), the water surface from below, a box, a cylinder, a ladder.
+WATER, FLOOR, WALL, SURFACE, BOX, CYLINDER, LADDER = range(7)
+
+RAIL_RADIUS_M = 0.02  #: a ladder's rails and rungs: 40 mm tube, as pool ladders are
+_PARALLEL = 1e-12  #: a direction component below this is parallel to the plane
+_EDGE_SLACK_M = 1e-4  #: a hit this close past the end of a wall still counts (rounding)
+
+
+class WorldFileError(ValueError):
+    """A world file that cannot be used: :attr:`lines`, one per mistake, each naming
+    ``file:line``."""
+
+    def __init__(self, lines: list[str]) -> None:
+        super().__init__("\n".join(lines))
+        self.lines = lines
+
+
+@dataclass(frozen=True)
+class Box:
+    """Axis-aligned box in NED, m; ``kind`` is what the camera sees (BOX, or LADDER)."""
+
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    kind: int = BOX
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """Vertical cylinder: centre (n, e), radius, and depth range [top, bottom], m."""
+
+    n: float
+    e: float
+    radius: float
+    top: float
+    bottom: float
+    kind: int = CYLINDER
+
+
+@dataclass(frozen=True)
+class Ladder:
+    """A ladder as the file gives it (its rails and rungs are in the world's cylinders and
+    boxes): the wall point ``at`` (n, e), depths ``top`` and ``bottom``, m."""
+
+    at: tuple[float, float]
+    top: float
+    bottom: float
+    width: float
+    standoff: float
+    rung_spacing: float
+
+
+class Polygon:
+    """A simple polygon in (n, e), m, counter-clockwise (n as x, e as y), and its edges.
+
+    Per edge k: start ``p[k]``, unit direction ``u[k]``, length ``length[k]``, the unit
+    normal to its left ``left[k]`` (into the polygon) and ``offset[k]`` = left · start.
+    ``convex[k]`` says whether vertex k turns inwards (a corner of a convex polygon).
+    """
+
+    def __init__(self, points) -> None:
+        pts = [(float(n), float(e)) for n, e in points]
+        if _signed_area(pts) < 0:
+            pts.reverse()
+        self.points = tuple(pts)
+        self.p, self.u, self.length, self.left, self.offset = [], [], [], [], []
+        for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1], strict=True):
+            length = math.hypot(n1 - n0, e1 - e0)
+            un, ue = (n1 - n0) / length, (e1 - e0) / length
+            self.p.append((n0, e0))
+            self.u.append((un, ue))
+            self.length.append(length)
+            self.left.append((-ue, un))
+            self.offset.append(-ue * n0 + un * e0)
+        k = len(pts)
+        self.convex = [self.u[i - 1][0] * self.u[i][1] - self.u[i - 1][1] * self.u[i][0] >= 0
+                       for i in range(k)]
+        self.is_convex = all(self.convex)
+
+    def contains(self, n: float, e: float) -> bool:
+        """Whether (n, e) is inside (crossing number)."""
+        inside = False
+        pts = self.points
+        for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1], strict=True):
+            if (e0 > e) != (e1 > e) and n < n0 + (e - e0) * (n1 - n0) / (e1 - e0):
+                inside = not inside
+        return inside
+
+    def contains_many(self, n: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """:meth:`contains` for arrays of points."""
+        inside = np.zeros(np.broadcast(n, e).shape, dtype=bool)
+        pts = self.points
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1], strict=True):
+                if e0 == e1:
+                    continue  # a horizontal edge is never crossed
+                crosses = (e0 > e) != (e1 > e)
+                inside ^= crosses & (n < n0 + (e - e0) * ((n1 - n0) / (e1 - e0)))
+        return inside
+
+    def distance(self, n: float, e: float) -> float:
+        """Distance from (n, e) to the nearest edge, m (unsigned)."""
+        best = INF
+        for (pn, pe), (un, ue), length in zip(self.p, self.u, self.length, strict=True):
+            s = min(max((n - pn) * un + (e - pe) * ue, 0.0), length)
+            best = min(best, math.hypot(n - pn - s * un, e - pe - s * ue))
+        return best
+
+
+@dataclass(frozen=True)
+class Floor:
+    """A raised region of the floor: solid below the plane d = k + g_n n + g_e e over
+    ``polygon`` (m; g in m/m).  ``depth`` and ``along`` are as the file gives them."""
+
+    polygon: Polygon
+    k: float
+    g_n: float = 0.0
+    g_e: float = 0.0
+    depth: float | tuple[float, float] = 0.0
+    along: tuple[tuple[float, float], tuple[float, float]] | None = None
+
+    def depth_at(self, n, e):
+        """Depth of the region's floor at (n, e), m (floats or arrays)."""
+        return self.k + self.g_n * n + self.g_e * e
+
+
+@dataclass
+class Hits:
+    """The first surface along each ray (arrays of the rays' shape, the directions' dtype)."""
+
+    t: np.ndarray  #: range along the ray, m; max_range where nothing is hit
+    kind: np.ndarray  #: WATER, FLOOR, WALL, ... (int8)
+    normal_n: np.ndarray  #: unit normal of the surface into the water, NED, north component
+    normal_e: np.ndarray  #: east component
+    normal_d: np.ndarray  #: down component
+
+
+def rectangle(north: tuple[float, float], east: tuple[float, float]
+              ) -> tuple[tuple[float, float], ...]:
+    """The outline of a rectangular pool with walls at n = north[0], north[1] and e = east[...],
+    m, counter-clockwise."""
+    (n0, n1), (e0, e1) = north, east
+    return ((n0, e0), (n1, e0), (n1, e1), (n0, e1))
+
+
+@dataclass(frozen=True)
+class World:
+    """The pool's outline, floor and obstacles.  The surface (d = 0) reflects SONAR; it is not a
+    wall.  ``boxes`` and ``cylinders`` include the parts of the ``ladders``."""
+
+    floor_depth: float = 4.0
+    outline: tuple[tuple[float, float], ...] = rectangle((-12.5, 12.5), (-6.25, 6.25))
+    boxes: tuple[Box, ...] = ()
+    cylinders: tuple[Cylinder, ...] = ()
+    floors: tuple[Floor, ...] = ()
+    ladders: tuple[Ladder, ...] = ()
+    origin: tuple[float, float] = DEFAULT_ORIGIN  #: latitude, longitude of (0, 0), deg
+    walls: Polygon = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "walls", Polygon(self.outline))
+
+    @property
+    def north(self) -> tuple[float, float]:
+        """The outline's extent in n, m."""
+        ns = [p[0] for p in self.outline]
+        return (min(ns), max(ns))
+
+    @property
+    def east(self) -> tuple[float, float]:
+        """The outline's extent in e, m."""
+        es = [p[1] for p in self.outline]
+        return (min(es), max(es))
+
+    @classmethod
+    def load(cls, path: str | Path | None = None) -> World:
+        """Read a world file (default: the packaged pool).
+
+        Raises
+        ------
+        WorldFileError
+            With one line per mistake in the file, each naming its ``file:line``.
+        """
+        return _Reader(Path(path) if path else DEFAULT_WORLD).world()
+
+    # --- the Earth ---------------------------------------------------------------------------
+
+    def latlon(self, n: float, e: float) -> tuple[float, float]:
+        """Latitude and longitude, deg, of the point (n, e), m (flat Earth at the origin)."""
+        lat0, lon0 = self.origin
+        return (lat0 + math.degrees(n / EARTH_RADIUS_M),
+                lon0 + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(lat0)))))
+
+    def ned(self, latitude: float, longitude: float) -> tuple[float, float]:
+        """(n, e), m, of a latitude and longitude, deg: the inverse of :meth:`latlon`."""
+        lat0, lon0 = self.origin
+        return (math.radians(latitude - lat0) * EARTH_RADIUS_M,
+                math.radians(longitude - lon0) * EARTH_RADIUS_M * math.cos(math.radians(lat0)))
+
+    # --- rays ----------------------------------------------------------------------------------
+
+    def ray(self, origin, direction, max_range: float) -> float:
+        """Distance along a unit ``direction`` (NED) from ``origin`` to the first surface, m.
+
+        Returns ``inf`` when nothing is within ``max_range``.  The water surface reflects too.
+        """
+        return float(self.rays(origin, np.asarray(direction, dtype=float)[None], max_range)[0])
+
+    def rays(self, origins, directions, max_range: float) -> np.ndarray:
+        """:meth:`ray` for many rays at once.
+
+        Parameters
+        ----------
+        origins : array_like, shape (3,) or (..., 3)
+            Start points, NED, m: one for all rays, or one per ray.
+        directions : ndarray, shape (..., 3)
+            Unit directions, NED; the arithmetic is in their dtype (float32 is faster).
+        max_range : float
+            How far to look, m.
+
+        Returns
+        -------
+        ndarray, shape (...)
+            Distance to the first surface, m; ``inf`` where nothing is within ``max_range``.
+        """
+        t, _, _ = self._nearest(origins, directions, max_range)
+        return np.where(t < max_range, t, np.inf)
+
+    def cast(self, origins, directions, max_range: float) -> Hits:
+        """:meth:`rays` and what each ray hit, with the surface's normal (for the camera)."""
+        t, which, (o, d, surfaces) = self._nearest(origins, directions, max_range)
+        dn, de, dd = d
+        dtype = t.dtype
+        kind = np.full(t.shape, WATER, dtype=np.int8)
+        nn, ne, nd = (np.zeros(t.shape, dtype=dtype) for _ in range(3))
+        hit = t < max_range
+        for k, (what, obj) in enumerate(surfaces):
+            m = (which == k) & hit
+            if not m.any():
+                continue
+            if what == "level":  # the floor (going down) or the surface (going up)
+                kind[m] = np.where(dd[m] > 0, FLOOR, SURFACE)
+                nd[m] = -np.sign(dd[m])
+            elif what == "box":
+                kind[m] = obj.kind
+                # The face hit is the one the hit point lies on (nearest in its own axis).
+                idx = np.flatnonzero(m)
+                tm = t.ravel()[idx]
+                faces = np.stack([np.minimum(np.abs(_at(o[j], idx) + tm * d[j].ravel()[idx]
+                                                    - obj.lo[j]),
+                                             np.abs(_at(o[j], idx) + tm * d[j].ravel()[idx]
+                                                    - obj.hi[j])) for j in range(3)])
+                axis = faces.argmin(axis=0)
+                for j, comp in enumerate((nn, ne, nd)):
+                    face = idx[axis == j]
+                    comp.ravel()[face] = -np.sign(d[j].ravel()[face])
+            elif what == "cylinder":
+                kind[m] = obj.kind
+                nn[m] = (_pick(o[0], m) + t[m] * dn[m] - obj.n) / obj.radius
+                ne[m] = (_pick(o[1], m) + t[m] * de[m] - obj.e) / obj.radius
+            else:  # a plane: (kind, normal)
+                kind[m] = what
+                nn[m], ne[m], nd[m] = obj
+        return Hits(t, kind, nn, ne, nd)
+
+    def _nearest(self, origins, directions, max_range: float):
+        """The nearest hit of each ray: (t clipped to max_range, index of the surface hit,
+        (origin components, direction components, the surfaces in index order))."""
+        d = np.asarray(directions)
+        if d.dtype.kind != "f":
+            d = d.astype(float)
+        dn, de, dd = d[..., 0], d[..., 1], d[..., 2]
+        origins = np.asarray(origins, dtype=float)
+        # One origin: Python floats, which keep the arithmetic in the directions' dtype.
+        o = ([float(v) for v in origins] if origins.ndim == 1
+             else [origins[..., i] for i in range(3)])
+        on, oe, od = o
+        surfaces = []
+        candidates = []
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            # The container, seen from the inside: the floor or the surface, and the walls.
+            candidates.append(np.where(dd > _PARALLEL, (self.floor_depth - od) / dd,
+                                       np.where(dd < -_PARALLEL, -od / dd, np.inf)))
+            surfaces.append(("level", None))
+            w = self.walls
+            for (pn, pe), (un, ue), length, (mn, me), c in zip(
+                    w.p, w.u, w.length, w.left, w.offset, strict=True):
+                facing = _dot2(mn, me, dn, de)  # < 0: the ray goes towards this wall
+                t = (c - _dot2(mn, me, on, oe)) / facing
+                ok = facing < -_PARALLEL
+                if not w.is_convex:  # a convex pool's nearest wall ahead is always in reach
+                    s = _dot2(un, ue, on - pn + t * dn, oe - pe + t * de)
+                    ok &= (t >= 0) & (s >= -_EDGE_SLACK_M) & (s <= length + _EDGE_SLACK_M)
+                candidates.append(np.where(ok, t, np.inf))
+                surfaces.append((WALL, (mn, me, 0.0)))
+            t = candidates[0]
+            which = np.zeros(t.shape, dtype=np.int16)
+            for k in range(1, len(candidates)):
+                _keep_nearer(t, which, candidates[k], k)
+            # A start outside the container (a SONAR above the water) sees it at once.
+            np.maximum(t, 0.0, out=t)
+            np.minimum(t, max_range, out=t)
+            k = len(candidates)
+            for region in self.floors:
+                for cand, surface in _floor_candidates(region, o, (dn, de, dd)):
+                    _keep_nearer(t, which, cand, k)
+                    surfaces.append(surface)
+                    k += 1
+            parallel = [np.abs(x) < _PARALLEL for x in (dn, de, dd)]
+            parallel = [p if p.any() else None for p in parallel]
+            for box in self.boxes:
+                _keep_nearer(t, which, _box_t(box, o, (dn, de, dd), parallel), k)
+                surfaces.append(("box", box))
+                k += 1
+            a = dn * dn + de * de
+            for cyl in self.cylinders:
+                _keep_nearer(t, which, _cylinder_t(cyl, o, (dn, de, dd), a), k)
+                surfaces.append(("cylinder", cyl))
+                k += 1
+        return t, which, (o, (dn, de, dd), surfaces)
+
+    # --- the plant's: a point at a time --------------------------------------------------------
+
+    def clearance(self, p: tuple[float, float, float]) -> float:
+        """A lower bound of the distance from ``p`` (NED, m) to the floor, walls and
+        obstacles, m; not above 0 where ``p`` is inside one."""
+        n, e, d = p
+        best = self.floor_depth - d
+        w = self.walls
+        if w.is_convex:
+            for (mn, me), c in zip(w.left, w.offset, strict=True):
+                best = min(best, mn * n + me * e - c)
+        else:
+            gap = w.distance(n, e)
+            best = min(best, gap if w.contains(n, e) else -gap)
+        for region in self.floors:
+            poly = region.polygon
+            plan = 0.0 if poly.contains(n, e) else poly.distance(n, e)
+            above = (region.depth_at(n, e) - d) / math.sqrt(1 + region.g_n ** 2
+                                                            + region.g_e ** 2)
+            best = min(best, max(plan, above))
+        for b in self.boxes:
+            gap = max(b.lo[0] - n, n - b.hi[0], b.lo[1] - e, e - b.hi[1], b.lo[2] - d,
+                      d - b.hi[2])
+            best = min(best, gap)
+        for c in self.cylinders:
+            best = min(best, max(math.hypot(n - c.n, e - c.e) - c.radius, c.top - d,
+                                 d - c.bottom))
+        return best
+
+    def contacts(self, points: list[tuple[float, float, float]], radius: float
+                 ) -> list[tuple[tuple[float, float, float], float]]:
+        """Penetrations of spheres of ``radius`` (m) at ``points`` (NED, m) into the pool's
+        floor, walls and obstacles.
+
+        Returns
+        -------
+        list of (normal, depth)
+            Unit normal (NED) pointing out of the obstacle into the water, and how deep
+            the sphere is in it, m.  Empty when nothing touches.
+        """
+        out = []
+        for p in points:
+            n, e, d = p
+            # The floor (the surface is not a wall: the hull may breach it).
+            pen = d + radius - self.floor_depth
+            if pen > 0:
+                out.append(((0.0, 0.0, -1.0), pen))
+            _wall_contacts(self.walls, n, e, radius, out)
+            for region in self.floors:
+                hit = _sphere_floor(p, radius, region)
+                if hit:
+                    out.append(hit)
+            for box in self.boxes:
+                hit = _sphere_box(p, radius, box)
+                if hit:
+                    out.append(hit)
+            for cyl in self.cylinders:
+                hit = _sphere_cylinder(p, radius, cyl)
+                if hit:
+                    out.append(hit)
+        return out
+
+
+# --- ray casting, every ray at once ----------------------------------------------------------
+
+def _dot2(an, ae, bn, be):
+    """an bn + ae be, exact where a is an axis (a rectangle's walls: ranges as they were)."""
+    if an == 0.0:
+        return ae * be
+    if ae == 0.0:
+        return an * bn
+    return an * bn + ae * be
+
+
+def _at(x, idx):
+    """x at the flat indices ``idx``: x is an array, or one float for every ray."""
+    return x if isinstance(x, float) else np.ravel(x)[idx]
+
+
+def _pick(x, mask):
+    return x if isinstance(x, float) else x[mask]
+
+
+def _keep_nearer(t: np.ndarray, which: np.ndarray, cand: np.ndarray, k: int) -> None:
+    """Where ``cand`` is nearer than ``t``, take it and mark surface ``k`` (a running
+    minimum: cheaper than an argmin over a stack)."""
+    np.putmask(which, cand < t, k)
+    np.minimum(t, cand, out=t)
+
+
+def _box_t(box: Box, o, d, parallel) -> np.ndarray:
+    """Slab method: entry distance of each ray into an axis-aligned box (inf if it misses, or
+    if it starts inside)."""
+    near = far = None
+    for j in range(3):
+        t1, t2 = (box.lo[j] - o[j]) / d[j], (box.hi[j] - o[j]) / d[j]
+        lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
+        if parallel[j] is not None:  # along the slab: in it (no limit) or never in the box
+            inside = (box.lo[j] <= o[j]) & (o[j] <= box.hi[j])
+            lo = np.where(parallel[j], np.where(inside, -np.inf, np.inf), lo)
+            hi = np.where(parallel[j], np.where(inside, np.inf, -np.inf), hi)
+        near = lo if near is None else np.maximum(near, lo)
+        far = hi if far is None else np.minimum(far, hi)
+    return np.where((near <= far) & (far >= 0) & (near >= 0), near, np.inf)
+
+
+def _cylinder_t(c: Cylinder, o, d, a) -> np.ndarray:
+    """Distance to the side of a vertical cylinder (the caps are ignored: pillars)."""
+    dn, de, dd = d
+    pn, pe = o[0] - c.n, o[1] - c.e
+    b = pn * dn + pe * de
+    disc = b * b - a * (pn * pn + pe * pe - c.radius * c.radius)
+    t = (-b - np.sqrt(np.maximum(disc, 0.0))) / a
+    depth = o[2] + t * dd
+    ok = (a >= _PARALLEL) & (disc >= 0) & (t >= 0) & (depth >= c.top) & (depth <= c.bottom)
+    return np.where(ok, t, np.inf)
+
+
+def _floor_candidates(region: Floor, o, d):
+    """(distances, surface) of a floor region's top and of each face of its sides."""
+    dn, de, dd = d
+    on, oe, od = o
+    poly = region.polygon
+    # The top: o_d + t d_d = k + g_n (o_n + t d_n) + g_e (o_e + t d_e).
+    down = dd - region.g_n * dn - region.g_e * de  # > 0: the ray goes down through the plane
+    t = (region.depth_at(on, oe) - od) / down
+    ok = (down > _PARALLEL) & (t >= 0) & poly.contains_many(on + t * dn, oe + t * de)
+    norm = math.sqrt(1 + region.g_n ** 2 + region.g_e ** 2)
+    yield np.where(ok, t, np.inf), (FLOOR, (region.g_n / norm, region.g_e / norm, -1 / norm))
+    # The sides: vertical faces, from the top down, facing out of the polygon.
+    for (pn, pe), (un, ue), length, (ln, le), c in zip(
+            poly.p, poly.u, poly.length, poly.left, poly.offset, strict=True):
+        mn, me = -ln, -le  # out of the region, into the water
+        facing = _dot2(mn, me, dn, de)
+        t = (-c - _dot2(mn, me, on, oe)) / facing
+        hn, he = on + t * dn, oe + t * de
+        s = _dot2(un, ue, hn - pn, he - pe)
+        ok = ((facing < -_PARALLEL) & (t >= 0) & (s >= -_EDGE_SLACK_M)
+              & (s <= length + _EDGE_SLACK_M) & (od + t * dd >= region.depth_at(hn, he)))
+        yield np.where(ok, t, np.inf), (WALL, (mn, me, 0.0))
+
+
+# --- contacts, a sphere at a time ------------------------------------------------------------
+
+def _wall_contacts(w: Polygon, n: float, e: float, radius: float, out: list) -> None:
+    """The walls a sphere at (n, e) of ``radius`` reaches into (or has crossed)."""
+    count = len(w.p)
+    for k in range(count):
+        (pn, pe), (un, ue), (mn, me), c = w.p[k], w.u[k], w.left[k], w.offset[k]
+        pen = c - (_dot2(mn, me, n, e) - radius)  # radius - (distance into the water)
+        if pen <= 0:
+            continue
+        if not w.is_convex:  # a convex pool's walls are half-planes; here they end
+            s = (n - pn) * un + (e - pe) * ue
+            # Beyond a corner that turns inwards the wall's solid goes on; at one that turns
+            # outwards (an L's inner corner) the corner itself is what the sphere meets.
+            lo = -radius if w.convex[k] else 0.0
+            hi = w.length[k] + (radius if w.convex[(k + 1) % count] else 0.0)
+            # A centre more than a radius behind a wall is in another part of the pool.
+            if not lo <= s <= hi or pen >= 2 * radius:
+                continue
+        out.append(((mn, me, 0.0), pen))
+    for k in range(count):
+        if w.convex[k]:
+            continue
+        vn, ve = w.p[k]
+        (an, ae), (bn, be) = w.u[k - 1], w.u[k]
+        if (n - vn) * an + (e - ve) * ae <= 0 or (n - vn) * bn + (e - ve) * be >= 0:
+            continue  # not in the corner's wedge: an edge is nearer
+        dist = math.hypot(n - vn, e - ve)
+        if 1e-9 < dist < radius:
+            out.append((((n - vn) / dist, (e - ve) / dist, 0.0), radius - dist))
+
+
+def _sphere_floor(p, radius: float, region: Floor):
+    """Contact of a sphere with a floor region: its top, a side face, or the lip between."""
+    n, e, d = p
+    poly = region.polygon
+    norm = math.sqrt(1 + region.g_n ** 2 + region.g_e ** 2)
+    above = (region.depth_at(n, e) - d) / norm  # distance above the top's plane, m
+    top_normal = (region.g_n / norm, region.g_e / norm, -1 / norm)
+    if poly.contains(n, e):
+        if above >= radius:
+            return None
+        side = poly.distance(n, e)
+        if above < 0 and side < -above:  # sunk in through a side: out the way it came
+            k = _nearest_edge(poly, n, e)
+            ln, le = poly.left[k]
+            return (-ln, -le, 0.0), side + radius
+        return top_normal, radius - above
+    k = _nearest_edge(poly, n, e)
+    (pn, pe), (un, ue) = poly.p[k], poly.u[k]
+    s = min(max((n - pn) * un + (e - pe) * ue, 0.0), poly.length[k])
+    qn, qe = pn + s * un, pe + s * ue  # the nearest point of the outline, in plan
+    lip = region.depth_at(qn, qe)
+    dn, de, dd = n - qn, e - qe, min(d - lip, 0.0)  # below the lip: straight out of the face
+    dist = math.sqrt(dn * dn + de * de + dd * dd)
+    if not 1e-9 < dist < radius:
+        return None
+    return (dn / dist, de / dist, dd / dist), radius - dist
+
+
+def _nearest_edge(poly: Polygon, n: float, e: float) -> int:
+    best, best_k = INF, 0
+    for k, ((pn, pe), (un, ue), length) in enumerate(zip(poly.p, poly.u, poly.length,
+                                                         strict=True)):
+        s = min(max((n - pn) * un + (e - pe) * ue, 0.0), length)
+        dist = math.hypot(n - pn - s * un, e - pe - s * ue)
+        if dist < best:
+            best, best_k = dist, k
+    return best_k
+
+
+def _sphere_box(p, radius: float, box: Box):
+    closest = [min(max(p[i], box.lo[i]), box.hi[i]) for i in range(3)]
+    delta = [p[i] - closest[i] for i in range(3)]
+    dist = math.sqrt(sum(x * x for x in delta))
+    if dist >= radius:
+        return None
+    if dist > 1e-9:
+        return tuple(x / dist for x in delta), radius - dist
+    # Centre inside the box: push out through the nearest face.
+    faces = [(p[i] - box.lo[i], i, -1.0) for i in range(3)] + [
+        (box.hi[i] - p[i], i, 1.0) for i in range(3)]
+    gap, i, sign = min(faces)
+    normal = [0.0, 0.0, 0.0]
+    normal[i] = sign
+    return tuple(normal), gap + radius
+
+
+def _sphere_cylinder(p, radius: float, c: Cylinder):
+    if not c.top - radius < p[2] < c.bottom + radius:
+        return None
+    dn, de = p[0] - c.n, p[1] - c.e
+    dist = math.hypot(dn, de)
+    pen = c.radius + radius - dist
+    if pen <= 0:
+        return None
+    if dist < 1e-9:
+        return (1.0, 0.0, 0.0), pen
+    return (dn / dist, de / dist, 0.0), pen
+
+
+def _signed_area(pts) -> float:
+    return 0.5 * sum(n0 * e1 - n1 * e0
+                     for (n0, e0), (n1, e1) in zip(pts, pts[1:] + pts[:1], strict=True))
+
+
+def _segments_cross(a, b, c, d) -> bool:
+    """Whether segments ab and cd cross (touching ends do not count)."""
+    def side(p, q, r):
+        return (q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0])
+    return (side(a, b, c) * side(a, b, d) < 0) and (side(c, d, a) * side(c, d, b) < 0)
+
+
+# --- reading the file ------------------------------------------------------------------------
+
+_KEYS = {
+    "origin": {"latitude", "longitude"},
+    "pool": {"depth", "outline", "north", "east"},
+    "floor": {"polygon", "depth", "along"},
+    "box": {"center", "size"},
+    "cylinder": {"center", "radius", "top", "bottom"},
+    "ladder": {"at", "top", "bottom", "width", "standoff", "rung_spacing"},
+}
+
+
+class _Reader:
+    """One world file read: every mistake is collected, with its line, before refusing."""
+
+    def __init__(self, path: Path) -> None:
+        self.path, self.errors = path, []
+        self.lines: list[str] = []
+
+    def where(self, table: str, index: int = 0, key: str | None = None) -> str:
+        """'path:line' of the index-th [table] / [[table]] header, or of key inside it."""
+        headers = [i for i, ln in enumerate(self.lines)
+                   if re.match(rf"\s*\[\[?\s*{table}\s*\]\]?", ln)]
+        if index >= len(headers):
+            return f"{self.path}:1"
+        start = headers[index]
+        if key:
+            for i in range(start + 1, len(self.lines)):
+                if self.lines[i].lstrip().startswith("["):
+                    break
+                if re.match(rf"\s*{key}\s*=", self.lines[i]):
+                    return f"{self.path}:{i + 1}"
+        return f"{self.path}:{start + 1}"
+
+    def error(self, table: str, index: int, key: str | None, text: str) -> None:
+        self.errors.append(f"{self.where(table, index, key)}: {text}")
+
+    def name(self, table: str, index: int) -> str:
+        return f"[{table}]" if table in ("pool", "origin") else f"[[{table}]] {index + 1}"
+
+    def numbers(self, table, index, doc, key, count, default=None):
+        """``count`` finite numbers at ``key`` (a float if count is 1), or None (noted)."""
+        v = doc.get(key, default)
+        if v is None:
+            self.error(table, index, None, f"{self.name(table, index)} needs {key}")
+            return None
+        vals = v if isinstance(v, list) else [v]
+        if len(vals) != count or not all(_finite(x) for x in vals):
+            self.error(table, index, key, f"{key} must be {count} finite number"
+                       f"{'s' if count > 1 else ''}, got {v!r}")
+            return None
+        return float(vals[0]) if count == 1 else tuple(float(x) for x in vals)
+
+    def polygon(self, table, index, doc, key):
+        """A polygon at ``key``: three or more [n, e] points, not crossing itself."""
+        v = doc.get(key)
+        if v is None:
+            self.error(table, index, None, f"{self.name(table, index)} needs {key}")
+            return None
+        if (not isinstance(v, list) or len(v) < 3
+                or not all(isinstance(p, list) and len(p) == 2 and all(_finite(x) for x in p)
+                           for p in v)):
+            self.error(table, index, key, f"{key} must be 3 or more [n, e] points (m), "
+                       f"e.g. [[0, 0], [10, 0], [10, 5]]")
+            return None
+        pts = [(float(a), float(b)) for a, b in v]
+        edges = list(zip(pts, pts[1:] + pts[:1], strict=True))
+        if (abs(_signed_area(pts)) < 1e-6 or any(a == b for a, b in edges)
+                or any(_segments_cross(*edges[i], *edges[j]) for i in range(len(edges))
+                       for j in range(i + 2, len(edges)))):
+            self.error(table, index, key, f"{key} must not cross itself, repeat a point or "
+                       "have no area: list the corners once, in order around it")
+            return None
+        return Polygon(pts)
+
+    def world(self) -> World:
+        try:
+            text = self.path.read_text()
+        except OSError as e:
+            raise WorldFileError([f"{self.path}: cannot read it ({e.strerror})"]) from None
+        try:
+            doc = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            m = re.search(r"at line (\d+)", str(e))
+            raise WorldFileError([f"{self.path}:{m.group(1) if m else 1}: not valid TOML "
+                                  f"({e}); see the example in `rovcore/world.py`"]) from None
+        self.lines = text.splitlines()
+        for name in sorted(set(doc) - set(_KEYS)):
+            self.error(name, 0, None, f"unknown table [{name}]; use "
+                       + ", ".join(f"[{t}]" if t in ("pool", "origin") else f"[[{t}]]"
+                                   for t in _KEYS))
+        tables = {}
+        for name, allowed in _KEYS.items():
+            v = doc.get(name, [] if name not in ("pool", "origin") else {})
+            single = name in ("pool", "origin")
+            if single != isinstance(v, dict):
+                self.error(name, 0, None, f"write [{name}] with {'one' if single else 'two'} "
+                           f"pair{'' if single else 's of'} brackets: "
+                           + (f"[{name}]" if single else f"[[{name}]]"))
+                v = {} if single else []
+            tables[name] = [v] if single else v
+            for i, t in enumerate(tables[name]):
+                for key in sorted(set(t) - allowed):
+                    self.error(name, i, key, f"unknown key {key} in {self.name(name, i)}; "
+                               f"the keys are {', '.join(sorted(allowed))}")
+
+        origin = tables["origin"][0]
+        lat = self.numbers("origin", 0, origin, "latitude", 1, DEFAULT_ORIGIN[0])
+        lon = self.numbers("origin", 0, origin, "longitude", 1, DEFAULT_ORIGIN[1])
+        if lat is not None and not -89.0 <= lat <= 89.0:
+            self.error("origin", 0, "latitude", "latitude must be within ±89 deg")
+        if lon is not None and not -180.0 <= lon <= 180.0:
+            self.error("origin", 0, "longitude", "longitude must be within ±180 deg")
+
+        pool = tables["pool"][0]
+        depth = self.numbers("pool", 0, pool, "depth", 1, World.floor_depth)
+        if depth is not None and depth <= 0:
+            self.error("pool", 0, "depth", "depth must be > 0 m (d is down)")
+            depth = None
+        outline = None
+        if "outline" in pool:
+            if "north" in pool or "east" in pool:
+                self.error("pool", 0, "outline", "give either outline or north and east, "
+                           "not both")
+            outline = self.polygon("pool", 0, pool, "outline")
+        else:
+            north = self.numbers("pool", 0, pool, "north", 2, [-12.5, 12.5])
+            east = self.numbers("pool", 0, pool, "east", 2, [-6.25, 6.25])
+            for key, v in (("north", north), ("east", east)):
+                if v is not None and v[0] >= v[1]:
+                    self.error("pool", 0, key, f"{key} must be [low, high] (m)")
+            if north and east and north[0] < north[1] and east[0] < east[1]:
+                outline = Polygon(rectangle(north, east))
+
+        floors = []
+        for i, t in enumerate(tables["floor"]):
+            poly = self.polygon("floor", i, t, "polygon")
+            region = self.floor(i, t, poly, depth)
+            if region:
+                floors.append(region)
+        boxes = []
+        for i, b in enumerate(tables["box"]):
+            c, s = self.numbers("box", i, b, "center", 3), self.numbers("box", i, b, "size", 3)
+            if s is not None and min(s) <= 0:
+                self.error("box", i, "size", "a box's sizes must be > 0 m")
+            elif c is not None and s is not None:
+                self.inside(outline, "box", i, "center", c)
+                boxes.append(Box(tuple(ci - si / 2 for ci, si in zip(c, s, strict=True)),
+                                 tuple(ci + si / 2 for ci, si in zip(c, s, strict=True))))
+        cylinders = []
+        for i, c in enumerate(tables["cylinder"]):
+            ne = self.numbers("cylinder", i, c, "center", 2)
+            r = self.numbers("cylinder", i, c, "radius", 1)
+            top, bottom = (self.numbers("cylinder", i, c, k, 1) for k in ("top", "bottom"))
+            if r is not None and r <= 0:
+                self.error("cylinder", i, "radius", "radius must be > 0 m")
+            elif top is not None and bottom is not None and bottom <= top:
+                self.error("cylinder", i, "bottom", "bottom must be deeper than top (d is "
+                           "down)")
+            elif None not in (ne, r, top, bottom):
+                self.inside(outline, "cylinder", i, "center", ne)
+                cylinders.append(Cylinder(ne[0], ne[1], r, top, bottom))
+        ladders = []
+        for i, t in enumerate(tables["ladder"]):
+            ladder = self.ladder(i, t, outline)
+            if ladder:
+                ladders.append(ladder)
+                b, c = _ladder_parts(ladder, outline)
+                boxes += b
+                cylinders += c
+        if self.errors:
+            raise WorldFileError(self.errors)
+        return World(depth, outline.points, tuple(boxes), tuple(cylinders), tuple(floors),
+                     tuple(ladders), (lat, lon))
+
+    def inside(self, outline, table, index, key, point) -> None:
+        if outline is not None and not outline.contains(point[0], point[1]):
+            self.error(table, index, key, f"{key} is outside the pool's outline: check the "
+                       "numbers (n e, m)")
+
+    def floor(self, i: int, t: dict, poly: Polygon | None, base: float | None) -> Floor | None:
+        v = t.get("depth")
+        if v is None:
+            self.error("floor", i, None, "[[floor]] needs depth (m, or [m, m] with along)")
+            return None
+        if "along" in t or isinstance(v, list):
+            depths = self.numbers("floor", i, t, "depth", 2)
+            along = t.get("along")
+            if along is None:
+                self.error("floor", i, "depth", "a sloping floor needs along = [[n, e], "
+                           "[n, e]]: where it is at each of its two depths")
+                return None
+            if (not isinstance(along, list) or len(along) != 2
+                    or not all(isinstance(p, list) and len(p) == 2
+                               and all(_finite(x) for x in p) for p in along)
+                    or along[0] == along[1]):
+                self.error("floor", i, "along", "along must be two different [n, e] points "
+                           "(m), e.g. [[0, 0], [10, 0]]")
+                return None
+            if depths is None or poly is None:
+                return None
+            (an, ae), (bn, be) = ((float(x) for x in p) for p in along)
+            span2 = (bn - an) ** 2 + (be - ae) ** 2
+            g_n = (depths[1] - depths[0]) * (bn - an) / span2
+            g_e = (depths[1] - depths[0]) * (be - ae) / span2
+            region = Floor(poly, depths[0] - g_n * an - g_e * ae, g_n, g_e, depths,
+                           ((an, ae), (bn, be)))
+        else:
+            d = self.numbers("floor", i, t, "depth", 1)
+            if d is None or poly is None:
+                return None
+            region = Floor(poly, d, depth=d)
+        corners = [region.depth_at(n, e) for n, e in poly.points]
+        if min(corners) <= 0 or (base is not None and max(corners) > base + 1e-9):
+            self.error("floor", i, "depth", "the region's floor must stay between the surface "
+                       "and [pool] depth over its polygon: here it goes from "
+                       f"{min(corners):.2f} to {max(corners):.2f} m (a diving pit is a deep "
+                       "[pool] depth with the floor raised around it)")
+            return None
+        return region
+
+    def ladder(self, i: int, t: dict, outline: Polygon | None) -> Ladder | None:
+        at = self.numbers("ladder", i, t, "at", 2)
+        top = self.numbers("ladder", i, t, "top", 1, 0.0)
+        bottom = self.numbers("ladder", i, t, "bottom", 1)
+        width = self.numbers("ladder", i, t, "width", 1, 0.5)
+        standoff = self.numbers("ladder", i, t, "standoff", 1, 0.12)
+        spacing = self.numbers("ladder", i, t, "rung_spacing", 1, 0.3)
+        if None in (at, top, bottom, width, standoff, spacing):
+            return None
+        if bottom <= top or top < 0:
+            self.error("ladder", i, "bottom", "bottom must be deeper than top, and top >= 0 m")
+            return None
+        if min(width, spacing) <= 0 or standoff <= RAIL_RADIUS_M:
+            self.error("ladder", i, None, f"width and rung_spacing must be > 0 and standoff > "
+                       f"{RAIL_RADIUS_M} m (the rails stand off the wall)")
+            return None
+        if outline is None:
+            return None
+        k = _nearest_edge(outline, *at)
+        un, ue = outline.u[k]
+        if outline.distance(*at) > 0.05:
+            self.error("ladder", i, "at", "at must be on a wall (within 5 cm): the ladder "
+                       "hangs on it")
+            return None
+        if abs(un) > 1e-9 and abs(ue) > 1e-9:
+            self.error("ladder", i, "at", "a ladder must be on a wall along n or e (its rungs "
+                       "are boxes)")
+            return None
+        return Ladder(at, top, bottom, width, standoff, spacing)
+
+
+def _ladder_parts(ladder: Ladder, outline: Polygon) -> tuple[list[Box], list[Cylinder]]:
+    """A ladder's rails (cylinders) and rungs (boxes) at its wall."""
+    k = _nearest_edge(outline, *ladder.at)
+    (un, ue), (mn, me) = outline.u[k], outline.left[k]
+    cn, ce = ladder.at[0] + mn * ladder.standoff, ladder.at[1] + me * ladder.standoff
+    half = ladder.width / 2
+    rails = [Cylinder(cn + side * half * un, ce + side * half * ue, RAIL_RADIUS_M, ladder.top,
+                      ladder.bottom, LADDER) for side in (-1, 1)]
+    r = RAIL_RADIUS_M
+    ext_n, ext_e = abs(un) * half + abs(mn) * r, abs(ue) * half + abs(me) * r
+    count = int((ladder.bottom - ladder.top) / ladder.rung_spacing + 1e-9)
+    rungs = [Box((cn - ext_n, ce - ext_e, d - r), (cn + ext_n, ce + ext_e, d + r), LADDER)
+             for d in (ladder.top + ladder.rung_spacing * j for j in range(1, count + 1))]
+    return rungs, rails
+
+
+def _finite(x) -> bool:
+    return isinstance(x, int | float) and not isinstance(x, bool) and math.isfinite(x)
+
+
+__all__ = ["BOX", "CYLINDER", "DEFAULT_ORIGIN", "DEFAULT_WORLD", "FLOOR", "LADDER", "SURFACE",
+           "WALL", "WATER", "Box", "Cylinder", "Floor", "Hits", "Ladder", "Polygon", "World",
+           "WorldFileError", "rectangle"]
