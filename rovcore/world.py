@@ -292,7 +292,8 @@ class World:
         origins : array_like, shape (3,) or (..., 3)
             Start points, NED, m: one for all rays, or one per ray.
         directions : ndarray, shape (..., 3)
-            Unit directions, NED; the arithmetic is in their dtype (float32 is faster).
+            Unit directions, NED; the arithmetic is in their dtype (float32 is faster), to
+            which an array of origins is rounded.
         max_range : float
             How far to look, m.
 
@@ -307,38 +308,43 @@ class World:
     def cast(self, origins, directions, max_range: float) -> Hits:
         """:meth:`rays` and what each ray hit, with the surface's normal (for the camera)."""
         t, which, (o, d, surfaces) = self._nearest(origins, directions, max_range)
-        dn, de, dd = d
-        dtype = t.dtype
-        kind = np.full(t.shape, WATER, dtype=np.int8)
-        nn, ne, nd = (np.zeros(t.shape, dtype=dtype) for _ in range(3))
-        hit = t < max_range
+        dd = d[2]
+        # The planes' kinds and normals by table, all rays at once; the curved and the
+        # many-faced below, where they were hit.
+        kinds = np.zeros(len(surfaces), dtype=np.int8)
+        normals = np.zeros((3, len(surfaces)), dtype=t.dtype)
         for k, (what, obj) in enumerate(surfaces):
-            m = (which == k) & hit
-            if not m.any():
+            if what == "level":  # the floor going down; the surface going up, below
+                kinds[k], normals[2, k] = FLOOR, -1.0
+            elif isinstance(what, int):
+                kinds[k], normals[:, k] = what, obj
+            else:
+                kinds[k] = obj.kind
+        kind, nn, ne, nd = kinds[which], normals[0][which], normals[1][which], normals[2][which]
+        up = (which == 0) & (dd < 0)
+        kind[up], nd[up] = SURFACE, 1.0
+        for k, (what, obj) in enumerate(surfaces):
+            if what not in ("box", "cylinder"):
                 continue
-            if what == "level":  # the floor (going down) or the surface (going up)
-                kind[m] = np.where(dd[m] > 0, FLOOR, SURFACE)
-                nd[m] = -np.sign(dd[m])
-            elif what == "box":
-                kind[m] = obj.kind
-                # The face hit is the one the hit point lies on (nearest in its own axis).
-                idx = np.flatnonzero(m)
-                tm = t.ravel()[idx]
-                faces = np.stack([np.minimum(np.abs(_at(o[j], idx) + tm * d[j].ravel()[idx]
-                                                    - obj.lo[j]),
-                                             np.abs(_at(o[j], idx) + tm * d[j].ravel()[idx]
-                                                    - obj.hi[j])) for j in range(3)])
+            idx = np.flatnonzero(which == k)  # nearer than max_range: it beat the clip
+            if not idx.size:
+                continue
+            tk = t.ravel()[idx]
+            hit = [_at(o[j], idx) + tk * d[j].ravel()[idx] for j in range(3)]
+            if what == "box":  # the face hit is the one the hit point lies on
+                faces = np.stack([np.minimum(np.abs(hit[j] - obj.lo[j]),
+                                             np.abs(hit[j] - obj.hi[j])) for j in range(3)])
                 axis = faces.argmin(axis=0)
                 for j, comp in enumerate((nn, ne, nd)):
                     face = idx[axis == j]
                     comp.ravel()[face] = -np.sign(d[j].ravel()[face])
-            elif what == "cylinder":
-                kind[m] = obj.kind
-                nn[m] = (_pick(o[0], m) + t[m] * dn[m] - obj.n) / obj.radius
-                ne[m] = (_pick(o[1], m) + t[m] * de[m] - obj.e) / obj.radius
-            else:  # a plane: (kind, normal)
-                kind[m] = what
-                nn[m], ne[m], nd[m] = obj
+            else:
+                nn.ravel()[idx] = (hit[0] - obj.n) / obj.radius
+                ne.ravel()[idx] = (hit[1] - obj.e) / obj.radius
+        far = t >= max_range
+        kind[far] = WATER
+        for comp in (nn, ne, nd):
+            comp[far] = 0.0
         return Hits(t, kind, nn, ne, nd)
 
     def _nearest(self, origins, directions, max_range: float):
@@ -351,50 +357,49 @@ class World:
         origins = np.asarray(origins, dtype=float)
         # One origin: Python floats, which keep the arithmetic in the directions' dtype.
         o = ([float(v) for v in origins] if origins.ndim == 1
-             else [origins[..., i] for i in range(3)])
+             else [origins[..., i].astype(d.dtype) for i in range(3)])
         on, oe, od = o
+        real = d.dtype.type
         surfaces = []
-        candidates = []
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             # The container, seen from the inside: the floor or the surface, and the walls.
-            candidates.append(np.where(dd > _PARALLEL, (self.floor_depth - od) / dd,
-                                       np.where(dd < -_PARALLEL, -od / dd, np.inf)))
+            t = np.where(np.abs(dd) > _PARALLEL,
+                         np.where(dd > 0, real(self.floor_depth - od), real(-od)) / dd, np.inf)
+            which = np.zeros(t.shape, dtype=np.int16)
             surfaces.append(("level", None))
             w = self.walls
             for (pn, pe), (un, ue), length, (mn, me), c in zip(
                     w.p, w.u, w.length, w.left, w.offset, strict=True):
-                facing = _dot2(mn, me, dn, de)  # < 0: the ray goes towards this wall
-                t = (c - _dot2(mn, me, on, oe)) / facing
-                ok = facing < -_PARALLEL
+                ahead = c - _dot2(mn, me, on, oe)
+                if mn == 0.0:  # a wall along n or e (me = ±1): one division, exactly as
+                    t_k = (ahead * me) / de  # a rectangle's walls always were
+                    ok = de < -_PARALLEL if me > 0 else de > _PARALLEL
+                elif me == 0.0:
+                    t_k = (ahead * mn) / dn
+                    ok = dn < -_PARALLEL if mn > 0 else dn > _PARALLEL
+                else:
+                    facing = mn * dn + me * de  # < 0: the ray goes towards this wall
+                    t_k = ahead / facing
+                    ok = facing < -_PARALLEL
                 if not w.is_convex:  # a convex pool's nearest wall ahead is always in reach
-                    s = _dot2(un, ue, on - pn + t * dn, oe - pe + t * de)
-                    ok &= (t >= 0) & (s >= -_EDGE_SLACK_M) & (s <= length + _EDGE_SLACK_M)
-                candidates.append(np.where(ok, t, np.inf))
+                    s = _dot2(un, ue, on - pn + t_k * dn, oe - pe + t_k * de)
+                    ok &= (t_k >= 0) & (s >= -_EDGE_SLACK_M) & (s <= length + _EDGE_SLACK_M)
+                _keep_nearer(t, which, np.where(ok, t_k, np.inf), len(surfaces))
                 surfaces.append((WALL, (mn, me, 0.0)))
-            t = candidates[0]
-            which = np.zeros(t.shape, dtype=np.int16)
-            for k in range(1, len(candidates)):
-                _keep_nearer(t, which, candidates[k], k)
             # A start outside the container (a SONAR above the water) sees it at once.
             np.maximum(t, 0.0, out=t)
             np.minimum(t, max_range, out=t)
-            k = len(candidates)
             for region in self.floors:
                 for cand, surface in _floor_candidates(region, o, (dn, de, dd)):
-                    _keep_nearer(t, which, cand, k)
+                    _keep_nearer(t, which, cand, len(surfaces))
                     surfaces.append(surface)
-                    k += 1
-            parallel = [np.abs(x) < _PARALLEL for x in (dn, de, dd)]
-            parallel = [p if p.any() else None for p in parallel]
             for box in self.boxes:
-                _keep_nearer(t, which, _box_t(box, o, (dn, de, dd), parallel), k)
+                _keep_nearer(t, which, _box_t(box, o, (dn, de, dd)), len(surfaces))
                 surfaces.append(("box", box))
-                k += 1
             a = dn * dn + de * de
             for cyl in self.cylinders:
-                _keep_nearer(t, which, _cylinder_t(cyl, o, (dn, de, dd), a), k)
+                _keep_nearer(t, which, _cylinder_t(cyl, o, (dn, de, dd), a), len(surfaces))
                 surfaces.append(("cylinder", cyl))
-                k += 1
         return t, which, (o, (dn, de, dd), surfaces)
 
     # --- the plant's: a point at a time --------------------------------------------------------
@@ -476,10 +481,6 @@ def _at(x, idx):
     return x if isinstance(x, float) else np.ravel(x)[idx]
 
 
-def _pick(x, mask):
-    return x if isinstance(x, float) else x[mask]
-
-
 def _keep_nearer(t: np.ndarray, which: np.ndarray, cand: np.ndarray, k: int) -> None:
     """Where ``cand`` is nearer than ``t``, take it and mark surface ``k`` (a running
     minimum: cheaper than an argmin over a stack)."""
@@ -487,17 +488,14 @@ def _keep_nearer(t: np.ndarray, which: np.ndarray, cand: np.ndarray, k: int) -> 
     np.minimum(t, cand, out=t)
 
 
-def _box_t(box: Box, o, d, parallel) -> np.ndarray:
+def _box_t(box: Box, o, d) -> np.ndarray:
     """Slab method: entry distance of each ray into an axis-aligned box (inf if it misses, or
-    if it starts inside)."""
+    if it starts inside).  A ray along a face's plane divides by zero into ±inf, which the
+    slabs take as they should; one starting exactly on that plane gets NaN: a miss."""
     near = far = None
     for j in range(3):
         t1, t2 = (box.lo[j] - o[j]) / d[j], (box.hi[j] - o[j]) / d[j]
         lo, hi = np.minimum(t1, t2), np.maximum(t1, t2)
-        if parallel[j] is not None:  # along the slab: in it (no limit) or never in the box
-            inside = (box.lo[j] <= o[j]) & (o[j] <= box.hi[j])
-            lo = np.where(parallel[j], np.where(inside, -np.inf, np.inf), lo)
-            hi = np.where(parallel[j], np.where(inside, np.inf, -np.inf), hi)
         near = lo if near is None else np.maximum(near, lo)
         far = hi if far is None else np.minimum(far, hi)
     return np.where((near <= far) & (far >= 0) & (near >= 0), near, np.inf)
