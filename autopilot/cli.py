@@ -15,6 +15,7 @@ from rovcore import UserError
 
 #: (module, what it adds).  Each module has ``register(subparsers)``.
 SUBCOMMANDS = [
+    "rovcore.commands",  # map
     "rovlink.commands",  # params, mavgen
     "autopilot.commands",  # autopilot, demo
     "sitl.commands",  # sitl, sitl-fault

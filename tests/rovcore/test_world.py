@@ -8,9 +8,11 @@ n = 4 to 3 m at n = 8; a ladder on the arm's east wall at n = 16; a 0.5 m box at
 import math
 from pathlib import Path
 
+import matplotlib.image
 import numpy as np
 import pytest
 
+from autopilot.cli import main as rov
 from rovcore.vehicle import Vehicle
 from rovcore.world import (
     CYLINDER,
@@ -255,3 +257,27 @@ def test_a_rectangle_as_an_outline_is_the_same_pool():
     assert w.ray((0.0, 1.1, 2.0), (1, 0, 0), 30) == 10.0  # just past it
     assert w.ray((0.0, 0.0, 0.5), (S, 0, S), 30) == pytest.approx(3.5 / S)  # floor, not box
     assert w.ray((0.0, 0.0, -0.1), (0, 0, -1), 30) == 0.0  # out of the water: at once
+
+
+# --- rov map, rov autopilot --map --------------------------------------------------------------
+
+def test_rov_map_check_says_ok_or_every_mistake(tmp_path, capsys):
+    assert rov(["map", "check", str(L_POOL)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"{L_POOL}: ok (20 m x 14 m, 6 corners, floor 3 m, 2 floor regions")
+    assert out.count("\n") == 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[pool]\ndepth = -3\n[[box]]\ncenter = [0, 0]\nsize = [1, 1, 1]\n")
+    assert rov(["map", "check", str(bad)]) == 1
+    err = capsys.readouterr().err.splitlines()
+    assert [ln.split(": ")[0] for ln in err] == [f"{bad}:2", f"{bad}:4"]
+
+
+def test_rov_map_show_draws_the_pool(tmp_path, capsys):
+    out = tmp_path / "l.png"
+    assert rov(["map", "show", str(L_POOL), "-o", str(out)]) == 0
+    image = matplotlib.image.imread(out)
+    assert image.shape[0] > 400 and image.shape[1] > 400
+    # Shaded: the step, the slope and the deep floor are different blues.
+    colours = np.unique((image[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
+    assert len(colours) > 50
