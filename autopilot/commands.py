@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from rovcore import UserError
+from rovcore.world import World, WorldFileError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,6 +44,8 @@ onboard computer names its log folder (e.g. --log-dir logs) in the command that 
     logs.add_argument("--tlog", metavar="FILE", help="log both links to this one tlog")
     a.add_argument("--signing-key", metavar="FILE",
                    help="sign the GCS link; refuse unsigned commands (64 hex digits or a phrase)")
+    a.add_argument("--map", metavar="FILE",
+                   help="the pool's world file (default: the packaged pool; `rov map check`)")
     a.add_argument("--duration", type=float, default=None, help="wall seconds to run")
     a.set_defaults(func=_autopilot)
 
@@ -73,6 +77,12 @@ def _autopilot(args: argparse.Namespace) -> int:
     from rovlink.signing import enable_signing, load_signing_key
     from rovlink.tlog import TlogWriter
 
+    try:
+        pool_map = World.load(args.map)
+    except WorldFileError as e:  # every mistake, before anything starts
+        for line in e.lines:
+            print(f"rov autopilot: {line}", file=sys.stderr)
+        return 2
     params = ParamRegistry()
     if args.params:
         if Path(args.params).is_file():
@@ -111,8 +121,8 @@ def _autopilot(args: argparse.Namespace) -> int:
     print(f"rov autopilot: system {sysid}, board {args.board}, GCS {', '.join(gcs_addrs)}"
           + (", signed" if args.signing_key else ""), flush=True)  # seen at once in a pipe
     try:
-        Autopilot(board, gcs, params, param_file=args.params,
-                  log_folder=folder).run(args.duration)
+        Autopilot(board, gcs, params, param_file=args.params, log_folder=folder,
+                  pool_map=pool_map).run(args.duration)
     finally:
         board.close()
         gcs.close()

@@ -80,7 +80,8 @@ class Lockstep:
                               vehicle=truth_vehicle)
         self.tlog = TlogWriter(tlog, clock=lambda: SIM_EPOCH_S + self.sim.t_s) if tlog else None
         self.ap = Autopilot(Endpoint(board_b, 1, COMP_AUTOPILOT, tlog=self.tlog),
-                            Endpoint(gcs_a, 1, COMP_AUTOPILOT, tlog=self.tlog), params=params)
+                            Endpoint(gcs_a, 1, COMP_AUTOPILOT, tlog=self.tlog), params=params,
+                            pool_map=self.sim.world)
         self._truth_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=COMP_BOARD)
         self.gcs = Endpoint(gcs_b, self.GCS_SYSID, COMP_GCS)
         self.heartbeats = True  #: the GCS sends a HEARTBEAT every simulated second

@@ -90,6 +90,7 @@ from estimator.thrusters import DEAD, OK, REVERSED, ThrusterHealth, ThrusterVerd
 from rovcore.params import ParamError, ParamRegistry
 from rovcore.state import Estimate
 from rovcore.vehicle import Vehicle
+from rovcore.world import World
 from rovlink.endpoint import Endpoint
 from rovlink.fastcodec import frame_packer
 from rovlink.param_server import ParamServer
@@ -152,14 +153,19 @@ class Autopilot(GcsMessages, FailsafeActions):
     wall_clock : callable, optional
         The wall clock "board silent" is measured on, s (``time.monotonic``; tests give a
         clock of their own).
+    pool_map : World, optional
+        The pool the vehicle is in (default: the packaged pool, ``rovcore/worlds/pool.toml``).
     """
 
     def __init__(self, board: Endpoint, gcs: Endpoint | None = None,
                  params: ParamRegistry | None = None, vehicle: Vehicle | None = None,
                  param_file: str | Path | None = None,
                  log_folder: LogFolder | None = None,
-                 wall_clock: Callable[[], float] = time.monotonic) -> None:
+                 wall_clock: Callable[[], float] = time.monotonic,
+                 pool_map: World | None = None) -> None:
         self.board, self.gcs = board, gcs
+        #: The pool's map, for what will place the vehicle in it (``rov autopilot --map``)
+        self.pool_map = pool_map or World.load()
         self.params = params or ParamRegistry()
         self.vehicle = vehicle or Vehicle.load()
         self.sysid = board.system_id

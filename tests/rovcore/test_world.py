@@ -281,3 +281,14 @@ def test_rov_map_show_draws_the_pool(tmp_path, capsys):
     # Shaded: the step, the slope and the deep floor are different blues.
     colours = np.unique((image[..., :3] * 255).astype(np.uint8).reshape(-1, 3), axis=0)
     assert len(colours) > 50
+
+
+def test_rov_autopilot_refuses_a_bad_map_one_line_per_mistake(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[pool]\ndepth = -3\n[[cylinder]]\ncenter = [0, 0]\nradius = 0\ntop = 0\n"
+                   "bottom = 1\n")
+    # The board address would fail to open if it were ever reached.
+    assert rov(["autopilot", "--map", str(bad), "--board", "carrier-pigeon"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f"rov autopilot: {bad}:2: depth must be > 0 m (d is down)",
+                   f"rov autopilot: {bad}:5: radius must be > 0 m"]
