@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from rovcore.world import DEFAULT_WORLD
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, UdpTransport
 from rovlink.protocol import mavlink, motor_command
@@ -223,6 +224,10 @@ def test_rov_sitl_runs_without_an_autopilot_and_refuses_bad_input(tmp_path):
     out = rov("sitl", "--lockstep", "--duration", "0.2", "--answer-timeout", "0.001",
               "--board-link", "udpout:127.0.0.1:9", "--truth", "none")
     assert out.returncode == 0, out.stderr
+    l_pool = DEFAULT_WORLD.with_name("l_pool.toml")
+    out = rov("sitl", "--world", str(l_pool), "--lockstep", "--duration", "0.2",
+              "--answer-timeout", "0.001", "--board-link", "udpout:127.0.0.1:9", "--truth", "none")
+    assert out.returncode == 0, out.stderr  # the L, its step, slope and ladder
     bad = tmp_path / "w.toml"
     bad.write_text("[pool]\ndepth = -3\n")
     out = rov("sitl", "--world", str(bad), "--duration", "0.1", "--truth", "none")
