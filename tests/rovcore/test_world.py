@@ -6,12 +6,14 @@ n = 4 to 3 m at n = 8; a ladder on the arm's east wall at n = 16; a 0.5 m box at
 """
 
 import math
+import textwrap
 from pathlib import Path
 
 import matplotlib.image
 import numpy as np
 import pytest
 
+import rovcore.world as world_module
 from autopilot.cli import main as rov
 from rovcore.vehicle import Vehicle
 from rovcore.world import (
@@ -70,6 +72,14 @@ def test_the_l_pool_reads_every_shape(lpool):
     assert sorted(c.n for c in rails) == [15.75, 16.25]  # width 0.5 about n = 16
     assert all(c.e == pytest.approx(14 - 0.12) for c in rails)  # standoff from the e = 14 wall
     assert [round((b.lo[2] + b.hi[2]) / 2, 6) for b in rungs] == [0.3, 0.6, 0.9, 1.2, 1.5]
+
+
+def test_the_example_in_the_module_docstring_is_a_valid_file(tmp_path):
+    doc = world_module.__doc__
+    example = textwrap.dedent(doc[doc.index("::\n") + 3:doc.index("The **outline**")])
+    (tmp_path / "doc.toml").write_text(example)
+    w = World.load(tmp_path / "doc.toml")
+    assert [len(w.floors), len(w.ladders), len(w.cylinders)] == [2, 1, 3]  # a pillar, 2 rails
 
 
 def test_the_origin_places_the_pool_on_earth(lpool):
