@@ -224,7 +224,12 @@ def rectangle(north: tuple[float, float], east: tuple[float, float]
 @dataclass(frozen=True)
 class World:
     """The pool's outline, floor and obstacles.  The surface (d = 0) reflects SONAR; it is not a
-    wall.  ``boxes`` and ``cylinders`` include the parts of the ``ladders``."""
+    wall.
+
+    ``floor_depth`` is the floor where no region of ``floors`` raises it, m; ``outline`` the
+    walls' corners (n, e), m, in order around the pool (``walls``: the same as a
+    :class:`Polygon`); ``boxes`` and ``cylinders`` include the parts of the ``ladders``.
+    """
 
     floor_depth: float = 4.0
     outline: tuple[tuple[float, float], ...] = rectangle((-12.5, 12.5), (-6.25, 6.25))
@@ -330,14 +335,14 @@ class World:
             if not idx.size:
                 continue
             tk = t.ravel()[idx]
-            hit = [_at(o[j], idx) + tk * d[j].ravel()[idx] for j in range(3)]
+            hit = [_at(o[j], t.shape, idx) + tk * _at(d[j], t.shape, idx) for j in range(3)]
             if what == "box":  # the face hit is the one the hit point lies on
                 faces = np.stack([np.minimum(np.abs(hit[j] - obj.lo[j]),
                                              np.abs(hit[j] - obj.hi[j])) for j in range(3)])
                 axis = faces.argmin(axis=0)
                 for j, comp in enumerate((nn, ne, nd)):
                     face = idx[axis == j]
-                    comp.ravel()[face] = -np.sign(d[j].ravel()[face])
+                    comp.ravel()[face] = -np.sign(_at(d[j], t.shape, face))
             else:
                 nn.ravel()[idx] = (hit[0] - obj.n) / obj.radius
                 ne.ravel()[idx] = (hit[1] - obj.e) / obj.radius
@@ -383,7 +388,7 @@ class World:
                     ok = facing < -_PARALLEL
                 if not w.is_convex:  # a convex pool's nearest wall ahead is always in reach
                     s = _dot2(un, ue, on - pn + t_k * dn, oe - pe + t_k * de)
-                    ok &= (t_k >= 0) & (s >= -_EDGE_SLACK_M) & (s <= length + _EDGE_SLACK_M)
+                    ok = ok & (t_k >= 0) & (s >= -_EDGE_SLACK_M) & (s <= length + _EDGE_SLACK_M)
                 _keep_nearer(t, which, np.where(ok, t_k, np.inf), len(surfaces))
                 surfaces.append((WALL, (mn, me, 0.0)))
             # A start outside the container (a SONAR above the water) sees it at once.
@@ -476,9 +481,10 @@ def _dot2(an, ae, bn, be):
     return an * bn + ae * be
 
 
-def _at(x, idx):
-    """x at the flat indices ``idx``: x is an array, or one float for every ray."""
-    return x if isinstance(x, float) else np.ravel(x)[idx]
+def _at(x, shape, idx):
+    """x, one float for every ray or an array that broadcasts to the rays' ``shape``, at the
+    rays' flat indices ``idx``."""
+    return x if isinstance(x, float) else np.broadcast_to(x, shape).ravel()[idx]
 
 
 def _keep_nearer(t: np.ndarray, which: np.ndarray, cand: np.ndarray, k: int) -> None:

@@ -185,6 +185,12 @@ def test_ray_and_rays_agree_one_origin_or_many_and_in_float32(lpool):
     assert np.array_equal(lpool.rays(origins, dirs, 25.0), one_by_one)
     assert np.array_equal(lpool.rays(origins[7], dirs, 25.0),
                           [lpool.ray(origins[7], d, 25.0) for d in dirs])
+    # A localiser's shape: P candidate positions by B beams, in one call.
+    grid = lpool.rays(origins[:5, None, :], dirs[:40], 25.0)
+    assert grid.shape == (5, 40)
+    assert np.array_equal(grid[3], lpool.rays(origins[3], dirs[:40], 25.0))
+    kinds = lpool.cast(origins[:5, None, :], dirs[:40], 25.0).kind
+    assert np.array_equal(kinds[3], lpool.cast(origins[3], dirs[:40], 25.0).kind)
     f32 = lpool.rays(origins[7], dirs.astype(np.float32), 25.0)
     assert f32.dtype == np.float32
     assert np.allclose(f32, lpool.rays(origins[7], dirs, 25.0), atol=1e-3, equal_nan=False)
