@@ -50,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except UserError as e:
-        print(f"rov {args.command}: {e}", file=sys.stderr)
+        for line in str(e).splitlines():  # a world file's mistakes: one line each
+            print(f"rov {args.command}: {line}", file=sys.stderr)
         return 2
 
 

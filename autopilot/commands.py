@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from rovcore import UserError
@@ -80,9 +79,7 @@ def _autopilot(args: argparse.Namespace) -> int:
     try:
         pool_map = World.load(args.map)
     except WorldFileError as e:  # every mistake, before anything starts
-        for line in e.lines:
-            print(f"rov autopilot: {line}", file=sys.stderr)
-        return 2
+        raise UserError(str(e)) from None
     params = ParamRegistry()
     if args.params:
         if Path(args.params).is_file():

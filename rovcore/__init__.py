@@ -12,8 +12,11 @@ import-linter).
   equation of motion fast, on floats
 - :mod:`rovcore.state` — the one estimate type, filled by the estimator, read by the
   controllers
+- :mod:`rovcore.world` — the pool's world file (``worlds/``) and its geometry: the
+  simulator's truth and the vehicle's map; :mod:`rovcore.commands` — ``rov map``
 """
 
 
 class UserError(Exception):
-    """An error the user can fix: ``rov`` prints it as one line, without a traceback."""
+    """An error the user can fix: ``rov`` prints it without a traceback, a line for each of
+    its lines (one per mistake)."""
