@@ -15,6 +15,7 @@ from rovcore import UserError
 
 #: (module, what it adds).  Each module has ``register(subparsers)``.
 SUBCOMMANDS = [
+    "rovcore.commands",  # map
     "rovlink.commands",  # params, mavgen
     "autopilot.commands",  # autopilot, demo
     "sitl.commands",  # sitl, sitl-fault
@@ -49,7 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     except UserError as e:
-        print(f"rov {args.command}: {e}", file=sys.stderr)
+        for line in str(e).splitlines():  # a world file's mistakes: one line each
+            print(f"rov {args.command}: {line}", file=sys.stderr)
         return 2
 
 

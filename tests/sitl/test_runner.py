@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from rovcore.world import DEFAULT_WORLD
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport, UdpTransport
 from rovlink.protocol import mavlink, motor_command
@@ -223,10 +224,14 @@ def test_rov_sitl_runs_without_an_autopilot_and_refuses_bad_input(tmp_path):
     out = rov("sitl", "--lockstep", "--duration", "0.2", "--answer-timeout", "0.001",
               "--board-link", "udpout:127.0.0.1:9", "--truth", "none")
     assert out.returncode == 0, out.stderr
+    l_pool = DEFAULT_WORLD.with_name("l_pool.toml")
+    out = rov("sitl", "--world", str(l_pool), "--lockstep", "--duration", "0.2",
+              "--answer-timeout", "0.001", "--board-link", "udpout:127.0.0.1:9", "--truth", "none")
+    assert out.returncode == 0, out.stderr  # the L, its step, slope and ladder
     bad = tmp_path / "w.toml"
     bad.write_text("[pool]\ndepth = -3\n")
     out = rov("sitl", "--world", str(bad), "--duration", "0.1", "--truth", "none")
-    assert out.returncode == 2 and f"{bad}:1" in out.stderr and "Traceback" not in out.stderr
+    assert out.returncode == 2 and f"{bad}:2" in out.stderr and "Traceback" not in out.stderr
     out = rov("sitl", "--board-link", "carrier-pigeon", "--duration", "0.1")
     assert out.returncode == 2 and "unknown link address" in out.stderr
 
