@@ -26,6 +26,8 @@ from autopilot.evaluate.commands import evaluate
 from autopilot.evaluate.results import CAMPAIGN_FILE, ROW_LOG, ResultsDir
 from rovcore.vehicle import Vehicle
 
+pytestmark = pytest.mark.slow  # flies and reports small campaigns
+
 ROOT = Path(__file__).resolve().parents[2]
 SMOKE = ROOT / "campaigns" / "smoke.toml"
 PLANTS = 20

@@ -37,6 +37,8 @@ from rovlink.links import MemoryTransport
 from rovlink.protocol import COMP_AUTOPILOT, COMP_BOARD, MOTOR_STOP_CODE, mavlink
 from rovlink.tlog import TlogWriter
 
+pytestmark = pytest.mark.slow  # fits the model to generated flights: seconds a test
+
 SEED = 4
 TOLERANCE = 0.10  # the issue's: coefficients within 10 % of the truth
 

@@ -11,6 +11,8 @@ from fastcrc.crc16 import mcrf4xx
 from rovlink.protocol import mavlink, motor_command, motor_command_check, motor_command_ok
 from sitl.link_damage import KINDS, LinkDamage
 
+pytestmark = pytest.mark.slow  # counts damage over a few hundred thousand frames
+
 MSG_ID = mavlink.MAVLINK_MSG_ID_ROV_MOTOR_COMMAND
 PAYLOAD_LEN = 13  # 9 base bytes (seq, code[5], relays, lamps) and the 4-byte check
 CRC_EXTRA = bytes((mavlink.MAVLink_rov_motor_command_message.crc_extra,))
