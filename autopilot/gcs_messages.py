@@ -19,6 +19,8 @@ from control.types import Pilot
 from rovlink.protocol import COMP_AUTOPILOT, mavlink
 
 UNSUPPORTED_QUIET_S = 10.0  #: board s before the same refusal is said again
+_HOME = mavlink.MAVLINK_MSG_ID_HOME_POSITION
+_GLOBAL_ORIGIN = mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
 ARM_FORCE_MAGIC = 21196  # MAVLink's param2 for "force", as ArduPilot uses it
 ACCEPTED, DENIED, UNSUPPORTED, FAILED = (mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED,
                                          mavlink.MAV_RESULT_UNSUPPORTED, mavlink.MAV_RESULT_FAILED)
@@ -158,6 +160,12 @@ class GcsMessages:
             self._ack(msg, cmd, ACCEPTED, "")  # ACK first, then the message, as ArduPilot does
             if self.telemetry:
                 self.gcs.send(self.telemetry.autopilot_version())
+        elif cmd == mavlink.MAV_CMD_GET_HOME_POSITION or (
+                cmd == mavlink.MAV_CMD_REQUEST_MESSAGE and int(p1) in (_HOME, _GLOBAL_ORIGIN)):
+            self._ack(msg, cmd, ACCEPTED, "")  # where the map is on Earth: known from the start
+            if self.telemetry:
+                origin = cmd == mavlink.MAV_CMD_REQUEST_MESSAGE and int(p1) == _GLOBAL_ORIGIN
+                self.gcs.send(self.telemetry.global_origin() if origin else self.telemetry.home())
         elif cmd == mavlink.MAV_CMD_REQUEST_MESSAGE:
             stream = self.telemetry is not None and self.telemetry.is_stream(int(p1))
             if stream and self.telemetry.send_stream(int(p1), self.status()):

@@ -27,6 +27,8 @@ ends within 2 × SIM_LAG_REPORT_S wall seconds of such a report says why: ``"boa
   MAV_CMD_NAV_RETURN_TO_LAUNCH (emergency: SURFACE), MAV_CMD_DO_FLIGHTTERMINATION (stop the
   motors and disarm), MAV_CMD_SET_MESSAGE_INTERVAL, MAV_CMD_REQUEST_MESSAGE (any stream, and
   AUTOPILOT_VERSION with the capabilities), MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+  MAV_CMD_GET_HOME_POSITION and MAV_CMD_REQUEST_MESSAGE of HOME_POSITION or GPS_GLOBAL_ORIGIN
+  (the pool map's ``[origin]``, where stock stations put the vehicle's local frame),
   MAV_CMD_PREFLIGHT_CALIBRATION (level, pressure), MAV_CMD_DO_MOTOR_TEST (one motor, disarmed,
   :mod:`autopilot.motor_test`), MAV_CMD_DO_START_MAG_CAL / _ACCEPT_ / _CANCEL_ (the hard iron,
   with MAG_CAL_PROGRESS and MAG_CAL_REPORT as ArduPilot sends them, :mod:`autopilot.mag_cal`);
@@ -220,7 +222,8 @@ class Autopilot(GcsMessages, FailsafeActions):
         #: 2 its watchdog holds everything off
         self.board_outputs = (0, 0, 0)
         #: HEARTBEAT, the streams and the rest towards the ground stations (None without them)
-        self.telemetry = Telemetry(gcs, self.params, self.refi, self.sysid) if gcs else None
+        self.telemetry = (Telemetry(gcs, self.params, self.refi, self.sysid,
+                                    self.pool_map.origin) if gcs else None)
         self.motor_test = MotorTest(self)  #: MAV_CMD_DO_MOTOR_TEST: disarmed, one motor
         #: each thruster's effectiveness from the motion it causes; verdicts said once
         self.thrusters = ThrusterHealth(self.vehicle)

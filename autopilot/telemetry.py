@@ -189,10 +189,15 @@ class Telemetry:
         ``lq_ref_message(mav, sysid)`` (the node's ReferenceInterface).
     sysid : int
         The vehicle's system id (AUTOPILOT_VERSION's uid, the references' target).
+    origin : tuple of float, optional
+        Latitude and longitude, deg, of the pool map's (0, 0) on the water surface: the
+        GPS_GLOBAL_ORIGIN and the HOME_POSITION (:meth:`global_origin`, :meth:`home`).
     """
 
-    def __init__(self, gcs: Endpoint, params: ParamRegistry, references, sysid: int) -> None:
+    def __init__(self, gcs: Endpoint, params: ParamRegistry, references, sysid: int,
+                 origin: tuple[float, float] = (0.0, 0.0)) -> None:
         self.gcs = gcs
+        self.origin = origin
         self.schedule = StreamSchedule(params)
         self.status_due = True  #: a ROV_STATUS goes out with the next frame's streams
         self._hb_second = -1
@@ -296,6 +301,19 @@ class Telemetry:
         custom = list(bytes.fromhex(dialect_fingerprint()[:16]))
         return self.gcs.mav.autopilot_version_encode(caps, sw, 0, 0, 0, custom, [0] * 8, [0] * 8,
                                                      0, 0, self._sysid)
+
+    def global_origin(self):
+        """GPS_GLOBAL_ORIGIN: the map's (0, 0) on the water surface, whose altitude is taken
+        as 0 m (a pool's height above the sea is no use under water)."""
+        lat, lon = (round(v * 1e7) for v in self.origin)
+        return self.gcs.mav.gps_global_origin_encode(lat, lon, 0)
+
+    def home(self):
+        """HOME_POSITION: the map's origin, where stock stations put home on their map (this
+        vehicle's local frame is the map's, so home is at x = y = z = 0)."""
+        lat, lon = (round(v * 1e7) for v in self.origin)
+        return self.gcs.mav.home_position_encode(lat, lon, 0, 0.0, 0.0, 0.0,
+                                                 [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0)
 
     def forward(self, msg) -> None:
         """Pass a DISTANCE_SENSOR of the board's (the SONAR) on, as it came."""

@@ -16,6 +16,7 @@ from autopilot.modes import ALT_HOLD, MANUAL, MODE_LIST, SURFACE
 from autopilot.node import Autopilot
 from rovcore.params import ParamRegistry
 from rovcore.vehicle import Vehicle
+from rovcore.world import DEFAULT_WORLD, World
 from rovlink.endpoint import Endpoint
 from rovlink.links import MemoryTransport
 from rovlink.protocol import (
@@ -31,6 +32,7 @@ from rovlink.protocol import (
 )
 
 VEHICLE = Vehicle.load()
+L_POOL = DEFAULT_WORLD.with_name("l_pool.toml")  #: a map whose origin is not the default's
 STATION, OTHER_STATION = 255, 254  #: SYSID_MYGCS's default, and a second station
 ACCEPTED, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
@@ -53,7 +55,8 @@ class Node:
         The node's parameters (defaults).
     """
 
-    def __init__(self, params: ParamRegistry | None = None) -> None:
+    def __init__(self, params: ParamRegistry | None = None, pool_map: World | None = None
+                 ) -> None:
         board_near, board_far = MemoryTransport.pair("board")
         gcs_near, gcs_far = MemoryTransport.pair("gcs")
         self.board = Endpoint(board_near, 1, COMP_BOARD)
@@ -63,7 +66,7 @@ class Node:
         self.wall_s = 0.0  #: the node's wall clock, s ("board silent" is never measured here)
         self.ap = Autopilot(Endpoint(board_far, 1, COMP_AUTOPILOT),
                             Endpoint(gcs_near, 1, COMP_AUTOPILOT), params, VEHICLE,
-                            wall_clock=lambda: self.wall_s)
+                            wall_clock=lambda: self.wall_s, pool_map=pool_map)
         self.t_us = 0  #: board time of the last frame sent, µs
         self.heard: list = []  #: everything the station received, in order
 
@@ -348,6 +351,20 @@ def test_a_holding_mode_is_refused_before_the_first_board_frame_and_manual_is_no
 
 
 # ---- other commands ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("ask", [
+    (mavlink.MAV_CMD_GET_HOME_POSITION,), (mavlink.MAV_CMD_REQUEST_MESSAGE, 242),
+    (mavlink.MAV_CMD_REQUEST_MESSAGE, 49)], ids=["GET_HOME_POSITION", "HOME", "ORIGIN"])
+def test_home_and_the_global_origin_are_the_pool_maps_origin(ask):
+    n = Node(pool_map=World.load(L_POOL))
+    heard = n.command(*ask)
+    assert acks(heard)[0][1] == ACCEPTED
+    lat, lon = World.load(L_POOL).origin
+    where = last(heard, "GPS_GLOBAL_ORIGIN" if ask[-1] == 49 else "HOME_POSITION")
+    assert (where.latitude, where.longitude, where.altitude) == (round(lat * 1e7),
+                                                                 round(lon * 1e7), 0)
+    assert lat != 0.0 and World.load(L_POOL).origin != World.load().origin  # not a default
 
 
 def test_an_unknown_command_is_unsupported():

@@ -342,19 +342,20 @@ def test_autopilot_version_answers_both_requests_as_ardupilot_does(dived):
 
 
 def test_a_polled_unsupported_command_is_acked_every_time_but_said_once_in_ten_seconds(dived):
-    """MAVProxy asks for MAV_CMD_GET_HOME_POSITION every few seconds: each request gets its
-    UNSUPPORTED ACK and is counted, but the status log is not flooded with the reason."""
+    """A station that polls a command this vehicle does not support (MAV_CMD_DO_SET_HOME: home
+    is the map's origin) gets its UNSUPPORTED ACK every time, counted, but the status log is
+    not flooded with the reason."""
     t = dived
     t.statustexts.clear()
     refused = t.ap.counters.commands_refused
     for _ in range(5):
-        assert t.command(mavlink.MAV_CMD_GET_HOME_POSITION) == mavlink.MAV_RESULT_UNSUPPORTED
+        assert t.command(mavlink.MAV_CMD_DO_SET_HOME) == mavlink.MAV_RESULT_UNSUPPORTED
         t.run(1.0)
     assert t.ap.counters.commands_refused - refused == 5
     said = [s for _, s in t.statustexts if "is not supported" in s]
     assert len(said) == 1, t.statustexts
     t.run(6.0)  # ten seconds after the first: said again
-    assert t.command(mavlink.MAV_CMD_GET_HOME_POSITION) == mavlink.MAV_RESULT_UNSUPPORTED
+    assert t.command(mavlink.MAV_CMD_DO_SET_HOME) == mavlink.MAV_RESULT_UNSUPPORTED
     t.run(0.05)
     assert len([s for _, s in t.statustexts if "is not supported" in s]) == 2
 
