@@ -33,7 +33,7 @@ from sitl.faults import CLEAR_ALL, FAULTS, FaultError, Faults, by_wire_name
 from sitl.plant import DT_DEFAULT, Plant, Truth
 from sitl.power import Battery
 from sitl.sensors import SensorConfig, Sensors
-from sitl.sonar import Sonar, SonarConfig
+from sitl.sonar import HEADS, Sonar, SonarConfig
 
 #: Longest ``actuation_delay_frames`` and ``pressure_lag_frames``, board frames (0.5 s at 100 Hz).
 MAX_DELAY_FRAMES = 50
@@ -80,8 +80,9 @@ class SimConfig:
     start_pos_ned: tuple[float, float, float] = (0.0, 0.0, 0.3)  #: m
     start_euler: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: roll, pitch, yaw, rad
     sonar: bool = True
+    sonar_head: str = "fixed"  #: "fixed" beams or a "scanning" head (sitl/sonar.py)
     sensors: SensorConfig = field(default_factory=SensorConfig)
-    sonar_config: SonarConfig = field(default_factory=SonarConfig)
+    sonar_config: SonarConfig = field(default_factory=SonarConfig.load)
     noise_seed: int | None = None  #: sensor noise and biases; None = seed
     reverse_thrust_ratio: float = 1.0  #: negative thrust × this, (0, 1]
     actuation_delay_frames: int = 0  #: codes → motors, board frames
@@ -100,6 +101,9 @@ class SimConfig:
             if not _is_int(n) or not 0 <= n <= MAX_DELAY_FRAMES:
                 raise ValueError(f"{name} must be an integer 0..{MAX_DELAY_FRAMES} board frames, "
                                  f"got {n!r}")
+        if self.sonar_head not in HEADS:
+            raise ValueError(f"sonar_head must be one of {', '.join(HEADS)}, "
+                             f"got {self.sonar_head!r}")
         k = self.tether_drag_coeff
         if not (_is_real(k) and math.isfinite(k) and k >= 0.0):
             raise ValueError(f"tether_drag_coeff must be finite and ≥ 0 N·s²/m³, got {k!r}")
@@ -137,7 +141,8 @@ class Simulation:
                  board: BoardEmulator | None = None) -> None:
         self.config = c = config or SimConfig()
         # Two seeds, so a campaign can cross noise with plants: None keeps today's single seed.
-        rng = np.random.default_rng(c.seed if c.noise_seed is None else c.noise_seed)
+        noise_seed = c.seed if c.noise_seed is None else c.noise_seed
+        rng = np.random.default_rng(noise_seed)
         base = vehicle or Vehicle.load()
         self.vehicle = base.perturbed(c.perturb, c.seed) if c.perturb > 0 else base
         self.world = World.load(c.world)
@@ -147,7 +152,8 @@ class Simulation:
         self.plant.reset(c.start_pos_ned, c.start_euler)
         self.params = params or ParamRegistry()
         self.sensors = Sensors(self.params, c.sensors, rng)
-        self.sonar = Sonar(self.world, c.sonar_config, rng) if c.sonar else None
+        self.sonar = (Sonar(self.world, c.sonar_config, rng, c.sonar_head, noise_seed,
+                            c.loop_hz) if c.sonar else None)
         self.battery = Battery()
         self.faults = Faults()
         if board is None:
@@ -161,8 +167,6 @@ class Simulation:
         #: the bus voltage the motors drew :attr:`motor_amps` at over the last step, V (the
         #: packs sag only after it), so that their power is motor_amps × motor_bus_volts
         self.motor_bus_volts = self.battery.bus_volts
-        self._sonar_every = max(1, round(c.loop_hz / c.sonar_config.rate_hz))
-        self.last_ranges: list[float] = []
         #: the ground truth at the end of the last :meth:`step`, what its sensors sampled (the
         #: same as :meth:`truth` until something moves the plant; None before the first step)
         self.last_truth: Truth | None = None
@@ -228,10 +232,10 @@ class Simulation:
         pressure, leak, battery = self.sensors.analog(depth, R_nb, u_rel, packs, faults)
         t_us = int(round(self.t_s * 1e6))
         board.send_frame(t_us, acc, gyro, mag, temp, pressure, leak, battery)
-        if self.sonar is not None and self.steps % self._sonar_every == 0:
-            self.last_ranges = self.sonar.measure(truth.pos_ned, truth.R_nb)
-            if board.tx_enabled:
-                for m in self.sonar.messages(board.ep.mav, t_us // 1000, self.last_ranges):
+        if self.sonar is not None:
+            readings = self.sonar.update(self.steps, truth.pos_ned, truth.R_nb)
+            if readings and board.tx_enabled:
+                for m in self.sonar.messages(board.ep.mav, t_us // 1000, readings):
                     board.ep.send(m)
         faults.tick(self.t_s)  # so a fault injected now starts with the next loop
 
