@@ -59,6 +59,10 @@ Modes:
     p.add_argument("--current", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                    metavar=("N", "E", "D"), help="water current in NED, m/s")
     p.add_argument("--world", default=None, help="world file (default: the packaged pool)")
+    p.add_argument("--sonar", choices=("fixed", "scanning"), default="fixed",
+                   help="the SONAR head: eight fixed beams and one down (default), or one "
+                        "beam scanning round like a Ping360 and the down beam; its numbers "
+                        "are in the vehicle file's [sonar] (sitl/sonar.py)")
     e = p.add_argument_group(
         "effects the controllers' model leaves out (SITL only; the defaults switch them off)")
     e.add_argument("--noise-seed", type=int, default=None, metavar="N",
@@ -113,7 +117,8 @@ def _sitl(args: argparse.Namespace) -> int:
                            reverse_thrust_ratio=args.reverse_thrust_ratio,
                            actuation_delay_frames=args.actuation_delay_frames,
                            tether_drag_coeff=args.tether_drag,
-                           pressure_lag_frames=args.pressure_lag_frames)
+                           pressure_lag_frames=args.pressure_lag_frames,
+                           sonar_head=args.sonar)
     except ValueError as e:  # the field, its range and unit: say it with the option's name
         raise UserError(_option_names(str(e))) from None
     firmware = None
@@ -157,7 +162,8 @@ def _sitl(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(128 + signal.SIGTERM))
     mode = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
     print(f"rov sitl: {mode}, board link {args.board_link}, truth {args.truth}, "
-          f"{args.rate} Hz, seed {args.seed}", flush=True)  # seen at once through a pipe
+          f"{args.rate} Hz, seed {args.seed}, SONAR {args.sonar}",
+          flush=True)  # seen at once through a pipe
     if args.lockstep:
         runner = LockstepRunner(sim, truth, args.answer_timeout)
     else:

@@ -64,7 +64,8 @@ EFFECT_LIMITS = {
 }
 #: SimConfig fields a campaign sets itself, never as an effect.
 NOT_EFFECTS = {"seed", "noise_seed", "perturb", "current_ned", "start_pos_ned", "start_euler",
-               "world", "loop_hz", "plant_dt", "sonar", "sensors", "sonar_config"}
+               "world", "loop_hz", "plant_dt", "sonar", "sonar_head", "sensors",
+               "sonar_config"}
 MAX_CURRENT_M_S = 2.0  #: largest crossed current accepted, m/s
 MAX_SECONDS = 600.0  #: longest manoeuvre accepted, s
 

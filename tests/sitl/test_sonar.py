@@ -177,3 +177,20 @@ def test_the_scanning_heads_ranges_reach_a_station_through_the_node():
     # From the first ping to the last of the turn: 199 ping periods, to a frame.
     assert turn / 1000 == pytest.approx(c.scan_period_s * 199 / 200, abs=0.011)
     assert c.scan_period_s == pytest.approx(7.33, abs=0.01)
+
+
+@pytest.mark.parametrize("args, head", [([], "fixed"), (["--sonar", "scanning"], "scanning"),
+                                        (["--sonar", "fixed"], "fixed")])
+def test_rov_sitl_chooses_the_sonar_head(monkeypatch, args, head):
+    import sitl.sim
+    from autopilot.cli import main
+
+    class Built(Exception):
+        pass
+
+    def simulation(endpoint, config, **_):
+        raise Built(config.sonar_head)
+
+    monkeypatch.setattr(sitl.sim, "Simulation", simulation)
+    with pytest.raises(Built, match=f"^{head}$"):
+        main(["sitl", *args, "--truth", "none", "--board-link", "udpout:127.0.0.1:9"])
