@@ -275,7 +275,7 @@ class VehicleTab(QtWidgets.QWidget):
         caption = ("ARMED  " if s.armed else "") + (s.mode_name if s.mode is not None else "")
         self.hud.set_state(s.roll, s.pitch, s.yaw, refs.get("pitch"), refs.get("yaw"), caption)
         self.gauge.set_state(s.depth, s.depth_rate, refs.get("depth"))
-        self.sonar.set_state(s.sonar, now_s)
+        self.sonar.set_state(s.sonar, now_s, s.sonar_scan, s.sonar_pings)
         if self.view.currentWidget() is self.plots:  # hidden plots cost, and show nothing
             self.plots.refresh(now_s)
 

@@ -31,7 +31,9 @@ ROV_STATUS                       mode, armed, failsafes (ROV_FAILSAFE bits), lea
                                  estimator rejections, lowest pack voltage, and the relays,
                                  lamps and watchdog state the board reports
 SCALED_PRESSURE, _2              absolute pressure (hPa)
-DISTANCE_SENSOR                  SONAR beams by orientation (cm; max + 1 = nothing in range)
+DISTANCE_SENSOR                  SONAR beams by orientation (cm; max + 1 = nothing in range);
+                                 a scanning head's (orientation CUSTOM) by the bearing of its
+                                 quaternion (``sitl/sonar.py`` says what it sends)
 STATUSTEXT, COMMAND_ACK          the status log; COMMAND_ACK also the last result per command
 PARAM_VALUE                      :class:`gcs.params.ParamTable`
 MAG_CAL_PROGRESS, MAG_CAL_REPORT the compass calibration (``autopilot/mag_cal.py``): status,
@@ -53,6 +55,7 @@ from gcs.linkstats import LinkStats
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
 from gcs.vehicle_time import VehicleClock, vehicle_time_s
+from rovcore.kinematics import R_nb_flat
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     DIALECT_VERSION,
@@ -141,6 +144,23 @@ class SonarBeam:
     range_m: float  #: m; inf when nothing is within range
     max_m: float  #: the sensor's maximum range, m
     t_s: float  #: when it arrived, s
+    bearing_deg: float = 0.0  #: a scanning head's: from the bow, to starboard, deg
+    width_deg: float = 0.0  #: a scanning head's: its full width across, deg
+
+
+def beam_bearing_deg(quaternion) -> float | None:
+    """The bearing (from the bow, to starboard, 0..360 deg) of a DISTANCE_SENSOR's beam
+    whose ``quaternion`` (w, x, y, z) turns body x to its axis; None when the beam is more
+    than 45° from level (not a beam to draw from above) or the quaternion is not a rotation
+    (all zeros: "invalid")."""
+    w, x, y, z = (float(v) for v in quaternion)
+    if not 0.9 < w * w + x * x + y * y + z * z < 1.1:
+        return None
+    R = R_nb_flat(w, x, y, z)
+    ahead_x, ahead_y, ahead_z = R[0], R[3], R[6]  # body x turned: the beam's axis
+    if abs(ahead_z) > math.hypot(ahead_x, ahead_y):
+        return None
+    return math.degrees(math.atan2(ahead_y, ahead_x)) % 360.0
 
 
 class VehicleState:
@@ -234,6 +254,9 @@ class VehicleState:
         self.named_values: dict[str, float] = {}
         self.raw_imu = None
         self.sonar: dict[int, SonarBeam] = {}
+        #: a scanning head's latest range at each bearing (key: tenths of a degree)
+        self.sonar_scan: dict[int, SonarBeam] = {}
+        self.sonar_pings = 0  #: the scanning head's ranges received, so a view can tell new
         self.log_serial = 0  #: lines ever logged, so a view can tell which are new
         self.odd_messages = 0  #: messages a handler could not read
         self.acks: dict[int, tuple[int, float]] = {}  #: command → (MAV_RESULT, s) of its last ACK
@@ -514,8 +537,17 @@ class VehicleState:
     def _distance(self, m, t_s: float) -> None:
         cm = m.current_distance
         nothing = cm > m.max_distance or cm < m.min_distance
-        self.sonar[m.orientation] = SonarBeam(math.inf if nothing else cm / 100.0,
-                                              m.max_distance / 100.0, self.arrival_s)
+        range_m = math.inf if nothing else cm / 100.0
+        if m.orientation != mavlink.MAV_SENSOR_ROTATION_CUSTOM:
+            self.sonar[m.orientation] = SonarBeam(range_m, m.max_distance / 100.0,
+                                                  self.arrival_s)
+            return
+        bearing = beam_bearing_deg(m.quaternion)
+        if bearing is not None:
+            self.sonar_scan[round(bearing * 10) % 3600] = SonarBeam(
+                range_m, m.max_distance / 100.0, self.arrival_s, bearing,
+                math.degrees(m.horizontal_fov))
+            self.sonar_pings += 1
 
     def _statustext(self, m, t_s: float) -> None:
         text = m.text

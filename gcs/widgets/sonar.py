@@ -8,6 +8,14 @@ so the sectors are drawn wider (±20°) for legibility; the numbers are the meas
 down beam's range (height above the floor) is written at the bottom.  Ranges older than
 :data:`STALE_S` are greyed.
 
+A scanning head (``rov sitl --sonar scanning``; DISTANCE_SENSOR with orientation CUSTOM, its
+bearing read from the quaternion: :func:`gcs.vehicle.beam_bearing_deg`) is drawn as it
+sweeps: each bearing's latest range is a short arc of the beam's width at its range, in the
+same colours, for :data:`SCAN_KEEP_S` (a turn takes several seconds, so its hits stay up while
+the head goes round).  The bearings are the body's, so a hit seen before the vehicle turned
+stays where it was seen, as on a Ping360's own display.  Both heads' ranges can be shown at
+once.
+
 Labels never lie on the vehicle symbol or on each other (:meth:`SonarView.label_layout`): the
 ring labels sit between two beams and a ring too close to the vehicle goes unlabelled; a beam's
 range is written beyond its arc, but never closer to the centre than the vehicle's half
@@ -23,6 +31,8 @@ from PySide6 import QtCore, QtGui, QtWidgets
 from gcs.vehicle import SONAR_BEAMS, SONAR_DOWN, SonarBeam
 
 STALE_S = 2.0  #: ranges older than this are shown grey, s
+SCAN_KEEP_S = 15.0  #: a scanning head's ranges are drawn this long, s (two turns of 7.3 s)
+SCAN_ARC_MIN_DEG = 2.0  #: a scanning head's range is drawn at least this wide, deg
 SECTOR_HALF_DEG = 20.0  #: drawn half-width of a beam, deg (the real beam is ±3°)
 SCALES_M = (2.5, 5.0, 10.0, 20.0)  #: display ranges to pick from by clicking
 VEHICLE_LENGTH_M = 1.85  #: drawn to scale when the scale allows
@@ -44,6 +54,7 @@ class SonarView(QtWidgets.QWidget):
         self.setMinimumSize(160, 160)
         self.setAttribute(QtCore.Qt.WidgetAttribute.WA_OpaquePaintEvent)
         self.beams: dict[int, SonarBeam] = {}
+        self.scan: dict[int, SonarBeam] = {}
         self.now_s = 0.0
         self.scale_m = 10.0
         self._stamp: tuple = ()
@@ -51,12 +62,18 @@ class SonarView(QtWidgets.QWidget):
         self._font.setPointSizeF(8)
         self.setToolTip("SONAR ranges seen from above, bow up; click to change the scale")
 
-    def set_state(self, beams: dict[int, SonarBeam], now_s: float) -> None:
-        """Show ``beams`` (orientation → latest range) as of ``now_s`` (s)."""
+    def set_state(self, beams: dict[int, SonarBeam], now_s: float,
+                  scan: dict[int, SonarBeam] | None = None, scan_pings: int = 0) -> None:
+        """Show ``beams`` (orientation → latest range) and a scanning head's ``scan``
+        (bearing key → latest range; ``scan_pings`` counts its ranges received, so that a new
+        one is seen) as of ``now_s`` (s)."""
         stamp = tuple((o, b.t_s, b.t_s < now_s - STALE_S) for o, b in sorted(beams.items()))
+        if scan:  # once a second too, so that old hits go
+            stamp += (scan_pings, int(now_s))
         if stamp != self._stamp:
             self._stamp = stamp
             self.beams, self.now_s = dict(beams), now_s
+            self.scan = dict(scan) if scan else {}
             self.update()
 
     def mousePressEvent(self, event: QtGui.QMouseEvent) -> None:  # noqa: N802 - Qt's name
@@ -82,6 +99,12 @@ class SonarView(QtWidgets.QWidget):
         for orientation, yaw_deg in SONAR_BEAMS.items():
             beam = self.beams.get(orientation)
             self._sector(p, cx, cy, r_px, px_per_m, yaw_deg, beam)
+        for point, hit in self.scan_points():
+            reach = math.hypot(point.x() - cx, point.y() - cy)
+            rect = QtCore.QRectF(cx - reach, cy - reach, 2 * reach, 2 * reach)
+            width = max(hit.width_deg, SCAN_ARC_MIN_DEG)
+            p.setPen(QtGui.QPen(_colour(hit.range_m), 3))
+            p.drawArc(rect, int((90.0 - hit.bearing_deg - width / 2) * 16), int(width * 16))
         # The vehicle: a torpedo outline, bow up, to scale if the scale allows.
         p.setPen(QtGui.QPen(QtGui.QColor("white"), 1.5))
         p.setBrush(QtGui.QColor(250, 200, 0))
@@ -92,7 +115,7 @@ class SonarView(QtWidgets.QWidget):
             p.drawText(rect, QtCore.Qt.AlignmentFlag.AlignCenter, text)
         down = self.beams.get(SONAR_DOWN)
         if down is None:
-            text = "SONAR: no data" if not self.beams else "down: —"
+            text = "SONAR: no data" if not (self.beams or self.scan) else "down: —"
         elif math.isinf(down.range_m):
             text = f"down: nothing within {down.max_m:g} m"
         else:
@@ -137,6 +160,18 @@ class SonarView(QtWidgets.QWidget):
         w, h = self.width(), self.height()
         r_px = max(30.0, min(w, h - 28) / 2 - 6)
         return w / 2, 6 + r_px, r_px, r_px / self.scale_m
+
+    def scan_points(self) -> list[tuple[QtCore.QPointF, SonarBeam]]:
+        """Where each of the scanning head's ranges is drawn (px: the middle of its arc),
+        for those younger than :data:`SCAN_KEEP_S` that saw something within the scale."""
+        cx, cy, r_px, px_per_m = self._geometry()
+        out = []
+        for hit in self.scan.values():
+            if hit.t_s < self.now_s - SCAN_KEEP_S or not hit.range_m * px_per_m <= r_px:
+                continue
+            a, reach = math.radians(hit.bearing_deg), hit.range_m * px_per_m
+            out.append((QtCore.QPointF(cx + reach * math.sin(a), cy - reach * math.cos(a)), hit))
+        return out
 
     def vehicle_rect(self) -> QtCore.QRectF:
         """Where the vehicle symbol is drawn, px (to scale, at least 14 px long)."""
