@@ -55,7 +55,8 @@ each ``file:line: what is wrong; what to do``.  ``rov map check FILE`` prints th
 
 The geometry serves three users: :meth:`World.rays` casts many rays at once (numpy; in the
 dtype of the directions, so the camera casts in float32) for the SONAR, the camera and a
-localiser; :meth:`World.cast` adds what was hit and its normal, for the camera;
+localiser, and :func:`cone_rays` gives a SONAR beam's rays (its cone in both planes, for
+both); :meth:`World.cast` adds what was hit and its normal, for the camera;
 :meth:`World.clearance` and :meth:`World.contacts` are the plant's, on Python floats, a point
 at a time.
 """
@@ -81,6 +82,7 @@ INF = math.inf
 WATER, FLOOR, WALL, SURFACE, BOX, CYLINDER, LADDER = range(7)
 
 RAIL_RADIUS_M = 0.02  #: a ladder's rails and rungs: 40 mm tube, as pool ladders are
+RING_RAYS = 8  #: rays on a beam's edge besides its axis (:func:`cone_rays`; sitl/sonar.py: why 8)
 _PARALLEL = 1e-12  #: a direction component below this is parallel to the plane
 _EDGE_SLACK_M = 1e-4  #: a hit this close past the end of a wall still counts (rounding)
 
@@ -471,6 +473,38 @@ class World:
 
 
 # --- ray casting, every ray at once ----------------------------------------------------------
+
+def _beam_direction(yaw: float, pitch: float) -> np.ndarray:
+    """Body-frame unit vector at ``yaw`` (to starboard) and ``pitch`` (up) from forward."""
+    c = math.cos(pitch)
+    return np.array([c * math.cos(yaw), c * math.sin(yaw), -math.sin(pitch)])
+
+
+def cone_rays(yaw: float, pitch: float, width_h: float, width_v: float) -> np.ndarray:
+    """A beam's axis and :data:`RING_RAYS` rays on its edge, body-frame unit vectors.
+
+    Parameters
+    ----------
+    yaw, pitch : float
+        The axis, rad from forward: to starboard, and up.
+    width_h, width_v : float
+        Full beam angles across (in the plane of yaw) and up and down, rad.
+
+    Returns
+    -------
+    ndarray, shape (1 + RING_RAYS, 3)
+        The axis first; the ring starts across to starboard and goes round by 45°, so the
+        upper and lower edges (what sees the floor and the surface) are among its rays.
+    """
+    axis = _beam_direction(yaw, pitch)
+    across = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
+    up = _beam_direction(yaw, pitch + math.pi / 2)
+    phi = 2 * math.pi * np.arange(RING_RAYS) / RING_RAYS
+    ring = (axis + math.tan(width_h / 2) * np.cos(phi)[:, None] * across
+            + math.tan(width_v / 2) * np.sin(phi)[:, None] * up)
+    ring /= np.linalg.norm(ring, axis=1, keepdims=True)
+    return np.vstack([axis, ring])
+
 
 def _dot2(an, ae, bn, be):
     """an bn + ae be, exact where a is an axis (a rectangle's walls: ranges as they were)."""

@@ -7,7 +7,8 @@ APM board.  It imports only :mod:`rovlink` (never the estimator, the controllers
 - :mod:`sitl.power` — the six battery packs and the motor currents
 - :mod:`sitl.board` — the board firmware's behaviour (watchdog, relays, lamps, frames);
   :mod:`sitl.firmware_board` — the real firmware in simavr in its place
-- :mod:`sitl.sonar` — the SONAR beams, cast against the pool (:mod:`rovcore.world`)
+- :mod:`sitl.sonar` — the SONAR (fixed beams or a scanning head, and the altimeter), cast
+  against the pool (:mod:`rovcore.world`)
 - :mod:`sitl.faults` — faults to inject
 - :mod:`sitl.runner` — real-time and lockstep runners, and the truth channel
 - :mod:`sitl.commands` — ``rov sitl``

@@ -13,8 +13,9 @@ numbers in the vehicle file's ``[sonar]`` table (:meth:`SonarConfig.load`):
 
 **The cone.**  A beam returns the nearest surface within its cone, not the one on its axis:
 a 6° beam meeting a wall at 45° reads d / cos 42° and not d / cos 45°, 5 % short.  Each beam
-is cast as its axis and a ring of :data:`RING_RAYS` rays on its edge (an ellipse of the two
-half widths), all beams in one call of :meth:`rovcore.world.World.rays`.  Against a plane the
+is cast as its axis and a ring of eight rays on its edge, an ellipse of the two half widths
+(:func:`rovcore.world.cone_rays`, which a localiser casts too), all beams in one call of
+:meth:`rovcore.world.World.rays`.  Against a plane the
 nearest point of the cone is on its edge (or is the foot of the normal, when the normal lies
 inside the cone: then the axis is within 1 − cos(half width) of it); eight rays 45° apart
 round the edge miss it by at most 22.5° round the edge, a range at most about
@@ -63,7 +64,7 @@ import numpy as np
 
 from rovcore.kinematics import quat_from_euler
 from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
-from rovcore.world import World
+from rovcore.world import World, cone_rays
 from rovlink.protocol import mavlink
 
 #: (MAV_SENSOR_ORIENTATION, yaw, pitch) of each fixed beam in the body frame, rad; the last
@@ -78,7 +79,6 @@ BEAMS = tuple((getattr(mavlink, name), math.radians(yaw), math.radians(pitch))
 ALTIMETER_ID = len(BEAMS) - 1  #: DISTANCE_SENSOR.id of the down beam, with either head
 SCAN_ID = len(BEAMS)  #: DISTANCE_SENSOR.id of the scanning head
 HEADS = ("fixed", "scanning")
-RING_RAYS = 8  #: rays on a beam's edge, besides its axis (the module docstring says why 8)
 SOUND_SPEED_M_S = 1500.0  #: in water, m/s: a ping waits 2 range / this for its echo
 SCAN_STEP_DEG = (0.9, 3.6)  #: the step angles a scanning head offers, deg
 _OWN_STREAM = 0x534F4E  #: "SON": the SONAR's own generator is seeded (noise seed, this)
@@ -195,38 +195,6 @@ class Reading(NamedTuple):
     max_range_m: float  #: m
     sensor_id: int  #: DISTANCE_SENSOR.id
     orientation: int  #: MAV_SENSOR_ORIENTATION (CUSTOM for the scanning head)
-
-
-def _direction(yaw: float, pitch: float) -> np.ndarray:
-    """Body-frame unit vector at ``yaw`` (to starboard) and ``pitch`` (up) from forward."""
-    c = math.cos(pitch)
-    return np.array([c * math.cos(yaw), c * math.sin(yaw), -math.sin(pitch)])
-
-
-def cone_rays(yaw: float, pitch: float, width_h: float, width_v: float) -> np.ndarray:
-    """A beam's axis and :data:`RING_RAYS` rays on its edge, body-frame unit vectors.
-
-    Parameters
-    ----------
-    yaw, pitch : float
-        The axis, rad from forward: to starboard, and up.
-    width_h, width_v : float
-        Full beam angles across (in the plane of yaw) and up and down, rad.
-
-    Returns
-    -------
-    ndarray, shape (1 + RING_RAYS, 3)
-        The axis first; the ring starts across to starboard and goes round by 45°, so the
-        upper and lower edges (what sees the floor and the surface) are among its rays.
-    """
-    axis = _direction(yaw, pitch)
-    across = np.array([-math.sin(yaw), math.cos(yaw), 0.0])
-    up = _direction(yaw, pitch + math.pi / 2)
-    phi = 2 * math.pi * np.arange(RING_RAYS) / RING_RAYS
-    ring = (axis + math.tan(width_h / 2) * np.cos(phi)[:, None] * across
-            + math.tan(width_v / 2) * np.sin(phi)[:, None] * up)
-    ring /= np.linalg.norm(ring, axis=1, keepdims=True)
-    return np.vstack([axis, ring])
 
 
 class Sonar:

@@ -8,7 +8,7 @@ import pytest
 
 from rovcore.kinematics import R_nb_euler, R_nb_flat
 from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
-from rovcore.world import World, rectangle
+from rovcore.world import RING_RAYS, World, cone_rays, rectangle
 from rovlink.protocol import mavlink
 from sitl.sonar import ALTIMETER_ID, BEAMS, SCAN_ID, Sonar, SonarConfig
 
@@ -34,6 +34,20 @@ def test_sonar_ranges_match_the_geometry_within_noise():
     for beam, r in expected.items():
         assert ranges[:, beam].mean() == pytest.approx(r, abs=0.02), BEAMS[beam]
         assert ranges[:, beam].std() == pytest.approx(0.02, rel=0.25)
+
+
+def test_a_cone_is_its_axis_and_a_ring_at_its_half_widths():
+    yaw, pitch = math.radians(135.0), math.radians(20.0)
+    rays = cone_rays(yaw, pitch, math.radians(6.0), math.radians(6.0))
+    assert rays.shape == (1 + RING_RAYS, 3)
+    assert np.linalg.norm(rays, axis=1) == pytest.approx(np.ones(1 + RING_RAYS))
+    axis = R_nb_euler(0.0, pitch, yaw)[:, 0]
+    assert rays[0] == pytest.approx(axis)
+    assert np.degrees(np.arccos(rays[1:] @ axis)) == pytest.approx([3.0] * RING_RAYS)
+    fan = cone_rays(0.0, 0.0, math.radians(2.0), math.radians(25.0))  # a scanning head's
+    assert math.degrees(math.atan2(fan[1, 1], fan[1, 0])) == pytest.approx(1.0)  # starboard
+    assert math.degrees(math.asin(-fan[3, 2])) == pytest.approx(12.5)  # the upper edge
+    assert math.degrees(math.asin(-fan[7, 2])) == pytest.approx(-12.5)  # the lower
 
 
 def test_a_beam_at_45_deg_to_a_wall_reads_the_nearest_point_of_its_cone():
