@@ -5,7 +5,9 @@ Prints ``key=value`` lines (medians of several runs):
 - ``plant_step_us``   one integration step of the plant (200 Hz, AB4 with an RK4 start)
 - ``plant_frame_us``  one 100 Hz board frame of plant work (two steps, specific force, collisions)
 - ``sitl_frame_us``   one whole SITL frame: command decode, board emulation, plant, power,
-                      sensors, SONAR and the encoding of the frames, over the in-memory link
+                      sensors, SONAR (the fixed beams) and the encoding of the frames, over
+                      the in-memory link
+- ``sitl_scanning_frame_us``  the same with the scanning SONAR head (``--sonar scanning``)
 - ``sitl_rtf``        simulated seconds per wall second for the SITL side alone, at 100 Hz
 - ``remus100_dynamics_us``  one ``dynamics()`` call of the remus100 vehicle in Fossen's
                       PythonVehicleSimulator (a forward-Euler step), for comparison; only when
@@ -45,10 +47,11 @@ def plant_figures() -> tuple[float, float]:
             median_us(lambda: plant.advance(0.01, volts), 2000))
 
 
-def sitl_figures(seconds: float = 20.0) -> tuple[float, float]:
+def sitl_figures(seconds: float = 20.0, sonar_head: str = "fixed") -> tuple[float, float]:
     """Lockstep over the in-memory link with a canned autopilot answer to every frame."""
     a, b = MemoryTransport.pair()
-    sim = Simulation(Endpoint(a, 1, COMP_BOARD), SimConfig(seed=1, start_pos_ned=(0, 0, 2.0)))
+    sim = Simulation(Endpoint(a, 1, COMP_BOARD), SimConfig(seed=1, start_pos_ned=(0, 0, 2.0),
+                                                           sonar_head=sonar_head))
     pilot = Endpoint(b, 1, COMP_AUTOPILOT)
     answer = pilot.send(motor_command(pilot.mav, 0, [150, 127, 127, 140, 140], 7, 0))
     frames = round(seconds * sim.config.loop_hz)
@@ -86,6 +89,7 @@ def main() -> None:
     sitl_us, rtf = sitl_figures()
     print(f"sitl_frame_us={sitl_us:.1f}")
     print(f"sitl_rtf={rtf:.0f}")
+    print(f"sitl_scanning_frame_us={sitl_figures(sonar_head='scanning')[0]:.1f}")
     remus = remus100_us()
     if remus is not None:
         print(f"remus100_dynamics_us={remus:.1f}")
