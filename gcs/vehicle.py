@@ -54,8 +54,8 @@ from dataclasses import dataclass
 from gcs.linkstats import LinkStats
 from gcs.params import ParamTable
 from gcs.ringbuffer import RingBuffer
+from gcs.sonar_beams import SonarBeam, beam_bearing_deg
 from gcs.vehicle_time import VehicleClock, vehicle_time_s
-from rovcore.kinematics import R_nb_flat
 from rovlink.protocol import (
     COMP_AUTOPILOT,
     DIALECT_VERSION,
@@ -103,10 +103,6 @@ MAG_CAL_STALE_S = 1.5
 MG_PER_UT = 10.0  #: 1 gauss = 100 µT
 
 SEVERITY_NAMES = ("EMERGENCY", "ALERT", "CRITICAL", "ERROR", "WARNING", "NOTICE", "INFO", "DEBUG")
-#: DISTANCE_SENSOR orientation → beam direction in the body frame: (yaw deg, "horizontal"/"down")
-SONAR_BEAMS = {getattr(mavlink, f"MAV_SENSOR_ROTATION_YAW_{a}"): a for a in range(45, 360, 45)}
-SONAR_BEAMS[mavlink.MAV_SENSOR_ROTATION_NONE] = 0
-SONAR_DOWN = mavlink.MAV_SENSOR_ROTATION_PITCH_270
 _UINT16_MAX = 65535
 _BATT_FLAGS = mavlink.ROV_FS_BATT_LOW | mavlink.ROV_FS_BATT_CRIT
 _CRITICAL_STATES = (mavlink.MAV_STATE_CRITICAL, mavlink.MAV_STATE_EMERGENCY)
@@ -135,32 +131,6 @@ class LogLine:
     def severity_name(self) -> str:
         """EMERGENCY, …, INFO, DEBUG."""
         return SEVERITY_NAMES[self.severity] if 0 <= self.severity < 8 else str(self.severity)
-
-
-@dataclass
-class SonarBeam:
-    """The latest range of one SONAR beam."""
-
-    range_m: float  #: m; inf when nothing is within range
-    max_m: float  #: the sensor's maximum range, m
-    t_s: float  #: when it arrived, s
-    bearing_deg: float = 0.0  #: a scanning head's: from the bow, to starboard, deg
-    width_deg: float = 0.0  #: a scanning head's: its full width across, deg
-
-
-def beam_bearing_deg(quaternion) -> float | None:
-    """The bearing (from the bow, to starboard, 0..360 deg) of a DISTANCE_SENSOR's beam
-    whose ``quaternion`` (w, x, y, z) turns body x to its axis; None when the beam is more
-    than 45° from level (not a beam to draw from above) or the quaternion is not a rotation
-    (all zeros: "invalid")."""
-    w, x, y, z = (float(v) for v in quaternion)
-    if not 0.9 < w * w + x * x + y * y + z * z < 1.1:
-        return None
-    R = R_nb_flat(w, x, y, z)
-    ahead_x, ahead_y, ahead_z = R[0], R[3], R[6]  # body x turned: the beam's axis
-    if abs(ahead_z) > math.hypot(ahead_x, ahead_y):
-        return None
-    return math.degrees(math.atan2(ahead_y, ahead_x)) % 360.0
 
 
 class VehicleState:

@@ -9,7 +9,7 @@ down beam's range (height above the floor) is written at the bottom.  Ranges old
 :data:`STALE_S` are greyed.
 
 A scanning head (``rov sitl --sonar scanning``; DISTANCE_SENSOR with orientation CUSTOM, its
-bearing read from the quaternion: :func:`gcs.vehicle.beam_bearing_deg`) is drawn as it
+bearing read from the quaternion: :func:`gcs.sonar_beams.beam_bearing_deg`) is drawn as it
 sweeps: each bearing's latest range is a short arc of the beam's width at its range, in the
 same colours, for :data:`SCAN_KEEP_S` (a turn takes several seconds, so its hits stay up while
 the head goes round).  The bearings are the body's, so a hit seen before the vehicle turned
@@ -28,7 +28,7 @@ import math
 
 from PySide6 import QtCore, QtGui, QtWidgets
 
-from gcs.vehicle import SONAR_BEAMS, SONAR_DOWN, SonarBeam
+from gcs.sonar_beams import SONAR_BEAMS, SONAR_DOWN, SonarBeam
 
 STALE_S = 2.0  #: ranges older than this are shown grey, s
 SCAN_KEEP_S = 15.0  #: a scanning head's ranges are drawn this long, s (two turns of 7.3 s)

@@ -56,7 +56,7 @@ def test_mag_rej_says_what_it_counts(qtbot):
 def test_sonar_labels_keep_off_the_vehicle_and_each_other(qtbot, scale_m, size):
     """Every beam sees something close (0.3-0.9 m): before, their labels lay on the vehicle
     symbol and on each other, and so did the inner ring's."""
-    from gcs.vehicle import SONAR_BEAMS, SonarBeam
+    from gcs.sonar_beams import SONAR_BEAMS, SonarBeam
     from gcs.widgets.sonar import SonarView
 
     view = SonarView()
@@ -76,7 +76,7 @@ def test_sonar_labels_keep_off_the_vehicle_and_each_other(qtbot, scale_m, size):
 
 
 def test_sonar_far_ranges_are_written_at_their_arc(qtbot):
-    from gcs.vehicle import SONAR_BEAMS, SonarBeam
+    from gcs.sonar_beams import SONAR_BEAMS, SonarBeam
     from gcs.widgets.sonar import SonarView
 
     view = SonarView()

@@ -8,7 +8,8 @@ import math
 import pytest
 from PySide6 import QtGui
 
-from gcs.vehicle import SONAR_BEAMS, SonarBeam, VehicleState, beam_bearing_deg
+from gcs.sonar_beams import SONAR_BEAMS, SonarBeam, beam_bearing_deg
+from gcs.vehicle import VehicleState
 from rovcore.kinematics import quat_from_euler
 from rovlink.protocol import mavlink
 
