@@ -21,6 +21,8 @@ Pure numpy, no MAVLink and no sockets, so it runs onboard, offline on logs
 - :mod:`estimator.convert` — :class:`CountsConverter`, every board count to SI (IMU,
   pressure, battery, leak);
 - :mod:`estimator.calibration` — fitting the magnetometer's hard iron and motor interference;
+- :mod:`estimator.localiser` — :class:`Localiser`, the horizontal position and velocity in the
+  pool from the SONAR's ranges against the map (a particle filter);
 - :mod:`estimator.offline` — the filter on a file of samples.
 
 The filter's output is :class:`rovcore.state.Estimate`, re-exported here.
@@ -32,7 +34,8 @@ from estimator.convert import CountsConverter
 from estimator.ekf import AttitudeDepthEKF
 from estimator.health import Health, SensorStats
 from estimator.layout import NX, STATE_NAMES
+from estimator.localiser import Localiser, LocaliserConfig
 from rovcore.state import Estimate
 
 __all__ = ["AttitudeDepthEKF", "CalibrationResult", "CountsConverter", "EkfConfig", "Estimate",
-           "Health", "SensorStats", "NX", "STATE_NAMES"]
+           "Health", "Localiser", "LocaliserConfig", "SensorStats", "NX", "STATE_NAMES"]
