@@ -109,11 +109,13 @@ class LocaliserConfig:
     current_rw_m_s: float = 0.01  #: m/s/√s: how fast the water velocity may change
     #: m, 1σ of the cloud's longest axis below which one hypothesis is tight enough to track
     converged_sd_m: float = 0.3
-    #: while the cloud is wide its ranges' spread is wide too: this share of the cloud's 1σ
-    #: (up to anneal_cap_m) widens the range noise, so that a coarse search does not collapse
-    #: onto the first particle that happens to fit
-    anneal_gain: float = 0.3
-    anneal_cap_m: float = 3.0  #: m
+    #: m, 1σ added to the range noise at the start of a search, down to none over anneal_s:
+    #: particles of the search are 0.4 m apart, and without it the one that happens to fall
+    #: nearest a place that fits takes all the weight at the first reading, right or not
+    anneal_m: float = 1.0
+    #: s a search lasts at least (the annealing's length): time for the motion to tell
+    #: places apart that one reading does not
+    anneal_s: float = 2.0
     jitter_m: float = 0.02  #: m, 1σ added to each particle after resampling (no duplicates)
     #: the ranges fit the position when the median over the beams of |range − predicted| is
     #: within fit_sigmas σ of the range noise (the SONAR's and the map's): four beams in
@@ -231,6 +233,7 @@ class Localiser:
         self._x = np.concatenate([pos, current], axis=1)  # n, e, c_n, c_e per particle
         self._log_w = np.full(n, -math.log(n))
         self._searching = searching
+        self._t_search: float | None = None  # the first reading of this search
         self._summarise()
 
     # --- the motion model, every frame ---------------------------------------------------------
@@ -296,7 +299,9 @@ class Localiser:
         c = self.cfg
         z = np.minimum([b.range_m for b in beams], c.max_range_m)
         zhat = self._predicted_ranges(beams, roll_rad, pitch_rad, yaw_rad, depth_m)
-        sd = np.hypot(c.range_sd(z), c.anneal_gain * min(self._spread, c.anneal_cap_m))
+        if self._searching and self._t_search is None:
+            self._t_search = t_s
+        sd = np.hypot(c.range_sd(z), self._anneal_sd(t_s))
         norm = (z - zhat) / sd
         # Each beam a hit with Gaussian noise or an outlier anywhere in range: a wrong beam
         # costs a particle a bounded amount, however wrong it is.
@@ -306,9 +311,19 @@ class Localiser:
         self._log_w += np.where(inside, log_l, log_l + _OUTSIDE_LOG_W)
         self._log_w -= np.logaddexp.reduce(self._log_w)
         best = int(np.argmax(self._log_w))
-        self._judge(t_s, z, zhat[best])
         self._summarise()
-        self._resample()
+        map_fits = self._judge(t_s, z, zhat[best])
+        searched_s = t_s - self._t_search if self._t_search is not None else 0.0
+        if (self._searching and searched_s >= c.anneal_s and map_fits
+                and self._spread < c.converged_sd_m and self._t_unfit is None):
+            self._searching = self._lost = False  # one hypothesis left, and it fits: track it
+        self._resample(self._anneal_sd(t_s))
+
+    def _anneal_sd(self, t_s: float) -> float:
+        """What the search's annealing adds to the range noise at ``t_s``, m (1σ)."""
+        if not self._searching or self._t_search is None:
+            return 0.0
+        return self.cfg.anneal_m * max(0.0, 1.0 - (t_s - self._t_search) / self.cfg.anneal_s)
 
     def _move(self, t_s: float) -> None:
         """Move every particle by the model's displacement since the last reading, its water
@@ -372,14 +387,15 @@ class Localiser:
         axes, cone = t[:n * nb].reshape(n, nb), t[n * nb:].reshape(nb, CONE_RAYS)
         return np.maximum(axes + (cone.min(axis=1) - cone[:, 0]), 0.0)
 
-    def _judge(self, t_s: float, z: np.ndarray, zhat: np.ndarray) -> None:
+    def _judge(self, t_s: float, z: np.ndarray, zhat: np.ndarray) -> bool:
         """Whether the ranges fit the best particle, and what follows: search the pool again
         when most beams have not fitted for a while (a kidnap), say the map does not match
-        when too many beams have not fitted for most of the last mismatch_after_s."""
+        when too many beams have not fitted for most of the last mismatch_after_s.  Returns
+        whether this reading fits the map."""
         c = self.cfg
         seen = (z < c.max_range_m) | (zhat < c.max_range_m)
         if not seen.any():  # nothing in range, nothing to judge by
-            return
+            return False
         residual = np.abs(z - zhat)[seen] / c.range_sd(z[seen])
         self._residual = float(np.median(residual))
         map_fits = bool(np.quantile(residual, c.map_fit_quantile) <= c.fit_sigmas)
@@ -390,7 +406,7 @@ class Localiser:
             self._t_first = t_s
         if self._residual <= c.fit_sigmas:
             self._t_unfit = None
-            return
+            return map_fits
         if self._t_unfit is None:
             self._t_unfit = t_s
         settled = self._spread < _SETTLED_SPREADS * c.converged_sd_m
@@ -400,6 +416,7 @@ class Localiser:
             self._lost = self._lost or not self._searching
             self._t_unfit = t_s
             self.reset_global()
+        return map_fits
 
     def _map_mismatch(self) -> bool:
         """Whether too few readings of the last mismatch_after_s fitted the map."""
@@ -421,12 +438,8 @@ class Localiser:
         half_trace, det = 0.5 * (p[0, 0] + p[1, 1]), p[0, 0] * p[1, 1] - p[0, 1] ** 2
         self._spread = math.sqrt(max(half_trace + math.sqrt(max(half_trace ** 2 - det, 0.0)),
                                      0.0))
-        if (self._searching and self._spread < self.cfg.converged_sd_m
-                and self._t_unfit is None and math.isfinite(self._residual)):
-            self._searching = False  # one hypothesis left, and it fits: track it
-            self._lost = False
 
-    def _resample(self) -> None:
+    def _resample(self, anneal_sd: float) -> None:
         """Systematic resampling when the weights have degenerated (or the search is over);
         then a little jitter, so that no two particles stay the same."""
         c = self.cfg
@@ -438,7 +451,7 @@ class Localiser:
         cum[-1] = 1.0
         picks = np.searchsorted(cum, (self._rng.random() + np.arange(n_want)) / n_want)
         self._x = self._x[picks]
-        jitter = c.jitter_m + c.anneal_gain * min(self._spread, c.anneal_cap_m) * 0.2
+        jitter = c.jitter_m + 0.2 * anneal_sd  # a search's jitter explores around its picks
         self._x[:, :2] += jitter * self._rng.standard_normal((n_want, 2))
         self._log_w = np.full(n_want, -math.log(n_want))
 
