@@ -152,8 +152,7 @@ class LocaliserConfig:
 class LocaliserEstimate(NamedTuple):
     """The localiser's output at ``t_s``: position, m, NED; velocity over ground, m/s; their
     covariance in that order (n, e, v_n, v_e), m² and (m/s)²; the health; ``residual_sigmas``
-    the last reading's range residual (its fit_quantile over the beams) in σ of the range
-    noise (``nan`` before any)."""
+    the last reading's median range residual in σ of the range noise (``nan`` before any)."""
 
     t_s: float
     n_m: float
@@ -360,7 +359,7 @@ class Localiser:
         R = R_nb_euler(roll, pitch, yaw)
         cones, offsets = [], []
         for b in beams:
-            key = (b.direction, b.cone_rad)
+            key = (tuple(b.direction), b.cone_rad)
             if key not in self._cones:  # a beam's geometry never changes: make it once
                 self._cones[key] = cone_rays(b.direction, b.cone_rad)
             cones.append(self._cones[key] @ R.T)
