@@ -117,6 +117,10 @@ class LocaliserConfig:
     #: places apart that one reading does not
     anneal_s: float = 2.0
     jitter_m: float = 0.02  #: m, 1σ added to each particle after resampling (no duplicates)
+    #: while tracking, this share of the particles takes wide_sd_m more at each reading and
+    #: a water velocity drawn afresh
+    wide_frac: float = 0.1
+    wide_sd_m: float = 0.7  #: m, 1σ
     #: the ranges fit the position when the median over the beams of |range − predicted| is
     #: within fit_sigmas σ of the range noise (the SONAR's and the map's): four beams in
     #: nine may be outliers
@@ -198,6 +202,7 @@ class Localiser:
         self._t_first: float | None = None  # the first reading that saw anything
         self._t_unfit: float | None = None  # first reading of the current run that did not fit
         self._map_fits: deque[tuple[float, bool]] = deque()  # (t_s, fits), the last readings'
+        self._t_mismatch_search = -math.inf  # the last search started by a mismatch
         self._lost = False
         self._residual = math.nan
         self._cones: dict[tuple, np.ndarray] = {}
@@ -341,6 +346,15 @@ class Localiser:
         x[:, 0] += self._dn + x[:, 2] * dt
         x[:, 1] += self._de + x[:, 3] * dt
         x[:, :2] += step_sd * self._rng.standard_normal((n, 2))
+        if not self._searching:
+            # A few particles a reading look further afield, with a water velocity afresh: a
+            # cloud off along a direction that only a beam or two see (a wall-parallel one)
+            # has all its particles equally wrong in those beams, which the outlier term then
+            # does not tell apart; one that lands near the truth wins them back.
+            wide = self._rng.random(n) < c.wide_frac
+            k = int(wide.sum())
+            x[wide, :2] += c.wide_sd_m * self._rng.standard_normal((k, 2))
+            x[wide, 2:] = c.current_sd_m_s * self._rng.standard_normal((k, 2))
         x[:, 2:] += c.current_rw_m_s * math.sqrt(dt) * self._rng.standard_normal((n, 2))
         self._dn = self._de = 0.0
 
@@ -403,6 +417,14 @@ class Localiser:
             self._map_fits.popleft()
         if self._t_first is None:
             self._t_first = t_s
+        if (not self._searching and self._map_mismatch()
+                and t_s - self._t_mismatch_search >= c.mismatch_after_s):
+            # Tracking, and the map has not matched for a while: tracking the wrong place, or
+            # the map is wrong; a new search (one per mismatch_after_s) tells which.
+            self._lost = True
+            self._t_mismatch_search = t_s
+            self.reset_global()
+            return map_fits
         if self._residual <= c.fit_sigmas:
             self._t_unfit = None
             return map_fits

@@ -134,6 +134,24 @@ def test_a_kidnap_is_noticed_and_recovered_within_10_s():
 
 
 @pytest.mark.slow
+def test_a_known_start_1_m_wrong_is_put_right():
+    # Starts where only a beam or two tell the error: what the search's cloud could settle
+    # on; the outlier term makes every particle of a narrow cloud equally wrong there.
+    rng = np.random.default_rng(5)
+    times = []
+    for seed in range(10):
+        start, angle = random_start(POOL, rng), rng.uniform(-math.pi, math.pi)
+        loc = Localiser(POOL, seed=seed)
+        loc.reset_at(start[0] + 1.2 * math.cos(angle), start[1] + 1.2 * math.sin(angle))
+        est = loc.estimate()
+        assert math.dist((est.n_m, est.e_m), start) > 1.0
+        dive = fly(POOL, wandering(start, rng.uniform(-math.pi, math.pi)), 15.0, seed=seed,
+                   localiser=loc)
+        times.append(converged_after_s(dive))
+    assert max(times) <= 10.0, times
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("name", PATHS)
 def test_outliers_do_not_pull_it(name):
     world, path = PATHS[name]
