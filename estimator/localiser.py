@@ -123,8 +123,11 @@ class LocaliserConfig:
     wide_sd_m: float = 0.7  #: m, 1σ
     #: the ranges fit the position when the median over the beams of |range − predicted| is
     #: within fit_sigmas σ of the range noise (the SONAR's and the map's): four beams in
-    #: nine may be outliers
+    #: nine may be outliers ...
     fit_sigmas: float = 3.0
+    #: ... and no beam has read longer than that allows for persistent_s: a kidnap along a
+    #: wall changes only the few beams that see the walls across it
+    persistent_s: float = 1.0
     doubt_after_s: float = 0.5  #: s of ranges that do not fit before the position is LOST
     lost_after_s: float = 1.5  #: s of ranges that do not fit before the pool is searched again
     #: a reading fits the map when three beams in four are within fit_sigmas.  Not the
@@ -202,7 +205,7 @@ class Localiser:
         self._t_first: float | None = None  # the first reading that saw anything
         self._t_unfit: float | None = None  # first reading of the current run that did not fit
         self._map_fits: deque[tuple[float, bool]] = deque()  # (t_s, fits), the last readings'
-        self._t_mismatch_search = -math.inf  # the last search started by a mismatch
+        self._beam_long_since: dict[tuple, float] = {}  # beam → first reading of its run
         self._lost = False
         self._residual = math.nan
         self._cones: dict[tuple, np.ndarray] = {}
@@ -316,7 +319,7 @@ class Localiser:
         self._log_w -= np.logaddexp.reduce(self._log_w)
         best = int(np.argmax(self._log_w))
         self._summarise()
-        map_fits = self._judge(t_s, z, zhat[best])
+        map_fits = self._judge(t_s, [tuple(b.direction) for b in beams], z, zhat[best])
         searched_s = t_s - self._t_search if self._t_search is not None else 0.0
         if (self._searching and searched_s >= c.anneal_s and map_fits
                 and self._spread < c.converged_sd_m and self._t_unfit is None):
@@ -400,32 +403,37 @@ class Localiser:
         axes, cone = t[:n * nb].reshape(n, nb), t[n * nb:].reshape(nb, CONE_RAYS)
         return np.maximum(axes + (cone.min(axis=1) - cone[:, 0]), 0.0)
 
-    def _judge(self, t_s: float, z: np.ndarray, zhat: np.ndarray) -> bool:
+    def _judge(self, t_s: float, keys: list[tuple], z: np.ndarray, zhat: np.ndarray) -> bool:
         """Whether the ranges fit the best particle, and what follows: search the pool again
-        when most beams have not fitted for a while (a kidnap), say the map does not match
-        when too many beams have not fitted for most of the last mismatch_after_s.  Returns
-        whether this reading fits the map."""
+        when they have not for a while (a kidnap), say the map does not match when too many
+        beams have not fitted for most of the last mismatch_after_s.  ``keys`` name the
+        beams (their directions).  Returns whether this reading fits the map."""
         c = self.cfg
         seen = (z < c.max_range_m) | (zhat < c.max_range_m)
         if not seen.any():  # nothing in range, nothing to judge by
             return False
         residual = np.abs(z - zhat)[seen] / c.range_sd(z[seen])
         self._residual = float(np.median(residual))
+        # A beam that reads longer than the map allows, reading after reading: something in
+        # the water can only shorten a range (a diver, a rope), and multipath comes and goes;
+        # so the vehicle is not where the cloud is (carried along a wall, where most beams do
+        # not see the move) or the map is wrong.
+        long_since = self._beam_long_since
+        too_long = (z - zhat) / c.range_sd(z) > c.fit_sigmas
+        for key, is_long in zip(keys, (too_long & seen).tolist(), strict=True):
+            if is_long:
+                long_since.setdefault(key, t_s)
+            else:
+                long_since.pop(key, None)
+        persistent = any(t_s - t0 >= c.persistent_s for t0 in long_since.values())
+        position_fits = self._residual <= c.fit_sigmas and not persistent
         map_fits = bool(np.quantile(residual, c.map_fit_quantile) <= c.fit_sigmas)
         self._map_fits.append((t_s, map_fits))
         while self._map_fits[0][0] <= t_s - c.mismatch_after_s:
             self._map_fits.popleft()
         if self._t_first is None:
             self._t_first = t_s
-        if (not self._searching and self._map_mismatch()
-                and t_s - self._t_mismatch_search >= c.mismatch_after_s):
-            # Tracking, and the map has not matched for a while: tracking the wrong place, or
-            # the map is wrong; a new search (one per mismatch_after_s) tells which.
-            self._lost = True
-            self._t_mismatch_search = t_s
-            self.reset_global()
-            return map_fits
-        if self._residual <= c.fit_sigmas:
+        if position_fits:
             self._t_unfit = None
             return map_fits
         if self._t_unfit is None:

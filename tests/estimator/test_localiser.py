@@ -121,15 +121,19 @@ def test_from_an_unknown_start_it_finds_itself_within_10_s_in_most_starts(name):
 
 
 @pytest.mark.slow
-def test_a_kidnap_is_noticed_and_recovered_within_10_s():
+@pytest.mark.parametrize("way", ["across", "along"])
+def test_a_kidnap_is_noticed_and_recovered_within_10_s(way):
     world, path = PATHS["pool"]
-    dive = fly(world, path, 40.0, seed=3, start_known=True, kidnap=(20.0, 3.0, -4.0))
+    n20, e20, _, _ = path.at(20.0)
+    # Along the pool's length, only the beams that see its ends see the move.
+    to = (3.0, -4.0) if way == "across" else (n20 - 5.0, e20)
+    dive = fly(world, path, 40.0, seed=3, start_known=True, kidnap=(20.0, *to))
     i = int(np.searchsorted(dive.t_s, 20.0))
     assert math.dist(dive.truth_ne[i - 1], dive.truth_ne[i]) > 4.0  # carried several metres
     before = [h for t, h in zip(dive.t_s, dive.health, strict=True) if t < 20.0]
-    just_after = [h for t, h in zip(dive.t_s, dive.health, strict=True) if 20.0 <= t < 21.0]
+    soon = [h for t, h in zip(dive.t_s, dive.health, strict=True) if 20.0 <= t < 22.0]
     assert all(h is LocaliserHealth.CONVERGED for h in before)
-    assert LocaliserHealth.LOST in just_after  # noticed within a second
+    assert LocaliserHealth.LOST in soon  # noticed within 2 s
     assert converged_after_s(dive, since_s=20.0) <= 10.0
 
 
