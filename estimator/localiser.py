@@ -92,7 +92,7 @@ class LocaliserConfig:
     #: pool, close enough that one lands near the truth
     n_global: int = 2000
     #: particles while tracking: enough for a blob a few decimetres across (a reading casts
-    #: one ray a beam a particle: 0.3 ms in the L-shaped pool)
+    #: one ray a beam a particle, and the cones from the mean: about 1 ms in the L-shaped pool)
     n_track: int = 100
     max_range_m: float = 20.0  #: m, the SONAR's (sitl.sonar.SonarConfig)
     range_sd_m: float = 0.02  #: m, the SONAR's range noise, 1σ ...
