@@ -29,35 +29,17 @@ import numpy as np
 from rovcore.dynamics import Dynamics
 from rovcore.kinematics import R_nb_euler, wrap_pi
 from rovcore.vehicle import Vehicle
-from rovcore.world import World
+from rovcore.world import RING_RAYS, World, cone_rays
 
 __all__ = ["CONE_RAYS", "Beam", "Localiser", "LocaliserConfig", "LocaliserEstimate",
-           "LocaliserHealth", "cone_rays"]
+           "LocaliserHealth"]
 
 _MAX_MODEL_STEP_S = 0.05  #: s: a longer gap between frames is integrated in steps this long
 _SETTLED_SPREADS = 3.0  #: a cloud within this many converged_sd_m has settled somewhere
 _OUTSIDE_LOG_W = -1e3  #: log-weight penalty of a particle outside the pool's outline
 
 
-CONE_RAYS = 5  #: rays cast per beam: its axis and four points of its cone's edge
-
-
-def cone_rays(direction, cone_rad: float) -> np.ndarray:
-    """The rays that stand for one beam's cone, unit vectors in the beam's frame of axes.
-
-    The axis, and the cone's edge above, below and to either side: a level beam's first echo
-    from the floor or the surface comes off its upper or lower edge, and from a wall met
-    obliquely off the edge nearer the wall's normal (at 45° to a wall, a 6° cone's near edge
-    returns 5 % short of the axis).  Returns shape (:data:`CONE_RAYS`, 3).
-    """
-    axis = np.asarray(direction, dtype=float)
-    down = np.array([0.0, 0.0, 1.0]) - axis[2] * axis  # body z, off the axis
-    if np.linalg.norm(down) < 1e-6:  # a vertical beam: its "down" is fore and aft
-        down = np.array([1.0, 0.0, 0.0]) - axis[0] * axis
-    down /= np.linalg.norm(down)
-    side = np.cross(axis, down)
-    c, s = math.cos(cone_rad / 2), math.sin(cone_rad / 2)
-    return np.array([axis] + [c * axis + s * sign * v for v in (down, side) for sign in (1, -1)])
+CONE_RAYS = 1 + RING_RAYS  #: rays cast per beam: :func:`rovcore.world.cone_rays`'s
 
 
 class LocaliserHealth(enum.StrEnum):
@@ -73,15 +55,25 @@ class LocaliserHealth(enum.StrEnum):
 class Beam:
     """One SONAR beam's reading.
 
-    ``direction`` is the beam's axis, a unit vector in body axes; ``cone_rad`` its full cone
-    angle, rad; ``range_m`` the range, m (``inf``: nothing within the maximum range);
-    ``position`` the transducer's position in body axes, m.
+    ``direction`` is the beam's axis, a unit vector in body axes; ``range_m`` the range, m
+    (``inf``: nothing within the maximum range); ``width_h_rad`` and ``width_v_rad`` its full
+    angles across and up and down, rad (equal for the fixed beams' round cones, a fan for the
+    scanning head's); ``position`` the transducer's position in body axes, m.
     """
 
     direction: tuple[float, float, float]
-    cone_rad: float
     range_m: float
+    width_h_rad: float
+    width_v_rad: float
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def rays(self) -> np.ndarray:
+        """The rays that stand for the beam's cone, body axes: its axis and a ring on its
+        edge (:func:`rovcore.world.cone_rays`, the SITL's too), shape (:data:`CONE_RAYS`, 3).
+        """
+        dn, de, dd = self.direction
+        pitch = math.asin(max(-1.0, min(1.0, -dd)))
+        return cone_rays(math.atan2(de, dn), pitch, self.width_h_rad, self.width_v_rad)
 
 
 @dataclass(frozen=True)
@@ -125,8 +117,10 @@ class LocaliserConfig:
     #: within fit_sigmas σ of the range noise (the SONAR's and the map's): four beams in
     #: nine may be outliers ...
     fit_sigmas: float = 3.0
-    #: ... and no beam has read longer than that allows for persistent_s: a kidnap along a
-    #: wall changes only the few beams that see the walls across it
+    #: ... and no beam has read longer than long_sigmas σ for persistent_s: a kidnap along a
+    #: wall changes only the few beams that see the walls across it.  Twice fit_sigmas: where
+    #: the cone's edge grazes a step, the mean's cone (while tracking) is a few σ off
+    long_sigmas: float = 6.0
     persistent_s: float = 1.0
     doubt_after_s: float = 0.5  #: s of ranges that do not fit before the position is LOST
     lost_after_s: float = 1.5  #: s of ranges that do not fit before the pool is searched again
@@ -369,16 +363,16 @@ class Localiser:
         While searching, every particle casts every ray of every cone.  While tracking, the
         cloud is a few decimetres across, over which what the cone's edge adds to the axis
         hardly changes: every particle casts the beams' axes, and the cloud's mean alone the
-        whole cones, whose difference from its axes every particle takes (five times fewer
+        whole cones, whose difference from its axes every particle takes (nine times fewer
         rays, so that an update fits in the frame's budget).
         """
         c = self.cfg
         R = R_nb_euler(roll, pitch, yaw)
         cones, offsets = [], []
         for b in beams:
-            key = (tuple(b.direction), b.cone_rad)
+            key = (tuple(b.direction), b.width_h_rad, b.width_v_rad)
             if key not in self._cones:  # a beam's geometry never changes: make it once
-                self._cones[key] = cone_rays(b.direction, b.cone_rad)
+                self._cones[key] = b.rays()
             cones.append(self._cones[key] @ R.T)
             offsets.append(R @ np.asarray(b.position, dtype=float))
         cones, offsets = np.array(cones), np.array(offsets)  # (beams, rays, 3), (beams, 3)
@@ -419,7 +413,7 @@ class Localiser:
         # so the vehicle is not where the cloud is (carried along a wall, where most beams do
         # not see the move) or the map is wrong.
         long_since = self._beam_long_since
-        too_long = (z - zhat) / c.range_sd(z) > c.fit_sigmas
+        too_long = (z - zhat) / c.range_sd(z) > c.long_sigmas
         for key, is_long in zip(keys, (too_long & seen).tolist(), strict=True):
             if is_long:
                 long_since.setdefault(key, t_s)

@@ -4,8 +4,8 @@ The truth is the vehicle model (a vehicle 10 % off the packaged one, so that the
 model is not the truth's) with a water current, steered by a PD law along a known path; the
 commanded surge and sway forces are what the localiser is given, as the node will give them.
 The SONAR is eight horizontal beams at 45° steps and one down, 6° cones, at 4 Hz, cast against
-the same World as the map with five rays a beam (the axis and the cone's four edges: not the
-localiser's three), the SITL's range noise, and outliers when asked.
+the same World as the map with 17 rays a beam (the axis and 16 points of the cone's edge:
+not the localiser's 9), the SITL's range noise, and outliers when asked.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def sonar(world: World, n: float, e: float, d: float, euler: tuple[float, float,
     origin = np.array([n, e, d]) + R @ np.array(SONAR_AT)
     half = CONE_RAD / 2
     rays = []
-    for axis in DIRECTIONS:  # the axis and eight points of the cone's edge
+    for axis in DIRECTIONS:  # the axis and 16 points of the cone's edge (the filter casts 8)
         a = np.array(axis)
         up = np.array([0.0, 0.0, 1.0]) - a[2] * a
         if np.linalg.norm(up) < 1e-6:
@@ -105,7 +105,7 @@ def sonar(world: World, n: float, e: float, d: float, euler: tuple[float, float,
         side = np.cross(a, up)
         rays += [a] + [math.cos(half) * a + math.sin(half) * (math.cos(b) * up
                                                               + math.sin(b) * side)
-                       for b in np.arange(8) * math.pi / 4]
+                       for b in np.arange(16) * math.pi / 8]
     hits = world.rays(origin, (R @ np.array(rays).T).T, MAX_RANGE_M).reshape(len(DIRECTIONS),
                                                                               -1).min(axis=1)
     noise = rng.standard_normal(len(DIRECTIONS))
@@ -123,7 +123,7 @@ def sonar(world: World, n: float, e: float, d: float, euler: tuple[float, float,
             for t0, t1, beam, blocked_at in outliers.blocked:
                 if beam == k and t0 <= t < t1:
                     r = blocked_at
-        beams.append(Beam(axis, CONE_RAD, r, SONAR_AT))
+        beams.append(Beam(axis, r, CONE_RAD, CONE_RAD, SONAR_AT))
     return beams
 
 

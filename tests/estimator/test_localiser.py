@@ -22,13 +22,7 @@ from localiser_data import (
     wandering,
 )
 
-from estimator.localiser import (
-    CONE_RAYS,
-    Localiser,
-    LocaliserConfig,
-    LocaliserHealth,
-    cone_rays,
-)
+from estimator.localiser import CONE_RAYS, Beam, Localiser, LocaliserConfig, LocaliserHealth
 from rovcore.world import DEFAULT_WORLD, World, rectangle
 
 POOL = World.load()
@@ -44,18 +38,12 @@ def rms(x: np.ndarray) -> float:
 
 # --- quick ----------------------------------------------------------------------------------
 
-def test_a_cone_is_its_axis_and_four_points_of_its_edge():
-    rays = cone_rays((1.0, 0.0, 0.0), CONE_RAD)
+@pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (-0.6, 0.8, 0.0), (0.0, 0.0, 1.0)])
+def test_a_beams_rays_are_its_axis_and_a_ring_on_its_edge(direction):
+    rays = Beam(direction, 5.0, CONE_RAD, CONE_RAD).rays()
     assert rays.shape == (CONE_RAYS, 3)
-    np.testing.assert_allclose(np.linalg.norm(rays, axis=1), 1.0)
-    np.testing.assert_allclose(rays[0], (1.0, 0.0, 0.0))
-    angles = np.arccos(np.clip(rays[1:] @ rays[0], -1, 1))
-    np.testing.assert_allclose(angles, CONE_RAD / 2)
-    # two in the vertical plane (the floor's and the surface's), two level (the walls')
-    assert sorted(np.round(rays[1:, 2], 6)) == pytest.approx(
-        [-math.sin(CONE_RAD / 2), 0.0, 0.0, math.sin(CONE_RAD / 2)])
-    down = cone_rays((0.0, 0.0, 1.0), CONE_RAD)  # a vertical beam has no "down": fore and aft
-    np.testing.assert_allclose(np.arccos(down[1:] @ down[0]), CONE_RAD / 2)
+    np.testing.assert_allclose(rays[0], direction, atol=1e-12)
+    np.testing.assert_allclose(np.arccos(np.clip(rays[1:] @ rays[0], -1, 1)), CONE_RAD / 2)
 
 
 def test_a_known_start_starts_converged_where_it_was_put():
