@@ -56,15 +56,17 @@ class Beam:
     """One SONAR beam's reading.
 
     ``direction`` is the beam's axis, a unit vector in body axes; ``range_m`` the range, m
-    (``inf``: nothing within the maximum range); ``width_h_rad`` and ``width_v_rad`` its full
+    (``inf``: nothing within ``max_range_m``, m); ``width_h_rad`` and ``width_v_rad`` its full
     angles across and up and down, rad (equal for the fixed beams' round cones, a fan for the
-    scanning head's); ``position`` the transducer's position in body axes, m.
+    scanning head's); ``position`` the transducer's position in body axes, m.  What a
+    ``sitl.sonar.Reading`` or a DISTANCE_SENSOR gives.
     """
 
     direction: tuple[float, float, float]
     range_m: float
     width_h_rad: float
     width_v_rad: float
+    max_range_m: float
     position: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def rays(self) -> np.ndarray:
@@ -86,7 +88,6 @@ class LocaliserConfig:
     #: particles while tracking: enough for a blob a few decimetres across (a reading casts
     #: one ray a beam a particle, and the cones from the mean: about 1 ms in the L-shaped pool)
     n_track: int = 100
-    max_range_m: float = 20.0  #: m, the SONAR's (sitl.sonar.SonarConfig)
     range_sd_m: float = 0.02  #: m, the SONAR's range noise, 1σ ...
     range_sd_frac: float = 0.005  #: ... plus this fraction of the range
     #: m, 1σ: what the map and a cloud of few particles add to the range noise; without it
@@ -136,7 +137,7 @@ class LocaliserConfig:
     start_sd_m: float = 0.2  #: m, 1σ of a start given by :meth:`Localiser.reset_at`
 
     def __post_init__(self) -> None:
-        for name in ("n_global", "n_track", "max_range_m", "map_sd_m", "converged_sd_m",
+        for name in ("n_global", "n_track", "map_sd_m", "converged_sd_m",
                      "mismatch_after_s"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"LocaliserConfig.{name} must be positive, not "
@@ -298,7 +299,8 @@ class Localiser:
         """
         self._move(t_s)
         c = self.cfg
-        z = np.minimum([b.range_m for b in beams], c.max_range_m)
+        reach = np.array([b.max_range_m for b in beams])
+        z = np.minimum([b.range_m for b in beams], reach)
         zhat = self._predicted_ranges(beams, roll_rad, pitch_rad, yaw_rad, depth_m)
         if self._searching and self._t_search is None:
             self._t_search = t_s
@@ -307,13 +309,13 @@ class Localiser:
         # Each beam a hit with Gaussian noise or an outlier anywhere in range: a wrong beam
         # costs a particle a bounded amount, however wrong it is.
         hit = (1.0 - c.outlier_frac) * np.exp(-0.5 * norm * norm) / (math.sqrt(2 * math.pi) * sd)
-        log_l = np.log(hit + c.outlier_frac / c.max_range_m).sum(axis=1)
+        log_l = np.log(hit + c.outlier_frac / reach).sum(axis=1)
         inside = self.world.walls.contains_many(self._x[:, 0], self._x[:, 1])
         self._log_w += np.where(inside, log_l, log_l + _OUTSIDE_LOG_W)
         self._log_w -= np.logaddexp.reduce(self._log_w)
         best = int(np.argmax(self._log_w))
         self._summarise()
-        map_fits = self._judge(t_s, [tuple(b.direction) for b in beams], z, zhat[best])
+        map_fits = self._judge(t_s, beams, z, zhat[best])
         searched_s = t_s - self._t_search if self._t_search is not None else 0.0
         if (self._searching and searched_s >= c.anneal_s and map_fits
                 and self._spread < c.converged_sd_m and self._t_unfit is None):
@@ -358,7 +360,7 @@ class Localiser:
     def _predicted_ranges(self, beams: list[Beam], roll: float, pitch: float, yaw: float,
                           depth: float) -> np.ndarray:
         """Each particle's expected range of each beam, m, shape (particles, beams): the
-        nearest of its cone's rays, max_range where nothing is hit.
+        nearest of its cone's rays, the beam's max_range_m where nothing is hit.
 
         While searching, every particle casts every ray of every cone.  While tracking, the
         cloud is a few decimetres across, over which what the cone's edge adds to the axis
@@ -366,7 +368,6 @@ class Localiser:
         whole cones, whose difference from its axes every particle takes (nine times fewer
         rays, so that an update fits in the frame's budget).
         """
-        c = self.cfg
         R = R_nb_euler(roll, pitch, yaw)
         cones, offsets = [], []
         for b in beams:
@@ -390,20 +391,24 @@ class Localiser:
             shape = None
         origins, directions = np.broadcast_arrays(origins, directions)
         # float32 directions cast in float32, twice as fast; millimetres are far below noise
-        t = np.minimum(self.world.rays(origins, directions.astype(np.float32),
-                                       c.max_range_m), c.max_range_m).astype(float)
+        reach = max(b.max_range_m for b in beams)
+        t = np.minimum(self.world.rays(origins, directions.astype(np.float32), reach),
+                       reach).astype(float)
         if shape is not None:
-            return t.reshape(shape).min(axis=2)
+            return np.minimum(t.reshape(shape).min(axis=2), [b.max_range_m for b in beams])
         axes, cone = t[:n * nb].reshape(n, nb), t[n * nb:].reshape(nb, CONE_RAYS)
-        return np.maximum(axes + (cone.min(axis=1) - cone[:, 0]), 0.0)
+        out = np.maximum(axes + (cone.min(axis=1) - cone[:, 0]), 0.0)
+        return np.minimum(out, [b.max_range_m for b in beams])
 
-    def _judge(self, t_s: float, keys: list[tuple], z: np.ndarray, zhat: np.ndarray) -> bool:
+    def _judge(self, t_s: float, beams: list[Beam], z: np.ndarray, zhat: np.ndarray) -> bool:
         """Whether the ranges fit the best particle, and what follows: search the pool again
         when they have not for a while (a kidnap), say the map does not match when too many
-        beams have not fitted for most of the last mismatch_after_s.  ``keys`` name the
-        beams (their directions).  Returns whether this reading fits the map."""
+        beams have not fitted for most of the last mismatch_after_s.  Returns whether this
+        reading fits the map."""
         c = self.cfg
-        seen = (z < c.max_range_m) | (zhat < c.max_range_m)
+        keys = [tuple(b.direction) for b in beams]
+        reach = np.array([b.max_range_m for b in beams])
+        seen = (z < reach) | (zhat < reach)
         if not seen.any():  # nothing in range, nothing to judge by
             return False
         residual = np.abs(z - zhat)[seen] / c.range_sd(z[seen])

@@ -123,7 +123,7 @@ def sonar(world: World, n: float, e: float, d: float, euler: tuple[float, float,
             for t0, t1, beam, blocked_at in outliers.blocked:
                 if beam == k and t0 <= t < t1:
                     r = blocked_at
-        beams.append(Beam(axis, r, CONE_RAD, CONE_RAD, SONAR_AT))
+        beams.append(Beam(axis, r, CONE_RAD, CONE_RAD, MAX_RANGE_M, SONAR_AT))
     return beams
 
 

@@ -40,7 +40,7 @@ def rms(x: np.ndarray) -> float:
 
 @pytest.mark.parametrize("direction", [(1.0, 0.0, 0.0), (-0.6, 0.8, 0.0), (0.0, 0.0, 1.0)])
 def test_a_beams_rays_are_its_axis_and_a_ring_on_its_edge(direction):
-    rays = Beam(direction, 5.0, CONE_RAD, CONE_RAD).rays()
+    rays = Beam(direction, 5.0, CONE_RAD, CONE_RAD, 20.0).rays()
     assert rays.shape == (CONE_RAYS, 3)
     np.testing.assert_allclose(rays[0], direction, atol=1e-12)
     np.testing.assert_allclose(np.arccos(np.clip(rays[1:] @ rays[0], -1, 1)), CONE_RAD / 2)
