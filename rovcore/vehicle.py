@@ -35,6 +35,25 @@ _LINEAR_KEYS = ("X_u", "Y_v", "Z_w", "K_p", "M_q", "N_r")
 _QUADRATIC_KEYS = ("X_uu", "Y_vv", "Z_ww", "K_pp", "M_qq", "N_rr")
 
 
+def read_vehicle_file(path: str | Path | None = None) -> tuple[Path, dict[str, Any]]:
+    """The vehicle file at ``path`` (default: the packaged ``rovcore/vehicle.toml``), parsed:
+    (its path, its tables), for :meth:`Vehicle.load` and the simulator's sensors' sections.
+
+    Raises
+    ------
+    VehicleFileError
+        If the file cannot be read or is not TOML, in one line naming the file.
+    """
+    file = Path(path) if path is not None else DEFAULT_VEHICLE_FILE
+    try:
+        with open(file, "rb") as stream:
+            return file, tomllib.load(stream)
+    except OSError as exc:
+        raise VehicleFileError(f"{file}: cannot read vehicle file ({exc.strerror})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise VehicleFileError(f"{file}: not valid TOML: {exc}") from None
+
+
 class VehicleFileError(ValueError, UserError):
     """A vehicle file is missing, unreadable, or has a missing or invalid entry (the user's
     to fix: ``rov`` prints it as one line)."""
@@ -193,14 +212,7 @@ class Vehicle:
             If the file cannot be read, is not TOML, or has a missing or invalid entry; the
             one-line message names the file and the key.
         """
-        file = Path(path) if path is not None else DEFAULT_VEHICLE_FILE
-        try:
-            with open(file, "rb") as stream:
-                document = tomllib.load(stream)
-        except OSError as exc:
-            raise VehicleFileError(f"{file}: cannot read vehicle file ({exc.strerror})") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise VehicleFileError(f"{file}: not valid TOML: {exc}") from None
+        file, document = read_vehicle_file(path)
         return cls.from_dict(document, source=str(file))
 
     @classmethod

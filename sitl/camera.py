@@ -27,14 +27,13 @@ give the same frames.  Where the constants come from is written beside each of t
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from rovcore.kinematics import R_nb_euler
-from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
+from rovcore.vehicle import VehicleFileError, read_vehicle_file
 from rovcore.world import BOX, CYLINDER, FLOOR, LADDER, SURFACE, WALL, WATER, Hits, World
 
 #: How far a ray is followed, m; beyond it the water's own glow is all that is left
@@ -95,13 +94,7 @@ class CameraConfig:
         VehicleFileError
             One line naming the file and the key that is missing or wrong.
         """
-        file = Path(path) if path is not None else DEFAULT_VEHICLE_FILE
-        try:
-            doc = tomllib.loads(file.read_text())
-        except OSError as e:
-            raise VehicleFileError(f"{file}: cannot read vehicle file ({e.strerror})") from None
-        except tomllib.TOMLDecodeError as e:
-            raise VehicleFileError(f"{file}: not valid TOML: {e}") from None
+        file, doc = read_vehicle_file(path)
 
         def number(table: dict, key: str, where: str) -> float:
             v = table.get(key)

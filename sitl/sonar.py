@@ -55,7 +55,6 @@ onboard PC (README, *The SONAR*).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
@@ -63,7 +62,7 @@ from typing import NamedTuple
 import numpy as np
 
 from rovcore.kinematics import quat_from_euler
-from rovcore.vehicle import DEFAULT_VEHICLE_FILE, VehicleFileError
+from rovcore.vehicle import VehicleFileError, read_vehicle_file
 from rovcore.world import World, cone_rays
 from rovlink.protocol import mavlink
 
@@ -138,13 +137,7 @@ class SonarConfig:
         VehicleFileError
             One line naming the file and the key that is missing or wrong.
         """
-        file = Path(path) if path is not None else DEFAULT_VEHICLE_FILE
-        try:
-            doc = tomllib.loads(file.read_text())
-        except OSError as e:
-            raise VehicleFileError(f"{file}: cannot read vehicle file ({e.strerror})") from None
-        except tomllib.TOMLDecodeError as e:
-            raise VehicleFileError(f"{file}: not valid TOML: {e}") from None
+        file, doc = read_vehicle_file(path)
 
         def get(where: str, low: float = 0.0, high: float = math.inf, count: int = 0):
             *tables, key = where.split(".")
